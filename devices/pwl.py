@@ -1,0 +1,75 @@
+"""Piecewise-linear functions of one variable: tables, the closed abs() sum, fast evaluation.
+
+A PWL law is given by breakpoints ``xs`` (strictly increasing) and values ``ys``; beyond the
+ends it extrapolates linearly, as ngspice's ``pwl()`` does. The same law can be written in
+the canonical closed form ``a + b*x + sum_k c_k*|x - x_k|`` over the interior breakpoints,
+which ngspice and Xyce both accept.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PwlTable:
+    """Breakpoints ``xs`` and values ``ys`` (tuples of floats), linear extrapolation."""
+
+    xs: tuple
+    ys: tuple
+
+    def __post_init__(self):
+        if len(self.xs) != len(self.ys) or len(self.xs) < 2:
+            raise ValueError("a PWL table needs at least two (x, y) points")
+        if any(b <= a for a, b in zip(self.xs, self.xs[1:])):
+            raise ValueError("PWL abscissas must be strictly increasing")
+
+    @property
+    def slopes(self):
+        """Slope of each segment, len(xs) - 1 values."""
+        x, y = np.asarray(self.xs), np.asarray(self.ys)
+        return np.diff(y) / np.diff(x)
+
+    def __call__(self, x):
+        """Value at ``x`` (scalar or array), linear beyond the ends."""
+        return self.evaluator()(np.asarray(x, dtype=float))[0]
+
+    def derivative(self, x):
+        """Slope at ``x`` (right-hand slope at a breakpoint)."""
+        return self.evaluator()(np.asarray(x, dtype=float))[1]
+
+    def evaluator(self):
+        """Return ``f(x) -> (value, slope)`` vectorised over arrays."""
+        return PwlEvaluator(self.xs, self.ys)
+
+    def abs_sum(self):
+        """Closed form: ``(a, b, ((c_k, x_k), ...))`` with f(x) = a + b x + sum c_k |x - x_k|."""
+        s = self.slopes
+        b = 0.5 * (s[0] + s[-1])
+        terms = tuple((0.5 * (s[k] - s[k - 1]), self.xs[k]) for k in range(1, len(s)))
+        x0, y0 = self.xs[0], self.ys[0]
+        a = y0 - b * x0 - sum(c * abs(x0 - xk) for c, xk in terms)
+        return a, b, terms
+
+
+class PwlEvaluator:
+    """Vectorised value and slope of a PWL law; segment index by binary search."""
+
+    def __init__(self, xs, ys):
+        self.xs = np.asarray(xs, dtype=float)
+        ys = np.asarray(ys, dtype=float)
+        slopes = np.diff(ys) / np.diff(self.xs)
+        # segment k covers [xs[k-1], xs[k]); index 0 and len(xs) are the extrapolated ends
+        self.seg_slope = np.concatenate(([slopes[0]], slopes, [slopes[-1]]))
+        x_left = np.concatenate(([self.xs[0]], self.xs))
+        y_left = np.concatenate(([ys[0]], ys))
+        self.seg_icpt = y_left - self.seg_slope * x_left
+
+    def segment(self, x):
+        """Segment index of each x (0 .. len(xs)); equal indices mean the same slope."""
+        return np.searchsorted(self.xs, x, side="right")
+
+    def __call__(self, x):
+        k = np.searchsorted(self.xs, x, side="right")
+        slope = self.seg_slope[k]
+        return self.seg_icpt[k] + slope * x, slope

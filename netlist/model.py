@@ -1,0 +1,96 @@
+"""The circuit data model: plain frozen dataclasses, no text and no matrices.
+
+Conventions
+-----------
+* Names (elements, nodes, subcircuits, parameters) are lower case; ground is ``"0"``.
+* Values are SI floats. Inside a ``Subckt`` body a value may instead be an expression
+  (see below) that refers to the subcircuit's parameters; ``flatten`` resolves it.
+* Expressions are nested tuples:
+  ``("num", x)``, ``("param", name)``, ``("v", node)``, ``("v", node_a, node_b)``,
+  ``("neg", a)``, ``("add"|"sub"|"mul"|"div"|"pow", a, b)``,
+  ``("call", fname, (arg, ...))`` with fname in abs min max exp sqrt,
+  ``("pwl", x_expr, ((x1, y1), (x2, y2), ...))`` with numeric, ascending abscissas.
+* Element kinds: ``R`` (value ohm), ``C`` (value farad), ``I``/``V`` (value = DC level,
+  optional ``wave``), ``G`` (nodes out+, out-, ctl+, ctl-; value = transconductance),
+  ``B`` (``expr``, ``btype`` "I" or "V"), ``X`` (``subckt`` name, ``params`` overrides).
+  Current sources follow SPICE: positive current flows from the first node through the
+  source to the second node.
+"""
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class Pulse:
+    """SPICE ``PULSE(v1 v2 td tr tf pw per [np])``; ``np`` None means unlimited."""
+
+    v1: float
+    v2: float
+    td: float = 0.0
+    tr: float = 0.0
+    tf: float = 0.0
+    pw: float = 0.0
+    per: float = 0.0
+    np: float | None = None
+
+
+@dataclass(frozen=True)
+class Pwl:
+    """SPICE ``PWL(t1 v1 t2 v2 ...)``: strictly increasing times, held after the last."""
+
+    points: tuple  # ((t1, v1), (t2, v2), ...)
+
+
+@dataclass(frozen=True)
+class Element:
+    """One circuit element. ``line`` is where it was read (not part of equality)."""
+
+    name: str
+    kind: str
+    nodes: tuple
+    value: object = 0.0
+    wave: Pulse | Pwl | None = None
+    expr: tuple | None = None
+    btype: str = "I"
+    subckt: str | None = None
+    params: tuple = ()  # ((name, value), ...) for X instances
+    line: int = field(default=0, compare=False)
+
+
+@dataclass(frozen=True)
+class Subckt:
+    """A ``.subckt`` definition; ``params`` are the defaults after ``params:``."""
+
+    name: str
+    ports: tuple
+    elements: tuple
+    params: tuple = ()  # ((name, value), ...)
+
+
+@dataclass(frozen=True)
+class Tran:
+    """``.tran TSTEP TSTOP [TSTART [TMAX]] [UIC]``."""
+
+    tstep: float
+    tstop: float
+    tstart: float = 0.0
+    tmax: float | None = None
+    uic: bool = False
+
+
+@dataclass(frozen=True)
+class Circuit:
+    """A whole netlist. ``subckts`` maps name -> Subckt; ``options`` name -> value."""
+
+    title: str = ""
+    elements: tuple = ()
+    subckts: dict = field(default_factory=dict)
+    params: dict = field(default_factory=dict)
+    tran: Tran | None = None
+    options: dict = field(default_factory=dict)
+    ic: dict = field(default_factory=dict)
+    notes: tuple = field(default=(), compare=False)  # skipped cards etc., for the user
+    source: str | None = field(default=None, compare=False)  # file name, for messages
+
+
+GROUND = "0"

@@ -50,18 +50,26 @@ class CellParams:
         return _extremum(self, -1)
 
     def equilibria(self, ib=None):
-        """Sorted voltages where J(v) = ib (V_L, unstable middle, V_H when bistable)."""
+        """Sorted voltages where J(v) = ib, exact, including the linear tails beyond the ends.
+
+        For an N-shaped law and J_valley < ib < J_P these are (V_L, unstable middle, V_H).
+        """
         ib = self.ib if ib is None else ib
-        xs, ys = np.asarray(self.j_v), np.asarray(self.j_i) - ib
+        xs, ys = np.asarray(self.j_v, float), np.asarray(self.j_i, float) - ib
+        s = np.diff(ys) / np.diff(xs)
         roots = []
+        if s[0] != 0 and ys[0] * s[0] > 0:  # root on the left tail
+            roots.append(float(xs[0] - ys[0] / s[0]))
         for k in range(len(xs) - 1):
             y0, y1 = ys[k], ys[k + 1]
             if y0 == 0.0:
                 roots.append(float(xs[k]))
             elif y0 * y1 < 0:
-                roots.append(float(xs[k] - y0 * (xs[k + 1] - xs[k]) / (y1 - y0)))
+                roots.append(float(xs[k] - y0 / s[k]))
         if ys[-1] == 0.0:
             roots.append(float(xs[-1]))
+        elif s[-1] != 0 and ys[-1] * s[-1] < 0:  # root on the right tail
+            roots.append(float(xs[-1] - ys[-1] / s[-1]))
         return tuple(roots)
 
     def stable_states(self, ib=None):
@@ -72,6 +80,51 @@ class CellParams:
                 f"cell is not bistable at I_B = {ib if ib is not None else self.ib:g} A "
                 f"({len(eq)} equilibria)")
         return eq[0], eq[2]
+
+    def problems(self):
+        """Physical-plausibility rules the law breaks (empty when plausible).
+
+        J(0) = 0; J >= 0 on [0, last breakpoint]; N shape: rising pieces, then falling pieces,
+        then rising pieces (monotone within each part); J_P above the nominal bias and the
+        valley below it; positive C_I and G.
+        """
+        out = []
+        if abs(float(self.J(0.0))) > 1e-15:
+            out.append(f"J(0) = {float(self.J(0.0)):.3g} A, not 0")
+        if any(j < 0 for v, j in zip(self.j_v, self.j_i) if v >= 0):  # PWL: breakpoints suffice
+            out.append("J is negative somewhere in [0, last breakpoint]")
+        sign = np.sign(self.table.slopes)
+        runs = [int(x) for k, x in enumerate(sign) if k == 0 or x != sign[k - 1]]
+        if runs != [1, -1, 1]:
+            out.append("J is not N-shaped (rising, falling, rising pieces)")
+        elif not self.valley[1] < self.ib < self.peak[1]:
+            out.append(f"bias {self.ib:g} A is not between the valley and J_P")
+        if self.c_i <= 0 or self.g <= 0:
+            out.append("C_I and G must be positive")
+        return out
+
+    def validate(self, file=None):
+        """Raise CnnpathError naming the first broken plausibility rule."""
+        bad = self.problems()
+        if bad:
+            raise CnnpathError("implausible cell law: " + "; ".join(bad), file=file)
+        return self
+
+    def describe(self):
+        """Readable multi-line summary: breakpoints, J_P, valley, stable states at ``ib``."""
+        lines = ["   v (V)     J (uA)   slope to next (uS)"]
+        slopes = list(self.table.slopes) + [None]
+        for v, j, s in zip(self.j_v, self.j_i, slopes):
+            tail = f"{s * 1e6:12.2f}" if s is not None else ""
+            lines.append(f"{v:8.4f}  {j * 1e6:9.3f}  {tail}")
+        (vp, jp), (vv, jv) = self.peak, self.valley
+        vl, vm, vh = self.equilibria()
+        lines += [f"J_P = {jp * 1e6:.3f} uA at {vp:.4f} V; valley {jv * 1e6:.3f} uA at {vv:.4f} V",
+                  f"at I_B = {self.ib * 1e6:g} uA: V_L = {vl:.4f} V, middle {vm:.4f} V, "
+                  f"V_H = {vh:.4f} V",
+                  f"C_I = {self.c_i * 1e15:g} fF, G = {self.g * 1e6:g} uS, V_W = {self.vw:g} V"
+                  + ("  (PROVISIONAL)" if self.provisional else "")]
+        return "\n".join(lines)
 
     def to_json(self):
         d = asdict(self)
@@ -103,4 +156,4 @@ def load_params(path=None):
         p.table  # validates the breakpoints
     except (KeyError, TypeError, ValueError) as e:
         raise CnnpathError(f"bad cell parameters: {e}", file=str(path)) from None
-    return p
+    return p.validate(file=str(path))

@@ -1,0 +1,208 @@
+"""Obstacle maps: load images, arrays, Moving AI ``.map`` files and ASCII grids into one form.
+
+Every loader returns a ``MapData``: ``intensity`` (float64 in [0, 1], 1 = white = free),
+``free`` (``intensity >= 0.5``) and ``source`` (the file name, for messages and headers).
+Row 0 is the top of the image; cell (r, c) is ``intensity[r, c]``.
+
+Formats, chosen by file extension:
+
+* ``.png .pgm .ppm .pbm .bmp``: images through Pillow; colour is converted to luminance
+  (ITU-R 601-2, Pillow's ``L``), alpha is ignored; 16-bit and float images are scaled by
+  their maximum when it exceeds 1.
+* ``.npy``: a 2-D array; bool means True = free, numbers are intensities (scaled by the
+  maximum when it exceeds 1; negative or non-finite values are errors).
+* ``.map``: Moving AI benchmark maps (header ``type``, ``height H``, ``width W``, ``map``);
+  ``.`` and ``G`` are passable, ``@ O T W`` blocked, anything else is an error. A ``.map``
+  file without that header is read as an ASCII grid.
+* ``.txt .asc .ascii``: ASCII grids, ``.`` free, ``# @ T`` blocked.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import MapError
+
+IMAGE_EXTS = (".png", ".pgm", ".ppm", ".pbm", ".bmp")
+TEXT_EXTS = (".map", ".txt", ".asc", ".ascii")
+FREE_LEVEL = 0.5
+
+ASCII_FREE = "."
+ASCII_BLOCKED = "#@T"
+MOVINGAI_FREE = ".G"
+MOVINGAI_BLOCKED = "@OTW"
+
+
+@dataclass(frozen=True, eq=False)
+class MapData:
+    """A loaded obstacle map (arrays are read-only)."""
+
+    intensity: np.ndarray
+    free: np.ndarray
+    source: str = "<array>"
+
+    @property
+    def shape(self):
+        """(rows, columns)."""
+        return self.intensity.shape
+
+    @property
+    def binary(self):
+        """True when every pixel is exactly 0 or 1."""
+        return bool(np.all((self.intensity == 0.0) | (self.intensity == 1.0)))
+
+
+def from_intensity(intensity, source="<array>"):
+    """Build a MapData from an intensity array; check shape, range and free space."""
+    a = np.array(intensity, dtype=np.float64)
+    if a.ndim != 2:
+        raise MapError(f"a map must be 2-D, got {a.ndim}-D", file=source)
+    if a.size == 0:
+        raise MapError("empty map (no pixels)", file=source)
+    if not np.all(np.isfinite(a)):
+        raise MapError("map has non-finite values", file=source)
+    if a.min() < 0.0:
+        raise MapError("map has negative intensities", file=source)
+    top = a.max()
+    if top > 1.0:
+        a /= top
+    free = a >= FREE_LEVEL
+    if not free.any():
+        raise MapError(f"map has no free cell ({a.shape[0]}x{a.shape[1]})", file=source)
+    a.flags.writeable = False
+    free.flags.writeable = False
+    return MapData(a, free, source)
+
+
+def from_free(free, source="<array>"):
+    """Build a binary MapData from a boolean array (True = free)."""
+    return from_intensity(np.asarray(free, dtype=bool).astype(np.float64), source)
+
+
+def from_ascii(text, source="<text>", first_line=1):
+    """Parse an ASCII grid (``.`` free, ``# @ T`` blocked); blank lines at the ends are skipped."""
+    return _grid(text.splitlines(), ASCII_FREE, ASCII_BLOCKED, source, first_line)
+
+
+def from_movingai(text, source="<text>"):
+    """Parse a Moving AI ``.map`` file (``type``, ``height``, ``width``, ``map`` header)."""
+    lines = text.splitlines()
+    head = {}
+    for k, line in enumerate(lines[:4]):
+        words = line.split()
+        if len(words) == 1 and words[0].lower() == "map" and k == 3:
+            break
+        if len(words) != 2:
+            raise MapError(f"bad Moving AI header line {line.strip()!r}", file=source, line=k + 1)
+        head[words[0].lower()] = words[1]
+    else:
+        raise MapError("Moving AI header must end with a 'map' line", file=source, line=4)
+    try:
+        h, w = int(head["height"]), int(head["width"])
+    except KeyError as e:
+        raise MapError(f"Moving AI header lacks {e.args[0]!r}", file=source) from None
+    except ValueError:
+        raise MapError("Moving AI height/width are not integers", file=source) from None
+    body = lines[4:]
+    while body and not body[-1].strip():
+        body.pop()
+    data = _grid(body, MOVINGAI_FREE, MOVINGAI_BLOCKED, source, 5, keep_blank=True)
+    if data.shape != (h, w):
+        raise MapError(f"Moving AI header says {h}x{w}, grid is "
+                       f"{data.shape[0]}x{data.shape[1]}", file=source)
+    return data
+
+
+def _grid(lines, free_chars, blocked_chars, source, first_line, keep_blank=False):
+    """Turn rows of characters into a binary MapData, naming the first bad character."""
+    rows = [ln.rstrip("\r\n").rstrip() for ln in lines]
+    lo = 0
+    if not keep_blank:
+        while lo < len(rows) and not rows[lo]:
+            lo += 1
+        while rows and not rows[-1]:
+            rows.pop()
+    rows = rows[lo:]
+    if not rows:
+        raise MapError("empty map (no rows)", file=source)
+    width = len(rows[0])
+    buf = np.frombuffer("".join(rows).encode("utf-32-le"), dtype=np.uint32)
+    lengths = np.fromiter((len(r) for r in rows), dtype=np.int64, count=len(rows))
+    bad_len = np.flatnonzero(lengths != width)
+    if bad_len.size:
+        k = int(bad_len[0])
+        raise MapError(f"row has {lengths[k]} cells, expected {width}", file=source,
+                       line=first_line + lo + k)
+    grid = buf.reshape(len(rows), width)
+    free = np.isin(grid, [ord(ch) for ch in free_chars])
+    known = free | np.isin(grid, [ord(ch) for ch in blocked_chars])
+    if not known.all():
+        r, c = np.argwhere(~known)[0]
+        raise MapError(f"unknown map character {chr(grid[r, c])!r} at column {c + 1} "
+                       f"(free {free_chars!r}, blocked {blocked_chars!r})",
+                       file=source, line=first_line + lo + int(r))
+    return from_free(free, source)
+
+
+def _load_image(path):
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as im:
+            im.load()
+            if im.mode in ("I", "I;16", "I;16B", "I;16L", "F"):
+                a = np.asarray(im, dtype=np.float64)
+                if im.mode.startswith("I;16"):
+                    a = a / 65535.0
+            else:
+                a = np.asarray(im.convert("L"), dtype=np.float64) / 255.0
+    except UnidentifiedImageError:
+        raise MapError("not a readable image (corrupt or unknown format)", file=str(path)) from None
+    except (OSError, SyntaxError, ValueError) as e:
+        raise MapError(f"cannot read image: {e}", file=str(path)) from None
+    return from_intensity(a, str(path))
+
+
+def _load_npy(path):
+    try:
+        a = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as e:
+        raise MapError(f"cannot read .npy array: {e}", file=str(path)) from None
+    if not isinstance(a, np.ndarray) or a.dtype.kind not in "biuf":
+        raise MapError(f"a .npy map must hold bool or numbers, not {a.dtype}", file=str(path))
+    if a.dtype == bool:
+        return from_free(a, str(path))
+    return from_intensity(a, str(path))
+
+
+def _load_text(path):
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise MapError("not a text map (bytes that are not UTF-8)", file=str(path)) from None
+    if text.lstrip().lower().startswith("type"):
+        return from_movingai(text, str(path))
+    return from_ascii(text, str(path))
+
+
+def load_map(path):
+    """Read an obstacle map file in any supported format; raise MapError on bad input."""
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext not in IMAGE_EXTS + TEXT_EXTS + (".npy",):
+        raise MapError(f"unknown map format {ext or '(no extension)'!r} (expected "
+                       f"{' '.join(IMAGE_EXTS + ('.npy',) + TEXT_EXTS)})", file=str(path))
+    if not path.is_file():
+        why = "no such file" if not path.exists() else "not a regular file"
+        raise MapError(f"cannot read map: {why}", file=str(path))
+    try:
+        if ext in IMAGE_EXTS:
+            return _load_image(path)
+        if ext == ".npy":
+            return _load_npy(path)
+        return _load_text(path)
+    except PermissionError:
+        raise MapError("cannot read map: permission denied", file=str(path)) from None
+    except OSError as e:
+        raise MapError(f"cannot read map: {e.strerror or e}", file=str(path)) from None

@@ -1,0 +1,479 @@
+"""Read the SPICE netlist subset of docs/netlist.md into a ``netlist.model.Circuit``.
+
+Reading is three passes over the text: logical cards (comments, ``+`` continuations,
+skipped blocks), scopes (top level and ``.subckt`` bodies), then cards per scope with
+``.param`` cards first, so a parameter may be used above the line that defines it.
+"""
+
+import re
+from pathlib import Path
+
+from . import expr
+from .errors import NetlistError
+from .flatten import check_instances, make_element, paused_gc
+from .model import Circuit, Pulse, Pwl, Subckt, Tran
+from .units import is_number, parse_value
+
+_TOK = re.compile(r"\{[^{}]*\}|=|[^\s={}]+|[{}]")
+"""Card tokens: a ``{...}`` group, ``=``, or a run of other non-blank characters."""
+_SRC_TOK = re.compile(r"\{[^{}]*\}|[^\s(),{}]+|[{}]")
+"""Source tokens: parentheses and commas only separate."""
+_IC = re.compile(r"v\s*\(\s*([^\s()=]+)\s*\)\s*=\s*(\{[^{}]*\}|[^\s{}=]+)")
+_NAME = re.compile(r"[a-z_][a-z0-9_]*\Z")
+
+SKIPPED = (".print", ".plot", ".save", ".probe", ".meas", ".measure")
+"""Output cards that are read past with a note (the engine writes every node voltage)."""
+OPTION_FLOATS = ("reltol", "abstol", "vntol", "chgtol", "trtol", "gmin")
+OPTION_INTS = ("itl4", "maxord")
+OPTION_FLAGS = ("klu", "sparse")
+METHODS = ("trap", "gear")
+
+
+def read_file(path):
+    """Read the netlist file at ``path``; NetlistError names the file when it cannot be read."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise NetlistError(f"cannot read netlist: {e.strerror or e}", file=str(path)) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        text = data.decode("latin-1")
+    return read_text(text, source=str(path))
+
+
+def read_text(text, source="<string>"):
+    """Read netlist ``text``; ``source`` names it in error messages and ``Circuit.source``."""
+    with paused_gc():
+        return _Reader(source).read(text)
+
+
+def _node(name):
+    return "0" if name == "gnd" else name
+
+
+def _cut_dollar(s):
+    """Cut a ``$`` comment: one that starts the line or follows a blank."""
+    i = s.find("$")
+    while i >= 0:
+        if i == 0 or s[i - 1] in " \t":
+            return s[:i]
+        i = s.find("$", i + 1)
+    return s
+
+
+class _Scope:
+    """Cards of the top level or of one ``.subckt`` body."""
+
+    def __init__(self, line=0, header=None):
+        self.line = line
+        self.header = header
+        self.cards = []
+
+
+class _Reader:
+    def __init__(self, source):
+        self.source = source
+        self.notes = []
+        self.params = {}
+        self.numbers = {}
+
+    def error(self, message, line=None):
+        return NetlistError(message, file=self.source, line=line)
+
+    # ------------------------------------------------------------ pass 1 and 2
+
+    def cards(self, lines):
+        """Logical cards ``[line, text]`` (lower case) after the title, up to ``.end``."""
+        cards = []
+        control = 0
+        for number in range(1, len(lines)):
+            s = lines[number]
+            if ";" in s:
+                s = s[:s.index(";")]
+            if "$" in s:
+                s = _cut_dollar(s)
+            s = s.strip()
+            if not s or s[0] == "*":
+                continue
+            s = s.lower()
+            if control:
+                if s.split(None, 1)[0] == ".endc":
+                    control = 0
+                continue
+            if s[0] == "+":
+                if not cards:
+                    raise self.error("continuation line with nothing to continue", number + 1)
+                cards[-1][1] += " " + s[1:]
+                continue
+            if s[0] == ".":
+                word = s.split(None, 1)[0]
+                if word == ".end":
+                    break
+                if word == ".control":
+                    control = number + 1
+                    self.notes.append(f"line {number + 1}: .control block skipped")
+                    continue
+            cards.append([number + 1, s])
+        if control:
+            raise self.error("unclosed .control block (no .endc)", control)
+        return cards
+
+    def scopes(self, cards):
+        """Split cards into the top scope and ``.subckt`` scopes (name -> scope)."""
+        top = _Scope()
+        defs = {}
+        stack = []
+        for card in cards:
+            line, s = card
+            if s.startswith(".subckt") or s.startswith(".ends"):
+                words = s.split()
+                if words[0] == ".subckt":
+                    if len(words) < 2:
+                        raise self.error(".subckt needs a name", line)
+                    if words[1] in defs or any(d.header[1] == words[1] for d in stack):
+                        raise self.error(f"subcircuit {words[1]!r} defined twice", line)
+                    stack.append(_Scope(line, (line, words[1], s)))
+                    continue
+                if words[0] == ".ends":
+                    if not stack:
+                        raise self.error(".ends without .subckt", line)
+                    scope = stack.pop()
+                    name = scope.header[1]
+                    if len(words) > 1 and words[1] != name:
+                        raise self.error(f".ends {words[1]} closes .subckt {name}", line)
+                    defs[name] = scope
+                    continue
+            (stack[-1] if stack else top).cards.append(card)
+        if stack:
+            raise self.error(f"unclosed .subckt {stack[-1].header[1]} (no .ends)",
+                             stack[-1].line)
+        return top, defs
+
+    # ------------------------------------------------------------ values
+
+    def value(self, tok, keep=frozenset(), bare=False):
+        """A float, or (inside a subckt, using its params ``keep``) a folded AST."""
+        if tok[0] == "{" or (bare and not is_number(tok)):
+            text = tok[1:-1] if tok[0] == "{" else tok
+            if tok[0] == "{" and (len(tok) < 2 or tok[-1] != "}"):
+                raise NetlistError(f"unbalanced braces in {tok!r}")
+            ast = expr.fold(expr.parse(text, self.params), self.params, keep)
+            if ast[0] == "num":
+                return ast[1]
+            if expr.nodes_of(ast):
+                raise NetlistError(f"{{{text}}}: only B sources may use node voltages")
+            return ast
+        return self.number_token(tok)
+
+    def number_token(self, tok):
+        """A plain SPICE number (memoised: large netlists repeat a few values)."""
+        v = self.numbers.get(tok)
+        if v is None:
+            try:
+                v = self.numbers[tok] = parse_value(tok)
+            except ValueError:
+                raise NetlistError(f"malformed number {tok!r}") from None
+        return v
+
+    def number(self, tok, what):
+        v = self.value(tok)
+        if not isinstance(v, float):
+            raise NetlistError(f"{what} must be a constant, got {tok!r}")
+        return v
+
+    def pairs(self, toks):
+        """``[params:] k=v ...`` -> [(k, token)], names checked, no repeats."""
+        out = []
+        i = 1 if toks and toks[0] == "params:" else 0
+        while i < len(toks):
+            if i + 2 >= len(toks) or toks[i + 1] != "=" or toks[i + 2] == "=":
+                raise NetlistError(f"expected name=value, found {' '.join(toks[i:i + 3])!r}")
+            name, tok = toks[i], toks[i + 2]
+            if not _NAME.match(name) or name in expr.FUNCTIONS or name == "pwl":
+                raise NetlistError(f"bad parameter name {name!r}")
+            if any(name == k for k, _ in out):
+                raise NetlistError(f"parameter {name!r} given twice")
+            out.append((name, tok))
+            i += 3
+        return out
+
+    # ------------------------------------------------------------ elements
+
+    def element(self, line, s, keep):
+        kind = s[0].upper()
+        if kind in "RC":
+            if "{" not in s:
+                toks = s.split()
+                if len(toks) == 4:  # the common case, kept short: grids have 10^4 of these
+                    a, b = toks[1], toks[2]
+                    return make_element(toks[0], kind, ("0" if a == "gnd" else a,
+                                                        "0" if b == "gnd" else b),
+                                        self.number_token(toks[3]), line=line)
+            else:
+                toks = _TOK.findall(s)
+            return self.simple(line, kind, toks, 2, keep)
+        if kind == "G":
+            toks = _TOK.findall(s) if "{" in s else s.split()
+            return self.simple(line, kind, toks, 4, keep)
+        if kind == "X":
+            return self.instance(line, s, keep)
+        if kind in "IV":
+            return self.waveform_source(line, kind, s)
+        if kind == "B":
+            return self.bsource(line, s, keep)
+        raise NetlistError(f"unknown element type {s[0]!r} in {s.split()[0]!r}")
+
+    def simple(self, line, kind, toks, n_nodes, keep):
+        name = toks[0]
+        if len(toks) < n_nodes + 2:
+            raise NetlistError(f"{name}: expected {n_nodes} nodes and a value")
+        if len(toks) > n_nodes + 2:
+            raise NetlistError(f"{name}: unexpected {toks[n_nodes + 2]!r}")
+        nodes = tuple(_node(n) for n in toks[1:n_nodes + 1])
+        return make_element(name, kind, nodes, self.value(toks[n_nodes + 1], keep), line=line)
+
+    def waveform_source(self, line, kind, s):
+        toks = _SRC_TOK.findall(s)
+        name = toks[0]
+        if len(toks) < 4:
+            raise NetlistError(f"{name}: expected 2 nodes and a value or waveform")
+        rest = toks[3:]
+        dc, wave, i = None, None, 0
+        if rest[0] == "dc":
+            if len(rest) < 2:
+                raise NetlistError(f"{name}: DC needs a value")
+            dc, i = self.number(rest[1], "DC value"), 2
+        elif rest[0] not in ("pulse", "pwl"):
+            dc, i = self.number(rest[0], "DC value"), 1
+        if i < len(rest):
+            shape = rest[i]
+            args = [self.number(t, f"{shape.upper()} value") for t in rest[i + 1:]]
+            if shape == "pulse":
+                if not 2 <= len(args) <= 8:
+                    raise NetlistError(f"{name}: PULSE takes 2 to 8 values, got {len(args)}")
+                wave = Pulse(*args)
+                at0 = wave.v1
+            elif shape == "pwl":
+                if not args or len(args) % 2:
+                    raise NetlistError(f"{name}: PWL needs time-value pairs, got {len(args)} "
+                                       "values")
+                points = tuple(zip(args[0::2], args[1::2]))
+                expr.check_increasing([t for t, _ in points], f"{name}: PWL times")
+                wave = Pwl(points)
+                at0 = _pwl_at_zero(points)
+            else:
+                raise NetlistError(f"{name}: unexpected {shape!r}")
+            if dc is None:
+                dc = at0
+        return make_element(name, kind, (_node(toks[1]), _node(toks[2])), dc, wave, line=line)
+
+    def bsource(self, line, s, keep):
+        parts = s.split(None, 3)
+        name = parts[0]
+        rest = parts[3].strip() if len(parts) == 4 else ""
+        body = rest[1:].lstrip()
+        if not rest or rest[0] not in "iv" or not body.startswith("="):
+            raise NetlistError(f"{name}: expected 2 nodes and I=expression or V=expression")
+        text = body[1:].strip()
+        if text.startswith("{") and text.endswith("}"):
+            text = text[1:-1]
+        ast = expr.fold(expr.parse(text, self.params), self.params, keep)
+        return make_element(name, "B", (_node(parts[1]), _node(parts[2])), ex=ast,
+                            btype=rest[0].upper(), line=line)
+
+    def instance(self, line, s, keep):
+        if "=" in s or "{" in s or "params:" in s:
+            toks = _TOK.findall(s.replace("params:", " params: "))
+        else:
+            toks = s.split()
+        k = _split_params(toks)
+        name = toks[0]
+        if k < 2:
+            raise NetlistError(f"{name}: expected nodes and a subcircuit name")
+        params = tuple((p, self.value(tok, keep, bare=True)) for p, tok in self.pairs(toks[k:]))
+        return make_element(name, "X", tuple([_node(n) for n in toks[1:k - 1]]),
+                            subckt=toks[k - 1], params=params, line=line)
+
+    # ------------------------------------------------------------ scopes
+
+    def subckt(self, scope):
+        line, name, s = scope.header
+        toks = _TOK.findall(s.replace("params:", " params: "))
+        k = _split_params(toks)
+        ports = tuple(toks[2:k])
+        if "0" in ports or "gnd" in ports:
+            raise self.error(f".subckt {name}: ground cannot be a port", line)
+        if len(set(ports)) != len(ports):
+            raise self.error(f".subckt {name}: repeated port", line)
+        defaults = []
+        keep = set()
+        try:
+            for p, tok in self.pairs(toks[k:]):
+                defaults.append((p, self.value(tok, frozenset(keep), bare=True)))
+                keep.add(p)
+        except NetlistError as e:
+            raise self.error(e.message, line) from None
+        body = []
+        card = None
+        try:
+            for card in scope.cards:
+                if card[1].startswith(".param"):
+                    self.param_card(card[0], card[1], defaults, keep)
+            keep = frozenset(keep)
+            for card in scope.cards:
+                c_line, c = card
+                if c[0] == ".":
+                    word = c.split(None, 1)[0]
+                    if word == ".param":
+                        continue
+                    if word in SKIPPED:
+                        self.notes.append(f"line {c_line}: {word} skipped")
+                        continue
+                    raise NetlistError(f"{word} is not allowed inside .subckt {name}")
+                body.append(self.element(c_line, c, keep))
+        except NetlistError as e:
+            self.place(e, card)
+            raise
+        _check_unique(body, self.source)
+        return Subckt(name, ports, tuple(body), tuple(defaults))
+
+    def param_card(self, line, s, defaults=None, keep=None):
+        for p, tok in self.pairs(_TOK.findall(s)[1:]):
+            if defaults is None:
+                self.params[p] = self.value(tok, bare=True)
+            else:
+                if p in keep:
+                    raise NetlistError(f"parameter {p!r} given twice")
+                defaults.append((p, self.value(tok, frozenset(keep), bare=True)))
+                keep.add(p)
+
+    def place(self, e, card):
+        """Give NetlistError ``e`` this card's file and line unless it has a place already."""
+        if e.line is None and card is not None:
+            e.file, e.line = self.source, card[0]
+
+    def read(self, text):
+        lines = text.split("\n")
+        title = lines[0].lstrip("\ufeff").strip()
+        top, defs = self.scopes(self.cards([ln.rstrip("\r") for ln in lines]))
+        card = None
+        try:
+            for card in top.cards:
+                if card[1].startswith(".param"):
+                    self.param_card(card[0], card[1])
+        except NetlistError as e:
+            self.place(e, card)
+            raise
+        subckts = {name: self.subckt(scope) for name, scope in defs.items()}
+        elements = []
+        self.tran = None
+        self.options = {}
+        self.ic = {}
+        empty = frozenset()
+        element = self.element
+        try:
+            for card in top.cards:
+                if card[1][0] == ".":
+                    self.control(card[0], card[1])
+                else:
+                    elements.append(element(card[0], card[1], empty))
+        except NetlistError as e:
+            self.place(e, card)
+            raise
+        _check_unique(elements, self.source)
+        circuit = Circuit(title=title, elements=tuple(elements), subckts=subckts,
+                          params=dict(self.params), tran=self.tran, options=self.options,
+                          ic=self.ic, notes=tuple(self.notes), source=self.source)
+        check_instances(circuit)
+        return circuit
+
+    # ------------------------------------------------------------ dot cards
+
+    def control(self, line, s):
+        word = s.split(None, 1)[0]
+        if word == ".param":
+            return
+        if word == ".tran":
+            self.tran_card(s)
+        elif word == ".ic":
+            self.ic_card(s)
+        elif word in (".options", ".option", ".opt"):
+            self.options_card(line, s)
+        elif word in SKIPPED:
+            self.notes.append(f"line {line}: {word} skipped")
+        else:
+            raise NetlistError(f"unsupported control line {word}")
+
+    def tran_card(self, s):
+        toks = _TOK.findall(s)[1:]
+        uic = bool(toks) and toks[-1] == "uic"
+        if uic:
+            toks = toks[:-1]
+        if not 2 <= len(toks) <= 4:
+            raise NetlistError(".tran needs TSTEP TSTOP [TSTART [TMAX]] [UIC]")
+        values = [self.number(t, ".tran value") for t in toks]
+        if self.tran is not None:
+            raise NetlistError("second .tran card")
+        self.tran = Tran(*values, uic=uic)
+
+    def ic_card(self, s):
+        body = s[3:]
+        matches = list(_IC.finditer(body))
+        leftover = _IC.sub(" ", body).strip()
+        if leftover or not matches:
+            raise NetlistError(f".ic expects v(node)=value ..., found {leftover or body!r}")
+        for m in matches:
+            self.ic[_node(m.group(1))] = self.number(m.group(2), ".ic value")
+
+    def options_card(self, line, s):
+        toks = _TOK.findall(s)[1:]
+        i = 0
+        while i < len(toks):
+            name = toks[i]
+            has_value = i + 1 < len(toks) and toks[i + 1] == "="
+            if has_value and i + 2 >= len(toks):
+                raise NetlistError(f"option {name}= needs a value")
+            tok = toks[i + 2] if has_value else None
+            i += 3 if has_value else 1
+            if name in OPTION_FLAGS and tok is None:
+                self.options[name] = True
+            elif name in OPTION_FLOATS and tok is not None:
+                self.options[name] = self.number(tok, f"option {name}")
+            elif name in OPTION_INTS and tok is not None:
+                v = self.number(tok, f"option {name}")
+                if v != int(v):
+                    raise NetlistError(f"option {name} must be an integer, got {tok!r}")
+                self.options[name] = int(v)
+            elif name == "method" and tok is not None:
+                if tok not in METHODS:
+                    raise NetlistError(f"method={tok}: expected one of {', '.join(METHODS)}")
+                self.options[name] = tok
+            else:
+                shown = name if tok is None else f"{name}={tok}"
+                self.notes.append(f"line {line}: option {shown} ignored (not supported)")
+
+
+def _split_params(toks):
+    """Index of the first ``params:`` or ``name =`` token (or len(toks))."""
+    for i in range(1, len(toks)):
+        if toks[i] == "params:" or (i + 1 < len(toks) and toks[i + 1] == "="):
+            return i
+    return len(toks)
+
+
+def _pwl_at_zero(points):
+    """Value of a source PWL at t = 0 (held before the first and after the last point)."""
+    if 0.0 <= points[0][0]:
+        return points[0][1]
+    if 0.0 >= points[-1][0]:
+        return points[-1][1]
+    return expr.pwl_value(0.0, points)
+
+
+def _check_unique(elements, source):
+    seen = set()
+    for e in elements:
+        if e.name in seen:
+            raise NetlistError(f"element {e.name} defined twice", file=source, line=e.line)
+        seen.add(e.name)

@@ -1,0 +1,25 @@
+"""``cnnpath calibrate``: fit the cell law to the paper and write the parameter file."""
+
+import click
+
+from devices.calibrate import MAX_EVALS, calibrate
+from devices.cell import DEFAULT_PARAMS
+from netlist.fileio import write_text_atomic
+
+from .cliutil import run_guarded
+from .cmd_speed import terminal_progress
+
+
+@click.command("calibrate")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default=str(DEFAULT_PARAMS),
+              show_default=True, help="Parameter file to write.")
+@run_guarded
+def calibrate_cmd(output):
+    """Fit J(v) to V_L, V_H at 21 uA and Table 1's t_p(I_B); print the residuals."""
+    with terminal_progress("calibrating", MAX_EVALS) as bar:
+        fit = calibrate(progress=bar)
+    fit.params.validate()
+    write_text_atomic(output, fit.params.to_json())
+    click.echo(fit.params.describe())
+    click.echo("\n".join(fit.report()))
+    click.echo(f"wrote {output}")

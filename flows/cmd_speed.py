@@ -1,0 +1,106 @@
+"""``cnnpath speed``: trigger-wave transition time t_p and speed c_p per bias, or pinning G."""
+
+import contextlib
+import json
+import sys
+
+import click
+import numpy as np
+
+from devices.calibrate import IB0, TABLE1_IB, TABLE1_TP
+from devices.cell import load_params
+from devices.chain import reference_tp
+from netlist.errors import CnnpathError
+from netlist.fileio import write_text_atomic
+
+from . import speed
+from .cliutil import SPICE_VALUE, SPICE_VALUES, run_guarded
+
+
+@contextlib.contextmanager
+def terminal_progress(label, length):
+    """Yield ``update(k, n)``: a click progress bar on stderr when it is a terminal, else no-op."""
+    if not sys.stderr.isatty():
+        yield lambda k, n: None
+        return
+    with click.progressbar(length=length, label=label, file=sys.stderr) as bar:
+        def update(k, n):
+            bar.length = n
+            bar.update(k - bar.pos)
+        yield update
+
+
+def _table1(ib):
+    hit = np.isclose(TABLE1_IB, ib, rtol=0, atol=1e-12)
+    return float(TABLE1_TP[hit][0]) if hit.any() else None
+
+
+def _emit(doc, lines, json_out):
+    if json_out == "-":
+        click.echo(json.dumps(doc, indent=2))
+        return
+    if json_out:
+        write_text_atomic(json_out, json.dumps(doc, indent=2) + "\n")
+    click.echo("\n".join(lines))
+
+
+@click.command("speed")
+@click.option("--ib", "ibs", type=SPICE_VALUES, default="18u,19u,20u,21u,22u,23u",
+              show_default=True, help="Bias currents, comma separated.")
+@click.option("--params", "params_file", type=click.Path(dir_okay=False),
+              help="Cell parameter file (default: the shipped calibrated one).")
+@click.option("--json", "json_out", metavar="FILE|-", help="Write the results as JSON ('-': stdout).")
+@click.option("--sweep-g", is_flag=True,
+              help="Find the coupling below which the wave fails (pinning) at each bias.")
+@click.option("--method", type=click.Choice(speed.METHODS), default="trap", show_default=True,
+              help="Integration method (gear = backward Euler).")
+@click.option("--tstep", type=SPICE_VALUE, default=speed.TSTEP, show_default=True,
+              help="Maximum time step TMAX of the engine (s).")
+@click.option("--reference", is_flag=True,
+              help="Use the vectorised reference integrator instead of the circuit engine.")
+@run_guarded
+def speed_cmd(ibs, params_file, json_out, sweep_g, method, tstep, reference):
+    """Measure the trigger wave's transition time t_p and speed c_p = 1/t_p along a chain."""
+    if not ibs:
+        raise CnnpathError("--ib: no bias current given")
+    if tstep <= 0:
+        raise CnnpathError("--tstep must be positive")
+    p = load_params(params_file)
+    for ib in ibs:
+        if len(p.equilibria(ib)) != 3:
+            raise CnnpathError(f"--ib {ib:g}: the cell is not bistable (J_P = {p.peak[1]:g} A, "
+                               f"valley {p.valley[1]:g} A)")
+    vl, vh = p.stable_states(IB0)
+    doc = {"VL": vl, "VH": vh}
+    lines = [f"V_L = {vl:.4f} V, V_H = {vh:.4f} V at I_B = {IB0 * 1e6:g} uA"
+             + ("  (provisional cell parameters)" if p.provisional else "")]
+    if sweep_g:
+        rows = []
+        with terminal_progress("pinning", len(ibs)) as bar:
+            for k, ib in enumerate(ibs):
+                gmin = speed.pinning_coupling(p, ib)
+                rows.append({"ib": ib, "g_min": gmin, "r_max": 1.0 / gmin})
+                bar(k + 1, len(ibs))
+        doc["pinning"] = rows
+        lines.append(" I_B (uA)   G_min (uS)   R_max (kOhm)   G_min/G")
+        lines += [f"{r['ib'] * 1e6:8.2f}   {r['g_min'] * 1e6:10.3f}   {r['r_max'] / 1e3:12.1f}"
+                  f"   {r['g_min'] / p.g:7.3f}" for r in rows]
+    else:
+        if reference:
+            tps = list(reference_tp([p], ibs)[0])
+        else:
+            tps = []
+            with terminal_progress("speed", len(ibs)) as bar:
+                for k, ib in enumerate(ibs):
+                    tps.append(speed.measure_tp(p, ib, method=method, tstep=tstep))
+                    bar(k + 1, len(ibs))
+        doc["points"] = [{"ib": ib, "tp": tp, "cp": 1.0 / tp} for ib, tp in zip(ibs, tps)]
+        lines.append(" I_B (uA)   t_p (ns)   c_p (cells/us)   Table 1 (ns)   deviation")
+        for ib, tp in zip(ibs, tps):
+            ref = _table1(ib)
+            tail = f"   {ref * 1e9:12.2f}   {(tp / ref - 1) * 100:+8.2f} %" if ref else ""
+            lines.append(f"{ib * 1e6:8.2f}   {tp * 1e9:8.3f}   {1e-6 / tp:14.2f}{tail}")
+        if any(not np.isfinite(tp) for tp in tps):
+            raise CnnpathError("the wave failed to propagate at " + ", ".join(
+                f"{ib:g} A" for ib, tp in zip(ibs, tps) if not np.isfinite(tp)))
+    _emit(doc, lines, json_out)

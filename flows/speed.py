@@ -1,7 +1,7 @@
 """Trigger-wave speed with the circuit engine: t_p, c_p = 1/t_p, and the pinning coupling.
 
 A straight front in the 2D array is a 1D chain (rows identical, lateral couplings idle), so the
-measurement circuit is a chain of ``N_CELLS`` cells: C_I, the bias I_B and J(v) as a PWL
+measurement circuit is a chain (a one-row strip) of ``N_CELLS`` cells: C_I, the bias I_B and J(v) as a PWL
 B-source per cell, 1/G resistors between neighbours, every cell starting at V_L (``uic``) and
 cell 0 held high by a DC stimulus current. t_p is the mean interval between the V_W crossings
 of cells ``FIRST``..``LAST``, far from the stimulus and the open end (the chain geometry and
@@ -22,51 +22,64 @@ METHODS = ("trap", "gear")  # gear = maxord 1: backward Euler
 T_PER_CELL = 400e-9  # s, time allowed per cell before a wave counts as failed
 
 
-def chain_circuit(params, ib, n_cells=N_CELLS, g=None, stim=STIM):
-    """The measurement chain as a netlist.model.Circuit with ``.ic`` at V_L(ib)."""
+def strip_circuit(params, ib, rows=1, cols=N_CELLS, g=None, stim=STIM):
+    """A rows x cols strip of cells (nodes ``n<r>_<c>``) as a netlist.model.Circuit.
+
+    Every cell has C_I, the bias and J(v) as a PWL B-source; 4-neighbours are joined by 1/G
+    resistors; column 0 gets the DC stimulus ``stim`` in every row (a straight front; 0 for
+    none); ``.ic`` puts every cell at V_L(ib).
+    """
     eq = params.equilibria(ib)
     if len(eq) != 3:
         raise CnnpathError(f"the cell is not bistable at I_B = {ib:g} A: no wave to measure")
-    g = params.g if g is None else g
+    r_c = 1.0 / (params.g if g is None else g)
     points = tuple(zip(params.j_v, params.j_i))
     els = []
-    for i in range(n_cells):
-        n = f"n{i}"
-        els += [Element(f"c{i}", "C", (n, "0"), params.c_i),
-                Element(f"ib{i}", "I", ("0", n), ib),
-                Element(f"bj{i}", "B", (n, "0"), expr=("pwl", ("v", n), points), btype="I")]
-        if i + 1 < n_cells:
-            els.append(Element(f"r{i}", "R", (n, f"n{i + 1}"), 1.0 / g))
-    els.append(Element("istim", "I", ("0", "n0"), stim))
-    return Circuit(title=f"trigger-wave chain, I_B = {ib:g} A", elements=tuple(els),
-                   ic={f"n{i}": eq[0] for i in range(n_cells)})
+    for r in range(rows):
+        for c in range(cols):
+            n = f"n{r}_{c}"
+            els += [Element(f"c{r}_{c}", "C", (n, "0"), params.c_i),
+                    Element(f"ib{r}_{c}", "I", ("0", n), ib),
+                    Element(f"bj{r}_{c}", "B", (n, "0"), expr=("pwl", ("v", n), points))]
+            if c + 1 < cols:
+                els.append(Element(f"rh{r}_{c}", "R", (n, f"n{r}_{c + 1}"), r_c))
+            if r + 1 < rows:
+                els.append(Element(f"rv{r}_{c}", "R", (n, f"n{r + 1}_{c}"), r_c))
+        if stim:
+            els.append(Element(f"istim{r}", "I", ("0", f"n{r}_0"), stim))
+    return Circuit(title=f"trigger-wave strip {rows}x{cols}, I_B = {ib:g} A",
+                   elements=tuple(els),
+                   ic={f"n{r}_{c}": eq[0] for r in range(rows) for c in range(cols)})
 
 
-def _front(params, ib, g=None, method="trap", tstep=TSTEP, n_cells=N_CELLS, last=LAST):
-    """Crossing times of V_W per cell (nan: not reached), engine statistics."""
+def front(params, ib, g=None, method="trap", tstep=TSTEP, n_cells=N_CELLS, last=LAST, rows=1):
+    """V_W crossing times (s) along row 0 of a strip (nan: not reached), engine statistics.
+
+    The run stops once cell ``last + 1`` is above V_W.
+    """
     from mna import Simulator
 
     if method not in METHODS:
         raise CnnpathError(f"unknown method {method!r} (choose from {', '.join(METHODS)})")
-    sim = Simulator(chain_circuit(params, ib, n_cells, g))
-    k_last = sim.node_index(f"n{last + 1}")
+    sim = Simulator(strip_circuit(params, ib, rows, n_cells, g))
+    k_last = sim.node_index(f"n0_{last + 1}")
     vw = params.vw
     opts = {"method": method, "maxord": 2 if method == "trap" else 1}
     res = sim.tran(tstep, T_PER_CELL * n_cells, tmax=tstep, uic=True, options=opts,
                    record=False, crossing_level=vw, stop=lambda t, v: v[k_last] > vw)
-    idx = [sim.node_index(f"n{i}") for i in range(n_cells)]
+    idx = [sim.node_index(f"n0_{c}") for c in range(n_cells)]
     return np.asarray(res.crossings)[idx], res.stats
 
 
 def measure_tp(params, ib, g=None, method="trap", tstep=TSTEP):
     """t_p (s) at bias ``ib`` with the engine; nan when the wave does not reach the far cells."""
-    cross, _ = _front(params, ib, g, method, tstep)
+    cross, _ = front(params, ib, g, method, tstep)
     return float((cross[LAST] - cross[FIRST]) / (LAST - FIRST))
 
 
 def propagates(params, ib, g, n_cells=12):
     """True when a front launched at cell 0 reaches cell ``n_cells - 3`` with coupling ``g``."""
-    cross, _ = _front(params, ib, g, tstep=1e-9, n_cells=n_cells, last=n_cells - 3)
+    cross, _ = front(params, ib, g, tstep=1e-9, n_cells=n_cells, last=n_cells - 3)
     return bool(np.isfinite(cross[n_cells - 3]))
 
 

@@ -45,10 +45,10 @@ class PwlTable:
     def abs_sum(self):
         """Closed form: ``(a, b, ((c_k, x_k), ...))`` with f(x) = a + b x + sum c_k |x - x_k|."""
         s = self.slopes
-        b = 0.5 * (s[0] + s[-1])
-        terms = tuple((0.5 * (s[k] - s[k - 1]), self.xs[k]) for k in range(1, len(s)))
+        b = float(0.5 * (s[0] + s[-1]))
+        terms = tuple((float(0.5 * (s[k] - s[k - 1])), float(self.xs[k])) for k in range(1, len(s)))
         x0, y0 = self.xs[0], self.ys[0]
-        a = y0 - b * x0 - sum(c * abs(x0 - xk) for c, xk in terms)
+        a = float(y0 - b * x0 - sum(c * abs(x0 - xk) for c, xk in terms))
         return a, b, terms
 
 

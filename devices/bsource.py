@@ -1,0 +1,64 @@
+"""Behavioural (B) current sources grouped by expression template.
+
+Elements whose expressions are identical up to their node names form one group; a group is
+evaluated with one vectorised call per Newton iteration. Current flows from the first node
+through the source to the second (``I=`` sources). ``V=`` sources are handled by the
+compiler with a branch unknown and reuse the same evaluation.
+"""
+
+import numpy as np
+
+from .expression import evaluate, make_template, pwl_table
+from .pwl import PwlEvaluator
+
+
+class BGroup:
+    """Elements sharing one template: ``pos``, ``neg`` output nodes, ``vin`` (m, k) inputs."""
+
+    def __init__(self, template, names, pos, neg, vin):
+        self.template = template
+        self.names = list(names)
+        self.pos = np.asarray(pos, dtype=np.int64)
+        self.neg = np.asarray(neg, dtype=np.int64)
+        self.vin = np.asarray(vin, dtype=np.int64).reshape(len(self.names), -1)
+        table = pwl_table(template) if self.vin.shape[1] == 1 else None
+        self._pwl = PwlEvaluator(*table) if table is not None else None
+
+    @property
+    def nvars(self):
+        return self.vin.shape[1]
+
+    @property
+    def is_pwl(self):
+        return self._pwl is not None
+
+    def segment(self, x_ext):
+        """PWL segment of every element (None for non-PWL groups)."""
+        if self._pwl is None:
+            return None
+        return self._pwl.segment(x_ext[self.vin[:, 0]])
+
+    def eval(self, x_ext):
+        """Currents (m,) and derivatives (m, k) at the unknown vector ``x_ext`` (ground last)."""
+        if self._pwl is not None:
+            val, slope = self._pwl(x_ext[self.vin[:, 0]])
+            return val, slope[:, None]
+        vals = [x_ext[self.vin[:, j]] for j in range(self.nvars)]
+        val, der = evaluate(self.template, vals)
+        m = len(self.names)
+        d = np.column_stack([np.zeros(m) if x is None else np.broadcast_to(x, (m,)) for x in der]) \
+            if der else np.zeros((m, 0))
+        return np.broadcast_to(val, (m,)).astype(float), d
+
+
+def group_bsources(elements, index_of):
+    """Group B ``I=`` elements by template. ``index_of(node) -> unknown index (-1 ground)``."""
+    by_key = {}
+    for el in elements:
+        tpl, nodes = make_template(el.expr)
+        entry = by_key.setdefault(tpl, ([], [], [], []))
+        entry[0].append(el.name)
+        entry[1].append(index_of(el.nodes[0]))
+        entry[2].append(index_of(el.nodes[1]))
+        entry[3].append([index_of(n) for n in nodes] or [-1])
+    return [BGroup(tpl, *entry) for tpl, entry in by_key.items()]

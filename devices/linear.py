@@ -1,0 +1,81 @@
+"""Linear device groups (struct of arrays): resistors, capacitors, linear VCCS.
+
+Node indices are unknown indices; ground is -1. Each group reports its matrix stamps as COO
+triplets ``(rows, cols, coef, elem)``: entry value = coef * param[elem], ground entries dropped.
+"""
+
+import numpy as np
+
+
+def _two_terminal(a, b):
+    """Stamp pattern of a conductance between nodes a and b: (rows, cols, coef, elem)."""
+    m = len(a)
+    e = np.arange(m)
+    rows = np.concatenate([a, b, a, b])
+    cols = np.concatenate([a, b, b, a])
+    coef = np.concatenate([np.ones(m), np.ones(m), -np.ones(m), -np.ones(m)])
+    elem = np.concatenate([e, e, e, e])
+    keep = (rows >= 0) & (cols >= 0)
+    return rows[keep], cols[keep], coef[keep], elem[keep]
+
+
+class ResistorGroup:
+    """Resistors; ``g`` (conductances) may be rewritten between runs."""
+
+    def __init__(self, names, a, b, r):
+        self.names = list(names)
+        self.a = np.asarray(a, dtype=np.int64)
+        self.b = np.asarray(b, dtype=np.int64)
+        self.g = 1.0 / np.asarray(r, dtype=float)
+        self.index = {n: i for i, n in enumerate(self.names)}
+
+    def stamps(self):
+        return _two_terminal(self.a, self.b)
+
+    @property
+    def param(self):
+        return self.g
+
+
+class CapacitorGroup:
+    """Linear capacitors; charge q_k = C_k (v_a - v_b)."""
+
+    def __init__(self, names, a, b, c):
+        self.names = list(names)
+        self.a = np.asarray(a, dtype=np.int64)
+        self.b = np.asarray(b, dtype=np.int64)
+        self.c = np.asarray(c, dtype=float)
+
+    def stamps(self):
+        return _two_terminal(self.a, self.b)
+
+    @property
+    def param(self):
+        return self.c
+
+    def branch_voltage(self, x_ext):
+        """v_a - v_b for every capacitor; ``x_ext`` has a trailing 0 for ground (index -1)."""
+        return x_ext[self.a] - x_ext[self.b]
+
+
+class VccsGroup:
+    """Linear voltage-controlled current sources: i(out+ -> out-) = gm (v_c+ - v_c-)."""
+
+    def __init__(self, names, op, om, cp, cm, gm):
+        self.names = list(names)
+        self.op, self.om, self.cp, self.cm = (np.asarray(v, dtype=np.int64) for v in (op, om, cp, cm))
+        self.gm = np.asarray(gm, dtype=float)
+
+    def stamps(self):
+        m = len(self.gm)
+        e = np.arange(m)
+        rows = np.concatenate([self.op, self.op, self.om, self.om])
+        cols = np.concatenate([self.cp, self.cm, self.cp, self.cm])
+        coef = np.concatenate([np.ones(m), -np.ones(m), -np.ones(m), np.ones(m)])
+        elem = np.concatenate([e, e, e, e])
+        keep = (rows >= 0) & (cols >= 0)
+        return rows[keep], cols[keep], coef[keep], elem[keep]
+
+    @property
+    def param(self):
+        return self.gm

@@ -1,0 +1,154 @@
+"""Newton-Raphson for one operating or time point, with ngspice's convergence test.
+
+The Jacobian is ``J = G + ag0*C + dI_nl/dx (+ diagonal holds)``. The LU factorisation is kept
+while the Jacobian's linear part (``ag0``, element values) is unchanged; when only the
+nonlinear part changed the old factors are reused (chord iterations) until an iteration limit,
+after which the current Jacobian is factored. Whatever the factors, convergence is decided by
+ngspice's test on successive iterates: |x_new - x_old| <= reltol*max(|x_new|, |x_old|) + vntol
+for node voltages (abstol for branch currents), never on the first iteration.
+"""
+
+import warnings
+
+import numpy as np
+import scipy.sparse.linalg as sla
+
+from netlist.errors import SimulationError
+
+
+class Tolerances:
+    """reltol, vntol, abstol and the per-unknown absolute tolerance vector."""
+
+    def __init__(self, system, reltol=1e-3, vntol=1e-6, abstol=1e-12):
+        self.reltol = reltol
+        self.atol = np.where(system.is_voltage, vntol, abstol)
+
+    def converged(self, x_new, x_old):
+        tol = self.reltol * np.maximum(np.abs(x_new), np.abs(x_old)) + self.atol
+        return bool(np.all(np.abs(x_new - x_old) <= tol))
+
+    def worst(self, x_new, x_old):
+        """Index of the unknown farthest outside its tolerance."""
+        tol = self.reltol * np.maximum(np.abs(x_new), np.abs(x_old)) + self.atol
+        with np.errstate(invalid="ignore"):
+            r = np.abs(x_new - x_old) / tol
+        r = np.where(np.isfinite(r), r, np.inf)
+        return int(np.argmax(r))
+
+
+class LinearSolver:
+    """Sparse LU on the system's fixed pattern, reused while its key is unchanged."""
+
+    def __init__(self, system, chord_iters=3):
+        self.system = system
+        self.lu = None
+        self.key = None
+        self.chord_iters = chord_iters
+        self.factorizations = 0
+        self.solves = 0
+        self._lin_key = None
+        self._jlin = None
+
+    def linear_part(self, ag0, extra_diag=None):
+        """G + ag0*C data (+ diagonal additions) and its CSC matrix, cached by ag0."""
+        s = self.system
+        key = (ag0, s.linear_version, None if extra_diag is None else hash(extra_diag.tobytes()))
+        if key != self._lin_key:
+            data = s.g_data + ag0 * s.c_data if ag0 else s.g_data.copy()
+            if extra_diag is not None:
+                data = data.copy()
+                data[s.diag_slots] += extra_diag
+            self._jlin = (data, s.matrix(data))
+            self._lin_key = key
+        return self._jlin
+
+    def factor(self, data, key):
+        s = self.system
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                self.lu = sla.splu(s.matrix(data), permc_spec="MMD_AT_PLUS_A",
+                                   diag_pivot_thresh=0.001, options={"SymmetricMode": True})
+            except RuntimeError:
+                self.lu = None
+                raise SimulationError(f"singular matrix: {describe_singular(s, data)}") from None
+        self.key = key
+        self.factorizations += 1
+
+    def solve(self, rhs):
+        self.solves += 1
+        return self.lu.solve(rhs)
+
+
+def describe_singular(system, data):
+    """Name a node that has no path to ground through the Jacobian's nonzero couplings."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    n = system.n
+    m = system.matrix(np.abs(data)).tocoo()
+    keep = m.data > 0
+    rows, cols = m.row[keep], m.col[keep]
+    # an unknown with a nonzero diagonal is tied to ground through some element
+    grounded = np.zeros(n, bool)
+    grounded[rows[rows == cols]] = True
+    off = rows != cols
+    g = sp.coo_matrix((np.ones(off.sum()), (rows[off], cols[off])), shape=(n, n))
+    ncomp, labels = connected_components(g, directed=False)
+    for c in range(ncomp):
+        members = np.flatnonzero(labels == c)
+        if not grounded[members].any():
+            return f"node {system.unknown_name(members[0])} has no DC path to ground"
+    diag = np.zeros(n)
+    m2 = system.matrix(data).tocoo()
+    on = m2.row == m2.col
+    np.add.at(diag, m2.row[on], m2.data[on])
+    k = int(np.argmin(np.abs(diag)))
+    return f"check node {system.unknown_name(k)} (floating or in a loop of voltage sources)"
+
+
+class NewtonFailure(Exception):
+    """Newton did not converge (carries the worst unknown)."""
+
+    def __init__(self, worst):
+        super().__init__(worst)
+        self.worst = worst
+
+
+def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None, stats=None):
+    """Solve F(x) = (G + ag0 C) x + hist + I_nl(x) - b = 0 starting at x0.
+
+    Returns (x, iterations) where x is the last iterate the circuit was evaluated at. Raises NewtonFailure when max_iter is exceeded or the iterate
+    is not finite.
+    """
+    jl_data, jl = solver.linear_part(ag0, extra_diag)
+    lin_key = solver._lin_key
+    x = x0
+    last = None
+    for it in range(1, max_iter + 1):
+        x_ext = np.append(x, 0.0)
+        fnl, ders = system.nonlinear(x_ext)
+        F = jl @ x + hist + fnl - b
+        if solver.key is None or solver.key[0] != lin_key:
+            refactor = True
+        elif not ders:
+            refactor = False
+        else:
+            same = all(np.array_equal(d, r) for d, r in zip(ders, solver.key[1]))
+            refactor = not same and it > solver.chord_iters
+        if refactor:
+            solver.factor(jl_data + system.jacobian_nl(ders), (lin_key, [d.copy() for d in ders]))
+        x_new = x - solver.solve(F)
+        if not np.all(np.isfinite(x_new)):
+            raise NewtonFailure(int(np.argmax(~np.isfinite(x_new))))
+        if it > 1 and tol.converged(x_new, x):
+            # ngspice keeps the iterate its last load was evaluated at (CKTrhsOld): device
+            # states and the output both belong to x, not to the final solve's x_new
+            if stats is not None:
+                stats["newton_iterations"] += it
+            return x, it
+        last = (x_new, x)
+        x = x_new
+    if stats is not None:
+        stats["newton_iterations"] += max_iter
+    raise NewtonFailure(tol.worst(*last))

@@ -1,0 +1,149 @@
+"""ngspice rawfiles: a streaming writer (binary or ASCII) and a reader for both forms.
+
+Layout (ngspice frontend/rawfile.c): header lines ``Title``, ``Date``, ``Plotname``,
+``Flags``, ``No. Variables``, ``No. Points``, ``Variables:`` with one ``\\t<i>\\t<name>\\t<type>``
+line each, then ``Binary:`` and point-major little-endian float64 values, or ``Values:`` and
+per point ``<index>\\t<v0>`` followed by ``\\t<vi>`` lines.
+"""
+
+import os
+import tempfile
+import time as _time
+from pathlib import Path
+
+import numpy as np
+
+from netlist.errors import CnnpathError
+
+_POINTS_FIELD = 20  # width reserved for the point count, patched when the file is closed
+
+
+def _date():
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    t = float(epoch) if epoch and epoch.strip().isdigit() else _time.time()
+    return _time.strftime("%a %b %d %H:%M:%S  %Y", _time.gmtime(t))
+
+
+class RawWriter:
+    """Write points as they come to a temporary file; ``close`` patches the header and renames.
+
+    ``abort`` removes the temporary file. With ``partial=True`` at close, the title says so.
+    """
+
+    def __init__(self, path, title, names, types, ascii=False, plotname="Transient Analysis"):
+        self.path = Path(path)
+        self.ascii = ascii
+        self.names, self.types = list(names), list(types)
+        self.count = 0
+        folder = self.path.parent if str(self.path.parent) else Path(".")
+        fd, self.tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part", dir=folder)
+        self.f = os.fdopen(fd, "wb")
+        self.title = title
+        self.plotname = plotname
+        self._write_header(title)
+
+    def _write_header(self, title, partial=False):
+        lines = [f"Title: {title}{'  [PARTIAL: interrupted]' if partial else ''}",
+                 f"Date: {_date()}", f"Plotname: {self.plotname}", "Flags: real",
+                 f"No. Variables: {len(self.names)}"]
+        head = "\n".join(lines) + "\n"
+        self._points_offset = len(head.encode()) + len("No. Points: ")
+        head += f"No. Points: {self.count:<{_POINTS_FIELD}d}\n"
+        head += "Variables:\n"
+        head += "".join(f"\t{i}\t{n}\t{t}\n" for i, (n, t) in enumerate(zip(self.names, self.types)))
+        head += "Values:\n" if self.ascii else "Binary:\n"
+        self.f.seek(0)
+        self.f.write(head.encode())
+        self._header_len = self.f.tell()
+
+    def add(self, row):
+        """Append one point (time first)."""
+        row = np.asarray(row, dtype="<f8")
+        if self.ascii:
+            parts = [f"{self.count}\t{row[0]:.15e}\n"] + [f"\t{v:.15e}\n" for v in row[1:]]
+            self.f.write("".join(parts).encode())
+            self.f.write(b"\n")
+        else:
+            self.f.write(row.tobytes())
+        self.count += 1
+
+    def add_block(self, rows):
+        """Append several points at once (binary: one write)."""
+        rows = np.asarray(rows, dtype="<f8")
+        if self.ascii:
+            for r in rows:
+                self.add(r)
+        else:
+            self.f.write(rows.tobytes())
+            self.count += len(rows)
+
+    def close(self, partial=False):
+        """Finish the file (header patched) and move it into place."""
+        body_start = self._header_len
+        if partial:
+            # the title changes length: rewrite header + body into a new temp file
+            self.f.flush()
+            self.f.seek(body_start)
+            body = self.f.read()
+            self.f.seek(0)
+            self.f.truncate()
+            self._write_header(self.title, partial=True)
+            self.f.write(body)
+        self.f.seek(self._points_offset)
+        self.f.write(f"{self.count:<{_POINTS_FIELD}d}".encode())
+        self.f.close()
+        os.replace(self.tmp, self.path)
+
+    def abort(self):
+        try:
+            self.f.close()
+        finally:
+            try:
+                os.unlink(self.tmp)
+            except OSError:
+                pass
+
+
+def read_raw(path):
+    """Read an ngspice rawfile (binary or ASCII, real). Returns (names, data (P, N), header)."""
+    path = Path(path)
+    try:
+        blob = path.read_bytes()
+    except OSError as e:
+        raise CnnpathError(f"cannot read rawfile: {e.strerror}", file=str(path)) from None
+    header = {}
+    pos = 0
+    names = []
+    while True:
+        end = blob.index(b"\n", pos)
+        line = blob[pos:end].decode("latin-1")
+        pos = end + 1
+        key, _, val = line.partition(":")
+        key = key.strip()
+        if key == "Variables":
+            nvar = int(header["No. Variables"])
+            for _ in range(nvar):
+                end = blob.index(b"\n", pos)
+                parts = blob[pos:end].decode("latin-1").split()
+                names.append(parts[1])
+                pos = end + 1
+            continue
+        if key in ("Binary", "Values"):
+            break
+        header[key] = val.strip()
+    nvar = int(header["No. Variables"])
+    npts = int(header["No. Points"])
+    if "complex" in header.get("Flags", ""):
+        raise CnnpathError("complex rawfiles are not supported", file=str(path))
+    if key == "Binary":
+        data = np.frombuffer(blob, dtype="<f8", count=nvar * npts, offset=pos).reshape(npts, nvar)
+    else:
+        vals = blob[pos:].decode("latin-1").split()
+        arr = []
+        i = 0
+        for _ in range(npts):
+            i += 1  # point index
+            arr.append([float(v) for v in vals[i:i + nvar]])
+            i += nvar
+        data = np.array(arr).reshape(npts, nvar)
+    return names, data.copy(), header

@@ -1,0 +1,160 @@
+"""The engine's public API: compile a circuit once, run transient analyses on it."""
+
+import numpy as np
+
+from netlist.errors import NetlistError, SimulationError
+from netlist.model import GROUND
+
+from .dcop import operating_point
+from .system import System
+from .transient import TranOptions, run_transient
+
+
+class Result:
+    """Accepted points of one run (or only crossings and the final state when not recorded)."""
+
+    def __init__(self, sim, times, rows, stats, crossings, final):
+        self._sim = sim
+        self.time = np.asarray(times)
+        self.states = rows  # (P, n unknowns) or None
+        self.stats = stats
+        self.crossings = crossings
+        self.final = final
+        self.stopped_at = stats.get("stopped_at")
+
+    @property
+    def voltages(self):
+        return self.states[:, : self._sim.system.n_nodes]
+
+    def v(self, node):
+        return self.states[:, self._sim.node_index(node)]
+
+    def i(self, vsource):
+        return self.states[:, self._sim.branch_index(vsource)]
+
+
+class Simulator:
+    """A compiled circuit. ``tran`` runs a transient analysis; values can be rewritten."""
+
+    def __init__(self, circuit):
+        if circuit.subckts or any(e.kind == "X" for e in circuit.elements):
+            from netlist.flatten import flatten
+            circuit = flatten(circuit)
+        self.circuit = circuit
+        self.system = System(circuit)
+        self.nodes = self.system.nodes
+
+    # -------------------------------------------------------------- addressing
+    def node_index(self, name):
+        try:
+            return self.system.node_index[name.lower()]
+        except KeyError:
+            raise NetlistError(f"no node named {name!r}") from None
+
+    def branch_index(self, name):
+        try:
+            return self.system.n_nodes + self.system.branch_names.index(name.lower())
+        except ValueError:
+            raise NetlistError(f"no voltage source named {name!r}") from None
+
+    def set_resistances(self, names, values):
+        """Rewrite resistor values (ohm) by element name; takes effect at the next run."""
+        grp = self.system.res
+        try:
+            idx = np.fromiter((grp.index[n] for n in names), dtype=np.int64)
+        except KeyError as e:
+            raise NetlistError(f"no resistor named {e.args[0]!r}") from None
+        grp.g[idx] = 1.0 / np.asarray(values, dtype=float)
+        self.system.update_linear()
+
+    def set_source(self, name, dc=None, wave=None, keep_wave=False):
+        """Rewrite an independent source's DC level and/or wave (None wave removes it)."""
+        for grp in (self.system.isrc, self.system.vsrc):
+            k = grp.index.get(name.lower())
+            if k is not None:
+                if dc is not None:
+                    grp.dc[k] = dc
+                if not keep_wave:
+                    if wave is None:
+                        grp.waves.pop(k, None)
+                    else:
+                        grp.waves[k] = wave
+                return
+        raise NetlistError(f"no independent source named {name!r}")
+
+    def scale_sources(self, names, factor):
+        """Multiply the DC levels of the named sources (bias gating)."""
+        grp = self.system.isrc
+        idx = np.fromiter((grp.index[n] for n in names), dtype=np.int64)
+        grp.dc[idx] *= factor
+
+    # -------------------------------------------------------------- analyses
+    def initial_state(self, uic=True, options=None, ic=None, x0=None):
+        """The t=0 state: UIC (ic values, others 0) or the DC operating point."""
+        s = self.system
+        ic = dict(self.circuit.ic if ic is None else ic)
+        ic_idx = {}
+        for node, v in ic.items():
+            if node == GROUND:
+                continue
+            if node not in s.node_index:
+                raise NetlistError(f".ic names unknown node {node!r}")
+            ic_idx[s.node_index[node]] = v
+        if x0 is not None:
+            x = np.zeros(s.n)
+            x[: len(x0)] = x0
+            return x
+        if uic:
+            x = np.zeros(s.n)
+            for k, v in ic_idx.items():
+                x[k] = v
+            return x
+        return operating_point(s, TranOptions(self._options(options)), ic_idx)
+
+    def _options(self, options):
+        o = dict(self.circuit.options)
+        o.update(options or {})
+        return o
+
+    def tran(self, tstep, tstop, tstart=0.0, tmax=None, uic=True, options=None, stop=None,
+             record=True, crossing_level=None, progress=None, x0=None, on_point=None,
+             max_points=None, max_wall=None):
+        """Run a transient analysis; see the module docstring of mna for the arguments."""
+        s = self.system
+        opts = TranOptions(self._options(options))
+        x_init = self.initial_state(uic=uic, options=options, x0=x0)
+        times, rows = [], []
+        nn = s.n_nodes
+        cross = None
+        last = {"t": None, "x": None}
+        if crossing_level is not None:
+            cross = np.full(nn, np.nan)
+            level = float(crossing_level)
+            below = x_init[:nn] < level
+            cross[~below] = 0.0
+
+        def point(t, x):
+            if record:
+                times.append(t)
+                rows.append(x)
+            if cross is not None and last["x"] is not None:
+                v0, v1 = last["x"][:nn], x[:nn]
+                hit = np.flatnonzero(np.isnan(cross) & (v1 >= level))
+                if len(hit):
+                    a, b = v0[hit], v1[hit]
+                    frac = np.where(b > a, (level - a) / np.where(b > a, b - a, 1.0), 1.0)
+                    cross[hit] = last["t"] + np.clip(frac, 0.0, 1.0) * (t - last["t"])
+            last["t"], last["x"] = t, x
+            if on_point is not None:
+                on_point(t, x)
+            if progress is not None:
+                progress(t, tstop)
+
+        last["t"], last["x"] = 0.0, x_init
+        stats = run_transient(s, tstep, tstop, x_init, tstart=tstart, tmax=tmax, uic=uic,
+                              options=opts, on_point=point,
+                              stop=(lambda t, x: stop(t, x[:nn])) if stop else None,
+                              max_points=max_points, max_wall=max_wall)
+        states = np.array(rows) if record and rows else (np.zeros((0, s.n)) if record else None)
+        final = last["x"]
+        return Result(self, times, states, stats, cross, final)

@@ -1,0 +1,231 @@
+"""Compile a flat circuit into arrays: unknowns, device groups, one sparse pattern.
+
+The matrix pattern (CSC) is built once from every group's stamps; each stamp knows its slot
+in the data array, so assembly is a vectorised scatter (``np.bincount``), never a new sparse
+matrix. The Jacobian is ``G + ag0*C + dI_nl/dx`` with G the linear static part (resistors,
+VCCS, voltage-source incidence), C the capacitance matrix and I_nl the B-source currents.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+
+from devices.bsource import group_bsources
+from devices.linear import CapacitorGroup, ResistorGroup, VccsGroup
+from devices.sources import SourceGroup
+from netlist.errors import NetlistError
+from netlist.model import GROUND
+
+
+class _Stamps:
+    """Collects COO stamp coordinates; ``build`` fixes the CSC pattern and returns slots."""
+
+    def __init__(self, n):
+        self.n = n
+        self.parts = []
+
+    def add(self, rows, cols):
+        self.parts.append((np.asarray(rows, np.int64), np.asarray(cols, np.int64)))
+        return len(self.parts) - 1
+
+    def build(self):
+        n = self.n
+        diag = np.arange(n, dtype=np.int64)
+        rows = np.concatenate([diag] + [r for r, _ in self.parts])
+        cols = np.concatenate([diag] + [c for _, c in self.parts])
+        keys = cols * n + rows
+        uniq, inv = np.unique(keys, return_inverse=True)
+        self.indices = (uniq % n).astype(np.int32)
+        col_of = uniq // n
+        self.indptr = np.searchsorted(col_of, np.arange(n + 1)).astype(np.int32)
+        self.nnz = len(uniq)
+        slots, start = [], n
+        self.diag_slots = inv[:n]
+        for r, _ in self.parts:
+            slots.append(inv[start:start + len(r)])
+            start += len(r)
+        return slots
+
+
+class System:
+    """A flat circuit compiled to arrays. Unknowns: node voltages, then branch currents."""
+
+    def __init__(self, circuit):
+        els = circuit.elements
+        if any(e.kind == "X" for e in els):
+            raise NetlistError("circuit must be flattened before compiling")
+        nodes, seen = [], set()
+        for e in els:
+            for nd in e.nodes:
+                if nd != GROUND and nd not in seen:
+                    seen.add(nd)
+                    nodes.append(nd)
+        self.nodes = nodes
+        self.node_index = {nd: i for i, nd in enumerate(nodes)}
+        idx = self.node_index.get
+
+        def ix(nd):
+            return -1 if nd == GROUND else idx(nd)
+
+        def pick(kind):
+            return [e for e in els if e.kind == kind]
+
+        rs, cs, gs = pick("R"), pick("C"), pick("G")
+        isrc, vsrc = pick("I"), pick("V")
+        bs = pick("B")
+        b_i = [e for e in bs if e.btype.upper() == "I"]
+        b_v = [e for e in bs if e.btype.upper() == "V"]
+        for e in rs:
+            if e.value == 0:
+                raise NetlistError(f"resistor {e.name} has zero resistance", line=e.line or None)
+        self.res = ResistorGroup([e.name for e in rs], [ix(e.nodes[0]) for e in rs],
+                                 [ix(e.nodes[1]) for e in rs], [float(e.value) for e in rs])
+        self.cap = CapacitorGroup([e.name for e in cs], [ix(e.nodes[0]) for e in cs],
+                                  [ix(e.nodes[1]) for e in cs], [float(e.value) for e in cs])
+        self.vccs = VccsGroup([e.name for e in gs], *([ix(e.nodes[k]) for e in gs] for k in range(4)),
+                              [float(e.value) for e in gs])
+        self.isrc = SourceGroup([e.name for e in isrc], [ix(e.nodes[0]) for e in isrc],
+                                [ix(e.nodes[1]) for e in isrc], [float(e.value) for e in isrc],
+                                [e.wave for e in isrc])
+        self.vsrc = SourceGroup([e.name for e in vsrc], [ix(e.nodes[0]) for e in vsrc],
+                                [ix(e.nodes[1]) for e in vsrc], [float(e.value) for e in vsrc],
+                                [e.wave for e in vsrc])
+        nn = len(nodes)
+        self.branch_names = [e.name for e in vsrc] + [e.name for e in b_v]
+        self.n_nodes = nn
+        self.n = n = nn + len(self.branch_names)
+        self.vbr = np.arange(nn, nn + len(vsrc), dtype=np.int64)
+        self.bgroups = group_bsources(b_i, ix)
+        self.bvgroups = group_bsources(b_v, ix)
+        start = nn + len(vsrc)
+        for g in self.bvgroups:
+            g.branch = np.arange(start, start + len(g.names), dtype=np.int64)
+            start += len(g.names)
+        self.is_voltage = np.zeros(n, bool)
+        self.is_voltage[:nn] = True
+        self._build_pattern()
+
+    # ------------------------------------------------------------------ pattern
+    def _build_pattern(self):
+        st = _Stamps(self.n)
+        self._lin = []  # (part id, coef, elem, group) for linear static stamps
+        for grp in (self.res, self.vccs):
+            r, c, coef, elem = grp.stamps()
+            self._lin.append((st.add(r, c), coef, elem, grp))
+        r, c, coef, elem = self.cap.stamps()
+        self._cap_part = (st.add(r, c), coef, elem)
+        # voltage-source incidence (constant +-1) and V-type B-source incidence
+        rows, cols, vals = [], [], []
+        for pos, neg, br in self._branches():
+            for a, s in ((pos, 1.0), (neg, -1.0)):
+                keep = a >= 0
+                rows += [a[keep], br[keep]]
+                cols += [br[keep], a[keep]]
+                vals += [np.full(keep.sum(), s)] * 2
+        if rows:
+            self._inc_part = (st.add(np.concatenate(rows), np.concatenate(cols)), np.concatenate(vals))
+        else:
+            self._inc_part = None
+        # nonlinear stamps: rows pos/neg (I type) or branch (V type), cols = inputs
+        self._nl = []
+        for g in self.bgroups:
+            m, k = g.vin.shape
+            rp = np.repeat(g.pos, k)
+            rn = np.repeat(g.neg, k)
+            cc = g.vin.ravel()
+            sel_p = (rp >= 0) & (cc >= 0)
+            sel_n = (rn >= 0) & (cc >= 0)
+            part = st.add(np.concatenate([rp[sel_p], rn[sel_n]]), np.concatenate([cc[sel_p], cc[sel_n]]))
+            self._nl.append((g, part, sel_p, sel_n))
+        for g in self.bvgroups:
+            m, k = g.vin.shape
+            rb = np.repeat(g.branch, k)
+            cc = g.vin.ravel()
+            sel = cc >= 0
+            part = st.add(rb[sel], cc[sel])
+            self._nl.append((g, part, sel, None))
+        slots = st.build()
+        self.indices, self.indptr, self.nnz = st.indices, st.indptr, st.nnz
+        self.diag_slots = st.diag_slots
+        self._lin = [(slots[p], coef, elem, grp) for p, coef, elem, grp in self._lin]
+        p, coef, elem = self._cap_part
+        self._cap_slots = (slots[p], coef, elem)
+        if self._inc_part is not None:
+            self._inc_slots = (slots[self._inc_part[0]], self._inc_part[1])
+        self._nl = [(g, slots[p], sp_, sn) for g, p, sp_, sn in self._nl]
+        for g in self.bgroups:
+            g.pos_ix = np.where(g.pos < 0, self.n, g.pos)
+            g.neg_ix = np.where(g.neg < 0, self.n, g.neg)
+        # scatter helpers for currents into the residual
+        self.update_linear()
+
+    def _branches(self):
+        yield self.isrc.pos[:0], self.isrc.neg[:0], self.vbr[:0]
+        if len(self.vsrc):
+            yield self.vsrc.pos, self.vsrc.neg, self.vbr
+        for g in self.bvgroups:
+            yield g.pos, g.neg, g.branch
+
+    def update_linear(self):
+        """Recompute the linear static and capacitance data after a parameter change."""
+        g = np.zeros(self.nnz)
+        for slots, coef, elem, grp in self._lin:
+            g += np.bincount(slots, coef * grp.param[elem], minlength=self.nnz)
+        if self._inc_part is not None:
+            s, v = self._inc_slots
+            g += np.bincount(s, v, minlength=self.nnz)
+        slots, coef, elem = self._cap_slots
+        self.g_data = g
+        self.c_data = np.bincount(slots, coef * self.cap.c[elem], minlength=self.nnz)
+        self.linear_version = getattr(self, "linear_version", 0) + 1
+
+    def matrix(self, data):
+        """CSC matrix on the shared pattern with the given data array."""
+        return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+
+    # ------------------------------------------------------------------ evaluation
+    def nonlinear(self, x_ext):
+        """B-source residual contributions (n,) and derivative arrays at ``x_ext``."""
+        f = np.zeros(self.n + 1)
+        ders = []
+        for g, slots, sel_p, sel_n in self._nl:
+            val, der = g.eval(x_ext)
+            if sel_n is None:  # V type: branch row  v+ - v- - f(x) = 0
+                f[g.branch] -= val
+            else:
+                f += np.bincount(g.pos_ix, val, minlength=self.n + 1)
+                f -= np.bincount(g.neg_ix, val, minlength=self.n + 1)
+            ders.append(der)
+        return f[: self.n], ders
+
+    def jacobian_nl(self, ders):
+        """Jacobian data (nnz,) of the B sources from their derivative arrays."""
+        jd = np.zeros(self.nnz)
+        for (g, slots, sel_p, sel_n), der in zip(self._nl, ders):
+            d = der.ravel()
+            w = -d[sel_p] if sel_n is None else np.concatenate([d[sel_p], -d[sel_n]])
+            jd += np.bincount(slots, w, minlength=self.nnz)
+        return jd
+
+    def source_vector(self, t, scale=1.0):
+        """Excitation b(t): the residual is F(x) = (linear + nonlinear + capacitive)(x) - b."""
+        b = np.zeros(self.n + 1)
+        if len(self.isrc):
+            iv = self.isrc.values(t, scale)
+            b -= np.bincount(np.where(self.isrc.pos < 0, self.n, self.isrc.pos), iv, minlength=self.n + 1)
+            b += np.bincount(np.where(self.isrc.neg < 0, self.n, self.isrc.neg), iv, minlength=self.n + 1)
+        if len(self.vsrc):
+            b[self.vbr] += self.vsrc.values(t, scale)
+        return b[: self.n]
+
+    def configure(self, tstep, tstop):
+        self.isrc.configure(tstep, tstop)
+        self.vsrc.configure(tstep, tstop)
+
+    def breakpoints(self):
+        return sorted(set(self.isrc.breakpoints() + self.vsrc.breakpoints()))
+
+    def unknown_name(self, k):
+        """Human name of unknown k: a node, or a branch current."""
+        if k < self.n_nodes:
+            return self.nodes[k]
+        return f"{self.branch_names[k - self.n_nodes]}#branch"

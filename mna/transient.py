@@ -1,0 +1,240 @@
+"""Transient analysis with ngspice's time-step control (dctran.c), over a compiled System.
+
+Accepted points are handed to ``on_point(t, x)``; ``stop(t, v) -> bool`` ends the run early.
+"""
+
+import bisect
+import time as _time
+
+import numpy as np
+
+from netlist.errors import SimulationError
+
+from .integration import cap_current, coefficients, truncation_step
+from .newton import LinearSolver, NewtonFailure, Tolerances, newton
+
+
+def almost_equal_ulps(a, b, max_ulps=100):
+    """ngspice's AlmostEqualUlps for doubles."""
+    if a == b:
+        return True
+    ia = np.array(a, dtype=np.float64).view(np.int64)
+    ib = np.array(b, dtype=np.float64).view(np.int64)
+    if (ia < 0) != (ib < 0):
+        return False
+    return abs(int(ia) - int(ib)) <= max_ulps
+
+
+class Breakpoints:
+    """ngspice's breakpoint list: sorted, always ending at TSTOP, merged within min_break."""
+
+    def __init__(self, tstop, min_break, times=()):
+        self.tstop = tstop
+        self.min_break = min_break
+        self.t = [0.0, tstop]
+        for x in sorted(times):
+            self.set(x)
+
+    def set(self, x):
+        t = self.t
+        i = bisect.bisect_right(t, x)
+        if i < len(t):
+            if t[i] - x <= self.min_break:
+                t[i] = x
+                return
+            if i > 0 and x - t[i - 1] <= self.min_break:
+                return
+            t.insert(i, x)
+        else:
+            if x - t[-1] > self.min_break:
+                t.append(x)
+
+    def clear_first(self):
+        if len(self.t) > 2:
+            del self.t[0]
+        else:
+            self.t[0] = self.t[1]
+            self.t[1] = self.tstop
+
+    def __getitem__(self, k):
+        return self.t[k]
+
+
+class TranOptions:
+    """The .options that steer transient analysis, with ngspice's defaults."""
+
+    def __init__(self, opts=None):
+        o = {k.lower(): v for k, v in (opts or {}).items()}
+        self.reltol = float(o.get("reltol", 1e-3))
+        self.abstol = float(o.get("abstol", 1e-12))
+        self.vntol = float(o.get("vntol", 1e-6))
+        self.chgtol = float(o.get("chgtol", 1e-14))
+        self.trtol = float(o.get("trtol", 7.0))
+        self.gmin = float(o.get("gmin", 1e-12))
+        self.itl4 = max(int(float(o.get("itl4", 10))), 100)
+        self.itl1 = max(int(float(o.get("itl1", 100))), 100)
+        method = str(o.get("method", "trap")).lower()
+        if method in ("trapezoidal",):
+            method = "trap"
+        if method not in ("trap", "gear"):
+            raise SimulationError(f"unknown integration method {method!r} (trap or gear)")
+        self.method = method
+        self.maxord = int(float(o.get("maxord", 2)))
+        if self.method == "gear" and self.maxord != 1:
+            raise SimulationError("method=gear is supported with maxord=1 (backward Euler) only")
+        self.maxord = min(max(self.maxord, 1), 2)
+
+
+def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, options=None,
+                  on_point=None, stop=None, max_points=None, max_wall=None, chord_iters=0):
+    """Integrate from the state x0 at t=0 to tstop. Returns a stats dict.
+
+    ``x0`` is the operating point (or the UIC initial vector). ``on_point(t, x)`` receives
+    every output point; ``stop(t, x)`` returning True ends the run at that point.
+    """
+    opt = options if isinstance(options, TranOptions) else TranOptions(options)
+    if tstep <= 0 or tstop <= 0:
+        raise SimulationError(".tran needs TSTEP > 0 and TSTOP > 0")
+    if tstart < 0 or tstart >= tstop:
+        raise SimulationError(".tran TSTART must lie in [0, TSTOP)")
+    maxstep = tmax if tmax else min(tstep, (tstop - tstart) / 50.0)
+    delmin = 1e-11 * maxstep
+    system.configure(tstep, tstop)
+    brk = Breakpoints(tstop, 10.0 * delmin, system.breakpoints())
+    tol = Tolerances(system, opt.reltol, opt.vntol, opt.abstol)
+    solver = LinearSolver(system, chord_iters=chord_iters)
+    stats = {"accepted": 0, "rejected": 0, "newton_iterations": 0, "newton_failures": 0}
+    cap = system.cap
+    nstate = opt.maxord + 2
+    t0_wall = _time.perf_counter()
+
+    x = np.asarray(x0, dtype=float).copy()
+    x_ext = np.append(x, 0.0)
+    q = cap.c * cap.branch_voltage(x_ext)
+    qs = [q] * nstate          # charges, newest first
+    ccap_prev = np.zeros_like(q)
+    deltas = [maxstep] * 7     # deltaOld
+    order = 1
+    delta = min(tstop / 100.0, tstep) / 10.0
+    save_delta = tstop / 50.0
+    firsttime = True
+    t = 0.0
+    n_out = 0
+
+    def emit(t_, x_):
+        nonlocal n_out
+        if t_ >= tstart and (not uic or t_ > 0):
+            n_out += 1
+            if on_point is not None:
+                on_point(t_, x_)
+
+    emit(t, x)
+    trouble = None
+    while True:
+        # ---------------------------------------------------------------- accepted point
+        if t > brk[0]:
+            brk.clear_first()
+        if almost_equal_ulps(t, tstop, 100):
+            break
+        if stop is not None and t > 0 and stop(t, x):
+            stats["stopped_at"] = t
+            break
+        if max_points is not None and stats["accepted"] >= max_points:
+            raise SimulationError(f"stopped after {stats['accepted']} time points (--max-steps) at t={t:.6g} s")
+        if max_wall is not None and _time.perf_counter() - t0_wall > max_wall:
+            raise SimulationError(f"stopped after {max_wall:g} s of wall time (--max-wall) at t={t:.6g} s")
+        # ---------------------------------------------------------------- next step size
+        delta = min(delta, maxstep)
+        if almost_equal_ulps(t, brk[0], 100) or brk[0] - t <= delmin:
+            order = 1
+            delta = min(delta, 0.1 * min(save_delta, brk[1] - brk[0]))
+            if firsttime:
+                if uic:
+                    brk.set(tstep)
+                delta /= 10.0
+        while (brk[0] <= t + brk.min_break or almost_equal_ulps(brk[0], t, 100)) and brk[0] < tstop:
+            brk.clear_first()
+        if t + delta > brk[0]:
+            save_delta = delta
+            delta = brk[0] - t
+        deltas = [delta] + deltas[:6]
+        t_prev, x_prev = t, x
+        q1 = qs[0]
+        # ---------------------------------------------------------------- attempts
+        while True:
+            olddelta = delta
+            t = t_prev + delta
+            deltas[0] = delta
+            ag0, ag1 = coefficients(opt.method, order, delta)
+            hist_cap = -(ag0 * q1 + ag1 * ccap_prev) if (opt.method == "trap" and order == 2) \
+                else -ag0 * q1
+            hist = _scatter_caps(system, hist_cap)
+            b = system.source_vector(t)
+            try:
+                x_new, _ = newton(system, solver, tol, x_prev, ag0, hist, b,
+                                  max_iter=opt.itl4, stats=stats)
+                converged = True
+            except NewtonFailure as e:
+                converged = False
+                trouble = e.worst
+                stats["newton_failures"] += 1
+            if converged:
+                x_ext = np.append(x_new, 0.0)
+                q0 = cap.c * cap.branch_voltage(x_ext)
+                ccap0 = cap_current(opt.method, order, ag0, ag1, q0, q1, ccap_prev)
+            if not converged:
+                stats["rejected"] += 1
+                delta /= 8.0
+                order = 1
+            elif firsttime:
+                firsttime = False
+                break
+            else:
+                qs_try = [q0] + qs[: nstate - 1]
+                newdelta, kcap = truncation_step(opt.method, order, qs_try, ccap0, ccap_prev,
+                                                 deltas, opt.reltol, opt.abstol, opt.chgtol, opt.trtol)
+                newdelta = min(2.0 * delta, newdelta)
+                if newdelta > 0.9 * delta:
+                    if order == 1 and opt.maxord > 1:
+                        order = 2
+                        nd2, _ = truncation_step(opt.method, 2, qs_try, ccap0, ccap_prev, deltas,
+                                                 opt.reltol, opt.abstol, opt.chgtol, opt.trtol)
+                        newdelta = min(2.0 * delta, nd2)
+                        if newdelta <= 1.05 * delta:
+                            order = 1
+                    delta = newdelta
+                    break
+                stats["rejected"] += 1
+                delta = newdelta
+                if kcap >= 0:
+                    trouble = int(cap.a[kcap]) if cap.a[kcap] >= 0 else int(cap.b[kcap])
+            if delta <= delmin:
+                if olddelta > delmin:
+                    delta = delmin
+                else:
+                    where = system.unknown_name(trouble) if trouble is not None else "unknown"
+                    raise SimulationError(
+                        f"timestep too small at t={t_prev:.9g} s (step {olddelta:.3g} s), "
+                        f"trouble node {where}")
+        # ---------------------------------------------------------------- accept
+        x = x_new
+        qs = [q0] + qs[: nstate - 1]
+        ccap_prev = ccap0
+        stats["accepted"] += 1
+        emit(t, x)
+    stats["points"] = n_out
+    stats["factorizations"] = solver.factorizations
+    stats["solves"] = solver.solves
+    stats["wall_time"] = _time.perf_counter() - t0_wall
+    return stats
+
+
+def _scatter_caps(system, w):
+    """Node-level sum of per-capacitor currents w (into a, out of b)."""
+    cap = system.cap
+    n = system.n
+    if len(w) == 0:
+        return np.zeros(n)
+    f = np.bincount(np.where(cap.a < 0, n, cap.a), w, minlength=n + 1)
+    f -= np.bincount(np.where(cap.b < 0, n, cap.b), w, minlength=n + 1)
+    return f[:n]

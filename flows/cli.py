@@ -6,6 +6,8 @@ import click
 
 # (module in flows/, command object name); each module defines one click command.
 COMMANDS = [
+    ("cmd_simulate", "simulate_cmd"),
+    ("cmd_compile", "compile_cmd"),
     ("cmd_speed", "speed_cmd"),
     ("cmd_calibrate", "calibrate_cmd"),
 ]

@@ -1,0 +1,85 @@
+"""``cnnpath simulate``: run a netlist's transient analysis and write an ngspice rawfile."""
+
+import json
+
+import click
+
+from mna import RawWriter, Simulator
+from netlist.errors import NetlistError
+from netlist.fileio import write_text_atomic
+from netlist.reader import read_file
+
+from .cliutil import SPICE_VALUE, run_guarded
+from .progress import Progress
+
+
+def raw_variables(sim):
+    """Rawfile variable names and types: time, v(node) for every node, i(vsrc)."""
+    s = sim.system
+    names = ["time"] + [f"v({n})" for n in s.nodes] + [f"i({v})" for v in s.vsrc.names]
+    types = ["time"] + ["voltage"] * len(s.nodes) + ["current"] * len(s.vsrc.names)
+    columns = list(range(s.n_nodes)) + [s.n_nodes + k for k in range(len(s.vsrc.names))]
+    return names, types, columns
+
+
+@click.command("simulate")
+@click.argument("netlist", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="Rawfile to write (ngspice format).")
+@click.option("--ascii", "ascii_", is_flag=True, help="Write the ASCII rawfile form instead of binary.")
+@click.option("--stats", "stats_file", type=click.Path(dir_okay=False),
+              help="Write run statistics as JSON (points, Newton iterations, factorizations, wall time).")
+@click.option("--partial", is_flag=True,
+              help="On Ctrl-C or a failed run, keep the points computed so far (title marked PARTIAL).")
+@click.option("--max-steps", type=int, default=None, help="Refuse to go past this many time points.")
+@click.option("--max-wall", type=SPICE_VALUE, default=None, help="Refuse to run longer than this many seconds.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
+@click.option("-v", "--verbose", is_flag=True, help="Print engine statistics at the end.")
+@run_guarded
+def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wall, quiet, verbose):
+    """Run the transient analysis (.tran) of NETLIST and write OUT.raw."""
+    circuit = read_file(netlist)
+    if circuit.tran is None:
+        raise NetlistError("no .tran analysis in the netlist", file=netlist)
+    tr = circuit.tran
+    sim = Simulator(circuit)
+    names, types, cols = raw_variables(sim)
+    writer = RawWriter(output, circuit.title or netlist, names, types, ascii=ascii_)
+    bar = Progress(tr.tstop, label="simulate", quiet=quiet)
+    buf = []
+
+    def on_point(t, x):
+        buf.append((t, x[cols]))
+        if len(buf) >= 256:
+            flush()
+
+    def flush():
+        import numpy as np
+        if buf:
+            writer.add_block(np.column_stack([np.array([b[0] for b in buf]),
+                                              np.array([b[1] for b in buf])]))
+            buf.clear()
+
+    try:
+        res = sim.tran(tr.tstep, tr.tstop, tstart=tr.tstart, tmax=tr.tmax, uic=tr.uic,
+                       record=False, on_point=on_point,
+                       progress=lambda t, tstop: bar.update(t), max_points=max_steps,
+                       max_wall=max_wall)
+    except BaseException:
+        bar.close()
+        if partial:
+            flush()
+            writer.close(partial=True)
+            click.echo(f"cnnpath: partial result ({writer.count} points) written to {output}", err=True)
+        else:
+            writer.abort()
+        raise
+    flush()
+    writer.close()
+    bar.close()
+    st = dict(res.stats)
+    if stats_file:
+        write_text_atomic(stats_file, json.dumps(st, indent=2, sort_keys=True) + "\n")
+    if verbose:
+        click.echo(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                            for k, v in sorted(st.items())), err=True)

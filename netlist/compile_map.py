@@ -1,0 +1,308 @@
+"""Compile an obstacle map into the chip's array circuit: in memory or as a streamed netlist.
+
+One cell per pixel, node ``n<r>_<c>``, instance ``x<r>_<c>`` of ``.subckt cell n`` holding
+C_I (``ci n 0 {ci}``), the gated bias (``ib 0 n {ib}``, current into the node) and the sink
+``bj n 0 I={J(V(n))}`` written as the closed abs() sum of the cell's PWL law. 4-neighbours
+are joined by pass gates (``netlist/couplings.py``). The target cell gets a current pulse
+``istim`` (or, with ``clamp``, a voltage source ``vclamp`` at V_H through ``rclamp``).
+
+``compile_map`` returns the flat ``Circuit`` (element names as ``flatten`` gives them:
+``c.x3_4.ci``, ``i.x3_4.ib``, ``b.x3_4.bj``); ``write_map_netlist`` writes the same circuit
+as SPICE text row by row without building it, so a 10^6-cell map costs a few arrays.
+See docs/compiler.md for every default and why.
+"""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from devices.cell import CellParams, load_params
+from devices.chain import reference_tp
+
+from .couplings import K_OPEN, R_ON, bfs_distances, gate_resistances
+from .errors import CnnpathError, MapError
+from .model import GROUND, Circuit, Element, Pulse, Tran
+from .units import format_value
+
+# Defaults; docs/compiler.md shows the measurements behind them.
+STIM_AMP = 400e-6  # A
+STIM_WIDTH = 200e-9  # s, pulse top
+STIM_DELAY = 1e-9  # s
+STIM_EDGE = 1e-9  # s, rise and fall
+R_CLAMP = 1e3  # Ohm
+TSTEP = 1e-9  # s
+TSTOP_MARGIN = 1.5  # default TSTOP: this many t_p per BFS step of the eccentricity ...
+TSTOP_EXTRA = 10  # ... plus this many steps (the front starts slower in 2D)
+TSTOP_GRAIN = 100e-9  # s, the default TSTOP is rounded up to this
+IC_PER_LINE = 8
+
+
+@dataclass(frozen=True)
+class CompileSpec:
+    """Everything that determines the emitted circuit, SI units, defaults resolved."""
+
+    target: tuple
+    params: CellParams
+    params_file: str
+    ib: float
+    vl: float
+    vh: float
+    ron: float = R_ON
+    k: float = K_OPEN
+    stim_amp: float = STIM_AMP
+    stim_width: float = STIM_WIDTH
+    stim_delay: float = STIM_DELAY
+    stim_edge: float = STIM_EDGE
+    clamp: bool = False
+    op: bool = False
+    tstep: float = TSTEP
+    tstop: float = 0.0
+    eccentricity: int = 0
+
+    @property
+    def pulse(self):
+        """The stimulus wave (a single pulse; PER 0 = TSTOP as in ngspice)."""
+        return Pulse(0.0, self.stim_amp, self.stim_delay, self.stim_edge, self.stim_edge,
+                     self.stim_width, 0.0)
+
+
+def check_target(mapdata, target):
+    """Raise MapError unless ``target`` (r, c) is a free cell inside the map."""
+    r, c = target
+    h, w = mapdata.shape
+    if not (0 <= r < h and 0 <= c < w):
+        raise MapError(f"target {r},{c} is outside the {h}x{w} array", file=mapdata.source)
+    if not mapdata.free[r, c]:
+        raise MapError(f"target {r},{c} is on an obstacle", file=mapdata.source)
+
+
+def make_spec(mapdata, target, params=None, ib=None, tstop=None, **kw):
+    """Validate the target and resolve defaults (``params`` a path, a CellParams or None).
+
+    The default TSTOP is the end of the stimulus plus TSTOP_MARGIN * t_p per BFS step for
+    the target's eccentricity over free cells plus TSTOP_EXTRA steps, rounded up to
+    TSTOP_GRAIN; t_p is the cell model's transition time at ``ib`` (``estimate_tp``).
+    """
+    target = (int(target[0]), int(target[1]))
+    check_target(mapdata, target)
+    if isinstance(params, CellParams):
+        p, pfile = params, "<given>"
+    else:
+        p = load_params(params)
+        pfile = str(params) if params is not None else "devices/cell_params.json (default)"
+    ib = p.ib if ib is None else float(ib)
+    vl, vh = p.stable_states(ib)
+    for name in ("ron", "stim_amp", "stim_width", "tstep"):
+        if name in kw and not kw[name] > 0:
+            raise MapError(f"{name} must be positive, got {kw[name]:g}")
+    if "k" in kw and not kw["k"] >= 0:
+        raise MapError(f"k must not be negative, got {kw['k']:g}")
+    ecc = int(bfs_distances(mapdata.free, target).max())
+    spec = CompileSpec(target, p, pfile, ib, vl, vh, eccentricity=ecc, **kw)
+    if tstop is None:
+        end = spec.stim_delay + 2 * spec.stim_edge + spec.stim_width
+        run = TSTOP_MARGIN * estimate_tp(p, ib) * (ecc + TSTOP_EXTRA)
+        tstop = np.ceil((end + run) / TSTOP_GRAIN - 1e-9) * TSTOP_GRAIN
+    if not tstop > spec.tstep:
+        raise MapError(f"tstop ({tstop:g} s) must exceed tstep ({spec.tstep:g} s)")
+    return replace(spec, tstop=float(tstop))
+
+
+def estimate_tp(params, ib):
+    """Transition time per cell (s) of a straight front at bias ``ib`` (coarse 1D chain).
+
+    Raise CnnpathError when no wave travels at that bias (then TSTOP must be given).
+    """
+    tp = float(reference_tp([params], [ib], n_cells=20, first=6, last=14, h=1e-9)[0, 0])
+    if not np.isfinite(tp):
+        raise CnnpathError(f"no trigger wave travels at I_B = {ib:g} A with this cell model; "
+                           "give tstop explicitly")
+    return tp
+
+
+# ----------------------------------------------------------------------------- cell law
+
+def law_terms(params):
+    """(a, b, ((c_k, v_k), ...)) of J(v) = a + b v + sum c_k |v - v_k|."""
+    a, b, terms = params.table.abs_sum()
+    return float(a), float(b), tuple((float(c), float(v)) for c, v in terms)
+
+
+def law_text(params, node="n"):
+    """The cell current J(V(node)) as SPICE expression text (closed abs() sum)."""
+    a, b, terms = law_terms(params)
+    v = f"V({node})"
+    parts = [f"{format_value(a)} + {format_value(b)}*{v}"]
+    parts += [f" + {format_value(c)}*abs({v}-{format_value(x)})" for c, x in terms]
+    return "".join(parts)
+
+
+def law_expr(terms, node):
+    """The law ``law_terms`` gives as a model expression tree on node ``node``."""
+    a, b, terms = terms
+    v = ("v", node)
+    e = ("add", ("num", a), ("mul", ("num", b), v))
+    for c, x in terms:
+        e = ("add", e, ("mul", ("num", c), ("call", "abs", (("sub", v, ("num", x)),))))
+    return e
+
+
+# ----------------------------------------------------------------------------- in memory
+
+def compile_map(mapdata, target, params=None, **kw):
+    """The flat array circuit for ``mapdata`` as a ``Circuit`` (keywords as ``make_spec``)."""
+    return compile_circuit(mapdata, make_spec(mapdata, target, params, **kw))
+
+
+def compile_circuit(mapdata, spec):
+    """The flat array circuit for ``mapdata`` under a resolved ``CompileSpec``."""
+    h, w = mapdata.shape
+    terms = law_terms(spec.params)
+    els = []
+    for r in range(h):
+        for c in range(w):
+            x, n = f"x{r}_{c}", f"n{r}_{c}"
+            els += (Element(f"c.{x}.ci", "C", (n, GROUND), spec.params.c_i),
+                    Element(f"i.{x}.ib", "I", (GROUND, n), spec.ib),
+                    Element(f"b.{x}.bj", "B", (n, GROUND), expr=law_expr(terms, n)))
+    for name, a, b, value in _gates(mapdata, spec):
+        els.append(Element(name, "R", (a, b), value))
+    for name, kind, nodes, value in _stimulus(spec):
+        els.append(Element(name, kind, nodes, value,
+                           wave=spec.pulse if name == "istim" else None))
+    ic = {} if spec.op else {f"n{r}_{c}": spec.vl for r in range(h) for c in range(w)}
+    return Circuit(title=_title(mapdata), elements=tuple(els), params=_params(spec),
+                   tran=Tran(spec.tstep, spec.tstop, uic=not spec.op),
+                   options={"method": "gear", "maxord": 1}, ic=ic,
+                   source=mapdata.source)
+
+
+def _params(spec):
+    return {"ci": float(spec.params.c_i), "ib": float(spec.ib)}
+
+
+def _title(mapdata):
+    h, w = mapdata.shape
+    return f"cnnpath array circuit for {mapdata.source} ({h}x{w})"
+
+
+def _gates(mapdata, spec):
+    """(name, node_a, node_b, ohms) of every pass gate, row by row (rh then rv)."""
+    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k)
+    h, w = mapdata.shape
+    for r in range(h):
+        for c in range(w - 1):
+            yield f"rh{r}_{c}", f"n{r}_{c}", f"n{r}_{c + 1}", float(rh[r, c])
+    for r in range(h - 1):
+        for c in range(w):
+            yield f"rv{r}_{c}", f"n{r}_{c}", f"n{r + 1}_{c}", float(rv[r, c])
+
+
+def _stimulus(spec):
+    """(name, kind, nodes, value) of the stimulus elements."""
+    t = f"n{spec.target[0]}_{spec.target[1]}"
+    if spec.clamp:
+        return [("vclamp", "V", ("nclamp", GROUND), spec.vh),
+                ("rclamp", "R", ("nclamp", t), R_CLAMP)]
+    return [("istim", "I", (GROUND, t), 0.0)]
+
+
+# ----------------------------------------------------------------------------- streamed text
+
+def write_map_netlist(mapdata, target, out, params=None, **kw):
+    """Write the array circuit as SPICE text to the open text file ``out``; return the spec.
+
+    Streams row by row: memory is a few arrays of the map's size, never the Circuit.
+    """
+    spec = make_spec(mapdata, target, params, **kw)
+    write_netlist(mapdata, spec, out)
+    return spec
+
+
+def write_netlist(mapdata, spec, out):
+    """Write the array circuit for a resolved ``CompileSpec`` to the text file ``out``."""
+    h, w = mapdata.shape
+    out.write(_title(mapdata) + "\n")
+    out.writelines(line + "\n" for line in _header(mapdata, spec))
+    p = _params(spec)
+    out.write(f".param ci={format_value(p['ci'])} ib={format_value(p['ib'])}\n\n")
+    out.write(".subckt cell n\nci n 0 {ci}\nib 0 n {ib}\n")
+    out.write(f"bj n 0 I={{{law_text(spec.params)}}}\n.ends cell\n\n")
+    cols = [str(c) for c in range(w)]
+    out.write("* cells\n")
+    for r in range(h):
+        out.write("".join([f"x{r}_{c} n{r}_{c} cell\n" for c in cols]))
+    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k)
+    out.write("\n* pass gates: rh<r>_<c> = (r,c)-(r,c+1), rv<r>_<c> = (r,c)-(r+1,c)\n")
+    for r, row in enumerate(_value_text(rh)):
+        out.write("".join([f"rh{r}_{c} n{r}_{c} n{r}_{c1} {v}\n"
+                           for c, c1, v in zip(cols, cols[1:], row)]))
+    for r, row in enumerate(_value_text(rv)):
+        out.write("".join([f"rv{r}_{c} n{r}_{c} n{r + 1}_{c} {v}\n"
+                           for c, v in zip(cols, row)]))
+    out.write("\n* stimulus at the target\n")
+    t = f"n{spec.target[0]}_{spec.target[1]}"
+    if spec.clamp:
+        out.write(f"vclamp nclamp 0 {format_value(spec.vh)}\n"
+                  f"rclamp nclamp {t} {format_value(R_CLAMP)}\n")
+    else:
+        q = spec.pulse
+        vals = " ".join(format_value(x) for x in (q.v1, q.v2, q.td, q.tr, q.tf, q.pw, q.per))
+        out.write(f"istim 0 {t} PULSE({vals})\n")
+    if not spec.op:
+        out.write("\n* initial state: every cell at V_L\n")
+        vl = format_value(spec.vl)
+        for r in range(h):
+            items = [f"V(n{r}_{c})={vl}" for c in cols]
+            chunks = [" ".join(items[i:i + IC_PER_LINE]) for i in range(0, w, IC_PER_LINE)]
+            out.write(".ic " + "\n+ ".join(chunks) + "\n")
+    out.write("\n.options method=gear maxord=1\n")
+    uic = "" if spec.op else " uic"
+    out.write(f".tran {format_value(spec.tstep)} {format_value(spec.tstop)}{uic}\n.end\n")
+
+
+def _value_text(values):
+    """Rows of SPICE text for a 2-D array of values; each distinct value formatted once."""
+    uniq, inv = np.unique(values, return_inverse=True)
+    text = np.array([format_value(u) for u in uniq], dtype=object)
+    return text[inv.reshape(values.shape)] if values.size else values.astype(object)
+
+
+def _header(mapdata, spec):
+    """Comment lines naming the source map, its size and every parameter."""
+    h, w = mapdata.shape
+    p = spec.params
+    r, c = spec.target
+    a, b, terms = law_terms(p)
+    kind = "binary" if mapdata.binary else "greyscale"
+    lines = [
+        f"* source map: {mapdata.source} ({h} rows x {w} columns, {h * w} cells, "
+        f"{int(mapdata.free.sum())} free, {kind})",
+        f"* target: {r},{c} (node n{r}_{c}); BFS eccentricity {spec.eccentricity} steps",
+        f"* cell model: {spec.params_file}" + (" (PROVISIONAL)" if p.provisional else ""),
+    ]
+    if p.note:
+        lines.append(f"*   note: {p.note}")
+    lines += [
+        f"*   C_I = {format_value(p.c_i)} F, I_B = {format_value(spec.ib)} A, "
+        f"V_L = {format_value(spec.vl)} V, V_H = {format_value(spec.vh)} V",
+        "*   J(v) breakpoints (V, A): " + " ".join(
+            f"({format_value(v)}, {format_value(i)})" for v, i in zip(p.j_v, p.j_i)),
+        f"*   J(v) = a + b*v + sum c_k*|v - v_k|: a = {format_value(a)}, b = "
+        f"{format_value(b)}, " + ", ".join(
+            f"(c, v) = ({format_value(ck)}, {format_value(vk)})" for ck, vk in terms),
+        f"* pass gates (template image method): R = R_on + k*|I_p - I_q|, "
+        f"R_on = {format_value(spec.ron)} Ohm, k = {format_value(spec.k)} Ohm",
+    ]
+    if spec.clamp:
+        lines.append(f"* stimulus: clamp, vclamp = V_H through rclamp = "
+                     f"{format_value(R_CLAMP)} Ohm")
+    else:
+        lines.append(f"* stimulus: current pulse {format_value(spec.stim_amp)} A, width "
+                     f"{format_value(spec.stim_width)} s, delay {format_value(spec.stim_delay)}"
+                     f" s, edges {format_value(spec.stim_edge)} s")
+    init = "DC operating point" if spec.op else "every cell at V_L (.ic, uic)"
+    lines += [f"* initial state: {init}",
+              f"* transient: tstep {format_value(spec.tstep)} s, tstop "
+              f"{format_value(spec.tstop)} s", ""]
+    return lines

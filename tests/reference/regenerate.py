@@ -1,0 +1,120 @@
+"""Rebuild the reference netlists of this folder and their ngspice rawfiles.
+
+    python3 tests/reference/regenerate.py [--ngspice /usr/bin/ngspice] [--only NAME ...]
+
+Each case is written as ``<name>.cir`` and run with ``ngspice -b -r <name>.raw``. ``CASES``
+also tells the tests how to compare: ``linear`` waveforms within a fraction of the swing,
+``cells`` by the crossing times of 1.2 V. The cell law is the calibrated one
+(devices/cell_params.json), written as the closed abs() sum.
+"""
+
+import argparse
+import sys
+from dataclasses import dataclass
+from io import StringIO
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path[:0] = [str(HERE.parent.parent), str(HERE.parent)]
+
+from devices.cell import load_params  # noqa: E402
+from netlist.compile_map import law_text, write_map_netlist  # noqa: E402
+from netlist.maps import from_free  # noqa: E402
+from netlist.units import format_value  # noqa: E402
+
+BE = ".options method=gear maxord=1"
+TRAP = ".options method=trap"
+
+
+@dataclass(frozen=True)
+class Case:
+    """A reference netlist: its name, how to compare it, and its text."""
+
+    name: str
+    kind: str  # "linear" or "cells"
+    text: str
+
+    @property
+    def netlist(self):
+        return HERE / f"{self.name}.cir"
+
+    @property
+    def raw(self):
+        return HERE / f"{self.name}.raw"
+
+
+def rc_pulse(options):
+    return "\n".join([
+        "rc low-pass driven by a pulse (tau = 100 ns)",
+        "v1 in 0 PULSE(0 1 10n 2n 2n 200n 500n)",
+        "r1 in out 1k",
+        "c1 out 0 100p",
+        options,
+        ".tran 1n 1u",
+        ".end", ""])
+
+
+def rc_ladder(options, sections=10):
+    lines = ["rc ladder of %d sections driven by a pulse" % sections,
+             "v1 n0 0 PULSE(0 1 5n 5n 5n 300n)"]
+    for k in range(sections):
+        lines += [f"r{k + 1} n{k} n{k + 1} 1k", f"c{k + 1} n{k + 1} 0 10p"]
+    return "\n".join(lines + [options, ".tran 1n 1u", ".end", ""])
+
+
+def cell_chain(options, cells=40, tstop="1u"):
+    """A chain of bistable cells at V_L, cell 0 kicked by a 40 uA pulse."""
+    p = load_params()
+    vl, _ = p.stable_states()
+    lines = [f"chain of {cells} bistable cells (calibrated law), 40 uA kick into cell 0",
+             f".param ci={format_value(p.c_i)} ib={format_value(p.ib)}",
+             ".subckt cell n", "ci n 0 {ci}", "ib 0 n {ib}",
+             f"bj n 0 I={{{law_text(p)}}}", ".ends cell"]
+    lines += [f"x{k} n{k} cell" for k in range(cells)]
+    lines += [f"r{k} n{k} n{k + 1} {format_value(1.0 / p.g)}" for k in range(cells - 1)]
+    lines.append("istim 0 n0 PULSE(0 40u 1n 1n 1n 100n 0)")
+    vals = [f"V(n{k})={format_value(vl)}" for k in range(cells)]
+    lines += [".ic " + " ".join(vals[i:i + 8]) for i in range(0, cells, 8)]
+    return "\n".join(lines + [options, f".tran 1n {tstop} uic", ".end", ""])
+
+
+def cell_grid(n=9, options=BE):
+    """An all-free n x n map compiled by the map compiler, target at the centre."""
+    out = StringIO()
+    m = from_free(np.ones((n, n), dtype=bool), source=f"open {n}x{n}")
+    write_map_netlist(m, (n // 2, n // 2), out)
+    text = out.getvalue()
+    return text if options == BE else text.replace(BE, options)
+
+
+CASES = [
+    Case("rc_pulse_be", "linear", rc_pulse(BE)),
+    Case("rc_pulse_trap", "linear", rc_pulse(TRAP)),
+    Case("rc_ladder_be", "linear", rc_ladder(BE)),
+    Case("rc_ladder_trap", "linear", rc_ladder(TRAP)),
+    Case("chain40_be", "cells", cell_chain(BE)),
+    Case("chain40_trap", "cells", cell_chain(TRAP)),
+    Case("grid9_be", "cells", cell_grid(9, BE)),
+    Case("grid9_trap", "cells", cell_grid(9, TRAP)),
+]
+
+
+def main(argv=None):
+    from waveforms import run_ngspice
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ngspice", default="ngspice", help="ngspice executable")
+    ap.add_argument("--only", nargs="*", help="case names to rebuild (default: all)")
+    args = ap.parse_args(argv)
+    for case in CASES:
+        if args.only and case.name not in args.only:
+            continue
+        case.netlist.write_text(case.text)
+        run_ngspice(args.ngspice, case.netlist, case.raw)
+        print(f"{case.name}: {case.raw.stat().st_size / 1e3:.0f} kB")
+
+
+if __name__ == "__main__":
+    main()

@@ -102,7 +102,8 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, **kw):
     if tstop is None:
         end = spec.stim_delay + 2 * spec.stim_edge + spec.stim_width
         run = TSTOP_MARGIN * estimate_tp(p, ib) * (ecc + TSTOP_EXTRA)
-        tstop = np.ceil((end + run) / TSTOP_GRAIN - 1e-9) * TSTOP_GRAIN
+        grains = np.ceil((end + run) / TSTOP_GRAIN - 1e-9)
+        tstop = float(f"{grains * TSTOP_GRAIN:.12g}")  # 5e-06, not 4.9999999999999996e-06
     if not tstop > spec.tstep:
         raise MapError(f"tstop ({tstop:g} s) must exceed tstep ({spec.tstep:g} s)")
     return replace(spec, tstop=float(tstop))

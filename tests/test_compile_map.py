@@ -90,7 +90,8 @@ def test_default_tstop_covers_the_eccentricity():
     spec = make_spec(m, (0, 0))
     tp = estimate_tp(PARAMS, PARAMS.ib)
     assert spec.eccentricity == 29
-    assert spec.tstop >= TSTOP_MARGIN * tp * 29 and spec.tstop % 100e-9 < 1e-15 + 1e-21
+    assert spec.tstop >= TSTOP_MARGIN * tp * 29
+    assert spec.tstop / 100e-9 == round(spec.tstop / 100e-9)
     assert make_spec(m, (0, 29), tstop=1e-6).tstop == 1e-6
     with pytest.raises(MapError, match="must exceed tstep"):
         make_spec(m, (0, 0), tstop=1e-9)

@@ -1,4 +1,8 @@
-"""Obstacle-map loading: every format, its errors, and the template-image couplings."""
+"""Obstacle-map loading: every format, its errors, the template-image couplings, the examples."""
+
+import importlib.util
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -239,3 +243,37 @@ def test_bfs_and_regions_on_literal_map():
     assert count == 3
     assert labels[0, 0] == labels[0, 1] != labels[0, 3] == labels[2, 2] != labels[2, 0]
     assert labels[1, 0] == -1
+
+
+# ------------------------------------------------------------------ the shipped examples
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def _make_examples():
+    spec = importlib.util.spec_from_file_location("make_examples",
+                                                  EXAMPLES / "make_examples.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("name, least", [("room", 120), ("maze", 200)])
+def test_examples_are_what_the_readme_says(name, least):
+    mk = _make_examples()
+    m = load_map(EXAMPLES / f"{name}.png")
+    assert m.shape == (80, 80) and m.binary
+    np.testing.assert_array_equal(m.free, getattr(mk, name)())  # the script draws this file
+    count, _ = free_regions(m.free)
+    assert count == 1
+    target = mk.ROOM_TARGET if name == "room" else mk.MAZE_TARGET
+    d = bfs_distances(m.free, target)
+    assert d.max() >= least
+    readme = (EXAMPLES / "README.md").read_text()
+    section = readme.split(f"## {name}.png")[1].split("## ")[0]
+    assert f"Target `{target[0]},{target[1]}`" in section
+    assert f"the longest shortest path): {d.max()} steps" in section
+    rows = re.findall(r"\| `(\d+),(\d+)` \| (\d+) \|", section)
+    assert len(rows) == 5
+    for r, c, dist in rows:
+        assert m.free[int(r), int(c)] and d[int(r), int(c)] == int(dist)

@@ -107,6 +107,16 @@ class SourceGroup:
                 v[i] = pwl_value(w, tt)
         return v * scale if scale != 1.0 else v
 
+    def wave_values(self, t):
+        """Values at time t of the sources that have waves, in ``self.waves`` order."""
+        tt = 0.0 if t is None else t
+        out = []
+        for i in self.waves:
+            w = self.waves[i]
+            out.append(pulse_value(w, tt, self.tstep, self.tstop) if isinstance(w, Pulse)
+                       else pwl_value(w, tt))
+        return out
+
     def breakpoints(self):
         out = []
         for w in self.waves.values():

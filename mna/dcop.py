@@ -12,7 +12,7 @@ IC_HOLD = 1e10  # conductance that holds a .ic node during the operating point (
 def operating_point(system, options, ic=None, x0=None):
     """Solve the DC operating point; ``ic`` maps node index -> held voltage (.ic without uic)."""
     tol = Tolerances(system, options.reltol, options.vntol, options.abstol)
-    solver = LinearSolver(system, chord_iters=0)
+    solver = LinearSolver(system)
     n = system.n
     hold = np.zeros(n)
     hold_rhs = np.zeros(n)
@@ -26,7 +26,7 @@ def operating_point(system, options, ic=None, x0=None):
         b = system.source_vector(None, scale) + hold_rhs
         diag = hold + extra
         return newton(system, solver, tol, x_start, 0.0, np.zeros(n), b,
-                      max_iter=options.itl1, extra_diag=diag, stats=stats)[0]
+                      max_iter=options.itl1, extra_diag=diag, stats=stats, dc=True)[0]
 
     try:
         return attempt(x, 0.0, 1.0)

@@ -1,11 +1,12 @@
 """Newton-Raphson for one operating or time point, with ngspice's convergence test.
 
-The Jacobian is ``J = G + ag0*C + dI_nl/dx (+ diagonal holds)``. The LU factorisation is kept
-while the Jacobian's linear part (``ag0``, element values) is unchanged; when only the
-nonlinear part changed the old factors are reused (chord iterations) until an iteration limit,
-after which the current Jacobian is factored. Whatever the factors, convergence is decided by
-ngspice's test on successive iterates: |x_new - x_old| <= reltol*max(|x_new|, |x_old|) + vntol
-for node voltages (abstol for branch currents), never on the first iteration.
+The Jacobian is ``J = G + ag0*C + dI_nl/dx (+ diagonal holds)``, always taken at the current
+iterate: the LU factorisation is reused only while that Jacobian is unchanged (for PWL
+devices: no element changed segment). Reusing stale factors (chord Newton) is deliberately not
+done: its converged iterates carry errors of the order of the tolerance, which accumulate along
+a trigger wave (11 ns over 20 cells in a test). Convergence is ngspice's test on successive
+iterates: |x_new - x_old| <= reltol*max(|x_new|, |x_old|) + vntol for node voltages (abstol for
+branch currents), never on the first iteration.
 """
 
 import warnings
@@ -37,17 +38,28 @@ class Tolerances:
 
 
 class LinearSolver:
-    """Sparse LU on the system's fixed pattern, reused while its key is unchanged."""
+    """Sparse LU on the system's fixed pattern, reused while the Jacobian is unchanged.
 
-    def __init__(self, system, chord_iters=3):
+    After each factorisation it checks whether the matrix is a nonsingular M-matrix
+    (off-diagonal entries <= 0 and w = J^-1 1 > 0). Then J^-1 >= 0 entrywise, which gives a
+    rigorous bound |J^-1 F| <= ||F||_inf * w used to recognise converged iterates without a solve.
+    """
+
+    def __init__(self, system):
         self.system = system
         self.lu = None
         self.key = None
-        self.chord_iters = chord_iters
+        self.jnl = None
+        self.w = None
         self.factorizations = 0
         self.solves = 0
+        self.skipped = 0
         self._lin_key = None
         self._jlin = None
+        s = system
+        rows = s.indices
+        cols = np.repeat(np.arange(s.n), np.diff(s.indptr))
+        self._offdiag = rows != cols
 
     def linear_part(self, ag0, extra_diag=None):
         """G + ag0*C data (+ diagonal additions) and its CSC matrix, cached by ag0."""
@@ -62,22 +74,51 @@ class LinearSolver:
             self._lin_key = key
         return self._jlin
 
-    def factor(self, data, key):
+    def factor(self, data, key, jnl):
         s = self.system
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
                 self.lu = sla.splu(s.matrix(data), permc_spec="MMD_AT_PLUS_A",
-                                   diag_pivot_thresh=0.001, options={"SymmetricMode": True})
+                                   diag_pivot_thresh=0.001,
+                                   options={"SymmetricMode": True, "Equil": False})
             except RuntimeError:
                 self.lu = None
+                self.key = None
                 raise SimulationError(f"singular matrix: {describe_singular(s, data)}") from None
         self.key = key
+        self.jnl = jnl
         self.factorizations += 1
+        self.w = None
+        if np.all(data[self._offdiag] <= 0.0):
+            w = self.lu.solve(np.ones(s.n))
+            self.solves += 1
+            if np.all(w > 0.0) and np.all(np.isfinite(w)):
+                self.w = w * (1.0 + 1e-9) + 1e-300
 
     def solve(self, rhs):
         self.solves += 1
         return self.lu.solve(rhs)
+
+    def surely_converged(self, F, jnl, tolvec):
+        """True when every Newton update J^-1 F is provably within ``tolvec``.
+
+        J = J_ref + dJ where J_ref is the factored matrix; with beta = max(|dJ| w) < 1,
+        |J^-1 F| <= ||F||_inf w / (1 - beta) (Neumann series of M-matrices).
+        """
+        w = self.w
+        if w is None:
+            return False
+        fmax = float(np.max(np.abs(F))) if len(F) else 0.0
+        if jnl is None:
+            beta = 0.0
+        else:
+            d = np.abs(jnl - self.jnl)
+            beta = float(np.max(self.system.matrix(d) @ w)) if d.any() else 0.0
+            if beta >= 0.5:
+                return False
+        bound = fmax / (1.0 - beta)
+        return bool(np.all(bound * w <= tolvec))
 
 
 def describe_singular(system, data):
@@ -115,38 +156,54 @@ class NewtonFailure(Exception):
         self.worst = worst
 
 
-def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None, stats=None):
-    """Solve F(x) = (G + ag0 C) x + hist + I_nl(x) - b = 0 starting at x0.
+def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None, stats=None,
+           dc=False):
+    """Solve F(x) = (G + ag0 C) x + hist + I_nl(x) - b = 0 by Newton from x0.
 
-    Returns (x, iterations) where x is the last iterate the circuit was evaluated at. Raises NewtonFailure when max_iter is exceeded or the iterate
-    is not finite.
+    Every update uses the Jacobian at the current iterate (the LU is reused only while that
+    Jacobian is unchanged). Returns (x, iterations) where x is the last iterate the circuit
+    was evaluated at, as in ngspice. When the update is provably within tolerance
+    (``LinearSolver.surely_converged``) the solve is skipped: the outcome is the same.
+    The first iteration never converges. With ``dc`` (the operating point) ngspice's
+    INITFIX phase comes first: its first passing test only switches to INITFLOAT, and the next
+    passing test converges.
+    Raises NewtonFailure when max_iter is exceeded or an iterate is not finite.
     """
     jl_data, jl = solver.linear_part(ag0, extra_diag)
     lin_key = solver._lin_key
     x = x0
     last = None
+    floating = not dc
     for it in range(1, max_iter + 1):
         x_ext = np.append(x, 0.0)
         fnl, ders = system.nonlinear(x_ext)
         F = jl @ x + hist + fnl - b
-        if solver.key is None or solver.key[0] != lin_key:
-            refactor = True
-        elif not ders:
-            refactor = False
-        else:
-            same = all(np.array_equal(d, r) for d, r in zip(ders, solver.key[1]))
-            refactor = not same and it > solver.chord_iters
-        if refactor:
-            solver.factor(jl_data + system.jacobian_nl(ders), (lin_key, [d.copy() for d in ders]))
+        same = (solver.key is not None and solver.key[0] == lin_key
+                and all(np.array_equal(d, r) for d, r in zip(ders, solver.key[1])))
+        jnl = None
+        if it > 1 and floating and solver.w is not None and solver.key[0] == lin_key:
+            if not same:
+                jnl = system.jacobian_nl(ders)
+            if solver.surely_converged(F, jnl, tol.reltol * np.abs(x) + tol.atol):
+                solver.skipped += 1
+                if stats is not None:
+                    stats["newton_iterations"] += it
+                return x, it
+        if not same:
+            if jnl is None:
+                jnl = system.jacobian_nl(ders)
+            solver.factor(jl_data + jnl, (lin_key, [d.copy() for d in ders]), jnl)
         x_new = x - solver.solve(F)
         if not np.all(np.isfinite(x_new)):
             raise NewtonFailure(int(np.argmax(~np.isfinite(x_new))))
         if it > 1 and tol.converged(x_new, x):
-            # ngspice keeps the iterate its last load was evaluated at (CKTrhsOld): device
-            # states and the output both belong to x, not to the final solve's x_new
-            if stats is not None:
-                stats["newton_iterations"] += it
-            return x, it
+            if floating:
+                # ngspice keeps the iterate its last load was evaluated at (CKTrhsOld):
+                # device states and the output belong to x, not to the final solve's x_new
+                if stats is not None:
+                    stats["newton_iterations"] += it
+                return x, it
+            floating = True  # INITFIX -> INITFLOAT
         last = (x_new, x)
         x = x_new
     if stats is not None:

@@ -153,8 +153,10 @@ class System:
             self._inc_slots = (slots[self._inc_part[0]], self._inc_part[1])
         self._nl = [(g, slots[p], sp_, sn) for g, p, sp_, sn in self._nl]
         for g in self.bgroups:
-            g.pos_ix = np.where(g.pos < 0, self.n, g.pos)
-            g.neg_ix = np.where(g.neg < 0, self.n, g.neg)
+            g.incidence = _incidence(self.n, g.pos, g.neg)
+        self.cap_incidence = _incidence(self.n, self.cap.a, self.cap.b)
+        self.isrc_incidence = _incidence(self.n, self.isrc.pos, self.isrc.neg)
+        self._dc_cache = (None, None)
         # scatter helpers for currents into the residual
         self.update_linear()
 
@@ -185,17 +187,18 @@ class System:
     # ------------------------------------------------------------------ evaluation
     def nonlinear(self, x_ext):
         """B-source residual contributions (n,) and derivative arrays at ``x_ext``."""
-        f = np.zeros(self.n + 1)
+        f = None
         ders = []
         for g, slots, sel_p, sel_n in self._nl:
             val, der = g.eval(x_ext)
             if sel_n is None:  # V type: branch row  v+ - v- - f(x) = 0
-                f[g.branch] -= val
+                part = np.zeros(self.n)
+                part[g.branch] = -val
             else:
-                f += np.bincount(g.pos_ix, val, minlength=self.n + 1)
-                f -= np.bincount(g.neg_ix, val, minlength=self.n + 1)
+                part = g.incidence @ val
+            f = part if f is None else f + part
             ders.append(der)
-        return f[: self.n], ders
+        return (np.zeros(self.n) if f is None else f), ders
 
     def jacobian_nl(self, ders):
         """Jacobian data (nnz,) of the B sources from their derivative arrays."""
@@ -208,14 +211,24 @@ class System:
 
     def source_vector(self, t, scale=1.0):
         """Excitation b(t): the residual is F(x) = (linear + nonlinear + capacitive)(x) - b."""
-        b = np.zeros(self.n + 1)
-        if len(self.isrc):
-            iv = self.isrc.values(t, scale)
-            b -= np.bincount(np.where(self.isrc.pos < 0, self.n, self.isrc.pos), iv, minlength=self.n + 1)
-            b += np.bincount(np.where(self.isrc.neg < 0, self.n, self.isrc.neg), iv, minlength=self.n + 1)
+        src = self.isrc
+        key = (src.dc.tobytes(), tuple(sorted(src.waves)), scale)
+        if self._dc_cache[0] != key:  # DC part of the current sources, cached
+            dc = src.dc.copy()
+            dc[list(src.waves)] = 0.0
+            self._dc_cache = (key, -(self.isrc_incidence @ dc) * scale if len(src) else np.zeros(self.n))
+        b = self._dc_cache[1].copy()
+        if src.waves:
+            idx = list(src.waves)
+            vals = [v * scale for v in src.wave_values(t)]
+            for k, v in zip(idx, vals):
+                if src.pos[k] >= 0:
+                    b[src.pos[k]] -= v
+                if src.neg[k] >= 0:
+                    b[src.neg[k]] += v
         if len(self.vsrc):
             b[self.vbr] += self.vsrc.values(t, scale)
-        return b[: self.n]
+        return b
 
     def configure(self, tstep, tstop):
         self.isrc.configure(tstep, tstop)
@@ -229,3 +242,14 @@ class System:
         if k < self.n_nodes:
             return self.nodes[k]
         return f"{self.branch_names[k - self.n_nodes]}#branch"
+
+
+def _incidence(n, pos, neg):
+    """CSR matrix M (n x m) with M[pos_k, k] = +1 and M[neg_k, k] = -1 (ground rows dropped)."""
+    m = len(pos)
+    k = np.arange(m)
+    rows = np.concatenate([pos, neg])
+    cols = np.concatenate([k, k])
+    vals = np.concatenate([np.ones(m), -np.ones(m)])
+    keep = rows >= 0
+    return sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(n, m))

@@ -86,7 +86,7 @@ class TranOptions:
 
 
 def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, options=None,
-                  on_point=None, stop=None, max_points=None, max_wall=None, chord_iters=0):
+                  on_point=None, stop=None, max_points=None, max_wall=None):
     """Integrate from the state x0 at t=0 to tstop. Returns a stats dict.
 
     ``x0`` is the operating point (or the UIC initial vector). ``on_point(t, x)`` receives
@@ -102,7 +102,7 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
     system.configure(tstep, tstop)
     brk = Breakpoints(tstop, 10.0 * delmin, system.breakpoints())
     tol = Tolerances(system, opt.reltol, opt.vntol, opt.abstol)
-    solver = LinearSolver(system, chord_iters=chord_iters)
+    solver = LinearSolver(system)
     stats = {"accepted": 0, "rejected": 0, "newton_iterations": 0, "newton_failures": 0}
     cap = system.cap
     nstate = opt.maxord + 2
@@ -225,16 +225,11 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
     stats["points"] = n_out
     stats["factorizations"] = solver.factorizations
     stats["solves"] = solver.solves
+    stats["solves_skipped"] = solver.skipped
     stats["wall_time"] = _time.perf_counter() - t0_wall
     return stats
 
 
 def _scatter_caps(system, w):
     """Node-level sum of per-capacitor currents w (into a, out of b)."""
-    cap = system.cap
-    n = system.n
-    if len(w) == 0:
-        return np.zeros(n)
-    f = np.bincount(np.where(cap.a < 0, n, cap.a), w, minlength=n + 1)
-    f -= np.bincount(np.where(cap.b < 0, n, cap.b), w, minlength=n + 1)
-    return f[:n]
+    return system.cap_incidence @ w

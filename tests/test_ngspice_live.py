@@ -1,0 +1,21 @@
+"""The reference netlists run live through the installed ngspice and the engine, compared."""
+
+import shutil
+
+import pytest
+from conftest import FIDELITY
+from reference.regenerate import CASES
+from waveforms import Waves, check_faithful, run_ngspice
+
+pytestmark = pytest.mark.ngspice
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda c: c.name)
+def test_engine_matches_installed_ngspice(case, ngspice, engine_runs, tmp_path):
+    netlist = tmp_path / case.netlist.name
+    shutil.copy(case.netlist, netlist)
+    raw = tmp_path / "out.raw"
+    run_ngspice(ngspice, netlist, raw, timeout=120)
+    got, _ = engine_runs(case)
+    r = check_faithful(case.kind, Waves.from_raw(raw), got)
+    FIDELITY.append({"case": case.name, "source": "live", **r})

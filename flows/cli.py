@@ -10,6 +10,8 @@ COMMANDS = [
     ("cmd_compile", "compile_cmd"),
     ("cmd_speed", "speed_cmd"),
     ("cmd_calibrate", "calibrate_cmd"),
+    ("cmd_plot", "plot_group"),
+    ("cmd_animate", "animate_group"),
 ]
 
 

@@ -1,0 +1,239 @@
+"""Animated GIFs of trigger waves: frames rendered one at a time, never the waveform history.
+
+``GifFrames`` turns (rows, cols) voltage arrays into small palette images (0-1.8 V grey,
+obstacle outline, time stamp, optional marked cells) and writes them as one GIF (Pillow).
+``raw_wave`` streams frames from a memory-mapped rawfile (``plots.GridRaw``); ``engine_wave``
+runs the map's array circuit and renders frames from the engine's ``on_point`` callback,
+keeping only the previous accepted point.
+"""
+
+import io
+
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+from netlist.errors import CnnpathError
+from netlist.fileio import write_bytes_atomic
+
+from .plots import V_MAX, time_label
+
+GREYS = 248  # palette entries 0..GREYS-1: grey levels; the rest are marker colours
+COLOURS = {"outline": (220, 40, 40), "target": (255, 200, 0), "start": (40, 200, 255),
+           "path": (60, 220, 60), "winner": (255, 0, 255), "bar": (0, 0, 0),
+           "text": (255, 255, 255)}
+INDEX = {name: GREYS + k for k, name in enumerate(COLOURS)}
+SIDE = 320  # px: arrays are scaled up (integer factor) towards this size
+MAX_SIDE = 480  # px: larger arrays are reduced (block mean) to fit
+BAR = 16  # px, height of the time-stamp bar above the image
+HOLD_MS = 1200  # the last frame stays this long
+
+
+def _palette():
+    grey = np.linspace(0, 255, GREYS).round().astype(int)
+    pal = [int(g) for g in grey for _ in range(3)]
+    for rgb in COLOURS.values():
+        pal += list(rgb)
+    return pal + [0] * (768 - len(pal))
+
+
+def image_geometry(shape):
+    """(reduce, scale) for an array of ``shape``: block size to average, then upscale factor."""
+    side = max(shape)
+    reduce = max(1, -(-side // MAX_SIDE))
+    scale = max(1, SIDE // -(-side // reduce))
+    return reduce, scale
+
+
+def gif_size(shape):
+    """(width, height) in pixels of every frame ``GifFrames`` makes for an array ``shape``."""
+    reduce, scale = image_geometry(shape)
+    h, w = (-(-n // reduce) * scale for n in shape)
+    return w, h + BAR
+
+
+class GifFrames:
+    """Render voltage frames into palette images and write them as an animated GIF.
+
+    ``free`` (bool array of the map) draws the obstacle outline; ``marks`` passed to ``add``
+    colour single cells ({"target": [(r, c)], "start": [...], "path": [...]}).
+    """
+
+    def __init__(self, shape, free=None, frame_ms=80):
+        self.shape = tuple(shape)
+        self.reduce, self.scale = image_geometry(self.shape)
+        self.frame_ms = int(frame_ms)
+        self.frames = []
+        self.palette = _palette()
+        self.font = ImageFont.load_default(size=11)
+        self.outline = None if free is None else self._outline(np.asarray(free, bool))
+
+    def _fit(self, a):
+        """Block-mean reduce then repeat-upscale a (rows, cols) array to the image grid."""
+        r = self.reduce
+        if r > 1:
+            h, w = a.shape
+            pad = np.pad(a.astype(float), ((0, -h % r), (0, -w % r)), mode="edge")
+            a = pad.reshape(pad.shape[0] // r, r, pad.shape[1] // r, r).mean(axis=(1, 3))
+        return np.repeat(np.repeat(a, self.scale, axis=0), self.scale, axis=1)
+
+    def _outline(self, free):
+        """Pixels on the blocked side of every free/blocked boundary (and the array edge)."""
+        f = self._fit(free.astype(float)) >= 0.5
+        p = np.pad(f, 1, constant_values=False)
+        near_free = p[:-2, 1:-1] | p[2:, 1:-1] | p[1:-1, :-2] | p[1:-1, 2:]
+        near_blocked = ~(p[:-2, 1:-1] & p[2:, 1:-1] & p[1:-1, :-2] & p[1:-1, 2:])
+        return (~f & near_free) | (f & near_blocked & self._edge_mask(f.shape))
+
+    @staticmethod
+    def _edge_mask(shape):
+        m = np.zeros(shape, bool)
+        m[0, :] = m[-1, :] = m[:, 0] = m[:, -1] = True
+        return m
+
+    def add(self, t, volts, marks=None, note=""):
+        """Append one frame: ``volts`` (rows, cols) in V at time ``t`` (s)."""
+        v = np.nan_to_num(np.asarray(volts, float), nan=0.0)
+        if v.shape != self.shape:
+            raise CnnpathError(f"frame is {v.shape}, expected {self.shape}")
+        idx = np.clip(v / V_MAX * (GREYS - 1), 0, GREYS - 1).round().astype(np.uint8)
+        pix = self._fit(idx).astype(np.uint8)
+        if self.outline is not None:
+            pix[self.outline] = INDEX["outline"]
+        for name, cells in (marks or {}).items():
+            for r, c in cells:
+                rr, cc = r // self.reduce * self.scale, c // self.reduce * self.scale
+                pix[rr:rr + self.scale, cc:cc + self.scale] = INDEX[name]
+        img = Image.new("P", (pix.shape[1], pix.shape[0] + BAR), INDEX["bar"])
+        img.putpalette(self.palette)
+        img.paste(Image.fromarray(pix, mode="P"), (0, BAR))
+        ImageDraw.Draw(img).text((3, 2), (time_label(t) + "  " + note).strip(),
+                                 fill=INDEX["text"], font=self.font)
+        self.frames.append(img)
+
+    def write(self, path):
+        """Write all frames as a looping GIF to ``path`` (atomically)."""
+        if not self.frames:
+            raise CnnpathError("no frames to write", file=str(path))
+        buf = io.BytesIO()
+        durations = [self.frame_ms] * (len(self.frames) - 1) + [max(self.frame_ms, HOLD_MS)]
+        self.frames[0].save(buf, format="GIF", save_all=True, append_images=self.frames[1:],
+                            duration=durations, loop=0, optimize=False, disposal=1)
+        try:
+            write_bytes_atomic(path, buf.getvalue())
+        except OSError as e:
+            raise CnnpathError(f"cannot write animation: {e.strerror or e}",
+                               file=str(path)) from None
+
+
+def raw_wave(raw, times, gif, progress=None):
+    """Add a frame of ``raw`` (a GridRaw) at each of ``times`` to ``gif``."""
+    for k, t in enumerate(times):
+        gif.add(t, raw.frame_at(t))
+        if progress is not None:
+            progress(k + 1)
+
+
+class FrameSampler:
+    """An ``on_point`` callback: renders a frame at every multiple of ``every`` (interpolated
+    linearly between the two accepted points around it), holding only the last point."""
+
+    def __init__(self, gif, cells, every, t0=0.0, marks=None, note=""):
+        self.gif, self.cells, self.every = gif, cells, float(every)
+        self.next = t0 + self.every
+        self.last = None
+        self.marks, self.note = marks, note
+
+    def __call__(self, t, x):
+        v = x[self.cells]
+        if self.last is None:
+            self.gif.add(t, v, self.marks, self.note)
+        else:
+            t0, v0 = self.last
+            while self.next <= t:
+                w = (self.next - t0) / (t - t0) if t > t0 else 1.0
+                self.gif.add(self.next, (1 - w) * v0 + w * v, self.marks, self.note)
+                self.next += self.every
+        self.last = (t, v)
+
+    def finish(self):
+        """Add the last accepted point as a closing frame (if not just drawn)."""
+        if self.last is not None and self.next - self.every < self.last[0]:
+            self.gif.add(self.last[0], self.last[1], self.marks, self.note)
+
+
+def cell_indices(sim, shape):
+    """(rows, cols) array of the engine's node index of each cell ``n<r>_<c>``."""
+    h, w = shape
+    return np.array([[sim.node_index(f"n{r}_{c}") for c in range(w)] for r in range(h)])
+
+
+def engine_wave(mapdata, target, gif, every, params=None, ib=None, tstop=None,
+                progress=None):
+    """Simulate one wave from ``target`` on ``mapdata``'s array and add frames to ``gif``.
+
+    The run stops once every cell reachable from the target is above V_W (or at TSTOP).
+    Returns (crossings (rows, cols) of V_W in s, nan where never, stopped_at or None).
+    """
+    from mna import Simulator
+    from netlist.compile_map import compile_map
+    from netlist.couplings import bfs_distances
+
+    circuit = compile_map(mapdata, target, params, ib=ib, tstop=tstop)
+    sim = Simulator(circuit)
+    cells = cell_indices(sim, mapdata.shape)
+    reach = cells[bfs_distances(mapdata.free, target) >= 0]
+    vw = _vw(params)
+    sampler = FrameSampler(gif, cells, every,
+                           marks={"target": [tuple(target)]})
+    tr = circuit.tran
+    res = sim.tran(tr.tstep, tr.tstop, uic=tr.uic, record=False, on_point=sampler,
+                   crossing_level=vw, stop=lambda t, v: bool(v[reach].min() > vw),
+                   progress=(lambda t, ts: progress(t)) if progress else None)
+    sampler.finish()
+    return np.asarray(res.crossings)[cells], res.stopped_at
+
+
+def _vw(params):
+    from devices.cell import CellParams, load_params
+
+    p = params if isinstance(params, CellParams) else load_params(params)
+    return p.vw
+
+
+def raw_crossings(raw, level, block=512):
+    """First upward crossing time of ``level`` per cell of a GridRaw, reading it in blocks.
+
+    nan where the cell never crosses; 0 where it starts above.
+    """
+    out = np.full(raw.shape, np.nan)
+    prev_t, prev_v = None, None
+    n = len(raw.time)
+    for a in range(0, n, block):
+        b = min(n, a + block)
+        vs = raw.block(a, b)
+        ts = raw.time[a:b]
+        if prev_v is not None:
+            vs = np.concatenate([prev_v[None], vs])
+            ts = np.concatenate([[prev_t], ts])
+        elif a == 0:
+            out[vs[0] >= level] = 0.0
+        above = vs >= level
+        first = np.argmax(above, axis=0)
+        hit = np.isnan(out) & above.any(axis=0) & (first > 0)
+        k = first[hit]
+        r, c = np.nonzero(hit)
+        v0, v1 = vs[k - 1, r, c], vs[k, r, c]
+        out[r, c] = ts[k - 1] + (level - v0) / (v1 - v0) * (ts[k] - ts[k - 1])
+        prev_t, prev_v = ts[-1], vs[-1]
+    return out
+
+
+def completion_summary(cross, free=None):
+    """One line: how many (free) cells the wave reached and when the last one crossed V_W."""
+    c = cross if free is None else cross[np.asarray(free, bool)]
+    hit = np.isfinite(c)
+    total = c.size
+    if not hit.any():
+        return f"front: reached 0 of {total} cells"
+    return (f"front: reached {int(hit.sum())} of {total} {'free ' if free is not None else ''}"
+            f"cells; the last crossed V_W at {np.nanmax(c) * 1e9:.1f} ns")

@@ -1,0 +1,98 @@
+"""``cnnpath animate ...``: animated GIFs of one wave or of a whole hardware-mode solve."""
+
+import click
+import numpy as np
+
+from netlist.errors import CnnpathError
+from netlist.maps import load_map
+
+from . import animate, plots
+from .cliutil import COORD, SPICE_VALUE, run_guarded
+from .progress import Progress
+
+FRAMES = 60  # default frame count of a wave animation
+
+
+def _common(f):
+    for opt in reversed([
+            click.option("--frame-ms", type=click.IntRange(20, 5000), default=80,
+                         show_default=True, help="Display time of each frame (ms)."),
+            click.option("-q", "--quiet", is_flag=True, help="No progress bar."),
+            click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+                         help="GIF file to write.")]):
+        f = opt(f)
+    return f
+
+
+@click.group("animate")
+def animate_group():
+    """Animated GIFs of trigger waves, one frame at a time (time stamp on each)."""
+
+
+@animate_group.command("wave")
+@click.argument("source", metavar="RAWFILE|MAP", type=click.Path(dir_okay=False))
+@click.option("--map", "map_file", type=click.Path(dir_okay=False),
+              help="With a RAWFILE: the run's obstacle map, drawn as an outline.")
+@click.option("--target", type=COORD, help="With a MAP: the wave's source cell R,C (required).")
+@click.option("--every", type=SPICE_VALUE,
+              help=f"Time between frames [default: the run split into {FRAMES} frames].")
+@click.option("--tstop", type=SPICE_VALUE,
+              help="With a MAP: stop time [default: the compiler's, from the target's "
+                   "eccentricity]; the run also stops once the wave has filled its region.")
+@click.option("--ib", type=SPICE_VALUE, help="With a MAP: bias current [default: the cell's].")
+@click.option("--params", "params_file", type=click.Path(dir_okay=False),
+              help="Cell parameter file (the law; with a rawfile only V_W) [default: the shipped one].")
+@_common
+@run_guarded
+def wave_cmd(source, map_file, target, every, tstop, ib, params_file, frame_ms, quiet, output):
+    """One trigger wave as an animated GIF, from a rawfile or simulated from a MAP.
+
+    A RAWFILE (from `cnnpath simulate`) is memory-mapped and read frame by frame. A MAP is
+    compiled with the wave source at --target and simulated; frames are drawn from the
+    engine's accepted points as they come. Prints how many cells the front reached and when
+    the last one crossed V_W.
+    """
+    if every is not None and every <= 0:
+        raise CnnpathError("--every must be positive")
+    if plots.is_rawfile(source):
+        if target or tstop or ib:
+            raise CnnpathError("--target/--tstop/--ib need a MAP, not a rawfile")
+        raw = plots.GridRaw(source)
+        free = load_map(map_file).free if map_file else None
+        if free is not None and free.shape != raw.shape:
+            raise CnnpathError(f"map is {free.shape[0]}x{free.shape[1]}, the rawfile's array "
+                               f"{raw.shape[0]}x{raw.shape[1]}", file=map_file)
+        step = every or raw.tstop / FRAMES
+        times = np.arange(0.0, raw.tstop + step * 1e-6, step)
+        gif = animate.GifFrames(raw.shape, free, frame_ms)
+        bar = Progress(len(times), label="animate", quiet=quiet)
+        animate.raw_wave(raw, times, gif, progress=bar.update)
+        bar.close()
+        cross = animate.raw_crossings(raw, _vw(params_file))
+    else:
+        if target is None:
+            raise CnnpathError("animate wave MAP needs --target R,C (the wave's source)")
+        mapdata = load_map(source)
+        free = mapdata.free
+        span = tstop or _tstop(mapdata, target, params_file, ib)
+        every = every or float(np.ceil(span / FRAMES / 5e-9) * 5e-9)
+        gif = animate.GifFrames(mapdata.shape, free, frame_ms)
+        bar = Progress(span, label="animate", quiet=quiet)
+        cross, _ = animate.engine_wave(mapdata, target, gif, every, params_file, ib, span,
+                                       progress=bar.update)
+        bar.close()
+    gif.write(output)
+    click.echo(animate.completion_summary(cross, free), err=True)
+    click.echo(f"wrote {output}: {len(gif.frames)} frames", err=True)
+
+
+def _vw(params_file):
+    from devices.cell import load_params
+
+    return load_params(params_file).vw
+
+
+def _tstop(mapdata, target, params_file, ib):
+    from netlist.compile_map import make_spec
+
+    return make_spec(mapdata, target, params_file, ib=ib).tstop

@@ -1,0 +1,176 @@
+"""``cnnpath plot ...``: the paper's static figures (frames, paths, transitions, cell, speed)."""
+
+import json
+
+import click
+import numpy as np
+
+from devices.calibrate import TABLE1_IB, TABLE1_TP
+from devices.cell import load_params
+from netlist.errors import CnnpathError
+from netlist.maps import load_map
+
+from . import plots, speed
+from .cliutil import SPICE_VALUE, SPICE_VALUES, run_guarded
+from .progress import Progress
+
+MAX_FRAMES = 48
+DEFAULT_FRAMES = 8
+
+
+PARAMS = click.option("--params", "params_file", type=click.Path(dir_okay=False),
+                      help="Cell parameter file [default: the shipped calibrated one].")
+QUIET = click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
+
+
+def _out_option(default_help):
+    return click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+                        help=f"Image file to write ({default_help}).")
+
+
+def frame_times(tstop, times=None, every=None, n=DEFAULT_FRAMES, limit=MAX_FRAMES):
+    """Frame times (s): the given ``times``, multiples of ``every`` up to ``tstop``, or ``n``
+    evenly spaced times ending at ``tstop``. Raise CnnpathError past ``limit`` frames."""
+    if times and every:
+        raise CnnpathError("give --times or --every, not both")
+    if times:
+        out = list(times)
+    elif every:
+        if every <= 0:
+            raise CnnpathError("--every must be positive")
+        out = list(np.arange(1, int(np.floor(tstop / every * (1 + 1e-9))) + 1) * every)
+        if not out:
+            raise CnnpathError(f"--every {every:g} s is longer than the run ({tstop:g} s)")
+    else:
+        out = list(np.linspace(0.0, tstop, n + 1)[1:])
+    if len(out) > limit:
+        raise CnnpathError(f"{len(out)} frames requested; at most {limit} (use a larger --every)")
+    if any(t < 0 or t > tstop * (1 + 1e-9) for t in out):
+        raise CnnpathError(f"frame times must lie in [0, {tstop:g}] s (the run's span)")
+    return out
+
+
+@click.group("plot")
+def plot_group():
+    """Draw the paper's figures from cnnpath's own simulations (PNG)."""
+
+
+@plot_group.command("frames")
+@click.argument("rawfile", type=click.Path(dir_okay=False))
+@click.option("--map", "map_file", type=click.Path(dir_okay=False),
+              help="Obstacle map of the run: its outline is drawn over the frames.")
+@click.option("--times", type=SPICE_VALUES, help="Frame times, comma separated (100n,200n,...).")
+@click.option("--every", type=SPICE_VALUE, help="One frame every this long.")
+@click.option("--cols", type=click.IntRange(1, 12), help="Frames per row [default: up to 4].")
+@click.option("--title", help="Figure title.")
+@_out_option("PNG, PDF or SVG by suffix")
+@run_guarded
+def frames_cmd(rawfile, map_file, times, every, cols, title, output):
+    """Wave frames of a `cnnpath simulate` RAWFILE as grey images (Figs. 5, 6).
+
+    0-1.8 V maps linearly to black-white; without --times/--every, 8 frames span the run.
+    """
+    raw = plots.GridRaw(rawfile)
+    free = load_map(map_file).free if map_file else None
+    ts = frame_times(raw.tstop, times, every)
+    plots.plot_frames(raw, ts, output, free=free, cols=cols, title=title)
+    click.echo(f"wrote {output}: {len(ts)} frames of the {raw.shape[0]}x{raw.shape[1]} array",
+               err=True)
+
+
+@plot_group.command("cell")
+@PARAMS
+@click.option("--ib", "ibs", type=SPICE_VALUES, default="18u,19u,20u,21u,22u,23u",
+              show_default=True, help="Bias lines to draw.")
+@_out_option("PNG")
+@run_guarded
+def cell_cmd(params_file, ibs, output):
+    """The cell's J(v) with the I_B lines and its stable states (Figs. 1, 4)."""
+    plots.plot_cell(load_params(params_file), ibs, output)
+    click.echo(f"wrote {output}", err=True)
+
+
+@plot_group.command("speed")
+@click.option("--json", "json_in", type=click.Path(dir_okay=False),
+              help="Use the points of `cnnpath speed --json FILE` instead of simulating.")
+@click.option("--ib", "ibs", type=SPICE_VALUES, default="18u,19u,20u,21u,22u,23u",
+              show_default=True, help="Bias currents to measure (without --json).")
+@PARAMS
+@QUIET
+@_out_option("PNG")
+@run_guarded
+def speed_cmd(json_in, ibs, params_file, quiet, output):
+    """t_p and c_p against I_B beside Table 1's values."""
+    if json_in:
+        points = load_speed_points(json_in)
+    else:
+        p = load_params(params_file)
+        bar = Progress(len(ibs), label="speed", quiet=quiet)
+        points = []
+        for k, ib in enumerate(ibs):
+            points.append({"ib": ib, "tp": speed.measure_tp(p, ib)})
+            bar.update(k + 1)
+        bar.close()
+    bad = [pt["ib"] for pt in points if not np.isfinite(pt["tp"])]
+    if bad:
+        raise CnnpathError("the wave failed at " + ", ".join(f"{b:g} A" for b in bad))
+    plots.plot_speed(points, output, table=(TABLE1_IB, TABLE1_TP))
+    click.echo(f"wrote {output}", err=True)
+
+
+def load_speed_points(path):
+    """[{ib, tp}] from a `cnnpath speed --json` file; CnnpathError when malformed."""
+    try:
+        with open(path) as f:
+            doc = json.load(f)
+        points = [{"ib": float(p["ib"]), "tp": float(p["tp"])} for p in doc["points"]]
+    except OSError as e:
+        raise CnnpathError(f"cannot read: {e.strerror}", file=path) from None
+    except json.JSONDecodeError as e:
+        raise CnnpathError(f"not valid JSON: {e.msg}", file=path, line=e.lineno) from None
+    except (KeyError, TypeError, ValueError):
+        raise CnnpathError("expected `cnnpath speed --json` output (a 'points' list of "
+                           "{ib, tp})", file=path) from None
+    if not points:
+        raise CnnpathError("no points", file=path)
+    return points
+
+
+@plot_group.command("transitions")
+@click.option("--ib", type=SPICE_VALUE, default="21u", show_default=True, help="Bias current.")
+@PARAMS
+@click.option("--cells", "n_show", type=click.IntRange(2, 12), default=6, show_default=True,
+              help="How many successive cells to draw.")
+@_out_option("PNG")
+@run_guarded
+def transitions_cmd(ib, params_file, n_show, output):
+    """v(t) of successive cells along a straight front with V_W and t_p marked (Fig. 9).
+
+    Simulates the speed measurement's strip (a chain of cells) with the circuit engine.
+    """
+    p = load_params(params_file)
+    time, volts, cells = strip_transitions(p, ib, n_show)
+    plots.plot_transitions(time, volts, cells, p.vw, output,
+                           title=f"Successive transitions along a front, I_B = {ib * 1e6:g} uA")
+    click.echo(f"wrote {output}", err=True)
+
+
+def strip_transitions(params, ib, n_show):
+    """(time, volts (P, n_show), labels) of cells FIRST.. of the t_p strip, engine run."""
+    from devices.chain import FIRST, N_CELLS
+    from mna import Simulator
+
+    sim = Simulator(speed.strip_circuit(params, ib))
+    last = FIRST + n_show
+    k_stop = sim.node_index(f"n0_{min(last + 2, N_CELLS - 1)}")
+    res = sim.tran(speed.TSTEP, speed.T_PER_CELL * N_CELLS, tmax=speed.TSTEP, uic=True,
+                   options={"method": "trap", "maxord": 2},
+                   stop=lambda t, v: v[k_stop] > params.vw)
+    cols = [sim.node_index(f"n0_{c}") for c in range(FIRST, last)]
+    time, volts = np.asarray(res.time), res.voltages[:, cols]
+    cross = plots.crossings(time, volts, params.vw)
+    if not np.all(np.isfinite(cross)):
+        raise CnnpathError(f"the front did not travel at I_B = {ib:g} A")
+    tp = np.mean(np.diff(cross))
+    keep = (time >= cross[0] - 3 * tp) & (time <= cross[-1] + 3 * tp)
+    return time[keep], volts[keep], [f"cell {c}" for c in range(FIRST, last)]

@@ -1,0 +1,176 @@
+"""Picture commands write valid, non-blank images of the expected size (small, fast inputs)."""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from PIL import Image, ImageSequence
+
+from flows import animate, plots
+from flows.cli import main
+from mna import RawWriter
+
+H, W = 5, 7  # a small array with an obstacle column
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    """A synthetic rawfile of a front moving right across a HxW array, and its map."""
+    d = tmp_path_factory.mktemp("plots")
+    free = np.ones((H, W), bool)
+    free[1:4, 4] = False
+    np.save(d / "map.npy", free)
+    t = np.linspace(0.0, 100e-9, 41)
+    col = np.arange(W)
+    # cell (r, c) switches from 0.97 V to 1.75 V around t = 10 ns * (c + 1)
+    v = 0.97 + 0.78 / (1 + np.exp(-(t[:, None] - 10e-9 * (col[None] + 1)) / 1e-9))
+    grid = np.repeat(v[:, None, :], H, axis=1)  # (P, H, W)
+    names = ["time"] + [f"v(n{r}_{c})" for r in range(H) for c in range(W)] + ["i(vx)"]
+    types = ["time"] + ["voltage"] * (H * W) + ["current"]
+    rows = np.column_stack([t, grid.reshape(len(t), -1), np.zeros(len(t))])
+    for name, ascii_ in (("run.raw", False), ("run_ascii.raw", True)):
+        w = RawWriter(d / name, "synthetic", names, types, ascii=ascii_)
+        w.add_block(rows)
+        w.close()
+    return d, free, t, grid
+
+
+def run(args):
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 0, r.output
+    return r
+
+
+def check_png(path, size):
+    im = Image.open(path)
+    assert im.format == "PNG"
+    assert im.size == size
+    a = np.asarray(im.convert("L"), float)
+    assert a.std() > 5  # not blank
+    return a
+
+
+def px(figsize):
+    return tuple(int(round(x * plots.DPI)) for x in figsize)
+
+
+def test_gridraw_frames_match_written_values(files):
+    d, _, t, grid = files
+    for name in ("run.raw", "run_ascii.raw"):
+        raw = plots.GridRaw(d / name)
+        assert raw.shape == (H, W)
+        np.testing.assert_allclose(raw.frame(7), grid[7])
+        mid = 0.5 * (t[3] + t[4])
+        np.testing.assert_allclose(raw.frame_at(mid), 0.5 * (grid[3] + grid[4]))
+    assert isinstance(plots.GridRaw(d / "run.raw").data, np.memmap)
+
+
+def test_plot_frames(files, tmp_path):
+    d, *_ = files
+    out = tmp_path / "frames.png"
+    run(["plot", "frames", str(d / "run.raw"), "--map", str(d / "map.npy"),
+         "--times", "10n,30n,50n,70n,90n", "-o", str(out)])
+    check_png(out, px(plots.frames_figsize(5)))
+    out2 = tmp_path / "every.png"
+    run(["plot", "frames", str(d / "run.raw"), "--every", "25n", "-o", str(out2)])
+    check_png(out2, px(plots.frames_figsize(4)))
+
+
+def test_frames_outline_and_grey_levels(files, tmp_path):
+    """The first frame is uniformly at V_L except the red obstacle outline."""
+    d, free, *_ = files
+    out = tmp_path / "one.png"
+    run(["plot", "frames", str(d / "run.raw"), "--map", str(d / "map.npy"), "--times", "0",
+         "-o", str(out)])
+    rgb = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    red = (rgb[..., 0] > 150) & (rgb[..., 1] < 100) & (rgb[..., 2] < 100)
+    assert red.sum() > 20
+    grey = round(0.97 / plots.V_MAX * 255)
+    assert (np.abs(rgb - grey).max(axis=2) <= 2).sum() > 1000
+
+
+def test_frames_rejects_bad_input(files, tmp_path):
+    d, *_ = files
+    r = CliRunner().invoke(main, ["plot", "frames", str(d / "run.raw"), "--times", "1",
+                                  "-o", str(tmp_path / "x.png")])
+    assert r.exit_code == 2 and "frame times" in r.output
+    (tmp_path / "bad.raw").write_text("hello\n")
+    r = CliRunner().invoke(main, ["plot", "frames", str(tmp_path / "bad.raw"),
+                                  "-o", str(tmp_path / "x.png")])
+    assert r.exit_code == 2 and "rawfile" in r.output
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_animate_wave_from_rawfile(files, tmp_path):
+    d, free, t, grid = files
+    out = tmp_path / "wave.gif"
+    r = run(["animate", "wave", str(d / "run.raw"), "--map", str(d / "map.npy"), "--every",
+             "10n", "-o", str(out)])
+    im = Image.open(out)
+    assert im.format == "GIF" and im.is_animated
+    frames = [f.convert("L") for f in ImageSequence.Iterator(im)]
+    assert len(frames) == 11
+    assert im.size == animate.gif_size((H, W))
+    means = [np.asarray(f, float).mean() for f in frames]
+    assert means[-1] > means[0] + 20  # the array turns white as the front passes
+    assert f"reached {free.sum()} of {free.sum()} free cells" in r.output
+    # last crossing (column W-1 at 70 ns) from the streamed crossing detector
+    cross = animate.raw_crossings(plots.GridRaw(d / "run.raw"), 1.2, block=7)
+    np.testing.assert_allclose(cross[:, -1], 70e-9 + 1e-9 * np.log(0.23 / 0.55), atol=1e-9)
+
+
+def test_animate_wave_from_map_streams_engine(tmp_path):
+    free = np.ones((4, 6), bool)
+    np.save(tmp_path / "m.npy", free)
+    out = tmp_path / "m.gif"
+    r = run(["animate", "wave", str(tmp_path / "m.npy"), "--target", "0,0", "--every", "20n",
+             "-o", str(out)])
+    im = Image.open(out)
+    assert im.size == animate.gif_size((4, 6)) and im.n_frames >= 4
+    assert "reached 24 of 24 free cells" in r.output
+
+
+def test_plot_cell(tmp_path):
+    out = tmp_path / "cell.png"
+    run(["plot", "cell", "-o", str(out)])
+    check_png(out, px(plots.CELL_FIGSIZE))
+
+
+def test_plot_speed_from_json(tmp_path):
+    doc = {"VL": 0.97, "VH": 1.75,
+           "points": [{"ib": ib * 1e-6, "tp": tp * 1e-9, "cp": 1e9 / tp}
+                      for ib, tp in ((19, 27.0), (21, 16.9), (23, 10.2))]}
+    (tmp_path / "s.json").write_text(json.dumps(doc))
+    out = tmp_path / "speed.png"
+    run(["plot", "speed", "--json", str(tmp_path / "s.json"), "-o", str(out)])
+    check_png(out, px(plots.SPEED_FIGSIZE))
+    (tmp_path / "bad.json").write_text("{}")
+    r = CliRunner().invoke(main, ["plot", "speed", "--json", str(tmp_path / "bad.json"),
+                                  "-o", str(out)])
+    assert r.exit_code == 2 and "points" in r.output
+
+
+@pytest.mark.slow
+def test_plot_transitions(tmp_path):
+    out = tmp_path / "tr.png"
+    run(["plot", "transitions", "--cells", "3", "-o", str(out)])
+    check_png(out, px(plots.TRANSITIONS_FIGSIZE))
+
+
+def test_plot_paths_drawing(tmp_path):
+    free = np.ones((6, 8), bool)
+    free[1:5, 3] = False
+    out = tmp_path / "paths.png"
+    path = [(4, 1), (5, 1), (5, 2), (5, 3), (5, 4), (4, 4), (3, 4)]
+    plots.plot_paths(free.astype(float), (3, 4), [((4, 1), path, len(path) - 1),
+                                                 ((0, 0), [], 0)], out)
+    check_png(out, px(plots.PATHS_FIGSIZE))
+
+
+def test_obstacle_segments_count():
+    free = np.ones((3, 3), bool)
+    free[1, 1] = False
+    seg = plots.obstacle_segments(free)
+    # 4 sides of the blocked cell + the 12 outer edges of the array
+    assert seg.shape == (16, 2, 2)

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from netlist.errors import CnnpathError
+from netlist.fileio import finish_temp
 
 _POINTS_FIELD = 20  # width reserved for the point count, patched when the file is closed
 
@@ -92,7 +93,7 @@ class RawWriter:
         self.f.seek(self._points_offset)
         self.f.write(f"{self.count:<{_POINTS_FIELD}d}".encode())
         self.f.close()
-        os.replace(self.tmp, self.path)
+        finish_temp(self.tmp, self.path)
 
     def abort(self):
         try:

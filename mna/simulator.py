@@ -156,5 +156,5 @@ class Simulator:
                               stop=(lambda t, x: stop(t, x[:nn])) if stop else None,
                               max_points=max_points, max_wall=max_wall)
         states = np.array(rows) if record and rows else (np.zeros((0, s.n)) if record else None)
-        final = last["x"]
+        final = last["x"][:nn]
         return Result(self, times, states, stats, cross, final)

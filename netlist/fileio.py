@@ -6,6 +6,18 @@ import tempfile
 from pathlib import Path
 
 
+def _umask_mode():
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def finish_temp(tmp, path):
+    """Give a finished temporary file the usual permissions and move it over ``path``."""
+    os.chmod(tmp, _umask_mode())
+    os.replace(tmp, path)
+
+
 @contextlib.contextmanager
 def atomic_output(path, mode="w", **kw):
     """Open a temporary file beside ``path``; on success rename it over ``path``.
@@ -19,7 +31,7 @@ def atomic_output(path, mode="w", **kw):
     try:
         with os.fdopen(fd, mode, **kw) as f:
             yield f
-        os.replace(tmp, path)
+        finish_temp(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)

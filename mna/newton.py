@@ -148,6 +148,12 @@ def describe_singular(system, data):
     return f"check node {system.unknown_name(k)} (floating or in a loop of voltage sources)"
 
 
+def _first_bad_row(system, jd):
+    """Unknown whose Jacobian row holds the first non-finite entry."""
+    k = int(np.argmax(~np.isfinite(jd)))
+    return int(system.indices[k])
+
+
 class NewtonFailure(Exception):
     """Newton did not converge (carries the worst unknown)."""
 
@@ -192,6 +198,8 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
         if not same:
             if jnl is None:
                 jnl = system.jacobian_nl(ders)
+            if not np.all(np.isfinite(jnl)):
+                raise NewtonFailure(_first_bad_row(system, jnl))
             solver.factor(jl_data + jnl, (lin_key, [d.copy() for d in ders]), jnl)
         x_new = x - solver.solve(F)
         if not np.all(np.isfinite(x_new)):

@@ -1,7 +1,7 @@
 """Integration formulas as coefficient sets, and the charge-based truncation error (LTE).
 
-Backward Euler (gear order 1 / trap order 1): ccap = (q - q1)/h.
-Trapezoidal order 2: ccap = (2/h)(q - q1) - ccap1.
+Backward Euler (gear or trap at order 1), trapezoidal and variable-step Gear (BDF2) at order
+2, as in ngspice's NIcomCof/NIintegrate.
 The LTE estimate follows ngspice's CKTterr: divided differences of the capacitor charges.
 """
 
@@ -11,18 +11,26 @@ TRAP_COEFF = (0.5, 0.08333333333)
 GEAR_COEFF = (0.5, 0.2222222222, 0.1363636364, 0.096, 0.07299270073, 0.05830903790)
 
 
-def coefficients(method, order, h):
-    """(ag0, ag1): ccap = ag0*(q - q1) + ag1*ccap1 ... see ``cap_current``."""
-    if method == "trap" and order == 2:
-        return 2.0 / h, 1.0
-    return 1.0 / h, 0.0
+def step_formula(method, order, deltas, qs, ccap1):
+    """Coefficient ag0 and per-capacitor history h so that ccap = ag0*q + h at the new point.
 
-
-def cap_current(method, order, ag0, ag1, q, q1, ccap1):
-    """Capacitor currents for charges q given the previous charge and current."""
-    if method == "trap" and order == 2:
-        return ag0 * (q - q1) - ag1 * ccap1
-    return ag0 * (q - q1)
+    ``deltas``: step sizes newest first (deltas[0] is the step being taken); ``qs``: charges at
+    the accepted points, newest first; ``ccap1``: capacitor currents at the last point.
+    Backward Euler: ccap = (q - q1)/h0. Trapezoidal (order 2): ccap = 2/h0 (q - q1) - ccap1.
+    Gear order 2 (variable-step BDF2): ccap = ag0 q + ag1 q1 + ag2 q2.
+    """
+    h0 = deltas[0]
+    if order == 1:
+        ag0 = 1.0 / h0
+        return ag0, -ag0 * qs[0]
+    if method == "trap":
+        ag0 = 2.0 / h0
+        return ag0, -ag0 * qs[0] - ccap1
+    h1 = deltas[1]
+    ag0 = (2.0 * h0 + h1) / (h0 * (h0 + h1))
+    ag1 = -(h0 + h1) / (h0 * h1)
+    ag2 = h0 / (h1 * (h0 + h1))
+    return ag0, ag1 * qs[0] + ag2 * qs[1]
 
 
 def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chgtol, trtol):

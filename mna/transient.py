@@ -10,7 +10,7 @@ import numpy as np
 
 from netlist.errors import SimulationError
 
-from .integration import cap_current, coefficients, truncation_step
+from .integration import step_formula, truncation_step
 from .newton import LinearSolver, NewtonFailure, Tolerances, newton
 
 
@@ -80,8 +80,7 @@ class TranOptions:
             raise SimulationError(f"unknown integration method {method!r} (trap or gear)")
         self.method = method
         self.maxord = int(float(o.get("maxord", 2)))
-        if self.method == "gear" and self.maxord != 1:
-            raise SimulationError("method=gear is supported with maxord=1 (backward Euler) only")
+        # ngspice raises the order from 1 to 2 only (dctran.c), for trap and gear alike
         self.maxord = min(max(self.maxord, 1), 2)
 
 
@@ -159,15 +158,12 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
             delta = brk[0] - t
         deltas = [delta] + deltas[:6]
         t_prev, x_prev = t, x
-        q1 = qs[0]
         # ---------------------------------------------------------------- attempts
         while True:
             olddelta = delta
             t = t_prev + delta
             deltas[0] = delta
-            ag0, ag1 = coefficients(opt.method, order, delta)
-            hist_cap = -(ag0 * q1 + ag1 * ccap_prev) if (opt.method == "trap" and order == 2) \
-                else -ag0 * q1
+            ag0, hist_cap = step_formula(opt.method, order, deltas, qs, ccap_prev)
             hist = _scatter_caps(system, hist_cap)
             b = system.source_vector(t)
             try:
@@ -181,7 +177,7 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
             if converged:
                 x_ext = np.append(x_new, 0.0)
                 q0 = cap.c * cap.branch_voltage(x_ext)
-                ccap0 = cap_current(opt.method, order, ag0, ag1, q0, q1, ccap_prev)
+                ccap0 = ag0 * q0 + hist_cap
             if not converged:
                 stats["rejected"] += 1
                 delta /= 8.0

@@ -43,17 +43,22 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
     chargetol = np.maximum(np.abs(qs[0]), np.abs(qs[1]))
     chargetol = reltol * np.maximum(chargetol, chgtol) / deltas[0]
     tol = np.maximum(volttol, chargetol)
-    diff = [q for q in qs[: order + 2]]
-    dt = list(deltas[: order + 1])
-    j = order
-    while True:
-        for i in range(j + 1):
-            diff[i] = (diff[i] - diff[i + 1]) / dt[i]
-        j -= 1
-        if j < 0:
-            break
-        for i in range(j + 1):
-            dt[i] = dt[i + 1] + deltas[i]
+    if order == 1:  # second divided difference, written out
+        d0, d1 = deltas[0], deltas[1]
+        dd = ((qs[0] - qs[1]) / d0 - (qs[1] - qs[2]) / d1) / (d0 + d1)
+        diff = [dd]
+    else:
+        diff = list(qs[: order + 2])
+        dt = list(deltas[: order + 1])
+        j = order
+        while True:
+            for i in range(j + 1):
+                diff[i] = (diff[i] - diff[i + 1]) / dt[i]
+            j -= 1
+            if j < 0:
+                break
+            for i in range(j + 1):
+                dt[i] = dt[i + 1] + deltas[i]
     factor = TRAP_COEFF[order - 1] if method == "trap" else GEAR_COEFF[order - 1]
     dd = np.abs(diff[0])
     denom = np.maximum(abstol, factor * dd)

@@ -4,6 +4,7 @@ Accepted points are handed to ``on_point(t, x)``; ``stop(t, v) -> bool`` ends th
 """
 
 import bisect
+import struct
 import time as _time
 
 import numpy as np
@@ -18,11 +19,10 @@ def almost_equal_ulps(a, b, max_ulps=100):
     """ngspice's AlmostEqualUlps for doubles."""
     if a == b:
         return True
-    ia = np.array(a, dtype=np.float64).view(np.int64)
-    ib = np.array(b, dtype=np.float64).view(np.int64)
+    ia, ib = struct.unpack("<2q", struct.pack("<2d", a, b))
     if (ia < 0) != (ib < 0):
         return False
-    return abs(int(ia) - int(ib)) <= max_ulps
+    return abs(ia - ib) <= max_ulps
 
 
 class Breakpoints:

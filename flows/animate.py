@@ -4,7 +4,8 @@
 obstacle outline, time stamp, optional marked cells) and writes them as one GIF (Pillow).
 ``raw_wave`` streams frames from a memory-mapped rawfile (``plots.GridRaw``); ``engine_wave``
 runs the map's array circuit and renders frames from the engine's ``on_point`` callback,
-keeping only the previous accepted point.
+keeping only the previous accepted point; ``solve_animation`` does the same across every
+phase of a hardware-mode solve (arm, wave, winner, reset).
 """
 
 import io
@@ -26,6 +27,7 @@ SIDE = 320  # px: arrays are scaled up (integer factor) towards this size
 MAX_SIDE = 480  # px: larger arrays are reduced (block mean) to fit
 BAR = 16  # px, height of the time-stamp bar above the image
 HOLD_MS = 1200  # the last frame stays this long
+SLOW_PHASE = 4  # arming and reset are drawn this many times more sparsely than waves
 
 
 def _palette():
@@ -237,3 +239,69 @@ def completion_summary(cross, free=None):
         return f"front: reached 0 of {total} cells"
     return (f"front: reached {int(hit.sum())} of {total} {'free ' if free is not None else ''}"
             f"cells; the last crossed V_W at {np.nanmax(c) * 1e9:.1f} ns")
+
+
+def solve_animation(mapdata, start, target, gif, every, params=None, ib=None,
+                    max_iterations=None, progress=None):
+    """Run the hardware-mode algorithm (Fig. 3) on ``mapdata`` and draw every phase into ``gif``.
+
+    Each iteration arms the array, runs the wave from ``target`` until the winner among the
+    robot's neighbours is detected, marks the winner and resets the array (physical bias
+    gating, all simulated); frames follow the chip's time across phases (every ``every`` s
+    during waves, ``SLOW_PHASE`` times sparser while arming and resetting). Returns
+    (path, reached).
+    """
+    from .controller import Chip
+    from .solve import check_cell
+
+    start, target = tuple(start), tuple(target)
+    check_cell(mapdata, start, "start")
+    check_cell(mapdata, target, "target")
+    chip = Chip(mapdata, [target], params, ib, reset="physical")
+    marks = {"path": [], "start": [start], "winner": [], "target": [target]}
+    sampler = FrameSampler(gif, chip.nodes, every, marks=marks)
+    _trace_phases(chip.sim, sampler)
+    limit = mapdata.shape[0] * mapdata.shape[1] if max_iterations is None else max_iterations
+    rc, path = start, [start]
+    while rc != target and len(path) - 1 < limit:
+        k = len(path)
+        sampler.note, sampler.every = f"iteration {k}: arming", every * SLOW_PHASE
+        chip.arm()
+        sampler.note, sampler.every = f"iteration {k}: wave", every
+        w = chip.wave(target, rc)
+        if w.winner is None:
+            break
+        path.append(w.winner)
+        marks["winner"] = [w.winner]
+        sampler.note = f"iteration {k}: winner {w.winner[0]},{w.winner[1]}; reset"
+        sampler.every = every * SLOW_PHASE
+        chip.reset()
+        marks["path"], marks["winner"] = path[1:], []
+        rc = w.winner
+        if progress is not None:
+            progress(len(path) - 1)
+    sampler.note = "target reached" if rc == target else "no path"
+    sampler.finish()
+    return path, rc == target
+
+
+def _trace_phases(sim, sampler):
+    """Route every run of ``sim`` through ``sampler`` on one clock that spans all runs."""
+    run = sim.tran
+    clock = {"t0": 0.0, "t": 0.0}
+
+    def tran(*args, **kw):
+        user = kw.pop("on_point", None)
+
+        def point(t, x):
+            clock["t"] = clock["t0"] + t
+            sampler(clock["t"], x)
+            if user is not None:
+                user(t, x)
+
+        try:
+            return run(*args, on_point=point, **kw)
+        finally:
+            clock["t0"] = clock["t"]
+
+    sim.tran = tran

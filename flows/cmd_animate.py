@@ -96,3 +96,38 @@ def _tstop(mapdata, target, params_file, ib):
     from netlist.compile_map import make_spec
 
     return make_spec(mapdata, target, params_file, ib=ib).tstop
+
+
+@animate_group.command("solve")
+@click.argument("map_file", metavar="MAP", type=click.Path(dir_okay=False))
+@click.option("--start", required=True, type=COORD, help="Start cell R,C (the robot).")
+@click.option("--target", required=True, type=COORD, help="Target cell R,C (the wave source).")
+@click.option("--every", type=SPICE_VALUE, default="10n", show_default=True,
+              help="Chip time between frames.")
+@click.option("--max-iterations", type=click.IntRange(1), default=12, show_default=True,
+              help="Stop after this many iterations (keeps the GIF short).")
+@click.option("--ib", type=SPICE_VALUE, help="Bias current [default: the cell's].")
+@click.option("--params", "params_file", type=click.Path(dir_okay=False),
+              help="Cell parameter file [default: the shipped calibrated one].")
+@_common
+@run_guarded
+def solve_cmd(map_file, start, target, every, max_iterations, ib, params_file, frame_ms, quiet,
+              output):
+    """A hardware-mode solve as an animated GIF: wave, winner, reset, next wave.
+
+    Every phase is simulated (physical bias gating); frames follow the chip's time. The path
+    so far is green, the start blue, the winner magenta, the target yellow.
+    """
+    if every <= 0:
+        raise CnnpathError("--every must be positive")
+    mapdata = load_map(map_file)
+    gif = animate.GifFrames(mapdata.shape, mapdata.free, frame_ms)
+    bar = Progress(max_iterations, label="animate", quiet=quiet)
+    path, reached = animate.solve_animation(mapdata, start, target, gif, every, params_file, ib,
+                                            max_iterations, progress=bar.update)
+    bar.close()
+    gif.write(output)
+    state = "reached the target" if reached else (
+        "no path" if len(path) - 1 < max_iterations else "stopped at --max-iterations")
+    click.echo(f"{len(path) - 1} steps, {state}; wrote {output}: {len(gif.frames)} frames",
+               err=True)

@@ -11,7 +11,7 @@ from netlist.errors import CnnpathError
 from netlist.maps import load_map
 
 from . import plots, speed
-from .cliutil import SPICE_VALUE, SPICE_VALUES, run_guarded
+from .cliutil import COORD, SPICE_VALUE, SPICE_VALUES, run_guarded
 from .progress import Progress
 
 MAX_FRAMES = 48
@@ -174,3 +174,46 @@ def strip_transitions(params, ib, n_show):
     tp = np.mean(np.diff(cross))
     keep = (time >= cross[0] - 3 * tp) & (time <= cross[-1] + 3 * tp)
     return time[keep], volts[keep], [f"cell {c}" for c in range(FIRST, last)]
+
+
+@plot_group.command("paths")
+@click.argument("map_file", metavar="MAP", type=click.Path(dir_okay=False))
+@click.option("--target", required=True, type=COORD, help="Target cell R,C (the wave source).")
+@click.option("--start", "starts", required=True, multiple=True, type=COORD,
+              help="Start cell R,C; repeat for several paths.")
+@click.option("--mode", type=click.Choice(["one-wave", "hardware"]), default="one-wave",
+              show_default=True, help="Solve mode of `cnnpath solve`.")
+@PARAMS
+@QUIET
+@_out_option("PNG")
+@run_guarded
+def paths_cmd(map_file, target, starts, mode, params_file, quiet, output):
+    """Paths from several starts to one target, with arrows and step counts (Figs. 7, 8)."""
+    mapdata = load_map(map_file)
+    paths = solve_paths(mapdata, target, starts, mode, params_file, quiet)
+    plots.plot_paths(mapdata.intensity, target, paths, output)
+    for start, cells, steps in paths:
+        click.echo(f"start {start[0]},{start[1]}: " + (f"{steps} steps" if cells else "no path"),
+                   err=True)
+    click.echo(f"wrote {output}", err=True)
+
+
+def solve_paths(mapdata, target, starts, mode, params_file, quiet):
+    """[(start, path cells or [] when not reached, steps)] for each start, via flows.solve.
+
+    One-wave mode reads every start's path from one simulated wave; hardware mode runs the
+    iterative algorithm once per start.
+    """
+    from .solve import solve, solve_one_wave
+
+    if mode == "one-wave":
+        results = solve_one_wave(mapdata, list(starts), target, params_file)
+    else:
+        bar = Progress(len(starts), label="solve", quiet=quiet)
+        results = []
+        for k, s in enumerate(starts):
+            results.append(solve([mapdata], s, [target], mode="hardware", params=params_file,
+                                 progress=lambda i, n, k=k: bar.update(k + min(i / n, 1.0))))
+        bar.close()
+    return [(tuple(s), list(r.path) if r.reached else [], r.steps)
+            for s, r in zip(starts, results)]

@@ -238,7 +238,7 @@ def plot_paths(intensity, target, paths, out, title=None):
         if len(cells) > 1:
             p = np.asarray(cells, float)
             ax.plot(p[:, 1], p[:, 0], "-", color=col, lw=1.6, label=label)
-            every = max(1, len(p) // 12)  # about a dozen arrows per path
+            every = max(1, len(p) // 20)  # about 20 arrows per path
             k = np.arange(0, len(p) - 1, every)
             ax.quiver(p[k, 1], p[k, 0], p[k + 1, 1] - p[k, 1], p[k + 1, 0] - p[k, 0],
                       color=col, angles="xy", scale_units="xy", scale=1, width=0.006,
@@ -257,7 +257,7 @@ def plot_paths(intensity, target, paths, out, title=None):
     ax.set_title(title or f"Paths to the target {target[0]},{target[1]} ({h}x{w} map)")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2, fontsize=8,
               frameon=False)
-    fig.subplots_adjust(left=0.1, right=0.97, top=0.94, bottom=0.2)
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.94, bottom=0.16)
     save(fig, out)
 
 

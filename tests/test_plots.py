@@ -174,3 +174,30 @@ def test_obstacle_segments_count():
     seg = plots.obstacle_segments(free)
     # 4 sides of the blocked cell + the 12 outer edges of the array
     assert seg.shape == (16, 2, 2)
+
+
+def test_plot_paths_command(tmp_path):
+    free = np.ones((5, 6), bool)
+    free[0:4, 2] = False
+    np.save(tmp_path / "m.npy", free)
+    out = tmp_path / "paths.png"
+    r = run(["plot", "paths", str(tmp_path / "m.npy"), "--target", "0,4", "--start", "0,0",
+             "--start", "4,5", "-o", str(out)])
+    check_png(out, px(plots.PATHS_FIGSIZE))
+    # around the wall: down column 0..1, along row 4, up to the target (BFS optimum)
+    assert "start 0,0: 12 steps" in r.output and "start 4,5: 5 steps" in r.output
+
+
+def test_animate_solve_shows_every_phase(tmp_path):
+    free = np.ones((3, 5), bool)
+    np.save(tmp_path / "m.npy", free)
+    out = tmp_path / "s.gif"
+    r = run(["animate", "solve", str(tmp_path / "m.npy"), "--start", "1,0", "--target", "1,3",
+             "--every", "20n", "-o", str(out)])
+    assert "3 steps, reached the target" in r.output
+    im = Image.open(out)
+    assert im.size == animate.gif_size((3, 5)) and im.n_frames > 10
+    # the path cells turn green (the palette's "path" colour) as the robot moves
+    last = np.asarray(ImageSequence.all_frames(im)[-1].convert("RGB"))
+    green = np.all(last == animate.COLOURS["path"], axis=2)
+    assert green.sum() == 2 * animate.image_geometry((3, 5))[1] ** 2

@@ -10,6 +10,9 @@ COMMANDS = [
     ("cmd_compile", "compile_cmd"),
     ("cmd_speed", "speed_cmd"),
     ("cmd_calibrate", "calibrate_cmd"),
+    ("cmd_solve", "solve_cmd"),
+    ("cmd_estimate", "estimate_cmd"),
+    ("cmd_demo", "demo_cmd"),
     ("cmd_plot", "plot_group"),
     ("cmd_animate", "animate_group"),
 ]

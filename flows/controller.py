@@ -1,0 +1,307 @@
+"""The chip's controller (paper, sec. 4-5): addressing, bias gating, stimulus, winner scan, timing.
+
+``Chip`` holds one compiled array circuit (one ``mna.Simulator``) for the whole solve and does
+what the peripheral hardware does, in simulated time:
+
+* ``program(mapdata)``: row/column addressing of the pass gates. Row ``r`` is one row select
+  plus the column data of that row's gates (``rh<r>_*`` and ``rv<r>_*``); only rows whose data
+  changed are written, each costing ``Timing.t_row``.
+* ``arm()`` / ``reset()``: bias gating. Physical: I_B is switched off until every cell is at or
+  below V_L (``reset``), then on until every cell is within ``SETTLE_TOL`` of V_L (``arm``),
+  both simulated. Ideal: the state is set to V_L at no cost.
+* ``wave(target, rc)``: the current pulse at the target starts the trigger wave; the four
+  neighbours of RC are scanned (``Scanner``) and the engine stops at the winner's detection.
+* ``flood(target, watch)``: one wave with every cell's first V_W crossing (one-wave mode).
+
+The winner scan: at every scan instant k * ``scan_period`` the neighbours of RC are read in
+``SCAN_ORDER`` (north, east, south, west); the first one that has reached V_W is the winner.
+A cell's crossing time is its first upward crossing of V_W, linearly interpolated between
+accepted time points exactly as the engine's ``crossing_level`` does, so hardware mode and
+one-wave mode read the same numbers. ``detection_instants`` gives the scan instant at which a
+crossing is seen; ``pick_winner`` applies the tie order.
+"""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from netlist.compile_map import compile_circuit, estimate_tp, make_spec
+from netlist.couplings import K_OPEN, R_ON, gate_resistances
+from netlist.errors import SimulationError
+from netlist.model import GROUND, Element
+
+SCAN_ORDER = ((-1, 0), (0, 1), (1, 0), (0, -1))  # N, E, S, W: the fixed tie order
+SCAN_PERIOD = 1e-9  # s, one scan of the four neighbours (well under t_p ~ 17 ns)
+T_ROW = 10e-9  # s, one row select + column data write
+SETTLE_TOL = 1e-6  # V, armed when every cell is within this of V_L
+PHASE_TMAX = 20e-9  # s, largest step while the bias is switched (smooth relaxation)
+PHASE_TSTOP = 20e-6  # s, a reset or arming that takes longer is a failure
+QUIET_RATE = 1e4  # V/s: no cell moving faster than this = the wave has died out
+TIMEOUT_FACTOR = 1.5  # timeout = stimulus end + this * N*M * t_p (no path)
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Controller time parameters (s)."""
+
+    t_row: float = T_ROW
+    scan_period: float = SCAN_PERIOD
+
+
+def neighbours(rc, shape):
+    """(r, c) of the in-array neighbours of ``rc`` in SCAN_ORDER, and their order positions."""
+    h, w = shape
+    cells, pos = [], []
+    for k, (dr, dc) in enumerate(SCAN_ORDER):
+        r, c = rc[0] + dr, rc[1] + dc
+        if 0 <= r < h and 0 <= c < w:
+            cells.append((r, c))
+            pos.append(k)
+    return cells, pos
+
+
+def detection_instants(cross, period):
+    """Scan instant (s) at which each crossing time is first seen; inf where never crossed."""
+    cross = np.asarray(cross, dtype=float)
+    out = np.full(cross.shape, np.inf)
+    ok = np.isfinite(cross)
+    out[ok] = np.ceil(cross[ok] / period) * period
+    return out
+
+
+def pick_winner(cross, period):
+    """(index, detection instant) of the winner among crossings listed in SCAN_ORDER, or None."""
+    det = detection_instants(cross, period)
+    k = int(np.argmin(det)) if det.size else 0
+    if not det.size or not np.isfinite(det[k]):
+        return None
+    return k, float(det[k])
+
+
+class Scanner:
+    """Track first V_W crossings of a few nodes from accepted points, as the engine does."""
+
+    def __init__(self, idx, x0, level):
+        self.idx = np.asarray(idx, dtype=np.int64)
+        self.level = float(level)
+        self.cross = np.full(self.idx.size, np.nan)
+        self.t = 0.0
+        self.v = np.asarray(x0, dtype=float)[self.idx]
+        self.cross[~(self.v < self.level)] = 0.0
+
+    def update(self, t, v):
+        """Take the accepted point (t, v); v is the full node-voltage vector."""
+        b = v[self.idx]
+        hit = np.flatnonzero(np.isnan(self.cross) & (b >= self.level))
+        if len(hit):
+            a, bb = self.v[hit], b[hit]
+            frac = np.where(bb > a, (self.level - a) / np.where(bb > a, bb - a, 1.0), 1.0)
+            self.cross[hit] = self.t + np.clip(frac, 0.0, 1.0) * (t - self.t)
+        self.t, self.v = t, b
+
+
+class Quiet:
+    """True once no node moves faster than QUIET_RATE after ``t_min`` (the wave is over)."""
+
+    def __init__(self, x0, t_min, rate=QUIET_RATE):
+        self.t, self.v, self.t_min, self.rate = 0.0, np.asarray(x0, dtype=float), t_min, rate
+
+    def update(self, t, v):
+        dt = t - self.t
+        still = t > self.t_min and dt > 0 and np.abs(v - self.v).max() <= self.rate * dt
+        self.t, self.v = t, np.array(v)
+        return bool(still)
+
+
+@dataclass
+class Wave:
+    """One stimulated wave: the winner (or None), its crossing and detection times (s)."""
+
+    winner: tuple | None
+    t_cross: float
+    t_detect: float
+    t_end: float
+    final: np.ndarray
+    crossings: np.ndarray | None = None  # (H, W) first V_W crossing, nan = never (flood)
+    stats: dict | None = None
+
+
+class Chip:
+    """One compiled array for a solve: program couplings, gate the bias, run waves."""
+
+    def __init__(self, mapdata, targets, params=None, ib=None, reset="physical",
+                 timing=Timing(), ron=R_ON, k=K_OPEN):
+        from mna import Simulator
+
+        if reset not in ("physical", "ideal"):
+            raise ValueError(f"reset must be 'physical' or 'ideal', not {reset!r}")
+        targets = list(dict.fromkeys((int(r), int(c)) for r, c in targets))
+        self.spec = make_spec(mapdata, targets[0], params, ib=ib, ron=ron, k=k)
+        circuit = compile_circuit(mapdata, self.spec)
+        self.stim = {targets[0]: "istim"}
+        extra = []
+        for r, c in targets[1:]:
+            name = f"istim{r}_{c}"
+            self.stim[(r, c)] = name
+            extra.append(Element(name, "I", (GROUND, f"n{r}_{c}"), 0.0))
+        circuit = replace(circuit, elements=circuit.elements + tuple(extra))
+        self.sim = Simulator(circuit)
+        self.shape = mapdata.shape
+        h, w = self.shape
+        self.nodes = np.array([[self.sim.node_index(f"n{r}_{c}") for c in range(w)]
+                               for r in range(h)], dtype=np.int64)
+        self.bias = [f"i.x{r}_{c}.ib" for r in range(h) for c in range(w)]
+        self.reset_mode = reset
+        self.timing = timing
+        self.ron, self.k = ron, k
+        self.vl, self.vw = self.spec.vl, self.spec.params.vw
+        self.tp = estimate_tp(self.spec.params, self.spec.ib)
+        q = self.spec.pulse
+        self.stim_end = q.td + q.tr + q.pw + q.tf
+        self.timeout = self.stim_end + TIMEOUT_FACTOR * h * w * self.tp
+        self.names_h = np.array([[f"rh{r}_{c}" for c in range(w - 1)] for r in range(h)],
+                                dtype=object).reshape(h, w - 1)
+        self.names_v = np.array([[f"rv{r}_{c}" for c in range(w)] for r in range(h - 1)],
+                                dtype=object).reshape(h - 1, w)
+        self.rh, self.rv = gate_resistances(mapdata.intensity, ron, k)  # as compiled
+        self.x = None
+        self.active = targets[0]
+        self._stim_off()
+
+    # ---------------------------------------------------------------- addressing
+    def program(self, mapdata):
+        """Re-address the rows whose gate values differ from ``mapdata``'s; return rows written."""
+        if mapdata.shape != self.shape:
+            raise ValueError(f"map is {mapdata.shape}, the array is {self.shape}")
+        rh, rv = gate_resistances(mapdata.intensity, self.ron, self.k)
+        h = self.shape[0]
+        changed = (rh != self.rh).any(axis=1)
+        changed[:h - 1] |= (rv != self.rv).any(axis=1)
+        rows = np.flatnonzero(changed)
+        if rows.size:
+            lower = rows[rows < h - 1]
+            names = list(self.names_h[rows].ravel()) + list(self.names_v[lower].ravel())
+            values = np.concatenate((rh[rows].ravel(), rv[lower].ravel()))
+            self.sim.set_resistances(names, values)
+            self.rh, self.rv = rh, rv
+        return int(rows.size)
+
+    # ---------------------------------------------------------------- bias gating
+    def _bias(self, on):
+        if on:
+            for name in self.bias:
+                self.sim.set_source(name, dc=self.spec.ib, keep_wave=True)
+        else:
+            self.sim.scale_sources(self.bias, 0.0)
+
+    def _phase(self, done, what):
+        """Run from the current state with the current sources until ``done(v)``; return time."""
+        res = self.sim.tran(self.spec.tstep, PHASE_TSTOP, tmax=PHASE_TMAX, uic=True,
+                            record=False, x0=self.x, stop=lambda t, v: done(v))
+        if res.stopped_at is None:
+            raise SimulationError(f"{what} did not finish within {PHASE_TSTOP:g} s")
+        self.x = res.final[: len(self.sim.nodes)]
+        return float(res.stopped_at)
+
+    def arm(self):
+        """I_B on until the array rests at V_L; return the settle time (s; 0 when ideal).
+
+        Physical: from the reset state, or from power-up (every cell at 0 V) the first time.
+        """
+        if self.reset_mode == "ideal":
+            self.x = np.zeros(len(self.sim.nodes))
+            self.x[self.nodes.ravel()] = self.vl
+            return 0.0
+        if self.x is None:
+            self.x = np.zeros(len(self.sim.nodes))
+        cells, vl = self.nodes.ravel(), self.vl
+        return self._phase(lambda v: np.abs(v[cells] - vl).max() <= SETTLE_TOL, "arming")
+
+    def reset(self):
+        """I_B off until every cell is at or below V_L, then on again; return the off time (s)."""
+        if self.reset_mode == "ideal":
+            self.x = None
+            return 0.0
+        cells, vl = self.nodes.ravel(), self.vl
+        self._bias(False)
+        try:
+            return self._phase(lambda v: v[cells].max() <= vl, "reset")
+        finally:
+            self._bias(True)
+
+    # ---------------------------------------------------------------- stimulus and waves
+    def _stim_off(self):
+        for name in self.stim.values():
+            self.sim.set_source(name, dc=0.0, wave=None)
+
+    def _stim_on(self, target):
+        self._stim_off()
+        self.sim.set_source(self.stim[target], dc=0.0, wave=self.spec.pulse)
+        self.active = target
+
+    def _run(self, target, stop, crossing_level=None):
+        if self.x is None:
+            raise RuntimeError("arm() the array before a wave")
+        self._stim_on(target)
+        try:
+            res = self.sim.tran(self.spec.tstep, self.timeout, tmax=self.spec.tstep, uic=True,
+                                record=False, x0=self.x, stop=stop,
+                                crossing_level=crossing_level)
+        finally:
+            self._stim_off()
+        self.x = res.final[: len(self.sim.nodes)]
+        return res
+
+    def wave(self, target, rc):
+        """Stimulate ``target``, scan the neighbours of ``rc``; stop at the winner's detection."""
+        cells, _ = neighbours(rc, self.shape)
+        idx = [self.nodes[c] for c in cells]
+        scan = Scanner(idx, self.x, self.vw)
+        quiet = Quiet(self.x, self.stim_end)
+        period = self.timing.scan_period
+        found = {}
+
+        def stop(t, v):
+            scan.update(t, v)
+            w = pick_winner(scan.cross, period)
+            if w is not None and t >= w[1]:
+                found["w"] = w
+                return True
+            return quiet.update(t, v)
+
+        res = self._run(target, stop)
+        if "w" not in found:
+            t_end = self.timeout if res.stopped_at is None else float(res.stopped_at)
+            return Wave(None, np.nan, np.nan, t_end, self.x, stats=res.stats)
+        k, det = found["w"]
+        return Wave(cells[k], float(scan.cross[k]), det, float(res.stopped_at), self.x,
+                    stats=res.stats)
+
+    def flood(self, target, watch):
+        """One wave from ``target`` recording every cell's V_W crossing.
+
+        Stops once every RC in ``watch`` has a detected winner (later winners of a path are
+        always detected earlier) or the wave has died out.
+        """
+        scans = []
+        for rc in watch:
+            cells, _ = neighbours(rc, self.shape)
+            scans.append(Scanner([self.nodes[c] for c in cells], self.x, self.vw))
+        quiet = Quiet(self.x, self.stim_end)
+        period = self.timing.scan_period
+        pending = list(range(len(scans)))
+
+        def stop(t, v):
+            for j in list(pending):
+                scans[j].update(t, v)
+                w = pick_winner(scans[j].cross, period)
+                if w is not None and t >= w[1]:
+                    pending.remove(j)
+            if not pending:
+                return True
+            return quiet.update(t, v)
+
+        res = self._run(target, stop, crossing_level=self.vw)
+        cross = np.asarray(res.crossings)[self.nodes]
+        t_end = float(res.stopped_at) if res.stopped_at is not None else self.timeout
+        return Wave(None, np.nan, np.nan, t_end, self.x, crossings=cross, stats=res.stats)

@@ -1,0 +1,300 @@
+"""The path solution algorithm (paper, Fig. 3) on the simulated chip, and its result.
+
+Each iteration: (1) set TC, (2) RC = last winner, (3) stop if RC = TC, (4) program the
+couplings from the current map, (5) bias the array, (6) stimulate TC, (7) detect the winner
+among RC's neighbours, (8) reset. ``solve`` runs it in one of two modes:
+
+* ``hardware``: one simulated wave per iteration, stopped at the winner's detection;
+  obstacles (``frames``) and targets may change from one iteration to the next.
+* ``one-wave``: static map and target, so every iteration's wave is the same wave; one wave
+  records every cell's first V_W crossing and all winners are read from it with the same
+  scan and tie rule (``read_path``). Same path as hardware mode, O(P) simulated time.
+
+No path: when no neighbour of RC switches before the timeout (``Chip.timeout``), the solve
+ends after that one iteration with ``reached`` False.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from netlist.compile_map import check_target
+from netlist.couplings import bfs_distances
+from netlist.errors import MapError
+
+from .controller import Chip, Timing, neighbours, pick_winner
+from .estimate import eq5
+
+MODES = ("hardware", "one-wave")
+RESETS = ("physical", "ideal")
+PHASES = ("programming", "settling", "wave", "detection", "reset")
+
+
+@dataclass
+class Iteration:
+    """One pass of Fig. 3: where the robot was, what won, and the chip time spent (s)."""
+
+    rc: tuple
+    target: tuple
+    winner: tuple | None
+    rows_written: int = 0
+    programming: float = 0.0
+    settling: float = 0.0
+    wave: float = 0.0
+    detection: float = 0.0
+    reset: float = 0.0
+
+    def to_json(self):
+        d = {"rc": list(self.rc), "target": list(self.target),
+             "winner": list(self.winner) if self.winner else None,
+             "rows_written": self.rows_written}
+        d.update({p: getattr(self, p) for p in PHASES})
+        return d
+
+
+@dataclass
+class SolveResult:
+    """The outcome of a solve: the path, the iterations and their simulated chip time."""
+
+    reached: bool
+    path: list
+    iterations: list
+    mode: str
+    reset: str
+    tp: float
+    bfs_optimum: int | None
+    reason: str | None = None
+    wall_time: float = 0.0
+    source: str = ""
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def steps(self):
+        return len(self.path) - 1
+
+    @property
+    def hardware_time(self):
+        """Simulated chip time per phase summed over the iterations, and the total (s)."""
+        d = {p: float(sum(getattr(it, p) for it in self.iterations)) for p in PHASES}
+        d["total"] = float(sum(d.values()))
+        return d
+
+    @property
+    def estimate_eq5(self):
+        return eq5(self.steps, self.tp)
+
+    def to_json(self):
+        hw = self.hardware_time
+        hw["per_iteration"] = [it.to_json() for it in self.iterations]
+        doc = {"reached": self.reached, "path": [list(p) for p in self.path],
+               "steps": self.steps, "iterations": len(self.iterations),
+               "hardware_time": hw, "estimate_eq5": self.estimate_eq5,
+               "bfs_optimum": self.bfs_optimum, "mode": self.mode, "reset": self.reset,
+               "tp": self.tp, "reason": self.reason, "wall_time": self.wall_time,
+               "map": self.source}
+        doc.update(self.extra)
+        return doc
+
+
+# ----------------------------------------------------------------------------- checks
+
+def check_cell(mapdata, rc, what):
+    """Raise MapError unless ``rc`` is a free cell inside ``mapdata`` (``what``: start/target)."""
+    try:
+        check_target(mapdata, rc)
+    except MapError as e:
+        raise MapError(what + e.message[len("target"):], file=e.file) from None
+
+
+def schedule(frames, targets, start):
+    """Check the frames and targets; return (frame_of(k), target_of(k)) for iteration k."""
+    if not frames:
+        raise MapError("no map given")
+    if not targets:
+        raise MapError("no target given")
+    shape = frames[0].shape
+    for m in frames[1:]:
+        if m.shape != shape:
+            raise MapError(f"map is {m.shape[0]}x{m.shape[1]}, the first frame is "
+                           f"{shape[0]}x{shape[1]}", file=m.source)
+    check_cell(frames[0], start, "start")
+    for k in range(max(len(frames), len(targets))):
+        check_cell(frames[min(k, len(frames) - 1)], targets[min(k, len(targets) - 1)],
+                   "target")
+
+    def frame_of(k):
+        return frames[min(k, len(frames) - 1)]
+
+    def target_of(k):
+        return tuple(targets[min(k, len(targets) - 1)])
+
+    return frame_of, target_of
+
+
+def bfs_optimum(mapdata, start, target):
+    """4-neighbour shortest path length (steps) over free cells; None when unreachable."""
+    d = int(bfs_distances(mapdata.free, target)[start])
+    return None if d < 0 else d
+
+
+# ----------------------------------------------------------------------------- one wave
+
+def read_path(cross, start, target, period, max_iterations=None):
+    """Follow winners through a crossing-time grid from ``start``.
+
+    Returns (path, winners, reached) where winners lists (winner, t_cross, t_detect) per
+    iteration; an RC with no crossed neighbour ends the walk (no path).
+    """
+    cross = np.asarray(cross)
+    limit = cross.size if max_iterations is None else max_iterations
+    rc, path, winners = tuple(start), [tuple(start)], []
+    while rc != tuple(target) and len(winners) < limit:
+        cells, _ = neighbours(rc, cross.shape)
+        tc = np.array([cross[c] for c in cells])
+        w = pick_winner(tc, period)
+        if w is None:
+            winners.append((None, np.nan, np.nan))
+            return path, winners, False
+        rc = cells[w[0]]
+        winners.append((rc, float(tc[w[0]]), w[1]))
+        path.append(rc)
+    return path, winners, rc == tuple(target)
+
+
+def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
+                   timing=Timing(), max_iterations=None):
+    """Paths from every start in ``starts`` to ``target`` from one simulated wave.
+
+    Hardware time per iteration: the wave travel and detection of that iteration's winner
+    (read from the one wave), the full programming once; with a physical reset the power-up
+    arming is simulated, and one reset and re-arm after the wave, charged to every iteration.
+    """
+    t0 = time.perf_counter()
+    target = tuple(target)
+    check_cell(mapdata, target, "target")
+    for s in starts:
+        check_cell(mapdata, s, "start")
+    chip = Chip(mapdata, [target], params, ib, reset, timing)
+    rows = mapdata.shape[0]
+    settle0 = chip.arm()
+    watch = [tuple(s) for s in starts if tuple(s) != target]
+    wave = chip.flood(target, watch) if watch else None
+    t_reset = t_settle = 0.0
+    if wave is not None and reset == "physical":
+        t_reset = chip.reset()
+        t_settle = chip.arm()
+    out = []
+    for s in starts:
+        s = tuple(s)
+        if s == target:
+            path, winners, reached = [s], [], True
+        else:
+            path, winners, reached = read_path(wave.crossings, s, target,
+                                               timing.scan_period, max_iterations)
+        its = []
+        for k, (w, tc, det) in enumerate(winners):
+            rc = path[k]
+            if w is None:
+                its.append(Iteration(rc, target, None, wave=chip.timeout))
+            else:
+                its.append(Iteration(rc, target, w, wave=tc, detection=det - tc))
+            it = its[-1]
+            it.reset = t_reset
+            it.settling = settle0 if k == 0 else t_settle
+            if k == 0:
+                it.rows_written = rows
+                it.programming = rows * timing.t_row
+        reason = None if reached else ("no path" if winners and winners[-1][0] is None
+                                       else "iteration limit")
+        out.append(SolveResult(reached, path, its, "one-wave", reset, chip.tp,
+                               bfs_optimum(mapdata, s, target), reason,
+                               source=mapdata.source))
+    wall = time.perf_counter() - t0
+    for r in out:
+        r.wall_time = wall
+    return out
+
+
+# ----------------------------------------------------------------------------- hardware
+
+def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical",
+                   timing=Timing(), progress=None, max_iterations=None):
+    """Fig. 3 with one simulated wave per iteration; frame k / target k for iteration k."""
+    t0 = time.perf_counter()
+    start = tuple(start)
+    frame_of, target_of = schedule(frames, targets, start)
+    shape = frames[0].shape
+    limit = shape[0] * shape[1] if max_iterations is None else max_iterations
+    all_targets = [tuple(t) for t in targets]
+    rc, path, its = start, [start], []
+    reached, reason = rc == target_of(0), None
+    chip = None
+    expected = bfs_optimum(frame_of(0), start, target_of(0)) or 1
+    while not reached:
+        k = len(its)
+        tc, m = target_of(k), frame_of(k)
+        if rc == tc:
+            reached = True
+            break
+        if k >= limit:
+            reason = "iteration limit"
+            break
+        if chip is None:
+            chip = Chip(m, all_targets, params, ib, reset, timing)
+            rows = shape[0]  # power-up: every row is addressed once
+        else:
+            rows = chip.program(m)
+        it = Iteration(rc, tc, None, rows, rows * timing.t_row)
+        it.settling = chip.arm()
+        w = chip.wave(tc, rc)
+        it.reset = chip.reset()
+        its.append(it)
+        if w.winner is None:
+            it.wave = chip.timeout
+            reason = "no path"
+            break
+        it.winner, it.wave, it.detection = w.winner, w.t_cross, w.t_detect - w.t_cross
+        rc = w.winner
+        path.append(rc)
+        if progress is not None:
+            progress(len(its), max(expected, len(its)))
+    final_map, final_target = frame_of(max(len(its) - 1, 0)), target_of(max(len(its) - 1, 0))
+    tp = chip.tp if chip is not None else _tp(params, ib)
+    return SolveResult(reached, path, its, "hardware", reset, tp,
+                       bfs_optimum(final_map, start, final_target), reason,
+                       time.perf_counter() - t0, frames[0].source)
+
+
+def _tp(params, ib):
+    from .estimate import default_tp
+
+    return default_tp(ib, params)
+
+
+def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=None,
+          timing=Timing(), progress=None, max_iterations=None):
+    """Solve from ``start`` to ``targets`` (one per iteration, the last repeats) on ``frames``.
+
+    ``reset`` defaults to physical in hardware mode and ideal in one-wave mode.
+    """
+    if mode not in MODES:
+        raise MapError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
+    if reset is None:
+        reset = "physical" if mode == "hardware" else "ideal"
+    if reset not in RESETS:
+        raise MapError(f"unknown reset {reset!r} (choose from {', '.join(RESETS)})")
+    if not timing.scan_period > 0 or not timing.t_row >= 0:
+        raise MapError("scan period must be positive and row time not negative")
+    if mode == "hardware":
+        return solve_hardware(frames, start, targets, params, ib, reset, timing, progress,
+                              max_iterations)
+    if len(frames) != 1 or len(targets) != 1:
+        raise MapError("one-wave mode needs a static map and a fixed target "
+                       "(use --mode hardware with --maps or --targets)")
+    schedule(frames, targets, tuple(start))
+    res = solve_one_wave(frames[0], [start], targets[0], params, ib, reset, timing,
+                         max_iterations)[0]
+    if progress is not None:
+        progress(len(res.iterations), len(res.iterations))
+    return res

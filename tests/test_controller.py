@@ -1,0 +1,94 @@
+"""The chip's controller: winner scan and tie order, crossing tracking, addressing, bias gating."""
+
+import numpy as np
+import pytest
+
+from flows.controller import (SCAN_ORDER, SETTLE_TOL, Chip, Scanner, Timing,
+                              detection_instants, neighbours, pick_winner)
+from netlist.maps import from_ascii
+
+OPEN6 = from_ascii("\n".join(["......"] * 6), source="open6")
+
+
+def test_scan_order_is_north_east_south_west():
+    assert SCAN_ORDER == ((-1, 0), (0, 1), (1, 0), (0, -1))
+    assert neighbours((2, 2), (5, 5)) == ([(1, 2), (2, 3), (3, 2), (2, 1)], [0, 1, 2, 3])
+    assert neighbours((0, 0), (5, 5)) == ([(0, 1), (1, 0)], [1, 2])
+
+
+def test_detection_is_the_next_scan_instant():
+    det = detection_instants([0.5e-9, 1.0e-9, 1.2e-9, np.nan], 1e-9)
+    assert det[0] == pytest.approx(1e-9) and det[1] == pytest.approx(1e-9)
+    assert det[2] == pytest.approx(2e-9) and det[3] == np.inf
+
+
+def test_tie_within_one_scan_goes_to_the_first_in_order():
+    # east crossed earlier than north but both are seen at the same scan instant
+    assert pick_winner([1.9e-9, 1.1e-9, np.nan, 5e-9], 1e-9)[0] == 0
+    # a finer scan separates them: east wins
+    assert pick_winner([1.9e-9, 1.1e-9, np.nan, 5e-9], 0.25e-9)[0] == 1
+    assert pick_winner([np.nan, np.nan], 1e-9) is None
+
+
+def test_scanner_reproduces_the_engine_crossings_exactly():
+    chip = Chip(OPEN6, [(0, 0)], reset="ideal")
+    chip.arm()
+    idx = chip.nodes.ravel()
+    scan = Scanner(idx, chip.x, chip.vw)
+    x0 = chip.x.copy()
+    chip._stim_on((0, 0))
+    res = chip.sim.tran(chip.spec.tstep, 400e-9, tmax=chip.spec.tstep, x0=x0, record=False,
+                        crossing_level=chip.vw, stop=lambda t, v: scan.update(t, v) or False)
+    assert np.isfinite(res.crossings[idx]).all()
+    np.testing.assert_array_equal(scan.cross, np.asarray(res.crossings)[idx])
+
+
+def test_only_changed_rows_are_addressed():
+    chip = Chip(OPEN6, [(0, 0)], reset="ideal")
+    assert chip.program(OPEN6) == 0
+    moved = from_ascii("......\n......\n...#..\n......\n......\n......\n")
+    assert chip.program(moved) == 2  # rh in row 2, rv between rows 1-2 and 2-3
+    assert chip.program(moved) == 0
+    assert chip.program(OPEN6) == 2
+
+
+def test_a_reprogrammed_wall_stops_the_wave():
+    wall = from_ascii("..#...\n..#...\n..#...\n..#...\n..#...\n..#...\n")
+    chip = Chip(OPEN6, [(0, 0)], reset="ideal")
+    chip.arm()
+    assert chip.wave((0, 0), (0, 5)).winner == (0, 4)
+    chip.reset()
+    chip.program(wall)
+    chip.arm()
+    w = chip.wave((0, 0), (0, 5))
+    assert w.winner is None and w.t_end < chip.timeout  # died out, not run to the timeout
+
+
+def test_winner_of_a_straight_line_is_the_cell_towards_the_target():
+    chip = Chip(OPEN6, [(0, 0)], reset="ideal")
+    chip.arm()
+    w = chip.wave((0, 0), (0, 4))
+    assert w.winner == (0, 3)
+    assert w.t_cross <= w.t_detect < w.t_cross + chip.timing.scan_period + 1e-15
+    assert w.t_end >= w.t_detect and w.t_end < 0.5 * chip.timeout
+
+
+def test_physical_reset_and_arming_settle_the_array():
+    chip = Chip(OPEN6, [(0, 0)], reset="physical")
+    t_arm = chip.arm()
+    cells = chip.nodes.ravel()
+    assert t_arm > 0 and np.abs(chip.x[cells] - chip.vl).max() <= SETTLE_TOL
+    chip.wave((0, 0), (5, 5))
+    assert chip.x[cells].max() > 1.6  # the wave has switched cells high
+    t_off = chip.reset()
+    assert t_off > 0 and chip.x[cells].max() <= chip.vl
+    t_on = chip.arm()
+    assert t_on > 0 and np.abs(chip.x[cells] - chip.vl).max() <= SETTLE_TOL
+
+
+def test_ideal_reset_restarts_from_vl_at_no_cost():
+    chip = Chip(OPEN6, [(0, 0)], reset="ideal", timing=Timing(scan_period=2e-9))
+    assert chip.arm() == 0.0
+    chip.wave((0, 0), (3, 3))
+    assert chip.reset() == 0.0 and chip.arm() == 0.0
+    np.testing.assert_array_equal(chip.x[chip.nodes.ravel()], chip.vl)

@@ -180,7 +180,7 @@ def test_crossing_level_interpolates_each_node_once():
     assert np.isnan(got["far"])  # tau 1 ms never reaches 0.5 V in 1 us
     lean = sim.tran(1e-9, 1e-6, uic=True, crossing_level=0.5, record=False)
     np.testing.assert_array_equal(lean.crossings, res.crossings)
-    np.testing.assert_array_equal(lean.final[: len(sim.nodes)], res.voltages[-1])
+    np.testing.assert_array_equal(lean.final, res.voltages[-1])
 
 
 def test_set_resistances_changes_the_next_run():
@@ -216,10 +216,6 @@ def test_timestep_too_small_names_time_and_node():
     assert "timestep too small" in msg and "t=0" in msg and "nx" in msg
 
 
-@pytest.mark.xfail(strict=True, reason="engine bug: an infinite Jacobian entry (sqrt at 0) "
-                   "yields a zero Newton update that passes the convergence test; the run "
-                   "returns a waveform violating KCL where ngspice 39 stops with 'Timestep "
-                   "too small'")
 def test_infinite_derivative_is_not_a_converged_point():
     c = read_text("sqrt at zero\ni1 nx 0 1m\nb1 nx 0 I={sqrt(V(nx))}\nc1 nx 0 1p\n"
                   ".tran 1n 10n uic\n.end\n")

@@ -95,6 +95,7 @@ class LinearSolver:
             self.solves += 1
             if np.all(w > 0.0) and np.all(np.isfinite(w)):
                 self.w = w * (1.0 + 1e-9) + 1e-300
+                self.w_max = float(np.max(self.w))
 
     def solve(self, rhs):
         self.solves += 1
@@ -118,7 +119,13 @@ class LinearSolver:
             if beta >= 0.5:
                 return False
         bound = fmax / (1.0 - beta)
+        if bound * self.w_max <= self._tol_floor(tolvec):
+            return True
         return bool(np.all(bound * w <= tolvec))
+
+    @staticmethod
+    def _tol_floor(tolvec):
+        return float(np.min(tolvec)) if len(tolvec) else np.inf
 
 
 def describe_singular(system, data):
@@ -180,8 +187,9 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
     x = x0
     last = None
     floating = not dc
+    x_ext = np.zeros(system.n + 1)
     for it in range(1, max_iter + 1):
-        x_ext = np.append(x, 0.0)
+        x_ext[:-1] = x
         fnl, ders = system.nonlinear(x_ext)
         F = jl @ x + hist + fnl - b
         same = (solver.key is not None and solver.key[0] == lin_key

@@ -1,0 +1,84 @@
+"""Solve speed on the room example: one-wave mode and hardware mode, wall time and chip time.
+
+    python3 benchmarks/solve_room.py [--start 2,40] [--hardware-iterations 3] [--full 41,4]
+
+1. One-wave mode from ``--start`` (default: the longest documented room path, 176 BFS steps)
+   to the target 5,5: wall time, steps, simulated chip time and its ratio to eq. (5).
+2. Hardware mode on the same path, the first ``--hardware-iterations`` iterations only (the
+   longest waves come first), physical reset: wall time per iteration, and the wall time of
+   the whole solve extrapolated from wall seconds per simulated wave second (marked as such).
+3. Hardware mode in full from ``--full`` (a shorter documented start), compared with one-wave
+   mode on the same start (the paths must be identical). ``--full none`` skips it.
+"""
+
+import argparse
+import time
+from pathlib import Path
+
+from flows.solve import solve, solve_hardware
+from netlist.maps import load_map
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET = (5, 5)
+
+
+def coord(text):
+    r, c = (int(v) for v in text.split(","))
+    return (r, c)
+
+
+def line(name, res, wall):
+    hw = res.hardware_time
+    ratio = hw["total"] / res.estimate_eq5 if res.estimate_eq5 else float("nan")
+    return (f"| {name} | {res.path[0][0]},{res.path[0][1]} | {res.steps} | {res.bfs_optimum} | "
+            f"{len(res.iterations)} | {wall:.1f} | {hw['wave'] * 1e6:.2f} | "
+            f"{hw['total'] * 1e6:.2f} | {res.estimate_eq5 * 1e6:.2f} | {ratio:.3f} |")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--start", type=coord, default=(2, 40))
+    ap.add_argument("--hardware-iterations", type=int, default=3)
+    ap.add_argument("--full", default="41,4")
+    args = ap.parse_args()
+    room = load_map(ROOT / "examples" / "room.png")
+    print("| run | start | steps | BFS | iterations | wall (s) | wave (us) | chip total (us) "
+          "| eq. 5 (us) | chip / eq. 5 |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    t0 = time.perf_counter()
+    one = solve([room], args.start, [TARGET], mode="one-wave")
+    print(line("one-wave", one, time.perf_counter() - t0), flush=True)
+
+    k = args.hardware_iterations
+    if k > 0:
+        t0 = time.perf_counter()
+        part = solve_hardware([room], args.start, [TARGET], max_iterations=k)
+        wall = time.perf_counter() - t0
+        waves = sum(it.wave for it in part.iterations)
+        same = part.path == one.path[:len(part.path)]
+        rest = sum(it.wave + it.detection for it in one.iterations)
+        per = wall / waves
+        print(f"\nhardware mode, first {k} iterations from {args.start}: {wall:.1f} s wall "
+              f"({wall / k:.1f} s per iteration) for {waves * 1e6:.2f} us of waves plus "
+              f"{sum(it.settling + it.reset for it in part.iterations) * 1e6:.2f} us of "
+              f"reset and settling; winners {'match' if same else 'DIFFER FROM'} one-wave mode")
+        print(f"EXTRAPOLATED full hardware solve: {rest * 1e6:.1f} us of waves x {per:.3g} "
+              f"wall s per simulated s = {rest * per:.0f} s (not measured)", flush=True)
+
+    if args.full != "none":
+        s = coord(args.full)
+        t0 = time.perf_counter()
+        ref = solve([room], s, [TARGET], mode="one-wave")
+        w_one = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        hw = solve([room], s, [TARGET], mode="hardware")
+        w_hw = time.perf_counter() - t0
+        print()
+        print(line("one-wave", ref, w_one))
+        print(line("hardware (physical reset)", hw, w_hw))
+        print(f"paths identical: {hw.path == ref.path}; hardware time per phase (us): " +
+              ", ".join(f"{k} {v * 1e6:.2f}" for k, v in hw.hardware_time.items()))
+
+
+if __name__ == "__main__":
+    main()

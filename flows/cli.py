@@ -1,6 +1,7 @@
 """The ``cnnpath`` command line: a click group; each subcommand lives in its own module."""
 
 import importlib
+import sys
 
 import click
 
@@ -18,7 +19,41 @@ COMMANDS = [
 ]
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+def one_line_error(e):
+    """Click's usage error ``e`` as ``cnnpath: error: [SUBCOMMAND: ]message (try ... --help)``."""
+    msg = " ".join(e.format_message().split())
+    ctx = getattr(e, "ctx", None)
+    path = ctx.command_path.split(" ", 1) if ctx is not None else []
+    where = f"{path[1]}: " if len(path) > 1 else ""
+    hint = f" (try 'cnnpath {where[:-2]} --help')" if where else " (try 'cnnpath --help')"
+    return f"cnnpath: error: {where}{msg}{hint if isinstance(e, click.UsageError) else ''}"
+
+
+class OneLineErrors(click.Group):
+    """A click group whose own errors (usage, bad option value) are one stderr line, exit 2.
+
+    Help, ``--version`` and a bare ``cnnpath`` (which shows help) behave as in click;
+    Ctrl-C outside a command body exits 130 like the commands' own handler.
+    """
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        try:
+            super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.exceptions.NoArgsIsHelpError as e:
+            e.show()
+            sys.exit(e.exit_code)
+        except click.ClickException as e:
+            click.echo(one_line_error(e), err=True)
+            sys.exit(e.exit_code)
+        except click.Abort:
+            click.echo("cnnpath: interrupted", err=True)
+            sys.exit(130)
+        sys.exit(0)
+
+
+@click.group(cls=OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="cnnpath")
 def main():
     """Simulate the excitable CNN path-solver chip at circuit level."""

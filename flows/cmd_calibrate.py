@@ -4,7 +4,7 @@ import click
 
 from devices.calibrate import MAX_EVALS, calibrate
 from devices.cell import DEFAULT_PARAMS
-from netlist.fileio import write_text_atomic
+from netlist.fileio import check_writable, write_text_atomic
 
 from .cliutil import run_guarded
 from .cmd_speed import terminal_progress
@@ -16,6 +16,7 @@ from .cmd_speed import terminal_progress
 @run_guarded
 def calibrate_cmd(output):
     """Fit J(v) to V_L, V_H at 21 uA and Table 1's t_p(I_B); print the residuals."""
+    check_writable(output)  # before minutes of fitting, not after
     with terminal_progress("calibrating", MAX_EVALS) as bar:
         fit = calibrate(progress=bar)
     fit.params.validate()

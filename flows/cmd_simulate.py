@@ -1,12 +1,14 @@
 """``cnnpath simulate``: run a netlist's transient analysis and write an ngspice rawfile."""
 
 import json
+import os
 
 import click
 
 from mna import RawWriter, Simulator
 from netlist.errors import NetlistError
-from netlist.fileio import write_text_atomic
+from netlist.fileio import check_writable, write_text_atomic
+from netlist.limits import check_memory, netlist_bytes
 from netlist.reader import read_file
 
 from .cliutil import SPICE_VALUE, run_guarded
@@ -38,6 +40,12 @@ def raw_variables(sim):
 @run_guarded
 def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wall, quiet, verbose):
     """Run the transient analysis (.tran) of NETLIST and write OUT.raw."""
+    for path in (output, stats_file):
+        if path:
+            check_writable(path)  # fail now, not after the run with the rawfile written
+    if os.path.isfile(netlist):
+        size = os.path.getsize(netlist)
+        check_memory(netlist_bytes(size), f"the netlist ({size} bytes)")
     circuit = read_file(netlist)
     if circuit.tran is None:
         raise NetlistError("no .tran analysis in the netlist", file=netlist)
@@ -65,11 +73,11 @@ def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wa
                        record=False, on_point=on_point,
                        progress=lambda t, tstop: bar.update(t), max_points=max_steps,
                        max_wall=max_wall)
-    except BaseException:
+    except BaseException as e:
         bar.close()
         if partial:
             flush()
-            writer.close(partial=True)
+            writer.close(partial="interrupted" if isinstance(e, KeyboardInterrupt) else "failed")
             click.echo(f"cnnpath: partial result ({writer.count} points) written to {output}", err=True)
         else:
             writer.abort()

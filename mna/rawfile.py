@@ -7,14 +7,13 @@ per point ``<index>\\t<v0>`` followed by ``\\t<vi>`` lines.
 """
 
 import os
-import tempfile
 import time as _time
 from pathlib import Path
 
 import numpy as np
 
 from netlist.errors import CnnpathError
-from netlist.fileio import finish_temp
+from netlist.fileio import finish_temp, open_temp
 
 _POINTS_FIELD = 20  # width reserved for the point count, patched when the file is closed
 
@@ -28,7 +27,8 @@ def _date():
 class RawWriter:
     """Write points as they come to a temporary file; ``close`` patches the header and renames.
 
-    ``abort`` removes the temporary file. With ``partial=True`` at close, the title says so.
+    ``abort`` removes the temporary file. With ``partial`` at close (True or the reason, e.g.
+    ``"failed"``), the title says ``[PARTIAL: <reason>]`` (default reason: interrupted).
     """
 
     def __init__(self, path, title, names, types, ascii=False, plotname="Transient Analysis"):
@@ -36,15 +36,14 @@ class RawWriter:
         self.ascii = ascii
         self.names, self.types = list(names), list(types)
         self.count = 0
-        folder = self.path.parent if str(self.path.parent) else Path(".")
-        fd, self.tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part", dir=folder)
-        self.f = os.fdopen(fd, "wb")
+        self.f, self.tmp = open_temp(self.path, "w+b")  # read back by close(partial=True)
         self.title = title
         self.plotname = plotname
         self._write_header(title)
 
     def _write_header(self, title, partial=False):
-        lines = [f"Title: {title}{'  [PARTIAL: interrupted]' if partial else ''}",
+        reason = partial if isinstance(partial, str) else "interrupted"
+        lines = [f"Title: {title}{f'  [PARTIAL: {reason}]' if partial else ''}",
                  f"Date: {_date()}", f"Plotname: {self.plotname}", "Flags: real",
                  f"No. Variables: {len(self.names)}"]
         head = "\n".join(lines) + "\n"
@@ -88,7 +87,7 @@ class RawWriter:
             body = self.f.read()
             self.f.seek(0)
             self.f.truncate()
-            self._write_header(self.title, partial=True)
+            self._write_header(self.title, partial=partial)
             self.f.write(body)
         self.f.seek(self._points_offset)
         self.f.write(f"{self.count:<{_POINTS_FIELD}d}".encode())

@@ -3,6 +3,7 @@
 import numpy as np
 
 from netlist.errors import NetlistError, SimulationError
+from netlist.limits import check_memory, engine_bytes
 from netlist.model import GROUND
 
 from .dcop import operating_point
@@ -40,6 +41,8 @@ class Simulator:
         if circuit.subckts or any(e.kind == "X" for e in circuit.elements):
             from netlist.flatten import flatten
             circuit = flatten(circuit)
+        check_memory(engine_bytes(len(circuit.elements)),
+                     f"compiling {len(circuit.elements)} elements")
         self.circuit = circuit
         self.system = System(circuit)
         self.nodes = self.system.nodes
@@ -122,6 +125,10 @@ class Simulator:
         """Run a transient analysis; see the module docstring of mna for the arguments."""
         s = self.system
         opts = TranOptions(self._options(options))
+        if record and tstop > tstart:
+            points = int((tstop - tstart) / (tmax or min(tstep, tstop / 50.0))) + 1
+            check_memory(engine_bytes(len(self.circuit.elements), s.n, points),
+                         f"recording at least {points} points of {s.n} unknowns")
         x_init = self.initial_state(uic=uic, options=options, x0=x0)
         times, rows = [], []
         nn = s.n_nodes

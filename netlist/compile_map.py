@@ -21,6 +21,7 @@ from devices.chain import reference_tp
 
 from .couplings import K_OPEN, R_ON, bfs_distances, gate_resistances
 from .errors import CnnpathError, MapError
+from .limits import check_memory, map_bytes
 from .model import GROUND, Circuit, Element, Pulse, Tran
 from .units import format_value
 
@@ -158,6 +159,7 @@ def compile_map(mapdata, target, params=None, **kw):
 def compile_circuit(mapdata, spec):
     """The flat array circuit for ``mapdata`` under a resolved ``CompileSpec``."""
     h, w = mapdata.shape
+    check_memory(map_bytes(mapdata.shape), f"the {h}x{w} array circuit")
     terms = law_terms(spec.params)
     els = []
     for r in range(h):

@@ -1,0 +1,286 @@
+"""Every CLI command against the bad inputs of the issues: exit 2, one stderr line, nothing left.
+
+Each row runs the real ``cnnpath`` group (click's own usage errors included) in a fresh
+folder holding the inputs below, and checks that the folder holds exactly the inputs after
+the run: no output file, no temporary ``.part`` file.
+"""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from PIL import Image
+
+from flows.cli import main
+
+NETLISTS = {
+    "rc.cir": "rc\nv1 in 0 pulse(0 1 1n 1n 1n 5n 10n)\nr1 in out 1k\nc1 out 0 1p\n"
+              ".tran 0.1n 20n\n.end\n",
+    "unknown_letter.cir": "t\nv1 a 0 1\nq1 a b c qmod\n.tran 1n 1u\n.end\n",
+    "malformed.cir": "t\nv1 a 0 1\nr1 a 0 1kk2\n.tran 1n 1u\n.end\n",
+    "missing_node.cir": "t\nv1 a 0 1\nr1 a 1k\n.tran 1n 1u\n.end\n",
+    "unknown_subckt.cir": "t\nv1 a 0 1\nx1 a 0 nosuch\n.tran 1n 1u\n.end\n",
+    "unclosed.cir": "t\n.subckt cell a\nr1 a 0 1k\nv1 b 0 1\n.tran 1n 1u\n.end\n",
+    "recursive.cir": "t\n.subckt s a\nx1 a s\n.ends\nv1 a 0 1\nx1 a s\n.tran 1n 1u\n.end\n",
+    "no_tran.cir": "t\nv1 a 0 1\nr1 a 0 1k\n.end\n",
+    "pwl_order.cir": "t\nv1 a 0 pwl(0 0 2n 1 1n 2)\nr1 a 0 1k\n.tran 1n 1u\n.end\n",
+    "unknown_func.cir": "t\nv1 a 0 1\nr1 a 0 1k\nb1 a 0 i=foo(v(a))\n.tran 1n 1u\n.end\n",
+    "floating.cir": "t\nv1 a 0 1\nr1 a 0 1k\nc1 a lonely 1p\n.tran 1n 1u\n.end\n",
+    "nonconv.cir": "t\ni1 0 a 1m\nb1 a 0 i=sqrt(v(a))\nc1 a 0 1p\n.tran 1n 10n uic\n.end\n",
+    "tran_zero.cir": "t\nv1 a 0 1\nr1 a 0 1k\n.tran 0 1u\n.end\n",
+    "binary.cir": "t\n\x00\x01\x02\xff\n.end\n",
+    "empty.cir": "",
+}
+TEXT_FILES = {
+    "ok.txt": "....\n.##.\n....\n",
+    "blocked.txt": "###\n###\n",
+    "ragged.txt": "...\n..\n",
+    "weird.txt": "..x.\n....\n",
+    "movingai.map": "type octile\nheight 2\nwidth 3\nmap\n...\n..\n",
+    "map.xyz": "...\n",
+    "bad.json": "{not json",
+    "wrong.json": '{"a": 1}',
+    "notraw.raw": "hello\n",
+    "targets_bad.txt": "0,0\n1;2\n",
+    "targets_empty.txt": "# nothing\n",
+}
+
+
+def make_inputs(folder):
+    for name, text in {**NETLISTS, **TEXT_FILES}.items():
+        (folder / name).write_bytes(text.encode("latin-1"))
+    (folder / "empty.png").write_bytes(b"")
+    (folder / "corrupt.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"garbage" * 8)
+    Image.new("L", (3, 2), 0).save(folder / "black.png")
+    np.save(folder / "cube.npy", np.ones((2, 2, 2)))
+    np.save(folder / "nan.npy", np.array([[1.0, np.nan]]))
+    (folder / "adir").mkdir()
+
+
+M = ["ok.txt"]  # a 3x4 map, obstacles at (1,1) and (1,2)
+OUT = ["-o", "out.cir"]
+
+# (id, argv, a word the message must contain)
+CASES = [
+    # ---- usage errors from click, for several commands
+    ("no-command", ["nosuch"], "No such command"),
+    ("top-unknown-option", ["--bogus"], "--bogus"),
+    ("simulate-missing-arg", ["simulate"], "NETLIST"),
+    ("simulate-unknown-option", ["simulate", "rc.cir", "-o", "o.raw", "--bogus"], "--bogus"),
+    ("simulate-missing-output", ["simulate", "rc.cir"], "--output"),
+    ("simulate-bad-max-wall", ["simulate", "rc.cir", "-o", "o.raw", "--max-wall", "x"], "--max-wall"),
+    ("simulate-bad-max-steps", ["simulate", "rc.cir", "-o", "o.raw", "--max-steps", "1.5"], "--max-steps"),
+    ("simulate-dir-netlist", ["simulate", "adir", "-o", "o.raw"], "directory"),
+    ("simulate-dir-output", ["simulate", "rc.cir", "-o", "adir"], "directory"),
+    # ---- simulate: issue 2's bad netlists
+    *[(f"simulate-{Path(n).stem}", ["simulate", n, "-o", "o.raw", "--stats", "s.json"], word)
+      for n, word in [("unknown_letter.cir", "unknown_letter.cir:3: unknown element type 'q'"),
+                      ("malformed.cir", "malformed.cir:3: malformed number"),
+                      ("missing_node.cir", "missing_node.cir:3:"),
+                      ("unknown_subckt.cir", "unknown_subckt.cir:3:"),
+                      ("unclosed.cir", "unclosed.cir:2: unclosed .subckt"),
+                      ("recursive.cir", "recursive"),
+                      ("no_tran.cir", ".tran"),
+                      ("pwl_order.cir", "pwl_order.cir:2:"),
+                      ("unknown_func.cir", "unknown_func.cir:4: unknown function"),
+                      ("floating.cir", "lonely"),
+                      ("nonconv.cir", "timestep too small"),
+                      ("tran_zero.cir", "TSTEP"),
+                      ("binary.cir", "binary.cir:2:"),
+                      ("empty.cir", ".tran"),
+                      ("absent.cir", "absent.cir")]],
+    ("simulate-no-output-folder", ["simulate", "rc.cir", "-o", "nodir/o.raw"], "nodir"),
+    ("simulate-no-stats-folder", ["simulate", "rc.cir", "-o", "o.raw", "--stats", "nodir/s.json"],
+     "nodir"),
+    ("simulate-max-steps", ["simulate", "rc.cir", "-o", "o.raw", "--max-steps", "5"], "--max-steps"),
+    ("simulate-max-wall", ["simulate", "rc.cir", "-o", "o.raw", "--max-wall", "0"], "--max-wall"),
+    # ---- compile: issue 3's bad maps and targets
+    ("compile-missing-target", ["compile", *M, *OUT], "--target"),
+    ("compile-absent", ["compile", "absent.png", "--target", "0,0", *OUT], "no such file"),
+    ("compile-empty-image", ["compile", "empty.png", "--target", "0,0", *OUT], "empty.png"),
+    ("compile-corrupt-image", ["compile", "corrupt.png", "--target", "0,0", *OUT], "corrupt.png"),
+    ("compile-unknown-format", ["compile", "map.xyz", "--target", "0,0", *OUT], "unknown map format"),
+    ("compile-ragged", ["compile", "ragged.txt", "--target", "0,0", *OUT], "ragged.txt:2:"),
+    ("compile-unknown-char", ["compile", "weird.txt", "--target", "0,0", *OUT], "weird.txt:1:"),
+    ("compile-movingai-size", ["compile", "movingai.map", "--target", "0,0", *OUT], "movingai.map"),
+    ("compile-no-free-cell", ["compile", "blocked.txt", "--target", "0,0", *OUT], "no free cell"),
+    ("compile-black-image", ["compile", "black.png", "--target", "0,0", *OUT], "no free cell"),
+    ("compile-3d-npy", ["compile", "cube.npy", "--target", "0,0", *OUT], "2-D"),
+    ("compile-nan-npy", ["compile", "nan.npy", "--target", "0,0", *OUT], "non-finite"),
+    ("compile-target-outside", ["compile", *M, "--target", "9,9", *OUT], "outside"),
+    ("compile-target-negative", ["compile", *M, "--target", "-1,0", *OUT], "outside"),
+    ("compile-target-obstacle", ["compile", *M, "--target", "1,1", *OUT], "obstacle"),
+    ("compile-target-malformed", ["compile", *M, "--target", "1,x", *OUT], "malformed"),
+    ("compile-bad-params-json", ["compile", *M, "--target", "0,0", "--params", "bad.json", *OUT],
+     "bad.json:1:"),
+    ("compile-wrong-params", ["compile", *M, "--target", "0,0", "--params", "wrong.json", *OUT],
+     "wrong.json"),
+    ("compile-bad-tstep", ["compile", *M, "--target", "0,0", "--tstep", "0", *OUT], "tstep"),
+    ("compile-bad-tstop", ["compile", *M, "--target", "0,0", "--tstop", "-1", *OUT], "tstop"),
+    ("compile-bad-value", ["compile", *M, "--target", "0,0", "--ron", "4x0k", *OUT], "--ron"),
+    ("compile-no-output-folder", ["compile", *M, "--target", "0,0", "-o", "nodir/o.cir"], "nodir"),
+    # ---- speed and calibrate (issue 4)
+    ("speed-malformed-ib", ["speed", "--ib", "abc"], "--ib"),
+    ("speed-empty-ib", ["speed", "--ib", ","], "--ib"),
+    ("speed-not-bistable", ["speed", "--ib", "40u"], "bistable"),
+    ("speed-bad-tstep", ["speed", "--tstep", "0"], "--tstep"),
+    ("speed-bad-method", ["speed", "--method", "euler"], "--method"),
+    ("speed-absent-params", ["speed", "--params", "absent.json"], "absent.json"),
+    ("speed-no-json-folder", ["speed", "--ib", "21u", "--reference", "--json", "nodir/s.json"],
+     "nodir"),
+    ("calibrate-unknown-option", ["calibrate", "--bogus"], "--bogus"),
+    ("calibrate-no-output-folder", ["calibrate", "-o", "nodir/p.json"], "nodir"),
+    ("calibrate-dir-output", ["calibrate", "-o", "adir"], "directory"),
+    # ---- solve, estimate, demo (issue 5)
+    ("solve-no-target", ["solve", *M, "--start", "0,0"], "--target"),
+    ("solve-missing-start", ["solve", *M, "--target", "0,0"], "--start"),
+    ("solve-start-outside", ["solve", *M, "--start", "5,0", "--target", "0,0"], "outside"),
+    ("solve-target-outside", ["solve", *M, "--start", "0,0", "--target", "0,9"], "outside"),
+    ("solve-start-obstacle", ["solve", *M, "--start", "1,1", "--target", "0,0"], "obstacle"),
+    ("solve-target-obstacle", ["solve", *M, "--start", "0,0", "--target", "1,2"], "obstacle"),
+    ("solve-malformed-start", ["solve", *M, "--start", "0", "--target", "0,0"], "malformed"),
+    ("solve-malformed-target", ["solve", *M, "--start", "0,0", "--target", "0,0,1"], "malformed"),
+    ("solve-empty-map", ["solve", "empty.png", "--start", "0,0", "--target", "0,0"], "empty.png"),
+    ("solve-no-free-cell", ["solve", "blocked.txt", "--start", "0,0", "--target", "0,1"],
+     "no free cell"),
+    ("solve-maps-no-match", ["solve", *M, "--start", "0,0", "--target", "0,3", "--maps",
+                             "nomatch*.png"], "matches no file"),
+    ("solve-targets-absent", ["solve", *M, "--start", "0,0", "--targets", "absent.txt"],
+     "absent.txt"),
+    ("solve-targets-malformed", ["solve", *M, "--start", "0,0", "--targets", "targets_bad.txt"],
+     "targets_bad.txt:2:"),
+    ("solve-targets-empty", ["solve", *M, "--start", "0,0", "--targets", "targets_empty.txt"],
+     "no target"),
+    ("solve-bad-mode", ["solve", *M, "--start", "0,0", "--target", "0,3", "--mode", "x"], "--mode"),
+    ("solve-bad-scan", ["solve", *M, "--start", "0,0", "--target", "0,3", "--scan-period", "0"],
+     "scan period"),
+    ("solve-not-bistable", ["solve", *M, "--start", "0,0", "--target", "0,3", "--ib", "40u"],
+     "bistable"),
+    ("solve-no-json-folder", ["solve", *M, "--start", "0,0", "--target", "0,0", "--json",
+                              "nodir/s.json"], "nodir"),
+    ("estimate-neither", ["estimate"], "--steps"),
+    ("estimate-both", ["estimate", "--steps", "3", "--array", "2x2"], "--steps"),
+    ("estimate-negative-steps", ["estimate", "--steps", "-1"], "--steps"),
+    ("estimate-bad-steps", ["estimate", "--steps", "x"], "--steps"),
+    ("estimate-zero-array", ["estimate", "--array", "0x3"], "--array"),
+    ("estimate-malformed-array", ["estimate", "--array", "axb"], "--array"),
+    ("estimate-zero-tp", ["estimate", "--steps", "10", "--tp", "0"], "--tp"),
+    ("estimate-negative-tp", ["estimate", "--steps", "10", "--tp", "-1n"], "--tp"),
+    ("estimate-bad-params", ["estimate", "--steps", "10", "--params", "bad.json"], "bad.json:1:"),
+    ("estimate-no-json-folder", ["estimate", "--steps", "10", "--json", "nodir/e.json"], "nodir"),
+    ("demo-extra-argument", ["demo", "extra"], "extra"),
+    # ---- plot and animate (issue 6)
+    ("plot-no-subcommand-option", ["plot", "--bogus"], "--bogus"),
+    ("plot-frames-absent", ["plot", "frames", "absent.raw", "-o", "f.png"], "absent.raw"),
+    ("plot-frames-not-raw", ["plot", "frames", "notraw.raw", "-o", "f.png"], "rawfile"),
+    ("plot-frames-netlist", ["plot", "frames", "rc.cir", "-o", "f.png"], "rawfile"),
+    ("plot-frames-cols", ["plot", "frames", "notraw.raw", "-o", "f.png", "--cols", "0"], "--cols"),
+    ("plot-cell-no-folder", ["plot", "cell", "-o", "nodir/c.png"], "nodir"),
+    ("plot-cell-bad-format", ["plot", "cell", "-o", "c.xyz"], "c.xyz"),
+    ("plot-cell-bad-params", ["plot", "cell", "-o", "c.png", "--params", "bad.json"], "bad.json:1:"),
+    ("plot-speed-absent", ["plot", "speed", "--json", "absent.json", "-o", "s.png"], "absent.json"),
+    ("plot-speed-bad-json", ["plot", "speed", "--json", "bad.json", "-o", "s.png"], "bad.json:1:"),
+    ("plot-speed-wrong-json", ["plot", "speed", "--json", "wrong.json", "-o", "s.png"], "points"),
+    ("plot-transitions-cells", ["plot", "transitions", "--cells", "1", "-o", "t.png"], "--cells"),
+    ("plot-transitions-bistable", ["plot", "transitions", "--ib", "40u", "-o", "t.png"], "bistable"),
+    ("plot-paths-start-obstacle", ["plot", "paths", *M, "--target", "0,0", "--start", "1,1",
+                                   "-o", "p.png"], "obstacle"),
+    ("plot-paths-target-outside", ["plot", "paths", *M, "--target", "9,9", "--start", "0,0",
+                                   "-o", "p.png"], "outside"),
+    ("plot-paths-malformed", ["plot", "paths", *M, "--target", "0", "--start", "0,0",
+                              "-o", "p.png"], "malformed"),
+    ("animate-wave-not-raw", ["animate", "wave", "notraw.raw", "-o", "a.gif"], "--target"),
+    ("animate-wave-obstacle", ["animate", "wave", *M, "--target", "1,1", "-o", "a.gif"], "obstacle"),
+    ("animate-wave-every", ["animate", "wave", *M, "--target", "0,0", "--every", "0", "-o",
+                            "a.gif"], "--every"),
+    ("animate-wave-frame-ms", ["animate", "wave", *M, "--target", "0,0", "--frame-ms", "1", "-o",
+                               "a.gif"], "--frame-ms"),
+    ("animate-solve-obstacle", ["animate", "solve", *M, "--start", "1,1", "--target", "0,0",
+                                "-o", "a.gif"], "obstacle"),
+    ("animate-solve-absent", ["animate", "solve", "absent.png", "--start", "0,0", "--target",
+                              "0,0", "-o", "a.gif"], "absent.png"),
+]
+
+
+def listing(folder):
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+@pytest.fixture
+def inputs(tmp_path, monkeypatch):
+    make_inputs(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def command_exists(argv):
+    """False when the command (or subcommand) of ``argv`` is not registered (yet)."""
+    group = main
+    for word in argv:
+        if not hasattr(group, "commands") or word.startswith("-"):
+            return True
+        if word not in group.commands:
+            return argv[0] == "nosuch"
+        group = group.commands[word]
+    return True
+
+
+@pytest.mark.parametrize("argv, word", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input_exit_2_one_line_nothing_left(inputs, argv, word):
+    if not command_exists(argv):
+        pytest.skip(f"cnnpath {argv[0]} is not registered")
+    before = listing(inputs)
+    r = CliRunner().invoke(main, argv, prog_name="cnnpath")
+    assert r.exit_code == 2, (r.stdout, r.stderr, r.exception)
+    assert isinstance(r.exception, SystemExit), r.exception  # no escaped exception
+    assert r.stderr.count("\n") == 1 and r.stderr.endswith("\n"), r.stderr
+    assert r.stderr.startswith("cnnpath: error: "), r.stderr
+    assert "Traceback" not in r.stdout + r.stderr
+    assert word in r.stderr, r.stderr
+    assert listing(inputs) == before  # no output, no temporary file
+
+
+def test_usage_error_names_the_command_and_its_help(inputs):
+    r = CliRunner().invoke(main, ["compile", *M, "--target", "0,0", "-o", "o.cir", "--tstop", "x"],
+                           prog_name="cnnpath")
+    assert r.stderr == ("cnnpath: error: compile: Invalid value for '--tstop': malformed number "
+                        "'x' (try 'cnnpath compile --help')\n")
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["simulate", "--help"], ["plot", "-h"]])
+def test_help_is_untouched(argv):
+    r = CliRunner().invoke(main, argv, prog_name="cnnpath")
+    assert r.exit_code == 0 and r.stderr == ""
+    assert r.stdout.startswith("Usage: cnnpath") and r.stdout.count("\n") > 5
+
+
+def test_version_and_bare_group():
+    r = CliRunner().invoke(main, ["--version"], prog_name="cnnpath")
+    assert r.exit_code == 0 and "version" in r.stdout
+    r = CliRunner().invoke(main, [], prog_name="cnnpath")
+    assert r.exit_code == 2 and "Usage: cnnpath" in r.stdout + r.stderr  # click shows help
+
+
+def test_limit_refusal_is_a_bad_input_row(inputs, monkeypatch):
+    monkeypatch.setenv("CNNPATH_MAX_MEMORY", "1k")
+    r = CliRunner().invoke(main, ["simulate", "rc.cir", "-o", "o.raw"], prog_name="cnnpath")
+    assert r.exit_code == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert "memory" in r.stderr and "CNNPATH_MAX_MEMORY" in r.stderr
+    assert not (inputs / "o.raw").exists()
+
+
+@pytest.mark.parametrize("argv", [["simulate", "malformed.cir", "-o", "o.raw"],
+                                  ["simulate", "rc.cir", "--bogus", "-o", "o.raw"]])
+def test_real_process_one_line(inputs, argv):
+    """Through the console script: the process's own stderr, not click's test runner."""
+    exe = Path(sys.executable).with_name("cnnpath")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "flows.cli"]
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    p = subprocess.run(cmd + argv, capture_output=True, text=True, timeout=120, env=env)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and p.stderr.startswith("cnnpath: error: "), p.stderr
+    assert not (inputs / "o.raw").exists()

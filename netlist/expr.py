@@ -70,6 +70,11 @@ def _node(name):
     return "0" if name == "gnd" else name
 
 
+MAX_DEPTH = 200
+"""Deepest expression accepted (a sum of 200 terms, 200 nested parentheses): the folding,
+evaluation and compilation passes recurse once per level."""
+
+
 class _Parser:
     def __init__(self, text, params):
         self.text = text
@@ -187,10 +192,30 @@ def parse(text, params=None):
     p = _Parser(text.lower(), params or {})
     if not p.tokens:
         raise NetlistError("empty expression")
-    node = p.expression()
+    try:
+        node = p.expression()
+    except RecursionError:
+        node = None
+    if node is None or depth(node) > MAX_DEPTH:
+        raise NetlistError(f"expression nested deeper than {MAX_DEPTH} levels")
     if p.pos != len(p.tokens):
         raise NetlistError(f"unexpected {p.tokens[p.pos][1]!r} in expression {text!r}")
     return node
+
+
+def depth(ast):
+    """Nesting depth of an AST (a number or node voltage is 1), computed without recursion."""
+    deepest, stack = 0, [(ast, 1)]
+    while stack:
+        node, d = stack.pop()
+        deepest = max(deepest, d)
+        for child in node[1:]:
+            if isinstance(child, tuple) and child and isinstance(child[0], str):
+                stack.append((child, d + 1))
+            elif isinstance(child, tuple):  # call arguments
+                stack.extend((a, d + 1) for a in child if isinstance(a, tuple) and a
+                             and isinstance(a[0], str))
+    return deepest
 
 
 # ---------------------------------------------------------------- arithmetic

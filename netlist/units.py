@@ -1,5 +1,6 @@
 """SPICE numbers: engineering suffixes with optional trailing units (``10pF``, ``2.2K``, ``1meg``)."""
 
+import math
 import re
 
 from .errors import CnnpathError
@@ -17,6 +18,8 @@ def parse_value(text):
     if not m:
         raise ValueError(f"malformed number {text!r}")
     value = float(m.group(1))
+    if not math.isfinite(value):
+        raise ValueError(f"number out of range {text!r}")
     suffix = m.group(2).lower()
     if suffix:
         for key in ("meg", "mil"):

@@ -45,14 +45,7 @@ class GridRaw:
 
     def __init__(self, path):
         self.path = str(path)
-        names, nvar, npts, offset, binary = _raw_header(self.path)
-        if binary:
-            size = Path(self.path).stat().st_size
-            npts = min(npts, (size - offset) // (8 * nvar))  # a partial file: whole points only
-            self.data = np.memmap(self.path, dtype="<f8", mode="r", offset=offset,
-                                  shape=(npts, nvar)) if npts else np.zeros((0, nvar))
-        else:
-            self.data = read_raw(self.path)[1]
+        names, self.data, _ = read_raw(self.path, mmap=True)
         if not len(self.data):
             raise CnnpathError("rawfile has no points", file=self.path)
         rc = [(k, _CELL.match(n)) for k, n in enumerate(names)]
@@ -92,37 +85,6 @@ class GridRaw:
         t0, t1 = self.time[k - 1], self.time[k]
         w = (t - t0) / (t1 - t0) if t1 > t0 else 1.0
         return (1.0 - w) * self.frame(k - 1) + w * self.frame(k)
-
-
-def _raw_header(path):
-    """(names, n_vars, n_points, data offset, binary) from a rawfile's header lines."""
-    try:
-        f = open(path, "rb")
-    except OSError as e:
-        raise CnnpathError(f"cannot read rawfile: {e.strerror}", file=path) from None
-    head, names = {}, []
-    with f:
-        while True:
-            line = f.readline()
-            if not line:
-                raise CnnpathError("not an ngspice rawfile (no Binary:/Values: line)", file=path)
-            key, _, val = line.decode("latin-1").partition(":")
-            key = key.strip()
-            if key == "Variables":
-                try:
-                    nvar = int(head["No. Variables"])
-                except (KeyError, ValueError):
-                    raise CnnpathError("rawfile header lacks 'No. Variables'", file=path) from None
-                names = [f.readline().decode("latin-1").split()[1] for _ in range(nvar)]
-            elif key in ("Binary", "Values"):
-                try:
-                    return names, int(head["No. Variables"]), int(head["No. Points"]), \
-                        f.tell(), key == "Binary"
-                except (KeyError, ValueError):
-                    raise CnnpathError("rawfile header lacks the variable/point counts",
-                                       file=path) from None
-            else:
-                head[key] = val.strip()
 
 
 def is_rawfile(path):

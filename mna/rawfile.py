@@ -104,46 +104,67 @@ class RawWriter:
                 pass
 
 
-def read_raw(path):
-    """Read an ngspice rawfile (binary or ASCII, real). Returns (names, data (P, N), header)."""
-    path = Path(path)
+def read_header(path):
+    """Parse a rawfile's header: (names, fields, n_vars, n_points, data offset, binary)."""
+    path = str(path)
     try:
-        blob = path.read_bytes()
+        f = open(path, "rb")
     except OSError as e:
-        raise CnnpathError(f"cannot read rawfile: {e.strerror}", file=str(path)) from None
-    header = {}
-    pos = 0
-    names = []
-    while True:
-        end = blob.index(b"\n", pos)
-        line = blob[pos:end].decode("latin-1")
-        pos = end + 1
-        key, _, val = line.partition(":")
-        key = key.strip()
-        if key == "Variables":
-            nvar = int(header["No. Variables"])
-            for _ in range(nvar):
-                end = blob.index(b"\n", pos)
-                parts = blob[pos:end].decode("latin-1").split()
-                names.append(parts[1])
-                pos = end + 1
-            continue
-        if key in ("Binary", "Values"):
-            break
-        header[key] = val.strip()
-    nvar = int(header["No. Variables"])
-    npts = int(header["No. Points"])
-    if "complex" in header.get("Flags", ""):
-        raise CnnpathError("complex rawfiles are not supported", file=str(path))
-    if key == "Binary":
-        data = np.frombuffer(blob, dtype="<f8", count=nvar * npts, offset=pos).reshape(npts, nvar)
-    else:
-        vals = blob[pos:].decode("latin-1").split()
-        arr = []
-        i = 0
-        for _ in range(npts):
-            i += 1  # point index
-            arr.append([float(v) for v in vals[i:i + nvar]])
-            i += nvar
-        data = np.array(arr).reshape(npts, nvar)
-    return names, data.copy(), header
+        raise CnnpathError(f"cannot read rawfile: {e.strerror}", file=path) from None
+    head, names = {}, []
+    with f:
+        while True:
+            line = f.readline()
+            if not line:
+                raise CnnpathError("not an ngspice rawfile (no Binary:/Values: line)", file=path)
+            key, _, val = line.decode("latin-1").partition(":")
+            key = key.strip()
+            if key == "Variables":
+                try:
+                    nvar = int(head["No. Variables"])
+                    names = [f.readline().decode("latin-1").split()[1] for _ in range(nvar)]
+                except (KeyError, ValueError, IndexError):
+                    raise CnnpathError("rawfile header lacks a valid variable list", file=path) from None
+            elif key in ("Binary", "Values"):
+                try:
+                    nvar, npts = int(head["No. Variables"]), int(head["No. Points"])
+                except (KeyError, ValueError):
+                    raise CnnpathError("rawfile header lacks the variable/point counts",
+                                       file=path) from None
+                if "complex" in head.get("Flags", ""):
+                    raise CnnpathError("complex rawfiles are not supported", file=path)
+                return names, head, nvar, npts, f.tell(), key == "Binary"
+            else:
+                head[key] = val.strip()
+
+
+def read_raw(path, mmap=False):
+    """Read an ngspice rawfile (binary or ASCII, real). Returns (names, data (P, N), header).
+
+    With ``mmap`` a binary file's values are memory-mapped instead of read (for frames of
+    large runs); a truncated file yields its whole points only.
+    """
+    path = str(path)
+    names, header, nvar, npts, offset, binary = read_header(path)
+    if binary:
+        size = Path(path).stat().st_size
+        npts = min(npts, max(size - offset, 0) // (8 * nvar)) if nvar else 0
+        if npts == 0:
+            return names, np.zeros((0, nvar)), header
+        if mmap:
+            return names, np.memmap(path, dtype="<f8", mode="r", offset=offset,
+                                    shape=(npts, nvar)), header
+        with open(path, "rb") as f:
+            f.seek(offset)
+            data = np.fromfile(f, dtype="<f8", count=npts * nvar).reshape(npts, nvar)
+        return names, data, header
+    with open(path, "rb") as f:
+        f.seek(offset)
+        vals = f.read().decode("latin-1").split()
+    stride = nvar + 1  # each point: its index, then the values
+    npts = min(npts, len(vals) // stride) if stride else 0
+    try:
+        arr = np.array(vals[: npts * stride], dtype=float).reshape(npts, stride)[:, 1:]
+    except ValueError:
+        raise CnnpathError("malformed values in ASCII rawfile", file=path) from None
+    return names, arr, header

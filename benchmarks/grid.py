@@ -6,13 +6,15 @@
 Each netlist comes from the map compiler (all-free map, target at the centre, backward
 Euler, TSTEP 1 ns, every cell starting at V_L). Both programs run as whole processes and
 write a binary rawfile; cnnpath's time is the median of --runs runs, ngspice runs once.
-The last column is the worst |t_cnnpath - t_ngspice| of the 1.2 V crossings over all cells,
+CPU seconds (user + system of the child process) are given too: on a shared machine they
+move far less than wall times. The last column is the worst |t_cnnpath - t_ngspice| of the 1.2 V crossings over all cells,
 and in brackets that worst deviation as a fraction of the tolerance max(0.5 ns, 0.3 %).
 """
 
 import argparse
 import json
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -38,15 +40,20 @@ def write_grid(path, n, tstop):
         write_map_netlist(m, (n // 2, n // 2), out, tstop=tstop)
 
 
+def _children_cpu():
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def timed(cmd, cwd, timeout=None):
-    """(seconds, completed process) of one whole-process run."""
-    t0 = time.perf_counter()
+    """(wall seconds, CPU seconds) of one whole-process run."""
+    c0, t0 = _children_cpu(), time.perf_counter()
     p = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
-    dt = time.perf_counter() - t0
+    dt, cpu = time.perf_counter() - t0, _children_cpu() - c0
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({p.returncode}):\n{p.stdout[-1500:]}"
                            f"{p.stderr[-1500:]}")
-    return dt, p
+    return dt, cpu
 
 
 def cell_crossings(raw, n):
@@ -60,16 +67,18 @@ def bench(n, tstop, runs, ngspice, timeout, work):
     write_grid(net, n, tstop)
     cnn_raw, ng_raw, stats = work / "cnn.raw", work / "ng.raw", work / "stats.json"
     cmd = ["cnnpath", "simulate"]
-    times = [timed(cmd + [str(net), "-o", str(cnn_raw), "-q", "--stats", str(stats)], work)[0]
-             for _ in range(runs)]
-    row = {"n": n, "tstop": tstop, "cnn_s": statistics.median(times), "cnn_runs": times,
+    runs = [timed(cmd + [str(net), "-o", str(cnn_raw), "-q", "--stats", str(stats)], work)
+            for _ in range(runs)]
+    row = {"n": n, "tstop": tstop, "cnn_s": statistics.median(r[0] for r in runs),
+           "cnn_cpu": statistics.median(r[1] for r in runs), "cnn_runs": runs,
            "stats": json.loads(stats.read_text())}
     row["cnn_points"], cc = cell_crossings(cnn_raw, n)
     row["cells_crossed"] = int(np.isfinite(cc).sum())
     cnn_raw.unlink()
     if ngspice:
         try:
-            row["ng_s"] = timed([ngspice, "-b", "-r", str(ng_raw), str(net)], work, timeout)[0]
+            row["ng_s"], row["ng_cpu"] = timed([ngspice, "-b", "-r", str(ng_raw), str(net)],
+                                               work, timeout)
         except subprocess.TimeoutExpired:
             row["ng_s"] = None
             row["ng_note"] = f"> {timeout:g} s (timeout)"
@@ -86,7 +95,7 @@ def bench(n, tstop, runs, ngspice, timeout, work):
 
 
 HEAD = ["N", "tstop", "points cnnpath", "points ngspice", "cnnpath s (median)", "ngspice s",
-        "ratio", "worst crossing dev"]
+        "ratio", "CPU s cnnpath / ngspice", "worst crossing dev"]
 
 
 def cells(row):
@@ -97,7 +106,8 @@ def cells(row):
     return [str(row["n"]), f"{row['tstop'] * 1e6:g} us", str(row["cnn_points"]),
             str(row.get("ng_points", "-")), f"{row['cnn_s']:.2f}",
             f"{ng:.1f}" if ng else row.get("ng_note", "-"),
-            f"{ng / row['cnn_s']:.2g}x" if ng else "-", worst]
+            f"{ng / row['cnn_s']:.2g}x" if ng else "-",
+            f"{row['cnn_cpu']:.3g} / " + (f"{row['ng_cpu']:.3g}" if ng else "-"), worst]
 
 
 def markdown(rows):

@@ -5,7 +5,8 @@ array (199 601 elements): the data model costs about 0.7 KB per element, the com
 its LU factors and the Newton work arrays about 1.2 KB. Recorded waveforms cost 16 bytes per
 value (the list of accepted rows, then the stacked array). A netlist costs about 100 bytes of
 memory per byte of text once read and compiled (about 20 bytes of text per element in the
-compiler's netlists).
+compiler's netlists). Loading a map image costs about 32 bytes per pixel, checked from the
+image header before the pixels are decoded.
 
 The limit is ``CNNPATH_MAX_MEMORY`` (bytes, SPICE suffixes allowed: ``2g``, ``500meg``) when
 set, otherwise the memory the kernel reports as available (``MemAvailable``).
@@ -21,6 +22,7 @@ ENGINE_BYTES_PER_ELEMENT = 1300
 ELEMENTS_PER_CELL = 5  # C_I, I_B, J(v) and about two pass gates per cell
 RECORD_BYTES_PER_VALUE = 16
 MEMORY_PER_NETLIST_BYTE = 100
+MAP_BYTES_PER_PIXEL = 32  # decoded image, float64 intensity and its copy, the free mask
 ENV = "CNNPATH_MAX_MEMORY"
 
 
@@ -63,6 +65,11 @@ def map_bytes(shape):
     return engine_bytes(ELEMENTS_PER_CELL * shape[0] * shape[1], circuit=True)
 
 
+def image_bytes(shape):
+    """Estimated bytes to load a map image of ``shape`` (before any circuit is built)."""
+    return int(shape[0] * shape[1] * MAP_BYTES_PER_PIXEL)
+
+
 def netlist_bytes(size):
     """Estimated bytes to read and simulate a netlist of ``size`` bytes of text."""
     return int(size * MEMORY_PER_NETLIST_BYTE)
@@ -72,10 +79,13 @@ def _size(n):
     return f"{n / 1e9:.3g} GB" if n >= 1e9 else f"{n / 1e6:.3g} MB"
 
 
-def check_memory(estimate, what, limit=None):
-    """Raise ResourceLimitError when ``estimate`` bytes exceed the limit; ``what`` says for what."""
+def check_memory(estimate, what, limit=None, file=None, error=ResourceLimitError):
+    """Raise ``error`` (naming ``file``) when ``estimate`` bytes exceed the limit.
+
+    ``what`` says what needs the memory, e.g. ``"the 80x80 array circuit"``.
+    """
     limit = memory_limit() if limit is None else limit
     if limit is not None and estimate > limit:
         source = f"${ENV}" if os.environ.get(ENV, "").strip() else "available memory"
-        raise ResourceLimitError(f"{what} needs about {_size(estimate)} of memory, more than the "
-                                 f"limit of {_size(limit)} ({source})")
+        raise error(f"{what} needs about {_size(estimate)} of memory, more than the "
+                    f"limit of {_size(limit)} ({source})", file=file)

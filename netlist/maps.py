@@ -17,12 +17,14 @@ Formats, chosen by file extension:
 * ``.txt .asc .ascii``: ASCII grids, ``.`` free, ``# @ T`` blocked.
 """
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .errors import MapError
+from .limits import check_memory, image_bytes
 
 IMAGE_EXTS = (".png", ".pgm", ".ppm", ".pbm", ".bmp")
 TEXT_EXTS = (".map", ".txt", ".asc", ".ascii")
@@ -149,7 +151,14 @@ def _load_image(path):
     from PIL import Image, UnidentifiedImageError
 
     try:
-        with Image.open(path) as im:
+        with warnings.catch_warnings():
+            # sizes are checked against the memory limit below, not by Pillow's bomb warning
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            im = Image.open(path)
+        with im:
+            w, h = im.size
+            check_memory(image_bytes((h, w)), f"the {w}x{h} image", file=str(path),
+                         error=MapError)
             im.load()
             if im.mode in ("I", "I;16", "I;16B", "I;16L", "F"):
                 a = np.asarray(im, dtype=np.float64)
@@ -159,6 +168,8 @@ def _load_image(path):
                 a = np.asarray(im.convert("L"), dtype=np.float64) / 255.0
     except UnidentifiedImageError:
         raise MapError("not a readable image (corrupt or unknown format)", file=str(path)) from None
+    except Image.DecompressionBombError as e:
+        raise MapError(f"image too large: {e}", file=str(path)) from None
     except (OSError, SyntaxError, ValueError) as e:
         raise MapError(f"cannot read image: {e}", file=str(path)) from None
     return from_intensity(a, str(path))

@@ -6,10 +6,12 @@ example counts here; ``benchmarks/fuzz.py`` runs the same targets for minutes.
 """
 
 import pytest
-from fuzzing import SOURCE, any_netlists, check_map, check_netlist, map_files, mutated_netlists
+from fuzzing import (IMAGES, SOURCE, any_netlists, check_map, check_netlist, map_files,
+                     mutated_netlists)
 from hypothesis import HealthCheck, given, settings
 
-from netlist.errors import NetlistError
+from netlist.errors import MapError, NetlistError
+from netlist.maps import load_map
 from netlist.reader import read_text
 
 FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -47,3 +49,30 @@ FOUND = {
 def test_found_cases_are_clean_errors(name):
     with pytest.raises(NetlistError, match=rf"^{SOURCE}:\d+: "):
         read_text(FOUND[name], source=SOURCE)
+
+
+def _bmp_claiming(width, height):
+    """A valid 4x4 BMP whose header claims ``width`` x ``height`` pixels."""
+    import struct
+
+    b = bytearray(IMAGES[".bmp"])
+    b[18:26] = struct.pack("<ii", width, height)
+    return bytes(b)
+
+
+@pytest.mark.parametrize("size", [(20000, 20000), (12000, 14000)], ids=["bomb", "warning"])
+def test_image_header_claiming_a_huge_size_is_a_map_error(tmp_path, size, recwarn):
+    """A mutated header once escaped as Pillow's DecompressionBombError (and warned on stderr)."""
+    path = tmp_path / "huge.bmp"
+    path.write_bytes(_bmp_claiming(*size))
+    with pytest.raises(MapError, match=f"^{path}: "):
+        load_map(path)
+    assert not [w for w in recwarn if "decompression" in str(w.message).lower()]
+
+
+def test_image_larger_than_the_memory_limit_is_refused_before_decoding(tmp_path, monkeypatch):
+    monkeypatch.setenv("CNNPATH_MAX_MEMORY", "100meg")
+    path = tmp_path / "big.bmp"
+    path.write_bytes(_bmp_claiming(3000, 3000))
+    with pytest.raises(MapError, match=r"3000x3000 image needs about 288 MB.*limit of 100 MB"):
+        load_map(path)

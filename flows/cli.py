@@ -1,7 +1,9 @@
 """The ``cnnpath`` command line: a click group; each subcommand lives in its own module."""
 
 import importlib
+import signal
 import sys
+import threading
 
 import click
 
@@ -29,16 +31,24 @@ def one_line_error(e):
     return f"cnnpath: error: {where}{msg}{hint if isinstance(e, click.UsageError) else ''}"
 
 
+def _terminate(signum, frame):
+    """SIGTERM ends a command like Ctrl-C: outputs are cleaned up (or kept with --partial)."""
+    raise KeyboardInterrupt
+
+
 class OneLineErrors(click.Group):
     """A click group whose own errors (usage, bad option value) are one stderr line, exit 2.
 
     Help, ``--version`` and a bare ``cnnpath`` (which shows help) behave as in click;
-    Ctrl-C outside a command body exits 130 like the commands' own handler.
+    Ctrl-C outside a command body exits 130 like the commands' own handler; SIGTERM is
+    handled as Ctrl-C, so no temporary file is left behind.
     """
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, _terminate)
         try:
             super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except click.exceptions.NoArgsIsHelpError as e:

@@ -17,6 +17,7 @@ Formats, chosen by file extension:
 * ``.txt .asc .ascii``: ASCII grids, ``.`` free, ``# @ T`` blocked.
 """
 
+import tokenize
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -176,12 +177,18 @@ def _load_image(path):
 
 
 def _load_npy(path):
+    # memory-mapped first: the header's shape is checked against the file size and the
+    # memory limit before any pixel is read (a mutated header once asked for 894 GiB)
     try:
-        a = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError) as e:
+        a = np.load(path, mmap_mode="r", allow_pickle=False)
+    except (OSError, ValueError, EOFError, SyntaxError, tokenize.TokenError) as e:
         raise MapError(f"cannot read .npy array: {e}", file=str(path)) from None
     if not isinstance(a, np.ndarray) or a.dtype.kind not in "biuf":
         raise MapError(f"a .npy map must hold bool or numbers, not {a.dtype}", file=str(path))
+    if a.ndim == 2:
+        check_memory(image_bytes(a.shape), f"the {a.shape[0]}x{a.shape[1]} array",
+                     file=str(path), error=MapError)
+    a = np.array(a)
     if a.dtype == bool:
         return from_free(a, str(path))
     return from_intensity(a, str(path))

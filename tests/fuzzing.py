@@ -5,7 +5,8 @@ raise (``check_*`` re-raise anything else, so hypothesis reports it as a failure
 
 * netlists -> ``netlist.reader.read_text`` then ``flatten``: only NetlistError, and its
   message starts with ``<file>:<line>: `` when the text has that many lines;
-* map files -> ``netlist.maps.load_map``: only MapError naming the file.
+* map files (images, .npy, .map, ASCII) -> ``netlist.maps.load_map``: only MapError naming
+  the file.
 """
 
 import io
@@ -107,7 +108,14 @@ def _image_bytes(fmt, size=(5, 4)):
     return buf.getvalue()
 
 
-IMAGES = {".png": _image_bytes("PNG"), ".bmp": _image_bytes("BMP"), ".pgm": _image_bytes("PPM")}
+def _npy_bytes():
+    buf = io.BytesIO()
+    np.save(buf, np.array([[1.0, 0.0, 1.0], [0.5, 1.0, 0.2]]))
+    return buf.getvalue()
+
+
+IMAGES = {".png": _image_bytes("PNG"), ".bmp": _image_bytes("BMP"), ".pgm": _image_bytes("PPM"),
+          ".npy": _npy_bytes()}
 TEXTS = {".map": "type octile\nheight 3\nwidth 4\nmap\n..@.\n.GT.\nW...\n",
          ".txt": "....\n.##.\n.@T.\n"}
 
@@ -131,7 +139,7 @@ def mutated_bytes(draw, data):
 
 
 def map_files():
-    """(extension, bytes): mutated images, mutated .map/ASCII text, or arbitrary grids."""
+    """(extension, bytes): mutated images and .npy, mutated .map/ASCII text, or any grid."""
     grid = st.lists(st.text(alphabet=".#@TGOW x\t", max_size=8), max_size=6).map("\n".join)
     return st.one_of(
         st.sampled_from(sorted(IMAGES)).flatmap(

@@ -76,3 +76,27 @@ def test_image_larger_than_the_memory_limit_is_refused_before_decoding(tmp_path,
     path.write_bytes(_bmp_claiming(3000, 3000))
     with pytest.raises(MapError, match=r"3000x3000 image needs about 288 MB.*limit of 100 MB"):
         load_map(path)
+
+
+NPY = IMAGES[".npy"]
+
+
+@pytest.mark.parametrize("data", [
+    NPY.replace(b"'shape': (2, 3)", b"'shape': (300000, 400000)"),  # was a MemoryError
+    NPY.replace(b"(2, 3)", b"(2, 3"),  # was tokenize.TokenError
+    NPY[:-8],
+], ids=["huge-shape", "unclosed-header", "truncated"])
+def test_mutated_npy_header_is_a_map_error(tmp_path, data):
+    path = tmp_path / "m.npy"
+    path.write_bytes(data)
+    with pytest.raises(MapError, match=f"^{path}: cannot read .npy array"):
+        load_map(path)
+
+
+def test_npy_larger_than_the_memory_limit_is_refused_before_reading(tmp_path, monkeypatch):
+    import numpy as np
+
+    np.save(tmp_path / "m.npy", np.ones((400, 500)))
+    monkeypatch.setenv("CNNPATH_MAX_MEMORY", "1meg")
+    with pytest.raises(MapError, match=r"400x500 array needs about 6.4 MB.*limit of 1 MB"):
+        load_map(tmp_path / "m.npy")

@@ -284,3 +284,17 @@ def test_real_process_one_line(inputs, argv):
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and p.stderr.startswith("cnnpath: error: "), p.stderr
     assert not (inputs / "o.raw").exists()
+
+
+def leaf_commands(group=main, prefix=()):
+    for name, cmd in group.commands.items():
+        if hasattr(cmd, "commands"):
+            yield from leaf_commands(cmd, prefix + (name,))
+        else:
+            yield prefix + (name,)
+
+
+def test_every_command_has_a_row():
+    covered = {tuple(argv[:len(leaf)]) for _, argv, _ in CASES for leaf in leaf_commands()}
+    missing = [" ".join(leaf) for leaf in leaf_commands() if leaf not in covered]
+    assert not missing, f"no bad-input row for: {missing}"

@@ -31,6 +31,9 @@ def one_line_error(e):
     return f"cnnpath: error: {where}{msg}{hint if isinstance(e, click.UsageError) else ''}"
 
 
+_NO_ARGS_IS_HELP = getattr(click.exceptions, "NoArgsIsHelpError", ())  # click >= 8.2
+
+
 def _terminate(signum, frame):
     """SIGTERM ends a command like Ctrl-C: outputs are cleaned up (or kept with --partial)."""
     raise KeyboardInterrupt
@@ -47,11 +50,11 @@ class OneLineErrors(click.Group):
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode, **extra)
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGTERM, _terminate)
+        main_thread = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
         try:
-            super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        except click.exceptions.NoArgsIsHelpError as e:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except _NO_ARGS_IS_HELP as e:
             e.show()
             sys.exit(e.exit_code)
         except click.ClickException as e:
@@ -60,7 +63,10 @@ class OneLineErrors(click.Group):
         except click.Abort:
             click.echo("cnnpath: interrupted", err=True)
             sys.exit(130)
-        sys.exit(0)
+        finally:
+            if main_thread:
+                signal.signal(signal.SIGTERM, previous)
+        sys.exit(rv if isinstance(rv, int) else 0)  # an int here is ctx.exit()'s code
 
 
 @click.group(cls=OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})

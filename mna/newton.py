@@ -162,11 +162,12 @@ def _first_bad_row(system, jd):
 
 
 class NewtonFailure(Exception):
-    """Newton did not converge (carries the worst unknown)."""
+    """Newton did not converge: the worst unknown, and the last iterate evaluated (or None)."""
 
-    def __init__(self, worst):
+    def __init__(self, worst, x=None):
         super().__init__(worst)
         self.worst = worst
+        self.x = x
 
 
 def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None, stats=None,
@@ -207,7 +208,7 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
             if jnl is None:
                 jnl = system.jacobian_nl(ders)
             if not np.all(np.isfinite(jnl)):
-                raise NewtonFailure(_first_bad_row(system, jnl))
+                raise NewtonFailure(_first_bad_row(system, jnl), x)
             solver.factor(jl_data + jnl, (lin_key, [d.copy() for d in ders]), jnl)
         x_new = x - solver.solve(F)
         if not np.all(np.isfinite(x_new)):
@@ -224,4 +225,4 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
         x = x_new
     if stats is not None:
         stats["newton_iterations"] += max_iter
-    raise NewtonFailure(tol.worst(*last))
+    raise NewtonFailure(tol.worst(*last), x)

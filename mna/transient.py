@@ -157,7 +157,8 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
             save_delta = delta
             delta = brk[0] - t
         deltas = [delta] + deltas[:6]
-        t_prev, x_prev = t, x
+        t_prev = t
+        guess = x  # a retry starts where the previous attempt's Newton ended, as in ngspice
         # ---------------------------------------------------------------- attempts
         while True:
             olddelta = delta
@@ -167,13 +168,15 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
             hist = _scatter_caps(system, hist_cap)
             b = system.source_vector(t)
             try:
-                x_new, _ = newton(system, solver, tol, x_prev, ag0, hist, b,
+                x_new, _ = newton(system, solver, tol, guess, ag0, hist, b,
                                   max_iter=opt.itl4, stats=stats)
                 converged = True
             except NewtonFailure as e:
                 converged = False
                 trouble = e.worst
                 stats["newton_failures"] += 1
+                if e.x is not None and np.all(np.isfinite(e.x)):
+                    guess = e.x
             if converged:
                 x_ext = np.append(x_new, 0.0)
                 q0 = cap.c * cap.branch_voltage(x_ext)
@@ -202,6 +205,7 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
                     break
                 stats["rejected"] += 1
                 delta = newdelta
+                guess = x_new
                 if kcap >= 0:
                     trouble = int(cap.a[kcap]) if cap.a[kcap] >= 0 else int(cap.b[kcap])
             if delta <= delmin:

@@ -17,7 +17,7 @@ def test_matches_stored_ngspice_output(case, engine_runs):
     FIDELITY.append({"case": case.name, "source": "stored", **r})
 
 
-@pytest.mark.parametrize("name", ["chain40_be", "chain40_trap", "grid9_trap"])
+@pytest.mark.parametrize("name", ["chain40_be", "chain40_trap", "grid9_be", "grid9_trap"])
 def test_step_sequence_is_ngspices(name, engine_runs):
     """Same accepted time points as ngspice, crossings to rounding: a faithful step control.
 

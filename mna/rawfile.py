@@ -133,6 +133,9 @@ def read_header(path):
                                        file=path) from None
                 if "complex" in head.get("Flags", ""):
                     raise CnnpathError("complex rawfiles are not supported", file=path)
+                if nvar < 1 or npts < 0 or len(names) != nvar:
+                    raise CnnpathError(f"rawfile header lists {len(names)} variables and "
+                                       f"{npts} points for 'No. Variables: {nvar}'", file=path)
                 return names, head, nvar, npts, f.tell(), key == "Binary"
             else:
                 head[key] = val.strip()

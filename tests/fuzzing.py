@@ -6,7 +6,8 @@ raise (``check_*`` re-raise anything else, so hypothesis reports it as a failure
 * netlists -> ``netlist.reader.read_text`` then ``flatten``: only NetlistError, and its
   message starts with ``<file>:<line>: `` when the text has that many lines;
 * map files (images, .npy, .map, ASCII) -> ``netlist.maps.load_map``: only MapError naming
-  the file.
+  the file;
+* rawfiles (binary and ASCII, mutated) -> ``mna.read_raw``: only CnnpathError.
 """
 
 import io
@@ -18,7 +19,7 @@ import numpy as np
 from hypothesis import strategies as st
 from PIL import Image
 
-from netlist.errors import MapError, NetlistError
+from netlist.errors import CnnpathError, MapError, NetlistError
 from netlist.flatten import flatten
 from netlist.maps import load_map
 from netlist.reader import read_text
@@ -164,3 +165,34 @@ def check_map(ext, data):
         return
     assert m.intensity.ndim == 2 and m.free.any()
     assert np.all((m.intensity >= 0) & (m.intensity <= 1))
+
+
+# ----------------------------------------------------------------------------- rawfiles
+
+def _raw_bytes(ascii_):
+    from mna import RawWriter
+
+    path = Path(_MAP_DIR.name) / f"seed{int(ascii_)}.raw"
+    w = RawWriter(path, "t", ["time", "v(a)", "i(v1)"], ["time", "voltage", "current"],
+                  ascii=ascii_)
+    w.add_block(np.array([[0.0, 1.0, 2e-3], [1e-9, 2.0, 3e-3], [2e-9, 3.0, 4e-3]]))
+    w.close()
+    return path.read_bytes()
+
+
+def raw_files():
+    """Mutated binary and ASCII rawfiles."""
+    return st.sampled_from([False, True]).flatmap(lambda a: mutated_bytes(_raw_bytes(a)))
+
+
+def check_raw(data):
+    """Read ``data`` as a rawfile; only CnnpathError may escape."""
+    from mna import read_raw
+
+    path = Path(_MAP_DIR.name) / "fuzz.raw"
+    path.write_bytes(data)
+    try:
+        names, values, _ = read_raw(path)
+    except CnnpathError:
+        return
+    assert values.ndim == 2 and values.shape[1] == len(names)

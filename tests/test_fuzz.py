@@ -1,13 +1,14 @@
-"""Fuzzing the readers: random and mutated netlists, mutated map files.
+"""Fuzzing the readers: random and mutated netlists, mutated map files and rawfiles.
 
 The netlist reader (and the flattener behind it) may only raise NetlistError, with a
-``file:line:`` message; the map loader may only raise MapError naming the file. Small
+``file:line:`` message; the map loader may only raise MapError naming the file, the
+rawfile reader only CnnpathError. Small
 example counts here; ``benchmarks/fuzz.py`` runs the same targets for minutes.
 """
 
 import pytest
-from fuzzing import (IMAGES, SOURCE, any_netlists, check_map, check_netlist, map_files,
-                     mutated_netlists)
+from fuzzing import (IMAGES, SOURCE, any_netlists, check_map, check_netlist, check_raw,
+                     map_files, mutated_netlists, raw_files)
 from hypothesis import HealthCheck, given, settings
 
 from netlist.errors import MapError, NetlistError
@@ -33,6 +34,12 @@ def test_mutated_reference_netlists(text):
 @given(map_files())
 def test_map_loader_raises_only_map_errors(case):
     check_map(*case)
+
+
+@FAST
+@given(raw_files())
+def test_rawfile_reader_raises_only_project_errors(data):
+    check_raw(data)
 
 
 # Inputs that escaped (RecursionError) or were accepted as inf before the fixes.
@@ -100,3 +107,20 @@ def test_npy_larger_than_the_memory_limit_is_refused_before_reading(tmp_path, mo
     monkeypatch.setenv("CNNPATH_MAX_MEMORY", "1meg")
     with pytest.raises(MapError, match=r"400x500 array needs about 6.4 MB.*limit of 1 MB"):
         load_map(tmp_path / "m.npy")
+
+
+# found by the rawfile fuzzing: a broken "Variables:" line gave data with no names
+@pytest.mark.parametrize("edit", [(b"\nVariables:", b"\n\x00ariables:"),
+                                  (b"No. Points: 3", b"No. Points: -3"),
+                                  (b"No. Variables: 3", b"No. Variables: 0")],
+                         ids=["variables-line", "negative-points", "no-variables"])
+def test_rawfile_header_and_data_must_agree(tmp_path, edit):
+    from fuzzing import _raw_bytes
+
+    from mna import read_raw
+    from netlist.errors import CnnpathError
+
+    path = tmp_path / "m.raw"
+    path.write_bytes(_raw_bytes(False).replace(*edit))
+    with pytest.raises(CnnpathError, match=f"^{path}: rawfile header"):
+        read_raw(path)

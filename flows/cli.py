@@ -7,7 +7,9 @@ import threading
 
 import click
 
-# (module in flows/, command object name); each module defines one click command.
+# (module in flows/, command object name); each module ``cmd_<name>`` defines the click
+# command ``<name>``. Modules are imported only when their command runs (or for --help), so a
+# command does not pay for the others' imports (matplotlib, scipy.optimize).
 COMMANDS = [
     ("cmd_simulate", "simulate_cmd"),
     ("cmd_compile", "compile_cmd"),
@@ -29,6 +31,49 @@ def one_line_error(e):
     where = f"{path[1]}: " if len(path) > 1 else ""
     hint = f" (try 'cnnpath {where[:-2]} --help')" if where else " (try 'cnnpath --help')"
     return f"cnnpath: error: {where}{msg}{hint if isinstance(e, click.UsageError) else ''}"
+
+
+class LazyCommands(dict):
+    """The group's command table: names are known up front, modules imported on first use."""
+
+    def __init__(self, spec):
+        super().__init__()
+        self._spec = {module[len("cmd_"):]: (module, attr) for module, attr in spec}
+
+    def _load(self, name):
+        module, attr = self._spec[name]
+        cmd = getattr(importlib.import_module(f"flows.{module}"), attr)
+        dict.__setitem__(self, name, cmd)
+        return cmd
+
+    def __missing__(self, name):
+        if name in self._spec:
+            return self._load(name)
+        raise KeyError(name)
+
+    def __contains__(self, name):
+        return name in self._spec or dict.__contains__(self, name)
+
+    def get(self, name, default=None):
+        try:
+            return self[name]
+        except KeyError:
+            return default
+
+    def __iter__(self):
+        return iter(sorted(set(self._spec) | set(dict.keys(self))))
+
+    def __len__(self):
+        return len(set(self._spec) | set(dict.keys(self)))
+
+    def keys(self):
+        return list(self)
+
+    def values(self):
+        return [self[n] for n in self]
+
+    def items(self):
+        return [(n, self[n]) for n in self]
 
 
 _NO_ARGS_IS_HELP = getattr(click.exceptions, "NoArgsIsHelpError", ())  # click >= 8.2
@@ -75,5 +120,4 @@ def main():
     """Simulate the excitable CNN path-solver chip at circuit level."""
 
 
-for _module, _name in COMMANDS:
-    main.add_command(getattr(importlib.import_module(f"flows.{_module}"), _name))
+main.commands = LazyCommands(COMMANDS)

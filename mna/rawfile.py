@@ -151,7 +151,7 @@ def read_raw(path, mmap=False):
     names, header, nvar, npts, offset, binary = read_header(path)
     if binary:
         size = Path(path).stat().st_size
-        npts = min(npts, max(size - offset, 0) // (8 * nvar)) if nvar else 0
+        npts = min(npts, max(size - offset, 0) // (8 * nvar))
         if npts == 0:
             return names, np.zeros((0, nvar)), header
         if mmap:
@@ -165,7 +165,7 @@ def read_raw(path, mmap=False):
         f.seek(offset)
         vals = f.read().decode("latin-1").split()
     stride = nvar + 1  # each point: its index, then the values
-    npts = min(npts, len(vals) // stride) if stride else 0
+    npts = min(npts, len(vals) // stride)
     try:
         arr = np.array(vals[: npts * stride], dtype=float).reshape(npts, stride)[:, 1:]
     except ValueError:

@@ -12,6 +12,8 @@ branch currents), never on the first iteration.
 import warnings
 
 import numpy as np
+import scipy.linalg as sl
+import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
 from netlist.errors import SimulationError
@@ -38,28 +40,47 @@ class Tolerances:
 
 
 class LinearSolver:
-    """Sparse LU on the system's fixed pattern, reused while the Jacobian is unchanged.
+    """Solves with the exact Jacobian at the current iterate, factorising as rarely as it can.
 
-    After each factorisation it checks whether the matrix is a nonsingular M-matrix
-    (off-diagonal entries <= 0 and w = J^-1 1 > 0). Then J^-1 >= 0 entrywise, which gives a
-    rigorous bound |J^-1 F| <= ||F||_inf * w used to recognise converged iterates without a solve.
+    The sparse LU of a reference Jacobian J_ref is kept while the linear part (ag0, element
+    values) is unchanged. When the current Jacobian differs from J_ref only on the diagonal
+    (PWL cells that changed segment), the solve is corrected exactly with the Woodbury
+    identity: J = J_ref + E D E^T, J^-1 F = y - Z (I + D Z_S)^-1 D y_S, y = J_ref^-1 F,
+    Z = J_ref^-1 E (one solve per changed unknown, cached). Past a few dozen changed unknowns
+    it refactors instead.
+
+    After each factorisation it checks whether J_ref is a nonsingular M-matrix (off-diagonal
+    entries <= 0 and w = J_ref^-1 1 > 0); then |J^-1 F| <= ||F||_inf w / (1 - beta) with
+    beta = max(|J - J_ref| w) < 1 (for diagonal changes, decreases only), a rigorous bound
+    used to recognise converged iterates without a solve.
     """
+
+    NEW_MAX = 24   # new Woodbury columns in one step before refactoring is cheaper
+    TOTAL_MAX = 96  # Woodbury columns held before refactoring
 
     def __init__(self, system):
         self.system = system
         self.lu = None
-        self.key = None
-        self.jnl = None
+        self.lin_key = None
+        self.jnl_ref = None
+        self.ders = None  # derivative arrays the solve is currently set up for
         self.w = None
         self.factorizations = 0
         self.solves = 0
         self.skipped = 0
+        self.woodbury_columns = 0
         self._lin_key = None
         self._jlin = None
         s = system
         rows = s.indices
         cols = np.repeat(np.arange(s.n), np.diff(s.indptr))
         self._offdiag = rows != cols
+        self._reset_update()
+
+    def _reset_update(self):
+        self._zcol = {}          # unknown -> (row indices, values) of its column of Z
+        self._S = None           # unknowns where J differs from J_ref (None: J == J_ref)
+        self.beta = 0.0
 
     def linear_part(self, ag0, extra_diag=None):
         """G + ag0*C data (+ diagonal additions) and its CSC matrix, cached by ag0."""
@@ -74,7 +95,63 @@ class LinearSolver:
             self._lin_key = key
         return self._jlin
 
-    def factor(self, data, key, jnl):
+    def matches(self, lin_key, ders):
+        """True when solve() already uses the Jacobian with this linear part and these ders."""
+        return (self.lu is not None and self.lin_key == lin_key and self.ders is not None
+                and all(np.array_equal(d, r) for d, r in zip(ders, self.ders)))
+
+    def prepare(self, jl_data, lin_key, ders, jnl):
+        """Set solve() up for the Jacobian jl_data + jnl (its derivative arrays ``ders``)."""
+        if self.lu is None or self.lin_key != lin_key:
+            return self.factor(jl_data + jnl, lin_key, ders, jnl)
+        dj = jnl - self.jnl_ref
+        nz = np.flatnonzero(dj)
+        if nz.size == 0:
+            self._S = None
+            self.beta = 0.0
+        else:
+            s = self.system
+            rows = s.indices[nz]
+            if np.any(s.diag_slots[rows] != nz):  # an off-diagonal change: refactor
+                return self.factor(jl_data + jnl, lin_key, ders, jnl)
+            new = [r for r in rows.tolist() if r not in self._zcol]
+            if len(new) > self.NEW_MAX or len(self._zcol) + len(new) > self.TOTAL_MAX:
+                return self.factor(jl_data + jnl, lin_key, ders, jnl)
+            if new:
+                self._add_columns(new)
+            d = dj[nz]
+            cols = [self._zcol[r] for r in rows.tolist()]
+            lens = [len(c[0]) for c in cols]
+            zmat = sp.csc_matrix((np.concatenate([c[1] for c in cols]),
+                                  np.concatenate([c[0] for c in cols]),
+                                  np.concatenate(([0], np.cumsum(lens)))),
+                                 shape=(s.n, len(rows)))
+            cap = np.eye(len(rows)) + d[:, None] * zmat[rows, :].toarray()
+            self._S = (rows, d, zmat, sl.lu_factor(cap, check_finite=False))
+            self.beta = self._beta_diag(rows, d)
+        self.ders = [x.copy() for x in ders]
+
+    def _add_columns(self, rows):
+        """Columns ``rows`` of J_ref^-1 (one multi-right-hand-side solve), kept sparse: entries
+        below 1e-17 of a column's largest are dropped (far below rounding in the correction)."""
+        e = np.zeros((self.system.n, len(rows)), order="F")
+        e[rows, np.arange(len(rows))] = 1.0
+        z = self.lu.solve(e).reshape(self.system.n, len(rows))
+        self.solves += len(rows)
+        self.woodbury_columns += len(rows)
+        for k, r in enumerate(rows):
+            col = z[:, k]
+            keep = np.flatnonzero(np.abs(col) > 1e-17 * np.max(np.abs(col)))
+            self._zcol[r] = (keep, col[keep])
+
+    def _beta_diag(self, rows, d):
+        """beta for a diagonal change d at ``rows``: only decreases count (M-matrix monotony)."""
+        if self.w is None:
+            return 1.0
+        neg = np.maximum(-d, 0.0)
+        return float(np.max(neg * self.w[rows])) if len(rows) else 0.0
+
+    def factor(self, data, lin_key, ders, jnl):
         s = self.system
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -84,11 +161,13 @@ class LinearSolver:
                                    options={"SymmetricMode": True, "Equil": False})
             except RuntimeError:
                 self.lu = None
-                self.key = None
+                self.lin_key = None
                 raise SimulationError(f"singular matrix: {describe_singular(s, data)}") from None
-        self.key = key
-        self.jnl = jnl
+        self.lin_key = lin_key
+        self.jnl_ref = jnl
+        self.ders = [x.copy() for x in ders]
         self.factorizations += 1
+        self._reset_update()
         self.w = None
         if np.all(data[self._offdiag] <= 0.0):
             w = self.lu.solve(np.ones(s.n))
@@ -99,25 +178,35 @@ class LinearSolver:
 
     def solve(self, rhs):
         self.solves += 1
-        return self.lu.solve(rhs)
+        y = self.lu.solve(rhs)
+        if self._S is None:
+            return y
+        rows, d, zmat, cap = self._S
+        return y - zmat @ sl.lu_solve(cap, d * y[rows], check_finite=False)
 
     def surely_converged(self, F, jnl, tolvec):
         """True when every Newton update J^-1 F is provably within ``tolvec``.
 
-        J = J_ref + dJ where J_ref is the factored matrix; with beta = max(|dJ| w) < 1,
-        |J^-1 F| <= ||F||_inf w / (1 - beta) (Neumann series of M-matrices).
+        ``jnl``: the current nonlinear Jacobian data, or None when solve() is already set up
+        for it. Uses |J^-1 F| <= ||F||_inf w / (1 - beta) (Neumann series of M-matrices; a
+        diagonal increase only shrinks J^-1, so for diagonal changes only decreases count).
         """
         w = self.w
         if w is None:
             return False
         fmax = float(np.max(np.abs(F))) if len(F) else 0.0
         if jnl is None:
-            beta = 0.0
+            beta = self.beta
         else:
-            d = np.abs(jnl - self.jnl)
-            beta = float(np.max(self.system.matrix(d) @ w)) if d.any() else 0.0
-            if beta >= 0.5:
-                return False
+            dj = jnl - self.jnl_ref
+            nz = np.flatnonzero(dj)
+            rows = self.system.indices[nz]
+            if np.all(self.system.diag_slots[rows] == nz):
+                beta = self._beta_diag(rows, dj[nz])
+            else:
+                beta = float(np.max(self.system.matrix(np.abs(dj)) @ w))
+        if beta >= 0.5:
+            return False
         bound = fmax / (1.0 - beta)
         if bound * self.w_max <= self._tol_floor(tolvec):
             return True
@@ -193,23 +282,18 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
         x_ext[:-1] = x
         fnl, ders = system.nonlinear(x_ext)
         F = jl @ x + hist + fnl - b
-        same = (solver.key is not None and solver.key[0] == lin_key
-                and all(np.array_equal(d, r) for d, r in zip(ders, solver.key[1])))
-        jnl = None
-        if it > 1 and floating and solver.w is not None and solver.key[0] == lin_key:
-            if not same:
-                jnl = system.jacobian_nl(ders)
+        same = solver.matches(lin_key, ders)
+        jnl = None if same else system.jacobian_nl(ders)
+        if jnl is not None and not np.all(np.isfinite(jnl)):
+            raise NewtonFailure(_first_bad_row(system, jnl), x)
+        if it > 1 and floating and solver.w is not None and solver.lin_key == lin_key:
             if solver.surely_converged(F, jnl, tol.reltol * np.abs(x) + tol.atol):
                 solver.skipped += 1
                 if stats is not None:
                     stats["newton_iterations"] += it
                 return x, it
         if not same:
-            if jnl is None:
-                jnl = system.jacobian_nl(ders)
-            if not np.all(np.isfinite(jnl)):
-                raise NewtonFailure(_first_bad_row(system, jnl), x)
-            solver.factor(jl_data + jnl, (lin_key, [d.copy() for d in ders]), jnl)
+            solver.prepare(jl_data, lin_key, ders, jnl)
         x_new = x - solver.solve(F)
         if not np.all(np.isfinite(x_new)):
             raise NewtonFailure(int(np.argmax(~np.isfinite(x_new))))

@@ -226,6 +226,7 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
     stats["factorizations"] = solver.factorizations
     stats["solves"] = solver.solves
     stats["solves_skipped"] = solver.skipped
+    stats["woodbury_columns"] = solver.woodbury_columns
     stats["wall_time"] = _time.perf_counter() - t0_wall
     return stats
 

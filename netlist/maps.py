@@ -180,7 +180,9 @@ def _load_npy(path):
     # memory-mapped first: the header's shape is checked against the file size and the
     # memory limit before any pixel is read (a mutated header once asked for 894 GiB)
     try:
-        a = np.load(path, mmap_mode="r", allow_pickle=False)
+        with warnings.catch_warnings():  # e.g. a Python 2 header: no second stderr line
+            warnings.simplefilter("ignore")
+            a = np.load(path, mmap_mode="r", allow_pickle=False)
     except (OSError, ValueError, EOFError, SyntaxError, tokenize.TokenError) as e:
         raise MapError(f"cannot read .npy array: {e}", file=str(path)) from None
     if not isinstance(a, np.ndarray) or a.dtype.kind not in "biuf":

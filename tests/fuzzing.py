@@ -13,6 +13,7 @@ raise (``check_*`` re-raise anything else, so hypothesis reports it as a failure
 import io
 import re
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -158,10 +159,15 @@ def check_map(ext, data):
     """Write ``data`` as a map file with ``ext`` and load it; only MapError may escape."""
     path = Path(_MAP_DIR.name) / f"fuzz{ext}"
     path.write_bytes(data)
-    try:
-        m = load_map(path)
-    except MapError as e:
-        assert str(e).startswith(str(path)), f"error without the file name: {e}"
+    with warnings.catch_warnings(record=True) as seen:  # a warning is a second stderr line
+        warnings.simplefilter("always")
+        try:
+            m = load_map(path)
+        except MapError as e:
+            assert str(e).startswith(str(path)), f"error without the file name: {e}"
+            m = None
+    assert not seen, f"warnings while loading: {[str(w.message) for w in seen]}"
+    if m is None:
         return
     assert m.intensity.ndim == 2 and m.free.any()
     assert np.all((m.intensity >= 0) & (m.intensity <= 1))

@@ -124,3 +124,10 @@ def test_rawfile_header_and_data_must_agree(tmp_path, edit):
     path.write_bytes(_raw_bytes(False).replace(*edit))
     with pytest.raises(CnnpathError, match=f"^{path}: rawfile header"):
         read_raw(path)
+
+
+def test_python2_npy_header_loads_without_a_warning(tmp_path):
+    """The long fuzz run found numpy warning on stderr about a Python 2 header."""
+    data = NPY.replace(b"'shape': (2, 3), }", b"'shape': (2L,3L),}")
+    assert data != NPY
+    check_map(".npy", data)

@@ -1,11 +1,18 @@
 """The ``cnnpath`` command line: a click group; each subcommand lives in its own module."""
 
-import importlib
-import signal
-import sys
-import threading
+import os
 
-import click
+# The engine's sparse solves are small: OpenBLAS threads cost more than they bring (measured on
+# the room example: 0.86x wall, 0.75x CPU single-threaded). Set before numpy is imported; an
+# explicit setting of the user's wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import importlib  # noqa: E402
+import signal
+import sys  # noqa: E402
+import threading  # noqa: E402
+
+import click  # noqa: E402
 
 # (module in flows/, command object name); each module ``cmd_<name>`` defines the click
 # command ``<name>``. Modules are imported only when their command runs (or for --help), so a

@@ -8,7 +8,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import importlib  # noqa: E402
-import signal
+import signal  # noqa: E402
 import sys  # noqa: E402
 import threading  # noqa: E402
 

@@ -39,6 +39,9 @@ class Tolerances:
         return int(np.argmax(r))
 
 
+QUIET = 1e-12  # a first Newton update provably below this fraction of the tolerance is zero
+
+
 class LinearSolver:
     """Solves with the exact Jacobian at the current iterate, factorising as rarely as it can.
 
@@ -292,9 +295,16 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
                 if stats is not None:
                     stats["newton_iterations"] += it
                 return x, it
-        if not same:
-            solver.prepare(jl_data, lin_key, ders, jnl)
-        x_new = x - solver.solve(F)
+        if it == 1 and floating and solver.w is not None and solver.lin_key == lin_key and \
+                solver.surely_converged(F, jnl, QUIET * (tol.reltol * np.abs(x) + tol.atol)):
+            # a resting circuit: the first update is provably below 1e-12 of the tolerance,
+            # far below what the solve itself resolves, so x1 = x0 without solving
+            solver.skipped += 1
+            x_new = x
+        else:
+            if not same:
+                solver.prepare(jl_data, lin_key, ders, jnl)
+            x_new = x - solver.solve(F)
         if not np.all(np.isfinite(x_new)):
             raise NewtonFailure(int(np.argmax(~np.isfinite(x_new))))
         if it > 1 and tol.converged(x_new, x):

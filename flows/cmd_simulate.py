@@ -16,12 +16,12 @@ from .progress import Progress
 
 
 def raw_variables(sim):
-    """Rawfile variable names and types: time, v(node) for every node, i(vsrc)."""
+    """Rawfile variable names and types: time, v(node) for every node, i(branch) for every
+    voltage source (V, and B with V=), and the unknown index of each."""
     s = sim.system
-    names = ["time"] + [f"v({n})" for n in s.nodes] + [f"i({v})" for v in s.vsrc.names]
-    types = ["time"] + ["voltage"] * len(s.nodes) + ["current"] * len(s.vsrc.names)
-    columns = list(range(s.n_nodes)) + [s.n_nodes + k for k in range(len(s.vsrc.names))]
-    return names, types, columns
+    names = ["time"] + [f"v({n})" for n in s.nodes] + [f"i({b})" for b in s.branch_names]
+    types = ["time"] + ["voltage"] * len(s.nodes) + ["current"] * len(s.branch_names)
+    return names, types, list(range(s.n))
 
 
 @click.command("simulate")

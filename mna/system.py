@@ -128,7 +128,7 @@ class System:
         # nonlinear stamps: rows pos/neg (I type) or branch (V type), cols = inputs
         self._nl = []
         for g in self.bgroups:
-            m, k = g.vin.shape
+            k = g.vin.shape[1]
             rp = np.repeat(g.pos, k)
             rn = np.repeat(g.neg, k)
             cc = g.vin.ravel()
@@ -137,7 +137,7 @@ class System:
             part = st.add(np.concatenate([rp[sel_p], rn[sel_n]]), np.concatenate([cc[sel_p], cc[sel_n]]))
             self._nl.append((g, part, sel_p, sel_n))
         for g in self.bvgroups:
-            m, k = g.vin.shape
+            k = g.vin.shape[1]
             rb = np.repeat(g.branch, k)
             cc = g.vin.ravel()
             sel = cc >= 0
@@ -157,11 +157,10 @@ class System:
         self.cap_incidence = _incidence(self.n, self.cap.a, self.cap.b)
         self.isrc_incidence = _incidence(self.n, self.isrc.pos, self.isrc.neg)
         self._dc_cache = (None, None)
-        # scatter helpers for currents into the residual
         self.update_linear()
 
     def _branches(self):
-        yield self.isrc.pos[:0], self.isrc.neg[:0], self.vbr[:0]
+        """(pos, neg, branch unknown) of every element with a branch current."""
         if len(self.vsrc):
             yield self.vsrc.pos, self.vsrc.neg, self.vbr
         for g in self.bvgroups:

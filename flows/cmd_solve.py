@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from netlist.errors import MapError
-from netlist.fileio import write_bytes_atomic, write_text_atomic
+from netlist.fileio import check_writable, write_bytes_atomic, write_text_atomic
 from netlist.maps import load_map
 
 from .cliutil import SPICE_VALUE, run_guarded
@@ -122,6 +122,9 @@ def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targe
     else:
         raise MapError("give --target R,C or --targets FILE")
     frames = load_frames(map_path, maps_glob)
+    for path in (json_out, png_out):
+        if path and path != "-":
+            check_writable(path)  # fail now, not after the solve with one output written
     bar = Progress(1, label="solve", quiet=quiet or json_out == "-")
     res = solve(frames, start, targets, mode=mode, params=params_file, ib=ib, reset=reset,
                 timing=Timing(t_row=row_time, scan_period=scan_period),

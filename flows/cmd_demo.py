@@ -19,7 +19,7 @@ from .cliutil import run_guarded
 from .pathplot import path_png
 from .solve import solve
 
-DEMO_START = (41, 4)  # examples/README.md: 37 BFS steps from the target
+DEMO_START = (45, 37)  # examples/README.md: 72 BFS steps, around furniture and a wall
 DEMO_TARGET = (5, 5)
 DEMO_MODE = "one-wave"
 

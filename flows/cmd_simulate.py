@@ -16,12 +16,12 @@ from .progress import Progress
 
 
 def raw_variables(sim):
-    """Rawfile variable names and types: time, v(node) for every node, i(branch) for every
-    voltage source (V, and B with V=), and the unknown index of each."""
+    """Rawfile variable names and types: time, then every unknown in the engine's order:
+    v(node) for every node, i(branch) for every voltage source (V, and B with V=)."""
     s = sim.system
     names = ["time"] + [f"v({n})" for n in s.nodes] + [f"i({b})" for b in s.branch_names]
     types = ["time"] + ["voltage"] * len(s.nodes) + ["current"] * len(s.branch_names)
-    return names, types, list(range(s.n))
+    return names, types
 
 
 @click.command("simulate")
@@ -51,22 +51,22 @@ def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wa
         raise NetlistError("no .tran analysis in the netlist", file=netlist)
     tr = circuit.tran
     sim = Simulator(circuit)
-    names, types, cols = raw_variables(sim)
+    names, types = raw_variables(sim)
     writer = RawWriter(output, circuit.title or netlist, names, types, ascii=ascii_)
     bar = Progress(tr.tstop, label="simulate", quiet=quiet)
     buf = []
 
-    def on_point(t, x):
-        buf.append((t, x[cols]))
+    def on_point(t, x):  # the engine never changes a point's vector after handing it over
+        buf.append((t, x))
         if len(buf) >= 256:
             flush()
 
     def flush():
         import numpy as np
         if buf:
-            writer.add_block(np.column_stack([np.array([b[0] for b in buf]),
-                                              np.array([b[1] for b in buf])]))
-            buf.clear()
+            rows = np.column_stack([np.array([b[0] for b in buf]), np.array([b[1] for b in buf])])
+            buf.clear()  # before writing: a block cut by Ctrl-C is lost, never written twice
+            writer.add_block(rows)
 
     try:
         res = sim.tran(tr.tstep, tr.tstop, tstart=tr.tstart, tmax=tr.tmax, uic=tr.uic,

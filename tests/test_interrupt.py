@@ -67,8 +67,8 @@ def long_netlist(tmp_path_factory):
 
 
 def started_writing(folder):
-    """True once a temporary rawfile holds more than its header (points are streaming)."""
-    return any((folder / n).stat().st_size > 20000 for n in temporaries(folder))
+    """True once a temporary rawfile holds points, not only its header (22 kB for 30x30)."""
+    return any((folder / n).stat().st_size > 200_000 for n in temporaries(folder))
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["sigint", "sigterm"])

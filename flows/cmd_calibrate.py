@@ -3,7 +3,6 @@
 import click
 
 from devices.calibrate import MAX_EVALS, calibrate
-from devices.cell import DEFAULT_PARAMS
 from netlist.fileio import check_writable, write_text_atomic
 
 from .cliutil import run_guarded
@@ -11,8 +10,10 @@ from .cmd_speed import terminal_progress
 
 
 @click.command("calibrate")
-@click.option("-o", "--output", type=click.Path(dir_okay=False), default=str(DEFAULT_PARAMS),
-              show_default=True, help="Parameter file to write.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default="cell_params.json",
+              show_default=True,
+              help="Parameter file to write (use it with --params; the shipped default is "
+                   "devices/cell_params.json).")
 @run_guarded
 def calibrate_cmd(output):
     """Fit J(v) to V_L, V_H at 21 uA and Table 1's t_p(I_B); print the residuals."""

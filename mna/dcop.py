@@ -4,7 +4,8 @@ import numpy as np
 
 from netlist.errors import SimulationError
 
-from .newton import LinearSolver, NewtonFailure, Tolerances, newton
+from .linsolve import LinearSolver
+from .newton import NewtonFailure, Tolerances, newton
 
 IC_HOLD = 1e10  # conductance that holds a .ic node during the operating point (ngspice)
 

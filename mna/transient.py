@@ -12,7 +12,8 @@ import numpy as np
 from netlist.errors import SimulationError
 
 from .integration import step_formula, truncation_step
-from .newton import LinearSolver, NewtonFailure, Tolerances, newton
+from .linsolve import LinearSolver
+from .newton import NewtonFailure, Tolerances, newton
 
 
 def almost_equal_ulps(a, b, max_ulps=100):

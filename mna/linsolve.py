@@ -1,0 +1,219 @@
+"""Linear solves with the exact Newton Jacobian: LU reuse, exact low-rank updates, a bound.
+
+``LinearSolver`` keeps the sparse LU of a reference Jacobian and corrects it exactly when only
+diagonal entries changed (Woodbury); an M-matrix bound recognises updates that are provably
+within tolerance without solving. ``describe_singular`` names the node of a singular matrix.
+"""
+
+import warnings
+
+import numpy as np
+import scipy.linalg as sl
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+from netlist.errors import SimulationError
+
+
+class LinearSolver:
+    """Solves with the exact Jacobian at the current iterate, factorising as rarely as it can.
+
+    The sparse LU of a reference Jacobian J_ref is kept while the linear part (ag0, element
+    values) is unchanged. When the current Jacobian differs from J_ref only on the diagonal
+    (PWL cells that changed segment), the solve is corrected exactly with the Woodbury
+    identity: J = J_ref + E D E^T, J^-1 F = y - Z (I + D Z_S)^-1 D y_S, y = J_ref^-1 F,
+    Z = J_ref^-1 E (one solve per changed unknown, cached). Past a few dozen changed unknowns
+    it refactors instead.
+
+    After each factorisation it checks whether J_ref is a nonsingular M-matrix (off-diagonal
+    entries <= 0 and w = J_ref^-1 1 > 0); then |J^-1 F| <= ||F||_inf w / (1 - beta) with
+    beta = max(|J - J_ref| w) < 1 (for diagonal changes, decreases only), a rigorous bound
+    used to recognise converged iterates without a solve.
+    """
+
+    NEW_MAX = 24   # new Woodbury columns in one step before refactoring is cheaper
+    TOTAL_MAX = 96  # Woodbury columns held before refactoring
+
+    def __init__(self, system):
+        self.system = system
+        self.lu = None
+        self.lin_key = None
+        self.jnl_ref = None
+        self.ders = None  # derivative arrays the solve is currently set up for
+        self.w = None
+        self.factorizations = 0
+        self.solves = 0
+        self.skipped = 0
+        self.woodbury_columns = 0
+        self._lin_key = None
+        self._jlin = None
+        s = system
+        rows = s.indices
+        cols = np.repeat(np.arange(s.n), np.diff(s.indptr))
+        self._offdiag = rows != cols
+        self._reset_update()
+
+    def _reset_update(self):
+        self._zcol = {}          # unknown -> (row indices, values) of its column of Z
+        self._S = None           # unknowns where J differs from J_ref (None: J == J_ref)
+        self.beta = 0.0
+
+    def linear_part(self, ag0, extra_diag=None):
+        """G + ag0*C data (+ diagonal additions) and its CSC matrix, cached by ag0."""
+        s = self.system
+        key = (ag0, s.linear_version, None if extra_diag is None else hash(extra_diag.tobytes()))
+        if key != self._lin_key:
+            data = s.g_data + ag0 * s.c_data if ag0 else s.g_data.copy()
+            if extra_diag is not None:
+                data = data.copy()
+                data[s.diag_slots] += extra_diag
+            self._jlin = (data, s.matrix(data))
+            self._lin_key = key
+        return self._jlin
+
+    def matches(self, lin_key, ders):
+        """True when solve() already uses the Jacobian with this linear part and these ders."""
+        return (self.lu is not None and self.lin_key == lin_key and self.ders is not None
+                and all(np.array_equal(d, r) for d, r in zip(ders, self.ders)))
+
+    def prepare(self, jl_data, lin_key, ders, jnl):
+        """Set solve() up for the Jacobian jl_data + jnl (its derivative arrays ``ders``)."""
+        if self.lu is None or self.lin_key != lin_key:
+            return self.factor(jl_data + jnl, lin_key, ders, jnl)
+        dj = jnl - self.jnl_ref
+        nz = np.flatnonzero(dj)
+        if nz.size == 0:
+            self._S = None
+            self.beta = 0.0
+        else:
+            s = self.system
+            rows = s.indices[nz]
+            if np.any(s.diag_slots[rows] != nz):  # an off-diagonal change: refactor
+                return self.factor(jl_data + jnl, lin_key, ders, jnl)
+            new = [r for r in rows.tolist() if r not in self._zcol]
+            if len(new) > self.NEW_MAX or len(self._zcol) + len(new) > self.TOTAL_MAX:
+                return self.factor(jl_data + jnl, lin_key, ders, jnl)
+            if new:
+                self._add_columns(new)
+            d = dj[nz]
+            cols = [self._zcol[r] for r in rows.tolist()]
+            lens = [len(c[0]) for c in cols]
+            zmat = sp.csc_matrix((np.concatenate([c[1] for c in cols]),
+                                  np.concatenate([c[0] for c in cols]),
+                                  np.concatenate(([0], np.cumsum(lens)))),
+                                 shape=(s.n, len(rows)))
+            cap = np.eye(len(rows)) + d[:, None] * zmat[rows, :].toarray()
+            self._S = (rows, d, zmat, sl.lu_factor(cap, check_finite=False))
+            self.beta = self._beta_diag(rows, d)
+        self.ders = [x.copy() for x in ders]
+
+    def _add_columns(self, rows):
+        """Columns ``rows`` of J_ref^-1 (one multi-right-hand-side solve), kept sparse: entries
+        below 1e-17 of a column's largest are dropped (far below rounding in the correction)."""
+        e = np.zeros((self.system.n, len(rows)), order="F")
+        e[rows, np.arange(len(rows))] = 1.0
+        z = self.lu.solve(e).reshape(self.system.n, len(rows))
+        self.solves += len(rows)
+        self.woodbury_columns += len(rows)
+        for k, r in enumerate(rows):
+            col = z[:, k]
+            keep = np.flatnonzero(np.abs(col) > 1e-17 * np.max(np.abs(col)))
+            self._zcol[r] = (keep, col[keep])
+
+    def _beta_diag(self, rows, d):
+        """beta for a diagonal change d at ``rows``: only decreases count (M-matrix monotony)."""
+        if self.w is None:
+            return 1.0
+        neg = np.maximum(-d, 0.0)
+        return float(np.max(neg * self.w[rows])) if len(rows) else 0.0
+
+    def factor(self, data, lin_key, ders, jnl):
+        s = self.system
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                self.lu = sla.splu(s.matrix(data), permc_spec="MMD_AT_PLUS_A",
+                                   diag_pivot_thresh=0.001,
+                                   options={"SymmetricMode": True, "Equil": False})
+            except RuntimeError:
+                self.lu = None
+                self.lin_key = None
+                raise SimulationError(f"singular matrix: {describe_singular(s, data)}") from None
+        self.lin_key = lin_key
+        self.jnl_ref = jnl
+        self.ders = [x.copy() for x in ders]
+        self.factorizations += 1
+        self._reset_update()
+        self.w = None
+        if np.all(data[self._offdiag] <= 0.0):
+            w = self.lu.solve(np.ones(s.n))
+            self.solves += 1
+            if np.all(w > 0.0) and np.all(np.isfinite(w)):
+                self.w = w * (1.0 + 1e-9) + 1e-300
+                self.w_max = float(np.max(self.w))
+
+    def solve(self, rhs):
+        self.solves += 1
+        y = self.lu.solve(rhs)
+        if self._S is None:
+            return y
+        rows, d, zmat, cap = self._S
+        return y - zmat @ sl.lu_solve(cap, d * y[rows], check_finite=False)
+
+    def surely_converged(self, F, jnl, tolvec):
+        """True when every Newton update J^-1 F is provably within ``tolvec``.
+
+        ``jnl``: the current nonlinear Jacobian data, or None when solve() is already set up
+        for it. Uses |J^-1 F| <= ||F||_inf w / (1 - beta) (Neumann series of M-matrices; a
+        diagonal increase only shrinks J^-1, so for diagonal changes only decreases count).
+        """
+        w = self.w
+        if w is None:
+            return False
+        fmax = float(np.max(np.abs(F))) if len(F) else 0.0
+        if jnl is None:
+            beta = self.beta
+        else:
+            dj = jnl - self.jnl_ref
+            nz = np.flatnonzero(dj)
+            rows = self.system.indices[nz]
+            if np.all(self.system.diag_slots[rows] == nz):
+                beta = self._beta_diag(rows, dj[nz])
+            else:
+                beta = float(np.max(self.system.matrix(np.abs(dj)) @ w))
+        if beta >= 0.5:
+            return False
+        bound = fmax / (1.0 - beta)
+        if bound * self.w_max <= self._tol_floor(tolvec):
+            return True
+        return bool(np.all(bound * w <= tolvec))
+
+    @staticmethod
+    def _tol_floor(tolvec):
+        return float(np.min(tolvec)) if len(tolvec) else np.inf
+
+
+def describe_singular(system, data):
+    """Name a node that has no path to ground through the Jacobian's nonzero couplings."""
+    from scipy.sparse.csgraph import connected_components
+
+    n = system.n
+    m = system.matrix(np.abs(data)).tocoo()
+    keep = m.data > 0
+    rows, cols = m.row[keep], m.col[keep]
+    # an unknown with a nonzero diagonal is tied to ground through some element
+    grounded = np.zeros(n, bool)
+    grounded[rows[rows == cols]] = True
+    off = rows != cols
+    g = sp.coo_matrix((np.ones(off.sum()), (rows[off], cols[off])), shape=(n, n))
+    ncomp, labels = connected_components(g, directed=False)
+    for c in range(ncomp):
+        members = np.flatnonzero(labels == c)
+        if not grounded[members].any():
+            return f"node {system.unknown_name(members[0])} has no DC path to ground"
+    diag = np.zeros(n)
+    m2 = system.matrix(data).tocoo()
+    on = m2.row == m2.col
+    np.add.at(diag, m2.row[on], m2.data[on])
+    k = int(np.argmin(np.abs(diag)))
+    return f"check node {system.unknown_name(k)} (floating or in a loop of voltage sources)"

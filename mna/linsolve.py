@@ -33,6 +33,7 @@ class LinearSolver:
 
     NEW_MAX = 24   # new Woodbury columns in one step before refactoring is cheaper
     TOTAL_MAX = 96  # Woodbury columns held before refactoring
+    CACHE = 12     # factorisations kept by linear part (step size), most recent first
 
     def __init__(self, system):
         self.system = system
@@ -47,6 +48,7 @@ class LinearSolver:
         self.woodbury_columns = 0
         self._lin_key = None
         self._jlin = None
+        self._cache = {}  # linear-part key -> (lu, jnl_ref, w, w_max, Woodbury columns)
         s = system
         rows = s.indices
         cols = np.repeat(np.arange(s.n), np.diff(s.indptr))
@@ -79,7 +81,8 @@ class LinearSolver:
     def prepare(self, jl_data, lin_key, ders, jnl):
         """Set solve() up for the Jacobian jl_data + jnl (its derivative arrays ``ders``)."""
         if self.lu is None or self.lin_key != lin_key:
-            return self.factor(jl_data + jnl, lin_key, ders, jnl)
+            if not self._restore(lin_key):
+                return self.factor(jl_data + jnl, lin_key, ders, jnl)
         dj = jnl - self.jnl_ref
         nz = np.flatnonzero(dj)
         if nz.size == 0:
@@ -106,6 +109,28 @@ class LinearSolver:
             self._S = (rows, d, zmat, sl.lu_factor(cap, check_finite=False))
             self.beta = self._beta_diag(rows, d)
         self.ders = [x.copy() for x in ders]
+
+    def _restore(self, lin_key):
+        """Take up a kept factorisation of this linear part (a step size seen before)."""
+        entry = self._cache.pop(lin_key, None)
+        if entry is None:
+            return False
+        self._cache[lin_key] = entry  # most recent last
+        self.lu, self.jnl_ref, self.w, self.w_max, self._zcol = entry
+        self.lin_key = lin_key
+        self._S = None
+        self.beta = 0.0
+        return True
+
+    def _keep(self):
+        version = self.system.linear_version
+        for key in [k for k in self._cache if k[1] != version]:
+            del self._cache[key]  # element values changed: never valid again
+        self._cache.pop(self.lin_key, None)
+        self._cache[self.lin_key] = (self.lu, self.jnl_ref, self.w, getattr(self, "w_max", 0.0),
+                                     self._zcol)
+        while len(self._cache) > self.CACHE:
+            del self._cache[next(iter(self._cache))]
 
     def _add_columns(self, rows):
         """Columns ``rows`` of J_ref^-1 (one multi-right-hand-side solve), kept sparse: entries
@@ -151,6 +176,7 @@ class LinearSolver:
             if np.all(w > 0.0) and np.all(np.isfinite(w)):
                 self.w = w * (1.0 + 1e-9) + 1e-300
                 self.w_max = float(np.max(self.w))
+        self._keep()
 
     def solve(self, rhs):
         self.solves += 1

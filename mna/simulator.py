@@ -7,6 +7,7 @@ from netlist.limits import check_memory, engine_bytes
 from netlist.model import GROUND
 
 from .dcop import operating_point
+from .linsolve import LinearSolver
 from .system import System
 from .transient import TranOptions, run_transient
 
@@ -46,6 +47,7 @@ class Simulator:
         self.circuit = circuit
         self.system = System(circuit)
         self.nodes = self.system.nodes
+        self._solver = None  # kept across runs: factorisations are reused by step size
 
     # -------------------------------------------------------------- addressing
     def node_index(self, name):
@@ -158,7 +160,10 @@ class Simulator:
                 progress(t, tstop)
 
         last["t"], last["x"] = 0.0, x_init
+        if self._solver is None:
+            self._solver = LinearSolver(s)
         stats = run_transient(s, tstep, tstop, x_init, tstart=tstart, tmax=tmax, uic=uic,
+                              solver=self._solver,
                               options=opts, on_point=point,
                               stop=(lambda t, x: stop(t, x[:nn])) if stop else None,
                               max_points=max_points, max_wall=max_wall)

@@ -86,7 +86,7 @@ class TranOptions:
 
 
 def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, options=None,
-                  on_point=None, stop=None, max_points=None, max_wall=None):
+                  on_point=None, stop=None, max_points=None, max_wall=None, solver=None):
     """Integrate from the state x0 at t=0 to tstop. Returns a stats dict.
 
     ``x0`` is the operating point (or the UIC initial vector). ``on_point(t, x)`` receives
@@ -102,7 +102,8 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
     system.configure(tstep, tstop)
     brk = Breakpoints(tstop, 10.0 * delmin, system.breakpoints())
     tol = Tolerances(system, opt.reltol, opt.vntol, opt.abstol)
-    solver = LinearSolver(system)
+    solver = solver or LinearSolver(system)  # a kept solver reuses factorisations across runs
+    counts0 = _counts(solver)
     stats = {"accepted": 0, "rejected": 0, "newton_iterations": 0, "newton_failures": 0}
     cap = system.cap
     nstate = opt.maxord + 2
@@ -224,12 +225,17 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
         stats["accepted"] += 1
         emit(t, x)
     stats["points"] = n_out
-    stats["factorizations"] = solver.factorizations
-    stats["solves"] = solver.solves
-    stats["solves_skipped"] = solver.skipped
-    stats["woodbury_columns"] = solver.woodbury_columns
+    for key, (now, before) in zip(_COUNTERS, zip(_counts(solver), counts0)):
+        stats[key] = now - before
     stats["wall_time"] = _time.perf_counter() - t0_wall
     return stats
+
+
+_COUNTERS = ("factorizations", "solves", "solves_skipped", "woodbury_columns")
+
+
+def _counts(solver):
+    return (solver.factorizations, solver.solves, solver.skipped, solver.woodbury_columns)
 
 
 def _scatter_caps(system, w):

@@ -60,12 +60,12 @@ class RawWriter:
         """Append one point (time first)."""
         row = np.asarray(row, dtype="<f8")
         if self.ascii:
-            parts = [f"{self.count}\t{row[0]:.15e}\n"] + [f"\t{v:.15e}\n" for v in row[1:]]
+            self.count += 1  # counted first: a point cut short is then dropped by readers
+            parts = [f"{self.count - 1}\t{row[0]:.15e}\n"] + [f"\t{v:.15e}\n" for v in row[1:]]
             self.f.write("".join(parts).encode())
             self.f.write(b"\n")
         else:
             self.f.write(row.tobytes())
-        self.count += 1
 
     def add_block(self, rows):
         """Append several points at once (binary: one write)."""
@@ -75,10 +75,20 @@ class RawWriter:
                 self.add(r)
         else:
             self.f.write(rows.tobytes())
-            self.count += len(rows)
+
+    def _whole_points(self):
+        """Binary: the points written so far, from the file size (an interrupted write leaves
+        a partial point, which is cut off)."""
+        self.f.flush()
+        size = os.fstat(self.f.fileno()).st_size - self._header_len
+        n = size // (8 * len(self.names))
+        self.f.truncate(self._header_len + n * 8 * len(self.names))
+        return n
 
     def close(self, partial=False):
         """Finish the file (header patched) and move it into place."""
+        if not self.ascii:
+            self.count = self._whole_points()
         body_start = self._header_len
         if partial:
             # the title changes length: rewrite header + body into a new temp file

@@ -1,22 +1,18 @@
 """docs/cli.md matches the commands' real options and help."""
 
-import importlib.util
 import re
 from pathlib import Path
 
 import click
 
 from flows.cli import main
+from scripts import load_script
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 
 
 def _generator():
-    spec = importlib.util.spec_from_file_location("make_cli_reference",
-                                                  DOCS / "make_cli_reference.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("docs/make_cli_reference.py")
 
 
 def _sections(text):

@@ -1,6 +1,5 @@
 """Obstacle-map loading: every format, its errors, the template-image couplings, the examples."""
 
-import importlib.util
 import re
 from pathlib import Path
 
@@ -12,6 +11,7 @@ from netlist.couplings import (bfs_distances, free_regions, gate_names, gate_res
                                gate_values, program)
 from netlist.errors import MapError
 from netlist.maps import from_ascii, from_intensity, from_movingai, load_map
+from scripts import load_script
 
 ROOM = """\
 .....
@@ -251,11 +251,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
 def _make_examples():
-    spec = importlib.util.spec_from_file_location("make_examples",
-                                                  EXAMPLES / "make_examples.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("examples/make_examples.py")
 
 
 @pytest.mark.parametrize("name, least", [("room", 120), ("maze", 200)])

@@ -110,9 +110,10 @@ def write_outputs(res, frame, target, json_out, png_out):
 @click.option("--row-time", type=SPICE_VALUE, default=T_ROW, show_default=True,
               help="Time to address one row of pass gates (s).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
+@click.option("-v", "--verbose", is_flag=True, help="Print the engine's statistics at the end.")
 @run_guarded
 def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targets_file, ib,
-              params_file, reset, scan_period, row_time, quiet):
+              params_file, reset, scan_period, row_time, quiet, verbose):
     """Find a path from START to TARGET with the simulated chip; exit 1 when there is none."""
     start = parse_coord(start, "start")
     if targets_file:
@@ -136,4 +137,8 @@ def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targe
                   targets[min(last, len(targets) - 1)], json_out, png_out)
     if not quiet and json_out != "-":
         click.echo("\n".join(summary(res)))
+    if verbose:
+        click.echo("engine: " + " ".join(
+            f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+            for k, v in sorted(res.engine.items())), err=True)
     sys.exit(0 if res.reached else 1)

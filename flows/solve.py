@@ -68,6 +68,7 @@ class SolveResult:
     wall_time: float = 0.0
     source: str = ""
     extra: dict = field(default_factory=dict)
+    engine: dict = field(default_factory=dict)  # summed engine statistics (not in the JSON)
 
     @property
     def steps(self):
@@ -209,7 +210,7 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                                        else "iteration limit")
         out.append(SolveResult(reached, path, its, "one-wave", reset, chip.tp,
                                bfs_optimum(mapdata, s, target), reason,
-                               source=mapdata.source))
+                               source=mapdata.source, engine=dict(chip.sim.totals)))
     wall = time.perf_counter() - t0
     for r in out:
         r.wall_time = wall
@@ -263,7 +264,8 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
     tp = chip.tp if chip is not None else _tp(params, ib)
     return SolveResult(reached, path, its, "hardware", reset, tp,
                        bfs_optimum(final_map, start, final_target), reason,
-                       time.perf_counter() - t0, frames[0].source)
+                       time.perf_counter() - t0, frames[0].source,
+                       engine=dict(chip.sim.totals) if chip is not None else {})
 
 
 def _tp(params, ib):

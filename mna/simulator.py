@@ -48,6 +48,7 @@ class Simulator:
         self.system = System(circuit)
         self.nodes = self.system.nodes
         self._solver = None  # kept across runs: factorisations are reused by step size
+        self.totals = {}  # engine statistics summed over every run of this simulator
 
     # -------------------------------------------------------------- addressing
     def node_index(self, name):
@@ -167,6 +168,9 @@ class Simulator:
                               options=opts, on_point=point,
                               stop=(lambda t, x: stop(t, x[:nn])) if stop else None,
                               max_points=max_points, max_wall=max_wall)
+        for key, val in stats.items():
+            if key != "stopped_at" and isinstance(val, (int, float)):
+                self.totals[key] = self.totals.get(key, 0) + val
         states = np.array(rows) if record and rows else (np.zeros((0, s.n)) if record else None)
         final = last["x"][:nn]
         return Result(self, times, states, stats, cross, final)

@@ -28,16 +28,6 @@ class BGroup:
     def nvars(self):
         return self.vin.shape[1]
 
-    @property
-    def is_pwl(self):
-        return self._pwl is not None
-
-    def segment(self, x_ext):
-        """PWL segment of every element (None for non-PWL groups)."""
-        if self._pwl is None:
-            return None
-        return self._pwl.segment(x_ext[self.vin[:, 0]])
-
     def eval(self, x_ext):
         """Currents (m,) and derivatives (m, k) at the unknown vector ``x_ext`` (ground last)."""
         if self._pwl is not None:

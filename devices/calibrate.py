@@ -31,7 +31,6 @@ TABLE1_TP = np.array([36.06e-9, 27.02e-9, 21.19e-9, 16.92e-9, 13.43e-9, 10.22e-9
 VL, VH, IB0 = 0.97, 1.75, 21e-6
 V_END = 2.0  # V, abscissa of the last breakpoint (J extrapolates linearly beyond it)
 
-NAMES = ("v_p", "v_v", "f_k", "J_v", "f_j")
 START = np.array([1.085, 1.5, 0.5, 8e-6, 0.5])
 LOWER = np.array([VL * 23.05e-6 / IB0, 1.2, 0.05, 0.0, 0.02])
 UPPER = np.array([1.3, VH - 0.05, 0.95, 17.5e-6, 0.98])

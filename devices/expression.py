@@ -11,8 +11,6 @@ import numpy as np
 
 from .pwl import PwlEvaluator
 
-PWL_OPS = {"num", "var", "neg", "add", "sub"}
-
 
 def make_template(expr):
     """Return (template AST, list of node names in variable order)."""

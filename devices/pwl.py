@@ -34,10 +34,6 @@ class PwlTable:
         """Value at ``x`` (scalar or array), linear beyond the ends."""
         return self.evaluator()(np.asarray(x, dtype=float))[0]
 
-    def derivative(self, x):
-        """Slope at ``x`` (right-hand slope at a breakpoint)."""
-        return self.evaluator()(np.asarray(x, dtype=float))[1]
-
     def evaluator(self):
         """Return ``f(x) -> (value, slope)`` vectorised over arrays."""
         return PwlEvaluator(self.xs, self.ys)
@@ -64,10 +60,6 @@ class PwlEvaluator:
         x_left = np.concatenate(([self.xs[0]], self.xs))
         y_left = np.concatenate(([ys[0]], ys))
         self.seg_icpt = y_left - self.seg_slope * x_left
-
-    def segment(self, x):
-        """Segment index of each x (0 .. len(xs)); equal indices mean the same slope."""
-        return np.searchsorted(self.xs, x, side="right")
 
     def __call__(self, x):
         k = np.searchsorted(self.xs, x, side="right")

@@ -165,7 +165,6 @@ class Chip:
                                 dtype=object).reshape(h - 1, w)
         self.rh, self.rv = gate_resistances(mapdata.intensity, ron, k)  # as compiled
         self.x = None
-        self.active = targets[0]
         self._stim_off()
 
     # ---------------------------------------------------------------- addressing
@@ -237,7 +236,6 @@ class Chip:
     def _stim_on(self, target):
         self._stim_off()
         self.sim.set_source(self.stim[target], dc=0.0, wave=self.spec.pulse)
-        self.active = target
 
     def _run(self, target, stop, crossing_level=None):
         if self.x is None:

@@ -26,7 +26,6 @@ from netlist.fileio import atomic_output  # noqa: E402
 DPI = 100
 V_MAX = 1.8  # V, white in the grey images (0 V is black), as in the paper
 FRAME_INCH = 2.6  # inches per frame in a frame grid
-TABLE1_IB_UA = (18, 19, 20, 21, 22, 23)
 
 plt.rcParams.update({"font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10})
 
@@ -291,7 +290,7 @@ def plot_cell(params, ibs, out, title=None):
                     label="stable states" if k == 0 else None)
             ax.plot([eq[1]], [ib * 1e6], "o", mfc="white", color="tab:blue", ms=4,
                     label="unstable state" if k == 0 else None)
-    (vp, jp), (vv, jv) = params.peak, params.valley
+    vp, jp = params.peak
     ax.annotate(f"J_P = {jp * 1e6:.2f} uA", (vp, jp * 1e6), textcoords="offset points",
                 xytext=(6, 4), fontsize=9)
     if params.ib in ibs and len(params.equilibria(params.ib)) == 3:

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from netlist.errors import NetlistError, SimulationError
+from netlist.errors import NetlistError
 from netlist.limits import check_memory, engine_bytes
 from netlist.model import GROUND
 

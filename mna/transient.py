@@ -167,7 +167,7 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
             t = t_prev + delta
             deltas[0] = delta
             ag0, hist_cap = step_formula(opt.method, order, deltas, qs, ccap_prev)
-            hist = _scatter_caps(system, hist_cap)
+            hist = system.cap_incidence @ hist_cap  # node sums of capacitor currents
             b = system.source_vector(t)
             try:
                 x_new, _ = newton(system, solver, tol, guess, ag0, hist, b,
@@ -237,7 +237,3 @@ _COUNTERS = ("factorizations", "solves", "solves_skipped", "woodbury_columns")
 def _counts(solver):
     return (solver.factorizations, solver.solves, solver.skipped, solver.woodbury_columns)
 
-
-def _scatter_caps(system, w):
-    """Node-level sum of per-capacitor currents w (into a, out of b)."""
-    return system.cap_incidence @ w

@@ -3,8 +3,6 @@
 import math
 import re
 
-from .errors import CnnpathError
-
 _SCALE = {
     "t": 1e12, "g": 1e9, "meg": 1e6, "k": 1e3, "mil": 25.4e-6,
     "m": 1e-3, "u": 1e-6, "\u00b5": 1e-6, "n": 1e-9, "p": 1e-12, "f": 1e-15, "a": 1e-18,
@@ -44,10 +42,3 @@ def format_value(value):
         return str(int(v))
     return repr(v)
 
-
-def value_option(text, name="value"):
-    """Parse a CLI value with a SPICE suffix; raise CnnpathError naming the option."""
-    try:
-        return parse_value(text)
-    except ValueError:
-        raise CnnpathError(f"{name}: malformed number {text!r}") from None

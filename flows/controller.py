@@ -187,11 +187,7 @@ class Chip:
 
     # ---------------------------------------------------------------- bias gating
     def _bias(self, on):
-        if on:
-            for name in self.bias:
-                self.sim.set_source(name, dc=self.spec.ib, keep_wave=True)
-        else:
-            self.sim.scale_sources(self.bias, 0.0)
+        self.sim.set_dc(self.bias, self.spec.ib if on else 0.0)
 
     def _phase(self, done, what):
         """Run from the current state with the current sources until ``done(v)``; return time."""

@@ -73,26 +73,28 @@ class Simulator:
         grp.g[idx] = 1.0 / np.asarray(values, dtype=float)
         self.system.update_linear()
 
-    def set_source(self, name, dc=None, wave=None, keep_wave=False):
-        """Rewrite an independent source's DC level and/or wave (None wave removes it)."""
+    def set_source(self, name, dc=None, wave=None):
+        """Rewrite an independent source's DC level (when given) and its wave (None removes it)."""
         for grp in (self.system.isrc, self.system.vsrc):
             k = grp.index.get(name.lower())
             if k is not None:
                 if dc is not None:
                     grp.dc[k] = dc
-                if not keep_wave:
-                    if wave is None:
-                        grp.waves.pop(k, None)
-                    else:
-                        grp.waves[k] = wave
+                if wave is None:
+                    grp.waves.pop(k, None)
+                else:
+                    grp.waves[k] = wave
                 return
         raise NetlistError(f"no independent source named {name!r}")
 
-    def scale_sources(self, names, factor):
-        """Multiply the DC levels of the named sources (bias gating)."""
+    def set_dc(self, names, value):
+        """Set the DC level of the named current sources (bias gating: I_B on or off)."""
         grp = self.system.isrc
-        idx = np.fromiter((grp.index[n] for n in names), dtype=np.int64)
-        grp.dc[idx] *= factor
+        try:
+            idx = np.fromiter((grp.index[n] for n in names), dtype=np.int64)
+        except KeyError as e:
+            raise NetlistError(f"no current source named {e.args[0]!r}") from None
+        grp.dc[idx] = value
 
     # -------------------------------------------------------------- analyses
     def initial_state(self, uic=True, options=None, ic=None, x0=None):

@@ -6,7 +6,7 @@ from devices.calibrate import MAX_EVALS, calibrate
 from netlist.fileio import check_writable, write_text_atomic
 
 from .cliutil import run_guarded
-from .cmd_speed import terminal_progress
+from .progress import progress_bar
 
 
 @click.command("calibrate")
@@ -18,7 +18,7 @@ from .cmd_speed import terminal_progress
 def calibrate_cmd(output):
     """Fit J(v) to V_L, V_H at 21 uA and Table 1's t_p(I_B); print the residuals."""
     check_writable(output)  # before minutes of fitting, not after
-    with terminal_progress("calibrating", MAX_EVALS) as bar:
+    with progress_bar("calibrating", MAX_EVALS) as bar:
         fit = calibrate(progress=bar)
     fit.params.validate()
     write_text_atomic(output, fit.params.to_json())

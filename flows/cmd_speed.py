@@ -1,8 +1,6 @@
 """``cnnpath speed``: trigger-wave transition time t_p and speed c_p per bias, or pinning G."""
 
-import contextlib
 import json
-import sys
 
 import click
 import numpy as np
@@ -15,19 +13,7 @@ from netlist.fileio import write_text_atomic
 
 from . import speed
 from .cliutil import SPICE_VALUE, SPICE_VALUES, run_guarded
-
-
-@contextlib.contextmanager
-def terminal_progress(label, length):
-    """Yield ``update(k, n)``: a click progress bar on stderr when it is a terminal, else no-op."""
-    if not sys.stderr.isatty():
-        yield lambda k, n: None
-        return
-    with click.progressbar(length=length, label=label, file=sys.stderr) as bar:
-        def update(k, n):
-            bar.length = n
-            bar.update(k - bar.pos)
-        yield update
+from .progress import progress_bar
 
 
 def _table1(ib):
@@ -76,7 +62,7 @@ def speed_cmd(ibs, params_file, json_out, sweep_g, method, tstep, reference):
              + ("  (provisional cell parameters)" if p.provisional else "")]
     if sweep_g:
         rows = []
-        with terminal_progress("pinning", len(ibs)) as bar:
+        with progress_bar("pinning", len(ibs)) as bar:
             for k, ib in enumerate(ibs):
                 gmin = speed.pinning_coupling(p, ib)
                 rows.append({"ib": ib, "g_min": gmin, "r_max": 1.0 / gmin})
@@ -90,7 +76,7 @@ def speed_cmd(ibs, params_file, json_out, sweep_g, method, tstep, reference):
             tps = list(reference_tp([p], ibs)[0])
         else:
             tps = []
-            with terminal_progress("speed", len(ibs)) as bar:
+            with progress_bar("speed", len(ibs)) as bar:
                 for k, ib in enumerate(ibs):
                     tps.append(speed.measure_tp(p, ib, method=method, tstep=tstep))
                     bar(k + 1, len(ibs))

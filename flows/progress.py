@@ -1,5 +1,6 @@
 """Progress bars on a terminal (stderr), silent when piped or asked to be quiet."""
 
+import contextlib
 import sys
 import time
 
@@ -40,3 +41,18 @@ class Progress:
             self.update(self.total)
             self.stream.write("\n")
             self.stream.flush()
+
+
+@contextlib.contextmanager
+def progress_bar(label, total, quiet=False):
+    """Yield ``update(done, total)`` driving a Progress bar; the line is ended on exit."""
+    bar = Progress(total, label=label, quiet=quiet)
+
+    def update(done, n):
+        bar.total = float(n) if n else 1.0
+        bar.update(done)
+
+    try:
+        yield update
+    finally:
+        bar.close()

@@ -14,6 +14,8 @@ import scipy.sparse.linalg as sla
 
 from netlist.errors import SimulationError
 
+from .dominant import DominantJacobian
+
 
 class LinearSolver:
     """Solves with the exact Jacobian at the current iterate, factorising as rarely as it can.
@@ -24,6 +26,10 @@ class LinearSolver:
     identity: J = J_ref + E D E^T, J^-1 F = y - Z (I + D Z_S)^-1 D y_S, y = J_ref^-1 F,
     Z = J_ref^-1 E (one solve per changed unknown, cached). Past a few dozen changed unknowns
     it refactors instead.
+
+    A strictly diagonally dominant Jacobian (the usual case at a transient step of the cell
+    array, where ag0*C dominates) is solved by Jacobi sweeps to rounding instead
+    (``mna.dominant``): no factorisation, no columns.
 
     After each factorisation it checks whether J_ref is a nonsingular M-matrix (off-diagonal
     entries <= 0 and w = J_ref^-1 1 > 0); then |J^-1 F| <= ||F||_inf w / (1 - beta) with
@@ -54,6 +60,10 @@ class LinearSolver:
         cols = np.repeat(np.arange(s.n), np.diff(s.indptr))
         self._offdiag = rows != cols
         self._reset_update()
+        self.dominant = DominantJacobian(system)
+        self.mode = None      # "dominant" or "lu": how solve() works for the prepared Jacobian
+        self._dom_args = None  # (jl_data, lin_key, ders, jnl) of the dominant Jacobian
+        self._dom_diag = None
 
     def _reset_update(self):
         self._zcol = {}          # unknown -> (row indices, values) of its column of Z
@@ -75,11 +85,33 @@ class LinearSolver:
 
     def matches(self, lin_key, ders):
         """True when solve() already uses the Jacobian with this linear part and these ders."""
-        return (self.lu is not None and self.lin_key == lin_key and self.ders is not None
-                and all(np.array_equal(d, r) for d, r in zip(ders, self.ders)))
+        if self.mode == "dominant":
+            key, ref = self._dom_args[1], self._dom_args[2]
+        elif self.lu is not None:
+            key, ref = self.lin_key, self.ders
+        else:
+            return False
+        return (key == lin_key and ref is not None
+                and all(np.array_equal(d, r) for d, r in zip(ders, ref)))
+
+    def can_bound(self, lin_key):
+        """True when surely_converged() can bound updates for this linear part."""
+        if self.mode == "dominant":
+            return self._dom_args[1] == lin_key
+        return self.w is not None and self.lin_key == lin_key
 
     def prepare(self, jl_data, lin_key, ders, jnl):
         """Set solve() up for the Jacobian jl_data + jnl (its derivative arrays ``ders``)."""
+        data = jl_data + jnl
+        if self.dominant.setup(data, lin_key, self.system.nl_offdiag):
+            self.mode = "dominant"
+            self._dom_args = (jl_data, lin_key, [x.copy() for x in ders], jnl)
+            self._dom_diag = data[self.system.diag_slots]
+            return
+        self.mode = "lu"
+        self._prepare_lu(jl_data, lin_key, ders, jnl)
+
+    def _prepare_lu(self, jl_data, lin_key, ders, jnl):
         if self.lu is None or self.lin_key != lin_key:
             if not self._restore(lin_key):
                 return self.factor(jl_data + jnl, lin_key, ders, jnl)
@@ -178,8 +210,15 @@ class LinearSolver:
                 self.w_max = float(np.max(self.w))
         self._keep()
 
-    def solve(self, rhs):
+    def solve(self, rhs, x=None):
+        """J^-1 rhs; ``x``, the iterate the update applies to, sets the dominant solve's scale."""
         self.solves += 1
+        if self.mode == "dominant":
+            y = self.dominant.solve(rhs, float(np.max(np.abs(x))) if x is not None else 0.0)
+            if y is not None:
+                return y
+            self.mode = "lu"  # rounding kept the bound from being met: factorise after all
+            self._prepare_lu(*self._dom_args)
         y = self.lu.solve(rhs)
         if self._S is None:
             return y
@@ -192,7 +231,10 @@ class LinearSolver:
         ``jnl``: the current nonlinear Jacobian data, or None when solve() is already set up
         for it. Uses |J^-1 F| <= ||F||_inf w / (1 - beta) (Neumann series of M-matrices; a
         diagonal increase only shrinks J^-1, so for diagonal changes only decreases count).
+        For a dominant Jacobian the bound is Varah's (``DominantJacobian.bound``).
         """
+        if self.mode == "dominant":
+            return self._dominant_converged(F, jnl, tolvec)
         w = self.w
         if w is None:
             return False
@@ -213,6 +255,17 @@ class LinearSolver:
         if bound * self.w_max <= self._tol_floor(tolvec):
             return True
         return bool(np.all(bound * w <= tolvec))
+
+    def _dominant_converged(self, F, jnl, tolvec):
+        if jnl is None:
+            diag = self._dom_diag
+        elif self.system.nl_offdiag:
+            return False
+        else:
+            slots = self.system.diag_slots
+            diag = self._dom_args[0][slots] + jnl[slots]
+        y = self.dominant.bound(F, diag)
+        return y is not None and bool(np.all(y <= tolvec))
 
     @staticmethod
     def _tol_floor(tolvec):

@@ -77,13 +77,13 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
         jnl = None if same else system.jacobian_nl(ders)
         if jnl is not None and not np.all(np.isfinite(jnl)):
             raise NewtonFailure(_first_bad_row(system, jnl), x)
-        if it > 1 and floating and solver.w is not None and solver.lin_key == lin_key:
+        if it > 1 and floating and solver.can_bound(lin_key):
             if solver.surely_converged(F, jnl, tol.reltol * np.abs(x) + tol.atol):
                 solver.skipped += 1
                 if stats is not None:
                     stats["newton_iterations"] += it
                 return x, it
-        if it == 1 and floating and solver.w is not None and solver.lin_key == lin_key and \
+        if it == 1 and floating and solver.can_bound(lin_key) and \
                 solver.surely_converged(F, jnl, QUIET * (tol.reltol * np.abs(x) + tol.atol)):
             # a resting circuit: the first update is provably below 1e-12 of the tolerance,
             # far below what the solve itself resolves, so x1 = x0 without solving
@@ -92,7 +92,7 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
         else:
             if not same:
                 solver.prepare(jl_data, lin_key, ders, jnl)
-            x_new = x - solver.solve(F)
+            x_new = x - solver.solve(F, x)
         if not np.all(np.isfinite(x_new)):
             raise NewtonFailure(int(np.argmax(~np.isfinite(x_new))))
         if it > 1 and tol.converged(x_new, x):

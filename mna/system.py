@@ -152,6 +152,10 @@ class System:
         if self._inc_part is not None:
             self._inc_slots = (slots[self._inc_part[0]], self._inc_part[1])
         self._nl = [(g, slots[p], sp_, sn) for g, p, sp_, sn in self._nl]
+        diag = np.zeros(self.nnz, bool)
+        diag[self.diag_slots] = True
+        # True when some nonlinear Jacobian entry lies off the diagonal
+        self.nl_offdiag = any(not np.all(diag[p]) for _, p, _, _ in self._nl)
         for g in self.bgroups:
             g.incidence = _incidence(self.n, g.pos, g.neg)
         self.cap_incidence = _incidence(self.n, self.cap.a, self.cap.b)

@@ -231,9 +231,10 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
     return stats
 
 
-_COUNTERS = ("factorizations", "solves", "solves_skipped", "woodbury_columns")
+_COUNTERS = ("factorizations", "solves", "solves_skipped", "woodbury_columns", "jacobi_sweeps")
 
 
 def _counts(solver):
-    return (solver.factorizations, solver.solves, solver.skipped, solver.woodbury_columns)
+    return (solver.factorizations, solver.solves, solver.skipped, solver.woodbury_columns,
+            solver.dominant.sweeps)
 

@@ -1,90 +1,215 @@
-"""Solves with a strictly diagonally dominant Jacobian by Jacobi sweeps, to rounding, no LU.
+"""Solves with a strictly diagonally dominant Jacobian by relaxation sweeps, to rounding, no LU.
 
 At a transient step the capacitive term ag0*C usually dominates the cell array's Jacobian
-(80 x 80 grid at 1 ns: diagonal >= 5e-4 S, off-diagonal row sums 1e-4 S). Then the Jacobi
-iteration y <- D^-1 (F - N y) contracts in the max norm by rho = max_i sum_j |N_ij| / |D_ii|
-< 1, whatever the diagonal's nonlinear part, and a factorisation is never needed. The
-iteration count comes from the a-priori bound |y* - y_k| <= rho^k / (1 - rho) |y_1 - y_0|
-and is confirmed a posteriori: the returned update is within half an ulp of the largest
-unknown (2^-53 max(|x|, |y|)), the rounding the subtraction x - y makes anyway.
+(80 x 80 grid at 1 ns: diagonal >= 5e-4 S, off-diagonal row sums 1e-4 S). With D the
+diagonal and N the rest, M = -D^-1 N contracts in the max norm by rho = max_i r_i / |d_i|
+(r_i: the off-diagonal row sums), whatever the nonlinear part of D, so y = D^-1 F + M y is
+solved by iteration and a factorisation is never needed.
+
+When the coupling graph is bipartite (the cell grid is: red and black cells), red-black
+Gauss-Seidel is used: the black unknowns follow y_b <- c_b + M_br (c_r + M_rb y_b), a
+contraction by gamma = rho_red * rho_black <= rho^2 per sweep; otherwise Jacobi (gamma =
+rho). The sweep count comes from the a-priori bound |y* - y_k| <= gamma^k / (1 - gamma)
+|y_1 - y_0| and is confirmed by the a-posteriori bound gamma / (1 - gamma) |y_k - y_k-1|: the
+update is returned within half an ulp of the largest unknown (2^-53 max(|x|, |y|)), the
+rounding the subtraction x - y makes anyway.
 """
 
 import math
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import breadth_first_order
 
-RHO_MAX = 0.5     # contraction above which a factorisation is cheaper
+try:  # y += A x in place, without the allocation and dispatch of A @ x (about 1.5x a sweep)
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:  # pragma: no cover - other SciPy layouts
+    _csr_matvec = None
+
+RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
 EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
-MAX_SWEEPS = 200  # only rounding can keep the bound from being met; then LU takes over
+MAX_SWEEPS = 400  # only rounding can keep the bound from being met; then LU takes over
+
+
+def _add_matvec(m, x, out):
+    """out += m @ x for a CSR matrix m."""
+    if _csr_matvec is not None:
+        _csr_matvec(m.shape[0], m.shape[1], m.indptr, m.indices, m.data, x, out)
+    else:  # pragma: no cover
+        out += m @ x
+
+
+def two_colouring(n, rows, cols):
+    """A bool colour per unknown with every (rows, cols) edge joining two colours, or None."""
+    g = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    colour = np.full(n, -1, np.int8)
+    for start in range(n):
+        if colour[start] >= 0:
+            continue
+        order, pred = breadth_first_order(g, start, directed=False)
+        colour[start] = 0
+        for v in order[1:].tolist():  # BFS order: the predecessor is coloured already
+            colour[v] = 1 - colour[pred[v]]
+    if np.any(colour[rows] == colour[cols]):
+        return None
+    return colour.astype(bool)
+
+
+class _Block:
+    """Rows ``rows`` of -D^-1 N restricted to columns ``cols`` (both in solve order), as CSR
+    whose data is refilled from the Jacobian data array at each setup."""
+
+    def __init__(self, slots, r_local, c_local, shape):
+        order = np.lexsort((c_local, r_local))
+        self.slots = slots[order]
+        self.row_of = r_local[order]
+        indptr = np.concatenate(([0], np.cumsum(np.bincount(self.row_of, minlength=shape[0]))))
+        self.m = sp.csr_matrix((np.zeros(len(order)), c_local[order].astype(np.int32),
+                                indptr.astype(np.int32)), shape=shape)
+
+    def fill(self, data, neg_inv_d):
+        self.m.data = data[self.slots] * neg_inv_d[self.row_of]
 
 
 class DominantJacobian:
-    """Jacobi sweeps for one strictly diagonally dominant Jacobian; see the module docstring."""
+    """Relaxation sweeps for strictly diagonally dominant Jacobians; see the module docstring."""
 
     def __init__(self, system):
         self.system = system
+        n = system.n
         rows = system.indices
-        cols = np.repeat(np.arange(system.n), np.diff(system.indptr))
-        self._offdiag = rows != cols
-        self._off_rows = rows[self._offdiag]
-        self._key = None       # linear part the off-diagonal matrix belongs to
-        self._off = None       # CSC matrix of the off-diagonal entries
-        self._offsum = None    # sum_j |J_ij| over j != i
+        cols = np.repeat(np.arange(n), np.diff(system.indptr))
+        off = rows != cols
+        self._off_slots = np.flatnonzero(off)
+        self._off_rows = rows[off]
+        colour = two_colouring(n, rows[off], cols[off]) if off.any() else None
+        if colour is None:  # Jacobi: one block, every row
+            self.perm = np.arange(n)
+            self.n_red = n
+            self._blocks = [_Block(self._off_slots, rows[off], cols[off], (n, n))]
+        else:
+            red, black = np.flatnonzero(~colour), np.flatnonzero(colour)
+            self.perm = np.concatenate((red, black))
+            pos = np.empty(n, np.int64)
+            pos[red] = np.arange(len(red))
+            pos[black] = np.arange(len(black))
+            self.n_red = len(red)
+            sel_r = off & ~colour[rows]
+            sel_b = off & colour[rows]
+            self._blocks = [
+                _Block(np.flatnonzero(sel_r), pos[rows[sel_r]], pos[cols[sel_r]],
+                       (len(red), len(black))),
+                _Block(np.flatnonzero(sel_b), pos[rows[sel_b]], pos[cols[sel_b]],
+                       (len(black), len(red)))]
+        self.red_black = colour is not None
+        self._offsum = None
+        self._key = None
         self.inv_d = None
-        self.rho = 1.0
-        self.delta = 0.0
+        self.gamma = 1.0
         self.sweeps = 0
 
     def setup(self, data, lin_key, nl_offdiag):
         """Take up the Jacobian ``data``; False when it is not dominant enough (rho > RHO_MAX).
 
-        ``nl_offdiag``: the nonlinear part has off-diagonal entries, so the off-diagonal
-        matrix is rebuilt even when the linear part is unchanged.
+        ``nl_offdiag``: the nonlinear part has off-diagonal entries, so the off-diagonal row
+        sums are recomputed even when the linear part is unchanged.
         """
         if nl_offdiag or self._key != lin_key:
-            off = np.where(self._offdiag, data, 0.0)
-            self._off = self.system.matrix(off)
-            self._offsum = np.bincount(self._off_rows, np.abs(off[self._offdiag]),
+            self._offsum = np.bincount(self._off_rows, np.abs(data[self._off_slots]),
                                        minlength=self.system.n)
             self._key = None if nl_offdiag else lin_key
         d = data[self.system.diag_slots]
         ad = np.abs(d)
-        margin = ad - self._offsum
-        if not np.all(margin > 0.0):
+        if not np.all(ad > self._offsum):
             return False
-        rho = float(np.max(self._offsum / ad))
-        if rho > RHO_MAX:
-            return False
-        self.inv_d = 1.0 / d
-        self.rho = rho
-        self.delta = float(np.min(margin))
+        ratio = (self._offsum / ad)[self.perm]
+        if self.red_black:
+            rho_r = float(np.max(ratio[:self.n_red], initial=0.0))
+            rho_b = float(np.max(ratio[self.n_red:], initial=0.0))
+            if max(rho_r, rho_b) > RHO_MAX:
+                return False
+            self.gamma = rho_r * rho_b
+        else:
+            self.gamma = float(np.max(ratio))
+            if self.gamma > RHO_MAX:
+                return False
+        inv_d = 1.0 / d[self.perm]
+        self.inv_d = inv_d
+        neg = -inv_d
+        if self.red_black:
+            self._blocks[0].fill(data, neg[:self.n_red])
+            self._blocks[1].fill(data, neg[self.n_red:])
+        else:
+            self._blocks[0].fill(data, neg)
         return True
+
+    def _sweep_count(self, d1, tol):
+        g = self.gamma
+        if d1 <= tol or g == 0.0:
+            return 1
+        return max(1, math.ceil(math.log(tol * (1.0 - g) / d1) / math.log(g)))
 
     def solve(self, rhs, scale):
         """J^-1 rhs to EPS * max(scale, |J^-1 rhs|), or None when rounding stops the bound."""
-        inv_d, off, rho = self.inv_d, self._off, self.rho
-        y = rhs * inv_d
-        if rho == 0.0:
-            return y
-        y_new = (rhs - off @ y) * inv_d
+        c = rhs[self.perm] * self.inv_d
+        y = self._red_black(c, scale) if self.red_black else self._jacobi(c, scale)
+        if y is None:
+            return None
+        out = np.empty_like(y)
+        out[self.perm] = y
+        return out
+
+    def _jacobi(self, c, scale):
+        m = self._blocks[0].m
+        y_old, y = c.copy(), c.copy()
+        _add_matvec(m, y_old, y)
         self.sweeps += 1
-        d1 = float(np.max(np.abs(y_new - y)))
-        if not math.isfinite(d1) or d1 == 0.0:
-            return y_new
-        tol = EPS * max(scale, float(np.max(np.abs(y_new))))
-        # sweeps from y for rho^k / (1 - rho) d1 <= tol, confirmed by the a-posteriori bound
-        target = math.ceil(math.log(tol * (1.0 - rho) / d1) / math.log(rho)) if tol < d1 else 1
+        return self._iterate(c, y_old, y, scale, self._jacobi_step)
+
+    def _jacobi_step(self, c, y_from, y_to):
+        np.copyto(y_to, c)
+        _add_matvec(self._blocks[0].m, y_from, y_to)
+
+    def _red_black(self, c, scale):
+        nr = self.n_red
+        self._red = c[:nr].copy()
+        y_old = np.zeros(len(c) - nr)
+        y = np.empty_like(y_old)
+        self._rb_step(c, y_old, y)
+        out = self._iterate(c, y_old, y, scale, self._rb_step)
+        if out is None:
+            return None
+        red = c[:nr].copy()
+        _add_matvec(self._blocks[0].m, out, red)
+        return np.concatenate((red, out))
+
+    def _rb_step(self, c, b_from, b_to):
+        nr = self.n_red
+        red = self._red
+        np.copyto(red, c[:nr])
+        _add_matvec(self._blocks[0].m, b_from, red)
+        np.copyto(b_to, c[nr:])
+        _add_matvec(self._blocks[1].m, red, b_to)
+
+    def _iterate(self, c, y_old, y, scale, step):
+        """Sweeps from the first (y_old -> y) until the bounds meet the tolerance."""
+        d1 = float(np.max(np.abs(y - y_old), initial=0.0))
+        if not math.isfinite(d1):
+            return y
+        tol = EPS * max(scale, float(np.max(np.abs(y), initial=0.0)))
+        if d1 == 0.0:
+            return y
+        target = self._sweep_count(d1, tol)
+        g = self.gamma
         k = 1
-        buf = np.empty_like(y)
         while True:
             while k < target:
-                y, y_new = y_new, y
-                np.subtract(rhs, off @ y, out=buf)
-                np.multiply(buf, inv_d, out=y_new)
+                y_old, y = y, y_old
+                step(c, y_old, y)
                 k += 1
                 self.sweeps += 1
-            if rho / (1.0 - rho) * float(np.max(np.abs(y_new - y))) <= tol:
-                return y_new
+            if g / (1.0 - g) * float(np.max(np.abs(y - y_old))) <= tol:
+                return y
             if k >= MAX_SWEEPS:
                 return None
             target = k + 1
@@ -92,8 +217,8 @@ class DominantJacobian:
     def bound(self, F, diag):
         """Per-unknown bound on |J^-1 F| for the Jacobian with this diagonal (same off part).
 
-        Varah: |J^-1 F|_inf <= |F|_inf / min_i(|d_i| - r_i), r the off-diagonal row sums;
-        then |y_i| <= (|F_i| + r_i |y|_inf) / |d_i|. None when J is not dominant.
+        Varah: |J^-1 F|_inf <= |F|_inf / min_i(|d_i| - r_i); then |y_i| <= (|F_i| + r_i
+        |y|_inf) / |d_i|. None when J is not dominant.
         """
         ad = np.abs(diag)
         margin = float(np.min(ad - self._offsum))

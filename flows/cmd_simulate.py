@@ -64,7 +64,10 @@ def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wa
     def flush():
         import numpy as np
         if buf:
-            rows = np.column_stack([np.array([b[0] for b in buf]), np.array([b[1] for b in buf])])
+            rows = np.empty((len(buf), len(names)))
+            rows[:, 0] = [b[0] for b in buf]
+            for k, b in enumerate(buf):
+                rows[k, 1:] = b[1]
             buf.clear()  # before writing: a block cut by Ctrl-C is lost, never written twice
             writer.add_block(rows)
 

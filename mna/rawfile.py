@@ -69,12 +69,12 @@ class RawWriter:
 
     def add_block(self, rows):
         """Append several points at once (binary: one write)."""
-        rows = np.asarray(rows, dtype="<f8")
+        rows = np.ascontiguousarray(rows, dtype="<f8")
         if self.ascii:
             for r in rows:
                 self.add(r)
         else:
-            self.f.write(rows.tobytes())
+            self.f.write(memoryview(rows).cast("B"))
 
     def _whole_points(self):
         """Binary: the points written so far, from the file size (an interrupted write leaves

@@ -157,9 +157,9 @@ class System:
         # True when some nonlinear Jacobian entry lies off the diagonal
         self.nl_offdiag = any(not np.all(diag[p]) for _, p, _, _ in self._nl)
         for g in self.bgroups:
-            g.incidence = _incidence(self.n, g.pos, g.neg)
-        self.cap_incidence = _incidence(self.n, self.cap.a, self.cap.b)
-        self.isrc_incidence = _incidence(self.n, self.isrc.pos, self.isrc.neg)
+            g.incidence = _Incidence(self.n, g.pos, g.neg)
+        self.cap_incidence = _Incidence(self.n, self.cap.a, self.cap.b)
+        self.isrc_incidence = _Incidence(self.n, self.isrc.pos, self.isrc.neg)
         self._dc_cache = (None, None)
         self.update_linear()
 
@@ -247,7 +247,34 @@ class System:
         return f"{self.branch_names[k - self.n_nodes]}#branch"
 
 
-def _incidence(n, pos, neg):
+class _Incidence:
+    """``M @ val`` for M (n x m) with M[pos_k, k] = +1 and M[neg_k, k] = -1 (ground dropped).
+
+    When no row is hit twice (one B source or capacitor per node, the cell array's case) the
+    product is two scatters instead of a sparse product.
+    """
+
+    def __init__(self, n, pos, neg):
+        pos, neg = np.asarray(pos, np.int64), np.asarray(neg, np.int64)
+        self.n = n
+        kp, kn = pos >= 0, neg >= 0
+        hit = np.concatenate((pos[kp], neg[kn]))
+        self._simple = len(np.unique(hit)) == len(hit)
+        self._pos, self._pos_k = pos[kp], (None if kp.all() else np.flatnonzero(kp))
+        self._neg, self._neg_k = neg[kn], np.flatnonzero(kn)
+        self._m = None if self._simple else _incidence_matrix(n, pos, neg)
+
+    def __matmul__(self, val):
+        if not self._simple:
+            return self._m @ val
+        out = np.zeros(self.n)
+        out[self._pos] = val if self._pos_k is None else val[self._pos_k]
+        if len(self._neg):
+            out[self._neg] = -val[self._neg_k]
+        return out
+
+
+def _incidence_matrix(n, pos, neg):
     """CSR matrix M (n x m) with M[pos_k, k] = +1 and M[neg_k, k] = -1 (ground rows dropped)."""
     m = len(pos)
     k = np.arange(m)

@@ -21,22 +21,11 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order
 
-try:  # y += A x in place, without the allocation and dispatch of A @ x (about 1.5x a sweep)
-    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
-except ImportError:  # pragma: no cover - other SciPy layouts
-    _csr_matvec = None
+from .kernels import add_matvec
 
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
 EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
 MAX_SWEEPS = 400  # only rounding can keep the bound from being met; then LU takes over
-
-
-def _add_matvec(m, x, out):
-    """out += m @ x for a CSR matrix m."""
-    if _csr_matvec is not None:
-        _csr_matvec(m.shape[0], m.shape[1], m.indptr, m.indices, m.data, x, out)
-    else:  # pragma: no cover
-        out += m @ x
 
 
 def two_colouring(n, rows, cols):
@@ -162,13 +151,13 @@ class DominantJacobian:
     def _jacobi(self, c, scale):
         m = self._blocks[0].m
         y_old, y = c.copy(), c.copy()
-        _add_matvec(m, y_old, y)
+        add_matvec(m, y_old, y)
         self.sweeps += 1
         return self._iterate(c, y_old, y, scale, self._jacobi_step)
 
     def _jacobi_step(self, c, y_from, y_to):
         np.copyto(y_to, c)
-        _add_matvec(self._blocks[0].m, y_from, y_to)
+        add_matvec(self._blocks[0].m, y_from, y_to)
 
     def _red_black(self, c, scale):
         nr = self.n_red
@@ -180,16 +169,16 @@ class DominantJacobian:
         if out is None:
             return None
         red = c[:nr].copy()
-        _add_matvec(self._blocks[0].m, out, red)
+        add_matvec(self._blocks[0].m, out, red)
         return np.concatenate((red, out))
 
     def _rb_step(self, c, b_from, b_to):
         nr = self.n_red
         red = self._red
         np.copyto(red, c[:nr])
-        _add_matvec(self._blocks[0].m, b_from, red)
+        add_matvec(self._blocks[0].m, b_from, red)
         np.copyto(b_to, c[nr:])
-        _add_matvec(self._blocks[1].m, red, b_to)
+        add_matvec(self._blocks[1].m, red, b_to)
 
     def _iterate(self, c, y_old, y, scale, step):
         """Sweeps from the first (y_old -> y) until the bounds meet the tolerance."""

@@ -64,6 +64,8 @@ class LinearSolver:
         self.mode = None      # "dominant" or "lu": how solve() works for the prepared Jacobian
         self._dom_args = None  # (jl_data, lin_key, ders, jnl) of the dominant Jacobian
         self._dom_diag = None
+        self.lu_solves = 0
+        self.newton_memo = None  # (inputs, entry state, result) of the last Newton solve
 
     def _reset_update(self):
         self._zcol = {}          # unknown -> (row indices, values) of its column of Z
@@ -93,6 +95,17 @@ class LinearSolver:
             return False
         return (key == lin_key and ref is not None
                 and all(np.array_equal(d, r) for d, r in zip(ders, ref)))
+
+    def state_token(self):
+        """What decides the next solves besides their inputs: (linear key, derivative arrays)
+        of the dominant Jacobian; None in LU mode (its rounding depends on the LU history)."""
+        if self.mode != "dominant":
+            return None
+        return self._dom_args[1], self._dom_args[2]
+
+    @staticmethod
+    def same_state(a, b):
+        return a[0] == b[0] and all(np.array_equal(x, y) for x, y in zip(a[1], b[1]))
 
     def can_bound(self, lin_key):
         """True when surely_converged() can bound updates for this linear part."""
@@ -219,6 +232,7 @@ class LinearSolver:
                 return y
             self.mode = "lu"  # rounding kept the bound from being met: factorise after all
             self._prepare_lu(*self._dom_args)
+        self.lu_solves += 1
         y = self.lu.solve(rhs)
         if self._S is None:
             return y

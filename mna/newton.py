@@ -9,7 +9,11 @@ reltol*max(|x_new|, |x_old|) + vntol for node voltages (abstol for branch curren
 the first iteration.
 """
 
+import math
+
 import numpy as np
+
+from .kernels import add_matvec
 
 
 class Tolerances:
@@ -41,6 +45,11 @@ def _first_bad_row(system, jd):
     return int(system.indices[k])
 
 
+def _finite(a):
+    """True when every entry is finite (a sum is; a huge finite sum falls back to the test)."""
+    return math.isfinite(float(np.sum(a))) or bool(np.all(np.isfinite(a)))
+
+
 class NewtonFailure(Exception):
     """Newton did not converge: the worst unknown, and the last iterate evaluated (or None)."""
 
@@ -52,6 +61,32 @@ class NewtonFailure(Exception):
 
 def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None, stats=None,
            dc=False):
+    """``_newton``, or its last result again when every input is bit-identical to its last call.
+
+    A resting circuit repeats the same time point exactly (same start, history, sources and
+    solver state); Newton is deterministic when no LU is involved, so the repeat is returned
+    without recomputing it. Counted as ``newton_reused``.
+    """
+    solver.linear_part(ag0, extra_diag)
+    entry = solver.state_token()
+    key = (solver._lin_key, dc, max_iter, tol)
+    memo = solver.newton_memo
+    if entry is not None and memo is not None and memo[0] == key and \
+            solver.same_state(entry, memo[1]) and all(
+                np.array_equal(a, m) for a, m in zip((x0, hist, b), memo[2])):
+        if stats is not None:
+            stats["newton_reused"] = stats.get("newton_reused", 0) + 1
+        return memo[3]
+    lu_before = solver.lu_solves
+    solver.newton_memo = None
+    out = _newton(system, solver, tol, x0, ag0, hist, b, max_iter, extra_diag, stats, dc)
+    if entry is not None and solver.lu_solves == lu_before:
+        solver.newton_memo = (key, entry, (x0, hist, b), out)
+    return out
+
+
+def _newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None, stats=None,
+            dc=False):
     """Solve F(x) = (G + ag0 C) x + hist + I_nl(x) - b = 0 by Newton from x0.
 
     Every update uses the Jacobian at the current iterate (the LU is reused only while that
@@ -65,6 +100,7 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
     """
     jl_data, jl = solver.linear_part(ag0, extra_diag)
     lin_key = solver._lin_key
+    f0 = hist - b  # the part of F that does not depend on x
     x = x0
     last = None
     floating = not dc
@@ -72,10 +108,11 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
     for it in range(1, max_iter + 1):
         x_ext[:-1] = x
         fnl, ders = system.nonlinear(x_ext)
-        F = jl @ x + hist + fnl - b
+        F = f0 + fnl
+        add_matvec(jl, x, F)
         same = solver.matches(lin_key, ders)
         jnl = None if same else system.jacobian_nl(ders)
-        if jnl is not None and not np.all(np.isfinite(jnl)):
+        if jnl is not None and not _finite(jnl):
             raise NewtonFailure(_first_bad_row(system, jnl), x)
         if it > 1 and floating and solver.can_bound(lin_key):
             if solver.surely_converged(F, jnl, tol.reltol * np.abs(x) + tol.atol):
@@ -93,7 +130,7 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
             if not same:
                 solver.prepare(jl_data, lin_key, ders, jnl)
             x_new = x - solver.solve(F, x)
-        if not np.all(np.isfinite(x_new)):
+        if not _finite(x_new):
             raise NewtonFailure(int(np.argmax(~np.isfinite(x_new))))
         if it > 1 and tol.converged(x_new, x):
             if floating:

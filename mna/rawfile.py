@@ -7,6 +7,8 @@ per point ``<index>\\t<v0>`` followed by ``\\t<vi>`` lines.
 """
 
 import os
+import queue
+import threading
 import time as _time
 from pathlib import Path
 
@@ -27,7 +29,9 @@ def _date():
 class RawWriter:
     """Write points as they come to a temporary file; ``close`` patches the header and renames.
 
-    ``abort`` removes the temporary file. With ``partial`` at close (True or the reason, e.g.
+    Binary blocks are written by a background thread (the write releases the interpreter, so
+    it overlaps the simulation); ``close`` and ``abort`` wait for it, and a write error is
+    raised at the next ``add_block`` or at ``close``. ``abort`` removes the temporary file. With ``partial`` at close (True or the reason, e.g.
     ``"failed"``), the title says ``[PARTIAL: <reason>]`` (default reason: interrupted).
     """
 
@@ -40,6 +44,9 @@ class RawWriter:
         self.title = title
         self.plotname = plotname
         self._write_header(title)
+        self._queue = None
+        self._thread = None
+        self._error = None
 
     def _write_header(self, title, partial=False):
         reason = partial if isinstance(partial, str) else "interrupted"
@@ -65,7 +72,7 @@ class RawWriter:
             self.f.write("".join(parts).encode())
             self.f.write(b"\n")
         else:
-            self.f.write(row.tobytes())
+            self.add_block(row[None, :])
 
     def add_block(self, rows):
         """Append several points at once (binary: one write)."""
@@ -74,7 +81,37 @@ class RawWriter:
             for r in rows:
                 self.add(r)
         else:
-            self.f.write(memoryview(rows).cast("B"))
+            self._start()
+            self._check()
+            self._queue.put(rows)
+
+    def _start(self):
+        if self._thread is None:
+            self._queue = queue.Queue(maxsize=2)  # at most two blocks waiting: bounded memory
+            self._thread = threading.Thread(target=self._drain, name="rawfile", daemon=True)
+            self._thread.start()
+
+    def _drain(self):
+        while True:
+            rows = self._queue.get()
+            if rows is None:
+                return
+            if self._error is None:
+                try:
+                    self.f.write(memoryview(rows).cast("B"))
+                except BaseException as e:  # kept for the caller's thread
+                    self._error = e
+
+    def _join(self):
+        """Wait until every queued block is written."""
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join()
+            self._thread = None
+
+    def _check(self):
+        if self._error is not None:
+            raise self._error
 
     def _whole_points(self):
         """Binary: the points written so far, from the file size (an interrupted write leaves
@@ -87,6 +124,10 @@ class RawWriter:
 
     def close(self, partial=False):
         """Finish the file (header patched) and move it into place."""
+        self._join()
+        if self._error is not None:
+            self.abort()  # no half-written output
+            self._check()
         if not self.ascii:
             self.count = self._whole_points()
         body_start = self._header_len
@@ -106,6 +147,7 @@ class RawWriter:
 
     def abort(self):
         try:
+            self._join()
             self.f.close()
         finally:
             try:

@@ -104,7 +104,8 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
     tol = Tolerances(system, opt.reltol, opt.vntol, opt.abstol)
     solver = solver or LinearSolver(system)  # a kept solver reuses factorisations across runs
     counts0 = _counts(solver)
-    stats = {"accepted": 0, "rejected": 0, "newton_iterations": 0, "newton_failures": 0}
+    stats = {"accepted": 0, "rejected": 0, "newton_iterations": 0, "newton_failures": 0,
+             "newton_reused": 0}
     cap = system.cap
     nstate = opt.maxord + 2
     t0_wall = _time.perf_counter()

@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order
 
-from .kernels import add_matvec
+from .kernels import adder
 
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
 EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
@@ -55,9 +55,10 @@ class _Block:
         indptr = np.concatenate(([0], np.cumsum(np.bincount(self.row_of, minlength=shape[0]))))
         self.m = sp.csr_matrix((np.zeros(len(order)), c_local[order].astype(np.int32),
                                 indptr.astype(np.int32)), shape=shape)
+        self.add = adder(self.m)  # out += m @ x
 
     def fill(self, data, neg_inv_d):
-        self.m.data = data[self.slots] * neg_inv_d[self.row_of]
+        np.multiply(data[self.slots], neg_inv_d[self.row_of], out=self.m.data)
 
 
 class DominantJacobian:
@@ -149,38 +150,39 @@ class DominantJacobian:
         return out
 
     def _jacobi(self, c, scale):
-        m = self._blocks[0].m
+        add = self._blocks[0].add
         y_old, y = c.copy(), c.copy()
-        add_matvec(m, y_old, y)
+        add(y_old, y)
         self.sweeps += 1
-        return self._iterate(c, y_old, y, scale, self._jacobi_step)
 
-    def _jacobi_step(self, c, y_from, y_to):
-        np.copyto(y_to, c)
-        add_matvec(self._blocks[0].m, y_from, y_to)
+        def step(y_from, y_to):
+            np.copyto(y_to, c)
+            add(y_from, y_to)
+        return self._iterate(y_old, y, scale, step)
 
     def _red_black(self, c, scale):
         nr = self.n_red
-        self._red = c[:nr].copy()
+        c_r, c_b = c[:nr], c[nr:]
+        add_r, add_b = self._blocks[0].add, self._blocks[1].add
+        red = np.empty(nr)
+
+        def step(b_from, b_to):
+            np.copyto(red, c_r)
+            add_r(b_from, red)
+            np.copyto(b_to, c_b)
+            add_b(red, b_to)
         y_old = np.zeros(len(c) - nr)
         y = np.empty_like(y_old)
-        self._rb_step(c, y_old, y)
-        out = self._iterate(c, y_old, y, scale, self._rb_step)
+        step(y_old, y)
+        self.sweeps += 1
+        out = self._iterate(y_old, y, scale, step)
         if out is None:
             return None
-        red = c[:nr].copy()
-        add_matvec(self._blocks[0].m, out, red)
+        np.copyto(red, c_r)
+        add_r(out, red)
         return np.concatenate((red, out))
 
-    def _rb_step(self, c, b_from, b_to):
-        nr = self.n_red
-        red = self._red
-        np.copyto(red, c[:nr])
-        add_matvec(self._blocks[0].m, b_from, red)
-        np.copyto(b_to, c[nr:])
-        add_matvec(self._blocks[1].m, red, b_to)
-
-    def _iterate(self, c, y_old, y, scale, step):
+    def _iterate(self, y_old, y, scale, step):
         """Sweeps from the first (y_old -> y) until the bounds meet the tolerance."""
         d1 = float(np.max(np.abs(y - y_old), initial=0.0))
         if not math.isfinite(d1):
@@ -194,7 +196,7 @@ class DominantJacobian:
         while True:
             while k < target:
                 y_old, y = y, y_old
-                step(c, y_old, y)
+                step(y_old, y)
                 k += 1
                 self.sweeps += 1
             if g / (1.0 - g) * float(np.max(np.abs(y - y_old))) <= tol:

@@ -15,3 +15,17 @@ def add_matvec(m, x, out):
         if m.format == "csc":
             return _csc_matvec(m.shape[0], m.shape[1], m.indptr, m.indices, m.data, x, out)
     out += m @ x
+
+
+def adder(m):
+    """A function ``f(x, out)`` doing out += m @ x for the CSR matrix m (its arrays bound now:
+    m's data may change in place, not be replaced)."""
+    if _csr_matvec is None or m.format != "csr":
+        def f(x, out):
+            out += m @ x
+        return f
+    nr, nc, ip, ix, data = m.shape[0], m.shape[1], m.indptr, m.indices, m.data
+
+    def f(x, out):
+        _csr_matvec(nr, nc, ip, ix, data, x, out)
+    return f

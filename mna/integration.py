@@ -72,3 +72,23 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
     elif order > 2:
         d = np.exp(np.log(d) / order)
     return float(d), k
+
+
+class TruncationMemo:
+    """``truncation_step`` that returns its last result when called again with the same charge
+    arrays (the same objects: a resting circuit repeats its point), equal capacitor currents
+    and the same steps and order; otherwise computes."""
+
+    def __init__(self):
+        self._last = None
+
+    def __call__(self, method, order, qs, ccap0, ccap1, deltas, *tols):
+        key = (method, order, tuple(deltas[: order + 1]), tols)
+        last = self._last
+        if last is not None and last[0] == key and \
+                all(a is b for a, b in zip(qs[: order + 2], last[1])) and \
+                np.array_equal(ccap0, last[2]) and np.array_equal(ccap1, last[3]):
+            return last[4]
+        out = truncation_step(method, order, qs, ccap0, ccap1, deltas, *tols)
+        self._last = (key, list(qs[: order + 2]), ccap0, ccap1, out)
+        return out

@@ -11,7 +11,7 @@ import numpy as np
 
 from netlist.errors import SimulationError
 
-from .integration import step_formula, truncation_step
+from .integration import TruncationMemo, step_formula, truncation_step
 from .linsolve import LinearSolver
 from .newton import NewtonFailure, Tolerances, newton
 
@@ -109,6 +109,7 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
     cap = system.cap
     nstate = opt.maxord + 2
     t0_wall = _time.perf_counter()
+    lte = TruncationMemo()
 
     x = np.asarray(x0, dtype=float).copy()
     x_ext = np.append(x, 0.0)
@@ -181,8 +182,11 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
                 if e.x is not None and np.all(np.isfinite(e.x)):
                     guess = e.x
             if converged:
-                x_ext = np.append(x_new, 0.0)
-                q0 = cap.c * cap.branch_voltage(x_ext)
+                if x_new is x:  # Newton repeated the last point exactly: same charges
+                    q0 = qs[0]
+                else:
+                    x_ext = np.append(x_new, 0.0)
+                    q0 = cap.c * cap.branch_voltage(x_ext)
                 ccap0 = ag0 * q0 + hist_cap
             if not converged:
                 stats["rejected"] += 1
@@ -193,8 +197,8 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
                 break
             else:
                 qs_try = [q0] + qs[: nstate - 1]
-                newdelta, kcap = truncation_step(opt.method, order, qs_try, ccap0, ccap_prev,
-                                                 deltas, opt.reltol, opt.abstol, opt.chgtol, opt.trtol)
+                newdelta, kcap = lte(opt.method, order, qs_try, ccap0, ccap_prev,
+                                     deltas, opt.reltol, opt.abstol, opt.chgtol, opt.trtol)
                 newdelta = min(2.0 * delta, newdelta)
                 if newdelta > 0.9 * delta:
                     if order == 1 and opt.maxord > 1:

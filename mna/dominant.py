@@ -19,7 +19,6 @@ import math
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import breadth_first_order
 
 from .kernels import adder
 
@@ -29,16 +28,32 @@ MAX_SWEEPS = 400  # only rounding can keep the bound from being met; then LU tak
 
 
 def two_colouring(n, rows, cols):
-    """A bool colour per unknown with every (rows, cols) edge joining two colours, or None."""
+    """A bool colour per unknown with every (rows, cols) edge joining two colours, or None.
+
+    Breadth-first by whole levels (numpy), one component after another.
+    """
     g = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    g = (g + g.T).tocsr()
+    indptr, indices = g.indptr, g.indices
     colour = np.full(n, -1, np.int8)
-    for start in range(n):
-        if colour[start] >= 0:
-            continue
-        order, pred = breadth_first_order(g, start, directed=False)
-        colour[start] = 0
-        for v in order[1:].tolist():  # BFS order: the predecessor is coloured already
-            colour[v] = 1 - colour[pred[v]]
+    colour[np.diff(indptr) == 0] = 0  # isolated unknowns
+    while True:
+        left = np.flatnonzero(colour < 0)
+        if not left.size:
+            break
+        frontier = left[:1]
+        colour[frontier] = 0
+        c = 0
+        while frontier.size:
+            starts, ends = indptr[frontier], indptr[frontier + 1]
+            counts = ends - starts
+            # indices[starts[k] : ends[k]] for every k, in one gather
+            offs = np.repeat(starts - np.concatenate(([0], np.cumsum(counts)[:-1])), counts)
+            nb = indices[offs + np.arange(offs.size)]
+            nb = np.unique(nb[colour[nb] < 0])
+            c = 1 - c
+            colour[nb] = c
+            frontier = nb
     if np.any(colour[rows] == colour[cols]):
         return None
     return colour.astype(bool)

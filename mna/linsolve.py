@@ -8,9 +8,7 @@ within tolerance without solving. ``describe_singular`` names the node of a sing
 import warnings
 
 import numpy as np
-import scipy.linalg as sl
 import scipy.sparse as sp
-import scipy.sparse.linalg as sla
 
 from netlist.errors import SimulationError
 
@@ -151,6 +149,8 @@ class LinearSolver:
                                   np.concatenate(([0], np.cumsum(lens)))),
                                  shape=(s.n, len(rows)))
             cap = np.eye(len(rows)) + d[:, None] * zmat[rows, :].toarray()
+            import scipy.linalg as sl  # only the LU path needs it (an import costs 50 ms)
+
             self._S = (rows, d, zmat, sl.lu_factor(cap, check_finite=False))
             self.beta = self._beta_diag(rows, d)
         self.ders = [x.copy() for x in ders]
@@ -198,6 +198,8 @@ class LinearSolver:
         return float(np.max(neg * self.w[rows])) if len(rows) else 0.0
 
     def factor(self, data, lin_key, ders, jnl):
+        import scipy.sparse.linalg as sla  # only the LU path needs it
+
         s = self.system
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -237,6 +239,8 @@ class LinearSolver:
         if self._S is None:
             return y
         rows, d, zmat, cap = self._S
+        import scipy.linalg as sl
+
         return y - zmat @ sl.lu_solve(cap, d * y[rows], check_finite=False)
 
     def surely_converged(self, F, jnl, tolvec):

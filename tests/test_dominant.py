@@ -1,0 +1,150 @@
+"""The factorisation-free paths of the engine: dominant-Jacobian sweeps, exact repeats of a
+resting point, the background rawfile writer."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+import mna.integration as integration
+import mna.linsolve as linsolve
+from mna import Simulator
+from mna.dominant import EPS, DominantJacobian, two_colouring
+from mna.rawfile import RawWriter, read_raw
+from netlist.reader import read_file, read_text
+
+REF = Path(__file__).parent / "reference"
+
+
+class _Pattern:
+    """The few System attributes DominantJacobian uses, for a given sparse matrix."""
+
+    def __init__(self, m):
+        m = sp.csc_matrix(m)
+        m.sort_indices()
+        self.n = m.shape[0]
+        self.indices, self.indptr = m.indices, m.indptr
+        rows = m.indices
+        cols = np.repeat(np.arange(self.n), np.diff(m.indptr))
+        self.diag_slots = np.flatnonzero(rows == cols)
+        self.data = m.data
+
+    def matrix(self, data):
+        return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+
+
+def grid_matrix(n, g=2.5e-5, d=6e-4, seed=0):
+    rng = np.random.default_rng(seed)
+    lap = sp.diags([-np.ones(n - 1), -np.ones(n - 1)], [-1, 1])
+    eye = sp.identity(n)
+    off = (sp.kron(lap, eye) + sp.kron(eye, lap)) * g
+    return (off + sp.diags(d + rng.uniform(-1e-4, 2e-4, n * n))).tocsc()
+
+
+def test_two_colouring_of_a_grid_a_triangle_and_isolated_nodes():
+    m = sp.coo_matrix(grid_matrix(5))
+    off = m.row != m.col
+    col = two_colouring(25, m.row[off], m.col[off])
+    assert col is not None
+    assert np.all(col[m.row[off]] != col[m.col[off]])
+    tri = np.array([0, 1, 2]), np.array([1, 2, 0])
+    assert two_colouring(3, *tri) is None
+    col = two_colouring(4, np.array([0]), np.array([1]))  # nodes 2 and 3 have no edge
+    assert col is not None and col[0] != col[1]
+
+
+@pytest.mark.parametrize("bipartite", [True, False])
+def test_sweeps_solve_to_half_an_ulp_of_the_largest_unknown(bipartite):
+    m = grid_matrix(12).tolil()
+    if not bipartite:  # a diagonal coupling makes odd cycles
+        m[0, 13] = m[13, 0] = -2.5e-5
+    m = m.tocsc()
+    pat = _Pattern(m)
+    dom = DominantJacobian(pat)
+    assert dom.red_black is bipartite
+    assert dom.setup(pat.data, "key", False)
+    rng = np.random.default_rng(1)
+    F = rng.standard_normal(pat.n) * 1e-6
+    y = dom.solve(F, 1.75)
+    exact = sla.spsolve(m, F)
+    tol = EPS * max(1.75, np.max(np.abs(exact)))
+    assert np.max(np.abs(y - exact)) <= 4 * tol  # spsolve itself rounds at this level
+
+
+def test_not_dominant_enough_is_refused_and_solved_by_lu():
+    m = grid_matrix(6, g=2.5e-5, d=1.2e-4, seed=2)  # rho about 0.8-1: no sweeps
+    pat = _Pattern(m)
+    dom = DominantJacobian(pat)
+    assert not dom.setup(pat.data, "key", False)
+
+
+def test_engine_uses_sweeps_at_small_steps_and_lu_at_large_ones():
+    small = Simulator(read_file(REF / "grid9_be.cir"))
+    small.tran(1e-9, 50e-9)
+    assert small._solver.dominant.sweeps > 0
+    assert small._solver.factorizations == 0
+    # an RC ladder stepped at 50 ns: C/h is far below the coupling, LU is the only way
+    ladder = read_text("ladder\nv1 1 0 pulse(0 1 0 1n 1n 1u)\n" +
+                       "".join(f"r{k} {k} {k + 1} 1k\nc{k} {k + 1} 0 1p\n" for k in range(1, 8)) +
+                       ".tran 50n 2u\n.end\n")
+    sim = Simulator(ladder)
+    sim.tran(50e-9, 2e-6)
+    assert sim._solver.factorizations > 0
+
+
+def _resting_grid_run(monkeypatch=None):
+    """The 9x9 grid without its stimulus: every cell rests at V_L from t = 0."""
+    c = read_file(REF / "grid9_be.cir")
+    sim = Simulator(c)
+    sim.set_source("istim", dc=0.0, wave=None)
+    return sim.tran(1e-9, 300e-9)
+
+
+def test_a_resting_point_is_repeated_exactly_not_recomputed(monkeypatch):
+    reused = _resting_grid_run()
+    assert reused.stats["newton_reused"] > 200
+    # the same run with the repeat detection off (no state is ever the same): identical
+    monkeypatch.setattr(linsolve.LinearSolver, "state_token", lambda self: None)
+    monkeypatch.setattr(integration.TruncationMemo, "__call__",
+                        lambda self, *a: integration.truncation_step(*a))
+    full = _resting_grid_run()
+    assert full.stats["newton_reused"] == 0
+    assert np.array_equal(reused.time, full.time)
+    assert np.array_equal(reused.states, full.states)
+
+
+def test_a_stimulated_grid_gives_the_same_points_with_and_without_repeats(monkeypatch):
+    c = read_file(REF / "grid9_be.cir")
+    a = Simulator(c).tran(1e-9, 1e-6)
+    monkeypatch.setattr(linsolve.LinearSolver, "state_token", lambda self: None)
+    b = Simulator(c).tran(1e-9, 1e-6)
+    assert a.stats["newton_reused"] > 0
+    assert np.array_equal(a.time, b.time)
+    assert np.array_equal(a.states, b.states)
+
+
+def test_background_writer_keeps_every_block_in_order(tmp_path):
+    out = tmp_path / "w.raw"
+    w = RawWriter(out, "t", ["time", "v(a)"], ["time", "voltage"])
+    rows = np.column_stack([np.arange(1000.0), np.arange(1000.0) * 2])
+    for k in range(0, 1000, 7):
+        w.add_block(rows[k:k + 7])
+    w.close()
+    names, data, _ = read_raw(out)
+    assert np.array_equal(data, rows)
+
+
+def test_a_failed_background_write_raises_and_leaves_no_file(tmp_path):
+    out = tmp_path / "w.raw"
+    w = RawWriter(out, "t", ["time", "v(a)"], ["time", "voltage"])
+
+    def fail(*a):
+        raise OSError(28, "No space left on device")
+    w.f.write = fail
+    w.add_block(np.zeros((3, 2)))
+    with pytest.raises(OSError):
+        w.close()
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == []

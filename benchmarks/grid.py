@@ -106,7 +106,7 @@ def cells(row):
     return [str(row["n"]), f"{row['tstop'] * 1e6:g} us", str(row["cnn_points"]),
             str(row.get("ng_points", "-")), f"{row['cnn_s']:.2f}",
             f"{ng:.1f}" if ng else row.get("ng_note", "-"),
-            f"{ng / row['cnn_s']:.2g}x" if ng else "-",
+            f"{ng / row['cnn_s']:.3g}x" if ng else "-",
             f"{row['cnn_cpu']:.3g} / " + (f"{row['ng_cpu']:.3g}" if ng else "-"), worst]
 
 
@@ -127,11 +127,18 @@ def main(argv=None):
     ap.add_argument("--markdown", help="also write the table to this markdown file")
     ap.add_argument("--json", help="also write every measurement to this JSON file")
     ap.add_argument("--workdir", help="folder for netlists and rawfiles (default: a temp dir)")
+    ap.add_argument("--table-from", metavar="JSON",
+                    help="print the markdown table of a --json file of an earlier run, run nothing")
     args = ap.parse_args(argv)
+    if args.table_from:
+        print(markdown(json.loads(Path(args.table_from).read_text())), end="")
+        return
     sizes = [int(s) for s in args.sizes.split(",")]
     tstops = [parse_value(s) for s in args.tstops.split(",")]
     ngspice = None if args.no_ngspice else args.ngspice
     rows = []
+    if args.workdir:
+        Path(args.workdir).mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=args.workdir) as tmp:
         print(" | ".join(HEAD), flush=True)
         for n in sizes:

@@ -9,8 +9,8 @@ from mna import Simulator
 from netlist.reader import read_file
 
 REF = Path(__file__).resolve().parent.parent / "tests" / "reference"
-KEYS = ("accepted", "rejected", "newton_iterations", "factorizations", "solves",
-        "solves_skipped", "woodbury_columns")
+KEYS = ("accepted", "rejected", "newton_iterations", "newton_reused", "factorizations",
+        "solves", "solves_skipped", "jacobi_sweeps", "woodbury_columns")
 
 
 def main():

@@ -63,5 +63,7 @@ class PwlEvaluator:
 
     def __call__(self, x):
         k = np.searchsorted(self.xs, x, side="right")
-        slope = self.seg_slope[k]
-        return self.seg_icpt[k] + slope * x, slope
+        slope = self.seg_slope.take(k)
+        val = slope * x
+        val += self.seg_icpt.take(k)
+        return val, slope

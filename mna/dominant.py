@@ -72,8 +72,13 @@ class _Block:
                                 indptr.astype(np.int32)), shape=shape)
         self.add = adder(self.m)  # out += m @ x
 
-    def fill(self, data, neg_inv_d):
-        np.multiply(data[self.slots], neg_inv_d[self.row_of], out=self.m.data)
+    def take(self, data):
+        """Take the block's off-diagonal values from the Jacobian data array."""
+        self.values = data[self.slots]
+
+    def fill(self, neg_inv_d):
+        """Scale the values by -1/d of their rows into the matrix."""
+        np.multiply(self.values, neg_inv_d[self.row_of], out=self.m.data)
 
 
 class DominantJacobian:
@@ -113,40 +118,52 @@ class DominantJacobian:
         self.gamma = 1.0
         self.sweeps = 0
 
-    def setup(self, data, lin_key, nl_offdiag):
-        """Take up the Jacobian ``data``; False when it is not dominant enough (rho > RHO_MAX).
+    def setup(self, jl_data, jnl, lin_key, nl_offdiag):
+        """Take up the Jacobian jl_data + jnl (linear and nonlinear data on the pattern);
+        return its diagonal, or None when it is not dominant enough (rho > RHO_MAX).
 
-        ``nl_offdiag``: the nonlinear part has off-diagonal entries, so the off-diagonal row
-        sums are recomputed even when the linear part is unchanged.
+        ``nl_offdiag``: the nonlinear part has off-diagonal entries; otherwise the off-diagonal
+        entries, their row sums and their blocks' values are those of the linear part, kept
+        for ``lin_key``.
         """
-        if nl_offdiag or self._key != lin_key:
-            self._offsum = np.bincount(self._off_rows, np.abs(data[self._off_slots]),
-                                       minlength=self.system.n)
-            self._key = None if nl_offdiag else lin_key
-        d = data[self.system.diag_slots]
+        slots = self.system.diag_slots
+        if nl_offdiag:
+            data = jl_data + jnl
+            self._key = None
+            self._take_offdiag(data)
+        elif self._key != lin_key:
+            self._key = lin_key
+            self._take_offdiag(jl_data)
+        d = jl_data[slots] + jnl[slots]
         ad = np.abs(d)
         if not np.all(ad > self._offsum):
-            return False
+            return None
         ratio = (self._offsum / ad)[self.perm]
         if self.red_black:
             rho_r = float(np.max(ratio[:self.n_red], initial=0.0))
             rho_b = float(np.max(ratio[self.n_red:], initial=0.0))
             if max(rho_r, rho_b) > RHO_MAX:
-                return False
+                return None
             self.gamma = rho_r * rho_b
         else:
             self.gamma = float(np.max(ratio))
             if self.gamma > RHO_MAX:
-                return False
+                return None
         inv_d = 1.0 / d[self.perm]
         self.inv_d = inv_d
         neg = -inv_d
         if self.red_black:
-            self._blocks[0].fill(data, neg[:self.n_red])
-            self._blocks[1].fill(data, neg[self.n_red:])
+            self._blocks[0].fill(neg[:self.n_red])
+            self._blocks[1].fill(neg[self.n_red:])
         else:
-            self._blocks[0].fill(data, neg)
-        return True
+            self._blocks[0].fill(neg)
+        return d
+
+    def _take_offdiag(self, data):
+        self._offsum = np.bincount(self._off_rows, np.abs(data[self._off_slots]),
+                                   minlength=self.system.n)
+        for b in self._blocks:
+            b.take(data)
 
     def _sweep_count(self, d1, tol):
         g = self.gamma
@@ -220,16 +237,18 @@ class DominantJacobian:
                 return None
             target = k + 1
 
-    def bound(self, F, diag):
-        """Per-unknown bound on |J^-1 F| for the Jacobian with this diagonal (same off part).
+    def within(self, F, diag, tolvec):
+        """True when |J^-1 F| <= tolvec provably, J having this diagonal (same off part).
 
-        Varah: |J^-1 F|_inf <= |F|_inf / min_i(|d_i| - r_i); then |y_i| <= (|F_i| + r_i
-        |y|_inf) / |d_i|. None when J is not dominant.
+        Varah: |J^-1 F|_inf <= |F|_inf / min_i(|d_i| - r_i) =: B; when B is above the smallest
+        tolerance, per unknown |y_i| <= (|F_i| + r_i B) / |d_i|. False when J is not dominant.
         """
         ad = np.abs(diag)
         margin = float(np.min(ad - self._offsum))
         if not margin > 0.0:
-            return None
+            return False
         aF = np.abs(F)
         ymax = float(np.max(aF)) / margin if len(F) else 0.0
-        return (aF + self._offsum * ymax) / ad
+        if ymax <= float(np.min(tolvec)):
+            return True
+        return bool(np.all((aF + self._offsum * ymax) / ad <= tolvec))

@@ -113,11 +113,11 @@ class LinearSolver:
 
     def prepare(self, jl_data, lin_key, ders, jnl):
         """Set solve() up for the Jacobian jl_data + jnl (its derivative arrays ``ders``)."""
-        data = jl_data + jnl
-        if self.dominant.setup(data, lin_key, self.system.nl_offdiag):
+        diag = self.dominant.setup(jl_data, jnl, lin_key, self.system.nl_offdiag)
+        if diag is not None:
             self.mode = "dominant"
             self._dom_args = (jl_data, lin_key, [x.copy() for x in ders], jnl)
-            self._dom_diag = data[self.system.diag_slots]
+            self._dom_diag = diag
             return
         self.mode = "lu"
         self._prepare_lu(jl_data, lin_key, ders, jnl)
@@ -249,7 +249,7 @@ class LinearSolver:
         ``jnl``: the current nonlinear Jacobian data, or None when solve() is already set up
         for it. Uses |J^-1 F| <= ||F||_inf w / (1 - beta) (Neumann series of M-matrices; a
         diagonal increase only shrinks J^-1, so for diagonal changes only decreases count).
-        For a dominant Jacobian the bound is Varah's (``DominantJacobian.bound``).
+        For a dominant Jacobian the bound is Varah's (``DominantJacobian.within``).
         """
         if self.mode == "dominant":
             return self._dominant_converged(F, jnl, tolvec)
@@ -282,8 +282,7 @@ class LinearSolver:
         else:
             slots = self.system.diag_slots
             diag = self._dom_args[0][slots] + jnl[slots]
-        y = self.dominant.bound(F, diag)
-        return y is not None and bool(np.all(y <= tolvec))
+        return self.dominant.within(F, diag, tolvec)
 
     @staticmethod
     def _tol_floor(tolvec):

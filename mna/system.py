@@ -156,6 +156,7 @@ class System:
         diag[self.diag_slots] = True
         # True when some nonlinear Jacobian entry lies off the diagonal
         self.nl_offdiag = any(not np.all(diag[p]) for _, p, _, _ in self._nl)
+        self._nl_unique = all(len(np.unique(p)) == len(p) for _, p, _, _ in self._nl)
         for g in self.bgroups:
             g.incidence = _Incidence(self.n, g.pos, g.neg)
         self.cap_incidence = _Incidence(self.n, self.cap.a, self.cap.b)
@@ -209,7 +210,10 @@ class System:
         for (g, slots, sel_p, sel_n), der in zip(self._nl, ders):
             d = der.ravel()
             w = -d[sel_p] if sel_n is None else np.concatenate([d[sel_p], -d[sel_n]])
-            jd += np.bincount(slots, w, minlength=self.nnz)
+            if len(self._nl) == 1 and self._nl_unique:
+                jd[slots] = w  # one group, every slot once: a scatter
+            else:
+                jd += np.bincount(slots, w, minlength=self.nnz)
         return jd
 
     def source_vector(self, t, scale=1.0):

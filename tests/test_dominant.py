@@ -64,7 +64,7 @@ def test_sweeps_solve_to_half_an_ulp_of_the_largest_unknown(bipartite):
     pat = _Pattern(m)
     dom = DominantJacobian(pat)
     assert dom.red_black is bipartite
-    assert dom.setup(pat.data, "key", False)
+    assert dom.setup(pat.data, np.zeros_like(pat.data), "key", False) is not None
     rng = np.random.default_rng(1)
     F = rng.standard_normal(pat.n) * 1e-6
     y = dom.solve(F, 1.75)
@@ -77,7 +77,7 @@ def test_not_dominant_enough_is_refused_and_solved_by_lu():
     m = grid_matrix(6, g=2.5e-5, d=1.2e-4, seed=2)  # rho about 0.8-1: no sweeps
     pat = _Pattern(m)
     dom = DominantJacobian(pat)
-    assert not dom.setup(pat.data, "key", False)
+    assert dom.setup(pat.data, np.zeros_like(pat.data), "key", False) is None
 
 
 def test_engine_uses_sweeps_at_small_steps_and_lu_at_large_ones():

@@ -30,7 +30,8 @@ def raw_variables(sim):
               help="Rawfile to write (ngspice format).")
 @click.option("--ascii", "ascii_", is_flag=True, help="Write the ASCII rawfile form instead of binary.")
 @click.option("--stats", "stats_file", type=click.Path(dir_okay=False),
-              help="Write run statistics as JSON (points, Newton iterations, factorizations, wall time).")
+              help="Write run statistics as JSON (points, Newton iterations computed and reused, "
+                   "factorizations, relaxation sweeps, wall time).")
 @click.option("--partial", is_flag=True,
               help="On Ctrl-C or a failed run, keep the points computed so far (title marked PARTIAL).")
 @click.option("--max-steps", type=int, default=None, help="Refuse to go past this many time points.")

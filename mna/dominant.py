@@ -60,8 +60,8 @@ def two_colouring(n, rows, cols):
 
 
 class _Block:
-    """Rows ``rows`` of -D^-1 N restricted to columns ``cols`` (both in solve order), as CSR
-    whose data is refilled from the Jacobian data array at each setup."""
+    """A block of -D^-1 N (rows of one colour, columns of the other, in solve order) as CSR:
+    its values are taken from the Jacobian data per linear part and scaled at each setup."""
 
     def __init__(self, slots, r_local, c_local, shape):
         order = np.lexsort((c_local, r_local))

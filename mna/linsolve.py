@@ -62,7 +62,7 @@ class LinearSolver:
         self.mode = None      # "dominant" or "lu": how solve() works for the prepared Jacobian
         self._dom_args = None  # (jl_data, lin_key, ders, jnl) of the dominant Jacobian
         self._dom_diag = None
-        self.lu_solves = 0
+        self.lu_uses = 0  # prepares and solves on the LU path (a Newton memo needs none)
         self.newton_memo = None  # (inputs, entry state, result) of the last Newton solve
 
     def _reset_update(self):
@@ -120,6 +120,7 @@ class LinearSolver:
             self._dom_diag = diag
             return
         self.mode = "lu"
+        self.lu_uses += 1
         self._prepare_lu(jl_data, lin_key, ders, jnl)
 
     def _prepare_lu(self, jl_data, lin_key, ders, jnl):
@@ -234,7 +235,7 @@ class LinearSolver:
                 return y
             self.mode = "lu"  # rounding kept the bound from being met: factorise after all
             self._prepare_lu(*self._dom_args)
-        self.lu_solves += 1
+        self.lu_uses += 1
         y = self.lu.solve(rhs)
         if self._S is None:
             return y

@@ -77,10 +77,10 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
         if stats is not None:
             stats["newton_reused"] = stats.get("newton_reused", 0) + 1
         return memo[3]
-    lu_before = solver.lu_solves
+    lu_before = solver.lu_uses
     solver.newton_memo = None
     out = _newton(system, solver, tol, x0, ag0, hist, b, max_iter, extra_diag, stats, dc)
-    if entry is not None and solver.lu_solves == lu_before:
+    if entry is not None and solver.lu_uses == lu_before:
         solver.newton_memo = (key, entry, (x0, hist, b), out)
     return out
 

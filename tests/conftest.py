@@ -7,7 +7,6 @@ session prints at the end (accepted points and worst deviation against ngspice).
 
 import os
 import shutil
-from pathlib import Path
 
 import pytest
 
@@ -38,7 +37,6 @@ def engine_runs():
     """Engine waveforms of every reference case, computed once: name -> (Waves, stats)."""
     from mna import Simulator
     from netlist.reader import read_file
-    from reference.regenerate import CASES
     from waveforms import Waves
 
     cache = {}

@@ -1,12 +1,14 @@
 """Solve speed on the room example: one-wave mode and hardware mode, wall time and chip time.
 
     python3 benchmarks/solve_room.py [--start 2,40] [--hardware-iterations 3] [--full 41,4]
+    python3 benchmarks/solve_room.py --hardware-iterations all --full none   # about 5 minutes
 
 1. One-wave mode from ``--start`` (default: the longest documented room path, 176 BFS steps)
    to the target 5,5: wall time, steps, simulated chip time and its ratio to eq. (5).
 2. Hardware mode on the same path, the first ``--hardware-iterations`` iterations only (the
    longest waves come first), physical reset: wall time per iteration, and the wall time of
-   the whole solve extrapolated from wall seconds per simulated wave second (marked as such).
+   the whole solve extrapolated from wall seconds per simulated wave second (marked as such);
+   with ``--hardware-iterations all`` the whole hardware solve, measured, as a table row.
 3. Hardware mode in full from ``--full`` (a shorter documented start), compared with one-wave
    mode on the same start (the paths must be identical). ``--full none`` skips it.
 """
@@ -35,10 +37,17 @@ def line(name, res, wall):
             f"{hw['total'] * 1e6:.2f} | {res.estimate_eq5 * 1e6:.2f} | {ratio:.3f} |")
 
 
+def phases(hw, ref):
+    """Whether hardware mode's path is one-wave mode's, and its chip time per phase."""
+    return (f"paths identical: {hw.path == ref.path}; hardware time per phase (us): " +
+            ", ".join(f"{k} {v * 1e6:.2f}" for k, v in hw.hardware_time.items()))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--start", type=coord, default=(2, 40))
-    ap.add_argument("--hardware-iterations", type=int, default=3)
+    ap.add_argument("--hardware-iterations", default="3",
+                    help="iterations of hardware mode on the long path, or 'all' (measured whole)")
     ap.add_argument("--full", default="41,4")
     args = ap.parse_args()
     room = load_map(ROOT / "examples" / "room.png")
@@ -49,7 +58,14 @@ def main():
     one = solve([room], args.start, [TARGET], mode="one-wave")
     print(line("one-wave", one, time.perf_counter() - t0), flush=True)
 
-    k = args.hardware_iterations
+    if args.hardware_iterations == "all":
+        t0 = time.perf_counter()
+        hw = solve([room], args.start, [TARGET], mode="hardware")
+        print(line("hardware (physical reset)", hw, time.perf_counter() - t0))
+        print(phases(hw, one), flush=True)
+        k = 0
+    else:
+        k = int(args.hardware_iterations)
     if k > 0:
         t0 = time.perf_counter()
         part = solve_hardware([room], args.start, [TARGET], max_iterations=k)
@@ -76,8 +92,7 @@ def main():
         print()
         print(line("one-wave", ref, w_one))
         print(line("hardware (physical reset)", hw, w_hw))
-        print(f"paths identical: {hw.path == ref.path}; hardware time per phase (us): " +
-              ", ".join(f"{k} {v * 1e6:.2f}" for k, v in hw.hardware_time.items()))
+        print(phases(hw, ref))
 
 
 if __name__ == "__main__":

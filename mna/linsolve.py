@@ -1,8 +1,10 @@
-"""Linear solves with the exact Newton Jacobian: LU reuse, exact low-rank updates, a bound.
+"""Linear solves with the exact Newton Jacobian: sweeps, LU reuse, exact low-rank updates.
 
-``LinearSolver`` keeps the sparse LU of a reference Jacobian and corrects it exactly when only
-diagonal entries changed (Woodbury); an M-matrix bound recognises updates that are provably
-within tolerance without solving. ``describe_singular`` names the node of a singular matrix.
+``LinearSolver`` solves a strictly diagonally dominant Jacobian by relaxation sweeps
+(``mna.dominant``); any other it factorises, keeping the sparse LU of a reference Jacobian and
+correcting it exactly when only diagonal entries changed (Woodbury). Bounds (Varah's, or an
+M-matrix one) recognise updates that are provably within tolerance without solving.
+``describe_singular`` names the node of a singular matrix.
 """
 
 import warnings
@@ -26,7 +28,7 @@ class LinearSolver:
     it refactors instead.
 
     A strictly diagonally dominant Jacobian (the usual case at a transient step of the cell
-    array, where ag0*C dominates) is solved by Jacobi sweeps to rounding instead
+    array, where ag0*C dominates) is solved by relaxation sweeps to rounding instead
     (``mna.dominant``): no factorisation, no columns.
 
     After each factorisation it checks whether J_ref is a nonsingular M-matrix (off-diagonal

@@ -238,7 +238,7 @@ class DominantJacobian:
             target = k + 1
 
     def within(self, F, diag, tolvec):
-        """True when |J^-1 F| <= tolvec provably, J having this diagonal (same off part).
+        """True when |J^-1 F| <= tolvec provably (a ``newton.TolVec``), J having this diagonal.
 
         Varah: |J^-1 F|_inf <= |F|_inf / min_i(|d_i| - r_i) =: B; when B is above the smallest
         tolerance, per unknown |y_i| <= (|F_i| + r_i B) / |d_i|. False when J is not dominant.
@@ -249,6 +249,6 @@ class DominantJacobian:
             return False
         aF = np.abs(F)
         ymax = float(np.max(aF)) / margin if len(F) else 0.0
-        if ymax <= float(np.min(tolvec)):
+        if ymax <= tolvec.floor:
             return True
-        return bool(np.all((aF + self._offsum * ymax) / ad <= tolvec))
+        return bool(np.all((aF + self._offsum * ymax) / ad <= tolvec.full))

@@ -228,11 +228,12 @@ class LinearSolver:
                 self.w_max = float(np.max(self.w))
         self._keep()
 
-    def solve(self, rhs, x=None):
-        """J^-1 rhs; ``x``, the iterate the update applies to, sets the dominant solve's scale."""
+    def solve(self, rhs, scale=0.0):
+        """J^-1 rhs; ``scale``, the largest |x| of the iterate the update applies to, sets the
+        dominant solve's accuracy."""
         self.solves += 1
         if self.mode == "dominant":
-            y = self.dominant.solve(rhs, float(np.max(np.abs(x))) if x is not None else 0.0)
+            y = self.dominant.solve(rhs, scale)
             if y is not None:
                 return y
             self.mode = "lu"  # rounding kept the bound from being met: factorise after all
@@ -273,9 +274,9 @@ class LinearSolver:
         if beta >= 0.5:
             return False
         bound = fmax / (1.0 - beta)
-        if bound * self.w_max <= self._tol_floor(tolvec):
+        if bound * self.w_max <= tolvec.floor:
             return True
-        return bool(np.all(bound * w <= tolvec))
+        return bool(np.all(bound * w <= tolvec.full))
 
     def _dominant_converged(self, F, jnl, tolvec):
         if jnl is None:
@@ -286,10 +287,6 @@ class LinearSolver:
             slots = self.system.diag_slots
             diag = self._dom_args[0][slots] + jnl[slots]
         return self.dominant.within(F, diag, tolvec)
-
-    @staticmethod
-    def _tol_floor(tolvec):
-        return float(np.min(tolvec)) if len(tolvec) else np.inf
 
 
 def describe_singular(system, data):

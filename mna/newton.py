@@ -22,9 +22,12 @@ class Tolerances:
     def __init__(self, system, reltol=1e-3, vntol=1e-6, abstol=1e-12):
         self.reltol = reltol
         self.atol = np.where(system.is_voltage, vntol, abstol)
+        self.atol_min = float(np.min(self.atol)) if len(self.atol) else 0.0
 
-    def converged(self, x_new, x_old):
-        tol = self.reltol * np.maximum(np.abs(x_new), np.abs(x_old)) + self.atol
+    def converged(self, x_new, x_old, abs_old=None):
+        """ngspice's test on every unknown; ``abs_old``: |x_old| if already at hand."""
+        abs_old = np.abs(x_old) if abs_old is None else abs_old
+        tol = self.reltol * np.maximum(np.abs(x_new), abs_old) + self.atol
         return bool(np.all(np.abs(x_new - x_old) <= tol))
 
     def worst(self, x_new, x_old):
@@ -37,6 +40,24 @@ class Tolerances:
 
 
 QUIET = 1e-12  # a first Newton update provably below this fraction of the tolerance is zero
+
+
+class TolVec:
+    """The per-unknown tolerance ``scale * (reltol |x| + atol)``, built only when a bound needs
+    it unknown by unknown; ``floor`` is at most each of its entries (rounding is monotone)."""
+
+    def __init__(self, tol, abs_x, scale=1.0):
+        self._tol, self._abs_x, self._scale = tol, abs_x, scale
+        self._full = None
+        lo = float(np.min(abs_x)) if len(abs_x) else 0.0
+        self.floor = scale * (tol.reltol * lo + tol.atol_min)
+
+    @property
+    def full(self):
+        if self._full is None:
+            v = self._tol.reltol * self._abs_x + self._tol.atol
+            self._full = v if self._scale == 1.0 else self._scale * v
+        return self._full
 
 
 def _first_bad_row(system, jd):
@@ -104,10 +125,12 @@ def _newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None
     x = x0
     last = None
     floating = not dc
-    x_ext = np.zeros(system.n + 1)
+    x_ext = np.zeros(system.n + 1) if system.nl_reads_ground else None
     for it in range(1, max_iter + 1):
-        x_ext[:-1] = x
-        fnl, ders = system.nonlinear(x_ext)
+        if x_ext is not None:
+            x_ext[:-1] = x
+        fnl, ders = system.nonlinear(x if x_ext is None else x_ext)
+        abs_x = np.abs(x)
         F = f0 + fnl
         add_matvec(jl, x, F)
         same = solver.matches(lin_key, ders)
@@ -115,13 +138,13 @@ def _newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None
         if jnl is not None and not _finite(jnl):
             raise NewtonFailure(_first_bad_row(system, jnl), x)
         if it > 1 and floating and solver.can_bound(lin_key):
-            if solver.surely_converged(F, jnl, tol.reltol * np.abs(x) + tol.atol):
+            if solver.surely_converged(F, jnl, TolVec(tol, abs_x)):
                 solver.skipped += 1
                 if stats is not None:
                     stats["newton_iterations"] += it
                 return x, it
         if it == 1 and floating and solver.can_bound(lin_key) and \
-                solver.surely_converged(F, jnl, QUIET * (tol.reltol * np.abs(x) + tol.atol)):
+                solver.surely_converged(F, jnl, TolVec(tol, abs_x, QUIET)):
             # a resting circuit: the first update is provably below 1e-12 of the tolerance,
             # far below what the solve itself resolves, so x1 = x0 without solving
             solver.skipped += 1
@@ -129,10 +152,10 @@ def _newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None
         else:
             if not same:
                 solver.prepare(jl_data, lin_key, ders, jnl)
-            x_new = x - solver.solve(F, x)
+            x_new = x - solver.solve(F, float(np.max(abs_x, initial=0.0)))
         if not _finite(x_new):
             raise NewtonFailure(int(np.argmax(~np.isfinite(x_new))))
-        if it > 1 and tol.converged(x_new, x):
+        if it > 1 and tol.converged(x_new, x, abs_x):
             if floating:
                 # ngspice keeps the iterate its last load was evaluated at (CKTrhsOld):
                 # device states and the output belong to x, not to the final solve's x_new

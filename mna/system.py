@@ -157,6 +157,12 @@ class System:
         # True when some nonlinear Jacobian entry lies off the diagonal
         self.nl_offdiag = any(not np.all(diag[p]) for _, p, _, _ in self._nl)
         self._nl_unique = all(len(np.unique(p)) == len(p) for _, p, _, _ in self._nl)
+        # the B sources read ground (index -1): nonlinear() needs x with a trailing 0
+        self.nl_reads_ground = any(np.any(g.vin < 0) for g, _, _, _ in self._nl)
+        # per group: the Jacobian entries are d itself (I type, every output row a node, no
+        # negative output), so no selection is needed
+        self._nl_plain = [sn is not None and bool(np.all(sp_)) and not np.any(sn)
+                          for _, _, sp_, sn in self._nl]
         for g in self.bgroups:
             g.incidence = _Incidence(self.n, g.pos, g.neg)
         self.cap_incidence = _Incidence(self.n, self.cap.a, self.cap.b)
@@ -190,7 +196,9 @@ class System:
 
     # ------------------------------------------------------------------ evaluation
     def nonlinear(self, x_ext):
-        """B-source residual contributions (n,) and derivative arrays at ``x_ext``."""
+        """B-source residual contributions (n,) and derivative arrays at ``x_ext`` (the
+        unknowns with a trailing 0 for ground; the unknowns alone when ``nl_reads_ground`` is
+        False)."""
         f = None
         ders = []
         for g, slots, sel_p, sel_n in self._nl:
@@ -207,9 +215,12 @@ class System:
     def jacobian_nl(self, ders):
         """Jacobian data (nnz,) of the B sources from their derivative arrays."""
         jd = np.zeros(self.nnz)
-        for (g, slots, sel_p, sel_n), der in zip(self._nl, ders):
+        for (g, slots, sel_p, sel_n), der, plain in zip(self._nl, ders, self._nl_plain):
             d = der.ravel()
-            w = -d[sel_p] if sel_n is None else np.concatenate([d[sel_p], -d[sel_n]])
+            if plain:
+                w = d
+            else:
+                w = -d[sel_p] if sel_n is None else np.concatenate([d[sel_p], -d[sel_n]])
             if len(self._nl) == 1 and self._nl_unique:
                 jd[slots] = w  # one group, every slot once: a scatter
             else:
@@ -267,8 +278,13 @@ class _Incidence:
         self._pos, self._pos_k = pos[kp], (None if kp.all() else np.flatnonzero(kp))
         self._neg, self._neg_k = neg[kn], np.flatnonzero(kn)
         self._m = None if self._simple else _incidence_matrix(n, pos, neg)
+        # every row once, in order, nothing negative: M @ val is val itself
+        self._identity = (self._simple and not len(self._neg) and self._pos_k is None
+                          and len(pos) == n and bool(np.all(pos == np.arange(n))))
 
     def __matmul__(self, val):
+        if self._identity:
+            return np.asarray(val, dtype=float)
         if not self._simple:
             return self._m @ val
         out = np.zeros(self.n)

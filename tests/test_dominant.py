@@ -148,3 +148,30 @@ def test_a_failed_background_write_raises_and_leaves_no_file(tmp_path):
         w.close()
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
+
+
+def test_tolerance_floor_is_below_every_entry():
+    from mna.newton import QUIET, Tolerances, TolVec
+
+    class _S:
+        is_voltage = np.array([True, True, False, True])
+    tol = Tolerances(_S(), reltol=1e-3, vntol=1e-6, abstol=1e-12)
+    x = np.array([0.97, -1.75, 3e-5, 0.0])
+    for scale in (1.0, QUIET):
+        tv = TolVec(tol, np.abs(x), scale)
+        assert np.array_equal(tv.full, scale * (1e-3 * np.abs(x) + tol.atol) if scale != 1.0
+                              else 1e-3 * np.abs(x) + tol.atol)
+        assert tv.floor <= tv.full.min()
+
+
+def test_a_b_source_reading_ground_gives_the_same_waveform():
+    text = ("t\ni1 0 a pulse(0 1m 1n 1n 1n 20n)\nr1 a 0 1k\nc1 a 0 1p\n"
+            "b1 a 0 I={{1e-4*{v}^2}}\n.tran 0.1n 50n\n.end\n")
+    direct = read_text(text.format(v="V(a)"))
+    via_ground = read_text(text.format(v="(V(a)-V(0))"))
+    a = Simulator(direct).tran(0.1e-9, 50e-9)
+    b = Simulator(via_ground)
+    assert b.system.nl_reads_ground and not Simulator(direct).system.nl_reads_ground
+    rb = b.tran(0.1e-9, 50e-9)
+    assert np.array_equal(a.time, rb.time)
+    assert np.max(np.abs(a.states - rb.states)) < 1e-15

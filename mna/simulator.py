@@ -66,11 +66,7 @@ class Simulator:
     def set_resistances(self, names, values):
         """Rewrite resistor values (ohm) by element name; takes effect at the next run."""
         grp = self.system.res
-        try:
-            idx = np.fromiter((grp.index[n] for n in names), dtype=np.int64)
-        except KeyError as e:
-            raise NetlistError(f"no resistor named {e.args[0]!r}") from None
-        grp.g[idx] = 1.0 / np.asarray(values, dtype=float)
+        grp.g[_indices(grp, names, "resistor")] = 1.0 / np.asarray(values, dtype=float)
         self.system.update_linear()
 
     def set_source(self, name, dc=None, wave=None):
@@ -90,11 +86,7 @@ class Simulator:
     def set_dc(self, names, value):
         """Set the DC level of the named current sources (bias gating: I_B on or off)."""
         grp = self.system.isrc
-        try:
-            idx = np.fromiter((grp.index[n] for n in names), dtype=np.int64)
-        except KeyError as e:
-            raise NetlistError(f"no current source named {e.args[0]!r}") from None
-        grp.dc[idx] = value
+        grp.dc[_indices(grp, names, "current source")] = value
 
     # -------------------------------------------------------------- analyses
     def initial_state(self, uic=True, options=None, ic=None, x0=None):
@@ -176,3 +168,11 @@ class Simulator:
         states = np.array(rows) if record and rows else (np.zeros((0, s.n)) if record else None)
         final = last["x"][:nn]
         return Result(self, times, states, stats, cross, final)
+
+
+def _indices(group, names, what):
+    """Positions of the named elements in a device group; a one-line error for an unknown one."""
+    try:
+        return np.fromiter((group.index[n] for n in names), dtype=np.int64)
+    except KeyError as e:
+        raise NetlistError(f"no {what} named {e.args[0]!r}") from None

@@ -152,9 +152,7 @@ class LinearSolver:
                                   np.concatenate(([0], np.cumsum(lens)))),
                                  shape=(s.n, len(rows)))
             cap = np.eye(len(rows)) + d[:, None] * zmat[rows, :].toarray()
-            import scipy.linalg as sl  # only the LU path needs it (an import costs 50 ms)
-
-            self._S = (rows, d, zmat, sl.lu_factor(cap, check_finite=False))
+            self._S = (rows, d, zmat, _dense().lu_factor(cap, check_finite=False))
             self.beta = self._beta_diag(rows, d)
         self.ders = [x.copy() for x in ders]
 
@@ -243,9 +241,7 @@ class LinearSolver:
         if self._S is None:
             return y
         rows, d, zmat, cap = self._S
-        import scipy.linalg as sl
-
-        return y - zmat @ sl.lu_solve(cap, d * y[rows], check_finite=False)
+        return y - zmat @ _dense().lu_solve(cap, d * y[rows], check_finite=False)
 
     def surely_converged(self, F, jnl, tolvec):
         """True when every Newton update J^-1 F is provably within ``tolvec``.
@@ -287,6 +283,13 @@ class LinearSolver:
             slots = self.system.diag_slots
             diag = self._dom_args[0][slots] + jnl[slots]
         return self.dominant.within(F, diag, tolvec)
+
+
+def _dense():
+    """scipy.linalg, imported by the LU path only (the import costs about 50 ms)."""
+    import scipy.linalg
+
+    return scipy.linalg
 
 
 def describe_singular(system, data):

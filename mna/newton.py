@@ -88,7 +88,7 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
     solver state); Newton is deterministic when no LU is involved, so the repeat is returned
     without recomputing it. Counted as ``newton_reused``.
     """
-    solver.linear_part(ag0, extra_diag)
+    lin = solver.linear_part(ag0, extra_diag)
     entry = solver.state_token()
     key = (solver._lin_key, dc, max_iter, tol)
     memo = solver.newton_memo
@@ -100,14 +100,13 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
         return memo[3]
     lu_before = solver.lu_uses
     solver.newton_memo = None
-    out = _newton(system, solver, tol, x0, ag0, hist, b, max_iter, extra_diag, stats, dc)
+    out = _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc)
     if entry is not None and solver.lu_uses == lu_before:
         solver.newton_memo = (key, entry, (x0, hist, b), out)
     return out
 
 
-def _newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None, stats=None,
-            dc=False):
+def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
     """Solve F(x) = (G + ag0 C) x + hist + I_nl(x) - b = 0 by Newton from x0.
 
     Every update uses the Jacobian at the current iterate (the LU is reused only while that
@@ -119,7 +118,7 @@ def _newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None
     passing test converges.
     Raises NewtonFailure when max_iter is exceeded or an iterate is not finite.
     """
-    jl_data, jl = solver.linear_part(ag0, extra_diag)
+    jl_data, jl = lin  # solver.linear_part(ag0, extra_diag), taken by newton()
     lin_key = solver._lin_key
     f0 = hist - b  # the part of F that does not depend on x
     x = x0

@@ -11,6 +11,9 @@
    with ``--hardware-iterations all`` the whole hardware solve, measured, as a table row.
 3. Hardware mode in full from ``--full`` (a shorter documented start), compared with one-wave
    mode on the same start (the paths must be identical). ``--full none`` skips it.
+
+``--phases R,C`` instead runs one hardware iteration from R,C by hand (power-up arming, wave,
+reset, re-arming) and prints each phase's wall time and engine counters.
 """
 
 import argparse
@@ -43,13 +46,40 @@ def phases(hw, ref):
             ", ".join(f"{k} {v * 1e6:.2f}" for k, v in hw.hardware_time.items()))
 
 
+def phase_table(rc):
+    """One hardware iteration from ``rc``, phase by phase: wall time and engine counters."""
+    from flows.controller import Chip
+
+    room = load_map(ROOT / "examples" / "room.png")
+    chip = Chip(room, [TARGET])
+    chip.program(room)
+    keys = ("accepted", "rejected", "newton_iterations", "solves", "jacobi_sweeps",
+            "factorizations")
+    print("| phase | wall (s) | chip time (ns) | " + " | ".join(k.replace("_", " ") for k in keys)
+          + " |")
+    print("|---" * (len(keys) + 3) + "|")
+    for name, act in (("arming from power-up", chip.arm),
+                      ("wave", lambda: chip.wave(TARGET, rc).t_end),
+                      ("reset", chip.reset), ("re-arming", chip.arm)):
+        before = dict(chip.sim.totals)
+        t0 = time.perf_counter()
+        chip_time = act()
+        wall = time.perf_counter() - t0
+        st = {k: chip.sim.totals.get(k, 0) - before.get(k, 0) for k in keys}
+        print(f"| {name} | {wall:.3f} | {chip_time * 1e9:.1f} | "
+              + " | ".join(str(st[k]) for k in keys) + " |")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--start", type=coord, default=(2, 40))
     ap.add_argument("--hardware-iterations", default="3",
                     help="iterations of hardware mode on the long path, or 'all' (measured whole)")
     ap.add_argument("--full", default="41,4")
+    ap.add_argument("--phases", type=coord, help="one hardware iteration from R,C, by phase")
     args = ap.parse_args()
+    if args.phases:
+        return phase_table(args.phases)
     room = load_map(ROOT / "examples" / "room.png")
     print("| run | start | steps | BFS | iterations | wall (s) | wave (us) | chip total (us) "
           "| eq. 5 (us) | chip / eq. 5 |")

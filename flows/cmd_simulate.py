@@ -63,14 +63,10 @@ def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wa
             flush()
 
     def flush():
-        import numpy as np
         if buf:
-            rows = np.empty((len(buf), len(names)))
-            rows[:, 0] = [b[0] for b in buf]
-            for k, b in enumerate(buf):
-                rows[k, 1:] = b[1]
+            points = list(buf)
             buf.clear()  # before writing: a block cut by Ctrl-C is lost, never written twice
-            writer.add_block(rows)
+            writer.add_points(points)
 
     try:
         res = sim.tran(tr.tstep, tr.tstop, tstart=tr.tstart, tmax=tr.tmax, uic=tr.uic,

@@ -85,6 +85,14 @@ class RawWriter:
             self._check()
             self._queue.put(rows)
 
+    def add_points(self, points):
+        """Append (t, x) points (x the unknowns, in variable order after time) as one block."""
+        rows = np.empty((len(points), len(self.names)))
+        rows[:, 0] = [p[0] for p in points]
+        for k, p in enumerate(points):
+            rows[k, 1:] = p[1]
+        self.add_block(rows)
+
     def _start(self):
         if self._thread is None:
             self._queue = queue.Queue(maxsize=2)  # at most two blocks waiting: bounded memory

@@ -49,7 +49,7 @@ class PwlTable:
 
 
 class PwlEvaluator:
-    """Vectorised value and slope of a PWL law; segment index by binary search."""
+    """Vectorised value and slope of a PWL law; segment index = number of breakpoints <= x."""
 
     def __init__(self, xs, ys):
         self.xs = np.asarray(xs, dtype=float)
@@ -61,8 +61,18 @@ class PwlEvaluator:
         y_left = np.concatenate(([ys[0]], ys))
         self.seg_icpt = y_left - self.seg_slope * x_left
 
+    def segment(self, x):
+        """Segment index of each x: the count of breakpoints <= x (``searchsorted`` side
+        right, without its branches: a few byte-wide comparisons are about 2x faster)."""
+        if len(self.xs) > 255:
+            return np.searchsorted(self.xs, x, side="right")
+        k = (x >= self.xs[0]).view(np.uint8).copy()
+        for v in self.xs[1:]:
+            k += (x >= v).view(np.uint8)
+        return k.astype(np.intp)
+
     def __call__(self, x):
-        k = np.searchsorted(self.xs, x, side="right")
+        k = self.segment(x)
         slope = self.seg_slope.take(k)
         val = slope * x
         val += self.seg_icpt.take(k)

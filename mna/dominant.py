@@ -27,6 +27,13 @@ EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
 MAX_SWEEPS = 400  # only rounding can keep the bound from being met; then LU takes over
 
 
+def ranges(starts, ends):
+    """Concatenation of ``arange(starts[k], ends[k])`` over k, in one vectorised gather."""
+    counts = ends - starts
+    offs = np.repeat(starts - np.concatenate(([0], np.cumsum(counts)[:-1])), counts)
+    return offs + np.arange(offs.size)
+
+
 def two_colouring(n, rows, cols):
     """A bool colour per unknown with every (rows, cols) edge joining two colours, or None.
 
@@ -45,11 +52,7 @@ def two_colouring(n, rows, cols):
         colour[frontier] = 0
         c = 0
         while frontier.size:
-            starts, ends = indptr[frontier], indptr[frontier + 1]
-            counts = ends - starts
-            # indices[starts[k] : ends[k]] for every k, in one gather
-            offs = np.repeat(starts - np.concatenate(([0], np.cumsum(counts)[:-1])), counts)
-            nb = indices[offs + np.arange(offs.size)]
+            nb = indices[ranges(indptr[frontier], indptr[frontier + 1])]
             nb = np.unique(nb[colour[nb] < 0])
             c = 1 - c
             colour[nb] = c
@@ -79,6 +82,12 @@ class _Block:
     def fill(self, neg_inv_d):
         """Scale the values by -1/d of their rows into the matrix."""
         np.multiply(self.values, neg_inv_d[self.row_of], out=self.m.data)
+
+    def refill(self, rows, neg_inv_d):
+        """``fill`` for the local ``rows`` only (``neg_inv_d``: their -1/d)."""
+        ip = self.m.indptr
+        k = ranges(ip[rows], ip[rows + 1])
+        self.m.data[k] = self.values[k] * np.repeat(neg_inv_d, ip[rows + 1] - ip[rows])
 
 
 class DominantJacobian:
@@ -117,6 +126,11 @@ class DominantJacobian:
         self.inv_d = None
         self.gamma = 1.0
         self.sweeps = 0
+        self._diag_stats = None  # (diagonal, |diagonal|, Varah margin, max |diagonal|)
+        self._d = None  # the diagonal the blocks are filled for
+        self._ratio = None
+        self._pos = np.empty(n, np.int64)  # unknown -> position in solve order
+        self._pos[self.perm] = np.arange(n)
 
     def setup(self, jl_data, jnl, lin_key, nl_offdiag):
         """Take up the Jacobian jl_data + jnl (linear and nonlinear data on the pattern);
@@ -124,7 +138,8 @@ class DominantJacobian:
 
         ``nl_offdiag``: the nonlinear part has off-diagonal entries; otherwise the off-diagonal
         entries, their row sums and their blocks' values are those of the linear part, kept
-        for ``lin_key``.
+        for ``lin_key``, and when few diagonal entries changed since the last setup only
+        their rows are redone (the same arithmetic, entry by entry).
         """
         slots = self.system.diag_slots
         if nl_offdiag:
@@ -135,37 +150,69 @@ class DominantJacobian:
             self._key = lin_key
             self._take_offdiag(jl_data)
         d = jl_data[slots] + jnl[slots]
+        if self._d is not None:
+            changed = np.flatnonzero(d != self._d)
+            if changed.size * 8 <= d.size:
+                return self._update(d, changed)
+        self._d = None
         ad = np.abs(d)
         if not np.all(ad > self._offsum):
             return None
-        ratio = (self._offsum / ad)[self.perm]
-        if self.red_black:
-            rho_r = float(np.max(ratio[:self.n_red], initial=0.0))
-            rho_b = float(np.max(ratio[self.n_red:], initial=0.0))
-            if max(rho_r, rho_b) > RHO_MAX:
-                return None
-            self.gamma = rho_r * rho_b
-        else:
-            self.gamma = float(np.max(ratio))
-            if self.gamma > RHO_MAX:
-                return None
-        inv_d = 1.0 / d[self.perm]
-        self.inv_d = inv_d
-        neg = -inv_d
+        self._ratio = (self._offsum / ad)[self.perm]
+        if not self._set_gamma():
+            return None
+        self.inv_d = 1.0 / d[self.perm]
+        neg = -self.inv_d
         if self.red_black:
             self._blocks[0].fill(neg[:self.n_red])
             self._blocks[1].fill(neg[self.n_red:])
         else:
             self._blocks[0].fill(neg)
+        self._d = d
+        return d
+
+    def _set_gamma(self):
+        """gamma from the row ratios r_i/|d_i| (solve order); False when rho > RHO_MAX."""
+        ratio = self._ratio
+        if self.red_black:
+            rho_r = float(np.max(ratio[:self.n_red], initial=0.0))
+            rho_b = float(np.max(ratio[self.n_red:], initial=0.0))
+            self.gamma = rho_r * rho_b
+            return max(rho_r, rho_b) <= RHO_MAX
+        self.gamma = float(np.max(ratio))
+        return self.gamma <= RHO_MAX
+
+    def _update(self, d, changed):
+        """``setup`` for a diagonal that differs from the last one at ``changed`` only."""
+        self._d = None
+        ad = np.abs(d[changed])
+        if not np.all(ad > self._offsum[changed]):
+            return None
+        p = self._pos[changed]
+        self._ratio[p] = self._offsum[changed] / ad
+        if not self._set_gamma():
+            return None
+        inv = 1.0 / d[changed]
+        self.inv_d[p] = inv
+        red = p < self.n_red
+        if self.red_black:
+            self._blocks[0].refill(p[red], -inv[red])
+            self._blocks[1].refill(p[~red] - self.n_red, -inv[~red])
+        else:
+            self._blocks[0].refill(p, -inv)
+        self._d = d
         return d
 
     def _take_offdiag(self, data):
+        self._diag_stats = None
+        self._d = None  # the blocks must be filled anew
         self._offsum = np.bincount(self._off_rows, np.abs(data[self._off_slots]),
                                    minlength=self.system.n)
         for b in self._blocks:
             b.take(data)
 
     def _sweep_count(self, d1, tol):
+        """Sweeps after which the a-priori bound gamma^k / (1 - gamma) d1 is within tol."""
         g = self.gamma
         if d1 <= tol or g == 0.0:
             return 1
@@ -215,15 +262,23 @@ class DominantJacobian:
         return np.concatenate((red, out))
 
     def _iterate(self, y_old, y, scale, step):
-        """Sweeps from the first (y_old -> y) until the bounds meet the tolerance."""
-        d1 = float(np.max(np.abs(y - y_old), initial=0.0))
-        if not math.isfinite(d1):
+        """Sweeps from the first (y_old -> y) until the a-posteriori bound
+        gamma / (1 - gamma) |y_k - y_k-1| meets the tolerance.
+
+        Where to check it is predicted from the contraction the second sweep shows (at most
+        gamma; on the cell array about half of it), never later than the a-priori count;
+        past a failed check, every sweep is checked.
+        """
+        d = float(np.max(np.abs(y - y_old), initial=0.0))
+        if not math.isfinite(d):
             return y
         tol = EPS * max(scale, float(np.max(np.abs(y), initial=0.0)))
-        if d1 == 0.0:
+        if d == 0.0:
             return y
-        target = self._sweep_count(d1, tol)
         g = self.gamma
+        d_first = d
+        apriori = self._sweep_count(d, tol)
+        target = min(apriori, 2)
         k = 1
         while True:
             while k < target:
@@ -231,24 +286,39 @@ class DominantJacobian:
                 step(y_old, y)
                 k += 1
                 self.sweeps += 1
-            if g / (1.0 - g) * float(np.max(np.abs(y - y_old))) <= tol:
+            if k > 1:
+                d = float(np.max(np.abs(y - y_old)))
+            bound = g / (1.0 - g) * d
+            if bound <= tol:
                 return y
             if k >= MAX_SWEEPS:
                 return None
             target = k + 1
+            if k == 2 and d > 0.0:
+                rate = min(g, d / d_first)
+                more = math.ceil(math.log(tol / bound) / math.log(rate)) if rate > 0.0 else 1
+                target = max(k + 1, min(apriori, k + more))
 
     def within(self, F, diag, tolvec):
         """True when |J^-1 F| <= tolvec provably (a ``newton.TolVec``), J having this diagonal.
 
         Varah: |J^-1 F|_inf <= |F|_inf / min_i(|d_i| - r_i) =: B; when B is above the smallest
-        tolerance, per unknown |y_i| <= (|F_i| + r_i B) / |d_i|. False when J is not dominant.
+        tolerance, per unknown |y_i| <= (|F_i| + r_i B) / |d_i|. False when J is not dominant,
+        and at once when max|F| / max|d| already exceeds the largest tolerance (every bound
+        is at least |F_i| / |d_i|). The diagonal's statistics are kept for the next call.
         """
-        ad = np.abs(diag)
-        margin = float(np.min(ad - self._offsum))
+        st = self._diag_stats
+        if st is None or st[0] is not diag:
+            ad = np.abs(diag)
+            st = self._diag_stats = (diag, ad, float(np.min(ad - self._offsum)),
+                                     float(np.max(ad)))
+        _, ad, margin, ad_max = st
         if not margin > 0.0:
             return False
         aF = np.abs(F)
-        ymax = float(np.max(aF)) / margin if len(F) else 0.0
-        if ymax <= tolvec.floor:
+        fmax = float(np.max(aF)) if len(F) else 0.0
+        if fmax / margin <= tolvec.floor:
             return True
-        return bool(np.all((aF + self._offsum * ymax) / ad <= tolvec.full))
+        if fmax / ad_max > tolvec.ceiling:
+            return False
+        return bool(np.all((aF + self._offsum * (fmax / margin)) / ad <= tolvec.full))

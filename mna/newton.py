@@ -23,6 +23,7 @@ class Tolerances:
         self.reltol = reltol
         self.atol = np.where(system.is_voltage, vntol, abstol)
         self.atol_min = float(np.min(self.atol)) if len(self.atol) else 0.0
+        self.atol_max = float(np.max(self.atol)) if len(self.atol) else 0.0
 
     def converged(self, x_new, x_old, abs_old=None):
         """ngspice's test on every unknown; ``abs_old``: |x_old| if already at hand."""
@@ -44,13 +45,19 @@ QUIET = 1e-12  # a first Newton update provably below this fraction of the toler
 
 class TolVec:
     """The per-unknown tolerance ``scale * (reltol |x| + atol)``, built only when a bound needs
-    it unknown by unknown; ``floor`` is at most each of its entries (rounding is monotone)."""
+    it unknown by unknown; ``floor`` is at most and ``ceiling`` at least each of its entries
+    (rounding is monotone)."""
 
     def __init__(self, tol, abs_x, scale=1.0):
         self._tol, self._abs_x, self._scale = tol, abs_x, scale
         self._full = None
         lo = float(np.min(abs_x)) if len(abs_x) else 0.0
         self.floor = scale * (tol.reltol * lo + tol.atol_min)
+
+    @property
+    def ceiling(self):
+        hi = float(np.max(self._abs_x)) if len(self._abs_x) else 0.0
+        return self._scale * (self._tol.reltol * hi + self._tol.atol_max)
 
     @property
     def full(self):

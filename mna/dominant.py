@@ -156,7 +156,7 @@ class DominantJacobian:
                 return self._update(d, changed)
         self._d = None
         ad = np.abs(d)
-        if not np.all(ad > self._offsum):
+        if not (ad > self._offsum).all():
             return None
         self._ratio = (self._offsum / ad)[self.perm]
         if not self._set_gamma():
@@ -175,18 +175,18 @@ class DominantJacobian:
         """gamma from the row ratios r_i/|d_i| (solve order); False when rho > RHO_MAX."""
         ratio = self._ratio
         if self.red_black:
-            rho_r = float(np.max(ratio[:self.n_red], initial=0.0))
-            rho_b = float(np.max(ratio[self.n_red:], initial=0.0))
+            rho_r = float(ratio[:self.n_red].max(initial=0.0))
+            rho_b = float(ratio[self.n_red:].max(initial=0.0))
             self.gamma = rho_r * rho_b
             return max(rho_r, rho_b) <= RHO_MAX
-        self.gamma = float(np.max(ratio))
+        self.gamma = float(ratio.max())
         return self.gamma <= RHO_MAX
 
     def _update(self, d, changed):
         """``setup`` for a diagonal that differs from the last one at ``changed`` only."""
         self._d = None
         ad = np.abs(d[changed])
-        if not np.all(ad > self._offsum[changed]):
+        if not (ad > self._offsum[changed]).all():
             return None
         p = self._pos[changed]
         self._ratio[p] = self._offsum[changed] / ad
@@ -269,10 +269,10 @@ class DominantJacobian:
         gamma; on the cell array about half of it), never later than the a-priori count;
         past a failed check, every sweep is checked.
         """
-        d = float(np.max(np.abs(y - y_old), initial=0.0))
+        d = float(np.abs(y - y_old).max(initial=0.0))
         if not math.isfinite(d):
             return y
-        tol = EPS * max(scale, float(np.max(np.abs(y), initial=0.0)))
+        tol = EPS * max(scale, float(np.abs(y).max(initial=0.0)))
         if d == 0.0:
             return y
         g = self.gamma
@@ -287,7 +287,7 @@ class DominantJacobian:
                 k += 1
                 self.sweeps += 1
             if k > 1:
-                d = float(np.max(np.abs(y - y_old)))
+                d = float(np.abs(y - y_old).max())
             bound = g / (1.0 - g) * d
             if bound <= tol:
                 return y
@@ -310,15 +310,15 @@ class DominantJacobian:
         st = self._diag_stats
         if st is None or st[0] is not diag:
             ad = np.abs(diag)
-            st = self._diag_stats = (diag, ad, float(np.min(ad - self._offsum)),
-                                     float(np.max(ad)))
+            st = self._diag_stats = (diag, ad, float((ad - self._offsum).min()),
+                                     float(ad.max()))
         _, ad, margin, ad_max = st
         if not margin > 0.0:
             return False
         aF = np.abs(F)
-        fmax = float(np.max(aF)) if len(F) else 0.0
+        fmax = float(aF.max()) if len(F) else 0.0
         if fmax / margin <= tolvec.floor:
             return True
         if fmax / ad_max > tolvec.ceiling:
             return False
-        return bool(np.all((aF + self._offsum * (fmax / margin)) / ad <= tolvec.full))
+        return bool(((aF + self._offsum * (fmax / margin)) / ad <= tolvec.full).all())

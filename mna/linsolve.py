@@ -256,7 +256,7 @@ class LinearSolver:
         w = self.w
         if w is None:
             return False
-        fmax = float(np.max(np.abs(F))) if len(F) else 0.0
+        fmax = float(np.abs(F).max()) if len(F) else 0.0
         if jnl is None:
             beta = self.beta
         else:

@@ -29,7 +29,7 @@ class Tolerances:
         """ngspice's test on every unknown; ``abs_old``: |x_old| if already at hand."""
         abs_old = np.abs(x_old) if abs_old is None else abs_old
         tol = self.reltol * np.maximum(np.abs(x_new), abs_old) + self.atol
-        return bool(np.all(np.abs(x_new - x_old) <= tol))
+        return bool((np.abs(x_new - x_old) <= tol).all())
 
     def worst(self, x_new, x_old):
         """Index of the unknown farthest outside its tolerance."""
@@ -51,12 +51,12 @@ class TolVec:
     def __init__(self, tol, abs_x, scale=1.0):
         self._tol, self._abs_x, self._scale = tol, abs_x, scale
         self._full = None
-        lo = float(np.min(abs_x)) if len(abs_x) else 0.0
+        lo = float(abs_x.min()) if len(abs_x) else 0.0
         self.floor = scale * (tol.reltol * lo + tol.atol_min)
 
     @property
     def ceiling(self):
-        hi = float(np.max(self._abs_x)) if len(self._abs_x) else 0.0
+        hi = float(self._abs_x.max()) if len(self._abs_x) else 0.0
         return self._scale * (self._tol.reltol * hi + self._tol.atol_max)
 
     @property
@@ -75,7 +75,7 @@ def _first_bad_row(system, jd):
 
 def _finite(a):
     """True when every entry is finite (a sum is; a huge finite sum falls back to the test)."""
-    return math.isfinite(float(np.sum(a))) or bool(np.all(np.isfinite(a)))
+    return math.isfinite(float(a.sum())) or bool(np.isfinite(a).all())
 
 
 class NewtonFailure(Exception):
@@ -158,7 +158,7 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
         else:
             if not same:
                 solver.prepare(jl_data, lin_key, ders, jnl)
-            x_new = x - solver.solve(F, float(np.max(abs_x, initial=0.0)))
+            x_new = x - solver.solve(F, float(abs_x.max(initial=0.0)))
         if not _finite(x_new):
             raise NewtonFailure(int(np.argmax(~np.isfinite(x_new))))
         if it > 1 and tol.converged(x_new, x, abs_x):

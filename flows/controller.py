@@ -233,14 +233,14 @@ class Chip:
         self._stim_off()
         self.sim.set_source(self.stim[target], dc=0.0, wave=self.spec.pulse)
 
-    def _run(self, target, stop, crossing_level=None):
+    def _run(self, target, stop, crossing_level=None, warm_start=None):
         if self.x is None:
             raise RuntimeError("arm() the array before a wave")
         self._stim_on(target)
         try:
             res = self.sim.tran(self.spec.tstep, self.timeout, tmax=self.spec.tstep, uic=True,
                                 record=False, x0=self.x, stop=stop,
-                                crossing_level=crossing_level)
+                                crossing_level=crossing_level, warm_start=warm_start)
         finally:
             self._stim_off()
         self.x = res.final[: len(self.sim.nodes)]
@@ -263,7 +263,8 @@ class Chip:
                 return True
             return quiet.update(t, v)
 
-        res = self._run(target, stop)
+        # the waves of a solve from one target repeat each other up to the arming residue
+        res = self._run(target, stop, warm_start=("wave", target))
         if "w" not in found:
             t_end = self.timeout if res.stopped_at is None else float(res.stopped_at)
             return Wave(None, np.nan, np.nan, t_end, self.x, stats=res.stats)

@@ -90,6 +90,47 @@ class _Block:
         self.m.data[k] = self.values[k] * np.repeat(neg_inv_d, ip[rows + 1] - ip[rows])
 
 
+class StartingPoints:
+    """Starting iterates for the sweeps of a run that closely repeats an earlier one.
+
+    Runs of one family (``begin(key)``; the next wave from the same target) take the same
+    sequence of solves; the k-th solve of a run starts from the k-th solution of the last
+    run of its family, kept in float32 (one family at a time: about 1.8 solves a time point,
+    13 kB each on the 80 x 80 array). A start is only where the sweeps begin: the accuracy
+    bound is the same from any start, so a misaligned sequence costs sweeps, never accuracy.
+    """
+
+    def __init__(self):
+        self._family = None
+        self._kept = None   # solutions of the last run of ``_family``
+        self._rec = None    # solutions of the current run, when it belongs to a family
+        self._use = None
+        self._k = 0
+
+    def begin(self, key):
+        """A run starts: of family ``key``, or of none (None: no starts, nothing kept)."""
+        self._k = 0
+        self._rec = [] if key is not None else None
+        self._use = self._kept if key is not None and key == self._family else None
+        if key is not None:
+            self._family = key
+
+    def end(self):
+        if self._rec is not None:
+            self._kept = self._rec
+        self._rec = self._use = None
+
+    def take(self):
+        """The starting point of the next solve, or None."""
+        use, k = self._use, self._k
+        self._k = k + 1
+        return use[k] if use is not None and k < len(use) else None
+
+    def keep(self, y):
+        if self._rec is not None:
+            self._rec.append(y.astype(np.float32))
+
+
 class DominantJacobian:
     """Relaxation sweeps for strictly diagonally dominant Jacobians; see the module docstring."""
 
@@ -131,6 +172,7 @@ class DominantJacobian:
         self._ratio = None
         self._pos = np.empty(n, np.int64)  # unknown -> position in solve order
         self._pos[self.perm] = np.arange(n)
+        self.starts = StartingPoints()
 
     def setup(self, jl_data, jnl, lin_key, nl_offdiag):
         """Take up the Jacobian jl_data + jnl (linear and nonlinear data on the pattern);
@@ -219,18 +261,28 @@ class DominantJacobian:
         return max(1, math.ceil(math.log(tol * (1.0 - g) / d1) / math.log(g)))
 
     def solve(self, rhs, scale):
-        """J^-1 rhs to EPS * max(scale, |J^-1 rhs|), or None when rounding stops the bound."""
+        """J^-1 rhs to EPS * max(scale, |J^-1 rhs|), or None when rounding stops the bound.
+
+        The sweeps start from ``starts.take()`` when it has a starting point (a run that
+        repeats an earlier one), else from zero; any start meets the same bound.
+        """
         c = rhs[self.perm] * self.inv_d
-        y = self._red_black(c, scale) if self.red_black else self._jacobi(c, scale)
+        start = self.starts.take()
+        if self.red_black:
+            y, it = self._red_black(c, scale, start)
+        else:
+            y = it = self._jacobi(c, scale, start)
         if y is None:
             return None
+        self.starts.keep(it)
         out = np.empty_like(y)
         out[self.perm] = y
         return out
 
-    def _jacobi(self, c, scale):
+    def _jacobi(self, c, scale, start):
         add = self._blocks[0].add
-        y_old, y = c.copy(), c.copy()
+        y_old = c.copy() if start is None else start.astype(float)
+        y = c.copy()
         add(y_old, y)
         self.sweeps += 1
 
@@ -239,7 +291,8 @@ class DominantJacobian:
             add(y_from, y_to)
         return self._iterate(y_old, y, scale, step)
 
-    def _red_black(self, c, scale):
+    def _red_black(self, c, scale, start):
+        """(solution, its black part: the iterate of the sweeps), or (None, None)."""
         nr = self.n_red
         c_r, c_b = c[:nr], c[nr:]
         add_r, add_b = self._blocks[0].add, self._blocks[1].add
@@ -250,16 +303,16 @@ class DominantJacobian:
             add_r(b_from, red)
             np.copyto(b_to, c_b)
             add_b(red, b_to)
-        y_old = np.zeros(len(c) - nr)
+        y_old = np.zeros(len(c) - nr) if start is None else start.astype(float)
         y = np.empty_like(y_old)
         step(y_old, y)
         self.sweeps += 1
         out = self._iterate(y_old, y, scale, step)
         if out is None:
-            return None
+            return None, None
         np.copyto(red, c_r)
         add_r(out, red)
-        return np.concatenate((red, out))
+        return np.concatenate((red, out)), out
 
     def _iterate(self, y_old, y, scale, step):
         """Sweeps from the first (y_old -> y) until the a-posteriori bound

@@ -118,8 +118,15 @@ class Simulator:
 
     def tran(self, tstep, tstop, tstart=0.0, tmax=None, uic=True, options=None, stop=None,
              record=True, crossing_level=None, progress=None, x0=None, on_point=None,
-             max_points=None, max_wall=None):
-        """Run a transient analysis; see the module docstring of mna for the arguments."""
+             max_points=None, max_wall=None, warm_start=None):
+        """Run a transient analysis (``.tran tstep tstop tstart tmax``, ``uic``).
+
+        ``stop(t, v)`` ends the run at an accepted point; ``record`` keeps every point;
+        ``crossing_level`` records each node's first upward crossing; ``x0`` starts from a
+        state; ``max_points`` / ``max_wall`` bound the run; ``warm_start``: a key shared by
+        runs that closely repeat each other, whose sweeps then start from the last one's
+        solutions (``mna.transient.run_transient``).
+        """
         s = self.system
         opts = TranOptions(self._options(options))
         if record and tstop > tstart:
@@ -161,7 +168,8 @@ class Simulator:
                               solver=self._solver,
                               options=opts, on_point=point,
                               stop=(lambda t, x: stop(t, x[:nn])) if stop else None,
-                              max_points=max_points, max_wall=max_wall)
+                              max_points=max_points, max_wall=max_wall,
+                              warm_start=warm_start)
         for key, val in stats.items():
             if key != "stopped_at" and isinstance(val, (int, float)):
                 self.totals[key] = self.totals.get(key, 0) + val

@@ -86,12 +86,28 @@ class TranOptions:
 
 
 def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, options=None,
-                  on_point=None, stop=None, max_points=None, max_wall=None, solver=None):
+                  on_point=None, stop=None, max_points=None, max_wall=None, solver=None,
+                  warm_start=None):
     """Integrate from the state x0 at t=0 to tstop. Returns a stats dict.
 
     ``x0`` is the operating point (or the UIC initial vector). ``on_point(t, x)`` receives
     every output point; ``stop(t, x)`` returning True ends the run at that point.
+    ``warm_start``: a key naming a family of runs that closely repeat each other (with a
+    kept ``solver``); the relaxation sweeps then start from the last such run's solutions
+    (``mna.dominant.StartingPoints``). It changes where sweeps begin, not what they meet.
     """
+    solver = solver or LinearSolver(system)  # a kept solver reuses factorisations across runs
+    starts = solver.dominant.starts
+    starts.begin(warm_start)
+    try:
+        return _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, stop,
+                          max_points, max_wall, solver)
+    finally:
+        starts.end()
+
+
+def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, stop,
+               max_points, max_wall, solver):
     opt = options if isinstance(options, TranOptions) else TranOptions(options)
     if tstep <= 0 or tstop <= 0:
         raise SimulationError(".tran needs TSTEP > 0 and TSTOP > 0")
@@ -102,7 +118,6 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
     system.configure(tstep, tstop)
     brk = Breakpoints(tstop, 10.0 * delmin, system.breakpoints())
     tol = Tolerances(system, opt.reltol, opt.vntol, opt.abstol)
-    solver = solver or LinearSolver(system)  # a kept solver reuses factorisations across runs
     counts0 = _counts(solver)
     stats = {"accepted": 0, "rejected": 0, "newton_iterations": 0, "newton_failures": 0,
              "newton_reused": 0}

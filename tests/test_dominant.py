@@ -125,6 +125,24 @@ def test_a_stimulated_grid_gives_the_same_points_with_and_without_repeats(monkey
     assert np.array_equal(a.states, b.states)
 
 
+def test_a_warm_started_repeat_gives_the_same_wave_with_fewer_sweeps():
+    c = read_file(REF / "grid9_be.cir")
+    cold = Simulator(c).tran(1e-9, 400e-9, crossing_level=1.2)
+    sim = Simulator(c)
+    first = sim.tran(1e-9, 400e-9, crossing_level=1.2, warm_start="wave")
+    before = sim._solver.dominant.sweeps
+    again = sim.tran(1e-9, 400e-9, crossing_level=1.2, warm_start="wave")
+    assert sim._solver.dominant.sweeps - before < 0.8 * first.stats["jacobi_sweeps"]
+    for run in (first, again):  # the same points, to rounding (1e-23 s here)
+        assert len(run.time) == len(cold.time)
+        assert np.max(np.abs(run.time - cold.time)) < 1e-21
+        assert np.max(np.abs(run.states - cold.states)) < 1e-12
+        assert np.nanmax(np.abs(run.crossings - cold.crossings)) < 1e-18
+    # another family, or none, starts cold again
+    other = sim.tran(1e-9, 400e-9, warm_start="other")
+    assert other.stats["jacobi_sweeps"] == first.stats["jacobi_sweeps"]
+
+
 def test_background_writer_keeps_every_block_in_order(tmp_path):
     out = tmp_path / "w.raw"
     w = RawWriter(out, "t", ["time", "v(a)"], ["time", "voltage"])

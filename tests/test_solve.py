@@ -113,8 +113,8 @@ def test_hardware_mode_gives_exactly_the_one_wave_path(name, reset):
     assert len(hw.iterations) == hw.steps
     waves_one = [it.wave for it in one.iterations]
     waves_hw = [it.wave for it in hw.iterations]
-    if reset == "ideal":
-        assert waves_hw == waves_one  # the same wave, stopped earlier
+    if reset == "ideal":  # the same wave, stopped earlier; to rounding (warm-started sweeps)
+        assert np.allclose(waves_hw, waves_one, rtol=1e-13, atol=0.0)
     else:
         assert np.allclose(waves_hw, waves_one, rtol=1e-6)
         assert all(it.settling > 0 and it.reset > 0 for it in hw.iterations)

@@ -175,7 +175,7 @@ class DominantJacobian:
         self.starts = StartingPoints()
 
     def setup(self, jl_data, jnl, lin_key, nl_offdiag):
-        """Take up the Jacobian jl_data + jnl (linear and nonlinear data on the pattern);
+        """Take up the Jacobian jl_data + jnl (linear data on the pattern, ``NlJacobian``);
         return its diagonal, or None when it is not dominant enough (rho > RHO_MAX).
 
         ``nl_offdiag``: the nonlinear part has off-diagonal entries; otherwise the off-diagonal
@@ -185,13 +185,13 @@ class DominantJacobian:
         """
         slots = self.system.diag_slots
         if nl_offdiag:
-            data = jl_data + jnl
+            data = jl_data + jnl.data
             self._key = None
             self._take_offdiag(data)
         elif self._key != lin_key:
             self._key = lin_key
             self._take_offdiag(jl_data)
-        d = jl_data[slots] + jnl[slots]
+        d = jl_data[slots] + jnl.diag
         if self._d is not None:
             changed = np.flatnonzero(d != self._d)
             if changed.size * 8 <= d.size:

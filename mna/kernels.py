@@ -1,4 +1,9 @@
-"""In-place sparse products: out += A @ x without the allocation and dispatch of ``A @ x``."""
+"""In-place sparse products (out += A @ x without the allocation and dispatch of ``A @ x``)
+and the finiteness test of the Newton loop."""
+
+import math
+
+import numpy as np
 
 try:  # SciPy's compiled kernels; about 1.5x faster than ``A @ x`` on 6400 unknowns
     from scipy.sparse._sparsetools import csc_matvec as _csc_matvec
@@ -29,3 +34,8 @@ def adder(m):
     def f(x, out):
         _csr_matvec(nr, nc, ip, ix, data, x, out)
     return f
+
+
+def finite(a):
+    """True when every entry is finite (a sum is; a huge finite sum falls back to the test)."""
+    return math.isfinite(float(a.sum())) or bool(np.isfinite(a).all())

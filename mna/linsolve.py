@@ -73,7 +73,7 @@ class LinearSolver:
         self.beta = 0.0
 
     def linear_part(self, ag0, extra_diag=None):
-        """G + ag0*C data (+ diagonal additions) and its CSC matrix, cached by ag0."""
+        """G + ag0*C data (+ diagonal additions) and its CSR matrix, cached by ag0."""
         s = self.system
         key = (ag0, s.linear_version, None if extra_diag is None else hash(extra_diag.tobytes()))
         if key != self._lin_key:
@@ -81,7 +81,7 @@ class LinearSolver:
             if extra_diag is not None:
                 data = data.copy()
                 data[s.diag_slots] += extra_diag
-            self._jlin = (data, s.matrix(data))
+            self._jlin = (data, s.row_matrix(data))
             self._lin_key = key
         return self._jlin
 
@@ -128,8 +128,8 @@ class LinearSolver:
     def _prepare_lu(self, jl_data, lin_key, ders, jnl):
         if self.lu is None or self.lin_key != lin_key:
             if not self._restore(lin_key):
-                return self.factor(jl_data + jnl, lin_key, ders, jnl)
-        dj = jnl - self.jnl_ref
+                return self.factor(jl_data + jnl.data, lin_key, ders, jnl)
+        dj = jnl.data - self.jnl_ref
         nz = np.flatnonzero(dj)
         if nz.size == 0:
             self._S = None
@@ -138,10 +138,10 @@ class LinearSolver:
             s = self.system
             rows = s.indices[nz]
             if np.any(s.diag_slots[rows] != nz):  # an off-diagonal change: refactor
-                return self.factor(jl_data + jnl, lin_key, ders, jnl)
+                return self.factor(jl_data + jnl.data, lin_key, ders, jnl)
             new = [r for r in rows.tolist() if r not in self._zcol]
             if len(new) > self.NEW_MAX or len(self._zcol) + len(new) > self.TOTAL_MAX:
-                return self.factor(jl_data + jnl, lin_key, ders, jnl)
+                return self.factor(jl_data + jnl.data, lin_key, ders, jnl)
             if new:
                 self._add_columns(new)
             d = dj[nz]
@@ -213,7 +213,7 @@ class LinearSolver:
                 self.lin_key = None
                 raise SimulationError(f"singular matrix: {describe_singular(s, data)}") from None
         self.lin_key = lin_key
-        self.jnl_ref = jnl
+        self.jnl_ref = jnl.data
         self.ders = [x.copy() for x in ders]
         self.factorizations += 1
         self._reset_update()
@@ -246,7 +246,7 @@ class LinearSolver:
     def surely_converged(self, F, jnl, tolvec):
         """True when every Newton update J^-1 F is provably within ``tolvec``.
 
-        ``jnl``: the current nonlinear Jacobian data, or None when solve() is already set up
+        ``jnl``: the current nonlinear Jacobian (``NlJacobian``), or None when solve() is set up
         for it. Uses |J^-1 F| <= ||F||_inf w / (1 - beta) (Neumann series of M-matrices; a
         diagonal increase only shrinks J^-1, so for diagonal changes only decreases count).
         For a dominant Jacobian the bound is Varah's (``DominantJacobian.within``).
@@ -260,7 +260,7 @@ class LinearSolver:
         if jnl is None:
             beta = self.beta
         else:
-            dj = jnl - self.jnl_ref
+            dj = jnl.data - self.jnl_ref
             nz = np.flatnonzero(dj)
             rows = self.system.indices[nz]
             if np.all(self.system.diag_slots[rows] == nz):
@@ -281,7 +281,7 @@ class LinearSolver:
             return False
         else:
             slots = self.system.diag_slots
-            diag = self._dom_args[0][slots] + jnl[slots]
+            diag = self._dom_args[0][slots] + jnl.diag
         return self.dominant.within(F, diag, tolvec)
 
 

@@ -9,11 +9,10 @@ reltol*max(|x_new|, |x_old|) + vntol for node voltages (abstol for branch curren
 the first iteration.
 """
 
-import math
 
 import numpy as np
 
-from .kernels import add_matvec
+from .kernels import add_matvec, finite
 
 
 class Tolerances:
@@ -71,11 +70,6 @@ def _first_bad_row(system, jd):
     """Unknown whose Jacobian row holds the first non-finite entry."""
     k = int(np.argmax(~np.isfinite(jd)))
     return int(system.indices[k])
-
-
-def _finite(a):
-    """True when every entry is finite (a sum is; a huge finite sum falls back to the test)."""
-    return math.isfinite(float(a.sum())) or bool(np.isfinite(a).all())
 
 
 class NewtonFailure(Exception):
@@ -140,9 +134,9 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
         F = f0 + fnl
         add_matvec(jl, x, F)
         same = solver.matches(lin_key, ders)
-        jnl = None if same else system.jacobian_nl(ders)
-        if jnl is not None and not _finite(jnl):
-            raise NewtonFailure(_first_bad_row(system, jnl), x)
+        jnl = None if same else system.nl_jacobian(ders)
+        if jnl is not None and not jnl.finite():
+            raise NewtonFailure(_first_bad_row(system, jnl.data), x)
         if it > 1 and floating and solver.can_bound(lin_key):
             if solver.surely_converged(F, jnl, TolVec(tol, abs_x)):
                 solver.skipped += 1
@@ -159,7 +153,7 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
             if not same:
                 solver.prepare(jl_data, lin_key, ders, jnl)
             x_new = x - solver.solve(F, float(abs_x.max(initial=0.0)))
-        if not _finite(x_new):
+        if not finite(x_new):
             raise NewtonFailure(int(np.argmax(~np.isfinite(x_new))))
         if it > 1 and tol.converged(x_new, x, abs_x):
             if floating:

@@ -15,6 +15,8 @@ from devices.sources import SourceGroup
 from netlist.errors import NetlistError
 from netlist.model import GROUND
 
+from .kernels import finite
+
 
 class _Stamps:
     """Collects COO stamp coordinates; ``build`` fixes the CSC pattern and returns slots."""
@@ -145,6 +147,7 @@ class System:
             self._nl.append((g, part, sel, None))
         slots = st.build()
         self.indices, self.indptr, self.nnz = st.indices, st.indptr, st.nnz
+        self._csr = None  # (CSC slot order, indices, indptr) of the CSR form, on first use
         self.diag_slots = st.diag_slots
         self._lin = [(slots[p], coef, elem, grp) for p, coef, elem, grp in self._lin]
         p, coef, elem = self._cap_part
@@ -154,6 +157,11 @@ class System:
         self._nl = [(g, slots[p], sp_, sn) for g, p, sp_, sn in self._nl]
         diag = np.zeros(self.nnz, bool)
         diag[self.diag_slots] = True
+        # per group: which of its entries are diagonal (None: all) and their rows
+        self._nl_diag = []
+        for _, p, _, _ in self._nl:
+            keep = None if np.all(diag[p]) else np.flatnonzero(diag[p])
+            self._nl_diag.append((keep, self.indices[p if keep is None else p[keep]].astype(np.intp)))
         # True when some nonlinear Jacobian entry lies off the diagonal
         self.nl_offdiag = any(not np.all(diag[p]) for _, p, _, _ in self._nl)
         self._nl_unique = all(len(np.unique(p)) == len(p) for _, p, _, _ in self._nl)
@@ -194,6 +202,22 @@ class System:
         """CSC matrix on the shared pattern with the given data array."""
         return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
 
+    def nl_jacobian(self, ders):
+        """``NlJacobian`` at these derivative arrays."""
+        return NlJacobian(self, ders)
+
+    def row_matrix(self, data):
+        """The same matrix as CSR, columns sorted in each row: its product sums every row in
+        the same order as the CSC product (bit for bit) and is about 1.5x faster."""
+        if self._csr is None:
+            cols = np.repeat(np.arange(self.n), np.diff(self.indptr))
+            order = np.lexsort((cols, self.indices))
+            indptr = np.concatenate(([0], np.cumsum(np.bincount(self.indices, minlength=self.n))))
+            self._csr = (order, cols[order].astype(self.indices.dtype),
+                         indptr.astype(self.indptr.dtype))
+        order, indices, indptr = self._csr
+        return sp.csr_matrix((data[order], indices, indptr), shape=(self.n, self.n))
+
     # ------------------------------------------------------------------ evaluation
     def nonlinear(self, x_ext):
         """B-source residual contributions (n,) and derivative arrays at ``x_ext`` (the
@@ -212,20 +236,35 @@ class System:
             ders.append(der)
         return (np.zeros(self.n) if f is None else f), ders
 
-    def jacobian_nl(self, ders):
-        """Jacobian data (nnz,) of the B sources from their derivative arrays."""
-        jd = np.zeros(self.nnz)
+    def _nl_weights(self, ders):
+        """(slots, values) of each group's Jacobian entries from its derivative array."""
         for (g, slots, sel_p, sel_n), der, plain in zip(self._nl, ders, self._nl_plain):
             d = der.ravel()
             if plain:
-                w = d
+                yield slots, d
             else:
-                w = -d[sel_p] if sel_n is None else np.concatenate([d[sel_p], -d[sel_n]])
+                yield slots, (-d[sel_p] if sel_n is None else
+                              np.concatenate([d[sel_p], -d[sel_n]]))
+
+    def _scatter(self, pairs, size):
+        out = np.zeros(size)
+        for idx, w in pairs:
             if len(self._nl) == 1 and self._nl_unique:
-                jd[slots] = w  # one group, every slot once: a scatter
+                out[idx] = w  # one group, every slot once: a scatter
             else:
-                jd += np.bincount(slots, w, minlength=self.nnz)
-        return jd
+                out += np.bincount(idx, w, minlength=size)
+        return out
+
+    def jacobian_nl(self, ders):
+        """Jacobian data (nnz,) of the B sources from their derivative arrays."""
+        return self._scatter(self._nl_weights(ders), self.nnz)
+
+    def jacobian_nl_diag(self, ders):
+        """The diagonal (n,) of ``jacobian_nl(ders)``, summed in the same order; every entry
+        when ``nl_offdiag`` is False."""
+        return self._scatter(((rows, w if keep is None else w[keep])
+                              for (keep, rows), (_, w) in zip(self._nl_diag,
+                                                              self._nl_weights(ders))), self.n)
 
     def source_vector(self, t, scale=1.0):
         """Excitation b(t): the residual is F(x) = (linear + nonlinear + capacitive)(x) - b."""
@@ -303,3 +342,33 @@ def _incidence_matrix(n, pos, neg):
     vals = np.concatenate([np.ones(m), -np.ones(m)])
     keep = rows >= 0
     return sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(n, m))
+
+
+class NlJacobian:
+    """The B sources' Jacobian at one iterate: ``data`` on the pattern and ``diag``, each
+    built on first use (the dominant solver needs only the diagonal when the B sources have
+    no off-diagonal entries: no nnz-sized array then)."""
+
+    __slots__ = ("_system", "_ders", "_data", "_diag")
+
+    def __init__(self, system, ders):
+        self._system, self._ders = system, ders
+        self._data = self._diag = None
+
+    @property
+    def data(self):
+        if self._data is None:
+            self._data = self._system.jacobian_nl(self._ders)
+        return self._data
+
+    @property
+    def diag(self):
+        if self._diag is None:
+            s = self._system
+            self._diag = self._data[s.diag_slots] if self._data is not None else \
+                s.jacobian_nl_diag(self._ders)
+        return self._diag
+
+    def finite(self):
+        """True when every entry is finite (the diagonal holds them all unless nl_offdiag)."""
+        return finite(self.data if self._system.nl_offdiag else self.diag)

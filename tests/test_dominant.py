@@ -35,6 +35,14 @@ class _Pattern:
         return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
 
 
+class _NoNl:
+    """A zero nonlinear Jacobian (``NlJacobian``'s data and diagonal) on a pattern."""
+
+    def __init__(self, pat):
+        self.data = np.zeros_like(pat.data)
+        self.diag = self.data[pat.diag_slots]
+
+
 def grid_matrix(n, g=2.5e-5, d=6e-4, seed=0):
     rng = np.random.default_rng(seed)
     lap = sp.diags([-np.ones(n - 1), -np.ones(n - 1)], [-1, 1])
@@ -64,7 +72,7 @@ def test_sweeps_solve_to_half_an_ulp_of_the_largest_unknown(bipartite):
     pat = _Pattern(m)
     dom = DominantJacobian(pat)
     assert dom.red_black is bipartite
-    assert dom.setup(pat.data, np.zeros_like(pat.data), "key", False) is not None
+    assert dom.setup(pat.data, _NoNl(pat), "key", False) is not None
     rng = np.random.default_rng(1)
     F = rng.standard_normal(pat.n) * 1e-6
     y = dom.solve(F, 1.75)
@@ -77,7 +85,7 @@ def test_not_dominant_enough_is_refused_and_solved_by_lu():
     m = grid_matrix(6, g=2.5e-5, d=1.2e-4, seed=2)  # rho about 0.8-1: no sweeps
     pat = _Pattern(m)
     dom = DominantJacobian(pat)
-    assert dom.setup(pat.data, np.zeros_like(pat.data), "key", False) is None
+    assert dom.setup(pat.data, _NoNl(pat), "key", False) is None
 
 
 def test_engine_uses_sweeps_at_small_steps_and_lu_at_large_ones():

@@ -13,7 +13,8 @@
    mode on the same start (the paths must be identical). ``--full none`` skips it.
 
 ``--phases R,C`` instead runs one hardware iteration from R,C by hand (power-up arming, wave,
-reset, re-arming) and prints each phase's wall time and engine counters.
+reset, re-arming) and the next iteration's wave, and prints each phase's wall time and engine
+counters.
 """
 
 import argparse
@@ -58,9 +59,16 @@ def phase_table(rc):
     print("| phase | wall (s) | chip time (ns) | " + " | ".join(k.replace("_", " ") for k in keys)
           + " |")
     print("|---" * (len(keys) + 3) + "|")
-    for name, act in (("arming from power-up", chip.arm),
-                      ("wave", lambda: chip.wave(TARGET, rc).t_end),
-                      ("reset", chip.reset), ("re-arming", chip.arm)):
+    first = {}
+
+    def wave():
+        first["w"] = chip.wave(TARGET, rc)
+        return first["w"].t_end
+
+    for name, act in (("arming from power-up", chip.arm), ("wave", wave),
+                      ("reset", chip.reset), ("re-arming", chip.arm),
+                      ("next wave (sweeps warm-started)",
+                       lambda: chip.wave(TARGET, first["w"].winner).t_end)):
         before = dict(chip.sim.totals)
         t0 = time.perf_counter()
         chip_time = act()

@@ -95,9 +95,10 @@ class StartingPoints:
 
     Runs of one family (``begin(key)``; the next wave from the same target) take the same
     sequence of solves; the k-th solve of a run starts from the k-th solution of the last
-    run of its family, kept in float32 (one family at a time: about 1.8 solves a time point,
-    13 kB each on the 80 x 80 array). A start is only where the sweeps begin: the accuracy
-    bound is the same from any start, so a misaligned sequence costs sweeps, never accuracy.
+    run of its family, kept in float32 (one family at a time; about 1.8 solves a time point,
+    13 kB each on the 80 x 80 array: 70 MB for a 3 us wave). A start is only where the
+    sweeps begin: the accuracy bound is the same from any start, so a misaligned sequence
+    costs sweeps, never accuracy.
     """
 
     def __init__(self):
@@ -121,10 +122,14 @@ class StartingPoints:
         self._rec = self._use = None
 
     def take(self):
-        """The starting point of the next solve, or None."""
+        """The starting point of the next solve, or None (each is dropped once taken, so
+        the kept and the current run together hold about one run's worth)."""
         use, k = self._use, self._k
         self._k = k + 1
-        return use[k] if use is not None and k < len(use) else None
+        if use is None or k >= len(use):
+            return None
+        start, use[k] = use[k], None
+        return start
 
     def keep(self, y):
         if self._rec is not None:

@@ -49,7 +49,11 @@ class PwlTable:
 
 
 class PwlEvaluator:
-    """Vectorised value and slope of a PWL law; segment index = number of breakpoints <= x."""
+    """Vectorised value and slope of a PWL law; segment index = number of breakpoints <= x.
+
+    The segments of the last call are kept: when every x is still inside its segment (as at
+    most Newton iterations of a cell array), slopes and intercepts are not looked up again.
+    """
 
     def __init__(self, xs, ys):
         self.xs = np.asarray(xs, dtype=float)
@@ -60,6 +64,9 @@ class PwlEvaluator:
         x_left = np.concatenate(([self.xs[0]], self.xs))
         y_left = np.concatenate(([ys[0]], ys))
         self.seg_icpt = y_left - self.seg_slope * x_left
+        self.seg_lo = np.concatenate(([-np.inf], self.xs))
+        self.seg_hi = np.concatenate((self.xs, [np.inf]))
+        self._last = None  # (slope, intercept, lower end, upper end) of each x's segment
 
     def segment(self, x):
         """Segment index of each x: the count of breakpoints <= x (``searchsorted`` side
@@ -71,9 +78,22 @@ class PwlEvaluator:
             k += (x >= v).view(np.uint8)
         return k.astype(np.intp)
 
+    def _lookup(self, k):
+        return tuple(t.take(k) for t in (self.seg_slope, self.seg_icpt, self.seg_lo, self.seg_hi))
+
     def __call__(self, x):
-        k = self.segment(x)
-        slope = self.seg_slope.take(k)
+        last = self._last
+        if last is None or last[0].shape != x.shape:
+            last = self._lookup(self.segment(x))
+        else:
+            moved = np.flatnonzero((x < last[2]) | (x >= last[3]))
+            if moved.size:  # new arrays: the old slopes may be held as derivatives
+                new = self._lookup(self.segment(x[moved]))
+                last = tuple(a.copy() for a in last)
+                for a, b in zip(last, new):
+                    a[moved] = b
+        self._last = last
+        slope, icpt = last[0], last[1]
         val = slope * x
-        val += self.seg_icpt.take(k)
+        val += icpt
         return val, slope

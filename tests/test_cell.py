@@ -79,3 +79,21 @@ def test_json_round_trip(tmp_path):
     f = tmp_path / "p.json"
     f.write_text(p.to_json())
     assert load_params(f) == p
+
+
+def test_pwl_evaluation_keeps_segments_between_calls_exactly():
+    from devices.pwl import PwlEvaluator
+
+    p = load_params()
+    kept, fresh = PwlEvaluator(p.j_v, p.j_i), PwlEvaluator(p.j_v, p.j_i)
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-0.5, 2.5, 500)
+    x[:len(p.j_v)] = p.j_v  # on the breakpoints themselves
+    for _ in range(40):  # a few entries move per call, across breakpoints too
+        a = kept(x)
+        fresh._last = None
+        b = fresh(x)
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+        x = x + rng.normal(0.0, 0.05, x.size) * (rng.random(x.size) < 0.1)
+    with np.errstate(invalid="ignore"):
+        assert np.isnan(kept(np.full(500, np.nan))[0]).all()

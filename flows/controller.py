@@ -88,15 +88,18 @@ class Scanner:
         self.t = 0.0
         self.v = np.asarray(x0, dtype=float)[self.idx]
         self.cross[~(self.v < self.level)] = 0.0
+        self.crossed = bool(np.isfinite(self.cross).any())  # some crossing recorded
 
     def update(self, t, v):
         """Take the accepted point (t, v); v is the full node-voltage vector."""
         b = v[self.idx]
-        hit = np.flatnonzero(np.isnan(self.cross) & (b >= self.level))
-        if len(hit):
-            a, bb = self.v[hit], b[hit]
-            frac = np.where(bb > a, (self.level - a) / np.where(bb > a, bb - a, 1.0), 1.0)
-            self.cross[hit] = self.t + np.clip(frac, 0.0, 1.0) * (t - self.t)
+        if b.max() >= self.level:
+            hit = np.flatnonzero(np.isnan(self.cross) & (b >= self.level))
+            if len(hit):
+                a, bb = self.v[hit], b[hit]
+                frac = np.where(bb > a, (self.level - a) / np.where(bb > a, bb - a, 1.0), 1.0)
+                self.cross[hit] = self.t + np.clip(frac, 0.0, 1.0) * (t - self.t)
+                self.crossed = True
         self.t, self.v = t, b
 
 
@@ -109,7 +112,7 @@ class Quiet:
     def update(self, t, v):
         dt = t - self.t
         still = t > self.t_min and dt > 0 and np.abs(v - self.v).max() <= self.rate * dt
-        self.t, self.v = t, np.array(v)
+        self.t, self.v = t, v  # the engine never changes an accepted point's vector
         return bool(still)
 
 
@@ -257,7 +260,7 @@ class Chip:
 
         def stop(t, v):
             scan.update(t, v)
-            w = pick_winner(scan.cross, period)
+            w = pick_winner(scan.cross, period) if scan.crossed else None
             if w is not None and t >= w[1]:
                 found["w"] = w
                 return True
@@ -289,7 +292,7 @@ class Chip:
         def stop(t, v):
             for j in list(pending):
                 scans[j].update(t, v)
-                w = pick_winner(scans[j].cross, period)
+                w = pick_winner(scans[j].cross, period) if scans[j].crossed else None
                 if w is not None and t >= w[1]:
                     pending.remove(j)
             if not pending:

@@ -98,10 +98,14 @@ class StartingPoints:
     run of its family, kept in float32 (one family at a time; about 1.8 solves a time point,
     13 kB each on the 80 x 80 array: 70 MB for a 3 us wave). A start is only where the
     sweeps begin: the accuracy bound is the same from any start, so a misaligned sequence
-    costs sweeps, never accuracy.
+    costs sweeps, never accuracy. At most ``BUDGET`` bytes are kept; later solves of a
+    longer run start from zero.
     """
 
+    BUDGET = 256 * 2 ** 20
+
     def __init__(self):
+        self._bytes = 0
         self._family = None
         self._kept = None   # solutions of the last run of ``_family``
         self._rec = None    # solutions of the current run, when it belongs to a family
@@ -111,6 +115,7 @@ class StartingPoints:
     def begin(self, key):
         """A run starts: of family ``key``, or of none (None: no starts, nothing kept)."""
         self._k = 0
+        self._bytes = 0
         self._rec = [] if key is not None else None
         self._use = self._kept if key is not None and key == self._family else None
         if key is not None:
@@ -132,8 +137,9 @@ class StartingPoints:
         return start
 
     def keep(self, y):
-        if self._rec is not None:
+        if self._rec is not None and self._bytes + 4 * y.size <= self.BUDGET:
             self._rec.append(y.astype(np.float32))
+            self._bytes += 4 * y.size
 
 
 class DominantJacobian:

@@ -151,6 +151,22 @@ def test_a_warm_started_repeat_gives_the_same_wave_with_fewer_sweeps():
     assert other.stats["jacobi_sweeps"] == first.stats["jacobi_sweeps"]
 
 
+def test_warm_starts_beyond_the_memory_budget_start_cold(monkeypatch):
+    from mna.dominant import StartingPoints
+
+    c = read_file(REF / "grid9_be.cir")
+    cold = Simulator(c).tran(1e-9, 400e-9, crossing_level=1.2)
+    monkeypatch.setattr(StartingPoints, "BUDGET", 4 * 41 * 20)  # about 20 starts of 9 x 9
+    sim = Simulator(c)
+    first = sim.tran(1e-9, 400e-9, crossing_level=1.2, warm_start="wave")
+    kept = sim._solver.dominant.starts._kept
+    assert 0 < len(kept) < first.stats["solves"]
+    assert sum(a.nbytes for a in kept) <= StartingPoints.BUDGET
+    again = sim.tran(1e-9, 400e-9, crossing_level=1.2, warm_start="wave")
+    assert first.stats["jacobi_sweeps"] > again.stats["jacobi_sweeps"]
+    assert np.nanmax(np.abs(again.crossings - cold.crossings)) < 1e-18
+
+
 def test_background_writer_keeps_every_block_in_order(tmp_path):
     out = tmp_path / "w.raw"
     w = RawWriter(out, "t", ["time", "v(a)"], ["time", "voltage"])

@@ -79,6 +79,19 @@ def test_sweeps_solve_to_half_an_ulp_of_the_largest_unknown(bipartite):
     exact = sla.spsolve(m, F)
     tol = EPS * max(1.75, np.max(np.abs(exact)))
     assert np.max(np.abs(y - exact)) <= 4 * tol  # spsolve itself rounds at this level
+    # a repeated run of the family starts from the last solution: as accurate, fewer sweeps
+    cold = dom.sweeps
+    dom.starts.begin("family")
+    dom.solve(F, 1.75)
+    dom.starts.end()
+    cold = dom.sweeps - cold
+    dom.starts.begin("family")
+    before = dom.sweeps
+    y = dom.solve(F * 1.001, 1.75)
+    dom.starts.end()
+    assert dom.sweeps - before < cold
+    exact = sla.spsolve(m, F * 1.001)
+    assert np.max(np.abs(y - exact)) <= 4 * EPS * max(1.75, np.max(np.abs(exact)))
 
 
 def test_not_dominant_enough_is_refused_and_solved_by_lu():

@@ -9,7 +9,6 @@ reltol*max(|x_new|, |x_old|) + vntol for node voltages (abstol for branch curren
 the first iteration.
 """
 
-
 import numpy as np
 
 from .kernels import add_matvec, finite

@@ -161,7 +161,8 @@ class System:
         self._nl_diag = []
         for _, p, _, _ in self._nl:
             keep = None if np.all(diag[p]) else np.flatnonzero(diag[p])
-            self._nl_diag.append((keep, self.indices[p if keep is None else p[keep]].astype(np.intp)))
+            rows = self.indices[p if keep is None else p[keep]]
+            self._nl_diag.append((keep, rows.astype(np.intp)))
         # True when some nonlinear Jacobian entry lies off the diagonal
         self.nl_offdiag = any(not np.all(diag[p]) for _, p, _, _ in self._nl)
         self._nl_unique = all(len(np.unique(p)) == len(p) for _, p, _, _ in self._nl)

@@ -180,9 +180,11 @@ class DominantJacobian:
         self.sweeps = 0
         self._diag_stats = None  # (diagonal, |diagonal|, Varah margin, max |diagonal|)
         self._d = None  # the diagonal the blocks are filled for
+        self._lin_diag = None  # (linear key, the linear part's diagonal)
         self._ratio = None
         self._pos = np.empty(n, np.int64)  # unknown -> position in solve order
         self._pos[self.perm] = np.arange(n)
+        self._red, self._black = self.perm[:self.n_red], self.perm[self.n_red:]
         self.starts = StartingPoints()
 
     def setup(self, jl_data, jnl, lin_key, nl_offdiag):
@@ -194,7 +196,6 @@ class DominantJacobian:
         for ``lin_key``, and when few diagonal entries changed since the last setup only
         their rows are redone (the same arithmetic, entry by entry).
         """
-        slots = self.system.diag_slots
         if nl_offdiag:
             data = jl_data + jnl.data
             self._key = None
@@ -202,7 +203,7 @@ class DominantJacobian:
         elif self._key != lin_key:
             self._key = lin_key
             self._take_offdiag(jl_data)
-        d = jl_data[slots] + jnl.diag
+        d = self.diagonal(jl_data, jnl, lin_key)
         if self._d is not None:
             changed = np.flatnonzero(d != self._d)
             if changed.size * 8 <= d.size:
@@ -223,6 +224,13 @@ class DominantJacobian:
             self._blocks[0].fill(neg)
         self._d = d
         return d
+
+    def diagonal(self, jl_data, jnl, lin_key):
+        """The diagonal of jl_data + jnl: the linear part's kept for ``lin_key``, the sum kept
+        on ``jnl`` (the bound and the setup of one Newton iteration share it)."""
+        if self._lin_diag is None or self._lin_diag[0] != lin_key:
+            self._lin_diag = (lin_key, jl_data[self.system.diag_slots])
+        return jnl.total_diag(self._lin_diag[1])
 
     def _set_gamma(self):
         """gamma from the row ratios r_i/|d_i| (solve order); False when rho > RHO_MAX."""
@@ -279,15 +287,16 @@ class DominantJacobian:
         """
         c = rhs[self.perm] * self.inv_d
         start = self.starts.take()
+        out = np.empty(len(c))
         if self.red_black:
-            y, it = self._red_black(c, scale, start)
+            it = self._red_black(c, scale, start, out)
         else:
-            y = it = self._jacobi(c, scale, start)
-        if y is None:
+            it = self._jacobi(c, scale, start)
+            if it is not None:
+                out[self.perm] = it
+        if it is None:
             return None
         self.starts.keep(it)
-        out = np.empty_like(y)
-        out[self.perm] = y
         return out
 
     def _jacobi(self, c, scale, start):
@@ -302,8 +311,9 @@ class DominantJacobian:
             add(y_from, y_to)
         return self._iterate(y_old, y, scale, step)
 
-    def _red_black(self, c, scale, start):
-        """(solution, its black part: the iterate of the sweeps), or (None, None)."""
+    def _red_black(self, c, scale, start, out):
+        """The black part (the iterate of the sweeps), or None; the solution goes into
+        ``out`` (system order)."""
         nr = self.n_red
         c_r, c_b = c[:nr], c[nr:]
         add_r, add_b = self._blocks[0].add, self._blocks[1].add
@@ -318,12 +328,14 @@ class DominantJacobian:
         y = np.empty_like(y_old)
         step(y_old, y)
         self.sweeps += 1
-        out = self._iterate(y_old, y, scale, step)
-        if out is None:
-            return None, None
+        black = self._iterate(y_old, y, scale, step)
+        if black is None:
+            return None
         np.copyto(red, c_r)
-        add_r(out, red)
-        return np.concatenate((red, out)), out
+        add_r(black, red)
+        out[self._red] = red
+        out[self._black] = black
+        return black
 
     def _iterate(self, y_old, y, scale, step):
         """Sweeps from the first (y_old -> y) until the a-posteriori bound

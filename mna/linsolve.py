@@ -94,7 +94,7 @@ class LinearSolver:
         else:
             return False
         return (key == lin_key and ref is not None
-                and all(np.array_equal(d, r) for d, r in zip(ders, ref)))
+                and all(d.shape == r.shape and bool((d == r).all()) for d, r in zip(ders, ref)))
 
     def state_token(self):
         """What decides the next solves besides their inputs: (linear key, derivative arrays)
@@ -280,8 +280,7 @@ class LinearSolver:
         elif self.system.nl_offdiag:
             return False
         else:
-            slots = self.system.diag_slots
-            diag = self._dom_args[0][slots] + jnl.diag
+            diag = self.dominant.diagonal(self._dom_args[0], jnl, self._dom_args[1])
         return self.dominant.within(F, diag, tolvec)
 
 

@@ -350,11 +350,17 @@ class NlJacobian:
     built on first use (the dominant solver needs only the diagonal when the B sources have
     no off-diagonal entries: no nnz-sized array then)."""
 
-    __slots__ = ("_system", "_ders", "_data", "_diag")
+    __slots__ = ("_system", "_ders", "_data", "_diag", "_total")
 
     def __init__(self, system, ders):
         self._system, self._ders = system, ders
-        self._data = self._diag = None
+        self._data = self._diag = self._total = None
+
+    def total_diag(self, lin_diag):
+        """lin_diag + diag, kept for this ``lin_diag`` (the same array object)."""
+        if self._total is None or self._total[0] is not lin_diag:
+            self._total = (lin_diag, lin_diag + self.diag)
+        return self._total[1]
 
     @property
     def data(self):

@@ -42,6 +42,9 @@ class _NoNl:
         self.data = np.zeros_like(pat.data)
         self.diag = self.data[pat.diag_slots]
 
+    def total_diag(self, lin_diag):
+        return lin_diag + self.diag
+
 
 def grid_matrix(n, g=2.5e-5, d=6e-4, seed=0):
     rng = np.random.default_rng(seed)

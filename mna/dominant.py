@@ -181,6 +181,7 @@ class DominantJacobian:
         self._diag_stats = None  # (diagonal, |diagonal|, Varah margin, max |diagonal|)
         self._d = None  # the diagonal the blocks are filled for
         self._lin_diag = None  # (linear key, the linear part's diagonal)
+        self._off_values = None  # the linear part's off-diagonal entries the blocks hold
         self._ratio = None
         self._pos = np.empty(n, np.int64)  # unknown -> position in solve order
         self._pos[self.perm] = np.arange(n)
@@ -193,8 +194,9 @@ class DominantJacobian:
 
         ``nl_offdiag``: the nonlinear part has off-diagonal entries; otherwise the off-diagonal
         entries, their row sums and their blocks' values are those of the linear part, kept
-        for ``lin_key``, and when few diagonal entries changed since the last setup only
-        their rows are redone (the same arithmetic, entry by entry).
+        for ``lin_key`` (and across a new step size when they are the same numbers: capacitors
+        to ground only change the diagonal), and when few diagonal entries changed since the
+        last setup only their rows are redone (the same arithmetic, entry by entry).
         """
         if nl_offdiag:
             data = jl_data + jnl.data
@@ -202,7 +204,10 @@ class DominantJacobian:
             self._take_offdiag(data)
         elif self._key != lin_key:
             self._key = lin_key
-            self._take_offdiag(jl_data)
+            off = jl_data[self._off_slots]
+            if self._off_values is None or not np.array_equal(off, self._off_values):
+                self._take_offdiag(jl_data)
+                self._off_values = off
         d = self.diagonal(jl_data, jnl, lin_key)
         if self._d is not None:
             changed = np.flatnonzero(d != self._d)
@@ -266,6 +271,7 @@ class DominantJacobian:
 
     def _take_offdiag(self, data):
         self._diag_stats = None
+        self._off_values = None
         self._d = None  # the blocks must be filled anew
         self._offsum = np.bincount(self._off_rows, np.abs(data[self._off_slots]),
                                    minlength=self.system.n)

@@ -33,19 +33,45 @@ def step_formula(method, order, deltas, qs, ccap1):
     return ag0, ag1 * qs[0] + ag2 * qs[1]
 
 
-def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chgtol, trtol):
+class _Parts:
+    """|a| and (a - b) / d of the last few charge and current arrays, kept by identity (a
+    point's newest arrays are the next point's older ones; none is changed in place)."""
+
+    def __init__(self):
+        self._abs, self._slope = [], []
+
+    def abs(self, a):
+        for key, v in self._abs:
+            if key is a:
+                return v
+        v = np.abs(a)
+        self._abs = [(a, v)] + self._abs[:3]
+        return v
+
+    def slope(self, a, b, d):
+        for ka, kb, kd, v in self._slope:
+            if ka is a and kb is b and kd == d:
+                return v
+        v = (a - b) / d
+        self._slope = [(a, b, d, v)] + self._slope[:2]
+        return v
+
+
+def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chgtol, trtol,
+                    parts=None):
     """Largest step the LTE of every capacitor allows (ngspice CKTterr, minimised).
 
     ``qs``: charges at the newest order+2 points, newest first; ``deltas``: the last
-    order+1 step sizes, newest first.
+    order+1 step sizes, newest first; ``parts``: a ``_Parts`` to reuse pieces across calls.
     """
-    volttol = abstol + reltol * np.maximum(np.abs(ccap0), np.abs(ccap1))
-    chargetol = np.maximum(np.abs(qs[0]), np.abs(qs[1]))
+    parts = parts or _Parts()
+    volttol = abstol + reltol * np.maximum(parts.abs(ccap0), parts.abs(ccap1))
+    chargetol = np.maximum(parts.abs(qs[0]), parts.abs(qs[1]))
     chargetol = reltol * np.maximum(chargetol, chgtol) / deltas[0]
     tol = np.maximum(volttol, chargetol)
     if order == 1:  # second divided difference, written out
         d0, d1 = deltas[0], deltas[1]
-        dd = ((qs[0] - qs[1]) / d0 - (qs[1] - qs[2]) / d1) / (d0 + d1)
+        dd = (parts.slope(qs[0], qs[1], d0) - parts.slope(qs[1], qs[2], d1)) / (d0 + d1)
         diff = [dd]
     else:
         diff = list(qs[: order + 2])
@@ -81,6 +107,7 @@ class TruncationMemo:
 
     def __init__(self):
         self._last = None
+        self._parts = _Parts()
 
     def __call__(self, method, order, qs, ccap0, ccap1, deltas, *tols):
         key = (method, order, tuple(deltas[: order + 1]), tols)
@@ -89,6 +116,7 @@ class TruncationMemo:
                 all(a is b for a, b in zip(qs[: order + 2], last[1])) and \
                 np.array_equal(ccap0, last[2]) and np.array_equal(ccap1, last[3]):
             return last[4]
-        out = truncation_step(method, order, qs, ccap0, ccap1, deltas, *tols)
+        out = truncation_step(method, order, qs, ccap0, ccap1, deltas, *tols,
+                              parts=self._parts)
         self._last = (key, list(qs[: order + 2]), ccap0, ccap1, out)
         return out

@@ -127,8 +127,7 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
     lte = TruncationMemo()
 
     x = np.asarray(x0, dtype=float).copy()
-    x_ext = np.append(x, 0.0)
-    q = cap.c * cap.branch_voltage(x_ext)
+    q = cap.charges(x)
     qs = [q] * nstate          # charges, newest first
     ccap_prev = np.zeros_like(q)
     deltas = [maxstep] * 7     # deltaOld
@@ -200,8 +199,7 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
                 if x_new is x:  # Newton repeated the last point exactly: same charges
                     q0 = qs[0]
                 else:
-                    x_ext = np.append(x_new, 0.0)
-                    q0 = cap.c * cap.branch_voltage(x_ext)
+                    q0 = cap.charges(x_new)
                 ccap0 = ag0 * q0 + hist_cap
             if not converged:
                 stats["rejected"] += 1

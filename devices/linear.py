@@ -54,10 +54,6 @@ class CapacitorGroup:
     def param(self):
         return self.c
 
-    def branch_voltage(self, x_ext):
-        """v_a - v_b for every capacitor; ``x_ext`` has a trailing 0 for ground (index -1)."""
-        return x_ext[self.a] - x_ext[self.b]
-
     def charges(self, x):
         """q_k = C_k (v_a - v_b) from the unknowns ``x`` (ground, index -1, is 0 V). With every
         capacitor from a node to ground, C_k v_a: the same numbers (v - 0.0 is v)."""
@@ -65,7 +61,8 @@ class CapacitorGroup:
             self._to_ground = bool(np.all(self.b < 0) and np.all(self.a >= 0))
         if self._to_ground:
             return self.c * x[self.a]
-        return self.c * self.branch_voltage(np.append(x, 0.0))
+        x_ext = np.append(x, 0.0)
+        return self.c * (x_ext[self.a] - x_ext[self.b])
 
 
 class VccsGroup:

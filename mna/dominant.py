@@ -180,7 +180,6 @@ class DominantJacobian:
         self.sweeps = 0
         self._diag_stats = None  # (diagonal, |diagonal|, Varah margin, max |diagonal|)
         self._d = None  # the diagonal the blocks are filled for
-        self._lin_diag = None  # (linear key, the linear part's diagonal)
         self._off_values = None  # the linear part's off-diagonal entries the blocks hold
         self._ratio = None
         self._pos = np.empty(n, np.int64)  # unknown -> position in solve order
@@ -188,9 +187,10 @@ class DominantJacobian:
         self._red, self._black = self.perm[:self.n_red], self.perm[self.n_red:]
         self.starts = StartingPoints()
 
-    def setup(self, jl_data, jnl, lin_key, nl_offdiag):
-        """Take up the Jacobian jl_data + jnl (linear data on the pattern, ``NlJacobian``);
-        return its diagonal, or None when it is not dominant enough (rho > RHO_MAX).
+    def setup(self, jl_data, d, jnl, lin_key, nl_offdiag):
+        """Take up the Jacobian jl_data + jnl (linear data on the pattern, ``NlJacobian``)
+        whose diagonal is ``d``; return ``d``, or None when it is not dominant enough
+        (rho > RHO_MAX).
 
         ``nl_offdiag``: the nonlinear part has off-diagonal entries; otherwise the off-diagonal
         entries, their row sums and their blocks' values are those of the linear part, kept
@@ -208,7 +208,6 @@ class DominantJacobian:
             if self._off_values is None or not np.array_equal(off, self._off_values):
                 self._take_offdiag(jl_data)
                 self._off_values = off
-        d = self.diagonal(jl_data, jnl, lin_key)
         if self._d is not None:
             changed = np.flatnonzero(d != self._d)
             if changed.size * 8 <= d.size:
@@ -229,13 +228,6 @@ class DominantJacobian:
             self._blocks[0].fill(neg)
         self._d = d
         return d
-
-    def diagonal(self, jl_data, jnl, lin_key):
-        """The diagonal of jl_data + jnl: the linear part's kept for ``lin_key``, the sum kept
-        on ``jnl`` (the bound and the setup of one Newton iteration share it)."""
-        if self._lin_diag is None or self._lin_diag[0] != lin_key:
-            self._lin_diag = (lin_key, jl_data[self.system.diag_slots])
-        return jnl.total_diag(self._lin_diag[1])
 
     def _set_gamma(self):
         """gamma from the row ratios r_i/|d_i| (solve order); False when rho > RHO_MAX."""

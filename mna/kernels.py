@@ -5,20 +5,16 @@ import math
 
 import numpy as np
 
-try:  # SciPy's compiled kernels; about 1.5x faster than ``A @ x`` on 6400 unknowns
-    from scipy.sparse._sparsetools import csc_matvec as _csc_matvec
+try:  # SciPy's compiled kernel; about 1.5x faster than ``A @ x`` on 6400 unknowns
     from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
 except ImportError:  # pragma: no cover - other SciPy layouts
-    _csc_matvec = _csr_matvec = None
+    _csr_matvec = None
 
 
 def add_matvec(m, x, out):
-    """out += m @ x for a CSR or CSC matrix m and float64 vectors x, out."""
-    if _csr_matvec is not None:
-        if m.format == "csr":
-            return _csr_matvec(m.shape[0], m.shape[1], m.indptr, m.indices, m.data, x, out)
-        if m.format == "csc":
-            return _csc_matvec(m.shape[0], m.shape[1], m.indptr, m.indices, m.data, x, out)
+    """out += m @ x for a sparse matrix m and float64 vectors x, out."""
+    if _csr_matvec is not None and m.format == "csr":
+        return _csr_matvec(m.shape[0], m.shape[1], m.indptr, m.indices, m.data, x, out)
     out += m @ x
 
 

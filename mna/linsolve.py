@@ -54,6 +54,7 @@ class LinearSolver:
         self.woodbury_columns = 0
         self._lin_key = None
         self._jlin = None
+        self._jlin_diag = None
         self._cache = {}  # linear-part key -> (lu, jnl_ref, w, w_max, Woodbury columns)
         s = system
         rows = s.indices
@@ -73,7 +74,8 @@ class LinearSolver:
         self.beta = 0.0
 
     def linear_part(self, ag0, extra_diag=None):
-        """G + ag0*C data (+ diagonal additions) and its CSR matrix, cached by ag0."""
+        """G + ag0*C data (+ diagonal additions) and its CSR matrix, cached by ag0 (with
+        its diagonal, ``_jlin_diag``)."""
         s = self.system
         key = (ag0, s.linear_version, None if extra_diag is None else hash(extra_diag.tobytes()))
         if key != self._lin_key:
@@ -82,6 +84,7 @@ class LinearSolver:
                 data = data.copy()
                 data[s.diag_slots] += extra_diag
             self._jlin = (data, s.row_matrix(data))
+            self._jlin_diag = data[s.diag_slots]
             self._lin_key = key
         return self._jlin
 
@@ -93,8 +96,7 @@ class LinearSolver:
             key, ref = self.lin_key, self.ders
         else:
             return False
-        return (key == lin_key and ref is not None
-                and all(d.shape == r.shape and bool((d == r).all()) for d, r in zip(ders, ref)))
+        return key == lin_key and ref is not None and _same_arrays(ders, ref)
 
     def state_token(self):
         """What decides the next solves besides their inputs: (linear key, derivative arrays)
@@ -105,7 +107,7 @@ class LinearSolver:
 
     @staticmethod
     def same_state(a, b):
-        return a[0] == b[0] and all(np.array_equal(x, y) for x, y in zip(a[1], b[1]))
+        return a[0] == b[0] and _same_arrays(a[1], b[1])
 
     def can_bound(self, lin_key):
         """True when surely_converged() can bound updates for this linear part."""
@@ -115,7 +117,8 @@ class LinearSolver:
 
     def prepare(self, jl_data, lin_key, ders, jnl):
         """Set solve() up for the Jacobian jl_data + jnl (its derivative arrays ``ders``)."""
-        diag = self.dominant.setup(jl_data, jnl, lin_key, self.system.nl_offdiag)
+        diag = self.dominant.setup(jl_data, jnl.total_diag(self._jlin_diag), jnl, lin_key,
+                                   self.system.nl_offdiag)
         if diag is not None:
             self.mode = "dominant"
             self._dom_args = (jl_data, lin_key, [x.copy() for x in ders], jnl)
@@ -280,8 +283,13 @@ class LinearSolver:
         elif self.system.nl_offdiag:
             return False
         else:
-            diag = self.dominant.diagonal(self._dom_args[0], jnl, self._dom_args[1])
+            diag = jnl.total_diag(self._jlin_diag)  # can_bound: the prepared linear part
         return self.dominant.within(F, diag, tolvec)
+
+
+def _same_arrays(xs, ys):
+    """True when the two lists of arrays are equal entry by entry."""
+    return all(x.shape == y.shape and bool((x == y).all()) for x, y in zip(xs, ys))
 
 
 def _dense():

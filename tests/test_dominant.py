@@ -42,9 +42,6 @@ class _NoNl:
         self.data = np.zeros_like(pat.data)
         self.diag = self.data[pat.diag_slots]
 
-    def total_diag(self, lin_diag):
-        return lin_diag + self.diag
-
 
 def grid_matrix(n, g=2.5e-5, d=6e-4, seed=0):
     rng = np.random.default_rng(seed)
@@ -75,7 +72,7 @@ def test_sweeps_solve_to_half_an_ulp_of_the_largest_unknown(bipartite):
     pat = _Pattern(m)
     dom = DominantJacobian(pat)
     assert dom.red_black is bipartite
-    assert dom.setup(pat.data, _NoNl(pat), "key", False) is not None
+    assert dom.setup(pat.data, pat.data[pat.diag_slots], _NoNl(pat), "key", False) is not None
     rng = np.random.default_rng(1)
     F = rng.standard_normal(pat.n) * 1e-6
     y = dom.solve(F, 1.75)
@@ -101,7 +98,7 @@ def test_not_dominant_enough_is_refused_and_solved_by_lu():
     m = grid_matrix(6, g=2.5e-5, d=1.2e-4, seed=2)  # rho about 0.8-1: no sweeps
     pat = _Pattern(m)
     dom = DominantJacobian(pat)
-    assert dom.setup(pat.data, _NoNl(pat), "key", False) is None
+    assert dom.setup(pat.data, pat.data[pat.diag_slots], _NoNl(pat), "key", False) is None
 
 
 def test_engine_uses_sweeps_at_small_steps_and_lu_at_large_ones():

@@ -45,7 +45,7 @@ class CapacitorGroup:
         self.a = np.asarray(a, dtype=np.int64)
         self.b = np.asarray(b, dtype=np.int64)
         self.c = np.asarray(c, dtype=float)
-        self._to_ground = None
+        self._to_ground = bool(np.all(self.b < 0) and np.all(self.a >= 0))
 
     def stamps(self):
         return _two_terminal(self.a, self.b)
@@ -57,8 +57,6 @@ class CapacitorGroup:
     def charges(self, x):
         """q_k = C_k (v_a - v_b) from the unknowns ``x`` (ground, index -1, is 0 V). With every
         capacitor from a node to ground, C_k v_a: the same numbers (v - 0.0 is v)."""
-        if self._to_ground is None:
-            self._to_ground = bool(np.all(self.b < 0) and np.all(self.a >= 0))
         if self._to_ground:
             return self.c * x[self.a]
         x_ext = np.append(x, 0.0)

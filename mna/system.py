@@ -164,7 +164,7 @@ class System:
             rows = self.indices[p if keep is None else p[keep]]
             self._nl_diag.append((keep, rows.astype(np.intp)))
         # True when some nonlinear Jacobian entry lies off the diagonal
-        self.nl_offdiag = any(not np.all(diag[p]) for _, p, _, _ in self._nl)
+        self.nl_offdiag = any(keep is not None for keep, _ in self._nl_diag)
         self._nl_unique = all(len(np.unique(p)) == len(p) for _, p, _, _ in self._nl)
         # the B sources read ground (index -1): nonlinear() needs x with a trailing 0
         self.nl_reads_ground = any(np.any(g.vin < 0) for g, _, _, _ in self._nl)

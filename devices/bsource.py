@@ -23,6 +23,7 @@ class BGroup:
         self.vin = np.asarray(vin, dtype=np.int64).reshape(len(self.names), -1)
         table = pwl_table(template) if self.vin.shape[1] == 1 else None
         self._pwl = PwlEvaluator(*table) if table is not None else None
+        self._window = _as_slice(self.vin[:, 0]) if self._pwl is not None else None
 
     @property
     def nvars(self):
@@ -31,7 +32,8 @@ class BGroup:
     def eval(self, x_ext):
         """Currents (m,) and derivatives (m, k) at the unknown vector ``x_ext`` (ground last)."""
         if self._pwl is not None:
-            val, slope = self._pwl(x_ext[self.vin[:, 0]])
+            x = x_ext[self._window] if self._window is not None else x_ext[self.vin[:, 0]]
+            val, slope = self._pwl(x)
             return val, slope[:, None]
         vals = [x_ext[self.vin[:, j]] for j in range(self.nvars)]
         val, der = evaluate(self.template, vals)
@@ -39,6 +41,14 @@ class BGroup:
         d = np.column_stack([np.zeros(m) if x is None else np.broadcast_to(x, (m,)) for x in der]) \
             if der else np.zeros((m, 0))
         return np.broadcast_to(val, (m,)).astype(float), d
+
+
+def _as_slice(idx):
+    """``slice(a, b)`` when ``idx`` is ``arange(a, b)`` with a >= 0 (a view instead of a
+    gather: every cell of an array reads its own node), else None."""
+    if len(idx) and idx[0] >= 0 and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return None
 
 
 def group_bsources(elements, index_of):

@@ -172,6 +172,10 @@ class System:
         # negative output), so no selection is needed
         self._nl_plain = [sn is not None and bool(np.all(sp_)) and not np.any(sn)
                           for _, _, sp_, sn in self._nl]
+        # one plain group on every row's diagonal, row k at k: the diagonal is d itself
+        self._nl_diag_is_d = (len(self._nl) == 1 and self._nl_plain[0] and self._nl_unique
+                              and self._nl_diag[0][0] is None
+                              and np.array_equal(self._nl_diag[0][1], np.arange(self.n)))
         for g in self.bgroups:
             g.incidence = _Incidence(self.n, g.pos, g.neg)
         self.cap_incidence = _Incidence(self.n, self.cap.a, self.cap.b)
@@ -263,6 +267,8 @@ class System:
     def jacobian_nl_diag(self, ders):
         """The diagonal (n,) of ``jacobian_nl(ders)``, summed in the same order; every entry
         when ``nl_offdiag`` is False."""
+        if self._nl_diag_is_d:  # the scatter into zeros would copy d entry by entry
+            return np.array(ders[0].ravel(), dtype=float)
         return self._scatter(((rows, w if keep is None else w[keep])
                               for (keep, rows), (_, w) in zip(self._nl_diag,
                                                               self._nl_weights(ders))), self.n)

@@ -94,6 +94,24 @@ def test_sweeps_solve_to_half_an_ulp_of_the_largest_unknown(bipartite):
     assert np.max(np.abs(y - exact)) <= 4 * EPS * max(1.75, np.max(np.abs(exact)))
 
 
+@pytest.mark.parametrize("changed", [3, 60])  # row by row, and by gathers
+def test_a_setup_redoing_only_changed_rows_solves_as_a_fresh_setup(changed):
+    m = grid_matrix(24)
+    pat = _Pattern(m)
+    d = pat.data[pat.diag_slots]
+    inc = DominantJacobian(pat)
+    assert inc.setup(pat.data, d, _NoNl(pat), "key", False) is not None
+    d2 = d.copy()
+    rows = np.random.default_rng(3).choice(pat.n, changed, replace=False)
+    d2[rows] *= 1.5
+    assert inc.setup(pat.data, d2, _NoNl(pat), "key", False) is not None
+    fresh = DominantJacobian(pat)
+    assert fresh.setup(pat.data, d2, _NoNl(pat), "key", False) is not None
+    F = np.random.default_rng(4).standard_normal(pat.n) * 1e-6
+    assert np.array_equal(inc.solve(F, 1.0), fresh.solve(F, 1.0))
+    assert inc.gamma == fresh.gamma
+
+
 def test_not_dominant_enough_is_refused_and_solved_by_lu():
     m = grid_matrix(6, g=2.5e-5, d=1.2e-4, seed=2)  # rho about 0.8-1: no sweeps
     pat = _Pattern(m)

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+FEW_X = 64  # up to this many abscissas, segment() searches instead of comparing
+
 
 @dataclass(frozen=True)
 class PwlTable:
@@ -70,8 +72,9 @@ class PwlEvaluator:
 
     def segment(self, x):
         """Segment index of each x: the count of breakpoints <= x (``searchsorted`` side
-        right, without its branches: a few byte-wide comparisons are about 2x faster)."""
-        if len(self.xs) > 255:
+        right, without its branches: a few byte-wide comparisons are about 2x faster on an
+        array's worth of x; for a few x, searchsorted's one call is faster)."""
+        if len(self.xs) > 255 or x.size <= FEW_X:
             return np.searchsorted(self.xs, x, side="right")
         k = (x >= self.xs[0]).view(np.uint8).copy()
         for v in self.xs[1:]:

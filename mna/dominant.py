@@ -250,14 +250,15 @@ class DominantJacobian:
     def _update(self, d, changed):
         """``setup`` for a diagonal that differs from the last one at ``changed`` only."""
         self._d = None
-        ad = np.abs(d[changed])
-        if not (ad > self._offsum[changed]).all():
+        dc, off = d[changed], self._offsum[changed]
+        ad = np.abs(dc)
+        if not (ad > off).all():
             return None
         p = self._pos[changed]
-        self._ratio[p] = self._offsum[changed] / ad
+        self._ratio[p] = off / ad
         if not self._set_gamma():
             return None
-        inv = 1.0 / d[changed]
+        inv = 1.0 / dc
         self.inv_d[p] = inv
         red = p < self.n_red
         if self.red_black:

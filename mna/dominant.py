@@ -20,12 +20,13 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
-from .kernels import adder
+from .kernels import adder, diagonal_adder
 
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
 EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
 MAX_SWEEPS = 400  # only rounding can keep the bound from being met; then LU takes over
 FEW_ROWS = 16     # a refill of at most this many rows goes row by row
+MAX_DIAGONALS = 8  # a block on at most this many diagonals is stored by diagonals
 
 
 def ranges(starts, ends):
@@ -63,6 +64,18 @@ def two_colouring(n, rows, cols):
     return colour.astype(bool)
 
 
+def block(slots, r_local, c_local, shape):
+    """A block of -D^-1 N from its Jacobian slots and local (row, column) positions: by
+    diagonals when its entries lie on at most ``MAX_DIAGONALS`` of them and fill at least
+    half of their length (a cell grid's red-black blocks: 5, about 0.8), else CSR."""
+    offsets = np.unique(c_local.astype(np.int64) - r_local)
+    if 0 < len(offsets) <= MAX_DIAGONALS and len(offsets) * (shape[1] + 1) <= 2 * len(slots):
+        b = _DiagonalBlock(slots, r_local, c_local, shape, offsets)
+        if b.add is not None:
+            return b
+    return _Block(slots, r_local, c_local, shape)
+
+
 class _Block:
     """A block of -D^-1 N (rows of one colour, columns of the other, in solve order) as CSR:
     its values are taken from the Jacobian data per linear part and scaled at each setup."""
@@ -95,6 +108,49 @@ class _Block:
             return
         k = ranges(ip[rows], ip[rows + 1])
         self.m.data[k] = self.values[k] * np.repeat(neg_inv_d, ip[rows + 1] - ip[rows])
+
+
+class _DiagonalBlock:
+    """``_Block`` stored by diagonals (``kernels.diagonal_adder``): its product reads no
+    column indices, about 1.5x faster than CSR on the cell grid, with the same sums bit for bit
+    (ascending offsets; the positions of a diagonal that no entry fills hold zeros).
+
+    Each diagonal has one spare column past the last, never read by the product: the
+    positions of a row's diagonals that fall outside the block point there, so every row
+    has one position per diagonal.
+    """
+
+    def __init__(self, slots, r_local, c_local, shape, offsets):
+        n_rows, n_cols = shape
+        width = n_cols + 1
+        nd = len(offsets)
+        self.slots = slots
+        k = np.searchsorted(offsets, c_local.astype(np.int64) - r_local)
+        self._pos = k * width + c_local  # flat position of each entry
+        self._data = np.zeros((nd, width))
+        self._flat = self._data.reshape(-1)
+        self._values = np.zeros(nd * width)
+        j = np.arange(width)
+        # row of each position (clipped where nothing is read) and each row's positions
+        self._row = np.clip(j[None, :] - offsets[:, None], 0, n_rows - 1).reshape(-1)
+        col = np.arange(n_rows)[:, None] + offsets[None, :]
+        col = np.where((col >= 0) & (col < n_cols), col, n_cols)
+        self._row_pos = (np.arange(nd)[None, :] * width + col)
+        self._nd = nd
+        self.add = diagonal_adder(shape, offsets.astype(np.int32), self._data)
+
+    def take(self, data):
+        """Take the block's off-diagonal values from the Jacobian data array."""
+        self._values[self._pos] = data[self.slots]
+
+    def fill(self, neg_inv_d):
+        """Scale the values by -1/d of their rows into the matrix."""
+        np.multiply(self._values, neg_inv_d[self._row], out=self._flat)
+
+    def refill(self, rows, neg_inv_d):
+        """``fill`` for the local ``rows`` only (``neg_inv_d``: their -1/d)."""
+        p = self._row_pos[rows].reshape(-1)
+        self._flat[p] = self._values[p] * np.repeat(neg_inv_d, self._nd)
 
 
 class StartingPoints:
@@ -164,7 +220,7 @@ class DominantJacobian:
         if colour is None:  # Jacobi: one block, every row
             self.perm = np.arange(n)
             self.n_red = n
-            self._blocks = [_Block(self._off_slots, rows[off], cols[off], (n, n))]
+            self._blocks = [block(self._off_slots, rows[off], cols[off], (n, n))]
         else:
             red, black = np.flatnonzero(~colour), np.flatnonzero(colour)
             self.perm = np.concatenate((red, black))
@@ -175,10 +231,10 @@ class DominantJacobian:
             sel_r = off & ~colour[rows]
             sel_b = off & colour[rows]
             self._blocks = [
-                _Block(np.flatnonzero(sel_r), pos[rows[sel_r]], pos[cols[sel_r]],
-                       (len(red), len(black))),
-                _Block(np.flatnonzero(sel_b), pos[rows[sel_b]], pos[cols[sel_b]],
-                       (len(black), len(red)))]
+                block(np.flatnonzero(sel_r), pos[rows[sel_r]], pos[cols[sel_r]],
+                      (len(red), len(black))),
+                block(np.flatnonzero(sel_b), pos[rows[sel_b]], pos[cols[sel_b]],
+                      (len(black), len(red)))]
         self.red_black = colour is not None
         self._offsum = None
         self._key = None

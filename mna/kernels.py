@@ -5,10 +5,11 @@ import math
 
 import numpy as np
 
-try:  # SciPy's compiled kernel; about 1.5x faster than ``A @ x`` on 6400 unknowns
+try:  # SciPy's compiled kernels; about 1.5x faster than ``A @ x`` on 6400 unknowns
     from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+    from scipy.sparse._sparsetools import dia_matvec as _dia_matvec
 except ImportError:  # pragma: no cover - other SciPy layouts
-    _csr_matvec = None
+    _csr_matvec = _dia_matvec = None
 
 
 def add_matvec(m, x, out):
@@ -29,6 +30,23 @@ def adder(m):
 
     def f(x, out):
         _csr_matvec(nr, nc, ip, ix, data, x, out)
+    return f
+
+
+def diagonal_adder(shape, offsets, data):
+    """``f(x, out)`` doing out += A @ x for A (``shape``) stored by diagonals: ``data``
+    (len(offsets), L), C order, with data[k, j] = A[j - offsets[k], j] (SciPy's DIA layout;
+    columns j >= shape[1] are never read). Each row's products are added in the order of
+    ``offsets``: ascending offsets add them as a column-sorted CSR product does, bit for bit.
+    None when SciPy's kernel is not at hand."""
+    if _dia_matvec is None:  # pragma: no cover - other SciPy layouts
+        return None
+    nr, nc = shape
+    nd, width = data.shape
+    flat = data.reshape(-1)
+
+    def f(x, out):
+        _dia_matvec(nr, nc, nd, width, offsets, flat, x, out)
     return f
 
 

@@ -8,6 +8,7 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+import mna.dominant as dominant
 import mna.integration as integration
 import mna.linsolve as linsolve
 from mna import Simulator
@@ -94,12 +95,17 @@ def test_sweeps_solve_to_half_an_ulp_of_the_largest_unknown(bipartite):
     assert np.max(np.abs(y - exact)) <= 4 * EPS * max(1.75, np.max(np.abs(exact)))
 
 
+@pytest.mark.parametrize("diagonals", [True, False])
 @pytest.mark.parametrize("changed", [3, 60])  # row by row, and by gathers
-def test_a_setup_redoing_only_changed_rows_solves_as_a_fresh_setup(changed):
+def test_a_setup_redoing_only_changed_rows_solves_as_a_fresh_setup(changed, diagonals,
+                                                                   monkeypatch):
+    if not diagonals:
+        monkeypatch.setattr(dominant, "MAX_DIAGONALS", 0)
     m = grid_matrix(24)
     pat = _Pattern(m)
     d = pat.data[pat.diag_slots]
     inc = DominantJacobian(pat)
+    assert all(isinstance(b, dominant._DiagonalBlock) == diagonals for b in inc._blocks)
     assert inc.setup(pat.data, d, _NoNl(pat), "key", False) is not None
     d2 = d.copy()
     rows = np.random.default_rng(3).choice(pat.n, changed, replace=False)
@@ -110,6 +116,20 @@ def test_a_setup_redoing_only_changed_rows_solves_as_a_fresh_setup(changed):
     F = np.random.default_rng(4).standard_normal(pat.n) * 1e-6
     assert np.array_equal(inc.solve(F, 1.0), fresh.solve(F, 1.0))
     assert inc.gamma == fresh.gamma
+
+
+def test_blocks_stored_by_diagonals_solve_as_csr_blocks_bit_for_bit(monkeypatch):
+    pat = _Pattern(grid_matrix(20, seed=5))
+    F = np.random.default_rng(6).standard_normal(pat.n) * 1e-6
+    out = []
+    for most in (dominant.MAX_DIAGONALS, 0):
+        monkeypatch.setattr(dominant, "MAX_DIAGONALS", most)
+        dom = DominantJacobian(pat)
+        assert dom.setup(pat.data, pat.data[pat.diag_slots], _NoNl(pat), "k", False) is not None
+        out.append((dom.solve(F, 1.0), dom.sweeps, type(dom._blocks[0])))
+    (y_dia, n_dia, t_dia), (y_csr, n_csr, t_csr) = out
+    assert t_dia is dominant._DiagonalBlock and t_csr is dominant._Block
+    assert np.array_equal(y_dia.view(np.int64), y_csr.view(np.int64)) and n_dia == n_csr
 
 
 def test_not_dominant_enough_is_refused_and_solved_by_lu():

@@ -13,8 +13,8 @@
    mode on the same start (the paths must be identical). ``--full none`` skips it.
 
 ``--phases R,C`` instead runs one hardware iteration from R,C by hand (power-up arming, wave,
-reset, re-arming) and the next iteration's wave, and prints each phase's wall time and engine
-counters.
+reset, re-arming) and the next iteration's wave, and prints each phase's wall time (and the
+part of it spent in the relaxation sweeps' solves) and engine counters.
 """
 
 import argparse
@@ -47,6 +47,24 @@ def phases(hw, ref):
             ", ".join(f"{k} {v * 1e6:.2f}" for k, v in hw.hardware_time.items()))
 
 
+def _time_sweeps():
+    """Time spent in ``DominantJacobian.solve`` (the relaxation sweeps and their setup of the
+    right side), summed into the returned one-element list."""
+    from mna.dominant import DominantJacobian
+
+    spent = [0.0]
+    solve = DominantJacobian.solve
+
+    def timed(self, *args):
+        t0 = time.perf_counter()
+        try:
+            return solve(self, *args)
+        finally:
+            spent[0] += time.perf_counter() - t0
+    DominantJacobian.solve = timed
+    return spent
+
+
 def phase_table(rc):
     """One hardware iteration from ``rc``, phase by phase: wall time and engine counters."""
     from flows.controller import Chip
@@ -56,10 +74,11 @@ def phase_table(rc):
     chip.program(room)
     keys = ("accepted", "rejected", "newton_iterations", "solves", "jacobi_sweeps",
             "factorizations")
-    print("| phase | wall (s) | chip time (ns) | " + " | ".join(k.replace("_", " ") for k in keys)
-          + " |")
-    print("|---" * (len(keys) + 3) + "|")
+    print("| phase | wall (s) | in sweeps (s) | chip time (ns) | "
+          + " | ".join(k.replace("_", " ") for k in keys) + " |")
+    print("|---" * (len(keys) + 4) + "|")
     first = {}
+    sweeping = _time_sweeps()
 
     def wave():
         first["w"] = chip.wave(TARGET, rc)
@@ -70,11 +89,12 @@ def phase_table(rc):
                       ("next wave (sweeps warm-started)",
                        lambda: chip.wave(TARGET, first["w"].winner).t_end)):
         before = dict(chip.sim.totals)
+        sweeping[0] = 0.0
         t0 = time.perf_counter()
         chip_time = act()
         wall = time.perf_counter() - t0
         st = {k: chip.sim.totals.get(k, 0) - before.get(k, 0) for k in keys}
-        print(f"| {name} | {wall:.3f} | {chip_time * 1e9:.1f} | "
+        print(f"| {name} | {wall:.3f} | {sweeping[0]:.3f} | {chip_time * 1e9:.1f} | "
               + " | ".join(str(st[k]) for k in keys) + " |")
 
 

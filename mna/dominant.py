@@ -20,13 +20,12 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
-from .kernels import adder, diagonal_adder
+from .kernels import DiagonalLayout, adder
 
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
 EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
 MAX_SWEEPS = 400  # only rounding can keep the bound from being met; then LU takes over
 FEW_ROWS = 16     # a refill of at most this many rows goes row by row
-MAX_DIAGONALS = 8  # a block on at most this many diagonals is stored by diagonals
 
 
 def ranges(starts, ends):
@@ -66,13 +65,11 @@ def two_colouring(n, rows, cols):
 
 def block(slots, r_local, c_local, shape):
     """A block of -D^-1 N from its Jacobian slots and local (row, column) positions: by
-    diagonals when its entries lie on at most ``MAX_DIAGONALS`` of them and fill at least
-    half of their length (a cell grid's red-black blocks: 5, about 0.8), else CSR."""
-    offsets = np.unique(c_local.astype(np.int64) - r_local)
-    if 0 < len(offsets) <= MAX_DIAGONALS and len(offsets) * (shape[1] + 1) <= 2 * len(slots):
-        b = _DiagonalBlock(slots, r_local, c_local, shape, offsets)
-        if b.add is not None:
-            return b
+    diagonals when it lies on a few (``kernels.DiagonalLayout``; a cell grid's red-black
+    blocks lie on 5, about 0.8 full), else CSR."""
+    layout = DiagonalLayout.of(r_local, c_local, shape)
+    if layout is not None:
+        return _DiagonalBlock(slots, layout)
     return _Block(slots, r_local, c_local, shape)
 
 
@@ -111,33 +108,24 @@ class _Block:
 
 
 class _DiagonalBlock:
-    """``_Block`` stored by diagonals (``kernels.diagonal_adder``): its product reads no
-    column indices, about 1.5x faster than CSR on the cell grid, with the same sums bit for bit
-    (ascending offsets; the positions of a diagonal that no entry fills hold zeros).
+    """``_Block`` stored by diagonals: its product reads no column indices, about 1.5x faster
+    than CSR on the cell grid, with the same sums bit for bit. Every row has one position per
+    diagonal (the spare column where the diagonal leaves the block)."""
 
-    Each diagonal has one spare column past the last, never read by the product: the
-    positions of a row's diagonals that fall outside the block point there, so every row
-    has one position per diagonal.
-    """
-
-    def __init__(self, slots, r_local, c_local, shape, offsets):
-        n_rows, n_cols = shape
-        width = n_cols + 1
-        nd = len(offsets)
-        self.slots = slots
-        k = np.searchsorted(offsets, c_local.astype(np.int64) - r_local)
-        self._pos = k * width + c_local  # flat position of each entry
-        self._data = np.zeros((nd, width))
+    def __init__(self, slots, layout):
+        n_rows, n_cols = layout.shape
+        offsets, width = layout.offsets.astype(np.int64), layout.width
+        self.slots, self._pos, self._nd = slots, layout.pos, len(offsets)
+        self._data = layout.zeros()
         self._flat = self._data.reshape(-1)
-        self._values = np.zeros(nd * width)
+        self._values = np.zeros(self._flat.size)
+        # the row of each position (clipped where nothing is read) and each row's positions
         j = np.arange(width)
-        # row of each position (clipped where nothing is read) and each row's positions
         self._row = np.clip(j[None, :] - offsets[:, None], 0, n_rows - 1).reshape(-1)
         col = np.arange(n_rows)[:, None] + offsets[None, :]
         col = np.where((col >= 0) & (col < n_cols), col, n_cols)
-        self._row_pos = (np.arange(nd)[None, :] * width + col)
-        self._nd = nd
-        self.add = diagonal_adder(shape, offsets.astype(np.int32), self._data)
+        self._row_pos = np.arange(self._nd)[None, :] * width + col
+        self.add = layout.adder(self._data)
 
     def take(self, data):
         """Take the block's off-diagonal values from the Jacobian data array."""

@@ -13,7 +13,9 @@ except ImportError:  # pragma: no cover - other SciPy layouts
 
 
 def add_matvec(m, x, out):
-    """out += m @ x for a sparse matrix m and float64 vectors x, out."""
+    """out += m @ x for a sparse matrix (or ``DiagonalMatrix``) m and float64 vectors x, out."""
+    if isinstance(m, DiagonalMatrix):
+        return m.add(x, out)
     if _csr_matvec is not None and m.format == "csr":
         return _csr_matvec(m.shape[0], m.shape[1], m.indptr, m.indices, m.data, x, out)
     out += m @ x
@@ -33,21 +35,59 @@ def adder(m):
     return f
 
 
-def diagonal_adder(shape, offsets, data):
-    """``f(x, out)`` doing out += A @ x for A (``shape``) stored by diagonals: ``data``
-    (len(offsets), L), C order, with data[k, j] = A[j - offsets[k], j] (SciPy's DIA layout;
-    columns j >= shape[1] are never read). Each row's products are added in the order of
-    ``offsets``: ascending offsets add them as a column-sorted CSR product does, bit for bit.
-    None when SciPy's kernel is not at hand."""
-    if _dia_matvec is None:  # pragma: no cover - other SciPy layouts
-        return None
-    nr, nc = shape
-    nd, width = data.shape
-    flat = data.reshape(-1)
+MAX_DIAGONALS = 8  # a matrix on at most this many diagonals may be stored by diagonals
 
-    def f(x, out):
-        _dia_matvec(nr, nc, nd, width, offsets, flat, x, out)
-    return f
+
+class DiagonalLayout:
+    """Where the entries (rows, cols) of a ``shape`` matrix go when it is stored by its
+    diagonals (SciPy's DIA layout, C order): data[k, j] = A[j - offsets[k], j], ascending
+    offsets, one spare column past the last that the product never reads.
+
+    ``pos``: flat position of each entry. ``of(rows, cols, shape)`` is None unless the
+    entries lie on at most ``MAX_DIAGONALS`` diagonals that they fill at least half of
+    (a grid's 5-point pattern fills nearly all of its 5).
+    """
+
+    def __init__(self, rows, cols, shape, offsets):
+        self.shape, self.offsets = shape, offsets.astype(np.int32)
+        self.width = shape[1] + 1
+        k = np.searchsorted(offsets, cols.astype(np.int64) - rows)
+        self.pos = k * self.width + cols
+
+    @classmethod
+    def of(cls, rows, cols, shape):
+        if _dia_matvec is None or not len(rows):
+            return None
+        offsets = np.unique(cols.astype(np.int64) - rows)
+        if len(offsets) > MAX_DIAGONALS or len(offsets) * (shape[1] + 1) > 2 * len(rows):
+            return None
+        return cls(rows, cols, shape, offsets)
+
+    def zeros(self):
+        """A data array (len(offsets), width) of zeros."""
+        return np.zeros((len(self.offsets), self.width))
+
+    def adder(self, data):
+        """``f(x, out)`` doing out += A @ x for the matrix whose data array is ``data`` (kept:
+        it may change in place). Each row's products are added in ascending column order, as
+        a column-sorted CSR product adds them: the same sums, bit for bit (the positions no
+        entry fills hold zeros)."""
+        (nr, nc), nd, width, offsets = self.shape, len(self.offsets), self.width, self.offsets
+        flat = data.reshape(-1)
+
+        def f(x, out):
+            _dia_matvec(nr, nc, nd, width, offsets, flat, x, out)
+        return f
+
+
+class DiagonalMatrix:
+    """A matrix stored by diagonals (``DiagonalLayout``), for ``add_matvec``."""
+
+    def __init__(self, layout, values):
+        self.shape = layout.shape
+        self.data = layout.zeros()
+        self.data.reshape(-1)[layout.pos] = values
+        self.add = layout.adder(self.data)
 
 
 def finite(a):

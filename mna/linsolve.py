@@ -83,7 +83,7 @@ class LinearSolver:
             if extra_diag is not None:
                 data = data.copy()
                 data[s.diag_slots] += extra_diag
-            self._jlin = (data, s.row_matrix(data))
+            self._jlin = (data, s.matvec_form(data))
             self._jlin_diag = data[s.diag_slots]
             self._lin_key = key
         return self._jlin

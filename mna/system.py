@@ -15,7 +15,7 @@ from devices.sources import SourceGroup
 from netlist.errors import NetlistError
 from netlist.model import GROUND
 
-from .kernels import finite
+from .kernels import DiagonalLayout, DiagonalMatrix, finite
 
 
 class _Stamps:
@@ -148,6 +148,7 @@ class System:
         slots = st.build()
         self.indices, self.indptr, self.nnz = st.indices, st.indptr, st.nnz
         self._csr = None  # (CSC slot order, indices, indptr) of the CSR form, on first use
+        self._dia = None  # its DiagonalLayout, or None, set with _csr
         self.diag_slots = st.diag_slots
         self._lin = [(slots[p], coef, elem, grp) for p, coef, elem, grp in self._lin]
         p, coef, elem = self._cap_part
@@ -211,15 +212,20 @@ class System:
         """``NlJacobian`` at these derivative arrays."""
         return NlJacobian(self, ders)
 
-    def row_matrix(self, data):
-        """The same matrix as CSR, columns sorted in each row: its product sums every row in
-        the same order as the CSC product (bit for bit) and is about 1.5x faster."""
+    def matvec_form(self, data):
+        """The matrix with this data (on the shared pattern) for ``kernels.add_matvec``: by
+        diagonals when it lies on a few (a cell array's 5-point pattern), else as CSR with
+        sorted columns. Either product sums every row in the same order as the CSC product
+        (bit for bit), CSR about 1.5x faster than CSC and the diagonals 1.5x faster again."""
         if self._csr is None:
             cols = np.repeat(np.arange(self.n), np.diff(self.indptr))
+            self._dia = DiagonalLayout.of(self.indices, cols, (self.n, self.n))
             order = np.lexsort((cols, self.indices))
             indptr = np.concatenate(([0], np.cumsum(np.bincount(self.indices, minlength=self.n))))
             self._csr = (order, cols[order].astype(self.indices.dtype),
                          indptr.astype(self.indptr.dtype))
+        if self._dia is not None:
+            return DiagonalMatrix(self._dia, data)
         order, indices, indptr = self._csr
         return sp.csr_matrix((data[order], indices, indptr), shape=(self.n, self.n))
 

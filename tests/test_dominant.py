@@ -10,6 +10,7 @@ import scipy.sparse.linalg as sla
 
 import mna.dominant as dominant
 import mna.integration as integration
+import mna.kernels as kernels
 import mna.linsolve as linsolve
 from mna import Simulator
 from mna.dominant import EPS, DominantJacobian, two_colouring
@@ -100,7 +101,7 @@ def test_sweeps_solve_to_half_an_ulp_of_the_largest_unknown(bipartite):
 def test_a_setup_redoing_only_changed_rows_solves_as_a_fresh_setup(changed, diagonals,
                                                                    monkeypatch):
     if not diagonals:
-        monkeypatch.setattr(dominant, "MAX_DIAGONALS", 0)
+        monkeypatch.setattr(kernels, "MAX_DIAGONALS", 0)
     m = grid_matrix(24)
     pat = _Pattern(m)
     d = pat.data[pat.diag_slots]
@@ -122,8 +123,8 @@ def test_blocks_stored_by_diagonals_solve_as_csr_blocks_bit_for_bit(monkeypatch)
     pat = _Pattern(grid_matrix(20, seed=5))
     F = np.random.default_rng(6).standard_normal(pat.n) * 1e-6
     out = []
-    for most in (dominant.MAX_DIAGONALS, 0):
-        monkeypatch.setattr(dominant, "MAX_DIAGONALS", most)
+    for most in (kernels.MAX_DIAGONALS, 0):
+        monkeypatch.setattr(kernels, "MAX_DIAGONALS", most)
         dom = DominantJacobian(pat)
         assert dom.setup(pat.data, pat.data[pat.diag_slots], _NoNl(pat), "k", False) is not None
         out.append((dom.solve(F, 1.0), dom.sweeps, type(dom._blocks[0])))
@@ -182,6 +183,17 @@ def test_a_stimulated_grid_gives_the_same_points_with_and_without_repeats(monkey
     assert a.stats["newton_reused"] > 0
     assert np.array_equal(a.time, b.time)
     assert np.array_equal(a.states, b.states)
+
+
+def test_a_grid_gives_the_same_points_with_products_by_diagonals_and_by_csr(monkeypatch):
+    c = read_file(REF / "grid9_be.cir")
+    sim = Simulator(c)
+    a = sim.tran(1e-9, 1e-6)
+    assert isinstance(sim._solver.linear_part(1e9)[1], kernels.DiagonalMatrix)
+    monkeypatch.setattr(kernels, "MAX_DIAGONALS", 0)
+    b = Simulator(c).tran(1e-9, 1e-6)
+    assert np.array_equal(a.time, b.time)
+    assert np.array_equal(a.states.view(np.int64), b.states.view(np.int64))
 
 
 def test_a_warm_started_repeat_gives_the_same_wave_with_fewer_sweeps():

@@ -35,10 +35,13 @@ def step_formula(method, order, deltas, qs, ccap1):
 
 class _Parts:
     """|a| and (a - b) / d of the last few charge and current arrays, kept by identity (a
-    point's newest arrays are the next point's older ones; none is changed in place)."""
+    point's newest arrays are the next point's older ones; none is changed in place), and
+    scratch arrays for the LTE's intermediate results."""
 
     def __init__(self):
         self._abs, self._slope = [], []
+        self._scratch = ()
+        self._full = {}
 
     def abs(self, a):
         for key, v in self._abs:
@@ -56,6 +59,22 @@ class _Parts:
         self._slope = [(a, b, d, v)] + self._slope[:2]
         return v
 
+    def scratch(self, n):
+        """Two float arrays of length n, overwritten by every call."""
+        if not self._scratch or len(self._scratch[0]) != n:
+            self._scratch = (np.empty(n), np.empty(n))
+            self._full = {}
+        return self._scratch
+
+    def full(self, n, value):
+        """An array of n times ``value``, kept (np.maximum with an array is about twice as
+        fast as with a scalar)."""
+        key = (n, value)
+        v = self._full.get(key)
+        if v is None:
+            v = self._full[key] = np.full(n, value)
+        return v
+
 
 def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chgtol, trtol,
                     parts=None):
@@ -63,16 +82,26 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
 
     ``qs``: charges at the newest order+2 points, newest first; ``deltas``: the last
     order+1 step sizes, newest first; ``parts``: a ``_Parts`` to reuse pieces across calls.
+    Intermediate results go to scratch arrays, each operation as written in CKTterr (the
+    products and sums only swap their operands, which IEEE arithmetic allows exactly).
     """
     parts = parts or _Parts()
-    volttol = abstol + reltol * np.maximum(parts.abs(ccap0), parts.abs(ccap1))
-    chargetol = np.maximum(parts.abs(qs[0]), parts.abs(qs[1]))
-    chargetol = reltol * np.maximum(chargetol, chgtol) / deltas[0]
-    tol = np.maximum(volttol, chargetol)
+    if len(ccap0) == 0:
+        return np.inf, -1
+    tol, work = parts.scratch(len(ccap0))
+    # tol = max(abstol + reltol max(|i0|, |i1|), reltol max(|q0|, |q1|, chgtol) / delta)
+    np.maximum(parts.abs(ccap0), parts.abs(ccap1), out=tol)
+    tol *= reltol
+    tol += abstol
+    np.maximum(parts.abs(qs[0]), parts.abs(qs[1]), out=work)
+    np.maximum(work, parts.full(len(work), chgtol), out=work)
+    work *= reltol
+    work /= deltas[0]
+    np.maximum(tol, work, out=tol)
     if order == 1:  # second divided difference, written out
         d0, d1 = deltas[0], deltas[1]
-        dd = (parts.slope(qs[0], qs[1], d0) - parts.slope(qs[1], qs[2], d1)) / (d0 + d1)
-        diff = [dd]
+        np.subtract(parts.slope(qs[0], qs[1], d0), parts.slope(qs[1], qs[2], d1), out=work)
+        work /= d0 + d1
     else:
         diff = list(qs[: order + 2])
         dt = list(deltas[: order + 1])
@@ -85,14 +114,16 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
                 break
             for i in range(j + 1):
                 dt[i] = dt[i + 1] + deltas[i]
+        np.copyto(work, diff[0])
     factor = TRAP_COEFF[order - 1] if method == "trap" else GEAR_COEFF[order - 1]
-    dd = np.abs(diff[0])
-    denom = np.maximum(abstol, factor * dd)
-    dels = trtol * tol / denom
-    if len(dels) == 0:
-        return np.inf, -1
-    k = int(np.argmin(dels))
-    d = dels[k]
+    # dels = trtol tol / max(abstol, factor |dd|)
+    np.abs(work, out=work)
+    work *= factor
+    np.maximum(work, parts.full(len(work), abstol), out=work)
+    tol *= trtol
+    tol /= work
+    k = int(np.argmin(tol))
+    d = tol[k]
     if order == 2:
         d = np.sqrt(d)
     elif order > 2:

@@ -149,6 +149,7 @@ class System:
         self.indices, self.indptr, self.nnz = st.indices, st.indptr, st.nnz
         self._csr = None  # (CSC slot order, indices, indptr) of the CSR form, on first use
         self._dia = None  # its DiagonalLayout, or None, set with _csr
+        self._nl_last = None  # (x_ext, its copy, nonlinear(x_ext)) of the last evaluation
         self.diag_slots = st.diag_slots
         self._lin = [(slots[p], coef, elem, grp) for p, coef, elem, grp in self._lin]
         p, coef, elem = self._cap_part
@@ -233,7 +234,16 @@ class System:
     def nonlinear(self, x_ext):
         """B-source residual contributions (n,) and derivative arrays at ``x_ext`` (the
         unknowns with a trailing 0 for ground; the unknowns alone when ``nl_reads_ground`` is
-        False)."""
+        False). Called again with the same array, unchanged (a time point's first Newton
+        iterate is the last one the point before evaluated), it returns the same result."""
+        last = self._nl_last
+        if last is not None and last[0] is x_ext and np.array_equal(last[1], x_ext):
+            return last[2]
+        out = self._evaluate_nonlinear(x_ext)
+        self._nl_last = (x_ext, x_ext.copy(), out)
+        return out
+
+    def _evaluate_nonlinear(self, x_ext):
         f = None
         ders = []
         for g, slots, sel_p, sel_n in self._nl:

@@ -335,7 +335,8 @@ class DominantJacobian:
         The sweeps start from ``starts.take()`` when it has a starting point (a run that
         repeats an earlier one), else from zero; any start meets the same bound.
         """
-        c = rhs[self.perm] * self.inv_d
+        c = np.take(rhs, self.perm)
+        c *= self.inv_d
         start = self.starts.take()
         out = np.empty(len(c))
         if self.red_black:

@@ -118,10 +118,12 @@ class _DiagonalBlock:
         self.slots, self._pos, self._nd = slots, layout.pos, len(offsets)
         self._data = layout.zeros()
         self._flat = self._data.reshape(-1)
-        self._values = np.zeros(self._flat.size)
-        # the row of each position (clipped where nothing is read) and each row's positions
-        j = np.arange(width)
-        self._row = np.clip(j[None, :] - offsets[:, None], 0, n_rows - 1).reshape(-1)
+        self._values = np.zeros_like(self._data)
+        # per diagonal, the columns the product reads and their rows: (k, column slice,
+        # row slice); and each row's positions
+        self._spans = [(k, slice(max(0, o), min(n_rows + o, n_cols)),
+                        slice(max(0, o) - o, min(n_rows + o, n_cols) - o))
+                       for k, o in enumerate(offsets.tolist())]
         col = np.arange(n_rows)[:, None] + offsets[None, :]
         col = np.where((col >= 0) & (col < n_cols), col, n_cols)
         self._row_pos = np.arange(self._nd)[None, :] * width + col
@@ -129,16 +131,19 @@ class _DiagonalBlock:
 
     def take(self, data):
         """Take the block's off-diagonal values from the Jacobian data array."""
-        self._values[self._pos] = data[self.slots]
+        self._values.reshape(-1)[self._pos] = data[self.slots]
 
     def fill(self, neg_inv_d):
-        """Scale the values by -1/d of their rows into the matrix."""
-        np.multiply(self._values, neg_inv_d[self._row], out=self._flat)
+        """Scale the values by -1/d of their rows into the matrix (the positions the product
+        reads; a diagonal's row is its column less its offset: a shifted slice)."""
+        data, values = self._data, self._values
+        for k, cols, rows in self._spans:
+            np.multiply(values[k, cols], neg_inv_d[rows], out=data[k, cols])
 
     def refill(self, rows, neg_inv_d):
         """``fill`` for the local ``rows`` only (``neg_inv_d``: their -1/d)."""
         p = self._row_pos[rows].reshape(-1)
-        self._flat[p] = self._values[p] * np.repeat(neg_inv_d, self._nd)
+        self._flat[p] = self._values.reshape(-1)[p] * np.repeat(neg_inv_d, self._nd)
 
 
 class StartingPoints:
@@ -249,28 +254,31 @@ class DominantJacobian:
         to ground only change the diagonal), and when few diagonal entries changed since the
         last setup only their rows are redone (the same arithmetic, entry by entry).
         """
+        new_step = False
         if nl_offdiag:
             data = jl_data + jnl.data
             self._key = None
             self._take_offdiag(data)
         elif self._key != lin_key:
             self._key = lin_key
+            new_step = True
             off = jl_data[self._off_slots]
             if self._off_values is None or not np.array_equal(off, self._off_values):
                 self._take_offdiag(jl_data)
                 self._off_values = off
-        if self._d is not None:
+        if self._d is not None and not new_step:  # a new step size changes every C's row
             changed = np.flatnonzero(d != self._d)
             if changed.size * 8 <= d.size:
                 return self._update(d, changed)
         self._d = None
-        ad = np.abs(d)
-        if not (ad > self._offsum).all():
+        dp = d[self.perm]  # solve order
+        ad = np.abs(dp)
+        if not (ad > self._offsum_perm).all():
             return None
-        self._ratio = (self._offsum / ad)[self.perm]
+        self._ratio = self._offsum_perm / ad
         if not self._set_gamma():
             return None
-        self.inv_d = 1.0 / d[self.perm]
+        self.inv_d = 1.0 / dp
         neg = -self.inv_d
         if self.red_black:
             self._blocks[0].fill(neg[:self.n_red])
@@ -319,6 +327,7 @@ class DominantJacobian:
         self._d = None  # the blocks must be filled anew
         self._offsum = np.bincount(self._off_rows, np.abs(data[self._off_slots]),
                                    minlength=self.system.n)
+        self._offsum_perm = self._offsum[self.perm]
         for b in self._blocks:
             b.take(data)
 

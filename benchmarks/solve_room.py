@@ -1,7 +1,7 @@
 """Solve speed on the room example: one-wave mode and hardware mode, wall time and chip time.
 
     python3 benchmarks/solve_room.py [--start 2,40] [--hardware-iterations 3] [--full 41,4]
-    python3 benchmarks/solve_room.py --hardware-iterations all --full none   # about 4 minutes
+    python3 benchmarks/solve_room.py --hardware-iterations all --full none   # about 2.5 minutes
 
 1. One-wave mode from ``--start`` (default: the longest documented room path, 176 BFS steps)
    to the target 5,5: wall time, steps, simulated chip time and its ratio to eq. (5).

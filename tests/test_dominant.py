@@ -196,6 +196,16 @@ def test_a_grid_gives_the_same_points_with_products_by_diagonals_and_by_csr(monk
     assert np.array_equal(a.states.view(np.int64), b.states.view(np.int64))
 
 
+def test_b_sources_are_evaluated_again_when_the_iterate_changed_in_place():
+    s = Simulator(read_file(REF / "grid9_be.cir")).system
+    x = np.full(s.n, 0.4)
+    f1 = s.nonlinear(x)[0].copy()
+    assert s.nonlinear(x)[0] is s.nonlinear(x)[0]  # unchanged: the same result, reused
+    x[:] = 1.3
+    assert not np.array_equal(s.nonlinear(x)[0], f1)
+    assert np.array_equal(s.nonlinear(x)[0], s.nonlinear(x.copy())[0])
+
+
 def test_a_warm_started_repeat_gives_the_same_wave_with_fewer_sweeps():
     c = read_file(REF / "grid9_be.cir")
     cold = Simulator(c).tran(1e-9, 400e-9, crossing_level=1.2)

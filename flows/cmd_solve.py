@@ -129,8 +129,8 @@ def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targe
     bar = Progress(1, label="solve", quiet=quiet or json_out == "-")
     res = solve(frames, start, targets, mode=mode, params=params_file, ib=ib, reset=reset,
                 timing=Timing(t_row=row_time, scan_period=scan_period),
-                progress=lambda k, n: (setattr(bar, "total", float(n)),
-                                       bar.update(k, f"{k} steps")))
+                progress=lambda done, total, k: (setattr(bar, "total", float(total)),
+                                                 bar.update(done, f"{k} steps")))
     bar.close()
     last = max(len(res.iterations) - 1, 0)
     write_outputs(res, frames[min(last, len(frames) - 1)],

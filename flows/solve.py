@@ -219,9 +219,23 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
 
 # ----------------------------------------------------------------------------- hardware
 
+# wall time of a reset and re-arming, in cells of wave travel (python3
+# benchmarks/solve_room.py --phases 41,4: 0.132 + 0.032 s against 0.358 s for 36 cells)
+RESET_WORK = {"physical": 16.0, "ideal": 1.0}
+
+
+def _work_left(d, per_reset):
+    """Expected work from a cell d steps from the target: waves of d, d-1, ..., 1 cells and a
+    reset each (for the progress bar's estimate; waves are O(P^2), eq. 5)."""
+    return d * (d + 1) / 2 + per_reset * d if d > 0 else 0.0
+
+
 def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical",
                    timing=Timing(), progress=None, max_iterations=None):
-    """Fig. 3 with one simulated wave per iteration; frame k / target k for iteration k."""
+    """Fig. 3 with one simulated wave per iteration; frame k / target k for iteration k.
+
+    ``progress(done, total, steps)`` after each iteration: work done and expected in all, in
+    cells of wave travel (each wave's BFS distance plus ``RESET_WORK``), and steps taken."""
     t0 = time.perf_counter()
     start = tuple(start)
     frame_of, target_of = schedule(frames, targets, start)
@@ -231,7 +245,13 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
     rc, path, its = start, [start], []
     reached, reason = rc == target_of(0), None
     chip = None
-    expected = bfs_optimum(frame_of(0), start, target_of(0)) or 1
+    per_reset, done, distances = RESET_WORK[reset], 0.0, {}
+
+    def steps_left(k, cell):
+        key = (id(frame_of(k)), target_of(k))
+        if key not in distances:
+            distances[key] = bfs_distances(frame_of(k).free, target_of(k))
+        return max(int(distances[key][cell]), 0)
     while not reached:
         k = len(its)
         tc, m = target_of(k), frame_of(k)
@@ -256,10 +276,12 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
             reason = "no path"
             break
         it.winner, it.wave, it.detection = w.winner, w.t_cross, w.t_detect - w.t_cross
+        if progress is not None:
+            done += max(steps_left(k, rc), 1) + per_reset
+            total = done + _work_left(steps_left(k + 1, w.winner), per_reset)
+            progress(done, total, len(its))
         rc = w.winner
         path.append(rc)
-        if progress is not None:
-            progress(len(its), max(expected, len(its)))
     final_map, final_target = frame_of(max(len(its) - 1, 0)), target_of(max(len(its) - 1, 0))
     tp = chip.tp if chip is not None else _tp(params, ib)
     return SolveResult(reached, path, its, "hardware", reset, tp,
@@ -298,5 +320,5 @@ def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=N
     res = solve_one_wave(frames[0], [start], targets[0], params, ib, reset, timing,
                          max_iterations)[0]
     if progress is not None:
-        progress(len(res.iterations), len(res.iterations))
+        progress(1.0, 1.0, len(res.iterations))
     return res

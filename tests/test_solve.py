@@ -120,6 +120,19 @@ def test_hardware_mode_gives_exactly_the_one_wave_path(name, reset):
         assert all(it.settling > 0 and it.reset > 0 for it in hw.iterations)
 
 
+def test_hardware_progress_weighs_the_long_first_waves():
+    m, start, target = load("bar")
+    seen = []
+    res = solve([m], start, [target], mode="hardware", reset="ideal",
+                progress=lambda done, total, k: seen.append((done, total, k)))
+    steps = res.steps
+    assert [k for _, _, k in seen] == list(range(1, steps + 1))
+    assert all(0 < d <= t for d, t, _ in seen)
+    assert seen[-1][0] == seen[-1][1]  # reached: all the work done
+    # waves are O(P^2): the first of P iterations is more than 1/P of the work
+    assert seen[0][0] / seen[0][1] > 1.5 / steps
+
+
 def test_several_starts_from_one_wave_match_single_solves():
     m, _, target = load("pillars")
     starts = [(15, 15), (8, 3), (0, 15)]

@@ -25,7 +25,6 @@ from .kernels import DiagonalLayout, adder
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
 EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
 MAX_SWEEPS = 400  # only rounding can keep the bound from being met; then LU takes over
-FEW_ROWS = 16     # a refill of at most this many rows goes row by row
 
 
 def ranges(starts, ends):
@@ -97,12 +96,6 @@ class _Block:
     def refill(self, rows, neg_inv_d):
         """``fill`` for the local ``rows`` only (``neg_inv_d``: their -1/d)."""
         ip = self.m.indptr
-        if len(rows) <= FEW_ROWS:  # row by row: cheaper than the gathers for a few rows
-            data, values = self.m.data, self.values
-            for r, v in zip(rows.tolist(), neg_inv_d.tolist()):
-                a, b = ip[r], ip[r + 1]
-                np.multiply(values[a:b], v, out=data[a:b])
-            return
         k = ranges(ip[rows], ip[rows + 1])
         self.m.data[k] = self.values[k] * np.repeat(neg_inv_d, ip[rows + 1] - ip[rows])
 

@@ -41,7 +41,6 @@ class _Parts:
     def __init__(self):
         self._abs, self._slope = [], []
         self._scratch = ()
-        self._full = {}
 
     def abs(self, a):
         for key, v in self._abs:
@@ -63,17 +62,7 @@ class _Parts:
         """Two float arrays of length n, overwritten by every call."""
         if not self._scratch or len(self._scratch[0]) != n:
             self._scratch = (np.empty(n), np.empty(n))
-            self._full = {}
         return self._scratch
-
-    def full(self, n, value):
-        """An array of n times ``value``, kept (np.maximum with an array is about twice as
-        fast as with a scalar)."""
-        key = (n, value)
-        v = self._full.get(key)
-        if v is None:
-            v = self._full[key] = np.full(n, value)
-        return v
 
 
 def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chgtol, trtol,
@@ -94,7 +83,7 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
     tol *= reltol
     tol += abstol
     np.maximum(parts.abs(qs[0]), parts.abs(qs[1]), out=work)
-    np.maximum(work, parts.full(len(work), chgtol), out=work)
+    np.maximum(work, chgtol, out=work)
     work *= reltol
     work /= deltas[0]
     np.maximum(tol, work, out=tol)
@@ -119,7 +108,7 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
     # dels = trtol tol / max(abstol, factor |dd|)
     np.abs(work, out=work)
     work *= factor
-    np.maximum(work, parts.full(len(work), abstol), out=work)
+    np.maximum(work, abstol, out=work)
     tol *= trtol
     tol /= work
     k = int(np.argmin(tol))

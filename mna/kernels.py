@@ -84,7 +84,6 @@ class DiagonalMatrix:
     """A matrix stored by diagonals (``DiagonalLayout``), for ``add_matvec``."""
 
     def __init__(self, layout, values):
-        self.shape = layout.shape
         self.data = layout.zeros()
         self.data.reshape(-1)[layout.pos] = values
         self.add = layout.adder(self.data)

@@ -46,16 +46,15 @@ class TolVec:
     it unknown by unknown; ``floor`` is at most and ``ceiling`` at least each of its entries
     (rounding is monotone)."""
 
-    def __init__(self, tol, abs_x, scale=1.0, hi=None):
+    def __init__(self, tol, abs_x, scale=1.0):
         self._tol, self._abs_x, self._scale = tol, abs_x, scale
-        self._full = None
+        self._full = self._hi = None
         lo = float(abs_x.min()) if len(abs_x) else 0.0
         self.floor = scale * (tol.reltol * lo + tol.atol_min)
-        self._hi = hi
 
     @property
     def hi(self):
-        """max |x| (given, or computed once)."""
+        """max |x|, computed once."""
         if self._hi is None:
             self._hi = float(self._abs_x.max()) if len(self._abs_x) else 0.0
         return self._hi
@@ -143,12 +142,10 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
         jnl = None if same else system.nl_jacobian(ders)
         if jnl is not None and not jnl.finite():
             raise NewtonFailure(_first_bad_row(system, jnl.data), x)
-        hi = None  # max |x|, computed once for the bounds and the solve
+        tv = None  # the bound's tolerances; its max |x| also scales the solve
         if it > 1 and floating and solver.can_bound(lin_key):
             tv = TolVec(tol, abs_x)
-            converged = solver.surely_converged(F, jnl, tv)
-            hi = tv._hi
-            if converged:
+            if solver.surely_converged(F, jnl, tv):
                 solver.skipped += 1
                 if stats is not None:
                     stats["newton_iterations"] += it
@@ -157,7 +154,6 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
         if it == 1 and floating and solver.can_bound(lin_key):
             tv = TolVec(tol, abs_x, QUIET)
             quiet = solver.surely_converged(F, jnl, tv)
-            hi = tv._hi
         if quiet:
             # a resting circuit: the first update is provably below 1e-12 of the tolerance,
             # far below what the solve itself resolves, so x1 = x0 without solving
@@ -166,8 +162,7 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
         else:
             if not same:
                 solver.prepare(jl_data, lin_key, ders, jnl)
-            if hi is None:
-                hi = float(abs_x.max(initial=0.0))
+            hi = tv.hi if tv is not None else float(abs_x.max(initial=0.0))
             x_new = x - solver.solve(F, hi)
         if not finite(x_new):
             raise NewtonFailure(int(np.argmax(~np.isfinite(x_new))))

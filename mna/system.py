@@ -147,8 +147,7 @@ class System:
             self._nl.append((g, part, sel, None))
         slots = st.build()
         self.indices, self.indptr, self.nnz = st.indices, st.indptr, st.nnz
-        self._csr = None  # (CSC slot order, indices, indptr) of the CSR form, on first use
-        self._dia = None  # its DiagonalLayout, or None, set with _csr
+        self._matvec_layout = None  # matvec_form's DiagonalLayout or CSR arrays, on first use
         self._nl_last = None  # (x_ext, its copy, nonlinear(x_ext)) of the last evaluation
         self.diag_slots = st.diag_slots
         self._lin = [(slots[p], coef, elem, grp) for p, coef, elem, grp in self._lin]
@@ -160,11 +159,13 @@ class System:
         diag = np.zeros(self.nnz, bool)
         diag[self.diag_slots] = True
         # per group: which of its entries are diagonal (None: all) and their rows
+        # (rows None: row k at position k, every row once, as for a cell array)
         self._nl_diag = []
         for _, p, _, _ in self._nl:
             keep = None if np.all(diag[p]) else np.flatnonzero(diag[p])
-            rows = self.indices[p if keep is None else p[keep]]
-            self._nl_diag.append((keep, rows.astype(np.intp)))
+            rows = self.indices[p if keep is None else p[keep]].astype(np.intp)
+            whole = len(rows) == self.n and np.array_equal(rows, np.arange(self.n))
+            self._nl_diag.append((keep, None if whole else rows))
         # True when some nonlinear Jacobian entry lies off the diagonal
         self.nl_offdiag = any(keep is not None for keep, _ in self._nl_diag)
         self._nl_unique = all(len(np.unique(p)) == len(p) for _, p, _, _ in self._nl)
@@ -174,10 +175,6 @@ class System:
         # negative output), so no selection is needed
         self._nl_plain = [sn is not None and bool(np.all(sp_)) and not np.any(sn)
                           for _, _, sp_, sn in self._nl]
-        # one plain group on every row's diagonal, row k at k: the diagonal is d itself
-        self._nl_diag_is_d = (len(self._nl) == 1 and self._nl_plain[0] and self._nl_unique
-                              and self._nl_diag[0][0] is None
-                              and np.array_equal(self._nl_diag[0][1], np.arange(self.n)))
         for g in self.bgroups:
             g.incidence = _Incidence(self.n, g.pos, g.neg)
         self.cap_incidence = _Incidence(self.n, self.cap.a, self.cap.b)
@@ -218,16 +215,20 @@ class System:
         diagonals when it lies on a few (a cell array's 5-point pattern), else as CSR with
         sorted columns. Either product sums every row in the same order as the CSC product
         (bit for bit), CSR about 1.5x faster than CSC and the diagonals 1.5x faster again."""
-        if self._csr is None:
+        layout = self._matvec_layout
+        if layout is None:
             cols = np.repeat(np.arange(self.n), np.diff(self.indptr))
-            self._dia = DiagonalLayout.of(self.indices, cols, (self.n, self.n))
-            order = np.lexsort((cols, self.indices))
-            indptr = np.concatenate(([0], np.cumsum(np.bincount(self.indices, minlength=self.n))))
-            self._csr = (order, cols[order].astype(self.indices.dtype),
-                         indptr.astype(self.indptr.dtype))
-        if self._dia is not None:
-            return DiagonalMatrix(self._dia, data)
-        order, indices, indptr = self._csr
+            layout = DiagonalLayout.of(self.indices, cols, (self.n, self.n))
+            if layout is None:  # CSR: (CSC slot order, column indices, row pointers)
+                order = np.lexsort((cols, self.indices))
+                indptr = np.concatenate(([0], np.cumsum(np.bincount(self.indices,
+                                                                    minlength=self.n))))
+                layout = (order, cols[order].astype(self.indices.dtype),
+                          indptr.astype(self.indptr.dtype))
+            self._matvec_layout = layout
+        if isinstance(layout, DiagonalLayout):
+            return DiagonalMatrix(layout, data)
+        order, indices, indptr = layout
         return sp.csr_matrix((data[order], indices, indptr), shape=(self.n, self.n))
 
     # ------------------------------------------------------------------ evaluation
@@ -268,9 +269,13 @@ class System:
                               np.concatenate([d[sel_p], -d[sel_n]]))
 
     def _scatter(self, pairs, size):
+        """Sum of the (positions, values) pairs into an array of ``size``; positions None:
+        the values in order, one per position."""
         out = np.zeros(size)
         for idx, w in pairs:
-            if len(self._nl) == 1 and self._nl_unique:
+            if idx is None:
+                out += w
+            elif len(self._nl) == 1 and self._nl_unique:
                 out[idx] = w  # one group, every slot once: a scatter
             else:
                 out += np.bincount(idx, w, minlength=size)
@@ -283,8 +288,6 @@ class System:
     def jacobian_nl_diag(self, ders):
         """The diagonal (n,) of ``jacobian_nl(ders)``, summed in the same order; every entry
         when ``nl_offdiag`` is False."""
-        if self._nl_diag_is_d:  # the scatter into zeros would copy d entry by entry
-            return np.array(ders[0].ravel(), dtype=float)
         return self._scatter(((rows, w if keep is None else w[keep])
                               for (keep, rows), (_, w) in zip(self._nl_diag,
                                                               self._nl_weights(ders))), self.n)

@@ -97,7 +97,7 @@ def test_sweeps_solve_to_half_an_ulp_of_the_largest_unknown(bipartite):
 
 
 @pytest.mark.parametrize("diagonals", [True, False])
-@pytest.mark.parametrize("changed", [3, 60])  # row by row, and by gathers
+@pytest.mark.parametrize("changed", [3, 60])  # a few rows, and many
 def test_a_setup_redoing_only_changed_rows_solves_as_a_fresh_setup(changed, diagonals,
                                                                    monkeypatch):
     if not diagonals:

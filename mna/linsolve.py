@@ -121,7 +121,7 @@ class LinearSolver:
                                    self.system.nl_offdiag)
         if diag is not None:
             self.mode = "dominant"
-            self._dom_args = (jl_data, lin_key, list(ders), jnl)
+            self._dom_args = (jl_data, lin_key, [x.copy() for x in ders], jnl)
             self._dom_diag = diag
             return
         self.mode = "lu"
@@ -157,7 +157,7 @@ class LinearSolver:
             cap = np.eye(len(rows)) + d[:, None] * zmat[rows, :].toarray()
             self._S = (rows, d, zmat, _dense().lu_factor(cap, check_finite=False))
             self.beta = self._beta_diag(rows, d)
-        self.ders = list(ders)
+        self.ders = [x.copy() for x in ders]
 
     def _restore(self, lin_key):
         """Take up a kept factorisation of this linear part (a step size seen before)."""
@@ -217,7 +217,7 @@ class LinearSolver:
                 raise SimulationError(f"singular matrix: {describe_singular(s, data)}") from None
         self.lin_key = lin_key
         self.jnl_ref = jnl.data
-        self.ders = list(ders)
+        self.ders = [x.copy() for x in ders]
         self.factorizations += 1
         self._reset_update()
         self.w = None
@@ -288,9 +288,8 @@ class LinearSolver:
 
 
 def _same_arrays(xs, ys):
-    """True when the two lists of arrays are equal entry by entry (the same object is: the
-    devices never change a derivative array they returned, so it is held, not copied)."""
-    return all(x is y or (x.shape == y.shape and bool((x == y).all())) for x, y in zip(xs, ys))
+    """True when the two lists of arrays are equal entry by entry."""
+    return all(x.shape == y.shape and bool((x == y).all()) for x, y in zip(xs, ys))
 
 
 def _dense():

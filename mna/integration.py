@@ -59,38 +59,48 @@ class _Parts:
         return v
 
     def scratch(self, n):
-        """Two float arrays of length n, overwritten by every call."""
+        """Three float arrays of length n, overwritten by every call."""
         if not self._scratch or len(self._scratch[0]) != n:
-            self._scratch = (np.empty(n), np.empty(n))
+            self._scratch = (np.empty(n), np.empty(n), np.empty(n))
         return self._scratch
 
 
+def _allows(cap, work, q0_abs, reltol, abstol, chgtol, trtol, delta, factor):
+    """True when every capacitor's backward-Euler LTE step, as ``truncation_step`` computes
+    it, is at least ``cap``: its smallest tolerance is at least max(abstol, reltol
+    max(min |q0|, chgtol) / delta) and its largest error factor * max |dd| (``work``: the
+    divided differences), and rounding is monotone, so this quotient, rounded the same way,
+    is at most every capacitor's."""
+    hi = float(work.max())
+    lo = float(work.min())
+    w = max(factor * max(hi, -lo), abstol)
+    t = max(abstol, max(float(q0_abs.min()), chgtol) * reltol / delta)
+    return t * trtol / w >= cap
+
+
 def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chgtol, trtol,
-                    parts=None):
+                    parts=None, cap=None):
     """Largest step the LTE of every capacitor allows (ngspice CKTterr, minimised).
 
     ``qs``: charges at the newest order+2 points, newest first; ``deltas``: the last
     order+1 step sizes, newest first; ``parts``: a ``_Parts`` to reuse pieces across calls.
     Intermediate results go to scratch arrays, each operation as written in CKTterr (the
     products and sums only swap their operands, which IEEE arithmetic allows exactly).
+    ``cap``: a step the caller never exceeds; (cap, -1) when a bound proves every capacitor
+    allows at least that much (at order 1, without the per-capacitor quotients).
     """
     parts = parts or _Parts()
     if len(ccap0) == 0:
         return np.inf, -1
-    tol, work = parts.scratch(len(ccap0))
-    # tol = max(abstol + reltol max(|i0|, |i1|), reltol max(|q0|, |q1|, chgtol) / delta)
-    np.maximum(parts.abs(ccap0), parts.abs(ccap1), out=tol)
-    tol *= reltol
-    tol += abstol
-    np.maximum(parts.abs(qs[0]), parts.abs(qs[1]), out=work)
-    np.maximum(work, chgtol, out=work)
-    work *= reltol
-    work /= deltas[0]
-    np.maximum(tol, work, out=tol)
+    tol, work, qtol = parts.scratch(len(ccap0))
+    factor = TRAP_COEFF[order - 1] if method == "trap" else GEAR_COEFF[order - 1]
     if order == 1:  # second divided difference, written out
         d0, d1 = deltas[0], deltas[1]
         np.subtract(parts.slope(qs[0], qs[1], d0), parts.slope(qs[1], qs[2], d1), out=work)
         work /= d0 + d1
+        if cap is not None and _allows(cap, work, parts.abs(qs[0]), reltol, abstol, chgtol,
+                                       trtol, d0, factor):
+            return cap, -1
     else:
         diff = list(qs[: order + 2])
         dt = list(deltas[: order + 1])
@@ -104,7 +114,15 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
             for i in range(j + 1):
                 dt[i] = dt[i + 1] + deltas[i]
         np.copyto(work, diff[0])
-    factor = TRAP_COEFF[order - 1] if method == "trap" else GEAR_COEFF[order - 1]
+    # tol = max(abstol + reltol max(|i0|, |i1|), reltol max(|q0|, |q1|, chgtol) / delta)
+    np.maximum(parts.abs(ccap0), parts.abs(ccap1), out=tol)
+    tol *= reltol
+    tol += abstol
+    np.maximum(parts.abs(qs[0]), parts.abs(qs[1]), out=qtol)
+    np.maximum(qtol, chgtol, out=qtol)
+    qtol *= reltol
+    qtol /= deltas[0]
+    np.maximum(tol, qtol, out=tol)
     # dels = trtol tol / max(abstol, factor |dd|)
     np.abs(work, out=work)
     work *= factor
@@ -129,14 +147,14 @@ class TruncationMemo:
         self._last = None
         self._parts = _Parts()
 
-    def __call__(self, method, order, qs, ccap0, ccap1, deltas, *tols):
-        key = (method, order, tuple(deltas[: order + 1]), tols)
+    def __call__(self, method, order, qs, ccap0, ccap1, deltas, *tols, cap=None):
+        key = (method, order, tuple(deltas[: order + 1]), tols, cap)
         last = self._last
         if last is not None and last[0] == key and \
                 all(a is b for a, b in zip(qs[: order + 2], last[1])) and \
                 np.array_equal(ccap0, last[2]) and np.array_equal(ccap1, last[3]):
             return last[4]
         out = truncation_step(method, order, qs, ccap0, ccap1, deltas, *tols,
-                              parts=self._parts)
+                              parts=self._parts, cap=cap)
         self._last = (key, list(qs[: order + 2]), ccap0, ccap1, out)
         return out

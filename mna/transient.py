@@ -211,7 +211,8 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
             else:
                 qs_try = [q0] + qs[: nstate - 1]
                 newdelta, kcap = lte(opt.method, order, qs_try, ccap0, ccap_prev,
-                                     deltas, opt.reltol, opt.abstol, opt.chgtol, opt.trtol)
+                                     deltas, opt.reltol, opt.abstol, opt.chgtol, opt.trtol,
+                                     cap=2.0 * delta)
                 newdelta = min(2.0 * delta, newdelta)
                 if newdelta > 0.9 * delta:
                     if order == 1 and opt.maxord > 1:

@@ -24,17 +24,24 @@ class BGroup:
         table = pwl_table(template) if self.vin.shape[1] == 1 else None
         self._pwl = PwlEvaluator(*table) if table is not None else None
         self._window = _as_slice(self.vin[:, 0]) if self._pwl is not None else None
+        self._der = (None, None)  # (slopes, their (m, 1) view): the same object while unchanged
 
     @property
     def nvars(self):
         return self.vin.shape[1]
 
     def eval(self, x_ext):
-        """Currents (m,) and derivatives (m, k) at the unknown vector ``x_ext`` (ground last)."""
+        """Currents (m,) and derivatives (m, k) at the unknown vector ``x_ext`` (ground last).
+
+        A derivative array is never changed once returned, and is a new array whenever its
+        values may differ; a PWL group returns the same array again while its slopes are
+        unchanged (``PwlEvaluator`` keeps them)."""
         if self._pwl is not None:
             x = x_ext[self._window] if self._window is not None else x_ext[self.vin[:, 0]]
             val, slope = self._pwl(x)
-            return val, slope[:, None]
+            if self._der[0] is not slope:
+                self._der = (slope, slope[:, None])
+            return val, self._der[1]
         vals = [x_ext[self.vin[:, j]] for j in range(self.nvars)]
         val, der = evaluate(self.template, vals)
         m = len(self.names)

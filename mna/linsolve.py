@@ -121,7 +121,7 @@ class LinearSolver:
                                    self.system.nl_offdiag)
         if diag is not None:
             self.mode = "dominant"
-            self._dom_args = (jl_data, lin_key, [x.copy() for x in ders], jnl)
+            self._dom_args = (jl_data, lin_key, list(ders), jnl)
             self._dom_diag = diag
             return
         self.mode = "lu"
@@ -157,7 +157,7 @@ class LinearSolver:
             cap = np.eye(len(rows)) + d[:, None] * zmat[rows, :].toarray()
             self._S = (rows, d, zmat, _dense().lu_factor(cap, check_finite=False))
             self.beta = self._beta_diag(rows, d)
-        self.ders = [x.copy() for x in ders]
+        self.ders = list(ders)
 
     def _restore(self, lin_key):
         """Take up a kept factorisation of this linear part (a step size seen before)."""
@@ -217,7 +217,7 @@ class LinearSolver:
                 raise SimulationError(f"singular matrix: {describe_singular(s, data)}") from None
         self.lin_key = lin_key
         self.jnl_ref = jnl.data
-        self.ders = [x.copy() for x in ders]
+        self.ders = list(ders)
         self.factorizations += 1
         self._reset_update()
         self.w = None
@@ -288,8 +288,11 @@ class LinearSolver:
 
 
 def _same_arrays(xs, ys):
-    """True when the two lists of arrays are equal entry by entry."""
-    return all(x.shape == y.shape and bool((x == y).all()) for x, y in zip(xs, ys))
+    """True when the two lists hold the same derivative arrays (objects). The devices never
+    change an array they returned and return a new one whenever its values may differ
+    (``devices.bsource.BGroup.eval``), so the arrays are held, not copied, and never
+    compared entry by entry: equal values in a new array only cost a setup."""
+    return len(xs) == len(ys) and all(x is y for x, y in zip(xs, ys))
 
 
 def _dense():

@@ -97,3 +97,26 @@ def test_pwl_evaluation_keeps_segments_between_calls_exactly():
         x = x + rng.normal(0.0, 0.05, x.size) * (rng.random(x.size) < 0.1)
     with np.errstate(invalid="ignore"):
         assert np.isnan(kept(np.full(500, np.nan))[0]).all()
+
+
+def test_returned_slopes_are_never_changed_and_repeat_while_unchanged():
+    """The linear solver holds derivative arrays and matches them by identity: a device may
+    hand back the same array only while its values are unchanged, never alter one it gave."""
+    from devices.bsource import BGroup
+    from devices.expression import make_template
+    from netlist.compile_map import law_expr, law_terms
+
+    tpl, _ = make_template(law_expr(law_terms(load_params()), "a"))
+    group = BGroup(tpl, [f"b{k}" for k in range(50)], range(50), [-1] * 50,
+                   [[k] for k in range(50)])
+    x = np.linspace(0.0, 1.6, 51)
+    x[-1] = 0.0  # ground
+    _, d1 = group.eval(x)
+    held = d1.copy()
+    _, d2 = group.eval(x + 1e-9 * (x < 0.05))  # no entry leaves its segment
+    assert d2 is d1
+    x2 = x.copy()
+    x2[:40] += 0.3  # entries cross breakpoints
+    _, d3 = group.eval(x2)
+    assert d3 is not d1 and not np.array_equal(d3, held)
+    assert np.array_equal(d1, held)  # the array handed out first is untouched

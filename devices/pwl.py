@@ -90,9 +90,9 @@ class PwlEvaluator:
             last = self._lookup(self.segment(x))
         else:
             moved = np.flatnonzero((x < last[2]) | (x >= last[3]))
-            if moved.size:  # new arrays: the old slopes may be held as derivatives
+            if moved.size:  # new slopes: the old ones may be held as derivatives
                 new = self._lookup(self.segment(x[moved]))
-                last = tuple(a.copy() for a in last)
+                last = (last[0].copy(),) + last[1:]  # the other arrays are this object's own
                 for a, b in zip(last, new):
                     a[moved] = b
         self._last = last

@@ -26,8 +26,13 @@ class Tolerances:
     def converged(self, x_new, x_old, abs_old=None):
         """ngspice's test on every unknown; ``abs_old``: |x_old| if already at hand."""
         abs_old = np.abs(x_old) if abs_old is None else abs_old
-        tol = self.reltol * np.maximum(np.abs(x_new), abs_old) + self.atol
-        return bool((np.abs(x_new - x_old) <= tol).all())
+        tol = np.abs(x_new)
+        np.maximum(tol, abs_old, out=tol)
+        tol *= self.reltol
+        tol += self.atol
+        d = np.subtract(x_new, x_old)
+        np.abs(d, out=d)
+        return bool((d <= tol).all())
 
     def worst(self, x_new, x_old):
         """Index of the unknown farthest outside its tolerance."""

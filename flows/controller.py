@@ -104,14 +104,26 @@ class Scanner:
 
 
 class Quiet:
-    """True once no node moves faster than QUIET_RATE after ``t_min`` (the wave is over)."""
+    """True once no node moves faster than QUIET_RATE after ``t_min`` (the wave is over).
+
+    The node that moved fastest at the last full comparison is looked at first: while it
+    still moves faster than the rate, the wave is not over and the other nodes are not read
+    (a switching cell keeps that up for several steps)."""
 
     def __init__(self, x0, t_min, rate=QUIET_RATE):
         self.t, self.v, self.t_min, self.rate = 0.0, np.asarray(x0, dtype=float), t_min, rate
+        self._fast = None
 
     def update(self, t, v):
         dt = t - self.t
-        still = t > self.t_min and dt > 0 and np.abs(v - self.v).max() <= self.rate * dt
+        still = False
+        if t > self.t_min and dt > 0:
+            limit = self.rate * dt
+            k = self._fast
+            if k is None or abs(v[k] - self.v[k]) <= limit:
+                d = np.abs(v - self.v)
+                k = self._fast = int(np.argmax(d))
+                still = d[k] <= limit
         self.t, self.v = t, v  # the engine never changes an accepted point's vector
         return bool(still)
 

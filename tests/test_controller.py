@@ -92,3 +92,30 @@ def test_ideal_reset_restarts_from_vl_at_no_cost():
     chip.wave((0, 0), (3, 3))
     assert chip.reset() == 0.0 and chip.arm() == 0.0
     np.testing.assert_array_equal(chip.x[chip.nodes.ravel()], chip.vl)
+
+
+def test_quiet_decides_as_the_largest_rate_of_all_nodes():
+    from flows.controller import Quiet
+
+    rng = np.random.default_rng(11)
+    n, rate, t_min = 200, 1e4, 5e-9
+    v = np.zeros(n)
+    quiet = Quiet(v, t_min, rate)
+    t, prev = 0.0, v
+    seen = set()
+    for k in range(400):
+        dt = 1e-9 * rng.uniform(0.5, 2.0)
+        t += dt
+        step = rng.uniform(-1, 1, n) * 1e-6  # all far below the rate
+        if k < 300:  # a front: a few nodes move fast, which ones changes every few steps
+            fast = (k // 7 * 13 + np.arange(3)) % n
+            step[fast] = 0.05 * rng.uniform(0.2, 1.0, 3)
+        if k == 150:
+            step[:] = np.nan  # a non-finite point is never quiet
+        v = prev + step if np.isfinite(prev).all() else np.zeros(n)
+        expected = t > t_min and bool(np.abs(v - prev).max() <= rate * dt)
+        got = quiet.update(t, v)
+        assert got == expected
+        seen.add(got)
+        prev = v
+    assert seen == {True, False}

@@ -223,6 +223,7 @@ class DominantJacobian:
                       (len(black), len(red)))]
         self.red_black = colour is not None
         self._offsum = None
+        self._offsum_perm = None  # _offsum in solve order, for full setups
         self._key = None
         self.inv_d = None
         self.gamma = 1.0

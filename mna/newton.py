@@ -23,20 +23,24 @@ class Tolerances:
         self.atol_min = float(np.min(self.atol)) if len(self.atol) else 0.0
         self.atol_max = float(np.max(self.atol)) if len(self.atol) else 0.0
 
-    def converged(self, x_new, x_old, abs_old=None):
-        """ngspice's test on every unknown; ``abs_old``: |x_old| if already at hand."""
-        abs_old = np.abs(x_old) if abs_old is None else abs_old
+    def tolerance(self, x_new, abs_old):
+        """reltol * max(|x_new|, |x_old|) + atol per unknown (``abs_old``: |x_old|)."""
         tol = np.abs(x_new)
         np.maximum(tol, abs_old, out=tol)
         tol *= self.reltol
         tol += self.atol
+        return tol
+
+    def converged(self, x_new, x_old, abs_old=None):
+        """ngspice's test on every unknown; ``abs_old``: |x_old| if already at hand."""
+        tol = self.tolerance(x_new, np.abs(x_old) if abs_old is None else abs_old)
         d = np.subtract(x_new, x_old)
         np.abs(d, out=d)
         return bool((d <= tol).all())
 
     def worst(self, x_new, x_old):
         """Index of the unknown farthest outside its tolerance."""
-        tol = self.reltol * np.maximum(np.abs(x_new), np.abs(x_old)) + self.atol
+        tol = self.tolerance(x_new, np.abs(x_old))
         with np.errstate(invalid="ignore"):
             r = np.abs(x_new - x_old) / tol
         r = np.where(np.isfinite(r), r, np.inf)

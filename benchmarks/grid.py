@@ -27,9 +27,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
-from netlist.compile_map import write_map_netlist  # noqa: E402
-from netlist.maps import from_free  # noqa: E402
-from netlist.units import format_value, parse_value  # noqa: E402
+from cnnpath.netlist.compile_map import write_map_netlist  # noqa: E402
+from cnnpath.netlist.maps import from_free  # noqa: E402
+from cnnpath.netlist.units import format_value, parse_value  # noqa: E402
 from waveforms import Waves, crossing_times, crossing_tolerance  # noqa: E402
 
 

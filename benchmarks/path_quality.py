@@ -16,9 +16,9 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
-from flows.solve import solve_one_wave
-from netlist.couplings import bfs_distances, free_regions
-from netlist.maps import from_free, load_map
+from cnnpath.flows.solve import solve_one_wave
+from cnnpath.netlist.couplings import bfs_distances, free_regions
+from cnnpath.netlist.maps import from_free, load_map
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = {  # examples/README.md

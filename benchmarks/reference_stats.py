@@ -5,8 +5,8 @@
 
 from pathlib import Path
 
-from mna import Simulator
-from netlist.reader import read_file
+from cnnpath.mna import Simulator
+from cnnpath.netlist.reader import read_file
 
 REF = Path(__file__).resolve().parent.parent / "tests" / "reference"
 KEYS = ("accepted", "rejected", "newton_iterations", "newton_reused", "factorizations",

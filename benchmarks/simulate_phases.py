@@ -22,9 +22,9 @@ import numpy as np  # noqa: E402
 
 import sys  # noqa: E402
 
-from flows.cmd_simulate import raw_variables  # noqa: E402
-from mna import RawWriter, Simulator  # noqa: E402
-from netlist.reader import read_file  # noqa: E402
+from cnnpath.flows.cmd_simulate import raw_variables  # noqa: E402
+from cnnpath.mna import RawWriter, Simulator  # noqa: E402
+from cnnpath.netlist.reader import read_file  # noqa: E402
 
 T_IMPORT = time.perf_counter() - T0
 
@@ -74,7 +74,7 @@ def main():
         if args.grid:
             sys.path.insert(0, str(Path(__file__).resolve().parent))
             from grid import write_grid
-            from netlist.units import parse_value
+            from cnnpath.netlist.units import parse_value
             netlist = Path(tmp) / "grid.cir"
             write_grid(netlist, args.grid, parse_value(args.tstop))
         for _ in range(args.runs):

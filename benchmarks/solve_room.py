@@ -21,8 +21,8 @@ import argparse
 import time
 from pathlib import Path
 
-from flows.solve import solve, solve_hardware
-from netlist.maps import load_map
+from cnnpath.flows.solve import solve, solve_hardware
+from cnnpath.netlist.maps import load_map
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET = (5, 5)
@@ -50,7 +50,7 @@ def phases(hw, ref):
 def _time_sweeps():
     """Time spent in ``DominantJacobian.solve`` (the relaxation sweeps and their setup of the
     right side), summed into the returned one-element list."""
-    from mna.dominant import DominantJacobian
+    from cnnpath.mna.dominant import DominantJacobian
 
     spent = [0.0]
     solve = DominantJacobian.solve
@@ -67,7 +67,7 @@ def _time_sweeps():
 
 def phase_table(rc):
     """One hardware iteration from ``rc``, phase by phase: wall time and engine counters."""
-    from flows.controller import Chip
+    from cnnpath.flows.controller import Chip
 
     room = load_map(ROOT / "examples" / "room.png")
     chip = Chip(room, [TARGET])

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from netlist.errors import CnnpathError
+from cnnpath.netlist.errors import CnnpathError
 
 from .pwl import PwlTable
 

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from netlist.model import Pulse, Pwl
+from cnnpath.netlist.model import Pulse, Pwl
 
 
 def pulse_value(p, t, tstep, tstop):

@@ -12,10 +12,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from devices.calibrate import TABLE1_IB, TABLE1_TP  # noqa: E402
-from devices.cell import load_params  # noqa: E402
-from devices.chain import reference_tp  # noqa: E402
-from flows.speed import measure_tp  # noqa: E402
+from cnnpath.devices.calibrate import TABLE1_IB, TABLE1_TP  # noqa: E402
+from cnnpath.devices.cell import load_params  # noqa: E402
+from cnnpath.devices.chain import reference_tp  # noqa: E402
+from cnnpath.flows.speed import measure_tp  # noqa: E402
 
 OUT = Path(__file__).with_name("figures")
 

@@ -38,7 +38,7 @@ def walk(cmd, ctx):
 def reference(root=None):
     """The full text of docs/cli.md."""
     if root is None:
-        from flows.cli import main as root
+        from cnnpath.flows.cli import main as root
     ctx = click.Context(root, info_name="cnnpath", terminal_width=WIDTH, max_content_width=WIDTH,
                         **root.context_settings)
     parts = [HEAD]
@@ -54,7 +54,7 @@ def main(argv):
             print(f"{OUT} is out of date: run python3 docs/make_cli_reference.py", file=sys.stderr)
             return 1
         return 0
-    from netlist.fileio import write_text_atomic
+    from cnnpath.netlist.fileio import write_text_atomic
 
     write_text_atomic(OUT, text)
     print(f"wrote {OUT}")

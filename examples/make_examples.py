@@ -14,7 +14,7 @@ from PIL import Image
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from netlist.couplings import bfs_distances, free_regions  # noqa: E402
+from cnnpath.netlist.couplings import bfs_distances, free_regions  # noqa: E402
 
 SIZE = 80
 ROOM_SEED = 7

@@ -17,10 +17,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from devices.cell import load_params  # noqa: E402
-from mna import Simulator  # noqa: E402
-from netlist.compile_map import STIM_AMP, STIM_WIDTH, compile_map  # noqa: E402
-from netlist.maps import from_free  # noqa: E402
+from cnnpath.devices.cell import load_params  # noqa: E402
+from cnnpath.mna import Simulator  # noqa: E402
+from cnnpath.netlist.compile_map import STIM_AMP, STIM_WIDTH, compile_map  # noqa: E402
+from cnnpath.netlist.maps import from_free  # noqa: E402
 
 
 def wave_starts(mapdata, target, params, ib, **kw):

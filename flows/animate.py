@@ -13,8 +13,8 @@ import io
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from netlist.errors import CnnpathError
-from netlist.fileio import write_bytes_atomic
+from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.fileio import write_bytes_atomic
 
 from .plots import V_MAX, time_label
 
@@ -176,9 +176,9 @@ def engine_wave(mapdata, target, gif, every, params=None, ib=None, tstop=None,
     The run stops once every cell reachable from the target is above V_W (or at TSTOP).
     Returns (crossings (rows, cols) of V_W in s, nan where never, stopped_at or None).
     """
-    from mna import Simulator
-    from netlist.compile_map import compile_map
-    from netlist.couplings import bfs_distances
+    from cnnpath.mna import Simulator
+    from cnnpath.netlist.compile_map import compile_map
+    from cnnpath.netlist.couplings import bfs_distances
 
     circuit = compile_map(mapdata, target, params, ib=ib, tstop=tstop)
     sim = Simulator(circuit)
@@ -196,7 +196,7 @@ def engine_wave(mapdata, target, gif, every, params=None, ib=None, tstop=None,
 
 
 def _vw(params):
-    from devices.cell import CellParams, load_params
+    from cnnpath.devices.cell import CellParams, load_params
 
     p = params if isinstance(params, CellParams) else load_params(params)
     return p.vw

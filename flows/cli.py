@@ -49,7 +49,7 @@ class LazyCommands(dict):
 
     def _load(self, name):
         module, attr = self._spec[name]
-        cmd = getattr(importlib.import_module(f"flows.{module}"), attr)
+        cmd = getattr(importlib.import_module(f"cnnpath.flows.{module}"), attr)
         dict.__setitem__(self, name, cmd)
         return cmd
 

@@ -5,8 +5,8 @@ import sys
 
 import click
 
-from netlist.errors import CnnpathError
-from netlist.units import parse_value
+from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.units import parse_value
 
 
 def run_guarded(fn):

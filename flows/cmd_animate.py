@@ -3,8 +3,8 @@
 import click
 import numpy as np
 
-from netlist.errors import CnnpathError
-from netlist.maps import load_map
+from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.maps import load_map
 
 from . import animate, plots
 from .cliutil import COORD, SPICE_VALUE, run_guarded
@@ -87,13 +87,13 @@ def wave_cmd(source, map_file, target, every, tstop, ib, params_file, frame_ms, 
 
 
 def _vw(params_file):
-    from devices.cell import load_params
+    from cnnpath.devices.cell import load_params
 
     return load_params(params_file).vw
 
 
 def _tstop(mapdata, target, params_file, ib):
-    from netlist.compile_map import make_spec
+    from cnnpath.netlist.compile_map import make_spec
 
     return make_spec(mapdata, target, params_file, ib=ib).tstop
 

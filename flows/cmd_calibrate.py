@@ -2,8 +2,8 @@
 
 import click
 
-from devices.calibrate import MAX_EVALS, calibrate
-from netlist.fileio import check_writable, write_text_atomic
+from cnnpath.devices.calibrate import MAX_EVALS, calibrate
+from cnnpath.netlist.fileio import check_writable, write_text_atomic
 
 from .cliutil import run_guarded
 from .progress import progress_bar

@@ -2,10 +2,10 @@
 
 import click
 
-from netlist.compile_map import STIM_AMP, STIM_WIDTH, make_spec, write_netlist
-from netlist.errors import CnnpathError
-from netlist.fileio import atomic_output
-from netlist.maps import load_map
+from cnnpath.netlist.compile_map import STIM_AMP, STIM_WIDTH, make_spec, write_netlist
+from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.fileio import atomic_output
+from cnnpath.netlist.maps import load_map
 
 from .cliutil import SPICE_VALUE, run_guarded
 

@@ -12,8 +12,8 @@ from importlib import resources
 
 import click
 
-from netlist.fileio import write_bytes_atomic, write_text_atomic
-from netlist.maps import load_map
+from cnnpath.netlist.fileio import write_bytes_atomic, write_text_atomic
+from cnnpath.netlist.maps import load_map
 
 from .cliutil import run_guarded
 from .pathplot import path_png
@@ -26,7 +26,7 @@ DEMO_MODE = "one-wave"
 
 def room_map():
     """The shipped room map."""
-    with resources.as_file(resources.files("flows") / "data" / "room.png") as path:
+    with resources.as_file(resources.files("cnnpath.flows") / "data" / "room.png") as path:
         return load_map(path)
 
 

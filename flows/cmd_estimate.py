@@ -5,8 +5,8 @@ import re
 
 import click
 
-from netlist.errors import CnnpathError
-from netlist.fileio import write_text_atomic
+from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.fileio import write_text_atomic
 
 from .cliutil import SPICE_VALUE, run_guarded
 from .estimate import default_tp, eq5, eq6

@@ -5,10 +5,10 @@ import json
 import click
 import numpy as np
 
-from devices.calibrate import TABLE1_IB, TABLE1_TP
-from devices.cell import load_params
-from netlist.errors import CnnpathError
-from netlist.maps import load_map
+from cnnpath.devices.calibrate import TABLE1_IB, TABLE1_TP
+from cnnpath.devices.cell import load_params
+from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.maps import load_map
 
 from . import plots, speed
 from .cliutil import COORD, SPICE_VALUE, SPICE_VALUES, run_guarded
@@ -157,8 +157,8 @@ def transitions_cmd(ib, params_file, n_show, output):
 
 def strip_transitions(params, ib, n_show):
     """(time, volts (P, n_show), labels) of cells FIRST.. of the t_p strip, engine run."""
-    from devices.chain import FIRST, N_CELLS
-    from mna import Simulator
+    from cnnpath.devices.chain import FIRST, N_CELLS
+    from cnnpath.mna import Simulator
 
     sim = Simulator(speed.strip_circuit(params, ib))
     last = FIRST + n_show

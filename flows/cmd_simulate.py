@@ -5,11 +5,11 @@ import os
 
 import click
 
-from mna import RawWriter, Simulator
-from netlist.errors import NetlistError
-from netlist.fileio import check_writable, write_text_atomic
-from netlist.limits import check_memory, netlist_bytes
-from netlist.reader import read_file
+from cnnpath.mna import RawWriter, Simulator
+from cnnpath.netlist.errors import NetlistError
+from cnnpath.netlist.fileio import check_writable, write_text_atomic
+from cnnpath.netlist.limits import check_memory, netlist_bytes
+from cnnpath.netlist.reader import read_file
 
 from .cliutil import SPICE_VALUE, run_guarded
 from .progress import Progress

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import click
 
-from netlist.errors import MapError
-from netlist.fileio import check_writable, write_bytes_atomic, write_text_atomic
-from netlist.maps import load_map
+from cnnpath.netlist.errors import MapError
+from cnnpath.netlist.fileio import check_writable, write_bytes_atomic, write_text_atomic
+from cnnpath.netlist.maps import load_map
 
 from .cliutil import SPICE_VALUE, run_guarded
 from .controller import SCAN_PERIOD, T_ROW, Timing

@@ -5,11 +5,11 @@ import json
 import click
 import numpy as np
 
-from devices.calibrate import IB0, TABLE1_IB, TABLE1_TP
-from devices.cell import load_params
-from devices.chain import reference_tp
-from netlist.errors import CnnpathError
-from netlist.fileio import write_text_atomic
+from cnnpath.devices.calibrate import IB0, TABLE1_IB, TABLE1_TP
+from cnnpath.devices.cell import load_params
+from cnnpath.devices.chain import reference_tp
+from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.fileio import write_text_atomic
 
 from . import speed
 from .cliutil import SPICE_VALUE, SPICE_VALUES, run_guarded

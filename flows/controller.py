@@ -25,10 +25,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from netlist.compile_map import compile_circuit, estimate_tp, make_spec
-from netlist.couplings import K_OPEN, R_ON, gate_resistances
-from netlist.errors import SimulationError
-from netlist.model import GROUND, Element
+from cnnpath.netlist.compile_map import compile_circuit, estimate_tp, make_spec
+from cnnpath.netlist.couplings import K_OPEN, R_ON, gate_resistances
+from cnnpath.netlist.errors import SimulationError
+from cnnpath.netlist.model import GROUND, Element
 
 SCAN_ORDER = ((-1, 0), (0, 1), (1, 0), (0, -1))  # N, E, S, W: the fixed tie order
 SCAN_PERIOD = 1e-9  # s, one scan of the four neighbours (well under t_p ~ 17 ns)
@@ -146,7 +146,7 @@ class Chip:
 
     def __init__(self, mapdata, targets, params=None, ib=None, reset="physical",
                  timing=Timing(), ron=R_ON, k=K_OPEN):
-        from mna import Simulator
+        from cnnpath.mna import Simulator
 
         if reset not in ("physical", "ideal"):
             raise ValueError(f"reset must be 'physical' or 'ideal', not {reset!r}")

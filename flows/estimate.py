@@ -7,8 +7,8 @@ t_p defaults to the calibrated cell model's transition time at the chosen I_B
 (``netlist.compile_map.estimate_tp``: a straight front on a 1D chain).
 """
 
-from devices.cell import CellParams, load_params
-from netlist.compile_map import estimate_tp
+from cnnpath.devices.cell import CellParams, load_params
+from cnnpath.netlist.compile_map import estimate_tp
 
 
 def eq5(steps, tp):

@@ -19,9 +19,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from mna import read_raw  # noqa: E402
-from netlist.errors import CnnpathError  # noqa: E402
-from netlist.fileio import atomic_output  # noqa: E402
+from cnnpath.mna import read_raw  # noqa: E402
+from cnnpath.netlist.errors import CnnpathError  # noqa: E402
+from cnnpath.netlist.fileio import atomic_output  # noqa: E402
 
 DPI = 100
 V_MAX = 1.8  # V, white in the grey images (0 V is black), as in the paper

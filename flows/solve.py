@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from netlist.compile_map import check_target
-from netlist.couplings import bfs_distances
-from netlist.errors import MapError
+from cnnpath.netlist.compile_map import check_target
+from cnnpath.netlist.couplings import bfs_distances
+from cnnpath.netlist.errors import MapError
 
 from .controller import Chip, Timing, neighbours, pick_winner
 from .estimate import eq5

@@ -13,9 +13,9 @@ t_p by far less than 0.5 % (measured in docs/cell-model.md).
 
 import numpy as np
 
-from devices.chain import FIRST, LAST, N_CELLS, STIM
-from netlist.errors import CnnpathError
-from netlist.model import Circuit, Element
+from cnnpath.devices.chain import FIRST, LAST, N_CELLS, STIM
+from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.model import Circuit, Element
 
 TSTEP = 0.1e-9  # s, TMAX of the measurement
 METHODS = ("trap", "gear")  # gear = maxord 1: backward Euler
@@ -57,7 +57,7 @@ def front(params, ib, g=None, method="trap", tstep=TSTEP, n_cells=N_CELLS, last=
 
     The run stops once cell ``last + 1`` is above V_W.
     """
-    from mna import Simulator
+    from cnnpath.mna import Simulator
 
     if method not in METHODS:
         raise CnnpathError(f"unknown method {method!r} (choose from {', '.join(METHODS)})")

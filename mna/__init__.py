@@ -1,6 +1,6 @@
 """The transient engine: modified nodal analysis on scipy.sparse, ngspice's step control.
 
-    from mna import Simulator
+    from cnnpath.mna import Simulator
     sim = Simulator(circuit)
     res = sim.tran(tstep, tstop, uic=True, stop=None, crossing_level=None)
 """

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from netlist.errors import SimulationError
+from cnnpath.netlist.errors import SimulationError
 
 from .linsolve import LinearSolver
 from .newton import NewtonFailure, Tolerances, newton

@@ -12,7 +12,7 @@ import warnings
 import numpy as np
 import scipy.sparse as sp
 
-from netlist.errors import SimulationError
+from cnnpath.netlist.errors import SimulationError
 
 from .dominant import DominantJacobian
 

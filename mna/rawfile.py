@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from netlist.errors import CnnpathError
-from netlist.fileio import finish_temp, open_temp
+from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.fileio import finish_temp, open_temp
 
 _POINTS_FIELD = 20  # width reserved for the point count, patched when the file is closed
 

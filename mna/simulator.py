@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from netlist.errors import NetlistError
-from netlist.limits import check_memory, engine_bytes
-from netlist.model import GROUND
+from cnnpath.netlist.errors import NetlistError
+from cnnpath.netlist.limits import check_memory, engine_bytes
+from cnnpath.netlist.model import GROUND
 
 from .dcop import operating_point
 from .linsolve import LinearSolver
@@ -40,7 +40,7 @@ class Simulator:
 
     def __init__(self, circuit):
         if circuit.subckts or any(e.kind == "X" for e in circuit.elements):
-            from netlist.flatten import flatten
+            from cnnpath.netlist.flatten import flatten
             circuit = flatten(circuit)
         check_memory(engine_bytes(len(circuit.elements)),
                      f"compiling {len(circuit.elements)} elements")

@@ -9,11 +9,11 @@ VCCS, voltage-source incidence), C the capacitance matrix and I_nl the B-source 
 import numpy as np
 import scipy.sparse as sp
 
-from devices.bsource import group_bsources
-from devices.linear import CapacitorGroup, ResistorGroup, VccsGroup
-from devices.sources import SourceGroup
-from netlist.errors import NetlistError
-from netlist.model import GROUND
+from cnnpath.devices.bsource import group_bsources
+from cnnpath.devices.linear import CapacitorGroup, ResistorGroup, VccsGroup
+from cnnpath.devices.sources import SourceGroup
+from cnnpath.netlist.errors import NetlistError
+from cnnpath.netlist.model import GROUND
 
 from .kernels import DiagonalLayout, DiagonalMatrix, finite
 

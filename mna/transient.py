@@ -9,7 +9,7 @@ import time as _time
 
 import numpy as np
 
-from netlist.errors import SimulationError
+from cnnpath.netlist.errors import SimulationError
 
 from .integration import TruncationMemo, step_formula, truncation_step
 from .linsolve import LinearSolver

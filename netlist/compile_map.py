@@ -16,8 +16,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from devices.cell import CellParams, load_params
-from devices.chain import reference_tp
+from cnnpath.devices.cell import CellParams, load_params
+from cnnpath.devices.chain import reference_tp
 
 from .couplings import K_OPEN, R_ON, bfs_distances, gate_resistances
 from .errors import CnnpathError, MapError

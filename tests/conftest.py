@@ -35,8 +35,8 @@ def ngspice():
 @pytest.fixture(scope="session")
 def engine_runs():
     """Engine waveforms of every reference case, computed once: name -> (Waves, stats)."""
-    from mna import Simulator
-    from netlist.reader import read_file
+    from cnnpath.mna import Simulator
+    from cnnpath.netlist.reader import read_file
     from waveforms import Waves
 
     cache = {}

@@ -20,10 +20,10 @@ import numpy as np
 from hypothesis import strategies as st
 from PIL import Image
 
-from netlist.errors import CnnpathError, MapError, NetlistError
-from netlist.flatten import flatten
-from netlist.maps import load_map
-from netlist.reader import read_text
+from cnnpath.netlist.errors import CnnpathError, MapError, NetlistError
+from cnnpath.netlist.flatten import flatten
+from cnnpath.netlist.maps import load_map
+from cnnpath.netlist.reader import read_text
 
 HERE = Path(__file__).parent
 SEEDS = [p.read_text() for p in sorted((HERE / "reference").glob("*.cir"))
@@ -176,7 +176,7 @@ def check_map(ext, data):
 # ----------------------------------------------------------------------------- rawfiles
 
 def _raw_bytes(ascii_):
-    from mna import RawWriter
+    from cnnpath.mna import RawWriter
 
     path = Path(_MAP_DIR.name) / f"seed{int(ascii_)}.raw"
     w = RawWriter(path, "t", ["time", "v(a)", "i(v1)"], ["time", "voltage", "current"],
@@ -193,7 +193,7 @@ def raw_files():
 
 def check_raw(data):
     """Read ``data`` as a rawfile; only CnnpathError may escape."""
-    from mna import read_raw
+    from cnnpath.mna import read_raw
 
     path = Path(_MAP_DIR.name) / "fuzz.raw"
     path.write_bytes(data)

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-import netlist.fileio as fileio
-from flows.cli import main
-from mna import RawWriter, read_raw
-from netlist.errors import CnnpathError
-from netlist.fileio import atomic_output, check_writable, write_text_atomic
+import cnnpath.netlist.fileio as fileio
+from cnnpath.flows.cli import main
+from cnnpath.mna import RawWriter, read_raw
+from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.fileio import atomic_output, check_writable, write_text_atomic
 
 MAP = "....\n.#..\n....\n"
 
@@ -104,7 +104,7 @@ def run(*argv):
 
 
 def test_compile_failing_mid_netlist_keeps_the_previous_netlist(folder, monkeypatch):
-    import flows.cmd_compile as cmd
+    import cnnpath.flows.cmd_compile as cmd
 
     def half(mapdata, spec, out):
         out.write("* half a netlist\n")

@@ -15,7 +15,7 @@ import pytest
 from click.testing import CliRunner
 from PIL import Image
 
-from flows.cli import main
+from cnnpath.flows.cli import main
 
 NETLISTS = {
     "rc.cir": "rc\nv1 in 0 pulse(0 1 1n 1n 1n 5n 10n)\nr1 in out 1k\nc1 out 0 1p\n"
@@ -278,7 +278,7 @@ def test_limit_refusal_is_a_bad_input_row(inputs, monkeypatch):
 def test_real_process_one_line(inputs, argv):
     """Through the console script: the process's own stderr, not click's test runner."""
     exe = Path(sys.executable).with_name("cnnpath")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "flows.cli"]
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "cnnpath.flows.cli"]
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     p = subprocess.run(cmd + argv, capture_output=True, text=True, timeout=120, env=env)
     assert p.returncode == 2

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from devices.calibrate import (IB0, LOWER, START, TABLE1_IB, TABLE1_TP, UPPER, VH, VL,
+from cnnpath.devices.calibrate import (IB0, LOWER, START, TABLE1_IB, TABLE1_TP, UPPER, VH, VL,
                                calibrate, law_from)
-from devices.cell import load_params
-from devices.chain import reference_tp
-from flows.cli import main
+from cnnpath.devices.cell import load_params
+from cnnpath.devices.chain import reference_tp
+from cnnpath.flows.cli import main
 
 
 @pytest.mark.parametrize("corner", [START, LOWER, UPPER, 0.5 * (LOWER + UPPER)])

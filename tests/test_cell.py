@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from devices.cell import CellParams, load_params
-from netlist.errors import CnnpathError
+from cnnpath.devices.cell import CellParams, load_params
+from cnnpath.netlist.errors import CnnpathError
 
 # J rises 0 -> 10 uA on [0, 1] V, falls to 0 at 2 V, rises to 10 uA at 3 V (slopes 10, -10, 10 uS)
 SIMPLE = CellParams(j_v=(0.0, 1.0, 2.0, 3.0), j_i=(0.0, 10e-6, 0.0, 10e-6), ib=5e-6)
@@ -82,7 +82,7 @@ def test_json_round_trip(tmp_path):
 
 
 def test_pwl_evaluation_keeps_segments_between_calls_exactly():
-    from devices.pwl import PwlEvaluator
+    from cnnpath.devices.pwl import PwlEvaluator
 
     p = load_params()
     kept, fresh = PwlEvaluator(p.j_v, p.j_i), PwlEvaluator(p.j_v, p.j_i)
@@ -102,9 +102,9 @@ def test_pwl_evaluation_keeps_segments_between_calls_exactly():
 def test_returned_slopes_are_never_changed_and_repeat_while_unchanged():
     """The linear solver holds derivative arrays and matches them by identity: a device may
     hand back the same array only while its values are unchanged, never alter one it gave."""
-    from devices.bsource import BGroup
-    from devices.expression import make_template
-    from netlist.compile_map import law_expr, law_terms
+    from cnnpath.devices.bsource import BGroup
+    from cnnpath.devices.expression import make_template
+    from cnnpath.netlist.compile_map import law_expr, law_terms
 
     tpl, _ = make_template(law_expr(law_terms(load_params()), "a"))
     group = BGroup(tpl, [f"b{k}" for k in range(50)], range(50), [-1] * 50,

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import click
 
-from flows.cli import main
+from cnnpath.flows.cli import main
 from scripts import load_script
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"

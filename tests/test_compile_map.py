@@ -9,17 +9,17 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from devices.cell import load_params
-from flows.cli import main as cli
-from netlist import expr
-from netlist.compile_map import (STIM_AMP, STIM_WIDTH, TSTOP_MARGIN, compile_map,
+from cnnpath.devices.cell import load_params
+from cnnpath.flows.cli import main as cli
+from cnnpath.netlist import expr
+from cnnpath.netlist.compile_map import (STIM_AMP, STIM_WIDTH, TSTOP_MARGIN, compile_map,
                                  estimate_tp, law_expr, law_terms, law_text, make_spec,
                                  write_map_netlist)
-from netlist.couplings import program
-from netlist.errors import CnnpathError, MapError
-from netlist.flatten import flatten
-from netlist.maps import from_ascii, from_free, from_intensity
-from netlist.reader import read_text
+from cnnpath.netlist.couplings import program
+from cnnpath.netlist.errors import CnnpathError, MapError
+from cnnpath.netlist.flatten import flatten
+from cnnpath.netlist.maps import from_ascii, from_free, from_intensity
+from cnnpath.netlist.reader import read_text
 
 PARAMS = load_params()
 TINY = from_ascii(".#\n..\n", source="tiny")
@@ -209,7 +209,7 @@ def test_cli_bad_input(tmp_path, monkeypatch, setup, args, message):
 # ------------------------------------------------------------------ running it
 
 def crossings_map(c, level=1.2, **tran):
-    from mna import Simulator
+    from cnnpath.mna import Simulator
 
     sim = Simulator(c)
     res = sim.tran(c.tran.tstep, c.tran.tstop, crossing_level=level, record=False, **tran)
@@ -233,7 +233,7 @@ def test_wave_fills_its_region_and_never_enters_obstacles():
     m = from_ascii(ROOMLET + "########.\n....#....\n")  # last row: a sealed pocket at left
     c = compile_map(m, (0, 0))
     _, cross = crossings_map(c)
-    from netlist.couplings import free_regions
+    from cnnpath.netlist.couplings import free_regions
 
     _, labels = free_regions(m.free)
     for (r, col), lab in np.ndenumerate(labels):
@@ -245,7 +245,7 @@ def test_wave_fills_its_region_and_never_enters_obstacles():
 
 
 def test_reprogrammed_gates_reroute_the_wave():
-    from mna import Simulator
+    from cnnpath.mna import Simulator
 
     open_map = from_free(np.ones((5, 5), bool))
     walled = from_ascii(".....\n.....\n####.\n.....\n.....\n")
@@ -279,7 +279,7 @@ def test_clamp_starts_a_wave():
 
 
 def test_op_mode_starts_from_v_low():
-    from mna import Simulator
+    from cnnpath.mna import Simulator
 
     c = compile_map(TINY, (0, 0), op=True, tstop=300e-9)
     res = Simulator(c).tran(c.tran.tstep, c.tran.tstop, uic=False)
@@ -293,7 +293,7 @@ def test_ngspice_agrees_on_crossing_times(tmp_path):
         if os.environ.get("CI") == "true":
             pytest.fail("ngspice is required in CI")
         pytest.skip("ngspice is not installed")
-    from mna import read_raw
+    from cnnpath.mna import read_raw
 
     m = from_ascii(ROOMLET)
     c = compile_map(m, (0, 0), tstop=1.5e-6)

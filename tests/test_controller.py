@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from flows.controller import (SCAN_ORDER, SETTLE_TOL, Chip, Scanner, Timing,
+from cnnpath.flows.controller import (SCAN_ORDER, SETTLE_TOL, Chip, Scanner, Timing,
                               detection_instants, neighbours, pick_winner)
-from netlist.maps import from_ascii
+from cnnpath.netlist.maps import from_ascii
 
 OPEN6 = from_ascii("\n".join(["......"] * 6), source="open6")
 
@@ -95,7 +95,7 @@ def test_ideal_reset_restarts_from_vl_at_no_cost():
 
 
 def test_quiet_decides_as_the_largest_rate_of_all_nodes():
-    from flows.controller import Quiet
+    from cnnpath.flows.controller import Quiet
 
     rng = np.random.default_rng(11)
     n, rate, t_min = 200, 1e4, 5e-9

@@ -5,8 +5,8 @@ import json
 import pytest
 from click.testing import CliRunner
 
-from flows.cli import main as cli
-from flows.cmd_demo import DEMO_START, DEMO_TARGET, room_map
+from cnnpath.flows.cli import main as cli
+from cnnpath.flows.cmd_demo import DEMO_START, DEMO_TARGET, room_map
 
 
 @pytest.mark.slow

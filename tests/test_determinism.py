@@ -25,7 +25,7 @@ JOBS = [
 ]
 RUNNER = """
 import sys
-from flows.cli import main
+from cnnpath.flows.cli import main
 for argv in {jobs!r}:
     try:
         main.main(argv, prog_name="cnnpath", standalone_mode=False)
@@ -72,7 +72,7 @@ def test_solve_json_identical_but_for_wall_time(two_runs):
 
 
 def test_rawfile_date_follows_source_date_epoch(tmp_path, monkeypatch):
-    from mna import RawWriter
+    from cnnpath.mna import RawWriter
 
     def write(epoch, name):
         monkeypatch.setenv("SOURCE_DATE_EPOCH", epoch)

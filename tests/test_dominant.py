@@ -8,14 +8,14 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
-import mna.dominant as dominant
-import mna.integration as integration
-import mna.kernels as kernels
-import mna.linsolve as linsolve
-from mna import Simulator
-from mna.dominant import EPS, DominantJacobian, two_colouring
-from mna.rawfile import RawWriter, read_raw
-from netlist.reader import read_file, read_text
+import cnnpath.mna.dominant as dominant
+import cnnpath.mna.integration as integration
+import cnnpath.mna.kernels as kernels
+import cnnpath.mna.linsolve as linsolve
+from cnnpath.mna import Simulator
+from cnnpath.mna.dominant import EPS, DominantJacobian, two_colouring
+from cnnpath.mna.rawfile import RawWriter, read_raw
+from cnnpath.netlist.reader import read_file, read_text
 
 REF = Path(__file__).parent / "reference"
 
@@ -225,7 +225,7 @@ def test_a_warm_started_repeat_gives_the_same_wave_with_fewer_sweeps():
 
 
 def test_warm_starts_beyond_the_memory_budget_start_cold(monkeypatch):
-    from mna.dominant import StartingPoints
+    from cnnpath.mna.dominant import StartingPoints
 
     c = read_file(REF / "grid9_be.cir")
     cold = Simulator(c).tran(1e-9, 400e-9, crossing_level=1.2)
@@ -266,7 +266,7 @@ def test_a_failed_background_write_raises_and_leaves_no_file(tmp_path):
 
 
 def test_tolerance_floor_is_below_every_entry():
-    from mna.newton import QUIET, Tolerances, TolVec
+    from cnnpath.mna.newton import QUIET, Tolerances, TolVec
 
     class _S:
         is_voltage = np.array([True, True, False, True])

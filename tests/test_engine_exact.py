@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from waveforms import crossing_times
 
-from mna import Simulator
-from netlist.errors import SimulationError
-from netlist.reader import read_text
+from cnnpath.mna import Simulator
+from cnnpath.netlist.errors import SimulationError
+from cnnpath.netlist.reader import read_text
 
 R, C = 1e3, 100e-12  # tau = 100 ns
 TAU = R * C

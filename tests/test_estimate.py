@@ -5,8 +5,8 @@ import json
 import pytest
 from click.testing import CliRunner
 
-from flows.cli import main as cli
-from flows.estimate import default_tp, eq5, eq6
+from cnnpath.flows.cli import main as cli
+from cnnpath.flows.estimate import default_tp, eq5, eq6
 
 TP = 16.92e-9
 

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from netlist.errors import NetlistError
-from netlist.expr import evaluate, fold, map_nodes, nodes_of, params_of, parse, to_text
+from cnnpath.netlist.errors import NetlistError
+from cnnpath.netlist.expr import evaluate, fold, map_nodes, nodes_of, params_of, parse, to_text
 
 
 def test_precedence_and_associativity():

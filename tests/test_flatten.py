@@ -2,10 +2,10 @@
 
 import pytest
 
-from netlist.errors import NetlistError
-from netlist.flatten import _Flattener, flatten
-from netlist.model import Circuit, Element, Subckt
-from netlist.reader import read_text
+from cnnpath.netlist.errors import NetlistError
+from cnnpath.netlist.flatten import _Flattener, flatten
+from cnnpath.netlist.model import Circuit, Element, Subckt
+from cnnpath.netlist.reader import read_text
 
 NESTED = """nested
 .param g=10 k=5

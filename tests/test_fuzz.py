@@ -11,9 +11,9 @@ from fuzzing import (IMAGES, SOURCE, any_netlists, check_map, check_netlist, che
                      map_files, mutated_netlists, raw_files)
 from hypothesis import HealthCheck, given, settings
 
-from netlist.errors import MapError, NetlistError
-from netlist.maps import load_map
-from netlist.reader import read_text
+from cnnpath.netlist.errors import MapError, NetlistError
+from cnnpath.netlist.maps import load_map
+from cnnpath.netlist.reader import read_text
 
 FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -117,8 +117,8 @@ def test_npy_larger_than_the_memory_limit_is_refused_before_reading(tmp_path, mo
 def test_rawfile_header_and_data_must_agree(tmp_path, edit):
     from fuzzing import _raw_bytes
 
-    from mna import read_raw
-    from netlist.errors import CnnpathError
+    from cnnpath.mna import read_raw
+    from cnnpath.netlist.errors import CnnpathError
 
     path = tmp_path / "m.raw"
     path.write_bytes(_raw_bytes(False).replace(*edit))

@@ -16,17 +16,17 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from flows.cli import main
-from mna import read_raw
-from netlist.compile_map import write_map_netlist
-from netlist.maps import from_free
+from cnnpath.flows.cli import main
+from cnnpath.mna import read_raw
+from cnnpath.netlist.compile_map import write_map_netlist
+from cnnpath.netlist.maps import from_free
 
 STOP_WITHIN = 1.0  # seconds from the signal to the process's exit
 
 
 def cnnpath(*args, cwd):
     exe = Path(sys.executable).with_name("cnnpath")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "flows.cli"]
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "cnnpath.flows.cli"]
     return subprocess.Popen(cmd + [str(a) for a in args], cwd=cwd, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 

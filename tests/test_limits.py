@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from flows.cli import main
-from mna import Simulator, read_raw
-from netlist import limits
-from netlist.compile_map import compile_map, write_map_netlist
-from netlist.errors import CnnpathError, SimulationError
-from netlist.limits import ResourceLimitError, check_memory, map_bytes, memory_limit
-from netlist.maps import from_free
-from netlist.reader import read_text
+from cnnpath.flows.cli import main
+from cnnpath.mna import Simulator, read_raw
+from cnnpath.netlist import limits
+from cnnpath.netlist.compile_map import compile_map, write_map_netlist
+from cnnpath.netlist.errors import CnnpathError, SimulationError
+from cnnpath.netlist.limits import ResourceLimitError, check_memory, map_bytes, memory_limit
+from cnnpath.netlist.maps import from_free
+from cnnpath.netlist.reader import read_text
 
 RC = "rc\nv1 in 0 pulse(0 1 1n 1n 1n 5n 10n)\nr1 in out 1k\nc1 out 0 1p\n.tran 0.1n 20n\n.end\n"
 # sqrt(v(a)) has an infinite slope at 0: the engine fails once v(a) ramps down to it (t ~ 5 ns)
@@ -102,8 +102,8 @@ def test_estimate_tracks_the_measured_peak_memory(tmp_path):
     """Peak RSS of building and simulating a 100x100 array against map_bytes()."""
     # VmHWM (peak RSS) starts afresh at exec; ru_maxrss would carry pytest's own peak
     script = ("import re, numpy as np\n"
-              "from netlist.maps import from_free\nfrom netlist.compile_map import compile_map\n"
-              "from mna import Simulator\n"
+              "from cnnpath.netlist.maps import from_free\nfrom cnnpath.netlist.compile_map import compile_map\n"
+              "from cnnpath.mna import Simulator\n"
               "def peak():\n"
               "    return int(re.search(r'VmHWM:\\s+(\\d+)', open('/proc/self/status').read())[1])\n"
               "r0 = peak()\n"

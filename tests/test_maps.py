@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from netlist.couplings import (bfs_distances, free_regions, gate_names, gate_resistances,
+from cnnpath.netlist.couplings import (bfs_distances, free_regions, gate_names, gate_resistances,
                                gate_values, program)
-from netlist.errors import MapError
-from netlist.maps import from_ascii, from_intensity, from_movingai, load_map
+from cnnpath.netlist.errors import MapError
+from cnnpath.netlist.maps import from_ascii, from_intensity, from_movingai, load_map
 from scripts import load_script
 
 ROOM = """\

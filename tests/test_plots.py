@@ -7,9 +7,9 @@ import pytest
 from click.testing import CliRunner
 from PIL import Image, ImageSequence
 
-from flows import animate, plots
-from flows.cli import main
-from mna import RawWriter
+from cnnpath.flows import animate, plots
+from cnnpath.flows.cli import main
+from cnnpath.mna import RawWriter
 
 H, W = 5, 7  # a small array with an obstacle column
 

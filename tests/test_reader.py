@@ -4,9 +4,9 @@ import re
 
 import pytest
 
-from netlist.errors import NetlistError
-from netlist.model import Element, Pulse, Pwl, Tran
-from netlist.reader import read_file, read_text
+from cnnpath.netlist.errors import NetlistError
+from cnnpath.netlist.model import Element, Pulse, Pwl, Tran
+from cnnpath.netlist.reader import read_file, read_text
 
 
 def by_name(circuit):

@@ -11,9 +11,9 @@ import pytest
 from click.testing import CliRunner
 from reference.regenerate import CASES
 
-from flows.cmd_simulate import simulate_cmd
-from mna import Simulator, read_raw
-from netlist.reader import read_file
+from cnnpath.flows.cmd_simulate import simulate_cmd
+from cnnpath.mna import Simulator, read_raw
+from cnnpath.netlist.reader import read_file
 
 RC = next(c for c in CASES if c.name == "rc_pulse_trap").netlist
 STATS_KEYS = {"accepted", "rejected", "newton_iterations", "factorizations", "wall_time"}

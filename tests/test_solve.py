@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from flows.cli import main as cli
-from flows.solve import solve, solve_one_wave
-from netlist.errors import MapError
-from netlist.maps import from_ascii
+from cnnpath.flows.cli import main as cli
+from cnnpath.flows.solve import solve, solve_one_wave
+from cnnpath.netlist.errors import MapError
+from cnnpath.netlist.maps import from_ascii
 
 # literal maps with their (start, target); BFS (networkx) is the oracle for the length
 MAPS = {

@@ -6,16 +6,16 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from devices.calibrate import TABLE1_IB, TABLE1_TP
-from devices.cell import CellParams, load_params
-from devices.chain import reference_tp
-from flows import speed
-from flows.cli import main
-from mna import Simulator
+from cnnpath.devices.calibrate import TABLE1_IB, TABLE1_TP
+from cnnpath.devices.cell import CellParams, load_params
+from cnnpath.devices.chain import reference_tp
+from cnnpath.flows import speed
+from cnnpath.flows.cli import main
+from cnnpath.mna import Simulator
 
 # Tiny chain: 12 cells, t_p from the crossings of cells 4..8, at I_B = 15 uA, law below.
 # Stored from the reference integrator at a 0.05 ns step; regenerate with
-#   python3 -c "from devices.chain import reference_tp; from tests.test_speed import TINY;
+#   python3 -c "from cnnpath.devices.chain import reference_tp; from tests.test_speed import TINY;
 #   print(reference_tp([TINY], [15e-6], n_cells=12, first=4, last=8, h=0.05e-9)[0, 0])"
 TINY = CellParams(j_v=(0.0, 1.0, 1.5, 2.0), j_i=(0.0, 20e-6, 4e-6, 30e-6), ib=15e-6)
 TINY_TP = 6.587044023080839e-08

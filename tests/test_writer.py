@@ -9,12 +9,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from netlist.errors import NetlistError
-from netlist.expr import fold
-from netlist.flatten import flatten
-from netlist.model import Circuit, Element, Pulse, Pwl, Subckt, Tran
-from netlist.reader import read_file, read_text
-from netlist.writer import write_file, write_text
+from cnnpath.netlist.errors import NetlistError
+from cnnpath.netlist.expr import fold
+from cnnpath.netlist.flatten import flatten
+from cnnpath.netlist.model import Circuit, Element, Pulse, Pwl, Subckt, Tran
+from cnnpath.netlist.reader import read_file, read_text
+from cnnpath.netlist.writer import write_file, write_text
 from test_expr import ast_of
 
 # ------------------------------------------------------------- random circuits

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mna import read_raw
+from cnnpath.mna import read_raw
 
 #: Winner threshold the project's crossing tolerance is stated for (V).
 LEVEL = 1.2

@@ -19,10 +19,10 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path[:0] = [str(HERE.parent.parent), str(HERE.parent)]
 
-from devices.cell import load_params  # noqa: E402
-from netlist.compile_map import law_text, write_map_netlist  # noqa: E402
-from netlist.maps import from_free  # noqa: E402
-from netlist.units import format_value  # noqa: E402
+from cnnpath.devices.cell import load_params  # noqa: E402
+from cnnpath.netlist.compile_map import law_text, write_map_netlist  # noqa: E402
+from cnnpath.netlist.maps import from_free  # noqa: E402
+from cnnpath.netlist.units import format_value  # noqa: E402
 
 BE = ".options method=gear maxord=1"
 TRAP = ".options method=trap"

@@ -105,6 +105,8 @@ def main():
                     help="iterations of hardware mode on the long path, or 'all' (measured whole)")
     ap.add_argument("--full", default="41,4")
     ap.add_argument("--phases", type=coord, help="one hardware iteration from R,C, by phase")
+    ap.add_argument("--reset", choices=("physical", "ideal"), default="physical",
+                    help="hardware mode's reset (default physical)")
     args = ap.parse_args()
     if args.phases:
         return phase_table(args.phases)
@@ -118,15 +120,15 @@ def main():
 
     if args.hardware_iterations == "all":
         t0 = time.perf_counter()
-        hw = solve([room], args.start, [TARGET], mode="hardware")
-        print(line("hardware (physical reset)", hw, time.perf_counter() - t0))
+        hw = solve([room], args.start, [TARGET], mode="hardware", reset=args.reset)
+        print(line(f"hardware ({args.reset} reset)", hw, time.perf_counter() - t0))
         print(phases(hw, one), flush=True)
         k = 0
     else:
         k = int(args.hardware_iterations)
     if k > 0:
         t0 = time.perf_counter()
-        part = solve_hardware([room], args.start, [TARGET], max_iterations=k)
+        part = solve_hardware([room], args.start, [TARGET], max_iterations=k, reset=args.reset)
         wall = time.perf_counter() - t0
         waves = sum(it.wave for it in part.iterations)
         same = part.path == one.path[:len(part.path)]
@@ -145,11 +147,11 @@ def main():
         ref = solve([room], s, [TARGET], mode="one-wave")
         w_one = time.perf_counter() - t0
         t0 = time.perf_counter()
-        hw = solve([room], s, [TARGET], mode="hardware")
+        hw = solve([room], s, [TARGET], mode="hardware", reset=args.reset)
         w_hw = time.perf_counter() - t0
         print()
         print(line("one-wave", ref, w_one))
-        print(line("hardware (physical reset)", hw, w_hw))
+        print(line(f"hardware ({args.reset} reset)", hw, w_hw))
         print(phases(hw, ref))
 
 

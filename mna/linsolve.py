@@ -2,8 +2,10 @@
 
 ``LinearSolver`` solves a strictly diagonally dominant Jacobian by relaxation sweeps
 (``mna.dominant``); any other it factorises, keeping the sparse LU of a reference Jacobian and
-correcting it exactly when only diagonal entries changed (Woodbury). Bounds (Varah's, or an
-M-matrix one) recognise updates that are provably within tolerance without solving.
+correcting it when only diagonal entries changed (Woodbury) and the correction provably
+loses at most LOSS_MAX of the reference solve's accuracy, refactoring otherwise. Bounds
+(Varah's, or an M-matrix one) recognise updates that are provably within tolerance without
+solving.
 ``describe_singular`` names the node of a singular matrix.
 """
 
@@ -22,10 +24,12 @@ class LinearSolver:
 
     The sparse LU of a reference Jacobian J_ref is kept while the linear part (ag0, element
     values) is unchanged. When the current Jacobian differs from J_ref only on the diagonal
-    (PWL cells that changed segment), the solve is corrected exactly with the Woodbury
-    identity: J = J_ref + E D E^T, J^-1 F = y - Z (I + D Z_S)^-1 D y_S, y = J_ref^-1 F,
-    Z = J_ref^-1 E (one solve per changed unknown, cached). Past a few dozen changed unknowns
-    it refactors instead.
+    (PWL cells that changed segment), the solve is corrected with the Woodbury identity:
+    J = J_ref + E D E^T, J^-1 F = y - Z D (I + Z_S D)^-1 y_S, y = J_ref^-1 F, Z = J_ref^-1 E
+    (one solve per changed unknown, cached). It refactors instead past a few dozen changed
+    unknowns, or when the loss bound of ``_update`` exceeds LOSS_MAX (a change that is huge
+    against J_ref, e.g. an exponential diode turning on, or one that nearly cancels an
+    entry of J_ref: the correction would cancel digits that a fresh factorisation keeps).
 
     A strictly diagonally dominant Jacobian (the usual case at a transient step of the cell
     array, where ag0*C dominates) is solved by relaxation sweeps to rounding instead
@@ -40,6 +44,7 @@ class LinearSolver:
     NEW_MAX = 24   # new Woodbury columns in one step before refactoring is cheaper
     TOTAL_MAX = 96  # Woodbury columns held before refactoring
     CACHE = 12     # factorisations kept by linear part (step size), most recent first
+    LOSS_MAX = 1e3  # accuracy a Woodbury correction may lose against its reference solve
 
     def __init__(self, system):
         self.system = system
@@ -52,6 +57,8 @@ class LinearSolver:
         self.solves = 0
         self.skipped = 0
         self.woodbury_columns = 0
+        self.woodbury_refused = 0  # updates refactored instead: loss bound above LOSS_MAX
+        self.last_loss = None      # loss bound of the last update considered
         self._lin_key = None
         self._jlin = None
         self._jlin_diag = None
@@ -148,16 +155,47 @@ class LinearSolver:
             if new:
                 self._add_columns(new)
             d = dj[nz]
-            cols = [self._zcol[r] for r in rows.tolist()]
-            lens = [len(c[0]) for c in cols]
-            zmat = sp.csc_matrix((np.concatenate([c[1] for c in cols]),
-                                  np.concatenate([c[0] for c in cols]),
-                                  np.concatenate(([0], np.cumsum(lens)))),
-                                 shape=(s.n, len(rows)))
-            cap = np.eye(len(rows)) + d[:, None] * zmat[rows, :].toarray()
-            self._S = (rows, d, zmat, _dense().lu_factor(cap, check_finite=False))
+            update = self._update(rows, d)
+            if update is None:  # the correction would lose digits a fresh LU keeps
+                self.woodbury_refused += 1
+                return self.factor(jl_data + jnl.data, lin_key, ders, jnl)
+            self._S = update
             self.beta = self._beta_diag(rows, d)
         self.ders = list(ders)
+
+    def _update(self, rows, d):
+        """(rows, Z D, LU of C) for the diagonal change ``d`` at ``rows``, C = I + (Z D)_S;
+        None when its loss bound exceeds LOSS_MAX (a fresh factorisation is then taken).
+
+        y = J_ref^-1 F = x + Z D x_S, so |y| <= (1 + g) |x| with g = ||Z D||_inf, and the
+        solution of C u = y_S is u = x_S exactly. x = y - Z D u therefore cancels at most
+        (1 + g) |x|; u carries the rounding of its solve (kappa_1(C)) and of forming C
+        (about (1 + g) ||C^-1||_1), both magnified by g when multiplied by Z D:
+        loss = 1 + g + g ||C^-1||_1 (||C||_1 + 1 + g), with LAPACK's estimate of ||C^-1||_1,
+        bounds how much less accurate x is than the reference solve y.
+        """
+        dense = _dense()
+        cols = [self._zcol[r] for r in rows.tolist()]
+        lens = [len(c[0]) for c in cols]
+        zd = sp.csc_matrix((np.concatenate([c[1] for c in cols]) * np.repeat(d, lens),
+                            np.concatenate([c[0] for c in cols]),
+                            np.concatenate(([0], np.cumsum(lens)))),
+                           shape=(self.system.n, len(rows)))
+        g = float(np.max(abs(zd) @ np.ones(len(rows))))
+        self.last_loss = 1.0 + 2.0 * g  # kappa >= 1: a lower bound of the loss
+        if not self.last_loss <= self.LOSS_MAX:
+            return None
+        cap = np.eye(len(rows)) + zd[rows, :].toarray()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an exactly singular C: rcond 0 refuses it
+            lu = dense.lu_factor(cap, check_finite=False)
+        norm = float(np.abs(cap).sum(axis=0).max())
+        rcond, info = dense.lapack.dgecon(lu[0], norm, norm="1")
+        inv_norm = 1.0 / (rcond * norm) if info == 0 and rcond > 0.0 else np.inf
+        self.last_loss = 1.0 + g + g * inv_norm * (norm + 1.0 + g)
+        if not self.last_loss <= self.LOSS_MAX:
+            return None
+        return rows, zd, lu
 
     def _restore(self, lin_key):
         """Take up a kept factorisation of this linear part (a step size seen before)."""
@@ -243,8 +281,8 @@ class LinearSolver:
         y = self.lu.solve(rhs)
         if self._S is None:
             return y
-        rows, d, zmat, cap = self._S
-        return y - zmat @ _dense().lu_solve(cap, d * y[rows], check_finite=False)
+        rows, zd, cap = self._S
+        return y - zd @ _dense().lu_solve(cap, y[rows], check_finite=False)
 
     def surely_converged(self, F, jnl, tolvec):
         """True when every Newton update J^-1 F is provably within ``tolvec``.

@@ -46,7 +46,8 @@ def engine_runs():
             c = read_file(case.netlist)
             sim = Simulator(c)
             tr = c.tran
-            res = sim.tran(tr.tstep, tr.tstop, tstart=tr.tstart, tmax=tr.tmax, uic=tr.uic)
+            res = sim.tran(tr.tstep, tr.tstop, tstart=tr.tstart, tmax=tr.tmax, uic=tr.uic,
+                           max_wall=600.0)  # a regression fails, never hangs
             cache[case.name] = (Waves.from_result(sim, res), res.stats)
         return cache[case.name]
 

@@ -328,3 +328,80 @@ def test_a_grid_run_is_the_same_with_and_without_the_lte_cap(monkeypatch):
     b = Simulator(c).tran(1e-9, 1e-6)
     assert np.array_equal(a.time, b.time)
     assert np.array_equal(a.states, b.states)
+
+
+def _varah_claims(seed=9, trials=150):
+    """(claimed, true) per random dominant Jacobian and residual: did ``within`` say every
+    |J^-1 F| is within tolerance, and is it (spsolve)?"""
+    from cnnpath.mna.newton import Tolerances, TolVec
+
+    class _S:
+        is_voltage = np.ones(64, bool)
+    tol = Tolerances(_S(), reltol=1e-3, vntol=1e-6)
+    rng = np.random.default_rng(seed)
+    out = []
+    for trial in range(trials):
+        m = grid_matrix(8, g=rng.uniform(0.3e-4, 0.95e-4), seed=trial)  # rho <= 0.76
+        pat = _Pattern(m)
+        dom = DominantJacobian(pat)
+        diag = pat.data[pat.diag_slots]
+        assert dom.setup(pat.data, diag, _NoNl(pat), "key", False) is not None
+        tv = TolVec(tol, np.abs(rng.uniform(-2, 2, pat.n)))
+        # a residual of one sign (the coupling adds up) or of random signs, scaled so that
+        # the bound lands near the tolerance
+        f = rng.uniform(0.5, 1.0, pat.n) if trial % 2 else rng.standard_normal(pat.n)
+        offsum = np.bincount(dom._off_rows, np.abs(pat.data[dom._off_slots]), minlength=pat.n)
+        bound = (np.abs(f) + offsum * np.abs(f).max() / np.min(np.abs(diag) - offsum)) / \
+            np.abs(diag)
+        f *= float(np.min(tv.full / bound)) * rng.uniform(0.3, 1.5)
+        claimed = dom.within(f, diag, tv)
+        out.append((claimed, bool(np.all(np.abs(sla.spsolve(m, f)) <= tv.full))))
+    return out
+
+
+def test_varahs_bound_never_claims_an_update_that_is_too_large():
+    """``DominantJacobian.within`` (skips the confirming solve of a dominant Jacobian): when
+    it says |J^-1 F| <= tolerance, a solve agrees; it says so often enough to matter."""
+    cases = _varah_claims()
+    claims = [ok for claimed, ok in cases if claimed]
+    assert all(claims)
+    assert 30 <= len(claims) <= len(cases) - 30
+
+
+def test_varahs_check_fails_without_the_coupling_term(monkeypatch):
+    """The test above has teeth: a bound that forgets the off-diagonal row sums (|y_i| <=
+    |F_i| / |d_i|) claims too much."""
+    setup = DominantJacobian.setup
+
+    def forgetting(self, *args):
+        out = setup(self, *args)
+        self._offsum = np.zeros_like(self._offsum)
+        return out
+    monkeypatch.setattr(DominantJacobian, "setup", forgetting)
+    cases = _varah_claims()
+    assert sum(claimed and not ok for claimed, ok in cases) >= 3
+
+
+def test_sweeps_that_cannot_meet_their_bound_give_way_to_lu(monkeypatch):
+    """Past MAX_SWEEPS the sweeps return None and the solver factorises: the solve is the LU
+    one, directly and in a grid run (same points and crossings as the sweeps give)."""
+    m = grid_matrix(12)
+    pat = _Pattern(m)
+    F = np.random.default_rng(8).standard_normal(pat.n) * 1e-6
+    monkeypatch.setattr(dominant, "MAX_SWEEPS", 1)
+    dom = DominantJacobian(pat)
+    assert dom.setup(pat.data, pat.data[pat.diag_slots], _NoNl(pat), "key", False) is not None
+    assert dom.solve(F, 1.0) is None
+    monkeypatch.undo()
+    c = read_file(REF / "grid9_be.cir")
+    sim = Simulator(c)
+    a = sim.tran(1e-9, 300e-9, crossing_level=1.2)
+    assert sim._solver.factorizations == 0
+    monkeypatch.setattr(dominant, "MAX_SWEEPS", 1)
+    sim = Simulator(c)
+    b = sim.tran(1e-9, 300e-9, crossing_level=1.2)
+    assert sim._solver.dominant.sweeps > 0 and sim._solver.factorizations > 0
+    assert len(a.time) == len(b.time)
+    assert np.max(np.abs(a.time - b.time)) <= 1e-20
+    assert np.max(np.abs(a.states - b.states)) <= 1e-12
+    assert np.nanmax(np.abs(a.crossings - b.crossings)) <= 1e-18

@@ -80,6 +80,21 @@ def cell_chain(options, cells=40, tstop="1u"):
     return "\n".join(lines + [options, f".tran 1n {tstop} uic", ".end", ""])
 
 
+def diode_jump():
+    """An exponential diode whose conductance jumps from 4e-11 to about 1e40 S in the first
+    Newton step (default trapezoidal, uic): a diagonal change no low-rank update survives."""
+    return "\n".join([
+        "exponential diode: conductance 4e-11 -> 1e40 S in one newton step",
+        "v1 in 0 DC 3",
+        "r1 in a 1k",
+        "b1 a 0 I=1e-12*(exp(V(a)/0.026)-1)",
+        "c1 a 0 1f",
+        "r2 a b 2k",
+        "c2 b 0 5p",
+        ".tran 1n 200n uic",
+        ".end", ""])
+
+
 def cell_grid(n=9, options=BE):
     """An all-free n x n map compiled by the map compiler, target at the centre."""
     out = StringIO()
@@ -98,6 +113,7 @@ CASES = [
     Case("chain40_trap", "cells", cell_chain(TRAP)),
     Case("grid9_be", "cells", cell_grid(9, BE)),
     Case("grid9_trap", "cells", cell_grid(9, TRAP)),
+    Case("diode_jump", "linear", diode_jump()),
 ]
 
 

@@ -405,3 +405,19 @@ def test_sweeps_that_cannot_meet_their_bound_give_way_to_lu(monkeypatch):
     assert np.max(np.abs(a.time - b.time)) <= 1e-20
     assert np.max(np.abs(a.states - b.states)) <= 1e-12
     assert np.nanmax(np.abs(a.crossings - b.crossings)) <= 1e-18
+
+
+def test_solves_skipped_by_varahs_bound_give_the_iterates_the_solves_would(monkeypatch):
+    """On a grid run the skipped confirming solves (Varah's bound) return the iterate the
+    solve would have confirmed: the run is the same bit for bit with those skips off."""
+    c = read_file(REF / "grid9_be.cir")
+    a = Simulator(c).tran(1e-9, 400e-9)
+    bound = linsolve.LinearSolver.surely_converged
+    monkeypatch.setattr(linsolve.LinearSolver, "surely_converged",
+                        lambda self, F, jnl, tv: bound(self, F, jnl, tv)
+                        if tv._scale != 1.0 or self.mode != "dominant" else False)
+    b = Simulator(c).tran(1e-9, 400e-9)
+    assert a.stats["solves_skipped"] > b.stats["solves_skipped"]
+    assert b.stats["solves"] > a.stats["solves"]
+    assert np.array_equal(a.time, b.time)
+    assert np.array_equal(a.states, b.states)

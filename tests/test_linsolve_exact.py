@@ -81,13 +81,14 @@ def _rel(x, ref):
 
 
 def _fresh(j, rhs):
-    """A fresh sparse LU solve with the engine's options (``LinearSolver.factor``): its
-    preference for diagonal pivots keeps a row scaled by 1e40 from being chosen as the pivot
-    of another column, where plain partial pivoting (LAPACK's, SuperLU's default) can lose
-    every digit."""
-    lu = sla.splu(sp.csc_matrix(j), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.001,
-                  options={"SymmetricMode": True, "Equil": False})
-    return lu.solve(rhs)
+    """A fresh sparse LU solve, factorised as the engine factorises (``LinearSolver.factor``):
+    its preference for diagonal pivots keeps a row scaled by 1e40 from being chosen as the
+    pivot of another column, where plain partial pivoting (LAPACK's, SuperLU's default) can
+    lose every digit."""
+    s = _System(j)
+    solver = LinearSolver(s)
+    solver.factor(s.g_data, "fresh", [], _Diagonal(s, np.zeros(s.n)))
+    return solver.lu.solve(rhs)
 
 
 def _exact(j, rhs):

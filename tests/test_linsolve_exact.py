@@ -1,6 +1,6 @@
 """The LU path of the linear solve against fresh factorisations: the Woodbury correction and
 its fallback, the M-matrix bound that skips solves, and a diode whose conductance jumps by
-fifty orders of magnitude (against ngspice)."""
+30 to 50 orders of magnitude (against ngspice)."""
 
 import numpy as np
 import pytest
@@ -339,7 +339,7 @@ def _diode_run(uic):
 
 
 @pytest.mark.parametrize("uic", [True, False], ids=["uic", "operating-point"])
-def test_a_diode_jumping_fifty_orders_is_solved_with_fresh_factors(uic, monkeypatch):
+def test_a_diode_jumping_many_orders_is_solved_with_fresh_factors(uic, monkeypatch):
     refused = []  # over every solver: the operating point has its own
     update = LinearSolver._update
 
@@ -358,7 +358,7 @@ def test_a_diode_jumping_fifty_orders_is_solved_with_fresh_factors(uic, monkeypa
 
 @pytest.mark.ngspice
 @pytest.mark.parametrize("uic", [True, False], ids=["uic", "operating-point"])
-def test_a_diode_jumping_fifty_orders_matches_ngspice(uic, ngspice, tmp_path):
+def test_a_diode_jumping_many_orders_matches_ngspice(uic, ngspice, tmp_path):
     net = tmp_path / "diode.cir"
     net.write_text(_diode_text(uic))
     run_ngspice(ngspice, net, tmp_path / "diode.raw", timeout=120)

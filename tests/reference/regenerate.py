@@ -81,10 +81,11 @@ def cell_chain(options, cells=40, tstop="1u"):
 
 
 def diode_jump():
-    """An exponential diode whose conductance jumps from 4e-11 to about 1e40 S in the first
-    Newton step (default trapezoidal, uic): a diagonal change no low-rank update survives."""
+    """An exponential diode whose conductance jumps from 4e-11 S by 20 orders or more in one
+    Newton step (8.2e20 S in the first transient step; about 1e40 S in the operating point
+    without uic): a diagonal change no low-rank update survives. Default trapezoidal, uic."""
     return "\n".join([
-        "exponential diode: conductance 4e-11 -> 1e40 S in one newton step",
+        "exponential diode: its conductance jumps by 20 orders or more in one newton step",
         "v1 in 0 DC 3",
         "r1 in a 1k",
         "b1 a 0 I=1e-12*(exp(V(a)/0.026)-1)",

@@ -133,6 +133,7 @@ class Simulator:
             points = int((tstop - tstart) / (tmax or min(tstep, tstop / 50.0))) + 1
             check_memory(engine_bytes(len(self.circuit.elements), s.n, points),
                          f"recording at least {points} points of {s.n} unknowns")
+        s.configure(tstep, tstop)  # wave defaults, for the operating point too
         x_init = self.initial_state(uic=uic, options=options, x0=x0)
         times, rows = [], []
         nn = s.n_nodes

@@ -87,10 +87,10 @@ class System:
                               [float(e.value) for e in gs])
         self.isrc = SourceGroup([e.name for e in isrc], [ix(e.nodes[0]) for e in isrc],
                                 [ix(e.nodes[1]) for e in isrc], [float(e.value) for e in isrc],
-                                [e.wave for e in isrc])
+                                [e.wave for e in isrc], kind="I")
         self.vsrc = SourceGroup([e.name for e in vsrc], [ix(e.nodes[0]) for e in vsrc],
                                 [ix(e.nodes[1]) for e in vsrc], [float(e.value) for e in vsrc],
-                                [e.wave for e in vsrc])
+                                [e.wave for e in vsrc], kind="V")
         nn = len(nodes)
         self.branch_names = [e.name for e in vsrc] + [e.name for e in b_v]
         self.n_nodes = nn
@@ -317,8 +317,10 @@ class System:
         self.isrc.configure(tstep, tstop)
         self.vsrc.configure(tstep, tstop)
 
-    def breakpoints(self):
-        return sorted(set(self.isrc.breakpoints() + self.vsrc.breakpoints()))
+    def accept(self, t):
+        """Breakpoints the sources ask for at accepted time t when a step cut to a breakpoint
+        reached it (ngspice's CKTaccept: current sources first, then voltage sources)."""
+        return self.isrc.accept(t) + self.vsrc.accept(t)
 
     def unknown_name(self, k):
         """Human name of unknown k: a node, or a branch current."""

@@ -4,11 +4,11 @@ Accepted points are handed to ``on_point(t, x)``; ``stop(t, v) -> bool`` ends th
 """
 
 import bisect
-import struct
 import time as _time
 
 import numpy as np
 
+from cnnpath.devices.sources import almost_equal_ulps
 from cnnpath.netlist.errors import SimulationError
 
 from .integration import TruncationMemo, step_formula, truncation_step
@@ -16,25 +16,15 @@ from .linsolve import LinearSolver
 from .newton import NewtonFailure, Tolerances, newton
 
 
-def almost_equal_ulps(a, b, max_ulps=100):
-    """ngspice's AlmostEqualUlps for doubles."""
-    if a == b:
-        return True
-    ia, ib = struct.unpack("<2q", struct.pack("<2d", a, b))
-    if (ia < 0) != (ib < 0):
-        return False
-    return abs(ia - ib) <= max_ulps
-
-
 class Breakpoints:
-    """ngspice's breakpoint list: sorted, always ending at TSTOP, merged within min_break."""
+    """ngspice's breakpoint table (CKTbreaks): sorted, starting as [0, TSTOP]; ``set`` is
+    CKTsetBreak (a time within min_break of an entry merges: the earlier one stays),
+    ``clear_first`` CKTclrBreak."""
 
-    def __init__(self, tstop, min_break, times=()):
+    def __init__(self, tstop, min_break):
         self.tstop = tstop
         self.min_break = min_break
         self.t = [0.0, tstop]
-        for x in sorted(times):
-            self.set(x)
 
     def set(self, x):
         t = self.t
@@ -116,7 +106,8 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
     maxstep = tmax if tmax else min(tstep, (tstop - tstart) / 50.0)
     delmin = 1e-11 * maxstep
     system.configure(tstep, tstop)
-    brk = Breakpoints(tstop, 10.0 * delmin, system.breakpoints())
+    brk = Breakpoints(tstop, 10.0 * delmin)
+    at_break = True  # ngspice's CKTbreak: t = 0, or the step was cut to a breakpoint
     tol = Tolerances(system, opt.reltol, opt.vntol, opt.abstol)
     counts0 = _counts(solver)
     stats = {"accepted": 0, "rejected": 0, "newton_iterations": 0, "newton_failures": 0,
@@ -149,9 +140,16 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
     trouble = None
     while True:
         # ---------------------------------------------------------------- accepted point
+        if at_break:  # the sources' accept routines schedule their next corners
+            for tb in system.accept(t):
+                if tb < t:
+                    raise SimulationError(f"a source asks for a breakpoint in the past "
+                                          f"({tb:.9g} s at t={t:.9g} s)")
+                brk.set(tb)
+            at_break = False
         if t > brk[0]:
             brk.clear_first()
-        if almost_equal_ulps(t, tstop, 100):
+        if tstop - t < brk.min_break:
             break
         if stop is not None and t > 0 and stop(t, x):
             stats["stopped_at"] = t
@@ -172,6 +170,7 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
         while (brk[0] <= t + brk.min_break or almost_equal_ulps(brk[0], t, 100)) and brk[0] < tstop:
             brk.clear_first()
         if t + delta > brk[0]:
+            at_break = True
             save_delta = delta
             delta = brk[0] - t
         deltas = [delta] + deltas[:6]

@@ -18,11 +18,12 @@ Conventions
 """
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 
 @dataclass(frozen=True)
 class Pulse:
-    """SPICE ``PULSE(v1 v2 td tr tf pw per [np])``; ``np`` None means unlimited."""
+    """SPICE ``PULSE(v1 v2 td tr tf pw per [np])``; ``np`` None or 0 means unlimited."""
 
     v1: float
     v2: float
@@ -40,6 +41,37 @@ class Pwl:
 
     points: tuple  # ((t1, v1), (t2, v2), ...)
 
+    @cached_property
+    def times(self):
+        """The corner times (t1, t2, ...)."""
+        return tuple(t for t, _ in self.points)
+
+
+@dataclass(frozen=True)
+class Sin:
+    """SPICE ``SIN(vo va [freq [td [theta [phase]]]])``; freq 0 means 1/TSTOP, phase in
+    degrees."""
+
+    vo: float
+    va: float
+    freq: float = 0.0
+    td: float = 0.0
+    theta: float = 0.0
+    phase: float = 0.0
+
+
+@dataclass(frozen=True)
+class Exp:
+    """SPICE ``EXP(v1 v2 [td1 [tau1 [td2 [tau2]]]])``; td1, tau1, tau2 0 mean TSTEP, td2 0
+    means td1 + TSTEP."""
+
+    v1: float
+    v2: float
+    td1: float = 0.0
+    tau1: float = 0.0
+    td2: float = 0.0
+    tau2: float = 0.0
+
 
 @dataclass(frozen=True)
 class Element:
@@ -49,7 +81,7 @@ class Element:
     kind: str
     nodes: tuple
     value: object = 0.0
-    wave: Pulse | Pwl | None = None
+    wave: Pulse | Pwl | Sin | Exp | None = None
     expr: tuple | None = None
     btype: str = "I"
     subckt: str | None = None

@@ -5,13 +5,15 @@ skipped blocks), scopes (top level and ``.subckt`` bodies), then cards per scope
 ``.param`` cards first, so a parameter may be used above the line that defines it.
 """
 
+import math
 import re
+from dataclasses import fields
 from pathlib import Path
 
 from . import expr
 from .errors import NetlistError
 from .flatten import check_instances, make_element, paused_gc
-from .model import Circuit, Pulse, Pwl, Subckt, Tran
+from .model import Circuit, Exp, Pulse, Pwl, Sin, Subckt, Tran
 from .units import is_number, parse_value
 
 _TOK = re.compile(r"\{[^{}]*\}|=|[^\s={}]+|[{}]")
@@ -27,6 +29,8 @@ OPTION_FLOATS = ("reltol", "abstol", "vntol", "chgtol", "trtol", "gmin")
 OPTION_INTS = ("itl4", "maxord")
 OPTION_FLAGS = ("klu", "sparse")
 METHODS = ("trap", "gear")
+WAVES = {"pulse": Pulse, "pwl": Pwl, "sin": Sin, "sine": Sin, "exp": Exp}
+"""Waveform keywords of I and V sources."""
 
 
 def read_file(path):
@@ -244,28 +248,17 @@ class _Reader:
             if len(rest) < 2:
                 raise NetlistError(f"{name}: DC needs a value")
             dc, i = self.number(rest[1], "DC value"), 2
-        elif rest[0] not in ("pulse", "pwl"):
+        elif rest[0] not in WAVES:
             dc, i = self.number(rest[0], "DC value"), 1
         if i < len(rest):
             shape = rest[i]
-            args = [self.number(t, f"{shape.upper()} value") for t in rest[i + 1:]]
-            if shape == "pulse":
-                if not 2 <= len(args) <= 8:
-                    raise NetlistError(f"{name}: PULSE takes 2 to 8 values, got {len(args)}")
-                wave = Pulse(*args)
-                at0 = wave.v1
-            elif shape == "pwl":
-                if not args or len(args) % 2:
-                    raise NetlistError(f"{name}: PWL needs time-value pairs, got {len(args)} "
-                                       "values")
-                points = tuple(zip(args[0::2], args[1::2]))
-                expr.check_increasing([t for t, _ in points], f"{name}: PWL times")
-                wave = Pwl(points)
-                at0 = _pwl_at_zero(points)
-            else:
+            if shape not in WAVES:
                 raise NetlistError(f"{name}: unexpected {shape!r}")
+            label = WAVES[shape].__name__.upper()
+            args = [self.number(t, f"{label} value") for t in rest[i + 1:]]
+            wave = _wave(name, WAVES[shape], label, args)
             if dc is None:
-                dc = at0
+                dc = _wave_at_zero(wave)
         return make_element(name, kind, (_node(toks[1]), _node(toks[2])), dc, wave, line=line)
 
     def bsource(self, line, s, keep):
@@ -462,8 +455,31 @@ def _split_params(toks):
     return len(toks)
 
 
-def _pwl_at_zero(points):
-    """Value of a source PWL at t = 0 (held before the first and after the last point)."""
+def _wave(name, cls, label, args):
+    """The wave ``cls`` of source ``name`` from its values, their count checked (PULSE 2 to
+    8, SIN and EXP 2 to 6, PWL time-value pairs with increasing times)."""
+    if cls is Pwl:
+        if not args or len(args) % 2:
+            raise NetlistError(f"{name}: PWL needs time-value pairs, got {len(args)} values")
+        points = tuple(zip(args[0::2], args[1::2]))
+        expr.check_increasing([t for t, _ in points], f"{name}: PWL times")
+        return Pwl(points)
+    most = len(fields(cls))
+    if not 2 <= len(args) <= most:
+        raise NetlistError(f"{name}: {label} takes 2 to {most} values, got {len(args)}")
+    return cls(*args)
+
+
+def _wave_at_zero(wave):
+    """The DC level of a source given none: its wave at t = 0 (SIN: VO + VA sin(PHASE),
+    EXP: V1, their values before TD and TD1)."""
+    if isinstance(wave, Pulse):
+        return wave.v1
+    if isinstance(wave, Sin):
+        return wave.vo + wave.va * math.sin(wave.phase * math.pi / 180.0)
+    if isinstance(wave, Exp):
+        return wave.v1
+    points = wave.points
     if 0.0 <= points[0][0]:
         return points[0][1]
     if 0.0 >= points[-1][0]:

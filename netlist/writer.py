@@ -6,11 +6,12 @@ for B sources (ngspice evaluates those itself, with ``.param`` and subcircuit pa
 """
 
 import math
+from dataclasses import astuple
 
 from . import expr
 from .errors import NetlistError
 from .fileio import write_text_atomic
-from .model import Pulse, Pwl
+from .model import Exp, Pulse, Pwl, Sin
 from .reader import METHODS, OPTION_FLAGS, OPTION_FLOATS, OPTION_INTS
 from .units import format_value
 
@@ -45,6 +46,8 @@ def _wave(w):
         return " pulse(" + " ".join(_value(v) for v in vals) + ")"
     if isinstance(w, Pwl):
         return " pwl(" + " ".join(f"{_value(t)} {_value(v)}" for t, v in w.points) + ")"
+    if isinstance(w, (Sin, Exp)):  # all six values: a 0 means ngspice's default, as omitted
+        return f" {type(w).__name__.lower()}(" + " ".join(_value(v) for v in astuple(w)) + ")"
     raise NetlistError(f"cannot write waveform {w!r}")
 
 

@@ -35,6 +35,15 @@ def test_step_sequence_is_ngspices(name, engine_runs):
     assert np.abs(cg - cr).max() <= 1e-13
 
 
+@pytest.mark.parametrize("name, points", [("pwl_corners", 64), ("sin_exp", 208)])
+def test_source_cases_take_ngspices_exact_time_points(name, points, engine_runs):
+    """Source breakpoints as ngspice schedules them: the same points, to rounding."""
+    ref = Waves.from_raw(BY_NAME[name].raw)
+    got, _ = engine_runs(BY_NAME[name])
+    assert len(ref.time) == points and len(got.time) == points
+    assert np.all(np.abs(got.time - ref.time) <= 1e-12 * ref.time)
+
+
 def test_reference_files_are_current():
     """The stored netlists are exactly what regenerate.py writes (cell law included)."""
     for case in CASES:

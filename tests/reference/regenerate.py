@@ -64,6 +64,31 @@ def rc_ladder(options, sections=10):
     return "\n".join(lines + [options, ".tran 1n 1u", ".end", ""])
 
 
+def pwl_corners():
+    """The PWL whose 20 ns corner a plain step reaches: ngspice schedules no later corner."""
+    return "\n".join([
+        "rc low-pass driven by a pwl, corners after 20 ns unscheduled (tau = 100 ns)",
+        "v1 in 0 PWL(0 0 10n 1 15n 1 20n 0 25n 0.5 30n 0.5 35n 0)",
+        "r1 in a 1k",
+        "c1 a 0 100p",
+        ".tran 2n 100n",
+        ".end", ""])
+
+
+def sin_exp():
+    """A damped, delayed SIN voltage and an EXP current (delays off the step grid)."""
+    return "\n".join([
+        "rc network driven by a sin voltage and an exp current",
+        "v1 in 0 SIN(0.5 1 20meg 17.3n 1e7 30)",
+        "r1 in a 1k",
+        "c1 a 0 100p",
+        "i1 0 b EXP(0 1m 10.3n 5n 40.7n 8n)",
+        "r2 b a 3k",
+        "rb b 0 1k",
+        ".tran 1n 200n",
+        ".end", ""])
+
+
 def cell_chain(options, cells=40, tstop="1u"):
     """A chain of bistable cells at V_L, cell 0 kicked by a 40 uA pulse."""
     p = load_params()
@@ -98,6 +123,8 @@ CASES = [
     Case("chain40_trap", "cells", cell_chain(TRAP)),
     Case("grid9_be", "cells", cell_grid(9, BE)),
     Case("grid9_trap", "cells", cell_grid(9, TRAP)),
+    Case("pwl_corners", "linear", pwl_corners()),
+    Case("sin_exp", "linear", sin_exp()),
 ]
 
 

@@ -1,17 +1,30 @@
 """Shared fixtures: the ngspice executable, engine runs of the reference netlists, a summary.
 
 The ``ngspice`` fixture skips with a visible reason when ngspice is missing, except under
-``CI=true`` where its absence fails the test. ``FIDELITY`` collects rows that the test
-session prints at the end (accepted points and worst deviation against ngspice).
+CI (``CI`` set to true, 1 or yes) where its absence fails the test. Hypothesis runs
+derandomised under CI (profile "ci") and prints the blob that reproduces a failure in both
+profiles ("dev" otherwise; ``HYPOTHESIS_PROFILE`` picks one). ``FIDELITY`` collects rows that
+the test session prints at the end (figures against ngspice and their tolerances).
 """
 
 import os
 import shutil
 
 import pytest
+from hypothesis import settings
 
 NGSPICE = "/usr/bin/ngspice"
 FIDELITY = []
+
+
+def under_ci():
+    """True when the environment says this is a CI run (CI=true, 1 or yes)."""
+    return os.environ.get("CI", "").strip().lower() in ("true", "1", "yes")
+
+
+settings.register_profile("ci", derandomize=True, print_blob=True)
+settings.register_profile("dev", print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci" if under_ci() else "dev"))
 
 
 def find_ngspice():
@@ -25,8 +38,8 @@ def find_ngspice():
 def ngspice():
     exe = find_ngspice()
     if exe is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"ngspice is required under CI=true but neither {NGSPICE} nor "
+        if under_ci():
+            pytest.fail(f"ngspice is required under CI but neither {NGSPICE} nor "
                         "ngspice on PATH exists")
         pytest.skip(f"ngspice is not installed ({NGSPICE} missing): live cross-check skipped")
     return exe
@@ -56,10 +69,18 @@ def engine_runs():
 def pytest_terminal_summary(terminalreporter):
     if not FIDELITY:
         return
+    from waveforms import tolerances
+
     tr = terminalreporter
-    tr.section("engine fidelity against ngspice")
-    tr.write_line(f"{'case':<16} {'source':<7} {'points ng':>9} {'points cnn':>10} "
-                  f"{'worst crossing (s)':>18} {'swing dev':>10}")
+    tr.section("engine fidelity against ngspice (figure / tolerance)")
+    tr.write_line(f"{'case':<15} {'source':<6} {'points':>9} {'time (rel)':>19} "
+                  f"{'voltage / swing':>19} {'current / swing':>19} {'crossing (s)':>19}")
     for row in FIDELITY:
-        tr.write_line(f"{row['case']:<16} {row['source']:<7} {row['points'][0]:>9} "
-                      f"{row['points'][1]:>10} {row['worst_cross']:>18.3g} {row['swing']:>10.2e}")
+        tol = tolerances(row["case"])
+        def pair(value, limit, applies=True):
+            return f"{value:.1e}/{limit:.1e}" if applies else "-"
+
+        tr.write_line(f"{row['case']:<15} {row['source']:<6} {row['points'][1]:>4}/{row['points'][0]:<4} "
+                      f"{pair(row['time'], tol.time):>19} {pair(row['swing'], tol.swing):>19} "
+                      f"{pair(row['current'], tol.current, row['branches'] > 0):>19} "
+                      f"{pair(row['worst_cross'], tol.cross, row['crossed'] > 0):>19}")

@@ -218,7 +218,7 @@ def inputs(tmp_path, monkeypatch):
 
 
 def command_exists(argv):
-    """False when the command (or subcommand) of ``argv`` is not registered (yet)."""
+    """False when the command (or subcommand) of ``argv`` is not registered."""
     group = main
     for word in argv:
         if not hasattr(group, "commands") or word.startswith("-"):
@@ -231,8 +231,7 @@ def command_exists(argv):
 
 @pytest.mark.parametrize("argv, word", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
 def test_bad_input_exit_2_one_line_nothing_left(inputs, argv, word):
-    if not command_exists(argv):
-        pytest.skip(f"cnnpath {argv[0]} is not registered")
+    assert command_exists(argv), f"cnnpath {argv[0]} is not registered"
     before = listing(inputs)
     r = CliRunner().invoke(main, argv, prog_name="cnnpath")
     assert r.exit_code == 2, (r.stdout, r.stderr, r.exception)

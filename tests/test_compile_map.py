@@ -2,7 +2,6 @@
 
 import io
 import os
-import shutil
 import subprocess
 
 import numpy as np
@@ -288,17 +287,14 @@ def test_op_mode_starts_from_v_low():
     assert res.v("n1_1")[-1] == pytest.approx(vh, abs=0.02)
 
 
-def test_ngspice_agrees_on_crossing_times(tmp_path):
-    if shutil.which("ngspice") is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("ngspice is required in CI")
-        pytest.skip("ngspice is not installed")
+@pytest.mark.ngspice
+def test_ngspice_agrees_on_crossing_times(tmp_path, ngspice):
     from cnnpath.mna import read_raw
 
     m = from_ascii(ROOMLET)
     c = compile_map(m, (0, 0), tstop=1.5e-6)
     (tmp_path / "r.cir").write_text(netlist_text(m, (0, 0), tstop=1.5e-6))
-    p = subprocess.run(["ngspice", "-b", "-r", "r.raw", "r.cir"], cwd=tmp_path,
+    p = subprocess.run([ngspice, "-b", "-r", "r.raw", "r.cir"], cwd=tmp_path,
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
     names, data, _ = read_raw(tmp_path / "r.raw")

@@ -17,5 +17,5 @@ def test_engine_matches_installed_ngspice(case, ngspice, engine_runs, tmp_path):
     raw = tmp_path / "out.raw"
     run_ngspice(ngspice, netlist, raw, timeout=120)
     got, _ = engine_runs(case)
-    r = check_faithful(case.kind, Waves.from_raw(raw), got)
+    r = check_faithful(case.name, case.kind, Waves.from_raw(raw), got)
     FIDELITY.append({"case": case.name, "source": "live", **r})

@@ -2,7 +2,6 @@
 
 import math
 import os
-import shutil
 import subprocess
 
 import pytest
@@ -192,15 +191,6 @@ g1 n2 0 n3 0 1u
 """
 
 
-def _ngspice():
-    exe = shutil.which("ngspice")
-    if exe is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("ngspice is required in CI but is not installed")
-        pytest.skip("ngspice is not installed: the live writer check needs it")
-    return exe
-
-
 def _ascii_raw(path):
     """Variable names and the last point's values of an ngspice ASCII rawfile."""
     lines = path.read_text().splitlines()
@@ -215,8 +205,8 @@ def _ascii_raw(path):
 
 
 @pytest.mark.ngspice
-def test_ngspice_runs_the_written_netlist(tmp_path):
-    exe = _ngspice()
+def test_ngspice_runs_the_written_netlist(tmp_path, ngspice):
+    exe = ngspice
     circuit = read_text(LIVE)
     deck = tmp_path / "live.cir"
     write_file(circuit, deck)

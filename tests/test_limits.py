@@ -3,9 +3,9 @@
 """
 
 import json
+import re
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -13,6 +13,7 @@ from click.testing import CliRunner
 
 from cnnpath.flows.cli import main
 from cnnpath.mna import Simulator, read_raw
+from cnnpath.netlist import compile_map as compile_map_module
 from cnnpath.netlist import limits
 from cnnpath.netlist.compile_map import compile_map, write_map_netlist
 from cnnpath.netlist.errors import CnnpathError, SimulationError
@@ -61,10 +62,14 @@ def test_refusal_names_estimate_and_limit():
 def test_map_too_large_is_refused_before_any_circuit_is_built(monkeypatch):
     monkeypatch.setenv(limits.ENV, "1g")
     big = from_free(np.ones((1000, 1000), bool))
-    t0 = time.perf_counter()
+    built, element = [], compile_map_module.Element
+    monkeypatch.setattr(compile_map_module, "Element",
+                        lambda *a, **k: built.append(a[0]) or element(*a, **k))
     with pytest.raises(ResourceLimitError, match=r"1000x1000 array circuit needs about 10.5 GB"):
         compile_map(big, (0, 0))
-    assert time.perf_counter() - t0 < 1.0  # refused up front, not after building 5e6 elements
+    assert built == []  # refused up front, not after building 5e6 elements
+    compile_map(from_free(np.ones((2, 2), bool)), (0, 0))
+    assert "c.x0_0.ci" in built  # what the count above would have seen
 
 
 def test_simulator_refuses_a_circuit_beyond_the_limit(monkeypatch):
@@ -133,13 +138,17 @@ def test_max_steps_is_a_clean_error_and_partial_keeps_the_points(folder):
 def test_max_wall_stops_a_long_run(folder):
     with open(folder / "long.cir", "w") as f:
         write_map_netlist(from_free(np.ones((30, 30), bool)), (0, 0), f, tstop=50e-6)
-    t0 = time.perf_counter()
     r = run("simulate", "long.cir", "-o", "o.raw", "--max-wall", "500m", "--stats", "s.json", "-q")
-    took = time.perf_counter() - t0
     assert r.exit_code == 2 and r.stderr.count("\n") == 1, r.stderr
     assert "stopped after 0.5 s of wall time (--max-wall)" in r.stderr
-    assert took < 5.0  # reading and compiling plus half a second of stepping
     assert not (folder / "o.raw").exists() and not (folder / "s.json").exists()
+    r = run("simulate", "long.cir", "-o", "o.raw", "--max-wall", "500m", "--partial", "-q")
+    assert r.exit_code == 2 and "(--max-wall) at t=" in r.stderr, r.stderr
+    stopped_at = float(re.search(r"at t=(\S+) s", r.stderr)[1])
+    _, data, header = read_raw(folder / "o.raw")
+    assert header["Title"].endswith("[PARTIAL: failed]")
+    assert data[-1, 0] == pytest.approx(stopped_at, rel=1e-5)  # kept up to where it stopped
+    assert stopped_at < 50e-6  # the guard, not the end of the run, stopped it
 
 
 # ----------------------------------------------------------------------------- non-convergence

@@ -4,6 +4,7 @@ import json
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -73,14 +74,19 @@ def test_ngspice_loads_the_rawfile(tmp_path, ascii_, ngspice):
 
 def test_stats_json(tmp_path):
     out, st = tmp_path / "rc.raw", tmp_path / "stats.json"
+    t0 = time.perf_counter()
     r = simulate(RC, "-o", out, "--stats", st, "-q")
+    elapsed = time.perf_counter() - t0
     assert r.exit_code == 0, r.output
     stats = json.loads(st.read_text())
     assert STATS_KEYS <= set(stats)
     _, data, _ = read_raw(out)
     assert stats["accepted"] == len(data) - 1  # plus the t=0 operating point
+    _, res = engine(RC)  # the same counters as the engine's own run of the netlist
+    for key in ("accepted", "rejected", "newton_iterations", "factorizations"):
+        assert stats[key] == res.stats[key], key
     assert stats["newton_iterations"] >= 2 * stats["accepted"]
-    assert 0 < stats["wall_time"] < 60
+    assert 0 < stats["wall_time"] <= elapsed  # the run's own time, inside the command's
 
 
 def test_console_script_runs_the_whole_process(tmp_path):
@@ -95,18 +101,21 @@ def test_console_script_runs_the_whole_process(tmp_path):
 
 # ----------------------------------------------------------------------------- bad input
 
-BAD = {
-    "malformed": ("bad number\nv1 a 0 1\nr1 a 0 abc\n.tran 1n 1u\n.end\n", 3, "malformed"),
-    "no_tran": ("no analysis\nv1 a 0 1\nr1 a 0 1k\n.end\n", None, ".tran"),
-    "unknown_letter": ("unknown\nv1 a 0 1\nq1 a b c qmod\n.tran 1n 1u\n.end\n", 3, "'q'"),
+BAD = {  # netlist, the start of the one stderr line ({src}: the netlist's path)
+    "malformed": ("bad number\nv1 a 0 1\nr1 a 0 abc\n.tran 1n 1u\n.end\n",
+                  "cnnpath: error: {src}:3: malformed number 'abc'"),
+    "no_tran": ("no analysis\nv1 a 0 1\nr1 a 0 1k\n.end\n",
+                "cnnpath: error: {src}: no .tran analysis"),
+    "unknown_letter": ("unknown\nv1 a 0 1\nq1 a b c qmod\n.tran 1n 1u\n.end\n",
+                       "cnnpath: error: {src}:3: unknown element type 'q'"),
     "floating": ("floating\nv1 a 0 1\nr1 a 0 1k\nc1 a lonely 1p\n.tran 1n 1u\n.end\n",
-                 "", "lonely"),  # engine error: no file named (yet)
+                 "cnnpath: error: singular matrix: node lonely has no DC path"),  # engine error
 }
 
 
 @pytest.mark.parametrize("name", list(BAD))
 def test_bad_netlist_exit_2_one_line_no_output(tmp_path, name):
-    text, line, word = BAD[name]
+    text, start = BAD[name]
     src = tmp_path / "in.cir"
     src.write_text(text)
     out = tmp_path / "out.raw"
@@ -114,8 +123,7 @@ def test_bad_netlist_exit_2_one_line_no_output(tmp_path, name):
     assert r.exit_code == 2
     assert r.stderr.count("\n") == 1, r.stderr
     assert "Traceback" not in r.output
-    where = f"{src}:{line}:" if line else ("" if line == "" else f"{src}")
-    assert where in r.stderr and word in r.stderr, r.stderr
+    assert r.stderr.startswith(start.format(src=src)), r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.cir"]  # nothing left behind
 
 

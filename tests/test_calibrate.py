@@ -1,4 +1,9 @@
-"""The Table 1 fit: construction of the law, the reference integrator, the shipped result."""
+"""The Table 1 fit: construction of the law, the reference integrator, the shipped result.
+
+These hold the fit to the project's own integrator and to its earlier output (the shipped
+devices/cell_params.json): regression checks. The independent check of the shipped law
+against Table 1, through ngspice, is tests/test_table1_ngspice.py.
+"""
 
 import json
 

@@ -9,6 +9,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -33,6 +34,7 @@ for argv in {jobs!r}:
         assert e.code in (0, None), (argv, e.code)
 """
 EPOCH = "1700000000"
+ELAPSED = {}  # output folder -> seconds its whole process took
 
 
 def run_jobs(tmp_path, name, hashseed, epoch=EPOCH, jobs=JOBS):
@@ -42,8 +44,10 @@ def run_jobs(tmp_path, name, hashseed, epoch=EPOCH, jobs=JOBS):
     mapfile.write_text(MAP)
     argvs = [[a.format(map=mapfile, out=out) for a in argv] for _, argv in jobs]
     env = {**os.environ, "PYTHONHASHSEED": str(hashseed), "SOURCE_DATE_EPOCH": epoch}
+    t0 = time.perf_counter()
     p = subprocess.run([sys.executable, "-c", RUNNER.format(jobs=argvs)], capture_output=True,
                        text=True, timeout=300, env=env, cwd=tmp_path)
+    ELAPSED[out] = time.perf_counter() - t0
     assert p.returncode == 0, p.stderr[-3000:]
     return out
 
@@ -66,7 +70,7 @@ def test_solve_json_identical_but_for_wall_time(two_runs):
     docs = []
     for folder in two_runs:
         doc = json.loads((folder / "solve.json").read_text())
-        assert doc.pop("wall_time") >= 0
+        assert 0 < doc.pop("wall_time") < ELAPSED[folder]  # its own time, inside the process
         docs.append(json.dumps(doc, sort_keys=True))
     assert docs[0] == docs[1]
 

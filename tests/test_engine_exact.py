@@ -1,5 +1,7 @@
 """The engine against exact results: integration recurrences, step-control rules, API contracts."""
 
+import time
+
 import numpy as np
 import pytest
 from waveforms import crossing_times
@@ -230,11 +232,13 @@ def test_counters_are_plausible_and_bounded_on_an_rc_ladder():
     for k in range(10):
         lines += [f"r{k} n{k} n{k + 1} 1k", f"c{k} n{k + 1} 0 10p"]
     c = read_text("\n".join(lines + [".tran 1n 1u", ".end", ""]))
+    t0 = time.perf_counter()
     _, res = run(c)
+    elapsed = time.perf_counter() - t0
     st = res.stats
     assert st["accepted"] == len(res.time) - 1  # the t=0 operating point is not a step
     attempts = st["accepted"] + st["rejected"]
     assert st["rejected"] < 0.2 * st["accepted"]
     assert 2 * attempts <= st["newton_iterations"] <= 4 * attempts  # linear: two loads each
     assert 1 <= st["factorizations"] <= st["newton_iterations"]
-    assert st["wall_time"] > 0
+    assert 0 < st["wall_time"] <= elapsed  # the transient's own time, inside the call's

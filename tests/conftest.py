@@ -23,7 +23,7 @@ def under_ci():
 
 
 settings.register_profile("ci", derandomize=True, print_blob=True)
-settings.register_profile("dev", print_blob=True)
+settings.register_profile("dev", derandomize=False, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci" if under_ci() else "dev"))
 
 
@@ -34,15 +34,19 @@ def find_ngspice():
     return shutil.which("ngspice")
 
 
-@pytest.fixture(scope="session")
-def ngspice():
-    exe = find_ngspice()
+def require_ngspice(exe):
+    """``exe``, or (None) fail under CI, skip with the reason otherwise."""
     if exe is None:
         if under_ci():
             pytest.fail(f"ngspice is required under CI but neither {NGSPICE} nor "
                         "ngspice on PATH exists")
         pytest.skip(f"ngspice is not installed ({NGSPICE} missing): live cross-check skipped")
     return exe
+
+
+@pytest.fixture(scope="session")
+def ngspice():
+    return require_ngspice(find_ngspice())
 
 
 @pytest.fixture(scope="session")

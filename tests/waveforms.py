@@ -180,7 +180,7 @@ class Achieved:
     cross: float = 0.0
 
 
-#: Measured on the stored cases (python 3.11.7, numpy, scipy SuperLU; this repository's engine).
+#: Measured on the stored cases, rounded up to two digits (Python 3.11.7, numpy, scipy SuperLU).
 ACHIEVED = {
     "rc_pulse_be": Achieved(time=2.9e-11, swing=9.8e-14, current=4.6e-14),
     "rc_pulse_trap": Achieved(time=0.0, swing=3.7e-15, current=1.8e-15),

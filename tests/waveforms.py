@@ -190,6 +190,9 @@ ACHIEVED = {
     "chain40_trap": Achieved(time=0.0, swing=8.1e-10, cross=1.4e-17),
     "grid9_be": Achieved(time=4.4e-12, swing=3.0e-10, cross=4.0e-18),
     "grid9_trap": Achieved(time=0.0, swing=2.8e-10, cross=3.9e-18),
+    "diode_jump": Achieved(time=0.0, swing=5.9e-14, current=1.2e-13),
+    "pwl_corners": Achieved(time=0.0, swing=4.6e-15, current=6.2e-16),
+    "sin_exp": Achieved(time=0.0, swing=1.1e-14, current=3.0e-15),
 }
 #: Each tolerance is MARGIN times the achieved deviation ...
 MARGIN = 10.0

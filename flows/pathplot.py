@@ -7,10 +7,15 @@ import numpy as np
 
 
 def path_png(mapdata, path, target, title=""):
-    """PNG bytes of ``mapdata`` with ``path`` ([(r, c), ...], start first) drawn as arrows."""
-    import matplotlib
+    """PNG bytes of ``path_figure(mapdata, path, target, title)``."""
+    buf = io.BytesIO()
+    path_figure(mapdata, path, target, title).savefig(buf, format="png")
+    return buf.getvalue()
 
-    matplotlib.use("Agg")
+
+def path_figure(mapdata, path, target, title=""):
+    """A matplotlib Figure of ``mapdata`` with ``path`` ([(r, c), ...], start first) drawn as
+    arrows, the start marked R.pt. and ``target`` T.pt."""
     from matplotlib.figure import Figure
 
     h, w = mapdata.shape
@@ -34,6 +39,4 @@ def path_png(mapdata, path, target, title=""):
     ax.set_ylabel("row")
     ax.set_title(title or f"{len(p) - 1} steps", fontsize=10)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
+    return fig

@@ -1,90 +1,36 @@
-"""Static figures of the paper from cnnpath's own runs (matplotlib, Agg backend).
+"""Static figures of the paper from cnnpath's own runs (matplotlib, outside pyplot).
 
-* ``GridRaw``: an ngspice rawfile of an array run, memory-mapped; frames of the cell voltages
-  ``v(n<r>_<c>)`` as (rows, cols) arrays without loading the waveform history.
-* ``plot_frames`` (Figs. 5, 6), ``plot_paths`` (Figs. 7, 8), ``plot_transitions`` (Fig. 9),
-  ``plot_cell`` (Figs. 1, 4), ``plot_speed`` (Table 1).
+* ``frames_figure`` (Figs. 5, 6), ``paths_figure`` (Figs. 7, 8), ``transitions_figure``
+  (Fig. 9), ``cell_figure`` (Figs. 1, 4), ``speed_figure`` (Table 1), ``crossings_figure``
+  return a matplotlib ``Figure``; ``plot_frames``, ``plot_paths``, ... write the same figure
+  to a file (atomically). Rawfiles are read as cell grids by ``grid.GridRaw``.
 
-Every figure has a fixed size in pixels (``figsize * DPI``, no tight bounding box), so callers
-and tests know the image size; files are written atomically.
+Figures are made without pyplot (no backend is selected, no figure is kept alive) under
+``STYLE`` (the caller's rcParams are left alone). Every figure has a fixed size in pixels
+(``figsize * DPI``, no tight bounding box), so callers and tests know the image size.
 """
 
-import re
+import functools
 from pathlib import Path
 
 import matplotlib
+import numpy as np
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
+from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.fileio import atomic_output
 
-from cnnpath.mna import read_raw  # noqa: E402
-from cnnpath.netlist.errors import CnnpathError  # noqa: E402
-from cnnpath.netlist.fileio import atomic_output  # noqa: E402
+from .grid import GridRaw, crossings  # noqa: F401 (GridRaw: the commands' rawfile reader)
 
 DPI = 100
 V_MAX = 1.8  # V, white in the grey images (0 V is black), as in the paper
 FRAME_INCH = 2.6  # inches per frame in a frame grid
 
-plt.rcParams.update({"font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10})
-
-_CELL = re.compile(r"v\(n(\d+)_(\d+)\)$", re.IGNORECASE)
+STYLE = {"font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10}
 
 
 # ----------------------------------------------------------------------------- rawfiles
-
-class GridRaw:
-    """An array run's rawfile: time axis and per-point (rows, cols) cell voltages.
-
-    Binary rawfiles are memory-mapped (a frame reads one point's row); ASCII ones are read
-    whole by ``mna.read_raw``. The grid shape is the largest row/column in the names + 1;
-    cells missing from the file read as nan.
-    """
-
-    def __init__(self, path):
-        self.path = str(path)
-        names, self.data, _ = read_raw(self.path, mmap=True)
-        if not len(self.data):
-            raise CnnpathError("rawfile has no points", file=self.path)
-        rc = [(k, _CELL.match(n)) for k, n in enumerate(names)]
-        rc = [(k, int(m.group(1)), int(m.group(2))) for k, m in rc if m]
-        if not rc:
-            raise CnnpathError("rawfile has no cell voltages v(n<r>_<c>)", file=self.path)
-        cols, rr, cc = (np.array(x) for x in zip(*rc))
-        self.shape = (int(rr.max()) + 1, int(cc.max()) + 1)
-        self.columns = np.full(self.shape, -1, dtype=np.int64)
-        self.columns[rr, cc] = cols
-        self.time = np.array(self.data[:, 0])
-
-    @property
-    def tstop(self):
-        """Time of the last point (s)."""
-        return float(self.time[-1])
-
-    def frame(self, k):
-        """Cell voltages (V) of point ``k`` as a (rows, cols) array."""
-        return self.block(k, k + 1)[0]
-
-    def block(self, a, b):
-        """Cell voltages of points ``a``..``b-1`` as a (b-a, rows, cols) array."""
-        rows = np.asarray(self.data[a:b])
-        out = np.full((len(rows),) + self.shape, np.nan)
-        ok = self.columns >= 0
-        out[:, ok] = rows[:, self.columns[ok]]
-        return out
-
-    def frame_at(self, t):
-        """Cell voltages at time ``t``, linearly interpolated between accepted points."""
-        k = int(np.searchsorted(self.time, t))
-        if k <= 0:
-            return self.frame(0)
-        if k >= len(self.time):
-            return self.frame(len(self.time) - 1)
-        t0, t1 = self.time[k - 1], self.time[k]
-        w = (t - t0) / (t1 - t0) if t1 > t0 else 1.0
-        return (1.0 - w) * self.frame(k - 1) + w * self.frame(k)
-
 
 def is_rawfile(path):
     """True when ``path`` starts like an ngspice rawfile (``Title:``)."""
@@ -124,15 +70,30 @@ def draw_outline(ax, free, color="tab:red", lw=0.8):
 
 
 def save(fig, path):
-    """Write the figure to ``path`` atomically (format from the suffix) and close it."""
+    """Write the figure to ``path`` atomically (format from the suffix)."""
     fmt = Path(path).suffix.lstrip(".").lower() or "png"
     try:
         with atomic_output(path, "wb") as f:
             fig.savefig(f, format=fmt, dpi=DPI)
     except (OSError, ValueError) as e:
         raise CnnpathError(f"cannot write figure: {e}", file=str(path)) from None
-    finally:
-        plt.close(fig)
+
+
+def styled(fn):
+    """Run a figure function under ``STYLE`` (the user's rcParams are left alone)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with matplotlib.rc_context(STYLE):
+            return fn(*args, **kwargs)
+
+    return wrapper
+
+
+def subplots(figsize, rows=1, cols=1, **kw):
+    """A (Figure, axes) pair outside pyplot: nothing is registered, shown or kept alive."""
+    fig = Figure(figsize=figsize, dpi=DPI)
+    return fig, fig.subplots(rows, cols, **kw)
 
 
 def _grey(ax, frame):
@@ -155,10 +116,12 @@ def frames_figsize(n, cols=None):
     return cols * FRAME_INCH, rows * (FRAME_INCH + 0.25) + 0.7
 
 
-def plot_frames(raw, times, out, free=None, cols=None, title=None):
+@styled
+def frames_figure(raw, times, free=None, cols=None, title=None):
     """A grid of grey frames (0 V black .. 1.8 V white) at ``times`` with time stamps.
 
-    ``raw`` is a GridRaw; ``free`` (the map's free mask) adds the obstacle outline.
+    ``raw`` is a ``grid.CellGrid`` (a rawfile's or a simulation's); ``free`` (the map's free
+    mask) adds the obstacle outline.
     """
     times = list(times)
     if not times:
@@ -167,7 +130,7 @@ def plot_frames(raw, times, out, free=None, cols=None, title=None):
         raise CnnpathError(f"map is {np.shape(free)[0]}x{np.shape(free)[1]} but the rawfile's "
                            f"array is {raw.shape[0]}x{raw.shape[1]}", file=raw.path)
     rows, ncol = frame_grid(len(times), cols)
-    fig, axes = plt.subplots(rows, ncol, figsize=frames_figsize(len(times), cols), squeeze=False)
+    fig, axes = subplots(frames_figsize(len(times), cols), rows, ncol, squeeze=False)
     for ax in axes.flat[len(times):]:
         ax.axis("off")
     for ax, t in zip(axes.flat, times):
@@ -179,21 +142,22 @@ def plot_frames(raw, times, out, free=None, cols=None, title=None):
     fig.suptitle(title or f"Cell voltages, {h}x{w} array (black 0 V, white {V_MAX:g} V)")
     fig.subplots_adjust(left=0.02, right=0.98, bottom=0.02, top=1 - 0.7 / fig.get_figheight(),
                         wspace=0.06, hspace=0.18)
-    save(fig, out)
+    return fig
 
 
 PATHS_FIGSIZE = (6.4, 6.8)
 
 
-def plot_paths(intensity, target, paths, out, title=None):
+@styled
+def paths_figure(intensity, target, paths, title=None):
     """Map with paths (start first, target last) drawn as arrows, labelled with step counts.
 
     ``paths`` is a list of (start, cells, steps) with cells [(r, c), ...] (may be empty when no
     path exists); the legend gives each start's step count.
     """
-    fig, ax = plt.subplots(figsize=PATHS_FIGSIZE)
+    fig, ax = subplots(PATHS_FIGSIZE)
     ax.imshow(intensity, cmap="gray", vmin=0.0, vmax=1.0, interpolation="nearest")
-    colors = plt.cm.tab10(np.arange(max(len(paths), 1)) % 10)
+    colors = matplotlib.colormaps["tab10"](np.arange(max(len(paths), 1)) % 10)
     for (start, cells, steps), col in zip(paths, colors):
         label = f"R.pt. {start[0]},{start[1]}: " + (f"{steps} steps" if cells else "no path")
         if len(cells) > 1:
@@ -219,19 +183,20 @@ def plot_paths(intensity, target, paths, out, title=None):
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2, fontsize=8,
               frameon=False)
     fig.subplots_adjust(left=0.1, right=0.97, top=0.94, bottom=0.16)
-    save(fig, out)
+    return fig
 
 
 TRANSITIONS_FIGSIZE = (7.0, 4.2)
 
 
-def plot_transitions(time, volts, cells, vw, out, title=None):
+@styled
+def transitions_figure(time, volts, cells, vw, title=None):
     """v(t) of successive cells along a front, V_W dashed, each t_p interval marked.
 
     ``time`` (P,) s; ``volts`` (P, K) V of the cells named by ``cells`` (K labels).
     """
     time, volts = np.asarray(time), np.asarray(volts)
-    fig, ax = plt.subplots(figsize=TRANSITIONS_FIGSIZE)
+    fig, ax = subplots(TRANSITIONS_FIGSIZE)
     ax.plot(time * 1e9, volts, lw=1.4)
     ax.axhline(vw, color="k", ls="--", lw=0.9)
     ax.annotate(f"V_W = {vw:g} V", (time[0] * 1e9, vw), textcoords="offset points",
@@ -255,30 +220,17 @@ def plot_transitions(time, volts, cells, vw, out, title=None):
     ax.grid(alpha=0.3)
     ax.set_title(title or "Successive transitions along a straight front")
     fig.tight_layout()
-    save(fig, out)
-
-
-def crossings(time, volts, level):
-    """First upward crossing time of ``level`` per column of ``volts`` (nan: none), linear."""
-    time, volts = np.asarray(time), np.asarray(volts)
-    above = volts >= level
-    k = np.argmax(above, axis=0)
-    hit = above[k, np.arange(volts.shape[1])] & (k > 0)
-    out = np.full(volts.shape[1], np.nan)
-    j = np.flatnonzero(hit)
-    k = k[j]
-    v0, v1 = volts[k - 1, j], volts[k, j]
-    out[j] = time[k - 1] + (level - v0) / (v1 - v0) * (time[k] - time[k - 1])
-    return out
+    return fig
 
 
 CELL_FIGSIZE = (6.4, 4.4)
 
 
-def plot_cell(params, ibs, out, title=None):
+@styled
+def cell_figure(params, ibs, title=None):
     """J(v) with horizontal I_B lines; stable states filled, unstable middle states open."""
     v = np.linspace(0.0, 2.0, 801)
-    fig, ax = plt.subplots(figsize=CELL_FIGSIZE)
+    fig, ax = subplots(CELL_FIGSIZE)
     ax.plot(v, params.J(v) * 1e6, "k-", lw=1.6, label="J(v)")
     for k, ib in enumerate(ibs):
         eq = params.equilibria(ib)
@@ -306,20 +258,21 @@ def plot_cell(params, ibs, out, title=None):
     ax.legend(loc="center right", fontsize=8)
     ax.set_title(title or "Cell I-V law J(v) and the bias lines I_B")
     fig.tight_layout()
-    save(fig, out)
+    return fig
 
 
 SPEED_FIGSIZE = (8.0, 3.8)
 
 
-def plot_speed(points, out, table=None, title=None):
+@styled
+def speed_figure(points, table=None, title=None):
     """t_p and c_p = 1/t_p against I_B: measured ``points`` [{ib, tp}] and Table 1's.
 
     ``table`` is (ib array, tp array) of the paper's values (omitted when None).
     """
     ib = np.array([p["ib"] for p in points])
     tp = np.array([p["tp"] for p in points])
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=SPEED_FIGSIZE)
+    fig, (a1, a2) = subplots(SPEED_FIGSIZE, 1, 2)
     for ax, f, unit in ((a1, lambda t: t * 1e9, "t_p (ns)"), (a2, lambda t: 1e-6 / t,
                                                               "c_p (cells/us)")):
         ax.plot(ib * 1e6, f(tp), "o-", mfc="none", ms=7, label="cnnpath (circuit engine)")
@@ -334,4 +287,55 @@ def plot_speed(points, out, table=None, title=None):
     a2.set_title("propagation speed")
     fig.suptitle(title or "Trigger-wave speed against the bias current")
     fig.tight_layout()
-    save(fig, out)
+    return fig
+
+
+CROSSINGS_FIGSIZE = (6.4, 5.6)
+
+
+@styled
+def crossings_figure(cross, free=None, title=None):
+    """Crossing times (s, an (H, W) array) as a colour image in ns with a colour bar; nan
+    cells (never crossed) are left white; ``free`` adds the obstacle outline."""
+    cross = np.asarray(cross, dtype=float)
+    fig, ax = subplots(CROSSINGS_FIGSIZE)
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="white")
+    im = ax.imshow(np.ma.masked_invalid(cross * 1e9), cmap=cmap, interpolation="nearest")
+    if free is not None:
+        draw_outline(ax, free)
+    fig.colorbar(im, ax=ax, label="first crossing (ns)", shrink=0.85)
+    h, w = cross.shape
+    ok = np.isfinite(cross)
+    ax.set_xlabel("column")
+    ax.set_ylabel("row")
+    ax.set_title(title or f"Wave arrival, {h}x{w} array ({int(ok.sum())} of {h * w} cells "
+                          "crossed)")
+    fig.tight_layout()
+    return fig
+
+
+# ----------------------------------------------------------------------------- files
+
+def plot_frames(raw, times, out, **kw):
+    """``frames_figure(raw, times, **kw)`` written to ``out``."""
+    save(frames_figure(raw, times, **kw), out)
+
+
+def plot_paths(intensity, target, paths, out, **kw):
+    """``paths_figure(intensity, target, paths, **kw)`` written to ``out``."""
+    save(paths_figure(intensity, target, paths, **kw), out)
+
+
+def plot_transitions(time, volts, cells, vw, out, **kw):
+    """``transitions_figure(time, volts, cells, vw, **kw)`` written to ``out``."""
+    save(transitions_figure(time, volts, cells, vw, **kw), out)
+
+
+def plot_cell(params, ibs, out, **kw):
+    """``cell_figure(params, ibs, **kw)`` written to ``out``."""
+    save(cell_figure(params, ibs, **kw), out)
+
+
+def plot_speed(points, out, **kw):
+    """``speed_figure(points, **kw)`` written to ``out``."""
+    save(speed_figure(points, **kw), out)

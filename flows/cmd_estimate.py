@@ -9,7 +9,7 @@ from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.fileio import write_text_atomic
 
 from .cliutil import SPICE_VALUE, run_guarded
-from .estimate import default_tp, eq5, eq6
+from .estimate import estimate_doc
 
 
 def parse_array(text):
@@ -35,16 +35,15 @@ def estimate_cmd(steps, array, tp, ib, params_file, json_out):
         raise CnnpathError("give exactly one of --steps P and --array NxM")
     if steps is not None and steps < 0:
         raise CnnpathError(f"--steps must not be negative, got {steps}")
-    if tp is None:
-        tp = default_tp(ib, params_file)
-    elif not tp > 0:
+    if tp is not None and not tp > 0:
         raise CnnpathError(f"--tp must be positive, got {tp:g}")
+    doc = estimate_doc(steps, None if array is None else parse_array(array), tp, ib,
+                       params_file)
+    tp = doc["tp"]
     if steps is not None:
-        doc = {"T_S": eq5(steps, tp), "steps": steps, "tp": tp}
         line = f"T_S = {doc['T_S'] * 1e6:.2f} us for {steps} steps at t_p = {tp * 1e9:.2f} ns (eq. 5)"
     else:
-        n, m = parse_array(array)
-        doc = {"T_S_max": eq6(n, m, tp), "array": [n, m], "tp": tp}
+        n, m = doc["array"]
         line = (f"T_Smax = {doc['T_S_max'] * 1e3:.2f} ms for a {n}x{m} array at t_p = "
                 f"{tp * 1e9:.2f} ns (eq. 6)")
     if json_out == "-":

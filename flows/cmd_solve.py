@@ -14,18 +14,7 @@ from cnnpath.netlist.maps import load_map
 from .cliutil import SPICE_VALUE, run_guarded
 from .controller import SCAN_PERIOD, T_ROW, Timing
 from .progress import Progress
-from .solve import MODES, RESETS, solve
-
-
-def parse_coord(text, what, file=None, line=None):
-    """``R,C`` -> (r, c); MapError naming ``what`` when malformed."""
-    parts = str(text).split(",")
-    try:
-        r, c = (int(p) for p in parts)
-    except ValueError:
-        raise MapError(f"malformed {what} {str(text).strip()!r} (expected R,C)",
-                       file=file, line=line) from None
-    return (r, c)
+from .solve import MODES, RESETS, parse_coord, solve
 
 
 def read_targets(path):
@@ -76,12 +65,13 @@ def summary(res):
     return lines
 
 
-def write_outputs(res, frame, target, json_out, png_out):
-    """Write the JSON (``-``: stdout) and the PNG figure atomically."""
+def write_outputs(res, json_out, png_out):
+    """Write the JSON (``-``: stdout) and the PNG figure (the last iteration's map and
+    target) atomically."""
     if png_out:
         from .pathplot import path_png
 
-        write_bytes_atomic(png_out, path_png(frame, res.path, target,
+        write_bytes_atomic(png_out, path_png(res.mapdata, res.path, res.target,
                                              f"{res.steps} steps ({res.mode} mode)"))
     if json_out and json_out != "-":
         write_text_atomic(json_out, json.dumps(res.to_json(), indent=2) + "\n")
@@ -132,9 +122,7 @@ def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targe
                 progress=lambda done, total, k: (setattr(bar, "total", float(total)),
                                                  bar.update(done, f"{k} steps")))
     bar.close()
-    last = max(len(res.iterations) - 1, 0)
-    write_outputs(res, frames[min(last, len(frames) - 1)],
-                  targets[min(last, len(targets) - 1)], json_out, png_out)
+    write_outputs(res, json_out, png_out)
     if not quiet and json_out != "-":
         click.echo("\n".join(summary(res)))
     if verbose:

@@ -7,7 +7,6 @@ import numpy as np
 
 from cnnpath.devices.calibrate import IB0, TABLE1_IB, TABLE1_TP
 from cnnpath.devices.cell import load_params
-from cnnpath.devices.chain import reference_tp
 from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.fileio import write_text_atomic
 
@@ -52,41 +51,20 @@ def speed_cmd(ibs, params_file, json_out, sweep_g, method, tstep, reference):
     if tstep <= 0:
         raise CnnpathError("--tstep must be positive")
     p = load_params(params_file)
-    for ib in ibs:
-        if len(p.equilibria(ib)) != 3:
-            raise CnnpathError(f"--ib {ib:g}: the cell is not bistable (J_P = {p.peak[1]:g} A, "
-                               f"valley {p.valley[1]:g} A)")
-    vl, vh = p.stable_states(IB0)
-    doc = {"VL": vl, "VH": vh}
-    lines = [f"V_L = {vl:.4f} V, V_H = {vh:.4f} V at I_B = {IB0 * 1e6:g} uA"
+    with progress_bar("pinning" if sweep_g else "speed", len(ibs),
+                      quiet=reference and not sweep_g) as bar:
+        doc = speed.speed_doc(ibs, p, method, tstep, reference, sweep_g, progress=bar)
+    lines = [f"V_L = {doc['VL']:.4f} V, V_H = {doc['VH']:.4f} V at I_B = {IB0 * 1e6:g} uA"
              + ("  (provisional cell parameters)" if p.provisional else "")]
     if sweep_g:
-        rows = []
-        with progress_bar("pinning", len(ibs)) as bar:
-            for k, ib in enumerate(ibs):
-                gmin = speed.pinning_coupling(p, ib)
-                rows.append({"ib": ib, "g_min": gmin, "r_max": 1.0 / gmin})
-                bar(k + 1, len(ibs))
-        doc["pinning"] = rows
         lines.append(" I_B (uA)   G_min (uS)   R_max (kOhm)   G_min/G")
         lines += [f"{r['ib'] * 1e6:8.2f}   {r['g_min'] * 1e6:10.3f}   {r['r_max'] / 1e3:12.1f}"
-                  f"   {r['g_min'] / p.g:7.3f}" for r in rows]
+                  f"   {r['g_min'] / p.g:7.3f}" for r in doc["pinning"]]
     else:
-        if reference:
-            tps = list(reference_tp([p], ibs)[0])
-        else:
-            tps = []
-            with progress_bar("speed", len(ibs)) as bar:
-                for k, ib in enumerate(ibs):
-                    tps.append(speed.measure_tp(p, ib, method=method, tstep=tstep))
-                    bar(k + 1, len(ibs))
-        doc["points"] = [{"ib": ib, "tp": tp, "cp": 1.0 / tp} for ib, tp in zip(ibs, tps)]
         lines.append(" I_B (uA)   t_p (ns)   c_p (cells/us)   Table 1 (ns)   deviation")
-        for ib, tp in zip(ibs, tps):
+        for pt in doc["points"]:
+            ib, tp = pt["ib"], pt["tp"]
             ref = _table1(ib)
             tail = f"   {ref * 1e9:12.2f}   {(tp / ref - 1) * 100:+8.2f} %" if ref else ""
             lines.append(f"{ib * 1e6:8.2f}   {tp * 1e9:8.3f}   {1e-6 / tp:14.2f}{tail}")
-        if any(not np.isfinite(tp) for tp in tps):
-            raise CnnpathError("the wave failed to propagate at " + ", ".join(
-                f"{ib:g} A" for ib, tp in zip(ibs, tps) if not np.isfinite(tp)))
     _emit(doc, lines, json_out)

@@ -27,3 +27,39 @@ def default_tp(ib=None, params=None):
     """t_p (s) of the cell model (``params``: CellParams, a file or None) at ``ib``."""
     p = params if isinstance(params, CellParams) else load_params(params)
     return estimate_tp(p, p.ib if ib is None else float(ib))
+
+
+def estimate_doc(steps=None, array=None, tp=None, ib=None, params=None):
+    """The ``cnnpath estimate --json`` document: ``{"T_S", "steps", "tp"}`` for ``steps``
+    (eq. 5) or ``{"T_S_max", "array", "tp"}`` for ``array`` = (rows, cols) (eq. 6).
+
+    ``tp`` defaults to the cell model's t_p at ``ib``; CnnpathError for a missing or doubled
+    choice, negative steps, an array that is not two positive integers, a t_p that is not
+    positive.
+    """
+    from numbers import Integral
+
+    from cnnpath.netlist.errors import CnnpathError
+
+    def whole(x, least):
+        return isinstance(x, Integral) and not isinstance(x, bool) and x >= least
+
+    if (steps is None) == (array is None):
+        raise CnnpathError("give exactly one of steps (eq. 5) and array (eq. 6)")
+    if steps is not None and not whole(steps, 0):
+        raise CnnpathError(f"steps must be a non-negative integer, got {steps!r}")
+    if array is not None:
+        try:
+            n, m = array
+            ok = whole(n, 1) and whole(m, 1)
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise CnnpathError(f"array must be (rows, cols), two positive integers, got {array!r}")
+    if tp is None:
+        tp = default_tp(ib, params)
+    elif not tp > 0:
+        raise CnnpathError(f"tp must be positive, got {tp:g}")
+    if steps is not None:
+        return {"T_S": eq5(steps, tp), "steps": int(steps), "tp": float(tp)}
+    return {"T_S_max": eq6(n, m, tp), "array": [int(n), int(m)], "tp": float(tp)}

@@ -69,10 +69,18 @@ class SolveResult:
     source: str = ""
     extra: dict = field(default_factory=dict)
     engine: dict = field(default_factory=dict)  # summed engine statistics (not in the JSON)
+    mapdata: object = None  # the map of the last iteration (not in the JSON)
+    target: tuple | None = None  # the target of the last iteration (not in the JSON)
 
     @property
     def steps(self):
+        """Path length: cells moved (len(path) - 1)."""
         return len(self.path) - 1
+
+    @property
+    def map(self):
+        """The map's source (file name or ``<array>``), the JSON's ``map``."""
+        return self.source
 
     @property
     def hardware_time(self):
@@ -86,6 +94,7 @@ class SolveResult:
         return eq5(self.steps, self.tp)
 
     def to_json(self):
+        """The result as the JSON document ``cnnpath solve --json`` writes."""
         hw = self.hardware_time
         hw["per_iteration"] = [it.to_json() for it in self.iterations]
         doc = {"reached": self.reached, "path": [list(p) for p in self.path],
@@ -97,8 +106,35 @@ class SolveResult:
         doc.update(self.extra)
         return doc
 
+    to_dict = to_json
+
 
 # ----------------------------------------------------------------------------- checks
+
+def parse_coord(text, what, file=None, line=None):
+    """``R,C`` -> (r, c); MapError naming ``what`` when malformed."""
+    parts = str(text).split(",")
+    try:
+        r, c = (int(p) for p in parts)
+    except ValueError:
+        raise MapError(f"malformed {what} {str(text).strip()!r} (expected R,C)",
+                       file=file, line=line) from None
+    return (r, c)
+
+
+def as_cell(value, what):
+    """A cell given as ``"R,C"`` or a (row, col) pair of integers -> (r, c) of Python ints."""
+    if isinstance(value, str):
+        return parse_coord(value, what)
+    try:
+        r, c = value
+        if not all(isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_))
+                   for x in (r, c)):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise MapError(f"{what} must be a (row, col) pair of integers, got {value!r}") from None
+    return (int(r), int(c))
+
 
 def check_cell(mapdata, rc, what):
     """Raise MapError unless ``rc`` is a free cell inside ``mapdata`` (``what``: start/target)."""
@@ -210,7 +246,8 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                                        else "iteration limit")
         out.append(SolveResult(reached, path, its, "one-wave", reset, chip.tp,
                                bfs_optimum(mapdata, s, target), reason,
-                               source=mapdata.source, engine=dict(chip.sim.totals)))
+                               source=mapdata.source, engine=dict(chip.sim.totals),
+                               mapdata=mapdata, target=target))
     wall = time.perf_counter() - t0
     for r in out:
         r.wall_time = wall
@@ -287,7 +324,8 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
     return SolveResult(reached, path, its, "hardware", reset, tp,
                        bfs_optimum(final_map, start, final_target), reason,
                        time.perf_counter() - t0, frames[0].source,
-                       engine=dict(chip.sim.totals) if chip is not None else {})
+                       engine=dict(chip.sim.totals) if chip is not None else {},
+                       mapdata=final_map, target=final_target)
 
 
 def _tp(params, ib):
@@ -302,6 +340,8 @@ def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=N
 
     ``reset`` defaults to physical in hardware mode and ideal in one-wave mode.
     """
+    start = as_cell(start, "start")
+    targets = [as_cell(t, "target") for t in targets]
     if mode not in MODES:
         raise MapError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
     if reset is None:

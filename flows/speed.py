@@ -104,3 +104,52 @@ def pinning_coupling(params, ib, rtol=1e-3, progress=None):
         if progress is not None:
             progress(k + 1, steps)
     return float(hi)
+
+
+def speed_doc(ibs, params, method="trap", tstep=TSTEP, reference=False, sweep_g=False,
+              progress=None):
+    """The ``cnnpath speed --json`` document for the biases ``ibs`` (A) and a CellParams.
+
+    ``{"VL", "VH"}`` at the calibration bias, then ``points`` [{ib, tp, cp}] (t_p by the
+    engine, or the reference integrator with ``reference``) or, with ``sweep_g``,
+    ``pinning`` [{ib, g_min, r_max}]. ``progress(done, total)`` after each bias. Raises
+    CnnpathError for an empty ``ibs``, a step that is not positive, a bias where the cell is
+    not bistable, and a wave that fails.
+    """
+    from cnnpath.devices.calibrate import IB0
+    from cnnpath.devices.chain import reference_tp
+
+    ibs = [float(ib) for ib in np.atleast_1d(ibs)]
+    if not ibs:
+        raise CnnpathError("no bias current given")
+    if not tstep > 0:
+        raise CnnpathError(f"tstep must be positive, got {tstep:g}")
+    for ib in ibs:
+        if len(params.equilibria(ib)) != 3:
+            raise CnnpathError(f"I_B {ib:g}: the cell is not bistable (J_P = "
+                               f"{params.peak[1]:g} A, valley {params.valley[1]:g} A)")
+    vl, vh = params.stable_states(IB0)
+    doc = {"VL": vl, "VH": vh}
+    if sweep_g:
+        rows = []
+        for k, ib in enumerate(ibs):
+            gmin = pinning_coupling(params, ib)
+            rows.append({"ib": ib, "g_min": gmin, "r_max": 1.0 / gmin})
+            if progress is not None:
+                progress(k + 1, len(ibs))
+        doc["pinning"] = rows
+        return doc
+    if reference:
+        tps = [float(tp) for tp in reference_tp([params], ibs)[0]]
+    else:
+        tps = []
+        for k, ib in enumerate(ibs):
+            tps.append(measure_tp(params, ib, method=method, tstep=tstep))
+            if progress is not None:
+                progress(k + 1, len(ibs))
+    doc["points"] = [{"ib": ib, "tp": tp, "cp": 1.0 / tp} for ib, tp in zip(ibs, tps)]
+    failed = [ib for ib, tp in zip(ibs, tps) if not np.isfinite(tp)]
+    if failed:
+        raise CnnpathError("the wave failed to propagate at " +
+                           ", ".join(f"{ib:g} A" for ib in failed))
+    return doc

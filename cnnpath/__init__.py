@@ -3,9 +3,14 @@
 The subpackages are the repository's top-level folders, installed under this name:
 ``cnnpath.netlist`` (text and data), ``cnnpath.devices`` (device groups), ``cnnpath.mna``
 (the transient engine) and ``cnnpath.flows`` (the controller, jobs and CLI).
+
+The Python API (``cnnpath.load_map``, ``solve``, ``compile_map``, ``simulate``, ``plot_path``,
+...; docs/api.md) lives in ``cnnpath.flows.api``; its names are loaded on first use, so
+``import cnnpath`` stays cheap.
 """
 
 from pathlib import Path as _Path
+from typing import TYPE_CHECKING
 
 # In a source checkout (not installed, or installed in editable mode) the subpackages are
 # the folders beside this one; an installed wheel has them inside this folder.
@@ -15,3 +20,31 @@ if (_root / "pyproject.toml").is_file() and (_root / "mna" / "__init__.py").is_f
 del _Path, _root
 
 __version__ = "0.1.0"
+
+__all__ = [
+    "CnnpathError", "MapError", "NetlistError", "MapData", "SimulationResult",
+    "load_map", "example_map", "compile_map", "read_netlist", "write_netlist", "simulate", "solve", "speed",
+    "estimate", "plot_path", "plot_paths", "plot_frames", "plot_crossings",
+]
+
+if TYPE_CHECKING:
+    from .flows.api import (CnnpathError, MapData, MapError, NetlistError,  # noqa: F401
+                            SimulationResult, compile_map, estimate, example_map, load_map,
+                            plot_crossings,
+                            plot_frames, plot_path, plot_paths, read_netlist, simulate, solve,
+                            speed, write_netlist)
+
+
+def __getattr__(name):
+    """Load the API's names from ``cnnpath.flows.api`` when first asked for."""
+    if name in __all__:
+        from .flows import api
+
+        value = getattr(api, name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'cnnpath' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -28,6 +28,7 @@ MAX_SIDE = 480  # px: larger arrays are reduced (block mean) to fit
 BAR = 16  # px, height of the time-stamp bar above the image
 HOLD_MS = 1200  # the last frame stays this long
 SLOW_PHASE = 4  # arming and reset are drawn this many times more sparsely than waves
+FRAMES = 60  # default frame count of a wave animation
 
 
 def _palette():
@@ -112,27 +113,52 @@ class GifFrames:
                                  fill=INDEX["text"], font=self.font)
         self.frames.append(img)
 
-    def write(self, path):
-        """Write all frames as a looping GIF to ``path`` (atomically)."""
+    def gif(self):
+        """All frames as the bytes of a looping GIF (the last frame held ``HOLD_MS``)."""
         if not self.frames:
-            raise CnnpathError("no frames to write", file=str(path))
+            raise CnnpathError("no frames to write")
         buf = io.BytesIO()
         durations = [self.frame_ms] * (len(self.frames) - 1) + [max(self.frame_ms, HOLD_MS)]
         self.frames[0].save(buf, format="GIF", save_all=True, append_images=self.frames[1:],
                             duration=durations, loop=0, optimize=False, disposal=1)
+        return buf.getvalue()
+
+    def write(self, path):
+        """Write all frames as a looping GIF to ``path`` (atomically); return its bytes."""
+        if not self.frames:
+            raise CnnpathError("no frames to write", file=str(path))
+        data = self.gif()
         try:
-            write_bytes_atomic(path, buf.getvalue())
+            write_bytes_atomic(path, data)
         except OSError as e:
             raise CnnpathError(f"cannot write animation: {e.strerror or e}",
                                file=str(path)) from None
+        return data
 
 
 def raw_wave(raw, times, gif, progress=None):
-    """Add a frame of ``raw`` (a GridRaw) at each of ``times`` to ``gif``."""
+    """Add a frame of ``raw`` (a grid.CellGrid) at each of ``times`` to ``gif``."""
     for k, t in enumerate(times):
         gif.add(t, raw.frame_at(t))
         if progress is not None:
             progress(k + 1)
+
+
+def grid_gif(raw, free=None, every=None, frame_ms=80, progress=None):
+    """``GifFrames`` of a run's cell grid (a grid.CellGrid) from t = 0, one frame every
+    ``every`` s (default: the run in ``FRAMES`` frames); ``free`` draws the outline.
+    ``progress(done, total)`` after each frame."""
+    if every is not None and not every > 0:
+        raise CnnpathError("the time between frames must be positive")
+    if free is not None and np.shape(free) != raw.shape:
+        raise CnnpathError(f"map is {np.shape(free)[0]}x{np.shape(free)[1]}, the run's array "
+                           f"{raw.shape[0]}x{raw.shape[1]}", file=raw.path)
+    step = every or raw.tstop / FRAMES
+    times = np.arange(0.0, raw.tstop + step * 1e-6, step)
+    gif = GifFrames(raw.shape, free, frame_ms)
+    raw_wave(raw, times, gif, None if progress is None else
+             (lambda k: progress(k, len(times))))
+    return gif
 
 
 class FrameSampler:

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence, Union
 import numpy as np
 
 from cnnpath.netlist import maps
-from cnnpath.netlist.errors import CnnpathError, MapError, NetlistError
+from cnnpath.netlist.errors import CnnpathError, MapError, NetlistError, SimulationError
 from cnnpath.netlist.maps import MapData
 
 if TYPE_CHECKING:
@@ -33,9 +33,10 @@ if TYPE_CHECKING:
     from .solve import SolveResult
 
 __all__ = [
-    "CnnpathError", "MapError", "NetlistError", "MapData", "SimulationResult",
-    "load_map", "example_map", "compile_map", "read_netlist", "write_netlist", "simulate", "solve", "speed",
-    "estimate", "plot_path", "plot_paths", "plot_frames", "plot_crossings",
+    "CnnpathError", "MapError", "NetlistError", "SimulationError", "MapData",
+    "SimulationResult", "load_map", "example_map", "compile_map", "read_netlist",
+    "write_netlist", "simulate", "solve", "speed", "estimate", "plot_path", "plot_paths",
+    "plot_frames", "plot_crossings", "animate_wave",
 ]
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -391,3 +392,19 @@ def plot_crossings(crossings: SimulationResult | np.ndarray, map: MapLike | None
             raise MapError(f"map is {free.shape[0]}x{free.shape[1]}, the crossings "
                            f"{cross.shape[0]}x{cross.shape[1]}")
     return crossings_figure(cross, free=free, title=title)
+
+
+def animate_wave(run: SimulationResult | PathLike, map: MapLike | None = None, *,
+                 every: float | None = None, frame_ms: int = 80,
+                 path: PathLike | None = None) -> bytes:
+    """The animated GIF of ``cnnpath animate wave RAWFILE``: an array run (a SimulationResult
+    or a rawfile path) from t = 0, one frame every ``every`` s (default: 60 frames), each
+    shown ``frame_ms`` ms; ``map`` draws the obstacle outline. Returns the GIF's bytes
+    (``IPython.display.Image(data=...)`` shows them) and writes them to ``path`` if given."""
+    from .animate import grid_gif
+    from .grid import GridRaw
+
+    grid = run.grid() if isinstance(run, SimulationResult) else GridRaw(run)
+    free = None if map is None else load_map(map).free
+    gif = grid_gif(grid, free, every, int(frame_ms))
+    return gif.gif() if path is None else gif.write(path)

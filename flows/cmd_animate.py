@@ -8,9 +8,9 @@ from cnnpath.netlist.maps import load_map
 
 from . import animate, plots
 from .cliutil import COORD, SPICE_VALUE, run_guarded
-from .progress import Progress
+from .progress import Progress, progress_bar
 
-FRAMES = 60  # default frame count of a wave animation
+FRAMES = animate.FRAMES
 
 
 def _common(f):
@@ -59,15 +59,8 @@ def wave_cmd(source, map_file, target, every, tstop, ib, params_file, frame_ms, 
             raise CnnpathError("--target/--tstop/--ib need a MAP, not a rawfile")
         raw = plots.GridRaw(source)
         free = load_map(map_file).free if map_file else None
-        if free is not None and free.shape != raw.shape:
-            raise CnnpathError(f"map is {free.shape[0]}x{free.shape[1]}, the rawfile's array "
-                               f"{raw.shape[0]}x{raw.shape[1]}", file=map_file)
-        step = every or raw.tstop / FRAMES
-        times = np.arange(0.0, raw.tstop + step * 1e-6, step)
-        gif = animate.GifFrames(raw.shape, free, frame_ms)
-        bar = Progress(len(times), label="animate", quiet=quiet)
-        animate.raw_wave(raw, times, gif, progress=bar.update)
-        bar.close()
+        with progress_bar("animate", animate.FRAMES, quiet=quiet) as bar:
+            gif = animate.grid_gif(raw, free, every, frame_ms, progress=bar)
         cross = animate.raw_crossings(raw, _vw(params_file))
     else:
         if target is None:

@@ -386,3 +386,22 @@ def test_plot_frames_reads_a_rawfile(tmp_path, small_run):
 def test_figure_errors(small_run, call, message):
     with pytest.raises(CnnpathError, match=message.replace("(", r"\(").replace(")", r"\)")):
         call(small_run[2])
+
+
+def test_animate_wave_is_the_cli_gif(tmp_path, small_run):
+    free, _, run = small_run
+    w = RawWriter(tmp_path / "run.raw", "t", run.names, ["time"] + ["voltage"] * 15)
+    w.add_block(run.data)
+    w.close()
+    np.save(tmp_path / "map.npy", free)
+    cli_ok(["animate", "wave", str(tmp_path / "run.raw"), "--map", str(tmp_path / "map.npy"),
+            "--every", "50n", "-o", str(tmp_path / "cli.gif"), "-q"])
+    data = cnnpath.animate_wave(run, free, every=50e-9, path=tmp_path / "api.gif")
+    assert data == (tmp_path / "cli.gif").read_bytes() == (tmp_path / "api.gif").read_bytes()
+    im = Image.open(tmp_path / "api.gif")
+    assert im.n_frames == len(np.arange(0.0, run.time[-1] + 5e-14, 50e-9))
+    assert cnnpath.animate_wave(tmp_path / "run.raw", every=50e-9) != data  # no outline
+    with pytest.raises(CnnpathError, match="time between frames must be positive"):
+        cnnpath.animate_wave(run, every=0.0)
+    with pytest.raises(CnnpathError, match="map is 2x2, the run's array 3x5"):
+        cnnpath.animate_wave(run, np.ones((2, 2), bool))

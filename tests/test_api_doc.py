@@ -25,5 +25,5 @@ def test_api_walkthrough_runs(tmp_path, monkeypatch):
     for k, block in enumerate(code, 1):  # a traceback names "api.md block K", line L
         exec(compile(block, f"{DOC.name} block {k}", "exec"), namespace)
     # the files the walk-through says it writes
-    for name in ("corner-path.png", "small.cir", "small-crossings.png"):
+    for name in ("corner-path.png", "small.cir", "small-crossings.png", "small-wave.gif"):
         assert (tmp_path / name).stat().st_size > 0

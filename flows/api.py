@@ -128,8 +128,12 @@ def read_netlist(source: PathLike) -> Circuit:
 def write_netlist(circuit: Circuit, path: PathLike | None = None) -> str | None:
     """The SPICE text of ``circuit``; written to ``path`` (atomically) when given, else
     returned."""
+    from cnnpath.netlist.model import Circuit
     from cnnpath.netlist.writer import write_file, write_text
 
+    if not isinstance(circuit, Circuit):
+        raise NetlistError(f"cannot write a {type(circuit).__name__} as a netlist (give a "
+                           "Circuit, from compile_map or read_netlist)")
     if path is None:
         return write_text(circuit)
     write_file(circuit, path)

@@ -213,7 +213,8 @@ def solve_paths(mapdata, target, starts, mode, params_file, quiet):
         results = []
         for k, s in enumerate(starts):
             results.append(solve([mapdata], s, [target], mode="hardware", params=params_file,
-                                 progress=lambda i, n, k=k: bar.update(k + min(i / n, 1.0))))
+                                 progress=lambda i, n, steps, k=k:
+                                 bar.update(k + min(i / n, 1.0))))
         bar.close()
     return [(tuple(s), list(r.path) if r.reached else [], r.steps)
             for s, r in zip(starts, results)]

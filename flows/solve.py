@@ -22,6 +22,7 @@ import numpy as np
 from cnnpath.netlist.compile_map import check_target
 from cnnpath.netlist.couplings import bfs_distances
 from cnnpath.netlist.errors import MapError
+from cnnpath.netlist.maps import MapData
 
 from .controller import Chip, Timing, neighbours, pick_winner
 from .estimate import eq5
@@ -340,6 +341,11 @@ def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=N
 
     ``reset`` defaults to physical in hardware mode and ideal in one-wave mode.
     """
+    if isinstance(frames, MapData):
+        frames = [frames]
+    if not isinstance(frames, (list, tuple)) or not all(isinstance(m, MapData) for m in frames):
+        raise MapError("frames must be a list of loaded maps (MapData); cnnpath.solve also "
+                       "takes file names and arrays")
     start = as_cell(start, "start")
     targets = [as_cell(t, "target") for t in targets]
     if mode not in MODES:

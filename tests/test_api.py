@@ -233,6 +233,7 @@ def test_compile_map_defaults_match_the_cli(tmp_path):
     (lambda: cnnpath.compile_map(MAP, (5, 0)), MapError, "target 5,0 is on an obstacle"),
     (lambda: cnnpath.compile_map(MAP, (1, 1), ron=-1.0), MapError, "ron must be positive"),
     (lambda: cnnpath.read_netlist(3.5), NetlistError, "cannot read a netlist from a float"),
+    (lambda: cnnpath.write_netlist("r1 a 0 1k"), NetlistError, "cannot write a str as a netlist"),
     (lambda: cnnpath.read_netlist("absent.cir"), NetlistError, "absent.cir: cannot read"),
     (lambda: cnnpath.simulate("t\nr1 a 0 1k\nv1 a 0 1\n.end\n"), NetlistError,
      "no .tran analysis in the netlist: give tstop"),
@@ -405,3 +406,12 @@ def test_animate_wave_is_the_cli_gif(tmp_path, small_run):
         cnnpath.animate_wave(run, every=0.0)
     with pytest.raises(CnnpathError, match="map is 2x2, the run's array 3x5"):
         cnnpath.animate_wave(run, np.ones((2, 2), bool))
+
+
+def test_the_internal_solve_takes_one_map_or_names_what_it_needs(one_wave):
+    from cnnpath.flows.solve import solve as run_solve
+
+    m = cnnpath.load_map(FREE)
+    assert run_solve(m, START, [TARGET], mode="one-wave").path == one_wave.path
+    with pytest.raises(MapError, match="frames must be a list of loaded maps"):
+        run_solve("my.png", START, [TARGET])

@@ -1,4 +1,4 @@
-"""cnnpath's Python API: what the ``cnnpath`` commands do, as functions (re-exported by ``cnnpath``).
+"""cnnpath's Python API: what the ``cnnpath`` commands do, as functions (re-exported by cnnpath).
 
     import cnnpath
     room = cnnpath.load_map("examples/room.png")

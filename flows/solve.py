@@ -70,7 +70,7 @@ class SolveResult:
     source: str = ""
     extra: dict = field(default_factory=dict)
     engine: dict = field(default_factory=dict)  # summed engine statistics (not in the JSON)
-    mapdata: object = None  # the map of the last iteration (not in the JSON)
+    mapdata: object = field(default=None, repr=False)  # the last iteration's map (not in the JSON)
     target: tuple | None = None  # the target of the last iteration (not in the JSON)
 
     @property

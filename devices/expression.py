@@ -40,6 +40,17 @@ def make_template(expr):
     return walk(expr), nodes
 
 
+EXP_ARG_MAX = 227.9559242  # ngspice's B-source exp(): 1e99 beyond this argument (ptfuncs.c)
+EXP_MAX = 1e99
+
+
+def limited_exp(a):
+    """ngspice's exp() in B sources: exp(a), or exactly 1e99 once a > 227.9559242 (ln 1e99).
+    Its derivative is the same value (the derivative tree calls the same function), so a
+    Newton iterate far out keeps a finite value and slope instead of overflowing."""
+    return np.where(a > EXP_ARG_MAX, EXP_MAX, np.exp(np.minimum(a, EXP_ARG_MAX)))
+
+
 def evaluate(tpl, vars_):
     """Value and derivative list of template ``tpl`` given variable arrays ``vars_``.
 
@@ -101,7 +112,7 @@ def evaluate(tpl, vars_):
                 return np.abs(a), scale_d(da, s)
             if name == "exp":
                 a, da = args[0]
-                v = np.exp(a)
+                v = limited_exp(a)
                 return v, scale_d(da, v)
             if name == "sqrt":
                 a, da = args[0]

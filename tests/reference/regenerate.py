@@ -80,6 +80,18 @@ def cell_chain(options, cells=40, tstop="1u"):
     return "\n".join(lines + [options, f".tran 1n {tstop} uic", ".end", ""])
 
 
+def oscillator(options, tstop):
+    """A relaxation oscillator: a B-source comparator (gain 100, output +-1 V), p from a
+    divider of its output, n from an RC integrator (1 us) of it; period about 2 us. Each flip
+    is a step across a fold of the implicit equation o1 = f(o1/2 - n): Newton wanders for tens
+    of iterations, its exp() argument far beyond 700 (ngspice's limited exp)."""
+    return "\n".join([
+        "relaxation oscillator: B-source comparator, divider to p, RC integrator to n",
+        "bop o1 0 V=2/(1+exp(-200*(V(p)-V(n))))-1",
+        "r1 o1 p 10k", "r2 p 0 10k", "r3 o1 n 10k", "c1 n 0 100p",
+        ".ic V(n)=0.1", options, f".tran 10n {tstop} uic", ".end", ""])
+
+
 def cell_grid(n=9, options=BE):
     """An all-free n x n map compiled by the map compiler, target at the centre."""
     out = StringIO()
@@ -98,6 +110,10 @@ CASES = [
     Case("chain40_trap", "cells", cell_chain(TRAP)),
     Case("grid9_be", "cells", cell_grid(9, BE)),
     Case("grid9_trap", "cells", cell_grid(9, TRAP)),
+    # compared as "linear": every node within 0.5 % of its swing on ngspice's time points; BE
+    # stops after 7 flips (later flips hang on Newton's wandering, see test_bsource_conv.py)
+    Case("osc_be", "linear", oscillator(BE, "7.5u")),
+    Case("osc_trap", "linear", oscillator(TRAP, "20u")),
 ]
 
 

@@ -7,6 +7,12 @@ errors of the order of the tolerance, which accumulate along a trigger wave (11 
 cells in a test). Convergence is ngspice's test on successive iterates: |x_new - x_old| <=
 reltol*max(|x_new|, |x_old|) + vntol for node voltages (abstol for branch currents), never on
 the first iteration.
+
+There is no separate B-source test, as in ngspice 39: its ASRCconvTest re-evaluates each B
+source at CKTrhsOld, the vector the same iteration's load evaluated it at and stored as
+ASRCprev_value, so the two values are equal and the test cannot fail (an iterate whose nodes
+pass while its B currents moved since the previous load is accepted; tests/test_bsource_conv.py
+checks this against ngspice's own iteration count).
 """
 
 import numpy as np

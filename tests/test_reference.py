@@ -31,11 +31,11 @@ def test_every_case_has_measured_tolerances():
 
 
 def test_stored_rawfiles_hold_the_vectors_the_checks_need():
-    """The linear cases carry the source current, the cell cases cross 1.2 V everywhere."""
+    """The linear cases carry a branch current, the cell cases cross 1.2 V everywhere."""
     for case in CASES:
         ref = Waves.from_raw(case.raw)
         if case.kind == "linear":
-            assert list(ref.currents) == ["v1"], case.name
+            assert list(ref.currents) in (["v1"], ["bop"]), case.name
         else:
             assert np.isfinite(crossing_times(ref.time, ref.voltages)).all(), case.name
 

@@ -193,6 +193,8 @@ ACHIEVED = {
     "diode_jump": Achieved(time=0.0, swing=5.9e-14, current=1.2e-13),
     "pwl_corners": Achieved(time=0.0, swing=4.6e-15, current=6.2e-16),
     "sin_exp": Achieved(time=0.0, swing=1.1e-14, current=3.0e-15),
+    "osc_be": Achieved(time=1.9e-14, swing=2.0e-11, current=1.5e-11),
+    "osc_trap": Achieved(time=0.0, swing=6.2e-10, current=4.7e-10),
 }
 #: Each tolerance is MARGIN times the achieved deviation ...
 MARGIN = 10.0

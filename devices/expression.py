@@ -40,10 +40,32 @@ def make_template(expr):
     return walk(expr), nodes
 
 
+FUDGE = 1e-32
+"""ngspice adds gmin * 1e-20 (gmin 1e-12) to a divisor away from zero: x/0 is 1e32 * x."""
+EXP_CAP = 227.9559242
+"""Above this argument ngspice's B-source exp() returns 1e99."""
+
+
+def _divisor(b):
+    """A divisor as ngspice's B-source division uses it: moved FUDGE away from zero."""
+    return np.where(b >= 0, b + FUDGE, b - FUDGE)
+
+
+def _pwr(a, e):
+    """ngspice's pwr(a, e): the sign of a times |a|^e (+|a|^e at a = 0)."""
+    m = np.power(np.abs(a), e)
+    return np.where(a < 0, -m, m)
+
+
 def evaluate(tpl, vars_):
     """Value and derivative list of template ``tpl`` given variable arrays ``vars_``.
 
-    Derivatives are arrays (or None where identically zero), one per variable.
+    Derivatives are arrays (or None where identically zero), one per variable. Values and
+    derivatives follow ngspice 39's B sources (docs/netlist.md): ``a^b`` is ``|a|^b`` with
+    derivative ``b*pwr(a, b-1)`` for a constant b; a divisor is moved ``FUDGE`` away from
+    zero; ``exp`` is capped at 1e99; ``abs``, ``min``, ``max`` take ngspice's one-sided
+    derivatives at their kinks. Out of ngspice's domain (sqrt of a negative number, 0 to a
+    negative power) the value is NaN or inf: the caller reports it.
     """
     nvar = len(vars_)
     m = len(vars_[0]) if nvar else 1
@@ -64,6 +86,15 @@ def evaluate(tpl, vars_):
     def scale_d(d, s):
         return [None if x is None else s * x for x in d]
 
+    def pick_d(cond, da, db):
+        out = []
+        for x, y in zip(da, db):
+            if x is None and y is None:
+                out.append(None)
+            else:
+                out.append(np.where(cond, 0.0 if x is None else x, 0.0 if y is None else y))
+        return out
+
     def ev(e):
         tag = e[0]
         if tag == "num":
@@ -83,37 +114,15 @@ def evaluate(tpl, vars_):
             (a, da), (b, db) = ev(e[1]), ev(e[2])
             return a * b, add_d(da, db, b, a)
         if tag == "div":
+            # (da*b - a*db) / b^2, the divisor moved away from zero as in the value
             (a, da), (b, db) = ev(e[1]), ev(e[2])
-            with np.errstate(divide="ignore", invalid="ignore"):
-                return a / b, add_d(da, db, 1.0 / b, -a / (b * b))
+            with np.errstate(over="ignore"):
+                sq = b * b + FUDGE
+                return a / _divisor(b), add_d(da, db, b / sq, -a / sq)
         if tag == "pow":
-            (a, da), (b, db) = ev(e[1]), ev(e[2])
-            with np.errstate(divide="ignore", invalid="ignore"):
-                val = np.power(a, b)
-                ga = b * np.power(a, b - 1.0)
-                gb = np.where(a > 0, val * np.log(np.where(a > 0, a, 1.0)), 0.0)
-            return val, add_d(da, db, ga, gb)
+            return power(e)
         if tag == "call":
-            name, args = e[1], [ev(a) for a in e[2]]
-            if name == "abs":
-                a, da = args[0]
-                s = np.where(a >= 0, 1.0, -1.0)
-                return np.abs(a), scale_d(da, s)
-            if name == "exp":
-                a, da = args[0]
-                v = np.exp(a)
-                return v, scale_d(da, v)
-            if name == "sqrt":
-                a, da = args[0]
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    v = np.sqrt(a)
-                    return v, scale_d(da, 0.5 / v)
-            if name in ("min", "max"):
-                (a, da), (b, db) = args
-                pick_a = (a <= b) if name == "min" else (a >= b)
-                fa = pick_a.astype(float)
-                return np.where(pick_a, a, b), add_d(da, db, fa, 1.0 - fa)
-            raise ValueError(f"unknown function {name!r}")
+            return call(e[1], [ev(a) for a in e[2]])
         if tag == "pwl":
             a, da = ev(e[1])
             xs = [p[0] for p in e[2]]
@@ -121,6 +130,43 @@ def evaluate(tpl, vars_):
             val, slope = PwlEvaluator(xs, ys)(a)
             return val, scale_d(da, slope)
         raise ValueError(f"cannot evaluate expression node {tag!r}")
+
+    def power(e):
+        (a, da), (b, db) = ev(e[1]), ev(e[2])
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            val = np.power(np.abs(a), b)
+            if e[2][0] == "num":  # D(a^c) = c * pwr(a, c-1) * D(a)
+                c = float(e[2][1])
+                return val, scale_d(da, c * _pwr(a, c - 1.0))
+            # D(a^b) = a^b * (b * D(a)/a + D(b) * log|a|), ngspice's log(0) being -1e99
+            mag = np.abs(a)
+            log = np.where(mag > 0, np.log(np.where(mag > 0, mag, 1.0)), -1e99)
+            ga = None if e[1][0] == "num" else val * b / _divisor(a)
+            return val, add_d(da, db, ga, val * log)
+
+    def call(name, args):
+        if name == "abs":
+            a, da = args[0]
+            return np.abs(a), scale_d(da, np.sign(a))
+        if name == "exp":
+            a, da = args[0]
+            with np.errstate(over="ignore"):
+                v = np.where(a > EXP_CAP, 1e99, np.exp(np.minimum(a, EXP_CAP)))
+            return v, scale_d(da, v)
+        if name == "sqrt":
+            a, da = args[0]
+            with np.errstate(invalid="ignore"):
+                v = np.sqrt(a)  # NaN below 0, where ngspice stops
+            return v, scale_d(da, 1.0 / (2.0 * v + FUDGE))
+        if name in ("min", "max"):
+            (a, da), (b, db) = args
+            with np.errstate(invalid="ignore"):
+                # ngspice: min = b if a > b else a; its derivative is da only where a < b
+                diff = a - b
+                take_a = diff < 0 if name == "min" else diff > 0
+                val = np.where(a > b, b, a) if name == "min" else np.where(a > b, a, b)
+            return val, pick_d(take_a, da, db)
+        raise ValueError(f"unknown function {name!r}")
 
     return ev(tpl)
 

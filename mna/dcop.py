@@ -31,8 +31,8 @@ def operating_point(system, options, ic=None, x0=None):
 
     try:
         return attempt(x, 0.0, 1.0)
-    except NewtonFailure:
-        pass
+    except NewtonFailure as e:
+        culprit = e.culprit
     # gmin stepping: a large conductance to ground on every unknown, reduced decade by decade
     try:
         xg = x
@@ -59,6 +59,8 @@ def operating_point(system, options, ic=None, x0=None):
                     raise
         return xs
     except NewtonFailure as e:
+        culprit = culprit or e.culprit  # the first is at the full sources
+        where = culprit or f"trouble node {system.unknown_name(e.worst)}"
         raise SimulationError(
             f"no convergence in the DC operating point (gmin and source stepping failed); "
-            f"trouble node {system.unknown_name(e.worst)}") from None
+            f"{where}") from None

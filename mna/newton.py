@@ -87,12 +87,48 @@ def _first_bad_row(system, jd):
 
 
 class NewtonFailure(Exception):
-    """Newton did not converge: the worst unknown, and the last iterate evaluated (or None)."""
+    """Newton did not converge: the worst unknown, and the last iterate evaluated (or None).
 
-    def __init__(self, worst, x=None):
+    ``culprit`` names the B source whose value or derivative was not finite, if one was."""
+
+    def __init__(self, worst, x=None, culprit=None):
         super().__init__(worst)
         self.worst = worst
         self.x = x
+        self.culprit = culprit
+
+
+def nonfinite_source(system, x):
+    """(output unknown, text) of the first B source whose value or derivative is not finite
+    at the unknowns ``x``, or None. Evaluated again group by group, on failure only."""
+    x_ext = np.append(x, 0.0)  # ground read as index -1
+    for groups, typ in ((system.bgroups, "I"), (system.bvgroups, "V")):
+        for g in groups:
+            val, der = g.eval(x_ext)
+            with np.errstate(invalid="ignore"):
+                bad = ~np.isfinite(val) | ~np.isfinite(der).all(axis=1)
+            if not bad.any():
+                continue
+            k = int(np.argmax(bad))
+            inputs = ", ".join(f"V({system.unknown_name(i)})={x_ext[i]:.6g}"
+                               for i in dict.fromkeys(g.vin[k].tolist()) if i >= 0)
+            what = "value" if not np.isfinite(val[k]) else "derivative"
+            text = (f"B source {g.names[k]}: {typ}= expression has a {what} of "
+                    f"{val[k] if what == 'value' else der[k].tolist()} at {inputs or 'no input'}")
+            if typ == "V":
+                out = int(g.branch[k])
+            else:
+                out = int(g.pos[k]) if g.pos[k] >= 0 else int(g.neg[k])
+            return out, text
+    return None
+
+
+def _failure(system, x, worst):
+    """NewtonFailure at iterate ``x``, naming the B source that went non-finite if any."""
+    found = nonfinite_source(system, x)
+    if found is None:
+        return NewtonFailure(worst)
+    return NewtonFailure(found[0], culprit=found[1])
 
 
 def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None, stats=None,
@@ -150,7 +186,7 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
         same = solver.matches(lin_key, ders)
         jnl = None if same else system.nl_jacobian(ders)
         if jnl is not None and not jnl.finite():
-            raise NewtonFailure(_first_bad_row(system, jnl.data), x)
+            raise _failure(system, x, _first_bad_row(system, jnl.data))
         tv = None  # the bound's tolerances; its max |x| also scales the solve
         if it > 1 and floating and solver.can_bound(lin_key):
             tv = TolVec(tol, abs_x)
@@ -174,7 +210,7 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
             hi = tv.hi if tv is not None else float(abs_x.max(initial=0.0))
             x_new = x - solver.solve(F, hi)
         if not finite(x_new):
-            raise NewtonFailure(int(np.argmax(~np.isfinite(x_new))))
+            raise _failure(system, x, int(np.argmax(~np.isfinite(x_new))))
         if it > 1 and tol.converged(x_new, x, abs_x):
             if floating:
                 # ngspice keeps the iterate its last load was evaluated at (CKTrhsOld):

@@ -102,6 +102,8 @@ class System:
         for g in self.bvgroups:
             g.branch = np.arange(start, start + len(g.names), dtype=np.int64)
             start += len(g.names)
+        # branch unknowns are numbered group by group: name them in that order
+        self.branch_names[len(vsrc):] = [name for g in self.bvgroups for name in g.names]
         self.is_voltage = np.zeros(n, bool)
         self.is_voltage[:nn] = True
         self._build_pattern()

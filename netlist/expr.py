@@ -75,12 +75,31 @@ MAX_DEPTH = 200
 evaluation and compilation passes recurse once per level."""
 
 
+B_SOURCE = "b"
+"""Parse mode of a B-source expression: ngspice's B-source parser (inpptree)."""
+PARAM = "param"
+"""Parse mode of ``.param`` values and ``{...}`` element values: ngspice's numparam."""
+
+
 class _Parser:
-    def __init__(self, text, params):
+    """Recursive descent over the tokens, in one of ngspice's two grammars.
+
+    Both: ``+ -`` below ``* /`` below ``^`` (``**``), every binary operator left-associative
+    (``2^3^2`` is 64). The modes differ in unary minus only. B sources (``B_SOURCE``): unary
+    minus binds looser than ``^`` (``-2^2`` and ``2*-3^2`` are -4 and -18). Parameters
+    (``PARAM``): a leading minus negates the term after it (``-2^2`` is -4), but after an
+    operator a minus must be followed by a number and negates that number alone
+    (``2*-3^2`` is 18); ``2*-x`` is rejected, as numparam rejects it.
+    """
+
+    def __init__(self, text, params, mode=B_SOURCE):
+        if mode not in (B_SOURCE, PARAM):
+            raise ValueError(f"unknown expression mode {mode!r}")
         self.text = text
         self.tokens = _tokenize(text)
         self.pos = 0
         self.params = params
+        self.mode = mode
 
     def peek(self, k=0):
         i = self.pos + k
@@ -100,34 +119,81 @@ class _Parser:
             raise NetlistError(f"expected {op!r}, found {found} in expression {self.text!r}")
 
     def expression(self):
-        node = self.term()
+        if self.mode == PARAM:
+            node = self.leading()
+        else:
+            node = self.term()
         while (op := self.take_op("+", "-")) is not None:
             node = (_BINARY[op], node, self.term())
         return node
 
-    def term(self):
-        node = self.unary()
+    def leading(self):
+        """numparam: a sign at the start of a (sub)expression applies to the first term."""
+        if self.take_op("+"):
+            return self.leading()
+        if self.take_op("-"):
+            literal = self.negative_literal()
+            if literal is not None:
+                return self.term(literal)
+            return ("neg", self.leading())
+        return self.term()
+
+    def negative_literal(self):
+        """After a taken ``-``: the negative number when a number follows not raised to a power
+        (a literal, as ``to_text`` prints one), else None."""
+        kind, value = self.peek()
+        nxt = self.peek(1)
+        if kind == "num" and not (nxt[0] == "op" and nxt[1] in ("^", "**")):
+            self.pos += 1
+            return ("num", -value)
+        return None
+
+    def term(self, first=None):
+        node = self.unary() if first is None else first
         while (op := self.take_op("*", "/")) is not None:
             node = (_BINARY[op], node, self.unary())
         return node
 
     def unary(self):
+        if self.mode == PARAM:
+            return self.power(self.operand())
         if self.take_op("+"):
             return self.unary()
         if self.take_op("-"):
-            kind, value = self.peek()
-            nxt = self.peek(1)
-            if kind == "num" and not (nxt[0] == "op" and nxt[1] in ("^", "**")):
-                self.pos += 1
-                return ("num", -value)  # a negative literal, as to_text prints one
+            literal = self.negative_literal()
+            if literal is not None:
+                return literal
             return ("neg", self.unary())
-        return self.power()
+        return self.power(self.primary())
 
-    def power(self):
-        base = self.primary()
-        if self.take_op("^", "**"):
-            return ("pow", base, self.unary())
-        return base
+    def operand(self):
+        """numparam, after an operator: a primary, or ``-`` and a number (negated alone)."""
+        if self.take_op("+"):
+            return self.operand()
+        if self.take_op("-"):
+            kind, value = self.peek()
+            if kind != "num":
+                raise NetlistError(
+                    f"'-' after an operator must be followed by a number in a parameter "
+                    f"expression (ngspice rejects it): write (-x) in {self.text!r}")
+            self.pos += 1
+            return ("num", -value)
+        return self.primary()
+
+    def power(self, base):
+        node = base
+        while self.take_op("^", "**"):
+            if self.mode == PARAM:
+                node = ("pow", node, self.operand())
+            elif self.take_op("-"):
+                # B sources: '^ -x' takes the whole unary after it, powers included
+                literal = self.negative_literal()
+                node = ("pow", node, literal if literal is not None else ("neg", self.unary()))
+            elif self.take_op("+"):
+                node = ("pow", node, self.unary())
+            else:
+                node = ("pow", node, self.primary())
+        return node
 
     def primary(self):
         kind, value = self.peek()
@@ -184,12 +250,14 @@ def check_increasing(xs, what):
             raise NetlistError(f"{what} must be strictly increasing ({a!r} then {b!r})")
 
 
-def parse(text, params=None):
+def parse(text, params=None, mode=B_SOURCE):
     """Parse ``text`` into an AST; ``params`` (name -> float) folds ``pwl()`` points.
 
-    Raises NetlistError on syntax errors, unknown functions, bad ``pwl()`` points.
+    ``mode`` is ``B_SOURCE`` (a B-source expression) or ``PARAM`` (a ``.param`` or ``{...}``
+    value); they differ in unary minus (see ``_Parser``). Raises NetlistError on syntax
+    errors, unknown functions, bad ``pwl()`` points.
     """
-    p = _Parser(text.lower(), params or {})
+    p = _Parser(text.lower(), params or {}, mode)
     if not p.tokens:
         raise NetlistError("empty expression")
     try:
@@ -228,6 +296,16 @@ def pwl_value(x, points):
     return y0 + (y1 - y0) * (x - x0) / (x1 - x0)
 
 
+def power(a, b):
+    """ngspice's ``a^b`` (B sources and parameters alike): ``|a|`` to the power ``b``.
+
+    ``(-2)^3`` is 8 and ``(-8)^(1/3)`` is 2; ``0^b`` with b < 0 raises NetlistError.
+    """
+    if a == 0 and b < 0:
+        raise NetlistError(f"0 to the negative power {b!r} in expression")
+    return abs(a) ** b
+
+
 def _binary(op, a, b):
     try:
         if op == "add":
@@ -239,7 +317,7 @@ def _binary(op, a, b):
         elif op == "div":
             r = a / b
         else:
-            r = a ** b
+            r = power(a, b)
     except ZeroDivisionError:
         raise NetlistError("division by zero in expression") from None
     except OverflowError:
@@ -267,8 +345,6 @@ def _call(name, args):
 
 
 def _finite(r):
-    if isinstance(r, complex):
-        raise NetlistError("power of a negative number to a fractional exponent")
     if not math.isfinite(r):
         raise NetlistError("expression value is not finite")
     return float(r)

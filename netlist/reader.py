@@ -158,7 +158,7 @@ class _Reader:
             text = tok[1:-1] if tok[0] == "{" else tok
             if tok[0] == "{" and (len(tok) < 2 or tok[-1] != "}"):
                 raise NetlistError(f"unbalanced braces in {tok!r}")
-            ast = expr.fold(expr.parse(text, self.params), self.params, keep)
+            ast = expr.fold(expr.parse(text, self.params, expr.PARAM), self.params, keep)
             if ast[0] == "num":
                 return ast[1]
             if expr.nodes_of(ast):
@@ -275,9 +275,9 @@ class _Reader:
         body = rest[1:].lstrip()
         if not rest or rest[0] not in "iv" or not body.startswith("="):
             raise NetlistError(f"{name}: expected 2 nodes and I=expression or V=expression")
-        text = body[1:].strip()
-        if text.startswith("{") and text.endswith("}"):
-            text = text[1:-1]
+        # ngspice deletes every brace of a B expression (they group nothing: {a+b}*2 is
+        # a+b*2) and substitutes the parameters; the B-source parser reads the rest
+        text = body[1:].replace("{", " ").replace("}", " ").strip()
         ast = expr.fold(expr.parse(text, self.params), self.params, keep)
         return make_element(name, "B", (_node(parts[1]), _node(parts[2])), ex=ast,
                             btype=rest[0].upper(), line=line)

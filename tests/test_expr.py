@@ -7,16 +7,44 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cnnpath.netlist.errors import NetlistError
-from cnnpath.netlist.expr import evaluate, fold, map_nodes, nodes_of, params_of, parse, to_text
+from cnnpath.netlist.expr import (PARAM, evaluate, fold, map_nodes, nodes_of, params_of, parse,
+                                  to_text)
 
 
-def test_precedence_and_associativity():
-    assert evaluate(parse("1 + 2*3 - 4/2")) == 5.0
-    assert evaluate(parse("-2^2")) == -4.0
-    assert evaluate(parse("2^3^2")) == 512.0
-    assert evaluate(parse("2**-1")) == 0.5
-    assert evaluate(parse("(1+2)*3")) == 9.0
-    assert evaluate(parse("+3 - -2")) == 5.0
+@pytest.mark.parametrize("mode", ["b", PARAM])
+def test_precedence_and_associativity(mode):
+    def value(text):
+        return evaluate(parse(text, mode=mode))
+
+    assert value("1 + 2*3 - 4/2") == 5.0
+    assert value("-2^2") == -4.0
+    assert value("2^3^2") == 64.0  # left-associative, as ngspice 39
+    assert value("2**3**2") == 64.0
+    assert value("2**-1") == 0.5
+    assert value("(1+2)*3") == 9.0
+    assert value("+3 - -2") == 5.0
+    assert value("8/2/2") == 2.0
+
+
+@pytest.mark.parametrize("text, value", [
+    ("(-2)^3", 8.0), ("(-2)^2", 4.0), ("(-8)^(1/3)", 2.0), ("(-4)^0.5", 2.0),
+    ("0^0", 1.0), ("0^2", 0.0), ("(-2)^-1", 0.5),
+])
+def test_power_is_of_the_magnitude(text, value):
+    """ngspice 39: a^b is |a|^b in B sources and parameters alike (no sign, never NaN)."""
+    assert evaluate(parse(text)) == value
+    assert evaluate(parse(text, mode=PARAM)) == value
+
+
+def test_unary_minus_after_an_operator_differs_between_b_sources_and_parameters():
+    # B sources: -x binds looser than ^; numparam negates the number alone
+    assert evaluate(parse("2*-3^2")) == -18.0
+    assert evaluate(parse("2*-3^2", mode=PARAM)) == 18.0
+    assert evaluate(parse("2^-2^2")) == 2.0 ** -4
+    assert evaluate(parse("2*-x", mode="b"), {"x": 1.0}) == -2.0
+    with pytest.raises(NetlistError, match="must be followed by a number"):
+        parse("2*-x", mode=PARAM)
+    assert evaluate(parse("2*(-x)", mode=PARAM), {"x": 1.0}) == -2.0
 
 
 def test_numbers_take_spice_suffixes():
@@ -91,7 +119,7 @@ def test_fold_substitutes_and_keeps():
     ("1/0", "division by zero"),
     ("sqrt(-1)", "undefined"),
     ("exp(1000)", "overflow"),
-    ("(-8)^(1/3)", "negative number"),
+    ("0^(-1)", "negative power"),
 ])
 def test_fold_errors(text, message):
     with pytest.raises(NetlistError, match=message):
@@ -163,3 +191,77 @@ def test_folding_preserves_the_value(a):
     folded = fold(a, env)
     assert not params_of(folded)
     assert math.isclose(evaluate(folded, {}, volts), direct, rel_tol=1e-12, abs_tol=1e-300)
+
+
+# ------------------------------------------------------------- B sources in the engine
+
+_NAN_DECK = """nan from one B source among several
+vx x 0 -1
+r1 x 0 1k
+b1 y1 0 V=V(x)*1
+b2 y2 0 V=V(x)*2
+b7 y7 0 {law}
+b8 y8 0 V=V(x)*1
+.end
+"""
+
+
+@pytest.mark.parametrize("law, shown", [
+    ("V=sqrt(V(x))", "V= expression has a value of nan at V(x)=-1"),
+    ("I=sqrt(V(x))", "I= expression has a value of nan at V(x)=-1"),
+    ("V=(V(x)+1)^0.5", "derivative"),  # 0.5 * pwr(0, -0.5): inf, as ngspice stops there
+])
+def test_a_non_finite_b_source_is_named_in_the_operating_point_error(law, shown):
+    from cnnpath.mna import Simulator
+    from cnnpath.netlist.errors import SimulationError
+    from cnnpath.netlist.reader import read_text
+
+    text = _NAN_DECK.format(law=law) + ("r7 y7 0 1k\n" if law[0] == "I" else "")
+    sim = Simulator(read_text(text.replace(".end\n", "") + ".end\n"))
+    with pytest.raises(SimulationError, match="B source b7: ") as err:
+        sim.initial_state(uic=False)
+    assert shown in str(err.value)
+
+
+def test_v_type_b_branches_are_named_in_unknown_order():
+    """b1 and b8 share a template and a group, so b8's branch comes before b7's."""
+    from cnnpath.mna import Simulator
+    from cnnpath.netlist.reader import read_text
+
+    sim = Simulator(read_text(_NAN_DECK.format(law="V=V(x)^1.5")))
+    x = sim.initial_state(uic=False)
+    for name, gain in (("b1", 1.0), ("b2", 2.0), ("b7", None), ("b8", 1.0)):
+        k = sim.branch_index(name)
+        assert sim.system.unknown_name(k) == f"{name}#branch"
+    s = sim.system
+    assert x[s.node_index["y7"]] == pytest.approx(1.0)  # |-1|^1.5, as ngspice 39
+    assert x[s.node_index["y8"]] == pytest.approx(-1.0)
+
+
+def _b_eval(text, **inputs):
+    """Value and derivatives of a B expression through the engine's vectorised evaluator."""
+    import numpy as np
+
+    from cnnpath.devices.expression import evaluate as b_evaluate
+    from cnnpath.devices.expression import make_template
+
+    tpl, nodes = make_template(fold(parse(text), {}))
+    val, der = b_evaluate(tpl, [np.array([inputs[n]]) for n in nodes])
+    return float(val[0]), {n: (0.0 if d is None else float(d[0])) for n, d in zip(nodes, der)}
+
+
+@pytest.mark.parametrize("text, x, value, slope", [
+    ("v(x)^3", -2.0, 8.0, -12.0),            # |x|^3, derivative 3*pwr(x, 2)
+    ("v(x)^1.5", -2.0, 2 ** 1.5, -1.5 * 2 ** 0.5),
+    ("(v(x)-1)^-1.5", -2.0, 3 ** -1.5, 1.5 * 3 ** -2.5),
+    ("abs(v(x))", 0.0, 0.0, 0.0),            # sgn(0) = 0
+    ("min(v(x), 1)", 1.0, 1.0, 0.0),         # tie: the second argument's derivative
+    ("max(v(x), 1)", 1.0, 1.0, 0.0),
+    ("1/v(x)", 0.0, 1e32, -1e32),            # the divisor is moved 1e-32 from zero
+    ("exp(v(x))", 300.0, 1e99, 1e99),        # capped above 227.9559242
+    ("sqrt(v(x))", 0.0, 0.0, 1e32),
+])
+def test_b_source_values_and_derivatives_follow_ngspice(text, x, value, slope):
+    v, d = _b_eval(text, x=x)
+    assert v == pytest.approx(value, rel=1e-12)
+    assert d["x"] == pytest.approx(slope, rel=1e-12, abs=1e-300)

@@ -234,7 +234,7 @@ class _Reader:
         return make_element(name, kind, nodes, self.value(toks[n_nodes + 1], keep), line=line)
 
     def waveform_source(self, line, kind, s):
-        toks = _SRC_TOK.findall(s)
+        toks = _without_ac(_SRC_TOK.findall(s))
         name = toks[0]
         if len(toks) < 4:
             raise NetlistError(f"{name}: expected 2 nodes and a value or waveform")
@@ -452,6 +452,19 @@ class _Reader:
             else:
                 shown = name if tok is None else f"{name}={tok}"
                 self.notes.append(f"line {line}: option {shown} ignored (not supported)")
+
+
+def _without_ac(toks):
+    """Source tokens without ``AC [mag [phase]]`` (AC analysis is not run; ngspice ignores it
+    in a transient); a source given only AC gets the DC value 0, as in ngspice."""
+    if "ac" not in toks[3:]:
+        return toks
+    i = toks.index("ac", 3)
+    j = i + 1
+    while j < len(toks) and j < i + 3 and (is_number(toks[j]) or toks[j][0] == "{"):
+        j += 1
+    out = toks[:i] + toks[j:]
+    return out if len(out) > 3 else out + ["0"]
 
 
 def _split_params(toks):

@@ -5,6 +5,7 @@ skipped blocks), scopes (top level and ``.subckt`` bodies), then cards per scope
 ``.param`` cards first, so a parameter may be used above the line that defines it.
 """
 
+import math
 import re
 from pathlib import Path
 
@@ -427,6 +428,9 @@ class _Reader:
             self.ic[_node(m.group(1))] = self.number(m.group(2), ".ic value")
 
     def options_card(self, line, s):
+        """Options as ngspice 39 reads them: a bad value is reported and the option keeps its
+        default (not fatal); an integer option rounds (itl4=20.5 is 21); unknown options and
+        flags are noted and ignored."""
         toks = _TOK.findall(s)[1:]
         i = 0
         while i < len(toks):
@@ -436,22 +440,30 @@ class _Reader:
                 raise NetlistError(f"option {name}= needs a value")
             tok = toks[i + 2] if has_value else None
             i += 3 if has_value else 1
+            shown = name if tok is None else f"{name}={tok}"
+            known = name in OPTION_FLAGS + OPTION_FLOATS + OPTION_INTS + ("method",)
+            value = None if tok is None or not known else self.option_value(name, tok)
             if name in OPTION_FLAGS and tok is None:
                 self.options[name] = True
-            elif name in OPTION_FLOATS and tok is not None:
-                self.options[name] = self.number(tok, f"option {name}")
-            elif name in OPTION_INTS and tok is not None:
-                v = self.number(tok, f"option {name}")
-                if v != int(v):
-                    raise NetlistError(f"option {name} must be an integer, got {tok!r}")
-                self.options[name] = int(v)
-            elif name == "method" and tok is not None:
-                if tok not in METHODS:
-                    raise NetlistError(f"method={tok}: expected one of {', '.join(METHODS)}")
-                self.options[name] = tok
+            elif value is not None:
+                self.options[name] = value
+            elif known:
+                self.notes.append(f"line {line}: option {shown} ignored (bad value; ngspice "
+                                  "keeps the default)")
             else:
-                shown = name if tok is None else f"{name}={tok}"
                 self.notes.append(f"line {line}: option {shown} ignored (not supported)")
+
+    def option_value(self, name, tok):
+        """The value of a known option, or None when ngspice would reject it."""
+        if name == "method":
+            return tok if tok in METHODS else None
+        try:
+            v = self.number(tok, f"option {name}")
+        except NetlistError:
+            return None
+        if name in OPTION_INTS:
+            return int(math.floor(v + 0.5))
+        return v if name in OPTION_FLOATS else None
 
 
 def _without_ac(toks):

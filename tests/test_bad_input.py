@@ -30,7 +30,7 @@ NETLISTS = {
     "pwl_order.cir": "t\nv1 a 0 pwl(0 0 2n 1 1n 2)\nr1 a 0 1k\n.tran 1n 1u\n.end\n",
     "unknown_func.cir": "t\nv1 a 0 1\nr1 a 0 1k\nb1 a 0 i=foo(v(a))\n.tran 1n 1u\n.end\n",
     "floating.cir": "t\nv1 a 0 1\nr1 a 0 1k\nc1 a lonely 1p\n.tran 1n 1u\n.end\n",
-    "nonconv.cir": "t\ni1 0 a 1m\nb1 a 0 i=sqrt(v(a))\nc1 a 0 1p\n.tran 1n 10n uic\n.end\n",
+    "nonconv.cir": "t\ni1 0 a 1m\nb1 a 0 i=-sqrt(-v(a))\nc1 a 0 1p\n.tran 1n 10n uic\n.end\n",
     "tran_zero.cir": "t\nv1 a 0 1\nr1 a 0 1k\n.tran 0 1u\n.end\n",
     "binary.cir": "t\n\x00\x01\x02\xff\n.end\n",
     "empty.cir": "",

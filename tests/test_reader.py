@@ -1,5 +1,6 @@
 """SPICE reader: every feature of the subset, and every bad input with its file:line."""
 
+import math
 import re
 
 import pytest
@@ -212,8 +213,6 @@ BAD = [
     ("r1 a 0 1\nr1 b 0 2\n", 3, "element r1 defined twice"),
     (".subckt s a\n.ends\n.subckt s b\n.ends\n", 4, "subcircuit 's' defined twice"),
     (".tran 1n\n", 2, ".tran needs TSTEP TSTOP"),
-    (".options method=euler\n", 2, "method=euler"),
-    (".options maxord=1.5\n", 2, "must be an integer"),
     (".ic n1=3\n", 2, ".ic expects v\\(node\\)=value"),
     (".model d1 d\n", 2, "unsupported control line .model"),
     (".include other.cir\n", 2, "unsupported control line .include"),
@@ -253,3 +252,33 @@ def test_latin1_file_with_micro_sign(tmp_path):
     path = tmp_path / "u.cir"
     path.write_bytes("t\ni1 0 a 21\u00b5\n".encode("latin-1"))
     assert read_file(path).elements[0].value == pytest.approx(21e-6)
+
+
+def test_braces_inside_a_b_expression_are_deleted_as_ngspice_deletes_them():
+    c = read_text("t\n.param is=1e-3 vt=0.5 a=-2 b=2\nva a 0 1\n"
+                  "b1 x 0 I={is}*(exp(V(a)/{vt})-1)\nb2 y 0 V={a+b}*2\n.end\n")
+    from cnnpath.netlist.expr import evaluate
+    b1, b2 = (e for e in c.elements if e.kind == "B")
+    assert evaluate(b1.expr, voltages={"a": 1.0}) == pytest.approx(1e-3 * (math.e ** 2 - 1))
+    assert evaluate(b2.expr) == 2.0  # a+b*2, as ngspice 39 computes it
+
+
+@pytest.mark.parametrize("card, dc", [
+    ("v1 a 0 ac 1", 0.0), ("v1 a 0 AC 1 0", 0.0), ("v1 a 0 DC 0 AC 1", 0.0),
+    ("v1 a 0 dc 2 ac 1 pulse(0 1 1n)", 2.0), ("v1 a 0 ac 1 90 dc 3", 3.0),
+    ("i1 a 0 1m ac 1", 1e-3), ("v1 a 0 ac {2} 3 dc 1", 1.0),
+])
+def test_ac_on_a_source_is_accepted_and_ignored(card, dc):
+    c = read_text(f"t\n{card}\nr1 a 0 1k\n.end\n")
+    assert c.elements[0].value == dc
+
+
+def test_options_as_ngspice_39_reads_them():
+    c = read_text("t\nr1 a 0 1\n.OPT RELTOL=1e-4 Klu vntol = 2u\n.option itl4=20.5 foo=3 bar\n"
+                  ".options reltol=abc method=euler abstol\n.end\n")
+    assert c.options == {"reltol": 1e-4, "klu": True, "vntol": 2e-6, "itl4": 21}
+    notes = " | ".join(c.notes)
+    for shown in ("foo=3 ignored (not supported)", "bar ignored (not supported)",
+                  "reltol=abc ignored (bad value", "method=euler ignored (bad value",
+                  "abstol ignored (bad value"):
+        assert shown in notes

@@ -64,6 +64,23 @@ def rc_ladder(options, sections=10):
     return "\n".join(lines + [options, ".tran 1n 1u", ".end", ""])
 
 
+def power_law(options):
+    """Power laws driven negative: ngspice's a^b is |a|^b (a cubic load that only sinks
+    current, a V^1.5 load defined below 0 V) and its derivative b*pwr(a, b-1)."""
+    return "\n".join([
+        "power-law B loads driven through 1.5 V of negative swing",
+        "v1 in 0 PWL(0 0 100n 1.5 300n -1.5 500n 1.2 700n -1)",
+        "r1 in a 1k",
+        "c1 a 0 20p",
+        "b1 a 0 I=1e-4*V(a)^3",
+        "r2 in b 1k",
+        "c2 b 0 20p",
+        "b2 b 0 I=3e-4*V(b)^1.5",
+        options,
+        ".tran 1n 800n",
+        ".end", ""])
+
+
 def cell_chain(options, cells=40, tstop="1u"):
     """A chain of bistable cells at V_L, cell 0 kicked by a 40 uA pulse."""
     p = load_params()
@@ -94,6 +111,7 @@ CASES = [
     Case("rc_pulse_trap", "linear", rc_pulse(TRAP)),
     Case("rc_ladder_be", "linear", rc_ladder(BE)),
     Case("rc_ladder_trap", "linear", rc_ladder(TRAP)),
+    Case("power_law_trap", "linear", power_law(TRAP)),
     Case("chain40_be", "cells", cell_chain(BE)),
     Case("chain40_trap", "cells", cell_chain(TRAP)),
     Case("grid9_be", "cells", cell_grid(9, BE)),

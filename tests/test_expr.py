@@ -177,6 +177,7 @@ asts = ast_of(_leaves)
 @given(asts)
 def test_to_text_round_trips_exactly(a):
     assert parse(to_text(a)) == a
+    assert parse(to_text(a), mode=PARAM) == a  # and numparam reads the same printed text
 
 
 @settings(max_examples=200, deadline=None)

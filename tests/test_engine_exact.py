@@ -206,8 +206,9 @@ def test_floating_node_is_a_one_line_singular_matrix_error():
 
 
 def test_timestep_too_small_names_time_and_node():
-    # 1/V at the uic start: every attempt fails, the step is divided by 8 down to delmin
-    c = read_text("no start\ni1 0 nx 1m\nb1 nx 0 I={1m/V(nx)}\nc1 nx 0 1p\n"
+    # 0^-1 at the uic start: every attempt fails, the step is divided by 8 down to delmin
+    # (1/V would not: ngspice divides by V + 1e-32 there)
+    c = read_text("no start\ni1 0 nx 1m\nb1 nx 0 I={1m*V(nx)^-1}\nc1 nx 0 1p\n"
                   ".tran 1n 10n uic\n.end\n")
     with pytest.raises(SimulationError) as e:
         run(c)

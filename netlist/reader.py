@@ -162,7 +162,7 @@ class _Reader:
             text = tok[1:-1] if tok[0] == "{" else tok
             if tok[0] == "{" and (len(tok) < 2 or tok[-1] != "}"):
                 raise NetlistError(f"unbalanced braces in {tok!r}")
-            ast = expr.fold(expr.parse(text, self.params), self.params, keep)
+            ast = expr.fold(expr.parse(text, self.params, expr.PARAM), self.params, keep)
             if ast[0] == "num":
                 return ast[1]
             if expr.nodes_of(ast):
@@ -238,7 +238,7 @@ class _Reader:
         return make_element(name, kind, nodes, self.value(toks[n_nodes + 1], keep), line=line)
 
     def waveform_source(self, line, kind, s):
-        toks = _SRC_TOK.findall(s)
+        toks = _without_ac(_SRC_TOK.findall(s))
         name = toks[0]
         if len(toks) < 4:
             raise NetlistError(f"{name}: expected 2 nodes and a value or waveform")
@@ -268,9 +268,9 @@ class _Reader:
         body = rest[1:].lstrip()
         if not rest or rest[0] not in "iv" or not body.startswith("="):
             raise NetlistError(f"{name}: expected 2 nodes and I=expression or V=expression")
-        text = body[1:].strip()
-        if text.startswith("{") and text.endswith("}"):
-            text = text[1:-1]
+        # ngspice deletes every brace of a B expression (they group nothing: {a+b}*2 is
+        # a+b*2) and substitutes the parameters; the B-source parser reads the rest
+        text = body[1:].replace("{", " ").replace("}", " ").strip()
         ast = expr.fold(expr.parse(text, self.params), self.params, keep)
         return make_element(name, "B", (_node(parts[1]), _node(parts[2])), ex=ast,
                             btype=rest[0].upper(), line=line)
@@ -420,6 +420,9 @@ class _Reader:
             self.ic[_node(m.group(1))] = self.number(m.group(2), ".ic value")
 
     def options_card(self, line, s):
+        """Options as ngspice 39 reads them: a bad value is reported and the option keeps its
+        default (not fatal); an integer option rounds (itl4=20.5 is 21); unknown options and
+        flags are noted and ignored."""
         toks = _TOK.findall(s)[1:]
         i = 0
         while i < len(toks):
@@ -429,22 +432,43 @@ class _Reader:
                 raise NetlistError(f"option {name}= needs a value")
             tok = toks[i + 2] if has_value else None
             i += 3 if has_value else 1
+            shown = name if tok is None else f"{name}={tok}"
+            known = name in OPTION_FLAGS + OPTION_FLOATS + OPTION_INTS + ("method",)
+            value = None if tok is None or not known else self.option_value(name, tok)
             if name in OPTION_FLAGS and tok is None:
                 self.options[name] = True
-            elif name in OPTION_FLOATS and tok is not None:
-                self.options[name] = self.number(tok, f"option {name}")
-            elif name in OPTION_INTS and tok is not None:
-                v = self.number(tok, f"option {name}")
-                if v != int(v):
-                    raise NetlistError(f"option {name} must be an integer, got {tok!r}")
-                self.options[name] = int(v)
-            elif name == "method" and tok is not None:
-                if tok not in METHODS:
-                    raise NetlistError(f"method={tok}: expected one of {', '.join(METHODS)}")
-                self.options[name] = tok
+            elif value is not None:
+                self.options[name] = value
+            elif known:
+                self.notes.append(f"line {line}: option {shown} ignored (bad value; ngspice "
+                                  "keeps the default)")
             else:
-                shown = name if tok is None else f"{name}={tok}"
                 self.notes.append(f"line {line}: option {shown} ignored (not supported)")
+
+    def option_value(self, name, tok):
+        """The value of a known option, or None when ngspice would reject it."""
+        if name == "method":
+            return tok if tok in METHODS else None
+        try:
+            v = self.number(tok, f"option {name}")
+        except NetlistError:
+            return None
+        if name in OPTION_INTS:
+            return int(math.floor(v + 0.5))
+        return v if name in OPTION_FLOATS else None
+
+
+def _without_ac(toks):
+    """Source tokens without ``AC [mag [phase]]`` (AC analysis is not run; ngspice ignores it
+    in a transient); a source given only AC gets the DC value 0, as in ngspice."""
+    if "ac" not in toks[3:]:
+        return toks
+    i = toks.index("ac", 3)
+    j = i + 1
+    while j < len(toks) and j < i + 3 and (is_number(toks[j]) or toks[j][0] == "{"):
+        j += 1
+    out = toks[:i] + toks[j:]
+    return out if len(out) > 3 else out + ["0"]
 
 
 def _split_params(toks):

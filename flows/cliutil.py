@@ -2,20 +2,25 @@
 
 import functools
 import sys
+import warnings
 
 import click
 
-from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.errors import CnnpathError, CnnpathWarning
 from cnnpath.netlist.units import parse_value
 
 
 def run_guarded(fn):
-    """Decorator for command bodies: user errors -> one stderr line + exit 2; Ctrl-C -> 130."""
+    """Decorator for command bodies: user errors -> one stderr line + exit 2; Ctrl-C -> 130;
+    CnnpathWarning -> one stderr line."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
-            return fn(*args, **kwargs)
+            with warnings.catch_warnings():
+                warnings.simplefilter("always", CnnpathWarning)
+                warnings.showwarning = _show_warning
+                return fn(*args, **kwargs)
         except CnnpathError as e:
             click.echo(f"cnnpath: error: {e}", err=True)
             sys.exit(2)
@@ -24,6 +29,19 @@ def run_guarded(fn):
             sys.exit(130)
 
     return wrapper
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """Our warnings as one stderr line (``cnnpath: warning: ...``); others as Python shows them."""
+    if issubclass(category, CnnpathWarning):
+        click.echo(f"cnnpath: warning: {message}", err=True)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
+def plural(n, word, words=None):
+    """``1 step``, ``2 steps`` (``words``: the plural when not ``word + "s"``)."""
+    return f"{n} {word if n == 1 else (words or word + 's')}"
 
 
 class SpiceValue(click.ParamType):
@@ -73,3 +91,13 @@ class Coord(click.ParamType):
 SPICE_VALUE = SpiceValue()
 SPICE_VALUES = SpiceValueList()
 COORD = Coord()
+
+THRESHOLD_HELP = ("Binarise the map first: free where intensity >= T (0 < T <= 1; intensity is "
+                  "0 black .. 1 white, an 8-bit grey g is g/255) [default: 0.5 for a map "
+                  "with grey levels, with a warning, unless --k is given].")
+K_HELP = ("Ohm per unit of |intensity difference| in the pass-gate law R = R_on + k*|dI| "
+          "(template image method). Given without --threshold, grey levels are kept for the "
+          "couplings [default: 1e12].")
+THRESHOLD_OPTION = click.option("--threshold", type=click.FloatRange(0.0, 1.0, min_open=True),
+                                metavar="T", help=THRESHOLD_HELP)
+K_OPTION = click.option("--k", "k", type=SPICE_VALUE, metavar="K", help=K_HELP)

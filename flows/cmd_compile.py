@@ -2,12 +2,13 @@
 
 import click
 
-from cnnpath.netlist.compile_map import STIM_AMP, STIM_WIDTH, make_spec, write_netlist
+from cnnpath.netlist.compile_map import (STIM_AMP, STIM_WIDTH, TSTOP_EXTRA, TSTOP_GRAIN,
+                                         TSTOP_MARGIN, make_spec, write_netlist)
 from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.fileio import atomic_output
 from cnnpath.netlist.maps import load_map
 
-from .cliutil import SPICE_VALUE, run_guarded
+from .cliutil import K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, run_guarded
 
 
 def parse_coord(text, what="target"):
@@ -28,8 +29,9 @@ def parse_coord(text, what="target"):
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Netlist file to write.")
 @click.option("--tstop", type=SPICE_VALUE,
-              help="Transient stop time [default: stimulus end + 20 ns per BFS step of the "
-                   "target's eccentricity, rounded up to 100 ns].")
+              help=f"Transient stop time [default: stimulus end + {TSTOP_MARGIN:g} t_p per BFS "
+                   f"step of the target's eccentricity plus {TSTOP_EXTRA} steps, t_p the cell "
+                   f"model's at I_B, rounded up to {TSTOP_GRAIN * 1e9:g} ns].")
 @click.option("--tstep", type=SPICE_VALUE, default="1n", show_default=True,
               help="Transient print step (also the engine's TMAX rule input).")
 @click.option("--ib", type=SPICE_VALUE, help="Bias current I_B [default: the cell model's].")
@@ -37,8 +39,8 @@ def parse_coord(text, what="target"):
               help="Cell parameter JSON [default: devices/cell_params.json].")
 @click.option("--ron", type=SPICE_VALUE, default="40k", show_default=True,
               help="Pass-gate resistance between equal intensities (1/G).")
-@click.option("--k", "k", type=SPICE_VALUE, default="1e12", show_default=True,
-              help="Ohm per unit of |intensity difference| (template image method).")
+@THRESHOLD_OPTION
+@K_OPTION
 @click.option("--stim-amp", type=SPICE_VALUE, default=STIM_AMP,
               show_default=f"{STIM_AMP * 1e6:g}u",
               help="Stimulus current pulse amplitude.")
@@ -50,11 +52,11 @@ def parse_coord(text, what="target"):
 @click.option("--op", is_flag=True,
               help="Start from the DC operating point (no .ic, no uic).")
 @run_guarded
-def compile_cmd(map_file, target, output, tstop, tstep, ib, params_file, ron, k, stim_amp,
-                stim_width, clamp, op):
+def compile_cmd(map_file, target, output, tstop, tstep, ib, params_file, ron, threshold, k,
+                stim_amp, stim_width, clamp, op):
     """Compile the obstacle MAP into the chip's array circuit (SPICE netlist)."""
     tgt = parse_coord(target)
-    mapdata = load_map(map_file)
+    mapdata = load_map(map_file, threshold, k)
     spec = make_spec(mapdata, tgt, params_file, ib=ib, tstop=tstop, tstep=tstep, ron=ron, k=k,
                      stim_amp=stim_amp, stim_width=stim_width, clamp=clamp, op=op)
     try:

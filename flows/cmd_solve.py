@@ -11,7 +11,7 @@ from cnnpath.netlist.errors import MapError
 from cnnpath.netlist.fileio import check_writable, write_bytes_atomic, write_text_atomic
 from cnnpath.netlist.maps import load_map
 
-from .cliutil import SPICE_VALUE, run_guarded
+from .cliutil import K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, plural, run_guarded
 from .controller import SCAN_PERIOD, T_ROW, Timing
 from .progress import Progress
 from .solve import MODES, RESETS, solve
@@ -45,16 +45,19 @@ def read_targets(path):
     return out
 
 
-def load_frames(map_path, maps_glob):
-    """The map of every iteration: MAP alone, or the sorted ``--maps`` matches (MAP's shape)."""
-    first = load_map(map_path)
+def load_frames(map_path, maps_glob, threshold=None, k=None):
+    """The map of every iteration: MAP alone, or the sorted ``--maps`` matches; MAP is then
+    optional and, when given, only fixes the shape the frames must have."""
+    if map_path is None and not maps_glob:
+        raise MapError("give MAP or --maps GLOB")
+    first = None if map_path is None else load_map(map_path, threshold, k)
     if not maps_glob:
         return [first]
     names = sorted(glob.glob(maps_glob))
     if not names:
         raise MapError(f"--maps {maps_glob!r} matches no file")
-    frames = [load_map(n) for n in names]
-    if frames[0].shape != first.shape:
+    frames = [load_map(n, threshold, k) for n in names]
+    if first is not None and frames[0].shape != first.shape:
         raise MapError(f"--maps frames are {frames[0].shape[0]}x{frames[0].shape[1]}, MAP is "
                        f"{first.shape[0]}x{first.shape[1]}", file=frames[0].source)
     return frames
@@ -64,8 +67,9 @@ def summary(res):
     """Human-readable lines about a SolveResult."""
     hw = res.hardware_time
     status = "reached" if res.reached else f"NOT reached ({res.reason})"
-    opt = "unreachable" if res.bfs_optimum is None else f"{res.bfs_optimum} steps"
-    lines = [f"{status}: {res.steps} steps in {len(res.iterations)} iterations "
+    opt = "unreachable" if res.bfs_optimum is None else plural(res.bfs_optimum, "step")
+    lines = [f"{status}: {plural(res.steps, 'step')} in "
+             f"{plural(len(res.iterations), 'iteration')} "
              f"({res.mode} mode, {res.reset} reset); BFS optimum {opt}",
              f"simulated chip time {hw['total'] * 1e6:.3f} us (wave {hw['wave'] * 1e6:.3f}, "
              f"detection {hw['detection'] * 1e6:.3f}, programming "
@@ -73,7 +77,25 @@ def summary(res):
              f"{hw['reset'] * 1e6:.3f} us); eq. (5) at t_p = {res.tp * 1e9:.2f} ns: "
              f"{res.estimate_eq5 * 1e6:.3f} us",
              f"wall time {res.wall_time:.1f} s"]
+    if "closed_gates" in res.extra:
+        lines.insert(1, closed_note(res.extra["closed_gates"]))
     return lines
+
+
+SHOW_GATES = 4
+
+
+def closed_note(gates):
+    """One line on why the chip found no path where BFS does (``solve.closed_gates``)."""
+    if not gates:
+        return ("BFS on the map finds a path and no gate on it is raised by grey levels: the "
+                "wave did not travel (try another --ib)")
+    shown = ", ".join(f"{g['gate']} {tuple(g['cells'][0])}-{tuple(g['cells'][1])} "
+                      f"{g['ohms']:.3g} Ohm" for g in gates[:SHOW_GATES])
+    more = f" and {len(gates) - SHOW_GATES} more" if len(gates) > SHOW_GATES else ""
+    return (f"BFS on the map finds a path, but grey-level differences raised "
+            f"{plural(len(gates), 'pass gate')} on it: {shown}{more} "
+            f"(binarise with --threshold, or lower --k)")
 
 
 def write_outputs(res, frame, target, json_out, png_out):
@@ -82,7 +104,7 @@ def write_outputs(res, frame, target, json_out, png_out):
         from .pathplot import path_png
 
         write_bytes_atomic(png_out, path_png(frame, res.path, target,
-                                             f"{res.steps} steps ({res.mode} mode)"))
+                                             f"{plural(res.steps, 'step')} ({res.mode} mode)"))
     if json_out and json_out != "-":
         write_text_atomic(json_out, json.dumps(res.to_json(), indent=2) + "\n")
     elif json_out == "-":
@@ -90,7 +112,7 @@ def write_outputs(res, frame, target, json_out, png_out):
 
 
 @click.command("solve")
-@click.argument("map_path", metavar="MAP")
+@click.argument("map_path", metavar="[MAP]", required=False)
 @click.option("--start", required=True, metavar="R,C", help="Start (reference) cell, zero-based.")
 @click.option("--target", metavar="R,C", help="Target cell (the wave source), zero-based.")
 @click.option("--mode", type=click.Choice(MODES), default="hardware", show_default=True,
@@ -98,11 +120,14 @@ def write_outputs(res, frame, target, json_out, png_out):
 @click.option("--json", "json_out", metavar="FILE|-", help="Write the result as JSON ('-': stdout).")
 @click.option("--png", "png_out", metavar="FILE", help="Draw the map and the path.")
 @click.option("--maps", "maps_glob", metavar="GLOB",
-              help="Moving obstacles: sorted matches, frame k for iteration k (the last repeats).")
+              help="Moving obstacles: sorted matches, frame k for iteration k (the last "
+                   "repeats); MAP may then be omitted (given, the frames must have its shape).")
 @click.option("--targets", "targets_file", metavar="FILE",
               help="Moving target: one R,C per line, line k for iteration k (the last repeats).")
 @click.option("--ib", type=SPICE_VALUE, help="Bias current I_B (A; default: the cell model's).")
 @click.option("--params", "params_file", metavar="FILE", help="Cell parameter file.")
+@THRESHOLD_OPTION
+@K_OPTION
 @click.option("--reset", type=click.Choice(RESETS),
               help="Bias reset: physical (simulated, default in hardware mode) or ideal.")
 @click.option("--scan-period", type=SPICE_VALUE, default=SCAN_PERIOD, show_default=True,
@@ -113,8 +138,9 @@ def write_outputs(res, frame, target, json_out, png_out):
 @click.option("-v", "--verbose", is_flag=True, help="Print the engine's statistics at the end.")
 @run_guarded
 def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targets_file, ib,
-              params_file, reset, scan_period, row_time, quiet, verbose):
-    """Find a path from START to TARGET with the simulated chip; exit 1 when there is none."""
+              params_file, threshold, k, reset, scan_period, row_time, quiet, verbose):
+    """Find a path from START to TARGET on the obstacle MAP with the simulated chip; exit 1
+    when there is none."""
     start = parse_coord(start, "start")
     if targets_file:
         targets = read_targets(targets_file)
@@ -122,15 +148,16 @@ def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targe
         targets = [parse_coord(target, "target")]
     else:
         raise MapError("give --target R,C or --targets FILE")
-    frames = load_frames(map_path, maps_glob)
+    frames = load_frames(map_path, maps_glob, threshold, k)
     for path in (json_out, png_out):
         if path and path != "-":
             check_writable(path)  # fail now, not after the solve with one output written
     bar = Progress(1, label="solve", quiet=quiet or json_out == "-")
     res = solve(frames, start, targets, mode=mode, params=params_file, ib=ib, reset=reset,
+                threshold=threshold, k=k,
                 timing=Timing(t_row=row_time, scan_period=scan_period),
-                progress=lambda done, total, k: (setattr(bar, "total", float(total)),
-                                                 bar.update(done, f"{k} steps")))
+                progress=lambda done, total, n: (setattr(bar, "total", float(total)),
+                                                 bar.update(done, plural(n, "step"))))
     bar.close()
     last = max(len(res.iterations) - 1, 0)
     write_outputs(res, frames[min(last, len(frames) - 1)],

@@ -11,7 +11,11 @@ among RC's neighbours, (8) reset. ``solve`` runs it in one of two modes:
   scan and tie rule (``read_path``). Same path as hardware mode, O(P) simulated time.
 
 No path: when no neighbour of RC switches before the timeout (``Chip.timeout``), the solve
-ends after that one iteration with ``reached`` False.
+ends after that one iteration with ``reached`` False. When BFS on the map still joins RC to
+the target, ``extra["closed_gates"]`` lists the pass gates on that path that grey
+differences raised (``couplings.raised_gates``): the couplings that closed it.
+
+Grey maps: ``threshold`` and ``k`` (``maps.resolve``) decide what the chip and BFS see.
 """
 
 import time
@@ -20,8 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cnnpath.netlist.compile_map import check_target
-from cnnpath.netlist.couplings import bfs_distances
+from cnnpath.netlist.couplings import K_OPEN, bfs_distances, raised_gates
 from cnnpath.netlist.errors import MapError
+from cnnpath.netlist.maps import resolve
 
 from .controller import Chip, Timing, neighbours, pick_winner
 from .estimate import eq5
@@ -164,7 +169,7 @@ def read_path(cross, start, target, period, max_iterations=None):
 
 
 def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
-                   timing=Timing(), max_iterations=None):
+                   timing=Timing(), max_iterations=None, threshold=None, k=None):
     """Paths from every start in ``starts`` to ``target`` from one simulated wave.
 
     Hardware time per iteration: the wave travel and detection of that iteration's winner
@@ -173,10 +178,11 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
     """
     t0 = time.perf_counter()
     target = tuple(target)
+    mapdata = resolve(mapdata, threshold, k)
     check_cell(mapdata, target, "target")
     for s in starts:
         check_cell(mapdata, s, "start")
-    chip = Chip(mapdata, [target], params, ib, reset, timing)
+    chip = Chip(mapdata, [target], params, ib, reset, timing, k=_k(k))
     rows = mapdata.shape[0]
     settle0 = chip.arm()
     watch = [tuple(s) for s in starts if tuple(s) != target]
@@ -210,7 +216,8 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                                        else "iteration limit")
         out.append(SolveResult(reached, path, its, "one-wave", reset, chip.tp,
                                bfs_optimum(mapdata, s, target), reason,
-                               source=mapdata.source, engine=dict(chip.sim.totals)))
+                               source=mapdata.source, engine=dict(chip.sim.totals),
+                               extra=closed_gates(reason, mapdata, path[-1], target, chip)))
     wall = time.perf_counter() - t0
     for r in out:
         r.wall_time = wall
@@ -231,13 +238,15 @@ def _work_left(d, per_reset):
 
 
 def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical",
-                   timing=Timing(), progress=None, max_iterations=None):
+                   timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None):
     """Fig. 3 with one simulated wave per iteration; frame k / target k for iteration k.
 
     ``progress(done, total, steps)`` after each iteration: work done and expected in all, in
     cells of wave travel (each wave's BFS distance plus ``RESET_WORK``), and steps taken."""
     t0 = time.perf_counter()
     start = tuple(start)
+    frames = [resolve(m, threshold, k) for m in frames]
+    k_gate = _k(k)  # ``k`` below counts iterations
     frame_of, target_of = schedule(frames, targets, start)
     shape = frames[0].shape
     limit = shape[0] * shape[1] if max_iterations is None else max_iterations
@@ -262,7 +271,7 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
             reason = "iteration limit"
             break
         if chip is None:
-            chip = Chip(m, all_targets, params, ib, reset, timing)
+            chip = Chip(m, all_targets, params, ib, reset, timing, k=k_gate)
             rows = shape[0]  # power-up: every row is addressed once
         else:
             rows = chip.program(m)
@@ -287,7 +296,25 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
     return SolveResult(reached, path, its, "hardware", reset, tp,
                        bfs_optimum(final_map, start, final_target), reason,
                        time.perf_counter() - t0, frames[0].source,
+                       extra=closed_gates(reason, final_map, rc, final_target, chip),
                        engine=dict(chip.sim.totals) if chip is not None else {})
+
+
+def _k(k):
+    return K_OPEN if k is None else float(k)
+
+
+def closed_gates(reason, mapdata, rc, target, chip):
+    """``{"closed_gates": [...]}`` when the chip found no path from ``rc`` but BFS on
+    ``mapdata`` does: the gates on that path raised by grey differences (may be empty, when
+    none is raised and the wave itself failed); ``{}`` otherwise."""
+    if reason != "no path" or chip is None:
+        return {}
+    gates = raised_gates(mapdata, rc, target, chip.ron, chip.k)
+    if gates is None:
+        return {}
+    return {"closed_gates": [{"gate": n, "cells": [list(a), list(b)], "ohms": r}
+                             for n, a, b, r in gates]}
 
 
 def _tp(params, ib):
@@ -297,10 +324,11 @@ def _tp(params, ib):
 
 
 def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=None,
-          timing=Timing(), progress=None, max_iterations=None):
+          timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None):
     """Solve from ``start`` to ``targets`` (one per iteration, the last repeats) on ``frames``.
 
-    ``reset`` defaults to physical in hardware mode and ideal in one-wave mode.
+    ``reset`` defaults to physical in hardware mode and ideal in one-wave mode; ``threshold``
+    and ``k`` choose how grey maps are treated (``maps.resolve``; ``k`` None: ``K_OPEN``).
     """
     if mode not in MODES:
         raise MapError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
@@ -312,13 +340,14 @@ def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=N
         raise MapError("scan period must be positive and row time not negative")
     if mode == "hardware":
         return solve_hardware(frames, start, targets, params, ib, reset, timing, progress,
-                              max_iterations)
+                              max_iterations, threshold, k)
     if len(frames) != 1 or len(targets) != 1:
         raise MapError("one-wave mode needs a static map and a fixed target "
                        "(use --mode hardware with --maps or --targets)")
+    frames = [resolve(frames[0], threshold, k)]
     schedule(frames, targets, tuple(start))
     res = solve_one_wave(frames[0], [start], targets[0], params, ib, reset, timing,
-                         max_iterations)[0]
+                         max_iterations, k=k)[0]
     if progress is not None:
         progress(1.0, 1.0, len(res.iterations))
     return res

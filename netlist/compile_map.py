@@ -22,6 +22,7 @@ from cnnpath.devices.chain import reference_tp
 from .couplings import K_OPEN, R_ON, bfs_distances, gate_resistances
 from .errors import CnnpathError, MapError
 from .limits import check_memory, map_bytes
+from .maps import resolve
 from .model import GROUND, Circuit, Element, Pulse, Tran
 from .units import format_value
 
@@ -78,7 +79,8 @@ def check_target(mapdata, target):
 
 
 def make_spec(mapdata, target, params=None, ib=None, tstop=None, **kw):
-    """Validate the target and resolve defaults (``params`` a path, a CellParams or None).
+    """Validate the target and resolve defaults (``params`` a path, a CellParams or None;
+    ``k=None`` is the default k).
 
     The default TSTOP is the end of the stimulus plus TSTOP_MARGIN * t_p per BFS step for
     the target's eccentricity over free cells plus TSTOP_EXTRA steps, rounded up to
@@ -86,6 +88,8 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, **kw):
     """
     target = (int(target[0]), int(target[1]))
     check_target(mapdata, target)
+    if "k" in kw and kw["k"] is None:
+        del kw["k"]
     if isinstance(params, CellParams):
         p, pfile = params, "<given>"
     else:
@@ -151,9 +155,12 @@ def law_expr(terms, node):
 
 # ----------------------------------------------------------------------------- in memory
 
-def compile_map(mapdata, target, params=None, **kw):
-    """The flat array circuit for ``mapdata`` as a ``Circuit`` (keywords as ``make_spec``)."""
-    return compile_circuit(mapdata, make_spec(mapdata, target, params, **kw))
+def compile_map(mapdata, target, params=None, threshold=None, k=None, **kw):
+    """The flat array circuit for ``mapdata`` as a ``Circuit`` (keywords as ``make_spec``).
+
+    ``threshold`` and ``k`` choose how grey levels are treated (``maps.resolve``)."""
+    mapdata = resolve(mapdata, threshold, k)
+    return compile_circuit(mapdata, make_spec(mapdata, target, params, k=k, **kw))
 
 
 def compile_circuit(mapdata, spec):
@@ -212,12 +219,14 @@ def _stimulus(spec):
 
 # ----------------------------------------------------------------------------- streamed text
 
-def write_map_netlist(mapdata, target, out, params=None, **kw):
+def write_map_netlist(mapdata, target, out, params=None, threshold=None, k=None, **kw):
     """Write the array circuit as SPICE text to the open text file ``out``; return the spec.
 
     Streams row by row: memory is a few arrays of the map's size, never the Circuit.
+    ``threshold`` and ``k`` as for ``compile_map``.
     """
-    spec = make_spec(mapdata, target, params, **kw)
+    mapdata = resolve(mapdata, threshold, k)
+    spec = make_spec(mapdata, target, params, k=k, **kw)
     write_netlist(mapdata, spec, out)
     return spec
 
@@ -278,6 +287,8 @@ def _header(mapdata, spec):
     r, c = spec.target
     a, b, terms = law_terms(p)
     kind = "binary" if mapdata.binary else "greyscale"
+    if mapdata.threshold is not None:
+        kind += f", binarised at {mapdata.threshold:g} from {mapdata.levels} grey levels"
     lines = [
         f"* source map: {mapdata.source} ({h} rows x {w} columns, {h * w} cells, "
         f"{int(mapdata.free.sum())} free, {kind})",

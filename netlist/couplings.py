@@ -47,8 +47,8 @@ def program(mapdata, ron=R_ON, k=K_OPEN):
     return gate_names(mapdata.shape), gate_values(mapdata.intensity, ron, k)
 
 
-def free_graph(free):
-    """Sparse adjacency (CSR) of 4-neighbouring free cells, cell index r*W + c."""
+def free_edges(free):
+    """(i, j): cell indices (r*W + c) of every 4-neighbour pair of free cells, i < j."""
     free = np.asarray(free, dtype=bool)
     h, w = free.shape
     idx = np.arange(h * w).reshape(h, w)
@@ -56,8 +56,48 @@ def free_graph(free):
     ev = free[1:, :] & free[:-1, :]
     i = np.concatenate((idx[:, :-1][eh], idx[:-1, :][ev]))
     j = np.concatenate((idx[:, 1:][eh], idx[1:, :][ev]))
-    ones = np.ones(i.size, dtype=np.int8)
-    return coo_matrix((ones, (i, j)), shape=(h * w, h * w)).tocsr()
+    return i, j
+
+
+def free_graph(free, weights=None):
+    """Sparse adjacency (CSR) of 4-neighbouring free cells, cell index r*W + c.
+
+    ``weights`` (optional) gives each ``free_edges`` pair's weight, else 1."""
+    h, w = np.shape(free)
+    i, j = free_edges(free)
+    data = np.ones(i.size, dtype=np.int8) if weights is None else weights
+    return coo_matrix((data, (i, j)), shape=(h * w, h * w)).tocsr()
+
+
+def raised_gates(mapdata, start, target, ron=R_ON, k=K_OPEN):
+    """Pass gates that grey differences raise above ``ron`` on the free path from ``start`` to
+    ``target`` crossing fewest of them (shortest among those), in path order.
+
+    Returns [(name, (r, c), (r, c), ohms)], or None when no free path joins the two cells:
+    with ``mapdata.free`` read as BFS reads it, these are the couplings a wave must cross.
+    """
+    free, a = mapdata.free, mapdata.intensity
+    h, w = free.shape
+    i, j = free_edges(free)
+    ohms = ron + k * np.abs(a.ravel()[i] - a.ravel()[j])
+    raised = ohms > ron
+    graph = free_graph(free, np.where(raised, 1.0 + h * w, 1.0))
+    s, t = start[0] * w + start[1], target[0] * w + target[1]
+    d, pred = dijkstra(graph, directed=False, indices=t, return_predecessors=True)
+    if not np.isfinite(d[s]):
+        return None
+    out, cell = [], s
+    flat = a.ravel()
+    while cell != t:
+        nxt = int(pred[cell])
+        lo, hi = min(cell, nxt), max(cell, nxt)
+        r_ohm = ron + k * abs(flat[lo] - flat[hi])
+        if r_ohm > ron:
+            r, c = divmod(lo, w)
+            name = f"rh{r}_{c}" if hi == lo + 1 else f"rv{r}_{c}"
+            out.append((name, (r, c), divmod(hi, w), float(r_ohm)))
+        cell = nxt
+    return out
 
 
 def bfs_distances(free, source):

@@ -27,3 +27,7 @@ class MapError(CnnpathError):
 
 class SimulationError(CnnpathError):
     """The engine failed: singular matrix, no convergence, timestep too small."""
+
+
+class CnnpathWarning(UserWarning):
+    """A choice made for the user that they may want to make themselves (one stderr line)."""

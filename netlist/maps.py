@@ -1,14 +1,23 @@
 """Obstacle maps: load images, arrays, Moving AI ``.map`` files and ASCII grids into one form.
 
-Every loader returns a ``MapData``: ``intensity`` (float64 in [0, 1], 1 = white = free),
-``free`` (``intensity >= 0.5``) and ``source`` (the file name, for messages and headers).
-Row 0 is the top of the image; cell (r, c) is ``intensity[r, c]``.
+Every loader returns a ``MapData``: ``intensity`` (float64 in [0, 1], 1 = white = free;
+an 8-bit grey value g reads as g / 255), ``free`` (``intensity >= 0.5``) and ``source`` (the
+file name, for messages and headers). Row 0 is the top of the image; cell (r, c) is
+``intensity[r, c]``.
+
+Grey maps (``resolve``, applied by ``load_map``): the chip's pass gates see every intensity
+difference (``R = R_on + k |dI|``, netlist/couplings.py), BFS sees only ``free``. So a map
+with other levels than 0 and 1 is binarised unless the caller chooses: ``threshold=T``
+binarises at T (free where intensity >= T); ``k=K`` alone keeps the grey levels for the
+coupling law; neither binarises at 0.5, with a ``GreyMapWarning`` when the map has more than
+two levels.
 
 Formats, chosen by file extension:
 
-* ``.png .pgm .ppm .pbm .bmp``: images through Pillow; colour is converted to luminance
-  (ITU-R 601-2, Pillow's ``L``), alpha is ignored; 16-bit and float images are scaled by
-  their maximum when it exceeds 1.
+* any image format Pillow opens (``.png .jpg .gif .tif .bmp .pgm .webp`` ...): colour is
+  converted to luminance (ITU-R 601-2, Pillow's ``L``), alpha is ignored, a multi-frame file
+  gives its first frame; 16-bit and float images are scaled by their maximum when it
+  exceeds 1.
 * ``.npy``: a 2-D array; bool means True = free, numbers are intensities (scaled by the
   maximum when it exceeds 1; negative or non-finite values are errors).
 * ``.map``: Moving AI benchmark maps (header ``type``, ``height H``, ``width W``, ``map``);
@@ -24,10 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MapError
+from .errors import CnnpathWarning, MapError
 from .limits import check_memory, image_bytes
 
-IMAGE_EXTS = (".png", ".pgm", ".ppm", ".pbm", ".bmp")
 TEXT_EXTS = (".map", ".txt", ".asc", ".ascii")
 FREE_LEVEL = 0.5
 
@@ -44,6 +52,8 @@ class MapData:
     intensity: np.ndarray
     free: np.ndarray
     source: str = "<array>"
+    threshold: float | None = None  # set when binarised from grey levels
+    levels: int | None = None  # the grey levels before binarising
 
     @property
     def shape(self):
@@ -58,6 +68,18 @@ class MapData:
 
 def from_intensity(intensity, source="<array>"):
     """Build a MapData from an intensity array; check shape, range and free space."""
+    return _require_free(_intensity_map(intensity, source))
+
+
+def _require_free(mapdata):
+    if not mapdata.free.any():
+        h, w = mapdata.shape
+        raise MapError(f"map has no free cell ({h}x{w})", file=mapdata.source)
+    return mapdata
+
+
+def _intensity_map(intensity, source):
+    """MapData from an intensity array, shape and range checked (free space not)."""
     a = np.array(intensity, dtype=np.float64)
     if a.ndim != 2:
         raise MapError(f"a map must be 2-D, got {a.ndim}-D", file=source)
@@ -71,11 +93,55 @@ def from_intensity(intensity, source="<array>"):
     if top > 1.0:
         a /= top
     free = a >= FREE_LEVEL
-    if not free.any():
-        raise MapError(f"map has no free cell ({a.shape[0]}x{a.shape[1]})", file=source)
     a.flags.writeable = False
     free.flags.writeable = False
     return MapData(a, free, source)
+
+
+class GreyMapWarning(CnnpathWarning):
+    """A grey map was binarised at the default level because no threshold or k was given."""
+
+
+def grey_levels(mapdata):
+    """Number of distinct intensities of the map."""
+    return int(np.unique(mapdata.intensity).size)
+
+
+def binarise(mapdata, threshold=FREE_LEVEL):
+    """The map with intensity 1 where ``intensity >= threshold`` and 0 elsewhere."""
+    t = check_threshold(threshold)
+    free = mapdata.intensity >= t
+    a = free.astype(np.float64)
+    a.flags.writeable = False
+    free.flags.writeable = False
+    return MapData(a, free, mapdata.source, t, grey_levels(mapdata))
+
+
+def check_threshold(threshold):
+    """``threshold`` as a float; MapError unless 0 < threshold <= 1 (intensity units)."""
+    t = float(threshold)
+    if not 0.0 < t <= 1.0:
+        raise MapError(f"threshold must lie in (0, 1] (intensity, 1 = white), got {t:g}")
+    return t
+
+
+def resolve(mapdata, threshold=None, k=None):
+    """The map the chip and BFS both use, as the module docstring describes.
+
+    ``threshold`` given: binarised there. ``k`` given alone: unchanged (grey couplings).
+    Neither: a map that is not already 0/1 is binarised at 0.5, with a ``GreyMapWarning``
+    when it has more than two levels. Raise MapError when no cell is free.
+    """
+    if threshold is not None:
+        return _require_free(mapdata if mapdata.binary else binarise(mapdata, threshold))
+    if k is not None or mapdata.binary:
+        return _require_free(mapdata)
+    out = _require_free(binarise(mapdata, FREE_LEVEL))
+    if out.levels > 2:
+        warnings.warn(GreyMapWarning(
+            f"{mapdata.source}: map has {out.levels} grey levels; binarised at "
+            f"{FREE_LEVEL:g} (give --threshold or --k to choose)"), stacklevel=2)
+    return out
 
 
 def from_free(free, source="<array>"):
@@ -173,7 +239,7 @@ def _load_image(path):
         raise MapError(f"image too large: {e}", file=str(path)) from None
     except (OSError, SyntaxError, ValueError) as e:
         raise MapError(f"cannot read image: {e}", file=str(path)) from None
-    return from_intensity(a, str(path))
+    return _intensity_map(a, str(path))
 
 
 def _load_npy(path):
@@ -192,8 +258,8 @@ def _load_npy(path):
                      file=str(path), error=MapError)
     a = np.array(a)
     if a.dtype == bool:
-        return from_free(a, str(path))
-    return from_intensity(a, str(path))
+        a = a.astype(np.float64)
+    return _intensity_map(a, str(path))
 
 
 def _load_text(path):
@@ -206,22 +272,41 @@ def _load_text(path):
     return from_ascii(text, str(path))
 
 
-def load_map(path):
-    """Read an obstacle map file in any supported format; raise MapError on bad input."""
+def image_exts():
+    """File extensions of the image formats Pillow can open here (``.png``, ``.jpg``, ...)."""
+    from PIL import Image
+
+    Image.init()
+    return frozenset(ext for ext, fmt in Image.registered_extensions().items()
+                     if fmt in Image.OPEN)
+
+
+def load_map(path, threshold=None, k=None):
+    """Read an obstacle map file in any supported format; raise MapError on bad input.
+
+    ``threshold`` and ``k`` choose how grey levels are treated (``resolve``).
+    """
     path = Path(path)
     ext = path.suffix.lower()
-    if ext not in IMAGE_EXTS + TEXT_EXTS + (".npy",):
-        raise MapError(f"unknown map format {ext or '(no extension)'!r} (expected "
-                       f"{' '.join(IMAGE_EXTS + ('.npy',) + TEXT_EXTS)})", file=str(path))
+    if ext not in TEXT_EXTS + (".npy",) and ext not in image_exts():
+        raise MapError(f"unknown map format {ext or '(no extension)'!r} (expected an image "
+                       f"Pillow reads, e.g. .png .jpg .gif .tif .bmp .pgm; .npy; "
+                       f"{' '.join(TEXT_EXTS)})", file=str(path))
     if not path.is_file():
         why = "no such file" if not path.exists() else "not a regular file"
         raise MapError(f"cannot read map: {why}", file=str(path))
+    if threshold is not None:
+        check_threshold(threshold)
+    return resolve(_read(path, ext), threshold, k)
+
+
+def _read(path, ext):
     try:
-        if ext in IMAGE_EXTS:
-            return _load_image(path)
         if ext == ".npy":
             return _load_npy(path)
-        return _load_text(path)
+        if ext in TEXT_EXTS:
+            return _load_text(path)
+        return _load_image(path)
     except PermissionError:
         raise MapError("cannot read map: permission denied", file=str(path)) from None
     except OSError as e:

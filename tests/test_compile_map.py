@@ -131,6 +131,7 @@ def test_netlist_layout_and_header():
     {}, {"clamp": True}, {"op": True}, {"ib": 22e-6, "ron": 30e3, "k": 5e5, "tstop": 1e-6},
     {"stim_amp": 3e-5, "stim_width": 7e-9, "tstep": 2e-9}])
 def test_netlist_reads_back_into_the_same_circuit(kw):
+    kw = {"k": 1e12, **kw}  # grey levels kept
     m = from_intensity(np.array([[1.0, 1.0, 0.0, 0.6], [1.0, 0.3, 0.0, 1.0],
                                  [1.0, 1.0, 1.0, 1.0]]), source="grey")
     mine = compile_map(m, (2, 3), **kw)
@@ -189,7 +190,8 @@ def test_cli_writes_netlist(tmp_path):
     ("m.txt", ["--target", "0,0", "--tstop", "1p"], "must exceed tstep"),
     ("bad.png", ["--target", "0,0"], "not a readable image"),
     ("blocked.txt", ["--target", "0,0"], "no free cell"),
-    ("m.gif", ["--target", "0,0"], "unknown map format"),
+    ("m.gif", ["--target", "0,0"], "not a readable image"),
+    ("m.xyz", ["--target", "0,0"], "unknown map format"),
     ("missing.png", ["--target", "0,0"], "no such file"),
 ])
 def test_cli_bad_input(tmp_path, monkeypatch, setup, args, message):

@@ -1,16 +1,24 @@
 """Obstacle-map loading: every format, its errors, the template-image couplings, the examples."""
 
+import json
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
-from PIL import Image
+from click.testing import CliRunner
+from PIL import Image, features
 
-from cnnpath.netlist.couplings import (bfs_distances, free_regions, gate_names, gate_resistances,
-                               gate_values, program)
+from cnnpath.netlist.couplings import (K_OPEN, bfs_distances, free_regions, gate_names,
+                                       gate_resistances, gate_values, program)
 from cnnpath.netlist.errors import MapError
-from cnnpath.netlist.maps import from_ascii, from_intensity, from_movingai, load_map
+from cnnpath.flows.cli import main as cli
+from cnnpath.netlist.couplings import raised_gates
+from cnnpath.netlist.maps import (GreyMapWarning, from_ascii, from_intensity, from_movingai,
+                                  load_map, resolve)
+
+GREY = {"k": K_OPEN}  # keep grey levels as read (no binarising)
 from scripts import load_script
 
 ROOM = """\
@@ -98,7 +106,7 @@ def test_movingai_bad_character_line_number():
 def test_grey_png_and_luminance(tmp_path):
     grey = np.array([[255, 255, 0], [128, 127, 255]], dtype=np.uint8)
     Image.fromarray(grey, "L").save(tmp_path / "g.png")
-    m = load_map(tmp_path / "g.png")
+    m = load_map(tmp_path / "g.png", **GREY)
     np.testing.assert_allclose(m.intensity, grey / 255.0)
     np.testing.assert_array_equal(m.free, [[1, 1, 0], [1, 0, 1]])
     assert not m.binary
@@ -107,7 +115,7 @@ def test_grey_png_and_luminance(tmp_path):
     rgb[0, 1] = (255, 0, 0)  # luminance 299/1000 of white: an obstacle
     rgb[1, :] = (0, 255, 0)  # 587/1000: free
     Image.fromarray(rgb, "RGB").save(tmp_path / "c.bmp")
-    m = load_map(tmp_path / "c.bmp")
+    m = load_map(tmp_path / "c.bmp", **GREY)
     np.testing.assert_array_equal(m.free, [[1, 0], [1, 1]])
     np.testing.assert_allclose(m.intensity[0, 1], 76 / 255)
 
@@ -117,7 +125,7 @@ def test_pgm_and_16_bit(tmp_path):
     np.testing.assert_array_equal(load_map(tmp_path / "a.pgm").free, [[0, 1], [1, 1]])
     a16 = np.array([[0, 65535], [30000, 40000]], np.uint16)
     Image.fromarray(a16).save(tmp_path / "b.png")
-    np.testing.assert_allclose(load_map(tmp_path / "b.png").intensity, a16 / 65535)
+    np.testing.assert_allclose(load_map(tmp_path / "b.png", **GREY).intensity, a16 / 65535)
 
 
 def test_npy_bool_and_numeric(tmp_path):
@@ -125,7 +133,7 @@ def test_npy_bool_and_numeric(tmp_path):
     m = load_map(tmp_path / "b.npy")
     np.testing.assert_array_equal(m.free, ROOM_FREE)
     np.save(tmp_path / "u8.npy", np.array([[0, 255], [100, 200]], np.uint8))
-    m = load_map(tmp_path / "u8.npy")
+    m = load_map(tmp_path / "u8.npy", **GREY)
     np.testing.assert_allclose(m.intensity, [[0, 1], [100 / 255, 200 / 255]])
     np.testing.assert_array_equal(m.free, [[0, 1], [0, 1]])
     np.save(tmp_path / "f.npy", np.array([[0.2, 0.5]]))
@@ -273,3 +281,189 @@ def test_examples_are_what_the_readme_says(name, least):
     assert len(rows) == 5
     for r, c, dist in rows:
         assert m.free[int(r), int(c)] and d[int(r), int(c)] == int(dist)
+
+
+# ------------------------------------------------------------------ other image formats
+
+BLOCKS = np.kron(np.array([[1, 1, 0, 1], [1, 0, 0, 1], [1, 1, 1, 1]]),
+                 np.ones((8, 8), dtype=int)).astype(bool)  # 24x32, 8-pixel blocks
+FORMATS = [".jpg", ".jpeg", ".gif", ".tif", ".tiff"] + \
+    ([".webp"] if features.check("webp") else [])
+
+
+@pytest.mark.parametrize("ext", FORMATS)
+def test_pillow_formats_load(tmp_path, ext):
+    path = tmp_path / f"m{ext}"
+    Image.fromarray((BLOCKS * 255).astype(np.uint8), "L").save(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GreyMapWarning)  # lossy formats ring at block edges
+        m = load_map(path)
+    assert m.shape == BLOCKS.shape and m.binary
+    np.testing.assert_array_equal(m.free, BLOCKS)
+
+
+def test_palette_gif_and_multiframe_tiff(tmp_path):
+    rgb = np.zeros(BLOCKS.shape + (3,), np.uint8)
+    rgb[BLOCKS] = (255, 255, 255)
+    rgb[~BLOCKS] = (200, 0, 0)  # luminance 60/255: an obstacle
+    Image.fromarray(rgb, "RGB").convert("P").save(tmp_path / "p.gif")
+    np.testing.assert_array_equal(load_map(tmp_path / "p.gif", threshold=0.5).free, BLOCKS)
+    first = Image.fromarray((BLOCKS * 255).astype(np.uint8), "L")
+    second = Image.fromarray(np.zeros(BLOCKS.shape, np.uint8), "L")
+    first.save(tmp_path / "two.tif", save_all=True, append_images=[second])
+    np.testing.assert_array_equal(load_map(tmp_path / "two.tif").free, BLOCKS)
+
+
+def test_format_pillow_only_writes_is_refused(tmp_path):
+    (tmp_path / "m.pdf").write_bytes(b"%PDF-1.4\n")
+    with pytest.raises(MapError, match="unknown map format '.pdf'"):
+        load_map(tmp_path / "m.pdf")
+
+
+# ------------------------------------------------------------------ grey maps
+
+def grey_corridor(tmp_path, speck=250):
+    """A 3x10 U-shaped corridor PNG, one free pixel on its top arm a little grey."""
+    a = np.full((3, 10), 255, np.uint8)
+    a[1, :9] = 0
+    a[0, 4] = speck
+    path = tmp_path / "grey.png"
+    Image.fromarray(a, "L").save(path)
+    return path
+
+
+def test_grey_map_binarised_at_mid_grey_with_one_warning(tmp_path):
+    ramp = np.tile(np.linspace(0, 255, 37).round().astype(np.uint8), (2, 1))
+    Image.fromarray(ramp, "L").save(tmp_path / "ramp.png")
+    with pytest.warns(GreyMapWarning) as rec:
+        m = load_map(tmp_path / "ramp.png")
+    assert len(rec) == 1
+    msg = str(rec[0].message)
+    assert "map has 37 grey levels; binarised at 0.5" in msg and "--threshold" in msg
+    assert m.binary and (m.threshold, m.levels) == (0.5, 37)
+    np.testing.assert_array_equal(m.free, ramp >= 128)
+    np.testing.assert_array_equal(m.intensity, m.free)
+
+
+def test_threshold_and_k_choose_without_warning(tmp_path):
+    a = np.array([[255, 200, 90, 0]], np.uint8)
+    Image.fromarray(a, "L").save(tmp_path / "g.png")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        at = load_map(tmp_path / "g.png", threshold=0.3)
+        grey = load_map(tmp_path / "g.png", k=1e9)
+    np.testing.assert_array_equal(at.free, [[1, 1, 1, 0]])
+    assert at.binary and at.threshold == 0.3
+    np.testing.assert_allclose(grey.intensity, a / 255)
+    np.testing.assert_array_equal(grey.free, [[1, 1, 0, 0]])  # BFS's free: >= 0.5
+    # a threshold of 0.9 leaves one free cell; one above every pixel leaves none
+    assert load_map(tmp_path / "g.png", threshold=0.9).free.sum() == 1
+    Image.fromarray(np.array([[200, 90]], np.uint8), "L").save(tmp_path / "d.png")
+    with pytest.raises(MapError, match="no free cell"):
+        load_map(tmp_path / "d.png", threshold=0.9)
+    for bad in (0.0, 1.5, -1):
+        with pytest.raises(MapError, match=r"threshold must lie in \(0, 1\]"):
+            load_map(tmp_path / "g.png", threshold=bad)
+
+
+def test_two_level_map_binarised_silently():
+    m = from_intensity(np.array([[0.2, 0.9], [0.9, 0.9]]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = resolve(m)
+    np.testing.assert_array_equal(r.intensity, [[0, 1], [1, 1]])
+    assert resolve(r) is r and resolve(m, k=1e12) is m
+
+
+def test_raised_gates_takes_the_path_crossing_fewest():
+    a = np.ones((3, 6))
+    a[1, 1:5] = 0.0  # an island: two routes round it from (1,0) to (1,5)
+    a[0, 2] = a[0, 3] = 0.98  # the top route: two raised gates (into and out of the specks)
+    a[2, 3] = 0.97  # the bottom route: two raised gates as well, and a third:
+    a[2, 4] = 0.99
+    m = from_intensity(a)
+    gates = raised_gates(m, (1, 0), (1, 5), ron=1e3, k=1e6)
+    assert [g[0] for g in gates] == ["rh0_1", "rh0_3"]
+    assert gates[0][1:3] == ((0, 1), (0, 2))
+    assert gates[0][3] == pytest.approx(1e3 + 1e6 * 0.02)
+    assert raised_gates(from_ascii("..\n##\n..\n"), (0, 0), (2, 0)) is None
+    assert raised_gates(from_ascii("...\n"), (0, 0), (0, 2)) == []
+
+
+def _solve(args):
+    return CliRunner().invoke(cli, ["solve", *args, "--reset", "ideal", "--json", "-", "-q"])
+
+
+@pytest.mark.parametrize("mode", ["one-wave", "hardware"])
+def test_chip_and_bfs_see_the_same_walls_by_default(tmp_path, mode):
+    path = grey_corridor(tmp_path)
+    r = _solve([str(path), "--start", "2,0", "--target", "0,0", "--mode", mode])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    assert doc["reached"] and doc["steps"] == doc["bfs_optimum"] == 20
+    assert r.stderr.strip().splitlines() == [
+        f"cnnpath: warning: {path}: map has 3 grey levels; binarised at 0.5 "
+        "(give --threshold or --k to choose)"]
+
+
+def test_no_path_names_the_gates_grey_levels_closed(tmp_path):
+    path = grey_corridor(tmp_path)
+    args = [str(path), "--start", "2,0", "--target", "0,0", "--k", "1e12"]
+    r = _solve(args)
+    assert r.exit_code == 1 and r.stderr == ""
+    doc = json.loads(r.stdout)
+    assert not doc["reached"] and doc["reason"] == "no path" and doc["bfs_optimum"] == 20
+    assert [(g["gate"], g["cells"]) for g in doc["closed_gates"]] == [
+        ("rh0_4", [[0, 4], [0, 5]]), ("rh0_3", [[0, 3], [0, 4]])]
+    assert doc["closed_gates"][0]["ohms"] == pytest.approx(40e3 + 1e12 * 5 / 255)
+    r = CliRunner().invoke(cli, ["solve", *args, "--reset", "ideal", "--mode", "one-wave"])
+    assert r.exit_code == 1
+    line = [ln for ln in r.stdout.splitlines() if ln.startswith("BFS on the map")]
+    assert len(line) == 1 and "2 pass gates" in line[0] and "rh0_4 (0, 4)-(0, 5)" in line[0]
+    assert "NOT reached (no path): 0 steps in 1 iteration (" in r.stdout
+    # a threshold below the speck, or a k small enough, lets the wave through
+    assert _solve(args[:-2] + ["--threshold", "0.9"]).exit_code == 0
+    assert _solve(args[:-1] + ["1e5"]).exit_code == 0
+
+
+def test_compile_threshold_and_k_reach_the_netlist(tmp_path):
+    path = grey_corridor(tmp_path, speck=128)
+    out = tmp_path / "o.cir"
+
+    def gates(*opts):
+        r = CliRunner().invoke(cli, ["compile", str(path), "--target", "0,0", "-o", str(out),
+                                     "--tstop", "1u", *opts])
+        assert r.exit_code == 0, r.output
+        lines = out.read_text().splitlines()
+        vals = {ln.split()[0]: ln.split()[3] for ln in lines if ln.startswith(("rh", "rv"))}
+        return r.stderr, lines, vals
+
+    err, lines, vals = gates()
+    assert "binarised at 0.5" in err and len(err.strip().splitlines()) == 2  # + "wrote"
+    assert "binarised at 0.5 from 3 grey levels" in lines[1]
+    assert set(map(float, vals.values())) == {40e3, 40e3 + 1e12}
+    err, _, vals = gates("--threshold", "0.6")
+    assert "warning" not in err and float(vals["rh0_3"]) == 40e3 + 1e12  # 128/255 < 0.6
+    err, _, vals = gates("--k", "1e9")
+    assert "warning" not in err and float(vals["rh0_3"]) == pytest.approx(40e3 + 1e9 * 127 / 255)
+
+
+# ------------------------------------------------------------------ solve --maps without MAP
+
+def test_solve_maps_without_positional_map(tmp_path):
+    (tmp_path / "f0.txt").write_text("....\n.##.\n....\n")
+    (tmp_path / "f1.txt").write_text("....\n###.\n....\n")
+    frames = str(tmp_path / "f*.txt")
+    args = ["--start", "2,0", "--target", "0,0", "--maps", frames]
+    r = _solve(args)
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["path"][:2] == [[2, 0], [1, 0]]  # frame 0 has the short cut
+    with_map = _solve([str(tmp_path / "f1.txt"), *args])
+    assert json.loads(with_map.stdout)["path"] == json.loads(r.stdout)["path"]
+    (tmp_path / "wide.txt").write_text(".....\n.....\n")
+    r = _solve([str(tmp_path / "wide.txt"), *args])
+    assert r.exit_code == 2 and "--maps frames are 3x4, MAP is 2x5" in r.stderr
+    r = _solve(["--start", "2,0", "--target", "0,0"])
+    assert r.exit_code == 2 and r.stderr.strip() == "cnnpath: error: give MAP or --maps GLOB"
+    help_text = CliRunner().invoke(cli, ["solve", "--help"]).output
+    assert "solve [OPTIONS] [MAP]" in help_text and "MAP may then be omitted" in help_text

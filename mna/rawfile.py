@@ -1,9 +1,9 @@
 """ngspice rawfiles: a streaming writer (binary or ASCII) and a reader for both forms.
 
 Layout (ngspice frontend/rawfile.c): header lines ``Title``, ``Date``, ``Plotname``,
-``Flags``, ``No. Variables``, ``No. Points``, ``Variables:`` with one ``\\t<i>\\t<name>\\t<type>``
-line each, then ``Binary:`` and point-major little-endian float64 values, or ``Values:`` and
-per point ``<index>\\t<v0>`` followed by ``\\t<vi>`` lines.
+``Flags``, ``No. Variables``, ``No. Points``, ``Command``, ``Variables:`` with one
+``\\t<i>\\t<name>\\t<type>`` line each, then ``Binary:`` and point-major little-endian
+float64 values, or ``Values:`` and per point ``<index>\\t<v0>`` followed by ``\\t<vi>`` lines.
 """
 
 import os
@@ -18,6 +18,14 @@ from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.fileio import finish_temp, open_temp
 
 _POINTS_FIELD = 20  # width reserved for the point count, patched when the file is closed
+
+
+def command_line():
+    """The ``Command:`` header line. Readers such as spicelib tell the dialect by it (it must
+    name ngspice); ngspice's ``load`` runs the line as a command, so it is a comment there."""
+    from cnnpath import __version__
+
+    return f"Command: * cnnpath {__version__}, ngspice rawfile format"
 
 
 def _date():
@@ -56,6 +64,7 @@ class RawWriter:
         head = "\n".join(lines) + "\n"
         self._points_offset = len(head.encode()) + len("No. Points: ")
         head += f"No. Points: {self.count:<{_POINTS_FIELD}d}\n"
+        head += command_line() + "\n"
         head += "Variables:\n"
         head += "".join(f"\t{i}\t{n}\t{t}\n" for i, (n, t) in enumerate(zip(self.names, self.types)))
         head += "Values:\n" if self.ascii else "Binary:\n"

@@ -7,7 +7,7 @@ from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.maps import load_map
 
 from . import animate, plots
-from .cliutil import COORD, SPICE_VALUE, run_guarded
+from .cliutil import COORD, SPICE_VALUE, plural, run_guarded
 from .progress import Progress
 
 FRAMES = 60  # default frame count of a wave animation
@@ -83,7 +83,7 @@ def wave_cmd(source, map_file, target, every, tstop, ib, params_file, frame_ms, 
         bar.close()
     gif.write(output)
     click.echo(animate.completion_summary(cross, free), err=True)
-    click.echo(f"wrote {output}: {len(gif.frames)} frames", err=True)
+    click.echo(f"wrote {output}: {plural(len(gif.frames), 'frame')}", err=True)
 
 
 def _vw(params_file):
@@ -129,5 +129,5 @@ def solve_cmd(map_file, start, target, every, max_iterations, ib, params_file, f
     gif.write(output)
     state = "reached the target" if reached else (
         "no path" if len(path) - 1 < max_iterations else "stopped at --max-iterations")
-    click.echo(f"{len(path) - 1} steps, {state}; wrote {output}: {len(gif.frames)} frames",
-               err=True)
+    click.echo(f"{plural(len(path) - 1, 'step')}, {state}; wrote {output}: "
+               f"{plural(len(gif.frames), 'frame')}", err=True)

@@ -15,7 +15,7 @@ import click
 from cnnpath.netlist.fileio import write_bytes_atomic, write_text_atomic
 from cnnpath.netlist.maps import load_map
 
-from .cliutil import run_guarded
+from .cliutil import plural, run_guarded
 from .pathplot import path_png
 from .solve import solve
 
@@ -47,8 +47,9 @@ def demo_cmd():
     doc = res.to_json()
     doc["wall_time"] = wall
     write_text_atomic("demo.json", json.dumps(doc, indent=2) + "\n")
-    click.echo(f"path length {res.steps} steps ({'reached' if res.reached else 'NOT reached'}); "
-               f"BFS optimum {res.bfs_optimum} steps")
+    click.echo(f"path length {plural(res.steps, 'step')} "
+               f"({'reached' if res.reached else 'NOT reached'}); "
+               f"BFS optimum {plural(res.bfs_optimum, 'step')}")
     click.echo(f"simulated chip time {hw['total'] * 1e6:.2f} us (wave travel "
                f"{hw['wave'] * 1e6:.2f} us); eq. (5) at t_p = {res.tp * 1e9:.2f} ns: "
                f"{res.estimate_eq5 * 1e6:.2f} us")

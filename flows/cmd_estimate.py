@@ -8,7 +8,7 @@ import click
 from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.fileio import write_text_atomic
 
-from .cliutil import SPICE_VALUE, run_guarded
+from .cliutil import SPICE_VALUE, plural, run_guarded
 from .estimate import default_tp, eq5, eq6
 
 
@@ -41,7 +41,8 @@ def estimate_cmd(steps, array, tp, ib, params_file, json_out):
         raise CnnpathError(f"--tp must be positive, got {tp:g}")
     if steps is not None:
         doc = {"T_S": eq5(steps, tp), "steps": steps, "tp": tp}
-        line = f"T_S = {doc['T_S'] * 1e6:.2f} us for {steps} steps at t_p = {tp * 1e9:.2f} ns (eq. 5)"
+        line = (f"T_S = {doc['T_S'] * 1e6:.2f} us for {plural(steps, 'step')} at t_p = "
+                f"{tp * 1e9:.2f} ns (eq. 5)")
     else:
         n, m = parse_array(array)
         doc = {"T_S_max": eq6(n, m, tp), "array": [n, m], "tp": tp}

@@ -11,7 +11,7 @@ from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.maps import load_map
 
 from . import plots, speed
-from .cliutil import COORD, SPICE_VALUE, SPICE_VALUES, run_guarded
+from .cliutil import COORD, SPICE_VALUE, SPICE_VALUES, plural, run_guarded
 from .progress import Progress
 
 MAX_FRAMES = 48
@@ -28,9 +28,10 @@ def _out_option(default_help):
                         help=f"Image file to write ({default_help}).")
 
 
-def frame_times(tstop, times=None, every=None, n=DEFAULT_FRAMES, limit=MAX_FRAMES):
+def frame_times(tstop, times=None, every=None, n=DEFAULT_FRAMES, limit=MAX_FRAMES, active=None):
     """Frame times (s): the given ``times``, multiples of ``every`` up to ``tstop``, or ``n``
-    evenly spaced times ending at ``tstop``. Raise CnnpathError past ``limit`` frames."""
+    evenly spaced times over ``active`` (first, last) or, without it, ending at ``tstop``.
+    Raise CnnpathError past ``limit`` frames."""
     if times and every:
         raise CnnpathError("give --times or --every, not both")
     if times:
@@ -41,6 +42,8 @@ def frame_times(tstop, times=None, every=None, n=DEFAULT_FRAMES, limit=MAX_FRAME
         out = list(np.arange(1, int(np.floor(tstop / every * (1 + 1e-9))) + 1) * every)
         if not out:
             raise CnnpathError(f"--every {every:g} s is longer than the run ({tstop:g} s)")
+    elif active is not None and active[1] > active[0]:
+        out = list(np.linspace(active[0], active[1], n))
     else:
         out = list(np.linspace(0.0, tstop, n + 1)[1:])
     if len(out) > limit:
@@ -55,6 +58,18 @@ def plot_group():
     """Draw the paper's figures from cnnpath's own simulations (PNG)."""
 
 
+def active_interval(raw, level):
+    """(first, last) V_W crossing time over the cells of a GridRaw: the wave's active
+    interval; None when no cell crosses after the start."""
+    from .animate import raw_crossings
+
+    cross = raw_crossings(raw, level)
+    cross = cross[np.isfinite(cross)]
+    if not cross.size or cross.max() <= 0.0:
+        return None
+    return float(cross.min()), float(cross.max())
+
+
 @plot_group.command("frames")
 @click.argument("rawfile", type=click.Path(dir_okay=False))
 @click.option("--map", "map_file", type=click.Path(dir_okay=False),
@@ -62,20 +77,28 @@ def plot_group():
 @click.option("--times", type=SPICE_VALUES, help="Frame times, comma separated (100n,200n,...).")
 @click.option("--every", type=SPICE_VALUE, help="One frame every this long.")
 @click.option("--cols", type=click.IntRange(1, 12), help="Frames per row [default: up to 4].")
-@click.option("--title", help="Figure title.")
+@click.option("--title", help="Figure title (the grey-scale note stays below it).")
+@click.option("--params", "params_file", type=click.Path(dir_okay=False),
+              help="Cell parameter file, for V_W of the default frame times [default: the "
+                   "shipped calibrated one].")
 @_out_option("PNG, PDF or SVG by suffix")
 @run_guarded
-def frames_cmd(rawfile, map_file, times, every, cols, title, output):
+def frames_cmd(rawfile, map_file, times, every, cols, title, params_file, output):
     """Wave frames of a `cnnpath simulate` RAWFILE as grey images (Figs. 5, 6).
 
-    0-1.8 V maps linearly to black-white; without --times/--every, 8 frames span the run.
+    0-1.8 V maps linearly to black-white. Without --times/--every, 8 frames span the wave's
+    active interval: from the first cell's V_W crossing to the last one's (the run's span
+    when no cell crosses).
     """
     raw = plots.GridRaw(rawfile)
     free = load_map(map_file).free if map_file else None
-    ts = frame_times(raw.tstop, times, every)
+    active = None
+    if not times and not every:
+        active = active_interval(raw, load_params(params_file).vw)
+    ts = frame_times(raw.tstop, times, every, active=active)
     plots.plot_frames(raw, ts, output, free=free, cols=cols, title=title)
-    click.echo(f"wrote {output}: {len(ts)} frames of the {raw.shape[0]}x{raw.shape[1]} array",
-               err=True)
+    click.echo(f"wrote {output}: {plural(len(ts), 'frame')} of the "
+               f"{raw.shape[0]}x{raw.shape[1]} array", err=True)
 
 
 @plot_group.command("cell")
@@ -193,8 +216,8 @@ def paths_cmd(map_file, target, starts, mode, params_file, quiet, output):
     paths = solve_paths(mapdata, target, starts, mode, params_file, quiet)
     plots.plot_paths(mapdata.intensity, target, paths, output)
     for start, cells, steps in paths:
-        click.echo(f"start {start[0]},{start[1]}: " + (f"{steps} steps" if cells else "no path"),
-                   err=True)
+        click.echo(f"start {start[0]},{start[1]}: " + (plural(steps, "step") if cells
+                                                        else "no path"), err=True)
     click.echo(f"wrote {output}", err=True)
 
 

@@ -11,7 +11,7 @@ from cnnpath.netlist.fileio import check_writable, write_text_atomic
 from cnnpath.netlist.limits import check_memory, netlist_bytes
 from cnnpath.netlist.reader import read_file
 
-from .cliutil import SPICE_VALUE, run_guarded
+from .cliutil import SPICE_VALUE, plural, run_guarded
 from .progress import Progress
 
 
@@ -78,7 +78,8 @@ def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wa
         if partial:
             flush()
             writer.close(partial="interrupted" if isinstance(e, KeyboardInterrupt) else "failed")
-            click.echo(f"cnnpath: partial result ({writer.count} points) written to {output}", err=True)
+            click.echo(f"cnnpath: partial result ({plural(writer.count, 'point')}) written to "
+                       f"{output}", err=True)
         else:
             writer.abort()
         raise

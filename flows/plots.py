@@ -25,7 +25,11 @@ from cnnpath.netlist.fileio import atomic_output  # noqa: E402
 
 DPI = 100
 V_MAX = 1.8  # V, white in the grey images (0 V is black), as in the paper
-FRAME_INCH = 2.6  # inches per frame in a frame grid
+FRAME_INCH = 2.6  # inches, the longer side of a frame in a frame grid
+STRETCH = 2.0  # a very wide or tall frame's longer side grows up to this many FRAME_INCH
+MIN_SLOT = 1.0  # inches, narrowest slot of a frame (its time stamp fits)
+MIN_WIDTH = 3.4  # inches, narrowest frame figure (its heading fits)
+LABEL, GAP, MARGIN, HEAD = 0.3, 0.12, 0.12, 0.72  # inches: time stamp, gaps, heading
 
 plt.rcParams.update({"font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10})
 
@@ -143,22 +147,52 @@ def _grey(ax, frame):
 
 # ----------------------------------------------------------------------------- figures
 
-def frame_grid(n, cols=None):
-    """(rows, cols) of a grid holding ``n`` frames (at most 4 per row by default)."""
-    cols = min(n, 4) if cols is None else max(1, min(int(cols), n))
+def frame_inches(shape):
+    """(width, height) in inches of one frame of an (H, W) array: square cells, the longer
+    side FRAME_INCH, stretched up to STRETCH times for very wide or tall arrays."""
+    h, w = shape
+    a = w / h
+    long = FRAME_INCH * min(np.sqrt(max(a, 1 / a)), STRETCH)
+    return (long, long / a) if a >= 1 else (long * a, long)
+
+
+def _slot(shape):
+    """(width, height) of a frame's slot in the grid: the frame, at least MIN_SLOT wide."""
+    fw, fh = frame_inches(shape)
+    return max(fw, MIN_SLOT), fh
+
+
+def frame_grid(n, cols=None, shape=(1, 1)):
+    """(rows, cols) of a grid holding ``n`` frames: by default at most 4 per row and no
+    wider than 4 square frames."""
+    if cols is None:
+        fit = int(4 * FRAME_INCH // _slot(shape)[0])
+        cols = min(n, 4, max(fit, 1))
+    cols = max(1, min(int(cols), n))
     return -(-n // cols), cols
 
 
-def frames_figsize(n, cols=None):
-    """Figure size (inches) of ``plot_frames`` for ``n`` frames."""
-    rows, cols = frame_grid(n, cols)
-    return cols * FRAME_INCH, rows * (FRAME_INCH + 0.25) + 0.7
+def frames_figsize(n, cols=None, shape=(1, 1)):
+    """Figure size (inches) of ``plot_frames`` for ``n`` frames of an (H, W) array."""
+    rows, cols = frame_grid(n, cols, shape)
+    sw, sh = _slot(shape)
+    width = max(2 * MARGIN + cols * sw + (cols - 1) * GAP, MIN_WIDTH)
+    height = HEAD + rows * (LABEL + sh) + (rows - 1) * GAP + MARGIN
+    return round(width * DPI) / DPI, round(height * DPI) / DPI  # whole pixels
+
+
+def frames_heading(shape, title=None):
+    """(title, scale note) above a frame grid; the note is kept under a caller's title."""
+    h, w = shape
+    return (title or f"Cell voltages, {h}x{w} array",
+            f"grey scale: black 0 V, white {V_MAX:g} V")
 
 
 def plot_frames(raw, times, out, free=None, cols=None, title=None):
     """A grid of grey frames (0 V black .. 1.8 V white) at ``times`` with time stamps.
 
-    ``raw`` is a GridRaw; ``free`` (the map's free mask) adds the obstacle outline.
+    ``raw`` is a GridRaw; ``free`` (the map's free mask) adds the obstacle outline. Each
+    frame keeps the array's aspect (square cells) and the grid is packed around them.
     """
     times = list(times)
     if not times:
@@ -166,19 +200,25 @@ def plot_frames(raw, times, out, free=None, cols=None, title=None):
     if free is not None and np.shape(free) != raw.shape:
         raise CnnpathError(f"map is {np.shape(free)[0]}x{np.shape(free)[1]} but the rawfile's "
                            f"array is {raw.shape[0]}x{raw.shape[1]}", file=raw.path)
-    rows, ncol = frame_grid(len(times), cols)
-    fig, axes = plt.subplots(rows, ncol, figsize=frames_figsize(len(times), cols), squeeze=False)
-    for ax in axes.flat[len(times):]:
-        ax.axis("off")
-    for ax, t in zip(axes.flat, times):
+    rows, ncol = frame_grid(len(times), cols, raw.shape)
+    fig_w, fig_h = frames_figsize(len(times), cols, raw.shape)
+    fig = plt.figure(figsize=(fig_w, fig_h))
+    fw, fh = frame_inches(raw.shape)
+    sw, sh = _slot(raw.shape)
+    left = (fig_w - ncol * sw - (ncol - 1) * GAP) / 2
+    for k, t in enumerate(times):
+        i, j = divmod(k, ncol)
+        x = left + j * (sw + GAP) + (sw - fw) / 2
+        top = fig_h - HEAD - i * (LABEL + sh + GAP) - LABEL
+        ax = fig.add_axes([x / fig_w, (top - fh) / fig_h, fw / fig_w, fh / fig_h])
         _grey(ax, raw.frame_at(t))
+        ax.set_aspect("auto")  # the axes already has the array's aspect
         if free is not None:
             draw_outline(ax, free)
         ax.set_title(time_label(t), fontsize=10)
-    h, w = raw.shape
-    fig.suptitle(title or f"Cell voltages, {h}x{w} array (black 0 V, white {V_MAX:g} V)")
-    fig.subplots_adjust(left=0.02, right=0.98, bottom=0.02, top=1 - 0.7 / fig.get_figheight(),
-                        wspace=0.06, hspace=0.18)
+    head, note = frames_heading(raw.shape, title)
+    fig.suptitle(head, y=1 - 0.1 / fig_h, va="top")
+    fig.text(0.5, 1 - 0.42 / fig_h, note, ha="center", va="top", fontsize=9)
     save(fig, out)
 
 
@@ -195,7 +235,8 @@ def plot_paths(intensity, target, paths, out, title=None):
     ax.imshow(intensity, cmap="gray", vmin=0.0, vmax=1.0, interpolation="nearest")
     colors = plt.cm.tab10(np.arange(max(len(paths), 1)) % 10)
     for (start, cells, steps), col in zip(paths, colors):
-        label = f"R.pt. {start[0]},{start[1]}: " + (f"{steps} steps" if cells else "no path")
+        label = f"R.pt. {start[0]},{start[1]}: " + (
+            f"{steps} step{'' if steps == 1 else 's'}" if cells else "no path")
         if len(cells) > 1:
             p = np.asarray(cells, float)
             ax.plot(p[:, 1], p[:, 0], "-", color=col, lw=1.6, label=label)

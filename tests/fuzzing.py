@@ -22,7 +22,7 @@ from PIL import Image
 
 from cnnpath.netlist.errors import CnnpathError, MapError, NetlistError
 from cnnpath.netlist.flatten import flatten
-from cnnpath.netlist.maps import load_map
+from cnnpath.netlist.maps import GreyMapWarning, load_map
 from cnnpath.netlist.reader import read_text
 
 HERE = Path(__file__).parent
@@ -166,6 +166,10 @@ def check_map(ext, data):
         except MapError as e:
             assert str(e).startswith(str(path)), f"error without the file name: {e}"
             m = None
+    # the one intended warning: a grey map binarised by default (one stderr line in the CLI)
+    grey = [w for w in seen if issubclass(w.category, GreyMapWarning)]
+    assert all(str(w.message).startswith(f"{path}: map has ") for w in grey)
+    seen = [w for w in seen if w not in grey]
     assert not seen, f"warnings while loading: {[str(w.message) for w in seen]}"
     if m is None:
         return

@@ -71,10 +71,89 @@ def test_plot_frames(files, tmp_path):
     out = tmp_path / "frames.png"
     run(["plot", "frames", str(d / "run.raw"), "--map", str(d / "map.npy"),
          "--times", "10n,30n,50n,70n,90n", "-o", str(out)])
-    check_png(out, px(plots.frames_figsize(5)))
+    check_png(out, px(plots.frames_figsize(5, shape=(H, W))))
     out2 = tmp_path / "every.png"
     run(["plot", "frames", str(d / "run.raw"), "--every", "25n", "-o", str(out2)])
-    check_png(out2, px(plots.frames_figsize(4)))
+    check_png(out2, px(plots.frames_figsize(4, shape=(H, W))))
+
+
+def front_raw(path, shape, tstop=100e-9):
+    """A rawfile of a front crossing an (h, w) array left to right between 10 and 70 ns."""
+    h, w = shape
+    t = np.linspace(0.0, tstop, 81)
+    at = 10e-9 + 60e-9 * np.arange(w) / max(w - 1, 1)
+    v = 0.97 + 0.78 / (1 + np.exp(-(t[:, None] - at[None]) / 1e-9))
+    names = ["time"] + [f"v(n{r}_{c})" for r in range(h) for c in range(w)]
+    rows = np.column_stack([t, np.repeat(v[:, None, :], h, axis=1).reshape(len(t), -1)])
+    wr = RawWriter(path, "front", names, ["time"] + ["voltage"] * (h * w))
+    wr.add_block(rows)
+    wr.close()
+    return path
+
+
+@pytest.mark.parametrize("shape, fill", [((5, 7), 0.5), ((3, 40), 0.25), ((40, 3), 0.25),
+                                         ((1, 90), 0.0)])  # 1 x 90: the time stamps fill it
+def test_frames_fill_the_figure_whatever_the_shape(tmp_path, shape, fill):
+    raw = front_raw(tmp_path / "f.raw", shape)
+    out = tmp_path / "f.png"
+    run(["plot", "frames", str(raw), "-o", str(out)])
+    a = check_png(out, px(plots.frames_figsize(8, shape=shape)))
+    rgb = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    grey = (np.ptp(rgb, axis=2) <= 2) & (a > 120) & (a < 250)  # the frames' pixels
+    fw, fh = plots.frame_inches(shape)
+    assert fh / fw == pytest.approx(shape[0] / shape[1])  # square cells
+    edges = 8 * 2 * (fw + fh) * plots.DPI  # a pixel's rounding along every frame's border
+    assert grey.sum() == pytest.approx(8 * fw * fh * plots.DPI ** 2, abs=edges)
+    assert grey.mean() > fill  # frames, not blank paper (was 0.05 on a 3x40 map)
+
+
+def test_title_keeps_the_grey_scale_note(files, tmp_path, monkeypatch):
+    d, *_ = files
+    texts = []
+
+    def keep(fig, path):
+        texts.append([fig._suptitle.get_text()] + [t.get_text() for t in fig.texts])
+        plots.plt.close(fig)
+
+    monkeypatch.setattr(plots, "save", keep)
+    raw = plots.GridRaw(d / "run.raw")
+    plots.plot_frames(raw, [10e-9], tmp_path / "a.png", title="My run")
+    plots.plot_frames(raw, [10e-9], tmp_path / "b.png")
+    note = f"black 0 V, white {plots.V_MAX:g} V"
+    assert texts[0][0] == "My run" and any(note in t for t in texts[0][1:])
+    assert texts[1][0] == f"Cell voltages, {H}x{W} array" and any(note in t for t in texts[1])
+
+
+def test_default_frames_span_the_wave_not_the_settled_array(tmp_path, monkeypatch):
+    from cnnpath.devices.cell import load_params
+    from cnnpath.flows import cmd_plot
+
+    vw = load_params(None).vw
+    raw_path = front_raw(tmp_path / "f.raw", (4, 9), tstop=400e-9)  # settled after 71 ns
+    seen = {}
+    monkeypatch.setattr(plots, "plot_frames", lambda raw, ts, out, **kw: seen.update(ts=ts))
+    r = run(["plot", "frames", str(raw_path), "-o", str(tmp_path / "f.png")])
+    assert "wrote" in r.output and "8 frames of the 4x9 array" in r.output
+    ts = seen["ts"]
+    raw = plots.GridRaw(raw_path)
+    first, last = cmd_plot.active_interval(raw, vw)
+    assert 5e-9 < first < 11e-9 and 65e-9 < last < 71e-9  # the first and last columns
+    assert len(ts) == 8 and ts[0] == first and ts[-1] == last
+    settled = [t for t in ts if raw.frame_at(t).min() >= vw]
+    assert len(settled) <= 1  # the old default (0 .. tstop) showed 6 of 8 settled
+    # a run where no cell crosses: the run's span
+    flat = tmp_path / "flat.raw"
+    w = RawWriter(flat, "flat", ["time", "v(n0_0)"], ["time", "voltage"])
+    w.add_block(np.array([[0.0, 0.97], [1e-9, 0.97], [2e-9, 0.97]]))
+    w.close()
+    assert cmd_plot.active_interval(plots.GridRaw(flat), vw) is None
+    assert cmd_plot.frame_times(2e-9, active=None, n=2) == [1e-9, 2e-9]
+
+
+def test_one_frame_is_singular(files, tmp_path):
+    d, *_ = files
+    r = run(["plot", "frames", str(d / "run.raw"), "--times", "0", "-o", str(tmp_path / "o.png")])
+    assert f"1 frame of the {H}x{W} array" in r.output
 
 
 def test_frames_outline_and_grey_levels(files, tmp_path):

@@ -76,11 +76,11 @@ def active_interval(raw, level):
               help="Obstacle map of the run: its outline is drawn over the frames.")
 @click.option("--times", type=SPICE_VALUES, help="Frame times, comma separated (100n,200n,...).")
 @click.option("--every", type=SPICE_VALUE, help="One frame every this long.")
-@click.option("--cols", type=click.IntRange(1, 12), help="Frames per row [default: up to 4].")
+@click.option("--cols", type=click.IntRange(1, 12), help="Frames per row [default: up to 4, fewer for wide arrays].")
 @click.option("--title", help="Figure title (the grey-scale note stays below it).")
 @click.option("--params", "params_file", type=click.Path(dir_okay=False),
-              help="Cell parameter file, for V_W of the default frame times [default: the "
-                   "shipped calibrated one].")
+              help="Cell parameter file; its V_W marks the wave's active interval [default: "
+                   "the shipped calibrated one].")
 @_out_option("PNG, PDF or SVG by suffix")
 @run_guarded
 def frames_cmd(rawfile, map_file, times, every, cols, title, params_file, output):

@@ -319,3 +319,21 @@ def test_ngspice_agrees_on_crossing_times(tmp_path):
         assert abs(t_ng - cross[node]) <= max(0.5e-9, 3e-3 * t_ng), node
         compared += 1
     assert compared == int(m.free.sum())
+
+
+def test_compile_map_threshold_and_k_keywords():
+    grey = from_intensity(np.array([[1.0, 0.55, 1.0], [1.0, 1.0, 0.2]]), source="g")
+
+    def gate(c, name):
+        return next(e.value for e in c.elements if e.name == name)
+
+    with pytest.warns(UserWarning, match="3 grey levels; binarised at 0.5"):
+        c = compile_map(grey, (1, 0), tstop=1e-6)
+    assert gate(c, "rh0_0") == 40e3  # 0.55 is free at 0.5: no wall
+    c = compile_map(grey, (1, 0), tstop=1e-6, threshold=0.6)
+    assert gate(c, "rh0_0") == 40e3 + 1e12  # an obstacle at 0.6
+    c = compile_map(grey, (1, 0), tstop=1e-6, k=1e6)
+    assert gate(c, "rh0_0") == pytest.approx(40e3 + 1e6 * 0.45)
+    out = io.StringIO()
+    spec = write_map_netlist(grey, (1, 0), out, tstop=1e-6, threshold=0.6, k=1e9)
+    assert spec.k == 1e9 and "binarised at 0.6 from 3 grey levels" in out.getvalue()

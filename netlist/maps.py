@@ -133,6 +133,7 @@ def resolve(mapdata, threshold=None, k=None):
     when it has more than two levels. Raise MapError when no cell is free.
     """
     if threshold is not None:
+        check_threshold(threshold)
         return _require_free(mapdata if mapdata.binary else binarise(mapdata, threshold))
     if k is not None or mapdata.binary:
         return _require_free(mapdata)

@@ -373,6 +373,8 @@ def test_two_level_map_binarised_silently():
         r = resolve(m)
     np.testing.assert_array_equal(r.intensity, [[0, 1], [1, 1]])
     assert resolve(r) is r and resolve(m, k=1e12) is m
+    with pytest.raises(MapError, match="threshold must lie"):
+        resolve(r, threshold=2)  # checked on a binary map too
 
 
 def test_raised_gates_takes_the_path_crossing_fewest():

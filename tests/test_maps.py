@@ -467,5 +467,5 @@ def test_solve_maps_without_positional_map(tmp_path):
     assert r.exit_code == 2 and "--maps frames are 3x4, MAP is 2x5" in r.stderr
     r = _solve(["--start", "2,0", "--target", "0,0"])
     assert r.exit_code == 2 and r.stderr.strip() == "cnnpath: error: give MAP or --maps GLOB"
-    help_text = CliRunner().invoke(cli, ["solve", "--help"]).output
+    help_text = " ".join(CliRunner().invoke(cli, ["solve", "--help"]).output.split())
     assert "solve [OPTIONS] [MAP]" in help_text and "MAP may then be omitted" in help_text

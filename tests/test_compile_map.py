@@ -130,6 +130,7 @@ def test_netlist_layout_and_header():
     {}, {"clamp": True}, {"op": True}, {"ib": 22e-6, "ron": 30e3, "k": 5e5, "tstop": 1e-6},
     {"stim_amp": 3e-5, "stim_width": 7e-9, "tstep": 2e-9}])
 def test_netlist_reads_back_into_the_same_circuit(kw):
+    kw = {"k": 1e12, **kw}  # grey levels kept
     m = from_intensity(np.array([[1.0, 1.0, 0.0, 0.6], [1.0, 0.3, 0.0, 1.0],
                                  [1.0, 1.0, 1.0, 1.0]]), source="grey")
     mine = compile_map(m, (2, 3), **kw)
@@ -188,7 +189,8 @@ def test_cli_writes_netlist(tmp_path):
     ("m.txt", ["--target", "0,0", "--tstop", "1p"], "must exceed tstep"),
     ("bad.png", ["--target", "0,0"], "not a readable image"),
     ("blocked.txt", ["--target", "0,0"], "no free cell"),
-    ("m.gif", ["--target", "0,0"], "unknown map format"),
+    ("m.gif", ["--target", "0,0"], "not a readable image"),
+    ("m.xyz", ["--target", "0,0"], "unknown map format"),
     ("missing.png", ["--target", "0,0"], "no such file"),
 ])
 def test_cli_bad_input(tmp_path, monkeypatch, setup, args, message):
@@ -313,3 +315,21 @@ def test_ngspice_agrees_on_crossing_times(tmp_path, ngspice):
         assert abs(t_ng - cross[node]) <= max(0.5e-9, 3e-3 * t_ng), node
         compared += 1
     assert compared == int(m.free.sum())
+
+
+def test_compile_map_threshold_and_k_keywords():
+    grey = from_intensity(np.array([[1.0, 0.55, 1.0], [1.0, 1.0, 0.2]]), source="g")
+
+    def gate(c, name):
+        return next(e.value for e in c.elements if e.name == name)
+
+    with pytest.warns(UserWarning, match="3 grey levels; binarised at 0.5"):
+        c = compile_map(grey, (1, 0), tstop=1e-6)
+    assert gate(c, "rh0_0") == 40e3  # 0.55 is free at 0.5: no wall
+    c = compile_map(grey, (1, 0), tstop=1e-6, threshold=0.6)
+    assert gate(c, "rh0_0") == 40e3 + 1e12  # an obstacle at 0.6
+    c = compile_map(grey, (1, 0), tstop=1e-6, k=1e6)
+    assert gate(c, "rh0_0") == pytest.approx(40e3 + 1e6 * 0.45)
+    out = io.StringIO()
+    spec = write_map_netlist(grey, (1, 0), out, tstop=1e-6, threshold=0.6, k=1e9)
+    assert spec.k == 1e9 and "binarised at 0.6 from 3 grey levels" in out.getvalue()

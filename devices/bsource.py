@@ -1,28 +1,36 @@
 """Behavioural (B) current sources grouped by expression template.
 
 Elements whose expressions are identical up to their node names form one group; a group is
-evaluated with one vectorised call per Newton iteration. Current flows from the first node
+evaluated with one vectorised call per Newton iteration. Univariate PWL laws that differ only
+in their numbers (the cells of a mismatched chip) form one group too, with a law per element
+(``devices.pwl.PwlRows``). Current flows from the first node
 through the source to the second (``I=`` sources). ``V=`` sources are handled by the
 compiler with a branch unknown and reuse the same evaluation.
 """
 
 import numpy as np
 
-from .expression import evaluate, make_template, pwl_table
-from .pwl import PwlEvaluator
+from .expression import evaluate, make_template, pwl_law, pwl_table
+from .pwl import PwlEvaluator, PwlRows
 
 
 class BGroup:
-    """Elements sharing one template: ``pos``, ``neg`` output nodes, ``vin`` (m, k) inputs."""
+    """Elements sharing one template: ``pos``, ``neg`` output nodes, ``vin`` (m, k) inputs.
 
-    def __init__(self, template, names, pos, neg, vin):
+    ``laws``: a ``PwlRows`` of the elements' own univariate laws (then ``template`` is the
+    first element's and only names the group's form)."""
+
+    def __init__(self, template, names, pos, neg, vin, laws=None):
         self.template = template
         self.names = list(names)
         self.pos = np.asarray(pos, dtype=np.int64)
         self.neg = np.asarray(neg, dtype=np.int64)
         self.vin = np.asarray(vin, dtype=np.int64).reshape(len(self.names), -1)
-        table = pwl_table(template) if self.vin.shape[1] == 1 else None
-        self._pwl = PwlEvaluator(*table) if table is not None else None
+        if laws is not None:
+            self._pwl = laws
+        else:
+            table = pwl_table(template) if self.vin.shape[1] == 1 else None
+            self._pwl = PwlEvaluator(*table) if table is not None else None
         self._window = _as_slice(self.vin[:, 0]) if self._pwl is not None else None
         self._der = (None, None)  # (slopes, their (m, 1) view): the same object while unchanged
 
@@ -68,4 +76,32 @@ def group_bsources(elements, index_of):
         entry[1].append(index_of(el.nodes[0]))
         entry[2].append(index_of(el.nodes[1]))
         entry[3].append([index_of(n) for n in nodes] or [-1])
-    return [BGroup(tpl, *entry) for tpl, entry in by_key.items()]
+    # univariate PWL laws of one form that differ in their numbers: one group, a law each
+    forms = {}
+    for tpl, entry in by_key.items():
+        law = pwl_law(tpl) if len(entry[3][0]) == 1 and entry[3][0] != [-1] else None
+        key = law and (law[0], len(law[3]) if law[0] == "abs" else len(law[1]))
+        key = key if key and key[1] else None  # a law without kinks: not worth a table
+        forms.setdefault(key or ("single", tpl), []).append((tpl, entry, law))
+    groups = []
+    for key, members in forms.items():
+        if len(members) == 1:
+            groups.append(BGroup(members[0][0], *members[0][1]))
+            continue
+        merged = [[v for m in members for v in m[1][j]] for j in range(4)]
+        groups.append(BGroup(members[0][0], *merged, laws=_rows(members)))
+    return groups
+
+
+def _rows(members):
+    """The ``PwlRows`` of groups of one law form, each group's law repeated per element."""
+    count = [len(entry[0]) for _, entry, _ in members]
+    laws = [law for _, _, law in members]
+    if laws[0][0] == "table":
+        xs, ys = (np.repeat(np.array([law[j] for law in laws], float), count, axis=0)
+                  for j in (1, 2))
+        return PwlRows.from_tables(xs, ys)
+    a, b = (np.repeat(np.array([law[j] for law in laws], float), count) for j in (1, 2))
+    terms = np.repeat(np.array([law[3] for law in laws], float).reshape(len(laws), -1, 2),
+                      count, axis=0)
+    return PwlRows.from_abs_sums(a, b, terms[:, :, 0], terms[:, :, 1])

@@ -81,6 +81,25 @@ class CellParams:
                 f"({len(eq)} equilibria)")
         return eq[0], eq[2]
 
+    def stable_states_of(self, ib, scale=1.0, shift=0.0):
+        """(V_L, V_H) arrays of cells whose law is ``scale * J(v - shift)`` at bias ``ib``.
+
+        Arrays broadcast; exact on J's rising branches (before the peak, after the valley).
+        Raise CnnpathError naming the first cell that is not bistable."""
+        y = np.asarray(ib, dtype=float) / np.asarray(scale, dtype=float)
+        (vp, jp), (vv, jv) = self.peak, self.valley
+        bad = np.flatnonzero(~((jv < y) & (y < jp)).ravel())
+        if bad.size:
+            k = int(bad[0])
+            cell = np.unravel_index(k, np.shape(y)) if np.ndim(y) else ()
+            raise CnnpathError(f"cell {','.join(map(str, cell)) or ''} is not bistable: its "
+                               f"bias over its J scale is {y.ravel()[k]:.4g} A, outside "
+                               f"({jv:.4g}, {jp:.4g}) A".replace("cell  is", "the cell is"))
+        xs, ys = np.asarray(self.j_v, float), np.asarray(self.j_i, float)
+        ip, iv = self.j_v.index(vp), self.j_v.index(vv)
+        return (_inverse(xs[:ip + 1], ys[:ip + 1], y) + shift,
+                _inverse(xs[iv:], ys[iv:], y) + shift)
+
     def problems(self):
         """Physical-plausibility rules the law breaks (empty when plausible).
 
@@ -131,6 +150,12 @@ class CellParams:
         d["j_v"], d["j_i"] = list(self.j_v), list(self.j_i)
         d["units"] = {"j_v": "V", "j_i": "A", "c_i": "F", "g": "S", "ib": "A", "vw": "V"}
         return json.dumps(d, indent=2) + "\n"
+
+
+def _inverse(xs, ys, y):
+    """x where the increasing PWL (xs, ys), extended linearly beyond its ends, equals y."""
+    k = np.clip(np.searchsorted(ys, y), 1, len(xs) - 1)
+    return xs[k - 1] + (y - ys[k - 1]) * (xs[k] - xs[k - 1]) / (ys[k] - ys[k - 1])
 
 
 def _extremum(p, sign):

@@ -241,3 +241,51 @@ def pwl_table(tpl):
         s1 = (ys[k + 1] - ys[k]) / (xs[k + 1] - xs[k])
         keep[k] = abs(s1 - s0) > 1e-12 * max(abs(s0), abs(s1), 1e-300)
     return xs[keep], ys[keep]
+
+
+def pwl_law(tpl):
+    """A univariate template written as a PWL law, read off without resampling: ("abs", a, b,
+    ((c_k, x_k), ...)) for a + b v + sum c_k |v - x_k| (the compiler's cell law), ("table",
+    xs, ys) for s * pwl(v, table); None for any other form (then ``pwl_table`` decides)."""
+    if tpl[0] == "pwl" and tpl[1] == ("var", 0):
+        return ("table", tuple(p[0] for p in tpl[2]), tuple(p[1] for p in tpl[2]))
+    if tpl[0] == "mul" and tpl[1][0] == "num" and tpl[2][0] == "pwl":
+        law = pwl_law(tpl[2])
+        return law and ("table", law[1], tuple(tpl[1][1] * y for y in law[2]))
+    acc = [0.0, 0.0, []]
+    return ("abs", acc[0], acc[1], tuple(acc[2])) if _abs_sum(tpl, 1.0, acc) else None
+
+
+def _num(e):
+    """The value of a number node (or a negated one), else None."""
+    if e[0] == "num":
+        return e[1]
+    if e[0] == "neg" and e[1][0] == "num":
+        return -e[1][1]
+    return None
+
+
+def _abs_sum(e, s, acc):
+    """Add ``s * e`` into acc = [a, b, terms] when e is a sum of a + b v + c |v - x| terms."""
+    tag = e[0]
+    if tag in ("add", "sub"):
+        return _abs_sum(e[1], s, acc) and _abs_sum(e[2], s if tag == "add" else -s, acc)
+    if tag == "neg":
+        return _abs_sum(e[1], -s, acc)
+    if _num(e) is not None:
+        acc[0] += s * _num(e)
+        return True
+    if e == ("var", 0):
+        acc[1] += s
+        return True
+    if tag == "mul":
+        for k, f in ((e[1], e[2]), (e[2], e[1])):
+            if _num(k) is not None:
+                return _abs_sum(f, s * _num(k), acc)
+        return False
+    if tag == "call" and e[1] == "abs" and e[2][0][0] == "sub" and e[2][0][1] == ("var", 0):
+        x = _num(e[2][0][2])
+        if x is not None:
+            acc[2].append((s, x))
+            return True
+    return False

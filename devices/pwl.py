@@ -100,3 +100,61 @@ class PwlEvaluator:
         val = slope * x
         val += icpt
         return val, slope
+
+
+class PwlRows:
+    """Value and slope of m PWL laws with K breakpoints each, one law per element (row).
+
+    Segment j of row i covers [bp[i, j-1], bp[i, j]) (the ends extrapolate linearly), with
+    slope ``slope[i, j]`` and intercept ``icpt[i, j]``. As ``PwlEvaluator``, the segments of
+    the last call are kept and only elements that left theirs are looked up again.
+    """
+
+    def __init__(self, bp, slope, icpt):
+        m, k = bp.shape
+        self.bp = bp
+        inf = np.full((m, 1), np.inf)
+        self._seg = (slope, icpt, np.hstack((-inf, bp)), np.hstack((bp, inf)))
+        self._rows = np.arange(m)
+        self._last = None
+
+    @classmethod
+    def from_tables(cls, xs, ys):
+        """Rows of tables ``xs``, ``ys`` (m, K), as ``PwlEvaluator`` builds one table."""
+        s = np.diff(ys, axis=1) / np.diff(xs, axis=1)
+        slope = np.hstack((s[:, :1], s, s[:, -1:]))
+        icpt = np.hstack((ys[:, :1], ys)) - slope * np.hstack((xs[:, :1], xs))
+        return cls(np.ascontiguousarray(xs), slope, icpt)
+
+    @classmethod
+    def from_abs_sums(cls, a, b, c, x):
+        """Rows of f(v) = a + b v + sum_k c_k |v - x_k| (a, b (m,); c, x (m, K))."""
+        order = np.argsort(x, axis=1, kind="stable")
+        x = np.take_along_axis(x, order, 1)
+        c = np.take_along_axis(c, order, 1)
+        zero = np.zeros((len(a), 1))
+        cum = np.hstack((zero, np.cumsum(c, axis=1)))
+        cumx = np.hstack((zero, np.cumsum(c * x, axis=1)))
+        slope = b[:, None] + 2.0 * cum - cum[:, -1:]
+        icpt = a[:, None] + cumx[:, -1:] - 2.0 * cumx
+        return cls(np.ascontiguousarray(x), slope, icpt)
+
+    def _lookup(self, rows, x):
+        k = (x[:, None] >= self.bp[rows]).sum(axis=1)
+        return tuple(t[rows, k] for t in self._seg)
+
+    def __call__(self, x):
+        last = self._last
+        if last is None:
+            last = self._lookup(self._rows, x)
+        else:
+            moved = np.flatnonzero((x < last[2]) | (x >= last[3]))
+            if moved.size:  # new slopes: the old ones may be held as derivatives
+                new = self._lookup(moved, x[moved])
+                last = (last[0].copy(),) + last[1:]
+                for a, b in zip(last, new):
+                    a[moved] = b
+        self._last = last
+        val = last[0] * x
+        val += last[1]
+        return val, last[0]

@@ -73,3 +73,23 @@ class Coord(click.ParamType):
 SPICE_VALUE = SpiceValue()
 SPICE_VALUES = SpiceValueList()
 COORD = Coord()
+
+
+def mismatch_options(fn):
+    """``--mismatch sigma_j=..,sigma_v=..,sigma_g=..,sigma_ib=..`` and ``--seed N``, passed
+    to the command as one ``mismatch`` argument (a ``Mismatch``, or None when not given)."""
+
+    @click.option("--mismatch", "mismatch_text", metavar="K=V,...",
+                  help="Device mismatch: sigma_j (relative J scale), sigma_v (kink shift, V), "
+                       "sigma_g (gate on-conductance), sigma_ib (bias), e.g. "
+                       "sigma_j=0.02,sigma_v=5m. See docs/mismatch.md.")
+    @click.option("--seed", type=int, default=0, show_default=True,
+                  help="Seed of the mismatch draws (one chip per seed).")
+    @functools.wraps(fn)
+    def wrapper(*args, mismatch_text=None, seed=0, **kwargs):
+        from cnnpath.netlist.mismatch import parse_mismatch
+
+        kwargs["mismatch"] = parse_mismatch(mismatch_text, seed) if mismatch_text else None
+        return fn(*args, **kwargs)
+
+    return wrapper

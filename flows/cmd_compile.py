@@ -7,7 +7,7 @@ from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.fileio import atomic_output
 from cnnpath.netlist.maps import load_map
 
-from .cliutil import SPICE_VALUE, run_guarded
+from .cliutil import SPICE_VALUE, mismatch_options, run_guarded
 
 
 def parse_coord(text, what="target"):
@@ -50,13 +50,15 @@ def parse_coord(text, what="target"):
 @click.option("--op", is_flag=True,
               help="Start from the DC operating point (no .ic, no uic).")
 @run_guarded
+@mismatch_options
 def compile_cmd(map_file, target, output, tstop, tstep, ib, params_file, ron, k, stim_amp,
-                stim_width, clamp, op):
+                stim_width, clamp, op, mismatch):
     """Compile the obstacle MAP into the chip's array circuit (SPICE netlist)."""
     tgt = parse_coord(target)
     mapdata = load_map(map_file)
     spec = make_spec(mapdata, tgt, params_file, ib=ib, tstop=tstop, tstep=tstep, ron=ron, k=k,
-                     stim_amp=stim_amp, stim_width=stim_width, clamp=clamp, op=op)
+                     stim_amp=stim_amp, stim_width=stim_width, clamp=clamp, op=op,
+                     mismatch=mismatch)
     try:
         with atomic_output(output) as out:
             write_netlist(mapdata, spec, out)

@@ -11,7 +11,7 @@ from cnnpath.netlist.errors import MapError
 from cnnpath.netlist.fileio import check_writable, write_bytes_atomic, write_text_atomic
 from cnnpath.netlist.maps import load_map
 
-from .cliutil import SPICE_VALUE, run_guarded
+from .cliutil import SPICE_VALUE, mismatch_options, run_guarded
 from .controller import SCAN_PERIOD, T_ROW, Timing
 from .progress import Progress
 from .solve import MODES, RESETS, solve
@@ -112,8 +112,9 @@ def write_outputs(res, frame, target, json_out, png_out):
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
 @click.option("-v", "--verbose", is_flag=True, help="Print the engine's statistics at the end.")
 @run_guarded
+@mismatch_options
 def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targets_file, ib,
-              params_file, reset, scan_period, row_time, quiet, verbose):
+              params_file, reset, scan_period, row_time, quiet, verbose, mismatch):
     """Find a path from START to TARGET with the simulated chip; exit 1 when there is none."""
     start = parse_coord(start, "start")
     if targets_file:
@@ -128,7 +129,7 @@ def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targe
             check_writable(path)  # fail now, not after the solve with one output written
     bar = Progress(1, label="solve", quiet=quiet or json_out == "-")
     res = solve(frames, start, targets, mode=mode, params=params_file, ib=ib, reset=reset,
-                timing=Timing(t_row=row_time, scan_period=scan_period),
+                timing=Timing(t_row=row_time, scan_period=scan_period), mismatch=mismatch,
                 progress=lambda done, total, k: (setattr(bar, "total", float(total)),
                                                  bar.update(done, f"{k} steps")))
     bar.close()

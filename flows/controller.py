@@ -145,14 +145,16 @@ class Chip:
     """One compiled array for a solve: program couplings, gate the bias, run waves."""
 
     def __init__(self, mapdata, targets, params=None, ib=None, reset="physical",
-                 timing=Timing(), ron=R_ON, k=K_OPEN):
+                 timing=Timing(), ron=R_ON, k=K_OPEN, mismatch=None):
         from cnnpath.mna import Simulator
 
         if reset not in ("physical", "ideal"):
             raise ValueError(f"reset must be 'physical' or 'ideal', not {reset!r}")
         targets = list(dict.fromkeys((int(r), int(c)) for r, c in targets))
-        self.spec = make_spec(mapdata, targets[0], params, ib=ib, ron=ron, k=k)
+        self.spec = make_spec(mapdata, targets[0], params, ib=ib, ron=ron, k=k,
+                              mismatch=mismatch)
         circuit = compile_circuit(mapdata, self.spec)
+        cells = self.spec.cells(mapdata.shape)
         self.stim = {targets[0]: "istim"}
         extra = []
         for r, c in targets[1:]:
@@ -169,7 +171,12 @@ class Chip:
         self.reset_mode = reset
         self.timing = timing
         self.ron, self.k = ron, k
-        self.vl, self.vw = self.spec.vl, self.spec.params.vw
+        # each cell's bias and resting state: one value, or per cell (flat) with mismatch
+        mm = self.spec.mismatched
+        self.ib = cells.ib.ravel() if mm else self.spec.ib
+        self.vl = cells.vl.ravel() if mm else self.spec.vl
+        self.gate_scale = cells.gate_scale
+        self.vw = self.spec.params.vw
         self.tp = estimate_tp(self.spec.params, self.spec.ib)
         q = self.spec.pulse
         self.stim_end = q.td + q.tr + q.pw + q.tf
@@ -178,7 +185,7 @@ class Chip:
                                 dtype=object).reshape(h, w - 1)
         self.names_v = np.array([[f"rv{r}_{c}" for c in range(w)] for r in range(h - 1)],
                                 dtype=object).reshape(h - 1, w)
-        self.rh, self.rv = gate_resistances(mapdata.intensity, ron, k)  # as compiled
+        self.rh, self.rv = gate_resistances(mapdata.intensity, ron, k, self.gate_scale)
         self.x = None
         self._stim_off()
 
@@ -187,7 +194,7 @@ class Chip:
         """Re-address the rows whose gate values differ from ``mapdata``'s; return rows written."""
         if mapdata.shape != self.shape:
             raise ValueError(f"map is {mapdata.shape}, the array is {self.shape}")
-        rh, rv = gate_resistances(mapdata.intensity, self.ron, self.k)
+        rh, rv = gate_resistances(mapdata.intensity, self.ron, self.k, self.gate_scale)
         h = self.shape[0]
         changed = (rh != self.rh).any(axis=1)
         changed[:h - 1] |= (rv != self.rv).any(axis=1)
@@ -202,7 +209,7 @@ class Chip:
 
     # ---------------------------------------------------------------- bias gating
     def _bias(self, on):
-        self.sim.set_dc(self.bias, self.spec.ib if on else 0.0)
+        self.sim.set_dc(self.bias, self.ib if on else 0.0)
 
     def _phase(self, done, what):
         """Run from the current state with the current sources until ``done(v)``; return time."""
@@ -235,7 +242,7 @@ class Chip:
         cells, vl = self.nodes.ravel(), self.vl
         self._bias(False)
         try:
-            return self._phase(lambda v: v[cells].max() <= vl, "reset")
+            return self._phase(lambda v: bool(np.all(v[cells] <= vl)), "reset")
         finally:
             self._bias(True)
 

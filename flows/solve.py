@@ -164,7 +164,7 @@ def read_path(cross, start, target, period, max_iterations=None):
 
 
 def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
-                   timing=Timing(), max_iterations=None):
+                   timing=Timing(), max_iterations=None, mismatch=None):
     """Paths from every start in ``starts`` to ``target`` from one simulated wave.
 
     Hardware time per iteration: the wave travel and detection of that iteration's winner
@@ -176,7 +176,7 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
     check_cell(mapdata, target, "target")
     for s in starts:
         check_cell(mapdata, s, "start")
-    chip = Chip(mapdata, [target], params, ib, reset, timing)
+    chip = Chip(mapdata, [target], params, ib, reset, timing, mismatch=mismatch)
     rows = mapdata.shape[0]
     settle0 = chip.arm()
     watch = [tuple(s) for s in starts if tuple(s) != target]
@@ -231,7 +231,7 @@ def _work_left(d, per_reset):
 
 
 def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical",
-                   timing=Timing(), progress=None, max_iterations=None):
+                   timing=Timing(), progress=None, max_iterations=None, mismatch=None):
     """Fig. 3 with one simulated wave per iteration; frame k / target k for iteration k.
 
     ``progress(done, total, steps)`` after each iteration: work done and expected in all, in
@@ -262,7 +262,7 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
             reason = "iteration limit"
             break
         if chip is None:
-            chip = Chip(m, all_targets, params, ib, reset, timing)
+            chip = Chip(m, all_targets, params, ib, reset, timing, mismatch=mismatch)
             rows = shape[0]  # power-up: every row is addressed once
         else:
             rows = chip.program(m)
@@ -297,10 +297,11 @@ def _tp(params, ib):
 
 
 def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=None,
-          timing=Timing(), progress=None, max_iterations=None):
+          timing=Timing(), progress=None, max_iterations=None, mismatch=None):
     """Solve from ``start`` to ``targets`` (one per iteration, the last repeats) on ``frames``.
 
-    ``reset`` defaults to physical in hardware mode and ideal in one-wave mode.
+    ``reset`` defaults to physical in hardware mode and ideal in one-wave mode; ``mismatch``
+    (a ``netlist.mismatch.Mismatch``) draws one chip's device deviations.
     """
     if mode not in MODES:
         raise MapError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
@@ -312,13 +313,13 @@ def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=N
         raise MapError("scan period must be positive and row time not negative")
     if mode == "hardware":
         return solve_hardware(frames, start, targets, params, ib, reset, timing, progress,
-                              max_iterations)
+                              max_iterations, mismatch)
     if len(frames) != 1 or len(targets) != 1:
         raise MapError("one-wave mode needs a static map and a fixed target "
                        "(use --mode hardware with --maps or --targets)")
     schedule(frames, targets, tuple(start))
     res = solve_one_wave(frames[0], [start], targets[0], params, ib, reset, timing,
-                         max_iterations)[0]
+                         max_iterations, mismatch)[0]
     if progress is not None:
         progress(1.0, 1.0, len(res.iterations))
     return res

@@ -22,6 +22,8 @@ from cnnpath.devices.chain import reference_tp
 from .couplings import K_OPEN, R_ON, bfs_distances, gate_resistances
 from .errors import CnnpathError, MapError
 from .limits import check_memory, map_bytes
+from .mismatch import KEYS as MISMATCH_KEYS
+from .mismatch import Mismatch
 from .model import GROUND, Circuit, Element, Pulse, Tran
 from .units import format_value
 
@@ -59,12 +61,53 @@ class CompileSpec:
     tstep: float = TSTEP
     tstop: float = 0.0
     eccentricity: int = 0
+    mismatch: Mismatch | None = None  # None or all sigmas 0: the nominal chip
+
+    @property
+    def mismatched(self):
+        return self.mismatch is not None and not self.mismatch.nominal
+
+    def cells(self, shape):
+        """The chip's ``CellArrays`` for an (H, W) map (nominal values broadcast when not
+        mismatched)."""
+        return CellArrays.of(self, shape)
 
     @property
     def pulse(self):
         """The stimulus wave (a single pulse; PER 0 = TSTOP as in ngspice)."""
         return Pulse(0.0, self.stim_amp, self.stim_delay, self.stim_edge, self.stim_edge,
                      self.stim_width, 0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class CellArrays:
+    """Per-cell bias ``ib``, stable states ``vl``, ``vh``, law scale and shift (H, W), and the
+    pass gates' on-conductance factors ``gate_scale`` ((H, W-1), (H-1, W)) or None."""
+
+    ib: np.ndarray
+    vl: np.ndarray
+    vh: np.ndarray
+    j_scale: np.ndarray
+    v_shift: np.ndarray
+    gate_scale: tuple | None
+
+    @classmethod
+    def of(cls, spec, shape):
+        if not spec.mismatched:
+            full = lambda v: np.full(shape, v)  # noqa: E731
+            return cls(full(spec.ib), full(spec.vl), full(spec.vh), full(1.0), full(0.0), None)
+        d = spec.mismatch.draw(shape)
+        ib = spec.ib * d.ib_scale
+        vl, vh = spec.params.stable_states_of(ib, d.j_scale, d.v_shift)
+        return cls(ib, vl, vh, d.j_scale, d.v_shift, (d.gh_scale, d.gv_scale))
+
+    def terms(self, nominal, r, c):
+        """The law of cell (r, c), J_i(v) = s J(v - d), from the nominal ``law_terms``."""
+        a, b, terms = nominal
+        s, d = float(self.j_scale[r, c]), float(self.v_shift[r, c])
+        if s == 1.0 and d == 0.0:
+            return a, b, terms
+        return (s * (a - b * d), s * b, tuple((s * ck, xk + d) for ck, xk in terms))
 
 
 def check_target(mapdata, target):
@@ -130,13 +173,27 @@ def law_terms(params):
     return float(a), float(b), tuple((float(c), float(v)) for c, v in terms)
 
 
-def law_text(params, node="n"):
-    """The cell current J(V(node)) as SPICE expression text (closed abs() sum)."""
-    a, b, terms = law_terms(params)
+def law_text(params, node="n", names=None):
+    """The cell current J(V(node)) as SPICE expression text (closed abs() sum): the law's
+    numbers, or with ``names`` (``law_names``) the parameters holding them."""
+    a, b, terms = law_terms(params) if names is None else names
+    num = format_value if names is None else str
     v = f"V({node})"
-    parts = [f"{format_value(a)} + {format_value(b)}*{v}"]
-    parts += [f" + {format_value(c)}*abs({v}-{format_value(x)})" for c, x in terms]
+    parts = [f"{num(a)} + {num(b)}*{v}"]
+    parts += [f" + {num(c)}*abs({v}-{num(x)})" for c, x in terms]
     return "".join(parts)
+
+
+def law_names(params):
+    """Subcircuit parameter names of a per-cell law: ("a", "b", (("c1", "x1"), ...))."""
+    return ("a", "b", tuple((f"c{k}", f"x{k}") for k in range(1, len(law_terms(params)[2]) + 1)))
+
+
+def _law_values(names, terms):
+    """``name=value`` text of a law's numbers under ``law_names``."""
+    (na, nb, nt), (a, b, t) = names, terms
+    pairs = [(na, a), (nb, b)] + [p for (nc, nx), (c, x) in zip(nt, t) for p in ((nc, c), (nx, x))]
+    return " ".join(f"{k}={format_value(v)}" for k, v in pairs)
 
 
 def law_expr(terms, node):
@@ -160,20 +217,22 @@ def compile_circuit(mapdata, spec):
     """The flat array circuit for ``mapdata`` under a resolved ``CompileSpec``."""
     h, w = mapdata.shape
     check_memory(map_bytes(mapdata.shape), f"the {h}x{w} array circuit")
+    cells = spec.cells(mapdata.shape)
     terms = law_terms(spec.params)
     els = []
     for r in range(h):
         for c in range(w):
             x, n = f"x{r}_{c}", f"n{r}_{c}"
+            law = cells.terms(terms, r, c) if spec.mismatched else terms
             els += (Element(f"c.{x}.ci", "C", (n, GROUND), spec.params.c_i),
-                    Element(f"i.{x}.ib", "I", (GROUND, n), spec.ib),
-                    Element(f"b.{x}.bj", "B", (n, GROUND), expr=law_expr(terms, n)))
-    for name, a, b, value in _gates(mapdata, spec):
+                    Element(f"i.{x}.ib", "I", (GROUND, n), float(cells.ib[r, c])),
+                    Element(f"b.{x}.bj", "B", (n, GROUND), expr=law_expr(law, n)))
+    for name, a, b, value in _gates(mapdata, spec, cells):
         els.append(Element(name, "R", (a, b), value))
     for name, kind, nodes, value in _stimulus(spec):
         els.append(Element(name, kind, nodes, value,
                            wave=spec.pulse if name == "istim" else None))
-    ic = {} if spec.op else {f"n{r}_{c}": spec.vl for r in range(h) for c in range(w)}
+    ic = {} if spec.op else {f"n{r}_{c}": float(cells.vl[r, c]) for r in range(h) for c in range(w)}
     return Circuit(title=_title(mapdata), elements=tuple(els), params=_params(spec),
                    tran=Tran(spec.tstep, spec.tstop, uic=not spec.op),
                    options={"method": "gear", "maxord": 1}, ic=ic,
@@ -189,9 +248,9 @@ def _title(mapdata):
     return f"cnnpath array circuit for {mapdata.source} ({h}x{w})"
 
 
-def _gates(mapdata, spec):
+def _gates(mapdata, spec, cells):
     """(name, node_a, node_b, ohms) of every pass gate, row by row (rh then rv)."""
-    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k)
+    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k, cells.gate_scale)
     h, w = mapdata.shape
     for r in range(h):
         for c in range(w - 1):
@@ -229,13 +288,26 @@ def write_netlist(mapdata, spec, out):
     out.writelines(line + "\n" for line in _header(mapdata, spec))
     p = _params(spec)
     out.write(f".param ci={format_value(p['ci'])} ib={format_value(p['ib'])}\n\n")
-    out.write(".subckt cell n\nci n 0 {ci}\nib 0 n {ib}\n")
-    out.write(f"bj n 0 I={{{law_text(spec.params)}}}\n.ends cell\n\n")
     cols = [str(c) for c in range(w)]
-    out.write("* cells\n")
-    for r in range(h):
-        out.write("".join([f"x{r}_{c} n{r}_{c} cell\n" for c in cols]))
-    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k)
+    cells = spec.cells(mapdata.shape)
+    if spec.mismatched:  # each instance passes its own bias and law
+        names, terms = law_names(spec.params), law_terms(spec.params)
+        nominal = _law_values(names, terms)
+        out.write(f".subckt cell n ibc={format_value(spec.ib)} {nominal}\n"
+                  "ci n 0 {ci}\nib 0 n {ibc}\n")
+        out.write(f"bj n 0 I={{{law_text(spec.params, names=names)}}}\n.ends cell\n\n")
+        out.write("* cells, each with its own mismatch draw\n")
+        for r in range(h):
+            out.write("".join([f"x{r}_{c} n{r}_{c} cell ibc={format_value(cells.ib[r, c])} "
+                               f"{_law_values(names, cells.terms(terms, r, c))}\n"
+                               for c in range(w)]))
+    else:
+        out.write(".subckt cell n\nci n 0 {ci}\nib 0 n {ib}\n")
+        out.write(f"bj n 0 I={{{law_text(spec.params)}}}\n.ends cell\n\n")
+        out.write("* cells\n")
+        for r in range(h):
+            out.write("".join([f"x{r}_{c} n{r}_{c} cell\n" for c in cols]))
+    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k, cells.gate_scale)
     out.write("\n* pass gates: rh<r>_<c> = (r,c)-(r,c+1), rv<r>_<c> = (r,c)-(r+1,c)\n")
     for r, row in enumerate(_value_text(rh)):
         out.write("".join([f"rh{r}_{c} n{r}_{c} n{r}_{c1} {v}\n"
@@ -254,9 +326,9 @@ def write_netlist(mapdata, spec, out):
         out.write(f"istim 0 {t} PULSE({vals})\n")
     if not spec.op:
         out.write("\n* initial state: every cell at V_L\n")
-        vl = format_value(spec.vl)
+        vl = _value_text(cells.vl)
         for r in range(h):
-            items = [f"V(n{r}_{c})={vl}" for c in cols]
+            items = [f"V(n{r}_{c})={v}" for c, v in zip(cols, vl[r])]
             chunks = [" ".join(items[i:i + IC_PER_LINE]) for i in range(0, w, IC_PER_LINE)]
             out.write(".ic " + "\n+ ".join(chunks) + "\n")
     out.write("\n.options method=gear maxord=1\n")
@@ -297,6 +369,11 @@ def _header(mapdata, spec):
         f"* pass gates (template image method): R = R_on + k*|I_p - I_q|, "
         f"R_on = {format_value(spec.ron)} Ohm, k = {format_value(spec.k)} Ohm",
     ]
+    if spec.mismatched:
+        m = spec.mismatch
+        lines.append("* device mismatch (truncated Gaussian, one draw per cell and gate): " +
+                     ", ".join(f"{k} = {format_value(getattr(m, k))}" for k in MISMATCH_KEYS)
+                     + f", seed {m.seed}")
     if spec.clamp:
         lines.append(f"* stimulus: clamp, vclamp = V_H through rclamp = "
                      f"{format_value(R_CLAMP)} Ohm")

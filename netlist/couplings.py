@@ -20,11 +20,14 @@ R_ON = 40e3
 K_OPEN = 1e12
 
 
-def gate_resistances(intensity, ron=R_ON, k=K_OPEN):
-    """(rh, rv): arrays of shape (H, W-1) and (H-1, W) of pass-gate resistances in Ohm."""
+def gate_resistances(intensity, ron=R_ON, k=K_OPEN, scale=None):
+    """(rh, rv): arrays of shape (H, W-1) and (H-1, W) of pass-gate resistances in Ohm.
+
+    ``scale``: (sh, sv) factors of each gate's on-conductance (device mismatch), or None."""
     a = np.asarray(intensity, dtype=np.float64)
-    rh = ron + k * np.abs(a[:, 1:] - a[:, :-1])
-    rv = ron + k * np.abs(a[1:, :] - a[:-1, :])
+    on_h, on_v = (ron, ron) if scale is None else (ron / scale[0], ron / scale[1])
+    rh = on_h + k * np.abs(a[:, 1:] - a[:, :-1])
+    rv = on_v + k * np.abs(a[1:, :] - a[:-1, :])
     return rh, rv
 
 

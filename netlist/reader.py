@@ -176,6 +176,10 @@ class _Reader:
                 raise NetlistError(f"malformed number {tok!r}") from None
         return v
 
+    def dc_value(self, tok, keep):
+        """A source's DC value: a constant, or inside a subckt an AST of its parameters."""
+        return self.value(tok, keep) if keep else self.number(tok, "DC value")
+
     def number(self, tok, what):
         v = self.value(tok)
         if not isinstance(v, float):
@@ -219,7 +223,7 @@ class _Reader:
         if kind == "X":
             return self.instance(line, s, keep)
         if kind in "IV":
-            return self.waveform_source(line, kind, s)
+            return self.waveform_source(line, kind, s, keep)
         if kind == "B":
             return self.bsource(line, s, keep)
         raise NetlistError(f"unknown element type {s[0]!r} in {s.split()[0]!r}")
@@ -233,7 +237,7 @@ class _Reader:
         nodes = tuple(_node(n) for n in toks[1:n_nodes + 1])
         return make_element(name, kind, nodes, self.value(toks[n_nodes + 1], keep), line=line)
 
-    def waveform_source(self, line, kind, s):
+    def waveform_source(self, line, kind, s, keep=frozenset()):
         toks = _SRC_TOK.findall(s)
         name = toks[0]
         if len(toks) < 4:
@@ -243,9 +247,9 @@ class _Reader:
         if rest[0] == "dc":
             if len(rest) < 2:
                 raise NetlistError(f"{name}: DC needs a value")
-            dc, i = self.number(rest[1], "DC value"), 2
+            dc, i = self.dc_value(rest[1], keep), 2
         elif rest[0] not in ("pulse", "pwl"):
-            dc, i = self.number(rest[0], "DC value"), 1
+            dc, i = self.dc_value(rest[0], keep), 1
         if i < len(rest):
             shape = rest[i]
             args = [self.number(t, f"{shape.upper()} value") for t in rest[i + 1:]]

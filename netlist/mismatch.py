@@ -1,0 +1,109 @@
+"""Device mismatch: seeded per-cell and per-gate deviations from the nominal chip.
+
+Four independent Gaussian draws, one per cell or per pass gate:
+
+* ``sigma_j``: relative scale of the cell's sink current, J_i(v) = s_i J(v - d_i);
+* ``sigma_v``: shift d_i of the cell's kink voltages (volts);
+* ``sigma_ib``: relative deviation of the cell's bias, I_B,i = I_B (1 + sigma_ib z);
+* ``sigma_g``: relative deviation of each pass gate's on-conductance, R_on,i = R_on / (1 + sigma_g z).
+
+Relative factors are 1 + sigma z with z standard normal, redrawn (from the same stream) where
+the factor would not be positive: a truncated Gaussian, so no value changes sign. Each
+quantity has its own stream, derived from the seed and the quantity's name, so a draw does not
+depend on the other sigmas. With every sigma 0 the chip is exactly the nominal one.
+"""
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from .errors import MapError
+from .units import parse_value
+
+KEYS = ("sigma_j", "sigma_v", "sigma_ib", "sigma_g")
+_STREAM = {"sigma_j": 1, "sigma_v": 2, "sigma_ib": 3, "sigma_gh": 4, "sigma_gv": 5}
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """The spread of each deviation (see the module docstring) and the seed of the draws."""
+
+    sigma_j: float = 0.0
+    sigma_v: float = 0.0
+    sigma_ib: float = 0.0
+    sigma_g: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        for f in fields(self)[:4]:
+            v = getattr(self, f.name)
+            if not (np.isfinite(v) and v >= 0):
+                raise MapError(f"mismatch {f.name} must be a non-negative number, got {v!r}")
+
+    @property
+    def nominal(self):
+        """True when every sigma is 0 (the draws change nothing)."""
+        return not any(getattr(self, k) for k in KEYS)
+
+    def draw(self, shape):
+        """The chip's deviations for an (H, W) array: a ``Draws``."""
+        h, w = shape
+        return Draws(j_scale=_factors(self, "sigma_j", (h, w)),
+                     v_shift=self.sigma_v * _normal(self, "sigma_v", (h, w)),
+                     ib_scale=_factors(self, "sigma_ib", (h, w)),
+                     gh_scale=_factors(self, "sigma_gh", (h, w - 1)),
+                     gv_scale=_factors(self, "sigma_gv", (h - 1, w)))
+
+
+@dataclass(frozen=True, eq=False)
+class Draws:
+    """Per-cell (H, W) and per-gate ((H, W-1) horizontal, (H-1, W) vertical) deviations."""
+
+    j_scale: np.ndarray
+    v_shift: np.ndarray
+    ib_scale: np.ndarray
+    gh_scale: np.ndarray
+    gv_scale: np.ndarray
+
+
+def _rng(m, key):
+    return np.random.default_rng([int(m.seed), _STREAM[key]])
+
+
+def _normal(m, key, shape):
+    return _rng(m, key).standard_normal(shape)
+
+
+def _factors(m, key, shape):
+    """1 + sigma z, z standard normal redrawn where the factor would not be positive."""
+    sigma = getattr(m, "sigma_g" if key.startswith("sigma_g") else key)
+    rng = _rng(m, key)
+    z = rng.standard_normal(shape)
+    f = 1.0 + sigma * z
+    bad = f <= 0
+    while bad.any():
+        f[bad] = 1.0 + sigma * rng.standard_normal(int(bad.sum()))
+        bad = f <= 0
+    return f
+
+
+def parse_mismatch(text, seed=0):
+    """A ``Mismatch`` from ``"sigma_j=0.02,sigma_v=5m,..."`` (SPICE suffixes allowed; the
+    relative spreads also as percentages, ``sigma_j=2%``).
+
+    Raise MapError naming the key on an unknown key or a bad value."""
+    vals = {}
+    for item in filter(None, (s.strip() for s in (text or "").split(","))):
+        key, eq, value = item.partition("=")
+        key = key.strip().lower()
+        if key not in KEYS:
+            raise MapError(f"unknown mismatch key {key!r} (choose from {', '.join(KEYS)})")
+        if not eq:
+            raise MapError(f"mismatch {key} needs a value ({key}=...)")
+        value = value.strip()
+        percent = value.endswith("%") and key != "sigma_v"  # relative spreads: 2% = 0.02
+        try:
+            vals[key] = parse_value(value[:-1] if percent else value) / (100 if percent else 1)
+        except ValueError:
+            raise MapError(f"mismatch {key}: malformed number {value.strip()!r}") from None
+    return Mismatch(seed=int(seed), **vals)

@@ -27,6 +27,7 @@ COMMANDS = [
     ("cmd_demo", "demo_cmd"),
     ("cmd_plot", "plot_group"),
     ("cmd_animate", "animate_group"),
+    ("cmd_sweep", "sweep_group"),
 ]
 
 

@@ -1,0 +1,72 @@
+"""Sweep results in SQLite: table ``cases``, one row per case, plain values only.
+
+The database never holds pickles: opening one from elsewhere runs no code. A ``meta`` table
+names the spec (its digest) the rows belong to, so a second spec cannot mix into them. Rows
+are inserted one transaction per batch; the case's key columns are the primary key, so a
+resumed sweep never duplicates a case.
+"""
+
+import sqlite3
+from pathlib import Path
+
+from .sweep_spec import GRID_KEYS, KEY_COLUMNS, SpecError
+
+PARAM_COLUMNS = (("map", "TEXT"), ("start_row", "INTEGER"), ("start_col", "INTEGER"),
+                 ("target_row", "INTEGER"), ("target_col", "INTEGER"),
+                 *((k, "REAL") for k in GRID_KEYS), ("sample", "INTEGER"), ("seed", "INTEGER"))
+RESULT_COLUMNS = (("mode", "TEXT"), ("reached", "INTEGER"), ("steps", "INTEGER"),
+                  ("bfs_optimum", "INTEGER"), ("excess", "INTEGER"), ("chip_time", "REAL"),
+                  ("wall_time", "REAL"), ("error", "TEXT"), ("version", "TEXT"))
+COLUMNS = tuple(name for name, _ in PARAM_COLUMNS + RESULT_COLUMNS)
+
+
+class ResultsDB:
+    """An open results database for one spec (created when missing)."""
+
+    def __init__(self, path, spec_digest):
+        self.path = Path(path)
+        self.conn = sqlite3.connect(self.path)
+        cols = ", ".join(f"{n} {t}" for n, t in PARAM_COLUMNS + RESULT_COLUMNS)
+        with self.conn:
+            self.conn.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
+            self.conn.execute(f"CREATE TABLE IF NOT EXISTS cases ({cols}, "
+                              f"PRIMARY KEY ({', '.join(KEY_COLUMNS)}))")
+            row = self.conn.execute("SELECT value FROM meta WHERE key = 'spec'").fetchone()
+            if row is None:
+                self.conn.execute("INSERT INTO meta VALUES ('spec', ?)", (spec_digest,))
+        if row is not None and row[0] != spec_digest:
+            self.conn.close()
+            raise SpecError("this results file holds the cases of another spec "
+                            "(give a new -o FILE)", file=str(path))
+
+    def done(self):
+        """Key tuples of the cases already recorded."""
+        return {tuple(r) for r in self.conn.execute(f"SELECT {', '.join(KEY_COLUMNS)} FROM cases")}
+
+    def add(self, rows):
+        """Insert result rows (dicts with every column) in one transaction."""
+        if rows:
+            marks = ", ".join("?" * len(COLUMNS))
+            with self.conn:
+                self.conn.executemany(f"INSERT OR IGNORE INTO cases VALUES ({marks})",
+                                      [tuple(r[c] for c in COLUMNS) for r in rows])
+
+    def close(self):
+        self.conn.close()
+
+
+def read_rows(path):
+    """Every row of a results file as dicts, in key order; raise SpecError when unreadable."""
+    path = Path(path)
+    if not path.is_file():
+        raise SpecError("no such results file", file=str(path))
+    try:
+        conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+        try:
+            cur = conn.execute(f"SELECT {', '.join(COLUMNS)} FROM cases "
+                               f"ORDER BY {', '.join(KEY_COLUMNS)}")
+            return [dict(zip(COLUMNS, r)) for r in cur]
+        finally:
+            conn.close()
+    except sqlite3.DatabaseError as e:
+        raise SpecError(f"not a sweep results file ({e})", file=str(path)) from None

@@ -1,0 +1,121 @@
+"""Summaries of sweep results per grid point: success with a Wilson interval, optimality, excess.
+
+``summarise(rows)`` gives one dict per grid point (the ``GRID_KEYS`` values, then ``cases``,
+``reached``, ``success``, ``success_lo``, ``success_hi`` (95 % Wilson interval),
+``optimal`` (share of all cases that reached the target on a BFS-optimal path),
+``mean_excess`` and ``worst_excess`` (over reached cases), ``chip_time_median`` (s, reached
+cases) and ``errors`` (cases that failed with an error other than "no path").
+"""
+
+import csv
+import io
+import json
+import math
+
+import numpy as np
+
+from .sweep_spec import GRID_KEYS
+
+SIGMAS = ("sigma_j", "sigma_v", "sigma_g", "sigma_ib")
+Z95 = 1.959963984540054
+FIELDS = (*GRID_KEYS, "cases", "reached", "success", "success_lo", "success_hi", "optimal",
+          "mean_excess", "worst_excess", "chip_time_median", "errors")
+
+
+def wilson(k, n, z=Z95):
+    """(low, high) of the Wilson score interval for k successes in n trials."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+def summarise(rows):
+    """One summary dict per grid point, in grid order."""
+    groups = {}
+    for r in rows:
+        groups.setdefault(tuple(r[k] for k in GRID_KEYS), []).append(r)
+    out = []
+    for point in sorted(groups):
+        rs = groups[point]
+        ok = [r for r in rs if r["reached"]]
+        n, k = len(rs), len(ok)
+        lo, hi = wilson(k, n)
+        exc = [r["excess"] for r in ok if r["excess"] is not None]
+        out.append(dict(zip(GRID_KEYS, point), cases=n, reached=k, success=k / n,
+                        success_lo=lo, success_hi=hi,
+                        optimal=sum(1 for e in exc if e == 0) / n,
+                        mean_excess=float(np.mean(exc)) if exc else math.nan,
+                        worst_excess=max(exc) if exc else None,
+                        chip_time_median=float(np.median([r["chip_time"] for r in ok]))
+                        if ok else math.nan,
+                        errors=sum(1 for r in rs if r["error"] and not r["reached"]
+                                   and r["error"] not in ("no path", "iteration limit"))))
+    return out
+
+
+def table(summary):
+    """A markdown table of the summary."""
+    head = ("I_B (uA)", "sigma_j", "sigma_v (mV)", "sigma_g", "sigma_ib", "scan (ns)", "cases",
+            "success (95 % CI)", "optimal", "mean / worst excess", "chip time median (us)")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for s in summary:
+        worst = "-" if s["worst_excess"] is None else s["worst_excess"]
+        lines.append(
+            f"| {s['ib'] * 1e6:g} | {s['sigma_j']:g} | {s['sigma_v'] * 1e3:g} | "
+            f"{s['sigma_g']:g} | {s['sigma_ib']:g} | {s['scan_period'] * 1e9:g} | {s['cases']} | "
+            f"{s['success']:.3f} ({s['success_lo']:.3f}-{s['success_hi']:.3f}) | "
+            f"{s['optimal']:.3f} | {s['mean_excess']:.2f} / {worst} | "
+            f"{s['chip_time_median'] * 1e6:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def to_csv(summary):
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=FIELDS, lineterminator="\n")
+    w.writeheader()
+    for s in summary:
+        w.writerow({k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
+                    for k, v in s.items()})
+    return buf.getvalue()
+
+
+def to_json(summary):
+    clean = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in s.items()}
+             for s in summary]
+    return json.dumps(clean, indent=2) + "\n"
+
+
+def figure(summary):
+    """Success (with its interval) and optimality against each sigma that varies, one line
+    per I_B; the other sigmas held at their smallest values. A matplotlib Figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    varying = [k for k in SIGMAS if len({s[k] for s in summary}) > 1] or ["sigma_j"]
+    fig, axes = plt.subplots(1, len(varying), figsize=(4.2 * len(varying), 3.6), squeeze=False)
+    least = {k: min(s[k] for s in summary) for k in SIGMAS}
+    for ax, key in zip(axes[0], varying):
+        for ib in sorted({s["ib"] for s in summary}):
+            pts = sorted((s for s in summary if s["ib"] == ib and all(
+                s[o] == least[o] for o in SIGMAS if o != key)), key=lambda s: s[key])
+            x = [s[key] * (1e3 if key == "sigma_v" else 100) for s in pts]
+            y = [s["success"] for s in pts]
+            err = [[s["success"] - s["success_lo"] for s in pts],
+                   [s["success_hi"] - s["success"] for s in pts]]
+            line = ax.errorbar(x, y, yerr=err, marker="o", capsize=3,
+                               label=f"success, I_B {ib * 1e6:g} uA")[0]
+            ax.plot(x, [s["optimal"] for s in pts], "--", marker="s", color=line.get_color(),
+                    label=f"BFS-optimal, I_B {ib * 1e6:g} uA")
+        ax.set_xlabel(f"{key} ({'mV' if key == 'sigma_v' else '%'})")
+        ax.set_ylabel("share of cases")
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,255 @@
+"""`cnnpath sweep`: specs, seeds, Dask runs (resume, killed worker, 1 vs 2 workers), reports."""
+
+import csv
+import io
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from cnnpath.flows.cli import main as cli
+from cnnpath.flows.solve import solve
+from cnnpath.flows.sweep_db import COLUMNS, read_rows
+from cnnpath.flows.sweep_report import summarise, wilson
+from cnnpath.flows.sweep_run import run_sweep
+from cnnpath.flows.sweep_spec import SpecError, read_spec
+from cnnpath.netlist.couplings import bfs_distances, free_regions
+from cnnpath.netlist.maps import from_ascii, load_map
+from test_compile_map import ROOMLET
+
+SPEC = """\
+seed = 7
+samples = 2
+mode = "one-wave"
+
+[[maps]]
+path = "roomlet.txt"
+pairs = [[8, 0, 0, 0], [4, 8, 0, 0]]
+
+[[maps]]
+path = "roomlet2.txt"
+random = 2
+min_distance = 6
+
+[grid]
+ib = [21e-6]
+sigma_j = [0, 0.03]
+sigma_g = [0, 0.05]
+"""
+CASES = (2 + 2) * 4 * 2  # pairs x grid points x samples
+
+
+@pytest.fixture
+def spec_dir(tmp_path):
+    (tmp_path / "roomlet.txt").write_text(ROOMLET)
+    (tmp_path / "roomlet2.txt").write_text(ROOMLET.replace("#", ".", 3))
+    (tmp_path / "spec.toml").write_text(SPEC)
+    return tmp_path
+
+
+def table(path):
+    """The results without the wall times (the only column that may differ between runs)."""
+    return [{k: v for k, v in r.items() if k != "wall_time"} for r in read_rows(path)]
+
+
+# ------------------------------------------------------------------ the spec
+
+def test_spec_expands_to_every_case_with_seeds_from_the_spec(spec_dir):
+    spec = read_spec(spec_dir / "spec.toml", load_map)
+    cases = spec.cases()
+    assert len(cases) == CASES
+    assert {c["ib"] for c in cases} == {21e-6} and {c["scan_period"] for c in cases} == {1e-9}
+    again = read_spec(spec_dir / "spec.toml", load_map).cases()
+    assert cases == again
+    # chip k is one draw at every grid point; another sample or map is another chip
+    seeds = {(c["map"], c["sample"]): c["seed"] for c in cases}
+    assert all(c["seed"] == seeds[(c["map"], c["sample"])] for c in cases)
+    assert len(set(seeds.values())) == 4
+
+
+def test_random_pairs_lie_in_one_region_at_the_minimum_distance(spec_dir):
+    spec = read_spec(spec_dir / "spec.toml", load_map)
+    m = load_map(spec_dir / "roomlet2.txt")
+    _, labels = free_regions(m.free)
+    for sr, sc, tr, tc in spec.maps[1].pairs:
+        assert labels[sr, sc] == labels[tr, tc] >= 0
+        assert bfs_distances(m.free, (tr, tc))[sr, sc] >= 6
+
+
+@pytest.mark.parametrize("edit,word", [
+    ("samples = 2", "samples = 0"),
+    ('mode = "one-wave"', 'mode = "fast"'),
+    ("seed = 7", "seed = 7\ncolour = 3"),
+    ("sigma_g = [0, 0.05]", "sigma_q = [0]"),
+    ("sigma_g = [0, 0.05]", "sigma_g = [0, -0.05]"),
+    ("sigma_g = [0, 0.05]", 'sigma_g = "big"'),
+    ("min_distance = 6", "min_distance = 600"),
+    ("pairs = [[8, 0, 0, 0], [4, 8, 0, 0]]", "pairs = [[0, 5, 0, 0]]"),
+    ("pairs = [[8, 0, 0, 0], [4, 8, 0, 0]]", "pairs = [[8, 0]]"),
+    ("random = 2", "random = 2\ncolour = 1"),
+])
+def test_bad_specs_are_one_line_naming_the_key_and_write_nothing(spec_dir, edit, word):
+    bad = SPEC.replace(edit, word, 1) if edit != word else SPEC
+    (spec_dir / "bad.toml").write_text(bad)
+    key = word.split("=")[0].split("\n")[-1].strip()
+    out = spec_dir / "r.sqlite"
+    r = CliRunner().invoke(cli, ["sweep", "run", str(spec_dir / "bad.toml"), "-o", str(out)])
+    assert r.exit_code == 2, r.output
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("cnnpath: error:")
+    assert key in lines[0] or "pairs" in lines[0] or "min_distance" in lines[0], lines[0]
+    assert not out.exists()
+
+
+def test_a_results_file_of_another_spec_is_refused(spec_dir):
+    from cnnpath.flows.sweep_db import ResultsDB
+
+    ResultsDB(spec_dir / "r.sqlite", "another").close()
+    with pytest.raises(SpecError, match="another spec"):
+        run_sweep(read_spec(spec_dir / "spec.toml", load_map), spec_dir / "r.sqlite", load_map,
+                  workers=1)
+
+
+# ------------------------------------------------------------------ runs on Dask
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """One uninterrupted 2-worker run of the spec: its table and folder."""
+    d = tmp_path_factory.mktemp("sweep")
+    (d / "roomlet.txt").write_text(ROOMLET)
+    (d / "roomlet2.txt").write_text(ROOMLET.replace("#", ".", 3))
+    (d / "spec.toml").write_text(SPEC)
+    r = CliRunner().invoke(cli, ["sweep", "run", str(d / "spec.toml"), "-o", str(d / "r.sqlite"),
+                                 "--workers", "2", "-q"])
+    assert r.exit_code == 0, r.output
+    return d, table(d / "r.sqlite")
+
+
+def test_a_sweep_records_every_case_once_with_its_results(reference):
+    d, rows = reference
+    assert len(rows) == CASES
+    assert all(r["version"] and r["mode"] == "one-wave" for r in rows)
+    nominal = [r for r in rows if r["sigma_j"] == 0 and r["sigma_g"] == 0]
+    assert all(r["reached"] and r["excess"] == r["steps"] - r["bfs_optimum"] for r in nominal)
+    # the all-zero grid point: every sample is the nominal chip, so its rows agree
+    for pair in {(r["map"], r["start_row"], r["start_col"]) for r in nominal}:
+        same = [r for r in nominal if (r["map"], r["start_row"], r["start_col"]) == pair]
+        assert len({(r["steps"], r["chip_time"]) for r in same}) == 1
+    # and equal the nominal solve
+    r0 = next(r for r in nominal if r["map"] == "roomlet.txt" and r["start_row"] == 8)
+    res = solve([from_ascii(ROOMLET)], (8, 0), [(0, 0)], mode="one-wave")
+    assert (r0["steps"], r0["chip_time"]) == (res.steps, res.hardware_time["total"])
+    # rerunning the same command resumes: nothing left, nothing duplicated
+    r = CliRunner().invoke(cli, ["sweep", "run", str(d / "spec.toml"), "-o", str(d / "r.sqlite"),
+                                 "--workers", "1"])
+    assert r.exit_code == 0 and "0 cases run" in r.output
+    assert table(d / "r.sqlite") == rows
+
+
+def test_one_worker_gives_the_table_of_two(reference, spec_dir):
+    _, rows = reference
+    run_sweep(read_spec(spec_dir / "spec.toml", load_map), spec_dir / "one.sqlite", load_map,
+              workers=1, say=lambda s: None)
+    assert table(spec_dir / "one.sqlite") == rows
+
+
+def test_a_killed_worker_has_its_case_run_again(reference, spec_dir):
+    from distributed import Client, LocalCluster
+
+    _, rows = reference
+    killed = []
+    with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        def progress(done, total):
+            if not killed:  # cases are running on both workers now: kill one mid-case
+                pid = next(iter(client.run(os.getpid).values()))
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+        run_sweep(read_spec(spec_dir / "spec.toml", load_map), spec_dir / "k.sqlite", load_map,
+                  client=client, progress=progress)
+    assert killed
+    assert table(spec_dir / "k.sqlite") == rows
+
+
+def test_ctrl_c_keeps_finished_cases_and_a_rerun_completes_them(reference, spec_dir):
+    _, rows = reference
+    db = spec_dir / "i.sqlite"
+    cmd = [sys.executable, "-c", "from cnnpath.flows.cli import main; main()",
+           "sweep", "run", str(spec_dir / "spec.toml"), "-o", str(db), "--workers", "1", "-q"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 300
+    while _count(db) == 0:  # the event: a first batch of results committed
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip("the sweep finished before the interrupt arrived")
+    assert proc.returncode == 130, err
+    kept = _count(db)
+    assert 0 < kept < CASES
+    r = CliRunner().invoke(cli, ["sweep", "run", str(spec_dir / "spec.toml"), "-o", str(db),
+                                 "--workers", "1", "-q"])
+    assert r.exit_code == 0, r.output
+    assert table(db) == rows
+
+
+def _count(db):
+    if not Path(db).exists():
+        return 0
+    try:
+        with sqlite3.connect(db) as c:
+            return c.execute("SELECT count(*) FROM cases").fetchone()[0]
+    except sqlite3.OperationalError:  # the table is being created
+        return 0
+
+
+# ------------------------------------------------------------------ reports
+
+def test_wilson_interval_matches_known_values():
+    lo, hi = wilson(0, 10)
+    assert lo == 0 and hi == pytest.approx(0.2775, abs=1e-4)
+    lo, hi = wilson(5, 10)
+    assert (lo, hi) == (pytest.approx(0.2366, abs=1e-4), pytest.approx(0.7634, abs=1e-4))
+
+
+def test_report_writes_table_csv_json_and_png(reference, tmp_path):
+    d, rows = reference
+    out = {k: tmp_path / f"s.{k}" for k in ("csv", "json", "png")}
+    r = CliRunner().invoke(cli, ["sweep", "report", str(d / "r.sqlite"), "--csv", str(out["csv"]),
+                                 "--json", str(out["json"]), "--png", str(out["png"])])
+    assert r.exit_code == 0, r.output
+    assert r.output.count("\n") == 2 + 4  # header, rule, one line per grid point
+    parsed = list(csv.DictReader(io.StringIO(out["csv"].read_text())))
+    summary = summarise(read_rows(d / "r.sqlite"))
+    assert len(parsed) == len(summary) == 4
+    assert [int(p["cases"]) for p in parsed] == [8, 8, 8, 8]
+    assert json.loads(out["json"].read_text())[0]["cases"] == 8
+    assert out["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    nominal = summary[0]
+    assert (nominal["sigma_j"], nominal["sigma_g"], nominal["success"]) == (0, 0, 1.0)
+
+
+def test_report_of_a_missing_or_foreign_file_is_one_line(tmp_path):
+    (tmp_path / "x.sqlite").write_text("not a database")
+    for path in (tmp_path / "none.sqlite", tmp_path / "x.sqlite"):
+        r = CliRunner().invoke(cli, ["sweep", "report", str(path)])
+        assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1, r.output
+
+
+def test_results_hold_plain_values_only(reference):
+    d, _ = reference
+    with sqlite3.connect(d / "r.sqlite") as c:
+        types = {t for (t,) in c.execute(
+            "SELECT DISTINCT typeof(" + ") FROM cases UNION SELECT DISTINCT typeof(".join(COLUMNS)
+            + ") FROM cases")}
+    assert types <= {"integer", "real", "text", "null"}

@@ -141,7 +141,18 @@ def reset_default(statement, opt):
     assert solve([m], (0, 0), [(0, 0)], mode="hardware").reset == "physical"
 
 
+def workers_default(statement, opt):
+    assert statement == "default: one per core", statement
+    unset(opt)
+    import os
+
+    from cnnpath.flows.sweep_run import local_workers
+
+    assert local_workers(None) == os.cpu_count() and local_workers(3) == 3
+
+
 CHECKS = {
+    ("sweep run", "workers"): workers_default,
     ("animate solve", "ib"): cell_ib, ("animate wave", "ib"): cell_ib,
     ("compile", "ib"): cell_ib, ("solve", "ib"): cell_ib,
     ("compile", "tstop"): tstop_rule, ("animate wave", "tstop"): compiler_tstop,

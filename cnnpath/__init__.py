@@ -22,15 +22,16 @@ del _Path, _root
 __version__ = "0.1.0"
 
 __all__ = [
-    "CnnpathError", "MapError", "NetlistError", "SimulationError", "MapData",
+    "CnnpathError", "MapError", "NetlistError", "SimulationError", "MapData", "Mismatch",
     "SimulationResult", "load_map", "example_map", "compile_map", "read_netlist",
     "write_netlist", "simulate", "solve", "speed", "estimate", "plot_path", "plot_paths",
     "plot_frames", "plot_crossings", "animate_wave",
 ]
 
 if TYPE_CHECKING:
-    from .flows.api import (CnnpathError, MapData, MapError, NetlistError,  # noqa: F401
-                            SimulationError, SimulationResult, animate_wave, compile_map,
+    from .flows.api import (CnnpathError, MapData, MapError, Mismatch,  # noqa: F401
+                            NetlistError, SimulationError, SimulationResult, animate_wave,
+                            compile_map,
                             estimate, example_map, load_map, plot_crossings, plot_frames,
                             plot_path, plot_paths, read_netlist, simulate, solve, speed,
                             write_netlist)

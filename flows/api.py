@@ -22,6 +22,7 @@ import numpy as np
 from cnnpath.netlist import maps
 from cnnpath.netlist.errors import CnnpathError, MapError, NetlistError, SimulationError
 from cnnpath.netlist.maps import MapData
+from cnnpath.netlist.mismatch import Mismatch
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -33,7 +34,7 @@ if TYPE_CHECKING:
     from .solve import SolveResult
 
 __all__ = [
-    "CnnpathError", "MapError", "NetlistError", "SimulationError", "MapData",
+    "CnnpathError", "MapError", "NetlistError", "SimulationError", "MapData", "Mismatch",
     "SimulationResult", "load_map", "example_map", "compile_map", "read_netlist",
     "write_netlist", "simulate", "solve", "speed", "estimate", "plot_path", "plot_paths",
     "plot_frames", "plot_crossings", "animate_wave",
@@ -47,23 +48,27 @@ ParamsLike = Union[PathLike, "CellParams", None]
 
 # ----------------------------------------------------------------------------- maps
 
-def load_map(source: MapLike) -> MapData:
+def load_map(source: MapLike, *, threshold: float | None = None,
+             k: float | None = None) -> MapData:
     """The obstacle map ``source`` as a ``MapData`` (``free``: bool, ``intensity`` in [0, 1]).
 
-    ``source`` is a file path (PNG, PGM, PPM, PBM, BMP, .npy, Moving AI .map, ASCII .txt, as
+    ``source`` is a file path (any image Pillow reads, .npy, Moving AI .map, ASCII .txt, as
     ``cnnpath`` reads them), ASCII grid text (a string holding a newline: ``.`` free,
     ``# @ T`` blocked), a 2-D array (bool: True = free; numbers: intensities, scaled by the
-    maximum when it exceeds 1, free where >= 0.5, as a .npy file) or a MapData (returned as is).
+    maximum when it exceeds 1, as a .npy file) or a MapData (returned as is unless
+    ``threshold`` or ``k`` is given). Grey levels as ``cnnpath compile`` treats them:
+    ``threshold`` binarises there (0 black .. 1 white); ``k`` alone keeps them for the
+    couplings; neither binarises a grey map at 0.5 with a ``GreyMapWarning``.
     """
     if isinstance(source, MapData):
-        return source
+        return source if threshold is None and k is None else maps.resolve(source, threshold, k)
     if isinstance(source, (str, os.PathLike)):
         text = os.fspath(source)
         if isinstance(text, str) and "\n" in text:
             if text.lstrip().lower().startswith("type"):
-                return maps.from_movingai(text, "<text>")
-            return maps.from_ascii(text, "<text>")
-        return maps.load_map(text)
+                return maps.resolve(maps.from_movingai(text, "<text>"), threshold, k)
+            return maps.resolve(maps.from_ascii(text, "<text>"), threshold, k)
+        return maps.load_map(text, threshold, k)
     if not isinstance(source, (np.ndarray, list, tuple)):
         raise MapError(f"cannot use a {type(source).__name__} as a map (give a file path, "
                        "a 2-D array or a MapData)")
@@ -75,7 +80,7 @@ def load_map(source: MapLike) -> MapData:
         return maps.from_free(a)
     if a.dtype.kind not in "iuf":
         raise MapError(f"a map array must hold bool or numbers, not {a.dtype}")
-    return maps.from_intensity(a)
+    return maps.resolve(maps.from_intensity(a), threshold, k)
 
 
 EXAMPLES = ("room",)
@@ -98,10 +103,13 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
                 ib: float | None = None, tstop: float | None = None,
                 tstep: float | None = None, ron: float | None = None, k: float | None = None,
                 stim_amp: float | None = None, stim_width: float | None = None,
-                clamp: bool = False, op: bool = False) -> Circuit:
+                clamp: bool = False, op: bool = False, threshold: float | None = None,
+                mismatch: Mismatch | None = None) -> Circuit:
     """The map's array circuit (a ``netlist.model.Circuit``) with the wave source at ``target``,
     as ``cnnpath compile`` builds it; options left as None take the compiler's defaults
-    (docs/compiler.md). ``write_netlist`` gives its SPICE text."""
+    (docs/compiler.md), ``threshold`` and ``k`` as ``load_map`` reads grey levels, and
+    ``mismatch`` (a ``Mismatch``) draws one chip (docs/mismatch.md). ``write_netlist`` gives
+    its SPICE text."""
     from cnnpath.netlist.compile_map import compile_map as compile_array
 
     from .solve import as_cell
@@ -109,8 +117,8 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
     options = {"ib": ib, "tstop": tstop, "tstep": tstep, "ron": ron, "k": k,
                "stim_amp": stim_amp, "stim_width": stim_width}
     options = {key: float(v) for key, v in options.items() if v is not None}
-    return compile_array(load_map(map), as_cell(target, "target"), params, clamp=bool(clamp),
-                         op=bool(op), **options)
+    return compile_array(load_map(map, threshold=threshold, k=k), as_cell(target, "target"),
+                         params, clamp=bool(clamp), op=bool(op), mismatch=mismatch, **options)
 
 
 def read_netlist(source: PathLike) -> Circuit:
@@ -261,13 +269,15 @@ def simulate(circuit: Circuit | PathLike, *, tstop: float | None = None,
 
 # ----------------------------------------------------------------------------- jobs
 
-def _frames(map: MapLike | list[MapLike]) -> list[MapData]:
-    """One map, or a list of maps (hardware mode: frame k for iteration k)."""
+def _frames(map: MapLike | list[MapLike], threshold: float | None = None,
+            k: float | None = None) -> list[MapData]:
+    """One map, or a list of maps (hardware mode: frame k for iteration k), grey levels read
+    as ``load_map`` reads them."""
     if isinstance(map, list) and map and all(
             isinstance(m, (str, os.PathLike, MapData))
             or (isinstance(m, np.ndarray) and m.ndim == 2) for m in map):
-        return [load_map(m) for m in map]
-    return [load_map(map)]
+        return [load_map(m, threshold=threshold, k=k) for m in map]
+    return [load_map(map, threshold=threshold, k=k)]
 
 
 def _targets(target: CellLike | list[CellLike]) -> list[CellLike]:
@@ -282,6 +292,8 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
           *, mode: str = "one-wave", reset: str | None = None, params: ParamsLike = None,
           ib: float | None = None, scan_period: float | None = None,
           row_time: float | None = None, max_iterations: int | None = None,
+          threshold: float | None = None, k: float | None = None,
+          mismatch: Mismatch | None = None,
           progress: Callable[[float, float, int], Any] | None = None) -> SolveResult:
     """Find a path from ``start`` to ``target`` with the simulated chip, as ``cnnpath solve``.
 
@@ -289,7 +301,9 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
     wave per step; there ``map`` may be a list of maps and ``target`` a list of cells, entry k
     for iteration k, the last repeating). ``reset``: ``"physical"`` or ``"ideal"`` (default:
     physical in hardware mode, ideal in one-wave mode). ``scan_period`` / ``row_time`` (s)
-    default to the controller's. ``progress(done, total, steps)`` after each iteration.
+    default to the controller's. ``threshold``, ``k``: grey levels as ``load_map``;
+    ``mismatch``: one chip's device deviations (a ``Mismatch``, docs/mismatch.md).
+    ``progress(done, total, steps)`` after each iteration.
 
     The result has ``reached``, ``path`` [(r, c), ...], ``steps``, ``iterations`` (a list;
     the JSON holds its length), ``hardware_time``, ``estimate_eq5``, ``bfs_optimum``, ``mode``,
@@ -301,9 +315,11 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
 
     timing = Timing(t_row=T_ROW if row_time is None else float(row_time),
                     scan_period=SCAN_PERIOD if scan_period is None else float(scan_period))
-    return run_solve(_frames(map), start, _targets(target), mode=mode, params=params, ib=ib,
+    return run_solve(_frames(map, threshold, k), start, _targets(target), mode=mode,
+                     params=params, ib=ib,
                      reset=reset, timing=timing, progress=progress,
-                     max_iterations=max_iterations)
+                     max_iterations=max_iterations, threshold=threshold, k=k,
+                     mismatch=mismatch)
 
 
 def speed(ib: float | Sequence[float] = (18e-6, 19e-6, 20e-6, 21e-6, 22e-6, 23e-6), *,

@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 import cnnpath
+from cnnpath.netlist.maps import GreyMapWarning
 from cnnpath.flows import api
 from cnnpath.flows.cli import main as cli
 from cnnpath.mna import RawWriter, Simulator
@@ -100,9 +101,13 @@ def test_load_map_accepts_files_arrays_text_and_maps(tmp_path):
         assert np.array_equal(m.free, FREE)
     assert loaded[0].source == str(tmp_path / "m.png") and loaded[4].source == "<array>"
     assert cnnpath.load_map(loaded[0]) is loaded[0]
-    grey = cnnpath.load_map(np.array([[0.2, 0.6], [1.0, 0.4]]))
-    assert grey.free.tolist() == [[False, True], [True, False]]
-    assert grey.intensity[0, 1] == 0.6
+    levels = np.array([[0.2, 0.6], [1.0, 0.4]])
+    with pytest.warns(GreyMapWarning, match="4 grey levels; binarised at 0.5"):
+        grey = cnnpath.load_map(levels)  # as a grey .npy file: binarised, with a warning
+    assert grey.free.tolist() == [[False, True], [True, False]] and grey.binary
+    kept = cnnpath.load_map(levels, k=1e12)  # k alone keeps the grey levels
+    assert kept.free.tolist() == [[False, True], [True, False]]
+    assert kept.intensity[0, 1] == 0.6
 
 
 @pytest.mark.parametrize("source, message", [
@@ -415,3 +420,22 @@ def test_the_internal_solve_takes_one_map_or_names_what_it_needs(one_wave):
     assert run_solve(m, START, [TARGET], mode="one-wave").path == one_wave.path
     with pytest.raises(MapError, match="frames must be a list of loaded maps"):
         run_solve("my.png", START, [TARGET])
+
+
+def test_grey_levels_and_mismatch_reach_the_solve():
+    grey = np.full((9, 9), 0.9)
+    grey[4, 1:8] = 0.1  # a dark wall with a gap at column 0 and 8
+    grey[4, 0] = 0.45   # one grey pixel in the left gap: a wall at 0.5, free at 0.4
+    assert not cnnpath.load_map(grey, threshold=0.5).free[4, 0]
+    assert cnnpath.load_map(grey, threshold=0.4).free[4, 0]
+    kept = cnnpath.load_map(grey, k=1e5)
+    assert kept.intensity[4, 0] == pytest.approx(0.45)
+    left = cnnpath.solve(grey, (8, 0), (0, 0), threshold=0.4)
+    right = cnnpath.solve(grey, (8, 0), (0, 0), threshold=0.5)
+    assert (left.steps, right.steps) == (8, 24)  # through the grey gap, or round by column 8
+    chip = cnnpath.Mismatch(sigma_j=0.02, sigma_g=0.05, seed=3)
+    a = cnnpath.solve(grey, (8, 0), (0, 0), threshold=0.4, mismatch=chip)
+    b = cnnpath.solve(grey, (8, 0), (0, 0), threshold=0.4)
+    assert a.reached and a.hardware_time != b.hardware_time
+    c = cnnpath.compile_map(grey, (0, 0), threshold=0.4, mismatch=chip)
+    assert len({e.value for e in c.elements if e.kind == "R" and e.value < 1e6}) > 100

@@ -195,6 +195,7 @@ ACHIEVED = {
     "sin_exp": Achieved(time=0.0, swing=1.1e-14, current=3.0e-15),
     "osc_be": Achieved(time=1.9e-14, swing=2.0e-11, current=1.5e-11),
     "power_law_trap": Achieved(time=0.0, swing=2.1e-15, current=2.2e-15),
+    "reader_forms": Achieved(time=2.9e-16, swing=1.1e-15, current=5.0e-16),
     "osc_trap": Achieved(time=0.0, swing=6.2e-10, current=4.7e-10),
 }
 #: Each tolerance is MARGIN times the achieved deviation ...

@@ -150,6 +150,21 @@ def oscillator(options, tstop):
         ".ic V(n)=0.1", options, f".tran 10n {tstop} uic", ".end", ""])
 
 
+def reader_forms():
+    """Forms ngspice 39 reads that a reader may reject: braces inside a B expression, ``AC``
+    on a source in a transient, options given as ``.opt``."""
+    return "\n".join([
+        "diode with braced parameters, a source with AC, .opt options",
+        ".param is=1e-14 vt=0.026",
+        "v1 in 0 DC 0 AC 1 PULSE(0 1 2n 3n 3n 20n 0)",
+        "r1 in a 1k",
+        "b1 a 0 I={is}*(exp(V(a)/{vt})-1)",
+        "c1 a 0 10p",
+        ".opt reltol=1e-4 trtol=7",
+        ".tran 0.5n 60n",
+        ".end", ""])
+
+
 def cell_grid(n=9, options=BE):
     """An all-free n x n map compiled by the map compiler, target at the centre."""
     out = StringIO()
@@ -172,6 +187,7 @@ CASES = [
     Case("diode_jump", "linear", diode_jump()),
     Case("pwl_corners", "linear", pwl_corners()),
     Case("sin_exp", "linear", sin_exp()),
+    Case("reader_forms", "linear", reader_forms()),
     # compared as "linear": every node within 0.5 % of its swing on ngspice's time points; BE
     # stops after 7 flips (later flips hang on Newton's wandering, see test_bsource_conv.py)
     Case("osc_be", "linear", oscillator(BE, "7.5u")),

@@ -9,7 +9,7 @@ unscheduled (docs/engine.md, "Breakpoints"). The live cases compare the accepted
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from waveforms import SWING_TOL, Waves, run_ngspice, swing_deviation
+from waveforms import Waves, run_ngspice, swing_deviation
 
 from cnnpath.devices.sources import (almost_equal_ulps, exp_value, pulse_break, pulse_value,
                                      pwl_break, pwl_value, sin_value)
@@ -20,6 +20,9 @@ from cnnpath.netlist.model import Exp, Pulse, Pwl, Sin
 from cnnpath.netlist.reader import read_text
 from cnnpath.netlist.units import parse_value
 from cnnpath.netlist.writer import write_text
+
+# waveforms on ngspice's time points within 0.5 % of each node's swing (measured: 1.4e-13)
+SWING_TOL = 5e-3
 
 PWL_CORNERS = "v1 in 0 PWL(0 0 10n 1 15n 1 20n 0 25n 0.5 30n 0.5 35n 0)"
 

@@ -2,6 +2,7 @@
 
 import json
 import os
+import time
 
 import click
 
@@ -41,6 +42,7 @@ def raw_variables(sim):
 @run_guarded
 def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wall, quiet, verbose):
     """Run the transient analysis (.tran) of NETLIST and write OUT.raw."""
+    t_setup = time.perf_counter()
     for path in (output, stats_file):
         if path:
             check_writable(path)  # fail now, not after the run with the rawfile written
@@ -55,6 +57,7 @@ def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wa
     names, types = raw_variables(sim)
     writer = RawWriter(output, circuit.title or netlist, names, types, ascii=ascii_)
     bar = Progress(tr.tstop, label="simulate", quiet=quiet)
+    t_setup = time.perf_counter() - t_setup
     buf = []
 
     def on_point(t, x):  # the engine never changes a point's vector after handing it over
@@ -85,7 +88,7 @@ def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wa
     flush()
     writer.close()
     bar.close()
-    st = dict(res.stats)
+    st = dict(res.stats, setup_time=t_setup)
     if stats_file:
         write_text_atomic(stats_file, json.dumps(st, indent=2, sort_keys=True) + "\n")
     if verbose:

@@ -1,0 +1,236 @@
+"""Small general circuits (250 to 550 elements): ``cnnpath simulate`` beside ``ngspice -b``.
+
+    python3 benchmarks/small.py [--runs 5] [--cases rc_tree,ring] [--keep DIR] [--markdown FILE]
+
+Writes a few seeded netlists (an RC tree, a loopy RC mesh, an RC mesh with diodes as B sources
+``I=is*(exp(V/vt)-1)``, excitable cells with pwl() B sources, a ring oscillator of B-source
+inverters with RC loads, and a mix of all, driven by PULSE and PWL sources), then times both
+programs as whole processes writing a binary rawfile, ``--runs`` times each, and prints the
+medians. cnnpath's time is split as: imports (a separate process importing what
+``cnnpath simulate`` imports, interpreter start included; the floor ``import numpy,
+scipy.sparse`` is printed below the table), setup (reading, flattening and the MNA system:
+``setup_time`` of ``--stats``) and engine (the transient run with the rawfile streamed:
+``wall_time`` of ``--stats``). Accepted points are counted from both rawfiles.
+"""
+
+import argparse
+import json
+import random
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from cnnpath.mna.rawfile import read_header  # noqa: E402
+
+DIODE = "1e-14*(exp(v({a})/0.02585)-1)"
+CELL_LAW = "pwl(v({a}), 0,0, 1.2,23u, 1.5,5u, 2,40u)"
+
+
+def _rc_tree(rng, out, n, first=1):
+    """n nodes t<k>, each tied by a resistor to an earlier one (t<first-1> is the root) and
+    by a capacitor to ground."""
+    for k in range(first, first + n):
+        parent = rng.randrange(first - 1, k)
+        out.append(f"rt{k} t{parent} t{k} {rng.uniform(0.2, 5):.3f}k")
+        out.append(f"ct{k} t{k} 0 {rng.uniform(20, 500):.1f}f")
+
+
+def _mesh(rng, out, nx, ny, extra, prefix="m"):
+    """An nx x ny resistor mesh with a capacitor at every node and ``extra`` random chords."""
+    def node(i, j):
+        return f"{prefix}{i}_{j}"
+    for i in range(nx):
+        for j in range(ny):
+            out.append(f"c{node(i, j)} {node(i, j)} 0 {rng.uniform(50, 300):.1f}f")
+            if i + 1 < nx:
+                out.append(f"rh{node(i, j)} {node(i, j)} {node(i + 1, j)} {rng.uniform(0.5, 3):.3f}k")
+            if j + 1 < ny:
+                out.append(f"rv{node(i, j)} {node(i, j)} {node(i, j + 1)} {rng.uniform(0.5, 3):.3f}k")
+    for k in range(extra):
+        a = node(rng.randrange(nx), rng.randrange(ny))
+        b = node(rng.randrange(nx), rng.randrange(ny))
+        if a != b:
+            out.append(f"rx{prefix}{k} {a} {b} {rng.uniform(2, 20):.3f}k")
+    return node
+
+
+def rc_tree(rng):
+    out = ["rc tree driven by a pulse", "v1 t0 0 PULSE(0 1 0.2n 0.1n 0.1n 2n 5n)"]
+    _rc_tree(rng, out, 250)
+    out += [".options method=trap", ".tran 10p 5n"]
+    return out
+
+
+def rc_mesh(rng):
+    out = ["loopy rc mesh driven by a pwl source and a current pulse"]
+    node = _mesh(rng, out, 12, 12, 40)
+    out += [f"v1 in 0 PWL(0 0 1n 1 3n 1 3.5n -0.5 6n 0.2)", f"rin in {node(0, 0)} 200",
+            f"i1 0 {node(11, 11)} PULSE(0 0.5m 2n 0.2n 0.2n 1n 4n)",
+            ".options method=trap", ".tran 10p 5n"]
+    return out
+
+
+def diodes(rng):
+    out = ["rc mesh with diodes to ground (B sources)"]
+    node = _mesh(rng, out, 10, 10, 20)
+    out += ["v1 in 0 PULSE(0 2 0.5n 0.5n 0.5n 3n 8n)", f"rin in {node(0, 0)} 100"]
+    for k in range(8):
+        a = node(rng.randrange(10), rng.randrange(10))
+        out.append(f"bd{k} {a} 0 I={DIODE.format(a=a)}")
+    out += [".options method=trap", ".tran 10p 5n"]
+    return out
+
+
+def cells(rng, n=100):
+    out = ["excitable cells (pwl B sources) on a random coupling graph",
+           ".options method=gear maxord=1"]
+    for k in range(n):
+        out.append(f"c{k} a{k} 0 500f")
+        out.append(f"i{k} 0 a{k} 21u")
+        out.append(f"b{k} a{k} 0 I={CELL_LAW.format(a=f'a{k}')}")
+    for k in range(1, n):
+        out.append(f"r{k} a{rng.randrange(k)} a{k} 40k")
+    for k in range(n // 10):
+        a, b = rng.randrange(n), rng.randrange(n)
+        if a != b:
+            out.append(f"rl{k} a{a} a{b} 60k")
+    out.append(".ic " + " ".join(f"v(a{k})=1.1" for k in range(1, n)) + " v(a0)=1.75")
+    out.append(".tran 1n 300n uic")
+    return out
+
+
+def ring(rng, stages=85):
+    out = ["ring oscillator of B-source inverters with RC loads"]
+    for k in range(stages):
+        prev = f"n{(k - 1) % stages}"
+        out.append(f"b{k} d{k} 0 V=1.8/(1+exp((v({prev})-0.9)/0.05))")
+        out.append(f"r{k} d{k} n{k} {rng.uniform(0.8, 1.2):.3f}k")
+        out.append(f"c{k} n{k} 0 {rng.uniform(80, 120):.1f}f")
+    out += [".ic v(n0)=1.8", ".options method=trap", ".tran 10p 10n uic"]
+    return out
+
+
+def mixed(rng):
+    out = ["mixed: rc tree, mesh, diodes, cells, pulse and pwl sources",
+           "v1 t0 0 PULSE(0 1.5 0.3n 0.2n 0.2n 3n 7n)",
+           "v2 m0_0 0 PWL(0 0 2n 0.8 5n 0.8 6n 0)"]
+    _rc_tree(rng, out, 150)
+    node = _mesh(rng, out, 8, 8, 10)
+    out.append(f"rj t{rng.randrange(1, 151)} {node(7, 7)} 2k")
+    for k in range(6):
+        a = f"t{rng.randrange(1, 151)}"
+        out.append(f"bd{k} {a} 0 I={DIODE.format(a=a)}")
+    for k in range(10):
+        a = node(rng.randrange(8), rng.randrange(8))
+        out.append(f"bc{k} {a} 0 I={CELL_LAW.format(a=a).replace('u,', 'm,').replace('40u', '40m')}")
+    out += [".options method=trap", ".tran 10p 5n"]
+    return out
+
+
+CASES = {"rc_tree": rc_tree, "rc_mesh": rc_mesh, "diodes": diodes, "cells": cells,
+         "ring": ring, "mixed": mixed}
+
+
+def write_case(name, path, seed=14):
+    """The netlist of case ``name`` (seeded); returns its element count."""
+    lines = CASES[name](random.Random(f"{name}-{seed}"))
+    lines.append(".end")
+    path.write_text("\n".join(lines) + "\n")
+    return sum(1 for s in lines[1:] if s[:1].isalpha())
+
+
+def cnnpath_command():
+    """The ``cnnpath`` console script run by this interpreter (not a version manager's shim,
+    whose own start-up is not cnnpath's)."""
+    script = Path(sys.executable).parent / "cnnpath"
+    if script.is_file():
+        return [sys.executable, str(script)]
+    return [shutil.which("cnnpath") or "cnnpath"]
+
+
+def timed(cmd, cwd):
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    dt = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(map(str, cmd))} failed ({p.returncode}):\n"
+                           f"{p.stdout[-1500:]}{p.stderr[-1500:]}")
+    return dt
+
+
+IMPORTS = "import cnnpath.flows.cli, cnnpath.flows.cmd_simulate"
+FLOOR = "import numpy, scipy.sparse"
+
+
+def measure(name, work, runs):
+    net = work / f"{name}.cir"
+    elements = write_case(name, net)
+    ng_raw, cnn_raw, stats = work / f"{name}.ng.raw", work / f"{name}.cnn.raw", work / f"{name}.json"
+    cnn = cnnpath_command() + ["simulate", str(net), "-o", str(cnn_raw), "-q",
+                               "--stats", str(stats)]
+    ng, whole, setup, engine = [], [], [], []
+    for _ in range(runs):  # interleaved: both see the same load
+        ng.append(timed(["ngspice", "-b", "-r", str(ng_raw), str(net)], work))
+        whole.append(timed(cnn, work))
+        st = json.loads(stats.read_text())
+        setup.append(st["setup_time"])
+        engine.append(st["wall_time"])
+    return {"case": name, "elements": elements, "ngspice": statistics.median(ng),
+            "cnnpath": statistics.median(whole), "setup": statistics.median(setup),
+            "engine": statistics.median(engine), "points_ng": read_header(str(ng_raw))[3],
+            "points_cnn": read_header(str(cnn_raw))[3]}
+
+
+def python_time(code, runs):
+    return statistics.median(timed([sys.executable, "-c", code], None) for _ in range(runs))
+
+
+def table(rows, imports, floor, bare):
+    head = ("| case | elements | ngspice s | cnnpath s | ratio | imports s | setup s | engine s "
+            "| engine / ngspice | points ngspice | points cnnpath |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in rows:
+        lines.append(f"| {r['case']} | {r['elements']} | {r['ngspice']:.3f} | {r['cnnpath']:.3f} | "
+                     f"{r['cnnpath'] / r['ngspice']:.1f}x | {imports:.3f} | {r['setup']:.3f} | "
+                     f"{r['engine']:.3f} | {r['engine'] / r['ngspice']:.2f} | {r['points_ng']} | "
+                     f"{r['points_cnn']} |")
+    lines.append("")
+    lines.append(f"imports: `python3 -c \"{IMPORTS}\"` {imports:.3f} s; its floor "
+                 f"`python3 -c \"{FLOOR}\"` {floor:.3f} s; `python3 -c pass` {bare:.3f} s "
+                 "(medians)")
+    return "\n".join(lines)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=5, help="runs of each program per case (medians)")
+    ap.add_argument("--cases", default=",".join(CASES), help="comma-separated: " + ", ".join(CASES))
+    ap.add_argument("--keep", type=Path, help="write netlists and rawfiles here (kept)")
+    ap.add_argument("--markdown", type=Path, help="also write the table to this file")
+    args = ap.parse_args()
+    names = [c.strip() for c in args.cases.split(",") if c.strip()]
+    unknown = [c for c in names if c not in CASES]
+    if unknown:
+        ap.error(f"unknown case(s): {', '.join(unknown)}")
+    with tempfile.TemporaryDirectory() as tmp:
+        work = args.keep or Path(tmp)
+        work.mkdir(parents=True, exist_ok=True)
+        rows = [measure(name, work, args.runs) for name in names]
+    imports = python_time(IMPORTS, args.runs)
+    floor = python_time(FLOOR, args.runs)
+    bare = python_time("pass", args.runs)
+    text = table(rows, imports, floor, bare)
+    print(text)
+    if args.markdown:
+        args.markdown.write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -148,14 +148,10 @@ class LinearSolver:
             if new:
                 self._add_columns(new)
             d = dj[nz]
-            cols = [self._zcol[r] for r in rows.tolist()]
-            lens = [len(c[0]) for c in cols]
-            zmat = sp.csc_matrix((np.concatenate([c[1] for c in cols]),
-                                  np.concatenate([c[0] for c in cols]),
-                                  np.concatenate(([0], np.cumsum(lens)))),
-                                 shape=(s.n, len(rows)))
-            cap = np.eye(len(rows)) + d[:, None] * zmat[rows, :].toarray()
-            self._S = (rows, d, zmat, _dense().lu_factor(cap, check_finite=False))
+            zmat = _Columns([self._zcol[r] for r in rows.tolist()], s.n)
+            cap = np.eye(len(rows)) + d[:, None] * zmat.rows(rows)
+            lu, piv, _ = _getrf()(cap)
+            self._S = (rows, d, zmat, (lu, piv))
             self.beta = self._beta_diag(rows, d)
         self.ders = list(ders)
 
@@ -243,8 +239,8 @@ class LinearSolver:
         y = self.lu.solve(rhs)
         if self._S is None:
             return y
-        rows, d, zmat, cap = self._S
-        return y - zmat @ _dense().lu_solve(cap, d * y[rows], check_finite=False)
+        rows, d, zmat, (lu, piv) = self._S
+        return y - zmat.dot(_getrs()(lu, piv, d * y[rows])[0])
 
     def surely_converged(self, F, jnl, tolvec):
         """True when every Newton update J^-1 F is provably within ``tolvec``.
@@ -293,6 +289,43 @@ def _same_arrays(xs, ys):
     (``devices.bsource.BGroup.eval``), so the arrays are held, not copied, and never
     compared entry by entry: equal values in a new array only cost a setup."""
     return len(xs) == len(ys) and all(x is y for x, y in zip(xs, ys))
+
+
+class _Columns:
+    """The Woodbury columns Z (n x k, column j the sparse pair (rows, values)) for the few
+    products the update needs, without building a sparse matrix every Newton iteration."""
+
+    __slots__ = ("n", "k", "index", "value", "col")
+
+    def __init__(self, cols, n):
+        self.n, self.k = n, len(cols)
+        self.index = np.concatenate([c[0] for c in cols])
+        self.value = np.concatenate([c[1] for c in cols])
+        self.col = np.repeat(np.arange(len(cols)), [len(c[0]) for c in cols])
+
+    def rows(self, rows):
+        """Z[rows, :] as a dense (len(rows), k) array."""
+        at = np.full(self.n, -1)
+        at[rows] = np.arange(len(rows))
+        hit = at[self.index]
+        keep = hit >= 0
+        out = np.zeros((len(rows), self.k))
+        out[hit[keep], self.col[keep]] = self.value[keep]
+        return out
+
+    def dot(self, v):
+        """Z @ v, summed entry by entry in column order as SciPy's CSC product does."""
+        return np.bincount(self.index, self.value * v[self.col], minlength=self.n)
+
+
+def _getrf():
+    """LAPACK dgetrf (``scipy.linalg.lu_factor`` without its argument checks)."""
+    return _dense().lapack.dgetrf
+
+
+def _getrs():
+    """LAPACK dgetrs (``scipy.linalg.lu_solve`` without its argument checks)."""
+    return _dense().lapack.dgetrs
 
 
 def _dense():

@@ -6,6 +6,8 @@ matrix. The Jacobian is ``G + ag0*C + dI_nl/dx`` with G the linear static part (
 VCCS, voltage-source incidence), C the capacitance matrix and I_nl the B-source currents.
 """
 
+import copy
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -147,6 +149,7 @@ class System:
             self._nl.append((g, part, sel, None))
         slots = st.build()
         self.indices, self.indptr, self.nnz = st.indices, st.indptr, st.nnz
+        self._csc = None  # matrix()'s checked pattern, built on first use
         self._matvec_layout = None  # matvec_form's DiagonalLayout or CSR arrays, on first use
         self._nl_last = None  # (x_ext, its copy, nonlinear(x_ext)) of the last evaluation
         self.diag_slots = st.diag_slots
@@ -203,8 +206,23 @@ class System:
         self.linear_version = getattr(self, "linear_version", 0) + 1
 
     def matrix(self, data):
-        """CSC matrix on the shared pattern with the given data array."""
-        return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+        """CSC matrix on the shared pattern with the given data array (held, not copied).
+
+        The pattern is checked once; each matrix is a shallow copy of that one with its own
+        data (scipy's constructor checks the index arrays every time: 8x slower on 250
+        unknowns, and the LU path builds one matrix a factorisation)."""
+        tpl = self._csc
+        if tpl is None:
+            tpl = sp.csc_matrix((np.zeros(self.nnz), self.indices, self.indptr),
+                                shape=(self.n, self.n))
+            tpl.has_canonical_format  # noqa: B018 (sorted, no duplicates: computed, kept)
+            self._csc = tpl
+        data = np.asarray(data)
+        if data.dtype != np.float64 or data.shape != (self.nnz,):
+            return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+        m = copy.copy(tpl)
+        m.data = data
+        return m
 
     def nl_jacobian(self, ders):
         """``NlJacobian`` at these derivative arrays."""

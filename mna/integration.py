@@ -39,7 +39,7 @@ class _Parts:
     scratch arrays for the LTE's intermediate results."""
 
     def __init__(self):
-        self._abs, self._slope = [], []
+        self._abs, self._slope = [], []  # newest first
         self._scratch = ()
 
     def abs(self, a):
@@ -55,7 +55,7 @@ class _Parts:
             if ka is a and kb is b and kd == d:
                 return v
         v = (a - b) / d
-        self._slope = [(a, b, d, v)] + self._slope[:2]
+        self._slope = [(a, b, d, v)] + self._slope[:5]  # two levels of order 2's differences
         return v
 
     def scratch(self, n):
@@ -101,6 +101,13 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
         if cap is not None and _allows(cap, work, parts.abs(qs[0]), reltol, abstol, chgtol,
                                        trtol, d0, factor):
             return cap, -1
+    elif order == 2:  # the loop below for order 2, written out: each level's newest
+        # difference is new, the older ones are the last point's (kept by identity)
+        d0, d1, d2 = deltas[0], deltas[1], deltas[2]
+        s0, s1 = parts.slope(qs[0], qs[1], d0), parts.slope(qs[1], qs[2], d1)
+        u1 = parts.slope(s1, parts.slope(qs[2], qs[3], d2), d2 + d1)
+        np.subtract(parts.slope(s0, s1, d1 + d0), u1, out=work)
+        work /= (d2 + d1) + d0
     else:
         diff = list(qs[: order + 2])
         dt = list(deltas[: order + 1])

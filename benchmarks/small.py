@@ -16,6 +16,7 @@ scipy.sparse`` is printed below the table), setup (reading, flattening and the M
 import argparse
 import json
 import random
+import resource
 import shutil
 import statistics
 import subprocess
@@ -155,14 +156,20 @@ def cnnpath_command():
     return [shutil.which("cnnpath") or "cnnpath"]
 
 
+def _children_cpu():
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def timed(cmd, cwd):
-    t0 = time.perf_counter()
+    """(wall seconds, CPU seconds: user + system) of one whole-process run."""
+    c0, t0 = _children_cpu(), time.perf_counter()
     p = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
-    dt = time.perf_counter() - t0
+    dt, cpu = time.perf_counter() - t0, _children_cpu() - c0
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(map(str, cmd))} failed ({p.returncode}):\n"
                            f"{p.stdout[-1500:]}{p.stderr[-1500:]}")
-    return dt
+    return dt, cpu
 
 
 IMPORTS = "import cnnpath.flows.cli, cnnpath.flows.cmd_simulate"
@@ -170,41 +177,53 @@ FLOOR = "import numpy, scipy.sparse"
 
 
 def measure(name, work, runs):
+    """Medians over ``runs`` interleaved runs of both programs on case ``name``."""
     net = work / f"{name}.cir"
     elements = write_case(name, net)
     ng_raw, cnn_raw, stats = work / f"{name}.ng.raw", work / f"{name}.cnn.raw", work / f"{name}.json"
     cnn = cnnpath_command() + ["simulate", str(net), "-o", str(cnn_raw), "-q",
                                "--stats", str(stats)]
-    ng, whole, setup, engine = [], [], [], []
+    cols = {k: [] for k in ("ngspice", "cnnpath", "setup", "engine")}
     for _ in range(runs):  # interleaved: both see the same load
-        ng.append(timed(["ngspice", "-b", "-r", str(ng_raw), str(net)], work))
-        whole.append(timed(cnn, work))
+        cols["ngspice"].append(timed(["ngspice", "-b", "-r", str(ng_raw), str(net)], work))
+        cols["cnnpath"].append(timed(cnn, work))
         st = json.loads(stats.read_text())
-        setup.append(st["setup_time"])
-        engine.append(st["wall_time"])
-    return {"case": name, "elements": elements, "ngspice": statistics.median(ng),
-            "cnnpath": statistics.median(whole), "setup": statistics.median(setup),
-            "engine": statistics.median(engine), "points_ng": read_header(str(ng_raw))[3],
-            "points_cnn": read_header(str(cnn_raw))[3]}
+        cols["setup"].append((st["setup_time"], st["setup_cpu_time"]))
+        cols["engine"].append((st["wall_time"], st["engine_cpu_time"]))
+    row = {k: _medians(v) for k, v in cols.items()}
+    row.update(case=name, elements=elements, points_ng=read_header(str(ng_raw))[3],
+               points_cnn=read_header(str(cnn_raw))[3])
+    return row
+
+
+def _medians(pairs):
+    return tuple(statistics.median(p[i] for p in pairs) for i in (0, 1))
 
 
 def python_time(code, runs):
-    return statistics.median(timed([sys.executable, "-c", code], None) for _ in range(runs))
+    """(wall, CPU) medians of ``python3 -c code`` as a whole process."""
+    return _medians([timed([sys.executable, "-c", code], None) for _ in range(runs)])
+
+
+def _pair(p):
+    return f"{p[0]:.3f} / {p[1]:.3f}"
 
 
 def table(rows, imports, floor, bare):
-    head = ("| case | elements | ngspice s | cnnpath s | ratio | imports s | setup s | engine s "
+    """The markdown table; every time is wall / CPU seconds (medians)."""
+    head = ("| case | elements | ngspice | cnnpath | cnnpath / ngspice | imports | setup | engine "
             "| engine / ngspice | points ngspice | points cnnpath |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
-        lines.append(f"| {r['case']} | {r['elements']} | {r['ngspice']:.3f} | {r['cnnpath']:.3f} | "
-                     f"{r['cnnpath'] / r['ngspice']:.1f}x | {imports:.3f} | {r['setup']:.3f} | "
-                     f"{r['engine']:.3f} | {r['engine'] / r['ngspice']:.2f} | {r['points_ng']} | "
-                     f"{r['points_cnn']} |")
+        ng, cn, en = r["ngspice"], r["cnnpath"], r["engine"]
+        lines.append(f"| {r['case']} | {r['elements']} | {_pair(ng)} | {_pair(cn)} | "
+                     f"{cn[0] / ng[0]:.1f} / {cn[1] / ng[1]:.1f} | {_pair(imports)} | "
+                     f"{_pair(r['setup'])} | {_pair(en)} | {en[0] / ng[0]:.2f} / "
+                     f"{en[1] / ng[1]:.2f} | {r['points_ng']} | {r['points_cnn']} |")
     lines.append("")
-    lines.append(f"imports: `python3 -c \"{IMPORTS}\"` {imports:.3f} s; its floor "
-                 f"`python3 -c \"{FLOOR}\"` {floor:.3f} s; `python3 -c pass` {bare:.3f} s "
-                 "(medians)")
+    lines.append("Times in seconds, wall / CPU (user + system), medians. imports: "
+                 f"`python3 -c \"{IMPORTS}\"` as a whole process; its floor `python3 -c "
+                 f"\"{FLOOR}\"` {_pair(floor)}; `python3 -c pass` {_pair(bare)}.")
     return "\n".join(lines)
 
 

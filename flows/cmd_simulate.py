@@ -42,7 +42,7 @@ def raw_variables(sim):
 @run_guarded
 def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wall, quiet, verbose):
     """Run the transient analysis (.tran) of NETLIST and write OUT.raw."""
-    t_setup = time.perf_counter()
+    t_setup, cpu_setup = time.perf_counter(), time.process_time()
     for path in (output, stats_file):
         if path:
             check_writable(path)  # fail now, not after the run with the rawfile written
@@ -57,7 +57,8 @@ def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wa
     names, types = raw_variables(sim)
     writer = RawWriter(output, circuit.title or netlist, names, types, ascii=ascii_)
     bar = Progress(tr.tstop, label="simulate", quiet=quiet)
-    t_setup = time.perf_counter() - t_setup
+    t_setup, cpu_setup = time.perf_counter() - t_setup, time.process_time() - cpu_setup
+    cpu_engine = time.process_time()
     buf = []
 
     def on_point(t, x):  # the engine never changes a point's vector after handing it over
@@ -85,10 +86,11 @@ def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wa
         else:
             writer.abort()
         raise
+    cpu_engine = time.process_time() - cpu_engine
     flush()
     writer.close()
     bar.close()
-    st = dict(res.stats, setup_time=t_setup)
+    st = dict(res.stats, setup_time=t_setup, setup_cpu_time=cpu_setup, engine_cpu_time=cpu_engine)
     if stats_file:
         write_text_atomic(stats_file, json.dumps(st, indent=2, sort_keys=True) + "\n")
     if verbose:

@@ -16,7 +16,8 @@ from cnnpath.mna import Simulator, read_raw
 from cnnpath.netlist.reader import read_file
 
 RC = next(c for c in CASES if c.name == "rc_pulse_trap").netlist
-STATS_KEYS = {"accepted", "rejected", "newton_iterations", "factorizations", "wall_time"}
+STATS_KEYS = {"accepted", "rejected", "newton_iterations", "factorizations", "wall_time",
+              "setup_time", "setup_cpu_time", "engine_cpu_time"}
 
 
 def simulate(*args):
@@ -81,6 +82,8 @@ def test_stats_json(tmp_path):
     assert stats["accepted"] == len(data) - 1  # plus the t=0 operating point
     assert stats["newton_iterations"] >= 2 * stats["accepted"]
     assert 0 < stats["wall_time"] < 60
+    assert 0 < stats["setup_time"] < 60  # reading, flattening, the MNA system
+    assert 0 <= stats["setup_cpu_time"] and 0 <= stats["engine_cpu_time"]
 
 
 def test_console_script_runs_the_whole_process(tmp_path):

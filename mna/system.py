@@ -215,10 +215,12 @@ class System:
         if tpl is None:
             tpl = sp.csc_matrix((np.zeros(self.nnz), self.indices, self.indptr),
                                 shape=(self.n, self.n))
-            tpl.has_canonical_format  # noqa: B018 (sorted, no duplicates: computed, kept)
-            self._csc = tpl
+            # sorted without duplicates (np.unique): nothing may rewrite the shared index
+            # arrays in place (sum_duplicates, sort_indices), which then stay untouched
+            self._csc = tpl = tpl if tpl.has_canonical_format else False
         data = np.asarray(data)
-        if data.dtype != np.float64 or data.shape != (self.nnz,):
+        if tpl is False or data.dtype != np.float64 or data.shape != (self.nnz,) or \
+                not data.flags.c_contiguous:
             return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
         m = copy.copy(tpl)
         m.data = data

@@ -175,17 +175,13 @@ class LinearSolver:
         bounds how much less accurate x is than the reference solve y.
         """
         dense = _dense()
-        cols = [self._zcol[r] for r in rows.tolist()]
-        lens = [len(c[0]) for c in cols]
-        zd = sp.csc_matrix((np.concatenate([c[1] for c in cols]) * np.repeat(d, lens),
-                            np.concatenate([c[0] for c in cols]),
-                            np.concatenate(([0], np.cumsum(lens)))),
-                           shape=(self.system.n, len(rows)))
-        g = float(np.max(abs(zd) @ np.ones(len(rows))))
+        zd = _Columns([(i, v * dj) for (i, v), dj in
+                       zip((self._zcol[r] for r in rows.tolist()), d)], self.system.n)
+        g = float(zd.abs_row_sums().max())
         self.last_loss = 1.0 + 2.0 * g  # kappa >= 1: a lower bound of the loss
         if not self.last_loss <= self.LOSS_MAX:
             return None
-        cap = np.eye(len(rows)) + zd[rows, :].toarray()
+        cap = np.eye(len(rows)) + zd.rows(rows)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # an exactly singular C: rcond 0 refuses it
             lu = dense.lu_factor(cap, check_finite=False)
@@ -282,7 +278,7 @@ class LinearSolver:
         if self._S is None:
             return y
         rows, zd, cap = self._S
-        return y - zd @ _dense().lu_solve(cap, y[rows], check_finite=False)
+        return y - zd.dot(_dense().lu_solve(cap, y[rows], check_finite=False))
 
     def surely_converged(self, F, jnl, tolvec):
         """True when every Newton update J^-1 F is provably within ``tolvec``.
@@ -331,6 +327,37 @@ def _same_arrays(xs, ys):
     (``devices.bsource.BGroup.eval``), so the arrays are held, not copied, and never
     compared entry by entry: equal values in a new array only cost a setup."""
     return len(xs) == len(ys) and all(x is y for x, y in zip(xs, ys))
+
+
+class _Columns:
+    """The Woodbury columns Z (n x k, column j the sparse pair (rows, values)) for the few
+    products the update needs, without building a sparse matrix every Newton iteration."""
+
+    __slots__ = ("n", "k", "index", "value", "col")
+
+    def __init__(self, cols, n):
+        self.n, self.k = n, len(cols)
+        self.index = np.concatenate([c[0] for c in cols])
+        self.value = np.concatenate([c[1] for c in cols])
+        self.col = np.repeat(np.arange(len(cols)), [len(c[0]) for c in cols])
+
+    def rows(self, rows):
+        """Z[rows, :] as a dense (len(rows), k) array."""
+        at = np.full(self.n, -1)
+        at[rows] = np.arange(len(rows))
+        hit = at[self.index]
+        keep = hit >= 0
+        out = np.zeros((len(rows), self.k))
+        out[hit[keep], self.col[keep]] = self.value[keep]
+        return out
+
+    def dot(self, v):
+        """Z @ v, summed entry by entry in column order as SciPy's CSC product does."""
+        return np.bincount(self.index, self.value * v[self.col], minlength=self.n)
+
+    def abs_row_sums(self):
+        """sum_j |Z_ij| for every row i (the infinity norm's terms)."""
+        return np.bincount(self.index, np.abs(self.value), minlength=self.n)
 
 
 def _dense():

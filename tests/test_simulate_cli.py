@@ -17,7 +17,8 @@ from cnnpath.mna import Simulator, read_raw
 from cnnpath.netlist.reader import read_file
 
 RC = next(c for c in CASES if c.name == "rc_pulse_trap").netlist
-STATS_KEYS = {"accepted", "rejected", "newton_iterations", "factorizations", "wall_time"}
+STATS_KEYS = {"accepted", "rejected", "newton_iterations", "factorizations", "wall_time",
+              "setup_time", "setup_cpu_time", "engine_cpu_time"}
 
 
 def simulate(*args):
@@ -87,6 +88,9 @@ def test_stats_json(tmp_path):
         assert stats[key] == res.stats[key], key
     assert stats["newton_iterations"] >= 2 * stats["accepted"]
     assert 0 < stats["wall_time"] <= elapsed  # the run's own time, inside the command's
+    # reading, flattening and the MNA system come before the run, inside the same command
+    assert 0 < stats["setup_time"] and stats["setup_time"] + stats["wall_time"] <= elapsed
+    assert stats["setup_cpu_time"] > 0 and stats["engine_cpu_time"] > 0
 
 
 def test_console_script_runs_the_whole_process(tmp_path):

@@ -47,6 +47,8 @@ TEXT_FILES = {
     "notraw.raw": "hello\n",
     "targets_bad.txt": "0,0\n1;2\n",
     "targets_empty.txt": "# nothing\n",
+    "badspec.toml": "seed = 1\ncolour = 2\n",
+    "notoml.toml": "seed = = 1\n",
 }
 
 
@@ -136,6 +138,11 @@ CASES = [
     ("calibrate-no-output-folder", ["calibrate", "-o", "nodir/p.json"], "nodir"),
     ("calibrate-dir-output", ["calibrate", "-o", "adir"], "directory"),
     # ---- solve, estimate, demo (issue 5)
+    ("sweep-unknown-key", ["sweep", "run", "badspec.toml", "-o", "r.sqlite"], "colour"),
+    ("sweep-not-toml", ["sweep", "run", "notoml.toml", "-o", "r.sqlite"], "TOML"),
+    ("sweep-missing-spec", ["sweep", "run", "nosuch.toml", "-o", "r.sqlite"], "nosuch.toml"),
+    ("sweep-report-missing", ["sweep", "report", "nosuch.sqlite"], "no such results file"),
+    ("sweep-report-not-db", ["sweep", "report", "notraw.raw"], "not a sweep results file"),
     ("solve-no-target", ["solve", *M, "--start", "0,0"], "--target"),
     ("solve-missing-start", ["solve", *M, "--target", "0,0"], "--start"),
     ("solve-start-outside", ["solve", *M, "--start", "5,0", "--target", "0,0"], "outside"),

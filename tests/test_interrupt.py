@@ -13,6 +13,7 @@ reports -2 or -15), the message, the files left, and for ``simulate`` a run cut 
 """
 
 import os
+import re
 import pty
 import select
 import signal
@@ -190,5 +191,5 @@ def test_solve_stops_and_writes_nothing(tmp_path):
                                "--png", "s.png")
     assert rc == 130, (rc, text)
     assert text.rstrip().endswith("cnnpath: interrupted"), text[-300:]
-    assert "steps" in text  # the progress bar had moved: iterations were done
+    assert re.search(r"\b\d+ steps?\b", text)  # the progress bar had moved: iterations done
     assert sorted(os.listdir(tmp_path)) == ["map.png"]

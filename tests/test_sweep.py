@@ -253,3 +253,9 @@ def test_results_hold_plain_values_only(reference):
             "SELECT DISTINCT typeof(" + ") FROM cases UNION SELECT DISTINCT typeof(".join(COLUMNS)
             + ") FROM cases")}
     assert types <= {"integer", "real", "text", "null"}
+
+
+@pytest.mark.parametrize("name, cases", [("sweep.toml", 12), ("mismatch-study.toml", 2700)])
+def test_shipped_specs_read(name, cases):
+    spec = read_spec(Path(__file__).resolve().parent.parent / "examples" / name, load_map)
+    assert len(spec.cases()) == cases

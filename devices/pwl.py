@@ -81,17 +81,20 @@ class PwlEvaluator:
             k += (x >= v).view(np.uint8)
         return k.astype(np.intp)
 
-    def _lookup(self, k):
+    def _locate(self, idx, x):
+        """(slope, intercept, lower end, upper end) of the segments of ``x`` (the elements
+        ``idx``; one law for all, so ``idx`` does not matter here)."""
+        k = self.segment(x)
         return tuple(t.take(k) for t in (self.seg_slope, self.seg_icpt, self.seg_lo, self.seg_hi))
 
     def __call__(self, x):
         last = self._last
         if last is None or last[0].shape != x.shape:
-            last = self._lookup(self.segment(x))
+            last = self._locate(slice(None), x)
         else:
             moved = np.flatnonzero((x < last[2]) | (x >= last[3]))
             if moved.size:  # new slopes: the old ones may be held as derivatives
-                new = self._lookup(self.segment(x[moved]))
+                new = self._locate(moved, x[moved])
                 last = (last[0].copy(),) + last[1:]  # the other arrays are this object's own
                 for a, b in zip(last, new):
                     a[moved] = b
@@ -102,20 +105,18 @@ class PwlEvaluator:
         return val, slope
 
 
-class PwlRows:
+class PwlRows(PwlEvaluator):
     """Value and slope of m PWL laws with K breakpoints each, one law per element (row).
 
     Segment j of row i covers [bp[i, j-1], bp[i, j]) (the ends extrapolate linearly), with
-    slope ``slope[i, j]`` and intercept ``icpt[i, j]``. As ``PwlEvaluator``, the segments of
-    the last call are kept and only elements that left theirs are looked up again.
+    slope ``slope[i, j]`` and intercept ``icpt[i, j]``; segments are kept between calls as
+    ``PwlEvaluator`` keeps them.
     """
 
     def __init__(self, bp, slope, icpt):
-        m, k = bp.shape
+        inf = np.full((bp.shape[0], 1), np.inf)
         self.bp = bp
-        inf = np.full((m, 1), np.inf)
         self._seg = (slope, icpt, np.hstack((-inf, bp)), np.hstack((bp, inf)))
-        self._rows = np.arange(m)
         self._last = None
 
     @classmethod
@@ -139,22 +140,7 @@ class PwlRows:
         icpt = a[:, None] + cumx[:, -1:] - 2.0 * cumx
         return cls(np.ascontiguousarray(x), slope, icpt)
 
-    def _lookup(self, rows, x):
+    def _locate(self, idx, x):
+        rows = np.arange(len(self.bp)) if isinstance(idx, slice) else idx
         k = (x[:, None] >= self.bp[rows]).sum(axis=1)
         return tuple(t[rows, k] for t in self._seg)
-
-    def __call__(self, x):
-        last = self._last
-        if last is None:
-            last = self._lookup(self._rows, x)
-        else:
-            moved = np.flatnonzero((x < last[2]) | (x >= last[3]))
-            if moved.size:  # new slopes: the old ones may be held as derivatives
-                new = self._lookup(moved, x[moved])
-                last = (last[0].copy(),) + last[1:]
-                for a, b in zip(last, new):
-                    a[moved] = b
-        self._last = last
-        val = last[0] * x
-        val += last[1]
-        return val, last[0]

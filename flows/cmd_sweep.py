@@ -63,7 +63,7 @@ def run_cmd(spec_file, output, workers, scheduler, quiet):
 def report_cmd(results, csv_out, png_out, json_out):
     """Summarise a results database per grid point (success with a 95 % Wilson interval)."""
     from . import sweep_report as rep
-    from .sweep_db import read_rows
+    from .sweep_db import read_rows, read_runs
 
     for path in (csv_out, png_out, json_out):
         if path and path != "-":
@@ -86,3 +86,6 @@ def report_cmd(results, csv_out, png_out, json_out):
         write_bytes_atomic(png_out, buf.getvalue())
     if json_out != "-":
         click.echo(rep.table(summary), nl=False)
+        runs = read_runs(results)
+        if runs:
+            click.echo("\n" + rep.runs_table(runs), nl=False)

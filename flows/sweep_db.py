@@ -3,7 +3,9 @@
 The database never holds pickles: opening one from elsewhere runs no code. A ``meta`` table
 names the spec (its digest) the rows belong to, so a second spec cannot mix into them. Rows
 are inserted one transaction per batch; the case's key columns are the primary key, so a
-resumed sweep never duplicates a case.
+resumed sweep never duplicates a case. A ``runs`` table keeps one row per ``sweep run`` that
+ran cases: when it started, its wall time, workers, cases run, the time spent inside them and
+whether it was interrupted.
 """
 
 import sqlite3
@@ -18,6 +20,9 @@ RESULT_COLUMNS = (("mode", "TEXT"), ("reached", "INTEGER"), ("steps", "INTEGER")
                   ("bfs_optimum", "INTEGER"), ("excess", "INTEGER"), ("chip_time", "REAL"),
                   ("wall_time", "REAL"), ("error", "TEXT"), ("version", "TEXT"))
 COLUMNS = tuple(name for name, _ in PARAM_COLUMNS + RESULT_COLUMNS)
+RUN_COLUMNS = (("started", "TEXT"), ("wall_time", "REAL"), ("workers", "INTEGER"),
+               ("cases", "INTEGER"), ("busy_time", "REAL"), ("interrupted", "INTEGER"),
+               ("version", "TEXT"))
 
 
 class ResultsDB:
@@ -31,6 +36,8 @@ class ResultsDB:
             self.conn.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
             self.conn.execute(f"CREATE TABLE IF NOT EXISTS cases ({cols}, "
                               f"PRIMARY KEY ({', '.join(KEY_COLUMNS)}))")
+            self.conn.execute("CREATE TABLE IF NOT EXISTS runs "
+                              f"({', '.join(f'{n} {t}' for n, t in RUN_COLUMNS)})")
             row = self.conn.execute("SELECT value FROM meta WHERE key = 'spec'").fetchone()
             if row is None:
                 self.conn.execute("INSERT INTO meta VALUES ('spec', ?)", (spec_digest,))
@@ -51,21 +58,42 @@ class ResultsDB:
                 self.conn.executemany(f"INSERT OR IGNORE INTO cases VALUES ({marks})",
                                       [tuple(r[c] for c in COLUMNS) for r in rows])
 
+    def add_run(self, run):
+        """Record one ``sweep run`` (a dict with every ``RUN_COLUMNS`` name)."""
+        with self.conn:
+            self.conn.execute(f"INSERT INTO runs VALUES ({', '.join('?' * len(RUN_COLUMNS))})",
+                              tuple(run[n] for n, _ in RUN_COLUMNS))
+
     def close(self):
         self.conn.close()
 
 
 def read_rows(path):
     """Every row of a results file as dicts, in key order; raise SpecError when unreadable."""
+    return _read(path, f"SELECT {', '.join(COLUMNS)} FROM cases "
+                       f"ORDER BY {', '.join(KEY_COLUMNS)}", COLUMNS)
+
+
+def read_runs(path):
+    """The file's ``sweep run`` records as dicts, oldest first (none in a file made before
+    runs were recorded)."""
+    names = tuple(n for n, _ in RUN_COLUMNS)
+    try:
+        return _read(path, f"SELECT {', '.join(names)} FROM runs ORDER BY rowid", names)
+    except SpecError as e:
+        if "no such table: runs" in str(e):
+            return []
+        raise
+
+
+def _read(path, query, names):
     path = Path(path)
     if not path.is_file():
         raise SpecError("no such results file", file=str(path))
     try:
         conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
         try:
-            cur = conn.execute(f"SELECT {', '.join(COLUMNS)} FROM cases "
-                               f"ORDER BY {', '.join(KEY_COLUMNS)}")
-            return [dict(zip(COLUMNS, r)) for r in cur]
+            return [dict(zip(names, r)) for r in conn.execute(query)]
         finally:
             conn.close()
     except sqlite3.DatabaseError as e:

@@ -73,6 +73,20 @@ def table(summary):
     return "\n".join(lines) + "\n"
 
 
+def runs_table(runs):
+    """A markdown table of the ``sweep run`` records: wall time, workers, cases and the
+    overhead (the share of wall x workers not spent inside cases)."""
+    lines = ["| run started (UTC) | version | workers | cases | wall s | cases / s | overhead |",
+             "|---|---|---|---|---|---|---|"]
+    for r in runs:
+        cap = r["wall_time"] * max(r["workers"], 1)
+        note = " (interrupted)" if r["interrupted"] else ""
+        lines.append(f"| {r['started']}{note} | {r['version']} | {r['workers']} | {r['cases']} | "
+                     f"{r['wall_time']:.1f} | {r['cases'] / r['wall_time']:.3f} | "
+                     f"{1 - r['busy_time'] / cap:.1%} |")
+    return "\n".join(lines) + "\n"
+
+
 def to_csv(summary):
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=FIELDS, lineterminator="\n")

@@ -7,6 +7,7 @@ batches. A case that raises is recorded with its error; a worker that dies has i
 again by Dask; an interrupt keeps every row written.
 """
 
+import datetime
 import logging
 import os
 import time
@@ -66,6 +67,8 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
     db = ResultsDB(db_path, spec.digest)
     cluster = None
     own = client is None
+    started, t0 = datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
+    finished, busy, nworkers, complete = 0, 0.0, 0, False
     try:
         todo = pending(spec, db)
         total = len(todo)
@@ -79,6 +82,7 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
                                    dashboard_address="127.0.0.1:8787",
                                    silence_logs=logging.ERROR)
             client = Client(cluster)
+        nworkers = len(client.scheduler_info().get("workers", {}))
         link = _dashboard(client)
         if link:
             say(f"Dask dashboard: {link}")
@@ -87,15 +91,21 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
         maps = {m.name: load_map(m.path) for m in spec.maps}
         futures = [client.submit(run_case, c, maps[c["map"]], spec.mode, pure=False)
                    for c in todo]
-        finished = 0
         for batch in as_completed(futures).batches():
             rows = [f.result() for f in batch]
             db.add(rows)
             finished += len(rows)
+            busy += sum(r["wall_time"] for r in rows)
             if progress is not None:
                 progress(finished, total)
+        complete = True
         return finished, len(spec.cases())
     finally:
+        if finished:
+            db.add_run(dict(started=started.isoformat(timespec="seconds"),
+                            wall_time=time.perf_counter() - t0, workers=nworkers,
+                            cases=finished, busy_time=busy, interrupted=int(not complete),
+                            version=__version__))
         if own and client is not None:
             client.close()
         if cluster is not None:

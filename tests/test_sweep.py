@@ -16,7 +16,7 @@ from click.testing import CliRunner
 
 from cnnpath.flows.cli import main as cli
 from cnnpath.flows.solve import solve
-from cnnpath.flows.sweep_db import COLUMNS, read_rows
+from cnnpath.flows.sweep_db import COLUMNS, read_rows, read_runs
 from cnnpath.flows.sweep_report import summarise, wilson
 from cnnpath.flows.sweep_run import run_sweep
 from cnnpath.flows.sweep_spec import SpecError, read_spec
@@ -151,6 +151,11 @@ def test_a_sweep_records_every_case_once_with_its_results(reference):
                                  "--workers", "1"])
     assert r.exit_code == 0 and "0 cases run" in r.output
     assert table(d / "r.sqlite") == rows
+    # one run recorded (the rerun ran nothing): its workers, cases and time inside them
+    (run,) = read_runs(d / "r.sqlite")
+    assert (run["workers"], run["cases"], run["interrupted"]) == (2, CASES, 0)
+    busy = sum(r["wall_time"] for r in read_rows(d / "r.sqlite"))
+    assert busy == pytest.approx(run["busy_time"]) and 0 < busy < 2 * run["wall_time"]
 
 
 def test_one_worker_gives_the_table_of_two(reference, spec_dir):
@@ -197,6 +202,8 @@ def test_ctrl_c_keeps_finished_cases_and_a_rerun_completes_them(reference, spec_
     assert proc.returncode == 130, err
     kept = _count(db)
     assert 0 < kept < CASES
+    (run,) = read_runs(db)
+    assert (run["cases"], run["interrupted"]) == (kept, 1)
     r = CliRunner().invoke(cli, ["sweep", "run", str(spec_dir / "spec.toml"), "-o", str(db),
                                  "--workers", "1", "-q"])
     assert r.exit_code == 0, r.output
@@ -228,7 +235,9 @@ def test_report_writes_table_csv_json_and_png(reference, tmp_path):
     r = CliRunner().invoke(cli, ["sweep", "report", str(d / "r.sqlite"), "--csv", str(out["csv"]),
                                  "--json", str(out["json"]), "--png", str(out["png"])])
     assert r.exit_code == 0, r.output
-    assert r.output.count("\n") == 2 + 4  # header, rule, one line per grid point
+    # header, rule, one line per grid point; a blank line, then the one run's table
+    assert r.output.count("\n") == 2 + 4 + 1 + 2 + 1
+    assert "| 2 | %d |" % CASES in r.output.splitlines()[-1]
     parsed = list(csv.DictReader(io.StringIO(out["csv"].read_text())))
     summary = summarise(read_rows(d / "r.sqlite"))
     assert len(parsed) == len(summary) == 4

@@ -76,6 +76,9 @@ class SolveResult:
     engine: dict = field(default_factory=dict)  # summed engine statistics (not in the JSON)
     mapdata: object = field(default=None, repr=False)  # the last iteration's map (not in the JSON)
     target: tuple | None = None  # the target of the last iteration (not in the JSON)
+    # one-wave mode: the wave's first V_W crossing per cell, (H, W), nan = not crossed before
+    # the wave stopped (not in the JSON)
+    crossings: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def steps(self):
@@ -255,7 +258,8 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                                bfs_optimum(mapdata, s, target), reason,
                                source=mapdata.source, engine=dict(chip.sim.totals),
                                mapdata=mapdata, target=target,
-                               extra=closed_gates(reason, mapdata, path[-1], target, chip)))
+                               extra=closed_gates(reason, mapdata, path[-1], target, chip),
+                               crossings=None if wave is None else wave.crossings))
     wall = time.perf_counter() - t0
     for r in out:
         r.wall_time = wall

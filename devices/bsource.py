@@ -10,6 +10,8 @@ compiler with a branch unknown and reuse the same evaluation.
 
 import numpy as np
 
+from cnnpath.netlist.blocks import as_names
+
 from .expression import evaluate, make_template, pwl_law, pwl_table
 from .pwl import PwlEvaluator, PwlRows
 
@@ -22,7 +24,7 @@ class BGroup:
 
     def __init__(self, template, names, pos, neg, vin, laws=None):
         self.template = template
-        self.names = list(names)
+        self.names = as_names(names)
         self.pos = np.asarray(pos, dtype=np.int64)
         self.neg = np.asarray(neg, dtype=np.int64)
         self.vin = np.asarray(vin, dtype=np.int64).reshape(len(self.names), -1)
@@ -105,3 +107,17 @@ def _rows(members):
     terms = np.repeat(np.array([law[3] for law in laws], float).reshape(len(laws), -1, 2),
                       count, axis=0)
     return PwlRows.from_abs_sums(a, b, terms[:, :, 0], terms[:, :, 1])
+
+
+def block_group(block):
+    """The ``BGroup`` of a B ``Block`` of cell laws (``netlist.blocks.Block``): the group
+    ``group_bsources`` makes of the same elements (one shared law when every element's is
+    the nominal one, else a ``PwlRows`` of each element's own)."""
+    from cnnpath.netlist.compile_map import law_expr
+
+    a = np.asarray(block.a, dtype=np.int64)
+    template = make_template(law_expr(block.law, "n"))[0]
+    own = [v for v, same in ((block.scale, 1.0), (block.shift, 0.0))
+           if v is not None and np.any(np.asarray(v) != same)]
+    laws = PwlRows.from_abs_sums(*block.law_arrays()) if own else None
+    return BGroup(template, block.names, a, block.b, a[:, None], laws=laws)

@@ -6,6 +6,8 @@ triplets ``(rows, cols, coef, elem)``: entry value = coef * param[elem], ground 
 
 import numpy as np
 
+from cnnpath.netlist.blocks import NameIndex, as_names
+
 
 def _two_terminal(a, b):
     """Stamp pattern of a conductance between nodes a and b: (rows, cols, coef, elem)."""
@@ -23,11 +25,11 @@ class ResistorGroup:
     """Resistors; ``g`` (conductances) may be rewritten between runs."""
 
     def __init__(self, names, a, b, r):
-        self.names = list(names)
+        self.names = as_names(names)
         self.a = np.asarray(a, dtype=np.int64)
         self.b = np.asarray(b, dtype=np.int64)
         self.g = 1.0 / np.asarray(r, dtype=float)
-        self.index = {n: i for i, n in enumerate(self.names)}
+        self.index = NameIndex(self.names)
 
     def stamps(self):
         return _two_terminal(self.a, self.b)
@@ -41,7 +43,7 @@ class CapacitorGroup:
     """Linear capacitors; charge q_k = C_k (v_a - v_b)."""
 
     def __init__(self, names, a, b, c):
-        self.names = list(names)
+        self.names = as_names(names)
         self.a = np.asarray(a, dtype=np.int64)
         self.b = np.asarray(b, dtype=np.int64)
         self.c = np.asarray(c, dtype=float)
@@ -67,7 +69,7 @@ class VccsGroup:
     """Linear voltage-controlled current sources: i(out+ -> out-) = gm (v_c+ - v_c-)."""
 
     def __init__(self, names, op, om, cp, cm, gm):
-        self.names = list(names)
+        self.names = as_names(names)
         self.op, self.om, self.cp, self.cm = (np.asarray(v, dtype=np.int64) for v in (op, om, cp, cm))
         self.gm = np.asarray(gm, dtype=float)
 

@@ -19,6 +19,8 @@ import math
 import struct
 import numpy as np
 
+from cnnpath.netlist.blocks import NameIndex, as_names
+
 from cnnpath.netlist.model import Exp, Pulse, Pwl, Sin
 
 SAMETIME = 1e-7
@@ -181,12 +183,12 @@ class SourceGroup:
     """
 
     def __init__(self, names, pos, neg, dc, waves, kind="V"):
-        self.names = list(names)
+        self.names = as_names(names)
         self.pos = np.asarray(pos, dtype=np.int64)
         self.neg = np.asarray(neg, dtype=np.int64)
         self.dc = np.asarray(dc, dtype=float)
         self.waves = {i: w for i, w in enumerate(waves) if w is not None}
-        self.index = {n: i for i, n in enumerate(self.names)}
+        self.index = NameIndex(self.names)
         self.pwl_ulps = 3 if kind == "V" else 0
         self.tstep = 0.0
         self.tstop = 0.0

@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from cnnpath.netlist.blocks import GridCells, GridNames
 from cnnpath.netlist.compile_map import compile_circuit, estimate_tp, make_spec
 from cnnpath.netlist.couplings import K_OPEN, R_ON, gate_resistances
 from cnnpath.netlist.errors import SimulationError
@@ -165,9 +166,9 @@ class Chip:
         self.sim = Simulator(circuit)
         self.shape = mapdata.shape
         h, w = self.shape
-        self.nodes = np.array([[self.sim.node_index(f"n{r}_{c}") for c in range(w)]
-                               for r in range(h)], dtype=np.int64)
-        self.bias = [f"i.x{r}_{c}.ib" for r in range(h) for c in range(w)]
+        self.nodes = self.sim.node_indices(GridCells.every(GridNames("n{}_{}", (h, w))))
+        self.nodes = self.nodes.reshape(h, w)
+        self.bias = GridCells.every(GridNames("i.x{}_{}.ib", (h, w)))
         self.reset_mode = reset
         self.timing = timing
         self.ron, self.k = ron, k
@@ -181,10 +182,8 @@ class Chip:
         q = self.spec.pulse
         self.stim_end = q.td + q.tr + q.pw + q.tf
         self.timeout = self.stim_end + TIMEOUT_FACTOR * h * w * self.tp
-        self.names_h = np.array([[f"rh{r}_{c}" for c in range(w - 1)] for r in range(h)],
-                                dtype=object).reshape(h, w - 1)
-        self.names_v = np.array([[f"rv{r}_{c}" for c in range(w)] for r in range(h - 1)],
-                                dtype=object).reshape(h - 1, w)
+        self.names_h = GridNames("rh{}_{}", (h, w - 1))
+        self.names_v = GridNames("rv{}_{}", (h - 1, w))
         self.rh, self.rv = gate_resistances(mapdata.intensity, ron, k, self.gate_scale)
         self.x = None
         self._stim_off()
@@ -201,7 +200,8 @@ class Chip:
         rows = np.flatnonzero(changed)
         if rows.size:
             lower = rows[rows < h - 1]
-            names = list(self.names_h[rows].ravel()) + list(self.names_v[lower].ravel())
+            names = [GridCells.of_rows(self.names_h, rows),
+                     GridCells.of_rows(self.names_v, lower)]
             values = np.concatenate((rh[rows].ravel(), rv[lower].ravel()))
             self.sim.set_resistances(names, values)
             self.rh, self.rv = rh, rv

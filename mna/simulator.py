@@ -2,8 +2,9 @@
 
 import numpy as np
 
+from cnnpath.netlist.blocks import NodeValues
 from cnnpath.netlist.errors import NetlistError
-from cnnpath.netlist.limits import check_memory, engine_bytes
+from cnnpath.netlist.limits import check_memory, circuit_bytes, engine_bytes
 from cnnpath.netlist.model import GROUND
 
 from .dcop import operating_point
@@ -42,8 +43,7 @@ class Simulator:
         if circuit.subckts or any(e.kind == "X" for e in circuit.elements):
             from cnnpath.netlist.flatten import flatten
             circuit = flatten(circuit)
-        check_memory(engine_bytes(len(circuit.elements)),
-                     f"compiling {len(circuit.elements)} elements")
+        check_memory(circuit_bytes(circuit), f"compiling {circuit.element_count} elements")
         self.circuit = circuit
         self.system = System(circuit)
         self.nodes = self.system.nodes
@@ -56,6 +56,15 @@ class Simulator:
             return self.system.node_index[name.lower()]
         except KeyError:
             raise NetlistError(f"no node named {name!r}") from None
+
+    def node_indices(self, names):
+        """Unknown indices of nodes: names, or a ``GridCells`` of a compiled array's nodes."""
+        try:
+            return self.system.node_index.positions(names) if hasattr(
+                self.system.node_index, "positions") else np.fromiter(
+                (self.system.node_index[n.lower()] for n in names), dtype=np.int64)
+        except KeyError as e:
+            raise NetlistError(f"no node named {e.args[0]!r}") from None
 
     def branch_index(self, name):
         try:
@@ -92,24 +101,17 @@ class Simulator:
     def initial_state(self, uic=True, options=None, ic=None, x0=None):
         """The t=0 state: UIC (ic values, others 0) or the DC operating point."""
         s = self.system
-        ic = dict(self.circuit.ic if ic is None else ic)
-        ic_idx = {}
-        for node, v in ic.items():
-            if node == GROUND:
-                continue
-            if node not in s.node_index:
-                raise NetlistError(f".ic names unknown node {node!r}")
-            ic_idx[s.node_index[node]] = v
+        pos, vals = _ic_positions(s, self.circuit.ic if ic is None else ic)
         if x0 is not None:
             x = np.zeros(s.n)
             x[: len(x0)] = x0
             return x
         if uic:
             x = np.zeros(s.n)
-            for k, v in ic_idx.items():
-                x[k] = v
+            x[pos] = vals
             return x
-        return operating_point(s, TranOptions(self._options(options)), ic_idx)
+        return operating_point(s, TranOptions(self._options(options)),
+                               dict(zip(pos.tolist(), vals.tolist())))
 
     def _options(self, options):
         o = dict(self.circuit.options)
@@ -131,7 +133,7 @@ class Simulator:
         opts = TranOptions(self._options(options))
         if record and tstop > tstart:
             points = int((tstop - tstart) / (tmax or min(tstep, tstop / 50.0))) + 1
-            check_memory(engine_bytes(len(self.circuit.elements), s.n, points),
+            check_memory(circuit_bytes(self.circuit) + engine_bytes(0, s.n, points),
                          f"recording at least {points} points of {s.n} unknowns")
         s.configure(tstep, tstop)  # wave defaults, for the operating point too
         x_init = self.initial_state(uic=uic, options=options, x0=x0)
@@ -179,9 +181,27 @@ class Simulator:
         return Result(self, times, states, stats, cross, final)
 
 
+def _ic_positions(system, ic):
+    """(unknown indices, values) of the ``.ic`` nodes; NetlistError names an unknown node."""
+    if isinstance(ic, NodeValues):  # a compiled array's: positions computed, not looked up
+        try:
+            return system.node_index.positions(ic.cells()), ic.values
+        except (KeyError, AttributeError):
+            ic = dict(ic.items())
+    pos, vals = [], []
+    for node, v in ic.items():
+        if node == GROUND:
+            continue
+        if node not in system.node_index:
+            raise NetlistError(f".ic names unknown node {node!r}")
+        pos.append(system.node_index[node])
+        vals.append(v)
+    return np.array(pos, dtype=np.int64), np.array(vals, dtype=float)
+
+
 def _indices(group, names, what):
     """Positions of the named elements in a device group; a one-line error for an unknown one."""
     try:
-        return np.fromiter((group.index[n] for n in names), dtype=np.int64)
+        return group.index.positions(names)
     except KeyError as e:
         raise NetlistError(f"no {what} named {e.args[0]!r}") from None

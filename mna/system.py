@@ -11,13 +11,27 @@ import copy
 import numpy as np
 import scipy.sparse as sp
 
-from cnnpath.devices.bsource import group_bsources
+from cnnpath.devices.bsource import block_group, group_bsources
 from cnnpath.devices.linear import CapacitorGroup, ResistorGroup, VccsGroup
 from cnnpath.devices.sources import SourceGroup
+from cnnpath.netlist.blocks import NameIndex, Names
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.model import GROUND
 
 from .kernels import DiagonalLayout, DiagonalMatrix, finite
+
+
+def _block_column(block, field):
+    """A block's node indices (``a``, ``b``) or ``values``."""
+    return block.values if field == "value" else getattr(block, field)
+
+
+def _element_column(rows, field, ix):
+    """The elements' first (``a``) or second (``b``) node indices, or values."""
+    if field == "value":
+        return [float(e.value) for e in rows]
+    k = 0 if field == "a" else 1
+    return np.array([ix(e.nodes[k]) for e in rows], dtype=np.int64)
 
 
 class _Stamps:
@@ -57,14 +71,17 @@ class System:
         els = circuit.elements
         if any(e.kind == "X" for e in els):
             raise NetlistError("circuit must be flattened before compiling")
-        nodes, seen = [], set()
+        blocks = circuit.blocks
+        known = NameIndex(circuit.block_nodes) if blocks else {}
+        extra, seen = [], set()
         for e in els:
             for nd in e.nodes:
-                if nd != GROUND and nd not in seen:
+                if nd != GROUND and nd not in seen and nd not in known:
                     seen.add(nd)
-                    nodes.append(nd)
+                    extra.append(nd)
+        nodes = Names([circuit.block_nodes, extra]) if blocks else extra
         self.nodes = nodes
-        self.node_index = {nd: i for i, nd in enumerate(nodes)}
+        self.node_index = NameIndex(nodes) if blocks else {nd: i for i, nd in enumerate(nodes)}
         idx = self.node_index.get
 
         def ix(nd):
@@ -72,6 +89,17 @@ class System:
 
         def pick(kind):
             return [e for e in els if e.kind == kind]
+
+        def part(kind, rows, field):
+            """A group's column ``field`` over its blocks, then its elements ``rows``."""
+            cols = [_block_column(b, field) for b in blocks if b.kind == kind]
+            return cols + [_element_column(rows, field, ix)]
+
+        def names(kind, rows):
+            return Names([b.names for b in blocks if b.kind == kind] + [[e.name for e in rows]])
+
+        def column(kind, rows, field, dtype):
+            return np.concatenate([np.asarray(c, dtype) for c in part(kind, rows, field)])
 
         rs, cs, gs = pick("R"), pick("C"), pick("G")
         isrc, vsrc = pick("I"), pick("V")
@@ -81,15 +109,21 @@ class System:
         for e in rs:
             if e.value == 0:
                 raise NetlistError(f"resistor {e.name} has zero resistance", line=e.line or None)
-        self.res = ResistorGroup([e.name for e in rs], [ix(e.nodes[0]) for e in rs],
-                                 [ix(e.nodes[1]) for e in rs], [float(e.value) for e in rs])
-        self.cap = CapacitorGroup([e.name for e in cs], [ix(e.nodes[0]) for e in cs],
-                                  [ix(e.nodes[1]) for e in cs], [float(e.value) for e in cs])
+        for b in blocks:
+            if b.kind == "R" and not np.all(b.values != 0):
+                k = int(np.flatnonzero(b.values == 0)[0])
+                raise NetlistError(f"resistor {b.names[k]} has zero resistance")
+        self.res = ResistorGroup(names("R", rs), column("R", rs, "a", np.int64),
+                                 column("R", rs, "b", np.int64), column("R", rs, "value", float))
+        self.cap = CapacitorGroup(names("C", cs), column("C", cs, "a", np.int64),
+                                  column("C", cs, "b", np.int64), column("C", cs, "value", float))
         self.vccs = VccsGroup([e.name for e in gs], *([ix(e.nodes[k]) for e in gs] for k in range(4)),
                               [float(e.value) for e in gs])
-        self.isrc = SourceGroup([e.name for e in isrc], [ix(e.nodes[0]) for e in isrc],
-                                [ix(e.nodes[1]) for e in isrc], [float(e.value) for e in isrc],
-                                [e.wave for e in isrc], kind="I")
+        self.isrc = SourceGroup(names("I", isrc), column("I", isrc, "a", np.int64),
+                                column("I", isrc, "b", np.int64),
+                                column("I", isrc, "value", float),
+                                [None] * sum(len(b) for b in blocks if b.kind == "I")
+                                + [e.wave for e in isrc], kind="I")
         self.vsrc = SourceGroup([e.name for e in vsrc], [ix(e.nodes[0]) for e in vsrc],
                                 [ix(e.nodes[1]) for e in vsrc], [float(e.value) for e in vsrc],
                                 [e.wave for e in vsrc], kind="V")
@@ -98,7 +132,7 @@ class System:
         self.n_nodes = nn
         self.n = n = nn + len(self.branch_names)
         self.vbr = np.arange(nn, nn + len(vsrc), dtype=np.int64)
-        self.bgroups = group_bsources(b_i, ix)
+        self.bgroups = [block_group(b) for b in blocks if b.kind == "B"] + group_bsources(b_i, ix)
         self.bvgroups = group_bsources(b_v, ix)
         start = nn + len(vsrc)
         for g in self.bvgroups:

@@ -12,6 +12,7 @@ as SPICE text row by row without building it, so a 10^6-cell map costs a few arr
 See docs/compiler.md for every default and why.
 """
 
+import functools
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -19,6 +20,7 @@ import numpy as np
 from cnnpath.devices.cell import CellParams, load_params
 from cnnpath.devices.chain import reference_tp
 
+from .blocks import Block, GridNames, NodeValues
 from .couplings import K_OPEN, R_ON, bfs_distances, gate_resistances
 from .errors import CnnpathError, MapError
 from .limits import check_memory, map_bytes
@@ -157,8 +159,10 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, **kw):
     return replace(spec, tstop=float(tstop))
 
 
+@functools.lru_cache(maxsize=64)
 def estimate_tp(params, ib):
-    """Transition time per cell (s) of a straight front at bias ``ib`` (coarse 1D chain).
+    """Transition time per cell (s) of a straight front at bias ``ib`` (coarse 1D chain);
+    the same numbers give the same answer, so it is computed once per (params, ib).
 
     Raise CnnpathError when no wave travels at that bias (then TSTOP must be given).
     """
@@ -221,29 +225,38 @@ def compile_map(mapdata, target, params=None, threshold=None, k=None, **kw):
 
 
 def compile_circuit(mapdata, spec):
-    """The flat array circuit for ``mapdata`` under a resolved ``CompileSpec``."""
+    """The flat array circuit for ``mapdata`` under a resolved ``CompileSpec``, its cells
+    and pass gates held in arrays (``Circuit.blocks``; ``Circuit.expanded`` writes them out).
+
+    Node k of ``block_nodes`` is cell (k // W, k % W); element names and order are those of
+    the flattened netlist."""
     h, w = mapdata.shape
     check_memory(map_bytes(mapdata.shape), f"the {h}x{w} array circuit")
     cells = spec.cells(mapdata.shape)
-    terms = law_terms(spec.params)
-    els = []
-    for r in range(h):
-        for c in range(w):
-            x, n = f"x{r}_{c}", f"n{r}_{c}"
-            law = cells.terms(terms, r, c) if spec.mismatched else terms
-            els += (Element(f"c.{x}.ci", "C", (n, GROUND), spec.params.c_i),
-                    Element(f"i.{x}.ib", "I", (GROUND, n), float(cells.ib[r, c])),
-                    Element(f"b.{x}.bj", "B", (n, GROUND), expr=law_expr(law, n)))
-    for name, a, b, value in _gates(mapdata, spec, cells):
-        els.append(Element(name, "R", (a, b), value))
-    for name, kind, nodes, value in _stimulus(spec):
-        els.append(Element(name, kind, nodes, value,
-                           wave=spec.pulse if name == "istim" else None))
-    ic = {} if spec.op else {f"n{r}_{c}": float(cells.vl[r, c]) for r in range(h) for c in range(w)}
-    return Circuit(title=_title(mapdata), elements=tuple(els), params=_params(spec),
+    nodes = GridNames("n{}_{}", (h, w))
+    idx = np.arange(h * w, dtype=np.int64)
+    ground = np.full(h * w, -1, dtype=np.int64)
+    grid = (lambda fmt: GridNames(fmt, (h, w)))  # noqa: E731
+    mm = spec.mismatched
+    blocks = [Block("C", grid("c.x{}_{}.ci"), idx, ground, np.full(h * w, float(spec.params.c_i))),
+              Block("I", grid("i.x{}_{}.ib"), ground, idx, cells.ib.astype(float).ravel()),
+              Block("B", grid("b.x{}_{}.bj"), idx, ground, law=law_terms(spec.params),
+                    scale=cells.j_scale.ravel() if mm else None,
+                    shift=cells.v_shift.ravel() if mm else None)]
+    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k, cells.gate_scale)
+    left = idx.reshape(h, w)[:, :-1].ravel()
+    top = idx[: (h - 1) * w]
+    blocks += [Block("R", GridNames("rh{}_{}", (h, w - 1)), left, left + 1,
+                     np.asarray(rh, float).ravel()),
+               Block("R", GridNames("rv{}_{}", (h - 1, w)), top, top + w,
+                     np.asarray(rv, float).ravel())]
+    els = tuple(Element(name, kind, nodes_, value, wave=spec.pulse if name == "istim" else None)
+                for name, kind, nodes_, value in _stimulus(spec))
+    ic = {} if spec.op else NodeValues(nodes, cells.vl.astype(float).ravel())
+    return Circuit(title=_title(mapdata), elements=els, params=_params(spec),
                    tran=Tran(spec.tstep, spec.tstop, uic=not spec.op),
                    options={"method": "gear", "maxord": 1}, ic=ic,
-                   source=mapdata.source)
+                   source=mapdata.source, blocks=tuple(blocks), block_nodes=nodes)
 
 
 def _params(spec):

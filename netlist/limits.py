@@ -8,6 +8,11 @@ memory per byte of text once read and compiled (about 20 bytes of text per eleme
 compiler's netlists). Loading a map image costs about 32 bytes per pixel, checked from the
 image header before the pixels are decoded.
 
+A compiled array holds its cells and gates in arrays (``Circuit.blocks``): measured with peak
+RSS through a 20 ns wave, 2.0 KB per cell on 300x300 and 1.7 KB on 600x600 (data model,
+system, solver and work arrays together, five elements a cell); the estimate is 2.2 KB a cell,
+440 bytes per element held in a block.
+
 The limit is ``CNNPATH_MAX_MEMORY`` (bytes, SPICE suffixes allowed: ``2g``, ``500meg``) when
 set, otherwise the memory the kernel reports as available (``MemAvailable``).
 """
@@ -20,6 +25,7 @@ from .units import parse_value
 CIRCUIT_BYTES_PER_ELEMENT = 800
 ENGINE_BYTES_PER_ELEMENT = 1300
 ELEMENTS_PER_CELL = 5  # C_I, I_B, J(v) and about two pass gates per cell
+BLOCK_BYTES_PER_ELEMENT = 440  # elements held in arrays, everything included
 RECORD_BYTES_PER_VALUE = 16
 MEMORY_PER_NETLIST_BYTE = 100
 MAP_BYTES_PER_PIXEL = 32  # decoded image, float64 intensity and its copy, the free mask
@@ -62,7 +68,13 @@ def engine_bytes(n_elements, n_unknowns=0, points=0, circuit=False):
 
 def map_bytes(shape):
     """Estimated bytes to build and simulate the array circuit of a map of ``shape``."""
-    return engine_bytes(ELEMENTS_PER_CELL * shape[0] * shape[1], circuit=True)
+    return int(ELEMENTS_PER_CELL * shape[0] * shape[1] * BLOCK_BYTES_PER_ELEMENT)
+
+
+def circuit_bytes(circuit):
+    """Estimated bytes to compile and simulate ``circuit`` (built, nothing recorded)."""
+    held = sum(len(b) for b in circuit.blocks)
+    return int(held * BLOCK_BYTES_PER_ELEMENT) + engine_bytes(len(circuit.elements))
 
 
 def image_bytes(shape):

@@ -17,7 +17,7 @@ Conventions
   source to the second node.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import cached_property
 
 
@@ -112,7 +112,10 @@ class Tran:
 
 @dataclass(frozen=True)
 class Circuit:
-    """A whole netlist. ``subckts`` maps name -> Subckt; ``options`` name -> value."""
+    """A whole netlist. ``subckts`` maps name -> Subckt; ``options`` name -> value.
+
+    ``blocks``: elements held in arrays (``netlist.blocks.Block``), whose node indices refer
+    to ``block_nodes`` (a sequence of node names); they come before ``elements``."""
 
     title: str = ""
     elements: tuple = ()
@@ -123,6 +126,29 @@ class Circuit:
     ic: dict = field(default_factory=dict)
     notes: tuple = field(default=(), compare=False)  # skipped cards etc., for the user
     source: str | None = field(default=None, compare=False)  # file name, for messages
+    blocks: tuple = ()
+    block_nodes: object = None
+
+    def __eq__(self, other):
+        """Equal circuits: the same fields, blocks compared as the elements they hold."""
+        if not isinstance(other, Circuit):
+            return NotImplemented
+        a, b = self.expanded(), other.expanded()
+        return all(getattr(a, f.name) == getattr(b, f.name) for f in fields(a) if f.compare)
+
+    @property
+    def element_count(self):
+        """Elements in ``blocks`` and ``elements``."""
+        return sum(len(b) for b in self.blocks) + len(self.elements)
+
+    def expanded(self):
+        """The same circuit with every block written out as ``elements``."""
+        if not self.blocks:
+            return self
+        from dataclasses import replace
+
+        from .blocks import expanded_elements
+        return replace(self, elements=expanded_elements(self), blocks=(), block_nodes=None)
 
 
 GROUND = "0"

@@ -95,7 +95,8 @@ def _options(options):
 
 def write_text(circuit):
     """The netlist text of ``circuit`` (title, .param, .subckt, elements, .ic, .options,
-    .tran, .end)."""
+    .tran, .end); blocks are written as their elements."""
+    circuit = circuit.expanded()
     title = str(circuit.title).replace("\r", " ").replace("\n", " ").strip()
     out = [title]
     for k, v in circuit.params.items():

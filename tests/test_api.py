@@ -214,7 +214,7 @@ def test_no_path_is_a_result_not_an_error():
 def test_compile_write_read_round_trip(tmp_path):
     c = cnnpath.compile_map(MAP, TARGET, tstop=2e-6, ib=21e-6)
     assert c.tran.tstop == 2e-6 and c.params["ib"] == 21e-6
-    assert sum(e.kind == "C" for e in c.elements) == FREE.size
+    assert sum(e.kind == "C" for e in c.expanded().elements) == FREE.size
     text = cnnpath.write_netlist(c)
     assert cnnpath.write_netlist(c, tmp_path / "a.cir") is None
     assert (tmp_path / "a.cir").read_text() == text
@@ -231,7 +231,7 @@ def test_compile_map_defaults_match_the_cli(tmp_path):
     mine = cnnpath.compile_map(tmp_path / "m.npy", TARGET)
     assert from_cli.tran == mine.tran and from_cli.ic == mine.ic
     assert {e.name: e.value for e in from_cli.elements if e.kind in "RC"} == \
-        {e.name: e.value for e in mine.elements if e.kind in "RC"}
+        {e.name: e.value for e in mine.expanded().elements if e.kind in "RC"}
 
 
 @pytest.mark.parametrize("call, error, message", [
@@ -438,4 +438,4 @@ def test_grey_levels_and_mismatch_reach_the_solve():
     b = cnnpath.solve(grey, (8, 0), (0, 0), threshold=0.4)
     assert a.reached and a.hardware_time != b.hardware_time
     c = cnnpath.compile_map(grey, (0, 0), threshold=0.4, mismatch=chip)
-    assert len({e.value for e in c.elements if e.kind == "R" and e.value < 1e6}) > 100
+    assert len({e.value for e in c.expanded().elements if e.kind == "R" and e.value < 1e6}) > 100

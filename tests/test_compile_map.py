@@ -34,7 +34,7 @@ def netlist_text(mapdata, target, **kw):
 
 def test_tiny_map_coupling_set():
     c = compile_map(TINY, (0, 0), ron=40e3, k=1e12)
-    gates = {e.name: (e.nodes, e.value) for e in c.elements if e.kind == "R"}
+    gates = {e.name: (e.nodes, e.value) for e in c.expanded().elements if e.kind == "R"}
     assert gates == {"rh0_0": (("n0_0", "n0_1"), 40e3 + 1e12),
                      "rh1_0": (("n1_0", "n1_1"), 40e3),
                      "rv0_0": (("n0_0", "n1_0"), 40e3),
@@ -43,7 +43,7 @@ def test_tiny_map_coupling_set():
 
 def test_every_pixel_is_a_cell_including_obstacles():
     c = compile_map(TINY, (0, 0))
-    names = {e.name: e for e in c.elements}
+    names = {e.name: e for e in c.expanded().elements}
     for r, col in np.ndindex(2, 2):
         n, x = f"n{r}_{col}", f"x{r}_{col}"
         assert names[f"c.{x}.ci"].nodes == (n, "0") and names[f"c.{x}.ci"].value == PARAMS.c_i
@@ -51,7 +51,7 @@ def test_every_pixel_is_a_cell_including_obstacles():
         assert names[f"b.{x}.bj"].nodes == (n, "0")
     stim = names["istim"]
     assert stim.nodes == ("0", "n0_0") and stim.wave.v2 == STIM_AMP and stim.wave.pw == STIM_WIDTH
-    assert len(c.elements) == 4 * 3 + 4 + 1
+    assert len(c.expanded().elements) == 4 * 3 + 4 + 1
     vl = PARAMS.stable_states()[0]
     assert c.ic == {f"n{r}_{col}": vl for r, col in np.ndindex(2, 2)}
     assert c.tran.uic and c.options == {"method": "gear", "maxord": 1}
@@ -60,7 +60,7 @@ def test_every_pixel_is_a_cell_including_obstacles():
 def test_obstacle_block_coupled_inside_open_to_free_space():
     m = from_ascii("....\n.##.\n.##.\n....\n")
     c = compile_map(m, (0, 0))
-    r = {e.name: e.value for e in c.elements if e.kind == "R"}
+    r = {e.name: e.value for e in c.expanded().elements if e.kind == "R"}
     assert r["rh1_1"] == r["rv1_1"] == r["rh2_1"] == r["rv1_2"] == 40e3  # inside the block
     assert r["rh1_0"] == r["rv0_1"] == r["rh2_2"] == r["rv2_2"] == 40e3 + 1e12  # its border
     assert len(r) == 24 and sum(v == 40e3 for v in r.values()) == 24 - 8
@@ -72,7 +72,7 @@ def test_program_matches_compiled_gates():
     m = from_intensity(a)
     c = compile_map(m, (0, 0), ron=1e3, k=2e5)
     names, values = program(m, ron=1e3, k=2e5)
-    compiled = {e.name: e.value for e in c.elements if e.kind == "R"}
+    compiled = {e.name: e.value for e in c.expanded().elements if e.kind == "R"}
     assert dict(zip(names, values.tolist())) == compiled
 
 
@@ -135,10 +135,10 @@ def test_netlist_reads_back_into_the_same_circuit(kw):
                                  [1.0, 1.0, 1.0, 1.0]]), source="grey")
     mine = compile_map(m, (2, 3), **kw)
     back = flatten(read_text(netlist_text(m, (2, 3), **kw)))
-    assert back.elements == mine.elements
+    assert back.elements == mine.expanded().elements
     assert (back.ic, back.tran, back.options, back.params, back.title) == \
         (mine.ic, mine.tran, mine.options, mine.params, mine.title)
-    assert back == mine
+    assert back == mine.expanded()
 
 
 def test_op_mode_has_no_ic_and_no_uic():
@@ -177,7 +177,7 @@ def test_cli_writes_netlist(tmp_path):
     assert r.exit_code == 0, r.output
     c = flatten(read_text(out.read_text()))
     assert c.tran.tstop == pytest.approx(300e-9) and c.params["ib"] == pytest.approx(21.5e-6)
-    assert {e.value for e in c.elements if e.name == "rh0_0"} == {45e3}
+    assert {e.value for e in c.expanded().elements if e.name == "rh0_0"} == {45e3}
 
 
 @pytest.mark.parametrize("setup, args, message", [
@@ -321,7 +321,7 @@ def test_compile_map_threshold_and_k_keywords():
     grey = from_intensity(np.array([[1.0, 0.55, 1.0], [1.0, 1.0, 0.2]]), source="g")
 
     def gate(c, name):
-        return next(e.value for e in c.elements if e.name == name)
+        return next(e.value for e in c.expanded().elements if e.name == name)
 
     with pytest.warns(UserWarning, match="3 grey levels; binarised at 0.5"):
         c = compile_map(grey, (1, 0), tstop=1e-6)

@@ -62,14 +62,14 @@ def test_refusal_names_estimate_and_limit():
 def test_map_too_large_is_refused_before_any_circuit_is_built(monkeypatch):
     monkeypatch.setenv(limits.ENV, "1g")
     big = from_free(np.ones((1000, 1000), bool))
-    built, element = [], compile_map_module.Element
-    monkeypatch.setattr(compile_map_module, "Element",
-                        lambda *a, **k: built.append(a[0]) or element(*a, **k))
-    with pytest.raises(ResourceLimitError, match=r"1000x1000 array circuit needs about 10.5 GB"):
+    built, block = [], compile_map_module.Block
+    monkeypatch.setattr(compile_map_module, "Block",
+                        lambda *a, **k: built.append(a[0]) or block(*a, **k))
+    with pytest.raises(ResourceLimitError, match=r"1000x1000 array circuit needs about 2.2 GB"):
         compile_map(big, (0, 0))
-    assert built == []  # refused up front, not after building 5e6 elements
+    assert built == []  # refused up front, not after building 5e6 elements' arrays
     compile_map(from_free(np.ones((2, 2), bool)), (0, 0))
-    assert "c.x0_0.ci" in built  # what the count above would have seen
+    assert built == ["C", "I", "B", "R", "R"]  # what the count above would have seen
 
 
 def test_simulator_refuses_a_circuit_beyond_the_limit(monkeypatch):
@@ -91,11 +91,11 @@ def test_recording_too_many_points_is_refused_before_the_run(monkeypatch):
 
 def test_cli_refusal_is_one_line_exit_2(folder, monkeypatch):
     (folder / "map.txt").write_text("\n".join(["." * 200] * 200) + "\n")
-    monkeypatch.setenv(limits.ENV, "100meg")
+    monkeypatch.setenv(limits.ENV, "50meg")
     r = run("solve", "map.txt", "--start", "0,0", "--target", "199,199", "--mode", "one-wave")
     assert r.exit_code == 2 and r.stderr.count("\n") == 1, r.stderr
-    assert "200x200 array circuit needs about 420 MB" in r.stderr
-    assert "limit of 100 MB ($CNNPATH_MAX_MEMORY)" in r.stderr
+    assert "200x200 array circuit needs about 88 MB" in r.stderr
+    assert "limit of 50 MB ($CNNPATH_MAX_MEMORY)" in r.stderr
     r = run("simulate", "rc.cir", "-o", "o.raw")  # 83 bytes of netlist: well within the limit
     assert r.exit_code == 0
     monkeypatch.setenv(limits.ENV, "5k")

@@ -71,14 +71,14 @@ def test_each_cell_law_is_the_nominal_one_scaled_and_shifted():
     m = Mismatch(sigma_j=0.03, sigma_v=0.01, seed=2)
     c = compile_map(ROOMLET, (0, 0), mismatch=m)
     d = m.draw(ROOMLET.shape)
-    bj = {e.name: e for e in c.elements if e.kind == "B"}
+    bj = {e.name: e for e in c.expanded().elements if e.kind == "B"}
     v = np.linspace(0.0, 2.0, 41)
     for r, col in [(0, 0), (4, 7), (8, 6)]:
         tpl, _ = make_template(bj[f"b.x{r}_{col}.bj"].expr)
         xs, ys = pwl_table(tpl)
         want = d.j_scale[r, col] * p.J(v - d.v_shift[r, col])
         assert np.allclose(PwlEvaluator(xs, ys)(v)[0], want, rtol=1e-9, atol=1e-15)
-    ib = {e.name: e.value for e in c.elements if e.kind == "I" and e.name.endswith(".ib")}
+    ib = {e.name: e.value for e in c.expanded().elements if e.kind == "I" and e.name.endswith(".ib")}
     assert set(ib.values()) == {p.ib}  # sigma_ib 0: every bias nominal
 
 
@@ -102,7 +102,7 @@ def test_mismatched_netlist_reads_back_into_the_same_circuit():
     m = Mismatch(**SPREAD, seed=7)
     mine = compile_map(ROOMLET, (0, 0), mismatch=m)
     back = flatten(read_text(text(ROOMLET, (0, 0), mismatch=m)))
-    assert back == mine
+    assert back == mine.expanded()
 
 
 # ------------------------------------------------------------------ the engine

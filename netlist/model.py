@@ -112,7 +112,8 @@ class Tran:
 
 @dataclass(frozen=True)
 class Circuit:
-    """A whole netlist. ``subckts`` maps name -> Subckt; ``options`` name -> value."""
+    """A whole netlist. ``subckts`` maps name -> Subckt; ``options`` name -> value;
+    ``saves`` the vectors of its ``.save`` cards (empty: every vector is written)."""
 
     title: str = ""
     elements: tuple = ()
@@ -121,6 +122,7 @@ class Circuit:
     tran: Tran | None = None
     options: dict = field(default_factory=dict)
     ic: dict = field(default_factory=dict)
+    saves: tuple = ()  # vector names of the .save cards ("v(a)", "i(v1)", "all"), in order
     notes: tuple = field(default=(), compare=False)  # skipped cards etc., for the user
     source: str | None = field(default=None, compare=False)  # file name, for messages
 

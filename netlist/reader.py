@@ -23,8 +23,8 @@ _SRC_TOK = re.compile(r"\{[^{}]*\}|[^\s(),{}]+|[{}]")
 _IC = re.compile(r"v\s*\(\s*([^\s()=]+)\s*\)\s*=\s*(\{[^{}]*\}|[^\s{}=]+)")
 _NAME = re.compile(r"[a-z_][a-z0-9_]*\Z")
 
-SKIPPED = (".print", ".plot", ".save", ".probe", ".meas", ".measure")
-"""Output cards that are read past with a note (the engine writes every node voltage)."""
+SKIPPED = (".print", ".plot", ".probe", ".meas", ".measure")
+"""Output cards that are read past with a note (the rawfile holds what ``.save`` lists)."""
 OPTION_FLOATS = ("reltol", "abstol", "vntol", "chgtol", "trtol", "gmin")
 OPTION_INTS = ("itl4", "maxord")
 OPTION_FLAGS = ("klu", "sparse")
@@ -50,6 +50,33 @@ def read_text(text, source="<string>"):
     """Read netlist ``text``; ``source`` names it in error messages and ``Circuit.source``."""
     with paused_gc():
         return _Reader(source).read(text)
+
+
+_SAVE_PAREN = re.compile(r"\s*([(,])\s*|\s*(\))")
+_SAVE_VEC = re.compile(r"([vi])\(([^()]+)\)\Z")
+
+
+def save_vectors(card):
+    """The vector names a ``.save`` card lists, as ngspice 39 reads them: ``v(a)`` and a bare
+    ``a`` save node a, ``v(a,b)`` nodes a and b, ``i(v1)`` and ``v1#branch`` the current of
+    source v1; ``all`` (and ``allv``) every vector. Ground is dropped; ``alli``, ``allp`` and
+    ``@dev[param]`` are refused (device currents and parameters are not computed)."""
+    out = []
+    for tok in _SAVE_PAREN.sub(r"\1\2", card).split()[1:]:
+        if tok in ("all", "allv"):
+            out.append("all")
+        elif tok in ("alli", "allp") or "@" in tok:
+            raise NetlistError(f".save {tok}: device currents and parameters (alli, allp, "
+                               "@dev[param]) are not supported; save node voltages v(n) and "
+                               "source currents i(vname)")
+        elif (m := _SAVE_VEC.match(tok)) and (m[1] == "v" or "," not in m[2]):
+            out.extend(f"{m[1]}({_node(n)})" for n in m[2].split(",")
+                       if n and _node(n) != "0")
+        elif tok.endswith("#branch"):
+            out.append(f"i({tok[:-len('#branch')]})")
+        elif _node(tok) != "0":
+            out.append(f"v({tok})")
+    return out
 
 
 def _node(name):
@@ -324,7 +351,7 @@ class _Reader:
                     word = c.split(None, 1)[0]
                     if word == ".param":
                         continue
-                    if word in SKIPPED:
+                    if word in SKIPPED or word == ".save":  # ngspice ignores .save there
                         self.notes.append(f"line {c_line}: {word} skipped")
                         continue
                     raise NetlistError(f"{word} is not allowed inside .subckt {name}")
@@ -367,6 +394,7 @@ class _Reader:
         self.tran = None
         self.options = {}
         self.ic = {}
+        self.saves = []
         empty = frozenset()
         element = self.element
         try:
@@ -381,7 +409,8 @@ class _Reader:
         _check_unique(elements, self.source)
         circuit = Circuit(title=title, elements=tuple(elements), subckts=subckts,
                           params=dict(self.params), tran=self.tran, options=self.options,
-                          ic=self.ic, notes=tuple(self.notes), source=self.source)
+                          ic=self.ic, saves=tuple(dict.fromkeys(self.saves)),
+                          notes=tuple(self.notes), source=self.source)
         check_instances(circuit)
         return circuit
 
@@ -397,6 +426,8 @@ class _Reader:
             self.ic_card(s)
         elif word in (".options", ".option", ".opt"):
             self.options_card(line, s)
+        elif word == ".save":
+            self.saves.extend(save_vectors(s))
         elif word in SKIPPED:
             self.notes.append(f"line {line}: {word} skipped")
         else:

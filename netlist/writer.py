@@ -94,8 +94,8 @@ def _options(options):
 
 
 def write_text(circuit):
-    """The netlist text of ``circuit`` (title, .param, .subckt, elements, .ic, .options,
-    .tran, .end)."""
+    """The netlist text of ``circuit`` (title, .param, .subckt, elements, .ic, .save,
+    .options, .tran, .end)."""
     title = str(circuit.title).replace("\r", " ").replace("\n", " ").strip()
     out = [title]
     for k, v in circuit.params.items():
@@ -113,6 +113,8 @@ def write_text(circuit):
     if circuit.ic:
         out.append(".ic " + " ".join(f"v({_name(n, 'node')})={_value(v)}"
                                      for n, v in circuit.ic.items()))
+    if circuit.saves:
+        out.append(".save " + " ".join(circuit.saves))
     words = _options(circuit.options)
     if words:
         out.append(".options " + " ".join(words))

@@ -1,4 +1,5 @@
-"""``cnnpath simulate``: run a netlist's transient analysis and write an ngspice rawfile."""
+"""``cnnpath simulate``: run a netlist's transient analysis; write an ngspice rawfile of the
+vectors ``.save`` cards or ``--save`` patterns select, and each node's first crossing."""
 
 import json
 import os
@@ -7,28 +8,46 @@ import time
 import click
 
 from cnnpath.mna import RawWriter, Simulator
+from cnnpath.mna.vectors import all_vectors, matching, saved
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.fileio import check_writable, write_text_atomic
 from cnnpath.netlist.limits import check_memory, netlist_bytes
 from cnnpath.netlist.reader import read_file
 
+from . import crossfile
 from .cliutil import SPICE_VALUE, plural, run_guarded
 from .progress import Progress
 
 
 def raw_variables(sim):
-    """Rawfile variable names and types: time, then every unknown in the engine's order:
-    v(node) for every node, i(branch) for every voltage source (V, and B with V=)."""
+    """Variable names and types of the whole state vector as it is: time, then every unknown
+    in the engine's order: v(node) for every node, i(branch) for every voltage source (V,
+    and B with V=). ``simulate`` writes ngspice's order instead (``mna.vectors``)."""
     s = sim.system
     names = ["time"] + [f"v({n})" for n in s.nodes] + [f"i({b})" for b in s.branch_names]
     types = ["time"] + ["voltage"] * len(s.nodes) + ["current"] * len(s.branch_names)
     return names, types
 
 
+SAVE_HELP = ("Write only the vectors whose names match PATTERN (a glob, case ignored, e.g. "
+             "'v(n500_*)', 'i(*)'); repeatable. Given, it replaces the netlist's .save cards: "
+             "the command line decides what is written without editing a large netlist.")
+CROSSINGS_HELP = ("Write each node's first upward crossing time of --level (s, NaN when none) "
+                  "as a .npy array, tracked while the run goes (no waveform kept): map-shaped "
+                  "for a netlist from `cnnpath compile`, else flat with FILE.names.txt beside "
+                  "it. Not written for a partial run.")
+
+
 @click.command("simulate")
 @click.argument("netlist", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="Rawfile to write (ngspice format).")
+@click.option("-o", "--output", type=click.Path(dir_okay=False),
+              help="Rawfile to write (ngspice format); may be left out with --crossings.")
+@click.option("--save", "patterns", multiple=True, metavar="PATTERN", help=SAVE_HELP)
+@click.option("--crossings", "crossings_file", type=click.Path(dir_okay=False),
+              metavar="FILE.npy", help=CROSSINGS_HELP)
+@click.option("--level", type=SPICE_VALUE, default=None,
+              help="Crossing level of --crossings in V [default: V_W of the shipped cell "
+                   "model].")
 @click.option("--ascii", "ascii_", is_flag=True, help="Write the ASCII rawfile form instead of binary.")
 @click.option("--stats", "stats_file", type=click.Path(dir_okay=False),
               help="Write run statistics as JSON (points, Newton iterations computed and reused, "
@@ -40,12 +59,24 @@ def raw_variables(sim):
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 @click.option("-v", "--verbose", is_flag=True, help="Print engine statistics at the end.")
 @run_guarded
-def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wall, quiet, verbose):
-    """Run the transient analysis (.tran) of NETLIST and write OUT.raw."""
+def simulate_cmd(netlist, output, patterns, crossings_file, level, ascii_, stats_file, partial,
+                 max_steps, max_wall, quiet, verbose):
+    """Run the transient analysis (.tran) of NETLIST; write OUT.raw and/or the crossings.
+
+    The rawfile holds what ngspice 39 writes for the netlist: every vector, or those its
+    .save cards list (in their order), or those --save selects.
+    """
     t_setup, cpu_setup = time.perf_counter(), time.process_time()
+    if output is None and crossings_file is None:
+        raise NetlistError("give --output OUT.raw, --crossings FILE.npy or both")
+    if level is not None and crossings_file is None:
+        raise NetlistError("--level needs --crossings FILE.npy")
+    shape = crossfile.netlist_shape(netlist) if crossings_file else None
     for path in (output, stats_file):
         if path:
             check_writable(path)  # fail now, not after the run with the rawfile written
+    if crossings_file:
+        crossfile.check_writable_pair(crossings_file, flat=shape is None)
     if os.path.isfile(netlist):
         size = os.path.getsize(netlist)
         check_memory(netlist_bytes(size), f"the netlist ({size} bytes)")
@@ -54,15 +85,27 @@ def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wa
         raise NetlistError("no .tran analysis in the netlist", file=netlist)
     tr = circuit.tran
     sim = Simulator(circuit)
-    names, types = raw_variables(sim)
-    writer = RawWriter(output, circuit.title or netlist, names, types, ascii=ascii_)
+    vectors = all_vectors(sim)
+    vectors = matching(vectors, patterns) if patterns else saved(vectors, circuit.saves, netlist)
+    cells = names = None
+    if crossings_file:
+        cells, names = crossfile.layout(sim, shape)
+        if level is None:
+            from cnnpath.devices.cell import load_params
+
+            level = load_params(None).vw
+    writer = None
+    if output:
+        raw_names, raw_types = vectors.raw_names()
+        writer = RawWriter(output, circuit.title or netlist, raw_names, raw_types, ascii=ascii_)
     bar = Progress(tr.tstop, label="simulate", quiet=quiet)
     t_setup, cpu_setup = time.perf_counter() - t_setup, time.process_time() - cpu_setup
     cpu_engine = time.process_time()
     buf = []
+    cols = None if vectors.identity else vectors.columns
 
     def on_point(t, x):  # the engine never changes a point's vector after handing it over
-        buf.append((t, x))
+        buf.append((t, x if cols is None else x[cols]))
         if len(buf) >= 256:
             flush()
 
@@ -74,22 +117,31 @@ def simulate_cmd(netlist, output, ascii_, stats_file, partial, max_steps, max_wa
 
     try:
         res = sim.tran(tr.tstep, tr.tstop, tstart=tr.tstart, tmax=tr.tmax, uic=tr.uic,
-                       record=False, on_point=on_point,
-                       progress=lambda t, tstop: bar.update(t), max_points=max_steps,
-                       max_wall=max_wall)
+                       record=False, on_point=on_point if writer else None,
+                       crossing_level=level, progress=lambda t, tstop: bar.update(t),
+                       max_points=max_steps, max_wall=max_wall)
     except BaseException as e:
         bar.close()
-        if partial:
+        if writer is not None and partial:
             flush()
             writer.close(partial="interrupted" if isinstance(e, KeyboardInterrupt) else "failed")
             click.echo(f"cnnpath: partial result ({plural(writer.count, 'point')}) written to "
                        f"{output}", err=True)
-        else:
+        elif writer is not None:
             writer.abort()
         raise
     cpu_engine = time.process_time() - cpu_engine
-    flush()
-    writer.close()
+    try:
+        if writer is not None:
+            flush()
+        if crossings_file:
+            crossfile.write_crossings(crossings_file, res.crossings[cells], names)
+    except BaseException:
+        if writer is not None:
+            writer.abort()  # no rawfile without the crossings asked for beside it
+        raise
+    if writer is not None:
+        writer.close()
     bar.close()
     st = dict(res.stats, setup_time=t_setup, setup_cpu_time=cpu_setup, engine_cpu_time=cpu_engine)
     if stats_file:

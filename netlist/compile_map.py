@@ -12,6 +12,7 @@ as SPICE text row by row without building it, so a 10^6-cell map costs a few arr
 See docs/compiler.md for every default and why.
 """
 
+import re
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -350,6 +351,19 @@ def _value_text(values):
     uniq, inv = np.unique(values, return_inverse=True)
     text = np.array([format_value(u) for u in uniq], dtype=object)
     return text[inv.reshape(values.shape)] if values.size else values.astype(object)
+
+
+_SHAPE_LINE = re.compile(r"\* source map: .* \((\d+) rows x (\d+) columns, ")
+
+
+def header_shape(lines):
+    """(rows, cols) of the map a netlist written by ``write_netlist`` was compiled from, read
+    from its header among ``lines`` (the first lines of the text); None for other netlists."""
+    for line in lines:
+        m = _SHAPE_LINE.match(line)
+        if m:
+            return int(m[1]), int(m[2])
+    return None
 
 
 def _header(mapdata, spec):

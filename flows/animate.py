@@ -2,7 +2,8 @@
 
 ``GifFrames`` turns (rows, cols) voltage arrays into small palette images (0-1.8 V grey,
 obstacle outline, time stamp, optional marked cells) and writes them as one GIF (Pillow).
-``raw_wave`` streams frames from a memory-mapped rawfile (``plots.GridRaw``); ``engine_wave``
+``raw_wave`` streams frames from a memory-mapped rawfile (``plots.GridRaw``) or from a
+crossings file (``CrossingGrid``: the cells switched by each frame's time); ``engine_wave``
 runs the map's array circuit and renders frames from the engine's ``on_point`` callback,
 keeping only the previous accepted point; ``solve_animation`` does the same across every
 phase of a hardware-mode solve (arm, wave, winner, reset).
@@ -159,6 +160,25 @@ def grid_gif(raw, free=None, every=None, frame_ms=80, progress=None):
     raw_wave(raw, times, gif, None if progress is None else
              (lambda k: progress(k, len(times))))
     return gif
+
+
+class CrossingGrid:
+    """A crossings array (``cnnpath simulate --crossings``) read as a ``grid.CellGrid``: the
+    frame at time t shows the cells switched by then (crossed at or before t) white, the
+    others black; the span ends at the last crossing."""
+
+    def __init__(self, cross, path="<crossings>"):
+        self.cross = np.asarray(cross, dtype=float)
+        self.shape = self.cross.shape
+        self.path = str(path)
+        done = self.cross[np.isfinite(self.cross)]
+        if not done.size or done.max() <= 0.0:
+            raise CnnpathError("no cell crosses after t = 0: nothing to animate", file=self.path)
+        self.tstop = float(done.max())
+
+    def frame_at(self, t):
+        """Switched cells at time ``t`` as V_MAX, the others 0 (a (rows, cols) array)."""
+        return np.where(self.cross <= t, V_MAX, 0.0)
 
 
 class FrameSampler:

@@ -79,6 +79,32 @@ def wave_cmd(source, map_file, target, every, tstop, ib, params_file, frame_ms, 
     click.echo(f"wrote {output}: {plural(len(gif.frames), 'frame')}", err=True)
 
 
+@animate_group.command("crossings")
+@click.argument("crossings_file", metavar="CROSSINGS.npy", type=click.Path(dir_okay=False))
+@click.option("--map", "map_file", type=click.Path(dir_okay=False),
+              help="The run's obstacle map, drawn as an outline.")
+@click.option("--every", type=SPICE_VALUE,
+              help=f"Time between frames [default: up to the last crossing in {FRAMES} frames].")
+@_common
+@run_guarded
+def crossings_cmd(crossings_file, map_file, every, frame_ms, quiet, output):
+    """The switched cells over time as an animated GIF, from a `cnnpath simulate --crossings`
+    file of a compiled array: a cell turns white at its first crossing. No waveform is read,
+    so it suits arrays whose full rawfile would be too large.
+    """
+    from .crossfile import load_crossings
+
+    if every is not None and every <= 0:
+        raise CnnpathError("--every must be positive")
+    grid = animate.CrossingGrid(load_crossings(crossings_file, grid=True), crossings_file)
+    free = load_map(map_file).free if map_file else None
+    with progress_bar("animate", animate.FRAMES, quiet=quiet) as bar:
+        gif = animate.grid_gif(grid, free, every, frame_ms, progress=bar)
+    gif.write(output)
+    click.echo(animate.completion_summary(grid.cross, free), err=True)
+    click.echo(f"wrote {output}: {plural(len(gif.frames), 'frame')}", err=True)
+
+
 def _vw(params_file):
     from cnnpath.devices.cell import load_params
 

@@ -101,6 +101,27 @@ def frames_cmd(rawfile, map_file, times, every, cols, title, params_file, output
                f"{raw.shape[0]}x{raw.shape[1]} array", err=True)
 
 
+@plot_group.command("crossings")
+@click.argument("crossings_file", metavar="CROSSINGS.npy", type=click.Path(dir_okay=False))
+@click.option("--map", "map_file", type=click.Path(dir_okay=False),
+              help="The run's obstacle map: its outline is drawn over the image.")
+@click.option("--title", help="Figure title.")
+@_out_option("PNG, PDF or SVG by suffix")
+@run_guarded
+def crossings_cmd(crossings_file, map_file, title, output):
+    """The wave's arrival-time map from a `cnnpath simulate --crossings` file of a compiled
+    array: each cell's first crossing in ns as a colour image (never crossed: white).
+    """
+    from .api import plot_crossings
+    from .crossfile import load_crossings
+
+    cross = load_crossings(crossings_file, grid=True)
+    plots.save(plot_crossings(cross, map_file, title=title), output)
+    done = np.isfinite(cross)
+    click.echo(f"wrote {output}: {int(done.sum())} of {cross.size} cells of the "
+               f"{cross.shape[0]}x{cross.shape[1]} array crossed", err=True)
+
+
 @plot_group.command("cell")
 @PARAMS
 @click.option("--ib", "ibs", type=SPICE_VALUES, default="18u,19u,20u,21u,22u,23u",

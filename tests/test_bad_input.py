@@ -34,6 +34,8 @@ NETLISTS = {
     "tran_zero.cir": "t\nv1 a 0 1\nr1 a 0 1k\n.tran 0 1u\n.end\n",
     "binary.cir": "t\n\x00\x01\x02\xff\n.end\n",
     "empty.cir": "",
+    "save_device.cir": "t\nv1 a 0 1\nr1 a 0 1k\n.save v(a) @r1[i]\n.tran 1n 1u\n.end\n",
+    "save_nothing.cir": "t\nv1 a 0 1\nr1 a 0 1k\n.save v(nope) i(r1)\n.tran 1n 1u\n.end\n",
 }
 TEXT_FILES = {
     "ok.txt": "....\n.##.\n....\n",
@@ -60,6 +62,7 @@ def make_inputs(folder):
     Image.new("L", (3, 2), 0).save(folder / "black.png")
     np.save(folder / "cube.npy", np.ones((2, 2, 2)))
     np.save(folder / "nan.npy", np.array([[1.0, np.nan]]))
+    np.save(folder / "flat.npy", np.array([1e-9, np.nan]))  # crossings of a netlist, not a map
     (folder / "adir").mkdir()
 
 
@@ -100,6 +103,19 @@ CASES = [
      "nodir"),
     ("simulate-max-steps", ["simulate", "rc.cir", "-o", "o.raw", "--max-steps", "5"], "--max-steps"),
     ("simulate-max-wall", ["simulate", "rc.cir", "-o", "o.raw", "--max-wall", "0"], "--max-wall"),
+    # ---- simulate: outputs that fit (issue 16)
+    ("simulate-save-device", ["simulate", "save_device.cir", "-o", "o.raw"], "@r1[i]"),
+    ("simulate-save-nothing", ["simulate", "save_nothing.cir", "-o", "o.raw"], "no vector"),
+    ("simulate-save-glob-nothing", ["simulate", "rc.cir", "-o", "o.raw", "--save", "v(in)",
+                                    "--save", "v(n500_*)"], "v(n500_*)"),
+    ("simulate-level-alone", ["simulate", "rc.cir", "-o", "o.raw", "--level", "1"], "--crossings"),
+    ("simulate-bad-level", ["simulate", "rc.cir", "--crossings", "c.npy", "--level", "x"],
+     "--level"),
+    ("simulate-crossings-dir", ["simulate", "rc.cir", "--crossings", "adir"], "directory"),
+    ("simulate-crossings-no-folder", ["simulate", "rc.cir", "-o", "o.raw", "--crossings",
+                                      "nodir/c.npy"], "nodir"),
+    ("simulate-crossings-max-steps", ["simulate", "rc.cir", "-o", "o.raw", "--crossings", "c.npy",
+                                      "--max-steps", "5"], "--max-steps"),
     # ---- compile: issue 3's bad maps and targets
     ("compile-missing-target", ["compile", *M, *OUT], "--target"),
     ("compile-absent", ["compile", "absent.png", "--target", "0,0", *OUT], "no such file"),
@@ -200,6 +216,18 @@ CASES = [
                                    "-o", "p.png"], "outside"),
     ("plot-paths-malformed", ["plot", "paths", *M, "--target", "0", "--start", "0,0",
                               "-o", "p.png"], "malformed"),
+    ("plot-crossings-absent", ["plot", "crossings", "absent.npy", "-o", "p.png"], "absent.npy"),
+    ("plot-crossings-not-npy", ["plot", "crossings", "notraw.raw", "-o", "p.png"],
+     "not a crossings file"),
+    ("plot-crossings-cube", ["plot", "crossings", "cube.npy", "-o", "p.png"], "not a crossings"),
+    ("plot-crossings-flat", ["plot", "crossings", "flat.npy", "-o", "p.png"], "no map shape"),
+    ("plot-crossings-map", ["plot", "crossings", "nan.npy", "--map", "ok.txt", "-o", "p.png"],
+     "map is 3x4"),
+    ("animate-crossings-flat", ["animate", "crossings", "flat.npy", "-o", "a.gif"], "no map"),
+    ("animate-crossings-every", ["animate", "crossings", "nan.npy", "--every", "0", "-o",
+                                 "a.gif"], "--every"),
+    ("animate-crossings-map", ["animate", "crossings", "nan.npy", "--map", "ok.txt", "-o",
+                               "a.gif"], "map is 3x4"),
     ("animate-wave-not-raw", ["animate", "wave", "notraw.raw", "-o", "a.gif"], "--target"),
     ("animate-wave-obstacle", ["animate", "wave", *M, "--target", "1,1", "-o", "a.gif"], "obstacle"),
     ("animate-wave-every", ["animate", "wave", *M, "--target", "0,0", "--every", "0", "-o",

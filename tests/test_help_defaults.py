@@ -151,7 +151,38 @@ def workers_default(statement, opt):
     assert local_workers(None) == os.cpu_count() and local_workers(3) == 3
 
 
+def crossing_level(statement, opt):
+    assert statement == "default: V_W of the shipped cell model", statement
+    unset(opt)
+    import tempfile
+    from pathlib import Path
+
+    import numpy as np
+    from click.testing import CliRunner
+
+    with tempfile.TemporaryDirectory() as d:  # a node ramping 1 V/ns crosses V_W at V_W ns
+        cir, out = Path(d) / "ramp.cir", Path(d) / "c.npy"
+        cir.write_text("ramp\nv1 a 0 pwl(0 0 2n 2)\nr1 a 0 1k\n.tran 0.1n 2n\n.end\n")
+        r = CliRunner().invoke(main, ["simulate", str(cir), "--crossings", str(out), "-q"])
+        assert r.exit_code == 0, r.output
+        assert np.load(out)[0] == pytest.approx(load_params(None).vw * 1e-9, rel=1e-9)
+
+
+def crossings_every(statement, opt):
+    m = re.fullmatch(r"default: up to the last crossing in (\d+) frames", statement)
+    assert m, statement
+    unset(opt)
+    import numpy as np
+
+    from cnnpath.flows import animate
+
+    grid = animate.CrossingGrid(np.array([[0.0, 3e-9], [np.nan, 6e-9]]))
+    assert grid.tstop == 6e-9 and int(m[1]) == cmd_animate.FRAMES
+    assert len(animate.grid_gif(grid).frames) == cmd_animate.FRAMES + 1  # t = 0 .. tstop
+
+
 CHECKS = {
+    ("simulate", "level"): crossing_level, ("animate crossings", "every"): crossings_every,
     ("sweep run", "workers"): workers_default,
     ("animate solve", "ib"): cell_ib, ("animate wave", "ib"): cell_ib,
     ("compile", "ib"): cell_ib, ("solve", "ib"): cell_ib,

@@ -71,6 +71,8 @@ def simulate_cmd(netlist, output, patterns, crossings_file, level, ascii_, stats
         raise NetlistError("give --output OUT.raw, --crossings FILE.npy or both")
     if level is not None and crossings_file is None:
         raise NetlistError("--level needs --crossings FILE.npy")
+    if patterns and output is None:
+        raise NetlistError("--save selects the rawfile's vectors: give --output OUT.raw")
     shape = crossfile.netlist_shape(netlist) if crossings_file else None
     for path in (output, stats_file):
         if path:
@@ -85,8 +87,6 @@ def simulate_cmd(netlist, output, patterns, crossings_file, level, ascii_, stats
         raise NetlistError("no .tran analysis in the netlist", file=netlist)
     tr = circuit.tran
     sim = Simulator(circuit)
-    vectors = all_vectors(sim)
-    vectors = matching(vectors, patterns) if patterns else saved(vectors, circuit.saves, netlist)
     cells = names = None
     if crossings_file:
         cells, names = crossfile.layout(sim, shape)
@@ -94,15 +94,18 @@ def simulate_cmd(netlist, output, patterns, crossings_file, level, ascii_, stats
             from cnnpath.devices.cell import load_params
 
             level = load_params(None).vw
-    writer = None
-    if output:
+    writer = cols = None
+    if output:  # .save cards and --save patterns matter only for the rawfile
+        vectors = all_vectors(sim)
+        vectors = (matching(vectors, patterns) if patterns
+                   else saved(vectors, circuit.saves, netlist))
+        cols = None if vectors.identity else vectors.columns
         raw_names, raw_types = vectors.raw_names()
         writer = RawWriter(output, circuit.title or netlist, raw_names, raw_types, ascii=ascii_)
     bar = Progress(tr.tstop, label="simulate", quiet=quiet)
     t_setup, cpu_setup = time.perf_counter() - t_setup, time.process_time() - cpu_setup
     cpu_engine = time.process_time()
     buf = []
-    cols = None if vectors.identity else vectors.columns
 
     def on_point(t, x):  # the engine never changes a point's vector after handing it over
         buf.append((t, x if cols is None else x[cols]))

@@ -108,6 +108,8 @@ CASES = [
     ("simulate-save-nothing", ["simulate", "save_nothing.cir", "-o", "o.raw"], "no vector"),
     ("simulate-save-glob-nothing", ["simulate", "rc.cir", "-o", "o.raw", "--save", "v(in)",
                                     "--save", "v(n500_*)"], "v(n500_*)"),
+    ("simulate-save-no-output", ["simulate", "rc.cir", "--crossings", "c.npy", "--save", "v(in)"],
+     "--output"),
     ("simulate-level-alone", ["simulate", "rc.cir", "-o", "o.raw", "--level", "1"], "--crossings"),
     ("simulate-bad-level", ["simulate", "rc.cir", "--crossings", "c.npy", "--level", "x"],
      "--level"),

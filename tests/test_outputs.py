@@ -135,6 +135,14 @@ def test_save_globs_select_by_name_pattern_by_pattern(tmp_path, patterns, expect
     np.testing.assert_array_equal(part, data[:, [names.index(n) for n in got]])
 
 
+def test_save_cards_do_not_stop_a_run_without_a_rawfile(tmp_path):
+    """A .save that would leave the rawfile empty matters only when a rawfile is written."""
+    cross = tmp_path / "c.npy"
+    assert run("simulate", deck(tmp_path, ".save v(nope)"), "--crossings", cross,
+               "-q").exit_code == 0
+    assert np.load(cross).shape == (8,)
+
+
 def test_save_glob_that_matches_nothing_is_one_line(tmp_path):
     r = run("simulate", deck(tmp_path, ""), "-o", tmp_path / "o.raw", "--save", "v(m)",
             "--save", "v(n500_*)")

@@ -234,9 +234,8 @@ def simulate(circuit: Circuit | PathLike, *, tstop: float | None = None,
     ``progress(t, tstop)`` after each accepted point.
     """
     from cnnpath.mna import Simulator
+    from cnnpath.mna.vectors import all_vectors
     from cnnpath.netlist.model import Circuit
-
-    from .cmd_simulate import raw_variables
 
     if not isinstance(circuit, Circuit):
         if isinstance(circuit, (str, os.PathLike)) and os.path.isfile(circuit):
@@ -259,11 +258,12 @@ def simulate(circuit: Circuit | PathLike, *, tstop: float | None = None,
     x0 = sim.initial_state(uic=uic)  # handed over, so it is computed once
     res = sim.tran(tstep, tstop, tstart=tstart, tmax=tmax, uic=uic, max_points=max_steps,
                    max_wall=max_wall, progress=progress, x0=x0)
-    names, _ = raw_variables(sim)
+    vectors = all_vectors(sim)  # the rawfile's vectors, in ngspice's order
+    names, _ = vectors.raw_names()
     data = np.empty((len(res.time), len(names)))
     data[:, 0] = res.time
-    data[:, 1:] = res.states
-    return SimulationResult(names, data, dict(res.stats), x0, circuit.title,
+    data[:, 1:] = res.states[:, vectors.columns]
+    return SimulationResult(names, data, dict(res.stats), x0[vectors.columns], circuit.title,
                             circuit.source or "<simulation>")
 
 

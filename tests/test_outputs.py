@@ -143,6 +143,18 @@ def test_save_cards_do_not_stop_a_run_without_a_rawfile(tmp_path):
     assert np.load(cross).shape == (8,)
 
 
+def test_python_api_names_its_vectors_as_the_rawfile_does(tmp_path):
+    import cnnpath
+
+    netlist, raw = deck(tmp_path, ""), tmp_path / "o.raw"
+    assert run("simulate", netlist, "-o", raw, "-q").exit_code == 0
+    names, data, _ = read_raw(raw)
+    result = cnnpath.simulate(netlist)
+    assert result.names == names
+    np.testing.assert_array_equal(result.data, data)
+    assert result.initial[names.index("v(q)") - 1] == 0.5  # the operating point, same order
+
+
 def test_save_glob_that_matches_nothing_is_one_line(tmp_path):
     r = run("simulate", deck(tmp_path, ""), "-o", tmp_path / "o.raw", "--save", "v(m)",
             "--save", "v(n500_*)")

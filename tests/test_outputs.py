@@ -71,6 +71,14 @@ def deck(tmp_path, saves, name="deck.cir"):
     return path
 
 
+def same_as_ngspice(ng, ours):
+    """The two rawfiles hold the same points and values (to rounding: the step sequence and
+    the Newton iterates are ngspice's)."""
+    fig = compare(Waves.from_raw(ng), Waves.from_raw(ours))
+    assert fig["missing"] == [] and fig["points"][0] == fig["points"][1]
+    assert fig["time"] < 1e-12 and fig["swing"] < 1e-9 and fig["current"] < 1e-9, fig
+
+
 @pytest.mark.ngspice
 @pytest.mark.parametrize("case", SAVES, ids=list(SAVES))
 def test_save_cards_write_what_ngspice_writes(case, tmp_path, ngspice):
@@ -83,9 +91,37 @@ def test_save_cards_write_what_ngspice_writes(case, tmp_path, ngspice):
     ng_names, _, _ = read_raw(ng)
     our_names, _, _ = read_raw(ours)
     assert our_names == [n.lower() for n in ng_names]
-    fig = compare(Waves.from_raw(ng), Waves.from_raw(ours))
-    assert fig["missing"] == []
-    assert fig["swing"] < 2e-3 and fig["current"] < 2e-3, fig
+    same_as_ngspice(ng, ours)
+
+
+SOURCES_IN_SUBCKTS = """sources inside instances
+va a 0 pulse(0 1 1n 1n 1n 5n 20n)
+.subckt s n
+vq n m 0
+bq k 0 V=v(m)
+rk k 0 1k
+cm m 0 1p
+.ends
+x1 a s
+x2 a s
+vb b 0 1
+rb b a 1k
+{saves}
+.tran 0.1n 5n
+.end
+"""
+
+
+@pytest.mark.ngspice
+@pytest.mark.parametrize("saves", ["", ".save i(v.x2.vq) v(x1.k) b.x1.bq#branch"])
+def test_flattened_sources_keep_ngspice_names_and_order(saves, tmp_path, ngspice):
+    netlist = tmp_path / "subv.cir"
+    netlist.write_text(SOURCES_IN_SUBCKTS.format(saves=saves))
+    ng, ours = tmp_path / "ng.raw", tmp_path / "ours.raw"
+    run_ngspice(ngspice, netlist, ng, timeout=120)
+    assert run("simulate", netlist, "-o", ours, "-q").exit_code == 0
+    assert read_raw(ours)[0] == [n.lower() for n in read_raw(ng)[0]]
+    same_as_ngspice(ng, ours)
 
 
 @pytest.mark.ngspice

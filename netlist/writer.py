@@ -94,8 +94,8 @@ def _options(options):
 
 
 def write_text(circuit):
-    """The netlist text of ``circuit`` (title, .param, .subckt, elements, .ic, .options,
-    .tran, .end); blocks are written as their elements."""
+    """The netlist text of ``circuit`` (title, .param, .subckt, elements, .ic, .save,
+    .options, .tran, .end); blocks are written as their elements."""
     circuit = circuit.expanded()
     title = str(circuit.title).replace("\r", " ").replace("\n", " ").strip()
     out = [title]
@@ -114,6 +114,8 @@ def write_text(circuit):
     if circuit.ic:
         out.append(".ic " + " ".join(f"v({_name(n, 'node')})={_value(v)}"
                                      for n, v in circuit.ic.items()))
+    if circuit.saves:
+        out.append(".save " + " ".join(circuit.saves))
     words = _options(circuit.options)
     if words:
         out.append(".options " + " ".join(words))

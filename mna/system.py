@@ -34,6 +34,24 @@ def _element_column(rows, field, ix):
     return np.array([ix(e.nodes[k]) for e in rows], dtype=np.int64)
 
 
+def _unique_inverse(keys):
+    """``np.unique(keys, return_inverse=True)`` by a stable sort: the stamps come in sorted
+    runs (a group's, row by row), which the sort merges (2x faster on a 600x600 array)."""
+    order = np.argsort(keys, kind="stable")
+    ranked = keys[order]
+    new = np.empty(len(ranked), bool)
+    new[:1] = True
+    np.not_equal(ranked[1:], ranked[:-1], out=new[1:])
+    inv = np.empty(len(ranked), np.int64)
+    inv[order] = np.cumsum(new) - 1
+    return ranked[new], inv
+
+
+def _distinct(idx, size):
+    """True when no value of ``idx`` (integers in [0, size)) occurs twice."""
+    return not len(idx) or int(np.bincount(idx, minlength=size).max()) <= 1
+
+
 class _Stamps:
     """Collects COO stamp coordinates; ``build`` fixes the CSC pattern and returns slots."""
 
@@ -51,7 +69,7 @@ class _Stamps:
         rows = np.concatenate([diag] + [r for r, _ in self.parts])
         cols = np.concatenate([diag] + [c for _, c in self.parts])
         keys = cols * n + rows
-        uniq, inv = np.unique(keys, return_inverse=True)
+        uniq, inv = _unique_inverse(keys)
         self.indices = (uniq % n).astype(np.int32)
         col_of = uniq // n
         self.indptr = np.searchsorted(col_of, np.arange(n + 1)).astype(np.int32)
@@ -207,7 +225,7 @@ class System:
             self._nl_diag.append((keep, None if whole else rows))
         # True when some nonlinear Jacobian entry lies off the diagonal
         self.nl_offdiag = any(keep is not None for keep, _ in self._nl_diag)
-        self._nl_unique = all(len(np.unique(p)) == len(p) for _, p, _, _ in self._nl)
+        self._nl_unique = all(_distinct(p, self.nnz) for _, p, _, _ in self._nl)
         # the B sources read ground (index -1): nonlinear() needs x with a trailing 0
         self.nl_reads_ground = any(np.any(g.vin < 0) for g, _, _, _ in self._nl)
         # per group: the Jacobian entries are d itself (I type, every output row a node, no
@@ -397,7 +415,7 @@ class _Incidence:
         self.n = n
         kp, kn = pos >= 0, neg >= 0
         hit = np.concatenate((pos[kp], neg[kn]))
-        self._simple = len(np.unique(hit)) == len(hit)
+        self._simple = _distinct(hit, n)
         self._pos, self._pos_k = pos[kp], (None if kp.all() else np.flatnonzero(kp))
         self._neg, self._neg_k = neg[kn], np.flatnonzero(kn)
         self._m = None if self._simple else _incidence_matrix(n, pos, neg)

@@ -12,11 +12,12 @@ from cnnpath.netlist.blocks import NameIndex, as_names
 def _two_terminal(a, b):
     """Stamp pattern of a conductance between nodes a and b: (rows, cols, coef, elem)."""
     m = len(a)
-    e = np.arange(m)
     rows = np.concatenate([a, b, a, b])
     cols = np.concatenate([a, b, b, a])
-    coef = np.concatenate([np.ones(m), np.ones(m), -np.ones(m), -np.ones(m)])
-    elem = np.concatenate([e, e, e, e])
+    coef = np.repeat(np.array([1.0, 1.0, -1.0, -1.0]), m)
+    elem = np.tile(np.arange(m), 4)
+    if m and a.min() >= 0 and b.min() >= 0:  # no ground terminal: nothing to drop
+        return rows, cols, coef, elem
     keep = (rows >= 0) & (cols >= 0)
     return rows[keep], cols[keep], coef[keep], elem[keep]
 

@@ -176,7 +176,8 @@ def wave_break(w, t, tstep, tstop):
 
 
 class SourceGroup:
-    """Independent I or V sources: ``dc`` array plus optional waves (index -> wave).
+    """Independent I or V sources: ``dc`` array plus optional waves (index -> wave; given
+    as a list with None for none, or as that dict).
 
     ``kind`` "V" or "I": ngspice matches a PWL corner within 3 doubles for V sources and
     exactly for I sources.
@@ -187,7 +188,8 @@ class SourceGroup:
         self.pos = np.asarray(pos, dtype=np.int64)
         self.neg = np.asarray(neg, dtype=np.int64)
         self.dc = np.asarray(dc, dtype=float)
-        self.waves = {i: w for i, w in enumerate(waves) if w is not None}
+        self.waves = (dict(waves) if isinstance(waves, dict)
+                      else {i: w for i, w in enumerate(waves) if w is not None})
         self.index = NameIndex(self.names)
         self.pwl_ulps = 3 if kind == "V" else 0
         self.tstep = 0.0

@@ -21,6 +21,11 @@ from cnnpath.netlist.model import GROUND
 from .kernels import DiagonalLayout, DiagonalMatrix, finite
 
 
+def _waves(offset, rows):
+    """{index: wave} of the sources ``rows`` that have one, numbered after ``offset`` others."""
+    return {offset + k: e.wave for k, e in enumerate(rows) if e.wave is not None}
+
+
 def _block_column(block, field):
     """A block's node indices (``a``, ``b``) or ``values``."""
     return block.values if field == "value" else getattr(block, field)
@@ -140,8 +145,8 @@ class System:
         self.isrc = SourceGroup(names("I", isrc), column("I", isrc, "a", np.int64),
                                 column("I", isrc, "b", np.int64),
                                 column("I", isrc, "value", float),
-                                [None] * sum(len(b) for b in blocks if b.kind == "I")
-                                + [e.wave for e in isrc], kind="I")
+                                _waves(sum(len(b) for b in blocks if b.kind == "I"), isrc),
+                                kind="I")
         self.vsrc = SourceGroup([e.name for e in vsrc], [ix(e.nodes[0]) for e in vsrc],
                                 [ix(e.nodes[1]) for e in vsrc], [float(e.value) for e in vsrc],
                                 [e.wave for e in vsrc], kind="V")

@@ -104,13 +104,35 @@ def raised_gates(mapdata, start, target, ron=R_ON, k=K_OPEN):
 
 
 def bfs_distances(free, source):
-    """Steps from ``source`` (r, c) to every cell over free 4-neighbours; -1 where unreachable."""
+    """Steps from ``source`` (r, c) to every cell over free 4-neighbours; -1 where unreachable.
+
+    A level-synchronous BFS on the grid: one vectorised step per distance (no graph built)."""
     free = np.asarray(free, dtype=bool)
     h, w = free.shape
-    d = dijkstra(free_graph(free), directed=False, indices=source[0] * w + source[1],
-                 unweighted=True)
-    out = np.where(np.isfinite(d), d, -1).astype(np.int64)
-    return out.reshape(h, w)
+    dist = np.full(h * w, -1, dtype=np.int64)
+    flat = free.ravel()
+    s = int(source[0]) * w + int(source[1])
+    if not flat[s]:
+        dist[s] = 0  # as a graph search from an isolated node: itself at 0, nothing else
+        return dist.reshape(h, w)
+    open_ = flat.copy()  # free and not yet reached
+    open_[s] = False
+    dist[s] = 0
+    front, d = np.array([s], dtype=np.int64), 0
+    col = np.arange(h * w, dtype=np.int64) % w
+    slot = np.empty(h * w, dtype=np.int64)
+    while front.size:
+        d += 1
+        c = col[front]
+        nbrs = np.concatenate((front[c > 0] - 1, front[c < w - 1] + 1,
+                               front[front >= w] - w, front[front < (h - 1) * w] + w))
+        nbrs = nbrs[open_[nbrs]]
+        slot[nbrs] = np.arange(nbrs.size)  # one entry per cell survives: the last written
+        nbrs = nbrs[slot[nbrs] == np.arange(nbrs.size)]
+        open_[nbrs] = False
+        dist[nbrs] = d
+        front = nbrs
+    return dist.reshape(h, w)
 
 
 def free_regions(free):

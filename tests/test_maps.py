@@ -469,3 +469,19 @@ def test_solve_maps_without_positional_map(tmp_path):
     assert r.exit_code == 2 and r.stderr.strip() == "cnnpath: error: give MAP or --maps GLOB"
     help_text = " ".join(CliRunner().invoke(cli, ["solve", "--help"]).output.split())
     assert "solve [OPTIONS] [MAP]" in help_text and "MAP may then be omitted" in help_text
+
+
+def test_bfs_distances_equal_a_graph_search_on_random_maps():
+    from scipy.sparse.csgraph import dijkstra
+
+    from cnnpath.netlist.couplings import bfs_distances, free_graph
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        h, w = (int(v) for v in rng.integers(1, 25, 2))
+        free = rng.random((h, w)) > rng.random() * 0.6
+        src = (int(rng.integers(h)), int(rng.integers(w)))
+        d = dijkstra(free_graph(free), directed=False, indices=src[0] * w + src[1],
+                     unweighted=True)
+        ref = np.where(np.isfinite(d), d, -1).astype(np.int64).reshape(h, w)
+        np.testing.assert_array_equal(bfs_distances(free, src), ref)

@@ -1,0 +1,140 @@
+"""Scale: how setup and solves grow with the array side N (random maps, 10 % obstacles).
+
+    python3 benchmarks/scale.py [--sizes 80,160,320,640,1000] [--what setup,solve] [--runs 1]
+
+Each measurement is a whole process (peak memory: the kernel's maximum resident set size of
+that process). Maps: N x N, each pixel an obstacle with probability 0.1 (seeded), start and
+target two far cells of the largest 4-connected region (the target a cell farthest by BFS
+from a corner cell of that region, the start a cell farthest from the target).
+
+* ``setup``: loading nothing but the map array, the time until a one-wave solve's chip is
+  ready to integrate (compiled circuit, MNA system, the array at rest), in the process.
+* ``solve``: ``cnnpath solve MAP --mode one-wave`` between those cells: wall time, steps
+  (and the BFS optimum).
+
+The table ends with the exponent p of a least-squares fit time ~ N^p over the sizes given.
+"""
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+SETUP = """\
+import json, sys, time
+import numpy as np
+t0 = time.perf_counter()
+from cnnpath.flows.controller import Chip
+from cnnpath.netlist.maps import from_free
+free = np.load(sys.argv[1])
+target = tuple(json.loads(sys.argv[2]))
+t1 = time.perf_counter()
+chip = Chip(from_free(free, "scale"), [target], reset="ideal")
+chip.arm()
+t2 = time.perf_counter()
+print(json.dumps({"imports": t1 - t0, "ready": t2 - t1, "unknowns": chip.sim.system.n}))
+"""
+
+
+def random_map(n, seed=1, density=0.1):
+    """(free, start, target) for side n."""
+    from cnnpath.netlist.couplings import bfs_distances, free_regions
+
+    rng = np.random.default_rng([seed, n])
+    free = rng.random((n, n)) >= density
+    _, lab = free_regions(free)
+    big = np.bincount(lab[lab >= 0]).argmax()
+    cells = np.argwhere(lab == big)
+    corner = tuple(int(v) for v in cells[np.argmin(cells.sum(axis=1))])
+    d = bfs_distances(free, corner)
+    target = tuple(int(v) for v in np.unravel_index(np.argmax(d), d.shape))
+    d = bfs_distances(free, target)
+    start = tuple(int(v) for v in np.unravel_index(np.argmax(d), d.shape))
+    return free, start, target, int(d[start])
+
+
+def run(cmd):
+    """(wall s, peak RSS bytes, stdout) of one whole process."""
+    t0 = time.perf_counter()
+    with tempfile.TemporaryFile("w+") as out:
+        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.PIPE)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        err = proc.stderr.read().decode()
+        if os.waitstatus_to_exitcode(status) != 0:
+            sys.exit(f"failed: {' '.join(map(str, cmd))}\n{err}")
+        out.seek(0)
+        return wall, usage.ru_maxrss * 1024, out.read()
+
+
+def fit(ns, ts):
+    """Exponent p of t ~ N^p (least squares in logs), or None with fewer than two sizes."""
+    if len(ns) < 2:
+        return None
+    return float(np.polyfit(np.log(ns), np.log(ts), 1)[0])
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="80,160,320,640,1000")
+    ap.add_argument("--what", default="setup,solve", help="comma list: setup, solve")
+    ap.add_argument("--runs", type=int, default=1, help="runs per measurement (median)")
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    what = args.what.split(",")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in sizes:
+            free, start, target, dist = random_map(n, args.seed)
+            path = Path(tmp) / f"map{n}.npy"
+            np.save(path, free)
+            row = {"n": n, "dist": dist}
+            if "setup" in what:
+                got = [run([sys.executable, "-c", SETUP, str(path), json.dumps(target)])
+                       for _ in range(args.runs)]
+                info = [json.loads(out) for _, _, out in got]
+                row["ready"] = statistics.median(i["ready"] for i in info)
+                row["setup_rss"] = max(rss for _, rss, _ in got)
+            if "solve" in what:
+                cmd = [sys.executable, "-m", "cnnpath", "solve", str(path), "--start",
+                       f"{start[0]},{start[1]}", "--target", f"{target[0]},{target[1]}",
+                       "--mode", "one-wave", "--json", "-", "-q"]
+                got = [run(cmd) for _ in range(args.runs)]
+                res = json.loads(got[0][2])
+                row["solve"] = statistics.median(w for w, _, _ in got)
+                row["solve_rss"] = max(rss for _, rss, _ in got)
+                row["steps"] = res.get("steps")
+            rows.append(row)
+            print(json.dumps(row), file=sys.stderr, flush=True)
+    head = ["N", "BFS distance"]
+    if "setup" in what:
+        head += ["ready to integrate s", "peak MB (setup)"]
+    if "solve" in what:
+        head += ["one-wave solve s", "steps", "peak MB (solve)"]
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for r in rows:
+        cells = [str(r["n"]), str(r["dist"])]
+        if "setup" in what:
+            cells += [f"{r['ready']:.2f}", f"{r['setup_rss'] / 1e6:.0f}"]
+        if "solve" in what:
+            cells += [f"{r['solve']:.1f}", str(r["steps"]), f"{r['solve_rss'] / 1e6:.0f}"]
+        print("| " + " | ".join(cells) + " |")
+    ns = [r["n"] for r in rows]
+    for key, label in (("ready", "ready to integrate"), ("solve", "one-wave solve")):
+        if key in rows[0]:
+            p = fit(ns, [r[key] for r in rows])
+            if p is not None:
+                print(f"\n{label}: time ~ N^{p:.2f} over N = {', '.join(map(str, ns))}")
+
+
+if __name__ == "__main__":
+    main()

@@ -86,6 +86,7 @@ def report_cmd(results, csv_out, png_out, json_out):
         write_bytes_atomic(png_out, buf.getvalue())
     if json_out != "-":
         click.echo(rep.table(summary), nl=False)
+        click.echo("\n" + rep.coverage_table(rows), nl=False)
         runs = read_runs(results)
         if runs:
             click.echo("\n" + rep.runs_table(runs), nl=False)

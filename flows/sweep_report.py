@@ -73,6 +73,19 @@ def table(summary):
     return "\n".join(lines) + "\n"
 
 
+def coverage_table(rows):
+    """A markdown table of what the results hold: per map, its start/target pairs and cases."""
+    maps = {}
+    for r in rows:
+        pairs, n = maps.setdefault(r["map"], (set(), [0]))
+        pairs.add((r["start_row"], r["start_col"], r["target_row"], r["target_col"]))
+        n[0] += 1
+    lines = ["| map | start/target pairs | cases |", "|---|---|---|"]
+    for name, (pairs, n) in maps.items():
+        lines.append(f"| {name} | {len(pairs)} | {n[0]} |")
+    return "\n".join(lines) + "\n"
+
+
 def runs_table(runs):
     """A markdown table of the ``sweep run`` records: wall time, workers, cases and the
     overhead (the share of wall x workers not spent inside cases)."""

@@ -235,8 +235,9 @@ def test_report_writes_table_csv_json_and_png(reference, tmp_path):
     r = CliRunner().invoke(cli, ["sweep", "report", str(d / "r.sqlite"), "--csv", str(out["csv"]),
                                  "--json", str(out["json"]), "--png", str(out["png"])])
     assert r.exit_code == 0, r.output
-    # header, rule, one line per grid point; a blank line, then the one run's table
-    assert r.output.count("\n") == 2 + 4 + 1 + 2 + 1
+    # header, rule, one line per grid point; the maps (two) and the one run, each a table
+    assert r.output.count("\n") == 2 + 4 + 1 + 2 + 2 + 1 + 2 + 1
+    assert "| roomlet.txt | 2 |" in r.output
     assert "| 2 | %d |" % CASES in r.output.splitlines()[-1]
     parsed = list(csv.DictReader(io.StringIO(out["csv"].read_text())))
     summary = summarise(read_rows(d / "r.sqlite"))

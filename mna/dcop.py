@@ -23,14 +23,15 @@ def operating_point(system, options, ic=None, x0=None):
     x = np.zeros(n) if x0 is None else np.asarray(x0, float).copy()
     stats = {"newton_iterations": 0}
 
-    def attempt(x_start, extra, scale):
+    def attempt(x_start, extra, scale, init=None):
         b = system.source_vector(None, scale) + hold_rhs
         diag = hold + extra
         return newton(system, solver, tol, x_start, 0.0, np.zeros(n), b,
-                      max_iter=options.itl1, extra_diag=diag, stats=stats, dc=True)[0]
+                      max_iter=options.itl1, extra_diag=diag, stats=stats, dc=True,
+                      init=init)[0]
 
-    try:
-        return attempt(x, 0.0, 1.0)
+    try:  # MOSFETs start from their junction guess (ngspice's MODEINITJCT)
+        return attempt(x, 0.0, 1.0, ("jct",))
     except NewtonFailure as e:
         culprit = e.culprit
     # gmin stepping: a large conductance to ground on every unknown, reduced decade by decade

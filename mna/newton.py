@@ -138,14 +138,18 @@ def _failure(system, x, worst):
 
 
 def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None, stats=None,
-           dc=False):
+           dc=False, init=None):
     """``_newton``, or its last result again when every input is bit-identical to its last call.
 
     A resting circuit repeats the same time point exactly (same start, history, sources and
     solver state); Newton is deterministic when no LU is involved, so the repeat is returned
-    without recomputing it. Counted as ``newton_reused``.
+    without recomputing it. Counted as ``newton_reused``. Not with stateful devices (their
+    last load is an input too). ``init``: how their first load starts (``System.start_load``).
     """
     lin = solver.linear_part(ag0, extra_diag)
+    if system.stateful:
+        system.start_load(init)
+        return _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc)
     entry = solver.state_token()
     key = (solver._lin_key, dc, max_iter, tol)
     memo = solver.newton_memo
@@ -173,6 +177,9 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
     The first iteration never converges. With ``dc`` (the operating point) ngspice's
     INITFIX phase comes first: its first passing test only switches to INITFLOAT, and the next
     passing test converges.
+    With stateful devices (MOSFETs) no solve is skipped, and an iterate whose load limited a
+    device voltage does not converge (ngspice's CKTnoncon; their own tests, MOS1convTest,
+    have no effect in ngspice 39, see ``devices.mosfet``).
     Raises NewtonFailure when max_iter is exceeded or an iterate is not finite.
     """
     jl_data, jl = lin  # solver.linear_part(ag0, extra_diag), taken by newton()
@@ -182,6 +189,7 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
     last = None
     floating = not dc
     x_ext = np.zeros(system.n + 1) if system.nl_reads_ground else None
+    bounds = not system.stateful
     for it in range(1, max_iter + 1):
         if x_ext is not None:
             x_ext[:-1] = x
@@ -194,7 +202,7 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
         if jnl is not None and not jnl.finite():
             raise _failure(system, x, _first_bad_row(system, jnl.data))
         tv = None  # the bound's tolerances; its max |x| also scales the solve
-        if it > 1 and floating and solver.can_bound(lin_key):
+        if it > 1 and floating and bounds and solver.can_bound(lin_key):
             tv = TolVec(tol, abs_x)
             if solver.surely_converged(F, jnl, tv):
                 solver.skipped += 1
@@ -202,7 +210,7 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
                     stats["newton_iterations"] += it
                 return x, it
         quiet = False
-        if it == 1 and floating and solver.can_bound(lin_key):
+        if it == 1 and floating and bounds and solver.can_bound(lin_key):
             tv = TolVec(tol, abs_x, QUIET)
             quiet = solver.surely_converged(F, jnl, tv)
         if quiet:
@@ -217,7 +225,8 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
             x_new = x - solver.solve(F, hi)
         if not finite(x_new):
             raise _failure(system, x, int(np.argmax(~np.isfinite(x_new))))
-        if it > 1 and tol.converged(x_new, x, abs_x):
+        if it > 1 and tol.converged(x_new, x, abs_x) and \
+                (bounds or system.devices_converged()):
             if floating:
                 # ngspice keeps the iterate its last load was evaluated at (CKTrhsOld):
                 # device states and the output belong to x, not to the final solve's x_new

@@ -3,7 +3,8 @@
 The matrix pattern (CSC) is built once from every group's stamps; each stamp knows its slot
 in the data array, so assembly is a vectorised scatter (``np.bincount``), never a new sparse
 matrix. The Jacobian is ``G + ag0*C + dI_nl/dx`` with G the linear static part (resistors,
-VCCS, voltage-source incidence), C the capacitance matrix and I_nl the B-source currents.
+VCCS, voltage-source incidence), C the capacitance matrix and I_nl the B-source and MOSFET
+currents (a MOSFET is three current rows, ``devices.mosfet``).
 """
 
 import copy
@@ -13,6 +14,7 @@ import scipy.sparse as sp
 
 from cnnpath.devices.bsource import group_bsources
 from cnnpath.devices.linear import CapacitorGroup, ResistorGroup, VccsGroup
+from cnnpath.devices.mosfet import group_mosfets
 from cnnpath.devices.sources import SourceGroup
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.model import GROUND
@@ -99,6 +101,12 @@ class System:
         self.n = n = nn + len(self.branch_names)
         self.vbr = np.arange(nn, nn + len(vsrc), dtype=np.int64)
         self.bgroups = group_bsources(b_i, ix)
+        self.mos = group_mosfets(pick("M"), circuit.models, ix,
+                                 float(circuit.options.get("gmin", 1e-12)))
+        # MOSFETs remember their last load (limiting, prediction): Newton must not skip or
+        # repeat a load, and asks them whether they converged
+        self.stateful = self.mos is not None
+        self.igroups = self.bgroups + ([self.mos] if self.mos is not None else [])
         self.bvgroups = group_bsources(b_v, ix)
         start = nn + len(vsrc)
         for g in self.bvgroups:
@@ -133,7 +141,7 @@ class System:
             self._inc_part = None
         # nonlinear stamps: rows pos/neg (I type) or branch (V type), cols = inputs
         self._nl = []
-        for g in self.bgroups:
+        for g in self.igroups:
             k = g.vin.shape[1]
             rp = np.repeat(g.pos, k)
             rn = np.repeat(g.neg, k)
@@ -180,7 +188,7 @@ class System:
         # negative output), so no selection is needed
         self._nl_plain = [sn is not None and bool(np.all(sp_)) and not np.any(sn)
                           for _, _, sp_, sn in self._nl]
-        for g in self.bgroups:
+        for g in self.igroups:
             g.incidence = _Incidence(self.n, g.pos, g.neg)
         self.cap_incidence = _Incidence(self.n, self.cap.a, self.cap.b)
         self.isrc_incidence = _Incidence(self.n, self.isrc.pos, self.isrc.neg)
@@ -259,6 +267,8 @@ class System:
         unknowns with a trailing 0 for ground; the unknowns alone when ``nl_reads_ground`` is
         False). Called again with the same array, unchanged (a time point's first Newton
         iterate is the last one the point before evaluated), it returns the same result."""
+        if self.stateful:  # every load counts: no reuse
+            return self._evaluate_nonlinear(x_ext)
         last = self._nl_last
         if last is not None and last[0] is x_ext and np.array_equal(last[1], x_ext):
             return last[2]
@@ -313,6 +323,27 @@ class System:
         return self._scatter(((rows, w if keep is None else w[keep])
                               for (keep, rows), (_, w) in zip(self._nl_diag,
                                                               self._nl_weights(ders))), self.n)
+
+    def start_load(self, init):
+        """How the devices' next load starts: None (from the iterate), ("jct",) (an operating
+        point's first) or ("pred", xfact) (a time point's first, extrapolating)."""
+        if self.mos is not None:
+            self.mos.init = init
+
+    def devices_converged(self):
+        """False when the last load limited a device voltage (ngspice's CKTnoncon)."""
+        return self.mos is None or self.mos.converged()
+
+    def start_transient(self, x0=None):
+        """Device histories at t = 0: the operating point's, or with the UIC vector ``x0``
+        its own."""
+        if self.mos is not None:
+            self.mos.start_transient(None if x0 is None else np.append(x0, 0.0))
+
+    def accept_state(self):
+        """An accepted time point: the devices' last load becomes their newest history."""
+        if self.mos is not None:
+            self.mos.accept()
 
     def source_vector(self, t, scale=1.0):
         """Excitation b(t): the residual is F(x) = (linear + nonlinear + capacitive)(x) - b."""

@@ -118,6 +118,7 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
     lte = TruncationMemo()
 
     x = np.asarray(x0, dtype=float).copy()
+    system.start_transient(x if uic else None)
     q = cap.charges(x)
     qs = [q] * nstate          # charges, newest first
     ccap_prev = np.zeros_like(q)
@@ -186,7 +187,8 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
             b = system.source_vector(t)
             try:
                 x_new, _ = newton(system, solver, tol, guess, ag0, hist, b,
-                                  max_iter=opt.itl4, stats=stats)
+                                  max_iter=opt.itl4, stats=stats,
+                                  init=("pred", delta / deltas[1]))
                 converged = True
             except NewtonFailure as e:
                 converged = False
@@ -240,6 +242,7 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
         x = x_new
         qs = [q0] + qs[: nstate - 1]
         ccap_prev = ccap0
+        system.accept_state()
         stats["accepted"] += 1
         emit(t, x)
     stats["points"] = n_out

@@ -23,7 +23,7 @@ _set = object.__setattr__
 
 
 def make_element(name, kind, nodes, value=0.0, wave=None, ex=None, btype="I", subckt=None,
-                 params=(), line=0):
+                 params=(), line=0, model=None):
     """``Element(...)`` without the frozen-dataclass ``__init__`` (2-3x faster, same object).
 
     Used where tens of thousands of elements are built: reading and flattening large grids.
@@ -31,6 +31,7 @@ def make_element(name, kind, nodes, value=0.0, wave=None, ex=None, btype="I", su
     d = _BLANK.copy()
     d["name"], d["kind"], d["nodes"], d["value"], d["wave"] = name, kind, nodes, value, wave
     d["expr"], d["btype"], d["subckt"], d["params"], d["line"] = ex, btype, subckt, params, line
+    d["model"] = model
     obj = _new(Element)
     _set(obj, "__dict__", d)
     return obj
@@ -92,6 +93,16 @@ def check_instances(circuit):
             visit(name)
 
 
+def check_models(circuit):
+    """Raise NetlistError (with the ``M`` line) for an instance naming no ``.model``."""
+    scopes = [circuit.elements] + [s.elements for s in circuit.subckts.values()]
+    for elements in scopes:
+        for e in elements:
+            if e.kind == "M" and e.model not in circuit.models:
+                raise NetlistError(f"{e.name}: unknown model {e.model!r} (no .model card)",
+                                   file=circuit.source, line=e.line or None)
+
+
 def _number(value, env):
     return expr.evaluate(value, env) if isinstance(value, tuple) else float(value)
 
@@ -133,6 +144,9 @@ class _Flattener:
         ex = e.expr
         if ex is not None:
             ex = self.located(e, expr.fold, ex, env)
+        if e.kind == "M":
+            params = tuple((k, self.located(e, _number, v, env)) for k, v in e.params)
+            return make_element(e.name, "M", e.nodes, params=params, line=e.line, model=e.model)
         if value is e.value and ex is e.expr:
             return e
         return Element(e.name, e.kind, e.nodes, value, e.wave, ex, e.btype, line=e.line)
@@ -154,8 +168,9 @@ class _Flattener:
                 if child_expr is not None:
                     child_expr = expr.map_nodes(child_expr, rename)
                 rows.append((letter, f"{el.name}.{rel}", tuple(rename(n) for n in nodes),
-                             Element(child.name, child.kind, (), child.value, child.wave,
-                                     child_expr, child.btype, line=child.line)))
+                             make_element(child.name, child.kind, (), child.value, child.wave,
+                                          child_expr, child.btype, params=child.params,
+                                          line=child.line, model=child.model)))
         self.templates[key] = rows
         return rows
 
@@ -206,10 +221,11 @@ class _Flattener:
                     rename = rename or _renamer(ports, e.nodes, path)
                     ex = expr.map_nodes(ex, rename)
                 out.append(make_element(letter + path + rel, el.kind, pick(names), el.value,
-                                        el.wave, ex, el.btype, line=el.line))
+                                        el.wave, ex, el.btype, params=el.params, line=el.line,
+                                        model=el.model))
         return Circuit(title=c.title, elements=tuple(out), subckts={}, params=dict(c.params),
                        tran=c.tran, options=dict(c.options), ic=dict(c.ic), notes=c.notes,
-                       source=c.source)
+                       source=c.source, models=dict(c.models))
 
 
 def _renamer(ports, nodes, path):
@@ -228,5 +244,6 @@ def _renamer(ports, nodes, path):
 def flatten(circuit):
     """A copy of ``circuit`` without ``X`` elements or subcircuits, all values numeric."""
     check_instances(circuit)
+    check_models(circuit)
     with paused_gc():
         return _Flattener(circuit).run()

@@ -12,7 +12,8 @@ Conventions
   ``("pwl", x_expr, ((x1, y1), (x2, y2), ...))`` with numeric, ascending abscissas.
 * Element kinds: ``R`` (value ohm), ``C`` (value farad), ``I``/``V`` (value = DC level,
   optional ``wave``), ``G`` (nodes out+, out-, ctl+, ctl-; value = transconductance),
-  ``B`` (``expr``, ``btype`` "I" or "V"), ``X`` (``subckt`` name, ``params`` overrides).
+  ``B`` (``expr``, ``btype`` "I" or "V"), ``X`` (``subckt`` name, ``params`` overrides),
+  ``M`` (nodes d, g, s, b; ``model`` name; ``params`` the instance's W, L, M as given).
   Current sources follow SPICE: positive current flows from the first node through the
   source to the second node.
 """
@@ -85,7 +86,19 @@ class Element:
     expr: tuple | None = None
     btype: str = "I"
     subckt: str | None = None
-    params: tuple = ()  # ((name, value), ...) for X instances
+    params: tuple = ()  # ((name, value), ...) for X and M instances
+    line: int = field(default=0, compare=False)
+    model: str | None = None  # the .model an M instance names
+
+
+@dataclass(frozen=True)
+class MosModel:
+    """A ``.model NAME NMOS|PMOS (...)`` card: ``params`` the values given, canonical names
+    (``vt0`` is ``vto``, ``uo`` is ``u0``), without LEVEL."""
+
+    name: str
+    polarity: str  # "nmos" or "pmos"
+    params: tuple = ()  # ((name, value), ...)
     line: int = field(default=0, compare=False)
 
 
@@ -121,6 +134,7 @@ class Circuit:
     tran: Tran | None = None
     options: dict = field(default_factory=dict)
     ic: dict = field(default_factory=dict)
+    models: dict = field(default_factory=dict)  # name -> MosModel (those of .subckt bodies too)
     notes: tuple = field(default=(), compare=False)  # skipped cards etc., for the user
     source: str | None = field(default=None, compare=False)  # file name, for messages
 

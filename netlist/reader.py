@@ -10,10 +10,10 @@ import re
 from dataclasses import fields
 from pathlib import Path
 
-from . import expr
+from . import expr, mos_cards
 from .errors import NetlistError
-from .flatten import check_instances, make_element, paused_gc
-from .model import Circuit, Exp, Pulse, Pwl, Sin, Subckt, Tran
+from .flatten import check_instances, check_models, make_element, paused_gc
+from .model import Circuit, Exp, MosModel, Pulse, Pwl, Sin, Subckt, Tran
 from .units import is_number, parse_value
 
 _TOK = re.compile(r"\{[^{}]*\}|=|[^\s={}]+|[{}]")
@@ -81,6 +81,7 @@ class _Reader:
         self.notes = []
         self.params = {}
         self.numbers = {}
+        self.models = {}
 
     def error(self, message, line=None):
         return NetlistError(message, file=self.source, line=line)
@@ -230,6 +231,8 @@ class _Reader:
             return self.waveform_source(line, kind, s, keep)
         if kind == "B":
             return self.bsource(line, s, keep)
+        if kind == "M":
+            return self.mosfet(line, s, keep)
         raise NetlistError(f"unknown element type {s[0]!r} in {s.split()[0]!r}")
 
     def simple(self, line, kind, toks, n_nodes, keep):
@@ -292,6 +295,32 @@ class _Reader:
         return make_element(name, "X", tuple([_node(n) for n in toks[1:k - 1]]),
                             subckt=toks[k - 1], params=params, line=line)
 
+    def mosfet(self, line, s, keep):
+        """``Mname d g s b model [W=..] [L=..] [M=..]``."""
+        toks = _TOK.findall(s)
+        k = _split_params(toks)
+        name = toks[0]
+        if k != 6:
+            raise NetlistError(f"{name}: expected 4 nodes (d g s b) and a model name"
+                               + (f", found {' '.join(toks[1:k])!r}" if k > 1 else ""))
+        params = tuple((p, self.value(tok, keep, bare=True)) for p, tok in self.pairs(toks[k:]))
+        mos_cards.check_instance_params(name, params)
+        return make_element(name, "M", tuple(_node(n) for n in toks[1:5]), params=params,
+                            model=toks[5], line=line)
+
+    def model_card(self, line, s):
+        """A ``.model`` card (top level or a .subckt body: one name space)."""
+        name, kind, rest = mos_cards.model_words(s)
+        toks = _TOK.findall(rest)
+        pairs = [(p, self.number(tok, f".model {name} value"))
+                 for p, tok in self.pairs(toks)]
+        params = mos_cards.check_model(name, kind, pairs, f"{self.source}:{line}: ")
+        model = MosModel(name, kind, params, line=line)
+        old = self.models.get(name)
+        if old is not None and old != model:
+            raise NetlistError(f".model {name} defined twice")
+        self.models[name] = model
+
     # ------------------------------------------------------------ scopes
 
     def subckt(self, scope):
@@ -323,6 +352,9 @@ class _Reader:
                 if c[0] == ".":
                     word = c.split(None, 1)[0]
                     if word == ".param":
+                        continue
+                    if word == ".model":
+                        self.model_card(c_line, c)
                         continue
                     if word in SKIPPED:
                         self.notes.append(f"line {c_line}: {word} skipped")
@@ -381,8 +413,10 @@ class _Reader:
         _check_unique(elements, self.source)
         circuit = Circuit(title=title, elements=tuple(elements), subckts=subckts,
                           params=dict(self.params), tran=self.tran, options=self.options,
-                          ic=self.ic, notes=tuple(self.notes), source=self.source)
+                          ic=self.ic, models=dict(self.models), notes=tuple(self.notes),
+                          source=self.source)
         check_instances(circuit)
+        check_models(circuit)
         return circuit
 
     # ------------------------------------------------------------ dot cards
@@ -397,6 +431,8 @@ class _Reader:
             self.ic_card(s)
         elif word in (".options", ".option", ".opt"):
             self.options_card(line, s)
+        elif word == ".model":
+            self.model_card(line, s)
         elif word in SKIPPED:
             self.notes.append(f"line {line}: {word} skipped")
         else:

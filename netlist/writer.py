@@ -68,6 +68,11 @@ def element_line(e):
         if e.btype not in ("I", "V"):
             raise NetlistError(f"{name}: B source type must be I or V, not {e.btype!r}")
         return f"{name} {nodes} {e.btype.lower()}={expr.to_text(e.expr)}"
+    if k == "M":
+        words = [name, nodes, _name(e.model, "model")]
+        if e.params:
+            words.append(_assignments(e.params))
+        return " ".join(words)
     if k == "X":
         words = [name, *e.nodes, _name(e.subckt, "subcircuit")]
         if e.params:
@@ -94,12 +99,16 @@ def _options(options):
 
 
 def write_text(circuit):
-    """The netlist text of ``circuit`` (title, .param, .subckt, elements, .ic, .options,
-    .tran, .end)."""
+    """The netlist text of ``circuit`` (title, .param, .model, .subckt, elements, .ic,
+    .options, .tran, .end)."""
     title = str(circuit.title).replace("\r", " ").replace("\n", " ").strip()
     out = [title]
     for k, v in circuit.params.items():
         out.append(f".param {_name(k, 'parameter')}={_value(v)}")
+    for name, m in circuit.models.items():
+        words = [f".model {_name(name, 'model')} {m.polarity} (level=1"]
+        words += [f"{k}={_value(v)}" for k, v in m.params]
+        out.append(" ".join(words) + ")")
     for name, sub in circuit.subckts.items():
         head = f".subckt {_name(name, 'subcircuit')}"
         if sub.ports:

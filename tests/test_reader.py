@@ -214,7 +214,7 @@ BAD = [
     (".subckt s a\n.ends\n.subckt s b\n.ends\n", 4, "subcircuit 's' defined twice"),
     (".tran 1n\n", 2, ".tran needs TSTEP TSTOP"),
     (".ic n1=3\n", 2, ".ic expects v\\(node\\)=value"),
-    (".model d1 d\n", 2, "unsupported control line .model"),
+    (".model d1 d\n", 2, r"\.model d1: type .d. is not supported \(NMOS or PMOS\)"),
     (".include other.cir\n", 2, "unsupported control line .include"),
     ("+ r1 a b 1\n", 2, "continuation line with nothing to continue"),
     (".control\nrun\n", 2, "unclosed .control"),

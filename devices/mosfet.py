@@ -1,0 +1,327 @@
+"""Level-1 (Shichman-Hodges) MOSFETs as one group, following ngspice 39's mos1load.c.
+
+Every instance is evaluated at once. The drain current has body effect (GAMMA, PHI) and
+channel-length modulation (LAMBDA) and swaps source and drain when VDS < 0; the bulk-drain
+and bulk-source junctions are ideal diodes (IS) with GMIN across them. No charge is stored:
+without TOX ngspice has no gate capacitance, and the reader refuses the junction and overlap
+capacitances. Voltages are in the device's own polarity (times TYPE, +1 NMOS, -1 PMOS).
+
+The group is stateful as ngspice's device is: each load limits the new junction voltages
+against the last load's (DEVfetlim, DEVlimvds, DEVpnjlim), the first load of a time point
+extrapolates the voltages of the last two accepted points, the first load of an operating
+point starts from VBS=-1, VGS=VTO, VDS=0 (MODEINITJCT), and an iterate whose load limited a
+junction voltage is not converged. ``eval`` returns the device currents linearised at the limited voltages and
+taken at the iterate, so a Newton update solves the same equations as ngspice's companion
+model. For the system a MOSFET is three current rows over the inputs (d, g, s, b): the channel
+(d to s), the bulk-drain diode (b to d) and the bulk-source diode (b to s).
+"""
+
+import math
+
+import numpy as np
+
+BOLTZ = 1.38064852e-23
+CHARGE = 1.6021766208e-19
+KOVERQ = BOLTZ / CHARGE
+REFTEMP = 27.0 + 273.15
+TEMP = 300.15  # ngspice's default circuit and nominal temperature (K)
+MAX_EXP_ARG = 709.0
+
+# per instance, what a load leaves for the next: its limited voltages and threshold
+_STATE = ("vbs", "vgs", "vds", "von")
+
+
+def thermal_voltage():
+    return TEMP * KOVERQ
+
+
+def temperature_parameters(polarity, vto, gamma, phi):
+    """(tPhi, tVbi, tVto) of mos1temp.c at TEMP = TNOM (same arithmetic, so the few ulps of
+    its round trip are kept)."""
+    vtnom = TEMP * KOVERQ
+    kt1 = BOLTZ * TEMP
+    egfet1 = 1.16 - (7.02e-4 * TEMP * TEMP) / (TEMP + 1108)
+    arg1 = -egfet1 / (kt1 + kt1) + 1.1150877 / (BOLTZ * (REFTEMP + REFTEMP))
+    fact1 = TEMP / REFTEMP
+    pbfact1 = -2 * vtnom * (1.5 * math.log(fact1) + CHARGE * arg1)
+    pbfact = pbfact1  # the instance temperature is the nominal one
+    phio = (phi - pbfact1) / fact1
+    tphi = fact1 * phio + pbfact
+    tvbi = vto - polarity * (gamma * np.sqrt(phi)) + polarity * .5 * (tphi - phi)
+    tvto = tvbi + polarity * gamma * np.sqrt(tphi)
+    return tphi, tvbi, tvto
+
+
+def fetlim(vnew, vold, vto):
+    """DEVfetlim: limit the change of a gate voltage near the threshold ``vto``."""
+    vtsthi = np.abs(2 * (vold - vto)) + 2
+    vtstlo = np.abs(vold - vto) + 1
+    vtox = vto + 3.5
+    delv = vnew - vold
+    on = vold >= vto
+    high = on & (vold >= vtox)
+    down = delv <= 0
+    out = vnew.copy()
+    c = high & down & (vnew >= vtox) & (-delv > vtstlo)
+    out[c] = (vold - vtstlo)[c]
+    c = high & down & (vnew < vtox)
+    out[c] = np.maximum(vnew, vto + 2)[c]
+    c = high & ~down & (delv >= vtsthi)
+    out[c] = (vold + vtsthi)[c]
+    mid = on & ~high
+    c = mid & down
+    out[c] = np.maximum(vnew, vto - .5)[c]
+    c = mid & ~down
+    out[c] = np.minimum(vnew, vto + 4)[c]
+    c = ~on & down & (-delv > vtsthi)
+    out[c] = (vold - vtsthi)[c]
+    vtemp = vto + .5
+    up = ~on & ~down
+    c = up & (vnew <= vtemp) & (delv > vtstlo)
+    out[c] = (vold + vtstlo)[c]
+    c = up & (vnew > vtemp)
+    out[c] = vtemp[c]
+    return out
+
+
+def limvds(vnew, vold):
+    """DEVlimvds: limit the change of a drain-source voltage."""
+    big = vold >= 3.5
+    rise = vnew > vold
+    return np.where(big, np.where(rise, np.minimum(vnew, 3 * vold + 2),
+                                  np.where(vnew < 3.5, np.maximum(vnew, 2), vnew)),
+                    np.where(rise, np.minimum(vnew, 4), np.maximum(vnew, -.5)))
+
+
+def pnjlim(vnew, vold, vt, vcrit):
+    """DEVpnjlim: (limited junction voltage, True where it was limited)."""
+    lim = (vnew > vcrit) & (np.abs(vnew - vold) > vt + vt)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        arg = (vnew - vold) / vt
+        pos = vold > 0
+        a = np.where(arg > 0, vold + vt * (2 + np.log(np.where(lim & pos & (arg > 0), arg - 2, 1.0))),
+                     vold - vt * (2 + np.log(np.where(lim & pos & (arg <= 0), 2 - arg, 1.0))))
+        b = vt * np.log(np.where(lim & ~pos, vnew / vt, 1.0))
+    out = np.where(lim, np.where(pos, a, b), vnew)
+    floor = np.where(vold > 0, -vold - 1, 2 * vold - 1)
+    low = ~lim & (vnew < 0) & (vnew < floor)
+    out = np.where(low, floor, out)
+    return out, lim | low
+
+
+def junction(v, isat, vt, gmin):
+    """Ideal diode with GMIN across it: (current, conductance), as mos1load.c."""
+    ev = np.exp(np.minimum(MAX_EXP_ARG, v / vt))
+    off = v <= -3 * vt
+    g = np.where(off, gmin, isat * ev / vt + gmin)
+    i = np.where(off, gmin * v - isat, isat * (ev - 1) + gmin * v)
+    return i, g
+
+
+def channel(vgs, vds, vbs, beta, lam, gamma, tphi, tvbi, polarity):
+    """Shichman-Hodges drain current in normal mode (vds >= 0 after the swap):
+    (cdrain, gm, gds, gmbs, von)."""
+    sphi = np.sqrt(tphi)
+    with np.errstate(invalid="ignore"):
+        sarg = np.where(vbs <= 0, np.sqrt(np.maximum(tphi - vbs, 0.0)),
+                        np.maximum(0, sphi - vbs / (sphi + sphi)))
+        arg = np.where(sarg <= 0, 0.0, gamma / np.where(sarg <= 0, 1.0, sarg + sarg))
+    von = tvbi * polarity + gamma * sarg
+    vgst = vgs - von
+    on = vgst > 0
+    betap = beta * (1 + lam * vds)
+    sat = vgst <= vds
+    cdrain = np.where(sat, betap * vgst * vgst * .5, betap * vds * (vgst - .5 * vds))
+    gm = np.where(sat, betap * vgst, betap * vds)
+    gds = np.where(sat, lam * beta * vgst * vgst * .5,
+                   betap * (vgst - vds) + lam * beta * vds * (vgst - .5 * vds))
+    gmbs = gm * arg  # ngspice's: gamma / (2 sarg), the exact slope for vbs <= 0 only
+    return (np.where(on, cdrain, 0.0), np.where(on, gm, 0.0), np.where(on, gds, 0.0),
+            np.where(on, gmbs, 0.0), von)
+
+
+class MosGroup:
+    """All level-1 MOSFETs: per instance ``d, g, s, b`` unknowns (-1 ground) and parameter
+    arrays; ``pos``, ``neg``, ``vin`` list the three current rows per instance (channel,
+    bulk-drain, bulk-source) in the form the system stamps."""
+
+    def __init__(self, names, d, g, s, b, polarity, w, l, m, vto, kp, gamma, phi, lam,
+                 isat, ld, gmin=1e-12):
+        self.instances = list(names)
+        self.d, self.g, self.s, self.b = (np.asarray(a, np.int64) for a in (d, g, s, b))
+        f = [np.asarray(a, float) for a in (polarity, w, l, m, vto, kp, gamma, phi, lam, isat,
+                                             ld)]
+        self.type, self.w, self.l, self.m, self.vto, self.kp, self.gamma, self.phi, \
+            self.lam, self.isat, self.ld = f
+        self.gmin = gmin
+        self.vt = thermal_voltage()
+        self.tphi, self.tvbi, self.tvto = temperature_parameters(self.type, self.vto,
+                                                                  self.gamma, self.phi)
+        self.beta = self.kp * self.m * self.w / (self.l - 2 * self.ld)
+        self.sat_cur = self.m * self.isat
+        self.vcrit = self.vt * np.log(self.vt / (math.sqrt(2) * self.m * self.isat))
+        k = len(self.instances)
+        self.names = [f"{n}:{part}" for part in ("channel", "bd", "bs") for n in self.instances]
+        self.pos = np.concatenate([self.d, self.b, self.b])
+        self.neg = np.concatenate([self.s, self.d, self.s])
+        self.vin = np.tile(np.stack([self.d, self.g, self.s, self.b], axis=1), (3, 1))
+        self._k = k
+        self.state0 = {name: np.zeros(k) for name in _STATE}
+        self.state1 = {name: np.zeros(k) for name in _STATE}
+        self.state2 = {name: np.zeros(k) for name in _STATE}
+        self.init = None  # ("jct",) or ("pred", xfact) for the next load only
+        self.limited = np.zeros(k, bool)
+
+    def __len__(self):
+        return self._k
+
+    # ------------------------------------------------------------ states
+    def start_transient(self, x_ext=None):
+        """The histories at t = 0 are the operating point's last load (dctran.c), or with
+        ``x_ext``, the UIC vector, a load at its voltages (MOS1getic, then MODEINITJCT
+        under UIC: no limiting)."""
+        if x_ext is not None:
+            vbs, vgs, vds = self._voltages(x_ext)
+            s0 = self.state0
+            s0["vbs"], s0["vgs"], s0["vds"] = vbs, vgs, vds
+            s0["von"] = self.evaluate(vbs, vgs, vds)["von"]
+            self.init = None
+        for name in _STATE:
+            self.state1[name] = self.state0[name].copy()
+            self.state2[name] = self.state0[name].copy()
+
+    def accept(self):
+        """An accepted time point: its last load becomes the newest history."""
+        self.state2 = self.state1
+        self.state1 = {name: v.copy() for name, v in self.state0.items()}
+
+    # ------------------------------------------------------------ evaluation
+    def _voltages(self, x_ext):
+        t = self.type
+        vs = x_ext[self.s]
+        return t * (x_ext[self.b] - vs), t * (x_ext[self.g] - vs), t * (x_ext[self.d] - vs)
+
+    def _start(self, vx):
+        """(vbs, vgs, vds, limited) this load evaluates at: the iterate's voltages, the
+        junction start of an operating point, or the extrapolation of the last two accepted
+        points (state0 then restarts from the newest), limited against state0."""
+        init, self.init = self.init, None
+        s0 = self.state0
+        if init is not None and init[0] == "jct":
+            k = self._k
+            return np.full(k, -1.0), self.type * self.tvto, np.zeros(k), np.ones(k, bool)
+        if init is not None:
+            xfact = init[1]
+            vx = []
+            for name in ("vbs", "vgs", "vds"):
+                s0[name] = self.state1[name].copy()
+                vx.append((1 + xfact) * self.state1[name] - xfact * self.state2[name])
+        return self._limit(*vx)
+
+    def _limit(self, vbs, vgs, vds):
+        s0 = self.state0
+        von = s0["von"]
+        vds_in = vds
+        vgd = vgs - vds
+        vgdo = s0["vgs"] - s0["vds"]
+        fwd = s0["vds"] >= 0
+        vgs_f = fetlim(vgs, s0["vgs"], von)
+        vds_f = limvds(vgs_f - vgd, s0["vds"])
+        vgd_r = fetlim(vgd, vgdo, von)
+        vds_r = -limvds(-(vgs - vgd_r), -s0["vds"])
+        vds = np.where(fwd, vds_f, vds_r)
+        vgs = np.where(fwd, vgs_f, vgd_r + vds_r)
+        vbs_n, lim_n = pnjlim(vbs, s0["vbs"], self.vt, self.vcrit)
+        # as mos1load.c: VBD from the voltages before the FET limiting
+        vbd_r, lim_r = pnjlim(vbs - vds_in, s0["vbs"] - s0["vds"], self.vt, self.vcrit)
+        normal = vds >= 0
+        vbs = np.where(normal, vbs_n, vbd_r + vds)
+        return vbs, vgs, vds, np.where(normal, lim_n, lim_r)
+
+    def evaluate(self, vbs, vgs, vds):
+        """Device equations at these (polarity-normalised) voltages: a dict with the channel
+        current ``ich`` (d to s) and its derivatives ``d_vgs``, ``d_vds``, ``d_vbs``, the diode
+        currents ``cbd``, ``cbs`` (bulk to drain, source), their conductances ``gbd``, ``gbs``,
+        and the threshold ``von``."""
+        vbd = vbs - vds
+        vgd = vgs - vds
+        cbs, gbs = junction(vbs, self.sat_cur, self.vt, self.gmin)
+        cbd, gbd = junction(vbd, self.sat_cur, self.vt, self.gmin)
+        normal = vds >= 0
+        mode = np.where(normal, 1.0, -1.0)
+        cdrain, gm, gds, gmbs, von = channel(np.where(normal, vgs, vgd), vds * mode,
+                                             np.where(normal, vbs, vbd), self.beta, self.lam,
+                                             self.gamma, self.tphi, self.tvbi, self.type)
+        # normal: ich = cdrain(vgs, vds, vbs); reverse: ich = -cdrain(vgd, -vds, vbd)
+        d_vgs = np.where(normal, gm, -gm)
+        d_vbs = np.where(normal, gmbs, -gmbs)
+        d_vds = np.where(normal, gds, gm + gds + gmbs)
+        return dict(ich=mode * cdrain, d_vgs=d_vgs, d_vds=d_vds, d_vbs=d_vbs, cbd=cbd,
+                    cbs=cbs, gbd=gbd, gbs=gbs, von=von)
+
+    def eval(self, x_ext):
+        """Row currents (3k,) and their derivatives (3k, 4) over (d, g, s, b) at the iterate
+        ``x_ext`` (ground last), linearised at this load's limited voltages."""
+        vx = self._voltages(x_ext)
+        vbs, vgs, vds, limited = self._start(vx)
+        e = self.evaluate(vbs, vgs, vds)
+        s0 = self.state0
+        s0["vbs"], s0["vgs"], s0["vds"], s0["von"] = vbs, vgs, vds, e["von"]
+        self.limited = limited
+        dbs, dgs, dds = vx[0] - vbs, vx[1] - vgs, vx[2] - vds
+        t = self.type
+        ich = e["ich"] + e["d_vgs"] * dgs + e["d_vds"] * dds + e["d_vbs"] * dbs
+        cbd = e["cbd"] + e["gbd"] * (dbs - dds)
+        cbs = e["cbs"] + e["gbs"] * dbs
+        val = np.concatenate([t * ich, t * cbd, t * cbs])
+        k = self._k
+        der = np.zeros((3 * k, 4))
+        gv, dv, bv = e["d_vgs"], e["d_vds"], e["d_vbs"]
+        der[:k, 0], der[:k, 1], der[:k, 3] = dv, gv, bv
+        der[:k, 2] = -(gv + dv + bv)
+        der[k:2 * k, 0], der[k:2 * k, 3] = -e["gbd"], e["gbd"]
+        der[2 * k:, 2], der[2 * k:, 3] = -e["gbs"], e["gbs"]
+        return val, der
+
+    def converged(self):
+        """False when the last load limited a junction voltage (ngspice's CKTnoncon).
+
+        MOS1convTest has no effect in ngspice 39: CKTconvTest returns OK whether a device
+        failed or not, and NIiter overwrites CKTnoncon with that return value, so only the
+        limiting flag of the load and the node test decide."""
+        return not self.limited.any()
+
+def group_mosfets(elements, models, index_of, gmin=1e-12):
+    """The ``MosGroup`` of the M elements (None when there are none). ``models`` maps a name
+    to its ``netlist.model.MosModel``; ``index_of(node) -> unknown index (-1 ground)``."""
+    from cnnpath.netlist.errors import NetlistError
+    from cnnpath.netlist.mos_cards import INSTANCE, model_values
+
+    if not elements:
+        return None
+    cols = {k: [] for k in ("polarity", "w", "l", "m", "vto", "kp", "gamma", "phi", "lambda",
+                            "is", "ld")}
+    nodes = [[], [], [], []]
+    for e in elements:
+        model = models.get(e.model)
+        if model is None:
+            raise NetlistError(f"{e.name}: unknown model {e.model!r} (no .model card)",
+                               line=e.line or None)
+        inst = dict(INSTANCE, **dict(e.params))
+        values = model_values(model)
+        if not inst["l"] - 2 * values["ld"] > 0:
+            raise NetlistError(f"{e.name}: effective channel length L - 2*LD is not positive",
+                               line=e.line or None)
+        if not (inst["w"] > 0 and inst["m"] > 0):
+            raise NetlistError(f"{e.name}: W and M must be positive", line=e.line or None)
+        cols["polarity"].append(1.0 if model.polarity == "nmos" else -1.0)
+        for k in ("w", "l", "m"):
+            cols[k].append(float(inst[k]))
+        for k in ("vto", "kp", "gamma", "phi", "lambda", "is", "ld"):
+            cols[k].append(float(values[k]))
+        for j in range(4):
+            nodes[j].append(index_of(e.nodes[j]))
+    c = cols
+    return MosGroup([e.name for e in elements], *nodes, c["polarity"], c["w"], c["l"], c["m"],
+                    c["vto"], c["kp"], c["gamma"], c["phi"], c["lambda"], c["is"], c["ld"],
+                    gmin=gmin)

@@ -33,6 +33,21 @@ NETLISTS = {
     "nonconv.cir": "t\ni1 0 a 1m\nb1 a 0 i=-sqrt(-v(a))\nc1 a 0 1p\n.tran 1n 10n uic\n.end\n",
     "tran_zero.cir": "t\nv1 a 0 1\nr1 a 0 1k\n.tran 0 1u\n.end\n",
     "binary.cir": "t\n\x00\x01\x02\xff\n.end\n",
+    "mos_no_model.cir": "t\nv1 a 0 1\nm1 a a 0 0 nch\n.tran 1n 1u\n.end\n",
+    "mos_bad_model.cir": "t\nv1 a 0 1\nm1 a a 0 0 nch\n.model nch\n.tran 1n 1u\n.end\n",
+    "mos_bad_value.cir": "t\nv1 a 0 1\nm1 a a 0 0 nch\n.model nch nmos (vto 1)\n"
+                         ".tran 1n 1u\n.end\n",
+    "mos_unbalanced.cir": "t\nv1 a 0 1\nm1 a a 0 0 nch\n.model nch nmos (vto=1\n"
+                          ".tran 1n 1u\n.end\n",
+    "mos_level.cir": "t\nv1 a 0 1\nm1 a a 0 0 nch\n.model nch nmos (level=2)\n"
+                     ".tran 1n 1u\n.end\n",
+    "mos_cap.cir": "t\nv1 a 0 1\nm1 a a 0 0 nch\n.model nch nmos (level=1 cj=1e-4)\n"
+                   ".tran 1n 1u\n.end\n",
+    "mos_tox.cir": "t\nv1 a 0 1\nm1 a a 0 0 nch\n.model nch nmos (tox=1e-8)\n"
+                   ".tran 1n 1u\n.end\n",
+    "mos_nodes.cir": "t\nv1 a 0 1\nm1 a a 0 nch\n.model nch nmos\n.tran 1n 1u\n.end\n",
+    "mos_inst_param.cir": "t\nv1 a 0 1\nm1 a a 0 0 nch ad=1p\n.model nch nmos\n"
+                          ".tran 1n 1u\n.end\n",
     "empty.cir": "",
 }
 TEXT_FILES = {
@@ -93,6 +108,15 @@ CASES = [
                       ("nonconv.cir", "timestep too small"),
                       ("tran_zero.cir", "TSTEP"),
                       ("binary.cir", "binary.cir:2:"),
+                      ("mos_no_model.cir", "mos_no_model.cir:3: m1: unknown model 'nch'"),
+                      ("mos_bad_model.cir", "mos_bad_model.cir:4: .model needs a name and a type"),
+                      ("mos_bad_value.cir", "mos_bad_value.cir:4: expected name=value"),
+                      ("mos_unbalanced.cir", "mos_unbalanced.cir:4: .model nch: unbalanced"),
+                      ("mos_level.cir", "mos_level.cir:4: .model nch: LEVEL=2 is not supported"),
+                      ("mos_cap.cir", "mos_cap.cir:4: .model nch: CJ=0.0001 is not supported"),
+                      ("mos_tox.cir", "mos_tox.cir:4: .model nch: TOX=1e-08 is not supported"),
+                      ("mos_nodes.cir", "mos_nodes.cir:3: m1: expected 4 nodes"),
+                      ("mos_inst_param.cir", "mos_inst_param.cir:3: m1: instance parameter AD"),
                       ("empty.cir", ".tran"),
                       ("absent.cir", "absent.cir")]],
     ("simulate-no-output-folder", ["simulate", "rc.cir", "-o", "nodir/o.raw"], "nodir"),

@@ -236,6 +236,14 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
             floating = True  # INITFIX -> INITFLOAT
         last = (x_new, x)
         x = x_new
+    loads = max_iter
+    if not bounds:
+        # ngspice gives up only after one more load (NIiter tests iterno > maxIter after
+        # it): the devices' state then comes from that load, as the retry will see it
+        if x_ext is not None:
+            x_ext[:-1] = x
+        system.nonlinear(x if x_ext is None else x_ext)
+        loads += 1
     if stats is not None:
-        stats["newton_iterations"] += max_iter
+        stats["newton_iterations"] += loads
     raise NewtonFailure(tol.worst(*last), x)

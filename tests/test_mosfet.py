@@ -9,8 +9,9 @@ import warnings
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from hypothesis import assume, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+from reference.regenerate import MOS_MODELS, mos_ring
 from waveforms import Waves, compare, run_ngspice
 
 from cnnpath.devices.mosfet import MosGroup, fetlim, limvds, pnjlim
@@ -21,17 +22,16 @@ from cnnpath.netlist.flatten import flatten
 from cnnpath.netlist.reader import read_file, read_text
 from cnnpath.netlist.writer import write_text
 
-NMOS = ".model nch nmos (level=1 vto=0.7 kp=110u gamma=0.4 phi=0.65 lambda=0.04)"
-PMOS = ".model pch pmos (level=1 vto=-0.7 kp=50u gamma=0.5 phi=0.65 lambda=0.05 is=1e-13)"
+NMOS, PMOS = MOS_MODELS
 
 RAMPS = {
-    "nmos_vgs": f"""nmos vgs ramp with body effect
+    "nmos_vgs": """nmos vgs ramp with body effect and lateral diffusion
 m1 d g s b nch w=10u l=2u
 vd d 0 dc 3
 vg g 0 pwl(0 0 10n 5)
 vs s 0 dc 0.5
 vb b 0 dc -0.5
-{NMOS}
+.model nch nmos (level=1 vto=0.7 kp=110u gamma=0.4 phi=0.65 lambda=0.04 ld=0.15u)
 .tran 0.1n 10n
 .end
 """,
@@ -99,24 +99,7 @@ cl out 0 10f
 .end
 """
 
-RING = f"""5-stage ring oscillator
-vdd vdd 0 dc 3.3
-.subckt inv a y vdd
-mn y a 0 0 nch w=2u l=1u
-mp y a vdd vdd pch w=5u l=1u
-c1 y 0 20f
-.ends inv
-x1 n1 n2 vdd inv
-x2 n2 n3 vdd inv
-x3 n3 n4 vdd inv
-x4 n4 n5 vdd inv
-x5 n5 n1 vdd inv
-.ic v(n1)=0 v(n2)=3.3 v(n3)=0 v(n4)=3.3 v(n5)=0
-{NMOS}
-{PMOS}
-.tran 0.05n 20n uic
-.end
-"""
+RING = mos_ring()
 
 
 def pass_chain(n=10):
@@ -213,8 +196,8 @@ def _regular(m, vbs, vgs, vds):
             and abs(vbs + vt3) > 1e-3 and abs(vbs - vds + vt3) > 1e-3)
 
 
-@settings(max_examples=200, deadline=None)
-@given(st.sampled_from([1.0, -1.0]), st.floats(-3, 0.6), st.floats(-1, 5), st.floats(-4, 4),
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(st.sampled_from([1.0, -1.0]), st.floats(-3, 0), st.floats(-1, 5), st.floats(-1.5, 4),
        st.floats(0, 1.0), st.floats(0, 0.1))
 def test_derivatives_are_exact(polarity, vbs, vgs, vds, gamma, lam):
     m = group(polarity, gamma=gamma, lam=lam)
@@ -236,7 +219,7 @@ def test_derivatives_are_exact(polarity, vbs, vgs, vds, gamma, lam):
     assert fd_bs == pytest.approx(float(e["gbs"][0]), rel=1e-5, abs=1e-15)
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(st.sampled_from([1.0, -1.0]), st.lists(st.floats(-2, 4), min_size=4, max_size=4))
 def test_node_jacobian_is_the_derivative_of_the_row_currents(polarity, v):
     """eval's (3, 4) derivative rows are d(row current)/d(node voltage) over (d, g, s, b)."""

@@ -165,6 +165,29 @@ def reader_forms():
         ".end", ""])
 
 
+MOS_MODELS = (".model nch nmos (level=1 vto=0.7 kp=110u gamma=0.4 phi=0.65 lambda=0.04)",
+              ".model pch pmos (level=1 vto=-0.7 kp=50u gamma=0.5 phi=0.65 lambda=0.05 "
+              "is=1e-13)")
+
+
+def mos_ring():
+    """A 5-stage ring oscillator of level-1 CMOS inverters with 20 fF loads, started from
+    alternating initial conditions (UIC) while VDD ramps up in 1 ns (a supply held constant
+    would differ from ngspice's by a rounding unit against a zero swing); period 0.74 ns."""
+    return "\n".join([
+        "5-stage ring oscillator",
+        "vdd vdd 0 pwl(0 0 1n 3.3)",
+        ".subckt inv a y vdd",
+        "mn y a 0 0 nch w=2u l=1u",
+        "mp y a vdd vdd pch w=5u l=1u",
+        "c1 y 0 20f",
+        ".ends inv",
+        *[f"x{k} n{k} n{k % 5 + 1} vdd inv" for k in range(1, 6)],
+        ".ic v(n1)=0 v(n2)=3.3 v(n3)=0 v(n4)=3.3 v(n5)=0",
+        *MOS_MODELS,
+        ".tran 0.05n 20n uic", ".end", ""])
+
+
 def cell_grid(n=9, options=BE):
     """An all-free n x n map compiled by the map compiler, target at the centre."""
     out = StringIO()
@@ -192,6 +215,7 @@ CASES = [
     # stops after 7 flips (later flips hang on Newton's wandering, see test_bsource_conv.py)
     Case("osc_be", "linear", oscillator(BE, "7.5u")),
     Case("osc_trap", "linear", oscillator(TRAP, "20u")),
+    Case("mos_ring_trap", "linear", mos_ring()),
 ]
 
 

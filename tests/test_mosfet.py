@@ -177,6 +177,45 @@ def test_ring_oscillator_period_matches_ngspice(ngspice, tmp_path):
     assert abs(period - period_ref) <= 1e-6 * period_ref
 
 
+OPERATING_POINTS = {
+    # an NMOS pull-down of 1 MOhm: its first iterates drive the drain to -111 V, where the
+    # bulk-drain limiting must start from VBD before the FET limiting, as mos1load.c does
+    "pulldown": f"""nmos pull-down
+vdd vdd 0 dc 3.3
+vin in 0 dc 3.3
+mn out in 0 0 nch w=10u l=1u
+r1 out vdd 1meg
+{NMOS}
+.op
+.end
+""",
+    "pullup_from_supply": f"""pmos pull-up, source at a supply node
+vdd vdd 0 dc 3.3
+vin in 0 dc 0
+mp out in vdd vdd pch w=10u l=1u
+r1 out 0 1meg
+{PMOS}
+.op
+.end
+""",
+}
+
+
+@pytest.mark.ngspice
+@pytest.mark.parametrize("name", list(OPERATING_POINTS))
+def test_operating_point_is_ngspice_iterate(name, ngspice, tmp_path):
+    """Newton stops on the iterate ngspice stops on (within rounding), not just near it."""
+    text = OPERATING_POINTS[name]
+    path, raw = tmp_path / "op.cir", tmp_path / "op.raw"
+    path.write_text(text)
+    run_ngspice(ngspice, path, raw, timeout=60)
+    ref = Waves.from_raw(raw)
+    sim = Simulator(read_text(text.replace(".op\n", "")))
+    x = sim.initial_state(uic=False)
+    for node in ref.nodes:
+        assert x[sim.node_index(node)] == pytest.approx(ref.v(node)[0], rel=1e-12, abs=1e-15)
+
+
 # ------------------------------------------------------------------ derivatives
 
 def group(polarity, vto=0.7, kp=1e-4, gamma=0.4, phi=0.65, lam=0.04, w=10e-6, l=1e-6):

@@ -216,6 +216,25 @@ def test_operating_point_is_ngspice_iterate(name, ngspice, tmp_path):
         assert x[sim.node_index(node)] == pytest.approx(ref.v(node)[0], rel=1e-12, abs=1e-15)
 
 
+@pytest.mark.ngspice
+def test_written_netlist_runs_unchanged_in_ngspice(ngspice, tmp_path):
+    """The ring read, flattened and written again: ngspice gives the same run, point for
+    point."""
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    first = tmp_path / "a" / "ring.cir"
+    first.write_text(RING)
+    again = tmp_path / "b" / "ring.cir"
+    again.write_text(write_text(flatten(read_file(first))))
+    runs = []
+    for path in (first, again):
+        run_ngspice(ngspice, path, path.with_suffix(".raw"), timeout=120)
+        runs.append(Waves.from_raw(path.with_suffix(".raw")))
+    assert runs[0].nodes == runs[1].nodes
+    # the same run up to rounding: the reader's 110u is 110 * 1e-6, ngspice's its own
+    assert_point_for_point(runs[0], runs[1])
+
+
 # ------------------------------------------------------------------ derivatives
 
 def group(polarity, vto=0.7, kp=1e-4, gamma=0.4, phi=0.65, lam=0.04, w=10e-6, l=1e-6):

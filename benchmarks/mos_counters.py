@@ -39,7 +39,7 @@ def main(argv=None):
     ap.add_argument("--ngspice", default="ngspice", help="ngspice executable")
     args = ap.parse_args(argv)
     netlists = dict(cases.RAMPS, inverter=cases.INVERTER, ring=cases.RING,
-                    pass10=cases.pass_chain(10))
+                    pass10=cases.pass_chain(10), pass10_dominant=cases.dominant_chain(10))
     print("| case | points ngspice / engine | rejected | iterations | factorisations | "
           "sweeps |")
     print("|---|---|---|---|---|---|")

@@ -10,15 +10,19 @@ The group is stateful as ngspice's device is: each load limits the new junction 
 against the last load's (DEVfetlim, DEVlimvds, DEVpnjlim), the first load of a time point
 extrapolates the voltages of the last two accepted points, the first load of an operating
 point starts from VBS=-1, VGS=VTO, VDS=0 (MODEINITJCT), and an iterate whose load limited a
-junction voltage is not converged. ``eval`` returns the device currents linearised at the limited voltages and
-taken at the iterate, so a Newton update solves the same equations as ngspice's companion
-model. For the system a MOSFET is three current rows over the inputs (d, g, s, b): the channel
-(d to s), the bulk-drain diode (b to d) and the bulk-source diode (b to s).
+junction voltage is not converged. ``eval`` returns the device currents linearised at the
+limited voltages and taken at the iterate, so a Newton update solves the same equations as
+ngspice's companion model. For the system a MOSFET is three current rows over the inputs
+(d, g, s, b): the channel (d to s), the bulk-drain diode (b to d) and the bulk-source diode
+(b to s).
 """
 
 import math
 
 import numpy as np
+
+from cnnpath.netlist.errors import NetlistError
+from cnnpath.netlist.mos_cards import INSTANCE, model_values
 
 BOLTZ = 1.38064852e-23
 CHARGE = 1.6021766208e-19
@@ -32,6 +36,7 @@ _STATE = ("vbs", "vgs", "vds", "von")
 
 
 def thermal_voltage():
+    """kT/q at TEMP (ngspice's CONSTKoverQ times the temperature)."""
     return TEMP * KOVERQ
 
 
@@ -99,8 +104,9 @@ def pnjlim(vnew, vold, vt, vcrit):
     with np.errstate(divide="ignore", invalid="ignore"):
         arg = (vnew - vold) / vt
         pos = vold > 0
-        a = np.where(arg > 0, vold + vt * (2 + np.log(np.where(lim & pos & (arg > 0), arg - 2, 1.0))),
-                     vold - vt * (2 + np.log(np.where(lim & pos & (arg <= 0), 2 - arg, 1.0))))
+        up = np.log(np.where(lim & pos & (arg > 0), arg - 2, 1.0))
+        down = np.log(np.where(lim & pos & (arg <= 0), 2 - arg, 1.0))
+        a = np.where(arg > 0, vold + vt * (2 + up), vold - vt * (2 + down))
         b = vt * np.log(np.where(lim & ~pos, vnew / vt, 1.0))
     out = np.where(lim, np.where(pos, a, b), vnew)
     floor = np.where(vold > 0, -vold - 1, 2 * vold - 1)
@@ -291,12 +297,10 @@ class MosGroup:
         limiting flag of the load and the node test decide."""
         return not self.limited.any()
 
+
 def group_mosfets(elements, models, index_of, gmin=1e-12):
     """The ``MosGroup`` of the M elements (None when there are none). ``models`` maps a name
     to its ``netlist.model.MosModel``; ``index_of(node) -> unknown index (-1 ground)``."""
-    from cnnpath.netlist.errors import NetlistError
-    from cnnpath.netlist.mos_cards import INSTANCE, model_values
-
     if not elements:
         return None
     cols = {k: [] for k in ("polarity", "w", "l", "m", "vto", "kp", "gamma", "phi", "lambda",

@@ -111,6 +111,16 @@ def pass_chain(n=10):
     return "\n".join(lines + [NMOS, ".tran 0.1n 30n", ".end"]) + "\n"
 
 
+def dominant_chain(n=10):
+    """The pass-gate chain driven by current sources into R||C, 2 pF on every node: no
+    voltage source, and at 0.1 ns steps ag0*C outweighs every transistor's conductance, so
+    the Jacobian is strictly diagonally dominant however the MOSFETs move."""
+    text = pass_chain(n).replace(" 5f", " 2p").replace("1meg", "100k")
+    return text.replace("vg g 0 dc 3.3", "ig 0 g dc 3.3m\nrg g 0 1k\ncg g 0 2p").replace(
+        "vin n0 0 pulse(0 2 1n 1n 1n 10n 40n)",
+        "iin 0 n0 pulse(0 2m 1n 1n 1n 10n 40n)\nrin n0 0 1k\ncin n0 0 2p")
+
+
 def run_both(ngspice, text, tmp_path):
     """(ngspice's Waves, the engine's Waves, engine stats) of netlist ``text``."""
     path = tmp_path / "case.cir"
@@ -132,9 +142,11 @@ def assert_point_for_point(ref, got):
     assert r["time"] <= 1e-12, r["time"]
     dv = max(float(np.max(np.abs(got.v(n) - ref.v(n)))) for n in ref.nodes)
     assert dv <= 1e-9, f"voltages off by {dv:.3g} V"
-    peak = max(float(np.max(np.abs(v))) for v in ref.currents.values())
-    worst = max(float(np.max(np.abs(got.currents[b] - v))) for b, v in ref.currents.items())
-    assert worst <= 1e-6 * peak, f"currents off by {worst:.3g} A, peak {peak:.3g} A"
+    if ref.currents:
+        peak = max(float(np.max(np.abs(v))) for v in ref.currents.values())
+        worst = max(float(np.max(np.abs(got.currents[b] - v)))
+                    for b, v in ref.currents.items())
+        assert worst <= 1e-6 * peak, f"currents off by {worst:.3g} A, peak {peak:.3g} A"
     return r
 
 
@@ -157,9 +169,18 @@ def test_inverter_transfer_matches_ngspice(ngspice, tmp_path):
 
 @pytest.mark.ngspice
 def test_pass_gate_chain_matches_ngspice(ngspice, tmp_path):
-    ref, got, stats = run_both(ngspice, pass_chain(10), tmp_path)
+    ref, got, _ = run_both(ngspice, pass_chain(10), tmp_path)
     assert_point_for_point(ref, got)
     assert got.v("n10").max() > 0.5  # the pulse reaches the far end
+
+
+@pytest.mark.ngspice
+def test_dominant_jacobian_with_mosfets_is_solved_by_sweeps(ngspice, tmp_path):
+    """MOSFET entries off the diagonal change every iteration; the relaxation path takes
+    them up (no factorisation) and the run is still ngspice's."""
+    ref, got, stats = run_both(ngspice, dominant_chain(10), tmp_path)
+    assert_point_for_point(ref, got)
+    assert stats["factorizations"] == 0 and stats["jacobi_sweeps"] > 0
 
 
 def rising_crossings(t, v, level):

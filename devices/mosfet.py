@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from cnnpath.netlist.errors import NetlistError
-from cnnpath.netlist.mos_cards import INSTANCE, model_values
+from cnnpath.netlist.mos_cards import instance_values, model_values
 
 BOLTZ = 1.38064852e-23
 CHARGE = 1.6021766208e-19
@@ -298,9 +298,11 @@ class MosGroup:
         return not self.limited.any()
 
 
-def group_mosfets(elements, models, index_of, gmin=1e-12):
+def group_mosfets(elements, models, index_of, options=None):
     """The ``MosGroup`` of the M elements (None when there are none). ``models`` maps a name
-    to its ``netlist.model.MosModel``; ``index_of(node) -> unknown index (-1 ground)``."""
+    to its ``netlist.model.MosModel``; ``index_of(node) -> unknown index (-1 ground)``;
+    ``options`` the circuit's (gmin, defw, defl, defm)."""
+    options = options or {}
     if not elements:
         return None
     cols = {k: [] for k in ("polarity", "w", "l", "m", "vto", "kp", "gamma", "phi", "lambda",
@@ -311,7 +313,7 @@ def group_mosfets(elements, models, index_of, gmin=1e-12):
         if model is None:
             raise NetlistError(f"{e.name}: unknown model {e.model!r} (no .model card)",
                                line=e.line or None)
-        inst = dict(INSTANCE, **dict(e.params))
+        inst = instance_values(e.params, options)
         values = model_values(model)
         if not inst["l"] - 2 * values["ld"] > 0:
             raise NetlistError(f"{e.name}: effective channel length L - 2*LD is not positive",
@@ -328,4 +330,4 @@ def group_mosfets(elements, models, index_of, gmin=1e-12):
     c = cols
     return MosGroup([e.name for e in elements], *nodes, c["polarity"], c["w"], c["l"], c["m"],
                     c["vto"], c["kp"], c["gamma"], c["phi"], c["lambda"], c["is"], c["ld"],
-                    gmin=gmin)
+                    gmin=float(options.get("gmin", 1e-12)))

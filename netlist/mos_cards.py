@@ -5,8 +5,8 @@ matter with a capacitance or with TOX (PB, MJ, MJSW, FC, JS, NSUB, NSS, TPG, U0)
 parameters KF, AF are read and have no effect, as in ngspice without them. Parameters that add
 charge or series resistance in ngspice's level 1 (TOX, CBD, CBS, CJ, CJSW, CGSO, CGDO, CGBO,
 RD, RS, RSH) are refused when nonzero, TNOM when not 27; an unknown parameter is a warning
-naming it, and ignored, as ngspice does. Instances take W, L (default 100 um, ngspice's DEFW
-and DEFL) and M.
+naming it, and ignored, as ngspice does. Instances take W, L and M (defaults 100 um, 100 um,
+1, or ``.options defw= defl= defm=``).
 """
 
 import warnings
@@ -93,6 +93,14 @@ def check_instance_params(name, pairs):
         if key not in INSTANCE:
             raise NetlistError(f"{name}: instance parameter {key.upper()} is not supported "
                                "(W, L, M)")
+
+
+def instance_values(params, options):
+    """W, L, M of an instance from its ``params``, else ``.options defw= defl= defm=``, else
+    ngspice's defaults."""
+    out = {k: float(options.get("def" + k, v)) for k, v in INSTANCE.items()}
+    out.update(params)
+    return out
 
 
 def model_values(model):

@@ -25,7 +25,7 @@ _NAME = re.compile(r"[a-z_][a-z0-9_]*\Z")
 
 SKIPPED = (".print", ".plot", ".save", ".probe", ".meas", ".measure")
 """Output cards that are read past with a note (the engine writes every node voltage)."""
-OPTION_FLOATS = ("reltol", "abstol", "vntol", "chgtol", "trtol", "gmin")
+OPTION_FLOATS = ("reltol", "abstol", "vntol", "chgtol", "trtol", "gmin", "defw", "defl", "defm")
 OPTION_INTS = ("itl4", "maxord")
 OPTION_FLAGS = ("klu", "sparse")
 METHODS = ("trap", "gear")

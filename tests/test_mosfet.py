@@ -210,6 +210,15 @@ r1 out vdd 1meg
 .op
 .end
 """,
+    "option_defaults": f"""W, L and M from .options defw, defl, defm
+vdd d 0 dc 2
+vg g 0 dc 1.5
+m1 d g 0 0 nch
+.options defw=4u defl=2u defm=3
+{NMOS}
+.op
+.end
+""",
     "pullup_from_supply": f"""pmos pull-up, source at a supply node
 vdd vdd 0 dc 3.3
 vin in 0 dc 0
@@ -235,6 +244,8 @@ def test_operating_point_is_ngspice_iterate(name, ngspice, tmp_path):
     x = sim.initial_state(uic=False)
     for node in ref.nodes:
         assert x[sim.node_index(node)] == pytest.approx(ref.v(node)[0], rel=1e-12, abs=1e-15)
+    for branch, i in ref.currents.items():
+        assert x[sim.branch_index(branch)] == pytest.approx(i[0], rel=1e-12, abs=1e-18)
 
 
 @pytest.mark.ngspice

@@ -197,7 +197,7 @@ ACHIEVED = {
     "power_law_trap": Achieved(time=0.0, swing=2.1e-15, current=2.2e-15),
     "reader_forms": Achieved(time=2.9e-16, swing=1.1e-15, current=5.0e-16),
     "osc_trap": Achieved(time=0.0, swing=6.2e-10, current=4.7e-10),
-    "mos_ring_trap": Achieved(time=2.5e-14, swing=1.5e-13, current=5.9e-15),
+    "mos_ring_trap": Achieved(time=6.6e-16, swing=8.9e-14, current=1.3e-13),
 }
 #: Each tolerance is MARGIN times the achieved deviation ...
 MARGIN = 10.0

@@ -172,11 +172,11 @@ MOS_MODELS = (".model nch nmos (level=1 vto=0.7 kp=110u gamma=0.4 phi=0.65 lambd
 
 def mos_ring():
     """A 5-stage ring oscillator of level-1 CMOS inverters with 20 fF loads, started from
-    alternating initial conditions (UIC) while VDD ramps up in 1 ns (a supply held constant
-    would differ from ngspice's by a rounding unit against a zero swing); period 0.74 ns."""
+    alternating initial conditions (UIC), the supply drifting from 3.3 V to 3.4 V (held
+    constant, it would differ from ngspice's by a rounding unit against a zero swing)."""
     return "\n".join([
         "5-stage ring oscillator",
-        "vdd vdd 0 pwl(0 0 1n 3.3)",
+        "v1 vdd 0 pwl(0 3.3 20n 3.4)",
         ".subckt inv a y vdd",
         "mn y a 0 0 nch w=2u l=1u",
         "mp y a vdd vdd pch w=5u l=1u",

@@ -267,6 +267,43 @@ def test_written_netlist_runs_unchanged_in_ngspice(ngspice, tmp_path):
     assert_point_for_point(runs[0], runs[1])
 
 
+def random_circuit(seed):
+    """A small random MOS circuit: 2 to 4 capacitive nodes, each with a resistor to ground,
+    the supply or the input, 1 to 4 NMOS or PMOS transistors between any nodes (bulk at the
+    rail or the source), random level-1 models, trapezoidal or BE, now and then UIC."""
+    rng = np.random.default_rng(seed)
+
+    def u(a, b):
+        return f"{rng.uniform(a, b):.3g}"
+
+    nodes = [f"n{k}" for k in range(1, int(rng.integers(2, 5)) + 1)]
+    lines = ["random mos circuit", f"vdd vdd 0 dc {u(1.5, 5)}",
+             f"vin in 0 pwl(0 {u(-1, 1)} {u(2, 8)}n {u(0, 5)} 10n {u(-1, 5)})"]
+    every = nodes + ["vdd", "in", "0"]
+    for k, node in enumerate(nodes):
+        lines += [f"c{k} {node} 0 {u(1, 50)}f",
+                  f"r{k} {node} {rng.choice(['0', 'vdd', 'in'])} {u(1, 1000)}k"]
+    for k in range(int(rng.integers(1, 5))):
+        d, g, s = rng.choice(every, 3)
+        kind = rng.choice(["nch", "pch"])
+        b = rng.choice(["0" if kind == "nch" else "vdd", s])
+        lines.append(f"m{k} {d} {g} {s} {b} {kind} w={u(1, 20)}u l={u(0.5, 3)}u")
+    for name, sign in (("nch nmos", 1), ("pch pmos", -1)):
+        lines.append(f".model {name} (level=1 vto={sign * rng.uniform(0.2, 1):.3g} "
+                     f"kp={u(10, 200)}u gamma={u(0, 1)} phi={u(0.5, 0.9)} lambda={u(0, 0.1)})")
+    if rng.random() < 0.3:
+        lines.append(".options method=gear maxord=1")
+    lines.append(".tran 0.1n 10n" + (" uic" if rng.random() < 0.3 else ""))
+    return "\n".join(lines + [".end"]) + "\n"
+
+
+@pytest.mark.ngspice
+@pytest.mark.parametrize("seed", range(8))
+def test_random_mos_circuits_match_ngspice(seed, ngspice, tmp_path):
+    ref, got, _ = run_both(ngspice, random_circuit(seed), tmp_path)
+    assert_point_for_point(ref, got)
+
+
 # ------------------------------------------------------------------ derivatives
 
 def group(polarity, vto=0.7, kp=1e-4, gamma=0.4, phi=0.65, lam=0.04, w=10e-6, l=1e-6):

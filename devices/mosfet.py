@@ -298,11 +298,15 @@ class MosGroup:
         return not self.limited.any()
 
 
-def group_mosfets(elements, models, index_of, options=None):
+def group_mosfets(elements, models, index_of, options=None, source=None):
     """The ``MosGroup`` of the M elements (None when there are none). ``models`` maps a name
     to its ``netlist.model.MosModel``; ``index_of(node) -> unknown index (-1 ground)``;
-    ``options`` the circuit's (gmin, defw, defl, defm)."""
+    ``options`` the circuit's (gmin, defw, defl, defm); ``source`` names the file in errors."""
     options = options or {}
+
+    def error(e, message):
+        return NetlistError(f"{e.name}: {message}", file=source, line=e.line or None)
+
     if not elements:
         return None
     cols = {k: [] for k in ("polarity", "w", "l", "m", "vto", "kp", "gamma", "phi", "lambda",
@@ -311,15 +315,13 @@ def group_mosfets(elements, models, index_of, options=None):
     for e in elements:
         model = models.get(e.model)
         if model is None:
-            raise NetlistError(f"{e.name}: unknown model {e.model!r} (no .model card)",
-                               line=e.line or None)
+            raise error(e, f"unknown model {e.model!r} (no .model card)")
         inst = instance_values(e.params, options)
         values = model_values(model)
         if not inst["l"] - 2 * values["ld"] > 0:
-            raise NetlistError(f"{e.name}: effective channel length L - 2*LD is not positive",
-                               line=e.line or None)
+            raise error(e, "effective channel length L - 2*LD is not positive")
         if not (inst["w"] > 0 and inst["m"] > 0):
-            raise NetlistError(f"{e.name}: W and M must be positive", line=e.line or None)
+            raise error(e, "W and M must be positive")
         cols["polarity"].append(1.0 if model.polarity == "nmos" else -1.0)
         for k in ("w", "l", "m"):
             cols[k].append(float(inst[k]))

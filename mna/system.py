@@ -101,7 +101,8 @@ class System:
         self.n = n = nn + len(self.branch_names)
         self.vbr = np.arange(nn, nn + len(vsrc), dtype=np.int64)
         self.bgroups = group_bsources(b_i, ix)
-        self.mos = group_mosfets(pick("M"), circuit.models, ix, circuit.options)
+        self.mos = group_mosfets(pick("M"), circuit.models, ix, circuit.options,
+                                 circuit.source)
         # MOSFETs remember their last load (limiting, prediction): Newton must not skip or
         # repeat a load, and asks them whether they converged
         self.stateful = self.mos is not None

@@ -46,6 +46,8 @@ NETLISTS = {
     "mos_tox.cir": "t\nv1 a 0 1\nm1 a a 0 0 nch\n.model nch nmos (tox=1e-8)\n"
                    ".tran 1n 1u\n.end\n",
     "mos_nodes.cir": "t\nv1 a 0 1\nm1 a a 0 nch\n.model nch nmos\n.tran 1n 1u\n.end\n",
+    "mos_negative_w.cir": "t\nv1 a 0 1\nm1 a a 0 0 nch w=-1u\n.model nch nmos\n"
+                          ".tran 1n 1u\n.end\n",
     "mos_inst_param.cir": "t\nv1 a 0 1\nm1 a a 0 0 nch ad=1p\n.model nch nmos\n"
                           ".tran 1n 1u\n.end\n",
     "empty.cir": "",
@@ -116,6 +118,7 @@ CASES = [
                       ("mos_cap.cir", "mos_cap.cir:4: .model nch: CJ=0.0001 is not supported"),
                       ("mos_tox.cir", "mos_tox.cir:4: .model nch: TOX=1e-08 is not supported"),
                       ("mos_nodes.cir", "mos_nodes.cir:3: m1: expected 4 nodes"),
+                      ("mos_negative_w.cir", "mos_negative_w.cir:3: m1: W and M must be "),
                       ("mos_inst_param.cir", "mos_inst_param.cir:3: m1: instance parameter AD"),
                       ("empty.cir", ".tran"),
                       ("absent.cir", "absent.cir")]],

@@ -468,3 +468,16 @@ def test_defaults_are_ngspice_w_l_100u():
     x = sim.initial_state(uic=False)
     # saturation: KP/2 (W/L) (VGS - VTO)^2 = 1e-5 A drawn from vd
     assert x[sim.branch_index("vd")] == pytest.approx(-1e-5, rel=1e-6)
+
+
+def test_a_kept_simulator_repeats_a_mos_run_bit_for_bit():
+    """The devices' state starts afresh with each run (the operating point's junction start,
+    or the UIC load), whatever the previous run left."""
+    for text in (INVERTER, RING):
+        c = read_text(text)
+        sim = Simulator(c)
+        t = c.tran
+        first = sim.tran(t.tstep, t.tstop, uic=t.uic)
+        again = sim.tran(t.tstep, t.tstop, uic=t.uic)
+        np.testing.assert_array_equal(first.time, again.time)
+        np.testing.assert_array_equal(first.voltages, again.voltages)

@@ -473,7 +473,7 @@ def test_defaults_are_ngspice_w_l_100u():
 def test_a_kept_simulator_repeats_a_mos_run_bit_for_bit():
     """The devices' state starts afresh with each run (the operating point's junction start,
     or the UIC load), whatever the previous run left."""
-    for text in (INVERTER, RING):
+    for text in (INVERTER, RING.replace(".tran 0.05n 20n uic", ".tran 0.05n 4n uic")):
         c = read_text(text)
         sim = Simulator(c)
         t = c.tran

@@ -55,7 +55,10 @@ class PwlEvaluator:
 
     The segments of the last call are kept: when every x is still inside its segment (as at
     most Newton iterations of a cell array), slopes and intercepts are not looked up again.
+    With numba (``mna.jit``) a call after the first is one compiled pass, with the same numbers.
     """
+
+    _jit = None  # ``mna.jit.kernels()`` (False: none), looked up at the first kept call
 
     def __init__(self, xs, ys):
         self.xs = np.asarray(xs, dtype=float)
@@ -87,10 +90,22 @@ class PwlEvaluator:
         k = self.segment(x)
         return tuple(t.take(k) for t in (self.seg_slope, self.seg_icpt, self.seg_lo, self.seg_hi))
 
+    def _kernels(self):
+        if self._jit is None:
+            from cnnpath.mna.jit import kernels
+            self._jit = kernels() or False
+        return self._jit
+
     def __call__(self, x):
         last = self._last
         if last is None or last[0].shape != x.shape:
             last = self._locate(slice(None), x)
+        elif x.ndim == 1 and x.dtype == np.float64 and self._kernels():
+            val = np.empty(x.shape)
+            slope = self._jit.pwl_keep(x, *last, self.xs, self.seg_slope, self.seg_icpt,
+                                       self.seg_lo, self.seg_hi, val)
+            self._last = (slope,) + last[1:]
+            return val, slope
         else:
             moved = np.flatnonzero((x < last[2]) | (x >= last[3]))
             if moved.size:  # new slopes: the old ones may be held as derivatives
@@ -117,6 +132,7 @@ class PwlRows(PwlEvaluator):
         inf = np.full((bp.shape[0], 1), np.inf)
         self.bp = bp
         self._seg = (slope, icpt, np.hstack((-inf, bp)), np.hstack((bp, inf)))
+        self._jit = False  # rows of laws: the NumPy path
         self._last = None
 
     @classmethod

@@ -20,6 +20,7 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
+from . import jit
 from .kernels import DiagonalLayout, adder
 
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
@@ -60,6 +61,18 @@ def two_colouring(n, rows, cols):
     if np.any(colour[rows] == colour[cols]):
         return None
     return colour.astype(bool)
+
+
+def stepper(step):
+    """``run(n, src, dst) -> (previous, latest, max |latest - previous|)`` doing ``n`` sweeps
+    by ``step(y_from, y_to)``, the first from ``src`` into ``dst``, then back and forth."""
+    def run(n, src, dst):
+        step(src, dst)
+        for _ in range(n - 1):
+            src, dst = dst, src
+            step(src, dst)
+        return src, dst, float(np.abs(dst - src).max(initial=0.0))
+    return run
 
 
 def block(slots, r_local, c_local, shape):
@@ -109,6 +122,7 @@ class _DiagonalBlock:
         n_rows, n_cols = layout.shape
         offsets, width = layout.offsets.astype(np.int64), layout.width
         self.slots, self._pos, self._nd = slots, layout.pos, len(offsets)
+        self.offsets = offsets  # int64, for ``jit.kernels()``
         self._data = layout.zeros()
         self._flat = self._data.reshape(-1)
         self._values = np.zeros_like(self._data)
@@ -236,6 +250,11 @@ class DominantJacobian:
         self._pos[self.perm] = np.arange(n)
         self._red, self._black = self.perm[:self.n_red], self.perm[self.n_red:]
         self.starts = StartingPoints()
+        # compiled red-black sweeps (``mna.jit``) when numba is there and both blocks are
+        # stored by diagonals; else the NumPy sweeps (the reference; the same numbers)
+        kern = jit.kernels() if self.red_black else None
+        self._jit = kern if kern is not None and all(
+            isinstance(b, _DiagonalBlock) for b in self._blocks) else None
 
     def setup(self, jl_data, d, jnl, lin_key, nl_offdiag):
         """Take up the Jacobian jl_data + jnl (linear data on the pattern, ``NlJacobian``)
@@ -356,14 +375,11 @@ class DominantJacobian:
     def _jacobi(self, c, scale, start):
         add = self._blocks[0].add
         y_old = c.copy() if start is None else start.astype(float)
-        y = c.copy()
-        add(y_old, y)
-        self.sweeps += 1
 
         def step(y_from, y_to):
             np.copyto(y_to, c)
             add(y_from, y_to)
-        return self._iterate(y_old, y, scale, step)
+        return self._iterate(y_old, np.empty_like(c), scale, stepper(step))
 
     def _red_black(self, c, scale, start, out):
         """The black part (the iterate of the sweeps), or None; the solution goes into
@@ -372,34 +388,44 @@ class DominantJacobian:
         c_r, c_b = c[:nr], c[nr:]
         add_r, add_b = self._blocks[0].add, self._blocks[1].add
         red = np.empty(nr)
+        k = self._jit
+        if k is not None:
+            br, bb = self._blocks
 
-        def step(b_from, b_to):
-            np.copyto(red, c_r)
-            add_r(b_from, red)
-            np.copyto(b_to, c_b)
-            add_b(red, b_to)
+            def run(n, src, dst):
+                d = k.rb_sweeps(n, c_r, c_b, br.offsets, br._data, bb.offsets, bb._data,
+                                src, dst, red)
+                return (src, dst, d) if n % 2 else (dst, src, d)
+        else:
+            def step(b_from, b_to):
+                np.copyto(red, c_r)
+                add_r(b_from, red)
+                np.copyto(b_to, c_b)
+                add_b(red, b_to)
+            run = stepper(step)
         y_old = np.zeros(len(c) - nr) if start is None else start.astype(float)
-        y = np.empty_like(y_old)
-        step(y_old, y)
-        self.sweeps += 1
-        black = self._iterate(y_old, y, scale, step)
+        black = self._iterate(y_old, np.empty_like(y_old), scale, run)
         if black is None:
             return None
-        np.copyto(red, c_r)
-        add_r(black, red)
+        if k is not None:
+            k.dia_rows(c_r, br.offsets, br._data, black, red)
+        else:
+            np.copyto(red, c_r)
+            add_r(black, red)
         out[self._red] = red
         out[self._black] = black
         return black
 
-    def _iterate(self, y_old, y, scale, step):
+    def _iterate(self, y_old, y, scale, run):
         """Sweeps from the first (y_old -> y) until the a-posteriori bound
-        gamma / (1 - gamma) |y_k - y_k-1| meets the tolerance.
+        gamma / (1 - gamma) |y_k - y_k-1| meets the tolerance (``run``: see ``stepper``).
 
         Where to check it is predicted from the contraction the second sweep shows (at most
         gamma; on the cell array about half of it), never later than the a-priori count;
         past a failed check, every sweep is checked.
         """
-        d = float(np.abs(y - y_old).max(initial=0.0))
+        y_old, y, d = run(1, y_old, y)
+        self.sweeps += 1
         if not math.isfinite(d):
             return y
         tol = EPS * max(scale, float(np.abs(y).max(initial=0.0)))
@@ -411,13 +437,10 @@ class DominantJacobian:
         target = min(apriori, 2)
         k = 1
         while True:
-            while k < target:
-                y_old, y = y, y_old
-                step(y_old, y)
-                k += 1
-                self.sweeps += 1
-            if k > 1:
-                d = float(np.abs(y - y_old).max())
+            if k < target:
+                y_old, y, d = run(target - k, y, y_old)
+                self.sweeps += target - k
+                k = target
             bound = g / (1.0 - g) * d
             if bound <= tol:
                 return y

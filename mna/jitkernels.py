@@ -1,0 +1,68 @@
+"""The numba kernels of ``mna.jit`` (imported only through ``mna.jit.kernels()``, which
+says what each does and when they are used). Compiled with ``cache=True``, no fastmath."""
+
+from numba import njit
+
+
+@njit(cache=True)
+def dia_rows(c, offsets, data, x, out):
+    """out = c + A x, A (len(c), len(x)) stored by diagonals (``kernels.DiagonalLayout``):
+    diagonal after diagonal, as SciPy's ``dia_matvec`` adds them (the same sums)."""
+    nr, nc = c.shape[0], x.shape[0]
+    for i in range(nr):
+        out[i] = c[i]
+    for k in range(offsets.shape[0]):
+        o = offsets[k]
+        i0, j0 = max(0, -o), max(0, o)
+        row = data[k]
+        for m in range(min(nr + o, nc) - j0):
+            out[i0 + m] += row[j0 + m] * x[j0 + m]
+
+
+@njit(cache=True)
+def rb_sweeps(n, c_r, c_b, off_r, data_r, off_b, data_b, src, dst, red):
+    """``n`` red-black sweeps, the first from ``src`` into ``dst``, each next one from the
+    last result into the other array (so after an odd ``n`` the latest is in ``dst``, after
+    an even one in ``src``); returns max |latest - previous| (NaN when one is NaN)."""
+    a, b = src, dst
+    for _ in range(n):
+        dia_rows(c_r, off_r, data_r, a, red)
+        dia_rows(c_b, off_b, data_b, red, b)
+        a, b = b, a
+    d = 0.0
+    for i in range(a.shape[0]):
+        v = abs(a[i] - b[i])
+        if v > d or v != v:
+            d = v
+    return d
+
+
+@njit(cache=True)
+def pwl_keep(x, slope, icpt, lo, hi, xs, seg_slope, seg_icpt, seg_lo, seg_hi, val):
+    """Value into ``val`` and the slopes: ``slope`` itself when no x left its segment
+    [lo, hi), else a new array (the old one may be held as derivatives); ``icpt``, ``lo``,
+    ``hi`` are updated in place. A moved x's segment is the count of breakpoints <= x."""
+    m = x.shape[0]
+    moved = False
+    for i in range(m):
+        if x[i] < lo[i] or x[i] >= hi[i]:
+            moved = True
+            break
+    if moved:
+        slope = slope.copy()
+        for i in range(m):
+            xi = x[i]
+            if xi < lo[i] or xi >= hi[i]:
+                k = 0
+                for v in xs:
+                    if xi >= v:
+                        k += 1
+                slope[i] = seg_slope[k]
+                icpt[i] = seg_icpt[k]
+                lo[i] = seg_lo[k]
+                hi[i] = seg_hi[k]
+    for i in range(m):
+        v = slope[i] * x[i]
+        v += icpt[i]
+        val[i] = v
+    return slope

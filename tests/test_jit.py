@@ -1,0 +1,131 @@
+"""The compiled kernels (mna/jit.py) against the NumPy code they stand in for.
+
+The kernels add in the NumPy code's order without fastmath, so both paths give the same
+accepted points bit for bit (then the crossings are equal too); the tests assert that, and
+the crossings within 1e-3 of the crossing tolerance, as the project states its criterion.
+"""
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cnnpath
+from cnnpath.mna import jit
+from waveforms import crossing_times, crossing_tolerance
+
+ROOT = Path(__file__).resolve().parent.parent
+ROOM = ROOT / "examples" / "room.png"
+
+needs_numba = pytest.mark.skipif(jit.kernels() is None,
+                                 reason="numba is not installed or CNNPATH_JIT=0")
+
+
+def both_paths(monkeypatch, run):
+    """``run()`` with the NumPy code, then with the kernels (objects built inside ``run``)."""
+    kern = jit.kernels()
+    monkeypatch.setattr(jit, "_KERNELS", False)
+    ref = run()
+    monkeypatch.setattr(jit, "_KERNELS", kern)
+    return ref, run()
+
+
+def grid_run(n, tstop=1e-6):
+    m = np.ones((n, n), dtype=bool)
+    return cnnpath.simulate(cnnpath.compile_map(m, (n // 2, n // 2), tstop=tstop))
+
+
+def cell_columns(res):
+    """The columns of the cells' state voltages v(n<row>_<column>)."""
+    return [k for k, name in enumerate(res.names) if re.fullmatch(r"v\(n\d+_\d+\)", name)]
+
+
+def assert_crossings_close(t, a, b):
+    """Crossings of 1.2 V of the waves a, b (P, N) at times t: both or neither, within 1e-3
+    of the tolerance max(0.5 ns, 0.3 %)."""
+    ca, cb = crossing_times(t, a), crossing_times(t, b)
+    assert np.array_equal(np.isnan(ca), np.isnan(cb))
+    hit = ~np.isnan(ca)
+    assert hit.any()
+    assert (np.abs(ca[hit] - cb[hit]) <= 1e-3 * crossing_tolerance(ca[hit])).all()
+
+
+@needs_numba
+@pytest.mark.parametrize("n", [20, 40])
+def test_grid_same_points(monkeypatch, n):
+    ref, got = both_paths(monkeypatch, lambda: grid_run(n))
+    assert ref.stats["accepted"] == got.stats["accepted"]
+    assert ref.stats["jacobi_sweeps"] == got.stats["jacobi_sweeps"] > 0
+    assert ref.names == got.names
+    np.testing.assert_array_equal(got.data, ref.data)  # bit for bit
+    cols = cell_columns(ref)
+    assert len(cols) == n * n
+    assert_crossings_close(ref.data[:, 0], ref.data[:, cols], got.data[:, cols])
+
+
+@needs_numba
+def test_room_one_wave_same_path(monkeypatch):
+    ref, got = both_paths(monkeypatch, lambda: cnnpath.solve(
+        str(ROOM), "2,40", "5,5", mode="one-wave"))
+    assert ref.reached and got.reached
+    assert got.path == ref.path
+    for key in ("accepted", "newton_iterations", "jacobi_sweeps"):
+        assert got.engine[key] == ref.engine[key]
+    np.testing.assert_array_equal(got.crossings, ref.crossings)
+
+
+SCRIPT = """
+import json, sys
+{hide}
+import numpy as np
+import cnnpath
+from cnnpath.mna import jit
+m = np.ones((12, 12), dtype=bool)
+res = cnnpath.simulate(cnnpath.compile_map(m, (6, 6), tstop=3e-7))
+stats = {{}}
+if jit.kernels() is not None:
+    for f in (jit.kernels().rb_sweeps, jit.kernels().dia_rows, jit.kernels().pwl_keep):
+        s = f.stats
+        stats[f.__name__] = [sum(s.cache_hits.values()), sum(s.cache_misses.values())]
+print(json.dumps({{"kernels": jit.kernels() is not None, "numba": "numba" in sys.modules,
+                  "accepted": res.stats["accepted"], "last": res.data[-1].tolist(),
+                  "stats": stats}}))
+"""
+
+
+def child(env_extra, hide=False):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), **env_extra)
+    code = SCRIPT.format(hide="sys.modules['numba'] = None" if hide else "")
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return json.loads(p.stdout.splitlines()[-1])
+
+
+def test_numpy_path_without_numba():
+    """CNNPATH_JIT=0 and a missing numba both run the NumPy code, with the same numbers."""
+    off = child({"CNNPATH_JIT": "0"})
+    hidden = child({}, hide=True)
+    assert not off["kernels"] and not off["numba"]
+    assert not hidden["kernels"]
+    assert off["accepted"] == hidden["accepted"] > 0
+    assert off["last"] == hidden["last"]
+
+
+@needs_numba
+def test_cache_second_process_compiles_nothing(tmp_path):
+    """A fresh cache: the first process compiles each kernel, the second loads them all."""
+    env = {"NUMBA_CACHE_DIR": str(tmp_path), "CNNPATH_JIT": "1"}
+    first, second = child(env), child(env)
+    assert first["kernels"] and second["kernels"]
+    assert first["last"] == second["last"]
+    for name, (hits, misses) in first["stats"].items():
+        assert misses >= 1, name
+    for name, (hits, misses) in second["stats"].items():
+        assert (hits, misses) == (1, 0), name
+    assert list(tmp_path.rglob("*.nbc"))

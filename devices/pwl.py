@@ -101,11 +101,11 @@ class PwlEvaluator:
         if last is None or last[0].shape != x.shape:
             last = self._locate(slice(None), x)
         elif x.ndim == 1 and x.dtype == np.float64 and self._kernels():
-            val = np.empty(x.shape)
-            slope = self._jit.pwl_keep(x, *last, self.xs, self.seg_slope, self.seg_icpt,
-                                       self.seg_lo, self.seg_hi, val)
-            self._last = (slope,) + last[1:]
-            return val, slope
+            val, new = np.empty(x.shape), np.empty(x.shape)
+            if self._jit.pwl_keep(x, *last, self.xs, self.seg_slope, self.seg_icpt,
+                                  self.seg_lo, self.seg_hi, val, new):
+                self._last = last = (new,) + last[1:]
+            return val, last[0]
         else:
             moved = np.flatnonzero((x < last[2]) | (x >= last[3]))
             if moved.size:  # new slopes: the old ones may be held as derivatives

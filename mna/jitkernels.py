@@ -38,10 +38,10 @@ def rb_sweeps(n, c_r, c_b, off_r, data_r, off_b, data_b, src, dst, red):
 
 
 @njit(cache=True)
-def pwl_keep(x, slope, icpt, lo, hi, xs, seg_slope, seg_icpt, seg_lo, seg_hi, val):
-    """Value into ``val`` and the slopes: ``slope`` itself when no x left its segment
-    [lo, hi), else a new array (the old one may be held as derivatives); ``icpt``, ``lo``,
-    ``hi`` are updated in place. A moved x's segment is the count of breakpoints <= x."""
+def pwl_keep(x, slope, icpt, lo, hi, xs, seg_slope, seg_icpt, seg_lo, seg_hi, val, new_slope):
+    """Value into ``val``; True when some x left its segment [lo, hi): then the slopes are
+    written into ``new_slope`` (``slope`` may be held as derivatives) and ``icpt``, ``lo``,
+    ``hi`` updated in place. A moved x's segment is the count of breakpoints <= x."""
     m = x.shape[0]
     moved = False
     for i in range(m):
@@ -49,7 +49,6 @@ def pwl_keep(x, slope, icpt, lo, hi, xs, seg_slope, seg_icpt, seg_lo, seg_hi, va
             moved = True
             break
     if moved:
-        slope = slope.copy()
         for i in range(m):
             xi = x[i]
             if xi < lo[i] or xi >= hi[i]:
@@ -57,12 +56,15 @@ def pwl_keep(x, slope, icpt, lo, hi, xs, seg_slope, seg_icpt, seg_lo, seg_hi, va
                 for v in xs:
                     if xi >= v:
                         k += 1
-                slope[i] = seg_slope[k]
+                new_slope[i] = seg_slope[k]
                 icpt[i] = seg_icpt[k]
                 lo[i] = seg_lo[k]
                 hi[i] = seg_hi[k]
+            else:
+                new_slope[i] = slope[i]
+        slope = new_slope
     for i in range(m):
         v = slope[i] * x[i]
         v += icpt[i]
         val[i] = v
-    return slope
+    return moved

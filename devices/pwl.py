@@ -55,7 +55,8 @@ class PwlEvaluator:
 
     The segments of the last call are kept: when every x is still inside its segment (as at
     most Newton iterations of a cell array), slopes and intercepts are not looked up again.
-    With numba (``mna.jit``) a call after the first is one compiled pass, with the same numbers.
+    With numba (``mna.jit``, large arrays) a call after the first is one compiled pass, with
+    the same numbers.
     """
 
     _jit = None  # ``mna.jit.kernels()`` (False: none), looked up at the first kept call
@@ -90,17 +91,17 @@ class PwlEvaluator:
         k = self.segment(x)
         return tuple(t.take(k) for t in (self.seg_slope, self.seg_icpt, self.seg_lo, self.seg_hi))
 
-    def _kernels(self):
+    def _kernels(self, size):
         if self._jit is None:
             from cnnpath.mna.jit import kernels
-            self._jit = kernels() or False
+            self._jit = kernels(size) or False
         return self._jit
 
     def __call__(self, x):
         last = self._last
         if last is None or last[0].shape != x.shape:
             last = self._locate(slice(None), x)
-        elif x.ndim == 1 and x.dtype == np.float64 and self._kernels():
+        elif x.ndim == 1 and x.dtype == np.float64 and self._kernels(x.size):
             val, new = np.empty(x.shape), np.empty(x.shape)
             if self._jit.pwl_keep(x, *last, self.xs, self.seg_slope, self.seg_icpt,
                                   self.seg_lo, self.seg_hi, val, new):

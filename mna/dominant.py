@@ -252,7 +252,7 @@ class DominantJacobian:
         self.starts = StartingPoints()
         # compiled red-black sweeps (``mna.jit``) when numba is there and both blocks are
         # stored by diagonals; else the NumPy sweeps (the reference; the same numbers)
-        kern = jit.kernels() if self.red_black else None
+        kern = jit.kernels(n) if self.red_black else None
         self._jit = kern if kern is not None and all(
             isinstance(b, _DiagonalBlock) for b in self._blocks) else None
 

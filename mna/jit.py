@@ -1,9 +1,11 @@
 """Optional compiled kernels (numba) for the hottest pieces of a time point of the cell array.
 
 ``kernels()`` returns the compiled functions (module ``mna.jitkernels``), or None when numba
-is not installed or the environment variable ``CNNPATH_JIT`` is ``0`` (read once, at the
-first call). Callers keep their NumPy code as the reference and use a kernel only where one
-is returned.
+is not installed or the environment variable ``CNNPATH_JIT`` is ``0``, and, unless
+``CNNPATH_JIT`` is ``1``, for arrays of fewer than ``MIN_SIZE`` elements: a process pays about a
+second of CPU time on this project's 2-core machine to import numba and make its first call
+of a cached kernel (docs/engine.md), which only a large array's run earns back. Callers keep
+their NumPy code as the reference and use a kernel only where one is returned.
 
 Each kernel does the NumPy code's arithmetic in the same order, without fastmath (no fused
 multiply-add, no reassociation), so its results are equal bit for bit:
@@ -21,17 +23,31 @@ numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 
 import os
 
+MIN_SIZE = 2500  # unknowns (or cells) of an array below which the NumPy code is used
 _KERNELS = None  # the kernels' module, False when unavailable, None before the first call
+
+
+def _setting():
+    return os.environ.get("CNNPATH_JIT", "").strip().lower()
 
 
 def enabled():
     """True unless ``CNNPATH_JIT`` is set to ``0`` (or ``false``, ``no``, ``off``)."""
-    return os.environ.get("CNNPATH_JIT", "1").strip().lower() not in ("0", "false", "no", "off")
+    return _setting() not in ("0", "false", "no", "off")
 
 
-def kernels():
-    """The compiled kernels (module ``jitkernels``), or None (numba missing or ``CNNPATH_JIT=0``)."""
+def forced():
+    """True when ``CNNPATH_JIT`` is ``1`` (or ``true``, ``yes``, ``on``): kernels at any size."""
+    return _setting() in ("1", "true", "yes", "on")
+
+
+def kernels(size=None):
+    """The compiled kernels (module ``jitkernels``), or None: numba missing, ``CNNPATH_JIT=0``,
+    or ``size`` (the caller's array) below ``MIN_SIZE`` and not ``forced()``; numba is not
+    imported then."""
     global _KERNELS
+    if size is not None and size < MIN_SIZE and not forced():
+        return None
     if _KERNELS is None:
         _KERNELS = False
         if enabled():

@@ -28,6 +28,7 @@ needs_numba = pytest.mark.skipif(jit.kernels() is None,
 
 def both_paths(monkeypatch, run):
     """``run()`` with the NumPy code, then with the kernels (objects built inside ``run``)."""
+    monkeypatch.setattr(jit, "MIN_SIZE", 0)  # the kernels on the small arrays too
     kern = jit.kernels()
     monkeypatch.setattr(jit, "_KERNELS", False)
     ref = run()
@@ -87,19 +88,23 @@ import cnnpath
 from cnnpath.mna import jit
 m = np.ones((12, 12), dtype=bool)
 res = cnnpath.simulate(cnnpath.compile_map(m, (6, 6), tstop=3e-7))
+imported = "numba" in sys.modules
+kern = jit.kernels() if imported else None
 stats = {{}}
-if jit.kernels() is not None:
-    for f in (jit.kernels().rb_sweeps, jit.kernels().dia_rows, jit.kernels().pwl_keep):
+if kern is not None:
+    for f in (kern.rb_sweeps, kern.dia_rows, kern.pwl_keep):
         s = f.stats
         stats[f.__name__] = [sum(s.cache_hits.values()), sum(s.cache_misses.values())]
-print(json.dumps({{"kernels": jit.kernels() is not None, "numba": "numba" in sys.modules,
+print(json.dumps({{"kernels": kern is not None, "numba": imported,
                   "accepted": res.stats["accepted"], "last": res.data[-1].tolist(),
                   "stats": stats}}))
 """
 
 
 def child(env_extra, hide=False):
-    env = dict(os.environ, PYTHONPATH=str(ROOT), **env_extra)
+    """The SCRIPT's 12 x 12 grid (below ``jit.MIN_SIZE``) in a fresh process."""
+    env = {k: v for k, v in os.environ.items() if k != "CNNPATH_JIT"}
+    env.update(PYTHONPATH=str(ROOT), **env_extra)
     code = SCRIPT.format(hide="sys.modules['numba'] = None" if hide else "")
     p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                        timeout=600)
@@ -110,11 +115,18 @@ def child(env_extra, hide=False):
 def test_numpy_path_without_numba():
     """CNNPATH_JIT=0 and a missing numba both run the NumPy code, with the same numbers."""
     off = child({"CNNPATH_JIT": "0"})
-    hidden = child({}, hide=True)
+    hidden = child({"CNNPATH_JIT": "1"}, hide=True)
     assert not off["kernels"] and not off["numba"]
     assert not hidden["kernels"]
     assert off["accepted"] == hidden["accepted"] > 0
     assert off["last"] == hidden["last"]
+
+
+def test_small_array_does_not_import_numba():
+    """Below jit.MIN_SIZE (CNNPATH_JIT unset) the NumPy code runs and numba's start-up is not
+    paid; CNNPATH_JIT=1 forces the kernels there (the other tests)."""
+    got = child({})
+    assert not got["numba"] and not got["stats"]
 
 
 @needs_numba

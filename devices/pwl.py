@@ -59,7 +59,7 @@ class PwlEvaluator:
     the same numbers.
     """
 
-    _jit = None  # ``mna.jit.kernels()`` (False: none), looked up at the first kept call
+    _jit = None  # ``mna.jit.kernels()`` once given (False: never), asked at each kept call
 
     def __init__(self, xs, ys):
         self.xs = np.asarray(xs, dtype=float)
@@ -94,7 +94,7 @@ class PwlEvaluator:
     def _kernels(self, size):
         if self._jit is None:
             from cnnpath.mna.jit import kernels
-            self._jit = kernels(size) or False
+            self._jit = kernels(size, work=size)
         return self._jit
 
     def __call__(self, x):

@@ -250,11 +250,12 @@ class DominantJacobian:
         self._pos[self.perm] = np.arange(n)
         self._red, self._black = self.perm[:self.n_red], self.perm[self.n_red:]
         self.starts = StartingPoints()
-        # compiled red-black sweeps (``mna.jit``) when numba is there and both blocks are
-        # stored by diagonals; else the NumPy sweeps (the reference; the same numbers)
-        kern = jit.kernels(n) if self.red_black else None
-        self._jit = kern if kern is not None and all(
-            isinstance(b, _DiagonalBlock) for b in self._blocks) else None
+        # compiled red-black sweeps (``mna.jit``, asked at each solve until it gives them)
+        # when both blocks are stored by diagonals; else the NumPy sweeps (the reference)
+        self._jit_ok = self.red_black and all(isinstance(b, _DiagonalBlock)
+                                              for b in self._blocks)
+        self._jit = None
+        self._swept = 0  # sweeps reported to jit.kernels
 
     def setup(self, jl_data, d, jnl, lin_key, nl_offdiag):
         """Take up the Jacobian jl_data + jnl (linear data on the pattern, ``NlJacobian``)
@@ -389,6 +390,9 @@ class DominantJacobian:
         add_r, add_b = self._blocks[0].add, self._blocks[1].add
         red = np.empty(nr)
         k = self._jit
+        if k is None and self._jit_ok:
+            k = self._jit = jit.kernels(len(c), work=(self.sweeps - self._swept) * len(c))
+            self._swept = self.sweeps
         if k is not None:
             br, bb = self._blocks
 

@@ -1,11 +1,16 @@
 """Optional compiled kernels (numba) for the hottest pieces of a time point of the cell array.
 
 ``kernels()`` returns the compiled functions (module ``mna.jitkernels``), or None when numba
-is not installed or the environment variable ``CNNPATH_JIT`` is ``0``, and, unless
-``CNNPATH_JIT`` is ``1``, for arrays of fewer than ``MIN_SIZE`` elements: a process pays about a
-second of CPU time on this project's 2-core machine to import numba and make its first call
-of a cached kernel (docs/engine.md), which only a large array's run earns back. Callers keep
-their NumPy code as the reference and use a kernel only where one is returned.
+is not installed or the environment variable ``CNNPATH_JIT`` is ``0``. Unless ``CNNPATH_JIT``
+is ``1`` they are also withheld from arrays of fewer than ``MIN_SIZE`` elements, and from all
+until the process has done ``START_WORK`` element-passes (a sweep over n unknowns, a PWL
+evaluation of n cells: n each) in the NumPy code: a process pays about 1.5 s of CPU on the
+project's busy 2-core machine to import numba and make its first call of a cached kernel,
+and a kernel saves about 5 ns per element-pass there (docs/engine.md), so loading them once
+the NumPy code has spent what they cost keeps a short run as fast as before and a long one
+at most that much slower than with them from the start. The results are the same either
+way, bit for bit, so the switch mid-run changes nothing but time. Callers keep their NumPy
+code as the reference and use a kernel only where one is returned.
 
 Each kernel does the NumPy code's arithmetic in the same order, without fastmath (no fused
 multiply-add, no reassociation), so its results are equal bit for bit:
@@ -24,7 +29,9 @@ numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 import os
 
 MIN_SIZE = 2500  # unknowns (or cells) of an array below which the NumPy code is used
-_KERNELS = None  # the kernels' module, False when unavailable, None before the first call
+START_WORK = 3e8  # element-passes in the NumPy code before the kernels are loaded
+_KERNELS = None  # the kernels' module, False when unavailable, None before loading
+_work = 0.0  # element-passes reported so far
 
 
 def _setting():
@@ -41,13 +48,20 @@ def forced():
     return _setting() in ("1", "true", "yes", "on")
 
 
-def kernels(size=None):
+def kernels(size=None, work=0.0):
     """The compiled kernels (module ``jitkernels``), or None: numba missing, ``CNNPATH_JIT=0``,
-    or ``size`` (the caller's array) below ``MIN_SIZE`` and not ``forced()``; numba is not
-    imported then."""
-    global _KERNELS
-    if size is not None and size < MIN_SIZE and not forced():
-        return None
+    or, not ``forced()``, ``size`` (the caller's array) below ``MIN_SIZE`` or, with ``size``,
+    fewer than ``START_WORK`` element-passes reported (``work``: the caller's since its last
+    call) before they are loaded; numba is not imported then. A None with ``size`` may
+    become the kernels at a later call."""
+    global _KERNELS, _work
+    if size is not None and not forced():
+        if size < MIN_SIZE:
+            return None
+        if _KERNELS is None:
+            _work += work
+            if _work < START_WORK:
+                return None
     if _KERNELS is None:
         _KERNELS = False
         if enabled():

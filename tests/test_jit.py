@@ -141,3 +141,33 @@ def test_cache_second_process_compiles_nothing(tmp_path):
     for name, (hits, misses) in second["stats"].items():
         assert (hits, misses) == (1, 0), name
     assert list(tmp_path.rglob("*.nbc"))
+
+
+@needs_numba
+def test_kernels_load_once_the_numpy_code_has_done_start_work(monkeypatch):
+    """Unforced, a large array gets the kernels only after START_WORK element-passes."""
+    monkeypatch.delenv("CNNPATH_JIT", raising=False)
+    monkeypatch.setattr(jit, "_KERNELS", None)
+    monkeypatch.setattr(jit, "_work", 0.0)
+    monkeypatch.setattr(jit, "START_WORK", 1000.0)
+    big = jit.MIN_SIZE
+    assert jit.kernels(big, work=600) is None
+    assert jit.kernels(big - 1, work=600) is None  # a small array's work does not count
+    assert jit.kernels(big, work=600) is not None
+    assert jit.kernels(big) is not None
+    assert jit.kernels(big - 1) is None
+
+
+@needs_numba
+def test_switch_to_kernels_mid_run_same_points(monkeypatch):
+    """Kernels loaded part way through a run (START_WORK reached) change no number."""
+    monkeypatch.delenv("CNNPATH_JIT", raising=False)
+    monkeypatch.setattr(jit, "MIN_SIZE", 0)
+    monkeypatch.setattr(jit, "_KERNELS", False)
+    ref = grid_run(20)
+    monkeypatch.setattr(jit, "_KERNELS", None)
+    monkeypatch.setattr(jit, "_work", 0.0)
+    monkeypatch.setattr(jit, "START_WORK", 0.3 * ref.stats["jacobi_sweeps"] * 400)
+    got = grid_run(20)
+    assert jit._KERNELS  # loaded during the run
+    np.testing.assert_array_equal(got.data, ref.data)

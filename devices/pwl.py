@@ -55,7 +55,11 @@ class PwlEvaluator:
 
     The segments of the last call are kept: when every x is still inside its segment (as at
     most Newton iterations of a cell array), slopes and intercepts are not looked up again.
+    With numba (``mna.jit``, large arrays) a call after the first is one compiled pass, with
+    the same numbers.
     """
+
+    _jit = None  # ``mna.jit.kernels()`` once given (False: never), asked at each kept call
 
     def __init__(self, xs, ys):
         self.xs = np.asarray(xs, dtype=float)
@@ -87,10 +91,22 @@ class PwlEvaluator:
         k = self.segment(x)
         return tuple(t.take(k) for t in (self.seg_slope, self.seg_icpt, self.seg_lo, self.seg_hi))
 
+    def _kernels(self, size):
+        if self._jit is None:
+            from cnnpath.mna.jit import kernels
+            self._jit = kernels(size, work=size)
+        return self._jit
+
     def __call__(self, x):
         last = self._last
         if last is None or last[0].shape != x.shape:
             last = self._locate(slice(None), x)
+        elif x.ndim == 1 and x.dtype == np.float64 and self._kernels(x.size):
+            val, new = np.empty(x.shape), np.empty(x.shape)
+            if self._jit.pwl_keep(x, *last, self.xs, self.seg_slope, self.seg_icpt,
+                                  self.seg_lo, self.seg_hi, val, new):
+                self._last = last = (new,) + last[1:]
+            return val, last[0]
         else:
             moved = np.flatnonzero((x < last[2]) | (x >= last[3]))
             if moved.size:  # new slopes: the old ones may be held as derivatives
@@ -117,6 +133,7 @@ class PwlRows(PwlEvaluator):
         inf = np.full((bp.shape[0], 1), np.inf)
         self.bp = bp
         self._seg = (slope, icpt, np.hstack((-inf, bp)), np.hstack((bp, inf)))
+        self._jit = False  # rows of laws: the NumPy path
         self._last = None
 
     @classmethod

@@ -1,0 +1,173 @@
+"""The compiled kernels (mna/jit.py) against the NumPy code they stand in for.
+
+The kernels add in the NumPy code's order without fastmath, so both paths give the same
+accepted points bit for bit (then the crossings are equal too); the tests assert that, and
+the crossings within 1e-3 of the crossing tolerance, as the project states its criterion.
+"""
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cnnpath
+from cnnpath.mna import jit
+from waveforms import crossing_times, crossing_tolerance
+
+ROOT = Path(__file__).resolve().parent.parent
+ROOM = ROOT / "examples" / "room.png"
+
+needs_numba = pytest.mark.skipif(jit.kernels() is None,
+                                 reason="numba is not installed or CNNPATH_JIT=0")
+
+
+def both_paths(monkeypatch, run):
+    """``run()`` with the NumPy code, then with the kernels (objects built inside ``run``)."""
+    monkeypatch.setattr(jit, "MIN_SIZE", 0)  # the kernels on the small arrays too
+    kern = jit.kernels()
+    monkeypatch.setattr(jit, "_KERNELS", False)
+    ref = run()
+    monkeypatch.setattr(jit, "_KERNELS", kern)
+    return ref, run()
+
+
+def grid_run(n, tstop=1e-6):
+    m = np.ones((n, n), dtype=bool)
+    return cnnpath.simulate(cnnpath.compile_map(m, (n // 2, n // 2), tstop=tstop))
+
+
+def cell_columns(res):
+    """The columns of the cells' state voltages v(n<row>_<column>)."""
+    return [k for k, name in enumerate(res.names) if re.fullmatch(r"v\(n\d+_\d+\)", name)]
+
+
+def assert_crossings_close(t, a, b):
+    """Crossings of 1.2 V of the waves a, b (P, N) at times t: both or neither, within 1e-3
+    of the tolerance max(0.5 ns, 0.3 %)."""
+    ca, cb = crossing_times(t, a), crossing_times(t, b)
+    assert np.array_equal(np.isnan(ca), np.isnan(cb))
+    hit = ~np.isnan(ca)
+    assert hit.any()
+    assert (np.abs(ca[hit] - cb[hit]) <= 1e-3 * crossing_tolerance(ca[hit])).all()
+
+
+@needs_numba
+@pytest.mark.parametrize("n", [20, 40])
+def test_grid_same_points(monkeypatch, n):
+    ref, got = both_paths(monkeypatch, lambda: grid_run(n))
+    assert ref.stats["accepted"] == got.stats["accepted"]
+    assert ref.stats["jacobi_sweeps"] == got.stats["jacobi_sweeps"] > 0
+    assert ref.names == got.names
+    np.testing.assert_array_equal(got.data, ref.data)  # bit for bit
+    cols = cell_columns(ref)
+    assert len(cols) == n * n
+    assert_crossings_close(ref.data[:, 0], ref.data[:, cols], got.data[:, cols])
+
+
+@needs_numba
+def test_room_one_wave_same_path(monkeypatch):
+    ref, got = both_paths(monkeypatch, lambda: cnnpath.solve(
+        str(ROOM), "2,40", "5,5", mode="one-wave"))
+    assert ref.reached and got.reached
+    assert got.path == ref.path
+    for key in ("accepted", "newton_iterations", "jacobi_sweeps"):
+        assert got.engine[key] == ref.engine[key]
+    np.testing.assert_array_equal(got.crossings, ref.crossings)
+
+
+SCRIPT = """
+import json, sys
+{hide}
+import numpy as np
+import cnnpath
+from cnnpath.mna import jit
+m = np.ones((12, 12), dtype=bool)
+res = cnnpath.simulate(cnnpath.compile_map(m, (6, 6), tstop=3e-7))
+imported = "numba" in sys.modules
+kern = jit.kernels() if imported else None
+stats = {{}}
+if kern is not None:
+    for f in (kern.rb_sweeps, kern.dia_rows, kern.pwl_keep):
+        s = f.stats
+        stats[f.__name__] = [sum(s.cache_hits.values()), sum(s.cache_misses.values())]
+print(json.dumps({{"kernels": kern is not None, "numba": imported,
+                  "accepted": res.stats["accepted"], "last": res.data[-1].tolist(),
+                  "stats": stats}}))
+"""
+
+
+def child(env_extra, hide=False):
+    """The SCRIPT's 12 x 12 grid (below ``jit.MIN_SIZE``) in a fresh process."""
+    env = {k: v for k, v in os.environ.items() if k != "CNNPATH_JIT"}
+    env.update(PYTHONPATH=str(ROOT), **env_extra)
+    code = SCRIPT.format(hide="sys.modules['numba'] = None" if hide else "")
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return json.loads(p.stdout.splitlines()[-1])
+
+
+def test_numpy_path_without_numba():
+    """CNNPATH_JIT=0 and a missing numba both run the NumPy code, with the same numbers."""
+    off = child({"CNNPATH_JIT": "0"})
+    hidden = child({"CNNPATH_JIT": "1"}, hide=True)
+    assert not off["kernels"] and not off["numba"]
+    assert not hidden["kernels"]
+    assert off["accepted"] == hidden["accepted"] > 0
+    assert off["last"] == hidden["last"]
+
+
+def test_small_array_does_not_import_numba():
+    """Below jit.MIN_SIZE (CNNPATH_JIT unset) the NumPy code runs and numba's start-up is not
+    paid; CNNPATH_JIT=1 forces the kernels there (the other tests)."""
+    got = child({})
+    assert not got["numba"] and not got["stats"]
+
+
+@needs_numba
+def test_cache_second_process_compiles_nothing(tmp_path):
+    """A fresh cache: the first process compiles each kernel, the second loads them all."""
+    env = {"NUMBA_CACHE_DIR": str(tmp_path), "CNNPATH_JIT": "1"}
+    first, second = child(env), child(env)
+    assert first["kernels"] and second["kernels"]
+    assert first["last"] == second["last"]
+    for name, (hits, misses) in first["stats"].items():
+        assert misses >= 1, name
+    for name, (hits, misses) in second["stats"].items():
+        assert (hits, misses) == (1, 0), name
+    assert list(tmp_path.rglob("*.nbc"))
+
+
+@needs_numba
+def test_kernels_load_once_the_numpy_code_has_done_start_work(monkeypatch):
+    """Unforced, a large array gets the kernels only after START_WORK element-passes."""
+    monkeypatch.delenv("CNNPATH_JIT", raising=False)
+    monkeypatch.setattr(jit, "_KERNELS", None)
+    monkeypatch.setattr(jit, "_work", 0.0)
+    monkeypatch.setattr(jit, "START_WORK", 1000.0)
+    big = jit.MIN_SIZE
+    assert jit.kernels(big, work=600) is None
+    assert jit.kernels(big - 1, work=600) is None  # a small array's work does not count
+    assert jit.kernels(big, work=600) is not None
+    assert jit.kernels(big) is not None
+    assert jit.kernels(big - 1) is None
+
+
+@needs_numba
+def test_switch_to_kernels_mid_run_same_points(monkeypatch):
+    """Kernels loaded part way through a run (START_WORK reached) change no number."""
+    monkeypatch.delenv("CNNPATH_JIT", raising=False)
+    monkeypatch.setattr(jit, "MIN_SIZE", 0)
+    monkeypatch.setattr(jit, "_KERNELS", False)
+    ref = grid_run(20)
+    monkeypatch.setattr(jit, "_KERNELS", None)
+    monkeypatch.setattr(jit, "_work", 0.0)
+    monkeypatch.setattr(jit, "START_WORK", 0.3 * ref.stats["jacobi_sweeps"] * 400)
+    got = grid_run(20)
+    assert jit._KERNELS  # loaded during the run
+    np.testing.assert_array_equal(got.data, ref.data)

@@ -110,10 +110,15 @@ def _rows(members):
 
 
 def block_group(block):
-    """The ``BGroup`` of a B ``Block`` of cell laws (``netlist.blocks.Block``): the group
-    ``group_bsources`` makes of the same elements (one shared law when every element's is
-    the nominal one, else a ``PwlRows`` of each element's own)."""
+    """The ``BGroup`` of a B ``Block`` (``netlist.blocks.Block``): the group
+    ``group_bsources`` makes of the same elements. Cell laws: one shared law when every
+    element's is the nominal one, else a ``PwlRows`` of each element's own; a ``template``
+    block: that template on its ``vin`` nodes, with a ``PwlRows`` of its law ``rows``."""
     from cnnpath.netlist.compile_map import law_expr
+
+    if block.template is not None:
+        laws = None if block.rows is None else PwlRows.from_abs_sums(*block.rows)
+        return BGroup(block.template, block.names, block.a, block.b, block.vin, laws=laws)
 
     a = np.asarray(block.a, dtype=np.int64)
     template = make_template(law_expr(block.law, "n"))[0]

@@ -40,8 +40,8 @@ class Simulator:
     """A compiled circuit. ``tran`` runs a transient analysis; values can be rewritten."""
 
     def __init__(self, circuit):
-        if circuit.subckts or any(e.kind == "X" for e in circuit.elements):
-            from cnnpath.netlist.flatten import flatten
+        from cnnpath.netlist.flatten import flatten, needs_flatten
+        if needs_flatten(circuit):
             circuit = flatten(circuit)
         check_memory(circuit_bytes(circuit), f"compiling {circuit.element_count} elements")
         self.circuit = circuit

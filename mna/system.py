@@ -69,7 +69,7 @@ class System:
 
     def __init__(self, circuit):
         els = circuit.elements
-        if any(e.kind == "X" for e in els):
+        if any(e.kind == "X" for e in els) or any(b.lines is not None for b in circuit.blocks):
             raise NetlistError("circuit must be flattened before compiling")
         blocks = circuit.blocks
         known = NameIndex(circuit.block_nodes) if blocks else {}

@@ -71,23 +71,39 @@ class GridNames:
 
 @dataclass(frozen=True, eq=False)
 class Block:
-    """Elements of one ``kind`` (R, C, I or B) in arrays, in ``names`` order.
+    """Elements of one ``kind`` (R, C, I or B; X as read) in arrays, in ``names`` order.
 
     ``a``, ``b``: node indices into the circuit's ``block_nodes`` (-1 = ground), current
     from ``a`` to ``b`` for I and B. R: ``values`` ohms; C: farads; I: DC amperes (no waves).
     B: an ``I=`` source whose current is the cell law J_k(v) = s_k J(v_a - d_k) with J given
     by ``law`` = (a, b, ((c_k, x_k), ...)) as in ``compile_map.law_terms``, J(v) =
     a + b v + sum c_k |v - x_k|; ``scale`` and ``shift`` are s and d per element (None: 1, 0).
+    Or (a flattened netlist) ``template``, a B-source template (devices/expression.py) on
+    the nodes ``vin`` (m, k), shared by every element, with ``rows`` = (a, b, c, x) arrays
+    (m,), (m,), (m, K), (m, K): each element's own abs-sum law (then ``template`` only names
+    the form).
+
+    As read from text (``lines`` given: each element's line): R, C, I runs of lines, and X
+    instances of ``subckt`` with nodes ``ports`` (m, p) and the parameters ``pnames`` given
+    as the columns of ``params`` (m, k).
     """
 
     kind: str
     names: GridNames
-    a: np.ndarray
-    b: np.ndarray
+    a: np.ndarray | None = None
+    b: np.ndarray | None = None
     values: np.ndarray | None = None
     law: tuple | None = None
     scale: np.ndarray | None = None
     shift: np.ndarray | None = None
+    template: tuple | None = None
+    vin: np.ndarray | None = None
+    rows: tuple | None = None
+    lines: np.ndarray | None = None
+    subckt: str | None = None
+    ports: np.ndarray | None = None
+    pnames: tuple = ()
+    params: np.ndarray | None = None
 
     def __len__(self):
         return len(self.names)
@@ -95,9 +111,13 @@ class Block:
     def __eq__(self, other):
         if not isinstance(other, Block):
             return NotImplemented
-        arrays = ("a", "b", "values", "scale", "shift")
-        return (self.kind, self.names, self.law) == (other.kind, other.names, other.law) and all(
-            _same(getattr(self, k), getattr(other, k)) for k in arrays)
+        arrays = ("a", "b", "values", "scale", "shift", "vin", "lines", "ports", "params")
+        keys = ("kind", "law", "template", "subckt", "pnames")
+        return all(getattr(self, k) == getattr(other, k) for k in keys) and \
+            _same_names(self.names, other.names) and \
+            (self.rows is None) == (other.rows is None) and \
+            (self.rows is None or all(_same(p, q) for p, q in zip(self.rows, other.rows))) and \
+            all(_same(getattr(self, k), getattr(other, k)) for k in arrays)
 
     __hash__ = None
 
@@ -118,13 +138,24 @@ class Block:
 
         name = (lambda k: GROUND if k < 0 else nodes[k])  # noqa: E731
         uniform = self.scale is None and self.shift is None
+        lines = [0] * len(self) if self.lines is None else self.lines.tolist()
         for k, el in enumerate(self.names):
+            if self.kind == "X":
+                yield Element(el, "X", tuple(name(int(i)) for i in self.ports[k]),
+                              subckt=self.subckt, line=lines[k], params=tuple(
+                                  zip(self.pnames, self.params[k].tolist())))
+                continue
             pair = (name(int(self.a[k])), name(int(self.b[k])))
-            if self.kind == "B":
+            if self.kind == "B" and self.template is not None:
+                vin = [name(int(i)) for i in self.vin[k]]
+                ex = _on_nodes(self.template, vin) if self.rows is None else law_expr(
+                    _row_law(self.rows, k), vin[0])
+                yield Element(el, "B", pair, expr=ex)
+            elif self.kind == "B":
                 law = self.law if uniform else _law_of(self, k)
                 yield Element(el, "B", pair, expr=law_expr(law, pair[0]))
             else:
-                yield Element(el, self.kind, pair, float(self.values[k]))
+                yield Element(el, self.kind, pair, float(self.values[k]), line=lines[k])
 
 
 def _same(x, y):
@@ -132,6 +163,39 @@ def _same(x, y):
     if x is None or y is None:
         return x is None and y is None
     return np.array_equal(x, y)
+
+
+def _same_names(x, y):
+    """Equal name sequences (compared name by name unless both are ``GridNames``)."""
+    if isinstance(x, GridNames) or isinstance(y, GridNames):
+        return x == y
+    return len(x) == len(y) and all(p == q for p, q in zip(x, y))
+
+
+def map_leaves(ast, leaf):
+    """A copy of expression or template ``ast`` with every leaf (a node without operands:
+    num, var, v, param, ...) replaced by ``leaf(node)``."""
+    tag = ast[0]
+    if tag == "neg":
+        return ("neg", map_leaves(ast[1], leaf))
+    if tag == "call":
+        return ("call", ast[1], tuple(map_leaves(a, leaf) for a in ast[2]))
+    if tag == "pwl":
+        return ("pwl", map_leaves(ast[1], leaf), ast[2])
+    if tag in ("add", "sub", "mul", "div", "pow"):
+        return (tag, map_leaves(ast[1], leaf), map_leaves(ast[2], leaf))
+    return leaf(ast)
+
+
+def _on_nodes(tpl, nodes):
+    """Template ``tpl`` as an expression on node names (variable k reads ``nodes[k]``)."""
+    return map_leaves(tpl, lambda e: ("v", nodes[e[1]]) if e[0] == "var" else e)
+
+
+def _row_law(rows, k):
+    """Element k's law tuple (a, b, ((c, x), ...)) from law rows (a, b, c, x)."""
+    a, b, c, x = rows
+    return float(a[k]), float(b[k]), tuple(zip(c[k].tolist(), x[k].tolist()))
 
 
 def _law_of(block, k):
@@ -148,7 +212,12 @@ def expanded_elements(circuit):
     """Every element of ``circuit``: its blocks' expanded, then its plain elements.
 
     Consecutive blocks over grids of one shape are written element by element in turn (a
-    cell's capacitor, bias and law together, as a subcircuit instance expands)."""
+    cell's capacitor, bias and law together, as a subcircuit instance expands). Blocks as
+    read (``lines`` given) and the plain elements are in line order, as in the text."""
+    if any(b.lines is not None for b in circuit.blocks):
+        out = [e for b in circuit.blocks for e in b.elements(circuit.block_nodes)]
+        out.extend(circuit.elements)
+        return tuple(sorted(out, key=lambda e: e.line))
     out, run = [], []
     for blk in circuit.blocks + (None,):
         if run and (blk is None or blk.names.shape != run[0].names.shape):
@@ -268,9 +337,53 @@ class NameIndex:
 
 
 def as_names(names):
-    """``names`` as a sequence a device group keeps: a ``Names`` or ``GridNames`` as it is
-    (never tabulated), anything else as a list."""
-    return names if isinstance(names, (Names, GridNames)) else list(names)
+    """``names`` as a sequence a device group keeps: a ``Names``, ``GridNames``,
+    ``PathNames`` or ``Picked`` as it is (never tabulated), anything else as a list."""
+    return names if isinstance(names, (Names, GridNames, PathNames, Picked)) else list(names)
+
+
+class PathNames:
+    """The names ``lead + heads[i] + tails[j]`` for every head i and tail j, heads outer (a
+    read-only sequence): the elements or internal nodes of many subcircuit instances,
+    ``heads`` their instance names (a list), e.g. ``c.x0_0.ci`` for lead ``c.`` and tail
+    ``.ci``."""
+
+    def __init__(self, heads, tails, lead=""):
+        self.heads, self.tails, self.lead = heads, list(tails), lead
+
+    def __len__(self):
+        return len(self.heads) * len(self.tails)
+
+    def __getitem__(self, k):
+        k = _position(self, k)
+        if isinstance(k, list):
+            return k
+        i, j = divmod(k, len(self.tails))
+        return self.lead + self.heads[i] + self.tails[j]
+
+    def __iter__(self):
+        lead, tails = self.lead, self.tails
+        return (lead + h + t for h in self.heads for t in tails)
+
+
+class Picked:
+    """Items ``seq[order[k]]`` of a sequence (a read-only sequence)."""
+
+    def __init__(self, seq, order):
+        self.seq, self.order = seq, np.asarray(order, np.int64)
+
+    def __len__(self):
+        return len(self.order)
+
+    def __getitem__(self, k):
+        k = _position(self, k)
+        if isinstance(k, list):
+            return k
+        return self.seq[int(self.order[k])]
+
+    def __iter__(self):
+        seq = self.seq
+        return (seq[k] for k in self.order.tolist())
 
 
 class NodeValues:

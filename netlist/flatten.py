@@ -60,7 +60,12 @@ def check_instances(circuit):
         raise NetlistError(f"{e.name}: {message}", file=circuit.source, line=e.line or None)
 
     known = {name: {k for k, _ in s.params} for name, s in subckts.items()}
-    scopes = [circuit.elements] + [s.elements for s in subckts.values()]
+    top = circuit.elements
+    if any(b.kind == "X" for b in circuit.blocks):  # a run of instances: its first stands
+        top = sorted(list(top) + [next(b.elements(circuit.block_nodes))
+                                  for b in circuit.blocks if b.kind == "X"],
+                     key=lambda e: e.line)
+    scopes = [top] + [s.elements for s in subckts.values()]
     for elements in scopes:
         for e in elements:
             if e.kind != "X":
@@ -190,9 +195,16 @@ class _Flattener:
         out = []
         c = self.circuit
         for e in c.elements:
-            if e.kind != "X":
-                out.append(self.resolve(e, self.globals))
-                continue
+            self.expand(e, out)
+        return Circuit(title=c.title, elements=tuple(out), subckts={}, params=dict(c.params),
+                       tran=c.tran, options=dict(c.options), ic=dict(c.ic), notes=c.notes,
+                       source=c.source)
+
+    def expand(self, e, out):
+        """Append top-level element ``e`` to ``out``: resolved, or its instance expanded."""
+        if e.kind != "X":
+            out.append(self.resolve(e, self.globals))
+        else:
             ports, internals, rows = self.plan(e)
             path = e.name
             prefix = path + "."
@@ -207,9 +219,6 @@ class _Flattener:
                     ex = expr.map_nodes(ex, rename)
                 out.append(make_element(letter + path + rel, el.kind, pick(names), el.value,
                                         el.wave, ex, el.btype, line=el.line))
-        return Circuit(title=c.title, elements=tuple(out), subckts={}, params=dict(c.params),
-                       tran=c.tran, options=dict(c.options), ic=dict(c.ic), notes=c.notes,
-                       source=c.source)
 
 
 def _renamer(ports, nodes, path):
@@ -225,8 +234,19 @@ def _renamer(ports, nodes, path):
     return rename
 
 
+def needs_flatten(circuit):
+    """True when ``circuit`` has subcircuits, instances or blocks as read from text."""
+    return bool(circuit.subckts) or any(e.kind == "X" for e in circuit.elements) or any(
+        b.lines is not None for b in circuit.blocks)
+
+
 def flatten(circuit):
-    """A copy of ``circuit`` without ``X`` elements or subcircuits, all values numeric."""
+    """A copy of ``circuit`` without ``X`` elements or subcircuits, all values numeric.
+
+    Blocks as read from text become blocks of the engine (``flatten_blocks``)."""
     check_instances(circuit)
     with paused_gc():
+        if any(b.lines is not None for b in circuit.blocks):
+            from .flatten_blocks import flatten_blocks
+            return flatten_blocks(circuit, _Flattener(circuit))
         return _Flattener(circuit).run()

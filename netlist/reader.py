@@ -10,7 +10,8 @@ import re
 from dataclasses import fields
 from pathlib import Path
 
-from . import expr
+from . import columns, expr
+from .columns import Columns, unique_names
 from .errors import NetlistError
 from .flatten import check_instances, make_element, paused_gc
 from .model import Circuit, Exp, Pulse, Pwl, Sin, Subckt, Tran
@@ -397,20 +398,31 @@ class _Reader:
         self.saves = []
         empty = frozenset()
         element = self.element
+        cols = Columns(self.number_token)
         try:
             for card in top.cards:
                 if card[1][0] == ".":
                     self.control(card[0], card[1])
-                else:
+                elif not cols.take(card[0], card[1]):
+                    cols.cut()
                     elements.append(element(card[0], card[1], empty))
         except NetlistError as e:
             self.place(e, card)
             raise
-        _check_unique(elements, self.source)
         circuit = Circuit(title=title, elements=tuple(elements), subckts=subckts,
                           params=dict(self.params), tran=self.tran, options=self.options,
                           ic=self.ic, saves=tuple(dict.fromkeys(self.saves)),
-                          notes=tuple(self.notes), source=self.source)
+                          notes=tuple(self.notes), source=self.source,
+                          blocks=cols.blocks(),
+                          block_nodes=cols.node_names if cols.count else None)
+        return self.checked(circuit, cols.count >= columns.COLUMNS_FROM)
+
+    def checked(self, circuit, keep_columns):
+        """``circuit`` with unique element names and valid instances; its columns written
+        out as elements unless ``keep_columns``."""
+        if not keep_columns or not unique_names(circuit):
+            circuit = circuit.expanded()
+        _check_unique(circuit.elements, self.source)
         check_instances(circuit)
         return circuit
 

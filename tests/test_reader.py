@@ -180,8 +180,8 @@ def test_an_80x80_grid_netlist_reads_completely():
     lines += [f"rh{r}_{c} n{r}_{c} n{r}_{c + 1} 40k" for r in range(n) for c in range(n - 1)]
     lines += [f"rv{r}_{c} n{r}_{c} n{r + 1}_{c} 40k" for r in range(n - 1) for c in range(n)]
     c = read_text("\n".join(lines))
-    assert len(c.elements) == 6400 + 12640
-    assert c.elements[-1] == Element("rv78_79", "R", ("n78_79", "n79_79"), 40e3)
+    assert c.element_count == 6400 + 12640  # held in columns (netlist/columns.py)
+    assert c.expanded().elements[-1] == Element("rv78_79", "R", ("n78_79", "n79_79"), 40e3)
 
 
 # ------------------------------------------------------------- bad input, with file:line

@@ -1,0 +1,165 @@
+"""Simple element lines read into columns instead of one ``Element`` each.
+
+A large netlist is mostly runs of simple lines: ``R``/``C`` with a plain number, ``I`` with a
+plain DC value and no wave, ``X`` instances whose parameters are plain numbers. The reader
+hands every top-level card to ``Columns.take``, which parses such a line into the columns of
+the current run (names, node indices into one node table, values or parameters, line numbers)
+and refuses anything else; the reader then makes an ``Element`` of it as before, so errors
+keep their messages and lines. Runs become read ``Block``s (``netlist.blocks``, ``lines``
+given); ``flatten`` turns them into the engine's blocks.
+
+Netlists with fewer than ``COLUMNS_FROM`` such lines are read into ``Element``s only.
+"""
+
+import re
+from array import array
+
+import numpy as np
+
+from . import expr
+from .blocks import Block
+from .errors import NetlistError
+from .units import is_number
+
+COLUMNS_FROM = 1000
+"""Fewest simple lines for which a netlist keeps them in columns."""
+
+_TOK = re.compile(r"=|[^\s=]+")
+_NAME = re.compile(r"[a-z_][a-z0-9_]*\Z")
+_SOURCE_MARKS = set("(),")
+
+
+class _Run:
+    """Columns of consecutive simple lines of one kind (and, for X, one subckt and parameter
+    names)."""
+
+    def __init__(self, kind, key):
+        self.kind, self.key = kind, key
+        self.names = []
+        self.lines = array("q")
+        self.nodes = array("q")
+        self.values = array("d")
+
+    def block(self):
+        n = len(self.names)
+        lines = np.frombuffer(self.lines, np.int64).copy()
+        nodes = np.frombuffer(self.nodes, np.int64).reshape(n, -1).copy()
+        values = np.frombuffer(self.values, np.float64).reshape(n, -1).copy()
+        if self.kind == "X":
+            subckt, pnames, _ = self.key
+            return Block("X", self.names, lines=lines, subckt=subckt, ports=nodes,
+                         pnames=pnames, params=values)
+        return Block(self.kind, self.names, nodes[:, 0], nodes[:, 1], values[:, 0],
+                     lines=lines)
+
+
+class Columns:
+    """The runs of simple lines of one netlist and their node table."""
+
+    def __init__(self, number):
+        self.number = number  # token -> float (the reader's memoised parse_value)
+        self.node_ids = {"0": -1, "gnd": -1}
+        self.node_names = []
+        self.runs = []
+        self.run = None
+        self.count = 0
+
+    def ids(self, names):
+        """Node indices of ``names`` (interned in order of first appearance; ground -1)."""
+        table = self.node_ids
+        out = []
+        for n in names:
+            k = table.get(n)
+            if k is None:
+                k = table[n] = len(self.node_names)
+                self.node_names.append(n)
+            out.append(k)
+        return out
+
+    def cut(self):
+        """End the current run (a line that is not simple comes between)."""
+        self.run = None
+
+    def _run(self, kind, key):
+        run = self.run
+        if run is None or run.key != key:
+            run = self.run = _Run(kind, key)
+            self.runs.append(run)
+        return run
+
+    def take(self, line, s):
+        """Add card ``s`` (at ``line``) to the columns when it is a simple line; else False."""
+        kind = s[0]
+        try:
+            if kind in "rc":
+                if "{" in s:
+                    return False
+                toks = s.split()
+                if len(toks) != 4:
+                    return False
+                value = self.number(toks[3])
+            elif kind == "i":
+                if "{" in s or not _SOURCE_MARKS.isdisjoint(s):
+                    return False
+                toks = s.split()
+                if len(toks) == 5 and toks[3] == "dc":
+                    toks = toks[:3] + toks[4:]
+                if len(toks) != 4 or not is_number(toks[3]):
+                    return False
+                value = self.number(toks[3])
+            elif kind == "x":
+                return self.instance(line, s)
+            else:
+                return False
+        except NetlistError:
+            return False
+        run = self._run(kind.upper(), kind)
+        run.names.append(toks[0])
+        run.lines.append(line)
+        run.nodes.extend(self.ids(toks[1:3]))
+        run.values.append(value)
+        self.count += 1
+        return True
+
+    def instance(self, line, s):
+        """An ``X`` line with plain-number parameters (``name=value``) into the columns."""
+        if "{" in s or "params:" in s:
+            return False
+        if "=" not in s:
+            toks = s.split()
+            k = len(toks)
+            pnames, values = (), ()
+        else:
+            toks = _TOK.findall(s)
+            k = next(i for i in range(1, len(toks)) if i + 1 < len(toks) and toks[i + 1] == "=")
+            rest = toks[k:]
+            if len(rest) % 3 or any(rest[i + 1] != "=" for i in range(0, len(rest), 3)):
+                return False
+            pnames = tuple(rest[0::3])
+            if len(set(pnames)) != len(pnames) or not all(map(_NAME.match, pnames)) or \
+                    not all(map(is_number, rest[2::3])) or \
+                    any(p in expr.FUNCTIONS or p == "pwl" for p in pnames):
+                return False
+            values = [self.number(t) for t in rest[2::3]]
+        if k < 3:
+            return False
+        ports = toks[1:k - 1]
+        run = self._run("X", (toks[k - 1], pnames, len(ports)))
+        run.names.append(toks[0])
+        run.lines.append(line)
+        run.nodes.extend(self.ids(ports))
+        run.values.extend(values)
+        self.count += 1
+        return True
+
+    def blocks(self):
+        """The read ``Block``s, in line order."""
+        return tuple(run.block() for run in self.runs)
+
+
+def unique_names(circuit):
+    """True when no two elements of ``circuit`` (its blocks' and its own) share a name."""
+    names = [e.name for e in circuit.elements]
+    for b in circuit.blocks:
+        names.extend(b.names)
+    return len(set(names)) == len(names)

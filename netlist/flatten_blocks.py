@@ -273,8 +273,8 @@ class _Builder:
                 continue
             seq.extend(parts)
             refs.append(ids)
-        if self.internal and self.ids is not None and any("." in n for n in self.ids):
-            raise _Fallback  # a named node might be an instance's internal one
+        if self.internal and not self.distinct_names():
+            raise _Fallback  # a named node is also an instance's internal node
         self.renumber(refs)
         return self.assemble(seq)
 
@@ -291,6 +291,16 @@ class _Builder:
         else:
             names = [nm for part in self.name_parts for nm in part]
             self.nodes = [names[k] for k in order.tolist()]
+
+    def distinct_names(self):
+        """True when no node name has two provisional ids (an instance's internal node
+        named in the netlist, ``x1.m``, is the same node)."""
+        dotted = [n for part in self.name_parts if not isinstance(part, PathNames)
+                  for n in part if "." in n]
+        if not dotted:
+            return True
+        names = [n for part in self.name_parts for n in part]
+        return len(set(names)) == len(names)
 
     def ids_of(self, e):
         """Final node numbers of plain element ``e``'s two nodes."""

@@ -63,6 +63,7 @@ class Columns:
         self.runs = []
         self.run = None
         self.count = 0
+        self.checked_names = ()
 
     def ids(self, names):
         """Node indices of ``names`` (interned in order of first appearance; ground -1)."""
@@ -97,16 +98,16 @@ class Columns:
                 toks = s.split()
                 if len(toks) != 4:
                     return False
-                value = self.number(toks[3])
+                value = self.value(toks[3])
             elif kind == "i":
                 if "{" in s or not _SOURCE_MARKS.isdisjoint(s):
                     return False
                 toks = s.split()
                 if len(toks) == 5 and toks[3] == "dc":
                     toks = toks[:3] + toks[4:]
-                if len(toks) != 4 or not is_number(toks[3]):
+                if len(toks) != 4:
                     return False
-                value = self.number(toks[3])
+                value = self.value(toks[3])
             elif kind == "x":
                 return self.instance(line, s)
             else:
@@ -121,31 +122,65 @@ class Columns:
         self.count += 1
         return True
 
+    def value(self, tok):
+        """A plain SPICE number: ``float`` where it reads the same, else the reader's;
+        NetlistError when ``tok`` is not a number."""
+        if tok[-1] in "0123456789." and "_" not in tok and tok.isascii():
+            try:
+                return float(tok)
+            except ValueError:
+                pass
+        if not is_number(tok):
+            raise NetlistError(f"not a number: {tok!r}")
+        return self.number(tok)
+
     def instance(self, line, s):
         """An ``X`` line with plain-number parameters (``name=value``) into the columns."""
         if "{" in s or "params:" in s:
             return False
+        toks = s.split()
         if "=" not in s:
-            toks = s.split()
             k = len(toks)
             pnames, values = (), ()
         else:
-            toks = _TOK.findall(s)
-            k = next(i for i in range(1, len(toks)) if i + 1 < len(toks) and toks[i + 1] == "=")
-            rest = toks[k:]
-            if len(rest) % 3 or any(rest[i + 1] != "=" for i in range(0, len(rest), 3)):
+            k = next(i for i, t in enumerate(toks) if "=" in t)
+            pairs = [t.split("=") for t in toks[k:]]
+            if any(len(p) != 2 or not p[0] or not p[1] for p in pairs):
+                return self.spaced_instance(line, s)
+            pnames = tuple(p[0] for p in pairs)
+            if not self.plain_params(pnames):
                 return False
-            pnames = tuple(rest[0::3])
+            values = [self.value(p[1]) for p in pairs]
+        return self.add_instance(line, toks[:k], pnames, values)
+
+    def spaced_instance(self, line, s):
+        """An ``X`` line whose parameters may have blanks around ``=``."""
+        toks = _TOK.findall(s)
+        k = next(i for i in range(1, len(toks)) if i + 1 < len(toks) and toks[i + 1] == "=")
+        rest = toks[k:]
+        if len(rest) % 3 or any(rest[i + 1] != "=" for i in range(0, len(rest), 3)):
+            return False
+        pnames = tuple(rest[0::3])
+        if not self.plain_params(pnames):
+            return False
+        return self.add_instance(line, toks[:k], pnames, [self.value(t) for t in rest[2::3]])
+
+    def plain_params(self, pnames):
+        """True for distinct, valid parameter names."""
+        if pnames != self.checked_names:
             if len(set(pnames)) != len(pnames) or not all(map(_NAME.match, pnames)) or \
-                    not all(map(is_number, rest[2::3])) or \
                     any(p in expr.FUNCTIONS or p == "pwl" for p in pnames):
                 return False
-            values = [self.number(t) for t in rest[2::3]]
-        if k < 3:
+            self.checked_names = pnames
+        return True
+
+    def add_instance(self, line, head, pnames, values):
+        """Instance ``head`` = [name, nodes..., subckt] with parameters into the columns."""
+        if len(head) < 3:
             return False
-        ports = toks[1:k - 1]
-        run = self._run("X", (toks[k - 1], pnames, len(ports)))
-        run.names.append(toks[0])
+        ports = head[1:-1]
+        run = self._run("X", (head[-1], pnames, len(ports)))
+        run.names.append(head[0])
         run.lines.append(line)
         run.nodes.extend(self.ids(ports))
         run.values.extend(values)

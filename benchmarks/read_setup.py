@@ -4,9 +4,10 @@
 
 Each size N compiles a free N x N map with random 4 x 4 obstacle blocks (benchmarks/compile.py)
 to a netlist, then runs ``--runs`` fresh processes that read it (``read_file``), flatten it and
-build the ``Simulator`` (no transient). The table gives the median seconds of each phase and
-the largest peak resident memory of the runs (the kernel's accounting of the finished
-process). ``--mismatch`` compiles with ``sigma_j=2%,sigma_g=5%`` (a law per cell).
+build the ``Simulator`` (no transient). The table gives the median CPU seconds of each phase
+(``time.process_time``: on a shared machine wall time mostly measures the wait for a core),
+the median wall seconds of the three together and the largest peak resident memory of the
+runs (the kernel's accounting of the finished process). ``--mismatch`` compiles with ``sigma_j=2%,sigma_g=5%`` (a law per cell).
 """
 
 import argparse
@@ -25,15 +26,15 @@ import json, sys, time
 from cnnpath.netlist.reader import read_file
 from cnnpath.netlist.flatten import flatten
 from cnnpath.mna import Simulator
-t0 = time.perf_counter()
+w0, t0 = time.perf_counter(), time.process_time()
 c = read_file(sys.argv[1])
-t1 = time.perf_counter()
+t1 = time.process_time()
 f = flatten(c)
-t2 = time.perf_counter()
+t2 = time.process_time()
 sim = Simulator(f)
-t3 = time.perf_counter()
+t3 = time.process_time()
 print(json.dumps({"read": t1 - t0, "flatten": t2 - t1, "system": t3 - t2,
-                  "unknowns": int(sim.system.n)}))
+                  "wall": time.perf_counter() - w0, "unknowns": int(sim.system.n)}))
 """
 
 
@@ -54,9 +55,9 @@ def main():
     ap.add_argument("--runs", type=int, default=3, help="setup processes per size (median)")
     ap.add_argument("--mismatch", action="store_true", help="compile with device mismatch")
     args = ap.parse_args()
-    print(f"| N x N | netlist MB | read s | flatten s | Simulator s | total s "
-          f"(medians of {args.runs}) | peak MB |")
-    print("|---|---|---|---|---|---|---|")
+    print(f"| N x N | netlist MB | CPU s (medians of {args.runs}): read | flatten | Simulator "
+          "| total | wall s | peak MB |")
+    print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for n in (int(s) for s in args.sizes.split(",")):
             png, cir = Path(tmp) / f"r{n}.png", Path(tmp) / f"r{n}.cir"
@@ -64,15 +65,16 @@ def main():
             extra = ["--mismatch", "sigma_j=2%,sigma_g=5%", "--seed", "3"] if args.mismatch else []
             subprocess.run([sys.executable, "-m", "cnnpath", "compile", str(png), "--target",
                             "2,2", "-o", str(cir)] + extra, check=True,
-                           stdout=subprocess.DEVNULL)
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             runs = [run_child(cir) for _ in range(args.runs)]
             med = {k: statistics.median(r[k] for r, _ in runs)
                    for k in ("read", "flatten", "system")}
             total = statistics.median(r["read"] + r["flatten"] + r["system"] for r, _ in runs)
+            wall = statistics.median(r["wall"] for r, _ in runs)
             peak = max(p for _, p in runs) / 2**20
             print(f"| {n}x{n} | {cir.stat().st_size / 2**20:.0f} | {med['read']:.2f} | "
-                  f"{med['flatten']:.2f} | {med['system']:.2f} | {total:.2f} | {peak:.0f} |",
-                  flush=True)
+                  f"{med['flatten']:.2f} | {med['system']:.2f} | {total:.2f} | {wall:.1f} | "
+                  f"{peak:.0f} |", flush=True)
 
 
 if __name__ == "__main__":

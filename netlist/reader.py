@@ -44,6 +44,7 @@ def read_file(path):
         text = data.decode("utf-8")
     except UnicodeDecodeError:
         text = data.decode("latin-1")
+    del data  # a large netlist: its bytes are not kept while it is read
     return read_text(text, source=str(path))
 
 
@@ -381,7 +382,9 @@ class _Reader:
     def read(self, text):
         lines = text.split("\n")
         title = lines[0].lstrip("\ufeff").strip()
-        top, defs = self.scopes(self.cards([ln.rstrip("\r") for ln in lines]))
+        lines = [ln.rstrip("\r") for ln in lines]
+        top, defs = self.scopes(self.cards(lines))
+        del lines  # the cards hold what is read (lower case): not kept twice
         card = None
         try:
             for card in top.cards:

@@ -11,6 +11,7 @@ given); ``flatten`` turns them into the engine's blocks.
 Netlists with fewer than ``COLUMNS_FROM`` such lines are read into ``Element``s only.
 """
 
+import math
 import re
 from array import array
 
@@ -127,9 +128,11 @@ class Columns:
         NetlistError when ``tok`` is not a number."""
         if tok[-1] in "0123456789." and "_" not in tok and tok.isascii():
             try:
-                return float(tok)
+                v = float(tok)
             except ValueError:
-                pass
+                v = math.inf
+            if math.isfinite(v):
+                return v
         if not is_number(tok):
             raise NetlistError(f"not a number: {tok!r}")
         return self.number(tok)

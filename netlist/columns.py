@@ -123,6 +123,49 @@ class Columns:
         self.count += 1
         return True
 
+    def take_cards(self, cards, i):
+        """Take the simple cards of ``cards[i:]`` up to the first other one (a dot card, an
+        element that is not simple); return its index (``len(cards)`` at the end). Plain R
+        and C lines, most of a grid, are parsed here without a call per line."""
+        table, names = self.node_ids, self.node_names
+        n = len(cards)
+        while i < n:
+            line, s = cards[i]
+            kind = s[0]
+            if kind in "rc" and "{" not in s:
+                toks = s.split()
+                tok = toks[-1]
+                if len(toks) == 4 and tok[-1] in "0123456789." and "_" not in tok and \
+                        tok.isascii():
+                    try:
+                        v = float(tok)
+                    except ValueError:
+                        v = math.inf
+                    if math.isfinite(v):
+                        run = self.run
+                        if run is None or run.key != kind:
+                            run = self._run(kind.upper(), kind)
+                        run.names.append(toks[0])
+                        run.lines.append(line)
+                        a = table.get(toks[1])
+                        if a is None:
+                            a = table[toks[1]] = len(names)
+                            names.append(toks[1])
+                        b = table.get(toks[2])
+                        if b is None:
+                            b = table[toks[2]] = len(names)
+                            names.append(toks[2])
+                        run.nodes.append(a)
+                        run.nodes.append(b)
+                        run.values.append(v)
+                        self.count += 1
+                        i += 1
+                        continue
+            if kind == "." or not self.take(line, s):
+                return i
+            i += 1
+        return i
+
     def value(self, tok):
         """A plain SPICE number: ``float`` where it reads the same, else the reader's;
         NetlistError when ``tok`` is not a number."""
@@ -159,7 +202,10 @@ class Columns:
     def spaced_instance(self, line, s):
         """An ``X`` line whose parameters may have blanks around ``=``."""
         toks = _TOK.findall(s)
-        k = next(i for i in range(1, len(toks)) if i + 1 < len(toks) and toks[i + 1] == "=")
+        k = next((i for i in range(1, len(toks)) if i + 1 < len(toks) and toks[i + 1] == "="),
+                 None)
+        if k is None:
+            return False
         rest = toks[k:]
         if len(rest) % 3 or any(rest[i + 1] != "=" for i in range(0, len(rest), 3)):
             return False

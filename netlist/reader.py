@@ -159,7 +159,7 @@ class _Reader:
         stack = []
         for card in cards:
             line, s = card
-            if s.startswith(".subckt") or s.startswith(".ends"):
+            if s[0] == "." and (s.startswith(".subckt") or s.startswith(".ends")):
                 words = s.split()
                 if words[0] == ".subckt":
                     if len(words) < 2:
@@ -402,13 +402,20 @@ class _Reader:
         empty = frozenset()
         element = self.element
         cols = Columns(self.number_token)
+        cards = top.cards
+        i = 0
         try:
-            for card in top.cards:
+            while True:
+                i = cols.take_cards(cards, i)  # simple lines into columns
+                if i == len(cards):
+                    break
+                card = cards[i]
                 if card[1][0] == ".":
                     self.control(card[0], card[1])
-                elif not cols.take(card[0], card[1]):
+                else:
                     cols.cut()
                     elements.append(element(card[0], card[1], empty))
+                i += 1
         except NetlistError as e:
             self.place(e, card)
             raise

@@ -135,9 +135,9 @@ class _Part:
     """Some elements of one kind in flat order: names, provisional node ids, values; B:
     ``brows`` (one entry per body row, see ``_Builder.b_rows``)."""
 
-    def __init__(self, kind, names, a, b, values=None, brows=None, lines=None):
+    def __init__(self, kind, names, a, b, values=None, brows=None):
         self.kind, self.names, self.a, self.b = kind, names, a, b
-        self.values, self.brows, self.lines = values, brows, lines
+        self.values, self.brows = values, brows
 
 
 class _Builder:
@@ -253,8 +253,7 @@ class _Builder:
                     out = []
                     fl.expand(c.elements[k], out)
                     seq.extend(out)
-                    refs.extend(np.array([self.node_id(nd) for e in out for nd in e.nodes],
-                                         np.int64) for _ in (0,) if out)
+                    refs.append(self.refs_of(out))
                 else:
                     blk = c.blocks[k]
                     seq.append(_Part(blk.kind, blk.names, blk.a, blk.b, blk.values))
@@ -268,8 +267,7 @@ class _Builder:
                 for e in blk.elements(self.table):
                     fl.expand(e, out)
                 seq.extend(out)
-                refs.append(np.array([self.node_id(nd) for e in out for nd in e.nodes],
-                                     np.int64))
+                refs.append(self.refs_of(out))
                 continue
             seq.extend(parts)
             refs.append(ids)
@@ -301,6 +299,10 @@ class _Builder:
             return True
         names = [n for part in self.name_parts for n in part]
         return len(set(names)) == len(names)
+
+    def refs_of(self, elements):
+        """Provisional ids of the plain ``elements``' nodes, in order."""
+        return np.array([self.node_id(nd) for e in elements for nd in e.nodes], np.int64)
 
     def ids_of(self, e):
         """Final node numbers of plain element ``e``'s two nodes."""

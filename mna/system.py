@@ -72,16 +72,20 @@ class System:
         if any(e.kind == "X" for e in els) or any(b.lines is not None for b in circuit.blocks):
             raise NetlistError("circuit must be flattened before compiling")
         blocks = circuit.blocks
-        known = NameIndex(circuit.block_nodes) if blocks else {}
+        known = NameIndex(Names([circuit.block_nodes])) if blocks else {}
         extra, seen = [], set()
         for e in els:
             for nd in e.nodes:
                 if nd != GROUND and nd not in seen and nd not in known:
                     seen.add(nd)
                     extra.append(nd)
-        nodes = Names([circuit.block_nodes, extra]) if blocks else extra
+        if blocks:  # without extra nodes the lookup table built above serves again
+            nodes = known.names if not extra else Names([circuit.block_nodes, extra])
+            self.node_index = known if not extra else NameIndex(nodes)
+        else:
+            nodes = extra
+            self.node_index = {nd: i for i, nd in enumerate(nodes)}
         self.nodes = nodes
-        self.node_index = NameIndex(nodes) if blocks else {nd: i for i, nd in enumerate(nodes)}
         idx = self.node_index.get
 
         def ix(nd):

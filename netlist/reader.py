@@ -10,7 +10,8 @@ import re
 from dataclasses import fields
 from pathlib import Path
 
-from . import expr, mos_cards
+from . import columns, expr, mos_cards
+from .columns import Columns, unique_names
 from .errors import NetlistError
 from .flatten import check_instances, check_models, make_element, paused_gc
 from .model import Circuit, Exp, MosModel, Pulse, Pwl, Sin, Subckt, Tran
@@ -43,6 +44,7 @@ def read_file(path):
         text = data.decode("utf-8")
     except UnicodeDecodeError:
         text = data.decode("latin-1")
+    del data  # a large netlist: its bytes are not kept while it is read
     return read_text(text, source=str(path))
 
 
@@ -158,7 +160,7 @@ class _Reader:
         stack = []
         for card in cards:
             line, s = card
-            if s.startswith(".subckt") or s.startswith(".ends"):
+            if s[0] == "." and (s.startswith(".subckt") or s.startswith(".ends")):
                 words = s.split()
                 if words[0] == ".subckt":
                     if len(words) < 2:
@@ -412,7 +414,9 @@ class _Reader:
     def read(self, text):
         lines = text.split("\n")
         title = lines[0].lstrip("\ufeff").strip()
-        top, defs = self.scopes(self.cards([ln.rstrip("\r") for ln in lines]))
+        lines = [ln.rstrip("\r") for ln in lines]
+        top, defs = self.scopes(self.cards(lines))
+        del lines  # the cards hold what is read (lower case): not kept twice
         card = None
         try:
             for card in top.cards:
@@ -429,21 +433,38 @@ class _Reader:
         self.saves = []
         empty = frozenset()
         element = self.element
+        cols = Columns(self.number_token)
+        cards = top.cards
+        i = 0
         try:
-            for card in top.cards:
+            while True:
+                i = cols.take_cards(cards, i)  # simple lines into columns
+                if i == len(cards):
+                    break
+                card = cards[i]
                 if card[1][0] == ".":
                     self.control(card[0], card[1])
                 else:
+                    cols.cut()
                     elements.append(element(card[0], card[1], empty))
+                i += 1
         except NetlistError as e:
             self.place(e, card)
             raise
-        _check_unique(elements, self.source)
         circuit = Circuit(title=title, elements=tuple(elements), subckts=subckts,
                           params=dict(self.params), tran=self.tran, options=self.options,
                           ic=self.ic, saves=tuple(dict.fromkeys(self.saves)),
                           models=dict(self.models), notes=tuple(self.notes),
-                          source=self.source)
+                          source=self.source, blocks=cols.blocks(),
+                          block_nodes=cols.node_names if cols.count else None)
+        return self.checked(circuit, cols.count >= columns.COLUMNS_FROM)
+
+    def checked(self, circuit, keep_columns):
+        """``circuit`` with unique element names and valid instances; its columns written
+        out as elements unless ``keep_columns``."""
+        if not keep_columns or not unique_names(circuit):
+            circuit = circuit.expanded()
+        _check_unique(circuit.elements, self.source)
         check_instances(circuit)
         check_models(circuit)
         return circuit

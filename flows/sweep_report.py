@@ -30,7 +30,8 @@ def wilson(k, n, z=Z95):
     den = 1 + z * z / n
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, mid - half), min(1.0, mid + half))
+    # the ends exactly when every or no trial succeeded (rounding would leave 1 - 1e-16)
+    return (0.0 if k == 0 else max(0.0, mid - half), 1.0 if k == n else min(1.0, mid + half))
 
 
 def summarise(rows):
@@ -133,8 +134,8 @@ def figure(summary):
                 s[o] == least[o] for o in SIGMAS if o != key)), key=lambda s: s[key])
             x = [s[key] * (1e3 if key == "sigma_v" else 100) for s in pts]
             y = [s["success"] for s in pts]
-            err = [[s["success"] - s["success_lo"] for s in pts],
-                   [s["success_hi"] - s["success"] for s in pts]]
+            err = [[max(0.0, s["success"] - s["success_lo"]) for s in pts],
+                   [max(0.0, s["success_hi"] - s["success"]) for s in pts]]
             line = ax.errorbar(x, y, yerr=err, marker="o", capsize=3,
                                label=f"success, I_B {ib * 1e6:g} uA")[0]
             ax.plot(x, [s["optimal"] for s in pts], "--", marker="s", color=line.get_color(),

@@ -222,6 +222,14 @@ def _count(db):
 
 # ------------------------------------------------------------------ reports
 
+def test_wilson_interval_contains_its_estimate_at_the_ends():
+    for n in range(1, 200):
+        for k in (0, n):
+            lo, hi = wilson(k, n)
+            assert lo <= k / n <= hi
+    assert wilson(40, 40)[1] == 1.0 and wilson(0, 40)[0] == 0.0
+
+
 def test_wilson_interval_matches_known_values():
     lo, hi = wilson(0, 10)
     assert lo == 0 and hi == pytest.approx(0.2775, abs=1e-4)

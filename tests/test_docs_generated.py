@@ -24,8 +24,10 @@ def test_the_speed_pages_have_generated_blocks():
 
 @pytest.mark.parametrize("page,name,cmd,body", all_blocks(), ids=lambda v: str(v)[:40])
 def test_block_names_its_commit_and_runs_a_script_of_the_repository(page, name, cmd, body):
-    script = cmd.split()[1]
-    assert cmd.startswith("python3 ") and (ROOT / script).is_file(), cmd
+    words = cmd.split()
+    # a script of the repository, or the project's own command line (python3 -m cnnpath ...)
+    ours = words[1:3] == ["-m", "cnnpath"] or (ROOT / words[1]).is_file()
+    assert words[0] == "python3" and ours, cmd
     stamp = regenerate.STAMP.match(body)
     assert stamp, f"{page} block {name} has no measurement stamp (run docs/regenerate.py)"
     assert not stamp["dirty"], f"{page} block {name} was measured on an uncommitted tree"

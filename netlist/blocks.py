@@ -199,13 +199,11 @@ def _row_law(rows, k):
 
 
 def _law_of(block, k):
-    """Element k's law tuple, with the arithmetic of ``CellArrays.terms``."""
-    a, b, terms = block.law
-    s = 1.0 if block.scale is None else float(block.scale[k])
-    d = 0.0 if block.shift is None else float(block.shift[k])
-    if s == 1.0 and d == 0.0:
-        return a, b, terms
-    return (s * (a - b * d), s * b, tuple((s * ck, xk + d) for ck, xk in terms))
+    """Element k's law tuple (``compile_map.scaled_law``)."""
+    from .compile_map import scaled_law
+
+    return scaled_law(block.law, 1.0 if block.scale is None else float(block.scale[k]),
+                      0.0 if block.shift is None else float(block.shift[k]))
 
 
 def expanded_elements(circuit):

@@ -107,11 +107,15 @@ class CellArrays:
 
     def terms(self, nominal, r, c):
         """The law of cell (r, c), J_i(v) = s J(v - d), from the nominal ``law_terms``."""
-        a, b, terms = nominal
-        s, d = float(self.j_scale[r, c]), float(self.v_shift[r, c])
-        if s == 1.0 and d == 0.0:
-            return a, b, terms
-        return (s * (a - b * d), s * b, tuple((s * ck, xk + d) for ck, xk in terms))
+        return scaled_law(nominal, float(self.j_scale[r, c]), float(self.v_shift[r, c]))
+
+
+def scaled_law(nominal, s, d):
+    """The law s J(v - d) from the nominal ``law_terms`` (the nominal tuple when s = 1, d = 0)."""
+    a, b, terms = nominal
+    if s == 1.0 and d == 0.0:
+        return a, b, terms
+    return (s * (a - b * d), s * b, tuple((s * ck, xk + d) for ck, xk in terms))
 
 
 def check_target(mapdata, target):

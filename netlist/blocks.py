@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .expr import map_leaves
 from .model import GROUND
 
 
@@ -170,21 +171,6 @@ def _same_names(x, y):
     if isinstance(x, GridNames) or isinstance(y, GridNames):
         return x == y
     return len(x) == len(y) and all(p == q for p, q in zip(x, y))
-
-
-def map_leaves(ast, leaf):
-    """A copy of expression or template ``ast`` with every leaf (a node without operands:
-    num, var, v, param, ...) replaced by ``leaf(node)``."""
-    tag = ast[0]
-    if tag == "neg":
-        return ("neg", map_leaves(ast[1], leaf))
-    if tag == "call":
-        return ("call", ast[1], tuple(map_leaves(a, leaf) for a in ast[2]))
-    if tag == "pwl":
-        return ("pwl", map_leaves(ast[1], leaf), ast[2])
-    if tag in ("add", "sub", "mul", "div", "pow"):
-        return (tag, map_leaves(ast[1], leaf), map_leaves(ast[2], leaf))
-    return leaf(ast)
 
 
 def _on_nodes(tpl, nodes):

@@ -459,20 +459,25 @@ def params_of(ast):
     return tuple(seen)
 
 
+def map_leaves(ast, leaf):
+    """A copy of expression or template ``ast`` with every leaf (a node without operands:
+    num, var, v, param, ...) replaced by ``leaf(node)``."""
+    tag = ast[0]
+    if tag == "neg":
+        return ("neg", map_leaves(ast[1], leaf))
+    if tag == "call":
+        return ("call", ast[1], tuple(map_leaves(a, leaf) for a in ast[2]))
+    if tag == "pwl":
+        return ("pwl", map_leaves(ast[1], leaf), ast[2])
+    if tag in ("add", "sub", "mul", "div", "pow"):
+        return (tag, map_leaves(ast[1], leaf), map_leaves(ast[2], leaf))
+    return leaf(ast)
+
+
 def map_nodes(ast, rename):
     """A copy of ``ast`` with every node name ``n`` in ``V(...)`` replaced by ``rename(n)``."""
-    tag = ast[0]
-    if tag == "num" or tag == "param":
-        return ast
-    if tag == "v":
-        return ("v",) + tuple(rename(n) for n in ast[1:])
-    if tag == "neg":
-        return ("neg", map_nodes(ast[1], rename))
-    if tag == "call":
-        return ("call", ast[1], tuple(map_nodes(a, rename) for a in ast[2]))
-    if tag == "pwl":
-        return ("pwl", map_nodes(ast[1], rename), ast[2])
-    return (tag, map_nodes(ast[1], rename), map_nodes(ast[2], rename))
+    return map_leaves(ast, lambda e: ("v",) + tuple(rename(n) for n in e[1:])
+                      if e[0] == "v" else e)
 
 
 def _number(x):

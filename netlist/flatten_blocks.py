@@ -16,7 +16,8 @@ import numpy as np
 from cnnpath.devices.expression import make_template, pwl_law
 
 from . import expr
-from .blocks import Block, Names, PathNames, Picked, _on_nodes, map_leaves
+from .blocks import Block, Names, PathNames, Picked, _on_nodes
+from .expr import map_leaves
 from .errors import NetlistError
 from .flatten import _renamer
 from .model import GROUND, Circuit, Element

@@ -1,6 +1,7 @@
 """Scale: how setup and solves grow with the array side N (random maps, 10 % obstacles).
 
-    python3 benchmarks/scale.py [--sizes 80,160,320,640,1000] [--what setup,solve] [--runs 1]
+    python3 benchmarks/scale.py [--sizes 80,160,320,640,1000] [--what setup,solve,free,ngspice]
+                                [--runs 1] [--ngspice-max 80] [--png FILE] [--json FILE]
 
 Each measurement is a whole process (peak memory: the kernel's maximum resident set size of
 that process). Maps: N x N, each pixel an obstacle with probability 0.1 (seeded), start and
@@ -11,6 +12,12 @@ from a corner cell of that region, the start a cell farthest from the target).
   ready to integrate (compiled circuit, MNA system, the array at rest), in the process.
 * ``solve``: ``cnnpath solve MAP --mode one-wave`` between those cells: wall time, steps
   (and the BFS optimum).
+* ``free``: a free-space wave across an all-free N x N map from the centre: ``cnnpath compile``
+  (default TSTOP) then ``cnnpath simulate NET --crossings FILE.npy`` (no rawfile), each a
+  whole process; the table gives the simulate time, its peak memory and accepted points.
+* ``ngspice``: ``ngspice -b -r`` on that same netlist for N up to ``--ngspice-max``, with the
+  worst 1.2 V crossing difference against cnnpath's crossings; for larger N its time is
+  extrapolated (marked ``est.``) from the power law fitted to the sizes it ran.
 
 The table ends with the exponent p of a least-squares fit time ~ N^p over the sizes given.
 """
@@ -60,16 +67,24 @@ def random_map(n, seed=1, density=0.1):
     return free, start, target, int(d[start])
 
 
-def run(cmd):
-    """(wall s, peak RSS bytes, stdout) of one whole process."""
+def run(cmd, timeout=None):
+    """(wall s, peak RSS bytes, stdout) of one whole process; TimeoutExpired past ``timeout``."""
     t0 = time.perf_counter()
-    with tempfile.TemporaryFile("w+") as out:
-        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.PIPE)
-        _, status, usage = os.wait4(proc.pid, 0)
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        proc = subprocess.Popen(cmd, stdout=out, stderr=err)
+        while True:
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                break
+            if timeout is not None and time.perf_counter() - t0 > timeout:
+                proc.kill()
+                os.wait4(proc.pid, 0)
+                raise subprocess.TimeoutExpired(cmd, timeout)
+            time.sleep(0.05)
         wall = time.perf_counter() - t0
-        err = proc.stderr.read().decode()
         if os.waitstatus_to_exitcode(status) != 0:
-            sys.exit(f"failed: {' '.join(map(str, cmd))}\n{err}")
+            err.seek(0)
+            sys.exit(f"failed: {' '.join(map(str, cmd))}\n{err.read()[-2000:]}")
         out.seek(0)
         return wall, usage.ru_maxrss * 1024, out.read()
 
@@ -81,15 +96,147 @@ def fit(ns, ts):
     return float(np.polyfit(np.log(ns), np.log(ts), 1)[0])
 
 
+def free_wave(n, work, ngspice, timeout):
+    """Measurements of the free-space wave on the all-free n x n map (``free``, ``ngspice``)."""
+    net, cross, stats = work / f"free{n}.cir", work / f"free{n}.npy", work / "stats.json"
+    np.save(work / f"open{n}.npy", np.ones((n, n), dtype=bool))
+    c = n // 2
+    run([sys.executable, "-m", "cnnpath", "compile", str(work / f"open{n}.npy"), "--target",
+         f"{c},{c}", "-o", str(net)])
+    wall, rss, _ = run([sys.executable, "-m", "cnnpath", "simulate", str(net), "--crossings",
+                        str(cross), "--stats", str(stats), "-q"])
+    ours = np.load(cross)
+    row = {"free": wall, "free_rss": rss, "free_points": json.loads(stats.read_text())["points"],
+           "free_last": float(np.nanmax(ours)), "free_crossed": int(np.isfinite(ours).sum())}
+    if ngspice and n <= ngspice[0]:
+        ng_raw = work / "ng.raw"
+        try:
+            row["ng"] = run([ngspice[1], "-b", "-r", str(ng_raw), str(net)], timeout)[0]
+        except subprocess.TimeoutExpired:
+            row["ng_note"] = f"> {timeout:g} s"
+        if ng_raw.exists():
+            row["ng_dev"] = crossing_dev(ng_raw, ours)
+            ng_raw.unlink()
+    net.unlink()
+    return row
+
+
+def crossing_dev(raw, ours):
+    """Worst |ours - ngspice's| 1.2 V crossing over cells, as a fraction of the tolerance."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    from waveforms import Waves, crossing_times, crossing_tolerance
+
+    w = Waves.from_raw(raw)
+    h, wd = ours.shape
+    theirs = crossing_times(w.time, w.select([f"n{r}_{c}" for r in range(h)
+                                              for c in range(wd)])).reshape(ours.shape)
+    both = np.isfinite(theirs) & np.isfinite(ours)
+    if (np.isfinite(theirs) != np.isfinite(ours)).any():
+        return float("inf")
+    dev = np.abs(ours - theirs)[both]
+    return float((dev / crossing_tolerance(theirs[both])).max()) if dev.size else 0.0
+
+
+COLUMNS = {  # key: (heading, format of the value)
+    "ready": ("ready to integrate s", "{:.2f}"), "setup_rss": ("peak MB (setup)", "MB"),
+    "solve": ("one-wave solve s", "{:.1f}"), "steps": ("steps", "{}"),
+    "solve_rss": ("peak MB (solve)", "MB"), "free": ("free wave s", "{:.1f}"),
+    "free_points": ("points", "{}"), "free_rss": ("peak MB (free)", "MB"),
+    "ng": ("ngspice s", "{:.1f}"), "ratio": ("ngspice / cnnpath", "{:.3g}x"),
+    "ng_dev": ("worst crossing dev / tol", "{:.2g}"),
+}
+FITS = (("ready", "ready to integrate"), ("solve", "one-wave solve"),
+        ("free", "free wave (cnnpath simulate)"), ("ng", "free wave (ngspice)"))
+
+
+def extrapolate(rows):
+    """Fill ngspice's time for the sizes it did not run from its fitted power law (``est``)."""
+    ran = [r for r in rows if r.get("ng") is not None]
+    p = fit([r["n"] for r in ran], [r["ng"] for r in ran])
+    for r in rows:
+        if p is not None and r.get("ng") is None and "free" in r:
+            ref = ran[-1]
+            r["ng_est"] = ref["ng"] * (r["n"] / ref["n"]) ** p
+        ng = r.get("ng", r.get("ng_est"))
+        if ng is not None and "free" in r:
+            r["ratio"] = ng / r["free"]
+
+
+def table(rows):
+    """The markdown table of the measured columns, then the fitted exponents."""
+    keys = [k for k in COLUMNS if any(k in r for r in rows)]
+    if "ng_est" in set().union(*rows) and "ng" not in keys:
+        keys.insert(keys.index("ratio") if "ratio" in keys else len(keys), "ng")
+    lines = ["| " + " | ".join(["N", "BFS distance (random map)"] + [COLUMNS[k][0] for k in keys]) + " |",
+             "|" + "---|" * (len(keys) + 2)]
+    for r in rows:
+        cells = [str(r["n"]), str(r["dist"])]
+        for k in keys:
+            v, fmt = r.get(k), COLUMNS[k][1]
+            if k == "ng" and v is None:
+                cells.append(f"{r['ng_est']:.0f} est." if "ng_est" in r
+                             else r.get("ng_note", "-"))
+            elif k == "ratio" and "ng" not in r and v is not None:
+                cells.append(f"{v:.3g}x est.")
+            elif v is None:
+                cells.append("-")
+            else:
+                cells.append(f"{v / 1e6:.0f}" if fmt == "MB" else fmt.format(v))
+        lines.append("| " + " | ".join(cells) + " |")
+    for key, label in FITS:
+        have = [r for r in rows if r.get(key) is not None]
+        p = fit([r["n"] for r in have], [r[key] for r in have])
+        if p is not None:
+            lines.append(f"\n{label}: time ~ N^{p:.2f} over N = "
+                         f"{', '.join(str(r['n']) for r in have)}")
+    return "\n".join(lines)
+
+
+def plot(rows, path):
+    """Log-log wall time against N: each measured series, ngspice's extrapolation dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    for key, label in FITS:
+        have = [r for r in rows if r.get(key) is not None]
+        if have:
+            ax.loglog([r["n"] for r in have], [r[key] for r in have], "o-", label=label)
+    est = [r for r in rows if "ng_est" in r]
+    if est:
+        last = [r for r in rows if r.get("ng") is not None][-1:]
+        ax.loglog([r["n"] for r in last + est],
+                  [r.get("ng", r.get("ng_est")) for r in last + est], "k--",
+                  label="ngspice, extrapolated")
+    ns = [r["n"] for r in rows]
+    ax.set_xticks(ns, [str(n) for n in ns])
+    ax.minorticks_off()
+    ax.set_xlabel("array side N (N x N cells)")
+    ax.set_ylabel("whole-process wall time (s)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="80,160,320,640,1000")
-    ap.add_argument("--what", default="setup,solve", help="comma list: setup, solve")
+    ap.add_argument("--what", default="setup,solve",
+                    help="comma list: setup, solve, free, ngspice")
     ap.add_argument("--runs", type=int, default=1, help="runs per measurement (median)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--ngspice", default="ngspice", help="ngspice executable")
+    ap.add_argument("--ngspice-max", type=int, default=80, help="largest N ngspice runs")
+    ap.add_argument("--ngspice-timeout", type=float, default=1800.0, help="seconds per run")
+    ap.add_argument("--png", help="also plot wall time against N to this file")
+    ap.add_argument("--json", help="also write every measurement to this JSON file")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     what = args.what.split(",")
+    ngspice = (args.ngspice_max, args.ngspice) if "ngspice" in what else None
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
@@ -112,28 +259,16 @@ def main():
                 row["solve"] = statistics.median(w for w, _, _ in got)
                 row["solve_rss"] = max(rss for _, rss, _ in got)
                 row["steps"] = res.get("steps")
+            if "free" in what or ngspice:
+                row.update(free_wave(n, Path(tmp), ngspice, args.ngspice_timeout))
             rows.append(row)
             print(json.dumps(row), file=sys.stderr, flush=True)
-    head = ["N", "BFS distance"]
-    if "setup" in what:
-        head += ["ready to integrate s", "peak MB (setup)"]
-    if "solve" in what:
-        head += ["one-wave solve s", "steps", "peak MB (solve)"]
-    print("| " + " | ".join(head) + " |")
-    print("|" + "---|" * len(head))
-    for r in rows:
-        cells = [str(r["n"]), str(r["dist"])]
-        if "setup" in what:
-            cells += [f"{r['ready']:.2f}", f"{r['setup_rss'] / 1e6:.0f}"]
-        if "solve" in what:
-            cells += [f"{r['solve']:.1f}", str(r["steps"]), f"{r['solve_rss'] / 1e6:.0f}"]
-        print("| " + " | ".join(cells) + " |")
-    ns = [r["n"] for r in rows]
-    for key, label in (("ready", "ready to integrate"), ("solve", "one-wave solve")):
-        if key in rows[0]:
-            p = fit(ns, [r[key] for r in rows])
-            if p is not None:
-                print(f"\n{label}: time ~ N^{p:.2f} over N = {', '.join(map(str, ns))}")
+    extrapolate(rows)
+    print(table(rows))
+    if args.png:
+        plot(rows, args.png)
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
 
 
 if __name__ == "__main__":

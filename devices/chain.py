@@ -126,3 +126,22 @@ def reference_tp(param_sets, ibs, n_cells=N_CELLS, first=FIRST, last=LAST, h=STE
                                 np.array(gs)[ok], p0.c_i, p0.vw, last, h=h)
         tp[ok] = transition_time(cross, first, last)
     return tp.reshape(len(param_sets), len(ibs))
+
+
+def coupling_tp(params, ibs, gs, t_max=None):
+    """t_p (s) of one CellParams for every pair (``ibs[k]``, ``gs[k]``) (broadcast together):
+    chains of coupling G at bias I_B, all integrated as one system; nan where the wave does
+    not reach cell ``LAST`` by ``t_max`` (default: 200 ns per cell) or the cell is not
+    bistable."""
+    ibs, gs = np.broadcast_arrays(np.asarray(ibs, float), np.asarray(gs, float))
+    ibs, gs = ibs.ravel(), gs.ravel()
+    v0 = np.array([(lambda eq: eq[0] if len(eq) == 3 else np.nan)(params.equilibria(i))
+                   for i in ibs])
+    ok = ~np.isnan(v0)
+    tp = np.full(ibs.size, np.nan)
+    if ok.any():
+        law = AbsLaw.from_tables([params.table] * int(ok.sum()))
+        cross = front_crossings(law, ibs[ok], v0[ok], N_CELLS, gs[ok], params.c_i, params.vw,
+                                LAST, t_max=t_max)
+        tp[ok] = transition_time(cross, FIRST, LAST)
+    return tp

@@ -8,7 +8,7 @@ import numpy as np
 from cnnpath.devices.calibrate import IB0, TABLE1_IB, TABLE1_TP
 from cnnpath.devices.cell import load_params
 from cnnpath.netlist.errors import CnnpathError
-from cnnpath.netlist.fileio import write_text_atomic
+from cnnpath.netlist.fileio import check_writable, write_text_atomic
 
 from . import speed
 from .cliutil import SPICE_VALUE, SPICE_VALUES, run_guarded
@@ -37,6 +37,9 @@ def _emit(doc, lines, json_out):
 @click.option("--json", "json_out", metavar="FILE|-", help="Write the results as JSON ('-': stdout).")
 @click.option("--sweep-g", is_flag=True,
               help="Find the coupling below which the wave fails (pinning) at each bias.")
+@click.option("--tp-table", "table_out", metavar="FILE",
+              help="Write the t_p(G) relation at each bias (JSON; cost maps read it, the "
+                   "shipped one is devices/tp_coupling.json).")
 @click.option("--method", type=click.Choice(speed.METHODS), default="trap", show_default=True,
               help="Integration method (gear = backward Euler).")
 @click.option("--tstep", type=SPICE_VALUE, default=speed.TSTEP, show_default=True,
@@ -44,13 +47,16 @@ def _emit(doc, lines, json_out):
 @click.option("--reference", is_flag=True,
               help="Use the vectorised reference integrator instead of the circuit engine.")
 @run_guarded
-def speed_cmd(ibs, params_file, json_out, sweep_g, method, tstep, reference):
+def speed_cmd(ibs, params_file, json_out, sweep_g, table_out, method, tstep, reference):
     """Measure the trigger wave's transition time t_p and speed c_p = 1/t_p along a chain."""
     if not ibs:
         raise CnnpathError("--ib: no bias current given")
     if tstep <= 0:
         raise CnnpathError("--tstep must be positive")
     p = load_params(params_file)
+    if table_out:
+        _write_table(p, ibs, table_out)
+        return
     with progress_bar("pinning" if sweep_g else "speed", len(ibs),
                       quiet=reference and not sweep_g) as bar:
         doc = speed.speed_doc(ibs, p, method, tstep, reference, sweep_g, progress=bar)
@@ -68,3 +74,21 @@ def speed_cmd(ibs, params_file, json_out, sweep_g, method, tstep, reference):
             tail = f"   {ref * 1e9:12.2f}   {(tp / ref - 1) * 100:+8.2f} %" if ref else ""
             lines.append(f"{ib * 1e6:8.2f}   {tp * 1e9:8.3f}   {1e-6 / tp:14.2f}{tail}")
     _emit(doc, lines, json_out)
+
+
+def _write_table(params, ibs, out):
+    """``--tp-table``: measure and write the t_p(G) relation, print one line per bias."""
+    check_writable(out)
+    for ib in ibs:
+        if len(params.equilibria(ib)) != 3:
+            raise CnnpathError(f"I_B {ib:g}: the cell is not bistable")
+    with progress_bar("t_p(G) table", len(ibs) + 1) as bar:
+        doc = speed.tp_table(params, ibs, progress=bar)
+    doc["note"] = "written by `cnnpath speed --tp-table`; see docs/terrain.md"
+    write_text_atomic(out, json.dumps(doc, indent=2) + "\n")
+    click.echo(" I_B (uA)   G_min (uS)   points   t_p at G (ns)   t_p at 1.01 G_min (ns)")
+    for t in doc["tables"]:
+        at_g = np.interp(params.g, t["g"], t["tp"])
+        click.echo(f"{t['ib'] * 1e6:8.2f}   {t['g_min'] * 1e6:10.3f}   {len(t['g']):6d}   "
+                   f"{at_g * 1e9:13.3f}   {t['tp'][0] * 1e9:22.3f}")
+    click.echo(f"wrote {out}")

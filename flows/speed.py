@@ -106,6 +106,48 @@ def pinning_coupling(params, ib, rtol=1e-3, progress=None):
     return float(hi)
 
 
+TABLE_POINTS = 40  # couplings per bias in the t_p(G) table
+TABLE_TOP = 2.0  # the table spans G_min .. TABLE_TOP * G (G: the cell model's coupling)
+TABLE_LOW = 1.01  # its weakest coupling, in G_min (t_p diverges at G_min itself)
+
+
+def tp_table(params, ibs, progress=None):
+    """The t_p(G) relation per bias, the document ``cnnpath speed --tp-table`` writes.
+
+    For each bias: G_min by ``pinning_coupling`` (the engine, as ``--sweep-g``), then t_p at
+    ``TABLE_POINTS`` couplings spaced geometrically from ``TABLE_TOP`` G down to
+    ``TABLE_LOW`` G_min, by the reference integrator (all chains at once; it agrees with the
+    engine to 1e-5, docs/cell-model.md); couplings where the wave does not reach the timed
+    cells within ``T_PER_CELL`` per cell are left out. ``progress(done, total)`` per bias.
+    """
+    from cnnpath.devices.chain import N_CELLS, coupling_tp
+
+    ibs = [float(ib) for ib in np.atleast_1d(ibs)]
+    gmins = []
+    for k, ib in enumerate(ibs):
+        gmins.append(pinning_coupling(params, ib))
+        if progress is not None:
+            progress(k + 1, len(ibs) + 1)
+    grid = np.array([np.geomspace(TABLE_TOP * params.g, TABLE_LOW * gm, TABLE_POINTS)
+                     for gm in gmins])
+    tps = coupling_tp(params, np.repeat(ibs, TABLE_POINTS), grid.ravel(),
+                      t_max=T_PER_CELL * N_CELLS).reshape(grid.shape)
+    if progress is not None:
+        progress(len(ibs) + 1, len(ibs) + 1)
+    tables = []
+    for ib, gm, g, tp in zip(ibs, gmins, grid, tps):
+        ok = np.isfinite(tp)
+        tables.append({"ib": ib, "g_min": gm, "g": [float(x) for x in g[ok][::-1]],
+                       "tp": [float(x) for x in tp[ok][::-1]]})
+    return {"params": table_key(params), "g_nominal": float(params.g), "tables": tables}
+
+
+def table_key(params):
+    """The cell-model numbers a t_p(G) table depends on (J's breakpoints, C_I, V_W)."""
+    return {"j_v": [float(v) for v in params.j_v], "j_i": [float(i) for i in params.j_i],
+            "c_i": float(params.c_i), "vw": float(params.vw)}
+
+
 def speed_doc(ibs, params, method="trap", tstep=TSTEP, reference=False, sweep_g=False,
               progress=None):
     """The ``cnnpath speed --json`` document for the biases ``ibs`` (A) and a CellParams.

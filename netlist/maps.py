@@ -216,6 +216,12 @@ def _grid(lines, free_chars, blocked_chars, source, first_line, keep_blank=False
 
 
 def _load_image(path):
+    return _intensity_map(_image_array(path), str(path))
+
+
+def _image_array(path):
+    """An image's grey values as float64 (8-bit g as g / 255, 16-bit as g / 65535, float
+    images as stored)."""
     from PIL import Image, UnidentifiedImageError
 
     try:
@@ -240,10 +246,15 @@ def _load_image(path):
         raise MapError(f"image too large: {e}", file=str(path)) from None
     except (OSError, SyntaxError, ValueError) as e:
         raise MapError(f"cannot read image: {e}", file=str(path)) from None
-    return _intensity_map(a, str(path))
+    return a
 
 
 def _load_npy(path):
+    return _intensity_map(_npy_array(path), str(path))
+
+
+def _npy_array(path):
+    """A .npy file's numbers as float64 (bool: 1.0 = True), shape and size checked."""
     # memory-mapped first: the header's shape is checked against the file size and the
     # memory limit before any pixel is read (a mutated header once asked for 894 GiB)
     try:
@@ -257,10 +268,7 @@ def _load_npy(path):
     if a.ndim == 2:
         check_memory(image_bytes(a.shape), f"the {a.shape[0]}x{a.shape[1]} array",
                      file=str(path), error=MapError)
-    a = np.array(a)
-    if a.dtype == bool:
-        a = a.astype(np.float64)
-    return _intensity_map(a, str(path))
+    return np.array(a, dtype=np.float64)
 
 
 def _load_text(path):
@@ -293,16 +301,34 @@ def load_map(path, threshold=None, k=None):
         raise MapError(f"unknown map format {ext or '(no extension)'!r} (expected an image "
                        f"Pillow reads, e.g. .png .jpg .gif .tif .bmp .pgm; .npy; "
                        f"{' '.join(TEXT_EXTS)})", file=str(path))
-    if not path.is_file():
-        why = "no such file" if not path.exists() else "not a regular file"
-        raise MapError(f"cannot read map: {why}", file=str(path))
+    _check_file(path, "map")
     if threshold is not None:
         check_threshold(threshold)
     return resolve(_read(path, ext), threshold, k)
 
 
-def _read(path, ext):
+def read_values(path):
+    """The raw numbers of an image or ``.npy`` file as a float64 array (not scaled, not
+    checked for range): for data that lives on a map's grid, such as a cost map."""
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext != ".npy" and ext not in image_exts():
+        raise MapError(f"unknown format {ext or '(no extension)'!r} (expected an image "
+                       "Pillow reads or .npy)", file=str(path))
+    _check_file(path, "file")
+    return _read(path, ext, raw=True)
+
+
+def _check_file(path, what):
+    if not path.is_file():
+        why = "no such file" if not path.exists() else "not a regular file"
+        raise MapError(f"cannot read {what}: {why}", file=str(path))
+
+
+def _read(path, ext, raw=False):
     try:
+        if raw:
+            return _npy_array(path) if ext == ".npy" else _image_array(path)
         if ext == ".npy":
             return _load_npy(path)
         if ext in TEXT_EXTS:

@@ -44,6 +44,7 @@ PathLike = Union[str, "os.PathLike[str]"]
 MapLike = Union[PathLike, np.ndarray, MapData, Sequence[Sequence[float]]]
 CellLike = Union[Sequence[int], str]
 ParamsLike = Union[PathLike, "CellParams", None]
+CostLike = Union[PathLike, np.ndarray, Sequence[Sequence[float]]]
 
 
 # ----------------------------------------------------------------------------- maps
@@ -104,12 +105,13 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
                 tstep: float | None = None, ron: float | None = None, k: float | None = None,
                 stim_amp: float | None = None, stim_width: float | None = None,
                 clamp: bool = False, op: bool = False, threshold: float | None = None,
-                mismatch: Mismatch | None = None) -> Circuit:
+                mismatch: Mismatch | None = None, cost: CostLike | None = None) -> Circuit:
     """The map's array circuit (a ``netlist.model.Circuit``) with the wave source at ``target``,
     as ``cnnpath compile`` builds it; options left as None take the compiler's defaults
     (docs/compiler.md), ``threshold`` and ``k`` as ``load_map`` reads grey levels, and
-    ``mismatch`` (a ``Mismatch``) draws one chip (docs/mismatch.md). ``write_netlist`` gives
-    its SPICE text."""
+    ``mismatch`` (a ``Mismatch``) draws one chip (docs/mismatch.md), ``cost`` (a cost map:
+    a file, or an array of the map's shape in [0, 1]) weights the terrain (docs/terrain.md).
+    ``write_netlist`` gives its SPICE text."""
     from cnnpath.netlist.compile_map import compile_map as compile_array
 
     from .solve import as_cell
@@ -117,8 +119,21 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
     options = {"ib": ib, "tstop": tstop, "tstep": tstep, "ron": ron, "k": k,
                "stim_amp": stim_amp, "stim_width": stim_width}
     options = {key: float(v) for key, v in options.items() if v is not None}
-    return compile_array(load_map(map, threshold=threshold, k=k), as_cell(target, "target"),
-                         params, clamp=bool(clamp), op=bool(op), mismatch=mismatch, **options)
+    mapdata = load_map(map, threshold=threshold, k=k)
+    return compile_array(mapdata, as_cell(target, "target"), params, clamp=bool(clamp),
+                         op=bool(op), mismatch=mismatch, cost=_cost(cost, mapdata.shape),
+                         **options)
+
+
+def _cost(cost: CostLike | None, shape: tuple) -> Any:
+    """A cost map given as a file name or an array, read and checked against ``shape``."""
+    from cnnpath.netlist import terrain
+
+    if cost is None:
+        return None
+    if isinstance(cost, (str, os.PathLike)):
+        return terrain.load_cost(cost, shape)
+    return terrain.as_cost(cost, shape)
 
 
 def read_netlist(source: PathLike) -> Circuit:
@@ -293,7 +308,7 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
           ib: float | None = None, scan_period: float | None = None,
           row_time: float | None = None, max_iterations: int | None = None,
           threshold: float | None = None, k: float | None = None,
-          mismatch: Mismatch | None = None,
+          mismatch: Mismatch | None = None, cost: CostLike | None = None,
           progress: Callable[[float, float, int], Any] | None = None) -> SolveResult:
     """Find a path from ``start`` to ``target`` with the simulated chip, as ``cnnpath solve``.
 
@@ -302,8 +317,10 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
     for iteration k, the last repeating). ``reset``: ``"physical"`` or ``"ideal"`` (default:
     physical in hardware mode, ideal in one-wave mode). ``scan_period`` / ``row_time`` (s)
     default to the controller's. ``threshold``, ``k``: grey levels as ``load_map``;
-    ``mismatch``: one chip's device deviations (a ``Mismatch``, docs/mismatch.md).
-    ``progress(done, total, steps)`` after each iteration.
+    ``mismatch``: one chip's device deviations (a ``Mismatch``, docs/mismatch.md);
+    ``cost``: a cost map as for ``compile_map`` (the result's ``to_dict()`` then has ``cost``
+    and ``cost_optimum``, docs/terrain.md). ``progress(done, total, steps)`` after each
+    iteration.
 
     The result has ``reached``, ``path`` [(r, c), ...], ``steps``, ``iterations`` (a list;
     the JSON holds its length), ``hardware_time``, ``estimate_eq5``, ``bfs_optimum``, ``mode``,
@@ -315,11 +332,13 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
 
     timing = Timing(t_row=T_ROW if row_time is None else float(row_time),
                     scan_period=SCAN_PERIOD if scan_period is None else float(scan_period))
-    return run_solve(_frames(map, threshold, k), start, _targets(target), mode=mode,
+    frames = _frames(map, threshold, k)
+    return run_solve(frames, start, _targets(target), mode=mode,
                      params=params, ib=ib,
                      reset=reset, timing=timing, progress=progress,
                      max_iterations=max_iterations, threshold=threshold, k=k,
-                     mismatch=mismatch)
+                     mismatch=mismatch,
+                     cost=_cost(cost, frames[0].shape) if frames else None)
 
 
 def speed(ib: float | Sequence[float] = (18e-6, 19e-6, 20e-6, 21e-6, 22e-6, 23e-6), *,

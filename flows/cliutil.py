@@ -101,6 +101,12 @@ K_HELP = ("Ohm per unit of |intensity difference| in the pass-gate law R = R_on 
 THRESHOLD_OPTION = click.option("--threshold", type=click.FloatRange(0.0, 1.0, min_open=True),
                                 metavar="T", help=THRESHOLD_HELP)
 K_OPTION = click.option("--k", "k", type=SPICE_VALUE, metavar="K", help=K_HELP)
+COST_OPTION = click.option(
+    "--cost", "cost_file", metavar="COSTMAP",
+    help="Weighted terrain: an image or .npy of the map's shape, 0 = free .. 1 = costliest "
+         "(an 8-bit grey g is g/255); each gate's coupling makes the wave's travel time "
+         "1 + cost (mean of its two cells) times the nominal. Obstacles still come from MAP. "
+         "See docs/terrain.md.")
 
 def mismatch_options(fn):
     """``--mismatch sigma_j=..,sigma_v=..,sigma_g=..,sigma_ib=..`` and ``--seed N``, passed

@@ -7,8 +7,10 @@ from cnnpath.netlist.compile_map import (STIM_AMP, STIM_WIDTH, TSTOP_EXTRA, TSTO
 from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.fileio import atomic_output
 from cnnpath.netlist.maps import load_map
+from cnnpath.netlist.terrain import load_cost
 
-from .cliutil import K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, mismatch_options, run_guarded
+from .cliutil import (COST_OPTION, K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, mismatch_options,
+                      run_guarded)
 
 
 def parse_coord(text, what="target"):
@@ -41,6 +43,7 @@ def parse_coord(text, what="target"):
               help="Pass-gate resistance between equal intensities (1/G).")
 @THRESHOLD_OPTION
 @K_OPTION
+@COST_OPTION
 @click.option("--stim-amp", type=SPICE_VALUE, default=STIM_AMP,
               show_default=f"{STIM_AMP * 1e6:g}u",
               help="Stimulus current pulse amplitude.")
@@ -54,13 +57,14 @@ def parse_coord(text, what="target"):
 @run_guarded
 @mismatch_options
 def compile_cmd(map_file, target, output, tstop, tstep, ib, params_file, ron, threshold, k,
-                stim_amp, stim_width, clamp, op, mismatch):
+                cost_file, stim_amp, stim_width, clamp, op, mismatch):
     """Compile the obstacle MAP into the chip's array circuit (SPICE netlist)."""
     tgt = parse_coord(target)
     mapdata = load_map(map_file, threshold, k)
+    cost = load_cost(cost_file, mapdata.shape) if cost_file else None
     spec = make_spec(mapdata, tgt, params_file, ib=ib, tstop=tstop, tstep=tstep, ron=ron, k=k,
                      stim_amp=stim_amp, stim_width=stim_width, clamp=clamp, op=op,
-                     mismatch=mismatch)
+                     mismatch=mismatch, cost=cost)
     try:
         with atomic_output(output) as out:
             write_netlist(mapdata, spec, out)

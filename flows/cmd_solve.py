@@ -10,8 +10,10 @@ import click
 from cnnpath.netlist.errors import MapError
 from cnnpath.netlist.fileio import check_writable, write_bytes_atomic, write_text_atomic
 from cnnpath.netlist.maps import load_map
+from cnnpath.netlist.terrain import load_cost
 
-from .cliutil import K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, mismatch_options, plural, run_guarded
+from .cliutil import (COST_OPTION, K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, mismatch_options,
+                      plural, run_guarded)
 from .controller import SCAN_PERIOD, T_ROW, Timing
 from .progress import Progress
 from .solve import MODES, RESETS, parse_coord, solve
@@ -68,6 +70,10 @@ def summary(res):
              f"wall time {res.wall_time:.1f} s"]
     if "closed_gates" in res.extra:
         lines.insert(1, closed_note(res.extra["closed_gates"]))
+    if res.extra.get("cost") is not None and res.extra.get("cost_optimum"):
+        c, opt = res.extra["cost"], res.extra["cost_optimum"]
+        lines.insert(1, f"path cost {c:.3f} (travel time in t_p), Dijkstra optimum {opt:.3f} "
+                        f"({(c / opt - 1) * 100:+.1f} %)")
     return lines
 
 
@@ -118,6 +124,7 @@ def write_outputs(res, json_out, png_out):
 @click.option("--params", "params_file", metavar="FILE", help="Cell parameter file.")
 @THRESHOLD_OPTION
 @K_OPTION
+@COST_OPTION
 @click.option("--reset", type=click.Choice(RESETS),
               help="Bias reset: physical (simulated, default in hardware mode) or ideal.")
 @click.option("--scan-period", type=SPICE_VALUE, default=SCAN_PERIOD, show_default=True,
@@ -129,8 +136,8 @@ def write_outputs(res, json_out, png_out):
 @run_guarded
 @mismatch_options
 def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targets_file, ib,
-              params_file, threshold, k, reset, scan_period, row_time, quiet, verbose,
-              mismatch):
+              params_file, threshold, k, cost_file, reset, scan_period, row_time, quiet,
+              verbose, mismatch):
     """Find a path from START to TARGET on the obstacle MAP with the simulated chip; exit 1
     when there is none."""
     start = parse_coord(start, "start")
@@ -141,12 +148,13 @@ def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targe
     else:
         raise MapError("give --target R,C or --targets FILE")
     frames = load_frames(map_path, maps_glob, threshold, k)
+    cost = load_cost(cost_file, frames[0].shape) if cost_file else None
     for path in (json_out, png_out):
         if path and path != "-":
             check_writable(path)  # fail now, not after the solve with one output written
     bar = Progress(1, label="solve", quiet=quiet or json_out == "-")
     res = solve(frames, start, targets, mode=mode, params=params_file, ib=ib, reset=reset,
-                threshold=threshold, k=k, mismatch=mismatch,
+                threshold=threshold, k=k, mismatch=mismatch, cost=cost,
                 timing=Timing(t_row=row_time, scan_period=scan_period),
                 progress=lambda done, total, n: (setattr(bar, "total", float(total)),
                                                  bar.update(done, plural(n, "step"))))

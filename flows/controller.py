@@ -146,14 +146,14 @@ class Chip:
     """One compiled array for a solve: program couplings, gate the bias, run waves."""
 
     def __init__(self, mapdata, targets, params=None, ib=None, reset="physical",
-                 timing=Timing(), ron=R_ON, k=K_OPEN, mismatch=None):
+                 timing=Timing(), ron=R_ON, k=K_OPEN, mismatch=None, cost=None):
         from cnnpath.mna import Simulator
 
         if reset not in ("physical", "ideal"):
             raise ValueError(f"reset must be 'physical' or 'ideal', not {reset!r}")
         targets = list(dict.fromkeys((int(r), int(c)) for r, c in targets))
         self.spec = make_spec(mapdata, targets[0], params, ib=ib, ron=ron, k=k,
-                              mismatch=mismatch)
+                              mismatch=mismatch, cost=cost)
         circuit = compile_circuit(mapdata, self.spec)
         cells = self.spec.cells(mapdata.shape)
         self.stim = {targets[0]: "istim"}

@@ -16,6 +16,9 @@ the target, ``extra["closed_gates"]`` lists the pass gates on that path that gre
 differences raised (``couplings.raised_gates``): the couplings that closed it.
 
 Grey maps: ``threshold`` and ``k`` (``maps.resolve``) decide what the chip and BFS see.
+
+Terrain: with ``cost`` (a cost map, netlist/terrain.py) the gates are set from it and the
+JSON adds ``cost`` (the path's cost) and ``cost_optimum`` (Dijkstra's on the same weights).
 """
 
 import time
@@ -27,6 +30,7 @@ from cnnpath.netlist.compile_map import check_target
 from cnnpath.netlist.couplings import K_OPEN, bfs_distances, raised_gates
 from cnnpath.netlist.errors import MapError
 from cnnpath.netlist.maps import MapData, resolve
+from cnnpath.netlist.terrain import cost_report
 
 from .controller import Chip, Timing, neighbours, pick_winner
 from .estimate import eq5
@@ -209,7 +213,7 @@ def read_path(cross, start, target, period, max_iterations=None):
 
 def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                    timing=Timing(), max_iterations=None, threshold=None, k=None,
-                   mismatch=None):
+                   mismatch=None, cost=None):
     """Paths from every start in ``starts`` to ``target`` from one simulated wave.
 
     Hardware time per iteration: the wave travel and detection of that iteration's winner
@@ -222,7 +226,8 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
     check_cell(mapdata, target, "target")
     for s in starts:
         check_cell(mapdata, s, "start")
-    chip = Chip(mapdata, [target], params, ib, reset, timing, k=_k(k), mismatch=mismatch)
+    chip = Chip(mapdata, [target], params, ib, reset, timing, k=_k(k), mismatch=mismatch,
+                cost=cost)
     rows = mapdata.shape[0]
     settle0 = chip.arm()
     watch = [tuple(s) for s in starts if tuple(s) != target]
@@ -258,7 +263,9 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                                bfs_optimum(mapdata, s, target), reason,
                                source=mapdata.source, engine=dict(chip.sim.totals),
                                mapdata=mapdata, target=target,
-                               extra=closed_gates(reason, mapdata, path[-1], target, chip),
+                               extra={**closed_gates(reason, mapdata, path[-1], target, chip),
+                                      **cost_report(cost, mapdata.free, path, s, target,
+                                                    reached)},
                                crossings=None if wave is None else wave.crossings))
     wall = time.perf_counter() - t0
     for r in out:
@@ -281,7 +288,7 @@ def _work_left(d, per_reset):
 
 def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical",
                    timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None,
-                   mismatch=None):
+                   mismatch=None, cost=None):
     """Fig. 3 with one simulated wave per iteration; frame k / target k for iteration k.
 
     ``progress(done, total, steps)`` after each iteration: work done and expected in all, in
@@ -314,7 +321,8 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
             reason = "iteration limit"
             break
         if chip is None:
-            chip = Chip(m, all_targets, params, ib, reset, timing, k=k_gate, mismatch=mismatch)
+            chip = Chip(m, all_targets, params, ib, reset, timing, k=k_gate, mismatch=mismatch,
+                        cost=cost)
             rows = shape[0]  # power-up: every row is addressed once
         else:
             rows = chip.program(m)
@@ -339,7 +347,9 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
     return SolveResult(reached, path, its, "hardware", reset, tp,
                        bfs_optimum(final_map, start, final_target), reason,
                        time.perf_counter() - t0, frames[0].source,
-                       extra=closed_gates(reason, final_map, rc, final_target, chip),
+                       extra={**closed_gates(reason, final_map, rc, final_target, chip),
+                              **cost_report(cost, final_map.free, path, start, final_target,
+                                            reached)},
                        engine=dict(chip.sim.totals) if chip is not None else {},
                        mapdata=final_map, target=final_target)
 
@@ -369,12 +379,13 @@ def _tp(params, ib):
 
 def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=None,
           timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None,
-          mismatch=None):
+          mismatch=None, cost=None):
     """Solve from ``start`` to ``targets`` (one per iteration, the last repeats) on ``frames``.
 
     ``reset`` defaults to physical in hardware mode and ideal in one-wave mode; ``threshold``
     and ``k`` choose how grey maps are treated (``maps.resolve``; ``k`` None: ``K_OPEN``);
-    ``mismatch`` (a ``netlist.mismatch.Mismatch``) draws one chip's device deviations.
+    ``mismatch`` (a ``netlist.mismatch.Mismatch``) draws one chip's device deviations;
+    ``cost`` (a ``netlist.terrain.CostMap`` or array of the map's shape) weights the terrain.
     """
     if isinstance(frames, MapData):
         frames = [frames]
@@ -393,14 +404,14 @@ def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=N
         raise MapError("scan period must be positive and row time not negative")
     if mode == "hardware":
         return solve_hardware(frames, start, targets, params, ib, reset, timing, progress,
-                              max_iterations, threshold, k, mismatch)
+                              max_iterations, threshold, k, mismatch, cost)
     if len(frames) != 1 or len(targets) != 1:
         raise MapError("one-wave mode needs a static map and a fixed target "
                        "(use --mode hardware with --maps or --targets)")
     frames = [resolve(frames[0], threshold, k)]
     schedule(frames, targets, tuple(start))
     res = solve_one_wave(frames[0], [start], targets[0], params, ib, reset, timing,
-                         max_iterations, k=k, mismatch=mismatch)[0]
+                         max_iterations, k=k, mismatch=mismatch, cost=cost)[0]
     if progress is not None:
         progress(1.0, 1.0, len(res.iterations))
     return res

@@ -29,6 +29,7 @@ from .maps import resolve
 from .mismatch import KEYS as MISMATCH_KEYS
 from .mismatch import Mismatch
 from .model import GROUND, Circuit, Element, Pulse, Tran
+from .terrain import COST_ALPHA, Terrain, combine_scale, max_factor, resolve_terrain
 from .units import format_value
 
 # Defaults; docs/compiler.md shows the measurements behind them.
@@ -66,6 +67,7 @@ class CompileSpec:
     tstop: float = 0.0
     eccentricity: int = 0
     mismatch: Mismatch | None = None  # None or all sigmas 0: the nominal chip
+    terrain: Terrain | None = None  # a cost map's gate conductance factors (netlist/terrain.py)
 
     @property
     def mismatched(self):
@@ -97,13 +99,15 @@ class CellArrays:
 
     @classmethod
     def of(cls, spec, shape):
+        cost = None if spec.terrain is None else spec.terrain.scale
         if not spec.mismatched:
             full = lambda v: np.full(shape, v)  # noqa: E731
-            return cls(full(spec.ib), full(spec.vl), full(spec.vh), full(1.0), full(0.0), None)
+            return cls(full(spec.ib), full(spec.vl), full(spec.vh), full(1.0), full(0.0), cost)
         d = spec.mismatch.draw(shape)
         ib = spec.ib * d.ib_scale
         vl, vh = spec.params.stable_states_of(ib, d.j_scale, d.v_shift)
-        return cls(ib, vl, vh, d.j_scale, d.v_shift, (d.gh_scale, d.gv_scale))
+        return cls(ib, vl, vh, d.j_scale, d.v_shift,
+                   combine_scale((d.gh_scale, d.gv_scale), cost))
 
     def terms(self, nominal, r, c):
         """The law of cell (r, c), J_i(v) = s J(v - d), from the nominal ``law_terms``."""
@@ -128,13 +132,15 @@ def check_target(mapdata, target):
         raise MapError(f"target {r},{c} is on an obstacle", file=mapdata.source)
 
 
-def make_spec(mapdata, target, params=None, ib=None, tstop=None, **kw):
+def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
+              cost_alpha=COST_ALPHA, **kw):
     """Validate the target and resolve defaults (``params`` a path, a CellParams or None;
-    ``k=None`` is the default k).
+    ``k=None`` is the default k; ``cost`` a cost map, ``terrain.as_cost``).
 
     The default TSTOP is the end of the stimulus plus TSTOP_MARGIN * t_p per BFS step for
     the target's eccentricity over free cells plus TSTOP_EXTRA steps, rounded up to
-    TSTOP_GRAIN; t_p is the cell model's transition time at ``ib`` (``estimate_tp``).
+    TSTOP_GRAIN; t_p is the cell model's transition time at ``ib`` (``estimate_tp``), times
+    the largest travel-time factor of a cost map.
     """
     target = (int(target[0]), int(target[1]))
     check_target(mapdata, target)
@@ -154,9 +160,13 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, **kw):
         raise MapError(f"k must not be negative, got {kw['k']:g}")
     ecc = int(bfs_distances(mapdata.free, target).max())
     spec = CompileSpec(target, p, pfile, ib, vl, vh, eccentricity=ecc, **kw)
+    if cost is not None:
+        spec = replace(spec, terrain=resolve_terrain(cost, mapdata.shape, p, ib, spec.ron,
+                                                     cost_alpha, mapdata.free))
     if tstop is None:
         end = spec.stim_delay + 2 * spec.stim_edge + spec.stim_width
-        run = TSTOP_MARGIN * estimate_tp(p, ib) * (ecc + TSTOP_EXTRA)
+        run = (TSTOP_MARGIN * estimate_tp(p, ib) * max_factor(spec.terrain)
+               * (ecc + TSTOP_EXTRA))
         grains = np.ceil((end + run) / TSTOP_GRAIN - 1e-9)
         tstop = float(f"{grains * TSTOP_GRAIN:.12g}")  # 5e-06, not 4.9999999999999996e-06
     if not tstop > spec.tstep:
@@ -411,6 +421,12 @@ def _header(mapdata, spec):
         f"* pass gates (template image method): R = R_on + k*|I_p - I_q|, "
         f"R_on = {format_value(spec.ron)} Ohm, k = {format_value(spec.k)} Ohm",
     ]
+    if spec.terrain is not None:
+        t = spec.terrain
+        lo, hi = t.g_range
+        lines.append(f"* terrain: cost map {t.cost.source}, travel time x (1 + "
+                     f"{t.alpha:g} * mean cost of the two cells), gate G {format_value(lo)} .. "
+                     f"{format_value(hi)} S (pinning G_min {format_value(t.relation.g_min)} S)")
     if spec.mismatched:
         m = spec.mismatch
         lines.append("* device mismatch (truncated Gaussian, one draw per cell and gate): " +

@@ -80,6 +80,11 @@ def make_inputs(folder):
     np.save(folder / "cube.npy", np.ones((2, 2, 2)))
     np.save(folder / "nan.npy", np.array([[1.0, np.nan]]))
     np.save(folder / "flat.npy", np.array([1e-9, np.nan]))  # crossings of a netlist, not a map
+    np.save(folder / "cost_shape.npy", np.zeros((4, 3)))  # ok.txt is 3x4
+    np.save(folder / "cost_high.npy", np.full((3, 4), 1.5))
+    np.save(folder / "cost_negative.npy", np.full((3, 4), -0.25))
+    np.save(folder / "cost_nan.npy", np.full((3, 4), np.nan))
+    np.save(folder / "cost_one.npy", np.ones((3, 4)))
     (folder / "adir").mkdir()
 
 
@@ -170,6 +175,24 @@ CASES = [
     ("compile-bad-tstop", ["compile", *M, "--target", "0,0", "--tstop", "-1", *OUT], "tstop"),
     ("compile-bad-value", ["compile", *M, "--target", "0,0", "--ron", "4x0k", *OUT], "--ron"),
     ("compile-no-output-folder", ["compile", *M, "--target", "0,0", "-o", "nodir/o.cir"], "nodir"),
+    # ---- terrain cost maps (issue 18)
+    *[(f"{cmd}-cost-{name}", [cmd, *M, *args, "--cost", f, *out], word)
+      for cmd, args, out in [("compile", ["--target", "0,0"], OUT),
+                             ("solve", ["--start", "0,0", "--target", "0,3"],
+                              ["--json", "s.json", "--png", "s.png"])]
+      for name, f, word in [("shape", "cost_shape.npy", "cost map is 4x3, the map is 3x4"),
+                            ("high", "cost_high.npy", "must lie in [0, 1]"),
+                            ("negative", "cost_negative.npy", "must lie in [0, 1]"),
+                            ("nan", "cost_nan.npy", "must lie in [0, 1]"),
+                            ("3d", "cube.npy", "cost map is 2x2x2"),
+                            ("absent", "absent.npy", "no such file"),
+                            ("text", "ok.txt", "unknown format"),
+                            ("corrupt", "corrupt.png", "corrupt.png")]],
+    # cost 1 doubles t_p: at 19 uA that needs a coupling under 1.25 G_min (docs/terrain.md)
+    ("compile-cost-pinning", ["compile", *M, "--target", "0,0", "--cost", "cost_one.npy",
+                              "--ib", "19u", *OUT], "pinning coupling"),
+    ("solve-cost-pinning", ["solve", *M, "--start", "0,0", "--target", "0,3", "--cost",
+                            "cost_one.npy", "--ib", "19u", "--json", "s.json"], "pinning coupling"),
     # ---- speed and calibrate (issue 4)
     ("speed-malformed-ib", ["speed", "--ib", "abc"], "--ib"),
     ("speed-empty-ib", ["speed", "--ib", ","], "--ib"),

@@ -54,9 +54,10 @@ def random_map(k, size, density, seed):
             return free, tuple(int(v) for v in far[rng.integers(len(far))]), target
 
 
-def euclidean_distances(free, source):
+def euclidean_distances(free, source, factor=None):
     """Geodesic distance from ``source`` over free cells on a 16-neighbour stencil (a step's
-    straight segment may cross free cells only); inf where unreachable."""
+    straight segment may cross free cells only); inf where unreachable. ``factor`` (per cell,
+    optional) weights a segment by the mean of its two end cells' factors."""
     h, w = free.shape
     idx = np.arange(h * w).reshape(h, w)
     rows, cols, vals = [], [], []
@@ -68,7 +69,11 @@ def euclidean_distances(free, source):
             a = a & free[r0 + vr:r1 + vr, c0 + vc:c1 + vc]
         rows.append(idx[r0:r1, c0:c1][a])
         cols.append(idx[r0 + dr:r1 + dr, c0 + dc:c1 + dc][a])
-        vals.append(np.full(int(a.sum()), math.hypot(dr, dc)))
+        length = np.full(int(a.sum()), math.hypot(dr, dc))
+        if factor is not None:
+            near, far = factor[r0:r1, c0:c1], factor[r0 + dr:r1 + dr, c0 + dc:c1 + dc]
+            length *= 0.5 * (near[a] + far[a])
+        vals.append(length)
     g = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                    shape=(h * w, h * w)).tocsr()
     return dijkstra(g, directed=False, indices=source[0] * w + source[1]).reshape(h, w)
@@ -77,17 +82,23 @@ def euclidean_distances(free, source):
 def descend(field, start, target, limit):
     """Steps of the walk from ``start`` to the free 4-neighbour of least ``field`` (None if it
     does not reach ``target`` within ``limit`` steps)."""
+    path = descent(field, start, target, limit)
+    return None if path is None else len(path) - 1
+
+
+def descent(field, start, target, limit):
+    """The cells of that walk, start to target (None as for ``descend``)."""
     h, w = field.shape
-    rc, steps = tuple(start), 0
+    rc, path = tuple(start), [tuple(start)]
     while rc != tuple(target):
-        if steps >= limit:
+        if len(path) > limit:
             return None
         r, c = rc
         nbrs = [(r + dr, c + dc) for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))
                 if 0 <= r + dr < h and 0 <= c + dc < w]
         rc = min(nbrs, key=lambda p: field[p])
-        steps += 1
-    return steps
+        path.append(rc)
+    return path
 
 
 def r2(x, y):
@@ -178,36 +189,54 @@ def figure(rows, worst, png):
     fig.colorbar(cs, ax=b, label="arrival time (ns)", shrink=0.85)
     p = np.asarray(path)
     b.plot(p[:, 1], p[:, 0], "-", color="tab:red", lw=1.8, label=f"chip, {row['steps']} steps")
-    b.plot(*row["start"][::-1], "o", color="tab:red")
-    b.plot(*row["target"][::-1], "*", color="k", ms=10)
-    b.set_title(f"map {row['map']}: optimum {row['optimum']} steps")
-    b.legend(fontsize=8, loc="lower left")
-    b.set_xticks([])
-    b.set_yticks([])
+    finish_map(fig, b, row, f"map {row['map']}: optimum {row['optimum']} steps", png)
+
+
+def finish_map(fig, ax, row, title, png):
+    """Mark the row's start and target on the map panel ``ax``, title it, save the figure."""
+    ax.plot(*row["start"][::-1], "o", color="tab:red")
+    ax.plot(*row["target"][::-1], "*", color="k", ms=10)
+    ax.set_title(title)
+    ax.legend(fontsize=8, loc="lower left")
+    ax.set_xticks([])
+    ax.set_yticks([])
     fig.tight_layout()
     fig.savefig(png, dpi=110)
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--maps", type=int, default=200, help="random maps")
-    ap.add_argument("--size", type=int, default=40, help="map side (cells)")
-    ap.add_argument("--density", type=float, default=0.12, help="obstacle share of the area")
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--workers", type=int, default=2, help="processes")
-    ap.add_argument("--png", help="write the histogram and the worst map here")
-    args = ap.parse_args()
-    t0 = time.perf_counter()
+def run_maps(one, maps, workers, *args):
+    """Rows of ``one(k, *args)`` for maps k < ``maps`` on ``workers`` processes, and the
+    (row, extra) of the reached map with the largest ``excess`` (None when none reached)."""
     rows, worst = [], None
     ctx = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
-        jobs = [pool.submit(one_map, k, args.size, args.density, args.seed)
-                for k in range(args.maps)]
+    with cf.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+        jobs = [pool.submit(one, k, *args) for k in range(maps)]
         for job in jobs:
             row, extra = job.result()
             rows.append(row)
             if row["reached"] and (worst is None or row["excess"] > worst[0]["excess"]):
                 worst = (row, extra)
+    return rows, worst
+
+
+def map_options(doc, maps, density):
+    """An argument parser with the random-map options (--maps --size --density --seed
+    --workers) and these defaults."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--maps", type=int, default=maps, help="random maps")
+    ap.add_argument("--size", type=int, default=40, help="map side (cells)")
+    ap.add_argument("--density", type=float, default=density, help="obstacle share of the area")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=2, help="processes")
+    return ap
+
+
+def main():
+    ap = map_options(__doc__, 200, 0.12)
+    ap.add_argument("--png", help="write the histogram and the worst map here")
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    rows, worst = run_maps(one_map, args.maps, args.workers, args.size, args.density, args.seed)
     report(rows, args, time.perf_counter() - t0)
     if args.png and worst is not None:
         figure(rows, worst, args.png)

@@ -266,3 +266,15 @@ def test_ngspice_agrees_on_a_cost_netlist(tmp_path, ngspice):
         assert abs(t_ng - mine) <= max(0.5e-9, 3e-3 * t_ng), node
         compared += 1
     assert compared == int(m.free.sum())
+
+
+def test_hardware_mode_takes_the_one_wave_path_on_terrain():
+    from cnnpath.flows.solve import solve
+
+    m = from_ascii("......\n.#....\n...#..\n......\n", source="m")
+    cost = np.linspace(0.0, 1.0, m.free.size).reshape(m.shape)[::-1]
+    one = solve([m], (3, 0), [(0, 5)], mode="one-wave", cost=cost)
+    hw = solve([m], (3, 0), [(0, 5)], mode="hardware", reset="ideal", cost=cost)
+    assert hw.path == one.path and hw.reached
+    assert hw.to_json()["cost"] == one.to_json()["cost"] == path_cost(cost, one.path)
+    assert hw.to_json()["cost_optimum"] == one.to_json()["cost_optimum"]

@@ -110,7 +110,8 @@ def _from_doc(doc, ib):
 @functools.lru_cache(maxsize=16)
 def relation(params, ib):
     """The t_p(G) relation of ``params`` at bias ``ib``: the shipped table when it was
-    measured for this cell model and bias, else measured now (about a minute)."""
+    measured for this cell model and bias, else measured now (``speed.tp_table``: one
+    pinning bisection with the engine and one vectorised chain run, minutes)."""
     from cnnpath.flows.speed import table_key, tp_table
 
     try:

@@ -3,7 +3,8 @@
 One cell per pixel, node ``n<r>_<c>``, instance ``x<r>_<c>`` of ``.subckt cell n`` holding
 C_I (``ci n 0 {ci}``), the gated bias (``ib 0 n {ib}``, current into the node) and the sink
 ``bj n 0 I={J(V(n))}`` written as the closed abs() sum of the cell's PWL law. 4-neighbours
-are joined by pass gates (``netlist/couplings.py``). The target cell gets a current pulse
+are joined by pass gates (``netlist/couplings.py``); with ``neighbours=8`` so are diagonal
+neighbours (``rd``/``ra``, resistance ``diag_ron`` when their 2x2 block is all free). The target cell gets a current pulse
 ``istim`` (or, with ``clamp``, a voltage source ``vclamp`` at V_H through ``rclamp``).
 
 ``compile_map`` returns the flat ``Circuit`` (element names as ``flatten`` gives them:
@@ -22,7 +23,8 @@ from cnnpath.devices.cell import CellParams, load_params
 from cnnpath.devices.chain import reference_tp
 
 from .blocks import Block, GridNames, NodeValues
-from .couplings import K_OPEN, R_ON, bfs_distances, gate_resistances
+from .couplings import (DIAG_RON, K_OPEN, R_ON, bfs_distances, diagonal_resistances,
+                        gate_resistances, mirror_conductance, with_mirror)
 from .errors import CnnpathError, MapError
 from .limits import check_memory, map_bytes
 from .maps import resolve
@@ -66,6 +68,8 @@ class CompileSpec:
     tstop: float = 0.0
     eccentricity: int = 0
     mismatch: Mismatch | None = None  # None or all sigmas 0: the nominal chip
+    neighbours: int = 4  # 8: diagonal pass gates too
+    diag_ron: float = DIAG_RON
 
     @property
     def mismatched(self):
@@ -86,7 +90,8 @@ class CompileSpec:
 @dataclass(frozen=True, eq=False)
 class CellArrays:
     """Per-cell bias ``ib``, stable states ``vl``, ``vh``, law scale and shift (H, W), and the
-    pass gates' on-conductance factors ``gate_scale`` ((H, W-1), (H-1, W)) or None."""
+    pass gates' on-conductance factors ``gate_scale`` ((H, W-1), (H-1, W)) or None, and
+    ``diag_scale`` ((H-1, W-1) twice) for the diagonal gates of 8 neighbours, or None."""
 
     ib: np.ndarray
     vl: np.ndarray
@@ -94,6 +99,7 @@ class CellArrays:
     j_scale: np.ndarray
     v_shift: np.ndarray
     gate_scale: tuple | None
+    diag_scale: tuple | None = None
 
     @classmethod
     def of(cls, spec, shape):
@@ -103,7 +109,8 @@ class CellArrays:
         d = spec.mismatch.draw(shape)
         ib = spec.ib * d.ib_scale
         vl, vh = spec.params.stable_states_of(ib, d.j_scale, d.v_shift)
-        return cls(ib, vl, vh, d.j_scale, d.v_shift, (d.gh_scale, d.gv_scale))
+        diag = spec.mismatch.draw_diagonal(shape) if spec.neighbours == 8 else None
+        return cls(ib, vl, vh, d.j_scale, d.v_shift, (d.gh_scale, d.gv_scale), diag)
 
     def terms(self, nominal, r, c):
         """The law of cell (r, c), J_i(v) = s J(v - d), from the nominal ``law_terms``."""
@@ -147,7 +154,9 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, **kw):
         pfile = str(params) if params is not None else "devices/cell_params.json (default)"
     ib = p.ib if ib is None else float(ib)
     vl, vh = p.stable_states(ib)
-    for name in ("ron", "stim_amp", "stim_width", "tstep"):
+    if "neighbours" in kw:
+        kw["neighbours"] = check_neighbours(kw["neighbours"])
+    for name in ("ron", "diag_ron", "stim_amp", "stim_width", "tstep"):
         if name in kw and not kw[name] > 0:
             raise MapError(f"{name} must be positive, got {kw[name]:g}")
     if "k" in kw and not kw["k"] >= 0:
@@ -162,6 +171,13 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, **kw):
     if not tstop > spec.tstep:
         raise MapError(f"tstop ({tstop:g} s) must exceed tstep ({spec.tstep:g} s)")
     return replace(spec, tstop=float(tstop))
+
+
+def check_neighbours(n):
+    """``n`` as 4 or 8 (the couplings of a cell); MapError for anything else."""
+    if isinstance(n, (bool, np.bool_)) or n not in (4, 8):
+        raise MapError(f"neighbours must be 4 or 8, got {n!r}")
+    return int(n)
 
 
 @functools.lru_cache(maxsize=64)
@@ -248,13 +264,20 @@ def compile_circuit(mapdata, spec):
               Block("B", grid("b.x{}_{}.bj"), idx, ground, law=law_terms(spec.params),
                     scale=cells.j_scale.ravel() if mm else None,
                     shift=cells.v_shift.ravel() if mm else None)]
-    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k, cells.gate_scale)
+    rh, rv = axis_gates(mapdata, spec, cells)
     left = idx.reshape(h, w)[:, :-1].ravel()
     top = idx[: (h - 1) * w]
     blocks += [Block("R", GridNames("rh{}_{}", (h, w - 1)), left, left + 1,
                      np.asarray(rh, float).ravel()),
                Block("R", GridNames("rv{}_{}", (h - 1, w)), top, top + w,
                      np.asarray(rv, float).ravel())]
+    diag = diagonal_gates(mapdata, spec, cells)
+    if diag is not None:
+        corner = idx.reshape(h, w)[:-1, :-1].ravel()  # top left cell of each 2x2 block
+        blocks += [Block("R", GridNames("rd{}_{}", (h - 1, w - 1)), corner, corner + w + 1,
+                         diag[0].ravel()),
+                   Block("R", GridNames("ra{}_{}", (h - 1, w - 1)), corner + 1, corner + w,
+                         diag[1].ravel())]
     els = tuple(Element(name, kind, nodes_, value, wave=spec.pulse if name == "istim" else None)
                 for name, kind, nodes_, value in _stimulus(spec))
     ic = {} if spec.op else NodeValues(nodes, cells.vl.astype(float).ravel())
@@ -262,6 +285,23 @@ def compile_circuit(mapdata, spec):
                    tran=Tran(spec.tstep, spec.tstop, uic=not spec.op),
                    options={"method": "gear", "maxord": 1}, ic=ic,
                    source=mapdata.source, blocks=tuple(blocks), block_nodes=nodes)
+
+
+def axis_gates(mapdata, spec, cells):
+    """(rh, rv) resistances of the axis gates; with 8 neighbours each in parallel with its
+    ``mirror_conductance``."""
+    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k, cells.gate_scale)
+    if spec.neighbours != 8:
+        return rh, rv
+    gh, gv = mirror_conductance(mapdata.free, spec.diag_ron)
+    return with_mirror(rh, gh), with_mirror(rv, gv)
+
+
+def diagonal_gates(mapdata, spec, cells):
+    """(rd, ra) resistances (H-1, W-1) of the diagonal gates; None with 4 neighbours."""
+    if spec.neighbours != 8:
+        return None
+    return diagonal_resistances(mapdata.intensity, spec.diag_ron, spec.k, cells.diag_scale)
 
 
 def _params(spec):
@@ -334,7 +374,7 @@ def write_netlist(mapdata, spec, out):
         out.write("* cells\n")
         for r in range(h):
             out.write("".join([f"x{r}_{c} n{r}_{c} cell\n" for c in cols]))
-    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k, cells.gate_scale)
+    rh, rv = axis_gates(mapdata, spec, cells)
     out.write("\n* pass gates: rh<r>_<c> = (r,c)-(r,c+1), rv<r>_<c> = (r,c)-(r+1,c)\n")
     for r, row in enumerate(_value_text(rh)):
         out.write("".join([f"rh{r}_{c} n{r}_{c} n{r}_{c1} {v}\n"
@@ -342,6 +382,15 @@ def write_netlist(mapdata, spec, out):
     for r, row in enumerate(_value_text(rv)):
         out.write("".join([f"rv{r}_{c} n{r}_{c} n{r + 1}_{c} {v}\n"
                            for c, v in zip(cols, row)]))
+    diag = diagonal_gates(mapdata, spec, cells)
+    if diag is not None:
+        out.write("\n* diagonal pass gates: rd<r>_<c> = (r,c)-(r+1,c+1), "
+                  "ra<r>_<c> = (r,c+1)-(r+1,c)\n")
+        text_d, text_a = _value_text(diag[0]), _value_text(diag[1])
+        for r in range(h - 1):  # each block's two gates together, as the blocks expand
+            out.write("".join([f"rd{r}_{c} n{r}_{c} n{r + 1}_{c1} {vd}\n"
+                               f"ra{r}_{c} n{r}_{c1} n{r + 1}_{c} {va}\n"
+                               for c, c1, vd, va in zip(cols, cols[1:], text_d[r], text_a[r])]))
     out.write("\n* stimulus at the target\n")
     t = f"n{spec.target[0]}_{spec.target[1]}"
     if spec.clamp:
@@ -411,6 +460,9 @@ def _header(mapdata, spec):
         f"* pass gates (template image method): R = R_on + k*|I_p - I_q|, "
         f"R_on = {format_value(spec.ron)} Ohm, k = {format_value(spec.k)} Ohm",
     ]
+    if spec.neighbours == 8:
+        lines.append(f"* diagonal pass gates (8 neighbours, no corner cutting): R = R_on,d + "
+                     f"k*(max - min of the 2x2 block), R_on,d = {format_value(spec.diag_ron)} Ohm")
     if spec.mismatched:
         m = spec.mismatch
         lines.append("* device mismatch (truncated Gaussian, one draw per cell and gate): " +

@@ -10,6 +10,17 @@ re-programming a map only changes values, never the circuit's structure.
 Names: ``rh<r>_<c>`` joins (r, c) and (r, c+1); ``rv<r>_<c>`` joins (r, c) and (r+1, c).
 ``gate_names`` and ``gate_values`` use one fixed order (all ``rh`` row-major, then all
 ``rv`` row-major), the order ``program`` returns for ``Simulator.set_resistances``.
+
+Eight neighbours (``compile --neighbours 8``) add two diagonal gates per 2x2 block with top
+left cell (r, c): ``rd<r>_<c>`` joins (r, c) and (r+1, c+1), ``ra<r>_<c>`` joins (r, c+1)
+and (r+1, c). No corner cutting: a diagonal gate is ``R = R_on,d + k * (max - min)`` of the
+four intensities of its block, so it is on only when the whole block is one level (all free,
+or all obstacle) and open (R_on,d + k on a binary map) when any cell of the block differs,
+even a cell of the other diagonal. Open gates stay in the circuit, as the axis gates do.
+A straight wall (or the array's edge) removes the diagonal gates across it; the mirror image
+of each is the axis gate along the wall, so with 8 neighbours an axis gate between free cells
+gets ``1/R_on,d`` more conductance per side where both cells beyond it are blocked
+(``mirror_conductance``): a front then runs along a wall as in open space.
 """
 
 import numpy as np
@@ -18,6 +29,7 @@ from scipy.sparse.csgraph import connected_components, dijkstra
 
 R_ON = 40e3
 K_OPEN = 1e12
+DIAG_RON = 100e3  # on-resistance of a diagonal gate: the most isotropic front (docs/diagonal.md)
 
 
 def gate_resistances(intensity, ron=R_ON, k=K_OPEN, scale=None):
@@ -29,6 +41,39 @@ def gate_resistances(intensity, ron=R_ON, k=K_OPEN, scale=None):
     rh = on_h + k * np.abs(a[:, 1:] - a[:, :-1])
     rv = on_v + k * np.abs(a[1:, :] - a[:-1, :])
     return rh, rv
+
+
+def diagonal_resistances(intensity, ron, k=K_OPEN, scale=None):
+    """(rd, ra): arrays of shape (H-1, W-1) of diagonal pass-gate resistances in Ohm, each
+    ``ron + k * (max - min)`` of its 2x2 block's intensities (no corner cutting).
+
+    ``scale``: (sd, sa) factors of each gate's on-conductance (device mismatch), or None."""
+    a = np.asarray(intensity, dtype=np.float64)
+    quad = (a[:-1, :-1], a[:-1, 1:], a[1:, :-1], a[1:, 1:])
+    spread = np.maximum.reduce(quad) - np.minimum.reduce(quad)
+    on_d, on_a = (ron, ron) if scale is None else (ron / scale[0], ron / scale[1])
+    return on_d + k * spread, on_a + k * spread
+
+
+def mirror_conductance(free, diag_ron):
+    """(gh, gv): conductance (S) added to the axis gates, shapes (H, W-1) and (H-1, W), with
+    8 neighbours: ``1/diag_ron`` per side of a gate between free cells where both cells
+    beyond it are blocked or outside the array (the module docstring)."""
+    f = np.pad(np.asarray(free, dtype=bool), 1, constant_values=False)
+    pair = f[1:-1, 1:-2] & f[1:-1, 2:-1]  # gate (r, c)-(r, c+1): padded (r+1, c+1), (r+1, c+2)
+    walls = ((~f[:-2, 1:-2] & ~f[:-2, 2:-1]).astype(np.int8)
+             + (~f[2:, 1:-2] & ~f[2:, 2:-1]))
+    gh = np.where(pair, walls, 0) / diag_ron
+    pair = f[1:-2, 1:-1] & f[2:-1, 1:-1]  # gate (r, c)-(r+1, c)
+    walls = ((~f[1:-2, :-2] & ~f[2:-1, :-2]).astype(np.int8)
+             + (~f[1:-2, 2:] & ~f[2:-1, 2:]))
+    gv = np.where(pair, walls, 0) / diag_ron
+    return gh, gv
+
+
+def with_mirror(r, g):
+    """Resistances ``r`` in parallel with conductances ``g`` (``r`` itself where g = 0)."""
+    return np.where(g > 0, 1.0 / (1.0 / r + g), r)
 
 
 def gate_values(intensity, ron=R_ON, k=K_OPEN):
@@ -59,6 +104,18 @@ def free_edges(free):
     ev = free[1:, :] & free[:-1, :]
     i = np.concatenate((idx[:, :-1][eh], idx[:-1, :][ev]))
     j = np.concatenate((idx[:, 1:][eh], idx[1:, :][ev]))
+    return i, j
+
+
+def diagonal_edges(free):
+    """(i, j): cell indices of every diagonal pair whose 2x2 block is all free, i < j
+    (``rd`` pairs then ``ra`` pairs, row-major): the diagonal moves without corner cutting."""
+    free = np.asarray(free, dtype=bool)
+    h, w = free.shape
+    idx = np.arange(h * w).reshape(h, w)
+    ok = free[:-1, :-1] & free[:-1, 1:] & free[1:, :-1] & free[1:, 1:]
+    i = np.concatenate((idx[:-1, :-1][ok], idx[:-1, 1:][ok]))
+    j = np.concatenate((idx[1:, 1:][ok], idx[1:, :-1][ok]))
     return i, j
 
 

@@ -21,7 +21,8 @@ from .errors import MapError
 from .units import parse_value
 
 KEYS = ("sigma_j", "sigma_v", "sigma_ib", "sigma_g")
-_STREAM = {"sigma_j": 1, "sigma_v": 2, "sigma_ib": 3, "sigma_gh": 4, "sigma_gv": 5}
+_STREAM = {"sigma_j": 1, "sigma_v": 2, "sigma_ib": 3, "sigma_gh": 4, "sigma_gv": 5,
+           "sigma_gd": 6, "sigma_ga": 7}
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,13 @@ class Mismatch:
                      ib_scale=_factors(self, "sigma_ib", (h, w)),
                      gh_scale=_factors(self, "sigma_gh", (h, w - 1)),
                      gv_scale=_factors(self, "sigma_gv", (h - 1, w)))
+
+    def draw_diagonal(self, shape):
+        """On-conductance factors (rd, ra), each (H-1, W-1), of the diagonal gates (8
+        neighbours); their own streams, so the axis gates' draws do not change."""
+        h, w = shape
+        return (_factors(self, "sigma_gd", (h - 1, w - 1)),
+                _factors(self, "sigma_ga", (h - 1, w - 1)))
 
 
 @dataclass(frozen=True, eq=False)

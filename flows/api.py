@@ -104,21 +104,24 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
                 tstep: float | None = None, ron: float | None = None, k: float | None = None,
                 stim_amp: float | None = None, stim_width: float | None = None,
                 clamp: bool = False, op: bool = False, threshold: float | None = None,
-                mismatch: Mismatch | None = None) -> Circuit:
+                mismatch: Mismatch | None = None, neighbours: int = 4,
+                diag_ron: float | None = None) -> Circuit:
     """The map's array circuit (a ``netlist.model.Circuit``) with the wave source at ``target``,
     as ``cnnpath compile`` builds it; options left as None take the compiler's defaults
-    (docs/compiler.md), ``threshold`` and ``k`` as ``load_map`` reads grey levels, and
-    ``mismatch`` (a ``Mismatch``) draws one chip (docs/mismatch.md). ``write_netlist`` gives
+    (docs/compiler.md), ``threshold`` and ``k`` as ``load_map`` reads grey levels,
+    ``mismatch`` (a ``Mismatch``) draws one chip (docs/mismatch.md), ``neighbours`` 4 or 8
+    (diagonal gates of on-resistance ``diag_ron``, docs/diagonal.md). ``write_netlist`` gives
     its SPICE text."""
     from cnnpath.netlist.compile_map import compile_map as compile_array
 
     from .solve import as_cell
 
     options = {"ib": ib, "tstop": tstop, "tstep": tstep, "ron": ron, "k": k,
-               "stim_amp": stim_amp, "stim_width": stim_width}
+               "stim_amp": stim_amp, "stim_width": stim_width, "diag_ron": diag_ron}
     options = {key: float(v) for key, v in options.items() if v is not None}
     return compile_array(load_map(map, threshold=threshold, k=k), as_cell(target, "target"),
-                         params, clamp=bool(clamp), op=bool(op), mismatch=mismatch, **options)
+                         params, clamp=bool(clamp), op=bool(op), mismatch=mismatch,
+                         neighbours=neighbours, **options)
 
 
 def read_netlist(source: PathLike) -> Circuit:
@@ -293,7 +296,8 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
           ib: float | None = None, scan_period: float | None = None,
           row_time: float | None = None, max_iterations: int | None = None,
           threshold: float | None = None, k: float | None = None,
-          mismatch: Mismatch | None = None,
+          mismatch: Mismatch | None = None, neighbours: int = 4,
+          diag_ron: float | None = None, diag_delay: float | None = None,
           progress: Callable[[float, float, int], Any] | None = None) -> SolveResult:
     """Find a path from ``start`` to ``target`` with the simulated chip, as ``cnnpath solve``.
 
@@ -303,23 +307,26 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
     physical in hardware mode, ideal in one-wave mode). ``scan_period`` / ``row_time`` (s)
     default to the controller's. ``threshold``, ``k``: grey levels as ``load_map``;
     ``mismatch``: one chip's device deviations (a ``Mismatch``, docs/mismatch.md).
+    ``neighbours``: 4, or 8 with diagonal gates of on-resistance ``diag_ron`` and diagonal
+    crossings seen ``diag_delay`` (s) late (None: the defaults, docs/diagonal.md).
     ``progress(done, total, steps)`` after each iteration.
 
     The result has ``reached``, ``path`` [(r, c), ...], ``steps``, ``iterations`` (a list;
     the JSON holds its length), ``hardware_time``, ``estimate_eq5``, ``bfs_optimum``, ``mode``,
-    ``reset``, ``tp``, ``reason``, ``wall_time``, ``map`` (the source), and ``to_dict()``: the
-    JSON of ``cnnpath solve --json``.
+    ``reset``, ``tp``, ``reason``, ``wall_time``, ``map`` (the source), with 8 neighbours
+    ``length`` and ``optimum_8``, and ``to_dict()``: the JSON of ``cnnpath solve --json``.
     """
-    from .controller import SCAN_PERIOD, T_ROW, Timing
+    from .controller import DIAG_DELAY, SCAN_PERIOD, T_ROW, Timing
     from .solve import solve as run_solve
 
     timing = Timing(t_row=T_ROW if row_time is None else float(row_time),
-                    scan_period=SCAN_PERIOD if scan_period is None else float(scan_period))
+                    scan_period=SCAN_PERIOD if scan_period is None else float(scan_period),
+                    diag_delay=DIAG_DELAY if diag_delay is None else float(diag_delay))
     return run_solve(_frames(map, threshold, k), start, _targets(target), mode=mode,
                      params=params, ib=ib,
                      reset=reset, timing=timing, progress=progress,
                      max_iterations=max_iterations, threshold=threshold, k=k,
-                     mismatch=mismatch)
+                     mismatch=mismatch, neighbours=neighbours, diag_ron=diag_ron)
 
 
 def speed(ib: float | Sequence[float] = (18e-6, 19e-6, 20e-6, 21e-6, 22e-6, 23e-6), *,

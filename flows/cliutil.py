@@ -6,6 +6,7 @@ import warnings
 
 import click
 
+from cnnpath.netlist.couplings import DIAG_RON
 from cnnpath.netlist.errors import CnnpathError, CnnpathWarning
 from cnnpath.netlist.units import parse_value
 
@@ -120,3 +121,16 @@ def mismatch_options(fn):
         return fn(*args, **kwargs)
 
     return wrapper
+
+
+def neighbour_options(fn):
+    """``--neighbours 4|8`` and ``--diag-ron R``, passed to the command as ``neighbours``
+    (an int) and ``diag_ron`` (Ohm)."""
+    fn = click.option("--diag-ron", type=SPICE_VALUE, default=DIAG_RON,
+                      show_default=f"{DIAG_RON / 1e3:g}k",
+                      help="On-resistance of a diagonal pass gate, with --neighbours 8 "
+                           "(docs/diagonal.md).")(fn)
+    return click.option("--neighbours", type=click.Choice(("4", "8")), default="4",
+                        show_default=True, callback=lambda ctx, p, v: int(v),
+                        help="Cells coupled to each cell: 4 (axis) or 8 (axis and diagonal, "
+                             "no corner cutting).")(fn)

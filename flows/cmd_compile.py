@@ -8,7 +8,8 @@ from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.fileio import atomic_output
 from cnnpath.netlist.maps import load_map
 
-from .cliutil import K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, mismatch_options, run_guarded
+from .cliutil import (K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, mismatch_options,
+                      neighbour_options, run_guarded)
 
 
 def parse_coord(text, what="target"):
@@ -51,16 +52,17 @@ def parse_coord(text, what="target"):
               help="Hold the target at V_H (voltage source through 1 kOhm) instead of a pulse.")
 @click.option("--op", is_flag=True,
               help="Start from the DC operating point (no .ic, no uic).")
+@neighbour_options
 @run_guarded
 @mismatch_options
 def compile_cmd(map_file, target, output, tstop, tstep, ib, params_file, ron, threshold, k,
-                stim_amp, stim_width, clamp, op, mismatch):
+                stim_amp, stim_width, clamp, op, neighbours, diag_ron, mismatch):
     """Compile the obstacle MAP into the chip's array circuit (SPICE netlist)."""
     tgt = parse_coord(target)
     mapdata = load_map(map_file, threshold, k)
     spec = make_spec(mapdata, tgt, params_file, ib=ib, tstop=tstop, tstep=tstep, ron=ron, k=k,
                      stim_amp=stim_amp, stim_width=stim_width, clamp=clamp, op=op,
-                     mismatch=mismatch)
+                     mismatch=mismatch, neighbours=neighbours, diag_ron=diag_ron)
     try:
         with atomic_output(output) as out:
             write_netlist(mapdata, spec, out)

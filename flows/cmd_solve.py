@@ -11,8 +11,9 @@ from cnnpath.netlist.errors import MapError
 from cnnpath.netlist.fileio import check_writable, write_bytes_atomic, write_text_atomic
 from cnnpath.netlist.maps import load_map
 
-from .cliutil import K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, mismatch_options, plural, run_guarded
-from .controller import SCAN_PERIOD, T_ROW, Timing
+from .cliutil import (K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, mismatch_options,
+                      neighbour_options, plural, run_guarded)
+from .controller import DIAG_DELAY, SCAN_PERIOD, T_ROW, Timing
 from .progress import Progress
 from .solve import MODES, RESETS, parse_coord, solve
 
@@ -66,6 +67,10 @@ def summary(res):
              f"{hw['reset'] * 1e6:.3f} us); eq. (5) at t_p = {res.tp * 1e9:.2f} ns: "
              f"{res.estimate_eq5 * 1e6:.3f} us",
              f"wall time {res.wall_time:.1f} s"]
+    if res.neighbours == 8:
+        opt8 = "unreachable" if res.optimum_8 is None else f"{res.optimum_8:.2f}"
+        lines.insert(1, f"8 neighbours: length {res.length:.2f} (diagonal steps sqrt(2)); "
+                        f"optimum {opt8}")
     if "closed_gates" in res.extra:
         lines.insert(1, closed_note(res.extra["closed_gates"]))
     return lines
@@ -124,13 +129,18 @@ def write_outputs(res, json_out, png_out):
               help="Winner scan period (s).")
 @click.option("--row-time", type=SPICE_VALUE, default=T_ROW, show_default=True,
               help="Time to address one row of pass gates (s).")
+@click.option("--diag-delay", type=SPICE_VALUE, default=DIAG_DELAY,
+              show_default=f"{DIAG_DELAY * 1e9:g}n",
+              help="With --neighbours 8: a diagonal neighbour's crossing is seen this much "
+                   "later than an axis neighbour's (s).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
 @click.option("-v", "--verbose", is_flag=True, help="Print the engine's statistics at the end.")
+@neighbour_options
 @run_guarded
 @mismatch_options
 def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targets_file, ib,
-              params_file, threshold, k, reset, scan_period, row_time, quiet, verbose,
-              mismatch):
+              params_file, threshold, k, reset, scan_period, row_time, diag_delay, quiet,
+              verbose, neighbours, diag_ron, mismatch):
     """Find a path from START to TARGET on the obstacle MAP with the simulated chip; exit 1
     when there is none."""
     start = parse_coord(start, "start")
@@ -146,8 +156,9 @@ def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targe
             check_writable(path)  # fail now, not after the solve with one output written
     bar = Progress(1, label="solve", quiet=quiet or json_out == "-")
     res = solve(frames, start, targets, mode=mode, params=params_file, ib=ib, reset=reset,
-                threshold=threshold, k=k, mismatch=mismatch,
-                timing=Timing(t_row=row_time, scan_period=scan_period),
+                threshold=threshold, k=k, mismatch=mismatch, neighbours=neighbours,
+                diag_ron=diag_ron,
+                timing=Timing(t_row=row_time, scan_period=scan_period, diag_delay=diag_delay),
                 progress=lambda done, total, n: (setattr(bar, "total", float(total)),
                                                  bar.update(done, plural(n, "step"))))
     bar.close()

@@ -4,17 +4,27 @@
 what the peripheral hardware does, in simulated time:
 
 * ``program(mapdata)``: row/column addressing of the pass gates. Row ``r`` is one row select
-  plus the column data of that row's gates (``rh<r>_*`` and ``rv<r>_*``); only rows whose data
-  changed are written, each costing ``Timing.t_row``.
+  plus the column data of that row's gates (``rh<r>_*`` and ``rv<r>_*``, and with 8
+  neighbours the diagonal gates ``rd<r>_*`` and ``ra<r>_*`` of the 2x2 blocks whose top row is
+  ``r``); only rows whose data changed are written, each costing ``Timing.t_row``.
 * ``arm()`` / ``reset()``: bias gating. Physical: I_B is switched off until every cell is at or
   below V_L (``reset``), then on until every cell is within ``SETTLE_TOL`` of V_L (``arm``),
   both simulated. Ideal: the state is set to V_L at no cost.
 * ``wave(target, rc)``: the current pulse at the target starts the trigger wave; the four
-  neighbours of RC are scanned (``Scanner``) and the engine stops at the winner's detection.
+  (or eight) neighbours of RC are scanned (``Scanner``) and the engine stops at the winner's detection.
 * ``flood(target, watch)``: one wave with every cell's first V_W crossing (one-wave mode).
 
 The winner scan: at every scan instant k * ``scan_period`` the neighbours of RC are read in
-``SCAN_ORDER`` (north, east, south, west); the first one that has reached V_W is the winner.
+``SCAN_ORDER`` (north, east, south, west), with 8 neighbours in ``SCAN_ORDER_8`` (the four
+axis neighbours so, then north-east, south-east, south-west, north-west); the first one that
+has reached V_W is the winner, and a diagonal winner moves the robot
+diagonally. A diagonal neighbour is scanned only where the move is allowed, its 2x2 block all
+free in the programmed map (no corner cutting): across a blocked corner the wave reaches that
+cell by another way, and its crossing says nothing about the move. A diagonal neighbour's
+crossing is seen ``Timing.diag_delay`` later than an axis neighbour's: a diagonal wins only
+when it crossed that much before the axis neighbours. Near an axis direction the diagonal
+neighbours cross barely later than the axis one, and without the delay small distortions of
+the front by nearby obstacles make the robot zigzag (docs/diagonal.md).
 A cell's crossing time is its first upward crossing of V_W, linearly interpolated between
 accepted time points exactly as the engine's ``crossing_level`` does, so hardware mode and
 one-wave mode read the same numbers. ``detection_instants`` gives the scan instant at which a
@@ -26,14 +36,18 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from cnnpath.netlist.blocks import GridCells, GridNames
-from cnnpath.netlist.compile_map import compile_circuit, estimate_tp, make_spec
-from cnnpath.netlist.couplings import K_OPEN, R_ON, gate_resistances
+from cnnpath.netlist.compile_map import (axis_gates, compile_circuit, diagonal_gates,
+                                         estimate_tp, make_spec)
+from cnnpath.netlist.couplings import DIAG_RON, K_OPEN, R_ON
 from cnnpath.netlist.errors import SimulationError
 from cnnpath.netlist.model import GROUND, Element
 
 SCAN_ORDER = ((-1, 0), (0, 1), (1, 0), (0, -1))  # N, E, S, W: the fixed tie order
+# N, E, S, W, then NE, SE, SW, NW: on a tie an axis move wins (docs/diagonal.md)
+SCAN_ORDER_8 = SCAN_ORDER + ((-1, 1), (1, 1), (1, -1), (-1, -1))
 SCAN_PERIOD = 1e-9  # s, one scan of the four neighbours (well under t_p ~ 17 ns)
 T_ROW = 10e-9  # s, one row select + column data write
+DIAG_DELAY = 3e-9  # s, a diagonal crossing is seen this much later (docs/diagonal.md)
 SETTLE_TOL = 1e-6  # V, armed when every cell is within this of V_L
 PHASE_TMAX = 20e-9  # s, largest step while the bias is switched (smooth relaxation)
 PHASE_TSTOP = 20e-6  # s, a reset or arming that takes longer is a failure
@@ -47,32 +61,55 @@ class Timing:
 
     t_row: float = T_ROW
     scan_period: float = SCAN_PERIOD
+    diag_delay: float = DIAG_DELAY  # 8 neighbours only
 
 
-def neighbours(rc, shape):
-    """(r, c) of the in-array neighbours of ``rc`` in SCAN_ORDER, and their order positions."""
+def scan_order(n=4):
+    """The scan (tie) order of ``n`` neighbours: SCAN_ORDER or SCAN_ORDER_8."""
+    return SCAN_ORDER_8 if n == 8 else SCAN_ORDER
+
+
+def neighbours(rc, shape, n=4, free=None):
+    """(r, c) of the in-array neighbours of ``rc`` in the scan order of ``n`` neighbours
+    (``scan_order``), and their order positions; with ``free`` (the map's free cells) a
+    diagonal neighbour only where its 2x2 block with ``rc`` is all free."""
     h, w = shape
     cells, pos = [], []
-    for k, (dr, dc) in enumerate(SCAN_ORDER):
+    for k, (dr, dc) in enumerate(scan_order(n)):
         r, c = rc[0] + dr, rc[1] + dc
+        if dr and dc and free is not None and 0 <= r < h and 0 <= c < w and not (
+                free[r, c] and free[rc[0], c] and free[r, rc[1]] and free[rc[0], rc[1]]):
+            continue
         if 0 <= r < h and 0 <= c < w:
             cells.append((r, c))
             pos.append(k)
     return cells, pos
 
 
-def detection_instants(cross, period):
-    """Scan instant (s) at which each crossing time is first seen; inf where never crossed."""
+def scan_delays(pos, delay):
+    """Per scanned neighbour (order positions ``pos``), the delay (s) before its crossing is
+    seen: ``delay`` for the diagonals of SCAN_ORDER_8, 0 for axis neighbours; None when no
+    neighbour is delayed."""
+    d = np.where(np.asarray(pos) >= len(SCAN_ORDER), float(delay), 0.0)
+    return d if d.any() else None
+
+
+def detection_instants(cross, period, delay=None):
+    """Scan instant (s) at which each crossing time is first seen (``delay`` added first, per
+    entry, when given); inf where never crossed."""
     cross = np.asarray(cross, dtype=float)
+    if delay is not None:
+        cross = cross + delay
     out = np.full(cross.shape, np.inf)
     ok = np.isfinite(cross)
     out[ok] = np.ceil(cross[ok] / period) * period
     return out
 
 
-def pick_winner(cross, period):
-    """(index, detection instant) of the winner among crossings listed in SCAN_ORDER, or None."""
-    det = detection_instants(cross, period)
+def pick_winner(cross, period, delay=None):
+    """(index, detection instant) of the winner among crossings listed in scan order, or None
+    (``delay``: per-entry delays, ``scan_delays``)."""
+    det = detection_instants(cross, period, delay)
     k = int(np.argmin(det)) if det.size else 0
     if not det.size or not np.isfinite(det[k]):
         return None
@@ -146,14 +183,16 @@ class Chip:
     """One compiled array for a solve: program couplings, gate the bias, run waves."""
 
     def __init__(self, mapdata, targets, params=None, ib=None, reset="physical",
-                 timing=Timing(), ron=R_ON, k=K_OPEN, mismatch=None):
+                 timing=Timing(), ron=R_ON, k=K_OPEN, mismatch=None, neighbours=4,
+                 diag_ron=DIAG_RON):
         from cnnpath.mna import Simulator
 
         if reset not in ("physical", "ideal"):
             raise ValueError(f"reset must be 'physical' or 'ideal', not {reset!r}")
         targets = list(dict.fromkeys((int(r), int(c)) for r, c in targets))
         self.spec = make_spec(mapdata, targets[0], params, ib=ib, ron=ron, k=k,
-                              mismatch=mismatch)
+                              mismatch=mismatch, neighbours=neighbours, diag_ron=diag_ron)
+        self.n_neighbours = self.spec.neighbours
         circuit = compile_circuit(mapdata, self.spec)
         cells = self.spec.cells(mapdata.shape)
         self.stim = {targets[0]: "istim"}
@@ -184,7 +223,11 @@ class Chip:
         self.timeout = self.stim_end + TIMEOUT_FACTOR * h * w * self.tp
         self.names_h = GridNames("rh{}_{}", (h, w - 1))
         self.names_v = GridNames("rv{}_{}", (h - 1, w))
-        self.rh, self.rv = gate_resistances(mapdata.intensity, ron, k, self.gate_scale)
+        self.cells = cells
+        self.rh, self.rv = axis_gates(mapdata, self.spec, cells)
+        self.names_d = (GridNames("rd{}_{}", (h - 1, w - 1)), GridNames("ra{}_{}", (h - 1, w - 1)))
+        self.diag = self._diagonal(mapdata)
+        self.free = mapdata.free  # the programmed map, for the allowed diagonal moves
         self.x = None
         self._stim_off()
 
@@ -193,19 +236,30 @@ class Chip:
         """Re-address the rows whose gate values differ from ``mapdata``'s; return rows written."""
         if mapdata.shape != self.shape:
             raise ValueError(f"map is {mapdata.shape}, the array is {self.shape}")
-        rh, rv = gate_resistances(mapdata.intensity, self.ron, self.k, self.gate_scale)
+        rh, rv = axis_gates(mapdata, self.spec, self.cells)
         h = self.shape[0]
         changed = (rh != self.rh).any(axis=1)
         changed[:h - 1] |= (rv != self.rv).any(axis=1)
+        diag = self._diagonal(mapdata)
+        if diag is not None:
+            changed[:h - 1] |= ((diag[0] != self.diag[0]) | (diag[1] != self.diag[1])).any(axis=1)
         rows = np.flatnonzero(changed)
         if rows.size:
             lower = rows[rows < h - 1]
             names = [GridCells.of_rows(self.names_h, rows),
                      GridCells.of_rows(self.names_v, lower)]
-            values = np.concatenate((rh[rows].ravel(), rv[lower].ravel()))
-            self.sim.set_resistances(names, values)
-            self.rh, self.rv = rh, rv
+            values = [rh[rows].ravel(), rv[lower].ravel()]
+            if diag is not None:
+                names += [GridCells.of_rows(g, lower) for g in self.names_d]
+                values += [diag[0][lower].ravel(), diag[1][lower].ravel()]
+            self.sim.set_resistances(names, np.concatenate(values))
+            self.rh, self.rv, self.diag = rh, rv, diag
+        self.free = mapdata.free
         return int(rows.size)
+
+    def _diagonal(self, mapdata):
+        """(rd, ra) diagonal gate values for ``mapdata``; None with 4 neighbours."""
+        return diagonal_gates(mapdata, self.spec, self.cells)
 
     # ---------------------------------------------------------------- bias gating
     def _bias(self, on):
@@ -270,7 +324,8 @@ class Chip:
 
     def wave(self, target, rc):
         """Stimulate ``target``, scan the neighbours of ``rc``; stop at the winner's detection."""
-        cells, _ = neighbours(rc, self.shape)
+        cells, pos = neighbours(rc, self.shape, self.n_neighbours, self.free)
+        delay = scan_delays(pos, self.timing.diag_delay)
         idx = [self.nodes[c] for c in cells]
         scan = Scanner(idx, self.x, self.vw)
         quiet = Quiet(self.x, self.stim_end)
@@ -279,7 +334,7 @@ class Chip:
 
         def stop(t, v):
             scan.update(t, v)
-            w = pick_winner(scan.cross, period) if scan.crossed else None
+            w = pick_winner(scan.cross, period, delay) if scan.crossed else None
             if w is not None and t >= w[1]:
                 found["w"] = w
                 return True
@@ -300,10 +355,11 @@ class Chip:
         Stops once every RC in ``watch`` has a detected winner (later winners of a path are
         always detected earlier) or the wave has died out.
         """
-        scans = []
+        scans, delays = [], []
         for rc in watch:
-            cells, _ = neighbours(rc, self.shape)
+            cells, pos = neighbours(rc, self.shape, self.n_neighbours, self.free)
             scans.append(Scanner([self.nodes[c] for c in cells], self.x, self.vw))
+            delays.append(scan_delays(pos, self.timing.diag_delay))
         quiet = Quiet(self.x, self.stim_end)
         period = self.timing.scan_period
         pending = list(range(len(scans)))
@@ -311,7 +367,7 @@ class Chip:
         def stop(t, v):
             for j in list(pending):
                 scans[j].update(t, v)
-                w = pick_winner(scans[j].cross, period) if scans[j].crossed else None
+                w = pick_winner(scans[j].cross, period, delays[j]) if scans[j].crossed else None
                 if w is not None and t >= w[1]:
                     pending.remove(j)
             if not pending:

@@ -16,19 +16,27 @@ the target, ``extra["closed_gates"]`` lists the pass gates on that path that gre
 differences raised (``couplings.raised_gates``): the couplings that closed it.
 
 Grey maps: ``threshold`` and ``k`` (``maps.resolve``) decide what the chip and BFS see.
+
+Eight neighbours (``neighbours=8``): the array has diagonal gates too and the controller
+scans ``SCAN_ORDER_8``; the result adds ``length`` (axis steps + sqrt(2) diagonal steps) and
+``optimum_8`` (the shortest such length on the 8-connected graph without corner cutting,
+networkx) to the JSON, beside ``bfs_optimum`` (4-neighbour steps).
 """
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from cnnpath.netlist.compile_map import check_target
-from cnnpath.netlist.couplings import K_OPEN, bfs_distances, raised_gates
+from cnnpath.netlist.compile_map import check_neighbours, check_target
+from cnnpath.netlist.couplings import (DIAG_RON, K_OPEN, bfs_distances, diagonal_edges,
+                                       free_edges, raised_gates)
 from cnnpath.netlist.errors import MapError
 from cnnpath.netlist.maps import MapData, resolve
 
-from .controller import Chip, Timing, neighbours, pick_winner
+from .controller import Chip, Timing, pick_winner, scan_delays
+from .controller import neighbours as scan_cells
 from .estimate import eq5
 
 MODES = ("hardware", "one-wave")
@@ -79,11 +87,18 @@ class SolveResult:
     # one-wave mode: the wave's first V_W crossing per cell, (H, W), nan = not crossed before
     # the wave stopped (not in the JSON)
     crossings: np.ndarray | None = field(default=None, repr=False)
+    neighbours: int = 4
+    optimum_8: float | None = None  # 8 neighbours: the shortest length (``optimum_8``)
 
     @property
     def steps(self):
         """Path length: cells moved (len(path) - 1)."""
         return len(self.path) - 1
+
+    @property
+    def length(self):
+        """Euclidean path length: axis steps count 1, diagonal steps sqrt(2)."""
+        return path_length(self.path)
 
     @property
     def map(self):
@@ -111,6 +126,8 @@ class SolveResult:
                "bfs_optimum": self.bfs_optimum, "mode": self.mode, "reset": self.reset,
                "tp": self.tp, "reason": self.reason, "wall_time": self.wall_time,
                "map": self.source}
+        if self.neighbours == 8:
+            doc.update({"neighbours": 8, "length": self.length, "optimum_8": self.optimum_8})
         doc.update(self.extra)
         return doc
 
@@ -183,10 +200,48 @@ def bfs_optimum(mapdata, start, target):
     return None if d < 0 else d
 
 
+def optimum_8(mapdata, start, target):
+    """Shortest path length from ``start`` to ``target`` over free cells with 8 neighbours,
+    axis steps 1 and diagonal steps sqrt(2), no corner cutting (``couplings.diagonal_edges``),
+    by networkx; None when unreachable."""
+    import networkx as nx
+
+    w = mapdata.shape[1]
+    g = nx.Graph()
+    i, j = free_edges(mapdata.free)
+    g.add_weighted_edges_from(zip(i.tolist(), j.tolist(), [1.0] * i.size))
+    i, j = diagonal_edges(mapdata.free)
+    g.add_weighted_edges_from(zip(i.tolist(), j.tolist(), [math.sqrt(2)] * i.size))
+    s, t = start[0] * w + start[1], target[0] * w + target[1]
+    if s == t:
+        return 0.0
+    try:
+        return float(nx.dijkstra_path_length(g, s, t))
+    except (nx.NetworkXNoPath, nx.NodeNotFound):
+        return None
+
+
+def path_length(path):
+    """Axis steps + sqrt(2) diagonal steps of a path of (r, c) cells."""
+    p = np.asarray(path, dtype=np.int64).reshape(-1, 2)
+    diag = int((np.abs(np.diff(p, axis=0)).sum(axis=1) == 2).sum())
+    return float((len(p) - 1 - diag) + math.sqrt(2) * diag)
+
+
+def _optima(mapdata, start, target, n):
+    """The ``SolveResult`` keywords of the 8-neighbour optimum ({} with 4 neighbours)."""
+    if n != 8:
+        return {}
+    return {"neighbours": 8, "optimum_8": optimum_8(mapdata, start, target)}
+
+
 # ----------------------------------------------------------------------------- one wave
 
-def read_path(cross, start, target, period, max_iterations=None):
-    """Follow winners through a crossing-time grid from ``start``.
+def read_path(cross, start, target, period, max_iterations=None, neighbours=4, free=None,
+              diag_delay=0.0):
+    """Follow winners through a crossing-time grid from ``start`` (scanning ``neighbours``
+    4 or 8 cells, diagonals only where ``free`` allows the move and seen ``diag_delay`` late,
+    as the controller scans).
 
     Returns (path, winners, reached) where winners lists (winner, t_cross, t_detect) per
     iteration; an RC with no crossed neighbour ends the walk (no path).
@@ -195,9 +250,9 @@ def read_path(cross, start, target, period, max_iterations=None):
     limit = cross.size if max_iterations is None else max_iterations
     rc, path, winners = tuple(start), [tuple(start)], []
     while rc != tuple(target) and len(winners) < limit:
-        cells, _ = neighbours(rc, cross.shape)
+        cells, pos = scan_cells(rc, cross.shape, neighbours, free)
         tc = np.array([cross[c] for c in cells])
-        w = pick_winner(tc, period)
+        w = pick_winner(tc, period, scan_delays(pos, diag_delay))
         if w is None:
             winners.append((None, np.nan, np.nan))
             return path, winners, False
@@ -209,7 +264,7 @@ def read_path(cross, start, target, period, max_iterations=None):
 
 def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                    timing=Timing(), max_iterations=None, threshold=None, k=None,
-                   mismatch=None):
+                   mismatch=None, neighbours=4, diag_ron=None):
     """Paths from every start in ``starts`` to ``target`` from one simulated wave.
 
     Hardware time per iteration: the wave travel and detection of that iteration's winner
@@ -222,7 +277,8 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
     check_cell(mapdata, target, "target")
     for s in starts:
         check_cell(mapdata, s, "start")
-    chip = Chip(mapdata, [target], params, ib, reset, timing, k=_k(k), mismatch=mismatch)
+    chip = Chip(mapdata, [target], params, ib, reset, timing, k=_k(k), mismatch=mismatch,
+                **_couplings(neighbours, diag_ron))
     rows = mapdata.shape[0]
     settle0 = chip.arm()
     watch = [tuple(s) for s in starts if tuple(s) != target]
@@ -238,7 +294,9 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
             path, winners, reached = [s], [], True
         else:
             path, winners, reached = read_path(wave.crossings, s, target,
-                                               timing.scan_period, max_iterations)
+                                               timing.scan_period, max_iterations,
+                                               chip.n_neighbours, mapdata.free,
+                                               timing.diag_delay)
         its = []
         for k, (w, tc, det) in enumerate(winners):
             rc = path[k]
@@ -259,7 +317,8 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                                source=mapdata.source, engine=dict(chip.sim.totals),
                                mapdata=mapdata, target=target,
                                extra=closed_gates(reason, mapdata, path[-1], target, chip),
-                               crossings=None if wave is None else wave.crossings))
+                               crossings=None if wave is None else wave.crossings,
+                               **_optima(mapdata, s, target, chip.n_neighbours)))
     wall = time.perf_counter() - t0
     for r in out:
         r.wall_time = wall
@@ -281,7 +340,7 @@ def _work_left(d, per_reset):
 
 def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical",
                    timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None,
-                   mismatch=None):
+                   mismatch=None, neighbours=4, diag_ron=None):
     """Fig. 3 with one simulated wave per iteration; frame k / target k for iteration k.
 
     ``progress(done, total, steps)`` after each iteration: work done and expected in all, in
@@ -314,7 +373,8 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
             reason = "iteration limit"
             break
         if chip is None:
-            chip = Chip(m, all_targets, params, ib, reset, timing, k=k_gate, mismatch=mismatch)
+            chip = Chip(m, all_targets, params, ib, reset, timing, k=k_gate, mismatch=mismatch,
+                        **_couplings(neighbours, diag_ron))
             rows = shape[0]  # power-up: every row is addressed once
         else:
             rows = chip.program(m)
@@ -341,11 +401,18 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
                        time.perf_counter() - t0, frames[0].source,
                        extra=closed_gates(reason, final_map, rc, final_target, chip),
                        engine=dict(chip.sim.totals) if chip is not None else {},
-                       mapdata=final_map, target=final_target)
+                       mapdata=final_map, target=final_target,
+                       **_optima(final_map, start, final_target, neighbours))
 
 
 def _k(k):
     return K_OPEN if k is None else float(k)
+
+
+def _couplings(neighbours, diag_ron):
+    """The ``Chip`` keywords of the coupling pattern (``diag_ron`` None: ``DIAG_RON``)."""
+    return {"neighbours": check_neighbours(neighbours),
+            "diag_ron": DIAG_RON if diag_ron is None else float(diag_ron)}
 
 
 def closed_gates(reason, mapdata, rc, target, chip):
@@ -369,12 +436,13 @@ def _tp(params, ib):
 
 def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=None,
           timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None,
-          mismatch=None):
+          mismatch=None, neighbours=4, diag_ron=None):
     """Solve from ``start`` to ``targets`` (one per iteration, the last repeats) on ``frames``.
 
     ``reset`` defaults to physical in hardware mode and ideal in one-wave mode; ``threshold``
     and ``k`` choose how grey maps are treated (``maps.resolve``; ``k`` None: ``K_OPEN``);
-    ``mismatch`` (a ``netlist.mismatch.Mismatch``) draws one chip's device deviations.
+    ``mismatch`` (a ``netlist.mismatch.Mismatch``) draws one chip's device deviations;
+    ``neighbours`` 4 or 8 (diagonal gates of on-resistance ``diag_ron``, None: ``DIAG_RON``).
     """
     if isinstance(frames, MapData):
         frames = [frames]
@@ -389,18 +457,24 @@ def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=N
         reset = "physical" if mode == "hardware" else "ideal"
     if reset not in RESETS:
         raise MapError(f"unknown reset {reset!r} (choose from {', '.join(RESETS)})")
+    neighbours = check_neighbours(neighbours)
+    if diag_ron is not None and not diag_ron > 0:
+        raise MapError(f"diag_ron must be positive, got {diag_ron:g}")
     if not timing.scan_period > 0 or not timing.t_row >= 0:
         raise MapError("scan period must be positive and row time not negative")
+    if not timing.diag_delay >= 0:
+        raise MapError(f"diagonal delay must not be negative, got {timing.diag_delay:g}")
     if mode == "hardware":
         return solve_hardware(frames, start, targets, params, ib, reset, timing, progress,
-                              max_iterations, threshold, k, mismatch)
+                              max_iterations, threshold, k, mismatch, neighbours, diag_ron)
     if len(frames) != 1 or len(targets) != 1:
         raise MapError("one-wave mode needs a static map and a fixed target "
                        "(use --mode hardware with --maps or --targets)")
     frames = [resolve(frames[0], threshold, k)]
     schedule(frames, targets, tuple(start))
     res = solve_one_wave(frames[0], [start], targets[0], params, ib, reset, timing,
-                         max_iterations, k=k, mismatch=mismatch)[0]
+                         max_iterations, k=k, mismatch=mismatch, neighbours=neighbours,
+                         diag_ron=diag_ron)[0]
     if progress is not None:
         progress(1.0, 1.0, len(res.iterations))
     return res

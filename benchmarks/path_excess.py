@@ -188,13 +188,18 @@ def figure(rows, worst, png):
     fig.savefig(png, dpi=110)
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--maps", type=int, default=200, help="random maps")
+def map_options(ap, maps, seed=1):
+    """Add the random-map options (--maps, --size, --density, --seed, --workers) to ``ap``."""
+    ap.add_argument("--maps", type=int, default=maps, help="random maps")
     ap.add_argument("--size", type=int, default=40, help="map side (cells)")
     ap.add_argument("--density", type=float, default=0.12, help="obstacle share of the area")
-    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=seed)
     ap.add_argument("--workers", type=int, default=2, help="processes")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    map_options(ap, 200)
     ap.add_argument("--png", help="write the histogram and the worst map here")
     args = ap.parse_args()
     t0 = time.perf_counter()

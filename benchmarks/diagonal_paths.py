@@ -1,4 +1,4 @@
-"""8-neighbour chip against the 4-neighbour chip: path length over the 8-connected optimum, chip time.
+"""8- against 4-neighbour chip: path length over the 8-connected optimum, and chip time.
 
     python3 benchmarks/diagonal_paths.py [--maps 100] [--size 40] [--density 0.12] [--seed 1]
                                          [--workers 2] [--no-examples]

@@ -11,20 +11,21 @@ what the peripheral hardware does, in simulated time:
   below V_L (``reset``), then on until every cell is within ``SETTLE_TOL`` of V_L (``arm``),
   both simulated. Ideal: the state is set to V_L at no cost.
 * ``wave(target, rc)``: the current pulse at the target starts the trigger wave; the four
-  (or eight) neighbours of RC are scanned (``Scanner``) and the engine stops at the winner's detection.
+  (or eight) neighbours of RC are scanned (``Scanner``) and the engine stops at the winner's
+  detection.
 * ``flood(target, watch)``: one wave with every cell's first V_W crossing (one-wave mode).
 
 The winner scan: at every scan instant k * ``scan_period`` the neighbours of RC are read in
-``SCAN_ORDER`` (north, east, south, west), with 8 neighbours in ``SCAN_ORDER_8`` (the four
-axis neighbours so, then north-east, south-east, south-west, north-west); the first one that
-has reached V_W is the winner, and a diagonal winner moves the robot
-diagonally. A diagonal neighbour is scanned only where the move is allowed, its 2x2 block all
-free in the programmed map (no corner cutting): across a blocked corner the wave reaches that
-cell by another way, and its crossing says nothing about the move. A diagonal neighbour's
-crossing is seen ``Timing.diag_delay`` later than an axis neighbour's: a diagonal wins only
-when it crossed that much before the axis neighbours. Near an axis direction the diagonal
-neighbours cross barely later than the axis one, and without the delay small distortions of
-the front by nearby obstacles make the robot zigzag (docs/diagonal.md).
+``SCAN_ORDER`` (north, east, south, west), with 8 neighbours in ``SCAN_ORDER_8`` (those four,
+then north-east, south-east, south-west, north-west); the first one that has reached V_W is
+the winner, and a diagonal winner moves the robot diagonally. A diagonal neighbour is scanned
+only where the move is allowed, its 2x2 block all free in the programmed map (no corner
+cutting): across a blocked corner the wave reaches that cell by another way, and its crossing
+says nothing about the move. A diagonal neighbour's crossing is seen ``Timing.diag_delay``
+later than an axis neighbour's: a diagonal wins only when it crossed that much before the axis
+neighbours. Near an axis direction the diagonal neighbours cross barely later than the axis
+one, and without the delay small distortions of the front by nearby obstacles make the robot
+zigzag (docs/diagonal.md).
 A cell's crossing time is its first upward crossing of V_W, linearly interpolated between
 accepted time points exactly as the engine's ``crossing_level`` does, so hardware mode and
 one-wave mode read the same numbers. ``detection_instants`` gives the scan instant at which a
@@ -77,12 +78,13 @@ def neighbours(rc, shape, n=4, free=None):
     cells, pos = [], []
     for k, (dr, dc) in enumerate(scan_order(n)):
         r, c = rc[0] + dr, rc[1] + dc
-        if dr and dc and free is not None and 0 <= r < h and 0 <= c < w and not (
+        if not (0 <= r < h and 0 <= c < w):
+            continue
+        if dr and dc and free is not None and not (
                 free[r, c] and free[rc[0], c] and free[r, rc[1]] and free[rc[0], rc[1]]):
             continue
-        if 0 <= r < h and 0 <= c < w:
-            cells.append((r, c))
-            pos.append(k)
+        cells.append((r, c))
+        pos.append(k)
     return cells, pos
 
 
@@ -225,7 +227,7 @@ class Chip:
         self.names_v = GridNames("rv{}_{}", (h - 1, w))
         self.cells = cells
         self.rh, self.rv = axis_gates(mapdata, self.spec, cells)
-        self.names_d = (GridNames("rd{}_{}", (h - 1, w - 1)), GridNames("ra{}_{}", (h - 1, w - 1)))
+        self.names_d = tuple(GridNames(f, (h - 1, w - 1)) for f in ("rd{}_{}", "ra{}_{}"))
         self.diag = self._diagonal(mapdata)
         self.free = mapdata.free  # the programmed map, for the allowed diagonal moves
         self.x = None

@@ -4,8 +4,9 @@ One cell per pixel, node ``n<r>_<c>``, instance ``x<r>_<c>`` of ``.subckt cell n
 C_I (``ci n 0 {ci}``), the gated bias (``ib 0 n {ib}``, current into the node) and the sink
 ``bj n 0 I={J(V(n))}`` written as the closed abs() sum of the cell's PWL law. 4-neighbours
 are joined by pass gates (``netlist/couplings.py``); with ``neighbours=8`` so are diagonal
-neighbours (``rd``/``ra``, resistance ``diag_ron`` when their 2x2 block is all free). The target cell gets a current pulse
-``istim`` (or, with ``clamp``, a voltage source ``vclamp`` at V_H through ``rclamp``).
+neighbours (``rd``/``ra``, resistance ``diag_ron`` when their 2x2 block is all free). The
+target cell gets a current pulse ``istim`` (or, with ``clamp``, a voltage source ``vclamp``
+at V_H through ``rclamp``).
 
 ``compile_map`` returns the flat ``Circuit`` (element names as ``flatten`` gives them:
 ``c.x3_4.ci``, ``i.x3_4.ib``, ``b.x3_4.bj``); ``write_map_netlist`` writes the same circuit

@@ -309,3 +309,18 @@ def test_cli_compile_8_neighbours(tmp_path):
         assert r.exit_code == 0, r.output
         net = open("o.cir").read()
         assert "R_on,d = 120000 Ohm" in net and "\nrd0_0 n0_0 n1_1 " in net
+
+
+def test_cli_solve_8_neighbours_json_and_summary(tmp_path):
+    runner = CliRunner()
+    with runner.isolated_filesystem(temp_dir=tmp_path):
+        open("m.txt", "w").write("......\n......\n..##..\n......\n......\n")
+        r = runner.invoke(cli, ["solve", "m.txt", "--start", "4,5", "--target", "0,0",
+                                "--mode", "one-wave", "--neighbours", "8", "--json", "o.json"])
+        assert r.exit_code == 0, r.output
+        doc = json.loads(Path("o.json").read_text())
+        assert doc["neighbours"] == 8 and doc["bfs_optimum"] == 9
+        # round the wall's east end: NW, N, N, NW, W, W, W (no grazing its corners)
+        assert doc["optimum_8"] == pytest.approx(2 * math.sqrt(2) + 5)
+        assert doc["length"] == pytest.approx(path_length(doc["path"]))
+        assert "8 neighbours: length" in r.output

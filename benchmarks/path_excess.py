@@ -219,14 +219,14 @@ def run_maps(one, maps, workers, *args):
     return rows, worst
 
 
-def map_options(doc, maps, density):
+def map_options(doc, maps, density, seed=1):
     """An argument parser with the random-map options (--maps --size --density --seed
     --workers) and these defaults."""
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--maps", type=int, default=maps, help="random maps")
     ap.add_argument("--size", type=int, default=40, help="map side (cells)")
     ap.add_argument("--density", type=float, default=density, help="obstacle share of the area")
-    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=seed)
     ap.add_argument("--workers", type=int, default=2, help="processes")
     return ap
 

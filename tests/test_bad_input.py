@@ -174,6 +174,10 @@ CASES = [
     ("compile-bad-tstep", ["compile", *M, "--target", "0,0", "--tstep", "0", *OUT], "tstep"),
     ("compile-bad-tstop", ["compile", *M, "--target", "0,0", "--tstop", "-1", *OUT], "tstop"),
     ("compile-bad-value", ["compile", *M, "--target", "0,0", "--ron", "4x0k", *OUT], "--ron"),
+    ("compile-bad-neighbours", ["compile", *M, "--target", "0,0", "--neighbours", "6", *OUT],
+     "--neighbours"),
+    ("compile-bad-diag-ron", ["compile", *M, "--target", "0,0", "--neighbours", "8",
+                              "--diag-ron", "-1k", *OUT], "diag_ron"),
     ("compile-no-output-folder", ["compile", *M, "--target", "0,0", "-o", "nodir/o.cir"], "nodir"),
     # ---- terrain cost maps (issue 18)
     *[(f"{cmd}-cost-{name}", [cmd, *M, *args, "--cost", f, *out], word)
@@ -193,6 +197,8 @@ CASES = [
                               "--ib", "19u", *OUT], "pinning coupling"),
     ("solve-cost-pinning", ["solve", *M, "--start", "0,0", "--target", "0,3", "--cost",
                             "cost_one.npy", "--ib", "19u", "--json", "s.json"], "pinning coupling"),
+    ("compile-cost-neighbours-8", ["compile", *M, "--target", "0,0", "--cost", "cost_one.npy",
+                                   "--neighbours", "8", *OUT], "takes 4 neighbours"),
     # ---- speed and calibrate (issue 4)
     ("speed-malformed-ib", ["speed", "--ib", "abc"], "--ib"),
     ("speed-empty-ib", ["speed", "--ib", ","], "--ib"),
@@ -231,6 +237,8 @@ CASES = [
     ("solve-targets-empty", ["solve", *M, "--start", "0,0", "--targets", "targets_empty.txt"],
      "no target"),
     ("solve-bad-mode", ["solve", *M, "--start", "0,0", "--target", "0,3", "--mode", "x"], "--mode"),
+    ("solve-bad-neighbours", ["solve", *M, "--start", "0,0", "--target", "0,3",
+                              "--neighbours", "5"], "--neighbours"),
     ("solve-bad-scan", ["solve", *M, "--start", "0,0", "--target", "0,3", "--scan-period", "0"],
      "scan period"),
     ("solve-not-bistable", ["solve", *M, "--start", "0,0", "--target", "0,3", "--ib", "40u"],

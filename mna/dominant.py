@@ -20,19 +20,12 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
-from . import jit
-from .kernels import DiagonalLayout, adder
+from . import front, jit
+from .kernels import DiagonalLayout, adder, ranges
 
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
 EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
 MAX_SWEEPS = 400  # only rounding can keep the bound from being met; then LU takes over
-
-
-def ranges(starts, ends):
-    """Concatenation of ``arange(starts[k], ends[k])`` over k, in one vectorised gather."""
-    counts = ends - starts
-    offs = np.repeat(starts - np.concatenate(([0], np.cumsum(counts)[:-1])), counts)
-    return offs + np.arange(offs.size)
 
 
 def two_colouring(n, rows, cols):
@@ -189,6 +182,10 @@ class StartingPoints:
             self._kept = self._rec
         self._rec = self._use = None
 
+    def idle(self):
+        """True when the run neither uses nor keeps starting points."""
+        return self._rec is None and self._use is None
+
     def take(self):
         """The starting point of the next solve, or None (each is dropped once taken, so
         the kept and the current run together hold about one run's worth)."""
@@ -255,8 +252,17 @@ class DominantJacobian:
         self._jit_ok = self.red_black and all(isinstance(b, _DiagonalBlock)
                                               for b in self._blocks)
         self._jit = None
-        self._swept = 0  # sweeps reported to jit.kernels
-
+        self._swept = 0  # unknown_sweeps reported to jit.kernels
+        self.rho = 1.0  # largest row ratio r_i / |d_i| of the set-up Jacobian
+        # the front (``mna.front``): the coupling graph in solve order, when sweeps can be
+        # restricted to rows (red-black blocks stored by diagonals)
+        self._reach = None
+        if self._jit_ok and front.enabled(n):
+            self._reach = front.Reach(n, self._pos[rows[off]], self._pos[cols[off]])
+            self._pads = (np.zeros(self.n_red + 1), np.zeros(n - self.n_red + 1))
+        self._rows = None  # the active set's rows (``_front_rows``)
+        self.unknown_sweeps = 0  # sum over sweeps of the unknowns swept
+        self.front_solves = 0    # solves restricted to the front
     def setup(self, jl_data, d, jnl, lin_key, nl_offdiag):
         """Take up the Jacobian jl_data + jnl (linear data on the pattern, ``NlJacobian``)
         whose diagonal is ``d``; return ``d``, or None when it is not dominant enough
@@ -309,8 +315,9 @@ class DominantJacobian:
             rho_r = float(ratio[:self.n_red].max(initial=0.0))
             rho_b = float(ratio[self.n_red:].max(initial=0.0))
             self.gamma = rho_r * rho_b
-            return max(rho_r, rho_b) <= RHO_MAX
-        self.gamma = float(ratio.max())
+            self.rho = max(rho_r, rho_b)
+            return self.rho <= RHO_MAX
+        self.gamma = self.rho = float(ratio.max())
         return self.gamma <= RHO_MAX
 
     def _update(self, d, changed):
@@ -352,17 +359,26 @@ class DominantJacobian:
             return 1
         return max(1, math.ceil(math.log(tol * (1.0 - g) / d1) / math.log(g)))
 
-    def solve(self, rhs, scale):
+    def solve(self, rhs, scale, budget=0.0):
         """J^-1 rhs to EPS * max(scale, |J^-1 rhs|), or None when rounding stops the bound.
 
         The sweeps start from ``starts.take()`` when it has a starting point (a run that
-        repeats an earlier one), else from zero; any start meets the same bound.
+        repeats an earlier one), else from zero; any start meets the same bound. With a
+        ``budget`` > 0 the sweeps may skip rows whose update provably stays below it: the
+        result is then within ``budget`` / 2 more (``mna.front``).
         """
         c = np.take(rhs, self.perm)
         c *= self.inv_d
         start = self.starts.take()
         out = np.empty(len(c))
-        if self.red_black:
+        rows = None
+        if self._reach is not None and budget > 0.0 and start is None and self.starts.idle():
+            rows = self._front_rows(np.abs(c), budget)
+        if rows is not None:
+            it = self._red_black_front(c, scale, rows, out)
+            if it is not None:
+                return out
+        elif self.red_black:
             it = self._red_black(c, scale, start, out)
         else:
             it = self._jacobi(c, scale, start)
@@ -372,6 +388,50 @@ class DominantJacobian:
             return None
         self.starts.keep(it)
         return out
+
+    def _front_rows(self, ac, budget):
+        """(red rows, black rows, their ``GatheredRows``) of the active set for |c| = ``ac``,
+        or None (``mna.front``); kept with the set."""
+        act = self._reach.active(ac, self.rho, budget, front.MAX_SHARE * len(ac))
+        if act is None:
+            return None
+        if self._rows is None or self._rows[0] is not act:
+            split = np.searchsorted(act, self.n_red)
+            r_rows, b_rows = act[:split], act[split:] - self.n_red
+            self._rows = (act, r_rows, b_rows, front.GatheredRows(self._blocks[0], r_rows),
+                          front.GatheredRows(self._blocks[1], b_rows))
+        return self._rows[1:]
+
+    def _red_black_front(self, c, scale, rows, out):
+        """``_red_black`` over the local red and black ``rows`` only, y = 0 elsewhere."""
+        nr = self.n_red
+        r_rows, b_rows, to_red, to_black = rows
+        red_pad, black_pad = self._pads  # zero except while a solve runs
+        to_red.take()
+        to_black.take()
+        c_r, c_b = c[:nr][r_rows], c[nr:][b_rows]
+        red = np.empty(len(r_rows))
+
+        def step(b_from, b_to):
+            black_pad[b_rows] = b_from
+            to_red.apply(c_r, black_pad, red)
+            red_pad[r_rows] = red
+            to_black.apply(c_b, red_pad, b_to)
+        try:
+            black = self._iterate(np.zeros(len(b_rows)), np.empty(len(b_rows)), scale,
+                                  stepper(step), len(r_rows) + len(b_rows))
+            if black is None:
+                return None
+            black_pad[b_rows] = black
+            to_red.apply(c_r, black_pad, red)
+        finally:
+            red_pad[r_rows] = 0.0
+            black_pad[b_rows] = 0.0
+        self.front_solves += 1
+        out.fill(0.0)
+        out[self._red[r_rows]] = red
+        out[self._black[b_rows]] = black
+        return black
 
     def _jacobi(self, c, scale, start):
         add = self._blocks[0].add
@@ -391,8 +451,8 @@ class DominantJacobian:
         red = np.empty(nr)
         k = self._jit
         if k is None and self._jit_ok:
-            k = self._jit = jit.kernels(len(c), work=(self.sweeps - self._swept) * len(c))
-            self._swept = self.sweeps
+            k = self._jit = jit.kernels(len(c), work=self.unknown_sweeps - self._swept)
+            self._swept = self.unknown_sweeps
         if k is not None:
             br, bb = self._blocks
 
@@ -420,7 +480,7 @@ class DominantJacobian:
         out[self._black] = black
         return black
 
-    def _iterate(self, y_old, y, scale, run):
+    def _iterate(self, y_old, y, scale, run, width=None):
         """Sweeps from the first (y_old -> y) until the a-posteriori bound
         gamma / (1 - gamma) |y_k - y_k-1| meets the tolerance (``run``: see ``stepper``).
 
@@ -428,6 +488,14 @@ class DominantJacobian:
         gamma; on the cell array about half of it), never later than the a-priori count;
         past a failed check, every sweep is checked.
         """
+        before = self.sweeps
+        try:
+            return self._sweep(y_old, y, scale, run)
+        finally:
+            self.unknown_sweeps += (self.sweeps - before) * (len(self.perm) if width is None else width)
+
+    def _sweep(self, y_old, y, scale, run):
+        """``_iterate``'s sweeps (counted in ``sweeps``)."""
         y_old, y, d = run(1, y_old, y)
         self.sweeps += 1
         if not math.isfinite(d):

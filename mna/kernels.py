@@ -89,6 +89,13 @@ class DiagonalMatrix:
         self.add = layout.adder(self.data)
 
 
+def ranges(starts, ends):
+    """Concatenation of ``arange(starts[k], ends[k])`` over k, in one vectorised gather."""
+    counts = ends - starts
+    offs = np.repeat(starts - np.concatenate(([0], np.cumsum(counts)[:-1])), counts)
+    return offs + np.arange(offs.size)
+
+
 def finite(a):
     """True when every entry is finite (a sum is; a huge finite sum falls back to the test)."""
     return math.isfinite(float(a.sum())) or bool(np.isfinite(a).all())

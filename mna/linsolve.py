@@ -263,12 +263,13 @@ class LinearSolver:
                 self.w_max = float(np.max(self.w))
         self._keep()
 
-    def solve(self, rhs, scale=0.0):
+    def solve(self, rhs, scale=0.0, budget=0.0):
         """J^-1 rhs; ``scale``, the largest |x| of the iterate the update applies to, sets the
-        dominant solve's accuracy."""
+        dominant solve's accuracy; ``budget``: how far below every unknown's tolerance an
+        update may be dropped (``mna.front``; sweeps only)."""
         self.solves += 1
         if self.mode == "dominant":
-            y = self.dominant.solve(rhs, scale)
+            y = self.dominant.solve(rhs, scale, budget)
             if y is not None:
                 return y
             self.mode = "lu"  # rounding kept the bound from being met: factorise after all

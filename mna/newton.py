@@ -17,6 +17,7 @@ checks this against ngspice's own iteration count).
 
 import numpy as np
 
+from . import front
 from .kernels import add_matvec, finite
 
 
@@ -222,7 +223,10 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
             if not same:
                 solver.prepare(jl_data, lin_key, ders, jnl)
             hi = tv.hi if tv is not None else float(abs_x.max(initial=0.0))
-            x_new = x - solver.solve(F, hi)
+            # updates provably below front.BUDGET of every unknown's tolerance may be left
+            # out where the sweeps need not reach (``mna.front``)
+            floor = TolVec(tol, abs_x, front.BUDGET).floor if bounds else 0.0
+            x_new = x - solver.solve(F, hi, floor)
         if not finite(x_new):
             raise _failure(system, x, int(np.argmax(~np.isfinite(x_new))))
         if it > 1 and tol.converged(x_new, x, abs_x) and \

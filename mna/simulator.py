@@ -167,6 +167,8 @@ class Simulator:
         last["t"], last["x"] = 0.0, x_init
         if self._solver is None:
             self._solver = LinearSolver(s)
+        dom = self._solver.dominant
+        front0 = (dom.unknown_sweeps, dom.front_solves)
         stats = run_transient(s, tstep, tstop, x_init, tstart=tstart, tmax=tmax, uic=uic,
                               solver=self._solver,
                               options=opts, on_point=point,
@@ -176,6 +178,10 @@ class Simulator:
         for key, val in stats.items():
             if key != "stopped_at" and isinstance(val, (int, float)):
                 self.totals[key] = self.totals.get(key, 0) + val
+        # the front's counters (``mna.front``), in the totals only (not in the stats files)
+        for key, now, before in zip(("unknown_sweeps", "front_solves"),
+                                    (dom.unknown_sweeps, dom.front_solves), front0):
+            self.totals[key] = self.totals.get(key, 0) + now - before
         states = np.array(rows) if record and rows else (np.zeros((0, s.n)) if record else None)
         final = last["x"][:nn]
         return Result(self, times, states, stats, cross, final)

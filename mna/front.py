@@ -1,0 +1,158 @@
+"""Work along the front: relaxation sweeps over the unknowns whose update can matter.
+
+During a wave most of a cell array is at rest or settled: its residual F is a rounding
+residue, and J y = F changes those unknowns by less than the engine already counts as zero
+(``newton.QUIET``: 1e-12 of ngspice's tolerance). ``active`` finds, by the contraction bound
+of ``mna.dominant``, the unknowns the update can reach beyond a budget B; the sweeps then run
+over those rows only (``GatheredRows``), with y = 0 elsewhere.
+
+The bound. With M = -D^-1 N (row sums of |M| at most rho < 1) and c = D^-1 F, the solution is
+y* = sum_k M^k c, and (M^k c)_i reads c_j only at graph distance dist(i, j) <= k. Take
+theta = rho^0.1, q = rho / theta and tau = B (1 - theta)(1 - rho) / 2. Every unknown j with
+|c_j| > tau is active together with the unknowns within its reach
+D_j = ceil(log(|c_j| / tau) / log(1 / q)) - 1. For i outside the active set A every j then
+has |c_j| <= tau q^-dist(i, j), so |(M^k c)_i| <= rho^k tau q^-k = tau theta^k and
+|y*_i| <= tau / (1 - theta). The rows of A solved with y = 0 outside give y' with
+|y'_A - y*_A| <= rho / (1 - rho) max |y*_I|: the update returned differs from J^-1 F by at most
+B / 2 beyond the sweeps' own bound (the factor 2 covers the rounding of c and rho).
+
+``CNNPATH_FRONT=0`` turns this off (every solve sweeps every row, as before), ``1`` turns it
+on at any size; unset, systems of ``MIN_SIZE`` unknowns or more use it.
+"""
+
+import math
+import os
+
+import numpy as np
+import scipy.sparse as sp
+
+from .kernels import ranges
+
+MIN_SIZE = 2500  # unknowns below which the full sweeps are kept (the front does not pay)
+MAX_SHARE = 0.3  # above this share of unknowns active, the full sweeps are cheaper
+MARGIN = 3       # cells a new active set reaches beyond the bound, to serve several solves
+BUDGET = 1e-10   # fraction of the smallest Newton tolerance an update may leave out
+
+
+def enabled(n):
+    """Whether a system of ``n`` unknowns restricts its sweeps to the front: ``CNNPATH_FRONT``
+    ``0`` (or ``false``, ``no``, ``off``): never; ``1`` (``true``, ``yes``, ``on``): always;
+    unset: from ``MIN_SIZE`` unknowns on."""
+    setting = os.environ.get("CNNPATH_FRONT", "").strip().lower()
+    if setting in ("0", "false", "no", "off"):
+        return False
+    return setting in ("1", "true", "yes", "on") or n >= MIN_SIZE
+
+
+class Reach:
+    """The coupling graph of n unknowns (edges (rows, cols), either direction) and the active
+    set of the last right-hand sides (``active``), kept while it still covers them."""
+
+    def __init__(self, n, rows, cols):
+        g = sp.csr_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n))
+        g = (g + g.T).tocsr()
+        self.indptr, self.indices = g.indptr.astype(np.int64), g.indices
+        # per unknown, how far beyond it the active set reaches (-1: not active); the max
+        # over the sources j of r_j - dist(i, j) when the set was built
+        self._field = np.full(n, -1, np.int64)
+        self._mark = np.zeros(n, np.int64)
+        self.act = None   # the active set (sorted positions), or None
+        self.builds = 0   # active sets built
+        self._wait = self._backoff = 0  # solves to skip after a set too large to pay
+
+    def active(self, ac, rho, budget, limit):
+        """Sorted positions of the unknowns whose update can exceed ``budget`` / 2 (``ac``:
+        |c| = |D^-1 F|, ``rho``: the largest row ratio r_i / |d_i|; see the module text), or
+        None when more than ``limit`` unknowns would be active.
+
+        The set is kept from call to call while every source j (|c_j| > tau) still lies
+        within it by its reach (D_j <= field_j); a new one reaches ``MARGIN`` further, so
+        that it serves while the front moves on."""
+        if rho > 0.0:
+            theta = rho ** 0.1
+            log_q = math.log(theta / rho)
+        else:
+            theta, log_q = 0.0, math.inf
+        tau = 0.5 * budget * (1.0 - theta) * (1.0 - rho)
+        if not tau > 0.0:
+            return None
+        big = np.flatnonzero(ac > tau)
+        if big.size > limit:
+            return None
+        if math.isinf(log_q):
+            need = np.zeros(big.size)
+        else:
+            need = np.log(ac[big] / tau) / log_q  # D_j = ceil(need) - 1
+        if self.act is not None and bool(np.all(need <= self._field[big] + 1)):
+            return self.act
+        if self._wait > 0:  # the last set was too large: the full sweeps for a while
+            self._wait -= 1
+            return None
+        act = self._build(big, np.ceil(need).astype(np.int64) - 1 + MARGIN, limit)
+        if act is None:
+            self._backoff = min(2 * self._backoff + 1, 64)
+            self._wait = self._backoff
+        else:
+            self._backoff = 0
+        return act
+
+    def _build(self, big, r, limit):
+        """The active set of sources ``big`` with reaches ``r`` (a max-plus dilation on the
+        graph, level by level from the farthest reach down: each unknown is expanded once,
+        at its final reach), or None past ``limit`` unknowns."""
+        field, mark = self._field, self._mark
+        if self.act is not None:
+            field[self.act] = -1
+            self.act = None
+        self.builds += 1
+        if not big.size:
+            self.act = big
+            return big
+        field[big] = r
+        order = np.argsort(-r, kind="stable")
+        by_r, r_sorted = big[order], -r[order]  # ascending -r: farthest reach first
+        touched, count = [big], big.size
+        cur = big[:0]
+        indptr, indices = self.indptr, self.indices
+        for level in range(int(-r_sorted[0]), 0, -1):
+            lo, hi = np.searchsorted(r_sorted, [-level, -level + 1])
+            cur = np.concatenate((cur, by_r[lo:hi]))
+            cur = cur[field[cur] == level]
+            nb = indices[ranges(indptr[cur], indptr[cur + 1])]
+            nb = nb[field[nb] < level - 1]
+            field[nb] = level - 1
+            k = np.arange(nb.size)
+            mark[nb] = k  # one of each: a repeated unknown keeps its last position
+            nb = nb[mark[nb] == k]
+            touched.append(nb)
+            count += nb.size
+            if count > limit:
+                field[np.concatenate(touched)] = -1
+                return None
+            cur = nb
+        act = np.unique(np.concatenate(touched)) if len(touched) > 1 else np.sort(big)
+        self.act = act
+        return act
+
+
+class GatheredRows:
+    """Rows ``rows`` of a block stored by diagonals (``dominant._DiagonalBlock``), for
+    products with a vector padded by one zero (the block's spare column); ``take`` gathers
+    the block's current values."""
+
+    def __init__(self, blk, rows):
+        n_cols = blk._data.shape[1] - 1
+        cols = rows[None, :] + blk.offsets[:, None]
+        cols[(cols < 0) | (cols >= n_cols)] = n_cols  # outside the block: the spare zero
+        self.blk, self.cols = blk, cols
+
+    def take(self):
+        self.vals = np.take_along_axis(self.blk._data, self.cols, axis=1)
+
+    def apply(self, c, x_pad, out):
+        """out = c + A[rows] x, the diagonals added in ascending order as ``dia_matvec``
+        adds them."""
+        p = self.vals * x_pad[self.cols]
+        np.add(c, p[0], out=out)
+        for k in range(1, len(p)):
+            out += p[k]

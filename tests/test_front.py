@@ -1,0 +1,169 @@
+"""Work along the front (mna/front.py): sweeps over the active set only.
+
+The bound: the update returned differs from J^-1 F by at most budget / 2 beyond the sweeps'
+own accuracy (checked against a direct solve); whole runs with the front on and off take the
+same time points and the same crossings within far less than the crossing tolerance.
+"""
+
+import re
+import tracemalloc
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+import cnnpath
+from cnnpath.flows.controller import Chip
+from cnnpath.flows.solve import solve_one_wave
+from cnnpath.mna import front
+from cnnpath.mna.dominant import EPS, DominantJacobian
+from cnnpath.netlist.maps import from_free
+from waveforms import crossing_times
+
+
+class _Pattern:
+    """The three attributes of ``mna.system.System`` that ``DominantJacobian`` reads."""
+
+    def __init__(self, m):
+        m = sp.csc_matrix(m)
+        m.sort_indices()
+        self.n, self.indices, self.indptr, self.data = m.shape[0], m.indices, m.indptr, m.data
+
+
+def grid_jacobian(side, rng, ratio):
+    """A side x side 5-point Jacobian: diagonal d, couplings -g with row sums ratio * d."""
+    n = side * side
+    idx = np.arange(n).reshape(side, side)
+    pairs = np.concatenate([np.stack((idx[:, :-1].ravel(), idx[:, 1:].ravel()), 1),
+                            np.stack((idx[:-1, :].ravel(), idx[1:, :].ravel()), 1)])
+    g = rng.uniform(0.5, 1.0, len(pairs)) * 1e-4
+    rows = np.concatenate((pairs[:, 0], pairs[:, 1]))
+    cols = np.concatenate((pairs[:, 1], pairs[:, 0]))
+    off = sp.csr_matrix((-np.concatenate((g, g)), (rows, cols)), shape=(n, n))
+    r = np.asarray(abs(off).sum(axis=1)).ravel()
+    d = r / ratio * rng.uniform(1.0, 1.5, n)
+    return (off + sp.diags(d)).tocsc(), d
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_update_within_half_the_budget(monkeypatch, seed):
+    """A wave-like right-hand side (a spot of large residuals, rounding noise elsewhere):
+    unknowns outside the active set are left at 0, and every entry of the update is within
+    budget / 2 of the exact J^-1 F, plus the sweeps' bound."""
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    rng = np.random.default_rng(seed)
+    side = 80
+    m, d = grid_jacobian(side, rng, ratio=rng.uniform(0.1, 0.3))
+    pat = _Pattern(m)
+    dom = DominantJacobian(pat)
+    assert dom.setup(pat.data, d, None, ("key", seed), False) is not None
+    x = np.full(pat.n, 0.97)
+    budget = 1e-10 * (1e-3 * 0.97 + 1e-6)
+    rhs = rng.normal(0.0, 1e-20, pat.n)  # residue of rounding, below the budget
+    spot = rng.integers(0, pat.n, 2)
+    rhs[spot] = rng.normal(0.0, 1e-8, 2)
+    y = dom.solve(rhs, 1.75, budget)
+    assert dom.front_solves == 1  # the front path was taken
+    exact = sla.spsolve(m, rhs)
+    left = y == 0.0
+    assert 0 < left.sum() < pat.n
+    err = np.abs(y - exact).max()
+    assert err <= budget / 2 + EPS * 1.75
+    # a budget of 0 sweeps every row: the full computation, within its own bound
+    full = dom.solve(rhs, 1.75, 0.0)
+    assert np.abs(full - exact).max() <= EPS * 1.75
+    assert np.abs(x - y - (x - full)).max() <= budget / 2 + 2 * EPS * 1.75
+
+
+def test_active_set_kept_while_it_covers_the_sources(monkeypatch):
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    rng = np.random.default_rng(7)
+    m, d = grid_jacobian(40, rng, ratio=0.2)
+    reach = DominantJacobian(_Pattern(m))._reach
+    n = m.shape[0]
+    ac = np.full(n, 1e-30)
+    ac[100] = 1e-3
+    a1 = reach.active(ac, 0.2, 1e-13, n)
+    assert 100 in a1 and len(a1) < n and reach.builds == 1
+    ac[100] = 0.5e-3  # a smaller source: the same set serves
+    assert reach.active(ac, 0.2, 1e-13, n) is a1 and reach.builds == 1
+    ac[100] = 1e2  # reaching farther: a new, larger set
+    a2 = reach.active(ac, 0.2, 1e-13, n)
+    assert reach.builds == 2 and set(a1.tolist()) < set(a2.tolist())
+    assert reach.active(ac * 1e6, 0.2, 1e-13, 10) is None  # too many: the full sweeps
+
+
+def test_switch(monkeypatch):
+    monkeypatch.delenv("CNNPATH_FRONT", raising=False)
+    assert not front.enabled(front.MIN_SIZE - 1) and front.enabled(front.MIN_SIZE)
+    monkeypatch.setenv("CNNPATH_FRONT", "0")
+    assert not front.enabled(10 ** 6)
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    assert front.enabled(4)
+
+
+def _obstacle_map(side, seed=3):
+    rng = np.random.default_rng(seed)
+    free = rng.random((side, side)) >= 0.1
+    free[0, :] = free[:, 0] = True  # a free border joins the corners
+    free[-1, :] = free[:, -1] = True
+    return from_free(free, "test")
+
+
+def _one_wave(monkeypatch, setting, side):
+    monkeypatch.setenv("CNNPATH_FRONT", setting)
+    return solve_one_wave(_obstacle_map(side), [(0, 0)], (side - 1, side - 1))[0]
+
+
+def test_one_wave_on_and_off(monkeypatch):
+    """A 40 x 40 map with 10 % obstacles, one wave: the same path and points; crossings apart
+    by far less than the crossing tolerance (max(0.5 ns, 0.3 %))."""
+    off = _one_wave(monkeypatch, "0", 40)
+    on = _one_wave(monkeypatch, "1", 40)
+    assert off.engine["front_solves"] == 0 < on.engine["front_solves"]
+    assert on.engine["unknown_sweeps"] < off.engine["unknown_sweeps"]
+    assert on.path == off.path and on.reached
+    for key in ("accepted", "rejected", "newton_iterations", "solves", "jacobi_sweeps"):
+        assert on.engine[key] == off.engine[key], key
+    a, b = on.crossings, off.crossings
+    assert np.array_equal(np.isnan(a), np.isnan(b))
+    assert np.nanmax(np.abs(a - b)) <= 1e-18  # measured: 5e-22 s
+
+
+def test_grid_rawfile_on_and_off(monkeypatch):
+    """An open 40 x 40 grid, 1 us, backward Euler: the same number of points, times within
+    1e-12 relative (the stored reference cases' criterion; measured 7.7e-14), waveforms within
+    1e-12 V (measured 4.7e-14 V) and crossings within 1e-18 s (measured 3.7e-22 s)."""
+    m = np.ones((40, 40), dtype=bool)
+    netlist = cnnpath.compile_map(m, (20, 20), tstop=1e-6)
+    monkeypatch.setenv("CNNPATH_FRONT", "0")
+    off = cnnpath.simulate(netlist)
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    on = cnnpath.simulate(netlist)
+    assert on.stats["accepted"] == off.stats["accepted"]
+    t = off.data[:, 0]
+    np.testing.assert_allclose(on.data[:, 0], t, rtol=1e-12, atol=0.0)
+    assert np.abs(on.data[:, 1:] - off.data[:, 1:]).max() <= 1e-12
+    cols = [k for k, name in enumerate(on.names) if re.fullmatch(r"v\(n\d+_\d+\)", name)]
+    assert len(cols) == 1600
+    ca, cb = crossing_times(t, off.data[:, cols]), crossing_times(on.data[:, 0], on.data[:, cols])
+    assert np.array_equal(np.isnan(ca), np.isnan(cb)) and not np.isnan(ca).all()
+    assert np.nanmax(np.abs(ca - cb)) <= 1e-18
+
+
+def test_one_wave_memory_does_not_grow_with_points(monkeypatch):
+    """One-wave mode keeps O(cells): a wave run 4 times longer peaks at about the same
+    memory (no history, no warm-start store)."""
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    chip = Chip(_obstacle_map(30), [(29, 29)], reset="ideal")
+    peaks = []
+    for tlim in (1e-7, 4e-7):
+        chip.arm()
+        tracemalloc.start()
+        res = chip._run((29, 29), lambda t, v, tlim=tlim: t > tlim, crossing_level=chip.vw)
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+        assert res.stats["accepted"] > 50
+    assert chip.sim._solver.dominant.starts.idle()
+    assert peaks[1] < 1.3 * peaks[0] + 2e5

@@ -1,6 +1,7 @@
 """Scale: how setup and solves grow with the array side N (random maps, 10 % obstacles).
 
     python3 benchmarks/scale.py [--sizes 80,160,320,640,1000] [--what setup,solve] [--runs 1]
+                                [--front on,off]
 
 Each measurement is a whole process (peak memory: the kernel's maximum resident set size of
 that process). Maps: N x N, each pixel an obstacle with probability 0.1 (seeded), start and
@@ -9,8 +10,11 @@ from a corner cell of that region, the start a cell farthest from the target).
 
 * ``setup``: loading nothing but the map array, the time until a one-wave solve's chip is
   ready to integrate (compiled circuit, MNA system, the array at rest), in the process.
-* ``solve``: ``cnnpath solve MAP --mode one-wave`` between those cells: wall time, steps
-  (and the BFS optimum).
+* ``solve``: the one-wave solve between those cells (``flows.solve.solve_one_wave``, what
+  ``cnnpath solve MAP --mode one-wave`` runs): wall time, peak memory, steps (and the BFS
+  optimum), accepted time points and the active-cell share (unknowns swept over
+  sweeps x unknowns, ``mna.front``). ``--front on,off`` runs each size with the front
+  machinery on and off in turn (``CNNPATH_FRONT``), one row each.
 
 The table ends with the exponent p of a least-squares fit time ~ N^p over the sizes given.
 """
@@ -42,6 +46,20 @@ t2 = time.perf_counter()
 print(json.dumps({"imports": t1 - t0, "ready": t2 - t1, "unknowns": chip.sim.system.n}))
 """
 
+SOLVE = """\
+import json, sys
+import numpy as np
+from cnnpath.flows.solve import solve_one_wave
+from cnnpath.netlist.maps import from_free
+free = np.load(sys.argv[1])
+start, target = (tuple(json.loads(a)) for a in sys.argv[2:4])
+res = solve_one_wave(from_free(free, "scale"), [start], target)[0]
+e = res.engine
+n = free.size
+print(json.dumps({"steps": len(res.path) - 1, "reached": res.reached, "points": e["accepted"],
+                  "share": e["unknown_sweeps"] / max(1, e["jacobi_sweeps"] * n)}))
+"""
+
 
 def random_map(n, seed=1, density=0.1):
     """(free, start, target) for side n."""
@@ -60,11 +78,11 @@ def random_map(n, seed=1, density=0.1):
     return free, start, target, int(d[start])
 
 
-def run(cmd):
+def run(cmd, env=None):
     """(wall s, peak RSS bytes, stdout) of one whole process."""
     t0 = time.perf_counter()
     with tempfile.TemporaryFile("w+") as out:
-        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.PIPE)
+        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.PIPE, env=env)
         _, status, usage = os.wait4(proc.pid, 0)
         wall = time.perf_counter() - t0
         err = proc.stderr.read().decode()
@@ -87,53 +105,62 @@ def main():
     ap.add_argument("--what", default="setup,solve", help="comma list: setup, solve")
     ap.add_argument("--runs", type=int, default=1, help="runs per measurement (median)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--front", default="on",
+                    help="comma list of on, off: the front machinery (CNNPATH_FRONT) per row")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     what = args.what.split(",")
+    fronts = args.front.split(",") if "solve" in what else ["on"]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             free, start, target, dist = random_map(n, args.seed)
             path = Path(tmp) / f"map{n}.npy"
             np.save(path, free)
-            row = {"n": n, "dist": dist}
-            if "setup" in what:
-                got = [run([sys.executable, "-c", SETUP, str(path), json.dumps(target)])
-                       for _ in range(args.runs)]
-                info = [json.loads(out) for _, _, out in got]
-                row["ready"] = statistics.median(i["ready"] for i in info)
-                row["setup_rss"] = max(rss for _, rss, _ in got)
-            if "solve" in what:
-                cmd = [sys.executable, "-m", "cnnpath", "solve", str(path), "--start",
-                       f"{start[0]},{start[1]}", "--target", f"{target[0]},{target[1]}",
-                       "--mode", "one-wave", "--json", "-", "-q"]
-                got = [run(cmd) for _ in range(args.runs)]
-                res = json.loads(got[0][2])
-                row["solve"] = statistics.median(w for w, _, _ in got)
-                row["solve_rss"] = max(rss for _, rss, _ in got)
-                row["steps"] = res.get("steps")
-            rows.append(row)
-            print(json.dumps(row), file=sys.stderr, flush=True)
-    head = ["N", "BFS distance"]
+            for front in fronts:
+                row = {"n": n, "dist": dist, "front": front}
+                env = {**os.environ, "CNNPATH_FRONT": "1" if front == "on" else "0"}
+                if "setup" in what:
+                    got = [run([sys.executable, "-c", SETUP, str(path), json.dumps(target)], env)
+                           for _ in range(args.runs)]
+                    info = [json.loads(out) for _, _, out in got]
+                    row["ready"] = statistics.median(i["ready"] for i in info)
+                    row["setup_rss"] = max(rss for _, rss, _ in got)
+                if "solve" in what:
+                    cmd = [sys.executable, "-c", SOLVE, str(path), json.dumps(start),
+                           json.dumps(target)]
+                    got = [run(cmd, env) for _ in range(args.runs)]
+                    res = json.loads(got[0][2])
+                    row["solve"] = statistics.median(w for w, _, _ in got)
+                    row["solve_rss"] = max(rss for _, rss, _ in got)
+                    row.update(steps=res["steps"], points=res["points"], share=res["share"])
+                rows.append(row)
+                print(json.dumps(row), file=sys.stderr, flush=True)
+    head = ["N", "BFS distance"] + (["front"] if "solve" in what else [])
     if "setup" in what:
         head += ["ready to integrate s", "peak MB (setup)"]
     if "solve" in what:
-        head += ["one-wave solve s", "steps", "peak MB (solve)"]
+        head += ["one-wave solve s", "steps", "points", "active share", "peak MB (solve)"]
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for r in rows:
-        cells = [str(r["n"]), str(r["dist"])]
+        cells = [str(r["n"]), str(r["dist"])] + ([r["front"]] if "solve" in what else [])
         if "setup" in what:
             cells += [f"{r['ready']:.2f}", f"{r['setup_rss'] / 1e6:.0f}"]
         if "solve" in what:
-            cells += [f"{r['solve']:.1f}", str(r["steps"]), f"{r['solve_rss'] / 1e6:.0f}"]
+            cells += [f"{r['solve']:.1f}", str(r["steps"]), str(r["points"]),
+                      f"{r['share']:.3f}", f"{r['solve_rss'] / 1e6:.0f}"]
         print("| " + " | ".join(cells) + " |")
-    ns = [r["n"] for r in rows]
-    for key, label in (("ready", "ready to integrate"), ("solve", "one-wave solve")):
-        if key in rows[0]:
-            p = fit(ns, [r[key] for r in rows])
-            if p is not None:
-                print(f"\n{label}: time ~ N^{p:.2f} over N = {', '.join(map(str, ns))}")
+    for front in fronts:
+        sel = [r for r in rows if r["front"] == front]
+        ns = [r["n"] for r in sel]
+        for key, label in (("ready", "ready to integrate"), ("solve", "one-wave solve")):
+            if key in sel[0]:
+                p = fit(ns, [r[key] for r in sel])
+                if p is not None:
+                    which = f" (front {front})" if "solve" in what else ""
+                    print(f"\n{label}{which}: time ~ N^{p:.2f} over N = "
+                          f"{', '.join(map(str, ns))}")
 
 
 if __name__ == "__main__":

@@ -11,8 +11,8 @@ from a corner cell of that region, the start a cell farthest from the target).
 * ``setup``: loading nothing but the map array, the time until a one-wave solve's chip is
   ready to integrate (compiled circuit, MNA system, the array at rest), in the process.
 * ``solve``: the one-wave solve between those cells (``flows.solve.solve_one_wave``, what
-  ``cnnpath solve MAP --mode one-wave`` runs): wall time, peak memory, steps (and the BFS
-  optimum), accepted time points and the active-cell share (unknowns swept over
+  ``cnnpath solve MAP --mode one-wave`` runs): wall and CPU time, peak memory, steps (the BFS
+  optimum is the distance column), accepted time points and the active-cell share (unknowns swept over
   sweeps x unknowns, ``mna.front``). ``--front on,off`` runs each size with the front
   machinery on and off in turn (``CNNPATH_FRONT``), one row each.
 
@@ -79,7 +79,7 @@ def random_map(n, seed=1, density=0.1):
 
 
 def run(cmd, env=None):
-    """(wall s, peak RSS bytes, stdout) of one whole process."""
+    """(wall s, peak RSS bytes, stdout, CPU s) of one whole process."""
     t0 = time.perf_counter()
     with tempfile.TemporaryFile("w+") as out:
         proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.PIPE, env=env)
@@ -89,7 +89,7 @@ def run(cmd, env=None):
         if os.waitstatus_to_exitcode(status) != 0:
             sys.exit(f"failed: {' '.join(map(str, cmd))}\n{err}")
         out.seek(0)
-        return wall, usage.ru_maxrss * 1024, out.read()
+        return wall, usage.ru_maxrss * 1024, out.read(), usage.ru_utime + usage.ru_stime
 
 
 def fit(ns, ts):
@@ -123,16 +123,17 @@ def main():
                 if "setup" in what:
                     got = [run([sys.executable, "-c", SETUP, str(path), json.dumps(target)], env)
                            for _ in range(args.runs)]
-                    info = [json.loads(out) for _, _, out in got]
+                    info = [json.loads(g[2]) for g in got]
                     row["ready"] = statistics.median(i["ready"] for i in info)
-                    row["setup_rss"] = max(rss for _, rss, _ in got)
+                    row["setup_rss"] = max(g[1] for g in got)
                 if "solve" in what:
                     cmd = [sys.executable, "-c", SOLVE, str(path), json.dumps(start),
                            json.dumps(target)]
                     got = [run(cmd, env) for _ in range(args.runs)]
                     res = json.loads(got[0][2])
-                    row["solve"] = statistics.median(w for w, _, _ in got)
-                    row["solve_rss"] = max(rss for _, rss, _ in got)
+                    row["solve"] = statistics.median(g[0] for g in got)
+                    row["solve_cpu"] = statistics.median(g[3] for g in got)
+                    row["solve_rss"] = max(g[1] for g in got)
                     row.update(steps=res["steps"], points=res["points"], share=res["share"])
                 rows.append(row)
                 print(json.dumps(row), file=sys.stderr, flush=True)
@@ -140,7 +141,8 @@ def main():
     if "setup" in what:
         head += ["ready to integrate s", "peak MB (setup)"]
     if "solve" in what:
-        head += ["one-wave solve s", "steps", "points", "active share", "peak MB (solve)"]
+        head += ["one-wave solve s", "CPU s", "steps", "points", "active share",
+                 "peak MB (solve)"]
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for r in rows:
@@ -148,7 +150,8 @@ def main():
         if "setup" in what:
             cells += [f"{r['ready']:.2f}", f"{r['setup_rss'] / 1e6:.0f}"]
         if "solve" in what:
-            cells += [f"{r['solve']:.1f}", str(r["steps"]), str(r["points"]),
+            cells += [f"{r['solve']:.1f}", f"{r['solve_cpu']:.1f}", str(r["steps"]),
+                      str(r["points"]),
                       f"{r['share']:.3f}", f"{r['solve_rss'] / 1e6:.0f}"]
         print("| " + " | ".join(cells) + " |")
     for front in fronts:

@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import front, jit
-from .kernels import DiagonalLayout, adder, ranges
+from .kernels import DiagonalLayout, adder, finite, ranges
 
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
 EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
@@ -372,7 +372,8 @@ class DominantJacobian:
         start = self.starts.take()
         out = np.empty(len(c))
         rows = None
-        if self._reach is not None and budget > 0.0 and start is None and self.starts.idle():
+        if self._reach is not None and budget > 0.0 and start is None and \
+                self.starts.idle() and finite(c):  # a non-finite entry: the full sweeps
             rows = self._front_rows(np.abs(c), budget)
         if rows is not None:
             it = self._red_black_front(c, scale, rows, out)

@@ -76,6 +76,20 @@ def test_update_within_half_the_budget(monkeypatch, seed):
     assert np.abs(x - y - (x - full)).max() <= budget / 2 + 2 * EPS * 1.75
 
 
+def test_non_finite_residual_sweeps_every_row(monkeypatch):
+    """A NaN in F reaches the update (and Newton's failure test), as without the front."""
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    rng = np.random.default_rng(1)
+    m, d = grid_jacobian(60, rng, ratio=0.2)
+    pat = _Pattern(m)
+    dom = DominantJacobian(pat)
+    dom.setup(pat.data, d, None, "k", False)
+    rhs = np.zeros(pat.n)
+    rhs[5] = np.nan
+    y = dom.solve(rhs, 1.0, 1e-13)
+    assert dom.front_solves == 0 and (y is None or not np.isfinite(y).all())
+
+
 def test_active_set_kept_while_it_covers_the_sources(monkeypatch):
     monkeypatch.setenv("CNNPATH_FRONT", "1")
     rng = np.random.default_rng(7)

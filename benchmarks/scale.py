@@ -11,10 +11,10 @@ from a corner cell of that region, the start a cell farthest from the target).
 * ``setup``: loading nothing but the map array, the time until a one-wave solve's chip is
   ready to integrate (compiled circuit, MNA system, the array at rest), in the process.
 * ``solve``: the one-wave solve between those cells (``flows.solve.solve_one_wave``, what
-  ``cnnpath solve MAP --mode one-wave`` runs): wall and CPU time, peak memory, steps (the BFS
-  optimum is the distance column), accepted time points and the active-cell share (unknowns swept over
-  sweeps x unknowns, ``mna.front``). ``--front on,off`` runs each size with the front
-  machinery on and off in turn (``CNNPATH_FRONT``), one row each.
+  ``cnnpath solve MAP --mode one-wave`` runs): wall and CPU time, peak memory, steps (the
+  BFS optimum is the distance column), accepted time points and the active-cell share
+  (unknowns swept over sweeps x unknowns, ``mna.front``). ``--front on,off`` runs each size
+  with the front machinery on and off in turn (``CNNPATH_FRONT``), one row each.
 
 The table ends with the exponent p of a least-squares fit time ~ N^p over the sizes given.
 """

@@ -263,6 +263,7 @@ class DominantJacobian:
         self._rows = None  # the active set's rows (``_front_rows``)
         self.unknown_sweeps = 0  # sum over sweeps of the unknowns swept
         self.front_solves = 0    # solves restricted to the front
+
     def setup(self, jl_data, d, jnl, lin_key, nl_offdiag):
         """Take up the Jacobian jl_data + jnl (linear data on the pattern, ``NlJacobian``)
         whose diagonal is ``d``; return ``d``, or None when it is not dominant enough
@@ -493,7 +494,8 @@ class DominantJacobian:
         try:
             return self._sweep(y_old, y, scale, run)
         finally:
-            self.unknown_sweeps += (self.sweeps - before) * (len(self.perm) if width is None else width)
+            swept = len(self.perm) if width is None else width
+            self.unknown_sweeps += (self.sweeps - before) * swept
 
     def _sweep(self, y_old, y, scale, run):
         """``_iterate``'s sweeps (counted in ``sweeps``)."""

@@ -1,7 +1,8 @@
 """Scale: how setup and solves grow with the array side N (random maps, 10 % obstacles).
 
     python3 benchmarks/scale.py [--sizes 80,160,320,640,1000] [--what setup,solve,free,ngspice]
-                                [--runs 1] [--ngspice-max 80] [--png FILE] [--json FILE]
+                                [--runs 1] [--front on,off] [--ngspice-max 80] [--png FILE]
+                                [--json FILE]
 
 Each measurement is a whole process (peak memory: the kernel's maximum resident set size of
 that process). Maps: N x N, each pixel an obstacle with probability 0.1 (seeded), start and
@@ -10,8 +11,11 @@ from a corner cell of that region, the start a cell farthest from the target).
 
 * ``setup``: loading nothing but the map array, the time until a one-wave solve's chip is
   ready to integrate (compiled circuit, MNA system, the array at rest), in the process.
-* ``solve``: ``cnnpath solve MAP --mode one-wave`` between those cells: wall time, steps
-  (and the BFS optimum).
+* ``solve``: the one-wave solve between those cells (``flows.solve.solve_one_wave``, what
+  ``cnnpath solve MAP --mode one-wave`` runs): wall and CPU time, peak memory, steps (the
+  BFS optimum is the distance column), accepted time points and the active-cell share
+  (unknowns swept over sweeps x unknowns, ``mna.front``). ``--front on,off`` runs each size
+  with the front machinery on and off in turn (``CNNPATH_FRONT``), one row each.
 * ``free``: a free-space wave across an all-free N x N map from the centre: ``cnnpath compile``
   (default TSTOP) then ``cnnpath simulate NET --crossings FILE.npy`` (no rawfile), each a
   whole process; the table gives the simulate time, its peak memory and accepted points.
@@ -49,6 +53,20 @@ t2 = time.perf_counter()
 print(json.dumps({"imports": t1 - t0, "ready": t2 - t1, "unknowns": chip.sim.system.n}))
 """
 
+SOLVE = """\
+import json, sys
+import numpy as np
+from cnnpath.flows.solve import solve_one_wave
+from cnnpath.netlist.maps import from_free
+free = np.load(sys.argv[1])
+start, target = (tuple(json.loads(a)) for a in sys.argv[2:4])
+res = solve_one_wave(from_free(free, "scale"), [start], target)[0]
+e = res.engine
+n = free.size
+print(json.dumps({"steps": len(res.path) - 1, "reached": res.reached, "points": e["accepted"],
+                  "share": e["unknown_sweeps"] / max(1, e["jacobi_sweeps"] * n)}))
+"""
+
 
 def random_map(n, seed=1, density=0.1):
     """(free, start, target) for side n."""
@@ -67,11 +85,12 @@ def random_map(n, seed=1, density=0.1):
     return free, start, target, int(d[start])
 
 
-def run(cmd, timeout=None):
-    """(wall s, peak RSS bytes, stdout) of one whole process; TimeoutExpired past ``timeout``."""
+def run(cmd, env=None, timeout=None):
+    """(wall s, peak RSS bytes, stdout, CPU s) of one whole process; TimeoutExpired past
+    ``timeout`` seconds."""
     t0 = time.perf_counter()
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
-        proc = subprocess.Popen(cmd, stdout=out, stderr=err)
+        proc = subprocess.Popen(cmd, stdout=out, stderr=err, env=env)
         while True:
             pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
             if pid:
@@ -86,7 +105,7 @@ def run(cmd, timeout=None):
             err.seek(0)
             sys.exit(f"failed: {' '.join(map(str, cmd))}\n{err.read()[-2000:]}")
         out.seek(0)
-        return wall, usage.ru_maxrss * 1024, out.read()
+        return wall, usage.ru_maxrss * 1024, out.read(), usage.ru_utime + usage.ru_stime
 
 
 def fit(ns, ts):
@@ -96,22 +115,22 @@ def fit(ns, ts):
     return float(np.polyfit(np.log(ns), np.log(ts), 1)[0])
 
 
-def free_wave(n, work, ngspice, timeout):
+def free_wave(n, work, ngspice, timeout, env=None):
     """Measurements of the free-space wave on the all-free n x n map (``free``, ``ngspice``)."""
     net, cross, stats = work / f"free{n}.cir", work / f"free{n}.npy", work / "stats.json"
     np.save(work / f"open{n}.npy", np.ones((n, n), dtype=bool))
     c = n // 2
     run([sys.executable, "-m", "cnnpath", "compile", str(work / f"open{n}.npy"), "--target",
-         f"{c},{c}", "-o", str(net)])
-    wall, rss, _ = run([sys.executable, "-m", "cnnpath", "simulate", str(net), "--crossings",
-                        str(cross), "--stats", str(stats), "-q"])
+         f"{c},{c}", "-o", str(net)], env)
+    wall, rss, _, cpu = run([sys.executable, "-m", "cnnpath", "simulate", str(net),
+                             "--crossings", str(cross), "--stats", str(stats), "-q"], env)
     ours = np.load(cross)
-    row = {"free": wall, "free_rss": rss, "free_points": json.loads(stats.read_text())["points"],
+    row = {"free": wall, "free_cpu": cpu, "free_rss": rss, "free_points": json.loads(stats.read_text())["points"],
            "free_last": float(np.nanmax(ours)), "free_crossed": int(np.isfinite(ours).sum())}
     if ngspice and n <= ngspice[0]:
         ng_raw = work / "ng.raw"
         try:
-            row["ng"] = run([ngspice[1], "-b", "-r", str(ng_raw), str(net)], timeout)[0]
+            row["ng"] = run([ngspice[1], "-b", "-r", str(ng_raw), str(net)], timeout=timeout)[0]
         except subprocess.TimeoutExpired:
             row["ng_note"] = f"> {timeout:g} s"
         if ng_raw.exists():
@@ -138,10 +157,13 @@ def crossing_dev(raw, ours):
 
 
 COLUMNS = {  # key: (heading, format of the value)
+    "front": ("front", "{}"),
     "ready": ("ready to integrate s", "{:.2f}"), "setup_rss": ("peak MB (setup)", "MB"),
-    "solve": ("one-wave solve s", "{:.1f}"), "steps": ("steps", "{}"),
+    "solve": ("one-wave solve s", "{:.1f}"), "solve_cpu": ("CPU s", "{:.1f}"),
+    "steps": ("steps", "{}"), "points": ("points", "{}"), "share": ("active share", "{:.3f}"),
     "solve_rss": ("peak MB (solve)", "MB"), "free": ("free wave s", "{:.1f}"),
-    "free_points": ("points", "{}"), "free_rss": ("peak MB (free)", "MB"),
+    "free_cpu": ("CPU s (free)", "{:.1f}"), "free_points": ("points (free)", "{}"),
+    "free_rss": ("peak MB (free)", "MB"),
     "ng": ("ngspice s", "{:.1f}"), "ratio": ("ngspice / cnnpath", "{:.3g}x"),
     "ng_dev": ("worst crossing dev / tol", "{:.2g}"),
 }
@@ -150,25 +172,36 @@ FITS = (("ready", "ready to integrate"), ("solve", "one-wave solve"),
 
 
 def extrapolate(rows):
-    """Fill ngspice's time for the sizes it did not run from its fitted power law (``est``)."""
+    """ngspice's time for the sizes it did not run from its fitted power law (``ng_est``), and
+    its ratio to each row's free wave (ngspice runs once per size, for every front row)."""
     ran = [r for r in rows if r.get("ng") is not None]
     p = fit([r["n"] for r in ran], [r["ng"] for r in ran])
+    by_n = {r["n"]: r["ng"] for r in ran}
     for r in rows:
-        if p is not None and r.get("ng") is None and "free" in r:
+        if "free" not in r:
+            continue
+        if r["n"] in by_n:
+            r["ratio"] = by_n[r["n"]] / r["free"]
+        elif p is not None:
             ref = ran[-1]
             r["ng_est"] = ref["ng"] * (r["n"] / ref["n"]) ** p
-        ng = r.get("ng", r.get("ng_est"))
-        if ng is not None and "free" in r:
-            r["ratio"] = ng / r["free"]
+            r["ratio"] = r["ng_est"] / r["free"]
+
+
+def series(rows):
+    """(label suffix, rows) per front setting: no suffix when there is one setting."""
+    fronts = list(dict.fromkeys(r["front"] for r in rows))
+    return [("" if len(fronts) == 1 else f" (front {fr})", [r for r in rows if r["front"] == fr])
+            for fr in fronts]
 
 
 def table(rows):
     """The markdown table of the measured columns, then the fitted exponents."""
     keys = [k for k in COLUMNS if any(k in r for r in rows)]
-    if "ng_est" in set().union(*rows) and "ng" not in keys:
+    if any("ng_est" in r for r in rows) and "ng" not in keys:
         keys.insert(keys.index("ratio") if "ratio" in keys else len(keys), "ng")
-    lines = ["| " + " | ".join(["N", "BFS distance (random map)"] + [COLUMNS[k][0] for k in keys]) + " |",
-             "|" + "---|" * (len(keys) + 2)]
+    head = ["N", "BFS distance (random map)"] + [COLUMNS[k][0] for k in keys]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [str(r["n"]), str(r["dist"])]
         for k in keys:
@@ -176,20 +209,34 @@ def table(rows):
             if k == "ng" and v is None:
                 cells.append(f"{r['ng_est']:.0f} est." if "ng_est" in r
                              else r.get("ng_note", "-"))
-            elif k == "ratio" and "ng" not in r and v is not None:
+            elif k == "ratio" and "ng_est" in r and v is not None:
                 cells.append(f"{v:.3g}x est.")
             elif v is None:
                 cells.append("-")
             else:
                 cells.append(f"{v / 1e6:.0f}" if fmt == "MB" else fmt.format(v))
         lines.append("| " + " | ".join(cells) + " |")
-    for key, label in FITS:
-        have = [r for r in rows if r.get(key) is not None]
-        p = fit([r["n"] for r in have], [r[key] for r in have])
+    for label, have in fitted(rows):
+        p = fit([r["n"] for r in have], [r["y"] for r in have])
         if p is not None:
             lines.append(f"\n{label}: time ~ N^{p:.2f} over N = "
                          f"{', '.join(str(r['n']) for r in have)}")
     return "\n".join(lines)
+
+
+def fitted(rows):
+    """(label, [{"n", "y"}]) of every measured wall-time series: per front setting, and
+    ngspice's once (it runs once per size)."""
+    out = []
+    for suffix, sel in series(rows):
+        for key, label in FITS[:-1]:
+            have = [{"n": r["n"], "y": r[key]} for r in sel if r.get(key) is not None]
+            if have:
+                out.append((label + suffix, have))
+    ng = [{"n": r["n"], "y": r["ng"]} for r in rows if r.get("ng") is not None]
+    if ng:
+        out.append((FITS[-1][1], ng))
+    return out
 
 
 def plot(rows, path):
@@ -200,17 +247,15 @@ def plot(rows, path):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4.2))
-    for key, label in FITS:
-        have = [r for r in rows if r.get(key) is not None]
-        if have:
-            ax.loglog([r["n"] for r in have], [r[key] for r in have], "o-", label=label)
-    est = [r for r in rows if "ng_est" in r]
-    if est:
-        last = [r for r in rows if r.get("ng") is not None][-1:]
-        ax.loglog([r["n"] for r in last + est],
-                  [r.get("ng", r.get("ng_est")) for r in last + est], "k--",
+    for label, have in fitted(rows):
+        ax.loglog([r["n"] for r in have], [r["y"] for r in have], "o-", label=label)
+    ran = [r for r in rows if r.get("ng") is not None]
+    est = [r for r in series(rows)[0][1] if "ng_est" in r]
+    if est and ran:
+        ax.loglog([ran[-1]["n"]] + [r["n"] for r in est],
+                  [ran[-1]["ng"]] + [r["ng_est"] for r in est], "k--",
                   label="ngspice, extrapolated")
-    ns = [r["n"] for r in rows]
+    ns = sorted({r["n"] for r in rows})
     ax.set_xticks(ns, [str(n) for n in ns])
     ax.minorticks_off()
     ax.set_xlabel("array side N (N x N cells)")
@@ -228,6 +273,8 @@ def main():
                     help="comma list: setup, solve, free, ngspice")
     ap.add_argument("--runs", type=int, default=1, help="runs per measurement (median)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--front", default="on",
+                    help="comma list of on, off: the front machinery (CNNPATH_FRONT) per row")
     ap.add_argument("--ngspice", default="ngspice", help="ngspice executable")
     ap.add_argument("--ngspice-max", type=int, default=80, help="largest N ngspice runs")
     ap.add_argument("--ngspice-timeout", type=float, default=1800.0, help="seconds per run")
@@ -236,6 +283,7 @@ def main():
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     what = args.what.split(",")
+    fronts = args.front.split(",") if {"solve", "free"} & set(what) else ["on"]
     ngspice = (args.ngspice_max, args.ngspice) if "ngspice" in what else None
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -243,33 +291,36 @@ def main():
             free, start, target, dist = random_map(n, args.seed)
             path = Path(tmp) / f"map{n}.npy"
             np.save(path, free)
-            row = {"n": n, "dist": dist}
-            if "setup" in what:
-                got = [run([sys.executable, "-c", SETUP, str(path), json.dumps(target)])
-                       for _ in range(args.runs)]
-                info = [json.loads(out) for _, _, out in got]
-                row["ready"] = statistics.median(i["ready"] for i in info)
-                row["setup_rss"] = max(rss for _, rss, _ in got)
-            if "solve" in what:
-                cmd = [sys.executable, "-m", "cnnpath", "solve", str(path), "--start",
-                       f"{start[0]},{start[1]}", "--target", f"{target[0]},{target[1]}",
-                       "--mode", "one-wave", "--json", "-", "-q"]
-                got = [run(cmd) for _ in range(args.runs)]
-                res = json.loads(got[0][2])
-                row["solve"] = statistics.median(w for w, _, _ in got)
-                row["solve_rss"] = max(rss for _, rss, _ in got)
-                row["steps"] = res.get("steps")
-            if "free" in what or ngspice:
-                row.update(free_wave(n, Path(tmp), ngspice, args.ngspice_timeout))
-            rows.append(row)
-            print(json.dumps(row), file=sys.stderr, flush=True)
+            for front in fronts:
+                row = {"n": n, "dist": dist, "front": front}
+                env = {**os.environ, "CNNPATH_FRONT": "1" if front == "on" else "0"}
+                if "setup" in what:
+                    got = [run([sys.executable, "-c", SETUP, str(path), json.dumps(target)], env)
+                           for _ in range(args.runs)]
+                    info = [json.loads(g[2]) for g in got]
+                    row["ready"] = statistics.median(i["ready"] for i in info)
+                    row["setup_rss"] = max(g[1] for g in got)
+                if "solve" in what:
+                    cmd = [sys.executable, "-c", SOLVE, str(path), json.dumps(start),
+                           json.dumps(target)]
+                    got = [run(cmd, env) for _ in range(args.runs)]
+                    res = json.loads(got[0][2])
+                    row["solve"] = statistics.median(g[0] for g in got)
+                    row["solve_cpu"] = statistics.median(g[3] for g in got)
+                    row["solve_rss"] = max(g[1] for g in got)
+                    row.update(steps=res["steps"], points=res["points"], share=res["share"])
+                if "free" in what or ngspice:
+                    first = front == fronts[0]  # ngspice once per size
+                    row.update(free_wave(n, Path(tmp), ngspice if first else None,
+                                         args.ngspice_timeout, env))
+                rows.append(row)
+                print(json.dumps(row), file=sys.stderr, flush=True)
     extrapolate(rows)
     print(table(rows))
     if args.png:
         plot(rows, args.png)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
-
 
 if __name__ == "__main__":
     main()

@@ -120,3 +120,35 @@ def mismatch_options(fn):
         return fn(*args, **kwargs)
 
     return wrapper
+
+
+def gate_options(fn):
+    """``--gates resistor|mos``, ``--vgate V`` and ``--model FILE``, passed to the command as
+    one ``gates`` argument: the ``CompileSpec`` keywords of the MOS gates ({} for resistors)."""
+    from cnnpath.netlist.mos_gates import DEFAULT_VGATE, GATE_KINDS
+
+    @click.option("--gates", "gate_kind", type=click.Choice(GATE_KINDS), default="resistor",
+                  show_default=True,
+                  help="Pass gates as template resistors or as NMOS switches driven by the "
+                       "program lines (docs/mos-gates.md).")
+    @click.option("--vgate", type=SPICE_VALUE,
+                  help=f"Program-line voltage of an open MOS gate [default: {DEFAULT_VGATE:g}].")
+    @click.option("--model", "model_file", type=click.Path(dir_okay=False),
+                  help="File holding the MOS gates' .model card (NMOS, level 1) [default: the "
+                       "built-in card, docs/mos-gates.md].")
+    @functools.wraps(fn)
+    def wrapper(*args, gate_kind="resistor", vgate=None, model_file=None, **kwargs):
+        from cnnpath.netlist.mos_gates import load_model
+
+        if gate_kind != "mos":
+            if vgate is not None or model_file is not None:
+                raise CnnpathError("--vgate and --model need --gates mos")
+            kwargs["gates"] = {}
+        else:
+            kwargs["gates"] = {"gates": "mos",
+                               "vgate": DEFAULT_VGATE if vgate is None else vgate,
+                               "gate_model": None if model_file is None else
+                               load_model(model_file)}
+        return fn(*args, **kwargs)
+
+    return wrapper

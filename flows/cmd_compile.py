@@ -8,7 +8,8 @@ from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.fileio import atomic_output
 from cnnpath.netlist.maps import load_map
 
-from .cliutil import K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, mismatch_options, run_guarded
+from .cliutil import (K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, gate_options, mismatch_options,
+                      run_guarded)
 
 
 def parse_coord(text, what="target"):
@@ -53,14 +54,15 @@ def parse_coord(text, what="target"):
               help="Start from the DC operating point (no .ic, no uic).")
 @run_guarded
 @mismatch_options
+@gate_options
 def compile_cmd(map_file, target, output, tstop, tstep, ib, params_file, ron, threshold, k,
-                stim_amp, stim_width, clamp, op, mismatch):
+                stim_amp, stim_width, clamp, op, mismatch, gates):
     """Compile the obstacle MAP into the chip's array circuit (SPICE netlist)."""
     tgt = parse_coord(target)
     mapdata = load_map(map_file, threshold, k)
     spec = make_spec(mapdata, tgt, params_file, ib=ib, tstop=tstop, tstep=tstep, ron=ron, k=k,
                      stim_amp=stim_amp, stim_width=stim_width, clamp=clamp, op=op,
-                     mismatch=mismatch)
+                     mismatch=mismatch, **gates)
     try:
         with atomic_output(output) as out:
             write_netlist(mapdata, spec, out)

@@ -11,7 +11,8 @@ from cnnpath.netlist.errors import MapError
 from cnnpath.netlist.fileio import check_writable, write_bytes_atomic, write_text_atomic
 from cnnpath.netlist.maps import load_map
 
-from .cliutil import K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, mismatch_options, plural, run_guarded
+from .cliutil import (K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, gate_options, mismatch_options,
+                      plural, run_guarded)
 from .controller import SCAN_PERIOD, T_ROW, Timing
 from .progress import Progress
 from .solve import MODES, RESETS, parse_coord, solve
@@ -128,9 +129,10 @@ def write_outputs(res, json_out, png_out):
 @click.option("-v", "--verbose", is_flag=True, help="Print the engine's statistics at the end.")
 @run_guarded
 @mismatch_options
+@gate_options
 def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targets_file, ib,
               params_file, threshold, k, reset, scan_period, row_time, quiet, verbose,
-              mismatch):
+              mismatch, gates):
     """Find a path from START to TARGET on the obstacle MAP with the simulated chip; exit 1
     when there is none."""
     start = parse_coord(start, "start")
@@ -146,7 +148,7 @@ def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targe
             check_writable(path)  # fail now, not after the solve with one output written
     bar = Progress(1, label="solve", quiet=quiet or json_out == "-")
     res = solve(frames, start, targets, mode=mode, params=params_file, ib=ib, reset=reset,
-                threshold=threshold, k=k, mismatch=mismatch,
+                threshold=threshold, k=k, mismatch=mismatch, gates=gates or None,
                 timing=Timing(t_row=row_time, scan_period=scan_period),
                 progress=lambda done, total, n: (setattr(bar, "total", float(total)),
                                                  bar.update(done, plural(n, "step"))))

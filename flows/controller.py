@@ -28,7 +28,7 @@ import numpy as np
 from cnnpath.netlist.blocks import GridCells, GridNames
 from cnnpath.netlist.compile_map import compile_circuit, estimate_tp, make_spec
 from cnnpath.netlist.couplings import K_OPEN, R_ON, gate_resistances
-from cnnpath.netlist.errors import SimulationError
+from cnnpath.netlist.errors import CnnpathError, SimulationError
 from cnnpath.netlist.model import GROUND, Element
 
 SCAN_ORDER = ((-1, 0), (0, 1), (1, 0), (0, -1))  # N, E, S, W: the fixed tie order
@@ -146,14 +146,14 @@ class Chip:
     """One compiled array for a solve: program couplings, gate the bias, run waves."""
 
     def __init__(self, mapdata, targets, params=None, ib=None, reset="physical",
-                 timing=Timing(), ron=R_ON, k=K_OPEN, mismatch=None):
+                 timing=Timing(), ron=R_ON, k=K_OPEN, mismatch=None, gates=None):
         from cnnpath.mna import Simulator
 
         if reset not in ("physical", "ideal"):
             raise ValueError(f"reset must be 'physical' or 'ideal', not {reset!r}")
         targets = list(dict.fromkeys((int(r), int(c)) for r, c in targets))
         self.spec = make_spec(mapdata, targets[0], params, ib=ib, ron=ron, k=k,
-                              mismatch=mismatch)
+                              mismatch=mismatch, **(gates or {}))
         circuit = compile_circuit(mapdata, self.spec)
         cells = self.spec.cells(mapdata.shape)
         self.stim = {targets[0]: "istim"}
@@ -198,6 +198,9 @@ class Chip:
         changed = (rh != self.rh).any(axis=1)
         changed[:h - 1] |= (rv != self.rv).any(axis=1)
         rows = np.flatnonzero(changed)
+        if rows.size and self.spec.gates == "mos":
+            raise CnnpathError("re-programming MOS pass gates (moving obstacles) is not "
+                               "supported: use --gates resistor with --maps")
         if rows.size:
             lower = rows[rows < h - 1]
             names = [GridCells.of_rows(self.names_h, rows),

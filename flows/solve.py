@@ -209,7 +209,7 @@ def read_path(cross, start, target, period, max_iterations=None):
 
 def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                    timing=Timing(), max_iterations=None, threshold=None, k=None,
-                   mismatch=None):
+                   mismatch=None, gates=None):
     """Paths from every start in ``starts`` to ``target`` from one simulated wave.
 
     Hardware time per iteration: the wave travel and detection of that iteration's winner
@@ -222,7 +222,8 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
     check_cell(mapdata, target, "target")
     for s in starts:
         check_cell(mapdata, s, "start")
-    chip = Chip(mapdata, [target], params, ib, reset, timing, k=_k(k), mismatch=mismatch)
+    chip = Chip(mapdata, [target], params, ib, reset, timing, k=_k(k), mismatch=mismatch,
+                gates=gates)
     rows = mapdata.shape[0]
     settle0 = chip.arm()
     watch = [tuple(s) for s in starts if tuple(s) != target]
@@ -281,7 +282,7 @@ def _work_left(d, per_reset):
 
 def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical",
                    timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None,
-                   mismatch=None):
+                   mismatch=None, gates=None):
     """Fig. 3 with one simulated wave per iteration; frame k / target k for iteration k.
 
     ``progress(done, total, steps)`` after each iteration: work done and expected in all, in
@@ -314,7 +315,8 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
             reason = "iteration limit"
             break
         if chip is None:
-            chip = Chip(m, all_targets, params, ib, reset, timing, k=k_gate, mismatch=mismatch)
+            chip = Chip(m, all_targets, params, ib, reset, timing, k=k_gate, mismatch=mismatch,
+                        gates=gates)
             rows = shape[0]  # power-up: every row is addressed once
         else:
             rows = chip.program(m)
@@ -369,12 +371,13 @@ def _tp(params, ib):
 
 def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=None,
           timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None,
-          mismatch=None):
+          mismatch=None, gates=None):
     """Solve from ``start`` to ``targets`` (one per iteration, the last repeats) on ``frames``.
 
     ``reset`` defaults to physical in hardware mode and ideal in one-wave mode; ``threshold``
     and ``k`` choose how grey maps are treated (``maps.resolve``; ``k`` None: ``K_OPEN``);
-    ``mismatch`` (a ``netlist.mismatch.Mismatch``) draws one chip's device deviations.
+    ``mismatch`` (a ``netlist.mismatch.Mismatch``) draws one chip's device deviations;
+    ``gates`` the ``CompileSpec`` keywords of MOS pass gates (None: resistors).
     """
     if isinstance(frames, MapData):
         frames = [frames]
@@ -393,14 +396,14 @@ def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=N
         raise MapError("scan period must be positive and row time not negative")
     if mode == "hardware":
         return solve_hardware(frames, start, targets, params, ib, reset, timing, progress,
-                              max_iterations, threshold, k, mismatch)
+                              max_iterations, threshold, k, mismatch, gates)
     if len(frames) != 1 or len(targets) != 1:
         raise MapError("one-wave mode needs a static map and a fixed target "
                        "(use --mode hardware with --maps or --targets)")
     frames = [resolve(frames[0], threshold, k)]
     schedule(frames, targets, tuple(start))
     res = solve_one_wave(frames[0], [start], targets[0], params, ib, reset, timing,
-                         max_iterations, k=k, mismatch=mismatch)[0]
+                         max_iterations, k=k, mismatch=mismatch, gates=gates)[0]
     if progress is not None:
         progress(1.0, 1.0, len(res.iterations))
     return res

@@ -22,12 +22,13 @@ METHODS = ("trap", "gear")  # gear = maxord 1: backward Euler
 T_PER_CELL = 400e-9  # s, time allowed per cell before a wave counts as failed
 
 
-def strip_circuit(params, ib, rows=1, cols=N_CELLS, g=None, stim=STIM):
+def strip_circuit(params, ib, rows=1, cols=N_CELLS, g=None, stim=STIM, gates=None):
     """A rows x cols strip of cells (nodes ``n<r>_<c>``) as a netlist.model.Circuit.
 
     Every cell has C_I, the bias and J(v) as a PWL B-source; 4-neighbours are joined by 1/G
-    resistors; column 0 gets the DC stimulus ``stim`` in every row (a straight front; 0 for
-    none); ``.ic`` puts every cell at V_L(ib).
+    resistors, or with ``gates`` (a ``netlist.mos_gates.GateDesign``) by open NMOS pass gates
+    sized for 1/G (``mh<r>_<c>``, ``mv<r>_<c>``); column 0 gets the DC stimulus ``stim`` in
+    every row (a straight front; 0 for none); ``.ic`` puts every cell at V_L(ib).
     """
     eq = params.equilibria(ib)
     if len(eq) != 3:
@@ -35,6 +36,17 @@ def strip_circuit(params, ib, rows=1, cols=N_CELLS, g=None, stim=STIM):
     r_c = 1.0 / (params.g if g is None else g)
     points = tuple(zip(params.j_v, params.j_i))
     els = []
+    if gates is not None:
+        from cnnpath.netlist.mos_gates import gate_element, line_sources
+
+        length = float(gates.lengths(r_c))
+        els += line_sources(gates.vgate)[:1]
+
+    def coupling(name, a, b):
+        if gates is None:
+            return Element("r" + name, "R", (a, b), r_c)
+        return gate_element("m" + name, a, b, length, gates.model)
+
     for r in range(rows):
         for c in range(cols):
             n = f"n{r}_{c}"
@@ -42,26 +54,28 @@ def strip_circuit(params, ib, rows=1, cols=N_CELLS, g=None, stim=STIM):
                     Element(f"ib{r}_{c}", "I", ("0", n), ib),
                     Element(f"bj{r}_{c}", "B", (n, "0"), expr=("pwl", ("v", n), points))]
             if c + 1 < cols:
-                els.append(Element(f"rh{r}_{c}", "R", (n, f"n{r}_{c + 1}"), r_c))
+                els.append(coupling(f"h{r}_{c}", n, f"n{r}_{c + 1}"))
             if r + 1 < rows:
-                els.append(Element(f"rv{r}_{c}", "R", (n, f"n{r + 1}_{c}"), r_c))
+                els.append(coupling(f"v{r}_{c}", n, f"n{r + 1}_{c}"))
         if stim:
             els.append(Element(f"istim{r}", "I", ("0", f"n{r}_0"), stim))
     return Circuit(title=f"trigger-wave strip {rows}x{cols}, I_B = {ib:g} A",
                    elements=tuple(els),
-                   ic={f"n{r}_{c}": eq[0] for r in range(rows) for c in range(cols)})
+                   ic={f"n{r}_{c}": eq[0] for r in range(rows) for c in range(cols)},
+                   models={} if gates is None else {gates.model.name: gates.model})
 
 
-def front(params, ib, g=None, method="trap", tstep=TSTEP, n_cells=N_CELLS, last=LAST, rows=1):
+def front(params, ib, g=None, method="trap", tstep=TSTEP, n_cells=N_CELLS, last=LAST, rows=1,
+          gates=None):
     """V_W crossing times (s) along row 0 of a strip (nan: not reached), engine statistics.
 
-    The run stops once cell ``last + 1`` is above V_W.
+    The run stops once cell ``last + 1`` is above V_W; ``gates`` as for ``strip_circuit``.
     """
     from cnnpath.mna import Simulator
 
     if method not in METHODS:
         raise CnnpathError(f"unknown method {method!r} (choose from {', '.join(METHODS)})")
-    sim = Simulator(strip_circuit(params, ib, rows, n_cells, g))
+    sim = Simulator(strip_circuit(params, ib, rows, n_cells, g, gates=gates))
     k_last = sim.node_index(f"n0_{last + 1}")
     vw = params.vw
     opts = {"method": method, "maxord": 2 if method == "trap" else 1}
@@ -71,9 +85,10 @@ def front(params, ib, g=None, method="trap", tstep=TSTEP, n_cells=N_CELLS, last=
     return np.asarray(res.crossings)[idx], res.stats
 
 
-def measure_tp(params, ib, g=None, method="trap", tstep=TSTEP):
-    """t_p (s) at bias ``ib`` with the engine; nan when the wave does not reach the far cells."""
-    cross, _ = front(params, ib, g, method, tstep)
+def measure_tp(params, ib, g=None, method="trap", tstep=TSTEP, gates=None):
+    """t_p (s) at bias ``ib`` with the engine; nan when the wave does not reach the far cells.
+    ``gates``: MOS pass gates (``strip_circuit``) instead of resistors."""
+    cross, _ = front(params, ib, g, method, tstep, gates=gates)
     return float((cross[LAST] - cross[FIRST]) / (LAST - FIRST))
 
 

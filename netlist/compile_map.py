@@ -26,6 +26,7 @@ from .couplings import K_OPEN, R_ON, bfs_distances, gate_resistances
 from .errors import CnnpathError, MapError
 from .limits import check_memory, map_bytes
 from .maps import resolve
+from . import mos_gates
 from .mismatch import KEYS as MISMATCH_KEYS
 from .mismatch import Mismatch
 from .model import GROUND, Circuit, Element, Pulse, Tran
@@ -66,6 +67,9 @@ class CompileSpec:
     tstop: float = 0.0
     eccentricity: int = 0
     mismatch: Mismatch | None = None  # None or all sigmas 0: the nominal chip
+    gates: str = "resistor"  # or "mos": NMOS pass gates (netlist/mos_gates.py)
+    vgate: float = mos_gates.DEFAULT_VGATE  # V, an open MOS gate's drive
+    gate_model: object = None  # the MOS gates' MosModel; None: mos_gates.DEFAULT_CARD
 
     @property
     def mismatched(self):
@@ -154,6 +158,8 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, **kw):
         raise MapError(f"k must not be negative, got {kw['k']:g}")
     ecc = int(bfs_distances(mapdata.free, target).max())
     spec = CompileSpec(target, p, pfile, ib, vl, vh, eccentricity=ecc, **kw)
+    if spec.gates != "resistor":
+        mos_gates.check_spec(spec)
     if tstop is None:
         end = spec.stim_delay + 2 * spec.stim_edge + spec.stim_width
         run = TSTOP_MARGIN * estimate_tp(p, ib) * (ecc + TSTOP_EXTRA)
@@ -248,19 +254,25 @@ def compile_circuit(mapdata, spec):
               Block("B", grid("b.x{}_{}.bj"), idx, ground, law=law_terms(spec.params),
                     scale=cells.j_scale.ravel() if mm else None,
                     shift=cells.v_shift.ravel() if mm else None)]
-    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k, cells.gate_scale)
-    left = idx.reshape(h, w)[:, :-1].ravel()
-    top = idx[: (h - 1) * w]
-    blocks += [Block("R", GridNames("rh{}_{}", (h, w - 1)), left, left + 1,
-                     np.asarray(rh, float).ravel()),
-               Block("R", GridNames("rv{}_{}", (h - 1, w)), top, top + w,
-                     np.asarray(rv, float).ravel())]
     els = tuple(Element(name, kind, nodes_, value, wave=spec.pulse if name == "istim" else None)
                 for name, kind, nodes_, value in _stimulus(spec))
+    models = {}
+    if spec.gates == "mos":
+        els = tuple(mos_gates.gate_elements(mapdata, spec, cells)) + els
+        model = mos_gates.design(spec).model
+        models = {model.name: model}
+    else:
+        rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k, cells.gate_scale)
+        left = idx.reshape(h, w)[:, :-1].ravel()
+        top = idx[: (h - 1) * w]
+        blocks += [Block("R", GridNames("rh{}_{}", (h, w - 1)), left, left + 1,
+                         np.asarray(rh, float).ravel()),
+                   Block("R", GridNames("rv{}_{}", (h - 1, w)), top, top + w,
+                         np.asarray(rv, float).ravel())]
     ic = {} if spec.op else NodeValues(nodes, cells.vl.astype(float).ravel())
     return Circuit(title=_title(mapdata), elements=els, params=_params(spec),
                    tran=Tran(spec.tstep, spec.tstop, uic=not spec.op),
-                   options={"method": "gear", "maxord": 1}, ic=ic,
+                   options={"method": "gear", "maxord": 1}, ic=ic, models=models,
                    source=mapdata.source, blocks=tuple(blocks), block_nodes=nodes)
 
 
@@ -334,14 +346,10 @@ def write_netlist(mapdata, spec, out):
         out.write("* cells\n")
         for r in range(h):
             out.write("".join([f"x{r}_{c} n{r}_{c} cell\n" for c in cols]))
-    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k, cells.gate_scale)
-    out.write("\n* pass gates: rh<r>_<c> = (r,c)-(r,c+1), rv<r>_<c> = (r,c)-(r+1,c)\n")
-    for r, row in enumerate(_value_text(rh)):
-        out.write("".join([f"rh{r}_{c} n{r}_{c} n{r}_{c1} {v}\n"
-                           for c, c1, v in zip(cols, cols[1:], row)]))
-    for r, row in enumerate(_value_text(rv)):
-        out.write("".join([f"rv{r}_{c} n{r}_{c} n{r + 1}_{c} {v}\n"
-                           for c, v in zip(cols, row)]))
+    if spec.gates == "mos":
+        mos_gates.write_gates(mapdata, spec, cells, out)
+    else:
+        _write_resistor_gates(mapdata, spec, cells, out)
     out.write("\n* stimulus at the target\n")
     t = f"n{spec.target[0]}_{spec.target[1]}"
     if spec.clamp:
@@ -361,6 +369,19 @@ def write_netlist(mapdata, spec, out):
     out.write("\n.options method=gear maxord=1\n")
     uic = "" if spec.op else " uic"
     out.write(f".tran {format_value(spec.tstep)} {format_value(spec.tstop)}{uic}\n.end\n")
+
+
+def _write_resistor_gates(mapdata, spec, cells, out):
+    """The pass gates as template resistors, row by row."""
+    cols = [str(c) for c in range(mapdata.shape[1])]
+    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k, cells.gate_scale)
+    out.write("\n* pass gates: rh<r>_<c> = (r,c)-(r,c+1), rv<r>_<c> = (r,c)-(r+1,c)\n")
+    for r, row in enumerate(_value_text(rh)):
+        out.write("".join([f"rh{r}_{c} n{r}_{c} n{r}_{c1} {v}\n"
+                           for c, c1, v in zip(cols, cols[1:], row)]))
+    for r, row in enumerate(_value_text(rv)):
+        out.write("".join([f"rv{r}_{c} n{r}_{c} n{r + 1}_{c} {v}\n"
+                           for c, v in zip(cols, row)]))
 
 
 def _value_text(values):
@@ -411,6 +432,8 @@ def _header(mapdata, spec):
         f"* pass gates (template image method): R = R_on + k*|I_p - I_q|, "
         f"R_on = {format_value(spec.ron)} Ohm, k = {format_value(spec.k)} Ohm",
     ]
+    if spec.gates == "mos":
+        lines += mos_gates.header_lines(spec)
     if spec.mismatched:
         m = spec.mismatch
         lines.append("* device mismatch (truncated Gaussian, one draw per cell and gate): " +

@@ -1,0 +1,167 @@
+"""Pass gates as NMOS switches (compile/solve --gates mos): circuit, sizing, ngspice, solve."""
+
+import io
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from waveforms import Waves, compare, run_ngspice
+
+from cnnpath.devices.cell import load_params
+from cnnpath.devices.mosfet import MosGroup
+from cnnpath.flows.cli import main as cli
+from cnnpath.flows.solve import solve
+from cnnpath.flows.speed import strip_circuit
+from cnnpath.mna import Simulator
+from cnnpath.netlist.compile_map import compile_map, write_map_netlist
+from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.flatten import flatten
+from cnnpath.netlist.maps import from_ascii, from_intensity
+from cnnpath.netlist.mismatch import Mismatch
+from cnnpath.netlist.mos_cards import model_values
+from cnnpath.netlist.mos_gates import (DEFAULT_VGATE, W_GATE, gate_design, load_model,
+                                       on_resistances)
+from cnnpath.netlist.reader import read_text
+
+PARAMS = load_params()
+GREY = from_intensity(np.array([[1.0, 1.0, 0.0, 0.6], [1.0, 0.3, 0.0, 1.0],
+                                [1.0, 1.0, 1.0, 1.0]]), source="grey")
+MODEL_LD = ".model gate2 nmos (vto=0.45 kp=60u gamma=0.8 phi=0.8 lambda=0.05 ld=0.1u)\n"
+ROOM8 = "........\n..##....\n..##....\n........\n....#...\n....#...\n........\n........\n"
+
+
+def text_of(mapdata, target, **kw):
+    buf = io.StringIO()
+    write_map_netlist(mapdata, target, buf, **kw)
+    return buf.getvalue()
+
+
+def gates_of(circuit):
+    return {e.name: e for e in circuit.expanded().elements if e.kind == "M"}
+
+
+@pytest.fixture
+def model_file(tmp_path):
+    path = tmp_path / "gate.mod"
+    path.write_text("* a second gate model\n" + MODEL_LD)
+    return path
+
+
+@pytest.mark.parametrize("kw", [{}, {"clamp": True}, {"op": True}, {"vgate": 3.3},
+                                {"mismatch": Mismatch(sigma_g=0.05, sigma_j=0.02, seed=3)},
+                                {"model": True, "ron": 30e3}])
+def test_streamed_netlist_is_the_in_memory_circuit(kw, model_file):
+    kw = {"k": 1e12, "gates": "mos", **kw}
+    if kw.pop("model", False):
+        kw["gate_model"] = load_model(model_file)
+    mine = compile_map(GREY, (2, 3), **kw)
+    back = flatten(read_text(text_of(GREY, (2, 3), **kw)))
+    assert back.elements == mine.expanded().elements
+    assert back.models == mine.models
+    assert back == mine.expanded()
+    assert not any(e.kind == "R" and e.name != "rclamp" for e in back.elements)
+
+
+def test_gates_open_only_between_equal_intensities():
+    c = compile_map(GREY, (2, 3), k=1e12, gates="mos")
+    g = gates_of(c)
+    assert len(g) == 3 * 3 + 2 * 4
+    lines = {name: e.nodes[1] for name, e in g.items()}
+    assert lines["mh0_0"] == "gon"  # 1.0 - 1.0
+    assert lines["mh0_1"] == lines["mh0_2"] == "goff"  # 1.0 - 0.0, 0.0 - 0.6
+    assert lines["mv0_1"] == "goff"  # 1.0 - 0.3: a grey difference blocks the gate
+    assert lines["mh2_0"] == lines["mv1_3"] == "gon"
+    assert {e.nodes[3] for e in g.values()} == {"0"}
+    src = {e.name: (e.nodes, e.value) for e in c.elements if e.kind == "V"}
+    assert src == {"vgon": (("gon", "0"), DEFAULT_VGATE), "vgoff": (("goff", "0"), 0.0)}
+    # k = 0: no template difference, every gate open
+    assert {e.nodes[1] for e in gates_of(compile_map(GREY, (2, 3), k=0, gates="mos")).values()} \
+        == {"gon"}
+
+
+def on_conductance(design, length, v):
+    """dI_D/dV_DS at V_DS = 0, V_S = V_D = v, V_B = 0, with the engine's device equations."""
+    p = model_values(design.model)
+    grp = MosGroup(["m"], [0], [1], [2], [-1], [1.0], [W_GATE], [length], [1.0], [p["vto"]],
+                   [p["kp"]], [p["gamma"]], [p["phi"]], [p["lambda"]], [p["is"]], [p["ld"]])
+    e = grp.evaluate(np.array([-v]), np.array([design.vgate - v]), np.array([0.0]))
+    return float(e["d_vds"][0])
+
+
+@pytest.mark.parametrize("model, vgate", [(None, DEFAULT_VGATE), (None, 3.3), ("ld", 4.0)])
+def test_on_conductance_at_v_low_is_g(model, vgate, model_file):
+    m = load_model(model_file) if model else None
+    d = gate_design(PARAMS, vgate, m)
+    assert d.v_size == PARAMS.stable_states(PARAMS.ib)[0]
+    for ron in (40e3, 25e3, 61e3):
+        g = on_conductance(d, float(d.lengths(ron)), d.v_size)
+        assert g == pytest.approx(1 / ron, rel=1e-6)
+    # the body effect: higher up the swing an open gate conducts less, but still conducts
+    vh = PARAMS.stable_states(PARAMS.ib)[1]
+    assert 0 < on_conductance(d, float(d.lengths(40e3)), vh) < 1 / 40e3
+
+
+def test_mismatched_gates_are_sized_for_their_own_on_resistance():
+    mm = Mismatch(sigma_g=0.1, seed=5)
+    c = compile_map(GREY, (2, 3), k=0, gates="mos", mismatch=mm)
+    spec_cells = mm.draw(GREY.shape)
+    rh, _ = on_resistances(GREY.shape, 40e3, (spec_cells.gh_scale, spec_cells.gv_scale))
+    d = gate_design(PARAMS)
+    length = dict(gates_of(c)["mh1_2"].params)["l"]
+    assert on_conductance(d, length, d.v_size) == pytest.approx(1 / rh[1, 2], rel=1e-6)
+
+
+def test_chain_with_mos_gates():
+    d = gate_design(PARAMS)
+    c = strip_circuit(PARAMS, PARAMS.ib, cols=5, gates=d)
+    kinds = sorted(e.kind for e in c.elements)
+    assert kinds.count("M") == 4 and "R" not in kinds and kinds.count("V") == 1
+    assert set(c.models) == {d.model.name}
+
+
+@pytest.mark.ngspice
+def test_compiled_mos_array_crossings_match_ngspice(tmp_path, ngspice):
+    m = from_ascii(ROOM8)
+    net = tmp_path / "m8.cir"
+    net.write_text(text_of(m, (0, 0), gates="mos", tstop=800e-9))
+    run_ngspice(ngspice, net, tmp_path / "ng.raw", timeout=300)
+    c = read_text(net.read_text())
+    sim = Simulator(flatten(c))
+    got = Waves.from_result(sim, sim.tran(c.tran.tstep, c.tran.tstop, uic=True))
+    r = compare(Waves.from_raw(tmp_path / "ng.raw"), got)
+    # every free cell, and the open program line gon (above 1.2 V from the start)
+    assert r["crossed"] == int(m.free.sum()) + 1 and not r["mismatch"]
+    assert r["worst_ratio"] <= 1.0, r
+
+
+def test_solve_one_wave_with_mos_gates_follows_bfs():
+    m = from_ascii(ROOM8)
+    res = solve(m, (7, 7), [(0, 0)], mode="one-wave", gates={"gates": "mos"})
+    assert res.reached and res.steps == res.bfs_optimum == 14
+
+
+def test_moving_obstacles_with_mos_gates_are_refused():
+    a = from_ascii("....\n....\n....\n")
+    b = from_ascii("....\n.#..\n....\n")
+    with pytest.raises(CnnpathError, match="re-programming MOS pass gates"):
+        solve([a, b], (2, 3), [(0, 0)], mode="hardware", reset="ideal",
+              gates={"gates": "mos"})
+
+
+def test_vgate_below_threshold_is_refused():
+    with pytest.raises(CnnpathError, match="does not turn the gates on at V_L"):
+        compile_map(GREY, (2, 3), k=1e12, gates="mos", vgate=1.5)
+    with pytest.raises(CnnpathError, match="at V_H"):
+        compile_map(GREY, (2, 3), k=1e12, gates="mos", vgate=2.5)
+
+
+def test_cli_compile_gates_mos(tmp_path, model_file):
+    (tmp_path / "m.txt").write_text("...\n.#.\n...\n")
+    out = tmp_path / "m.cir"
+    r = CliRunner().invoke(cli, ["compile", str(tmp_path / "m.txt"), "--target", "0,0", "-o",
+                                 str(out), "--gates", "mos", "--vgate", "4", "--model",
+                                 str(model_file)])
+    assert r.exit_code == 0, r.output
+    c = read_text(out.read_text())
+    assert set(c.models) == {"gate2"} and c.models["gate2"] == load_model(model_file)
+    assert {e.value for e in c.elements if e.name == "vgon"} == {4.0}

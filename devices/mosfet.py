@@ -58,7 +58,26 @@ def temperature_parameters(polarity, vto, gamma, phi):
 
 
 def fetlim(vnew, vold, vto):
-    """DEVfetlim: limit the change of a gate voltage near the threshold ``vto``."""
+    """DEVfetlim: limit the change of a gate voltage near the threshold ``vto``.
+
+    Only the instances the limiting may move are evaluated (a step larger than the small
+    threshold, or a new voltage outside the window of its region); the others keep ``vnew``."""
+    dist = np.abs(vold - vto)
+    on = vold >= vto
+    high = on & (vold >= vto + 3.5)
+    may = (np.abs(vnew - vold) > dist + 1) | (high & (vnew < vto + 2)) | \
+        (on & ~high & ((vnew < vto - .5) | (vnew > vto + 4))) | (~on & (vnew > vto + .5))
+    idx = np.flatnonzero(may)
+    if idx.size == len(vnew):
+        return _fetlim(vnew, vold, vto)
+    out = vnew.copy()
+    if idx.size:
+        out[idx] = _fetlim(vnew[idx], vold[idx], vto[idx])
+    return out
+
+
+def _fetlim(vnew, vold, vto):
+    """``fetlim`` evaluated for every instance."""
     vtsthi = np.abs(2 * (vold - vto)) + 2
     vtstlo = np.abs(vold - vto) + 1
     vtox = vto + 3.5
@@ -101,14 +120,17 @@ def limvds(vnew, vold):
 def pnjlim(vnew, vold, vt, vcrit):
     """DEVpnjlim: (limited junction voltage, True where it was limited)."""
     lim = (vnew > vcrit) & (np.abs(vnew - vold) > vt + vt)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        arg = (vnew - vold) / vt
-        pos = vold > 0
-        up = np.log(np.where(lim & pos & (arg > 0), arg - 2, 1.0))
-        down = np.log(np.where(lim & pos & (arg <= 0), 2 - arg, 1.0))
-        a = np.where(arg > 0, vold + vt * (2 + up), vold - vt * (2 + down))
-        b = vt * np.log(np.where(lim & ~pos, vnew / vt, 1.0))
-    out = np.where(lim, np.where(pos, a, b), vnew)
+    if lim.any():
+        with np.errstate(divide="ignore", invalid="ignore"):
+            arg = (vnew - vold) / vt
+            pos = vold > 0
+            up = np.log(np.where(lim & pos & (arg > 0), arg - 2, 1.0))
+            down = np.log(np.where(lim & pos & (arg <= 0), 2 - arg, 1.0))
+            a = np.where(arg > 0, vold + vt * (2 + up), vold - vt * (2 + down))
+            b = vt * np.log(np.where(lim & ~pos, vnew / vt, 1.0))
+        out = np.where(lim, np.where(pos, a, b), vnew)
+    else:  # nothing forward-biased moved far: the common case
+        out = vnew
     floor = np.where(vold > 0, -vold - 1, 2 * vold - 1)
     low = ~lim & (vnew < 0) & (vnew < floor)
     out = np.where(low, floor, out)

@@ -13,6 +13,13 @@ rho). The sweep count comes from the a-priori bound |y* - y_k| <= gamma^k / (1 -
 |y_1 - y_0| and is confirmed by the a-posteriori bound gamma / (1 - gamma) |y_k - y_k-1|: the
 update is returned within half an ulp of the largest unknown (2^-53 max(|x|, |y|)), the
 rounding the subtraction x - y makes anyway.
+
+A voltage source from a node to ground pins that node: its branch row reads y_a = s F_b, so
+the node and the branch current leave the relaxation (``pinned_sources``). The other
+unknowns solve J_RR y_R = F_R - J_RP y_P by the sweeps above (dominance is asked of J_RR
+only), and the branch current follows from the node's row, y_b = s (F_a - J_a. y). Program
+lines driving MOS gates are such sources: the gate columns then leave the matrix that is
+swept, and the cell grid's red-black order remains.
 """
 
 import math
@@ -61,6 +68,86 @@ def two_colouring(n, rows, cols):
     if np.any(colour[rows] == colour[cols]):
         return None
     return colour.astype(bool)
+
+
+def pinned_sources(system):
+    """(nodes, branches, signs) of the voltage sources that join a node to ground, whose node
+    no other element draws current from (its row holds the source's entry only: a line
+    driving MOS gates) and whose branch current no other element reads. ``signs``:
+    +1 when the node is the source's positive terminal, -1 when negative (the entries of the
+    incidence stamps). None when there are none."""
+    vs = getattr(system, "vsrc", None)  # (a bare matrix pattern has no sources)
+    if vs is None or not len(vs):
+        return None
+    n = system.n
+    pos, neg = np.asarray(vs.pos, np.int64), np.asarray(vs.neg, np.int64)
+    grounded = (pos < 0) != (neg < 0)
+    node = np.where(pos >= 0, pos, neg)
+    ok = grounded & (np.bincount(node[grounded], minlength=n)[node] == 1)
+    br = np.asarray(system.vbr, np.int64)
+    rows = system.indices.astype(np.int64)
+    cols = np.repeat(np.arange(n), np.diff(system.indptr))
+    owner = np.full(n, -1, np.int64)  # branch unknown -> its source's node (the candidates)
+    owner[br[ok]] = node[ok]
+    is_br = owner >= 0
+    # the branch column only in its node's row, the branch row only at its node (and the diagonal)
+    branch_of = np.full(n, -1, np.int64)  # candidate node -> its branch unknown
+    branch_of[node[ok]] = br[ok]
+    is_node = branch_of >= 0
+    off = rows != cols
+    bad_col = is_br[cols] & off & (rows != owner[cols])  # a branch read elsewhere
+    bad_row = is_br[rows] & off & (cols != owner[rows])  # a branch row beyond its node
+    bad_node = is_node[rows] & off & (cols != branch_of[rows])  # current drawn from the node
+    spoiled = np.zeros(n, bool)
+    spoiled[cols[bad_col]] = True
+    spoiled[rows[bad_row]] = True
+    spoiled[branch_of[rows[bad_node]]] = True
+    ok &= ~spoiled[br]
+    if not ok.any():
+        return None
+    return node[ok], br[ok], np.where(pos >= 0, 1.0, -1.0)[ok]
+
+
+class _Pinned:
+    """The pinned nodes P and branches B of ``pinned_sources`` and the Jacobian slots the solve
+    reads besides J_RR: J_RP (moved to the right-hand side) and the rows of P (off the
+    diagonal, branch columns left out)."""
+
+    def __init__(self, system, nodes, branches, signs, rows, cols):
+        n = system.n
+        self.nodes, self.branches, self.signs = nodes, branches, signs
+        in_p = np.zeros(n, bool)
+        in_p[nodes] = True
+        out = in_p.copy()
+        out[branches] = True
+        self.keep = ~out  # the unknowns R that are swept
+        off = rows != cols
+        self.rp_slots = np.flatnonzero(off & self.keep[rows] & in_p[cols])
+        self.rp_rows, self.rp_cols = rows[self.rp_slots], cols[self.rp_slots]
+        row_pos = np.full(n, -1, np.int64)
+        row_pos[nodes] = np.arange(len(nodes))
+        self.p_slots = np.flatnonzero(off & in_p[rows] & ~np.isin(cols, branches))
+        self.p_rows, self.p_cols = row_pos[rows[self.p_slots]], cols[self.p_slots]
+        self.slots = np.concatenate((self.rp_slots, self.p_slots))
+
+    def take(self, data):
+        self.rp_vals = data[self.rp_slots]
+        self.p_vals = data[self.p_slots]
+
+    def rhs(self, rhs):
+        """(y_P, F_R - J_RP y_P as a full-length copy of ``rhs``)."""
+        y_p = self.signs * rhs[self.branches]
+        y = np.zeros(len(rhs))
+        y[self.nodes] = y_p
+        return y_p, rhs - np.bincount(self.rp_rows, self.rp_vals * y[self.rp_cols],
+                                      minlength=len(rhs))
+
+    def finish(self, rhs, y_p, d_p, out):
+        """Write y_P and the branch currents y_B = s (F_a - J_a. y) into ``out``."""
+        out[self.nodes] = y_p
+        out[self.branches] = 0.0
+        acc = np.bincount(self.p_rows, self.p_vals * out[self.p_cols], minlength=len(y_p))
+        out[self.branches] = self.signs * (rhs[self.nodes] - (acc + d_p * y_p))
 
 
 def stepper(step):
@@ -214,15 +301,27 @@ class DominantJacobian:
         rows = system.indices
         cols = np.repeat(np.arange(n), np.diff(system.indptr))
         off = rows != cols
+        pinned = pinned_sources(system)
+        self._pin = None if pinned is None else _Pinned(system, *pinned, rows, cols)
+        if self._pin is not None:  # only J_RR is swept
+            off = off & self._pin.keep[rows] & self._pin.keep[cols]
         self._off_slots = np.flatnonzero(off)
         self._off_rows = rows[off]
         colour = two_colouring(n, rows[off], cols[off]) if off.any() else None
-        if colour is None:  # Jacobi: one block, every row
+        if colour is None and self._pin is not None:  # Jacobi over R
+            self.perm = np.flatnonzero(self._pin.keep)
+            self.n_red = len(self.perm)
+            local = np.full(n, -1, np.int64)
+            local[self.perm] = np.arange(len(self.perm))
+            self._blocks = [block(self._off_slots, local[rows[off]], local[cols[off]],
+                                  (len(self.perm),) * 2)]
+        elif colour is None:  # Jacobi: one block, every row
             self.perm = np.arange(n)
             self.n_red = n
             self._blocks = [block(self._off_slots, rows[off], cols[off], (n, n))]
         else:
-            red, black = np.flatnonzero(~colour), np.flatnonzero(colour)
+            keep = np.ones(n, bool) if self._pin is None else self._pin.keep
+            red, black = np.flatnonzero(~colour & keep), np.flatnonzero(colour & keep)
             self.perm = np.concatenate((red, black))
             pos = np.empty(n, np.int64)
             pos[red] = np.arange(len(red))
@@ -247,7 +346,10 @@ class DominantJacobian:
         self._off_values = None  # the linear part's off-diagonal entries the blocks hold
         self._ratio = None
         self._pos = np.empty(n, np.int64)  # unknown -> position in solve order
-        self._pos[self.perm] = np.arange(n)
+        self._pos[self.perm] = np.arange(len(self.perm))
+        self._watch = self._off_slots if self._pin is None else \
+            np.concatenate((self._off_slots, self._pin.slots))
+        self._d_p = None  # the pinned nodes' diagonal the solve uses
         self._red, self._black = self.perm[:self.n_red], self.perm[self.n_red:]
         self.starts = StartingPoints()
         # compiled red-black sweeps (``mna.jit``, asked at each solve until it gives them)
@@ -276,12 +378,16 @@ class DominantJacobian:
         elif self._key != lin_key:
             self._key = lin_key
             new_step = True
-            off = jl_data[self._off_slots]
+            off = jl_data[self._watch]
             if self._off_values is None or not np.array_equal(off, self._off_values):
                 self._take_offdiag(jl_data)
                 self._off_values = off
+        if self._pin is not None:
+            self._d_p = d[self._pin.nodes]
         if self._d is not None and not new_step:  # a new step size changes every C's row
             changed = np.flatnonzero(d != self._d)
+            if self._pin is not None:
+                changed = changed[self._pin.keep[changed]]
             if changed.size * 8 <= d.size:
                 return self._update(d, changed)
         self._d = None
@@ -310,7 +416,7 @@ class DominantJacobian:
             rho_b = float(ratio[self.n_red:].max(initial=0.0))
             self.gamma = rho_r * rho_b
             return max(rho_r, rho_b) <= RHO_MAX
-        self.gamma = float(ratio.max())
+        self.gamma = float(ratio.max(initial=0.0))
         return self.gamma <= RHO_MAX
 
     def _update(self, d, changed):
@@ -344,6 +450,8 @@ class DominantJacobian:
         self._offsum_perm = self._offsum[self.perm]
         for b in self._blocks:
             b.take(data)
+        if self._pin is not None:
+            self._pin.take(data)
 
     def _sweep_count(self, d1, tol):
         """Sweeps after which the a-priori bound gamma^k / (1 - gamma) d1 is within tol."""
@@ -358,10 +466,13 @@ class DominantJacobian:
         The sweeps start from ``starts.take()`` when it has a starting point (a run that
         repeats an earlier one), else from zero; any start meets the same bound.
         """
+        pin = self._pin
+        if pin is not None:
+            full, (y_p, rhs) = rhs, pin.rhs(rhs)
         c = np.take(rhs, self.perm)
         c *= self.inv_d
         start = self.starts.take()
-        out = np.empty(len(c))
+        out = np.empty(self.system.n)
         if self.red_black:
             it = self._red_black(c, scale, start, out)
         else:
@@ -371,6 +482,8 @@ class DominantJacobian:
         if it is None:
             return None
         self.starts.keep(it)
+        if pin is not None:
+            pin.finish(full, y_p, self._d_p, out)
         return out
 
     def _jacobi(self, c, scale, start):
@@ -464,6 +577,8 @@ class DominantJacobian:
         and at once when max|F| / max|d| already exceeds the largest tolerance (every bound
         is at least |F_i| / |d_i|). The diagonal's statistics are kept for the next call.
         """
+        if self._pin is not None:  # the bound would not cover the branch currents
+            return False
         st = self._diag_stats
         if st is None or st[0] is not diag:
             ad = np.abs(diag)

@@ -230,6 +230,11 @@ class System:
         if self._inc_part is not None:
             self._inc_slots = (slots[self._inc_part[0]], self._inc_part[1])
         self._nl = [(g, slots[p], sp_, sn) for g, p, sp_, sn in self._nl]
+        # per group: the derivative entries its Jacobian entries take, and their signs
+        self._nl_take = [(np.flatnonzero(sp_), None) if sn is None else
+                         (np.concatenate((np.flatnonzero(sp_), np.flatnonzero(sn))),
+                          np.concatenate((np.ones(int(sp_.sum())), -np.ones(int(sn.sum())))))
+                         for _, _, sp_, sn in self._nl]
         diag = np.zeros(self.nnz, bool)
         diag[self.diag_slots] = True
         # per group: which of its entries are diagonal (None: all) and their rows
@@ -353,13 +358,13 @@ class System:
 
     def _nl_weights(self, ders):
         """(slots, values) of each group's Jacobian entries from its derivative array."""
-        for (g, slots, sel_p, sel_n), der, plain in zip(self._nl, ders, self._nl_plain):
+        for (g, slots, sel_p, sel_n), der, plain, (take, sign) in zip(
+                self._nl, ders, self._nl_plain, self._nl_take):
             d = der.ravel()
             if plain:
                 yield slots, d
-            else:
-                yield slots, (-d[sel_p] if sel_n is None else
-                              np.concatenate([d[sel_p], -d[sel_n]]))
+            else:  # the entries d[sel_p], then -d[sel_n] (V type: -d[sel_p]), by one gather
+                yield slots, (-d[take] if sign is None else d[take] * sign)
 
     def _scatter(self, pairs, size):
         """Sum of the (positions, values) pairs into an array of ``size``; positions None:
@@ -513,8 +518,9 @@ class NlJacobian:
     def diag(self):
         if self._diag is None:
             s = self._system
-            self._diag = self._data[s.diag_slots] if self._data is not None else \
-                s.jacobian_nl_diag(self._ders)
+            # with off-diagonal entries the whole data is needed anyway: one scatter
+            self._diag = self.data[s.diag_slots] if self._data is not None or s.nl_offdiag \
+                else s.jacobian_nl_diag(self._ders)
         return self._diag
 
     def finite(self):

@@ -119,6 +119,33 @@ def test_chain_with_mos_gates():
     assert set(c.models) == {d.model.name}
 
 
+def test_program_lines_leave_the_sweeps_and_the_solve_is_exact():
+    """The gate lines' nodes and branch currents are pinned: the sweeps see the cell grid
+    (red-black), and the solve equals a sparse LU solve of the whole Jacobian."""
+    import scipy.sparse.linalg as sla
+
+    from cnnpath.mna.dominant import DominantJacobian
+    from cnnpath.mna.system import System
+
+    c = compile_map(from_ascii(ROOM8), (0, 0), gates="mos")
+    system = System(c)
+    dom = DominantJacobian(system)
+    assert dom.red_black and len(dom.perm) == system.n - 4  # gon, goff and their branches
+    rng = np.random.default_rng(2)
+    x = np.append(rng.uniform(0.9, 1.8, system.n), 0.0)
+    x[system.node_index["gon"]], x[system.node_index["goff"]] = DEFAULT_VGATE, 0.0
+    system.start_transient(x[:-1])
+    _, ders = system.nonlinear(x)
+    jnl = system.nl_jacobian(ders)
+    jl = system.g_data + 1e9 * system.c_data  # backward Euler at 1 ns
+    assert dom.setup(jl, jl[system.diag_slots] + jnl.diag, jnl, "k", system.nl_offdiag) \
+        is not None
+    F = rng.standard_normal(system.n) * 1e-6
+    y = dom.solve(F, 5.0)
+    ref = sla.spsolve(system.matrix(jl + jnl.data).tocsc(), F)
+    np.testing.assert_allclose(y, ref, rtol=1e-9, atol=1e-15 * np.abs(ref).max())
+
+
 @pytest.mark.ngspice
 def test_compiled_mos_array_crossings_match_ngspice(tmp_path, ngspice):
     m = from_ascii(ROOM8)
@@ -127,7 +154,9 @@ def test_compiled_mos_array_crossings_match_ngspice(tmp_path, ngspice):
     run_ngspice(ngspice, net, tmp_path / "ng.raw", timeout=300)
     c = read_text(net.read_text())
     sim = Simulator(flatten(c))
-    got = Waves.from_result(sim, sim.tran(c.tran.tstep, c.tran.tstop, uic=True))
+    res = sim.tran(c.tran.tstep, c.tran.tstop, uic=True)
+    assert res.stats["factorizations"] == 0  # the sweeps solve every step
+    got = Waves.from_result(sim, res)
     r = compare(Waves.from_raw(tmp_path / "ng.raw"), got)
     # every free cell, and the open program line gon (above 1.2 V from the start)
     assert r["crossed"] == int(m.free.sum()) + 1 and not r["mismatch"]

@@ -3,6 +3,8 @@
     python3 benchmarks/mos_gates.py grid [--n 80] [--tstop 3u] [--runs 3]
     python3 benchmarks/mos_gates.py speed [--ib 18u,19u,20u,21u,22u,23u]
     python3 benchmarks/mos_gates.py paths
+    python3 benchmarks/mos_gates.py ngspice [--ngspice /usr/bin/ngspice]
+    python3 benchmarks/mos_gates.py design
 
 ``grid``: the open N x N array (target at the centre, the compiler's defaults) integrated in
 this process with resistor gates and with MOS gates, runs alternating A, B, A, B, ...; the
@@ -11,26 +13,30 @@ of the integration and their ratio, and the wave's completion time (last cell's 
 crossing). ``speed``: t_p and c_p = 1/t_p of the 1D chain (``cnnpath speed``'s measurement)
 with both gate kinds beside Table 1. ``paths``: the one-wave paths of the room and the maze
 (the starts of docs/reproduction.md) with both gate kinds, their lengths against BFS, and
-whether any path differs.
+whether any path differs. ``ngspice``: the compiled 8 x 8 MOS array of tests/test_mos_gates.py
+through ``ngspice -b`` and the engine: points, worst 1.2 V crossing deviation against the
+project's tolerance max(0.5 ns, 0.3 %). ``design``: the default gate's threshold, overdrive
+and on-conductance (against G) at V_L, V_W and V_H for two gate drives.
 """
 
 import argparse
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 from cnnpath.devices.calibrate import TABLE1_IB, TABLE1_TP  # noqa: E402
 from cnnpath.devices.cell import load_params  # noqa: E402
 from cnnpath.mna import Simulator  # noqa: E402
 from cnnpath.netlist.compile_map import compile_map  # noqa: E402
 from cnnpath.netlist.maps import from_free, load_map  # noqa: E402
-from cnnpath.netlist.mos_gates import gate_design  # noqa: E402
+from cnnpath.netlist.mos_gates import W_GATE, gate_design  # noqa: E402
 from cnnpath.netlist.units import parse_value  # noqa: E402
 
 KINDS = ("resistor", "mos")
@@ -96,7 +102,8 @@ def speed(args):
         ref = f"{TABLE1_TP[hit][0] * 1e9:.2f} ns" if hit.any() else "-"
         print(f"| {ib * 1e6:g} uA | {ref} | {tr * 1e9:.2f} ns | {tm * 1e9:.2f} ns | "
               f"{tm / tr:.3f} | {1e-6 / tr:.1f} cells/us | {1e-6 / tm:.1f} cells/us |", flush=True)
-    print(f"\nMOS gates: W = {d.model.name} default, sized at V_L = {d.v_size:.4f} V, "
+    print(f"\nMOS gates: model {d.model.name}, W = {W_GATE * 1e6:g} um, L = "
+          f"{float(d.lengths(1 / p.g)) * 1e6:.3f} um (G = 1/R_on at V_L = {d.v_size:.4f} V), "
           f"V_gate = {d.vgate:g} V")
 
 
@@ -121,6 +128,48 @@ def paths(args):
     print(f"\n{changed} of {len(ROOM[2]) + len(MAZE[2])} paths differ between the gate kinds")
 
 
+def ngspice(args):
+    import test_mos_gates as case
+    from waveforms import Waves, compare, run_ngspice
+
+    from cnnpath.netlist.maps import from_ascii
+    from cnnpath.netlist.reader import read_text
+
+    m = from_ascii(case.ROOM8)
+    print("| 8x8 array, MOS gates | points ngspice / engine | factorisations | cells crossed | "
+          "worst crossing deviation |")
+    print("|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        net = Path(tmp) / "m8.cir"
+        net.write_text(case.text_of(m, (0, 0), gates="mos", tstop=800e-9))
+        run_ngspice(args.ngspice, net, Path(tmp) / "ng.raw", timeout=300)
+        c = read_text(net.read_text())
+        sim = Simulator(c)
+        res = sim.tran(c.tran.tstep, c.tran.tstop, uic=True)
+        r = compare(Waves.from_raw(Path(tmp) / "ng.raw"), Waves.from_result(sim, res))
+    # the open program line gon is above 1.2 V throughout: a crossing at t = 0, not a cell
+    print(f"| {int((~m.free).sum())} obstacle cells | {r['points'][0]} / {r['points'][1]} | "
+          f"{res.stats['factorizations']} | {r['crossed'] - 1} of {int(m.free.sum())} free | "
+          f"{r['worst_cross'] * 1e9:.3g} ns ({r['worst_ratio']:.2g} of the tolerance) |")
+
+
+def design(args):
+    p = load_params()
+    vl, vh = p.stable_states(p.ib)
+    print("| V_gate | at | V_S = V_D | V_th | V_GS - V_th | on-conductance / G |")
+    print("|---|---|---|---|---|---|")
+    for vgate in (3.3, 5.0):
+        d = gate_design(p, vgate)
+        length = float(d.lengths(1 / p.g))
+        for what, v in (("V_L", vl), ("V_W", p.vw), ("V_H", vh)):
+            print(f"| {vgate:g} V | {what} | {v:.3f} V | {float(d.threshold(v)):.3f} V | "
+                  f"{float(d.overdrive(v)):.3f} V | {d.conductance(length, v) * (1 / p.g):.4f} |")
+    d = gate_design(p)
+    print(f"\nDefault: {d.model.name}, V_gate = {d.vgate:g} V, W = {W_GATE * 1e6:g} um, "
+          f"L = {float(d.lengths(1 / p.g)) * 1e6:.3f} um for G = {p.g * 1e6:g} uS at I_B = "
+          f"{p.ib * 1e6:g} uA")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -131,8 +180,12 @@ def main(argv=None):
     s = sub.add_parser("speed")
     s.add_argument("--ib", default="18u,19u,20u,21u,22u,23u")
     sub.add_parser("paths")
+    n = sub.add_parser("ngspice")
+    n.add_argument("--ngspice", default="ngspice")
+    sub.add_parser("design")
     args = ap.parse_args(argv)
-    {"grid": grid, "speed": speed, "paths": paths}[args.what](args)
+    {"grid": grid, "speed": speed, "paths": paths, "ngspice": ngspice,
+     "design": design}[args.what](args)
 
 
 if __name__ == "__main__":

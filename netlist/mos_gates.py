@@ -14,12 +14,14 @@ bias, where the wave must pass its first current) and V_B = 0 equals 1/R_on of t
 KP W / (L - 2 LD) * (V_GS - V_th(V_SB)), so the length has a closed form.
 """
 
-from dataclasses import dataclass
+import re
+import warnings
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from .errors import CnnpathError, NetlistError
+from .errors import CnnpathError, CnnpathWarning, NetlistError
 from .mos_cards import model_values
 from .units import format_value
 
@@ -62,15 +64,25 @@ def _models_of(text, source):
     """The ``MosModel``s of ``text`` holding only ``.model`` cards, in order."""
     from .reader import read_text
 
-    try:
-        c = read_text("\n" + text, source=source)  # an empty title line: the text starts at 1
-    except NetlistError as e:
-        raise NetlistError(e.message, file=source, line=e.line - 1 if e.line else None) \
-            from None
+    # an empty title line first, so the file's own first line is read as a card: the
+    # reader's line numbers are then one too high
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CnnpathWarning)
+        try:
+            c = read_text("\n" + text, source=source)
+        except NetlistError as e:
+            raise NetlistError(e.message, file=source, line=e.line - 1 if e.line else None) \
+                from None
+    where = re.compile(re.escape(source) + r":(\d+): ")
+    for w in caught:
+        msg = where.sub(lambda m: f"{source}:{int(m[1]) - 1}: ", str(w.message), count=1)
+        warnings.warn(w.category(msg) if issubclass(w.category, CnnpathWarning) else w.message,
+                      stacklevel=3)
     if c.elements or c.blocks or c.subckts or c.tran is not None or c.ic or c.params \
             or c.options:
         raise NetlistError("a gate model file holds .model cards only", file=source)
-    return sorted(c.models.values(), key=lambda m: m.line)
+    return sorted((replace(m, line=m.line - 1) for m in c.models.values()),
+                  key=lambda m: m.line)
 
 
 def model_card(model):
@@ -104,6 +116,19 @@ class GateDesign:
         p = model_values(self.model)
         return p["kp"] * W_GATE * self.overdrive(self.v_size) * np.asarray(r_on, float) \
             + 2 * p["ld"]
+
+    def conductance(self, length, v):
+        """dI_D/dV_DS (S) of an open gate of drawn ``length`` at V_DS = 0, V_S = V_D = ``v``,
+        V_B = 0, from the engine's level-1 equations (devices/mosfet.py)."""
+        from cnnpath.devices.mosfet import MosGroup
+
+        p = model_values(self.model)
+        grp = MosGroup(["m"], [0], [1], [2], [-1], [1.0], [W_GATE], [float(length)], [1.0],
+                       [p["vto"]], [p["kp"]], [p["gamma"]], [p["phi"]], [p["lambda"]],
+                       [p["is"]], [p["ld"]])
+        e = grp.evaluate(np.array([-float(v)]), np.array([self.vgate - float(v)]),
+                         np.array([0.0]))
+        return float(e["d_vds"][0])
 
     def check(self, v_high):
         """Raise CnnpathError unless an open gate conducts from V_L (sizing) up to ``v_high``."""

@@ -181,7 +181,31 @@ def crossings_every(statement, opt):
     assert len(animate.grid_gif(grid).frames) == cmd_animate.FRAMES + 1  # t = 0 .. tstop
 
 
+def vgate_default(statement, opt):
+    m = re.fullmatch(r"default: (\S+)", statement)
+    assert m, statement
+    unset(opt)  # resolved by the command, not the option
+    from cnnpath.netlist.mos_gates import DEFAULT_VGATE
+
+    assert parse_value(m[1]) == DEFAULT_VGATE
+    assert make_spec(CORRIDOR, (0, 0), gates="mos").vgate == DEFAULT_VGATE
+
+
+def gate_model_default(statement, opt):
+    assert statement == "default: the built-in card, docs/mos-gates.md", statement
+    unset(opt)
+    from cnnpath.netlist.compile_map import compile_circuit
+    from cnnpath.netlist.mos_gates import DEFAULT_CARD, default_model
+
+    spec = make_spec(CORRIDOR, (0, 0), gates="mos")
+    assert spec.gate_model is None
+    assert compile_circuit(CORRIDOR, spec).models == {default_model().name: default_model()}
+    assert DEFAULT_CARD.split()[1] == default_model().name
+
+
 CHECKS = {
+    ("compile", "vgate"): vgate_default, ("solve", "vgate"): vgate_default,
+    ("compile", "model_file"): gate_model_default, ("solve", "model_file"): gate_model_default,
     ("simulate", "level"): crossing_level, ("animate crossings", "every"): crossings_every,
     ("sweep run", "workers"): workers_default,
     ("animate solve", "ib"): cell_ib, ("animate wave", "ib"): cell_ib,

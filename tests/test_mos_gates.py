@@ -8,7 +8,6 @@ from click.testing import CliRunner
 from waveforms import Waves, compare, run_ngspice
 
 from cnnpath.devices.cell import load_params
-from cnnpath.devices.mosfet import MosGroup
 from cnnpath.flows.cli import main as cli
 from cnnpath.flows.solve import solve
 from cnnpath.flows.speed import strip_circuit
@@ -18,9 +17,7 @@ from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.flatten import flatten
 from cnnpath.netlist.maps import from_ascii, from_intensity
 from cnnpath.netlist.mismatch import Mismatch
-from cnnpath.netlist.mos_cards import model_values
-from cnnpath.netlist.mos_gates import (DEFAULT_VGATE, W_GATE, gate_design, load_model,
-                                       on_resistances)
+from cnnpath.netlist.mos_gates import DEFAULT_VGATE, gate_design, load_model, on_resistances
 from cnnpath.netlist.reader import read_text
 
 PARAMS = load_params()
@@ -81,11 +78,7 @@ def test_gates_open_only_between_equal_intensities():
 
 def on_conductance(design, length, v):
     """dI_D/dV_DS at V_DS = 0, V_S = V_D = v, V_B = 0, with the engine's device equations."""
-    p = model_values(design.model)
-    grp = MosGroup(["m"], [0], [1], [2], [-1], [1.0], [W_GATE], [length], [1.0], [p["vto"]],
-                   [p["kp"]], [p["gamma"]], [p["phi"]], [p["lambda"]], [p["is"]], [p["ld"]])
-    e = grp.evaluate(np.array([-v]), np.array([design.vgate - v]), np.array([0.0]))
-    return float(e["d_vds"][0])
+    return design.conductance(length, v)
 
 
 @pytest.mark.parametrize("model, vgate", [(None, DEFAULT_VGATE), (None, 3.3), ("ld", 4.0)])

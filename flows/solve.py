@@ -359,7 +359,8 @@ def closed_gates(reason, mapdata, rc, target, chip):
     gates = raised_gates(mapdata, rc, target, chip.ron, chip.k)
     if gates is None:
         return {}
-    return {"closed_gates": [{"gate": n, "cells": [list(a), list(b)], "ohms": r}
+    lead = "m" if chip.spec.gates == "mos" else "r"  # mh/mv: the MOS gates' names
+    return {"closed_gates": [{"gate": lead + n[1:], "cells": [list(a), list(b)], "ohms": r}
                              for n, a, b, r in gates]}
 
 

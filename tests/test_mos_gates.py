@@ -162,6 +162,12 @@ def test_solve_one_wave_with_mos_gates_follows_bfs():
     assert res.reached and res.steps == res.bfs_optimum == 14
 
 
+def test_hardware_mode_with_mos_gates_on_a_static_map():
+    m = from_ascii("....\n.#..\n....\n")
+    res = solve(m, (2, 3), [(0, 0)], mode="hardware", gates={"gates": "mos"})
+    assert res.reached and res.steps == res.bfs_optimum == 5 and res.reset == "physical"
+
+
 def test_moving_obstacles_with_mos_gates_are_refused():
     a = from_ascii("....\n....\n....\n")
     b = from_ascii("....\n.#..\n....\n")

@@ -11,7 +11,7 @@ from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.fileio import write_text_atomic
 
 from . import speed
-from .cliutil import SPICE_VALUE, SPICE_VALUES, run_guarded
+from .cliutil import SPICE_VALUE, SPICE_VALUES, gate_options, run_guarded
 from .progress import progress_bar
 
 
@@ -44,18 +44,29 @@ def _emit(doc, lines, json_out):
 @click.option("--reference", is_flag=True,
               help="Use the vectorised reference integrator instead of the circuit engine.")
 @run_guarded
-def speed_cmd(ibs, params_file, json_out, sweep_g, method, tstep, reference):
+@gate_options
+def speed_cmd(ibs, params_file, json_out, sweep_g, method, tstep, reference, gates):
     """Measure the trigger wave's transition time t_p and speed c_p = 1/t_p along a chain."""
     if not ibs:
         raise CnnpathError("--ib: no bias current given")
     if tstep <= 0:
         raise CnnpathError("--tstep must be positive")
+    if gates and (reference or sweep_g):
+        raise CnnpathError("--gates mos measures t_p with the circuit engine: not with "
+                           "--reference or --sweep-g")
     p = load_params(params_file)
+    design = None
+    if gates:
+        from cnnpath.netlist.mos_gates import gate_design
+
+        design = gate_design(p, gates["vgate"], gates["gate_model"])
     with progress_bar("pinning" if sweep_g else "speed", len(ibs),
                       quiet=reference and not sweep_g) as bar:
-        doc = speed.speed_doc(ibs, p, method, tstep, reference, sweep_g, progress=bar)
+        doc = speed.speed_doc(ibs, p, method, tstep, reference, sweep_g, progress=bar,
+                              gates=design)
     lines = [f"V_L = {doc['VL']:.4f} V, V_H = {doc['VH']:.4f} V at I_B = {IB0 * 1e6:g} uA"
-             + ("  (provisional cell parameters)" if p.provisional else "")]
+             + ("  (provisional cell parameters)" if p.provisional else "")
+             + ("; MOS pass gates" if design is not None else "")]
     if sweep_g:
         lines.append(" I_B (uA)   G_min (uS)   R_max (kOhm)   G_min/G")
         lines += [f"{r['ib'] * 1e6:8.2f}   {r['g_min'] * 1e6:10.3f}   {r['r_max'] / 1e3:12.1f}"

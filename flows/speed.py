@@ -122,14 +122,15 @@ def pinning_coupling(params, ib, rtol=1e-3, progress=None):
 
 
 def speed_doc(ibs, params, method="trap", tstep=TSTEP, reference=False, sweep_g=False,
-              progress=None):
+              progress=None, gates=None):
     """The ``cnnpath speed --json`` document for the biases ``ibs`` (A) and a CellParams.
 
     ``{"VL", "VH"}`` at the calibration bias, then ``points`` [{ib, tp, cp}] (t_p by the
     engine, or the reference integrator with ``reference``) or, with ``sweep_g``,
     ``pinning`` [{ib, g_min, r_max}]. ``progress(done, total)`` after each bias. Raises
     CnnpathError for an empty ``ibs``, a step that is not positive, a bias where the cell is
-    not bistable, and a wave that fails.
+    not bistable, and a wave that fails. ``gates``: MOS pass gates (a ``GateDesign``) for the
+    engine's chain instead of resistors.
     """
     from cnnpath.devices.calibrate import IB0
     from cnnpath.devices.chain import reference_tp
@@ -145,6 +146,8 @@ def speed_doc(ibs, params, method="trap", tstep=TSTEP, reference=False, sweep_g=
                                f"{params.peak[1]:g} A, valley {params.valley[1]:g} A)")
     vl, vh = params.stable_states(IB0)
     doc = {"VL": vl, "VH": vh}
+    if gates is not None:
+        doc["gates"] = "mos"
     if sweep_g:
         rows = []
         for k, ib in enumerate(ibs):
@@ -159,7 +162,7 @@ def speed_doc(ibs, params, method="trap", tstep=TSTEP, reference=False, sweep_g=
     else:
         tps = []
         for k, ib in enumerate(ibs):
-            tps.append(measure_tp(params, ib, method=method, tstep=tstep))
+            tps.append(measure_tp(params, ib, method=method, tstep=tstep, gates=gates))
             if progress is not None:
                 progress(k + 1, len(ibs))
     doc["points"] = [{"ib": ib, "tp": tp, "cp": 1.0 / tp} for ib, tp in zip(ibs, tps)]

@@ -205,6 +205,7 @@ def gate_model_default(statement, opt):
 
 CHECKS = {
     ("compile", "vgate"): vgate_default, ("solve", "vgate"): vgate_default,
+    ("speed", "vgate"): vgate_default, ("speed", "model_file"): gate_model_default,
     ("compile", "model_file"): gate_model_default, ("solve", "model_file"): gate_model_default,
     ("simulate", "level"): crossing_level, ("animate crossings", "every"): crossings_every,
     ("sweep run", "workers"): workers_default,

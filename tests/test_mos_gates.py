@@ -193,3 +193,14 @@ def test_cli_compile_gates_mos(tmp_path, model_file):
     c = read_text(out.read_text())
     assert set(c.models) == {"gate2"} and c.models["gate2"] == load_model(model_file)
     assert {e.value for e in c.elements if e.name == "vgon"} == {4.0}
+
+
+def test_cli_speed_with_mos_gates_is_slower_than_resistors():
+    import json
+
+    runs = [CliRunner().invoke(cli, ["speed", "--ib", "22u", "--tstep", "0.5n", "--json", "-"]
+                               + extra) for extra in ([], ["--gates", "mos"])]
+    assert all(r.exit_code == 0 for r in runs), runs[1].output
+    res, mos = (json.loads(r.output) for r in runs)
+    assert mos["gates"] == "mos" and "gates" not in res
+    assert mos["points"][0]["tp"] > res["points"][0]["tp"]

@@ -9,8 +9,8 @@ from cnnpath.netlist.fileio import atomic_output
 from cnnpath.netlist.maps import load_map
 from cnnpath.netlist.terrain import load_cost
 
-from .cliutil import (COST_OPTION, K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, mismatch_options,
-                      neighbour_options, run_guarded)
+from .cliutil import (COST_OPTION, K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, gate_options,
+                      mismatch_options, neighbour_options, run_guarded)
 
 
 def parse_coord(text, what="target"):
@@ -57,15 +57,18 @@ def parse_coord(text, what="target"):
 @neighbour_options
 @run_guarded
 @mismatch_options
+@gate_options
 def compile_cmd(map_file, target, output, tstop, tstep, ib, params_file, ron, threshold, k,
-                cost_file, stim_amp, stim_width, clamp, op, neighbours, diag_ron, mismatch):
+                cost_file, stim_amp, stim_width, clamp, op, neighbours, diag_ron, mismatch,
+                gates):
     """Compile the obstacle MAP into the chip's array circuit (SPICE netlist)."""
     tgt = parse_coord(target)
     mapdata = load_map(map_file, threshold, k)
     cost = load_cost(cost_file, mapdata.shape) if cost_file else None
     spec = make_spec(mapdata, tgt, params_file, ib=ib, tstop=tstop, tstep=tstep, ron=ron, k=k,
                      stim_amp=stim_amp, stim_width=stim_width, clamp=clamp, op=op,
-                     mismatch=mismatch, cost=cost, neighbours=neighbours, diag_ron=diag_ron)
+                     mismatch=mismatch, cost=cost, neighbours=neighbours, diag_ron=diag_ron,
+                     **gates)
     try:
         with atomic_output(output) as out:
             write_netlist(mapdata, spec, out)

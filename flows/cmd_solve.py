@@ -12,8 +12,8 @@ from cnnpath.netlist.fileio import check_writable, write_bytes_atomic, write_tex
 from cnnpath.netlist.maps import load_map
 from cnnpath.netlist.terrain import load_cost
 
-from .cliutil import (COST_OPTION, K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, mismatch_options,
-                      neighbour_options, plural, run_guarded)
+from .cliutil import (COST_OPTION, K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, gate_options,
+                      mismatch_options, neighbour_options, plural, run_guarded)
 from .controller import DIAG_DELAY, SCAN_PERIOD, T_ROW, Timing
 from .progress import Progress
 from .solve import MODES, RESETS, parse_coord, solve
@@ -144,9 +144,10 @@ def write_outputs(res, json_out, png_out):
 @neighbour_options
 @run_guarded
 @mismatch_options
+@gate_options
 def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targets_file, ib,
               params_file, threshold, k, cost_file, reset, scan_period, row_time, diag_delay,
-              quiet, verbose, neighbours, diag_ron, mismatch):
+              quiet, verbose, neighbours, diag_ron, mismatch, gates):
     """Find a path from START to TARGET on the obstacle MAP with the simulated chip; exit 1
     when there is none."""
     start = parse_coord(start, "start")
@@ -164,7 +165,7 @@ def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targe
     bar = Progress(1, label="solve", quiet=quiet or json_out == "-")
     res = solve(frames, start, targets, mode=mode, params=params_file, ib=ib, reset=reset,
                 threshold=threshold, k=k, mismatch=mismatch, cost=cost, neighbours=neighbours,
-                diag_ron=diag_ron,
+                diag_ron=diag_ron, gates=gates or None,
                 timing=Timing(t_row=row_time, scan_period=scan_period, diag_delay=diag_delay),
                 progress=lambda done, total, n: (setattr(bar, "total", float(total)),
                                                  bar.update(done, plural(n, "step"))))

@@ -40,7 +40,7 @@ from cnnpath.netlist.blocks import GridCells, GridNames
 from cnnpath.netlist.compile_map import (axis_gates, compile_circuit, diagonal_gates,
                                          estimate_tp, make_spec)
 from cnnpath.netlist.couplings import DIAG_RON, K_OPEN, R_ON
-from cnnpath.netlist.errors import SimulationError
+from cnnpath.netlist.errors import CnnpathError, SimulationError
 from cnnpath.netlist.model import GROUND, Element
 
 SCAN_ORDER = ((-1, 0), (0, 1), (1, 0), (0, -1))  # N, E, S, W: the fixed tie order
@@ -186,7 +186,7 @@ class Chip:
 
     def __init__(self, mapdata, targets, params=None, ib=None, reset="physical",
                  timing=Timing(), ron=R_ON, k=K_OPEN, mismatch=None, cost=None,
-                 neighbours=4, diag_ron=DIAG_RON):
+                 neighbours=4, diag_ron=DIAG_RON, gates=None):
         from cnnpath.mna import Simulator
 
         if reset not in ("physical", "ideal"):
@@ -194,7 +194,7 @@ class Chip:
         targets = list(dict.fromkeys((int(r), int(c)) for r, c in targets))
         self.spec = make_spec(mapdata, targets[0], params, ib=ib, ron=ron, k=k,
                               mismatch=mismatch, cost=cost, neighbours=neighbours,
-                              diag_ron=diag_ron)
+                              diag_ron=diag_ron, **(gates or {}))
         self.n_neighbours = self.spec.neighbours
         circuit = compile_circuit(mapdata, self.spec)
         cells = self.spec.cells(mapdata.shape)
@@ -247,6 +247,9 @@ class Chip:
         if diag is not None:
             changed[:h - 1] |= ((diag[0] != self.diag[0]) | (diag[1] != self.diag[1])).any(axis=1)
         rows = np.flatnonzero(changed)
+        if rows.size and self.spec.gates == "mos":
+            raise CnnpathError("re-programming MOS pass gates (moving obstacles) is not "
+                               "supported: use --gates resistor with --maps")
         if rows.size:
             lower = rows[rows < h - 1]
             names = [GridCells.of_rows(self.names_h, rows),

@@ -268,7 +268,7 @@ def read_path(cross, start, target, period, max_iterations=None, neighbours=4, f
 
 def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                    timing=Timing(), max_iterations=None, threshold=None, k=None,
-                   mismatch=None, cost=None, neighbours=4, diag_ron=None):
+                   mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None):
     """Paths from every start in ``starts`` to ``target`` from one simulated wave.
 
     Hardware time per iteration: the wave travel and detection of that iteration's winner
@@ -282,7 +282,7 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
     for s in starts:
         check_cell(mapdata, s, "start")
     chip = Chip(mapdata, [target], params, ib, reset, timing, k=_k(k), mismatch=mismatch,
-                cost=cost, **_couplings(neighbours, diag_ron))
+                cost=cost, gates=gates, **_couplings(neighbours, diag_ron))
     rows = mapdata.shape[0]
     settle0 = chip.arm()
     watch = [tuple(s) for s in starts if tuple(s) != target]
@@ -346,7 +346,7 @@ def _work_left(d, per_reset):
 
 def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical",
                    timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None,
-                   mismatch=None, cost=None, neighbours=4, diag_ron=None):
+                   mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None):
     """Fig. 3 with one simulated wave per iteration; frame k / target k for iteration k.
 
     ``progress(done, total, steps)`` after each iteration: work done and expected in all, in
@@ -380,7 +380,7 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
             break
         if chip is None:
             chip = Chip(m, all_targets, params, ib, reset, timing, k=k_gate, mismatch=mismatch,
-                        cost=cost, **_couplings(neighbours, diag_ron))
+                        cost=cost, gates=gates, **_couplings(neighbours, diag_ron))
             rows = shape[0]  # power-up: every row is addressed once
         else:
             rows = chip.program(m)
@@ -432,7 +432,8 @@ def closed_gates(reason, mapdata, rc, target, chip):
     gates = raised_gates(mapdata, rc, target, chip.ron, chip.k)
     if gates is None:
         return {}
-    return {"closed_gates": [{"gate": n, "cells": [list(a), list(b)], "ohms": r}
+    lead = "m" if chip.spec.gates == "mos" else "r"  # mh/mv: the MOS gates' names
+    return {"closed_gates": [{"gate": lead + n[1:], "cells": [list(a), list(b)], "ohms": r}
                              for n, a, b, r in gates]}
 
 
@@ -444,14 +445,15 @@ def _tp(params, ib):
 
 def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=None,
           timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None,
-          mismatch=None, cost=None, neighbours=4, diag_ron=None):
+          mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None):
     """Solve from ``start`` to ``targets`` (one per iteration, the last repeats) on ``frames``.
 
     ``reset`` defaults to physical in hardware mode and ideal in one-wave mode; ``threshold``
     and ``k`` choose how grey maps are treated (``maps.resolve``; ``k`` None: ``K_OPEN``);
     ``mismatch`` (a ``netlist.mismatch.Mismatch``) draws one chip's device deviations;
     ``cost`` (a ``netlist.terrain.CostMap`` or array of the map's shape) weights the terrain;
-    ``neighbours`` 4 or 8 (diagonal gates of on-resistance ``diag_ron``, None: ``DIAG_RON``).
+    ``neighbours`` 4 or 8 (diagonal gates of on-resistance ``diag_ron``, None: ``DIAG_RON``);
+    ``gates`` the ``CompileSpec`` keywords of MOS pass gates (None: resistors).
     """
     if isinstance(frames, MapData):
         frames = [frames]
@@ -476,7 +478,7 @@ def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=N
     if mode == "hardware":
         return solve_hardware(frames, start, targets, params, ib, reset, timing, progress,
                               max_iterations, threshold, k, mismatch, cost, neighbours,
-                              diag_ron)
+                              diag_ron, gates)
     if len(frames) != 1 or len(targets) != 1:
         raise MapError("one-wave mode needs a static map and a fixed target "
                        "(use --mode hardware with --maps or --targets)")
@@ -484,7 +486,7 @@ def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=N
     schedule(frames, targets, tuple(start))
     res = solve_one_wave(frames[0], [start], targets[0], params, ib, reset, timing,
                          max_iterations, k=k, mismatch=mismatch, cost=cost,
-                         neighbours=neighbours, diag_ron=diag_ron)[0]
+                         neighbours=neighbours, diag_ron=diag_ron, gates=gates)[0]
     if progress is not None:
         progress(1.0, 1.0, len(res.iterations))
     return res

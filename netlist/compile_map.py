@@ -29,6 +29,7 @@ from .couplings import (DIAG_RON, K_OPEN, R_ON, bfs_distances, diagonal_resistan
 from .errors import CnnpathError, MapError
 from .limits import check_memory, map_bytes
 from .maps import resolve
+from . import mos_gates
 from .mismatch import KEYS as MISMATCH_KEYS
 from .mismatch import Mismatch
 from .model import GROUND, Circuit, Element, Pulse, Tran
@@ -73,6 +74,9 @@ class CompileSpec:
     terrain: Terrain | None = None  # a cost map's gate conductance factors (netlist/terrain.py)
     neighbours: int = 4  # 8: diagonal pass gates too
     diag_ron: float = DIAG_RON
+    gates: str = "resistor"  # or "mos": NMOS pass gates (netlist/mos_gates.py)
+    vgate: float = mos_gates.DEFAULT_VGATE  # V, an open MOS gate's drive
+    gate_model: object = None  # the MOS gates' MosModel; None: mos_gates.DEFAULT_CARD
 
     @property
     def mismatched(self):
@@ -170,6 +174,11 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
         raise MapError(f"k must not be negative, got {kw['k']:g}")
     ecc = int(bfs_distances(mapdata.free, target).max())
     spec = CompileSpec(target, p, pfile, ib, vl, vh, eccentricity=ecc, **kw)
+    if spec.gates != "resistor":
+        mos_gates.check_spec(spec)
+        if spec.neighbours == 8 or cost is not None:
+            raise MapError("MOS gates take 4 neighbours and no cost map (the NMOS sizing is "
+                           "for one coupling G, docs/mos-gates.md)")
     if cost is not None:
         if spec.neighbours == 8:
             raise MapError("a cost map takes 4 neighbours: its coupling law is measured on "
@@ -278,26 +287,32 @@ def compile_circuit(mapdata, spec):
               Block("B", grid("b.x{}_{}.bj"), idx, ground, law=law_terms(spec.params),
                     scale=cells.j_scale.ravel() if mm else None,
                     shift=cells.v_shift.ravel() if mm else None)]
-    rh, rv = axis_gates(mapdata, spec, cells)
-    left = idx.reshape(h, w)[:, :-1].ravel()
-    top = idx[: (h - 1) * w]
-    blocks += [Block("R", GridNames("rh{}_{}", (h, w - 1)), left, left + 1,
-                     np.asarray(rh, float).ravel()),
-               Block("R", GridNames("rv{}_{}", (h - 1, w)), top, top + w,
-                     np.asarray(rv, float).ravel())]
-    diag = diagonal_gates(mapdata, spec, cells)
-    if diag is not None:
-        corner = idx.reshape(h, w)[:-1, :-1].ravel()  # top left cell of each 2x2 block
-        blocks += [Block("R", GridNames("rd{}_{}", (h - 1, w - 1)), corner, corner + w + 1,
-                         diag[0].ravel()),
-                   Block("R", GridNames("ra{}_{}", (h - 1, w - 1)), corner + 1, corner + w,
-                         diag[1].ravel())]
     els = tuple(Element(name, kind, nodes_, value, wave=spec.pulse if name == "istim" else None)
                 for name, kind, nodes_, value in _stimulus(spec))
+    models = {}
+    if spec.gates == "mos":
+        els = tuple(mos_gates.gate_elements(mapdata, spec, cells)) + els
+        model = mos_gates.design(spec).model
+        models = {model.name: model}
+    else:
+        rh, rv = axis_gates(mapdata, spec, cells)
+        left = idx.reshape(h, w)[:, :-1].ravel()
+        top = idx[: (h - 1) * w]
+        blocks += [Block("R", GridNames("rh{}_{}", (h, w - 1)), left, left + 1,
+                         np.asarray(rh, float).ravel()),
+                   Block("R", GridNames("rv{}_{}", (h - 1, w)), top, top + w,
+                         np.asarray(rv, float).ravel())]
+        diag = diagonal_gates(mapdata, spec, cells)
+        if diag is not None:
+            corner = idx.reshape(h, w)[:-1, :-1].ravel()  # top left cell of each 2x2 block
+            blocks += [Block("R", GridNames("rd{}_{}", (h - 1, w - 1)), corner,
+                             corner + w + 1, diag[0].ravel()),
+                       Block("R", GridNames("ra{}_{}", (h - 1, w - 1)), corner + 1,
+                             corner + w, diag[1].ravel())]
     ic = {} if spec.op else NodeValues(nodes, cells.vl.astype(float).ravel())
     return Circuit(title=_title(mapdata), elements=els, params=_params(spec),
                    tran=Tran(spec.tstep, spec.tstop, uic=not spec.op),
-                   options={"method": "gear", "maxord": 1}, ic=ic,
+                   options={"method": "gear", "maxord": 1}, ic=ic, models=models,
                    source=mapdata.source, blocks=tuple(blocks), block_nodes=nodes)
 
 
@@ -376,23 +391,10 @@ def write_netlist(mapdata, spec, out):
         out.write("* cells\n")
         for r in range(h):
             out.write("".join([f"x{r}_{c} n{r}_{c} cell\n" for c in cols]))
-    rh, rv = axis_gates(mapdata, spec, cells)
-    out.write("\n* pass gates: rh<r>_<c> = (r,c)-(r,c+1), rv<r>_<c> = (r,c)-(r+1,c)\n")
-    for r, row in enumerate(_value_text(rh)):
-        out.write("".join([f"rh{r}_{c} n{r}_{c} n{r}_{c1} {v}\n"
-                           for c, c1, v in zip(cols, cols[1:], row)]))
-    for r, row in enumerate(_value_text(rv)):
-        out.write("".join([f"rv{r}_{c} n{r}_{c} n{r + 1}_{c} {v}\n"
-                           for c, v in zip(cols, row)]))
-    diag = diagonal_gates(mapdata, spec, cells)
-    if diag is not None:
-        out.write("\n* diagonal pass gates: rd<r>_<c> = (r,c)-(r+1,c+1), "
-                  "ra<r>_<c> = (r,c+1)-(r+1,c)\n")
-        text_d, text_a = _value_text(diag[0]), _value_text(diag[1])
-        for r in range(h - 1):  # each block's two gates together, as the blocks expand
-            out.write("".join([f"rd{r}_{c} n{r}_{c} n{r + 1}_{c1} {vd}\n"
-                               f"ra{r}_{c} n{r}_{c1} n{r + 1}_{c} {va}\n"
-                               for c, c1, vd, va in zip(cols, cols[1:], text_d[r], text_a[r])]))
+    if spec.gates == "mos":
+        mos_gates.write_gates(mapdata, spec, cells, out)
+    else:
+        _write_resistor_gates(mapdata, spec, cells, out)
     out.write("\n* stimulus at the target\n")
     t = f"n{spec.target[0]}_{spec.target[1]}"
     if spec.clamp:
@@ -412,6 +414,29 @@ def write_netlist(mapdata, spec, out):
     out.write("\n.options method=gear maxord=1\n")
     uic = "" if spec.op else " uic"
     out.write(f".tran {format_value(spec.tstep)} {format_value(spec.tstop)}{uic}\n.end\n")
+
+
+def _write_resistor_gates(mapdata, spec, cells, out):
+    """The pass gates as template resistors, row by row; then the diagonal ones, if any."""
+    h, w = mapdata.shape
+    cols = [str(c) for c in range(w)]
+    rh, rv = axis_gates(mapdata, spec, cells)
+    out.write("\n* pass gates: rh<r>_<c> = (r,c)-(r,c+1), rv<r>_<c> = (r,c)-(r+1,c)\n")
+    for r, row in enumerate(_value_text(rh)):
+        out.write("".join([f"rh{r}_{c} n{r}_{c} n{r}_{c1} {v}\n"
+                           for c, c1, v in zip(cols, cols[1:], row)]))
+    for r, row in enumerate(_value_text(rv)):
+        out.write("".join([f"rv{r}_{c} n{r}_{c} n{r + 1}_{c} {v}\n"
+                           for c, v in zip(cols, row)]))
+    diag = diagonal_gates(mapdata, spec, cells)
+    if diag is not None:
+        out.write("\n* diagonal pass gates: rd<r>_<c> = (r,c)-(r+1,c+1), "
+                  "ra<r>_<c> = (r,c+1)-(r+1,c)\n")
+        text_d, text_a = _value_text(diag[0]), _value_text(diag[1])
+        for r in range(h - 1):  # each block's two gates together, as the blocks expand
+            out.write("".join([f"rd{r}_{c} n{r}_{c} n{r + 1}_{c1} {vd}\n"
+                               f"ra{r}_{c} n{r}_{c1} n{r + 1}_{c} {va}\n"
+                               for c, c1, vd, va in zip(cols, cols[1:], text_d[r], text_a[r])]))
 
 
 def _value_text(values):
@@ -471,6 +496,8 @@ def _header(mapdata, spec):
     if spec.neighbours == 8:
         lines.append(f"* diagonal pass gates (8 neighbours, no corner cutting): R = R_on,d + "
                      f"k*(max - min of the 2x2 block), R_on,d = {format_value(spec.diag_ron)} Ohm")
+    if spec.gates == "mos":
+        lines += mos_gates.header_lines(spec)
     if spec.mismatched:
         m = spec.mismatch
         lines.append("* device mismatch (truncated Gaussian, one draw per cell and gate): " +

@@ -130,7 +130,8 @@ def free_wave(n, work, ngspice, timeout, env=None):
     if ngspice and n <= ngspice[0]:
         ng_raw = work / "ng.raw"
         try:
-            row["ng"] = run([ngspice[1], "-b", "-r", str(ng_raw), str(net)], timeout=timeout)[0]
+            got = run([ngspice[1], "-b", "-r", str(ng_raw), str(net)], timeout=timeout)
+            row["ng"], row["ng_cpu"] = got[0], got[3]
         except subprocess.TimeoutExpired:
             row["ng_note"] = f"> {timeout:g} s"
         if ng_raw.exists():
@@ -164,7 +165,8 @@ COLUMNS = {  # key: (heading, format of the value)
     "solve_rss": ("peak MB (solve)", "MB"), "free": ("free wave s", "{:.1f}"),
     "free_cpu": ("CPU s (free)", "{:.1f}"), "free_points": ("points (free)", "{}"),
     "free_rss": ("peak MB (free)", "MB"),
-    "ng": ("ngspice s", "{:.1f}"), "ratio": ("ngspice / cnnpath", "{:.3g}x"),
+    "ng": ("ngspice s", "{:.1f}"), "ng_cpu": ("ngspice CPU s", "{:.1f}"),
+    "ratio": ("ngspice / cnnpath", "{:.3g}x"),
     "ng_dev": ("worst crossing dev / tol", "{:.2g}"),
 }
 FITS = (("ready", "ready to integrate"), ("solve", "one-wave solve"),
@@ -280,7 +282,15 @@ def main():
     ap.add_argument("--ngspice-timeout", type=float, default=1800.0, help="seconds per run")
     ap.add_argument("--png", help="also plot wall time against N to this file")
     ap.add_argument("--json", help="also write every measurement to this JSON file")
+    ap.add_argument("--table-from", metavar="JSON",
+                    help="print the table (and --png) of a --json file of an earlier run")
     args = ap.parse_args()
+    if args.table_from:
+        rows = json.loads(Path(args.table_from).read_text())
+        print(table(rows))
+        if args.png:
+            plot(rows, args.png)
+        return
     sizes = [int(s) for s in args.sizes.split(",")]
     what = args.what.split(",")
     fronts = args.front.split(",") if {"solve", "free"} & set(what) else ["on"]

@@ -106,13 +106,16 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
                 stim_amp: float | None = None, stim_width: float | None = None,
                 clamp: bool = False, op: bool = False, threshold: float | None = None,
                 mismatch: Mismatch | None = None, cost: CostLike | None = None,
-                neighbours: int = 4, diag_ron: float | None = None) -> Circuit:
+                neighbours: int = 4, diag_ron: float | None = None, gates: str = "resistor",
+                vgate: float | None = None, gate_model: PathLike | None = None) -> Circuit:
     """The map's array circuit (a ``netlist.model.Circuit``) with the wave source at ``target``,
     as ``cnnpath compile`` builds it; options left as None take the compiler's defaults
     (docs/compiler.md), ``threshold`` and ``k`` as ``load_map`` reads grey levels,
     ``mismatch`` (a ``Mismatch``) draws one chip (docs/mismatch.md), ``cost`` (a cost map:
     a file, or an array of the map's shape in [0, 1]) weights the terrain (docs/terrain.md),
-    ``neighbours`` 4 or 8 (diagonal gates of on-resistance ``diag_ron``, docs/diagonal.md).
+    ``neighbours`` 4 or 8 (diagonal gates of on-resistance ``diag_ron``, docs/diagonal.md),
+    ``gates`` ``"resistor"`` or ``"mos"`` (NMOS pass gates driven at ``vgate`` V, their
+    ``.model`` card from the file ``gate_model``, docs/mos-gates.md).
     ``write_netlist`` gives its SPICE text."""
     from cnnpath.netlist.compile_map import compile_map as compile_array
 
@@ -124,7 +127,14 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
     mapdata = load_map(map, threshold=threshold, k=k)
     return compile_array(mapdata, as_cell(target, "target"), params, clamp=bool(clamp),
                          op=bool(op), mismatch=mismatch, cost=_cost(cost, mapdata.shape),
-                         neighbours=neighbours, **options)
+                         neighbours=neighbours, **options, **_gates(gates, vgate, gate_model))
+
+
+def _gates(kind: str, vgate: float | None, model: PathLike | None) -> dict[str, Any]:
+    """The compiler keywords of a gate choice (``mos_gates.gate_keywords``)."""
+    from cnnpath.netlist.mos_gates import gate_keywords
+
+    return gate_keywords(kind, vgate, model)
 
 
 def _cost(cost: CostLike | None, shape: tuple) -> Any:
@@ -312,6 +322,8 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
           threshold: float | None = None, k: float | None = None,
           mismatch: Mismatch | None = None, cost: CostLike | None = None,
           neighbours: int = 4, diag_ron: float | None = None, diag_delay: float | None = None,
+          gates: str = "resistor", vgate: float | None = None,
+          gate_model: PathLike | None = None,
           progress: Callable[[float, float, int], Any] | None = None) -> SolveResult:
     """Find a path from ``start`` to ``target`` with the simulated chip, as ``cnnpath solve``.
 
@@ -325,6 +337,7 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
     and ``cost_optimum``, docs/terrain.md).
     ``neighbours``: 4, or 8 with diagonal gates of on-resistance ``diag_ron`` and diagonal
     crossings seen ``diag_delay`` (s) late (None: the defaults, docs/diagonal.md).
+    ``gates``, ``vgate``, ``gate_model``: MOS pass gates as for ``compile_map``.
     ``progress(done, total, steps)`` after each iteration.
 
     The result has ``reached``, ``path`` [(r, c), ...], ``steps``, ``iterations`` (a list;
@@ -345,7 +358,8 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
                      max_iterations=max_iterations, threshold=threshold, k=k,
                      mismatch=mismatch,
                      cost=_cost(cost, frames[0].shape) if frames else None,
-                     neighbours=neighbours, diag_ron=diag_ron)
+                     neighbours=neighbours, diag_ron=diag_ron,
+                     gates=_gates(gates, vgate, gate_model) or None)
 
 
 def speed(ib: float | Sequence[float] = (18e-6, 19e-6, 20e-6, 21e-6, 22e-6, 23e-6), *,

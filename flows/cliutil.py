@@ -157,17 +157,9 @@ def gate_options(fn):
                        "built-in card, docs/mos-gates.md].")
     @functools.wraps(fn)
     def wrapper(*args, gate_kind="resistor", vgate=None, model_file=None, **kwargs):
-        from cnnpath.netlist.mos_gates import load_model
+        from cnnpath.netlist.mos_gates import gate_keywords
 
-        if gate_kind != "mos":
-            if vgate is not None or model_file is not None:
-                raise CnnpathError("--vgate and --model need --gates mos")
-            kwargs["gates"] = {}
-        else:
-            kwargs["gates"] = {"gates": "mos",
-                               "vgate": DEFAULT_VGATE if vgate is None else vgate,
-                               "gate_model": None if model_file is None else
-                               load_model(model_file)}
+        kwargs["gates"] = gate_keywords(gate_kind, vgate, model_file)
         return fn(*args, **kwargs)
 
     return wrapper

@@ -41,6 +41,21 @@ def default_model():
     return _models_of(DEFAULT_CARD + "\n", "<default gate model>")[0]
 
 
+def gate_keywords(kind="resistor", vgate=None, model=None):
+    """The ``CompileSpec`` keywords of a gate choice: {} for resistors, else ``gates``,
+    ``vgate`` (None: ``DEFAULT_VGATE``) and ``gate_model`` (``model`` a file for ``load_model``
+    or None for the default card). CnnpathError for an unknown kind, or for ``vgate`` or
+    ``model`` given with resistors."""
+    if kind not in GATE_KINDS:
+        raise CnnpathError(f"unknown gate kind {kind!r} (choose from {', '.join(GATE_KINDS)})")
+    if kind != "mos":
+        if vgate is not None or model is not None:
+            raise CnnpathError("--vgate and --model need --gates mos")
+        return {}
+    return {"gates": "mos", "vgate": DEFAULT_VGATE if vgate is None else float(vgate),
+            "gate_model": None if model is None else load_model(model)}
+
+
 def load_model(path):
     """The single NMOS ``.model`` card of the file ``path`` (comments and blank lines allowed).
 

@@ -234,6 +234,26 @@ def test_compile_map_defaults_match_the_cli(tmp_path):
         {e.name: e.value for e in mine.expanded().elements if e.kind in "RC"}
 
 
+def test_mos_gates_through_the_api_are_the_cli_netlist(tmp_path):
+    np.save(tmp_path / "m.npy", FREE)
+    (tmp_path / "g.mod").write_text(".model g nmos (level=1 vto=0.5 kp=120u)\n")
+    cli_ok(["compile", str(tmp_path / "m.npy"), "--target", "1,1", "--gates", "mos",
+            "--vgate", "4", "--model", str(tmp_path / "g.mod"), "-o", str(tmp_path / "cli.cir")])
+    mine = cnnpath.compile_map(tmp_path / "m.npy", TARGET, gates="mos", vgate=4.0,
+                               gate_model=tmp_path / "g.mod")
+    from cnnpath.netlist.flatten import flatten
+
+    from_cli = flatten(cnnpath.read_netlist(tmp_path / "cli.cir"))
+    mos = lambda c: {e.name: (e.nodes, e.model, e.params) for e in c.elements  # noqa: E731
+                     if e.kind == "M"}
+    assert mos(from_cli) == mos(mine.expanded()) and len(mos(mine.expanded())) > 0
+    assert from_cli.models == mine.models
+    lines = lambda c: {e.name: e.value for e in c.elements if e.kind == "V"}  # noqa: E731
+    assert lines(from_cli) == lines(mine.expanded()) == {"vgon": 4.0, "vgoff": 0.0}
+    with pytest.raises(cnnpath.CnnpathError, match="need --gates mos"):
+        cnnpath.compile_map(MAP, TARGET, vgate=4.0)
+
+
 @pytest.mark.parametrize("call, error, message", [
     (lambda: cnnpath.compile_map(MAP, (5, 0)), MapError, "target 5,0 is on an obstacle"),
     (lambda: cnnpath.compile_map(MAP, (1, 1), ron=-1.0), MapError, "ron must be positive"),

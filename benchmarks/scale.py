@@ -4,8 +4,8 @@
                                 [--runs 1] [--front on,off] [--ngspice-max 80] [--png FILE]
                                 [--json FILE]
 
-Each measurement is a whole process (peak memory: the kernel's maximum resident set size of
-that process). Maps: N x N, each pixel an obstacle with probability 0.1 (seeded), start and
+Each measurement is a whole process (peak memory: that process's high-water resident set,
+VmHWM). Maps: N x N, each pixel an obstacle with probability 0.1 (seeded), start and
 target two far cells of the largest 4-connected region (the target a cell farthest by BFS
 from a corner cell of that region, the start a cell farthest from the target).
 
@@ -87,11 +87,16 @@ def random_map(n, seed=1, density=0.1):
 
 def run(cmd, env=None, timeout=None):
     """(wall s, peak RSS bytes, stdout, CPU s) of one whole process; TimeoutExpired past
-    ``timeout`` seconds."""
+    ``timeout`` seconds.
+
+    The peak is the child's own high-water mark (VmHWM, read while it runs): the kernel's
+    ru_maxrss of a child also counts the pages of this process at the fork."""
     t0 = time.perf_counter()
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         proc = subprocess.Popen(cmd, stdout=out, stderr=err, env=env)
+        peak = 0
         while True:
+            peak = max(peak, high_water(proc.pid))
             pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
             if pid:
                 break
@@ -99,13 +104,25 @@ def run(cmd, env=None, timeout=None):
                 proc.kill()
                 os.wait4(proc.pid, 0)
                 raise subprocess.TimeoutExpired(cmd, timeout)
-            time.sleep(0.05)
+            time.sleep(0.02)
         wall = time.perf_counter() - t0
         if os.waitstatus_to_exitcode(status) != 0:
             err.seek(0)
             sys.exit(f"failed: {' '.join(map(str, cmd))}\n{err.read()[-2000:]}")
         out.seek(0)
-        return wall, usage.ru_maxrss * 1024, out.read(), usage.ru_utime + usage.ru_stime
+        return wall, peak, out.read(), usage.ru_utime + usage.ru_stime
+
+
+def high_water(pid):
+    """VmHWM of process ``pid`` in bytes (0 once it has exited)."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 0
 
 
 def fit(ns, ts):

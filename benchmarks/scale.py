@@ -219,10 +219,11 @@ def table(rows):
     keys = [k for k in COLUMNS if any(k in r for r in rows)]
     if any("ng_est" in r for r in rows) and "ng" not in keys:
         keys.insert(keys.index("ratio") if "ratio" in keys else len(keys), "ng")
-    head = ["N", "BFS distance (random map)"] + [COLUMNS[k][0] for k in keys]
+    dist = any("solve" in r or "ready" in r for r in rows)  # the random map's, if it ran
+    head = ["N"] + (["BFS distance (random map)"] if dist else []) + [COLUMNS[k][0] for k in keys]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        cells = [str(r["n"]), str(r["dist"])]
+        cells = [str(r["n"])] + ([str(r["dist"])] if dist else [])
         for k in keys:
             v, fmt = r.get(k), COLUMNS[k][1]
             if k == "ng" and v is None:
@@ -304,6 +305,7 @@ def main():
     args = ap.parse_args()
     if args.table_from:
         rows = json.loads(Path(args.table_from).read_text())
+        extrapolate(rows)
         print(table(rows))
         if args.png:
             plot(rows, args.png)

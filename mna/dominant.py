@@ -490,10 +490,6 @@ class DominantJacobian:
             rows = self._front_rows(np.abs(c), budget)
         if rows is not None:
             it = self._red_black_front(c, scale, rows, out)
-            if it is not None:
-                if pin is not None:
-                    pin.finish(full, y_p, self._d_p, out)
-                return out
         elif self.red_black:
             it = self._red_black(c, scale, start, out)
         else:
@@ -502,7 +498,7 @@ class DominantJacobian:
                 out[self.perm] = it
         if it is None:
             return None
-        self.starts.keep(it)
+        self.starts.keep(it)  # (a front solve runs only while the starts are idle: no-op)
         if pin is not None:
             pin.finish(full, y_p, self._d_p, out)
         return out

@@ -218,7 +218,6 @@ class Chip:
         mm = self.spec.mismatched
         self.ib = cells.ib.ravel() if mm else self.spec.ib
         self.vl = cells.vl.ravel() if mm else self.spec.vl
-        self.gate_scale = cells.gate_scale
         self.vw = self.spec.params.vw
         self.tp = estimate_tp(self.spec.params, self.spec.ib)
         q = self.spec.pulse
@@ -229,7 +228,7 @@ class Chip:
         self.cells = cells
         self.rh, self.rv = axis_gates(mapdata, self.spec, cells)
         self.names_d = tuple(GridNames(f, (h - 1, w - 1)) for f in ("rd{}_{}", "ra{}_{}"))
-        self.diag = self._diagonal(mapdata)
+        self.diag = diagonal_gates(mapdata, self.spec, cells)
         self.free = mapdata.free  # the programmed map, for the allowed diagonal moves
         self.x = None
         self._stim_off()
@@ -243,7 +242,7 @@ class Chip:
         h = self.shape[0]
         changed = (rh != self.rh).any(axis=1)
         changed[:h - 1] |= (rv != self.rv).any(axis=1)
-        diag = self._diagonal(mapdata)
+        diag = diagonal_gates(mapdata, self.spec, self.cells)
         if diag is not None:
             changed[:h - 1] |= ((diag[0] != self.diag[0]) | (diag[1] != self.diag[1])).any(axis=1)
         rows = np.flatnonzero(changed)
@@ -262,10 +261,6 @@ class Chip:
             self.rh, self.rv, self.diag = rh, rv, diag
         self.free = mapdata.free
         return int(rows.size)
-
-    def _diagonal(self, mapdata):
-        """(rd, ra) diagonal gate values for ``mapdata``; None with 4 neighbours."""
-        return diagonal_gates(mapdata, self.spec, self.cells)
 
     # ---------------------------------------------------------------- bias gating
     def _bias(self, on):

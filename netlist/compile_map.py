@@ -23,13 +23,13 @@ import numpy as np
 from cnnpath.devices.cell import CellParams, load_params
 from cnnpath.devices.chain import reference_tp
 
+from . import mos_gates
 from .blocks import Block, GridNames, NodeValues
 from .couplings import (DIAG_RON, K_OPEN, R_ON, bfs_distances, diagonal_resistances,
                         gate_resistances, mirror_conductance, with_mirror)
 from .errors import CnnpathError, MapError
 from .limits import check_memory, map_bytes
 from .maps import resolve
-from . import mos_gates
 from .mismatch import KEYS as MISMATCH_KEYS
 from .mismatch import Mismatch
 from .model import GROUND, Circuit, Element, Pulse, Tran

@@ -14,6 +14,7 @@ bias, where the wave must pass its first current) and V_B = 0 equals 1/R_on of t
 KP W / (L - 2 LD) * (V_GS - V_th(V_SB)), so the length has a closed form.
 """
 
+import functools
 import re
 import warnings
 from dataclasses import dataclass, replace
@@ -21,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .couplings import gate_resistances
 from .errors import CnnpathError, CnnpathWarning, NetlistError
 from .mos_cards import model_values
 from .units import format_value
@@ -36,8 +38,9 @@ LINES = (("vgon", "gon"), ("vgoff", "goff"))
 """(source, node) of the open and the blocked program line."""
 
 
+@functools.lru_cache(maxsize=1)
 def default_model():
-    """The ``MosModel`` of ``DEFAULT_CARD`` (read as a netlist would read it)."""
+    """The ``MosModel`` of ``DEFAULT_CARD`` (read as a netlist would read it, once)."""
     return _models_of(DEFAULT_CARD + "\n", "<default gate model>")[0]
 
 
@@ -197,18 +200,10 @@ def open_mask(intensity, k):
     return k * np.abs(a[:, 1:] - a[:, :-1]) == 0, k * np.abs(a[1:, :] - a[:-1, :]) == 0
 
 
-def on_resistances(shape, ron, scale=None):
-    """(rh, rv): each gate's on-resistance R_on (divided by its mismatch ``scale``)."""
-    h, w = shape
-    if scale is None:
-        return np.full((h, w - 1), float(ron)), np.full((h - 1, w), float(ron))
-    return ron / np.asarray(scale[0], float), ron / np.asarray(scale[1], float)
-
-
 def gate_rows(mapdata, spec, cells):
     """Per direction (prefix, (H, W-1) or (H-1, W) open mask, lengths): the gate arrays."""
     d = design(spec)
-    rh, rv = on_resistances(mapdata.shape, spec.ron, cells.gate_scale)
+    rh, rv = gate_resistances(mapdata.intensity, spec.ron, 0.0, cells.gate_scale)  # R_on only
     oh, ov = open_mask(mapdata.intensity, spec.k)
     return (("mh", oh, d.lengths(rh)), ("mv", ov, d.lengths(rv)))
 

@@ -70,15 +70,17 @@ def load_cost(path, shape):
     return as_cost(read_values(path), shape, str(path))
 
 
-def edge_costs(cost):
-    """(ch, cv): the mean cost of each gate's two cells, shapes (H, W-1) and (H-1, W)."""
-    c = np.asarray(cost, dtype=np.float64)
-    return 0.5 * (c[:, 1:] + c[:, :-1]), 0.5 * (c[1:, :] + c[:-1, :])
+def travel_factor(cost_p, cost_q, alpha=COST_ALPHA):
+    """The travel-time factor 1 + alpha * (c_p + c_q) / 2 of the gates (or steps) between
+    cells of costs ``cost_p`` and ``cost_q``: the one law the gates are set by and path costs
+    sum."""
+    return 1.0 + alpha * (0.5 * (cost_p + cost_q))
 
 
 def time_factors(cost, alpha=COST_ALPHA):
-    """(fh, fv): each gate's travel-time factor 1 + alpha * edge cost."""
-    return tuple(1.0 + alpha * e for e in edge_costs(cost))
+    """(fh, fv): each gate's travel-time factor, shapes (H, W-1) and (H-1, W)."""
+    c = np.asarray(cost, dtype=np.float64)
+    return (travel_factor(c[:, 1:], c[:, :-1], alpha), travel_factor(c[1:, :], c[:-1, :], alpha))
 
 
 @dataclass(frozen=True, eq=False)
@@ -199,8 +201,7 @@ def step_factors(cost, path, alpha=COST_ALPHA):
     p = np.asarray(path, dtype=np.int64).reshape(-1, 2)
     if len(p) < 2:
         return np.zeros(0)
-    a, b = c[p[:-1, 0], p[:-1, 1]], c[p[1:, 0], p[1:, 1]]
-    return 1.0 + alpha * 0.5 * (a + b)
+    return travel_factor(c[p[:-1, 0], p[:-1, 1]], c[p[1:, 0], p[1:, 1]], alpha)
 
 
 def path_cost(cost, path, alpha=COST_ALPHA):
@@ -215,7 +216,7 @@ def optimum_cost(free, cost, start, target, alpha=COST_ALPHA):
     w = free.shape[1]
     i, j = free_edges(free)
     flat = np.asarray(cost, dtype=np.float64).ravel()
-    weights = 1.0 + alpha * 0.5 * (flat[i] + flat[j])
+    weights = travel_factor(flat[i], flat[j], alpha)
     d = dijkstra(free_graph(free, weights), directed=False, indices=start[0] * w + start[1])
     v = float(d[target[0] * w + target[1]])
     return v if np.isfinite(v) else None

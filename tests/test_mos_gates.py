@@ -17,7 +17,8 @@ from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.flatten import flatten
 from cnnpath.netlist.maps import from_ascii, from_intensity
 from cnnpath.netlist.mismatch import Mismatch
-from cnnpath.netlist.mos_gates import DEFAULT_VGATE, gate_design, load_model, on_resistances
+from cnnpath.netlist.couplings import gate_resistances
+from cnnpath.netlist.mos_gates import DEFAULT_VGATE, gate_design, load_model
 from cnnpath.netlist.reader import read_text
 
 PARAMS = load_params()
@@ -98,7 +99,8 @@ def test_mismatched_gates_are_sized_for_their_own_on_resistance():
     mm = Mismatch(sigma_g=0.1, seed=5)
     c = compile_map(GREY, (2, 3), k=0, gates="mos", mismatch=mm)
     spec_cells = mm.draw(GREY.shape)
-    rh, _ = on_resistances(GREY.shape, 40e3, (spec_cells.gh_scale, spec_cells.gv_scale))
+    rh, _ = gate_resistances(GREY.intensity, 40e3, 0.0,
+                             (spec_cells.gh_scale, spec_cells.gv_scale))
     d = gate_design(PARAMS)
     length = dict(gates_of(c)["mh1_2"].params)["l"]
     assert on_conductance(d, length, d.v_size) == pytest.approx(1 / rh[1, 2], rel=1e-6)

@@ -356,6 +356,7 @@ class DominantJacobian:
         self._jit = None
         self._swept = 0  # unknown_sweeps reported to jit.kernels
         self.rho = 1.0  # largest row ratio r_i / |d_i| of the set-up Jacobian
+        self._rho_rb = (1.0, 1.0)  # the red and black rows' largest (``_set_rho``)
         # the front (``mna.front``): the coupling graph in solve order, when sweeps can be
         # restricted to rows (red-black blocks stored by diagonals)
         self._reach = None
@@ -420,13 +421,49 @@ class DominantJacobian:
         """gamma from the row ratios r_i/|d_i| (solve order); False when rho > RHO_MAX."""
         ratio = self._ratio
         if self.red_black:
-            rho_r = float(ratio[:self.n_red].max(initial=0.0))
-            rho_b = float(ratio[self.n_red:].max(initial=0.0))
+            return self._set_rho(float(ratio[:self.n_red].max(initial=0.0)),
+                                 float(ratio[self.n_red:].max(initial=0.0)))
+        return self._set_rho(float(ratio.max(initial=0.0)))
+
+    def _set_rho(self, rho_r, rho_b=None):
+        """gamma and rho from the colours' largest row ratios (one for Jacobi)."""
+        self._rho_rb = (rho_r, rho_b)
+        if rho_b is None:
+            self.gamma = self.rho = rho_r
+        else:
             self.gamma = rho_r * rho_b
             self.rho = max(rho_r, rho_b)
-            return self.rho <= RHO_MAX
-        self.gamma = self.rho = float(ratio.max(initial=0.0))
-        return self.gamma <= RHO_MAX
+        return self.rho <= RHO_MAX
+
+    def update_rows(self, d, changed):
+        """Take up a diagonal ``d`` that changed at the unknowns ``changed`` only, in work
+        proportional to them: gamma and rho become upper bounds (a row whose ratio fell
+        keeps the old maxima), which every bound that uses them allows. False when a row
+        is no longer dominant enough (nothing usable is then set up)."""
+        self._d = None  # the next ``setup`` fills every row anew
+        self._diag_stats = None
+        if not changed.size:
+            return True
+        dc, off = d[changed], self._offsum[changed]
+        ad = np.abs(dc)
+        if not (ad > off).all():
+            return False
+        p = self._pos[changed]
+        ratio = off / ad
+        self._ratio[p] = ratio
+        inv = 1.0 / dc
+        self.inv_d[p] = inv
+        red = p < self.n_red
+        rho_r, rho_b = self._rho_rb
+        if self.red_black:
+            ok = self._set_rho(max(rho_r, float(ratio[red].max(initial=0.0))),
+                               max(rho_b, float(ratio[~red].max(initial=0.0))))
+            self._blocks[0].refill(p[red], -inv[red])
+            self._blocks[1].refill(p[~red] - self.n_red, -inv[~red])
+        else:
+            ok = self._set_rho(max(rho_r, float(ratio.max())))
+            self._blocks[0].refill(p, -inv)
+        return ok
 
     def _update(self, d, changed):
         """``setup`` for a diagonal that differs from the last one at ``changed`` only."""
@@ -509,6 +546,11 @@ class DominantJacobian:
         act = self._reach.active(ac, self.rho, budget, front.MAX_SHARE * len(ac))
         if act is None:
             return None
+        return self._gathered(act)
+
+    def _gathered(self, act):
+        """(red rows, black rows, their ``GatheredRows``) of the active set ``act``, kept
+        with the set."""
         if self._rows is None or self._rows[0] is not act:
             split = np.searchsorted(act, self.n_red)
             r_rows, b_rows = act[:split], act[split:] - self.n_red
@@ -519,11 +561,23 @@ class DominantJacobian:
     def _red_black_front(self, c, scale, rows, out):
         """``_red_black`` over the local red and black ``rows`` only, y = 0 elsewhere."""
         nr = self.n_red
+        r_rows, b_rows = rows[0], rows[1]
+        got = self._front_sweeps(c[:nr][r_rows], c[nr:][b_rows], scale, rows)
+        if got is None:
+            return None
+        red, black = got
+        out.fill(0.0)
+        out[self._red[r_rows]] = red
+        out[self._black[b_rows]] = black
+        return black
+
+    def _front_sweeps(self, c_r, c_b, scale, rows):
+        """(red, black) solution on the gathered ``rows`` (``_front_rows``) for the scaled
+        right-hand sides ``c_r``, ``c_b`` of those rows, y = 0 elsewhere; or None."""
         r_rows, b_rows, to_red, to_black = rows
         red_pad, black_pad = self._pads  # zero except while a solve runs
         to_red.take()
         to_black.take()
-        c_r, c_b = c[:nr][r_rows], c[nr:][b_rows]
         red = np.empty(len(r_rows))
 
         def step(b_from, b_to):
@@ -542,10 +596,32 @@ class DominantJacobian:
             red_pad[r_rows] = 0.0
             black_pad[b_rows] = 0.0
         self.front_solves += 1
-        out.fill(0.0)
-        out[self._red[r_rows]] = red
-        out[self._black[b_rows]] = black
-        return black
+        return red, black
+
+    def front_set(self, cand, ac, tau, log_q):
+        """Sorted solve-order positions of the active set whose sources are the unknowns
+        ``cand`` (system order) with |c| = ``ac`` > tau, every other unknown having |c| <= tau
+        (``front.Reach.active_from``); None when it would be too large or no front is kept."""
+        if self._reach is None:
+            return None
+        src = ac > tau
+        return self._reach.active_from(self._pos[cand[src]], ac[src], tau, log_q,
+                                       front.MAX_SHARE * len(self.perm))
+
+    def solve_rows(self, rhs, act, scale):
+        """(unknowns, y): J^-1 rhs on the active set ``act`` (``front_set``) as ``solve`` with a
+        budget gives it, reading ``rhs`` on those unknowns only; None when rounding stops the
+        bound."""
+        rows = self._gathered(act)
+        r_rows, b_rows = rows[0], rows[1]
+        nr = self.n_red
+        red_u, black_u = self._red[r_rows], self._black[b_rows]
+        c_r = rhs[red_u] * self.inv_d[r_rows]
+        c_b = rhs[black_u] * self.inv_d[nr + b_rows]
+        got = self._front_sweeps(c_r, c_b, scale, rows)
+        if got is None:
+            return None
+        return np.concatenate((red_u, black_u)), np.concatenate(got)
 
     def _jacobi(self, c, scale, start):
         add = self._blocks[0].add

@@ -44,6 +44,17 @@ def enabled(n):
     return setting in ("1", "true", "yes", "on") or n >= MIN_SIZE
 
 
+def threshold(rho, budget):
+    """(tau, log(1 / q)) of the bound for contraction ``rho`` and ``budget``: an unknown with
+    |c| <= tau is no source (tau 0: no set can be proved)."""
+    if rho > 0.0:
+        theta = rho ** 0.1
+        log_q = math.log(theta / rho)
+    else:
+        theta, log_q = 0.0, math.inf
+    return 0.5 * budget * (1.0 - theta) * (1.0 - rho), log_q
+
+
 class Reach:
     """The coupling graph of n unknowns (edges (rows, cols), either direction) and the active
     set of the last right-hand sides (``active``), kept while it still covers them."""
@@ -68,21 +79,21 @@ class Reach:
         The set is kept from call to call while every source j (|c_j| > tau) still lies
         within it by its reach (D_j <= field_j); a new one reaches ``MARGIN`` further, so
         that it serves while the front moves on."""
-        if rho > 0.0:
-            theta = rho ** 0.1
-            log_q = math.log(theta / rho)
-        else:
-            theta, log_q = 0.0, math.inf
-        tau = 0.5 * budget * (1.0 - theta) * (1.0 - rho)
+        tau, log_q = threshold(rho, budget)
         if not tau > 0.0:
             return None
         big = np.flatnonzero(ac > tau)
+        return self.active_from(big, ac[big], tau, log_q, limit)
+
+    def active_from(self, big, ac_big, tau, log_q, limit):
+        """``active`` given its sources ``big`` (positions, |c| = ``ac_big`` > tau) and
+        ``threshold``'s (tau, log_q): every unknown left out has |c| <= tau."""
         if big.size > limit:
             return None
         if math.isinf(log_q):
             need = np.zeros(big.size)
         else:
-            need = np.log(ac[big] / tau) / log_q  # D_j = ceil(need) - 1
+            need = np.log(ac_big / tau) / log_q  # D_j = ceil(need) - 1
         if self.act is not None and bool(np.all(need <= self._field[big] + 1)):
             return self.act
         if self._wait > 0:  # the last set was too large: the full sweeps for a while

@@ -188,6 +188,7 @@ class SourceGroup:
         self.pos = np.asarray(pos, dtype=np.int64)
         self.neg = np.asarray(neg, dtype=np.int64)
         self.dc = np.asarray(dc, dtype=float)
+        self.version = 0  # raised by every change of ``dc`` (``Simulator.set_source``, ``set_dc``)
         self.waves = (dict(waves) if isinstance(waves, dict)
                       else {i: w for i, w in enumerate(waves) if w is not None})
         self.index = NameIndex(self.names)

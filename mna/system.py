@@ -413,24 +413,45 @@ class System:
 
     def source_vector(self, t, scale=1.0):
         """Excitation b(t): the residual is F(x) = (linear + nonlinear + capacitive)(x) - b."""
-        src = self.isrc
-        key = (src.dc.tobytes(), tuple(sorted(src.waves)), scale)
-        if self._dc_cache[0] != key:  # DC part of the current sources, cached
-            dc = src.dc.copy()
-            dc[list(src.waves)] = 0.0
-            self._dc_cache = (key, -(self.isrc_incidence @ dc) * scale if len(src) else np.zeros(self.n))
-        b = self._dc_cache[1].copy()
-        if src.waves:
-            idx = list(src.waves)
-            vals = [v * scale for v in src.wave_values(t)]
-            for k, v in zip(idx, vals):
-                if src.pos[k] >= 0:
-                    b[src.pos[k]] -= v
-                if src.neg[k] >= 0:
-                    b[src.neg[k]] += v
+        b = self._dc_part(scale).copy()
+        rows, vals = self._wave_rows(b, t, scale)
+        b[rows] = vals
         if len(self.vsrc):
             b[self.vbr] += self.vsrc.values(t, scale)
         return b
+
+    def source_parts(self, t, scale=1.0):
+        """(base, rows, values): ``source_vector(t)`` is ``base`` with ``values`` at ``rows``
+        (the rows the time-varying current sources feed), when there are no voltage
+        sources. ``base`` is kept: it must not be changed."""
+        base = self._dc_part(scale)
+        return (base,) + self._wave_rows(base, t, scale)
+
+    def _dc_part(self, scale):
+        """The DC current sources' part of b (kept until the sources or ``scale`` change)."""
+        src = self.isrc
+        key = (id(src.dc), src.version, tuple(sorted(src.waves)), scale)
+        if self._dc_cache[0] != key:
+            dc = src.dc.copy()
+            dc[list(src.waves)] = 0.0
+            self._dc_cache = (key, -(self.isrc_incidence @ dc) * scale if len(src) else np.zeros(self.n))
+        return self._dc_cache[1]
+
+    def _wave_rows(self, base, t, scale):
+        """(rows, values at those rows) of ``base`` with the time-varying current sources
+        added at t, one after another as their order gives."""
+        src = self.isrc
+        if not src.waves:
+            return np.zeros(0, np.int64), np.zeros(0)
+        acc = {}
+        for k, v in zip(list(src.waves), src.wave_values(t)):
+            v = v * scale
+            for node, sign in ((src.pos[k], -1.0), (src.neg[k], 1.0)):
+                if node >= 0:
+                    node = int(node)
+                    acc[node] = acc.get(node, base[node]) + sign * v
+        rows = np.fromiter(acc, np.int64, len(acc))
+        return rows, np.fromiter(acc.values(), float, len(acc))
 
     def configure(self, tstep, tstop):
         self.isrc.configure(tstep, tstop)

@@ -68,3 +68,54 @@ def pwl_keep(x, slope, icpt, lo, hi, xs, seg_slope, seg_icpt, seg_lo, seg_hi, va
         v += icpt[i]
         val[i] = v
     return moved
+
+
+@njit(cache=True)
+def residual_rows(rows, x, f0, fnl, offsets, data, out):
+    """out[r] = (f0[r] + fnl[r]) + the products of row r of a square matrix stored by
+    diagonals, diagonal after diagonal (a column outside the matrix reads the spare zero
+    column against x[0]), for each r in ``rows`` (``mna.latent``)."""
+    n = x.shape[0]
+    spare = data.shape[1] - 1
+    for i in range(rows.shape[0]):
+        r = rows[i]
+        f = f0[r] + fnl[r]
+        for k in range(offsets.shape[0]):
+            j = r + offsets[k]
+            if 0 <= j < n:
+                f += data[k, j] * x[j]
+            else:
+                f += data[k, spare] * x[0]
+        out[r] = f
+
+
+@njit(cache=True)
+def pwl_rows(rows, x, xs, seg_slope, seg_icpt, sign, fnl, nld, changed):
+    """One PWL law on the cells ``rows`` (each its own row and input): fnl[r] = 0 + sign
+    value, nld[r] = 0 + sign slope; the rows whose slope changed go to ``changed``, their
+    count is returned (``mna.latent``)."""
+    m = 0
+    for i in range(rows.shape[0]):
+        r = rows[i]
+        xi = x[r]
+        k = 0
+        for v in xs:
+            if xi >= v:
+                k += 1
+        slope = seg_slope[k]
+        val = slope * xi
+        val += seg_icpt[k]
+        a = 0.0
+        d = 0.0
+        if sign > 0:
+            a += val
+            d += slope
+        else:
+            a += -val
+            d += -slope
+        fnl[r] = a
+        if d != nld[r]:
+            changed[m] = r
+            m += 1
+        nld[r] = d
+    return m

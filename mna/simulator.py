@@ -85,6 +85,7 @@ class Simulator:
             if k is not None:
                 if dc is not None:
                     grp.dc[k] = dc
+                    grp.version += 1
                 if wave is None:
                     grp.waves.pop(k, None)
                 else:
@@ -96,6 +97,7 @@ class Simulator:
         """Set the DC level of the named current sources (bias gating: I_B on or off)."""
         grp = self.system.isrc
         grp.dc[_indices(grp, names, "current source")] = value
+        grp.version += 1
 
     # -------------------------------------------------------------- analyses
     def initial_state(self, uic=True, options=None, ic=None, x0=None):
@@ -147,13 +149,24 @@ class Simulator:
             below = x_init[:nn] < level
             cross[~below] = 0.0
 
+        moved = {"idx": None}  # the unknowns the point changed (None: any)
+
+        def on_moved(idx):
+            moved["idx"] = idx
+
         def point(t, x):
             if record:
                 times.append(t)
                 rows.append(x)
             if cross is not None and last["x"] is not None:
                 v0, v1 = last["x"][:nn], x[:nn]
-                hit = np.flatnonzero(np.isnan(cross) & (v1 >= level))
+                idx = moved["idx"]
+                if idx is None:
+                    hit = np.flatnonzero(np.isnan(cross) & (v1 >= level))
+                else:  # only a node that moved can cross for the first time
+                    idx = idx[idx < nn]
+                    hit = idx[np.isnan(cross[idx]) & (v1[idx] >= level)]
+                    hit.sort()
                 if len(hit):
                     a, b = v0[hit], v1[hit]
                     frac = np.where(b > a, (level - a) / np.where(b > a, b - a, 1.0), 1.0)
@@ -174,7 +187,8 @@ class Simulator:
                               options=opts, on_point=point,
                               stop=(lambda t, x: stop(t, x[:nn])) if stop else None,
                               max_points=max_points, max_wall=max_wall,
-                              warm_start=warm_start)
+                              warm_start=warm_start,
+                              on_moved=on_moved if cross is not None else None)
         for key, val in stats.items():
             if key != "stopped_at" and isinstance(val, (int, float)):
                 self.totals[key] = self.totals.get(key, 0) + val

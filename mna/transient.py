@@ -11,6 +11,7 @@ import numpy as np
 from cnnpath.devices.sources import almost_equal_ulps
 from cnnpath.netlist.errors import SimulationError
 
+from . import latent
 from .integration import TruncationMemo, step_formula, truncation_step
 from .linsolve import LinearSolver
 from .newton import NewtonFailure, Tolerances, newton
@@ -77,7 +78,7 @@ class TranOptions:
 
 def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, options=None,
                   on_point=None, stop=None, max_points=None, max_wall=None, solver=None,
-                  warm_start=None):
+                  warm_start=None, on_moved=None):
     """Integrate from the state x0 at t=0 to tstop. Returns a stats dict.
 
     ``x0`` is the operating point (or the UIC initial vector). ``on_point(t, x)`` receives
@@ -85,19 +86,21 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
     ``warm_start``: a key naming a family of runs that closely repeat each other (with a
     kept ``solver``); the relaxation sweeps then start from the last such run's solutions
     (``mna.dominant.StartingPoints``). It changes where sweeps begin, not what they meet.
+    ``on_moved(idx)`` is called before each ``on_point`` with the unknowns that changed since
+    the last point (None: any may have; ``mna.latent`` knows them).
     """
     solver = solver or LinearSolver(system)  # a kept solver reuses factorisations across runs
     starts = solver.dominant.starts
     starts.begin(warm_start)
     try:
         return _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, stop,
-                          max_points, max_wall, solver)
+                          max_points, max_wall, solver, on_moved)
     finally:
         starts.end()
 
 
 def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, stop,
-               max_points, max_wall, solver):
+               max_points, max_wall, solver, on_moved=None):
     opt = options if isinstance(options, TranOptions) else TranOptions(options)
     if tstep <= 0 or tstop <= 0:
         raise SimulationError(".tran needs TSTEP > 0 and TSTOP > 0")
@@ -112,16 +115,11 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
     counts0 = _counts(solver)
     stats = {"accepted": 0, "rejected": 0, "newton_iterations": 0, "newton_failures": 0,
              "newton_reused": 0}
-    cap = system.cap
-    nstate = opt.maxord + 2
     t0_wall = _time.perf_counter()
-    lte = TruncationMemo()
-
+    cap = system.cap
     x = np.asarray(x0, dtype=float).copy()
     system.start_transient(x if uic else None)
-    q = cap.charges(x)
-    qs = [q] * nstate          # charges, newest first
-    ccap_prev = np.zeros_like(q)
+    pts = latent.LatentPoints.create(system, solver, opt, x) or FullPoints(system, solver, opt, x)
     deltas = [maxstep] * 7     # deltaOld
     order = 1
     delta = min(tstop / 100.0, tstep) / 10.0
@@ -129,127 +127,206 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
     firsttime = True
     t = 0.0
     n_out = 0
+    tols = (opt.reltol, opt.abstol, opt.chgtol, opt.trtol)
 
-    def emit(t_, x_):
+    def emit(t_, x_, moved=None):
         nonlocal n_out
         if t_ >= tstart and (not uic or t_ > 0):
             n_out += 1
+            if on_moved is not None:
+                on_moved(moved)
             if on_point is not None:
                 on_point(t_, x_)
 
     emit(t, x)
     trouble = None
-    while True:
-        # ---------------------------------------------------------------- accepted point
-        if at_break:  # the sources' accept routines schedule their next corners
-            for tb in system.accept(t):
-                if tb < t:
-                    raise SimulationError(f"a source asks for a breakpoint in the past "
-                                          f"({tb:.9g} s at t={t:.9g} s)")
-                brk.set(tb)
-            at_break = False
-        if t > brk[0]:
-            brk.clear_first()
-        if tstop - t < brk.min_break:
-            break
-        if stop is not None and t > 0 and stop(t, x):
-            stats["stopped_at"] = t
-            break
-        if max_points is not None and stats["accepted"] >= max_points:
-            raise SimulationError(f"stopped after {stats['accepted']} time points (--max-steps) at t={t:.6g} s")
-        if max_wall is not None and _time.perf_counter() - t0_wall > max_wall:
-            raise SimulationError(f"stopped after {max_wall:g} s of wall time (--max-wall) at t={t:.6g} s")
-        # ---------------------------------------------------------------- next step size
-        delta = min(delta, maxstep)
-        if almost_equal_ulps(t, brk[0], 100) or brk[0] - t <= delmin:
-            order = 1
-            delta = min(delta, 0.1 * min(save_delta, brk[1] - brk[0]))
-            if firsttime:
-                if uic:
-                    brk.set(tstep)
-                delta /= 10.0
-        while (brk[0] <= t + brk.min_break or almost_equal_ulps(brk[0], t, 100)) and brk[0] < tstop:
-            brk.clear_first()
-        if t + delta > brk[0]:
-            at_break = True
-            save_delta = delta
-            delta = brk[0] - t
-        deltas = [delta] + deltas[:6]
-        t_prev = t
-        guess = x  # a retry starts where the previous attempt's Newton ended, as in ngspice
-        # ---------------------------------------------------------------- attempts
+    try:
         while True:
-            olddelta = delta
-            t = t_prev + delta
-            deltas[0] = delta
-            ag0, hist_cap = step_formula(opt.method, order, deltas, qs, ccap_prev)
-            hist = system.cap_incidence @ hist_cap  # node sums of capacitor currents
-            b = system.source_vector(t)
-            try:
-                x_new, _ = newton(system, solver, tol, guess, ag0, hist, b,
-                                  max_iter=opt.itl4, stats=stats,
-                                  init=("pred", delta / deltas[1]))
-                converged = True
-            except NewtonFailure as e:
-                converged = False
-                trouble = e.worst
-                stats["newton_failures"] += 1
-                if e.x is not None and np.all(np.isfinite(e.x)):
-                    guess = e.x
-            if converged:
-                if x_new is x:  # Newton repeated the last point exactly: same charges
-                    q0 = qs[0]
-                else:
-                    q0 = cap.charges(x_new)
-                ccap0 = ag0 * q0 + hist_cap
-            if not converged:
-                stats["rejected"] += 1
-                delta /= 8.0
-                order = 1
-            elif firsttime:
-                firsttime = False
+            # ------------------------------------------------------------ accepted point
+            if at_break:  # the sources' accept routines schedule their next corners
+                for tb in system.accept(t):
+                    if tb < t:
+                        raise SimulationError(f"a source asks for a breakpoint in the past "
+                                              f"({tb:.9g} s at t={t:.9g} s)")
+                    brk.set(tb)
+                at_break = False
+            if t > brk[0]:
+                brk.clear_first()
+            if tstop - t < brk.min_break:
                 break
-            else:
-                qs_try = [q0] + qs[: nstate - 1]
-                newdelta, kcap = lte(opt.method, order, qs_try, ccap0, ccap_prev,
-                                     deltas, opt.reltol, opt.abstol, opt.chgtol, opt.trtol,
-                                     cap=2.0 * delta)
-                newdelta = min(2.0 * delta, newdelta)
-                if newdelta > 0.9 * delta:
-                    if order == 1 and opt.maxord > 1:
-                        order = 2
-                        nd2, _ = truncation_step(opt.method, 2, qs_try, ccap0, ccap_prev, deltas,
-                                                 opt.reltol, opt.abstol, opt.chgtol, opt.trtol)
-                        newdelta = min(2.0 * delta, nd2)
-                        if newdelta <= 1.05 * delta:
-                            order = 1
-                    delta = newdelta
+            if stop is not None and t > 0 and stop(t, x):
+                stats["stopped_at"] = t
+                break
+            if max_points is not None and stats["accepted"] >= max_points:
+                raise SimulationError(f"stopped after {stats['accepted']} time points (--max-steps) at t={t:.6g} s")
+            if max_wall is not None and _time.perf_counter() - t0_wall > max_wall:
+                raise SimulationError(f"stopped after {max_wall:g} s of wall time (--max-wall) at t={t:.6g} s")
+            # ------------------------------------------------------------ next step size
+            delta = min(delta, maxstep)
+            if almost_equal_ulps(t, brk[0], 100) or brk[0] - t <= delmin:
+                order = 1
+                delta = min(delta, 0.1 * min(save_delta, brk[1] - brk[0]))
+                if firsttime:
+                    if uic:
+                        brk.set(tstep)
+                    delta /= 10.0
+            while (brk[0] <= t + brk.min_break or almost_equal_ulps(brk[0], t, 100)) and brk[0] < tstop:
+                brk.clear_first()
+            if t + delta > brk[0]:
+                at_break = True
+                save_delta = delta
+                delta = brk[0] - t
+            deltas = [delta] + deltas[:6]
+            t_prev = t
+            guess = x  # a retry starts where the previous attempt's Newton ended, as in ngspice
+            # ------------------------------------------------------------ attempts
+            while True:
+                olddelta = delta
+                t = t_prev + delta
+                deltas[0] = delta
+                pts.formula(opt.method, order, deltas)
+                try:
+                    try:
+                        x_new = pts.newton(tol, guess, t, opt.itl4, stats)
+                    except latent.Unsuitable:  # the full computation from here on
+                        pts = pts.fallback()
+                        pts.formula(opt.method, order, deltas)
+                        x_new = pts.newton(tol, guess, t, opt.itl4, stats)
+                    converged = True
+                except NewtonFailure as e:
+                    converged = False
+                    trouble = e.worst
+                    stats["newton_failures"] += 1
+                    if e.x is not None and np.all(np.isfinite(e.x)):
+                        guess = e.x
+                if converged:
+                    pts.trial(x_new)
+                if not converged:
+                    stats["rejected"] += 1
+                    delta /= 8.0
+                    order = 1
+                elif firsttime:
+                    firsttime = False
                     break
-                stats["rejected"] += 1
-                delta = newdelta
-                guess = x_new
-                if kcap >= 0:
-                    trouble = int(cap.a[kcap]) if cap.a[kcap] >= 0 else int(cap.b[kcap])
-            if delta <= delmin:
-                if olddelta > delmin:
-                    delta = delmin
                 else:
-                    where = system.unknown_name(trouble) if trouble is not None else "unknown"
-                    raise SimulationError(
-                        f"timestep too small at t={t_prev:.9g} s (step {olddelta:.3g} s), "
-                        f"trouble node {where}")
-        # ---------------------------------------------------------------- accept
-        x = x_new
-        qs = [q0] + qs[: nstate - 1]
-        ccap_prev = ccap0
-        system.accept_state()
-        stats["accepted"] += 1
-        emit(t, x)
+                    newdelta, kcap = pts.lte(order, deltas, tols, cap=2.0 * delta)
+                    newdelta = min(2.0 * delta, newdelta)
+                    if newdelta > 0.9 * delta:
+                        if order == 1 and opt.maxord > 1:
+                            order = 2
+                            nd2, _ = pts.lte(2, deltas, tols)
+                            newdelta = min(2.0 * delta, nd2)
+                            if newdelta <= 1.05 * delta:
+                                order = 1
+                        delta = newdelta
+                        break
+                    stats["rejected"] += 1
+                    delta = newdelta
+                    guess = x_new
+                    if kcap >= 0:
+                        trouble = int(cap.a[kcap]) if cap.a[kcap] >= 0 else int(cap.b[kcap])
+                if delta <= delmin:
+                    if olddelta > delmin:
+                        delta = delmin
+                    else:
+                        where = system.unknown_name(trouble) if trouble is not None else "unknown"
+                        raise SimulationError(
+                            f"timestep too small at t={t_prev:.9g} s (step {olddelta:.3g} s), "
+                            f"trouble node {where}")
+            # ------------------------------------------------------------ accept
+            pts.accept(x_new)
+            if pts.switch():
+                pts = pts.other()
+            x = x_new
+            system.accept_state()
+            stats["accepted"] += 1
+            emit(t, x, pts.last_moved)
+    finally:
+        pts.close()
+        for key, val in pts.counters().items():
+            stats[key] = stats.get(key, 0) + val
     stats["points"] = n_out
     for key, (now, before) in zip(_COUNTERS, zip(_counts(solver), counts0)):
         stats[key] = now - before
     stats["wall_time"] = _time.perf_counter() - t0_wall
     return stats
+
+
+class FullPoints:
+    """The charges, histories and truncation error of every capacitor at each time point,
+    and the full Newton (``mna.newton``): the reference computation. ``LatentPoints``
+    (``mna.latent``) does the same over the live rows."""
+
+    def __init__(self, system, solver, opt, x, qs=None, ccap_prev=None, back=False,
+                 before=None):
+        self.s, self.solver, self.opt = system, solver, opt
+        self.back = back  # may switch to latent points (``switch``)
+        self.before = dict(before or {})  # counters of the latent points before this
+        self.points = 0
+        self.cap = system.cap
+        self.nstate = opt.maxord + 2
+        q = self.cap.charges(x)
+        self.qs = qs if qs is not None else [q] * self.nstate  # charges, newest first
+        self.ccap_prev = ccap_prev if ccap_prev is not None else np.zeros_like(q)
+        self.x = x
+        self.memo = TruncationMemo()
+
+    def formula(self, method, order, deltas):
+        """ag0 and the node sums of the history currents for this attempt's step."""
+        self.ag0, self.hist_cap = step_formula(method, order, deltas, self.qs, self.ccap_prev)
+        self.hist = self.s.cap_incidence @ self.hist_cap
+        self.xfact = deltas[0] / deltas[1]
+        return self.ag0
+
+    def newton(self, tol, guess, t, max_iter, stats):
+        b = self.s.source_vector(t)
+        x_new, _ = newton(self.s, self.solver, tol, guess, self.ag0, self.hist, b,
+                          max_iter=max_iter, stats=stats, init=("pred", self.xfact))
+        return x_new
+
+    def trial(self, x_new):
+        if x_new is self.x:  # Newton repeated the last point exactly: same charges
+            self.q0 = self.qs[0]
+        else:
+            self.q0 = self.cap.charges(x_new)
+        self.ccap0 = self.ag0 * self.q0 + self.hist_cap
+        self.qs_try = [self.q0] + self.qs[: self.nstate - 1]
+
+    def lte(self, order, deltas, tols, cap=None):
+        """(largest step, capacitor that sets it or -1) for the trial at ``order``."""
+        if cap is not None:
+            return self.memo(self.opt.method, order, self.qs_try, self.ccap0, self.ccap_prev,
+                             deltas, *tols, cap=cap)
+        return truncation_step(self.opt.method, order, self.qs_try, self.ccap0,
+                               self.ccap_prev, deltas, *tols)
+
+    last_moved = None  # the unknowns the last accepted point changed: not known here
+
+    def accept(self, x_new):
+        self.qs = self.qs_try
+        self.ccap_prev = self.ccap0
+        self.x = x_new
+        self.points += 1
+
+    def switch(self):
+        """True when latent points would now be cheaper (``mna.latent``)."""
+        return self.back and self.points >= latent.STAY and \
+            latent.LatentPoints.wanted(self.solver)
+
+    def other(self):
+        pts = latent.LatentPoints.create(self.s, self.solver, self.opt, self.x, self.qs,
+                                         self.ccap_prev)
+        if pts is None:
+            self.back = False
+            return self
+        pts.before = self.before
+        return pts
+
+    def close(self):
+        pass
+
+    def counters(self):
+        return self.before
 
 
 _COUNTERS = ("factorizations", "solves", "solves_skipped", "woodbury_columns", "jacobi_sweeps")

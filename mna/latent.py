@@ -1,0 +1,567 @@
+"""Time points whose cost follows the front: residual, device laws, Newton's test, charges
+and truncation error over the live rows of a large cell array only.
+
+``mna.front`` restricts the relaxation sweeps to the unknowns an update can reach; the rest
+of a time point (the residual F, the cell laws, the convergence test, the charges and the
+truncation error) read every row. Here they skip the rows that rest.
+
+A row i comes to rest (is *latent*) at an accepted point when its capacitor's charge history
+is constant (x_i unchanged over the last maxord + 1 points, and, with trap, no capacitor
+current left), it is fed by no time-varying source, and its scaled residual is small:
+|c_i| = |F_i / d_i| <= SAFETY tau, tau being the front's source threshold
+(``front.threshold``). While the step's integration coefficients (ag0 and the history's)
+stay the same and no unknown its row reads moves, a latent row's F_i and d_i repeat bit for
+bit (the same inputs through the same operations), so nothing is recomputed: the largest
+|c| and |F| over the latent rows are kept as two numbers. At each Newton iteration, when that
+|c| is at most the current tau, no latent row is a source of the active set, and the active
+set and the update are exactly those the full computation finds (``mna.front``); otherwise,
+or when the coefficients change (a new step size or order), every row is live again for that
+iteration. A row becomes live as soon as an unknown it reads moves.
+
+What differs from the full computation: between step-size changes the sweeps' contraction
+gamma and rho are upper bounds (``DominantJacobian.update_rows``: more sweeps at worst), the
+smallest |x| in the budget is a lower bound, and Newton's shortcut test uses kept bounds
+(``_surely_converged``), so a point may take a solve more; each update is still within the
+front's BUDGET / 2 of J^-1 F and the converged points pass ngspice's test. The truncation
+error is taken over the capacitors whose charges moved in the window it reads: a resting one
+has zero divided differences and no current, so it allows at least trtol^(1/order) seconds,
+far above the 2 x step the caller caps it at (checked: otherwise every capacitor is taken).
+
+When more than ``LIVE_MAX`` of the rows are live the full computation is cheaper: the
+transient switches to it (``transient.FullPoints``) and back once the front's active set is
+below ``LIVE_BACK`` of the unknowns again. Used for systems the front serves
+(``front.enabled``, red-black sweeps) made of resistors, grounded capacitors, current
+sources and single-input PWL laws (a compiled cell array), without warm starts;
+``LatentPoints.create`` returns None otherwise. ``CNNPATH_LATENT=0`` turns it off.
+"""
+
+import math
+import os
+
+import numpy as np
+
+from cnnpath.devices.pwl import PwlEvaluator
+
+from . import front, jit
+from .integration import step_formula, truncation_step
+from .kernels import DiagonalMatrix, ranges
+from .newton import NewtonFailure
+
+SAFETY = 0.5             # a row comes to rest only with this margin below the threshold
+LIVE_MAX = 0.3           # above this share of live rows the full computation is cheaper
+LIVE_BACK = 0.15         # ... and below this share of the front's active set the latent one
+STAY = 20                # points the full computation runs at least before switching back
+
+
+class Unsuitable(Exception):
+    """The latent points cannot go on (a Jacobian not dominant, a solve that needs an LU):
+    the transient continues with the full computation from the state ``to_full`` gives."""
+
+
+def enabled():
+    setting = os.environ.get("CNNPATH_LATENT", "").strip().lower()
+    return setting not in ("0", "false", "no", "off")
+
+
+def _pwl_rows(system):
+    """Per nonlinear group (group, output rows, sign), when every group is a single-input
+    PWL law whose output row is its input node (no off-diagonal entry) and each element has
+    one output row of its own; else None."""
+    out = []
+    for g, _, _, sel_n in system._nl:
+        if sel_n is None or getattr(g, "_pwl", None) is None or g.vin.shape[1] != 1:
+            return None
+        pos, neg = g.pos, g.neg
+        if np.all(pos >= 0) and np.all(neg < 0):
+            rows, sign = pos, 1.0
+        elif np.all(neg >= 0) and np.all(pos < 0):
+            rows, sign = neg, -1.0
+        else:
+            return None
+        if not np.array_equal(rows, g.vin[:, 0]) or len(np.unique(rows)) != len(rows):
+            return None
+        out.append((g, rows, sign))
+    return out
+
+
+class LatentPoints:
+    """The state and passes of the transient's time points over the live rows (see the
+    module text). The transient calls ``formula``, ``newton``, ``trial``, ``lte`` and
+    ``accept`` per point, as it does ``FullPoints`` (``mna.transient``)."""
+
+    @classmethod
+    def create(cls, system, solver, opt, x0, qs=None, ccap=None):
+        """The latent points for this run, or None when the system or run does not allow
+        them; from a state of the full computation when ``qs`` (charges newest first) and
+        ``ccap`` (the last capacitor currents) are given."""
+        dom = solver.dominant
+        s = system
+        if not enabled() or dom._reach is None or dom._pin is not None or s.stateful:
+            return None
+        if len(s.vsrc) or s.n != s.n_nodes or s.nl_offdiag or s.nl_reads_ground:
+            return None
+        if not dom.starts.idle():
+            return None
+        cap = s.cap
+        if len(cap.a) and (np.any(cap.b >= 0) or len(np.unique(cap.a)) != len(cap.a)):
+            return None
+        groups = _pwl_rows(s)
+        if groups is None:
+            return None
+        return cls(s, solver, opt, x0, groups, qs, ccap)
+
+    @staticmethod
+    def wanted(solver):
+        """True when the front's last active set is small enough for the latent points."""
+        act = solver.dominant._reach.act if solver.dominant._reach is not None else None
+        return act is not None and len(act) <= LIVE_BACK * solver.system.n
+
+    def __init__(self, system, solver, opt, x0, groups, qs=None, ccap=None):
+        s = self.s = system
+        self.solver, self.dom, self.opt = solver, solver.dominant, opt
+        self.full_iterations = 0  # iterations that had to read every row
+        self.row_work = 0         # rows whose residual was formed, summed over iterations
+        n = self.n = s.n
+        self.groups = groups
+        self.elem = []  # per group: element of each row (-1: none)
+        for g, rows, _ in groups:
+            e = np.full(n, -1, np.int64)
+            e[rows] = np.arange(len(rows))
+            self.elem.append(e)
+        cap = s.cap
+        self.cap_a, self.cap_c = cap.a, cap.c
+        self.cap_of = np.full(n, -1, np.int64)
+        self.cap_of[cap.a] = np.arange(len(cap.a))
+        self.mark = np.zeros(n, np.int64)  # scratch of ``_distinct``
+        # one law for every cell, each its own row (``jitkernels.pwl_rows``)
+        self._one_law = len(groups) == 1 and type(groups[0][0]._pwl) is PwlEvaluator and \
+            len(groups[0][1]) == n
+        self._changed = np.zeros(n, np.int64)
+        self._jit, self._jit_work = None, 0
+        self.keep_live = np.zeros(n, bool)  # rows a time-varying source feeds never rest
+        self.keep_live[system.source_parts(0.0)[1]] = True
+        self.cap_mark = np.zeros(len(cap.a), np.int64)
+        self.col_ptr, self.col_rows = s.indptr.astype(np.int64), s.indices.astype(np.int64)
+        self.nstate = opt.maxord + 2
+        self.trap = opt.method == "trap"
+        x0 = np.asarray(x0, float)
+        self.window = []  # capacitors moved at each of the last nstate - 1 accepted points
+        if qs is None:
+            q = cap.charges(x0)
+            self.Q = np.repeat(q[None, :], self.nstate, axis=0)  # charge ring, newest at r
+            self.C = np.zeros((2, len(q)))  # capacitor currents, newest at slot rc
+        else:  # a state of the full computation: every capacitor may still be moving
+            self.Q = np.array(qs[:self.nstate])
+            self.C = np.array([ccap, ccap])
+            self.window = [np.arange(len(cap.a))] * (self.nstate - 1)
+        self.r = 0
+        self.rc = 0
+        self.hot = self.C[0] != 0.0  # trap: a capacitor with a current left
+        # per-row state: residual, nonlinear value and slope (diagonal part), total diagonal
+        self.F = np.zeros(n)
+        self.fnl = np.zeros(n)
+        self.nld = np.zeros(n)
+        self.f0 = np.zeros(n)
+        self.stamp = np.full(n, -1, np.int64)  # point at which f0 was last formed
+        self.point = 0
+        every = np.arange(n)
+        self._nonlinear(every, x0)
+        self.d = None
+        self.lin_key = None
+        self.margin = 0.0  # a lower bound of min(|d_i| - r_i), Varah's margin
+        self.live = np.ones(n, bool)
+        self.live_idx = every
+        self._clear_rest()
+        self.xmin = float(np.abs(x0).min(initial=np.inf))  # a lower bound of min |x|, kept
+        self.moved = np.zeros(n, bool)  # unknowns moved at the current point
+        self.moved_list = []
+        self.wave_rows = np.zeros(0, np.int64)
+        self.ag0 = None
+        self.trial_caps = None
+        self.tau = 0.0
+        self.x = x0  # the last accepted point
+        self.last_moved = None  # the unknowns it changed (None: not known)
+        self.before = {}  # counters of earlier latent points of the run (``counters``)
+        self.points_done = 0
+
+    # ------------------------------------------------------------------ latent scalars
+    def _clear_rest(self):
+        self.rest_n = 0
+        self.rest_key = None  # the integration coefficients the latent rows rest under
+        self.rest_cmax = 0.0  # their largest |c| = |F / d| under those coefficients
+        self.rest_F = 0.0     # and their largest |F|
+
+    def _rest_bound(self):
+        """The largest |c| = |F| / |d| of the latent rows at this point, or inf when it is
+        not known: under the coefficients they came to rest with, their residuals and
+        diagonals repeat bit for bit (the same inputs, the same operations)."""
+        if not self.rest_n:
+            return 0.0
+        return self.rest_cmax if self.key == self.rest_key else math.inf
+
+    def _wake_all(self):
+        """Make every row live; returns those that were latent."""
+        new = np.flatnonzero(~self.live)
+        self.live[:] = True
+        self.live_idx = np.arange(self.n)
+        self._clear_rest()
+        return new
+
+    def _wake(self, rows):
+        """Make ``rows`` (distinct) live; returns those that were latent."""
+        new = rows[~self.live[rows]]
+        if new.size:
+            self.live[new] = True
+            self.live_idx = np.concatenate((self.live_idx, new))
+        return new
+
+    def _distinct(self, a):
+        """The entries of the int array ``a`` once each (in no particular order), in work
+        proportional to its length: each entry keeps the last position it is written at."""
+        k = np.arange(a.size)
+        self.mark[a] = k
+        return a[self.mark[a] == k]
+
+    # ------------------------------------------------------------------ per point
+    def formula(self, method, order, deltas):
+        """ag0 of the step (the histories follow per row, ``_history``)."""
+        ones, zeros = np.ones(1), np.zeros(1)
+        ag0, _ = step_formula(method, order, deltas, [ones, ones], zeros)
+        # the coefficients of the charges in the history: with ag0, what F's rows depend on
+        w1 = step_formula(method, order, deltas, [ones, zeros], zeros)[1][0]
+        w2 = step_formula(method, order, deltas, [zeros, ones], zeros)[1][0]
+        self.ag0 = ag0
+        self.key = (ag0, w1, w2, self.s.linear_version)
+        self.form = (method, order, list(deltas))
+        return ag0
+
+    def _history(self, caps):
+        """The history term h (ccap = ag0 q + h) of the capacitors ``caps``."""
+        method, order, deltas = self.form
+        nst = self.nstate
+        qs = [self.Q[(self.r + k) % nst][caps] for k in range(2)]
+        _, h = step_formula(method, order, deltas, qs, self.C[self.rc][caps])
+        return h
+
+    def _form_f0(self, rows):
+        """f0 = hist - b on ``rows`` for this attempt (each row once per attempt)."""
+        rows = rows[self.stamp[rows] != self.point]
+        if not rows.size:
+            return
+        self.stamp[rows] = self.point
+        k = self.cap_of[rows]
+        hist = np.zeros(rows.size)
+        has = k >= 0
+        hist[has] = self._history(k[has])
+        b = self.b_base[rows]
+        if self.wave_rows.size:
+            at = np.searchsorted(self.wave_rows, rows)
+            at = np.minimum(at, self.wave_rows.size - 1)
+            hit = self.wave_rows[at] == rows
+            b[hit] = self.wave_vals[at[hit]]
+        self.f0[rows] = hist - b
+
+    def _kernels(self):
+        """``mna.jit``'s kernels once they are given (None before; False: not usable)."""
+        k = self._jit
+        if k is None:
+            k = jit.kernels(self.n, work=self.row_work - self._jit_work)
+            self._jit_work = self.row_work
+            if k is not None:
+                self._jit = k
+        return k or None
+
+    def _nonlinear(self, rows, x):
+        """Values and slopes of the laws on ``rows``; returns the rows whose slope changed."""
+        k = self._kernels() if self._one_law else None
+        if k is not None:
+            g, _, sign = self.groups[0]
+            pwl = g._pwl
+            m = k.pwl_rows(rows, x, pwl.xs, pwl.seg_slope, pwl.seg_icpt, sign, self.fnl,
+                           self.nld, self._changed)
+            return self._changed[:m].copy()
+        acc = np.zeros(rows.size)
+        der = np.zeros(rows.size)
+        for (g, _, sign), e in zip(self.groups, self.elem):
+            k = e[rows]
+            has = k >= 0
+            kk = k[has]
+            xv = x[rows[has]]
+            slope, icpt = g._pwl._locate(kk, xv)[:2]
+            val = slope * xv
+            val += icpt
+            acc[has] += val if sign > 0 else -val
+            der[has] += slope if sign > 0 else -slope
+        self.fnl[rows] = acc
+        changed = rows[der != self.nld[rows]]
+        self.nld[rows] = der
+        return changed
+
+    def _products(self, rows, x):
+        """The matrix products of ``rows`` (n_diagonals, len(rows)), in the order the
+        diagonal product adds them."""
+        lay = self.layout
+        cols = rows[None, :] + lay.offsets[:, None].astype(np.int64)
+        ok = (cols >= 0) & (cols < self.n)
+        vals = np.take_along_axis(self.jl.data, np.where(ok, cols, self.n), axis=1)
+        return vals * x[np.where(ok, cols, 0)]
+
+    def _residual(self, rows, x):
+        """F on ``rows`` at x (f0 formed, law values current); as the full residual adds
+        it: (f0 + fnl) then each diagonal's product."""
+        if not rows.size:
+            return
+        self.row_work += rows.size
+        k = self._kernels()
+        if k is not None:
+            k.residual_rows(rows, x, self.f0, self.fnl, self.offsets, self.jl.data, self.F)
+            return
+        p = self._products(rows, x)
+        f = self.f0[rows] + self.fnl[rows]
+        for k in range(len(p)):
+            f += p[k]
+        self.F[rows] = f
+
+    def _setup(self, ag0):
+        """The linear part for ag0; the whole diagonal when it is new."""
+        jl_data, jl = self.solver.linear_part(ag0)
+        key = self.solver._lin_key
+        if not isinstance(jl, DiagonalMatrix):
+            raise Unsuitable()
+        self.jl, self.layout = jl, self.s._matvec_layout
+        self.offsets = self.layout.offsets.astype(np.int64)
+        if key != self.lin_key:
+            self.d = self.solver._jlin_diag + self.nld
+            if self.dom.setup(jl_data, self.d, None, key, False) is None:
+                raise Unsuitable()
+            self.margin = float((np.abs(self.d) - self.dom._offsum).min(initial=np.inf))
+            self.lin_key = key
+            self.solver.mode = None  # the solver's own Newton state is no longer valid
+            self.solver.newton_memo = None
+
+    def _slopes_changed(self, changed):
+        if changed.size:
+            self.d[changed] = self.solver._jlin_diag[changed] + self.nld[changed]
+            self.margin = min(self.margin, float((np.abs(self.d[changed]) -
+                                                  self.dom._offsum[changed]).min()))
+            if not self.dom.update_rows(self.d, changed):
+                raise Unsuitable()
+
+    def newton(self, tol, guess, t, max_iter, stats):
+        """Newton at t from ``guess`` (a new array; ngspice's test, the update on the active
+        set); returns the iterate the last residual was formed at. Raises NewtonFailure."""
+        ag0 = self.ag0
+        self.point += 1  # a new attempt: every live row forms f0 again
+        self.b_base, rows_w, vals_w = self.s.source_parts(t)
+        order = np.argsort(rows_w)
+        self.wave_rows, self.wave_vals = rows_w[order], vals_w[order]
+        self._setup(ag0)
+        x = guess.copy()
+        rows = self.live_idx
+        reltol = tol.reltol
+        atol = tol.atol_min  # every unknown is a node voltage: one absolute tolerance
+        for it in range(1, max_iter + 1):
+            self._slopes_changed(self._nonlinear(rows, x))
+            live = self.live_idx
+            self.xmin = min(self.xmin, float(np.abs(x[live]).min(initial=self.xmin)))
+            tau, log_q = front.threshold(self.dom.rho, self._budget(tol))
+            self.tau = tau
+            if self._rest_bound() > tau:
+                rows = self._wake_all()
+                self._slopes_changed(self._nonlinear(rows, x))
+                rows = self.live_idx
+                live = self.live_idx
+                tau, log_q = front.threshold(self.dom.rho, self._budget(tol))
+                self.tau = tau
+                self.full_iterations += 1
+            self._form_f0(rows)
+            self._residual(rows, x)
+            if it > 1 and self._surely_converged(tol, live):
+                self.solver.skipped += 1
+                stats["newton_iterations"] += it
+                return x
+            hi = float(np.abs(x[live]).max(initial=0.0))
+            got = self._solve(live, x, hi, tau, log_q)
+            self.solver.solves += 1
+            if got is None:
+                raise Unsuitable()
+            act, y = got
+            xa = x[act]
+            xn = xa - y
+            if not np.isfinite(xn).all():
+                raise NewtonFailure(int(act[np.argmax(~np.isfinite(xn))]), None)
+            err = np.abs(xn - xa)
+            lim = np.maximum(np.abs(xn), np.abs(xa)) * reltol + atol
+            if it > 1 and bool((err <= lim).all()):
+                stats["newton_iterations"] += it
+                return x
+            x[act] = xn
+            mv = act[y != 0.0]
+            if mv.size:
+                new = mv[~self.moved[mv]]
+                self.moved[new] = True
+                self.moved_list.append(new)
+            # the rows that read a moved unknown form their residual again
+            rows = self._distinct(self.col_rows[ranges(self.col_ptr[mv], self.col_ptr[mv + 1])])
+            self._wake(rows)
+            self._form_f0(rows)
+        stats["newton_iterations"] += max_iter
+        with np.errstate(invalid="ignore", divide="ignore"):
+            worst = int(act[np.argmax(err / lim)]) if act.size else 0
+        raise NewtonFailure(worst, x)
+
+    def _surely_converged(self, tol, live):
+        """Varah's bound ``DominantJacobian.within`` gives, in its first form: every update
+        is within tolerance when max |F| / min(|d_i| - r_i) is at most the smallest
+        tolerance (the latent rows' |F| and the margin are bounds kept as scalars)."""
+        if not self.margin > 0.0:
+            return False
+        fmax = max(float(np.abs(self.F[live]).max(initial=0.0)), self._rest_fmax())
+        return fmax / self.margin <= tol.reltol * self.xmin + tol.atol_min
+
+    def _rest_fmax(self):
+        """The largest |F| of the latent rows (they rest under these coefficients)."""
+        return self.rest_F if self.rest_n else 0.0
+
+    def _budget(self, tol):
+        """The front's budget: ``front.BUDGET`` of a lower bound of the smallest tolerance."""
+        return front.BUDGET * (tol.reltol * self.xmin + tol.atol_min)
+
+    def _solve(self, live, x, hi, tau, log_q):
+        """(unknowns, update) on the active set, or None (an LU would be needed)."""
+        dom = self.dom
+        ac = np.abs(self.F[live] * dom.inv_d[dom._pos[live]])
+        act = dom.front_set(live, ac, tau, log_q) if tau > 0.0 else None
+        if act is None:  # too large a set: every row, the full sweeps
+            new = self._wake_all()
+            if new.size:  # (their laws are current: their unknowns have not moved)
+                self._form_f0(new)
+                self._residual(new, x)
+            y = dom.solve(self.F, hi, 0.0)
+            if y is None:
+                return None
+            return np.arange(self.n), y
+        members = dom.perm[act]
+        new = self._wake(members)
+        if new.size:  # latent rows the set reaches: their residual (each below tau)
+            self._form_f0(new)
+            self._residual(new, x)
+        return dom.solve_rows(self.F, act, hi)
+
+    def trial(self, x, every=False):
+        """Charges and capacitor currents of the converged Newton result ``x``, on the
+        capacitors that moved at this or one of the last points (``every``: on all)."""
+        moved = np.concatenate(self.moved_list) if self.moved_list else np.zeros(0, np.int64)
+        k = self.cap_of[moved]
+        parts = [k[k >= 0]] + self.window
+        if self.trap:
+            parts.append(np.flatnonzero(self.hot))
+        caps = np.arange(len(self.cap_a)) if every else self._distinct_caps(np.concatenate(parts))
+        self.trial_x = x
+        q0 = self.cap_c[caps] * x[self.cap_a[caps]]
+        self.trial_caps = (caps, k[k >= 0], q0, self.ag0 * q0 + self._history(caps))
+
+    def _distinct_caps(self, a):
+        k = np.arange(a.size)
+        self.cap_mark[a] = k
+        return a[self.cap_mark[a] == k]
+
+    def lte(self, order, deltas, tols, cap=None):
+        """``truncation_step`` over the capacitors of the trial (the others rest: their
+        divided differences and currents are zero, so each allows trtol^(1/order) s)."""
+        if (2.0 * deltas[0]) ** order > tols[3] and len(self.trial_caps[0]) < len(self.cap_a):
+            self.trial(self.trial_x, every=True)  # a resting capacitor could bind
+        caps, _, q0, ccap0 = self.trial_caps
+        nst = self.nstate
+        qs = [q0] + [self.Q[(self.r + k) % nst][caps] for k in range(min(order + 1, nst - 1))]
+        d, k = truncation_step(self.form[0], order, qs, ccap0, self.C[self.rc][caps], deltas,
+                               *tols, cap=cap)
+        return d, (int(caps[k]) if k >= 0 else -1)
+
+    def accept(self, x):
+        """The trial becomes the newest point; rows that now rest leave the live set."""
+        caps, moved_caps, q0, ccap0 = self.trial_caps
+        nst = self.nstate
+        self.r = (self.r - 1) % nst
+        self.Q[self.r, caps] = q0
+        self.rc = 1 - self.rc
+        old = self.C[1 - self.rc]
+        self.C[self.rc, caps] = ccap0
+        if self.trap:
+            self.hot[caps] = (ccap0 != 0.0) | (old[caps] != 0.0)
+        self.window = ([moved_caps] + self.window)[:nst - 1]
+        self.last_moved = np.zeros(0, np.int64)
+        if self.moved_list:
+            self.last_moved = np.concatenate(self.moved_list)
+            self.moved[self.last_moved] = False
+            self.moved_list = []
+        self.x = x
+        self.points_done += 1
+        self._settle(x)
+
+    def _settle(self, x):
+        """Certify the live rows that can rest from the next point on (module text)."""
+        live = self.live_idx
+        if not live.size:
+            return
+        k = self.cap_of[live]
+        busy = np.zeros(len(self.cap_a) + 1, bool)  # capacitors whose history still moves
+        if self.window:
+            busy[np.concatenate(self.window)] = True
+        if self.trap:
+            busy[:-1] |= self.hot
+        quiet = ~busy[k]  # (k = -1 reads the spare False entry: no capacitor)
+        quiet &= ~self.keep_live[live]
+        cand = live[quiet]
+        if not cand.size:
+            return
+        ac = np.abs(self.F[cand] * self.dom.inv_d[self.dom._pos[cand]])
+        ok = ac <= SAFETY * self.tau
+        rest = cand[ok]
+        if not rest.size:
+            return
+        if self.rest_n and self.rest_key != self.key:
+            return  # (not reached: each iteration wakes them when the coefficients change)
+        self.rest_key = self.key
+        self.rest_cmax = max(self.rest_cmax, float(ac[ok].max()))
+        self.rest_F = max(self.rest_F, float(np.abs(self.F[rest]).max()))
+        self.rest_n += rest.size
+        self.live[rest] = False
+        self.live_idx = live[self.live[live]]
+
+    def switch(self):
+        """True when the full computation would now be cheaper: too many live rows, once
+        the rows have had the points they need to come to rest."""
+        return self.points_done > self.nstate and self.live_idx.size > LIVE_MAX * self.n
+
+    def other(self):
+        """The full computation (``transient.FullPoints``) from this state on, which may
+        come back to latent points."""
+        return self.fallback(back=True)
+
+    def fallback(self, back=False):
+        """The full computation (``transient.FullPoints``) from this state on."""
+        from .transient import FullPoints
+
+        self.close()
+        nst = self.nstate
+        qs = [self.Q[(self.r + k) % nst].copy() for k in range(nst)]
+        return FullPoints(self.s, self.solver, self.opt, self.x, qs, self.C[self.rc].copy(),
+                          back=back, before=self.counters())
+
+    def counters(self):
+        """Latent-point counters for the run's statistics."""
+        out = dict(self.before)
+        for key, val in (("latent_row_work", self.row_work),
+                         ("latent_full_iterations", self.full_iterations),
+                         ("latent_points", self.points_done), ("latent_stints", 1)):
+            out[key] = out.get(key, 0) + val
+        return out
+
+    def close(self):
+        """The solver's kept state no longer matches what its own Newton expects."""
+        self.solver.mode = None
+        self.solver.newton_memo = None
+        self.dom._key = None
+        self.dom._d = None
+

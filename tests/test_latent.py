@@ -1,0 +1,119 @@
+"""Latent rows (mna/latent.py): time points that read only the live rows of a cell array.
+
+Against the full computation with the front on (mna/front.py), whose active sets and
+updates the latent points reproduce: the same accepted points and Newton iterations, and
+crossings within 1e-18 s; the switch to the full computation and back changes nothing; the
+rows at rest are most of a large array once the wave has passed them.
+"""
+
+import numpy as np
+import pytest
+
+import cnnpath
+from cnnpath.flows.solve import solve_one_wave
+from cnnpath.mna import Simulator, jit, latent
+from cnnpath.netlist.maps import from_free
+from cnnpath.netlist.reader import read_text
+
+SAME = ("accepted", "rejected", "newton_iterations", "newton_failures")
+
+
+def _free_wave(monkeypatch, setting, side, tstop, level=1.2, lte_free=False):
+    """The free-space wave of a side x side array from its centre: (stats, crossings)."""
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    monkeypatch.setenv("CNNPATH_LATENT", setting)
+    net = cnnpath.compile_map(np.ones((side, side), bool), (side // 2, side // 2), tstop=tstop)
+    sim = Simulator(net)
+    tran = net.tran
+    res = sim.tran(tran.tstep, tran.tstop, uic=True, record=False, crossing_level=level,
+                   tmax=(tran.tstop if lte_free else None))
+    return res.stats, np.asarray(res.crossings)
+
+
+def _same_run(on, off):
+    (s_on, c_on), (s_off, c_off) = on, off
+    for key in SAME:
+        assert s_on[key] == s_off[key], key
+    assert np.array_equal(np.isnan(c_on), np.isnan(c_off))
+    assert np.isfinite(c_on).sum() > 10
+    assert np.nanmax(np.abs(c_on - c_off)) <= 1e-18
+
+
+def test_free_wave_as_the_full_computation(monkeypatch):
+    """A 100 x 100 free wave for 0.25 us: latent points most of the run, the same points,
+    iterations and crossings as the full computation (measured 1e-22 s apart)."""
+    off = _free_wave(monkeypatch, "0", 100, 2.5e-7)
+    on = _free_wave(monkeypatch, "1", 100, 2.5e-7)
+    _same_run(on, off)
+    st = on[0]
+    assert "latent_points" not in off[0]
+    assert st["latent_points"] > 0.5 * st["accepted"]
+    # the residual was formed on far fewer rows than iterations x rows
+    assert st["latent_row_work"] < 0.5 * st["newton_iterations"] * 10000
+
+
+def test_switch_to_the_full_computation_and_back(monkeypatch):
+    """Wide live sets hand the run to the full computation and back; nothing changes."""
+    monkeypatch.setattr(latent, "LIVE_MAX", 0.08)
+    monkeypatch.setattr(latent, "LIVE_BACK", 0.5)  # back at once: many switches
+    monkeypatch.setattr(latent, "STAY", 3)
+    off = _free_wave(monkeypatch, "0", 100, 2.5e-7)
+    on = _free_wave(monkeypatch, "1", 100, 2.5e-7)
+    _same_run(on, off)
+    assert on[0]["latent_stints"] >= 2
+
+
+def test_changing_steps_wake_every_row(monkeypatch):
+    """Without a step cap the truncation error moves the step size at most points: the rows
+    come to rest only between changes, and the run still equals the full computation."""
+    off = _free_wave(monkeypatch, "0", 60, 4e-7, lte_free=True)
+    on = _free_wave(monkeypatch, "1", 60, 4e-7, lte_free=True)
+    _same_run(on, off)
+    assert on[0]["latent_full_iterations"] > 0
+
+
+def test_one_wave_solve_same_path(monkeypatch):
+    """A 50 x 50 map with 10 % obstacles: the same path, points and crossings."""
+    rng = np.random.default_rng(5)
+    free = rng.random((50, 50)) >= 0.1
+    free[0, :] = free[:, 0] = free[-1, :] = free[:, -1] = True
+    out = {}
+    for setting in ("0", "1"):
+        monkeypatch.setenv("CNNPATH_FRONT", "1")
+        monkeypatch.setenv("CNNPATH_LATENT", setting)
+        out[setting] = solve_one_wave(from_free(free, "t"), [(0, 0)], (49, 49))[0]
+    a, b = out["1"], out["0"]
+    assert a.reached and a.path == b.path
+    for key in SAME:
+        assert a.engine[key] == b.engine[key], key
+    assert np.nanmax(np.abs(a.crossings - b.crossings)) <= 1e-18
+
+
+@pytest.mark.skipif(jit.kernels() is None, reason="numba is not installed or CNNPATH_JIT=0")
+def test_kernels_bit_for_bit(monkeypatch):
+    """The latent kernels (``residual_rows``, ``pwl_rows``) give the NumPy code's crossings
+    bit for bit."""
+    monkeypatch.setattr(jit, "MIN_SIZE", 0)
+    kern = jit.kernels()
+    monkeypatch.setattr(jit, "_KERNELS", False)
+    ref = _free_wave(monkeypatch, "1", 60, 4e-7)
+    monkeypatch.setattr(jit, "_KERNELS", kern)
+    got = _free_wave(monkeypatch, "1", 60, 4e-7)
+    assert np.array_equal(ref[1], got[1], equal_nan=True)
+    assert ref[0]["accepted"] == got[0]["accepted"]
+
+
+def test_not_for_other_circuits(monkeypatch):
+    """Voltage sources, or B sources reading other nodes: the full computation."""
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    text = """* rc chain
+v1 a 0 pulse(0 1 1n 1n 1n 10n)
+r1 a b 1k
+c1 b 0 1p
+b1 b 0 i={1e-4*v(a)}
+.tran 0.1n 20n
+.end
+"""
+    sim = Simulator(read_text(text))
+    res = sim.tran(1e-10, 2e-8)
+    assert "latent_points" not in res.stats

@@ -119,3 +119,52 @@ def pwl_rows(rows, x, xs, seg_slope, seg_icpt, sign, fnl, nld, changed):
             m += 1
         nld[r] = d
     return m
+
+
+@njit(cache=True)
+def newton_update(act, y, x, reltol, atol, check, moved, new):
+    """Newton's update x[act] -= y with ngspice's test (``mna.latent``): returns -1 when an
+    updated value is not finite (nothing applied), -2 when ``check`` and every |x_new - x|
+    is within reltol max(|x_new|, |x|) + atol (nothing applied), else the count of unknowns
+    moved for the first time at this point, written to ``new`` (``moved`` marks them) after
+    applying the update."""
+    ok = True
+    for i in range(act.shape[0]):
+        xa = x[act[i]]
+        xn = xa - y[i]
+        if not (xn - xn == 0.0):  # NaN or infinite
+            return -1
+        if check and ok:
+            lim = max(abs(xn), abs(xa)) * reltol + atol
+            if not abs(xn - xa) <= lim:
+                ok = False
+    if check and ok:
+        return -2
+    m = 0
+    for i in range(act.shape[0]):
+        r = act[i]
+        x[r] = x[r] - y[i]
+        if y[i] != 0.0 and not moved[r]:
+            moved[r] = True
+            new[m] = r
+            m += 1
+    return m
+
+
+@njit(cache=True)
+def reading_rows(act, y, col_ptr, col_rows, mark, token, out):
+    """The rows that read an unknown of ``act`` with a nonzero update (a column's rows in
+    the CSC pattern ``col_ptr``, ``col_rows``), each once (``mark`` holds ``token`` for
+    those already written); returns their count, written to ``out``."""
+    m = 0
+    for i in range(act.shape[0]):
+        if y[i] == 0.0:
+            continue
+        j = act[i]
+        for p in range(col_ptr[j], col_ptr[j + 1]):
+            r = col_rows[p]
+            if mark[r] != token:
+                mark[r] = token
+                out[m] = r
+                m += 1
+    return m

@@ -137,6 +137,9 @@ class LatentPoints:
         self._one_law = len(groups) == 1 and type(groups[0][0]._pwl) is PwlEvaluator and \
             len(groups[0][1]) == n
         self._changed = np.zeros(n, np.int64)
+        self._rows_buf = np.zeros(len(s.indices), np.int64)
+        self._row_mark = np.zeros(n, np.int64)  # ``reading_rows``'s, by token
+        self._token = 0
         self._jit, self._jit_work = None, 0
         self.keep_live = np.zeros(n, bool)  # rows a time-varying source feeds never rest
         self.keep_live[system.source_parts(0.0)[1]] = True
@@ -386,29 +389,60 @@ class LatentPoints:
             if got is None:
                 raise Unsuitable()
             act, y = got
-            xa = x[act]
-            xn = xa - y
-            if not np.isfinite(xn).all():
-                raise NewtonFailure(int(act[np.argmax(~np.isfinite(xn))]), None)
-            err = np.abs(xn - xa)
-            lim = np.maximum(np.abs(xn), np.abs(xa)) * reltol + atol
-            if it > 1 and bool((err <= lim).all()):
+            if self._update(act, y, x, reltol, atol, it > 1):
                 stats["newton_iterations"] += it
                 return x
-            x[act] = xn
-            mv = act[y != 0.0]
-            if mv.size:
-                new = mv[~self.moved[mv]]
-                self.moved[new] = True
-                self.moved_list.append(new)
             # the rows that read a moved unknown form their residual again
-            rows = self._distinct(self.col_rows[ranges(self.col_ptr[mv], self.col_ptr[mv + 1])])
+            rows = self._reading(act, y)
             self._wake(rows)
             self._form_f0(rows)
         stats["newton_iterations"] += max_iter
+        xa = x[act] + y  # the last iterate before the update
         with np.errstate(invalid="ignore", divide="ignore"):
-            worst = int(act[np.argmax(err / lim)]) if act.size else 0
+            lim = np.maximum(np.abs(x[act]), np.abs(xa)) * reltol + atol
+            worst = int(act[np.argmax(np.abs(y) / lim)]) if act.size else 0
         raise NewtonFailure(worst, x)
+
+    def _update(self, act, y, x, reltol, atol, check):
+        """True when ``check`` and the update y on ``act`` passes ngspice's test (x is then
+        left as it is); else x[act] -= y and the unknowns moved are recorded. Raises
+        NewtonFailure when an updated value is not finite."""
+        k = self._kernels()
+        if k is not None:
+            m = k.newton_update(act, y, x, reltol, atol, check, self.moved, self._changed)
+            if m == -1:
+                raise NewtonFailure(int(act[np.argmax(~np.isfinite(x[act] - y))]), None)
+            if m == -2:
+                return True
+            if m:
+                self.moved_list.append(self._changed[:m].copy())
+            return False
+        xa = x[act]
+        xn = xa - y
+        if not np.isfinite(xn).all():
+            raise NewtonFailure(int(act[np.argmax(~np.isfinite(xn))]), None)
+        if check:
+            lim = np.maximum(np.abs(xn), np.abs(xa)) * reltol + atol
+            if bool((np.abs(xn - xa) <= lim).all()):
+                return True
+        x[act] = xn
+        mv = act[y != 0.0]
+        new = mv[~self.moved[mv]]
+        if new.size:
+            self.moved[new] = True
+            self.moved_list.append(new)
+        return False
+
+    def _reading(self, act, y):
+        """The rows that read an unknown of ``act`` whose update is nonzero, each once."""
+        k = self._kernels()
+        if k is not None:
+            self._token += 1
+            m = k.reading_rows(act, y, self.col_ptr, self.col_rows, self._row_mark, self._token,
+                               self._rows_buf)
+            return self._rows_buf[:m].copy()
+        mv = act[y != 0.0]
+        return self._distinct(self.col_rows[ranges(self.col_ptr[mv], self.col_ptr[mv + 1])])
 
     def _surely_converged(self, tol, live):
         """Varah's bound ``DominantJacobian.within`` gives, in its first form: every update

@@ -168,3 +168,40 @@ def reading_rows(act, y, col_ptr, col_rows, mark, token, out):
                 out[m] = r
                 m += 1
     return m
+
+
+@njit(cache=True)
+def f0_rows(rows, stamp, point, cap_of, qa, qb, c1, mode, w1, w2, base, wave_rows, wave_vals,
+            f0):
+    """f0 = hist - b on the ``rows`` not yet stamped ``point`` (``mna.latent``), stamping them:
+    hist from the row's capacitor (``cap_of``, -1: none, 0) by the step formula ``mode``
+    (1: w1 q0, backward Euler; 2: w1 q0 - ccap1, trap; 3: w1 q0 + w2 q1, Gear 2; ``qa``,
+    ``qb``, ``c1``: q0, q1, ccap1 per capacitor), b from ``base`` or, at the sorted
+    ``wave_rows``, ``wave_vals``."""
+    nw = wave_rows.shape[0]
+    for i in range(rows.shape[0]):
+        r = rows[i]
+        if stamp[r] == point:
+            continue
+        stamp[r] = point
+        k = cap_of[r]
+        h = 0.0
+        if k >= 0:
+            if mode == 1:
+                h = w1 * qa[k]
+            elif mode == 2:
+                h = w1 * qa[k] - c1[k]
+            else:
+                h = w1 * qa[k] + w2 * qb[k]
+        b = base[r]
+        if nw:
+            lo, hi = 0, nw
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if wave_rows[mid] < r:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            if lo < nw and wave_rows[lo] == r:
+                b = wave_vals[lo]
+        f0[r] = h - b

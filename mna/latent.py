@@ -233,7 +233,7 @@ class LatentPoints:
         # the coefficients of the charges in the history: with ag0, what F's rows depend on
         w1 = step_formula(method, order, deltas, [ones, zeros], zeros)[1][0]
         w2 = step_formula(method, order, deltas, [zeros, ones], zeros)[1][0]
-        self.ag0 = ag0
+        self.ag0, self.w1, self.w2 = ag0, w1, w2
         self.key = (ag0, w1, w2, self.s.linear_version)
         self.form = (method, order, list(deltas))
         return ag0
@@ -248,6 +248,15 @@ class LatentPoints:
 
     def _form_f0(self, rows):
         """f0 = hist - b on ``rows`` for this attempt (each row once per attempt)."""
+        k = self._kernels()
+        if k is not None:
+            method, order, _ = self.form
+            mode = 1 if order == 1 else (2 if method == "trap" else 3)
+            nst = self.nstate
+            k.f0_rows(rows, self.stamp, self.point, self.cap_of, self.Q[self.r],
+                      self.Q[(self.r + 1) % nst], self.C[self.rc], mode, self.w1, self.w2,
+                      self.b_base, self.wave_rows, self.wave_vals, self.f0)
+            return
         rows = rows[self.stamp[rows] != self.point]
         if not rows.size:
             return

@@ -196,7 +196,8 @@ class _Block:
 class _DiagonalBlock:
     """``_Block`` stored by diagonals: its product reads no column indices, about 1.5x faster
     than CSR on the cell grid, with the same sums bit for bit. Every row has one position per
-    diagonal (the spare column where the diagonal leaves the block)."""
+    diagonal (the spare column where the diagonal leaves the block). ``version`` counts the
+    changes of the data (``fill``, ``refill``), for copies of it (``front.GatheredRows``)."""
 
     def __init__(self, slots, layout):
         n_rows, n_cols = layout.shape
@@ -215,6 +216,7 @@ class _DiagonalBlock:
         col = np.where((col >= 0) & (col < n_cols), col, n_cols)
         self._row_pos = np.arange(self._nd)[None, :] * width + col
         self.add = layout.adder(self._data)
+        self.version = 0
 
     def take(self, data):
         """Take the block's off-diagonal values from the Jacobian data array."""
@@ -226,11 +228,13 @@ class _DiagonalBlock:
         data, values = self._data, self._values
         for k, cols, rows in self._spans:
             np.multiply(values[k, cols], neg_inv_d[rows], out=data[k, cols])
+        self.version += 1
 
     def refill(self, rows, neg_inv_d):
         """``fill`` for the local ``rows`` only (``neg_inv_d``: their -1/d)."""
         p = self._row_pos[rows].reshape(-1)
         self._flat[p] = self._values.reshape(-1)[p] * np.repeat(neg_inv_d, self._nd)
+        self.version += 1
 
 
 class StartingPoints:
@@ -362,7 +366,6 @@ class DominantJacobian:
         if self._jit_ok and front.enabled(n):
             m = len(self.perm)  # the swept unknowns (pinned ones left out)
             self._reach = front.Reach(m, self._pos[rows[off]], self._pos[cols[off]])
-            self._pads = (np.zeros(self.n_red + 1), np.zeros(m - self.n_red + 1))
         self._rows = None  # the active set's rows (``_front_rows``)
         self.unknown_sweeps = 0  # sum over sweeps of the unknowns swept
         self.front_solves = 0    # solves restricted to the front
@@ -512,38 +515,34 @@ class DominantJacobian:
         if self._rows is None or self._rows[0] is not act:
             split = np.searchsorted(act, self.n_red)
             r_rows, b_rows = act[:split], act[split:] - self.n_red
-            self._rows = (act, r_rows, b_rows, front.GatheredRows(self._blocks[0], r_rows),
-                          front.GatheredRows(self._blocks[1], b_rows))
+            self._rows = (act, r_rows, b_rows,
+                          front.GatheredRows(self._blocks[0], r_rows, b_rows),
+                          front.GatheredRows(self._blocks[1], b_rows, r_rows))
         return self._rows[1:]
 
     def _red_black_front(self, c, scale, rows, out):
-        """``_red_black`` over the local red and black ``rows`` only, y = 0 elsewhere."""
+        """``_red_black`` over the local red and black ``rows`` only, y = 0 elsewhere: the
+        iterates hold the active rows' values and one zero (``front.GatheredRows``)."""
         nr = self.n_red
         r_rows, b_rows, to_red, to_black = rows
-        red_pad, black_pad = self._pads  # zero except while a solve runs
         to_red.take()
         to_black.take()
         c_r, c_b = c[:nr][r_rows], c[nr:][b_rows]
-        red = np.empty(len(r_rows))
+        m_r, m_b = len(r_rows), len(b_rows)
+        red = np.zeros(m_r + 1)
 
         def step(b_from, b_to):
-            black_pad[b_rows] = b_from
-            to_red.apply(c_r, black_pad, red)
-            red_pad[r_rows] = red
-            to_black.apply(c_b, red_pad, b_to)
-        try:
-            black = self._iterate(np.zeros(len(b_rows)), np.empty(len(b_rows)), scale,
-                                  stepper(step), len(r_rows) + len(b_rows))
-            if black is None:
-                return None
-            black_pad[b_rows] = black
-            to_red.apply(c_r, black_pad, red)
-        finally:
-            red_pad[r_rows] = 0.0
-            black_pad[b_rows] = 0.0
+            to_red.apply(c_r, b_from, red[:m_r])
+            to_black.apply(c_b, red, b_to[:m_b])
+        black = self._iterate(np.zeros(m_b + 1), np.zeros(m_b + 1), scale, stepper(step),
+                              m_r + m_b)
+        if black is None:
+            return None
+        to_red.apply(c_r, black, red[:m_r])
         self.front_solves += 1
         out.fill(0.0)
-        out[self._red[r_rows]] = red
+        out[self._red[r_rows]] = red[:m_r]
+        black = black[:m_b]
         out[self._black[b_rows]] = black
         return black
 

@@ -137,21 +137,32 @@ class Reach:
 
 class GatheredRows:
     """Rows ``rows`` of a block stored by diagonals (``dominant._DiagonalBlock``), for
-    products with a vector padded by one zero (the block's spare column); ``take`` gathers
-    the block's current values."""
+    products with the block's columns ``col_rows`` only (the other colour's active rows), as
+    a vector of their values padded by one zero; every other column (and the block's spare
+    one, where a diagonal leaves it) reads that zero, as y = 0 outside the active set.
 
-    def __init__(self, blk, rows):
+    ``take`` gathers the block's current values, again only when its data changed since
+    (``_DiagonalBlock.version``): ``takes`` counts the gathers."""
+
+    def __init__(self, blk, rows, col_rows):
         n_cols = blk._data.shape[1] - 1
         cols = rows[None, :] + blk.offsets[:, None]
-        cols[(cols < 0) | (cols >= n_cols)] = n_cols  # outside the block: the spare zero
-        self.blk, self.cols = blk, cols
+        cols[(cols < 0) | (cols >= n_cols)] = n_cols  # outside the block: the spare column
+        self._at = cols + (np.arange(len(cols)) * (n_cols + 1))[:, None]  # into the data
+        local = np.full(n_cols + 1, len(col_rows), np.int64)  # not active: the padding zero
+        local[col_rows] = np.arange(len(col_rows))
+        self.cols = local[cols]
+        self.blk, self.vals, self._version, self.takes = blk, None, None, 0
 
     def take(self):
-        self.vals = np.take_along_axis(self.blk._data, self.cols, axis=1)
+        if self._version != self.blk.version:
+            self.vals = np.take(self.blk._flat, self._at)
+            self._version = self.blk.version
+            self.takes += 1
 
     def apply(self, c, x_pad, out):
-        """out = c + A[rows] x, the diagonals added in ascending order as ``dia_matvec``
-        adds them."""
+        """out = c + A[rows] x (``x_pad``: the values of ``col_rows``, then a zero), the
+        diagonals added in ascending order as ``dia_matvec`` adds them."""
         p = self.vals * x_pad[self.cols]
         np.add(c, p[0], out=out)
         for k in range(1, len(p)):

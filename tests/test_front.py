@@ -76,14 +76,19 @@ def test_update_within_half_the_budget(monkeypatch, seed):
     assert np.abs(x - y - (x - full)).max() <= budget / 2 + 2 * EPS * 1.75
 
 
-def test_non_finite_residual_sweeps_every_row(monkeypatch):
-    """A NaN in F reaches the update (and Newton's failure test), as without the front."""
-    monkeypatch.setenv("CNNPATH_FRONT", "1")
-    rng = np.random.default_rng(1)
-    m, d = grid_jacobian(60, rng, ratio=0.2)
+def set_up_grid(seed):
+    """(pattern, diagonal, solver set up) of a 60 x 60 ``grid_jacobian`` at ratio 0.2."""
+    m, d = grid_jacobian(60, np.random.default_rng(seed), ratio=0.2)
     pat = _Pattern(m)
     dom = DominantJacobian(pat)
     dom.setup(pat.data, d, None, "k", False)
+    return pat, d, dom
+
+
+def test_non_finite_residual_sweeps_every_row(monkeypatch):
+    """A NaN in F reaches the update (and Newton's failure test), as without the front."""
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    pat, _, dom = set_up_grid(1)
     rhs = np.zeros(pat.n)
     rhs[5] = np.nan
     y = dom.solve(rhs, 1.0, 1e-13)
@@ -181,3 +186,35 @@ def test_one_wave_memory_does_not_grow_with_points(monkeypatch):
         assert res.stats["accepted"] > 50
     assert chip.sim._solver.dominant.starts.idle()
     assert peaks[1] < 1.3 * peaks[0] + 2e5
+
+
+def test_gathered_values_taken_again_only_after_a_change(monkeypatch):
+    """The front's rows gather the blocks' values once, and again after ``setup`` changed
+    them (a few diagonal entries: ``refill``): the solve then equals a fresh solver's."""
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    pat, d, dom = set_up_grid(5)
+    rhs = np.zeros(pat.n)
+    rhs[30 * 60 + 30] = 1e-8
+    budget = 1e-13
+    y1 = dom.solve(rhs, 1.0, budget)
+    gathered = dom._rows[3:]
+    assert dom.front_solves == 1 and [g.takes for g in gathered] == [1, 1]
+    y2 = dom.solve(rhs, 1.0, budget)
+    assert dom._rows[3:] == gathered and [g.takes for g in gathered] == [1, 1]
+    np.testing.assert_array_equal(y2, y1)
+    # a larger diagonal at a few active unknowns off the spot (the same sources and rho)
+    act = dom.perm[dom._rows[0]]
+    near = act[(act != 30 * 60 + 30) & (dom._ratio[dom._pos[act]] < dom.rho)][:20]
+    d2 = d.copy()
+    d2[near] *= 1.25
+    old = [g.vals.copy() for g in gathered]
+    assert dom.setup(pat.data, d2, None, "k", False) is d2
+    y3 = dom.solve(rhs, 1.0, budget)
+    assert dom.front_solves == 3 and dom._rows[3:] == gathered
+    assert [g.takes for g in gathered] == [2, 2]
+    assert any(not np.array_equal(g.vals, v) for g, v in zip(gathered, old))
+    fresh = DominantJacobian(pat)
+    fresh.setup(pat.data, d2, None, "k", False)
+    np.testing.assert_array_equal(y3, fresh.solve(rhs, 1.0, budget))
+    assert fresh.front_solves == 1
+    assert not np.array_equal(y3, y1)

@@ -530,15 +530,27 @@ class DominantJacobian:
         c_r, c_b = c[:nr][r_rows], c[nr:][b_rows]
         m_r, m_b = len(r_rows), len(b_rows)
         red = np.zeros(m_r + 1)
-
-        def step(b_from, b_to):
-            to_red.apply(c_r, b_from, red[:m_r])
-            to_black.apply(c_b, red, b_to[:m_b])
-        black = self._iterate(np.zeros(m_b + 1), np.zeros(m_b + 1), scale, stepper(step),
-                              m_r + m_b)
+        k = self._jit
+        if k is None:
+            k = self._jit = jit.kernels(len(c), work=self.unknown_sweeps - self._swept)
+            self._swept = self.unknown_sweeps
+        if k is not None:
+            def run(n, src, dst):
+                d = k.front_sweeps(n, c_r, c_b, to_red.cols, to_red.vals, to_black.cols,
+                                   to_black.vals, src, dst, red)
+                return (src, dst, d) if n % 2 else (dst, src, d)
+        else:
+            def step(b_from, b_to):
+                to_red.apply(c_r, b_from, red[:m_r])
+                to_black.apply(c_b, red, b_to[:m_b])
+            run = stepper(step)
+        black = self._iterate(np.zeros(m_b + 1), np.zeros(m_b + 1), scale, run, m_r + m_b)
         if black is None:
             return None
-        to_red.apply(c_r, black, red[:m_r])
+        if k is not None:
+            k.gathered_rows(c_r, to_red.cols, to_red.vals, black, red)
+        else:
+            to_red.apply(c_r, black, red[:m_r])
         self.front_solves += 1
         out.fill(0.0)
         out[self._red[r_rows]] = red[:m_r]

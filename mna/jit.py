@@ -19,6 +19,8 @@ multiply-add, no reassociation), so its results are equal bit for bit:
   summed in ascending diagonal order as SciPy's ``dia_matvec`` sums it
   (``mna.dominant``), and max |y_k - y_k-1| of the last sweep;
 * ``dia_rows``: out = c + A x for one such block;
+* ``front_sweeps``, ``gathered_rows``: the same over the rows of the active set only
+  (``mna.front``), summed as ``front.GatheredRows.apply`` sums them;
 * ``pwl_keep``: value and slope of one PWL law over all cells, keeping each cell's segment
   while it stays inside it (``devices.pwl.PwlEvaluator``).
 

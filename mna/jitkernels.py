@@ -29,12 +29,48 @@ def rb_sweeps(n, c_r, c_b, off_r, data_r, off_b, data_b, src, dst, red):
         dia_rows(c_r, off_r, data_r, a, red)
         dia_rows(c_b, off_b, data_b, red, b)
         a, b = b, a
+    return max_change(a, b)
+
+
+@njit(cache=True)
+def max_change(a, b):
+    """max |a - b| (0 when empty; NaN when one is NaN)."""
     d = 0.0
     for i in range(a.shape[0]):
         v = abs(a[i] - b[i])
         if v > d or v != v:
             d = v
     return d
+
+
+@njit(cache=True)
+def gathered_rows(c, cols, vals, x, out):
+    """out[:len(c)] = c + A[rows] x for rows gathered by diagonals (``front.GatheredRows``:
+    ``vals[k, i]`` multiplies ``x[cols[k, i]]``), diagonal after diagonal, the same sums as
+    its ``apply``."""
+    m = c.shape[0]
+    if cols.shape[0] == 0:
+        out[:m] = c
+        return
+    ck, vk = cols[0], vals[0]
+    for i in range(m):
+        out[i] = c[i] + vk[i] * x[ck[i]]
+    for k in range(1, cols.shape[0]):
+        ck, vk = cols[k], vals[k]
+        for i in range(m):
+            out[i] += vk[i] * x[ck[i]]
+
+
+@njit(cache=True)
+def front_sweeps(n, c_r, c_b, cols_r, vals_r, cols_b, vals_b, src, dst, red):
+    """``rb_sweeps`` over gathered rows (``gathered_rows``): the iterates ``src``, ``dst`` and
+    ``red`` hold the active rows' values and then a zero, which stays."""
+    a, b = src, dst
+    for _ in range(n):
+        gathered_rows(c_r, cols_r, vals_r, a, red)
+        gathered_rows(c_b, cols_b, vals_b, red, b)
+        a, b = b, a
+    return max_change(a, b)
 
 
 @njit(cache=True)

@@ -16,7 +16,10 @@ import numpy as np
 import pytest
 
 import cnnpath
+from cnnpath.flows.solve import solve_one_wave
 from cnnpath.mna import jit
+from cnnpath.mna.dominant import DominantJacobian
+from cnnpath.netlist.maps import from_free
 from waveforms import crossing_times, crossing_tolerance
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -69,6 +72,50 @@ def test_grid_same_points(monkeypatch, n):
     assert_crossings_close(ref.data[:, 0], ref.data[:, cols], got.data[:, cols])
 
 
+def counters(stats):
+    """The engine's counters (every entry but the wall time)."""
+    return {k: v for k, v in stats.items() if k != "wall_time"}
+
+
+def count_front_solves(monkeypatch):
+    """A list that gets one entry per front solve (``DominantJacobian._red_black_front``)."""
+    calls = []
+    sweep = DominantJacobian._red_black_front
+
+    def counted(self, *args):
+        calls.append(1)
+        return sweep(self, *args)
+    monkeypatch.setattr(DominantJacobian, "_red_black_front", counted)
+    return calls
+
+
+@needs_numba
+def test_front_grid_same_points(monkeypatch):
+    """The front's sweeps (CNNPATH_FRONT=1): the kernels over the gathered rows give the
+    NumPy code's accepted points bit for bit."""
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    calls = count_front_solves(monkeypatch)
+    ref, got = both_paths(monkeypatch, lambda: grid_run(40))
+    assert len(calls) >= 2 * 20  # front solves in both runs (40 each, measured)
+    assert counters(ref.stats) == counters(got.stats)
+    np.testing.assert_array_equal(got.data, ref.data)
+
+
+@needs_numba
+def test_front_one_wave_same_crossings(monkeypatch):
+    """A one-wave solve on a 40 x 40 map with 10 % obstacles, front on: the same counters
+    and crossings bit for bit, NumPy code or kernels."""
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    rng = np.random.default_rng(3)
+    free = rng.random((40, 40)) >= 0.1
+    free[0, :] = free[:, 0] = free[-1, :] = free[:, -1] = True
+    ref, got = both_paths(monkeypatch, lambda: solve_one_wave(
+        from_free(free, "test"), [(0, 0)], (39, 39))[0])
+    assert ref.reached and got.path == ref.path
+    assert counters(got.engine) == counters(ref.engine) and ref.engine["front_solves"] > 0
+    np.testing.assert_array_equal(got.crossings, ref.crossings)
+
+
 @needs_numba
 def test_room_one_wave_same_path(monkeypatch):
     ref, got = both_paths(monkeypatch, lambda: cnnpath.solve(
@@ -92,7 +139,8 @@ imported = "numba" in sys.modules
 kern = jit.kernels() if imported else None
 stats = {{}}
 if kern is not None:
-    for f in (kern.rb_sweeps, kern.dia_rows, kern.pwl_keep):
+    for f in (kern.rb_sweeps, kern.dia_rows, kern.pwl_keep, kern.front_sweeps,
+              kern.gathered_rows):
         s = f.stats
         stats[f.__name__] = [sum(s.cache_hits.values()), sum(s.cache_misses.values())]
 print(json.dumps({{"kernels": kern is not None, "numba": imported,
@@ -131,11 +179,13 @@ def test_small_array_does_not_import_numba():
 
 @needs_numba
 def test_cache_second_process_compiles_nothing(tmp_path):
-    """A fresh cache: the first process compiles each kernel, the second loads them all."""
-    env = {"NUMBA_CACHE_DIR": str(tmp_path), "CNNPATH_JIT": "1"}
+    """A fresh cache: the first process compiles each kernel, the second loads them all
+    (the front on: its kernels run too)."""
+    env = {"NUMBA_CACHE_DIR": str(tmp_path), "CNNPATH_JIT": "1", "CNNPATH_FRONT": "1"}
     first, second = child(env), child(env)
     assert first["kernels"] and second["kernels"]
     assert first["last"] == second["last"]
+    assert len(first["stats"]) == 5
     for name, (hits, misses) in first["stats"].items():
         assert misses >= 1, name
     for name, (hits, misses) in second["stats"].items():

@@ -95,8 +95,12 @@ def test_front_grid_same_points(monkeypatch):
     NumPy code's accepted points bit for bit."""
     monkeypatch.setenv("CNNPATH_FRONT", "1")
     calls = count_front_solves(monkeypatch)
-    ref, got = both_paths(monkeypatch, lambda: grid_run(40))
-    assert len(calls) >= 2 * 20  # front solves in both runs (40 each, measured)
+
+    def run():
+        before = len(calls)
+        return grid_run(40), len(calls) - before
+    (ref, ref_front), (got, got_front) = both_paths(monkeypatch, run)
+    assert ref_front == got_front > 0  # (40 measured)
     assert counters(ref.stats) == counters(got.stats)
     np.testing.assert_array_equal(got.data, ref.data)
 

@@ -584,10 +584,7 @@ class DominantJacobian:
         to_black.take()
         m_r, m_b = len(r_rows), len(b_rows)
         red = np.zeros(m_r + 1)
-        k = self._jit
-        if k is None:
-            k = self._jit = jit.kernels(len(self.perm), work=self.unknown_sweeps - self._swept)
-            self._swept = self.unknown_sweeps
+        k = self._kernels()
         if k is not None:
             def run(n, src, dst):
                 d = k.front_sweeps(n, c_r, c_b, to_red.cols, to_red.vals, to_black.cols,
@@ -633,6 +630,15 @@ class DominantJacobian:
             return None
         return np.concatenate((red_u, black_u)), np.concatenate(got)
 
+    def _kernels(self):
+        """The compiled sweeps (``mna.jit``, asked with the sweeps' work until it gives
+        them) when both blocks are stored by diagonals, else None."""
+        k = self._jit
+        if k is None and self._jit_ok:
+            k = self._jit = jit.kernels(len(self.perm), work=self.unknown_sweeps - self._swept)
+            self._swept = self.unknown_sweeps
+        return k
+
     def _jacobi(self, c, scale, start):
         add = self._blocks[0].add
         y_old = c.copy() if start is None else start.astype(float)
@@ -649,10 +655,7 @@ class DominantJacobian:
         c_r, c_b = c[:nr], c[nr:]
         add_r, add_b = self._blocks[0].add, self._blocks[1].add
         red = np.empty(nr)
-        k = self._jit
-        if k is None and self._jit_ok:
-            k = self._jit = jit.kernels(len(c), work=self.unknown_sweeps - self._swept)
-            self._swept = self.unknown_sweeps
+        k = self._kernels()
         if k is not None:
             br, bb = self._blocks
 

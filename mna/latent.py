@@ -31,8 +31,8 @@ When more than ``LIVE_MAX`` of the rows are live the full computation is cheaper
 transient switches to it (``transient.FullPoints``) and back once the front's active set is
 below ``LIVE_BACK`` of the unknowns again. Used for systems the front serves
 (``front.enabled``, red-black sweeps) made of resistors, grounded capacitors, current
-sources and single-input PWL laws (a compiled cell array), without warm starts;
-``LatentPoints.create`` returns None otherwise. ``CNNPATH_LATENT=0`` turns it off.
+sources and single-input PWL laws (a compiled cell array), without warm starts, from
+``MIN_SIZE`` unknowns on (``enabled``); ``LatentPoints.create`` returns None otherwise.
 """
 
 import math
@@ -58,9 +58,18 @@ class Unsuitable(Exception):
     the transient continues with the full computation from the state ``to_full`` gives."""
 
 
-def enabled():
+MIN_SIZE = 40000  # unknowns below which the live set is too large a share to pay
+
+
+def enabled(n):
+    """Whether a system of ``n`` unknowns uses latent rows: ``CNNPATH_LATENT`` ``0`` (or
+    ``false``, ``no``, ``off``): never; ``1`` (``true``, ``yes``, ``on``): at any size; unset:
+    from ``MIN_SIZE`` unknowns on (80 x 80 arrays ran 1.17x slower with them, 320 x 320 ones
+    0.88x the time: docs/engine.md)."""
     setting = os.environ.get("CNNPATH_LATENT", "").strip().lower()
-    return setting not in ("0", "false", "no", "off")
+    if setting in ("0", "false", "no", "off"):
+        return False
+    return setting in ("1", "true", "yes", "on") or n >= MIN_SIZE
 
 
 def _pwl_rows(system):
@@ -96,7 +105,7 @@ class LatentPoints:
         ``ccap`` (the last capacitor currents) are given."""
         dom = solver.dominant
         s = system
-        if not enabled() or dom._reach is None or dom._pin is not None or s.stateful:
+        if not enabled(s.n) or dom._reach is None or dom._pin is not None or s.stateful:
             return None
         if len(s.vsrc) or s.n != s.n_nodes or s.nl_offdiag or s.nl_reads_ground:
             return None

@@ -106,6 +106,7 @@ def test_kernels_bit_for_bit(monkeypatch):
 def test_not_for_other_circuits(monkeypatch):
     """Voltage sources, or B sources reading other nodes: the full computation."""
     monkeypatch.setenv("CNNPATH_FRONT", "1")
+    monkeypatch.setenv("CNNPATH_LATENT", "1")
     text = """* rc chain
 v1 a 0 pulse(0 1 1n 1n 1n 10n)
 r1 a b 1k
@@ -117,3 +118,12 @@ b1 b 0 i={1e-4*v(a)}
     sim = Simulator(read_text(text))
     res = sim.tran(1e-10, 2e-8)
     assert "latent_points" not in res.stats
+
+
+def test_switch(monkeypatch):
+    monkeypatch.delenv("CNNPATH_LATENT", raising=False)
+    assert not latent.enabled(latent.MIN_SIZE - 1) and latent.enabled(latent.MIN_SIZE)
+    monkeypatch.setenv("CNNPATH_LATENT", "0")
+    assert not latent.enabled(10 ** 6)
+    monkeypatch.setenv("CNNPATH_LATENT", "1")
+    assert latent.enabled(4)

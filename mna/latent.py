@@ -483,6 +483,10 @@ class LatentPoints:
         """(unknowns, update) on the active set, or None (an LU would be needed)."""
         dom = self.dom
         ac = np.abs(self.F[live] * dom.inv_d[dom._pos[live]])
+        if tau > 0.0 and not (ac > tau).any():
+            # no source anywhere: every |y*_i| <= tau / (1 - theta) <= BUDGET / 2, so the
+            # update 0 is within the front's bound (the kept active set is not swept)
+            return np.zeros(0, np.int64), np.zeros(0)
         act = dom.front_set(live, ac, tau, log_q) if tau > 0.0 else None
         if act is None:  # too large a set: every row, the full sweeps
             new = self._wake_all()

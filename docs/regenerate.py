@@ -3,6 +3,7 @@
     python3 docs/regenerate.py --list            # the generated blocks and their commands
     python3 docs/regenerate.py                   # every block, then docs/make_figures.py
     python3 docs/regenerate.py --only grid-80    # blocks whose name contains "grid-80"
+    python3 docs/regenerate.py --only scale --exact   # the block named "scale" only
 
 A generated block in a markdown page (docs/*.md, README.md) is
 
@@ -74,6 +75,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--list", action="store_true", help="list the blocks, run nothing")
     ap.add_argument("--only", action="append", default=[], help="blocks whose name contains this")
+    ap.add_argument("--exact", action="store_true", help="--only names a block exactly")
     ap.add_argument("--dirty", action="store_true", help="allow uncommitted changes")
     ap.add_argument("--no-figures", action="store_true", help="skip docs/make_figures.py")
     args = ap.parse_args()
@@ -91,7 +93,8 @@ def main():
         text = page.read_text()
 
         def fill(m):
-            if args.only and not any(s in m["name"] for s in args.only):
+            if args.only and not any((s == m["name"]) if args.exact else (s in m["name"])
+                                     for s in args.only):
                 return m[0]
             return m[1] + run_block(m["cmd"], stamp) + m[5]
 

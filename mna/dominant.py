@@ -445,8 +445,20 @@ class DominantJacobian:
         is no longer dominant enough (nothing usable is then set up)."""
         self._d = None  # the next ``setup`` fills every row anew
         self._diag_stats = None
-        if not changed.size:
-            return True
+        return not changed.size or self._take_rows(d, changed, exact=False)
+
+    def _update(self, d, changed):
+        """``setup`` for a diagonal that differs from the last one at ``changed`` only."""
+        self._d = None
+        if not self._take_rows(d, changed, exact=True):
+            return None
+        self._d = d
+        return d
+
+    def _take_rows(self, d, changed, exact):
+        """Ratios, 1/d and the blocks' rows for the diagonal ``d`` at ``changed``; gamma and
+        rho over every row (``exact``) or as upper bounds from these rows' ratios. False when
+        a row is not dominant enough (the rows are then not all taken up)."""
         dc, off = d[changed], self._offsum[changed]
         ad = np.abs(dc)
         if not (ad > off).all():
@@ -454,41 +466,25 @@ class DominantJacobian:
         p = self._pos[changed]
         ratio = off / ad
         self._ratio[p] = ratio
-        inv = 1.0 / dc
-        self.inv_d[p] = inv
         red = p < self.n_red
-        rho_r, rho_b = self._rho_rb
-        if self.red_black:
+        if exact:
+            ok = self._set_gamma()
+        elif self.red_black:
+            rho_r, rho_b = self._rho_rb
             ok = self._set_rho(max(rho_r, float(ratio[red].max(initial=0.0))),
                                max(rho_b, float(ratio[~red].max(initial=0.0))))
-            self._blocks[0].refill(p[red], -inv[red])
-            self._blocks[1].refill(p[~red] - self.n_red, -inv[~red])
         else:
-            ok = self._set_rho(max(rho_r, float(ratio.max())))
-            self._blocks[0].refill(p, -inv)
-        return ok
-
-    def _update(self, d, changed):
-        """``setup`` for a diagonal that differs from the last one at ``changed`` only."""
-        self._d = None
-        dc, off = d[changed], self._offsum[changed]
-        ad = np.abs(dc)
-        if not (ad > off).all():
-            return None
-        p = self._pos[changed]
-        self._ratio[p] = off / ad
-        if not self._set_gamma():
-            return None
+            ok = self._set_rho(max(self._rho_rb[0], float(ratio.max())))
+        if not ok:
+            return False
         inv = 1.0 / dc
         self.inv_d[p] = inv
-        red = p < self.n_red
         if self.red_black:
             self._blocks[0].refill(p[red], -inv[red])
             self._blocks[1].refill(p[~red] - self.n_red, -inv[~red])
         else:
             self._blocks[0].refill(p, -inv)
-        self._d = d
-        return d
+        return True
 
     def _take_offdiag(self, data):
         self._diag_stats = None

@@ -26,7 +26,7 @@ import os
 import numpy as np
 import scipy.sparse as sp
 
-from .kernels import ranges
+from .kernels import distinct, ranges
 
 MIN_SIZE = 2500  # unknowns below which the full sweeps are kept (the front does not pay)
 MAX_SHARE = 0.3  # above this share of unknowns active, the full sweeps are cheaper
@@ -34,14 +34,20 @@ MARGIN = 3       # cells a new active set reaches beyond the bound, to serve sev
 BUDGET = 1e-10   # fraction of the smallest Newton tolerance an update may leave out
 
 
-def enabled(n):
-    """Whether a system of ``n`` unknowns restricts its sweeps to the front: ``CNNPATH_FRONT``
-    ``0`` (or ``false``, ``no``, ``off``): never; ``1`` (``true``, ``yes``, ``on``): always;
-    unset: from ``MIN_SIZE`` unknowns on."""
-    setting = os.environ.get("CNNPATH_FRONT", "").strip().lower()
+def size_switch(variable, n, min_size):
+    """The environment ``variable`` for a system of ``n`` unknowns: ``0`` (or ``false``,
+    ``no``, ``off``): off; ``1`` (``true``, ``yes``, ``on``): on; unset: on from
+    ``min_size`` unknowns."""
+    setting = os.environ.get(variable, "").strip().lower()
     if setting in ("0", "false", "no", "off"):
         return False
-    return setting in ("1", "true", "yes", "on") or n >= MIN_SIZE
+    return setting in ("1", "true", "yes", "on") or n >= min_size
+
+
+def enabled(n):
+    """Whether a system of ``n`` unknowns restricts its sweeps to the front
+    (``CNNPATH_FRONT``, ``size_switch``, from ``MIN_SIZE`` unknowns)."""
+    return size_switch("CNNPATH_FRONT", n, MIN_SIZE)
 
 
 def threshold(rho, budget):
@@ -132,9 +138,7 @@ class Reach:
             nb = indices[ranges(indptr[cur], indptr[cur + 1])]
             nb = nb[field[nb] < level - 1]
             field[nb] = level - 1
-            k = np.arange(nb.size)
-            mark[nb] = k  # one of each: a repeated unknown keeps its last position
-            nb = nb[mark[nb] == k]
+            nb = distinct(nb, mark)
             touched.append(nb)
             count += nb.size
             if count > limit:

@@ -96,6 +96,15 @@ def ranges(starts, ends):
     return offs + np.arange(offs.size)
 
 
+def distinct(a, mark):
+    """The entries of the int array ``a`` once each, in no particular order, in work
+    proportional to its length: each entry keeps the last position it is written at in
+    ``mark`` (a scratch array as long as the largest entry allows)."""
+    k = np.arange(a.size)
+    mark[a] = k
+    return a[mark[a] == k]
+
+
 def finite(a):
     """True when every entry is finite (a sum is; a huge finite sum falls back to the test)."""
     return math.isfinite(float(a.sum())) or bool(np.isfinite(a).all())

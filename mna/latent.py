@@ -36,7 +36,6 @@ sources and single-input PWL laws (a compiled cell array), without warm starts, 
 """
 
 import math
-import os
 
 import numpy as np
 
@@ -44,7 +43,7 @@ from cnnpath.devices.pwl import PwlEvaluator
 
 from . import front, jit
 from .integration import step_formula, truncation_step
-from .kernels import DiagonalMatrix, ranges
+from .kernels import DiagonalMatrix, distinct, ranges
 from .newton import NewtonFailure
 
 SAFETY = 0.5             # a row comes to rest only with this margin below the threshold
@@ -62,14 +61,10 @@ MIN_SIZE = 40000  # unknowns below which the live set is too large a share to pa
 
 
 def enabled(n):
-    """Whether a system of ``n`` unknowns uses latent rows: ``CNNPATH_LATENT`` ``0`` (or
-    ``false``, ``no``, ``off``): never; ``1`` (``true``, ``yes``, ``on``): at any size; unset:
-    from ``MIN_SIZE`` unknowns on (80 x 80 arrays ran 1.17x slower with them, 320 x 320 ones
-    0.88x the time: docs/engine.md)."""
-    setting = os.environ.get("CNNPATH_LATENT", "").strip().lower()
-    if setting in ("0", "false", "no", "off"):
-        return False
-    return setting in ("1", "true", "yes", "on") or n >= MIN_SIZE
+    """Whether a system of ``n`` unknowns uses latent rows (``CNNPATH_LATENT``,
+    ``front.size_switch``, from ``MIN_SIZE`` unknowns: 80 x 80 arrays ran 1.17x slower with
+    them, 320 x 320 ones 0.88x the time: docs/engine.md)."""
+    return front.size_switch("CNNPATH_LATENT", n, MIN_SIZE)
 
 
 def _pwl_rows(system):
@@ -141,7 +136,7 @@ class LatentPoints:
         self.cap_a, self.cap_c = cap.a, cap.c
         self.cap_of = np.full(n, -1, np.int64)
         self.cap_of[cap.a] = np.arange(len(cap.a))
-        self.mark = np.zeros(n, np.int64)  # scratch of ``_distinct``
+        self.mark = np.zeros(n, np.int64)  # scratch of ``kernels.distinct``
         # one law for every cell, each its own row (``jitkernels.pwl_rows``)
         self._one_law = len(groups) == 1 and type(groups[0][0]._pwl) is PwlEvaluator and \
             len(groups[0][1]) == n
@@ -226,13 +221,6 @@ class LatentPoints:
             self.live[new] = True
             self.live_idx = np.concatenate((self.live_idx, new))
         return new
-
-    def _distinct(self, a):
-        """The entries of the int array ``a`` once each (in no particular order), in work
-        proportional to its length: each entry keeps the last position it is written at."""
-        k = np.arange(a.size)
-        self.mark[a] = k
-        return a[self.mark[a] == k]
 
     # ------------------------------------------------------------------ per point
     def formula(self, method, order, deltas):
@@ -321,8 +309,7 @@ class LatentPoints:
     def _products(self, rows, x):
         """The matrix products of ``rows`` (n_diagonals, len(rows)), in the order the
         diagonal product adds them."""
-        lay = self.layout
-        cols = rows[None, :] + lay.offsets[:, None].astype(np.int64)
+        cols = rows[None, :] + self.offsets[:, None]
         ok = (cols >= 0) & (cols < self.n)
         vals = np.take_along_axis(self.jl.data, np.where(ok, cols, self.n), axis=1)
         return vals * x[np.where(ok, cols, 0)]
@@ -349,8 +336,8 @@ class LatentPoints:
         key = self.solver._lin_key
         if not isinstance(jl, DiagonalMatrix):
             raise Unsuitable()
-        self.jl, self.layout = jl, self.s._matvec_layout
-        self.offsets = self.layout.offsets.astype(np.int64)
+        self.jl = jl
+        self.offsets = self.s._matvec_layout.offsets.astype(np.int64)
         if key != self.lin_key:
             self.d = self.solver._jlin_diag + self.nld
             if self.dom.setup(jl_data, self.d, None, key, False) is None:
@@ -373,9 +360,7 @@ class LatentPoints:
         set); returns the iterate the last residual was formed at. Raises NewtonFailure."""
         ag0 = self.ag0
         self.point += 1  # a new attempt: every live row forms f0 again
-        self.b_base, rows_w, vals_w = self.s.source_parts(t)
-        order = np.argsort(rows_w)
-        self.wave_rows, self.wave_vals = rows_w[order], vals_w[order]
+        self.b_base, self.wave_rows, self.wave_vals = self.s.source_parts(t)
         self._setup(ag0)
         x = guess.copy()
         rows = self.live_idx
@@ -460,7 +445,8 @@ class LatentPoints:
                                self._rows_buf)
             return self._rows_buf[:m].copy()
         mv = act[y != 0.0]
-        return self._distinct(self.col_rows[ranges(self.col_ptr[mv], self.col_ptr[mv + 1])])
+        return distinct(self.col_rows[ranges(self.col_ptr[mv], self.col_ptr[mv + 1])],
+                        self.mark)
 
     def _surely_converged(self, tol, live):
         """Varah's bound ``DominantJacobian.within`` gives, in its first form: every update
@@ -512,15 +498,10 @@ class LatentPoints:
         parts = [k[k >= 0]] + self.window
         if self.trap:
             parts.append(np.flatnonzero(self.hot))
-        caps = np.arange(len(self.cap_a)) if every else self._distinct_caps(np.concatenate(parts))
+        caps = np.arange(len(self.cap_a)) if every else distinct(np.concatenate(parts), self.cap_mark)
         self.trial_x = x
         q0 = self.cap_c[caps] * x[self.cap_a[caps]]
         self.trial_caps = (caps, k[k >= 0], q0, self.ag0 * q0 + self._history(caps))
-
-    def _distinct_caps(self, a):
-        k = np.arange(a.size)
-        self.cap_mark[a] = k
-        return a[self.cap_mark[a] == k]
 
     def lte(self, order, deltas, tols, cap=None):
         """``truncation_step`` over the capacitors of the trial (the others rest: their

@@ -422,7 +422,7 @@ class System:
 
     def source_parts(self, t, scale=1.0):
         """(base, rows, values): ``source_vector(t)`` is ``base`` with ``values`` at ``rows``
-        (the rows the time-varying current sources feed), when there are no voltage
+        (the rows the time-varying current sources feed, sorted), when there are no voltage
         sources. ``base`` is kept: it must not be changed."""
         base = self._dc_part(scale)
         return (base,) + self._wave_rows(base, t, scale)
@@ -450,8 +450,8 @@ class System:
                 if node >= 0:
                     node = int(node)
                     acc[node] = acc.get(node, base[node]) + sign * v
-        rows = np.fromiter(acc, np.int64, len(acc))
-        return rows, np.fromiter(acc.values(), float, len(acc))
+        rows = sorted(acc)
+        return np.array(rows, np.int64), np.array([acc[r] for r in rows], float)
 
     def configure(self, tstep, tstop):
         self.isrc.configure(tstep, tstop)

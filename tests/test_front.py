@@ -16,7 +16,7 @@ import scipy.sparse.linalg as sla
 import cnnpath
 from cnnpath.flows.controller import Chip
 from cnnpath.flows.solve import solve_one_wave
-from cnnpath.mna import front
+from cnnpath.mna import front, latent
 from cnnpath.mna.dominant import EPS, DominantJacobian
 from cnnpath.netlist.maps import from_free
 from waveforms import crossing_times
@@ -113,13 +113,15 @@ def test_active_set_kept_while_it_covers_the_sources(monkeypatch):
     assert reach.active(ac * 1e6, 0.2, 1e-13, 10) is None  # too many: the full sweeps
 
 
-def test_switch(monkeypatch):
-    monkeypatch.delenv("CNNPATH_FRONT", raising=False)
-    assert not front.enabled(front.MIN_SIZE - 1) and front.enabled(front.MIN_SIZE)
-    monkeypatch.setenv("CNNPATH_FRONT", "0")
-    assert not front.enabled(10 ** 6)
-    monkeypatch.setenv("CNNPATH_FRONT", "1")
-    assert front.enabled(4)
+@pytest.mark.parametrize("module, variable", [(front, "CNNPATH_FRONT"),
+                                              (latent, "CNNPATH_LATENT")])
+def test_switch(monkeypatch, module, variable):
+    monkeypatch.delenv(variable, raising=False)
+    assert not module.enabled(module.MIN_SIZE - 1) and module.enabled(module.MIN_SIZE)
+    monkeypatch.setenv(variable, "0")
+    assert not module.enabled(10 ** 6)
+    monkeypatch.setenv(variable, "1")
+    assert module.enabled(4)
 
 
 def _obstacle_map(side, seed=3):

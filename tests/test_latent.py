@@ -118,12 +118,3 @@ b1 b 0 i={1e-4*v(a)}
     sim = Simulator(read_text(text))
     res = sim.tran(1e-10, 2e-8)
     assert "latent_points" not in res.stats
-
-
-def test_switch(monkeypatch):
-    monkeypatch.delenv("CNNPATH_LATENT", raising=False)
-    assert not latent.enabled(latent.MIN_SIZE - 1) and latent.enabled(latent.MIN_SIZE)
-    monkeypatch.setenv("CNNPATH_LATENT", "0")
-    assert not latent.enabled(10 ** 6)
-    monkeypatch.setenv("CNNPATH_LATENT", "1")
-    assert latent.enabled(4)

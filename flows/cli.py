@@ -14,20 +14,32 @@ import threading  # noqa: E402
 
 import click  # noqa: E402
 
-# (module in flows/, command object name); each module ``cmd_<name>`` defines the click
-# command ``<name>``. Modules are imported only when their command runs (or for --help), so a
-# command does not pay for the others' imports (matplotlib, scipy.optimize).
+# (module in flows/, command object name, summary); each module ``cmd_<name>`` defines the
+# click command ``<name>``, and the summary is the first paragraph of its help (a test keeps
+# them equal). Modules are imported only when their command runs, so neither a command nor
+# ``cnnpath --help`` (which lists the summaries) pays for the others' imports (matplotlib,
+# scipy.optimize).
 COMMANDS = [
-    ("cmd_simulate", "simulate_cmd"),
-    ("cmd_compile", "compile_cmd"),
-    ("cmd_speed", "speed_cmd"),
-    ("cmd_calibrate", "calibrate_cmd"),
-    ("cmd_solve", "solve_cmd"),
-    ("cmd_estimate", "estimate_cmd"),
-    ("cmd_demo", "demo_cmd"),
-    ("cmd_plot", "plot_group"),
-    ("cmd_animate", "animate_group"),
-    ("cmd_sweep", "sweep_group"),
+    ("cmd_simulate", "simulate_cmd",
+     "Run the transient analysis (.tran) of NETLIST; write OUT.raw and/or the crossings."),
+    ("cmd_compile", "compile_cmd",
+     "Compile the obstacle MAP into the chip's array circuit (SPICE netlist)."),
+    ("cmd_speed", "speed_cmd",
+     "Measure the trigger wave's transition time t_p and speed c_p = 1/t_p along a chain."),
+    ("cmd_calibrate", "calibrate_cmd",
+     "Fit J(v) to V_L, V_H at 21 uA and Table 1's t_p(I_B); print the residuals."),
+    ("cmd_solve", "solve_cmd",
+     "Find a path from START to TARGET on the obstacle MAP with the simulated chip; exit 1 "
+     "when there is none."),
+    ("cmd_estimate", "estimate_cmd",
+     "Solution time T_S = P(P-1) t_p/2 (--steps) or T_Smax = NM(NM/2-1) t_p/4 (--array)."),
+    ("cmd_demo", "demo_cmd",
+     "Solve the built-in room example; write demo-path.png and demo.json here."),
+    ("cmd_plot", "plot_group", "Draw the paper's figures from cnnpath's own simulations (PNG)."),
+    ("cmd_animate", "animate_group",
+     "Animated GIFs of trigger waves, one frame at a time (time stamp on each)."),
+    ("cmd_sweep", "sweep_group",
+     "Many independent path solves (maps x pairs x parameter grid x chips) on Dask."),
 ]
 
 
@@ -46,7 +58,8 @@ class LazyCommands(dict):
 
     def __init__(self, spec):
         super().__init__()
-        self._spec = {module[len("cmd_"):]: (module, attr) for module, attr in spec}
+        self._spec = {module[len("cmd_"):]: (module, attr) for module, attr, _ in spec}
+        self.summaries = {module[len("cmd_"):]: text for module, _, text in spec}
 
     def _load(self, name):
         module, attr = self._spec[name]
@@ -120,6 +133,24 @@ class OneLineErrors(click.Group):
             if main_thread:
                 signal.signal(signal.SIGTERM, previous)
         sys.exit(rv if isinstance(rv, int) else 0)  # an int here is ctx.exit()'s code
+
+    def format_commands(self, ctx, formatter):
+        """The command list of ``--help`` from the table's summaries, importing no command."""
+        summaries = getattr(self.commands, "summaries", {})
+        names = [n for n in self.list_commands(ctx)
+                 if n in summaries or not self.get_command(ctx, n).hidden]
+        if not names:
+            return
+        limit = formatter.width - 6 - max(len(n) for n in names)
+        rows = []
+        for name in names:
+            if name in summaries and not dict.__contains__(self.commands, name):
+                text = click.utils.make_default_short_help(summaries[name], limit)
+            else:
+                text = self.get_command(ctx, name).get_short_help_str(limit)
+            rows.append((name, text))
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
 
 
 @click.group(cls=OneLineErrors, context_settings={"help_option_names": ["-h", "--help"]})

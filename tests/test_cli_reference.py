@@ -1,6 +1,9 @@
 """docs/cli.md matches the commands' real options and help."""
 
+import importlib
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import click
@@ -61,3 +64,26 @@ def test_generator_sees_options_of_a_new_command():
 
     text = _generator().reference(root)
     assert "## `cnnpath frob`" in text and "--knob-level INTEGER" in text
+
+
+def test_help_summaries_are_the_commands_first_paragraphs():
+    """``cnnpath --help`` lists the table's summaries: they must be each command's own."""
+    from cnnpath.flows.cli import COMMANDS
+
+    for module, attr, summary in COMMANDS:
+        cmd = getattr(importlib.import_module(f"cnnpath.flows.{module}"), attr)
+        first = cmd.help.split("\n\n")[0]
+        assert " ".join(summary.split()) == " ".join(first.split()), module
+        assert cmd.short_help is None and not cmd.hidden, module
+
+
+def test_top_level_help_imports_no_command():
+    code = ("import sys; sys.argv = ['cnnpath', '--help']\n"
+            "from cnnpath.flows.cli import main\n"
+            "try:\n    main()\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in sys.modules if m.startswith('cnnpath.flows.cmd_')"
+            " or m in ('numpy', 'scipy', 'matplotlib')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert "Commands:" in out.stdout
+    assert out.stdout.strip().splitlines()[-1] == "[]"

@@ -28,6 +28,7 @@ COMMANDS = [
     ("cmd_plot", "plot_group"),
     ("cmd_animate", "animate_group"),
     ("cmd_sweep", "sweep_group"),
+    ("cmd_bench", "bench_group"),
 ]
 
 

@@ -111,6 +111,24 @@ def write_outputs(res, json_out, png_out):
         click.echo(json.dumps(res.to_json(), indent=2))
 
 
+# the options that shape the chip and its controller (``cnnpath bench run`` takes them too)
+IB_OPTION = click.option("--ib", type=SPICE_VALUE,
+                         help="Bias current I_B (A; default: the cell model's).")
+PARAMS_OPTION = click.option("--params", "params_file", metavar="FILE",
+                             help="Cell parameter file.")
+RESET_OPTION = click.option(
+    "--reset", type=click.Choice(RESETS),
+    help="Bias reset: physical (simulated, default in hardware mode) or ideal.")
+SCAN_PERIOD_OPTION = click.option("--scan-period", type=SPICE_VALUE, default=SCAN_PERIOD,
+                                  show_default=True, help="Winner scan period (s).")
+ROW_TIME_OPTION = click.option("--row-time", type=SPICE_VALUE, default=T_ROW, show_default=True,
+                               help="Time to address one row of pass gates (s).")
+DIAG_DELAY_OPTION = click.option(
+    "--diag-delay", type=SPICE_VALUE, default=DIAG_DELAY, show_default=f"{DIAG_DELAY * 1e9:g}n",
+    help="With --neighbours 8: a diagonal neighbour's crossing is seen this much later than "
+         "an axis neighbour's (s).")
+
+
 @click.command("solve")
 @click.argument("map_path", metavar="[MAP]", required=False)
 @click.option("--start", required=True, metavar="R,C", help="Start (reference) cell, zero-based.")
@@ -124,21 +142,15 @@ def write_outputs(res, json_out, png_out):
                    "repeats); MAP may then be omitted (given, the frames must have its shape).")
 @click.option("--targets", "targets_file", metavar="FILE",
               help="Moving target: one R,C per line, line k for iteration k (the last repeats).")
-@click.option("--ib", type=SPICE_VALUE, help="Bias current I_B (A; default: the cell model's).")
-@click.option("--params", "params_file", metavar="FILE", help="Cell parameter file.")
+@IB_OPTION
+@PARAMS_OPTION
 @THRESHOLD_OPTION
 @K_OPTION
 @COST_OPTION
-@click.option("--reset", type=click.Choice(RESETS),
-              help="Bias reset: physical (simulated, default in hardware mode) or ideal.")
-@click.option("--scan-period", type=SPICE_VALUE, default=SCAN_PERIOD, show_default=True,
-              help="Winner scan period (s).")
-@click.option("--row-time", type=SPICE_VALUE, default=T_ROW, show_default=True,
-              help="Time to address one row of pass gates (s).")
-@click.option("--diag-delay", type=SPICE_VALUE, default=DIAG_DELAY,
-              show_default=f"{DIAG_DELAY * 1e9:g}n",
-              help="With --neighbours 8: a diagonal neighbour's crossing is seen this much "
-                   "later than an axis neighbour's (s).")
+@RESET_OPTION
+@SCAN_PERIOD_OPTION
+@ROW_TIME_OPTION
+@DIAG_DELAY_OPTION
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
 @click.option("-v", "--verbose", is_flag=True, help="Print the engine's statistics at the end.")
 @neighbour_options

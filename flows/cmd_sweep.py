@@ -9,6 +9,15 @@ from .cliutil import run_guarded
 from .progress import Progress
 
 
+# where the cases run (``cnnpath bench run`` takes the same)
+WORKERS_OPTION = click.option("--workers", type=click.IntRange(1),
+                              help="Local worker processes [default: one per core].")
+SCHEDULER_OPTION = click.option(
+    "--scheduler", metavar="ADDRESS",
+    help="An existing Dask scheduler (tcp://host:8786, tls://...; TLS settings from Dask's "
+         "configuration) instead of a local cluster.")
+
+
 @click.group("sweep")
 def sweep_group():
     """Many independent path solves (maps x pairs x parameter grid x chips) on Dask."""
@@ -18,11 +27,8 @@ def sweep_group():
 @click.argument("spec_file", metavar="SPEC.toml", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Results database (SQLite); an existing one for the same spec is resumed.")
-@click.option("--workers", type=click.IntRange(1), help="Local worker processes "
-              "[default: one per core].")
-@click.option("--scheduler", metavar="ADDRESS",
-              help="An existing Dask scheduler (tcp://host:8786, tls://...; TLS settings "
-                   "from Dask's configuration) instead of a local cluster.")
+@WORKERS_OPTION
+@SCHEDULER_OPTION
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
 @run_guarded
 def run_cmd(spec_file, output, workers, scheduler, quiet):
@@ -36,13 +42,7 @@ def run_cmd(spec_file, output, workers, scheduler, quiet):
         raise MapError("give --workers or --scheduler, not both")
     spec = read_spec(spec_file, load_map)
     check_writable(output)
-    bar = Progress(1, label="sweep", quiet=quiet)
-
-    def progress(done, total):
-        bar.total = float(total)
-        bar.update(done, f"{done}/{total} cases")
-
-    say = (lambda text: None) if quiet else (lambda text: click.echo(text, err=True))
+    bar, progress, say = feedback("sweep", "cases", quiet)
     try:
         ran, total = run_sweep(spec, output, load_map, workers=workers, scheduler=scheduler,
                                progress=progress, say=say)
@@ -51,6 +51,19 @@ def run_cmd(spec_file, output, workers, scheduler, quiet):
     if not quiet:
         click.echo(f"{output}: {ran} case{'s' if ran != 1 else ''} run, {total} in the spec",
                    err=True)
+
+
+def feedback(label, unit, quiet):
+    """(bar, progress, say) of a run on Dask: a progress bar, its ``progress(done, total)``
+    (``unit`` names what is counted) and ``say(text)`` for stderr; silent when ``quiet``."""
+    bar = Progress(1, label=label, quiet=quiet)
+
+    def progress(done, total):
+        bar.total = float(total)
+        bar.update(done, f"{done}/{total} {unit}")
+
+    say = (lambda text: None) if quiet else (lambda text: click.echo(text, err=True))
+    return bar, progress, say
 
 
 @sweep_group.command("report")

@@ -20,7 +20,14 @@ def path_figure(mapdata, path, target, title=""):
 
     h, w = mapdata.shape
     fig = Figure(figsize=(6.0, 6.0 * h / w + 0.4), dpi=110)
-    ax = fig.add_subplot()
+    draw_path(fig.add_subplot(), mapdata, path, target, title)
+    fig.tight_layout()
+    return fig
+
+
+def draw_path(ax, mapdata, path, target, title=""):
+    """Draw ``path_figure``'s picture on the matplotlib Axes ``ax``."""
+    h, w = mapdata.shape
     ax.imshow(mapdata.intensity, cmap="gray", vmin=0.0, vmax=1.0, interpolation="nearest")
     p = np.asarray(path, dtype=float).reshape(-1, 2)
     if len(p) > 1:
@@ -38,5 +45,3 @@ def path_figure(mapdata, path, target, title=""):
     ax.set_xlabel("column")
     ax.set_ylabel("row")
     ax.set_title(title or f"{len(p) - 1} steps", fontsize=10)
-    fig.tight_layout()
-    return fig

@@ -211,11 +211,7 @@ def optimum_8(mapdata, start, target):
     import networkx as nx
 
     w = mapdata.shape[1]
-    g = nx.Graph()
-    i, j = free_edges(mapdata.free)
-    g.add_weighted_edges_from(zip(i.tolist(), j.tolist(), [1.0] * i.size))
-    i, j = diagonal_edges(mapdata.free)
-    g.add_weighted_edges_from(zip(i.tolist(), j.tolist(), [math.sqrt(2)] * i.size))
+    g = grid_graph(mapdata.free, 8)
     s, t = start[0] * w + start[1], target[0] * w + target[1]
     if s == t:
         return 0.0
@@ -223,6 +219,20 @@ def optimum_8(mapdata, start, target):
         return float(nx.dijkstra_path_length(g, s, t))
     except (nx.NetworkXNoPath, nx.NodeNotFound):
         return None
+
+
+def grid_graph(free, neighbours=4):
+    """The networkx graph of the free cells (node r * W + c): axis edges of weight 1 and,
+    with 8 neighbours, diagonal edges of weight sqrt(2) where no corner is cut."""
+    import networkx as nx
+
+    g = nx.Graph()
+    i, j = free_edges(free)
+    g.add_weighted_edges_from(zip(i.tolist(), j.tolist(), [1.0] * i.size))
+    if neighbours == 8:
+        i, j = diagonal_edges(free)
+        g.add_weighted_edges_from(zip(i.tolist(), j.tolist(), [math.sqrt(2)] * i.size))
+    return g
 
 
 def path_length(path):

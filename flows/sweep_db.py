@@ -26,16 +26,24 @@ RUN_COLUMNS = (("started", "TEXT"), ("wall_time", "REAL"), ("workers", "INTEGER"
 
 
 class ResultsDB:
-    """An open results database for one spec (created when missing)."""
+    """An open results database for one spec (created when missing).
+
+    ``TABLE``, ``SCHEMA`` ((name, SQL type) pairs) and ``KEYS`` (the primary key) name the
+    rows' table; a subclass sets its own (flows/bench_db.py)."""
+
+    TABLE = "cases"
+    SCHEMA = PARAM_COLUMNS + RESULT_COLUMNS
+    KEYS = KEY_COLUMNS
+    FOREIGN = "this results file holds the cases of another spec (give a new -o FILE)"
 
     def __init__(self, path, spec_digest):
         self.path = Path(path)
         self.conn = sqlite3.connect(self.path)
-        cols = ", ".join(f"{n} {t}" for n, t in PARAM_COLUMNS + RESULT_COLUMNS)
+        cols = ", ".join(f'"{n}" {t}' for n, t in self.SCHEMA)
         with self.conn:
             self.conn.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
-            self.conn.execute(f"CREATE TABLE IF NOT EXISTS cases ({cols}, "
-                              f"PRIMARY KEY ({', '.join(KEY_COLUMNS)}))")
+            self.conn.execute(f"CREATE TABLE IF NOT EXISTS {self.TABLE} ({cols}, "
+                              f"PRIMARY KEY ({quoted(self.KEYS)}))")
             self.conn.execute("CREATE TABLE IF NOT EXISTS runs "
                               f"({', '.join(f'{n} {t}' for n, t in RUN_COLUMNS)})")
             row = self.conn.execute("SELECT value FROM meta WHERE key = 'spec'").fetchone()
@@ -43,20 +51,21 @@ class ResultsDB:
                 self.conn.execute("INSERT INTO meta VALUES ('spec', ?)", (spec_digest,))
         if row is not None and row[0] != spec_digest:
             self.conn.close()
-            raise SpecError("this results file holds the cases of another spec "
-                            "(give a new -o FILE)", file=str(path))
+            raise SpecError(self.FOREIGN, file=str(path))
 
     def done(self):
         """Key tuples of the cases already recorded."""
-        return {tuple(r) for r in self.conn.execute(f"SELECT {', '.join(KEY_COLUMNS)} FROM cases")}
+        return {tuple(r) for r in self.conn.execute(
+            f"SELECT {quoted(self.KEYS)} FROM {self.TABLE}")}
 
     def add(self, rows):
         """Insert result rows (dicts with every column) in one transaction."""
         if rows:
-            marks = ", ".join("?" * len(COLUMNS))
+            names = [n for n, _ in self.SCHEMA]
             with self.conn:
-                self.conn.executemany(f"INSERT OR IGNORE INTO cases VALUES ({marks})",
-                                      [tuple(r[c] for c in COLUMNS) for r in rows])
+                self.conn.executemany(f"INSERT OR IGNORE INTO {self.TABLE} "
+                                      f"VALUES ({', '.join('?' * len(names))})",
+                                      [tuple(r[c] for c in names) for r in rows])
 
     def add_run(self, run):
         """Record one ``sweep run`` (a dict with every ``RUN_COLUMNS`` name)."""
@@ -68,25 +77,33 @@ class ResultsDB:
         self.conn.close()
 
 
+def quoted(names):
+    """SQL list of column names, each quoted (a column may be named ``index``)."""
+    return ", ".join(f'"{n}"' for n in names)
+
+
 def read_rows(path):
     """Every row of a results file as dicts, in key order; raise SpecError when unreadable."""
-    return _read(path, f"SELECT {', '.join(COLUMNS)} FROM cases "
-                       f"ORDER BY {', '.join(KEY_COLUMNS)}", COLUMNS)
+    return read_query(path, f"SELECT {', '.join(COLUMNS)} FROM cases "
+                            f"ORDER BY {', '.join(KEY_COLUMNS)}", COLUMNS)
 
 
-def read_runs(path):
+def read_runs(path, what="sweep"):
     """The file's ``sweep run`` records as dicts, oldest first (none in a file made before
     runs were recorded)."""
     names = tuple(n for n, _ in RUN_COLUMNS)
     try:
-        return _read(path, f"SELECT {', '.join(names)} FROM runs ORDER BY rowid", names)
+        return read_query(path, f"SELECT {', '.join(names)} FROM runs ORDER BY rowid", names,
+                          what)
     except SpecError as e:
         if "no such table: runs" in str(e):
             return []
         raise
 
 
-def _read(path, query, names):
+def read_query(path, query, names, what="sweep"):
+    """The rows of ``query`` as dicts of ``names``; SpecError when the file is missing or not
+    a ``what`` results file."""
     path = Path(path)
     if not path.is_file():
         raise SpecError("no such results file", file=str(path))
@@ -97,4 +114,4 @@ def _read(path, query, names):
         finally:
             conn.close()
     except sqlite3.DatabaseError as e:
-        raise SpecError(f"not a sweep results file ({e})", file=str(path)) from None
+        raise SpecError(f"not a {what} results file ({e})", file=str(path)) from None

@@ -1,10 +1,11 @@
 """Run a sweep's cases as independent Dask tasks and record each result as it completes.
 
 ``run_case`` is the task (one path solve of one Monte-Carlo chip); ``run_sweep`` submits the
-cases not yet in the results database to a Dask ``LocalCluster`` on this machine (scheduler,
-workers and dashboard bound to 127.0.0.1) or to an existing scheduler, and writes the rows in
-batches. A case that raises is recorded with its error; a worker that dies has its case run
-again by Dask; an interrupt keeps every row written.
+cases not yet in the results database through ``run_tasks`` (which ``cnnpath bench`` uses
+too) to a Dask ``LocalCluster`` on this machine (scheduler, workers and dashboard bound to
+127.0.0.1) or to an existing scheduler, and writes the rows in batches. A case that raises
+is recorded with its error; a worker that dies has its case run again by Dask; an interrupt
+keeps every row written.
 """
 
 import datetime
@@ -56,24 +57,42 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
               progress=None, say=print):
     """Run every pending case of ``spec`` into the results file; return (run, total) counts.
 
+    Where and how: ``run_tasks``."""
+    db = ResultsDB(db_path, spec.digest)
+    try:
+        todo = pending(spec, db)
+        if not todo:
+            return 0, len(spec.cases())
+        # each task carries its map (kilobytes): a task re-run after its worker died needs
+        # nothing that died with it
+        maps = {m.name: load_map(m.path) for m in spec.maps}
+        ran = run_tasks(run_case, [(c, maps[c["map"]], spec.mode) for c in todo], db,
+                        workers, scheduler, client, progress, say)
+        return ran, len(spec.cases())
+    finally:
+        db.close()
+
+
+def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progress=None,
+              say=print):
+    """Run ``task(*args)`` for every ``args`` of ``jobs`` as Dask tasks, add each batch of
+    result rows (dicts with a ``wall_time``) to ``db`` as it completes and record the run in
+    its ``runs`` table; return the number of rows added.
+
     On ``client`` (a Dask Client, left open), else on the ``scheduler`` address, else on a
     local cluster of ``workers`` processes. ``progress(done, total)`` after each batch;
     ``say(text)`` prints the dashboard address."""
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
-        raise CnnpathError("cnnpath sweep runs on Dask distributed: pip install "
+        raise CnnpathError("cnnpath sweep and bench run on Dask distributed: pip install "
                            "'cnnpath[sweep]'") from None
-    db = ResultsDB(db_path, spec.digest)
     cluster = None
     own = client is None
     started, t0 = datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
     finished, busy, nworkers, complete = 0, 0.0, 0, False
+    total = len(jobs)
     try:
-        todo = pending(spec, db)
-        total = len(todo)
-        if not todo:
-            return 0, len(spec.cases())
         if own and scheduler:
             client = Client(scheduler, timeout="30s")
         elif own:
@@ -86,11 +105,7 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
         link = _dashboard(client)
         if link:
             say(f"Dask dashboard: {link}")
-        # each task carries its map (kilobytes): a task re-run after its worker died needs
-        # nothing that died with it
-        maps = {m.name: load_map(m.path) for m in spec.maps}
-        futures = [client.submit(run_case, c, maps[c["map"]], spec.mode, pure=False)
-                   for c in todo]
+        futures = [client.submit(task, *args, pure=False) for args in jobs]
         for batch in as_completed(futures).batches():
             rows = [f.result() for f in batch]
             db.add(rows)
@@ -99,7 +114,7 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
             if progress is not None:
                 progress(finished, total)
         complete = True
-        return finished, len(spec.cases())
+        return finished
     finally:
         if finished:
             db.add_run(dict(started=started.isoformat(timespec="seconds"),
@@ -110,7 +125,6 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
             client.close()
         if cluster is not None:
             cluster.close()
-        db.close()
 
 
 def local_workers(workers=None):

@@ -21,8 +21,9 @@ Formats, chosen by file extension:
 * ``.npy``: a 2-D array; bool means True = free, numbers are intensities (scaled by the
   maximum when it exceeds 1; negative or non-finite values are errors).
 * ``.map``: Moving AI benchmark maps (header ``type``, ``height H``, ``width W``, ``map``);
-  ``.`` and ``G`` are passable, ``@ O T W`` blocked, anything else is an error. A ``.map``
-  file without that header is read as an ASCII grid.
+  ``. G S`` are passable (``S`` swamp, passable terrain: read as free), ``@ O T W`` blocked
+  (``T`` trees, ``W`` water), anything else is an error. A ``.map`` file without that header
+  is read as an ASCII grid.
 * ``.txt .asc .ascii``: ASCII grids, ``.`` free, ``# @ T`` blocked.
 """
 
@@ -41,7 +42,7 @@ FREE_LEVEL = 0.5
 
 ASCII_FREE = "."
 ASCII_BLOCKED = "#@T"
-MOVINGAI_FREE = ".G"
+MOVINGAI_FREE = ".GS"
 MOVINGAI_BLOCKED = "@OTW"
 
 

@@ -151,6 +151,14 @@ def workers_default(statement, opt):
     assert local_workers(None) == os.cpu_count() and local_workers(3) == 3
 
 
+def no_side_limit(statement, opt):
+    assert statement == "default: no limit", statement
+    unset(opt)
+    from cnnpath.flows.bench_run import too_large
+
+    assert not too_large({"height": 10 ** 6, "width": 1}, None)
+
+
 def crossing_level(statement, opt):
     assert statement == "default: V_W of the shipped cell model", statement
     unset(opt)
@@ -208,7 +216,10 @@ CHECKS = {
     ("speed", "vgate"): vgate_default, ("speed", "model_file"): gate_model_default,
     ("compile", "model_file"): gate_model_default, ("solve", "model_file"): gate_model_default,
     ("simulate", "level"): crossing_level, ("animate crossings", "every"): crossings_every,
-    ("sweep run", "workers"): workers_default,
+    ("sweep run", "workers"): workers_default, ("bench run", "workers"): workers_default,
+    ("bench run", "max_side"): no_side_limit, ("bench run", "ib"): cell_ib,
+    ("bench run", "reset"): reset_default, ("bench run", "vgate"): vgate_default,
+    ("bench run", "model_file"): gate_model_default,
     ("animate solve", "ib"): cell_ib, ("animate wave", "ib"): cell_ib,
     ("compile", "ib"): cell_ib, ("solve", "ib"): cell_ib,
     ("compile", "tstop"): tstop_rule, ("animate wave", "tstop"): compiler_tstop,

@@ -79,6 +79,12 @@ def test_movingai_map(tmp_path):
     np.testing.assert_array_equal(m.free, [[1, 1, 0, 1], [0, 0, 1, 0], [1, 1, 1, 1]])
 
 
+def test_movingai_swamp_is_free_water_and_trees_blocked():
+    # the format's S (swamp) is passable terrain; W (water) and T (trees) are not
+    m = from_movingai(MOVINGAI.replace("OT.W", "STSW"), "a.map")
+    np.testing.assert_array_equal(m.free[1], [1, 0, 1, 0])
+
+
 def test_map_extension_without_header_is_ascii(tmp_path):
     p = tmp_path / "plain.map"
     p.write_text(ROOM)
@@ -90,7 +96,7 @@ def test_map_extension_without_header_is_ascii(tmp_path):
     (MOVINGAI.replace("width 4", "width four"), "not integers"),
     (MOVINGAI.replace("width 4\n", "depth 4\n"), "lacks 'width'"),
     (MOVINGAI.replace("map\n", "grid\n"), "header"),
-    (MOVINGAI.replace("OT.W", "OTSW"), "unknown map character 'S'"),
+    (MOVINGAI.replace("OT.W", "OTXW"), "unknown map character 'X'"),
 ])
 def test_movingai_errors(text, message):
     with pytest.raises(MapError, match=message):

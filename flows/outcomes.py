@@ -1,0 +1,33 @@
+"""What the chip did on one path problem, as one word (the ``outcome`` of bench results).
+
+``OUTCOMES`` is the whole set, each with its meaning; ``outcome`` is the one place that
+decides which applies. docs/bench.md lists the same words.
+"""
+
+OUTCOMES = {
+    "optimal": "reached the target on a path as short as the optimum",
+    "longer": "reached the target on a longer path than the optimum",
+    "no-path": "no neighbour of the robot's cell switched before the timeout: no path found",
+    "timeout": "the walk reached the controller's iteration limit before the target",
+    "too-large": "not run: the map's larger side exceeds --max-side",
+    "error": "the solve failed, or its path is shorter than the optimum (see the error column)",
+}
+
+# relative tolerance of "as short as the optimum" (scenario optima carry 8 decimals)
+REL_TOL = 1e-6
+
+
+def outcome(reached, reason=None, length=None, optimal=None, error=None):
+    """The outcome word of one solve: ``reached`` and the controller's ``reason`` (None,
+    "no path" or "iteration limit"), the path's ``length`` against ``optimal``; ``error``
+    a failure message (a solve that raised)."""
+    if error is not None:
+        return "error"
+    if not reached:
+        return {"no path": "no-path", "iteration limit": "timeout"}.get(reason, "error")
+    if optimal is None or length is None:
+        return "error"
+    tol = REL_TOL * max(optimal, 1.0)
+    if length < optimal - tol:
+        return "error"
+    return "optimal" if length <= optimal + tol else "longer"

@@ -136,15 +136,31 @@ def size_table(sizes):
         lines.append(f"| {s['side']} | {s['instances']} | {s['reached']} | "
                      f"{s['chip_time_median'] * 1e6:.2f} | {s['planner_time_median'] * 1e6:.1f} "
                      f"| {_num(ratio)} |")
-    n, chip, soft = crossing(sizes)
     lines.append("")
-    if chip and soft:
-        lines.append(f"chip time ~ N^{chip[1]:.2f}, planner time ~ N^{soft[1]:.2f} over N = "
-                     f"{', '.join(str(s['side']) for s in sizes)}; the fitted laws meet at "
-                     + ("no N (parallel)" if n is None else f"N = {n:.3g}"))
-    else:
-        lines.append("one map size only: no crossing fitted")
+    lines.append(crossing_line(sizes))
     return "\n".join(lines) + "\n"
+
+
+# a crossing further than this factor beyond the measured sides is not a prediction
+EXTRAPOLATION = 10.0
+
+
+def crossing_line(sizes, what="planner"):
+    """One line on the fitted laws of ``sizes`` and where they meet."""
+    n, chip, soft = crossing(sizes)
+    if not (chip and soft):
+        return "one map size only: no crossing fitted"
+    sides = [s["side"] for s in sizes]
+    lo, hi = min(sides), max(sides)
+    head = (f"chip time ~ N^{chip[1]:.2f}, {what} time ~ N^{soft[1]:.2f} over N = "
+            f"{', '.join(str(x) for x in sides)}; ")
+    if n is None:
+        return head + "the fitted laws are parallel"
+    if lo / EXTRAPOLATION <= n <= hi * EXTRAPOLATION:
+        where = "inside" if lo <= n <= hi else "outside"
+        return head + f"the fitted laws meet at N = {n:.3g} ({where} the measured range)"
+    return head + (f"the fitted laws meet only at N = {n:.2g}, beyond {EXTRAPOLATION:g} times "
+                   "the measured range: no crossing is predicted")
 
 
 def _clean(v):

@@ -1,7 +1,6 @@
 """`cnnpath bench`: scenario files, generated maps, runs on Dask (resume, --max-side), reports."""
 
 import json
-import math
 import sqlite3
 
 import networkx as nx
@@ -11,7 +10,7 @@ from click.testing import CliRunner
 
 from cnnpath.flows.bench_db import NAMES, read_instances, read_meta
 from cnnpath.flows.bench_maps import KINDS, make_map, make_scenario, maze_map, write_map
-from cnnpath.flows.bench_report import by_size, crossing, summarise
+from cnnpath.flows.bench_report import by_size, crossing, crossing_line, summarise
 from cnnpath.flows.bench_run import load_instances, plan, run_instance, select
 from cnnpath.flows.cli import main as cli
 from cnnpath.flows.outcomes import OUTCOMES, outcome
@@ -303,4 +302,7 @@ def test_the_crossing_of_two_power_laws():
     n, chip, soft = crossing(sizes)
     assert chip[1] == pytest.approx(1) and soft[1] == pytest.approx(2)
     assert n == pytest.approx(100)
+    assert crossing_line(sizes).endswith("meet at N = 100 (outside the measured range)")
+    near_parallel = [dict(s, planner_time_median=1e-8 * s["side"] ** 1.01) for s in sizes]
+    assert "no crossing is predicted" in crossing_line(near_parallel)
     assert by_size([]) == [] and crossing([])[0] is None

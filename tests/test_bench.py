@@ -306,3 +306,32 @@ def test_the_crossing_of_two_power_laws():
     near_parallel = [dict(s, planner_time_median=1e-8 * s["side"] ** 1.01) for s in sizes]
     assert "no crossing is predicted" in crossing_line(near_parallel)
     assert by_size([]) == [] and crossing([])[0] is None
+
+
+def test_a_killed_worker_loses_no_instance(bench):
+    import os
+    import signal
+
+    from distributed import Client, LocalCluster
+
+    from cnnpath.flows.bench_run import run_bench
+
+    d, scens, _, rows = bench
+    killed = []
+    with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        def progress(done, total):
+            if not killed:  # instances are running on both workers now: kill one mid-solve
+                pid = next(iter(client.run(os.getpid).values()))
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+        run_bench(scens, d / "k.sqlite", OPTIONS, max_side=12, client=client,
+                  progress=progress, say=lambda s: None)
+    assert killed
+
+    def chip(rs):  # the measured wall times differ from run to run, nothing else
+        return [{k: v for k, v in r.items() if k not in ("wall_time", "planner_time")}
+                for r in rs]
+
+    assert chip(read_instances(d / "k.sqlite")) == chip(rows)

@@ -37,6 +37,12 @@ class BenchDB(ResultsDB):
             self.conn.executemany("INSERT OR REPLACE INTO meta VALUES (?, ?)", items.items())
 
 
+    def forget_too_large(self):
+        """Delete the rows of instances not run for their map's size."""
+        with self.conn:
+            self.conn.execute("DELETE FROM instances WHERE outcome = 'too-large'")
+
+
 def read_instances(path):
     """Every instance row of a bench results file as dicts, by scenario and index."""
     return read_query(path, f"SELECT {quoted(NAMES)} FROM instances ORDER BY scen, \"index\"",

@@ -184,6 +184,7 @@ def run_bench(scen_paths, db_path, options, every=None, count=None, maps_dir=Non
                      "planner": PLANNER[options["neighbours"]],
                      **{f"map:{name}": str(Path(maps[(scen, name)].source).resolve())
                         for scen, name in maps}})
+        db.forget_too_large()  # nothing measured: this run's --max-side decides again
         done = db.done()
         todo = [r for r in rows if (r["scen"], r["index"]) not in done]
         large = [r for r in todo if too_large(r, max_side)]

@@ -258,6 +258,15 @@ def test_a_second_run_adds_nothing(bench):
     assert read_instances(out) == rows
     (run,) = read_runs(out, "bench")
     assert (run["cases"], run["interrupted"]) == (6, 0)
+    # a larger --max-side runs what an earlier run left as too large, and only that
+    again = d / "again.sqlite"
+    again.write_bytes(out.read_bytes())
+    r = CliRunner().invoke(cli, ["bench", "run", *map(str, scens), "-o", str(again),
+                                 "--workers", "1"])
+    assert r.exit_code == 0 and "6 instances run, 12 selected" in r.output, r.output
+    rerun = read_instances(again)
+    assert [r for r in rerun if r["width"] == 10] == [r for r in rows if r["width"] == 10]
+    assert all(r["outcome"] in ("optimal", "longer") for r in rerun if r["width"] == 14)
     # other chip options are refused, not mixed in
     r = CliRunner().invoke(cli, ["bench", "run", *map(str, scens), "-o", str(out),
                                  "--workers", "1", "--ib", "20u"])

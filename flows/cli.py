@@ -40,6 +40,8 @@ COMMANDS = [
      "Animated GIFs of trigger waves, one frame at a time (time stamp on each)."),
     ("cmd_sweep", "sweep_group",
      "Many independent path solves (maps x pairs x parameter grid x chips) on Dask."),
+    ("cmd_bench", "bench_group",
+     "Moving AI benchmark scenarios on the chip, against a software planner (docs/bench.md)."),
 ]
 
 

@@ -9,7 +9,7 @@ from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.fileio import write_text_atomic
 
 from .cliutil import SPICE_VALUE, plural, run_guarded
-from .estimate import estimate_doc
+from .estimate import check_tp, estimate_doc
 
 
 def parse_array(text):
@@ -35,8 +35,8 @@ def estimate_cmd(steps, array, tp, ib, params_file, json_out):
         raise CnnpathError("give exactly one of --steps P and --array NxM")
     if steps is not None and steps < 0:
         raise CnnpathError(f"--steps must not be negative, got {steps}")
-    if tp is not None and not tp > 0:
-        raise CnnpathError(f"--tp must be positive, got {tp:g}")
+    if tp is not None:
+        check_tp(tp, "--tp")
     doc = estimate_doc(steps, None if array is None else parse_array(array), tp, ib,
                        params_file)
     tp = doc["tp"]

@@ -2,7 +2,6 @@
 vectors ``.save`` cards or ``--save`` patterns select, and each node's first crossing."""
 
 import json
-import os
 import time
 
 import click
@@ -11,7 +10,6 @@ from cnnpath.mna import RawWriter, Simulator
 from cnnpath.mna.vectors import all_vectors, matching, saved
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.fileio import check_writable, write_text_atomic
-from cnnpath.netlist.limits import check_memory, netlist_bytes
 from cnnpath.netlist.reader import read_file
 
 from . import crossfile
@@ -79,10 +77,7 @@ def simulate_cmd(netlist, output, patterns, crossings_file, level, ascii_, stats
             check_writable(path)  # fail now, not after the run with the rawfile written
     if crossings_file:
         crossfile.check_writable_pair(crossings_file, flat=shape is None)
-    if os.path.isfile(netlist):
-        size = os.path.getsize(netlist)
-        check_memory(netlist_bytes(size), f"the netlist ({size} bytes)")
-    circuit = read_file(netlist)
+    circuit = read_file(netlist)  # refuses a rawfile and what would not fit in memory
     if circuit.tran is None:
         raise NetlistError("no .tran analysis in the netlist", file=netlist)
     tr = circuit.tran

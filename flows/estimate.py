@@ -29,13 +29,34 @@ def default_tp(ib=None, params=None):
     return estimate_tp(p, p.ib if ib is None else float(ib))
 
 
+TP_RANGE = (1e-12, 1e-3)
+"""Plausible t_p (s): a cell switching faster than 1 ps or slower than 1 ms is a unit slip
+(the model's t_p is a few ns; a value of 16.92 meant as ns reads as 16.92 s)."""
+
+
+def check_tp(tp, name="tp"):
+    """``tp`` as a float; CnnpathError (naming ``name``) when it is not positive or lies
+    outside ``TP_RANGE``, with the suffixed value it most likely meant."""
+    from cnnpath.netlist.errors import CnnpathError
+
+    tp = float(tp)
+    if not tp > 0:
+        raise CnnpathError(f"{name} must be positive, got {tp:g}")
+    low, high = TP_RANGE
+    if not low <= tp <= high:
+        hint = f"; did you mean {tp:g}n ({tp:g} ns)?" if tp > high else ""
+        raise CnnpathError(f"{name} = {tp:g} s is not a plausible transition time (1 ps .. "
+                           f"1 ms; give seconds, SPICE suffixes allowed){hint}")
+    return tp
+
+
 def estimate_doc(steps=None, array=None, tp=None, ib=None, params=None):
     """The ``cnnpath estimate --json`` document: ``{"T_S", "steps", "tp"}`` for ``steps``
     (eq. 5) or ``{"T_S_max", "array", "tp"}`` for ``array`` = (rows, cols) (eq. 6).
 
     ``tp`` defaults to the cell model's t_p at ``ib``; CnnpathError for a missing or doubled
     choice, negative steps, an array that is not two positive integers, a t_p that is not
-    positive.
+    positive or not plausible (``check_tp``).
     """
     from numbers import Integral
 
@@ -56,10 +77,7 @@ def estimate_doc(steps=None, array=None, tp=None, ib=None, params=None):
             ok = False
         if not ok:
             raise CnnpathError(f"array must be (rows, cols), two positive integers, got {array!r}")
-    if tp is None:
-        tp = default_tp(ib, params)
-    elif not tp > 0:
-        raise CnnpathError(f"tp must be positive, got {tp:g}")
+    tp = default_tp(ib, params) if tp is None else check_tp(tp)
     if steps is not None:
         return {"T_S": eq5(steps, tp), "steps": int(steps), "tp": float(tp)}
     return {"T_S_max": eq6(n, m, tp), "array": [int(n), int(m)], "tp": float(tp)}

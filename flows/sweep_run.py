@@ -64,9 +64,20 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
     except ImportError:
         raise CnnpathError("cnnpath sweep runs on Dask distributed: pip install "
                            "'cnnpath[sweep]'") from None
-    db = ResultsDB(db_path, spec.digest)
-    cluster = None
     own = client is None
+    if own and scheduler:
+        check_scheduler(scheduler)
+        try:
+            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT}s")
+        except (OSError, TimeoutError) as e:
+            raise CnnpathError(f"cannot reach the Dask scheduler {scheduler} ({e})") from None
+    cluster = None
+    try:
+        db = ResultsDB(db_path, spec.digest)
+    except BaseException:
+        if own and client is not None:
+            client.close()
+        raise
     started, t0 = datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
     finished, busy, nworkers, complete = 0, 0.0, 0, False
     try:
@@ -74,9 +85,7 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
         total = len(todo)
         if not todo:
             return 0, len(spec.cases())
-        if own and scheduler:
-            client = Client(scheduler, timeout="30s")
-        elif own:
+        if own and client is None:
             cluster = LocalCluster(n_workers=local_workers(workers), threads_per_worker=1,
                                    processes=True, host="127.0.0.1",
                                    dashboard_address="127.0.0.1:8787",
@@ -111,6 +120,36 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
         if cluster is not None:
             cluster.close()
         db.close()
+
+
+CONNECT_TIMEOUT = 10  # s: Dask's own wait for a scheduler that answers the TCP connect
+SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
+
+
+def check_scheduler(address):
+    """Raise CnnpathError in one line when ``address`` is malformed or, for a TCP-based
+    scheme, when nothing listens there (a refused connect fails at once, not after Dask's
+    timeout)."""
+    import socket
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        scheme, loc = parse_address(address)
+        if scheme not in SCHEMES:
+            raise ValueError(f"unknown scheme {scheme!r}")
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            host, port = parse_host_port(loc)
+    except ValueError as e:
+        raise CnnpathError(f"--scheduler {address!r} is not a scheduler address ({e}; "
+                           "expected tcp://HOST:PORT)") from None
+    if scheme not in ("tcp", "tls", "ws", "wss"):
+        return
+    try:
+        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT).close()
+    except OSError as e:
+        reason = e.strerror or str(e) or type(e).__name__
+        raise CnnpathError(f"cannot reach the Dask scheduler {address}: {reason}") from None
 
 
 def local_workers(workers=None):

@@ -28,6 +28,7 @@ import numpy as np
 
 from cnnpath.netlist.couplings import bfs_distances, free_regions
 from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.mismatch import spread_slip
 
 try:
     import tomllib
@@ -165,6 +166,9 @@ def _values(v, key, where):
             raise SpecError(f"{key}: {x!r} is not a non-negative number", file=where)
         if key in ("grid.ib", "grid.scan_period") and x <= 0:
             raise SpecError(f"{key}: {x!r} must be positive", file=where)
+        slip = spread_slip(key[len("grid."):], x, percent=False)
+        if slip:
+            raise SpecError(f"grid.{slip}", file=where)
     if len(set(vals)) != len(vals):
         raise SpecError(f"{key} repeats a value", file=where)
     return tuple(float(x) for x in vals)

@@ -200,6 +200,7 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
                     if e.x is not None and np.all(np.isfinite(e.x)):
                         guess = e.x
                 if converged:
+                    _check_finite(system, x_new, t)
                     pts.trial(x_new)
                 if not converged:
                     stats["rejected"] += 1
@@ -209,12 +210,12 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
                     firsttime = False
                     break
                 else:
-                    newdelta, kcap = pts.lte(order, deltas, tols, cap=2.0 * delta)
+                    newdelta, kcap = _lte(pts, order, deltas, tols, t, cap=2.0 * delta)
                     newdelta = min(2.0 * delta, newdelta)
                     if newdelta > 0.9 * delta:
                         if order == 1 and opt.maxord > 1:
                             order = 2
-                            nd2, _ = pts.lte(2, deltas, tols)
+                            nd2, _ = _lte(pts, 2, deltas, tols, t)
                             newdelta = min(2.0 * delta, nd2)
                             if newdelta <= 1.05 * delta:
                                 order = 1
@@ -250,6 +251,28 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
         stats[key] = now - before
     stats["wall_time"] = _time.perf_counter() - t0_wall
     return stats
+
+
+DIVERGED = "the solution diverged at t={t:.9g} s{where} (an unstable circuit?)"
+
+
+def _check_finite(system, x, t):
+    """Raise SimulationError when the solution at ``t`` has left floating point's range (an
+    unstable circuit, e.g. a negative resistor across a capacitor): the run cannot go on."""
+    bad = np.flatnonzero(~np.isfinite(x))
+    if len(bad):
+        where = f": {system.unknown_name(int(bad[0]))} is not finite"
+        raise SimulationError(DIVERGED.format(t=t, where=where))
+
+
+def _lte(pts, order, deltas, tols, t, cap=None):
+    """``pts.lte``, raising SimulationError when the charges' divided differences overflow
+    (the step it would give is 0 or nan: the solution is diverging, no step can follow)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        newdelta, kcap = pts.lte(order, deltas, tols, cap=cap)
+    if not newdelta > 0:
+        raise SimulationError(DIVERGED.format(t=t, where=": its charges overflow"))
+    return newdelta, kcap
 
 
 class FullPoints:

@@ -95,11 +95,28 @@ def _factors(m, key, shape):
     return f
 
 
+RELATIVE = ("sigma_j", "sigma_ib", "sigma_g")
+"""The relative spreads (fractions: 0.02 is 2 %); sigma_v is in volts."""
+
+
+def spread_slip(key, value, percent=True):
+    """The one-line complaint about a relative spread written as a bare number of 1 (100 %)
+    or more, most likely a percentage (``sigma_j = 2`` meant 2 %), else None. A spread that
+    large on purpose is written with ``%`` (``150%``) or given to ``Mismatch`` directly;
+    ``percent``: the input takes ``%`` (the CLI's text does, a sweep spec does not)."""
+    if key in RELATIVE and value >= 1:
+        alt = f" (or {value:g}%)" if percent else ""
+        return (f"{key} = {value:g} is a spread of {value * 100:g} %: give {value / 100:g}"
+                f"{alt} for {value:g} %")
+    return None
+
+
 def parse_mismatch(text, seed=0):
     """A ``Mismatch`` from ``"sigma_j=0.02,sigma_v=5m,..."`` (SPICE suffixes allowed; the
     relative spreads also as percentages, ``sigma_j=2%``).
 
-    Raise MapError naming the key on an unknown key or a bad value."""
+    Raise MapError naming the key on an unknown key or a bad value, and on a bare relative
+    spread of 1 or more (``spread_slip``: ``sigma_j=2`` is refused, ``sigma_j=200%`` taken)."""
     vals = {}
     for item in filter(None, (s.strip() for s in (text or "").split(","))):
         key, eq, value = item.partition("=")
@@ -114,4 +131,7 @@ def parse_mismatch(text, seed=0):
             vals[key] = parse_value(value[:-1] if percent else value) / (100 if percent else 1)
         except ValueError:
             raise MapError(f"mismatch {key}: malformed number {value.strip()!r}") from None
+        slip = None if percent else spread_slip(key, vals[key])
+        if slip:
+            raise MapError(f"mismatch {slip}")
     return Mismatch(seed=int(seed), **vals)

@@ -6,6 +6,7 @@ skipped blocks), scopes (top level and ``.subckt`` bodies), then cards per scope
 """
 
 import math
+import os
 import re
 from dataclasses import fields
 from pathlib import Path
@@ -14,6 +15,7 @@ from . import columns, expr, mos_cards
 from .columns import Columns, unique_names
 from .errors import NetlistError
 from .flatten import check_instances, check_models, make_element, paused_gc
+from .limits import check_memory, netlist_bytes
 from .model import Circuit, Exp, MosModel, Pulse, Pwl, Sin, Subckt, Tran
 from .units import is_number, parse_value
 
@@ -34,8 +36,25 @@ WAVES = {"pulse": Pulse, "pwl": Pwl, "sin": Sin, "sine": Sin, "exp": Exp}
 """Waveform keywords of I and V sources."""
 
 
+RAWFILE_HEAD = (b"Title:", b"Date:", b"Plotname:", b"Flags:", b"No. Variables:")
+"""How a SPICE rawfile (ngspice's or cnnpath's, ascii or binary) begins: not a netlist."""
+
+
 def read_file(path):
-    """Read the netlist file at ``path``; NetlistError names the file when it cannot be read."""
+    """Read the netlist file at ``path``; NetlistError names the file when it cannot be read,
+    when it is a rawfile (simulation output), or when reading it would need more memory than
+    the machine has (``limits.check_memory``)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(512)
+            size = os.fstat(f.fileno()).st_size
+    except OSError as e:
+        raise NetlistError(f"cannot read netlist: {e.strerror or e}", file=str(path)) from None
+    lines = head.split(b"\n")[:len(RAWFILE_HEAD)]
+    if len(lines) >= 3 and all(ln.strip().startswith(RAWFILE_HEAD) for ln in lines[:3]):
+        raise NetlistError("not a SPICE netlist: this is a rawfile (simulation output; read "
+                           "it with cnnpath.read_raw)", file=str(path))
+    check_memory(netlist_bytes(size), f"the netlist ({size} bytes)", file=str(path))
     try:
         data = Path(path).read_bytes()
     except OSError as e:

@@ -75,12 +75,23 @@ TEXT_FILES = {
     "gate_element.mod": ".model g nmos\nr1 a 0 1k\n",
     "gate_value.mod": ".model g nmos (vto 1)\n",
     "notoml.toml": "seed = = 1\n",
+    "good.toml": "[[maps]]\npath = \"ok.txt\"\npairs = [[0, 0, 0, 3]]\n",
+    "sigma200.toml": "[[maps]]\npath = \"ok.txt\"\npairs = [[0, 0, 0, 3]]\n"
+                     "[grid]\nsigma_j = [0, 2]\n",
+    # a negative resistor across the capacitor: v(b) grows as exp(t / 0.5 ns) until it
+    # leaves floating point's range
+    "unstable.cir": "t\nv1 a 0 pulse(0 1 1n 1n 1n 5n 10n)\nr1 a b 1k\nr2 b 0 -500\n"
+                    "c1 b 0 1p\n.tran 0.1n 10u\n.end\n",
 }
+RAWFILE = (b"Title: t\nDate: Wed Dec 23 16:14:01  2026\nPlotname: Transient Analysis\n"
+           b"Flags: real\nNo. Variables: 2\nNo. Points: 2\nVariables:\n\t0\ttime\ttime\n"
+           b"\t1\tv(a)\tvoltage\nBinary:\n" + np.arange(4.0).astype("<f8").tobytes())
 
 
 def make_inputs(folder):
     for name, text in {**NETLISTS, **TEXT_FILES}.items():
         (folder / name).write_bytes(text.encode("latin-1"))
+    (folder / "run.raw").write_bytes(RAWFILE)
     (folder / "empty.png").write_bytes(b"")
     (folder / "corrupt.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"garbage" * 8)
     Image.new("L", (3, 2), 0).save(folder / "black.png")
@@ -137,6 +148,9 @@ CASES = [
                       ("mos_inst_param.cir", "mos_inst_param.cir:3: m1: instance parameter AD"),
                       ("empty.cir", ".tran"),
                       ("absent.cir", "absent.cir")]],
+    ("simulate-rawfile", ["simulate", "run.raw", "-o", "o.raw"], "run.raw: not a SPICE netlist"),
+    ("simulate-unstable", ["simulate", "unstable.cir", "-o", "o.raw", "--crossings", "c.npy"],
+     "the solution diverged"),
     ("simulate-no-output-folder", ["simulate", "rc.cir", "-o", "nodir/o.raw"], "nodir"),
     ("simulate-no-stats-folder", ["simulate", "rc.cir", "-o", "o.raw", "--stats", "nodir/s.json"],
      "nodir"),
@@ -255,6 +269,14 @@ CASES = [
     ("sweep-unknown-key", ["sweep", "run", "badspec.toml", "-o", "r.sqlite"], "colour"),
     ("sweep-not-toml", ["sweep", "run", "notoml.toml", "-o", "r.sqlite"], "TOML"),
     ("sweep-missing-spec", ["sweep", "run", "nosuch.toml", "-o", "r.sqlite"], "nosuch.toml"),
+    ("sweep-scheduler-refused", ["sweep", "run", "good.toml", "-o", "r.sqlite", "--scheduler",
+                                 "tcp://127.0.0.1:1"], "cannot reach the Dask scheduler"),
+    ("sweep-scheduler-malformed", ["sweep", "run", "good.toml", "-o", "r.sqlite",
+                                   "--scheduler", "notaurl"], "not a scheduler address"),
+    ("sweep-sigma-percent", ["sweep", "run", "sigma200.toml", "-o", "r.sqlite"],
+     "grid.sigma_j = 2 is a spread of 200 %: give 0.02 for 2 %"),
+    ("solve-mismatch-percent", ["solve", *M, "--start", "0,0", "--target", "0,3",
+                                "--mismatch", "sigma_g=5"], "sigma_g = 5 is a spread of 500 %"),
     ("sweep-report-missing", ["sweep", "report", "nosuch.sqlite"], "no such results file"),
     ("sweep-report-not-db", ["sweep", "report", "notraw.raw"], "not a sweep results file"),
     ("solve-no-target", ["solve", *M, "--start", "0,0"], "--target"),
@@ -293,6 +315,8 @@ CASES = [
     ("estimate-malformed-array", ["estimate", "--array", "axb"], "--array"),
     ("estimate-zero-tp", ["estimate", "--steps", "10", "--tp", "0"], "--tp"),
     ("estimate-negative-tp", ["estimate", "--steps", "10", "--tp", "-1n"], "--tp"),
+    ("estimate-tp-unit", ["estimate", "--steps", "140", "--tp", "16.92"], "did you mean 16.92n"),
+    ("estimate-tp-tiny", ["estimate", "--steps", "140", "--tp", "1e-15"], "1 ps .. 1 ms"),
     ("estimate-bad-params", ["estimate", "--steps", "10", "--params", "bad.json"], "bad.json:1:"),
     ("estimate-no-json-folder", ["estimate", "--steps", "10", "--json", "nodir/e.json"], "nodir"),
     ("demo-extra-argument", ["demo", "extra"], "extra"),
@@ -432,3 +456,15 @@ def test_every_command_has_a_row():
     covered = {tuple(argv[:len(leaf)]) for _, argv, _ in CASES for leaf in leaf_commands()}
     missing = [" ".join(leaf) for leaf in leaf_commands() if leaf not in covered]
     assert not missing, f"no bad-input row for: {missing}"
+
+
+def test_unreachable_scheduler_fails_fast(inputs):
+    """Nothing listening: one line within seconds, not Dask's connect timeout."""
+    import time
+
+    t0 = time.perf_counter()
+    r = CliRunner().invoke(main, ["sweep", "run", "good.toml", "-o", "r.sqlite", "--scheduler",
+                                  "tcp://127.0.0.1:1"], prog_name="cnnpath")
+    assert r.exit_code == 2 and time.perf_counter() - t0 < 10
+    assert not (inputs / "r.sqlite").exists()
+

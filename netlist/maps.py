@@ -16,10 +16,12 @@ Formats, chosen by file extension:
 
 * any image format Pillow opens (``.png .jpg .gif .tif .bmp .pgm .webp`` ...): colour is
   converted to luminance (ITU-R 601-2, Pillow's ``L``), alpha is ignored, a multi-frame file
-  gives its first frame; 16-bit and float images are scaled by their maximum when it
-  exceeds 1.
-* ``.npy``: a 2-D array; bool means True = free, numbers are intensities (scaled by the
-  maximum when it exceeds 1; negative or non-finite values are errors).
+  gives its first frame; 8-bit g reads as g / 255, 16-bit as g / 65535, 32-bit integer
+  and float images are scaled by their maximum when it exceeds 1.
+* ``.npy``: a 2-D array; bool means True = free, numbers are intensities by the pixel rule
+  (``pixel_values``: uint8 as g / 255 and uint16 as g / 65535, as images of that depth;
+  other numbers scaled by the maximum when it exceeds 1; negative or non-finite values are
+  errors).
 * ``.map``: Moving AI benchmark maps (header ``type``, ``height H``, ``width W``, ``map``);
   ``.`` and ``G`` are passable, ``@ O T W`` blocked, anything else is an error. A ``.map``
   file without that header is read as an ASCII grid.
@@ -66,9 +68,25 @@ class MapData:
         return bool(np.all((self.intensity == 0.0) | (self.intensity == 1.0)))
 
 
+PIXEL_DEPTHS = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}
+"""Unsigned 8- and 16-bit pixels: read over their full range, as images of that depth are."""
+
+
+def pixel_values(a):
+    """The one rule for pixels, from an image file, a ``.npy`` file or an array alike: 8-bit
+    g reads as g / 255 and 16-bit g as g / 65535 (so a uint8 array and the same pixels saved
+    as an 8-bit PNG load the same); other numbers (float, bool, wider integers) as stored,
+    ``_intensity_map`` then scaling them by their maximum when it exceeds 1. float64."""
+    a = np.asarray(a)
+    depth = PIXEL_DEPTHS.get(a.dtype)
+    out = np.array(a, dtype=np.float64)
+    return out / depth if depth else out
+
+
 def from_intensity(intensity, source="<array>"):
-    """Build a MapData from an intensity array; check shape, range and free space."""
-    return _require_free(_intensity_map(intensity, source))
+    """Build a MapData from an intensity array (``pixel_values``: uint8 as g / 255); check
+    shape, range and free space."""
+    return _require_free(_intensity_map(pixel_values(intensity), source))
 
 
 def _require_free(mapdata):
@@ -235,11 +253,10 @@ def _image_array(path):
                          error=MapError)
             im.load()
             if im.mode in ("I", "I;16", "I;16B", "I;16L", "F"):
-                a = np.asarray(im, dtype=np.float64)
-                if im.mode.startswith("I;16"):
-                    a = a / 65535.0
+                a = np.asarray(im)
+                a = pixel_values(a.astype(np.uint16) if im.mode.startswith("I;16") else a)
             else:
-                a = np.asarray(im.convert("L"), dtype=np.float64) / 255.0
+                a = pixel_values(np.asarray(im.convert("L"), dtype=np.uint8))
     except UnidentifiedImageError:
         raise MapError("not a readable image (corrupt or unknown format)", file=str(path)) from None
     except Image.DecompressionBombError as e:
@@ -268,7 +285,7 @@ def _npy_array(path):
     if a.ndim == 2:
         check_memory(image_bytes(a.shape), f"the {a.shape[0]}x{a.shape[1]} array",
                      file=str(path), error=MapError)
-    return np.array(a, dtype=np.float64)
+    return pixel_values(a)
 
 
 def _load_text(path):

@@ -28,7 +28,7 @@ from cnnpath.devices.cell import DEFAULT_PARAMS
 
 from .couplings import free_edges, free_graph
 from .errors import MapError
-from .maps import read_values
+from .maps import pixel_values, read_values
 
 COST_ALPHA = 1.0  # f = 1 + alpha * cost: cost 1 doubles the travel time
 # Couplings stay above (1 + PIN_MARGIN) * G_min. G_min is the straight front's threshold; a
@@ -52,7 +52,7 @@ def as_cost(cost, shape, source=None):
     if isinstance(cost, CostMap):
         cost, source = cost.values, cost.source
     source = source or "<array>"
-    a = np.array(cost, dtype=np.float64)
+    a = pixel_values(cost)  # uint8 as g / 255, as an 8-bit image
     if a.shape != tuple(shape):
         got = "x".join(str(n) for n in a.shape) if a.ndim else "a scalar"
         raise MapError(f"cost map is {got}, the map is {shape[0]}x{shape[1]}", file=source)
@@ -65,8 +65,8 @@ def as_cost(cost, shape, source=None):
 
 
 def load_cost(path, shape):
-    """Read a cost map (an image, 8-bit grey g as g / 255, or a ``.npy`` array, unscaled) and
-    check it against the map's ``shape``."""
+    """Read a cost map (an image or a ``.npy`` array; 8-bit g as g / 255, other numbers as
+    stored: ``maps.pixel_values``) and check it against the map's ``shape``."""
     return as_cost(read_values(path), shape, str(path))
 
 

@@ -485,3 +485,34 @@ def test_bfs_distances_equal_a_graph_search_on_random_maps():
                      unweighted=True)
         ref = np.where(np.isfinite(d), d, -1).astype(np.int64).reshape(h, w)
         np.testing.assert_array_equal(bfs_distances(free, src), ref)
+
+
+@pytest.mark.parametrize("options", [{}, {"threshold": 0.45}, {"k": 1e5}],
+                         ids=["default", "threshold", "k"])
+def test_one_pixel_rule_for_uint8_arrays_npy_and_png(tmp_path, options):
+    import cnnpath
+
+    pixels = np.array([[0, 40, 100, 200], [200, 200, 140, 200]], np.uint8)  # no white pixel
+    Image.fromarray(pixels, "L").save(tmp_path / "p.png")
+    np.save(tmp_path / "p.npy", pixels)
+    maps = [cnnpath.load_map(pixels, **options), cnnpath.load_map(tmp_path / "p.png", **options),
+            cnnpath.load_map(tmp_path / "p.npy", **options)]
+    for m in maps[1:]:
+        np.testing.assert_array_equal(m.intensity, maps[0].intensity)
+        np.testing.assert_array_equal(m.free, maps[0].free)
+    # 100 is 100/255 of white (below 0.45), not half of these pixels' maximum
+    assert not maps[0].free[0, 2] and maps[0].free[0, 3]
+    if "k" in options:
+        np.testing.assert_allclose(maps[0].intensity[0], [0, 40 / 255, 100 / 255, 200 / 255])
+    floats = cnnpath.load_map(pixels.astype(float), k=1e5)  # floats: scaled by their maximum
+    np.testing.assert_allclose(floats.intensity[0], [0, 0.2, 0.5, 1])
+
+
+def test_uint8_cost_array_reads_as_its_png(tmp_path):
+    from cnnpath.netlist.terrain import as_cost, load_cost
+
+    cost = np.array([[0, 51], [102, 255]], np.uint8)
+    Image.fromarray(cost, "L").save(tmp_path / "c.png")
+    np.testing.assert_allclose(as_cost(cost, (2, 2)).values, [[0, 0.2], [0.4, 1]])
+    np.testing.assert_array_equal(load_cost(tmp_path / "c.png", (2, 2)).values,
+                                  as_cost(cost, (2, 2)).values)

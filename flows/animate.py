@@ -9,6 +9,7 @@ keeping only the previous accepted point; ``solve_animation`` does the same acro
 phase of a hardware-mode solve (arm, wave, winner, reset).
 """
 
+import hashlib
 import io
 
 import numpy as np
@@ -70,6 +71,9 @@ class GifFrames:
         self.palette = _palette()
         self.font = ImageFont.load_default(size=11)
         self.outline = None if free is None else self._outline(np.asarray(free, bool))
+        self.times = []  # each frame's time (s)
+        self._keys = []  # each frame's picture without its time label, digested
+        self.still = 0  # frames left out by ``drop_still`` at the end
 
     def _fit(self, a):
         """Block-mean reduce then repeat-upscale a (rows, cols) array to the image grid."""
@@ -107,12 +111,32 @@ class GifFrames:
             for r, c in cells:
                 rr, cc = r // self.reduce * self.scale, c // self.reduce * self.scale
                 pix[rr:rr + self.scale, cc:cc + self.scale] = INDEX[name]
+        self.times.append(float(t))
+        self._keys.append(hashlib.blake2b(pix.tobytes() + note.encode(), digest_size=16).digest())
         img = Image.new("P", (pix.shape[1], pix.shape[0] + BAR), INDEX["bar"])
         img.putpalette(self.palette)
         img.paste(Image.fromarray(pix, mode="P"), (0, BAR))
         ImageDraw.Draw(img).text((3, 2), (time_label(t) + "  " + note).strip(),
                                  fill=INDEX["text"], font=self.font)
         self.frames.append(img)
+
+    def drop_still(self):
+        """Leave out the frames at the end that repeat the picture before them (a settled
+        wave), keeping its first; return how many were left out (also ``still``)."""
+        n = 0
+        while len(self._keys) > 1 and self._keys[-1] == self._keys[-2]:
+            for seq in (self.frames, self.times, self._keys):
+                seq.pop()
+            n += 1
+        self.still += n
+        return n
+
+    def still_note(self):
+        """``"; N unchanged frames after t = T left out"`` when ``drop_still`` dropped any."""
+        if not self.still:
+            return ""
+        return (f"; {self.still} unchanged frame{'s' if self.still != 1 else ''} after "
+                f"{time_label(self.times[-1])} left out")
 
     def gif(self):
         """All frames as the bytes of a looping GIF (the last frame held ``HOLD_MS``)."""
@@ -147,7 +171,8 @@ def raw_wave(raw, times, gif, progress=None):
 
 def grid_gif(raw, free=None, every=None, frame_ms=80, progress=None):
     """``GifFrames`` of a run's cell grid (a grid.CellGrid) from t = 0, one frame every
-    ``every`` s (default: the run in ``FRAMES`` frames); ``free`` draws the outline.
+    ``every`` s (default: the run in ``FRAMES`` frames), ending once the picture stops
+    changing (``GifFrames.drop_still``); ``free`` draws the outline.
     ``progress(done, total)`` after each frame."""
     if every is not None and not every > 0:
         raise CnnpathError("the time between frames must be positive")
@@ -159,6 +184,7 @@ def grid_gif(raw, free=None, every=None, frame_ms=80, progress=None):
     gif = GifFrames(raw.shape, free, frame_ms)
     raw_wave(raw, times, gif, None if progress is None else
              (lambda k: progress(k, len(times))))
+    gif.drop_still()
     return gif
 
 

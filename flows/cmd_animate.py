@@ -35,7 +35,9 @@ def animate_group():
               help="With a RAWFILE: the run's obstacle map, drawn as an outline.")
 @click.option("--target", type=COORD, help="With a MAP: the wave's source cell R,C (required).")
 @click.option("--every", type=SPICE_VALUE,
-              help=f"Time between frames [default: the run split into {FRAMES} frames].")
+              help=f"Time between frames [default: the run split into {FRAMES} frames]. "
+                   "With a RAWFILE the frames end once the picture stops changing (the "
+                   "settled wave is shown once, then held).")
 @click.option("--tstop", type=SPICE_VALUE,
               help="With a MAP: stop time [default: the compiler's, from the target's "
                    "eccentricity]; the run also stops once the wave has filled its region.")
@@ -76,7 +78,8 @@ def wave_cmd(source, map_file, target, every, tstop, ib, params_file, frame_ms, 
         bar.close()
     gif.write(output)
     click.echo(animate.completion_summary(cross, free), err=True)
-    click.echo(f"wrote {output}: {plural(len(gif.frames), 'frame')}", err=True)
+    click.echo(f"wrote {output}: {plural(len(gif.frames), 'frame')}{gif.still_note()}",
+               err=True)
 
 
 @animate_group.command("crossings")
@@ -102,7 +105,8 @@ def crossings_cmd(crossings_file, map_file, every, frame_ms, quiet, output):
         gif = animate.grid_gif(grid, free, every, frame_ms, progress=bar)
     gif.write(output)
     click.echo(animate.completion_summary(grid.cross, free), err=True)
-    click.echo(f"wrote {output}: {plural(len(gif.frames), 'frame')}", err=True)
+    click.echo(f"wrote {output}: {plural(len(gif.frames), 'frame')}{gif.still_note()}",
+               err=True)
 
 
 def _vw(params_file):

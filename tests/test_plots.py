@@ -185,7 +185,10 @@ def test_animate_wave_from_rawfile(files, tmp_path):
     im = Image.open(out)
     assert im.format == "GIF" and im.is_animated
     frames = [f.convert("L") for f in ImageSequence.Iterator(im)]
-    assert len(frames) == 11
+    # 0 .. 100 ns every 10 ns: the front has filled the array by 80 ns, so the two frames
+    # after it (the same picture) are left out, and the output says so
+    assert len(frames) == 9
+    assert "9 frames; 2 unchanged frames after t = 80 ns left out" in r.output
     assert im.size == animate.gif_size((H, W))
     means = [np.asarray(f, float).mean() for f in frames]
     assert means[-1] > means[0] + 20  # the array turns white as the front passes

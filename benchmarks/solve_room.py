@@ -37,7 +37,7 @@ def line(name, res, wall):
     hw = res.hardware_time
     ratio = hw["total"] / res.estimate_eq5 if res.estimate_eq5 else float("nan")
     return (f"| {name} | {res.path[0][0]},{res.path[0][1]} | {res.steps} | {res.bfs_optimum} | "
-            f"{len(res.iterations)} | {wall:.1f} | {hw['wave'] * 1e6:.2f} | "
+            f"{res.iterations} | {wall:.1f} | {hw['wave'] * 1e6:.2f} | "
             f"{hw['total'] * 1e6:.2f} | {res.estimate_eq5 * 1e6:.2f} | {ratio:.3f} |")
 
 
@@ -130,13 +130,13 @@ def main():
         t0 = time.perf_counter()
         part = solve_hardware([room], args.start, [TARGET], max_iterations=k, reset=args.reset)
         wall = time.perf_counter() - t0
-        waves = sum(it.wave for it in part.iterations)
+        waves = sum(it.wave for it in part.per_iteration)
         same = part.path == one.path[:len(part.path)]
-        rest = sum(it.wave + it.detection for it in one.iterations)
+        rest = sum(it.wave + it.detection for it in one.per_iteration)
         per = wall / waves
         print(f"\nhardware mode, first {k} iterations from {args.start}: {wall:.1f} s wall "
               f"({wall / k:.1f} s per iteration) for {waves * 1e6:.2f} us of waves plus "
-              f"{sum(it.settling + it.reset for it in part.iterations) * 1e6:.2f} us of "
+              f"{sum(it.settling + it.reset for it in part.per_iteration) * 1e6:.2f} us of "
               f"reset and settling; winners {'match' if same else 'DIFFER FROM'} one-wave mode")
         print(f"EXTRAPOLATED full hardware solve: {rest * 1e6:.1f} us of waves x {per:.3g} "
               f"wall s per simulated s = {rest * per:.0f} s (not measured)", flush=True)

@@ -23,18 +23,18 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CnnpathError", "MapError", "NetlistError", "SimulationError", "MapData", "Mismatch",
-    "SimulationResult", "load_map", "example_map", "compile_map", "read_netlist",
+    "SimulationResult", "SolveResult", "ChoiceError", "RawData", "read_raw", "load_map", "example_map", "compile_map", "read_netlist",
     "write_netlist", "simulate", "solve", "speed", "estimate", "plot_path", "plot_paths",
     "plot_frames", "plot_crossings", "animate_wave",
 ]
 
 if TYPE_CHECKING:
-    from .flows.api import (CnnpathError, MapData, MapError, Mismatch,  # noqa: F401
-                            NetlistError, SimulationError, SimulationResult, animate_wave,
-                            compile_map,
-                            estimate, example_map, load_map, plot_crossings, plot_frames,
-                            plot_path, plot_paths, read_netlist, simulate, solve, speed,
-                            write_netlist)
+    from .flows.api import (ChoiceError, CnnpathError, MapData, MapError,  # noqa: F401
+                            Mismatch, NetlistError, SimulationError, SimulationResult,
+                            SolveResult, animate_wave, compile_map, estimate, example_map,
+                            load_map, plot_crossings, plot_frames, plot_path, plot_paths,
+                            read_netlist, read_raw, simulate, solve, speed, write_netlist)
+    from .mna.rawdata import RawData  # noqa: F401
 
 
 def __getattr__(name):

@@ -20,22 +20,48 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence, Union
 import numpy as np
 
 from cnnpath.netlist import maps
-from cnnpath.netlist.errors import CnnpathError, MapError, NetlistError, SimulationError
+from cnnpath.netlist.errors import (ChoiceError, CnnpathError, MapError, NetlistError,
+                                    SimulationError)
 from cnnpath.netlist.maps import MapData
 from cnnpath.netlist.mismatch import Mismatch
 
+# the annotations' types, imported for ``typing.get_type_hints`` (these modules are light;
+# matplotlib is not, so its module stands behind a proxy that imports it when asked)
+from cnnpath.devices.cell import CellParams
+from cnnpath.netlist.model import Circuit
+
+from .grid import CellGrid
+from .solve_result import SolveResult
+
 if TYPE_CHECKING:
-    from matplotlib.figure import Figure
+    import matplotlib.figure as mpl_figure
 
-    from cnnpath.devices.cell import CellParams
-    from cnnpath.netlist.model import Circuit
+    import cnnpath.mna.rawdata as mna_rawdata
+else:
+    class _LazyModule:
+        """A module imported on its first attribute access (``mpl_figure.Figure``)."""
 
-    from .grid import CellGrid
-    from .solve import SolveResult
+        def __init__(self, name: str):
+            self._name = name
+
+        def __getattr__(self, attr: str) -> Any:
+            import importlib
+
+            return getattr(importlib.import_module(self._name), attr)
+
+    mpl_figure = _LazyModule("matplotlib.figure")
+    mna_rawdata = _LazyModule("cnnpath.mna.rawdata")  # its package imports the engine
+
+
+def __getattr__(name: str) -> Any:
+    """``RawData``, imported when first asked for (cnnpath.mna's package imports the engine)."""
+    if name == "RawData":
+        return mna_rawdata.RawData
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "CnnpathError", "MapError", "NetlistError", "SimulationError", "MapData", "Mismatch",
-    "SimulationResult", "load_map", "example_map", "compile_map", "read_netlist",
+    "SimulationResult", "SolveResult", "ChoiceError", "RawData", "read_raw", "load_map", "example_map", "compile_map", "read_netlist",
     "write_netlist", "simulate", "solve", "speed", "estimate", "plot_path", "plot_paths",
     "plot_frames", "plot_crossings", "animate_wave",
 ]
@@ -43,8 +69,9 @@ __all__ = [
 PathLike = Union[str, "os.PathLike[str]"]
 MapLike = Union[PathLike, np.ndarray, MapData, Sequence[Sequence[float]]]
 CellLike = Union[Sequence[int], str]
-ParamsLike = Union[PathLike, "CellParams", None]
+ParamsLike = Union[PathLike, CellParams, None]
 CostLike = Union[PathLike, np.ndarray, Sequence[Sequence[float]]]
+MismatchLike = Union[Mismatch, str, None]
 
 
 # ----------------------------------------------------------------------------- maps
@@ -55,8 +82,9 @@ def load_map(source: MapLike, *, threshold: float | None = None,
 
     ``source`` is a file path (any image Pillow reads, .npy, Moving AI .map, ASCII .txt, as
     ``cnnpath`` reads them), ASCII grid text (a string holding a newline: ``.`` free,
-    ``# @ T`` blocked), a 2-D array (bool: True = free; numbers: intensities, scaled by the
-    maximum when it exceeds 1, as a .npy file) or a MapData (returned as is unless
+    ``# @ T`` blocked), a 2-D array (bool: True = free; numbers: intensities read as a .npy
+    file or an image is: uint8 g as g/255 like an 8-bit PNG, uint16 as g/65535, other
+    numbers scaled by the maximum when it exceeds 1) or a MapData (returned as is unless
     ``threshold`` or ``k`` is given). Grey levels as ``cnnpath compile`` treats them:
     ``threshold`` binarises there (0 black .. 1 white); ``k`` alone keeps them for the
     couplings; neither binarises a grey map at 0.5 with a ``GreyMapWarning``.
@@ -105,13 +133,14 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
                 tstep: float | None = None, ron: float | None = None, k: float | None = None,
                 stim_amp: float | None = None, stim_width: float | None = None,
                 clamp: bool = False, op: bool = False, threshold: float | None = None,
-                mismatch: Mismatch | None = None, cost: CostLike | None = None,
+                mismatch: MismatchLike = None, cost: CostLike | None = None,
                 neighbours: int = 4, diag_ron: float | None = None, gates: str = "resistor",
                 vgate: float | None = None, gate_model: PathLike | None = None) -> Circuit:
     """The map's array circuit (a ``netlist.model.Circuit``) with the wave source at ``target``,
     as ``cnnpath compile`` builds it; options left as None take the compiler's defaults
     (docs/compiler.md), ``threshold`` and ``k`` as ``load_map`` reads grey levels,
-    ``mismatch`` (a ``Mismatch``) draws one chip (docs/mismatch.md), ``cost`` (a cost map:
+    ``mismatch`` (a ``Mismatch``, or the CLI's text ``"sigma_j=2%,sigma_g=5%"`` at seed 0)
+    draws one chip (docs/mismatch.md), ``cost`` (a cost map:
     a file, or an array of the map's shape in [0, 1]) weights the terrain (docs/terrain.md),
     ``neighbours`` 4 or 8 (diagonal gates of on-resistance ``diag_ron``, docs/diagonal.md),
     ``gates`` ``"resistor"`` or ``"mos"`` (NMOS pass gates driven at ``vgate`` V, their
@@ -126,8 +155,22 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
     options = {key: float(v) for key, v in options.items() if v is not None}
     mapdata = load_map(map, threshold=threshold, k=k)
     return compile_array(mapdata, as_cell(target, "target"), params, clamp=bool(clamp),
-                         op=bool(op), mismatch=mismatch, cost=_cost(cost, mapdata.shape),
-                         neighbours=neighbours, **options, **_gates(gates, vgate, gate_model))
+                         op=bool(op), mismatch=_mismatch(mismatch),
+                         cost=_cost(cost, mapdata.shape), neighbours=neighbours, **options,
+                         **_gates(gates, vgate, gate_model))
+
+
+def _mismatch(mismatch: MismatchLike) -> Mismatch | None:
+    """A ``Mismatch``, or the CLI's ``--mismatch`` text (``"sigma_j=2%,sigma_g=5%"``, seed
+    0), as a ``Mismatch``; CnnpathError for anything else."""
+    from cnnpath.netlist.mismatch import parse_mismatch
+
+    if mismatch is None or isinstance(mismatch, Mismatch):
+        return mismatch
+    if isinstance(mismatch, str):
+        return parse_mismatch(mismatch)
+    raise CnnpathError(f"mismatch must be a Mismatch or text like 'sigma_j=2%,sigma_g=5%', "
+                       f"not a {type(mismatch).__name__}")
 
 
 def _gates(kind: str, vgate: float | None, model: PathLike | None) -> dict[str, Any]:
@@ -163,7 +206,6 @@ def read_netlist(source: PathLike) -> Circuit:
 def write_netlist(circuit: Circuit, path: PathLike | None = None) -> str | None:
     """The SPICE text of ``circuit``; written to ``path`` (atomically) when given, else
     returned."""
-    from cnnpath.netlist.model import Circuit
     from cnnpath.netlist.writer import write_file, write_text
 
     if not isinstance(circuit, Circuit):
@@ -212,8 +254,6 @@ class SimulationResult:
 
     def grid(self) -> CellGrid:
         """The cell voltages ``v(n<r>_<c>)`` of an array circuit as (rows, cols) frames."""
-        from .grid import CellGrid
-
         return CellGrid(self.names, self.data, self.source)
 
     def crossings(self, level: float | None = None,
@@ -262,14 +302,8 @@ def simulate(circuit: Circuit | PathLike, *, tstop: float | None = None,
     """
     from cnnpath.mna import Simulator
     from cnnpath.mna.vectors import all_vectors
-    from cnnpath.netlist.model import Circuit
 
     if not isinstance(circuit, Circuit):
-        if isinstance(circuit, (str, os.PathLike)) and os.path.isfile(circuit):
-            from cnnpath.netlist.limits import check_memory, netlist_bytes
-
-            size = os.path.getsize(circuit)
-            check_memory(netlist_bytes(size), f"the netlist ({size} bytes)")
         circuit = read_netlist(circuit)
     tr = circuit.tran
     if tr is None and tstop is None:
@@ -294,6 +328,20 @@ def simulate(circuit: Circuit | PathLike, *, tstop: float | None = None,
                             circuit.source or "<simulation>")
 
 
+def read_raw(path: PathLike) -> mna_rawdata.RawData:
+    """The rawfile at ``path`` (ngspice's or ``cnnpath simulate``'s, binary or ASCII; the
+    first plot) as a ``RawData`` (cnnpath.mna.rawdata): ``names``, ``time`` (s), one vector by name
+    (``raw["v(n5_5)"]``, ``raw["n5_5"]``, ``raw["i(v1)"]``), ``vectors`` (name -> array),
+    ``data`` (points, vectors), and the flags of a run that did not finish: ``partial``
+    (the reason cnnpath wrote in the title, else None), ``truncated`` (fewer points than the
+    header announces) and ``complete``. CnnpathError when the file is not a rawfile."""
+    from cnnpath.mna.rawdata import load_raw
+
+    if not isinstance(path, (str, os.PathLike)):
+        raise CnnpathError(f"cannot read a rawfile from a {type(path).__name__} (give a path)")
+    return load_raw(path)
+
+
 # ----------------------------------------------------------------------------- jobs
 
 def _frames(map: MapLike | list[MapLike], threshold: float | None = None,
@@ -316,11 +364,11 @@ def _targets(target: CellLike | list[CellLike]) -> list[CellLike]:
 
 
 def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list[CellLike],
-          *, mode: str = "one-wave", reset: str | None = None, params: ParamsLike = None,
+          *, mode: str | None = None, reset: str | None = None, params: ParamsLike = None,
           ib: float | None = None, scan_period: float | None = None,
           row_time: float | None = None, max_iterations: int | None = None,
           threshold: float | None = None, k: float | None = None,
-          mismatch: Mismatch | None = None, cost: CostLike | None = None,
+          mismatch: MismatchLike = None, cost: CostLike | None = None,
           neighbours: int = 4, diag_ron: float | None = None, diag_delay: float | None = None,
           gates: str = "resistor", vgate: float | None = None,
           gate_model: PathLike | None = None,
@@ -329,10 +377,12 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
 
     ``mode``: ``"one-wave"`` (every step read from one simulated wave) or ``"hardware"`` (one
     wave per step; there ``map`` may be a list of maps and ``target`` a list of cells, entry k
-    for iteration k, the last repeating). ``reset``: ``"physical"`` or ``"ideal"`` (default:
+    for iteration k, the last repeating); None, as ``cnnpath solve``: one-wave for one map and
+    one target, hardware when either moves. ``reset``: ``"physical"`` or ``"ideal"`` (default:
     physical in hardware mode, ideal in one-wave mode). ``scan_period`` / ``row_time`` (s)
     default to the controller's. ``threshold``, ``k``: grey levels as ``load_map``;
-    ``mismatch``: one chip's device deviations (a ``Mismatch``, docs/mismatch.md);
+    ``mismatch``: one chip's device deviations (a ``Mismatch``, or the CLI's text
+    ``"sigma_j=2%,sigma_g=5%"`` at seed 0; docs/mismatch.md);
     ``cost``: a cost map as for ``compile_map`` (the result's ``to_dict()`` then has ``cost``
     and ``cost_optimum``, docs/terrain.md).
     ``neighbours``: 4, or 8 with diagonal gates of on-resistance ``diag_ron`` and diagonal
@@ -356,7 +406,7 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
                      params=params, ib=ib,
                      reset=reset, timing=timing, progress=progress,
                      max_iterations=max_iterations, threshold=threshold, k=k,
-                     mismatch=mismatch,
+                     mismatch=_mismatch(mismatch),
                      cost=_cost(cost, frames[0].shape) if frames else None,
                      neighbours=neighbours, diag_ron=diag_ron,
                      gates=_gates(gates, vgate, gate_model) or None)
@@ -387,7 +437,7 @@ def estimate(steps: int | None = None, array: Sequence[int] | None = None,
 
 
 def _params(params: ParamsLike) -> CellParams:
-    from cnnpath.devices.cell import CellParams, load_params
+    from cnnpath.devices.cell import load_params
 
     return params if isinstance(params, CellParams) else load_params(params)
 
@@ -395,7 +445,7 @@ def _params(params: ParamsLike) -> CellParams:
 # ----------------------------------------------------------------------------- figures
 
 def plot_path(result: SolveResult, map: MapLike | None = None, *,
-              title: str | None = None) -> Figure:
+              title: str | None = None) -> mpl_figure.Figure:
     """The figure ``cnnpath solve --png`` writes: the map, the start (R.pt.), the target
     (T.pt.) and one arrow per step; ``map`` defaults to the one the solve ran on."""
     from .pathplot import path_figure
@@ -405,7 +455,8 @@ def plot_path(result: SolveResult, map: MapLike | None = None, *,
                        title or f"{result.steps} steps ({result.mode} mode)")
 
 
-def plot_paths(results: Sequence[SolveResult], *, title: str | None = None) -> Figure:
+def plot_paths(results: Sequence[SolveResult], *,
+               title: str | None = None) -> mpl_figure.Figure:
     """The figure of ``cnnpath plot paths``: several solves' paths to one target on one map
     (the first result's), each start labelled with its step count."""
     from .plots import paths_figure
@@ -419,7 +470,7 @@ def plot_paths(results: Sequence[SolveResult], *, title: str | None = None) -> F
 
 def plot_frames(result: SimulationResult | PathLike, map: MapLike | None = None, *,
                 times: Sequence[float] | None = None, n: int = 8, cols: int | None = None,
-                title: str | None = None) -> Figure:
+                title: str | None = None) -> mpl_figure.Figure:
     """The figure of ``cnnpath plot frames``: the cell voltages of an array run (a
     SimulationResult or a rawfile path) as grey frames at ``times`` (s; default ``n`` evenly
     spaced times ending at the last point); ``map`` draws the obstacle outline."""
@@ -434,7 +485,7 @@ def plot_frames(result: SimulationResult | PathLike, map: MapLike | None = None,
 
 
 def plot_crossings(crossings: SimulationResult | np.ndarray, map: MapLike | None = None, *,
-                   level: float | None = None, title: str | None = None) -> Figure:
+                   level: float | None = None, title: str | None = None) -> mpl_figure.Figure:
     """Each cell's first crossing time of ``level`` (an (H, W) array, or taken from an array
     run's SimulationResult) as a colour image in ns, cells never crossed left blank;
     ``map`` draws the obstacle outline."""

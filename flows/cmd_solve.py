@@ -16,7 +16,7 @@ from .cliutil import (COST_OPTION, K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, gate
                       mismatch_options, neighbour_options, plural, run_guarded)
 from .controller import DIAG_DELAY, SCAN_PERIOD, T_ROW, Timing
 from .progress import Progress
-from .solve import MODES, RESETS, parse_coord, solve
+from .solve import MODE_HELP, MODES, RESETS, parse_coord, solve
 
 
 def read_targets(path):
@@ -58,10 +58,15 @@ def summary(res):
     """Human-readable lines about a SolveResult."""
     hw = res.hardware_time
     status = "reached" if res.reached else f"NOT reached ({res.reason})"
-    opt = "unreachable" if res.bfs_optimum is None else plural(res.bfs_optimum, "step")
-    lines = [f"{status}: {plural(res.steps, 'step')} in "
-             f"{plural(len(res.iterations), 'iteration')} "
-             f"({res.mode} mode, {res.reset} reset); BFS optimum {opt}",
+    if res.neighbours == 8:  # compared with the optimum on the same 8-neighbour graph
+        opt = "unreachable" if res.optimum_8 is None else f"length {res.optimum_8:.2f}"
+        moved = f"{plural(res.steps, 'step')} of length {res.length:.2f}"
+        optimum = f"8-neighbour optimum {opt}"
+    else:
+        opt = "unreachable" if res.bfs_optimum is None else plural(res.bfs_optimum, "step")
+        moved, optimum = plural(res.steps, "step"), f"BFS optimum {opt}"
+    lines = [f"{status}: {moved} in {plural(res.iterations, 'iteration')} "
+             f"({res.mode} mode, {res.reset} reset); {optimum}",
              f"simulated chip time {hw['total'] * 1e6:.3f} us (wave {hw['wave'] * 1e6:.3f}, "
              f"detection {hw['detection'] * 1e6:.3f}, programming "
              f"{hw['programming'] * 1e6:.3f}, settling {hw['settling'] * 1e6:.3f}, reset "
@@ -69,13 +74,13 @@ def summary(res):
              f"{res.estimate_eq5 * 1e6:.3f} us",
              f"wall time {res.wall_time:.1f} s"]
     if res.neighbours == 8:
-        opt8 = "unreachable" if res.optimum_8 is None else f"{res.optimum_8:.2f}"
-        lines.insert(1, f"8 neighbours: length {res.length:.2f} (diagonal steps sqrt(2)); "
-                        f"optimum {opt8}")
-    if "closed_gates" in res.extra:
-        lines.insert(1, closed_note(res.extra["closed_gates"]))
-    if res.extra.get("cost") is not None and res.extra.get("cost_optimum"):
-        c, opt = res.extra["cost"], res.extra["cost_optimum"]
+        four = "unreachable" if res.bfs_optimum is None else plural(res.bfs_optimum, "step")
+        lines.insert(1, f"8 neighbours: length counts diagonal steps sqrt(2); the 4-neighbour "
+                        f"BFS optimum is {four}")
+    if res.closed_gates is not None:
+        lines.insert(1, closed_note(res.closed_gates))
+    if res.cost is not None and res.cost_optimum:
+        c, opt = res.cost, res.cost_optimum
         lines.insert(1, f"path cost {c:.3f} (travel time in t_p), Dijkstra optimum {opt:.3f} "
                         f"({(c / opt - 1) * 100:+.1f} %)")
     return lines
@@ -115,8 +120,7 @@ def write_outputs(res, json_out, png_out):
 @click.argument("map_path", metavar="[MAP]", required=False)
 @click.option("--start", required=True, metavar="R,C", help="Start (reference) cell, zero-based.")
 @click.option("--target", metavar="R,C", help="Target cell (the wave source), zero-based.")
-@click.option("--mode", type=click.Choice(MODES), default="hardware", show_default=True,
-              help="hardware: one wave per step; one-wave: all steps from one wave.")
+@click.option("--mode", type=click.Choice(MODES), help=MODE_HELP)
 @click.option("--json", "json_out", metavar="FILE|-", help="Write the result as JSON ('-': stdout).")
 @click.option("--png", "png_out", metavar="FILE", help="Draw the map and the path.")
 @click.option("--maps", "maps_glob", metavar="GLOB",
@@ -130,7 +134,8 @@ def write_outputs(res, json_out, png_out):
 @K_OPTION
 @COST_OPTION
 @click.option("--reset", type=click.Choice(RESETS),
-              help="Bias reset: physical (simulated, default in hardware mode) or ideal.")
+              help="Bias reset: physical (simulated, default in hardware mode) or ideal "
+                   "(default in one-wave mode).")
 @click.option("--scan-period", type=SPICE_VALUE, default=SCAN_PERIOD, show_default=True,
               help="Winner scan period (s).")
 @click.option("--row-time", type=SPICE_VALUE, default=T_ROW, show_default=True,

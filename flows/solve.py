@@ -28,117 +28,23 @@ networkx) to the JSON, beside ``bfs_optimum`` (4-neighbour steps).
 
 import math
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from cnnpath.netlist.compile_map import check_neighbours, check_target
 from cnnpath.netlist.couplings import (DIAG_RON, K_OPEN, bfs_distances, diagonal_edges,
                                        free_edges, raised_gates)
-from cnnpath.netlist.errors import MapError
+from cnnpath.netlist.errors import ChoiceError, MapError
 from cnnpath.netlist.maps import MapData, resolve
 from cnnpath.netlist.terrain import cost_report
 
 from .controller import Chip, Timing, pick_winner, scan_delays
 from .controller import neighbours as scan_cells
-from .estimate import eq5
+from .solve_result import PHASES, Iteration, SolveResult, path_length  # noqa: F401
 
 MODES = ("hardware", "one-wave")
 RESETS = ("physical", "ideal")
-PHASES = ("programming", "settling", "wave", "detection", "reset")
 
-
-@dataclass
-class Iteration:
-    """One pass of Fig. 3: where the robot was, what won, and the chip time spent (s)."""
-
-    rc: tuple
-    target: tuple
-    winner: tuple | None
-    rows_written: int = 0
-    programming: float = 0.0
-    settling: float = 0.0
-    wave: float = 0.0
-    detection: float = 0.0
-    reset: float = 0.0
-
-    def to_json(self):
-        d = {"rc": list(self.rc), "target": list(self.target),
-             "winner": list(self.winner) if self.winner else None,
-             "rows_written": self.rows_written}
-        d.update({p: getattr(self, p) for p in PHASES})
-        return d
-
-
-@dataclass
-class SolveResult:
-    """The outcome of a solve: the path, the iterations and their simulated chip time."""
-
-    reached: bool
-    path: list
-    iterations: list
-    mode: str
-    reset: str
-    tp: float
-    bfs_optimum: int | None
-    reason: str | None = None
-    wall_time: float = 0.0
-    source: str = ""
-    extra: dict = field(default_factory=dict)
-    engine: dict = field(default_factory=dict)  # summed engine statistics (not in the JSON)
-    mapdata: object = field(default=None, repr=False)  # the last iteration's map (not in the JSON)
-    target: tuple | None = None  # the target of the last iteration (not in the JSON)
-    # one-wave mode: the wave's first V_W crossing per cell, (H, W), nan = not crossed before
-    # the wave stopped (not in the JSON)
-    crossings: np.ndarray | None = field(default=None, repr=False)
-    neighbours: int = 4
-    optimum_8: float | None = None  # 8 neighbours: the shortest length (``optimum_8``)
-
-    @property
-    def steps(self):
-        """Path length: cells moved (len(path) - 1)."""
-        return len(self.path) - 1
-
-    @property
-    def length(self):
-        """Euclidean path length: axis steps count 1, diagonal steps sqrt(2)."""
-        return path_length(self.path)
-
-    @property
-    def map(self):
-        """The map's source (file name or ``<array>``), the JSON's ``map``."""
-        return self.source
-
-    @property
-    def hardware_time(self):
-        """Simulated chip time per phase summed over the iterations, and the total (s)."""
-        d = {p: float(sum(getattr(it, p) for it in self.iterations)) for p in PHASES}
-        d["total"] = float(sum(d.values()))
-        return d
-
-    @property
-    def estimate_eq5(self):
-        return eq5(self.steps, self.tp)
-
-    def to_json(self):
-        """The result as the JSON document ``cnnpath solve --json`` writes."""
-        hw = self.hardware_time
-        hw["per_iteration"] = [it.to_json() for it in self.iterations]
-        doc = {"reached": self.reached, "path": [list(p) for p in self.path],
-               "steps": self.steps, "iterations": len(self.iterations),
-               "hardware_time": hw, "estimate_eq5": self.estimate_eq5,
-               "bfs_optimum": self.bfs_optimum, "mode": self.mode, "reset": self.reset,
-               "tp": self.tp, "reason": self.reason, "wall_time": self.wall_time,
-               "map": self.source}
-        if self.neighbours == 8:
-            doc.update({"neighbours": 8, "length": self.length, "optimum_8": self.optimum_8})
-        doc.update(self.extra)
-        return doc
-
-    to_dict = to_json
-
-
-# ----------------------------------------------------------------------------- checks
 
 def parse_coord(text, what, file=None, line=None):
     """``R,C`` -> (r, c); MapError naming ``what`` when malformed."""
@@ -223,13 +129,6 @@ def optimum_8(mapdata, start, target):
         return float(nx.dijkstra_path_length(g, s, t))
     except (nx.NetworkXNoPath, nx.NodeNotFound):
         return None
-
-
-def path_length(path):
-    """Axis steps + sqrt(2) diagonal steps of a path of (r, c) cells."""
-    p = np.asarray(path, dtype=np.int64).reshape(-1, 2)
-    diag = int((np.abs(np.diff(p, axis=0)).sum(axis=1) == 2).sum())
-    return float((len(p) - 1 - diag) + math.sqrt(2) * diag)
 
 
 def _optima(mapdata, start, target, n):
@@ -443,11 +342,25 @@ def _tp(params, ib):
     return default_tp(ib, params)
 
 
-def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=None,
+def default_mode(frames, targets):
+    """The mode when none is asked for: one-wave for a static map and target (the same path
+    as hardware mode from one wave, 20 to 60 times faster on the room example,
+    docs/controller.md), hardware when the map or the target moves (one wave cannot follow
+    them)."""
+    return "hardware" if len(frames) > 1 or len(targets) > 1 else "one-wave"
+
+
+MODE_HELP = ("hardware: one wave per step; one-wave: every step read from one wave, the same "
+             "path 20 to 60 times faster on the room example [default: one-wave; hardware "
+             "with moving maps or targets, which one wave cannot follow].")
+
+
+def solve(frames, start, targets, mode=None, params=None, ib=None, reset=None,
           timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None,
           mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None):
     """Solve from ``start`` to ``targets`` (one per iteration, the last repeats) on ``frames``.
 
+    ``mode`` None: ``default_mode`` (one-wave unless the map or the target moves);
     ``reset`` defaults to physical in hardware mode and ideal in one-wave mode; ``threshold``
     and ``k`` choose how grey maps are treated (``maps.resolve``; ``k`` None: ``K_OPEN``);
     ``mismatch`` (a ``netlist.mismatch.Mismatch``) draws one chip's device deviations;
@@ -462,12 +375,14 @@ def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=N
                        "takes file names and arrays")
     start = as_cell(start, "start")
     targets = [as_cell(t, "target") for t in targets]
+    if mode is None:
+        mode = default_mode(frames, targets)
     if mode not in MODES:
-        raise MapError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
+        raise ChoiceError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
     if reset is None:
         reset = "physical" if mode == "hardware" else "ideal"
     if reset not in RESETS:
-        raise MapError(f"unknown reset {reset!r} (choose from {', '.join(RESETS)})")
+        raise ChoiceError(f"unknown reset {reset!r} (choose from {', '.join(RESETS)})")
     neighbours = check_neighbours(neighbours)
     if diag_ron is not None and not diag_ron > 0:
         raise MapError(f"diag_ron must be positive, got {diag_ron:g}")
@@ -488,5 +403,5 @@ def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=N
                          max_iterations, k=k, mismatch=mismatch, cost=cost,
                          neighbours=neighbours, diag_ron=diag_ron, gates=gates)[0]
     if progress is not None:
-        progress(1.0, 1.0, len(res.iterations))
+        progress(1.0, 1.0, res.iterations)
     return res

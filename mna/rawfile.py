@@ -174,7 +174,9 @@ class RawWriter:
 
 
 def read_header(path):
-    """Parse a rawfile's header: (names, fields, n_vars, n_points, data offset, binary)."""
+    """Parse a rawfile's header: (names, fields, n_vars, n_points, data offset, binary);
+    ``fields`` maps each header key to its text, and ``"types"`` to the variables' types
+    (``time``, ``voltage``, ``current``)."""
     path = str(path)
     try:
         f = open(path, "rb")
@@ -191,7 +193,9 @@ def read_header(path):
             if key == "Variables":
                 try:
                     nvar = int(head["No. Variables"])
-                    names = [f.readline().decode("latin-1").split()[1] for _ in range(nvar)]
+                    rows = [f.readline().decode("latin-1").split() for _ in range(nvar)]
+                    names = [r[1] for r in rows]
+                    head["types"] = [r[2] if len(r) > 2 else "" for r in rows]
                 except (KeyError, ValueError, IndexError):
                     raise CnnpathError("rawfile header lacks a valid variable list", file=path) from None
             elif key in ("Binary", "Values"):

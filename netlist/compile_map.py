@@ -313,7 +313,8 @@ def compile_circuit(mapdata, spec):
     return Circuit(title=_title(mapdata), elements=els, params=_params(spec),
                    tran=Tran(spec.tstep, spec.tstop, uic=not spec.op),
                    options={"method": "gear", "maxord": 1}, ic=ic, models=models,
-                   source=mapdata.source, blocks=tuple(blocks), block_nodes=nodes)
+                   source=mapdata.source, blocks=tuple(blocks), block_nodes=nodes,
+                   comments=tuple(line for line in _header(mapdata, spec) if line))
 
 
 def axis_gates(mapdata, spec, cells):

@@ -25,6 +25,10 @@ class MapError(CnnpathError):
     """An obstacle map cannot be read or used."""
 
 
+class ChoiceError(CnnpathError, ValueError):
+    """An argument outside its fixed choices (a solve's mode or reset): a ValueError too."""
+
+
 class SimulationError(CnnpathError):
     """The engine failed: singular matrix, no convergence, timestep too small."""
 

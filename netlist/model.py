@@ -129,7 +129,9 @@ class Circuit:
     ``saves`` the vectors of its ``.save`` cards (empty: every vector is written).
 
     ``blocks``: elements held in arrays (``netlist.blocks.Block``), whose node indices refer
-    to ``block_nodes`` (a sequence of node names); they come before ``elements``."""
+    to ``block_nodes`` (a sequence of node names); they come before ``elements``.
+    ``comments``: lines written as ``*`` comments under the title (a compiled map's header:
+    its source, shape and parameters); not compared."""
 
     title: str = ""
     elements: tuple = ()
@@ -144,6 +146,7 @@ class Circuit:
     source: str | None = field(default=None, compare=False)  # file name, for messages
     blocks: tuple = ()
     block_nodes: object = None
+    comments: tuple = field(default=(), compare=False)
 
     def __eq__(self, other):
         """Equal circuits: the same fields, blocks compared as the elements they hold."""

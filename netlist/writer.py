@@ -99,11 +99,14 @@ def _options(options):
 
 
 def write_text(circuit):
-    """The netlist text of ``circuit`` (title, .param, .model, .subckt, elements, .ic, .save,
-    .options, .tran, .end); blocks are written as their elements."""
+    """The netlist text of ``circuit`` (title, comments, .param, .model, .subckt, elements,
+    .ic, .save, .options, .tran, .end); blocks are written as their elements."""
     circuit = circuit.expanded()
     title = str(circuit.title).replace("\r", " ").replace("\n", " ").strip()
     out = [title]
+    for line in circuit.comments:  # one comment card each, whatever the line holds
+        text = str(line).replace("\r", " ").replace("\n", " ").rstrip()
+        out.append(text if text.startswith("*") else f"* {text}")
     for k, v in circuit.params.items():
         out.append(f".param {_name(k, 'parameter')}={_value(v)}")
     for name, m in circuit.models.items():

@@ -1,6 +1,7 @@
 """The Python API (cnnpath.*): accepted inputs, results equal to the CLI's, one-line errors."""
 
 import inspect
+import itertools
 import json
 import subprocess
 import sys
@@ -147,18 +148,32 @@ def test_cells_may_be_lists_numpy_ints_or_text(one_wave):
     json.dumps(r.to_dict())  # numpy integers do not leak into the JSON
 
 
+def attributes_match_json(res):
+    """Every key of the result's JSON is an attribute holding the same value."""
+    doc = res.to_dict()
+    assert doc == res.to_json()
+    for key, value in doc.items():
+        assert hasattr(res, key), key
+        assert json.loads(json.dumps(getattr(res, key))) == json.loads(json.dumps(value)), key
+
+
 def test_result_attributes_are_the_json_keys(one_wave):
-    doc = one_wave.to_dict()
-    assert doc == one_wave.to_json()
-    for key in ("reached", "steps", "bfs_optimum", "mode", "reset", "tp", "reason",
-                "wall_time", "estimate_eq5", "map"):
-        assert doc[key] == getattr(one_wave, key), key
-    assert doc["path"] == [list(c) for c in one_wave.path]
-    assert doc["iterations"] == len(one_wave.iterations) == one_wave.steps
-    assert {k: v for k, v in doc["hardware_time"].items() if k != "per_iteration"} \
-        == one_wave.hardware_time
+    attributes_match_json(one_wave)
+    assert one_wave.iterations == one_wave.to_dict()["iterations"] == one_wave.steps
+    assert len(one_wave.per_iteration) == one_wave.iterations
+    assert one_wave.cost is None and one_wave.cost_optimum is None  # no cost map given
     assert one_wave.mode == "one-wave" and one_wave.reset == "ideal"
     assert one_wave.target == TARGET and one_wave.mapdata.shape == FREE.shape
+
+
+def test_result_attributes_with_cost_and_8_neighbours():
+    free = np.ones((4, 5), bool)
+    costly = cnnpath.solve(free, (3, 0), (0, 4), cost=np.full((4, 5), 0.25))
+    attributes_match_json(costly)
+    assert costly.cost == costly.to_dict()["cost"] > 0 and costly.cost_optimum > 0
+    eight = cnnpath.solve(free, (3, 0), (0, 4), neighbours=8)
+    attributes_match_json(eight)
+    assert eight.optimum_8 == eight.to_dict()["optimum_8"]
 
 
 def test_to_dict_equals_the_cli_json(tmp_path, one_wave):
@@ -174,11 +189,20 @@ def test_to_dict_equals_the_cli_json(tmp_path, one_wave):
     assert cli["path"] == [list(c) for c in one_wave.path]
 
 
+def test_default_mode_is_one_wave_unless_the_map_or_target_moves(one_wave):
+    assert cnnpath.solve(FREE, START, TARGET).mode == "one-wave"
+    small = np.ones((3, 3), bool)
+    assert cnnpath.solve(small, (2, 0), [(0, 0), (2, 2)], reset="ideal").mode == "hardware"
+    assert cnnpath.solve([small, small], (2, 0), (0, 0), reset="ideal").mode == "hardware"
+    r = CliRunner().invoke(cli, ["solve", "--help"])
+    assert "[default: one-wave; hardware with moving maps or targets" in " ".join(r.output.split())
+
+
 def test_hardware_mode_with_moving_targets():
     small = np.ones((4, 4), bool)
     r = cnnpath.solve(small, (3, 0), [(0, 0), (3, 3)], mode="hardware", reset="ideal")
     assert r.reached and r.mode == "hardware" and r.path[-1] == (3, 3)
-    assert r.iterations[0].target == (0, 0) and r.iterations[-1].target == (3, 3)
+    assert r.per_iteration[0].target == (0, 0) and r.per_iteration[-1].target == (3, 3)
     frames = cnnpath.solve([small, small], (3, 0), (0, 0), mode="hardware", reset="ideal")
     assert frames.steps == 3 and frames.reached
 
@@ -192,14 +216,63 @@ def test_hardware_mode_with_moving_targets():
     ((10.0, 1), TARGET, {}, "start must be a (row, col) pair of integers, got (10.0, 1)"),
     (START, 7, {}, "target must be a (row, col) pair of integers, got 7"),
     (START, "1;1", {}, "malformed target '1;1' (expected R,C)"),
-    (START, TARGET, {"mode": "fast"}, "unknown mode 'fast' (choose from hardware, one-wave)"),
-    (START, TARGET, {"reset": "soft"}, "unknown reset 'soft'"),
-    (START, [(1, 1), (2, 2)], {}, "one-wave mode needs a static map and a fixed target"),
+    (START, [(1, 1), (2, 2)], {"mode": "one-wave"},
+     "one-wave mode needs a static map and a fixed target"),
 ])
 def test_solve_errors_are_one_line(start, target, kw, message):
     with pytest.raises(MapError) as e:
         cnnpath.solve(FREE, start, target, **kw)
     assert message in str(e.value) and "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"mode": "fast"}, "unknown mode 'fast' (choose from hardware, one-wave)"),
+    ({"reset": "soft"}, "unknown reset 'soft'"),
+])
+def test_a_bad_choice_is_a_value_error(kw, message):
+    with pytest.raises(ValueError) as e:
+        cnnpath.solve(FREE, START, TARGET, **kw)
+    assert isinstance(e.value, cnnpath.CnnpathError) and not isinstance(e.value, MapError)
+    assert isinstance(e.value, cnnpath.ChoiceError) and message in str(e.value)
+
+
+def test_mismatch_as_the_cli_text(one_wave):
+    text = cnnpath.solve(FREE, START, TARGET, mismatch="sigma_j=2%,sigma_g=5%")
+    drawn = cnnpath.solve(FREE, START, TARGET,
+                          mismatch=cnnpath.Mismatch(sigma_j=0.02, sigma_g=0.05, seed=0))
+    assert text.path == drawn.path and text.hardware_time == drawn.hardware_time
+    circuit = cnnpath.compile_map(FREE, TARGET, mismatch="sigma_j=2%")
+    assert circuit == cnnpath.compile_map(FREE, TARGET, mismatch=cnnpath.Mismatch(sigma_j=0.02))
+    assert circuit != cnnpath.compile_map(FREE, TARGET)
+    with pytest.raises(MapError, match="unknown mismatch key 'sigma_x'"):
+        cnnpath.solve(FREE, START, TARGET, mismatch="sigma_x=1")
+    with pytest.raises(cnnpath.CnnpathError, match="mismatch must be a Mismatch or text"):
+        cnnpath.solve(FREE, START, TARGET, mismatch={"sigma_j": 0.02})
+
+
+def test_type_hints_resolve():
+    import typing
+
+    for name in ("solve", "compile_map", "simulate", "read_raw", "plot_path", "load_map",
+                 "estimate", "animate_wave"):
+        hints = typing.get_type_hints(getattr(cnnpath, name))
+        assert "return" in hints, name
+    assert typing.get_type_hints(cnnpath.solve)["return"] is cnnpath.SolveResult
+    assert typing.get_type_hints(cnnpath.read_raw)["return"] is cnnpath.RawData
+    import matplotlib.figure
+
+    assert typing.get_type_hints(cnnpath.plot_path)["return"] is matplotlib.figure.Figure
+    from pathlib import Path
+
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+
+    package = Path(cnnpath.__file__).parent
+    assert (package / "py.typed").is_file()
+    project = tomllib.loads((package.parent / "pyproject.toml").read_text())
+    assert "py.typed" in project["tool"]["setuptools"]["package-data"]["cnnpath"]
 
 
 def test_no_path_is_a_result_not_an_error():
@@ -335,7 +408,7 @@ def test_estimate_equals_the_cli_json():
         cli_ok(["estimate", "--steps", "72", "--tp", "16.92n", "--json", "-"]).output)
     assert cnnpath.estimate(array=(80, 80)) == json.loads(
         cli_ok(["estimate", "--array", "80x80", "--json", "-"]).output)
-    assert cnnpath.estimate(np.int64(3), tp=2.0)["T_S"] == 6.0
+    assert cnnpath.estimate(np.int64(3), tp=2e-9)["T_S"] == pytest.approx(6e-9)
 
 
 @pytest.mark.parametrize("kw, message", [
@@ -346,6 +419,9 @@ def test_estimate_equals_the_cli_json():
     ({"array": (0, 5)}, "array must be (rows, cols), two positive integers"),
     ({"array": "80x80"}, "array must be (rows, cols)"),
     ({"steps": 5, "tp": 0.0}, "tp must be positive, got 0"),
+    ({"steps": 140, "tp": 16.92}, "tp = 16.92 s is not a plausible transition time"),
+    ({"steps": 140, "tp": 2e-3}, "did you mean 0.002n"),
+    ({"array": (8, 8), "tp": 1e-13}, "(1 ps .. 1 ms"),
 ])
 def test_estimate_errors(kw, message):
     with pytest.raises(CnnpathError) as e:
@@ -459,3 +535,16 @@ def test_grey_levels_and_mismatch_reach_the_solve():
     assert a.reached and a.hardware_time != b.hardware_time
     c = cnnpath.compile_map(grey, (0, 0), threshold=0.4, mismatch=chip)
     assert len({e.value for e in c.expanded().elements if e.kind == "R" and e.value < 1e6}) > 100
+
+
+def test_written_netlist_has_the_compile_header(tmp_path):
+    np.save(tmp_path / "m.npy", FREE)
+    cli_ok(["compile", str(tmp_path / "m.npy"), "--target", "1,1", "-o", str(tmp_path / "cli.cir")])
+    cnnpath.write_netlist(cnnpath.compile_map(tmp_path / "m.npy", TARGET), tmp_path / "api.cir")
+    cli_lines = (tmp_path / "cli.cir").read_text().splitlines()
+    api_lines = (tmp_path / "api.cir").read_text().splitlines()
+    head = list(itertools.takewhile(lambda line: line.startswith("*"), cli_lines[1:]))
+    assert head and head[0].startswith("* source map: ")
+    assert api_lines[:1 + len(head)] == cli_lines[:1 + len(head)]  # title, then the header
+    cli_ok(["simulate", str(tmp_path / "api.cir"), "--crossings", str(tmp_path / "c.npy"), "-q"])
+    assert np.load(tmp_path / "c.npy").shape == FREE.shape  # the map's shape, not flat

@@ -133,12 +133,26 @@ def estimate_tp_default(statement, opt):
 
 
 def reset_default(statement, opt):
-    assert statement == "default in hardware mode", statement
+    assert statement in ("default in hardware mode", "default in one-wave mode"), statement
     unset(opt)
     from cnnpath.flows.solve import solve
 
     m = from_ascii("..\n")
     assert solve([m], (0, 0), [(0, 0)], mode="hardware").reset == "physical"
+    assert solve([m], (0, 0), [(0, 0)], mode="one-wave").reset == "ideal"
+
+
+def mode_default(statement, opt):
+    # "[default: one-wave; hardware with moving maps or targets ...]"
+    assert statement == "default: one-wave", statement
+    assert "hardware with moving maps or targets" in opt.help
+    unset(opt)
+    from cnnpath.flows.solve import solve
+
+    m = from_ascii("...\n")
+    assert solve([m], (0, 0), [(0, 2)]).mode == "one-wave"
+    assert solve([m, m], (0, 0), [(0, 2)]).mode == "hardware"
+    assert solve([m], (0, 0), [(0, 1), (0, 2)]).mode == "hardware"
 
 
 def workers_default(statement, opt):
@@ -217,6 +231,7 @@ CHECKS = {
     ("animate wave", "every"): animate_every, ("plot frames", "cols"): cols_default,
     ("estimate", "tp"): estimate_tp_default, ("estimate", "ib"): estimate_tp_default,
     ("solve", "reset"): reset_default, ("calibrate", "output"): shipped_params,
+    ("solve", "mode"): mode_default,
 }
 SHIPPED = re.compile(r"default(:| is) (the shipped( calibrated)? one|devices/cell_params\.json)")
 

@@ -110,14 +110,14 @@ def test_hardware_mode_gives_exactly_the_one_wave_path(name, reset):
     one = solve([m], start, [target], mode="one-wave")
     hw = solve([m], start, [target], mode="hardware", reset=reset)
     assert hw.path == one.path
-    assert len(hw.iterations) == hw.steps
-    waves_one = [it.wave for it in one.iterations]
-    waves_hw = [it.wave for it in hw.iterations]
+    assert hw.iterations == hw.steps
+    waves_one = [it.wave for it in one.per_iteration]
+    waves_hw = [it.wave for it in hw.per_iteration]
     if reset == "ideal":  # the same wave, stopped earlier; to rounding (warm-started sweeps)
         assert np.allclose(waves_hw, waves_one, rtol=1e-13, atol=0.0)
     else:
         assert np.allclose(waves_hw, waves_one, rtol=1e-6)
-        assert all(it.settling > 0 and it.reset > 0 for it in hw.iterations)
+        assert all(it.settling > 0 and it.reset > 0 for it in hw.per_iteration)
 
 
 def test_hardware_progress_weighs_the_long_first_waves():
@@ -163,9 +163,9 @@ WALLED = from_ascii("""
 def test_no_path_is_reported_after_one_iteration(mode):
     res = solve([WALLED], (0, 7), [(0, 0)], mode=mode, reset="ideal")
     assert not res.reached and res.reason == "no path"
-    assert res.path == [(0, 7)] and len(res.iterations) == 1
+    assert res.path == [(0, 7)] and res.iterations == 1
     assert res.bfs_optimum is None
-    assert res.iterations[0].wave > 0 and res.iterations[0].winner is None
+    assert res.per_iteration[0].wave > 0 and res.per_iteration[0].winner is None
 
 
 # moving obstacles: two routes around a central block; after the first step a gate closes
@@ -191,7 +191,7 @@ def test_moving_obstacles_reprogram_changed_rows_and_redirect_the_path():
     assert static.steps == 6
     moving = solve([open_map, closed], start, [target], mode="hardware", reset="ideal")
     assert moving.reached
-    rows = [it.rows_written for it in moving.iterations]
+    rows = [it.rows_written for it in moving.per_iteration]
     assert rows[0] == 4 and rows[1] == 1 and set(rows[2:]) == {0}  # gate (0,5) is in row 0
     for k, p in enumerate(moving.path[2:], 2):
         assert closed.free[p]
@@ -205,8 +205,8 @@ def test_moving_target_restarts_the_wave_from_the_latest_target():
     targets = [(0, 7), (0, 7), (3, 7)]
     res = solve([m], (0, 0), targets, mode="hardware", reset="ideal")
     assert res.reached and res.path[-1] == (3, 7)
-    assert [it.target for it in res.iterations[:3]] == targets
-    assert all(it.target == (3, 7) for it in res.iterations[2:])
+    assert [it.target for it in res.per_iteration[:3]] == targets
+    assert all(it.target == (3, 7) for it in res.per_iteration[2:])
     assert res.path[:3] == [(0, 0), (0, 1), (0, 2)]  # the first two waves came from (0, 7)
     assert_valid(m, res.path, (0, 0), (3, 7))
 

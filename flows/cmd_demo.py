@@ -43,7 +43,7 @@ def demo_cmd():
     wall = time.perf_counter() - t0
     hw = res.hardware_time
     write_bytes_atomic("demo-path.png", path_png(room, res.path, DEMO_TARGET,
-                                                 f"room: {res.steps} steps ({DEMO_MODE} mode)"))
+                                                 f"{res.steps} steps ({DEMO_MODE} mode)"))
     doc = res.to_json()
     doc["wall_time"] = wall
     write_text_atomic("demo.json", json.dumps(doc, indent=2) + "\n")

@@ -102,14 +102,15 @@ def closed_note(gates):
             f"(binarise with --threshold, or lower --k)")
 
 
-def write_outputs(res, json_out, png_out):
+def write_outputs(res, json_out, png_out, cost=None):
     """Write the JSON (``-``: stdout) and the PNG figure (the last iteration's map and
-    target) atomically."""
+    target, over the ``cost`` map when given) atomically."""
     if png_out:
         from .pathplot import path_png
 
         write_bytes_atomic(png_out, path_png(res.mapdata, res.path, res.target,
-                                             f"{plural(res.steps, 'step')} ({res.mode} mode)"))
+                                             f"{plural(res.steps, 'step')} ({res.mode} mode)",
+                                             None if cost is None else cost.values))
     if json_out and json_out != "-":
         write_text_atomic(json_out, json.dumps(res.to_json(), indent=2) + "\n")
     elif json_out == "-":
@@ -175,7 +176,7 @@ def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targe
                 progress=lambda done, total, n: (setattr(bar, "total", float(total)),
                                                  bar.update(done, plural(n, "step"))))
     bar.close()
-    write_outputs(res, json_out, png_out)
+    write_outputs(res, json_out, png_out, cost)
     if not quiet and json_out != "-":
         click.echo("\n".join(summary(res)))
     if verbose:

@@ -279,3 +279,48 @@ def test_animate_solve_shows_every_phase(tmp_path):
     last = np.asarray(ImageSequence.all_frames(im)[-1].convert("RGB"))
     green = np.all(last == animate.COLOURS["path"], axis=2)
     assert green.sum() == 2 * animate.image_geometry((3, 5))[1] ** 2
+
+
+@pytest.mark.parametrize("start, target", [((5, 7), (0, 0)), ((0, 0), (5, 7)), ((0, 7), (5, 0)),
+                                           ((5, 0), (0, 7))])
+def test_path_picture_names_the_map_and_keeps_labels_inside(tmp_path, start, target):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    import cnnpath
+
+    np.save(tmp_path / "corners.npy", np.ones((6, 8), bool))
+    res = cnnpath.solve(tmp_path / "corners.npy", start, target)
+    fig = cnnpath.plot_path(res)
+    FigureCanvasAgg(fig).draw()
+    ax = fig.axes[0]
+    assert ax.get_title().startswith("corners.npy (6x8): ")
+    box = ax.get_window_extent()
+    labels = [t for t in ax.texts if t.get_text() in ("R.pt.", "T.pt.")]
+    assert len(labels) == 2
+    for t in labels:
+        e = t.get_window_extent()
+        assert box.x0 <= e.x0 and e.x1 <= box.x1 and box.y0 <= e.y0 and e.y1 <= box.y1, \
+            t.get_text()
+
+
+def test_cost_picture_shows_the_cost_map(tmp_path):
+    cost = np.zeros((6, 8))
+    cost[:, 4:] = 1.0  # the right half costliest
+    np.save(tmp_path / "cost.npy", cost)
+    np.save(tmp_path / "m.npy", np.ones((6, 8), bool))
+    out, plain = tmp_path / "c.png", tmp_path / "p.png"
+    for png, extra in ((out, ["--cost", str(tmp_path / "cost.npy")]), (plain, [])):
+        r = CliRunner().invoke(main, ["solve", str(tmp_path / "m.npy"), "--start", "5,0",
+                                      "--target", "0,7", "--png", str(png), "-q", *extra])
+        assert r.exit_code == 0, r.output
+    rgb = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    grey = np.asarray(Image.open(plain).convert("RGB")).astype(int)
+    # the cost colours (YlOrBr: pale yellow at 0, dark brown at 1) where the plain map is white
+    def brown(a):
+        return ((a[..., 0] - a[..., 2] > 100) & (a[..., 0] < 180)).sum()
+
+    def pale(a):
+        return ((a[..., 0] > 240) & (a[..., 2] < 230)).sum()
+
+    assert brown(rgb) > 1000 and pale(rgb) > 10000  # the two halves of the cost map
+    assert brown(grey) < 50 and pale(grey) < 1000  # (the red arrows' antialiased edges)

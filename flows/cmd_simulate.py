@@ -5,6 +5,7 @@ import json
 import time
 
 import click
+import numpy as np
 
 from cnnpath.mna import RawWriter, Simulator
 from cnnpath.mna.vectors import all_vectors, matching, saved
@@ -36,6 +37,26 @@ CROSSINGS_HELP = ("Write each node's first upward crossing time of --level (s, N
                   "it. Not written for a partial run.")
 
 
+def wrote_lines(output, writer, crossings_file, cross, names, stats_file):
+    """One ``wrote FILE: ...`` line per file a finished run wrote."""
+    lines = []
+    if writer is not None:
+        lines.append(f"wrote {output}: {plural(writer.count, 'point')} of "
+                     f"{plural(len(writer.names), 'vector')}")
+    if crossings_file:
+        crossed = int(np.isfinite(cross).sum())
+        if names is None:
+            shape = "x".join(str(n) for n in np.shape(cross))
+            what = f"the map's {shape} crossing times"
+        else:
+            what = (f"{plural(len(names), 'crossing time')}, flat (node names in "
+                    f"{crossfile.names_path(crossings_file)})")
+        lines.append(f"wrote {crossings_file}: {what}; {crossed} crossed")
+    if stats_file:
+        lines.append(f"wrote {stats_file}: run statistics")
+    return lines
+
+
 @click.command("simulate")
 @click.argument("netlist", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", type=click.Path(dir_okay=False),
@@ -54,7 +75,8 @@ CROSSINGS_HELP = ("Write each node's first upward crossing time of --level (s, N
               help="On Ctrl-C or a failed run, keep the points computed so far (title marked PARTIAL).")
 @click.option("--max-steps", type=int, default=None, help="Refuse to go past this many time points.")
 @click.option("--max-wall", type=SPICE_VALUE, default=None, help="Refuse to run longer than this many seconds.")
-@click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
+@click.option("-q", "--quiet", is_flag=True,
+              help="No progress bar and no lines saying what was written.")
 @click.option("-v", "--verbose", is_flag=True, help="Print engine statistics at the end.")
 @run_guarded
 def simulate_cmd(netlist, output, patterns, crossings_file, level, ascii_, stats_file, partial,
@@ -144,6 +166,10 @@ def simulate_cmd(netlist, output, patterns, crossings_file, level, ascii_, stats
     st = dict(res.stats, setup_time=t_setup, setup_cpu_time=cpu_setup, engine_cpu_time=cpu_engine)
     if stats_file:
         write_text_atomic(stats_file, json.dumps(st, indent=2, sort_keys=True) + "\n")
+    if not quiet:
+        cross = res.crossings[cells] if crossings_file else None
+        for line in wrote_lines(output, writer, crossings_file, cross, names, stats_file):
+            click.echo(line, err=True)
     if verbose:
         click.echo(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
                             for k, v in sorted(st.items())), err=True)

@@ -84,6 +84,11 @@ def report_cmd(results, csv_out, png_out, json_out):
         buf = io.BytesIO()
         rep.figure(summary).savefig(buf, format="png", dpi=120)
         write_bytes_atomic(png_out, buf.getvalue())
+    wrote = [f"wrote {path}: the summary as {kind}" for path, kind in
+             ((csv_out, "CSV"), (json_out, "JSON"), (png_out, "a figure (PNG)"))
+             if path and path != "-"]
+    for line in wrote:
+        click.echo(line, err=True)
     if json_out != "-":
         click.echo(rep.table(summary), nl=False)
         click.echo("\n" + rep.coverage_table(rows), nl=False)

@@ -1,7 +1,9 @@
 """Sweep results in SQLite: table ``cases``, one row per case, plain values only.
 
 The database never holds pickles: opening one from elsewhere runs no code. A ``meta`` table
-names the spec (its digest) the rows belong to, so a second spec cannot mix into them. Rows
+names the spec (its digest) the rows belong to, so a second spec cannot mix into them, and
+keeps the spec's text and the cnnpath version that created the file; a ``units`` table gives
+each column's unit and meaning, so the file explains itself without the spec. Rows
 are inserted one transaction per batch; the case's key columns are the primary key, so a
 resumed sweep never duplicates a case. A ``runs`` table keeps one row per ``sweep run`` that
 ran cases: when it started, its wall time, workers, cases run, the time spent inside them and
@@ -25,10 +27,44 @@ RUN_COLUMNS = (("started", "TEXT"), ("wall_time", "REAL"), ("workers", "INTEGER"
                ("version", "TEXT"))
 
 
-class ResultsDB:
-    """An open results database for one spec (created when missing)."""
+UNITS = (  # (table, column, unit, meaning)
+    ("cases", "map", "", "map file, as the spec names it"),
+    ("cases", "start_row", "cell", "start row (zero-based)"),
+    ("cases", "start_col", "cell", "start column (zero-based)"),
+    ("cases", "target_row", "cell", "target row (zero-based)"),
+    ("cases", "target_col", "cell", "target column (zero-based)"),
+    ("cases", "ib", "A", "bias current I_B"),
+    ("cases", "sigma_j", "1", "relative spread of the cells' J scale (0.02 = 2 %)"),
+    ("cases", "sigma_v", "V", "spread of the cells' kink voltages"),
+    ("cases", "sigma_g", "1", "relative spread of the gates' on-conductance"),
+    ("cases", "sigma_ib", "1", "relative spread of the cells' bias"),
+    ("cases", "scan_period", "s", "winner scan period"),
+    ("cases", "sample", "", "Monte-Carlo chip index at this grid point"),
+    ("cases", "seed", "", "seed of the chip's mismatch draws"),
+    ("cases", "mode", "", "solve mode (one-wave or hardware)"),
+    ("cases", "reached", "0/1", "1 when the path reached the target"),
+    ("cases", "steps", "steps", "path length"),
+    ("cases", "bfs_optimum", "steps", "shortest 4-neighbour path (BFS)"),
+    ("cases", "excess", "steps", "steps - bfs_optimum, when reached"),
+    ("cases", "chip_time", "s", "simulated chip time of the solve"),
+    ("cases", "wall_time", "s", "wall time of the case"),
+    ("cases", "error", "", "why the case failed or did not reach the target"),
+    ("cases", "version", "", "cnnpath version that ran the case"),
+    ("runs", "started", "UTC", "when the sweep run started (ISO 8601)"),
+    ("runs", "wall_time", "s", "wall time of the sweep run"),
+    ("runs", "workers", "", "Dask workers"),
+    ("runs", "cases", "", "cases run"),
+    ("runs", "busy_time", "s", "time spent inside the cases"),
+    ("runs", "interrupted", "0/1", "1 when the run was interrupted"),
+    ("runs", "version", "", "cnnpath version of the run"),
+)
 
-    def __init__(self, path, spec_digest):
+
+class ResultsDB:
+    """An open results database for one spec (created when missing); ``spec_text`` and
+    ``version`` are kept in ``meta`` when the file is created."""
+
+    def __init__(self, path, spec_digest, spec_text=None, version=None):
         self.path = Path(path)
         self.conn = sqlite3.connect(self.path)
         cols = ", ".join(f"{n} {t}" for n, t in PARAM_COLUMNS + RESULT_COLUMNS)
@@ -38,9 +74,15 @@ class ResultsDB:
                               f"PRIMARY KEY ({', '.join(KEY_COLUMNS)}))")
             self.conn.execute("CREATE TABLE IF NOT EXISTS runs "
                               f"({', '.join(f'{n} {t}' for n, t in RUN_COLUMNS)})")
+            self.conn.execute("CREATE TABLE IF NOT EXISTS units (\"table\" TEXT, \"column\" TEXT, "
+                              "unit TEXT, meaning TEXT, PRIMARY KEY (\"table\", \"column\"))")
+            self.conn.executemany("INSERT OR IGNORE INTO units VALUES (?, ?, ?, ?)", UNITS)
             row = self.conn.execute("SELECT value FROM meta WHERE key = 'spec'").fetchone()
             if row is None:
                 self.conn.execute("INSERT INTO meta VALUES ('spec', ?)", (spec_digest,))
+                extra = {"spec_text": spec_text, "version": version}
+                self.conn.executemany("INSERT INTO meta VALUES (?, ?)",
+                                      [(k, v) for k, v in extra.items() if v is not None])
         if row is not None and row[0] != spec_digest:
             self.conn.close()
             raise SpecError("this results file holds the cases of another spec "
@@ -98,3 +140,9 @@ def _read(path, query, names):
             conn.close()
     except sqlite3.DatabaseError as e:
         raise SpecError(f"not a sweep results file ({e})", file=str(path)) from None
+
+
+def read_meta(path):
+    """The file's ``meta`` table as a dict (``spec``: the digest, ``spec_text``, ``version``)."""
+    return {r["key"]: r["value"] for r in _read(path, "SELECT key, value FROM meta",
+                                                ("key", "value"))}

@@ -73,7 +73,7 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
             raise CnnpathError(f"cannot reach the Dask scheduler {scheduler} ({e})") from None
     cluster = None
     try:
-        db = ResultsDB(db_path, spec.digest)
+        db = ResultsDB(db_path, spec.digest, spec.text, __version__)
     except BaseException:
         if own and client is not None:
             client.close()

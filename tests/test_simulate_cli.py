@@ -137,3 +137,19 @@ def test_missing_file(tmp_path):
     assert r.exit_code == 2
     assert r.stderr.count("\n") == 1 and "absent.cir" in r.stderr, r.stderr
     assert not any(tmp_path.iterdir())
+
+
+def test_simulate_says_what_it_wrote(tmp_path):
+    out, cross, stats = tmp_path / "rc.raw", tmp_path / "c.npy", tmp_path / "s.json"
+    r = simulate(RC, "-o", out, "--crossings", cross, "--level", "0.5", "--stats", stats)
+    assert r.exit_code == 0, r.output
+    points = len(read_raw(out)[1])
+    n = len(np.load(cross))
+    lines = [line for line in r.stderr.splitlines() if line.startswith("wrote ")]
+    assert lines == [f"wrote {out}: {points} points of {len(read_raw(out)[0])} vectors",
+                     f"wrote {cross}: {n} crossing times, flat (node names in "
+                     f"{tmp_path / 'c.names.txt'}); {int(np.isfinite(np.load(cross)).sum())} "
+                     "crossed",
+                     f"wrote {stats}: run statistics"]
+    r = simulate(RC, "-o", out, "-q")
+    assert r.exit_code == 0 and "wrote" not in r.stderr

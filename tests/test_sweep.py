@@ -244,9 +244,12 @@ def test_report_writes_table_csv_json_and_png(reference, tmp_path):
                                  "--json", str(out["json"]), "--png", str(out["png"])])
     assert r.exit_code == 0, r.output
     # header, rule, one line per grid point; the maps (two) and the one run, each a table
-    assert r.output.count("\n") == 2 + 4 + 1 + 2 + 2 + 1 + 2 + 1
-    assert "| roomlet.txt | 2 |" in r.output
-    assert "| 2 | %d |" % CASES in r.output.splitlines()[-1]
+    assert r.stdout.count("\n") == 2 + 4 + 1 + 2 + 2 + 1 + 2 + 1
+    assert "| roomlet.txt | 2 |" in r.stdout
+    assert "| 2 | %d |" % CASES in r.stdout.splitlines()[-1]
+    assert r.stderr.splitlines() == [f"wrote {out['csv']}: the summary as CSV",
+                                     f"wrote {out['json']}: the summary as JSON",
+                                     f"wrote {out['png']}: the summary as a figure (PNG)"]
     parsed = list(csv.DictReader(io.StringIO(out["csv"].read_text())))
     summary = summarise(read_rows(d / "r.sqlite"))
     assert len(parsed) == len(summary) == 4
@@ -255,6 +258,23 @@ def test_report_writes_table_csv_json_and_png(reference, tmp_path):
     assert out["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     nominal = summary[0]
     assert (nominal["sigma_j"], nominal["sigma_g"], nominal["success"]) == (0, 0, 1.0)
+
+
+def test_results_file_explains_itself(reference):
+    """Units of every column, the spec's text and the version, without the spec."""
+    from cnnpath import __version__
+    from cnnpath.flows.sweep_db import RUN_COLUMNS, read_meta
+
+    d, _ = reference
+    meta = read_meta(d / "r.sqlite")
+    assert meta["spec_text"] == (d / "spec.toml").read_text() and meta["version"] == __version__
+    assert meta["spec"] == read_spec(d / "spec.toml", load_map).digest
+    with sqlite3.connect(d / "r.sqlite") as c:
+        units = {(t, col): u for t, col, u in c.execute('SELECT "table", "column", unit FROM units')}
+    assert {col for t, col in units if t == "cases"} == set(COLUMNS)
+    assert {col for t, col in units if t == "runs"} == {n for n, _ in RUN_COLUMNS}
+    assert units["cases", "ib"] == "A" and units["cases", "chip_time"] == "s"
+    assert units["cases", "sigma_v"] == "V" and units["cases", "sigma_j"] == "1"
 
 
 def test_report_of_a_missing_or_foreign_file_is_one_line(tmp_path):

@@ -1,5 +1,5 @@
 """Docs pages whose ```python blocks run, in order, in one namespace: docs/api.md (the API
-walk-through), docs/check-with-ngspice.md."""
+walk-through), docs/check-with-ngspice.md, docs/tutorial.md."""
 
 import re
 from pathlib import Path
@@ -44,4 +44,11 @@ def test_check_with_ngspice_runs(tmp_path, monkeypatch, ngspice):
     ns = run_page(DOCS / "check-with-ngspice.md", tmp_path, monkeypatch, least=5)
     assert ns["ours"].complete and ns["theirs"].complete
     assert ns["worst"] < 0.5e-9 and (tmp_path / "ng.raw").stat().st_size > 0
+
+
+def test_tutorial_runs(tmp_path, monkeypatch):
+    ns = run_page(DOCS / "tutorial.md", tmp_path, monkeypatch, least=8)
+    assert ns["res"].reached and len(ns["rows"]) == 4
+    for name in ("my-room.png", "my-room-path.png", "sweep.sqlite", "summary.csv"):
+        assert (tmp_path / name).stat().st_size > 0
 

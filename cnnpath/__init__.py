@@ -4,8 +4,8 @@ The subpackages are the repository's top-level folders, installed under this nam
 ``cnnpath.netlist`` (text and data), ``cnnpath.devices`` (device groups), ``cnnpath.mna``
 (the transient engine) and ``cnnpath.flows`` (the controller, jobs and CLI).
 
-The Python API (``cnnpath.load_map``, ``solve``, ``compile_map``, ``simulate``, ``plot_path``,
-...; docs/api.md) lives in ``cnnpath.flows.api``; its names are loaded on first use, so
+The Python API (``cnnpath.load_map``, ``solve``, ``compile_map``, ``simulate``, ``read_raw``,
+``plot_path``, ...; docs/api.md) lives in ``cnnpath.flows.api``; its names are loaded on first use, so
 ``import cnnpath`` stays cheap.
 """
 

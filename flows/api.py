@@ -447,15 +447,18 @@ def _params(params: ParamsLike) -> CellParams:
 def plot_path(result: SolveResult, map: MapLike | None = None, *,
               cost: CostLike | None = None, title: str | None = None) -> mpl_figure.Figure:
     """The figure ``cnnpath solve --png`` writes: the map, the start (R.pt.), the target
-    (T.pt.) and one arrow per step, titled with the map's name; ``map`` defaults to the one
-    the solve ran on; ``cost`` (as for ``solve``) colours the free cells by their cost, as
+    (T.pt.) and one arrow per step, titled with the map's name and the step count (or
+    ``title``); ``map`` defaults to the one the solve ran on; ``cost`` (as for ``solve``) colours the free cells by their cost, as
     ``cnnpath solve --cost ... --png`` does."""
     from .pathplot import path_figure
 
     mapdata = result.mapdata if map is None else load_map(map)
     values = None if cost is None else _cost(cost, mapdata.shape).values
-    return path_figure(mapdata, result.path, result.target,
-                       title or f"{result.steps} steps ({result.mode} mode)", values)
+    fig = path_figure(mapdata, result.path, result.target,
+                      f"{result.steps} steps ({result.mode} mode)", values)
+    if title is not None:  # a title given replaces the map's name and the step count
+        fig.axes[0].set_title(title, fontsize=10)
+    return fig
 
 
 def plot_paths(results: Sequence[SolveResult], *,

@@ -200,7 +200,6 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
                     if e.x is not None and np.all(np.isfinite(e.x)):
                         guess = e.x
                 if converged:
-                    _check_finite(system, x_new, t)
                     pts.trial(x_new)
                 if not converged:
                     stats["rejected"] += 1
@@ -253,25 +252,15 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
     return stats
 
 
-DIVERGED = "the solution diverged at t={t:.9g} s{where} (an unstable circuit?)"
-
-
-def _check_finite(system, x, t):
-    """Raise SimulationError when the solution at ``t`` has left floating point's range (an
-    unstable circuit, e.g. a negative resistor across a capacitor): the run cannot go on."""
-    bad = np.flatnonzero(~np.isfinite(x))
-    if len(bad):
-        where = f": {system.unknown_name(int(bad[0]))} is not finite"
-        raise SimulationError(DIVERGED.format(t=t, where=where))
-
-
 def _lte(pts, order, deltas, tols, t, cap=None):
     """``pts.lte``, raising SimulationError when the charges' divided differences overflow
-    (the step it would give is 0 or nan: the solution is diverging, no step can follow)."""
+    (the step it would give is 0 or nan): the solution of an unstable circuit (a negative
+    resistor across a capacitor) has grown past floating point's range, no step can follow."""
     with np.errstate(over="ignore", invalid="ignore"):
         newdelta, kcap = pts.lte(order, deltas, tols, cap=cap)
     if not newdelta > 0:
-        raise SimulationError(DIVERGED.format(t=t, where=": its charges overflow"))
+        raise SimulationError(f"the solution diverged at t={t:.9g} s: the capacitor charges "
+                              "overflow (an unstable circuit?)")
     return newdelta, kcap
 
 

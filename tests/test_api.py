@@ -440,12 +440,12 @@ def test_plot_path_is_the_cli_png(tmp_path, one_wave):
     np.save(tmp_path / "m.npy", FREE)
     cli_ok(["solve", str(tmp_path / "m.npy"), "--start", "10,1", "--target", "1,1",
             "--mode", "one-wave", "--png", str(tmp_path / "cli.png"), "-q"])
-    fig = cnnpath.plot_path(one_wave)
-    assert isinstance(fig, Figure)
+    fig = cnnpath.plot_path(cnnpath.solve(tmp_path / "m.npy", START, TARGET))
+    assert isinstance(fig, Figure) and fig.axes[0].get_title().startswith("m.npy (12x12): ")
     cli = np.asarray(Image.open(tmp_path / "cli.png").convert("RGB"))
     assert np.array_equal(pixels(fig, tmp_path / "api.png"), cli)
     other = cnnpath.plot_path(one_wave, np.ones((12, 12), bool), title="open room")
-    assert other.axes[0].get_title() == "open room"
+    assert other.axes[0].get_title() == "open room"  # a title given is the title
 
 
 def test_plot_paths_and_frames_and_crossings(tmp_path, one_wave, small_run):
@@ -501,7 +501,11 @@ def test_animate_wave_is_the_cli_gif(tmp_path, small_run):
     data = cnnpath.animate_wave(run, free, every=50e-9, path=tmp_path / "api.gif")
     assert data == (tmp_path / "cli.gif").read_bytes() == (tmp_path / "api.gif").read_bytes()
     im = Image.open(tmp_path / "api.gif")
-    assert im.n_frames == len(np.arange(0.0, run.time[-1] + 5e-14, 50e-9))
+    times = np.arange(0.0, run.time[-1] + 5e-14, 50e-9)
+    from cnnpath.flows.animate import grid_gif
+
+    frames = grid_gif(run.grid(), free, 50e-9)  # the settled wave's repeats are left out
+    assert frames.still > 0 and im.n_frames == len(times) - frames.still
     assert cnnpath.animate_wave(tmp_path / "run.raw", every=50e-9) != data  # no outline
     with pytest.raises(CnnpathError, match="time between frames must be positive"):
         cnnpath.animate_wave(run, every=0.0)

@@ -324,3 +324,8 @@ def test_cli_solve_8_neighbours_json_and_summary(tmp_path):
         assert doc["optimum_8"] == pytest.approx(2 * math.sqrt(2) + 5)
         assert doc["length"] == pytest.approx(path_length(doc["path"]))
         assert "8 neighbours: length" in r.output
+        # the summary compares the path with the 8-neighbour optimum, not the 4-neighbour one
+        first = r.output.splitlines()[0]
+        assert f"of length {doc['length']:.2f}" in first
+        assert first.endswith(f"8-neighbour optimum length {doc['optimum_8']:.2f}")
+        assert "BFS optimum" not in first and "4-neighbour BFS optimum is 9 steps" in r.output

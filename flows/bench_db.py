@@ -8,7 +8,7 @@ chip options the rows belong to (their digest), a ``runs`` table records each ``
 
 import json
 
-from .sweep_db import ResultsDB, quoted, read_query
+from .sweep_db import RUN_UNITS, ResultsDB, quoted, read_query
 
 INSTANCE_COLUMNS = (
     ("scen", "TEXT"), ("map", "TEXT"), ("index", "INTEGER"), ("bucket", "INTEGER"),
@@ -18,6 +18,28 @@ INSTANCE_COLUMNS = (
     ("excess", "REAL"), ("reached", "INTEGER"), ("outcome", "TEXT"), ("chip_time", "REAL"),
     ("planner_time", "REAL"), ("wall_time", "REAL"), ("error", "TEXT"), ("path", "TEXT"),
     ("version", "TEXT"))
+INSTANCE_UNITS = tuple(("instances",) + u for u in (  # (column, unit, meaning)
+    ("scen", "", "scenario file, as given"), ("map", "", "map file, as the scenario names it"),
+    ("index", "", "the instance's zero-based position in the scenario file"),
+    ("bucket", "", "the scenario's bucket"),
+    ("start_row", "cell", "start row (zero-based; the scenario's start y)"),
+    ("start_col", "cell", "start column (zero-based; the scenario's start x)"),
+    ("target_row", "cell", "goal row (zero-based; the scenario's goal y)"),
+    ("target_col", "cell", "goal column (zero-based; the scenario's goal x)"),
+    ("height", "cells", "map height"), ("width", "cells", "map width"),
+    ("optimal", "cells", "optimal length: the scenario's (8 neighbours) or BFS's (4)"),
+    ("scen_optimal", "cells", "the scenario's optimal length (octile)"),
+    ("length", "cells", "the chip's path length (diagonal steps sqrt 2)"),
+    ("steps", "steps", "cells the chip's path moved"),
+    ("excess", "1", "length / optimal - 1 (0.01 = 1 %)"),
+    ("reached", "0/1", "1 when the chip reached the goal"),
+    ("outcome", "", "what the chip did, one word (docs/bench.md)"),
+    ("chip_time", "s", "simulated chip time of the solve"),
+    ("planner_time", "s", "software planner's wall time on this machine"),
+    ("wall_time", "s", "wall time of the instance"),
+    ("error", "", "why the instance failed"),
+    ("path", "", "the chip's path as JSON [[row, col], ...]"),
+    ("version", "", "cnnpath version that ran the instance")))
 NAMES = tuple(n for n, _ in INSTANCE_COLUMNS)
 KEYS = ("scen", "index")
 
@@ -30,12 +52,12 @@ class BenchDB(ResultsDB):
     KEYS = KEYS
     FOREIGN = ("this results file holds instances run with other chip options "
                "(give a new -o FILE)")
+    UNITS = INSTANCE_UNITS + RUN_UNITS
 
     def set_meta(self, items):
         """Store ``{key: text}`` in the meta table (replacing earlier values)."""
         with self.conn:
             self.conn.executemany("INSERT OR REPLACE INTO meta VALUES (?, ?)", items.items())
-
 
     def forget_too_large(self):
         """Delete the rows of instances not run for their map's size."""

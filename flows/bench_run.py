@@ -21,7 +21,7 @@ from cnnpath.netlist.scen import ScenError, check_fits, read_scen
 from .bench_db import BenchDB
 from .outcomes import outcome
 from .solve import grid_graph, path_length
-from .sweep_run import run_tasks
+from .sweep_run import check_scheduler, run_tasks
 
 PLANNER = {4: "networkx A* (Manhattan heuristic, 4 neighbours)",
            8: "networkx A* (octile heuristic, 8 neighbours, no corner cutting)"}
@@ -178,7 +178,9 @@ def run_bench(scen_paths, db_path, options, every=None, count=None, maps_dir=Non
     too_large) counts. ``options``: plain solve keywords (``mode``, ``neighbours``, ``ib``,
     ``params``, ``reset``, ``timing``, ``mismatch``, ``diag_ron``, ``gates``)."""
     rows, maps = load_instances(scen_paths, every, count, maps_dir)
-    db = BenchDB(db_path, options_digest(options))
+    if client is None and scheduler:
+        check_scheduler(scheduler)  # a bad address is refused before the file is made
+    db = BenchDB(db_path, options_digest(options), version=__version__)
     try:
         db.set_meta({"options": json.dumps(options, sort_keys=True, default=repr),
                      "planner": PLANNER[options["neighbours"]],

@@ -16,7 +16,7 @@ from .cliutil import (COST_OPTION, K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, gate
                       mismatch_options, neighbour_options, plural, run_guarded)
 from .controller import DIAG_DELAY, SCAN_PERIOD, T_ROW, Timing
 from .progress import Progress
-from .solve import MODES, RESETS, parse_coord, solve
+from .solve import MODE_HELP, MODES, RESETS, parse_coord, solve
 
 
 def read_targets(path):
@@ -58,10 +58,15 @@ def summary(res):
     """Human-readable lines about a SolveResult."""
     hw = res.hardware_time
     status = "reached" if res.reached else f"NOT reached ({res.reason})"
-    opt = "unreachable" if res.bfs_optimum is None else plural(res.bfs_optimum, "step")
-    lines = [f"{status}: {plural(res.steps, 'step')} in "
-             f"{plural(len(res.iterations), 'iteration')} "
-             f"({res.mode} mode, {res.reset} reset); BFS optimum {opt}",
+    if res.neighbours == 8:  # compared with the optimum on the same 8-neighbour graph
+        opt = "unreachable" if res.optimum_8 is None else f"length {res.optimum_8:.2f}"
+        moved = f"{plural(res.steps, 'step')} of length {res.length:.2f}"
+        optimum = f"8-neighbour optimum {opt}"
+    else:
+        opt = "unreachable" if res.bfs_optimum is None else plural(res.bfs_optimum, "step")
+        moved, optimum = plural(res.steps, "step"), f"BFS optimum {opt}"
+    lines = [f"{status}: {moved} in {plural(res.iterations, 'iteration')} "
+             f"({res.mode} mode, {res.reset} reset); {optimum}",
              f"simulated chip time {hw['total'] * 1e6:.3f} us (wave {hw['wave'] * 1e6:.3f}, "
              f"detection {hw['detection'] * 1e6:.3f}, programming "
              f"{hw['programming'] * 1e6:.3f}, settling {hw['settling'] * 1e6:.3f}, reset "
@@ -69,13 +74,13 @@ def summary(res):
              f"{res.estimate_eq5 * 1e6:.3f} us",
              f"wall time {res.wall_time:.1f} s"]
     if res.neighbours == 8:
-        opt8 = "unreachable" if res.optimum_8 is None else f"{res.optimum_8:.2f}"
-        lines.insert(1, f"8 neighbours: length {res.length:.2f} (diagonal steps sqrt(2)); "
-                        f"optimum {opt8}")
-    if "closed_gates" in res.extra:
-        lines.insert(1, closed_note(res.extra["closed_gates"]))
-    if res.extra.get("cost") is not None and res.extra.get("cost_optimum"):
-        c, opt = res.extra["cost"], res.extra["cost_optimum"]
+        four = "unreachable" if res.bfs_optimum is None else plural(res.bfs_optimum, "step")
+        lines.insert(1, f"8 neighbours: length counts diagonal steps sqrt(2); the 4-neighbour "
+                        f"BFS optimum is {four}")
+    if res.closed_gates is not None:
+        lines.insert(1, closed_note(res.closed_gates))
+    if res.cost is not None and res.cost_optimum:
+        c, opt = res.cost, res.cost_optimum
         lines.insert(1, f"path cost {c:.3f} (travel time in t_p), Dijkstra optimum {opt:.3f} "
                         f"({(c / opt - 1) * 100:+.1f} %)")
     return lines
@@ -97,14 +102,15 @@ def closed_note(gates):
             f"(binarise with --threshold, or lower --k)")
 
 
-def write_outputs(res, json_out, png_out):
+def write_outputs(res, json_out, png_out, cost=None):
     """Write the JSON (``-``: stdout) and the PNG figure (the last iteration's map and
-    target) atomically."""
+    target, over the ``cost`` map when given) atomically."""
     if png_out:
         from .pathplot import path_png
 
         write_bytes_atomic(png_out, path_png(res.mapdata, res.path, res.target,
-                                             f"{plural(res.steps, 'step')} ({res.mode} mode)"))
+                                             f"{plural(res.steps, 'step')} ({res.mode} mode)",
+                                             None if cost is None else cost.values))
     if json_out and json_out != "-":
         write_text_atomic(json_out, json.dumps(res.to_json(), indent=2) + "\n")
     elif json_out == "-":
@@ -118,7 +124,8 @@ PARAMS_OPTION = click.option("--params", "params_file", metavar="FILE",
                              help="Cell parameter file.")
 RESET_OPTION = click.option(
     "--reset", type=click.Choice(RESETS),
-    help="Bias reset: physical (simulated, default in hardware mode) or ideal.")
+    help="Bias reset: physical (simulated, default in hardware mode) or ideal "
+         "(default in one-wave mode).")
 SCAN_PERIOD_OPTION = click.option("--scan-period", type=SPICE_VALUE, default=SCAN_PERIOD,
                                   show_default=True, help="Winner scan period (s).")
 ROW_TIME_OPTION = click.option("--row-time", type=SPICE_VALUE, default=T_ROW, show_default=True,
@@ -133,8 +140,7 @@ DIAG_DELAY_OPTION = click.option(
 @click.argument("map_path", metavar="[MAP]", required=False)
 @click.option("--start", required=True, metavar="R,C", help="Start (reference) cell, zero-based.")
 @click.option("--target", metavar="R,C", help="Target cell (the wave source), zero-based.")
-@click.option("--mode", type=click.Choice(MODES), default="hardware", show_default=True,
-              help="hardware: one wave per step; one-wave: all steps from one wave.")
+@click.option("--mode", type=click.Choice(MODES), help=MODE_HELP)
 @click.option("--json", "json_out", metavar="FILE|-", help="Write the result as JSON ('-': stdout).")
 @click.option("--png", "png_out", metavar="FILE", help="Draw the map and the path.")
 @click.option("--maps", "maps_glob", metavar="GLOB",
@@ -182,7 +188,7 @@ def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targe
                 progress=lambda done, total, n: (setattr(bar, "total", float(total)),
                                                  bar.update(done, plural(n, "step"))))
     bar.close()
-    write_outputs(res, json_out, png_out)
+    write_outputs(res, json_out, png_out, cost)
     if not quiet and json_out != "-":
         click.echo("\n".join(summary(res)))
     if verbose:

@@ -57,8 +57,10 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
               progress=None, say=print):
     """Run every pending case of ``spec`` into the results file; return (run, total) counts.
 
-    Where and how: ``run_tasks``."""
-    db = ResultsDB(db_path, spec.digest)
+    Where and how: ``run_tasks``. A bad ``scheduler`` is refused before the file is made."""
+    if client is None and scheduler:
+        check_scheduler(scheduler)
+    db = ResultsDB(db_path, spec.digest, spec.text, __version__)
     try:
         todo = pending(spec, db)
         if not todo:
@@ -94,7 +96,11 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
     total = len(jobs)
     try:
         if own and scheduler:
-            client = Client(scheduler, timeout="30s")
+            check_scheduler(scheduler)
+            try:
+                client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT}s")
+            except (OSError, TimeoutError) as e:
+                raise CnnpathError(f"cannot reach the Dask scheduler {scheduler} ({e})") from None
         elif own:
             cluster = LocalCluster(n_workers=local_workers(workers), threads_per_worker=1,
                                    processes=True, host="127.0.0.1",
@@ -125,6 +131,36 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
             client.close()
         if cluster is not None:
             cluster.close()
+
+
+CONNECT_TIMEOUT = 10  # s: Dask's own wait for a scheduler that answers the TCP connect
+SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
+
+
+def check_scheduler(address):
+    """Raise CnnpathError in one line when ``address`` is malformed or, for a TCP-based
+    scheme, when nothing listens there (a refused connect fails at once, not after Dask's
+    timeout)."""
+    import socket
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        scheme, loc = parse_address(address)
+        if scheme not in SCHEMES:
+            raise ValueError(f"unknown scheme {scheme!r}")
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            host, port = parse_host_port(loc)
+    except ValueError as e:
+        raise CnnpathError(f"--scheduler {address!r} is not a scheduler address ({e}; "
+                           "expected tcp://HOST:PORT)") from None
+    if scheme not in ("tcp", "tls", "ws", "wss"):
+        return
+    try:
+        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT).close()
+    except OSError as e:
+        reason = e.strerror or str(e) or type(e).__name__
+        raise CnnpathError(f"cannot reach the Dask scheduler {address}: {reason}") from None
 
 
 def local_workers(workers=None):

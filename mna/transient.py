@@ -209,12 +209,12 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
                     firsttime = False
                     break
                 else:
-                    newdelta, kcap = pts.lte(order, deltas, tols, cap=2.0 * delta)
+                    newdelta, kcap = _lte(pts, order, deltas, tols, t, cap=2.0 * delta)
                     newdelta = min(2.0 * delta, newdelta)
                     if newdelta > 0.9 * delta:
                         if order == 1 and opt.maxord > 1:
                             order = 2
-                            nd2, _ = pts.lte(2, deltas, tols)
+                            nd2, _ = _lte(pts, 2, deltas, tols, t)
                             newdelta = min(2.0 * delta, nd2)
                             if newdelta <= 1.05 * delta:
                                 order = 1
@@ -250,6 +250,18 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
         stats[key] = now - before
     stats["wall_time"] = _time.perf_counter() - t0_wall
     return stats
+
+
+def _lte(pts, order, deltas, tols, t, cap=None):
+    """``pts.lte``, raising SimulationError when the charges' divided differences overflow
+    (the step it would give is 0 or nan): the solution of an unstable circuit (a negative
+    resistor across a capacitor) has grown past floating point's range, no step can follow."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        newdelta, kcap = pts.lte(order, deltas, tols, cap=cap)
+    if not newdelta > 0:
+        raise SimulationError(f"the solution diverged at t={t:.9g} s: the capacitor charges "
+                              "overflow (an unstable circuit?)")
+    return newdelta, kcap
 
 
 class FullPoints:

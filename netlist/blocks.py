@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .expr import map_leaves
-from .model import GROUND
+from .model import GROUND, Element
+from .templates import law_expr, on_nodes, scaled_law
 
 
 def _position(seq, k):
@@ -134,9 +134,6 @@ class Block:
 
     def elements(self, nodes):
         """The block as ``Element``s; ``nodes`` is the circuit's ``block_nodes``."""
-        from .compile_map import law_expr
-        from .model import Element
-
         name = (lambda k: GROUND if k < 0 else nodes[k])  # noqa: E731
         uniform = self.scale is None and self.shift is None
         lines = [0] * len(self) if self.lines is None else self.lines.tolist()
@@ -149,7 +146,7 @@ class Block:
             pair = (name(int(self.a[k])), name(int(self.b[k])))
             if self.kind == "B" and self.template is not None:
                 vin = [name(int(i)) for i in self.vin[k]]
-                ex = _on_nodes(self.template, vin) if self.rows is None else law_expr(
+                ex = on_nodes(self.template, vin) if self.rows is None else law_expr(
                     _row_law(self.rows, k), vin[0])
                 yield Element(el, "B", pair, expr=ex)
             elif self.kind == "B":
@@ -173,11 +170,6 @@ def _same_names(x, y):
     return len(x) == len(y) and all(p == q for p, q in zip(x, y))
 
 
-def _on_nodes(tpl, nodes):
-    """Template ``tpl`` as an expression on node names (variable k reads ``nodes[k]``)."""
-    return map_leaves(tpl, lambda e: ("v", nodes[e[1]]) if e[0] == "var" else e)
-
-
 def _row_law(rows, k):
     """Element k's law tuple (a, b, ((c, x), ...)) from law rows (a, b, c, x)."""
     a, b, c, x = rows
@@ -185,32 +177,9 @@ def _row_law(rows, k):
 
 
 def _law_of(block, k):
-    """Element k's law tuple (``compile_map.scaled_law``)."""
-    from .compile_map import scaled_law
-
+    """Element k's law tuple (``templates.scaled_law``)."""
     return scaled_law(block.law, 1.0 if block.scale is None else float(block.scale[k]),
                       0.0 if block.shift is None else float(block.shift[k]))
-
-
-def expanded_elements(circuit):
-    """Every element of ``circuit``: its blocks' expanded, then its plain elements.
-
-    Consecutive blocks over grids of one shape are written element by element in turn (a
-    cell's capacitor, bias and law together, as a subcircuit instance expands). Blocks as
-    read (``lines`` given) and the plain elements are in line order, as in the text."""
-    if any(b.lines is not None for b in circuit.blocks):
-        out = [e for b in circuit.blocks for e in b.elements(circuit.block_nodes)]
-        out.extend(circuit.elements)
-        return tuple(sorted(out, key=lambda e: e.line))
-    out, run = [], []
-    for blk in circuit.blocks + (None,):
-        if run and (blk is None or blk.names.shape != run[0].names.shape):
-            parts = [list(b.elements(circuit.block_nodes)) for b in run]
-            out.extend(e for row in zip(*parts) for e in row)
-            run = []
-        if blk is not None:
-            run.append(blk)
-    return tuple(out) + tuple(circuit.elements)
 
 
 class Names:

@@ -33,8 +33,9 @@ from .maps import resolve
 from .mismatch import KEYS as MISMATCH_KEYS
 from .mismatch import Mismatch
 from .model import GROUND, Circuit, Element, Pulse, Tran
+from .templates import law_expr, scaled_law  # noqa: F401 (law_expr: the compiler's names)
 from .terrain import COST_ALPHA, Terrain, combine_scale, max_factor, resolve_terrain
-from .units import format_value
+from .units import format_value, value_text
 
 # Defaults; docs/compiler.md shows the measurements behind them.
 STIM_AMP = 400e-6  # A
@@ -124,14 +125,6 @@ class CellArrays:
     def terms(self, nominal, r, c):
         """The law of cell (r, c), J_i(v) = s J(v - d), from the nominal ``law_terms``."""
         return scaled_law(nominal, float(self.j_scale[r, c]), float(self.v_shift[r, c]))
-
-
-def scaled_law(nominal, s, d):
-    """The law s J(v - d) from the nominal ``law_terms`` (the nominal tuple when s = 1, d = 0)."""
-    a, b, terms = nominal
-    if s == 1.0 and d == 0.0:
-        return a, b, terms
-    return (s * (a - b * d), s * b, tuple((s * ck, xk + d) for ck, xk in terms))
 
 
 def check_target(mapdata, target):
@@ -246,16 +239,6 @@ def _law_values(names, terms):
     (na, nb, nt), (a, b, t) = names, terms
     pairs = [(na, a), (nb, b)] + [p for (nc, nx), (c, x) in zip(nt, t) for p in ((nc, c), (nx, x))]
     return " ".join(f"{k}={format_value(v)}" for k, v in pairs)
-
-
-def law_expr(terms, node):
-    """The law ``law_terms`` gives as a model expression tree on node ``node``."""
-    a, b, terms = terms
-    v = ("v", node)
-    e = ("add", ("num", a), ("mul", ("num", b), v))
-    for c, x in terms:
-        e = ("add", e, ("mul", ("num", c), ("call", "abs", (("sub", v, ("num", x)),))))
-    return e
 
 
 # ----------------------------------------------------------------------------- in memory
@@ -406,7 +389,7 @@ def write_netlist(mapdata, spec, out):
         out.write(f"istim 0 {t} PULSE({vals})\n")
     if not spec.op:
         out.write("\n* initial state: every cell at V_L\n")
-        vl = _value_text(cells.vl)
+        vl = value_text(cells.vl)
         for r in range(h):
             items = [f"V(n{r}_{c})={v}" for c, v in zip(cols, vl[r])]
             chunks = [" ".join(items[i:i + IC_PER_LINE]) for i in range(0, w, IC_PER_LINE)]
@@ -422,28 +405,21 @@ def _write_resistor_gates(mapdata, spec, cells, out):
     cols = [str(c) for c in range(w)]
     rh, rv = axis_gates(mapdata, spec, cells)
     out.write("\n* pass gates: rh<r>_<c> = (r,c)-(r,c+1), rv<r>_<c> = (r,c)-(r+1,c)\n")
-    for r, row in enumerate(_value_text(rh)):
+    for r, row in enumerate(value_text(rh)):
         out.write("".join([f"rh{r}_{c} n{r}_{c} n{r}_{c1} {v}\n"
                            for c, c1, v in zip(cols, cols[1:], row)]))
-    for r, row in enumerate(_value_text(rv)):
+    for r, row in enumerate(value_text(rv)):
         out.write("".join([f"rv{r}_{c} n{r}_{c} n{r + 1}_{c} {v}\n"
                            for c, v in zip(cols, row)]))
     diag = diagonal_gates(mapdata, spec, cells)
     if diag is not None:
         out.write("\n* diagonal pass gates: rd<r>_<c> = (r,c)-(r+1,c+1), "
                   "ra<r>_<c> = (r,c+1)-(r+1,c)\n")
-        text_d, text_a = _value_text(diag[0]), _value_text(diag[1])
+        text_d, text_a = value_text(diag[0]), value_text(diag[1])
         for r in range(h - 1):  # each block's two gates together, as the blocks expand
             out.write("".join([f"rd{r}_{c} n{r}_{c} n{r + 1}_{c1} {vd}\n"
                                f"ra{r}_{c} n{r}_{c1} n{r + 1}_{c} {va}\n"
                                for c, c1, vd, va in zip(cols, cols[1:], text_d[r], text_a[r])]))
-
-
-def _value_text(values):
-    """Rows of SPICE text for a 2-D array of values; each distinct value formatted once."""
-    uniq, inv = np.unique(values, return_inverse=True)
-    text = np.array([format_value(u) for u in uniq], dtype=object)
-    return text[inv.reshape(values.shape)] if values.size else values.astype(object)
 
 
 _SHAPE_LINE = re.compile(r"\* source map: .* \((\d+) rows x (\d+) columns, ")

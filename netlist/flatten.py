@@ -15,7 +15,7 @@ from operator import itemgetter
 
 from . import expr
 from .errors import NetlistError
-from .model import GROUND, Circuit, Element
+from .model import GROUND, Circuit, Element, renamer
 
 _BLANK = dict(Element("", "R", ()).__dict__)
 _new = object.__new__
@@ -167,7 +167,7 @@ class _Flattener:
             if el.kind != "X":
                 rows.append((el.name[0], el.name, el.nodes, self.resolve(el, env)))
                 continue
-            rename = _renamer(self.circuit.subckts[el.subckt].ports, el.nodes, el.name)
+            rename = renamer(self.circuit.subckts[el.subckt].ports, el.nodes, el.name)
             for letter, rel, nodes, child in self.template(el, env):
                 child_expr = child.expr
                 if child_expr is not None:
@@ -232,24 +232,11 @@ class _Flattener:
             for letter, rel, pick, el in rows:
                 ex = el.expr
                 if ex is not None:
-                    rename = rename or _renamer(ports, e.nodes, path)
+                    rename = rename or renamer(ports, e.nodes, path)
                     ex = expr.map_nodes(ex, rename)
                 out.append(make_element(letter + path + rel, el.kind, pick(names), el.value,
                                         el.wave, ex, el.btype, params=el.params, line=el.line,
                                         model=el.model))
-
-
-def _renamer(ports, nodes, path):
-    """Node name inside an instance -> name outside: ports map, ground stays, others prefix."""
-    mapping = dict(zip(ports, nodes))
-    mapping[GROUND] = GROUND
-    prefix = path + "."
-
-    def rename(n):
-        m = mapping.get(n)
-        return m if m is not None else prefix + n
-
-    return rename
 
 
 def needs_flatten(circuit):
@@ -267,5 +254,8 @@ def flatten(circuit):
     with paused_gc():
         if any(b.lines is not None for b in circuit.blocks):
             from .flatten_blocks import flatten_blocks
-            return flatten_blocks(circuit, _Flattener(circuit))
+            flat = flatten_blocks(circuit, _Flattener(circuit))
+            if flat is not None:
+                return flat
+            circuit = circuit.expanded()  # a part takes the element path: all of it does
         return _Flattener(circuit).run()

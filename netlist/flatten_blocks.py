@@ -13,14 +13,12 @@ cannot evaluate on arrays, node names that may meet internal ones) takes the ele
 
 import numpy as np
 
-from cnnpath.devices.expression import make_template, pwl_law
-
 from . import expr
-from .blocks import Block, Names, PathNames, Picked, _on_nodes
+from .blocks import Block, Names, PathNames, Picked
 from .expr import map_leaves
 from .errors import NetlistError
-from .flatten import _renamer
-from .model import GROUND, Circuit, Element
+from .model import GROUND, Circuit, Element, renamer
+from .templates import make_template, on_nodes, pwl_law
 
 
 class _Fallback(Exception):
@@ -28,12 +26,13 @@ class _Fallback(Exception):
 
 
 def flatten_blocks(circuit, flattener):
-    """``circuit`` (read with columns) flattened; ``flattener`` is its ``_Flattener``."""
+    """``circuit`` (read with columns) flattened; ``flattener`` is its element-path flattener
+    (``flatten._Flattener``). None when a part takes the element path (``flatten`` then
+    flattens the expanded circuit)."""
     try:
         return _Builder(circuit, flattener).run()
     except _Fallback:
-        from .flatten import _Flattener
-        return _Flattener(circuit.expanded()).run()
+        return None
 
 
 # --------------------------------------------------------------- values on parameter columns
@@ -178,7 +177,7 @@ class _Builder:
                 cenv = dict(self.fl.globals)
                 for k, default in child.params:
                     cenv[k] = _value(given[k], env) if k in given else _value(default, cenv)
-                rename = _renamer(child.ports, el.nodes, el.name)
+                rename = renamer(child.ports, el.nodes, el.name)
                 for kind, rel, nodes, payload in self.body_rows(child, cenv):
                     if kind == "B":
                         payload = expr.map_nodes(payload, rename)
@@ -351,7 +350,7 @@ class _Builder:
         for k in range(len(p.a)):
             i, j = divmod(k, nb)
             shape, cols, vin = rows[j]
-            ex = _on_nodes(_filled(shape, [np.broadcast_to(c, (i + 1,))[i] for c in cols]),
+            ex = on_nodes(_filled(shape, [np.broadcast_to(c, (i + 1,))[i] for c in cols]),
                            [name(int(v)) for v in vin[i]])
             out.append(Element(p.names[k], "B", (name(int(self.new[p.a[k]])),
                                                  name(int(self.new[p.b[k]]))), expr=ex))

@@ -163,8 +163,41 @@ class Circuit:
             return self
         from dataclasses import replace
 
-        from .blocks import expanded_elements
         return replace(self, elements=expanded_elements(self), blocks=(), block_nodes=None)
 
 
 GROUND = "0"
+
+
+def expanded_elements(circuit):
+    """Every element of ``circuit``: its blocks' expanded, then its plain elements.
+
+    Consecutive blocks over grids of one shape are written element by element in turn (a
+    cell's capacitor, bias and law together, as a subcircuit instance expands). Blocks as
+    read (``lines`` given) and the plain elements are in line order, as in the text."""
+    if any(b.lines is not None for b in circuit.blocks):
+        out = [e for b in circuit.blocks for e in b.elements(circuit.block_nodes)]
+        out.extend(circuit.elements)
+        return tuple(sorted(out, key=lambda e: e.line))
+    out, run = [], []
+    for blk in circuit.blocks + (None,):
+        if run and (blk is None or blk.names.shape != run[0].names.shape):
+            parts = [list(b.elements(circuit.block_nodes)) for b in run]
+            out.extend(e for row in zip(*parts) for e in row)
+            run = []
+        if blk is not None:
+            run.append(blk)
+    return tuple(out) + tuple(circuit.elements)
+
+
+def renamer(ports, nodes, path):
+    """Node name inside an instance -> name outside: ports map, ground stays, others prefix."""
+    mapping = dict(zip(ports, nodes))
+    mapping[GROUND] = GROUND
+    prefix = path + "."
+
+    def rename(n):
+        m = mapping.get(n)
+        return m if m is not None else prefix + n
+
+    return rename

@@ -25,7 +25,7 @@ import numpy as np
 from .couplings import gate_resistances
 from .errors import CnnpathError, CnnpathWarning, NetlistError
 from .mos_cards import model_values
-from .units import format_value
+from .units import format_value, value_text
 
 GATE_KINDS = ("resistor", "mos")
 DEFAULT_VGATE = 5.0  # V; with the default model the gate stays well on up to V_H (docs/mos-gates.md)
@@ -222,8 +222,6 @@ def gate_elements(mapdata, spec, cells):
 
 def write_gates(mapdata, spec, cells, out):
     """Write the gate model, program lines and MOS gates as SPICE text to ``out``."""
-    from .compile_map import _value_text
-
     d = design(spec)
     out.write("\n* pass gates as NMOS: mh<r>_<c> = (r,c)-(r,c+1), mv<r>_<c> = (r,c)-(r+1,c); "
               "gate on gon (open) or goff (blocked)\n")
@@ -233,7 +231,7 @@ def write_gates(mapdata, spec, cells, out):
     wg = format_value(W_GATE)
     for prefix, mask, lengths in gate_rows(mapdata, spec, cells):
         dr, dc = (0, 1) if prefix == "mh" else (1, 0)
-        text = _value_text(lengths)
+        text = value_text(lengths)
         line = LINES[0][1], LINES[1][1]
         for r in range(mask.shape[0]):
             out.write("".join([f"{prefix}{r}_{c} n{r}_{c} {line[0] if mask[r, c] else line[1]} "

@@ -3,6 +3,8 @@
 import math
 import re
 
+import numpy as np
+
 _SCALE = {
     "t": 1e12, "g": 1e9, "meg": 1e6, "k": 1e3, "mil": 25.4e-6,
     "m": 1e-3, "u": 1e-6, "\u00b5": 1e-6, "n": 1e-9, "p": 1e-12, "f": 1e-15, "a": 1e-18,
@@ -42,3 +44,9 @@ def format_value(value):
         return str(int(v))
     return repr(v)
 
+
+def value_text(values):
+    """Rows of SPICE text for a 2-D array of values; each distinct value formatted once."""
+    uniq, inv = np.unique(values, return_inverse=True)
+    text = np.array([format_value(u) for u in uniq], dtype=object)
+    return text[inv.reshape(values.shape)] if values.size else values.astype(object)

@@ -12,14 +12,14 @@ The Python API (``cnnpath.load_map``, ``solve``, ``compile_map``, ``simulate``, 
 from pathlib import Path as _Path
 from typing import TYPE_CHECKING
 
+from .version import __version__  # noqa: F401 (defined below every layer)
+
 # In a source checkout (not installed, or installed in editable mode) the subpackages are
 # the folders beside this one; an installed wheel has them inside this folder.
 _root = _Path(__file__).resolve().parent.parent
 if (_root / "pyproject.toml").is_file() and (_root / "mna" / "__init__.py").is_file():
     __path__.append(str(_root))  # noqa: F821 (a package's own __path__)
 del _Path, _root
-
-__version__ = "0.1.0"
 
 __all__ = [
     "CnnpathError", "MapError", "NetlistError", "SimulationError", "MapData", "Mismatch",

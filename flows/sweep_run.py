@@ -12,7 +12,7 @@ import logging
 import os
 import time
 
-from cnnpath import __version__
+from cnnpath.version import __version__
 from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.mismatch import Mismatch
 

@@ -23,7 +23,7 @@ _POINTS_FIELD = 20  # width reserved for the point count, patched when the file 
 def command_line():
     """The ``Command:`` header line. Readers such as spicelib tell the dialect by it (it must
     name ngspice); ngspice's ``load`` runs the line as a command, so it is a comment there."""
-    from cnnpath import __version__
+    from cnnpath.version import __version__
 
     return f"Command: * cnnpath {__version__}, ngspice rawfile format"
 

@@ -11,6 +11,7 @@ compiler with a branch unknown and reuse the same evaluation.
 import numpy as np
 
 from cnnpath.netlist.blocks import as_names
+from cnnpath.netlist.templates import law_expr
 
 from .expression import evaluate, make_template, pwl_law, pwl_table
 from .pwl import PwlEvaluator, PwlRows
@@ -35,6 +36,17 @@ class BGroup:
             self._pwl = PwlEvaluator(*table) if table is not None else None
         self._window = _as_slice(self.vin[:, 0]) if self._pwl is not None else None
         self._der = (None, None)  # (slopes, their (m, 1) view): the same object while unchanged
+
+    @property
+    def pwl(self):
+        """The group's PWL law (a ``PwlEvaluator``, or ``PwlRows`` of one law per element), or
+        None when it evaluates its template."""
+        return self._pwl
+
+    def use_kernels(self, kernels):
+        """Let a shared PWL law use compiled kernels (``PwlEvaluator.kernels``)."""
+        if self._pwl is not None and not isinstance(self._pwl, PwlRows):
+            self._pwl.kernels = kernels
 
     @property
     def nvars(self):
@@ -114,8 +126,6 @@ def block_group(block):
     ``group_bsources`` makes of the same elements. Cell laws: one shared law when every
     element's is the nominal one, else a ``PwlRows`` of each element's own; a ``template``
     block: that template on its ``vin`` nodes, with a ``PwlRows`` of its law ``rows``."""
-    from cnnpath.netlist.compile_map import law_expr
-
     if block.template is not None:
         laws = None if block.rows is None else PwlRows.from_abs_sums(*block.rows)
         return BGroup(block.template, block.names, block.a, block.b, block.vin, laws=laws)

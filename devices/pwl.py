@@ -55,11 +55,12 @@ class PwlEvaluator:
 
     The segments of the last call are kept: when every x is still inside its segment (as at
     most Newton iterations of a cell array), slopes and intercepts are not looked up again.
-    With numba (``mna.jit``, large arrays) a call after the first is one compiled pass, with
-    the same numbers.
+    Given compiled kernels (``kernels``, set by the engine to ``mna.jit.kernels``: numba,
+    large arrays) a call after the first is one compiled pass, with the same numbers.
     """
 
-    _jit = None  # ``mna.jit.kernels()`` once given (False: never), asked at each kept call
+    kernels = None  # (size, work) -> the compiled kernels or None; None here: NumPy only
+    _jit = None  # ``kernels()`` once given (False: never), asked at each kept call
 
     def __init__(self, xs, ys):
         self.xs = np.asarray(xs, dtype=float)
@@ -92,9 +93,8 @@ class PwlEvaluator:
         return tuple(t.take(k) for t in (self.seg_slope, self.seg_icpt, self.seg_lo, self.seg_hi))
 
     def _kernels(self, size):
-        if self._jit is None:
-            from cnnpath.mna.jit import kernels
-            self._jit = kernels(size, work=size)
+        if self._jit is None and self.kernels is not None:
+            self._jit = self.kernels(size, work=size)
         return self._jit
 
     def __call__(self, x):

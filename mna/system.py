@@ -20,6 +20,7 @@ from cnnpath.netlist.blocks import NameIndex, Names
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.model import GROUND
 
+from . import jit
 from .kernels import DiagonalLayout, DiagonalMatrix, finite
 
 
@@ -173,6 +174,8 @@ class System:
         for g in self.bvgroups:
             g.branch = np.arange(start, start + len(g.names), dtype=np.int64)
             start += len(g.names)
+        for g in self.bgroups + self.bvgroups:
+            g.use_kernels(jit.kernels)  # a shared PWL law's compiled pass (``mna.jit``)
         # branch unknowns are numbered group by group: name them in that order
         self.branch_names[len(vsrc):] = [name for g in self.bvgroups for name in g.names]
         self.is_voltage = np.zeros(n, bool)

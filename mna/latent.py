@@ -28,7 +28,7 @@ has zero divided differences and no current, so it allows at least trtol^(1/orde
 far above the 2 x step the caller caps it at (checked: otherwise every capacitor is taken).
 
 When more than ``LIVE_MAX`` of the rows are live the full computation is cheaper: the
-transient switches to it (``transient.FullPoints``) and back once the front's active set is
+transient switches to it (``points.FullPoints``) and back once the front's active set is
 below ``LIVE_BACK`` of the unknowns again. Used for systems the front serves
 (``front.enabled``, red-black sweeps) made of resistors, grounded capacitors, current
 sources and single-input PWL laws (a compiled cell array), without warm starts, from
@@ -571,20 +571,13 @@ class LatentPoints:
         the rows have had the points they need to come to rest."""
         return self.points_done > self.nstate and self.live_idx.size > LIVE_MAX * self.n
 
-    def other(self):
-        """The full computation (``transient.FullPoints``) from this state on, which may
-        come back to latent points."""
-        return self.fallback(back=True)
-
-    def fallback(self, back=False):
-        """The full computation (``transient.FullPoints``) from this state on."""
-        from .transient import FullPoints
-
+    def handover(self):
+        """(x, charges newest first, last capacitor currents, counters): the state the full
+        computation (``points.FullPoints``) goes on from; these points are closed."""
         self.close()
         nst = self.nstate
         qs = [self.Q[(self.r + k) % nst].copy() for k in range(nst)]
-        return FullPoints(self.s, self.solver, self.opt, self.x, qs, self.C[self.rc].copy(),
-                          back=back, before=self.counters())
+        return self.x, qs, self.C[self.rc].copy(), self.counters()
 
     def counters(self):
         """Latent-point counters for the run's statistics."""

@@ -11,10 +11,10 @@ import numpy as np
 from cnnpath.devices.sources import almost_equal_ulps
 from cnnpath.netlist.errors import SimulationError
 
-from . import latent
-from .integration import TruncationMemo, step_formula, truncation_step
+from . import latent, points
+from .points import FullPoints  # noqa: F401 (the reference computation's points)
 from .linsolve import LinearSolver
-from .newton import NewtonFailure, Tolerances, newton
+from .newton import NewtonFailure, Tolerances
 
 
 class Breakpoints:
@@ -119,7 +119,7 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
     cap = system.cap
     x = np.asarray(x0, dtype=float).copy()
     system.start_transient(x if uic else None)
-    pts = latent.LatentPoints.create(system, solver, opt, x) or FullPoints(system, solver, opt, x)
+    pts = points.first(system, solver, opt, x)
     deltas = [maxstep] * 7     # deltaOld
     order = 1
     delta = min(tstop / 100.0, tstep) / 10.0
@@ -189,7 +189,7 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
                     try:
                         x_new = pts.newton(tol, guess, t, opt.itl4, stats)
                     except latent.Unsuitable:  # the full computation from here on
-                        pts = pts.fallback()
+                        pts = points.full(pts)
                         pts.formula(opt.method, order, deltas)
                         x_new = pts.newton(tol, guess, t, opt.itl4, stats)
                     converged = True
@@ -235,8 +235,7 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
                             f"trouble node {where}")
             # ------------------------------------------------------------ accept
             pts.accept(x_new)
-            if pts.switch():
-                pts = pts.other()
+            pts = points.after_accept(pts)
             x = x_new
             system.accept_state()
             stats["accepted"] += 1
@@ -250,83 +249,6 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
         stats[key] = now - before
     stats["wall_time"] = _time.perf_counter() - t0_wall
     return stats
-
-
-class FullPoints:
-    """The charges, histories and truncation error of every capacitor at each time point,
-    and the full Newton (``mna.newton``): the reference computation. ``LatentPoints``
-    (``mna.latent``) does the same over the live rows."""
-
-    def __init__(self, system, solver, opt, x, qs=None, ccap_prev=None, back=False,
-                 before=None):
-        self.s, self.solver, self.opt = system, solver, opt
-        self.back = back  # may switch to latent points (``switch``)
-        self.before = dict(before or {})  # counters of the latent points before this
-        self.points = 0
-        self.cap = system.cap
-        self.nstate = opt.maxord + 2
-        q = self.cap.charges(x)
-        self.qs = qs if qs is not None else [q] * self.nstate  # charges, newest first
-        self.ccap_prev = ccap_prev if ccap_prev is not None else np.zeros_like(q)
-        self.x = x
-        self.memo = TruncationMemo()
-
-    def formula(self, method, order, deltas):
-        """ag0 and the node sums of the history currents for this attempt's step."""
-        self.ag0, self.hist_cap = step_formula(method, order, deltas, self.qs, self.ccap_prev)
-        self.hist = self.s.cap_incidence @ self.hist_cap
-        self.xfact = deltas[0] / deltas[1]
-        return self.ag0
-
-    def newton(self, tol, guess, t, max_iter, stats):
-        b = self.s.source_vector(t)
-        x_new, _ = newton(self.s, self.solver, tol, guess, self.ag0, self.hist, b,
-                          max_iter=max_iter, stats=stats, init=("pred", self.xfact))
-        return x_new
-
-    def trial(self, x_new):
-        if x_new is self.x:  # Newton repeated the last point exactly: same charges
-            self.q0 = self.qs[0]
-        else:
-            self.q0 = self.cap.charges(x_new)
-        self.ccap0 = self.ag0 * self.q0 + self.hist_cap
-        self.qs_try = [self.q0] + self.qs[: self.nstate - 1]
-
-    def lte(self, order, deltas, tols, cap=None):
-        """(largest step, capacitor that sets it or -1) for the trial at ``order``."""
-        if cap is not None:
-            return self.memo(self.opt.method, order, self.qs_try, self.ccap0, self.ccap_prev,
-                             deltas, *tols, cap=cap)
-        return truncation_step(self.opt.method, order, self.qs_try, self.ccap0,
-                               self.ccap_prev, deltas, *tols)
-
-    last_moved = None  # the unknowns the last accepted point changed: not known here
-
-    def accept(self, x_new):
-        self.qs = self.qs_try
-        self.ccap_prev = self.ccap0
-        self.x = x_new
-        self.points += 1
-
-    def switch(self):
-        """True when latent points would now be cheaper (``mna.latent``)."""
-        return self.back and self.points >= latent.STAY and \
-            latent.LatentPoints.wanted(self.solver)
-
-    def other(self):
-        pts = latent.LatentPoints.create(self.s, self.solver, self.opt, self.x, self.qs,
-                                         self.ccap_prev)
-        if pts is None:
-            self.back = False
-            return self
-        pts.before = self.before
-        return pts
-
-    def close(self):
-        pass
-
-    def counters(self):
-        return self.before
 
 
 _COUNTERS = ("factorizations", "solves", "solves_skipped", "woodbury_columns", "jacobi_sweeps")

@@ -1,0 +1,109 @@
+"""The transient's time points, and the one policy that picks how they are computed.
+
+``FullPoints`` forms every capacitor's charge, history and truncation error and runs the full
+Newton (``mna.newton``): the reference computation. ``latent.LatentPoints`` does the same
+over the live rows, when the system allows them (``latent.LatentPoints.create``). The
+transient asks only this module which to use: ``first`` at the start, ``after_accept`` after
+each accepted point, ``full`` when the latent points meet a step they cannot take
+(``latent.Unsuitable``). Both give the same numbers, bit for bit.
+"""
+
+import numpy as np
+
+from . import latent
+from .integration import TruncationMemo, step_formula, truncation_step
+from .newton import newton
+
+
+def first(system, solver, opt, x):
+    """The points a run starts with: latent ones where they are allowed, else the full ones
+    (which then stay full)."""
+    return (latent.LatentPoints.create(system, solver, opt, x)
+            or FullPoints(system, solver, opt, x))
+
+
+def after_accept(pts):
+    """The points for the next step: ``pts``, or the other kind when it would now be
+    cheaper (full -> latent only for full points that came from latent ones, ``back``)."""
+    if isinstance(pts, FullPoints):
+        if not (pts.back and pts.points >= latent.STAY
+                and latent.LatentPoints.wanted(pts.solver)):
+            return pts
+        new = latent.LatentPoints.create(pts.s, pts.solver, pts.opt, pts.x, pts.qs,
+                                         pts.ccap_prev)
+        if new is None:
+            pts.back = False
+            return pts
+        new.before = pts.before
+        return new
+    return full(pts, back=True) if pts.switch() else pts
+
+
+def full(pts, back=False):
+    """The full computation from the state of the latent points ``pts`` on (closing them);
+    with ``back`` it may return to latent points."""
+    x, qs, ccap, counters = pts.handover()
+    return FullPoints(pts.s, pts.solver, pts.opt, x, qs, ccap, back=back, before=counters)
+
+
+class FullPoints:
+    """The charges, histories and truncation error of every capacitor at each time point,
+    and the full Newton (``mna.newton``): the reference computation. ``LatentPoints``
+    (``mna.latent``) does the same over the live rows."""
+
+    def __init__(self, system, solver, opt, x, qs=None, ccap_prev=None, back=False,
+                 before=None):
+        self.s, self.solver, self.opt = system, solver, opt
+        self.back = back  # may switch to latent points (``after_accept``)
+        self.before = dict(before or {})  # counters of the latent points before this
+        self.points = 0
+        self.cap = system.cap
+        self.nstate = opt.maxord + 2
+        q = self.cap.charges(x)
+        self.qs = qs if qs is not None else [q] * self.nstate  # charges, newest first
+        self.ccap_prev = ccap_prev if ccap_prev is not None else np.zeros_like(q)
+        self.x = x
+        self.memo = TruncationMemo()
+
+    def formula(self, method, order, deltas):
+        """ag0 and the node sums of the history currents for this attempt's step."""
+        self.ag0, self.hist_cap = step_formula(method, order, deltas, self.qs, self.ccap_prev)
+        self.hist = self.s.cap_incidence @ self.hist_cap
+        self.xfact = deltas[0] / deltas[1]
+        return self.ag0
+
+    def newton(self, tol, guess, t, max_iter, stats):
+        b = self.s.source_vector(t)
+        x_new, _ = newton(self.s, self.solver, tol, guess, self.ag0, self.hist, b,
+                          max_iter=max_iter, stats=stats, init=("pred", self.xfact))
+        return x_new
+
+    def trial(self, x_new):
+        if x_new is self.x:  # Newton repeated the last point exactly: same charges
+            self.q0 = self.qs[0]
+        else:
+            self.q0 = self.cap.charges(x_new)
+        self.ccap0 = self.ag0 * self.q0 + self.hist_cap
+        self.qs_try = [self.q0] + self.qs[: self.nstate - 1]
+
+    def lte(self, order, deltas, tols, cap=None):
+        """(largest step, capacitor that sets it or -1) for the trial at ``order``."""
+        if cap is not None:
+            return self.memo(self.opt.method, order, self.qs_try, self.ccap0, self.ccap_prev,
+                             deltas, *tols, cap=cap)
+        return truncation_step(self.opt.method, order, self.qs_try, self.ccap0,
+                               self.ccap_prev, deltas, *tols)
+
+    last_moved = None  # the unknowns the last accepted point changed: not known here
+
+    def accept(self, x_new):
+        self.qs = self.qs_try
+        self.ccap_prev = self.ccap0
+        self.x = x_new
+        self.points += 1
+
+    def close(self):
+        pass
+
+    def counters(self):
+        return self.before

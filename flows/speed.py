@@ -16,6 +16,7 @@ import numpy as np
 from cnnpath.devices.chain import FIRST, LAST, N_CELLS, STIM
 from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.model import Circuit, Element
+from cnnpath.netlist.terrain import table_key
 
 TSTEP = 0.1e-9  # s, TMAX of the measurement
 METHODS = ("trap", "gear")  # gear = maxord 1: backward Euler
@@ -157,10 +158,21 @@ def tp_table(params, ibs, progress=None):
     return {"params": table_key(params), "g_nominal": float(params.g), "tables": tables}
 
 
-def table_key(params):
-    """The cell-model numbers a t_p(G) table depends on (J's breakpoints, C_I, V_W)."""
-    return {"j_v": [float(v) for v in params.j_v], "j_i": [float(i) for i in params.j_i],
-            "c_i": float(params.c_i), "vw": float(params.vw)}
+def with_tp_tables(call, *args, **kw):
+    """``call(*args, **kw)``, measuring (``tp_table``: one pinning bisection with the engine
+    and one vectorised chain run, minutes) and keeping for the process any t_p(G) relation
+    a cost map needs that the shipped table lacks (``terrain.MissingRelation``)."""
+    from cnnpath.netlist import terrain
+
+    measured = []
+    while True:
+        try:
+            return call(*args, **kw)
+        except terrain.MissingRelation as e:
+            if (e.params, e.ib) in measured:
+                raise
+            measured.append((e.params, e.ib))
+            terrain.keep_tables(tp_table(e.params, [e.ib]))
 
 
 def speed_doc(ibs, params, method="trap", tstep=TSTEP, reference=False, sweep_g=False,

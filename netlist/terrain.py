@@ -109,21 +109,47 @@ def _from_doc(doc, ib):
     return None
 
 
+class MissingRelation(MapError):
+    """No t_p(G) table for this cell model and bias: one must be measured (a flows-level
+    job, ``flows.speed.with_tp_tables``) and given to ``keep_tables``."""
+
+    def __init__(self, params, ib):
+        super().__init__(f"no t_p(G) table for this cell model at I_B = {ib:g} A "
+                         "(measure one: cnnpath speed --tp-table)")
+        self.params, self.ib = params, ib
+
+
+_KEPT = []  # table documents measured in this process (``keep_tables``)
+
+
+def table_key(params):
+    """The cell-model numbers a t_p(G) table depends on (J's breakpoints, C_I, V_W)."""
+    return {"j_v": [float(v) for v in params.j_v], "j_i": [float(i) for i in params.j_i],
+            "c_i": float(params.c_i), "vw": float(params.vw)}
+
+
+def keep_tables(doc):
+    """Use the tables of ``doc`` (what ``cnnpath speed --tp-table`` writes) for the rest of
+    the process."""
+    _KEPT.append(doc)
+    relation.cache_clear()
+
+
 @functools.lru_cache(maxsize=16)
 def relation(params, ib):
     """The t_p(G) relation of ``params`` at bias ``ib``: the shipped table when it was
-    measured for this cell model and bias, else measured now (``speed.tp_table``: one
-    pinning bisection with the engine and one vectorised chain run, minutes)."""
-    from cnnpath.flows.speed import table_key, tp_table
-
+    measured for this cell model and bias, else one given to ``keep_tables``; raises
+    MissingRelation when there is none (nothing here runs a simulation)."""
     try:
         doc = json.loads(TABLE.read_text())
     except (OSError, ValueError):
         doc = None
-    rel = _from_doc(doc, ib) if doc and doc.get("params") == table_key(params) else None
-    if rel is None:
-        rel = _from_doc(tp_table(params, [ib]), ib)
-    return rel
+    key = table_key(params)
+    for d in ([doc] if doc else []) + _KEPT:
+        rel = _from_doc(d, ib) if d.get("params") == key else None
+        if rel is not None:
+            return rel
+    raise MissingRelation(params, ib)
 
 
 @dataclass(frozen=True, eq=False)

@@ -14,7 +14,7 @@ from cnnpath.devices.cell import load_params
 from cnnpath.devices.chain import coupling_tp
 from cnnpath.flows.cli import main as cli
 from cnnpath.flows.solve import solve_one_wave
-from cnnpath.flows.speed import table_key
+from cnnpath.netlist.terrain import table_key
 from cnnpath.netlist.compile_map import compile_map, make_spec, write_map_netlist
 from cnnpath.netlist.couplings import R_ON, gate_resistances
 from cnnpath.netlist.errors import MapError

@@ -425,9 +425,8 @@ def plot_frames(result: SimulationResult | PathLike, map: MapLike | None = None,
     """The figure of ``cnnpath plot frames``: the cell voltages of an array run (a
     SimulationResult or a rawfile path) as grey frames at ``times`` (s; default ``n`` evenly
     spaced times ending at the last point); ``map`` draws the obstacle outline."""
-    from .cmd_plot import frame_times
     from .grid import GridRaw
-    from .plots import frames_figure
+    from .plots import frame_times, frames_figure
 
     grid = result.grid() if isinstance(result, SimulationResult) else GridRaw(result)
     free = None if map is None else load_map(map).free

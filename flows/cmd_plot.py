@@ -11,11 +11,10 @@ from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.maps import load_map
 
 from . import plots, speed
+from .plots import DEFAULT_FRAMES, MAX_FRAMES, frame_times  # noqa: F401 (the commands' own)
 from .cliutil import COORD, SPICE_VALUE, SPICE_VALUES, plural, run_guarded
 from .progress import Progress
 
-MAX_FRAMES = 48
-DEFAULT_FRAMES = 8
 
 
 PARAMS = click.option("--params", "params_file", type=click.Path(dir_okay=False),
@@ -26,31 +25,6 @@ QUIET = click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def _out_option(default_help):
     return click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
                         help=f"Image file to write ({default_help}).")
-
-
-def frame_times(tstop, times=None, every=None, n=DEFAULT_FRAMES, limit=MAX_FRAMES, active=None):
-    """Frame times (s): the given ``times``, multiples of ``every`` up to ``tstop``, or ``n``
-    evenly spaced times over ``active`` (first, last) or, without it, ending at ``tstop``.
-    Raise CnnpathError past ``limit`` frames."""
-    if times and every:
-        raise CnnpathError("give --times or --every, not both")
-    if times:
-        out = list(times)
-    elif every:
-        if every <= 0:
-            raise CnnpathError("--every must be positive")
-        out = list(np.arange(1, int(np.floor(tstop / every * (1 + 1e-9))) + 1) * every)
-        if not out:
-            raise CnnpathError(f"--every {every:g} s is longer than the run ({tstop:g} s)")
-    elif active is not None and active[1] > active[0]:
-        out = list(np.linspace(active[0], active[1], n))
-    else:
-        out = list(np.linspace(0.0, tstop, n + 1)[1:])
-    if len(out) > limit:
-        raise CnnpathError(f"{len(out)} frames requested; at most {limit} (use a larger --every)")
-    if any(t < 0 or t > tstop * (1 + 1e-9) for t in out):
-        raise CnnpathError(f"frame times must lie in [0, {tstop:g}] s (the run's span)")
-    return out
 
 
 @click.group("plot")

@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from cnnpath.devices.cell import CellParams
+    from cnnpath.mna.accel import Accel
     from cnnpath.netlist.model import Circuit
 
     from .grid import CellGrid
@@ -253,16 +254,20 @@ class SimulationResult:
 def simulate(circuit: Circuit | PathLike, *, tstop: float | None = None,
              tstep: float | None = None, uic: bool | None = None,
              max_steps: int | None = None, max_wall: float | None = None,
-             progress: Callable[[float, float], Any] | None = None) -> SimulationResult:
+             progress: Callable[[float, float], Any] | None = None,
+             accel: Accel | None = None) -> SimulationResult:
     """Run the transient analysis of ``circuit`` (a Circuit, a netlist path or netlist text),
     as ``cnnpath simulate`` does, keeping every accepted point in memory.
 
     ``tstop`` / ``tstep`` / ``uic`` replace the netlist's ``.tran`` values (without a
     ``.tran``, ``tstop`` is required, ``tstep`` defaults to tstop/50 and ``uic`` to False);
     ``max_steps`` / ``max_wall`` bound the run (SimulationError past them);
-    ``progress(t, tstop)`` after each accepted point.
+    ``progress(t, tstop)`` after each accepted point. ``accel`` (a ``cnnpath.mna.accel.Accel``)
+    sets the accelerations (front, latent rows, compiled kernels) for this run; None: the
+    environment's ``CNNPATH_FRONT``, ``CNNPATH_LATENT``, ``CNNPATH_JIT`` (docs/engine.md).
     """
     from cnnpath.mna import Simulator
+    from cnnpath.mna.accel import using
     from cnnpath.mna.vectors import all_vectors
     from cnnpath.netlist.model import Circuit
 
@@ -283,10 +288,11 @@ def simulate(circuit: Circuit | PathLike, *, tstop: float | None = None,
     uic = bool(uic if uic is not None else (tr.uic if tr is not None else False))
     tstart = tr.tstart if tr is not None else 0.0
     tmax = tr.tmax if tr is not None else None
-    sim = Simulator(circuit)
-    x0 = sim.initial_state(uic=uic)  # handed over, so it is computed once
-    res = sim.tran(tstep, tstop, tstart=tstart, tmax=tmax, uic=uic, max_points=max_steps,
-                   max_wall=max_wall, progress=progress, x0=x0)
+    with using(accel):
+        sim = Simulator(circuit)
+        x0 = sim.initial_state(uic=uic)  # handed over, so it is computed once
+        res = sim.tran(tstep, tstop, tstart=tstart, tmax=tmax, uic=uic, max_points=max_steps,
+                       max_wall=max_wall, progress=progress, x0=x0)
     vectors = all_vectors(sim)  # the rawfile's vectors, in ngspice's order
     names, _ = vectors.raw_names()
     data = np.empty((len(res.time), len(names)))

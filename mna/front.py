@@ -21,11 +21,11 @@ on at any size; unset, systems of ``MIN_SIZE`` unknowns or more use it.
 """
 
 import math
-import os
 
 import numpy as np
 import scipy.sparse as sp
 
+from . import accel
 from .kernels import distinct, ranges
 
 MIN_SIZE = 2500  # unknowns below which the full sweeps are kept (the front does not pay)
@@ -35,13 +35,10 @@ BUDGET = 1e-10   # fraction of the smallest Newton tolerance an update may leave
 
 
 def size_switch(variable, n, min_size):
-    """The environment ``variable`` for a system of ``n`` unknowns: ``0`` (or ``false``,
-    ``no``, ``off``): off; ``1`` (``true``, ``yes``, ``on``): on; unset: on from
-    ``min_size`` unknowns."""
-    setting = os.environ.get(variable, "").strip().lower()
-    if setting in ("0", "false", "no", "off"):
-        return False
-    return setting in ("1", "true", "yes", "on") or n >= min_size
+    """The switch of environment ``variable`` for a system of ``n`` unknowns, as
+    ``accel.current()`` sets it: ``0`` (or ``false``, ``no``, ``off``): off; ``1`` (``true``,
+    ``yes``, ``on``): on; unset: on from ``min_size`` unknowns."""
+    return accel.current().on_for(accel.NAMES[variable], n, min_size)
 
 
 def enabled(n):

@@ -1,7 +1,7 @@
 """Optional compiled kernels (numba) for the hottest pieces of a time point of the cell array.
 
 ``kernels()`` returns the compiled functions (module ``mna.jitkernels``), or None when numba
-is not installed or the environment variable ``CNNPATH_JIT`` is ``0``. Unless ``CNNPATH_JIT``
+is not installed or the switch is off (``CNNPATH_JIT=0``, ``mna.accel``). Unless ``CNNPATH_JIT``
 is ``1`` they are also withheld from arrays of fewer than ``MIN_SIZE`` elements, and from all
 until the process has done ``START_WORK`` element-passes (a sweep over n unknowns, a PWL
 evaluation of n cells: n each) in the NumPy code: a process pays about 1.5 s of CPU on the
@@ -28,7 +28,7 @@ numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 ``NUMBA_CACHE_DIR``) makes later processes load the machine code instead of compiling it.
 """
 
-import os
+from . import accel
 
 MIN_SIZE = 2500  # unknowns (or cells) of an array below which the NumPy code is used
 START_WORK = 3e8  # element-passes in the NumPy code before the kernels are loaded
@@ -36,18 +36,15 @@ _KERNELS = None  # the kernels' module, False when unavailable, None before load
 _work = 0.0  # element-passes reported so far
 
 
-def _setting():
-    return os.environ.get("CNNPATH_JIT", "").strip().lower()
-
-
 def enabled():
-    """True unless ``CNNPATH_JIT`` is set to ``0`` (or ``false``, ``no``, ``off``)."""
-    return _setting() not in ("0", "false", "no", "off")
+    """True unless ``CNNPATH_JIT`` is set to ``0`` (or ``false``, ``no``, ``off``; the switch
+    of ``accel.current()``)."""
+    return accel.current().jit is not False
 
 
 def forced():
     """True when ``CNNPATH_JIT`` is ``1`` (or ``true``, ``yes``, ``on``): kernels at any size."""
-    return _setting() in ("1", "true", "yes", "on")
+    return accel.current().jit is True
 
 
 def kernels(size=None, work=0.0):
@@ -57,6 +54,8 @@ def kernels(size=None, work=0.0):
     call) before they are loaded; numba is not imported then. A None with ``size`` may
     become the kernels at a later call."""
     global _KERNELS, _work
+    if not enabled():
+        return None
     if size is not None and not forced():
         if size < MIN_SIZE:
             return None
@@ -66,12 +65,11 @@ def kernels(size=None, work=0.0):
                 return None
     if _KERNELS is None:
         _KERNELS = False
-        if enabled():
-            try:
-                import numba  # noqa: F401
-            except ImportError:
-                pass
-            else:
-                from . import jitkernels
-                _KERNELS = jitkernels
+        try:
+            import numba  # noqa: F401
+        except ImportError:
+            pass
+        else:
+            from . import jitkernels
+            _KERNELS = jitkernels
     return _KERNELS or None

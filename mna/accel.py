@@ -1,0 +1,74 @@
+"""The accelerations' switches in one place: the front (``mna.front``), the latent rows
+(``mna.latent``) and the compiled kernels (``mna.jit``).
+
+Each is on, off, or left to its size rule (None: on from the module's ``MIN_SIZE`` unknowns;
+the kernels also wait until the NumPy code has done ``jit.START_WORK``). ``Accel.from_env``
+reads ``CNNPATH_FRONT``, ``CNNPATH_LATENT`` and ``CNNPATH_JIT`` (``0``, ``false``, ``no``,
+``off``: off; ``1``, ``true``, ``yes``, ``on``: on; anything else: the size rule); this is
+the only module of the engine that reads them. ``using(accel)`` sets the switches for the
+runs inside it (``cnnpath.simulate(..., accel=...)``); ``current()`` is what the engine asks.
+With all three off the engine is the plain reference computation. The kernels give its
+numbers bit for bit; the front and the latent rows leave out updates provably below
+``front.BUDGET`` of the tolerances (waveforms within 1e-12 V, docs/engine.md).
+"""
+
+import contextlib
+import contextvars
+import os
+from dataclasses import dataclass
+
+OFF = ("0", "false", "no", "off")
+ON = ("1", "true", "yes", "on")
+VARIABLES = {"front": "CNNPATH_FRONT", "latent": "CNNPATH_LATENT", "jit": "CNNPATH_JIT"}
+NAMES = {v: k for k, v in VARIABLES.items()}  # environment variable -> switch
+
+
+def _switch(text):
+    text = (text or "").strip().lower()
+    return False if text in OFF else True if text in ON else None
+
+
+@dataclass(frozen=True)
+class Accel:
+    """Front, latent rows, compiled kernels: True (on at any size), False (off) or None (the
+    size rule)."""
+
+    front: bool | None = None
+    latent: bool | None = None
+    jit: bool | None = None
+
+    @classmethod
+    def from_env(cls, environ=None):
+        """The switches the environment sets (``os.environ`` unless ``environ``)."""
+        env = os.environ if environ is None else environ
+        return cls(**{k: _switch(env.get(v)) for k, v in VARIABLES.items()})
+
+    @classmethod
+    def off(cls):
+        """Every acceleration off: the reference computation."""
+        return cls(False, False, False)
+
+    def on_for(self, name, n, min_size):
+        """Whether acceleration ``name`` runs for a system of ``n`` unknowns (the size rule:
+        from ``min_size``)."""
+        value = getattr(self, name)
+        return value if value is not None else n >= min_size
+
+
+_GIVEN = contextvars.ContextVar("cnnpath_accel", default=None)
+
+
+def current():
+    """The switches in force: those of the innermost ``using``, else the environment's."""
+    given = _GIVEN.get()
+    return given if given is not None else Accel.from_env()
+
+
+@contextlib.contextmanager
+def using(accel):
+    """Run the block with ``accel`` (an ``Accel``; None: the environment's)."""
+    token = _GIVEN.set(accel)
+    try:
+        yield accel
+    finally:
+        _GIVEN.reset(token)

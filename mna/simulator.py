@@ -7,6 +7,7 @@ from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.limits import check_memory, circuit_bytes, engine_bytes
 from cnnpath.netlist.model import GROUND
 
+from . import forms
 from .dcop import operating_point
 from .linsolve import LinearSolver
 from .system import System
@@ -46,6 +47,8 @@ class Simulator:
         check_memory(circuit_bytes(circuit), f"compiling {circuit.element_count} elements")
         self.circuit = circuit
         self.system = System(circuit)
+        if circuit.blocks and circuit.element_count <= forms.CHECK_MAX:
+            forms.check_block_path(circuit, self.system)
         self.nodes = self.system.nodes
         self._solver = None  # kept across runs: factorisations are reused by step size
         self.totals = {}  # engine statistics summed over every run of this simulator

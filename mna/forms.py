@@ -1,7 +1,8 @@
 """The invariant between a circuit's forms: blocks and their elements give the same system.
 
-A ``Circuit`` holds ``Element`` objects and array ``Block``s (netlist/blocks.py);
-``Circuit.expanded()`` writes the blocks out as the elements they stand for. The engine's
+A ``Circuit`` holds ``Element`` objects and array ``Block``s (netlist/blocks.py: the
+compiler's, or runs of lines as read); ``Circuit.expanded()`` writes the blocks out as the
+elements they stand for. The engine's
 ``System`` (device groups of arrays) is built from either form, and the two must agree: the
 same unknowns in the same order, the same groups with the same element names in the same
 order, the same numbers in every array (then a run is the same bit for bit).
@@ -59,10 +60,25 @@ def differences(a, b):
     return out
 
 
+def checkable(circuit):
+    """True when ``circuit`` has blocks that ``Circuit.expanded()`` writes out: blocks as
+    read, or the compiler's grids (blocks that ``flatten_blocks`` made are checked as the
+    read circuit they came from, when that is what the simulator is given)."""
+    blocks = circuit.blocks
+    return bool(blocks) and (all(b.lines is not None for b in blocks)
+                             or all(hasattr(b.names, "shape") for b in blocks))
+
+
 def check_block_path(circuit, system):
-    """Assert that ``system`` (built from the flat ``circuit``, blocks and elements) equals
-    the system of ``circuit.expanded()``, array for array."""
+    """Assert that ``system``, built from ``circuit`` (compiled blocks, or blocks as read
+    and flattened by ``netlist.flatten_blocks``), equals the system of the element path:
+    ``circuit.expanded()``, flattened element by element where it has instances."""
+    from cnnpath.netlist.flatten import flatten, needs_flatten
+
     from .system import System
 
-    diff = differences(system, System(circuit.expanded()))
+    elements = circuit.expanded()
+    if needs_flatten(elements):
+        elements = flatten(elements)
+    diff = differences(system, System(elements))
     assert not diff, "the block path differs from the element path: " + "; ".join(diff)

@@ -42,13 +42,14 @@ class Simulator:
 
     def __init__(self, circuit):
         from cnnpath.netlist.flatten import flatten, needs_flatten
+        given = circuit
         if needs_flatten(circuit):
             circuit = flatten(circuit)
         check_memory(circuit_bytes(circuit), f"compiling {circuit.element_count} elements")
         self.circuit = circuit
         self.system = System(circuit)
-        if circuit.blocks and circuit.element_count <= forms.CHECK_MAX:
-            forms.check_block_path(circuit, self.system)
+        if given.element_count <= forms.CHECK_MAX and forms.checkable(given):
+            forms.check_block_path(given, self.system)
         self.nodes = self.system.nodes
         self._solver = None  # kept across runs: factorisations are reused by step size
         self.totals = {}  # engine statistics summed over every run of this simulator

@@ -32,3 +32,25 @@ def test_a_difference_is_named():
     other.bgroups[0].names = list(other.bgroups[0].names)[::-1]
     assert forms.differences(other, System(circuit.expanded())) == [
         "bgroups[0]: element names or their order differ"]
+
+
+def test_blocks_as_read_give_the_element_system(monkeypatch):
+    """A compiled netlist read in columns (forced for a small one) and flattened through
+    ``flatten_blocks``: the same system as its lines read one element each."""
+    import io
+
+    from cnnpath.netlist import columns
+    from cnnpath.netlist.compile_map import write_map_netlist
+    from cnnpath.netlist.flatten import flatten
+    from cnnpath.netlist.maps import from_free
+    from cnnpath.netlist.reader import read_text
+
+    out = io.StringIO()
+    write_map_netlist(from_free(np.ones((5, 5), bool), "t"), (0, 0), out, tstop=50e-9)
+    monkeypatch.setattr(columns, "COLUMNS_FROM", 0)
+    circuit = read_text(out.getvalue())
+    assert forms.checkable(circuit) and all(b.lines is not None for b in circuit.blocks)
+    flat = flatten(circuit)
+    assert flat.blocks and not forms.checkable(flat)  # the engine's blocks: checked as read
+    forms.check_block_path(circuit, System(flat))
+    Simulator(circuit)

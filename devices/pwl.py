@@ -86,6 +86,11 @@ class PwlEvaluator:
             k += (x >= v).view(np.uint8)
         return k.astype(np.intp)
 
+    def locate(self, idx, x):
+        """(slope, intercept, lower end, upper end) of the segments of ``x``, the values of
+        the elements ``idx`` (``PwlRows``: each row's own law)."""
+        return self._locate(idx, x)
+
     def _locate(self, idx, x):
         """(slope, intercept, lower end, upper end) of the segments of ``x`` (the elements
         ``idx``; one law for all, so ``idx`` does not matter here)."""

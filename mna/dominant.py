@@ -218,6 +218,16 @@ class _DiagonalBlock:
         self.add = layout.adder(self._data)
         self.version = 0
 
+    @property
+    def stored(self):
+        """The values by diagonal, (diagonals, columns + 1): read-only for others."""
+        return self._data
+
+    @property
+    def flat(self):
+        """``stored`` as one flat view."""
+        return self._flat
+
     def take(self, data):
         """Take the block's off-diagonal values from the Jacobian data array."""
         self._values.reshape(-1)[self._pos] = data[self.slots]
@@ -370,6 +380,32 @@ class DominantJacobian:
         self._rows = None  # the active set's rows (``_front_rows``)
         self.unknown_sweeps = 0  # sum over sweeps of the unknowns swept
         self.front_solves = 0    # solves restricted to the front
+
+    # what the latent rows (``mna.latent``) read of the solver's state
+    @property
+    def reach(self):
+        """The front's coupling graph and active set (``front.Reach``), or None."""
+        return self._reach
+
+    @property
+    def pinned(self):
+        """True when unknowns are pinned (their rows left out of the sweeps)."""
+        return self._pin is not None
+
+    @property
+    def offsum(self):
+        """Per unknown, the sum of |off-diagonal entries| of its row, as last set up."""
+        return self._offsum
+
+    @property
+    def position(self):
+        """Each unknown's position in the sweeps' (red-black) order."""
+        return self._pos
+
+    def forget(self):
+        """Drop the kept diagonal and key: the next ``setup`` fills every row anew."""
+        self._key = None
+        self._d = None
 
     def setup(self, jl_data, d, jnl, lin_key, nl_offdiag):
         """Take up the Jacobian jl_data + jnl (linear data on the pattern, ``NlJacobian``)

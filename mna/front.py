@@ -157,7 +157,7 @@ class GatheredRows:
     (``_DiagonalBlock.version``): ``takes`` counts the gathers."""
 
     def __init__(self, blk, rows, col_rows):
-        n_cols = blk._data.shape[1] - 1
+        n_cols = blk.stored.shape[1] - 1
         cols = rows[None, :] + blk.offsets[:, None]
         cols[(cols < 0) | (cols >= n_cols)] = n_cols  # outside the block: the spare column
         self._at = cols + (np.arange(len(cols)) * (n_cols + 1))[:, None]  # into the data
@@ -168,7 +168,7 @@ class GatheredRows:
 
     def take(self):
         if self._version != self.blk.version:
-            self.vals = np.take(self.blk._flat, self._at)
+            self.vals = np.take(self.blk.flat, self._at)
             self._version = self.blk.version
             self.takes += 1
 

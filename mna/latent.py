@@ -72,8 +72,8 @@ def _pwl_rows(system):
     PWL law whose output row is its input node (no off-diagonal entry) and each element has
     one output row of its own; else None."""
     out = []
-    for g, _, _, sel_n in system._nl:
-        if sel_n is None or getattr(g, "_pwl", None) is None or g.vin.shape[1] != 1:
+    for g, _, _, sel_n in system.nonlinear_stamps:
+        if sel_n is None or getattr(g, "pwl", None) is None or g.vin.shape[1] != 1:
             return None
         pos, neg = g.pos, g.neg
         if np.all(pos >= 0) and np.all(neg < 0):
@@ -100,7 +100,7 @@ class LatentPoints:
         ``ccap`` (the last capacitor currents) are given."""
         dom = solver.dominant
         s = system
-        if not enabled(s.n) or dom._reach is None or dom._pin is not None or s.stateful:
+        if not enabled(s.n) or dom.reach is None or dom.pinned or s.stateful:
             return None
         if len(s.vsrc) or s.n != s.n_nodes or s.nl_offdiag or s.nl_reads_ground:
             return None
@@ -117,7 +117,7 @@ class LatentPoints:
     @staticmethod
     def wanted(solver):
         """True when the front's last active set is small enough for the latent points."""
-        act = solver.dominant._reach.act if solver.dominant._reach is not None else None
+        act = solver.dominant.reach.act if solver.dominant.reach is not None else None
         return act is not None and len(act) <= LIVE_BACK * solver.system.n
 
     def __init__(self, system, solver, opt, x0, groups, qs=None, ccap=None):
@@ -138,7 +138,7 @@ class LatentPoints:
         self.cap_of[cap.a] = np.arange(len(cap.a))
         self.mark = np.zeros(n, np.int64)  # scratch of ``kernels.distinct``
         # one law for every cell, each its own row (``jitkernels.pwl_rows``)
-        self._one_law = len(groups) == 1 and type(groups[0][0]._pwl) is PwlEvaluator and \
+        self._one_law = len(groups) == 1 and type(groups[0][0].pwl) is PwlEvaluator and \
             len(groups[0][1]) == n
         self._changed = np.zeros(n, np.int64)
         self._rows_buf = np.zeros(len(s.indices), np.int64)
@@ -285,7 +285,7 @@ class LatentPoints:
         k = self._kernels() if self._one_law else None
         if k is not None:
             g, _, sign = self.groups[0]
-            pwl = g._pwl
+            pwl = g.pwl
             m = k.pwl_rows(rows, x, pwl.xs, pwl.seg_slope, pwl.seg_icpt, sign, self.fnl,
                            self.nld, self._changed)
             return self._changed[:m].copy()
@@ -296,7 +296,7 @@ class LatentPoints:
             has = k >= 0
             kk = k[has]
             xv = x[rows[has]]
-            slope, icpt = g._pwl._locate(kk, xv)[:2]
+            slope, icpt = g.pwl.locate(kk, xv)[:2]
             val = slope * xv
             val += icpt
             acc[has] += val if sign > 0 else -val
@@ -333,25 +333,25 @@ class LatentPoints:
     def _setup(self, ag0):
         """The linear part for ag0; the whole diagonal when it is new."""
         jl_data, jl = self.solver.linear_part(ag0)
-        key = self.solver._lin_key
+        key = self.solver.linear_key
         if not isinstance(jl, DiagonalMatrix):
             raise Unsuitable()
         self.jl = jl
-        self.offsets = self.s._matvec_layout.offsets.astype(np.int64)
+        self.offsets = self.s.matvec_layout.offsets.astype(np.int64)
         if key != self.lin_key:
-            self.d = self.solver._jlin_diag + self.nld
+            self.d = self.solver.linear_diagonal + self.nld
             if self.dom.setup(jl_data, self.d, None, key, False) is None:
                 raise Unsuitable()
-            self.margin = float((np.abs(self.d) - self.dom._offsum).min(initial=np.inf))
+            self.margin = float((np.abs(self.d) - self.dom.offsum).min(initial=np.inf))
             self.lin_key = key
             self.solver.mode = None  # the solver's own Newton state is no longer valid
             self.solver.newton_memo = None
 
     def _slopes_changed(self, changed):
         if changed.size:
-            self.d[changed] = self.solver._jlin_diag[changed] + self.nld[changed]
+            self.d[changed] = self.solver.linear_diagonal[changed] + self.nld[changed]
             self.margin = min(self.margin, float((np.abs(self.d[changed]) -
-                                                  self.dom._offsum[changed]).min()))
+                                                  self.dom.offsum[changed]).min()))
             if not self.dom.update_rows(self.d, changed):
                 raise Unsuitable()
 
@@ -468,7 +468,7 @@ class LatentPoints:
     def _solve(self, live, x, hi, tau, log_q):
         """(unknowns, update) on the active set, or None (an LU would be needed)."""
         dom = self.dom
-        ac = np.abs(self.F[live] * dom.inv_d[dom._pos[live]])
+        ac = np.abs(self.F[live] * dom.inv_d[dom.position[live]])
         if tau > 0.0 and not (ac > tau).any():
             # no source anywhere: every |y*_i| <= tau / (1 - theta) <= BUDGET / 2, so the
             # update 0 is within the front's bound (the kept active set is not swept)
@@ -552,7 +552,7 @@ class LatentPoints:
         cand = live[quiet]
         if not cand.size:
             return
-        ac = np.abs(self.F[cand] * self.dom.inv_d[self.dom._pos[cand]])
+        ac = np.abs(self.F[cand] * self.dom.inv_d[self.dom.position[cand]])
         ok = ac <= SAFETY * self.tau
         rest = cand[ok]
         if not rest.size:
@@ -592,6 +592,5 @@ class LatentPoints:
         """The solver's kept state no longer matches what its own Newton expects."""
         self.solver.mode = None
         self.solver.newton_memo = None
-        self.dom._key = None
-        self.dom._d = None
+        self.dom.forget()
 

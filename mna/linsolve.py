@@ -75,6 +75,16 @@ class LinearSolver:
         self.lu_uses = 0  # prepares and solves on the LU path (a Newton memo needs none)
         self.newton_memo = None  # (inputs, entry state, result) of the last Newton solve
 
+    @property
+    def linear_key(self):
+        """The key of the linear part last set up (``linear_part``), or None."""
+        return self._lin_key
+
+    @property
+    def linear_diagonal(self):
+        """The diagonal of the linear part last set up, or None."""
+        return self._jlin_diag
+
     def _reset_update(self):
         self._zcol = {}          # unknown -> (row indices, values) of its column of Z
         self._S = None           # unknowns where J differs from J_ref (None: J == J_ref)

@@ -152,7 +152,7 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
         system.start_load(init)
         return _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc)
     entry = solver.state_token()
-    key = (solver._lin_key, dc, max_iter, tol)
+    key = (solver.linear_key, dc, max_iter, tol)
     memo = solver.newton_memo
     if entry is not None and memo is not None and memo[0] == key and \
             solver.same_state(entry, memo[1]) and all(
@@ -184,7 +184,7 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
     Raises NewtonFailure when max_iter is exceeded or an iterate is not finite.
     """
     jl_data, jl = lin  # solver.linear_part(ag0, extra_diag), taken by newton()
-    lin_key = solver._lin_key
+    lin_key = solver.linear_key
     f0 = hist - b  # the part of F that does not depend on x
     x = x0
     last = None

@@ -309,6 +309,17 @@ class System:
         """``NlJacobian`` at these derivative arrays."""
         return NlJacobian(self, ders)
 
+    @property
+    def nonlinear_stamps(self):
+        """Per nonlinear group: (group, its Jacobian slots, I-type selections of the
+        positive and the negative rows (None: a V-type group's branch rows))."""
+        return self._nl
+
+    @property
+    def matvec_layout(self):
+        """``matvec_form``'s layout (a ``DiagonalLayout`` or CSR arrays), None before use."""
+        return self._matvec_layout
+
     def matvec_form(self, data):
         """The matrix with this data (on the shared pattern) for ``kernels.add_matvec``: by
         diagonals when it lies on a few (a cell array's 5-point pattern), else as CSR with

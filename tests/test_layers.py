@@ -4,7 +4,8 @@ Every module of cnnpath/, netlist/, devices/, mna/ and flows/ is parsed; every i
 (top level, inside functions, under ``TYPE_CHECKING``, relative or absolute). The graph of
 imports between the project's modules must have no cycle, each module must sit in exactly one
 layer and import only its own layer or layers below, the forbidden imports of
-[tool.cnnpath.forbidden] must not occur, and no module may import another's private name.
+[tool.cnnpath.forbidden] must not occur, and no module may import another's private name
+or read the private fields of another module's objects.
 """
 
 import ast
@@ -123,9 +124,32 @@ def test_no_private_name_crosses_modules(graph):
     assert not bad, "\n".join(bad)
 
 
+def private_reads(path):
+    """[(line, expression)]: reads of ``obj._name`` where obj is not self or cls and no class
+    of the same module sets ``self._name`` (another module's private state)."""
+    tree = ast.parse(path.read_text(), str(path))
+    own = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)
+           and isinstance(n.value, ast.Name) and n.value.id in ("self", "cls")}
+    return [(n.lineno, ast.unparse(n)) for n in ast.walk(tree)
+            if isinstance(n, ast.Attribute) and n.attr.startswith("_")
+            and not n.attr.startswith("__") and n.attr not in own
+            and not (isinstance(n.value, ast.Name) and n.value.id in ("self", "cls"))]
+
+
+def test_no_module_reads_another_modules_private_state():
+    """Objects of other modules are read through their public names (properties where the
+    state is private), never ``other._field``."""
+    bad = [f"{name} line {line}: {text}" for name, path in project_modules().items()
+           for line, text in private_reads(path)]
+    assert not bad, "\n".join(bad)
+
+
 def test_the_checks_catch_a_violation(tmp_path):
     """The resolution of relative imports finds an upward import in a module written for it."""
     mods = {"cnnpath.netlist.a": tmp_path / "a.py", "cnnpath.flows.speed": tmp_path / "s.py"}
     mods["cnnpath.netlist.a"].write_text("def f():\n    from ..flows.speed import _t\n")
     assert imports("cnnpath.netlist.a", mods["cnnpath.netlist.a"], mods) == [
         ("cnnpath.flows.speed", "_t", 2)]
+    mods["cnnpath.flows.speed"].write_text(
+        "class A:\n    def f(self, o):\n        self._k = o._k + o._j\n")
+    assert private_reads(mods["cnnpath.flows.speed"]) == [(3, "o._j")]

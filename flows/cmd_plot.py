@@ -11,7 +11,7 @@ from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.maps import load_map
 
 from . import plots, speed
-from .plots import DEFAULT_FRAMES, MAX_FRAMES, frame_times  # noqa: F401 (the commands' own)
+from .plots import DEFAULT_FRAMES, MAX_FRAMES, frame_times  # noqa: F401 (kept importable here)
 from .cliutil import COORD, SPICE_VALUE, SPICE_VALUES, plural, run_guarded
 from .progress import Progress
 

@@ -36,6 +36,7 @@ from .solve_result import SolveResult
 if TYPE_CHECKING:
     import matplotlib.figure as mpl_figure
 
+    import cnnpath.mna.accel as mna_accel
     import cnnpath.mna.rawdata as mna_rawdata
 else:
     class _LazyModule:
@@ -51,6 +52,7 @@ else:
 
     mpl_figure = _LazyModule("matplotlib.figure")
     mna_rawdata = _LazyModule("cnnpath.mna.rawdata")  # its package imports the engine
+    mna_accel = _LazyModule("cnnpath.mna.accel")
 
 
 def __getattr__(name: str) -> Any:
@@ -149,15 +151,16 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
     from cnnpath.netlist.compile_map import compile_map as compile_array
 
     from .solve import as_cell
+    from .speed import with_tp_tables
 
     options = {"ib": ib, "tstop": tstop, "tstep": tstep, "ron": ron, "k": k,
                "stim_amp": stim_amp, "stim_width": stim_width, "diag_ron": diag_ron}
     options = {key: float(v) for key, v in options.items() if v is not None}
     mapdata = load_map(map, threshold=threshold, k=k)
-    return compile_array(mapdata, as_cell(target, "target"), params, clamp=bool(clamp),
-                         op=bool(op), mismatch=_mismatch(mismatch),
-                         cost=_cost(cost, mapdata.shape), neighbours=neighbours, **options,
-                         **_gates(gates, vgate, gate_model))
+    return with_tp_tables(compile_array, mapdata, as_cell(target, "target"), params,
+                          clamp=bool(clamp), op=bool(op), mismatch=_mismatch(mismatch),
+                          cost=_cost(cost, mapdata.shape), neighbours=neighbours, **options,
+                          **_gates(gates, vgate, gate_model))
 
 
 def _mismatch(mismatch: MismatchLike) -> Mismatch | None:
@@ -291,16 +294,20 @@ class SimulationResult:
 def simulate(circuit: Circuit | PathLike, *, tstop: float | None = None,
              tstep: float | None = None, uic: bool | None = None,
              max_steps: int | None = None, max_wall: float | None = None,
-             progress: Callable[[float, float], Any] | None = None) -> SimulationResult:
+             progress: Callable[[float, float], Any] | None = None,
+             accel: mna_accel.Accel | None = None) -> SimulationResult:
     """Run the transient analysis of ``circuit`` (a Circuit, a netlist path or netlist text),
     as ``cnnpath simulate`` does, keeping every accepted point in memory.
 
     ``tstop`` / ``tstep`` / ``uic`` replace the netlist's ``.tran`` values (without a
     ``.tran``, ``tstop`` is required, ``tstep`` defaults to tstop/50 and ``uic`` to False);
     ``max_steps`` / ``max_wall`` bound the run (SimulationError past them);
-    ``progress(t, tstop)`` after each accepted point.
+    ``progress(t, tstop)`` after each accepted point. ``accel`` (a ``cnnpath.mna.accel.Accel``)
+    sets the accelerations (front, latent rows, compiled kernels) for this run; None: the
+    environment's ``CNNPATH_FRONT``, ``CNNPATH_LATENT``, ``CNNPATH_JIT`` (docs/engine.md).
     """
     from cnnpath.mna import Simulator
+    from cnnpath.mna.accel import using
     from cnnpath.mna.vectors import all_vectors
 
     if not isinstance(circuit, Circuit):
@@ -315,10 +322,11 @@ def simulate(circuit: Circuit | PathLike, *, tstop: float | None = None,
     uic = bool(uic if uic is not None else (tr.uic if tr is not None else False))
     tstart = tr.tstart if tr is not None else 0.0
     tmax = tr.tmax if tr is not None else None
-    sim = Simulator(circuit)
-    x0 = sim.initial_state(uic=uic)  # handed over, so it is computed once
-    res = sim.tran(tstep, tstop, tstart=tstart, tmax=tmax, uic=uic, max_points=max_steps,
-                   max_wall=max_wall, progress=progress, x0=x0)
+    with using(accel):
+        sim = Simulator(circuit)
+        x0 = sim.initial_state(uic=uic)  # handed over, so it is computed once
+        res = sim.tran(tstep, tstop, tstart=tstart, tmax=tmax, uic=uic, max_points=max_steps,
+                       max_wall=max_wall, progress=progress, x0=x0)
     vectors = all_vectors(sim)  # the rawfile's vectors, in ngspice's order
     names, _ = vectors.raw_names()
     data = np.empty((len(res.time), len(names)))
@@ -480,9 +488,8 @@ def plot_frames(result: SimulationResult | PathLike, map: MapLike | None = None,
     """The figure of ``cnnpath plot frames``: the cell voltages of an array run (a
     SimulationResult or a rawfile path) as grey frames at ``times`` (s; default ``n`` evenly
     spaced times ending at the last point); ``map`` draws the obstacle outline."""
-    from .cmd_plot import frame_times
     from .grid import GridRaw
-    from .plots import frames_figure
+    from .plots import frame_times, frames_figure
 
     grid = result.grid() if isinstance(result, SimulationResult) else GridRaw(result)
     free = None if map is None else load_map(map).free

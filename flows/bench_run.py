@@ -13,7 +13,7 @@ import math
 import time
 from pathlib import Path
 
-from cnnpath import __version__
+from cnnpath.version import __version__
 from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.maps import from_free, load_map
 from cnnpath.netlist.scen import ScenError, check_fits, read_scen

@@ -21,11 +21,11 @@ on at any size; unset, systems of ``MIN_SIZE`` unknowns or more use it.
 """
 
 import math
-import os
 
 import numpy as np
 import scipy.sparse as sp
 
+from . import accel
 from .kernels import distinct, ranges
 
 MIN_SIZE = 2500  # unknowns below which the full sweeps are kept (the front does not pay)
@@ -35,13 +35,10 @@ BUDGET = 1e-10   # fraction of the smallest Newton tolerance an update may leave
 
 
 def size_switch(variable, n, min_size):
-    """The environment ``variable`` for a system of ``n`` unknowns: ``0`` (or ``false``,
-    ``no``, ``off``): off; ``1`` (``true``, ``yes``, ``on``): on; unset: on from
-    ``min_size`` unknowns."""
-    setting = os.environ.get(variable, "").strip().lower()
-    if setting in ("0", "false", "no", "off"):
-        return False
-    return setting in ("1", "true", "yes", "on") or n >= min_size
+    """The switch of environment ``variable`` for a system of ``n`` unknowns, as
+    ``accel.current()`` sets it: ``0`` (or ``false``, ``no``, ``off``): off; ``1`` (``true``,
+    ``yes``, ``on``): on; unset: on from ``min_size`` unknowns."""
+    return accel.current().on_for(accel.NAMES[variable], n, min_size)
 
 
 def enabled(n):
@@ -160,7 +157,7 @@ class GatheredRows:
     (``_DiagonalBlock.version``): ``takes`` counts the gathers."""
 
     def __init__(self, blk, rows, col_rows):
-        n_cols = blk._data.shape[1] - 1
+        n_cols = blk.stored.shape[1] - 1
         cols = rows[None, :] + blk.offsets[:, None]
         cols[(cols < 0) | (cols >= n_cols)] = n_cols  # outside the block: the spare column
         self._at = cols + (np.arange(len(cols)) * (n_cols + 1))[:, None]  # into the data
@@ -171,7 +168,7 @@ class GatheredRows:
 
     def take(self):
         if self._version != self.blk.version:
-            self.vals = np.take(self.blk._flat, self._at)
+            self.vals = np.take(self.blk.flat, self._at)
             self._version = self.blk.version
             self.takes += 1
 

@@ -7,6 +7,7 @@ from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.limits import check_memory, circuit_bytes, engine_bytes
 from cnnpath.netlist.model import GROUND
 
+from . import forms
 from .dcop import operating_point
 from .linsolve import LinearSolver
 from .system import System
@@ -41,11 +42,14 @@ class Simulator:
 
     def __init__(self, circuit):
         from cnnpath.netlist.flatten import flatten, needs_flatten
+        given = circuit
         if needs_flatten(circuit):
             circuit = flatten(circuit)
         check_memory(circuit_bytes(circuit), f"compiling {circuit.element_count} elements")
         self.circuit = circuit
         self.system = System(circuit)
+        if given.element_count <= forms.CHECK_MAX and forms.checkable(given):
+            forms.check_block_path(given, self.system)
         self.nodes = self.system.nodes
         self._solver = None  # kept across runs: factorisations are reused by step size
         self.totals = {}  # engine statistics summed over every run of this simulator

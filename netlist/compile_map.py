@@ -416,11 +416,14 @@ def _write_resistor_gates(mapdata, spec, cells, out):
     if diag is not None:
         out.write("\n* diagonal pass gates: rd<r>_<c> = (r,c)-(r+1,c+1), "
                   "ra<r>_<c> = (r,c+1)-(r+1,c)\n")
-        text_d, text_a = value_text(diag[0]), value_text(diag[1])
-        for r in range(h - 1):  # each block's two gates together, as the blocks expand
-            out.write("".join([f"rd{r}_{c} n{r}_{c} n{r + 1}_{c1} {vd}\n"
-                               f"ra{r}_{c} n{r}_{c1} n{r + 1}_{c} {va}\n"
-                               for c, c1, vd, va in zip(cols, cols[1:], text_d[r], text_a[r])]))
+        # every rd gate, then every ra gate: the blocks' order, which the engine's device
+        # group keeps (Circuit.expanded, mna/forms.py)
+        for r, row in enumerate(value_text(diag[0])):
+            out.write("".join([f"rd{r}_{c} n{r}_{c} n{r + 1}_{c1} {v}\n"
+                               for c, c1, v in zip(cols, cols[1:], row)]))
+        for r, row in enumerate(value_text(diag[1])):
+            out.write("".join([f"ra{r}_{c} n{r}_{c1} n{r + 1}_{c} {v}\n"
+                               for c, c1, v in zip(cols, cols[1:], row)]))
 
 
 _SHAPE_LINE = re.compile(r"\* source map: .* \((\d+) rows x (\d+) columns, ")

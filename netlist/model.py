@@ -175,16 +175,19 @@ GROUND = "0"
 def expanded_elements(circuit):
     """Every element of ``circuit``: its blocks' expanded, then its plain elements.
 
-    Consecutive blocks over grids of one shape are written element by element in turn (a
-    cell's capacitor, bias and law together, as a subcircuit instance expands). Blocks as
-    read (``lines`` given) and the plain elements are in line order, as in the text."""
+    Consecutive blocks of different kinds over grids of one shape are written element by
+    element in turn (a cell's capacitor, bias and law together, as a subcircuit instance
+    expands); a block of a kind already in the run starts a new run, so that each kind's
+    elements keep the blocks' order, as the engine's device groups do (mna/forms.py). Blocks
+    as read (``lines`` given) and the plain elements are in line order, as in the text."""
     if any(b.lines is not None for b in circuit.blocks):
         out = [e for b in circuit.blocks for e in b.elements(circuit.block_nodes)]
         out.extend(circuit.elements)
         return tuple(sorted(out, key=lambda e: e.line))
     out, run = [], []
     for blk in circuit.blocks + (None,):
-        if run and (blk is None or blk.names.shape != run[0].names.shape):
+        if run and (blk is None or blk.names.shape != run[0].names.shape
+                    or any(b.kind == blk.kind for b in run)):
             parts = [list(b.elements(circuit.block_nodes)) for b in run]
             out.extend(e for row in zip(*parts) for e in row)
             run = []

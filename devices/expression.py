@@ -135,9 +135,9 @@ def evaluate(tpl, vars_):
         (a, da), (b, db) = ev(e[1]), ev(e[2])
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             val = np.power(np.abs(a), b)
-            if e[2][0] == "num":  # D(a^c) = c * pwr(a, c-1) * D(a)
+            if e[2][0] == "num":  # D(a^c) = c * pwr(a, c-1) * D(a); ngspice folds c = 0 to 0
                 c = float(e[2][1])
-                return val, scale_d(da, c * _pwr(a, c - 1.0))
+                return val, [None] * nvar if c == 0 else scale_d(da, c * _pwr(a, c - 1.0))
             # D(a^b) = a^b * (b * D(a)/a + D(b) * log|a|), ngspice's log(0) being -1e99
             mag = np.abs(a)
             log = np.where(mag > 0, np.log(np.where(mag > 0, mag, 1.0)), -1e99)
@@ -168,7 +168,8 @@ def evaluate(tpl, vars_):
             return val, pick_d(take_a, da, db)
         raise ValueError(f"unknown function {name!r}")
 
-    return ev(tpl)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        return ev(tpl)  # a NaN or inf is the caller's to report, not numpy's to warn about
 
 
 # --- exact PWL tables for univariate piecewise-linear templates ---------------------------

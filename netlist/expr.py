@@ -384,7 +384,29 @@ def fold(ast, params, keep=frozenset()):
     b = fold(ast[2], params, keep)
     if a[0] == "num" and b[0] == "num":
         return ("num", _binary(tag, a[1], b[1]))
+    if tag == "pow" and b[0] == "num" and is_operation(ast[2]):
+        b = operation_kept(ast[2], lambda e: fold(e, params, keep))
     return (tag, a, b)
+
+
+def is_operation(exponent):
+    """True when a power's exponent is an operation, not one number or parameter (``(p-1)``,
+    ``(1/3)``): ngspice's B-source parser keeps it as an operation node and differentiates
+    the power by its general formula even when the operation is constant."""
+    return exponent[0] not in ("num", "param")
+
+
+def operation_kept(ast, fold_):
+    """The operation ``ast`` (constant) with its operands folded by ``fold_`` and its root
+    kept, so that a power over it keeps ngspice's general derivative."""
+    tag = ast[0]
+    if tag == "neg":
+        return ("neg", fold_(ast[1]))
+    if tag == "call":
+        return ("call", ast[1], tuple(fold_(a) for a in ast[2]))
+    if tag == "pwl":
+        return ("pwl", fold_(ast[1]), ast[2])
+    return (tag, fold_(ast[1]), fold_(ast[2]))
 
 
 def evaluate(ast, env=None, voltages=None):

@@ -80,6 +80,8 @@ def colfold(ast, env):
         return _scalar(("pwl", x, ast[2]))
     a, b = colfold(ast[1], env), colfold(ast[2], env)
     if a[0] != "num" or b[0] != "num":
+        if tag == "pow" and b[0] == "num" and expr.is_operation(ast[2]):
+            b = expr.operation_kept(ast[2], lambda e: colfold(e, env))
         return (tag, a, b)
     if not (_is_col(a[1]) or _is_col(b[1])):
         return _scalar((tag, a, b))
@@ -321,7 +323,8 @@ class _Builder:
         try:
             if any(not isinstance(p, _Part) for p in bparts):
                 raise _Fallback
-            blocks.extend(self.bsources(bparts))
+            if bparts:
+                blocks.extend(self.bsources(bparts))
         except _Fallback:
             plain.extend(e for p in bparts for e in self.as_elements(p))
         plain.extend(p for p in seq if p.kind not in "RCI" and not (

@@ -30,6 +30,9 @@ B_EXPRESSIONS = [
     "max(v(@x),v(@w))", "min(v(@x),1)", "max(1,v(@x))",
     "pwl(v(@x), -2,1, 0,-1, 1,3)", "pwl(v(@x)*v(@w), -1,0, 1,2)",
     "{p2}*v(@x)+{p3}", "{p2}+v(@x)*{p3}",
+    # an operation as exponent keeps ngspice's general derivative, also at x = 0
+    "v(@x)*abs(v(@x))^({p3}-2.5)", "v(@x)^({p2}-1)", "v(@x)^(0.5+0)", "abs(v(@x))^(1/2)",
+    "v(@x)^0", "v(@x)^(0)", "v(@x)^({p2}-2)",
 ]
 
 #: (x, w) operating points: both signs, ties (x = w, x at 1), pwl breakpoints (x = 0, 1).

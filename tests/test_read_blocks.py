@@ -151,3 +151,26 @@ def test_small_netlists_read_into_elements_and_large_ones_into_columns():
     big = read_text("big\n" + "\n".join(f"r{k} a{k} a{k + 1} 1k" for k in range(n)) + "\n")
     assert [b.kind for b in big.blocks] == ["R"] and not big.elements
     assert big.block_nodes[:3] == ["a0", "a1", "a2"] and big.element_count == n
+
+
+def _chain(n, body):
+    """A netlist of ``n`` instances of ``cell`` (``body``: its element lines) in a chain."""
+    lines = ["instances of one kind mix", ".subckt cell a b params: p=1.5", *body, ".ends",
+             "vin n0 0 PULSE(0 1 1n 1n 1n 20n 0)"]
+    lines += [f"x{k} n{k} n{k + 1} cell" + (f" p={1.5 + k % 3 * 0.25}" if k % 2 else "")
+              for k in range(n)]
+    return "\n".join(lines + ["r9 n%d 0 1k" % n, ".tran 0.1n 10n", ".end", ""])
+
+
+@pytest.mark.parametrize("text", [
+    _chain(40, ["r1 a b 1k", "c1 b 0 1p"]),  # no I, no B
+    _chain(40, ["r1 a b 1k"]),  # resistors only
+    _chain(40, ["r1 a m 1k", "c1 m 0 1p", "r2 m b 2k"]),  # internal nodes, no B
+    _chain(40, ["r1 a b 1k", "i1 b 0 1u"]),  # no C
+    _chain(40, ["r1 a b 1k", "b1 b 0 I={1m*V(b)*abs(V(b))^(p-1)}"]),  # a kept exponent
+    "rc chain\nvin n0 0 PULSE(0 1 1n 1n 1n 20n 0)\n"
+    + "".join(f"r{k} n{k} n{k + 1} 1k\nc{k} n{k + 1} 0 1p\n" for k in range(30))
+    + ".tran 0.1n 10n\n.end\n",  # no instance, no B
+], ids=["rc", "r", "internal", "ri", "power", "plain"])
+def test_every_mix_of_element_kinds_takes_the_block_path_as_the_element_path(text):
+    assert_same_run(text)

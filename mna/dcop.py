@@ -1,8 +1,11 @@
-"""DC operating point: Newton, then gmin stepping, then source stepping (as ngspice's CKTop)."""
+"""DC operating point in ngspice 39's order (CKTop): Newton, gmin stepping, source stepping,
+then the transient operating point (optran)."""
+
+import warnings
 
 import numpy as np
 
-from cnnpath.netlist.errors import SimulationError
+from cnnpath.netlist.errors import CnnpathWarning, SimulationError
 
 from .linsolve import LinearSolver
 from .newton import NewtonFailure, Tolerances, newton
@@ -10,8 +13,21 @@ from .newton import NewtonFailure, Tolerances, newton
 IC_HOLD = 1e10  # conductance that holds a .ic node during the operating point (ngspice)
 
 
-def operating_point(system, options, ic=None, x0=None):
-    """Solve the DC operating point; ``ic`` maps node index -> held voltage (.ic without uic)."""
+class _Singular(NewtonFailure):
+    """The Jacobian was singular (a node without a DC path, a loop of voltage sources)."""
+
+    def __init__(self, message):
+        super().__init__(0)
+        self.message = message
+
+
+def operating_point(system, options, ic=None, x0=None, optran=None):
+    """Solve the DC operating point; ``ic`` maps node index -> held voltage (.ic without uic).
+
+    ``options`` (``TranOptions``): ``noopiter`` skips the first Newton, ``gminsteps`` and
+    ``srcsteps`` 0 skip gmin and source stepping. ``optran()``, given, is tried last and
+    returns the state a transient at the sources' t = 0 values reaches. Each failed stage
+    and a singular matrix give one warning line, as ngspice prints them."""
     tol = Tolerances(system, options.reltol, options.vntol, options.abstol)
     solver = LinearSolver(system)
     n = system.n
@@ -22,46 +38,81 @@ def operating_point(system, options, ic=None, x0=None):
         hold_rhs[k] = IC_HOLD * v
     x = np.zeros(n) if x0 is None else np.asarray(x0, float).copy()
     stats = {"newton_iterations": 0}
+    singular = []  # the first singular matrix's message (warned once)
+    notes = []  # warning lines, given when a later stage succeeds (a failure is one error)
+
+    def done(x_op):
+        for text in notes:
+            warnings.warn(text, CnnpathWarning, stacklevel=3)
+        return x_op
 
     def attempt(x_start, extra, scale, init=None):
         b = system.source_vector(None, scale) + hold_rhs
         diag = hold + extra
-        return newton(system, solver, tol, x_start, 0.0, np.zeros(n), b,
-                      max_iter=options.itl1, extra_diag=diag, stats=stats, dc=True,
-                      init=init)[0]
+        try:
+            return newton(system, solver, tol, x_start, 0.0, np.zeros(n), b,
+                          max_iter=options.itl1, extra_diag=diag, stats=stats, dc=True,
+                          init=init)[0]
+        except SimulationError as e:
+            if not str(e).startswith("singular matrix"):
+                raise
+            if not singular:
+                singular.append(str(e))
+                notes.append(str(e))
+            raise _Singular(str(e)) from None
 
-    try:  # MOSFETs start from their junction guess (ngspice's MODEINITJCT)
-        return attempt(x, 0.0, 1.0, ("jct",))
-    except NewtonFailure as e:
-        culprit = e.culprit
-    # gmin stepping: a large conductance to ground on every unknown, reduced decade by decade
-    try:
-        xg = x
-        g = 1e-2
-        while g > options.gmin:
-            xg = attempt(xg, np.where(system.is_voltage, g, 0.0), 1.0)
-            g /= 10.0
-        return attempt(xg, 0.0, 1.0)
-    except NewtonFailure:
-        pass
-    # source stepping: ramp every independent source from 0 to its value
-    try:
-        xs = np.zeros(n)
-        step, s = 0.1, 0.0
-        while s < 1.0:
-            nxt = min(1.0, s + step)
-            try:
-                xs = attempt(xs, 0.0, nxt)
-                s = nxt
-                step = min(step * 2.0, 0.5)
-            except NewtonFailure:
-                step /= 4.0
-                if step < 1e-4:
-                    raise
-        return xs
-    except NewtonFailure as e:
-        culprit = culprit or e.culprit  # the first is at the full sources
-        where = culprit or f"trouble node {system.unknown_name(e.worst)}"
-        raise SimulationError(
-            f"no convergence in the DC operating point (gmin and source stepping failed); "
-            f"{where}") from None
+    culprit = failure = None
+    if not options.noopiter:
+        try:  # MOSFETs start from their junction guess (ngspice's MODEINITJCT)
+            return attempt(x, 0.0, 1.0, ("jct",))
+        except NewtonFailure as e:
+            culprit, failure = e.culprit, e
+    if options.gminsteps >= 1:
+        # a large conductance to ground on every unknown, reduced decade by decade
+        try:
+            xg = x
+            g = 1e-2
+            while g > options.gmin:
+                xg = attempt(xg, np.where(system.is_voltage, g, 0.0), 1.0)
+                g /= 10.0
+            return done(attempt(xg, 0.0, 1.0))
+        except NewtonFailure as e:
+            failure = failure or e
+            notes.append("gmin stepping failed")
+    if options.srcsteps >= 1:
+        try:
+            return done(_source_stepping(attempt, n))
+        except NewtonFailure as e:
+            culprit, failure = culprit or e.culprit, failure or e  # the first: full sources
+            notes.append("source stepping failed")
+    if failure is None:
+        where = "Newton, gmin and source stepping switched off"
+    else:
+        where = singular[0] if singular else \
+            culprit or f"trouble node {system.unknown_name(failure.worst)}"
+    stages = "gmin and source stepping"
+    if optran is not None:
+        notes.append("the operating point is the transient operating point (optran)")
+        try:
+            return done(optran())
+        except SimulationError as e:
+            stages = "gmin stepping, source stepping and transient op"
+            where = where if str(e) == where else f"{where}; {e}"
+    raise SimulationError(f"no convergence in the DC operating point ({stages} failed); "
+                          f"{where}")
+
+def _source_stepping(attempt, n):
+    """Every independent source ramped from 0 to its value (NewtonFailure when stuck)."""
+    xs = np.zeros(n)
+    step, s = 0.1, 0.0
+    while s < 1.0:
+        nxt = min(1.0, s + step)
+        try:
+            xs = attempt(xs, 0.0, nxt)
+            s = nxt
+            step = min(step * 2.0, 0.5)
+        except NewtonFailure:
+            step /= 4.0
+            if step < 1e-4:
+                raise
+    return xs

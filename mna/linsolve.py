@@ -373,12 +373,16 @@ def describe_singular(system, data):
     from scipy.sparse.csgraph import connected_components
 
     n = system.n
-    m = system.matrix(np.abs(data)).tocoo()
-    keep = m.data > 0
-    rows, cols = m.row[keep], m.col[keep]
-    # an unknown with a nonzero diagonal is tied to ground through some element
-    grounded = np.zeros(n, bool)
-    grounded[rows[rows == cols]] = True
+    m = system.matrix(data).tocoo()
+    keep = m.data != 0
+    rows, cols, vals = m.row[keep], m.col[keep], m.data[keep]
+    # a row whose node-voltage entries do not cancel is tied to ground through some element
+    # (a conductance to ground, a voltage source from ground); a resistor between two
+    # nodes adds entries that cancel in both rows
+    on_nodes = cols < system.n_nodes
+    total = np.bincount(rows[on_nodes], vals[on_nodes], minlength=n)
+    size = np.bincount(rows[on_nodes], np.abs(vals[on_nodes]), minlength=n)
+    grounded = np.abs(total) > 1e-9 * size
     off = rows != cols
     g = sp.coo_matrix((np.ones(off.sum()), (rows[off], cols[off])), shape=(n, n))
     ncomp, labels = connected_components(g, directed=False)

@@ -10,7 +10,7 @@ from cnnpath.netlist.model import GROUND
 from .dcop import operating_point
 from .linsolve import LinearSolver
 from .system import System
-from .transient import TranOptions, run_transient
+from .transient import TranOptions, run_transient, transient_op
 
 
 class Result:
@@ -112,8 +112,9 @@ class Simulator:
             x = np.zeros(s.n)
             x[pos] = vals
             return x
-        return operating_point(s, TranOptions(self._options(options)),
-                               dict(zip(pos.tolist(), vals.tolist())))
+        opts = TranOptions(self._options(options))
+        return operating_point(s, opts, dict(zip(pos.tolist(), vals.tolist())),
+                               optran=lambda: transient_op(s, opts))
 
     def _options(self, options):
         o = dict(self.circuit.options)

@@ -74,11 +74,29 @@ class TranOptions:
         self.maxord = int(float(o.get("maxord", 2)))
         # ngspice raises the order from 1 to 2 only (dctran.c), for trap and gear alike
         self.maxord = min(max(self.maxord, 1), 2)
+        # the operating point's sequence (mna.dcop): first iteration, gmin and source stepping
+        self.noopiter = bool(o.get("noopiter", False))
+        self.gminsteps = int(float(o.get("gminsteps", 1)))
+        self.srcsteps = int(float(o.get("srcsteps", 1)))
+
+
+OPTRAN_STEP, OPTRAN_TIME = 100e-9, 10e-6
+"""ngspice 39's transient operating point: steps of at most 100 ns for 10 us."""
+
+
+def transient_op(system, options):
+    """ngspice's optran: a transient from the zero state with every source held at its
+    t = 0 value, for ``OPTRAN_TIME``; its last state is the operating point."""
+    last = []
+    run_transient(system, OPTRAN_STEP, OPTRAN_TIME, np.zeros(system.n), uic=False,
+                  options=options, on_point=lambda t, x: last.append(x) if t == OPTRAN_TIME
+                  else None, frozen=True)
+    return last[-1] if last else np.zeros(system.n)
 
 
 def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, options=None,
                   on_point=None, stop=None, max_points=None, max_wall=None, solver=None,
-                  warm_start=None, on_moved=None):
+                  warm_start=None, on_moved=None, frozen=False):
     """Integrate from the state x0 at t=0 to tstop. Returns a stats dict.
 
     ``x0`` is the operating point (or the UIC initial vector). ``on_point(t, x)`` receives
@@ -87,20 +105,22 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
     kept ``solver``); the relaxation sweeps then start from the last such run's solutions
     (``mna.dominant.StartingPoints``). It changes where sweeps begin, not what they meet.
     ``on_moved(idx)`` is called before each ``on_point`` with the unknowns that changed since
-    the last point (None: any may have; ``mna.latent`` knows them).
+    the last point (None: any may have; ``mna.latent`` knows them). ``frozen``: every source
+    keeps its t = 0 value and asks for no breakpoint, the waves keep their configuration
+    (ngspice's transient operating point, ``mna.dcop``).
     """
     solver = solver or LinearSolver(system)  # a kept solver reuses factorisations across runs
     starts = solver.dominant.starts
     starts.begin(warm_start)
     try:
         return _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, stop,
-                          max_points, max_wall, solver, on_moved)
+                          max_points, max_wall, solver, on_moved, frozen)
     finally:
         starts.end()
 
 
 def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, stop,
-               max_points, max_wall, solver, on_moved=None):
+               max_points, max_wall, solver, on_moved=None, frozen=False):
     opt = options if isinstance(options, TranOptions) else TranOptions(options)
     if tstep <= 0 or tstop <= 0:
         raise SimulationError(".tran needs TSTEP > 0 and TSTOP > 0")
@@ -108,7 +128,8 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
         raise SimulationError(".tran TSTART must lie in [0, TSTOP)")
     maxstep = tmax if tmax else min(tstep, (tstop - tstart) / 50.0)
     delmin = 1e-11 * maxstep
-    system.configure(tstep, tstop)
+    if not frozen:
+        system.configure(tstep, tstop)
     brk = Breakpoints(tstop, 10.0 * delmin)
     at_break = True  # ngspice's CKTbreak: t = 0, or the step was cut to a breakpoint
     tol = Tolerances(system, opt.reltol, opt.vntol, opt.abstol)
@@ -144,7 +165,7 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
         while True:
             # ------------------------------------------------------------ accepted point
             if at_break:  # the sources' accept routines schedule their next corners
-                for tb in system.accept(t):
+                for tb in () if frozen else system.accept(t):
                     if tb < t:
                         raise SimulationError(f"a source asks for a breakpoint in the past "
                                               f"({tb:.9g} s at t={t:.9g} s)")
@@ -183,15 +204,16 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
             while True:
                 olddelta = delta
                 t = t_prev + delta
+                t_src = 0.0 if frozen else t
                 deltas[0] = delta
                 pts.formula(opt.method, order, deltas)
                 try:
                     try:
-                        x_new = pts.newton(tol, guess, t, opt.itl4, stats)
+                        x_new = pts.newton(tol, guess, t_src, opt.itl4, stats)
                     except latent.Unsuitable:  # the full computation from here on
                         pts = pts.fallback()
                         pts.formula(opt.method, order, deltas)
-                        x_new = pts.newton(tol, guess, t, opt.itl4, stats)
+                        x_new = pts.newton(tol, guess, t_src, opt.itl4, stats)
                     converged = True
                 except NewtonFailure as e:
                     converged = False

@@ -27,8 +27,8 @@ _NAME = re.compile(r"[a-z_][a-z0-9_]*\Z")
 SKIPPED = (".print", ".plot", ".probe", ".meas", ".measure")
 """Output cards that are read past with a note (the rawfile holds what ``.save`` lists)."""
 OPTION_FLOATS = ("reltol", "abstol", "vntol", "chgtol", "trtol", "gmin", "defw", "defl", "defm")
-OPTION_INTS = ("itl4", "maxord")
-OPTION_FLAGS = ("klu", "sparse")
+OPTION_INTS = ("itl4", "maxord", "gminsteps", "srcsteps")
+OPTION_FLAGS = ("klu", "sparse", "noopiter")
 METHODS = ("trap", "gear")
 WAVES = {"pulse": Pulse, "pwl": Pwl, "sin": Sin, "sine": Sin, "exp": Exp}
 """Waveform keywords of I and V sources."""

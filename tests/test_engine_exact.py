@@ -1,13 +1,14 @@
 """The engine against exact results: integration recurrences, step-control rules, API contracts."""
 
 import time
+import warnings
 
 import numpy as np
 import pytest
 from waveforms import crossing_times
 
 from cnnpath.mna import Simulator
-from cnnpath.netlist.errors import SimulationError
+from cnnpath.netlist.errors import CnnpathWarning, SimulationError
 from cnnpath.netlist.reader import read_text
 
 R, C = 1e3, 100e-12  # tau = 100 ns
@@ -198,13 +199,37 @@ def test_set_resistances_changes_the_next_run():
 
 # ----------------------------------------------------------------------------- failures
 
-def test_floating_node_is_a_one_line_singular_matrix_error():
-    c = read_text("floating\nv1 in 0 1\nr1 in 0 1k\nc1 in lonely 1p\n.tran 1n 10n\n.end\n")
-    with pytest.raises(SimulationError) as e:
-        run(c, uic=False)
+FLOATING = "floating\nv1 in 0 1\nr1 in 0 1k\nc1 in lonely 1p\n{options}\n.tran 1n 10n\n.end\n"
+
+
+@pytest.mark.parametrize("options, said", [
+    ("", ["singular matrix: node lonely has no DC path to ground", "gmin stepping failed",
+          "source stepping failed"]),
+    (".options gminsteps=0 srcsteps=0", ["singular matrix: node lonely has no DC path to ground"]),
+    (".options noopiter gminsteps=0", ["singular matrix: node lonely has no DC path to ground",
+                                        "source stepping failed"]),
+    (".options noopiter gminsteps=0 srcsteps=0", []),
+])
+def test_a_node_without_dc_path_takes_the_transient_operating_point(options, said):
+    # as ngspice 39: each stage that fails is one warning, then optran starts from the zero
+    # state with the sources at their t = 0 values: the charge on c1 stays 0, lonely = in
+    c = read_text(FLOATING.format(options=options))
+    with pytest.warns(CnnpathWarning) as caught:
+        _, res = run(c, uic=False)
+    assert [str(w.message) for w in caught] == said + [
+        "the operating point is the transient operating point (optran)"]
+    assert res.v("lonely")[0] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_a_loop_of_voltage_sources_is_a_one_line_error_after_every_stage():
+    c = read_text("loop\nv1 a 0 1\nv2 a 0 2\nr1 a 0 1k\n.tran 1n 10n\n.end\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the error line says it all
+        with pytest.raises(SimulationError) as e:
+            run(c, uic=False)
     msg = str(e.value)
     assert "\n" not in msg
-    assert "singular" in msg and "lonely" in msg
+    assert "transient op failed" in msg and "singular matrix" in msg
 
 
 def test_timestep_too_small_names_time_and_node():

@@ -112,8 +112,9 @@ BAD = {  # netlist, the start of the one stderr line ({src}: the netlist's path)
                 "cnnpath: error: {src}: no .tran analysis"),
     "unknown_letter": ("unknown\nv1 a 0 1\nq1 a b c qmod\n.tran 1n 1u\n.end\n",
                        "cnnpath: error: {src}:3: unknown element type 'q'"),
-    "floating": ("floating\nv1 a 0 1\nr1 a 0 1k\nc1 a lonely 1p\n.tran 1n 1u\n.end\n",
-                 "cnnpath: error: singular matrix: node lonely has no DC path"),  # engine error
+    "source_loop": ("loop\nv1 a 0 1\nv2 a 0 2\nr1 a 0 1k\n.tran 1n 1u\n.end\n",  # engine error
+                    "cnnpath: error: no convergence in the DC operating point (gmin stepping, "
+                    "source stepping and transient op failed); singular matrix: check node"),
 }
 
 

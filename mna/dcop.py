@@ -46,13 +46,14 @@ def operating_point(system, options, ic=None, x0=None, optran=None):
             warnings.warn(text, CnnpathWarning, stacklevel=3)
         return x_op
 
-    def attempt(x_start, extra, scale, init=None):
+    def attempt(x_start, extra, scale, init=None, max_iter=None):
         b = system.source_vector(None, scale) + hold_rhs
         diag = hold + extra
         try:
-            return newton(system, solver, tol, x_start, 0.0, np.zeros(n), b,
-                          max_iter=options.itl1, extra_diag=diag, stats=stats, dc=True,
-                          init=init)[0]
+            with np.errstate(over="ignore", invalid="ignore"):  # a diverging try: its failure
+                return newton(system, solver, tol, x_start, 0.0, np.zeros(n), b,
+                              max_iter=max_iter or options.itl1, extra_diag=diag,
+                              stats=stats, dc=True, init=init)[0]
         except SimulationError as e:
             if not str(e).startswith("singular matrix"):
                 raise
@@ -61,6 +62,7 @@ def operating_point(system, options, ic=None, x0=None, optran=None):
                 notes.append(str(e))
             raise _Singular(str(e)) from None
 
+    attempt.stats = stats
     culprit = failure = None
     if not options.noopiter:
         try:  # MOSFETs start from their junction guess (ngspice's MODEINITJCT)
@@ -68,14 +70,8 @@ def operating_point(system, options, ic=None, x0=None, optran=None):
         except NewtonFailure as e:
             culprit, failure = e.culprit, e
     if options.gminsteps >= 1:
-        # a large conductance to ground on every unknown, reduced decade by decade
         try:
-            xg = x
-            g = 1e-2
-            while g > options.gmin:
-                xg = attempt(xg, np.where(system.is_voltage, g, 0.0), 1.0)
-                g /= 10.0
-            return done(attempt(xg, 0.0, 1.0))
+            return done(_dynamic_gmin(attempt, system, options, n))
         except NewtonFailure as e:
             failure = failure or e
             notes.append("gmin stepping failed")
@@ -100,6 +96,56 @@ def operating_point(system, options, ic=None, x0=None, optran=None):
             where = where if str(e) == where else f"{where}; {e}"
     raise SimulationError(f"no convergence in the DC operating point ({stages} failed); "
                           f"{where}")
+
+GMIN_FACTOR = 10.0  # ngspice's gminfactor
+ITL2 = 50  # ngspice's itl2: the iteration limit of each gmin step
+
+
+def _dynamic_gmin(attempt, system, options, n):
+    """ngspice's dynamic gmin stepping: a conductance on every node from 1e-3 S down to
+    ``gmin``, the factor widened after easy steps and narrowed after hard or failed ones,
+    then a solve without it (NewtonFailure when stuck)."""
+    nodes = np.asarray(system.is_voltage, bool)
+    x = np.zeros(n)
+    factor = GMIN_FACTOR
+    old = 1e-2
+    g = old / factor
+    target = options.gmin
+    init = ("jct",)  # the first step starts as the first Newton does (MODEINITJCT)
+    while True:
+        try:
+            counter = {}
+            x = _counted(attempt, counter, x, np.where(nodes, g, 0.0), init)
+            init = None
+        except NewtonFailure:
+            if factor < 1.00005:
+                raise
+            factor = np.sqrt(np.sqrt(factor))
+            g = old / factor
+            continue
+        if g <= target:
+            break
+        if counter["iterations"] <= ITL2 // 4:
+            factor = min(factor * np.sqrt(factor), GMIN_FACTOR)
+        if counter["iterations"] > 3 * ITL2 // 4:
+            factor = np.sqrt(factor)
+        old = g
+        if g < factor * target:
+            factor = g / target
+            g = target
+        else:
+            g /= factor
+    return attempt(x, 0.0, 1.0)
+
+
+def _counted(attempt, counter, x, extra, init):
+    """``attempt`` of one gmin step (at most ITL2 iterations); its iteration count."""
+    before = attempt.stats["newton_iterations"]
+    try:
+        return attempt(x, extra, 1.0, init, max_iter=ITL2)
+    finally:
+        counter["iterations"] = attempt.stats["newton_iterations"] - before
+
 
 def _source_stepping(attempt, n):
     """Every independent source ramped from 0 to its value (NewtonFailure when stuck)."""

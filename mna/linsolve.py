@@ -239,6 +239,12 @@ class LinearSolver:
         import scipy.sparse.linalg as sla  # only the LU path needs it
 
         s = self.system
+        if not np.isfinite(data).all():  # a device's load overflowed: Newton failed, the matrix is not singular
+            from .newton import NewtonFailure
+            self.lu = None
+            self.lin_key = None
+            m = s.matrix(np.where(np.isfinite(data), 0.0, 1.0)).tocoo()
+            raise NewtonFailure(int(m.row[m.data != 0][0]))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
@@ -246,9 +252,14 @@ class LinearSolver:
                                    diag_pivot_thresh=0.001,
                                    options={"SymmetricMode": True, "Equil": False})
             except RuntimeError:
-                self.lu = None
-                self.lin_key = None
-                raise SimulationError(f"singular matrix: {describe_singular(s, data)}") from None
+                try:  # a tiny pivot the diagonal preference kept: partial pivoting instead
+                    self.lu = sla.splu(s.matrix(data), permc_spec="COLAMD",
+                                       diag_pivot_thresh=1.0)
+                except RuntimeError:
+                    self.lu = None
+                    self.lin_key = None
+                    raise SimulationError(
+                        f"singular matrix: {describe_singular(s, data)}") from None
         self.lin_key = lin_key
         self.jnl_ref = jnl.data
         self.ders = list(ders)

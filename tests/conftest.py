@@ -72,6 +72,13 @@ def engine_runs():
 
 
 def pytest_terminal_summary(terminalreporter):
+    from regression3.check import REPORT
+
+    if REPORT:
+        terminalreporter.section("third round against ngspice (worst / allowed)")
+        for case, swing, cross, note in REPORT:
+            terminalreporter.write_line(f"{case:<32} waveform {swing:9.2e}  crossing "
+                                        f"{cross:9.2e}  {note}")
     if not FIDELITY:
         return
     from waveforms import tolerances

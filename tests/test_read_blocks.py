@@ -174,3 +174,27 @@ def _chain(n, body):
 ], ids=["rc", "r", "internal", "ri", "power", "plain"])
 def test_every_mix_of_element_kinds_takes_the_block_path_as_the_element_path(text):
     assert_same_run(text)
+
+
+LINES = {  # one line of each kind for position k of a chain n0, n1, ...
+    "R": "r{k} n{k} n{j} 1k", "C": "c{k} n{k} 0 1p", "I": "i{k} 0 n{k} 1u",
+    "Iw": "iw{k} 0 n{k} pulse(0 1u 1n 1n 1n 5n 20n)", "B": "b{k} n{k} 0 I=1u*V(n{k})*abs(V(n{k}))",
+    "G": "g{k} n{k} 0 n{j} 0 1u", "X": "x{k} n{k} n{j} cell", "Xb": "xb{k} n{k} 0 bcell",
+}
+
+
+@pytest.mark.parametrize("kinds", [("R",), ("C", "I"), ("B", "C"), ("G", "R"), ("Iw", "C"), ("X",),
+                                   ("Xb",), ("C", "B", "X"), tuple(LINES)], ids="+".join)
+def test_large_netlists_of_any_kinds_run_as_on_the_element_path(kinds):
+    lines = ["kinds", ".subckt cell a b", "r1 a b 2k", "c1 b 0 1p", ".ends", ".subckt bcell a b",
+             "b1 a b I=1u*V(a,b)", "c1 a 0 1p", ".ends", "v1 n0 0 pulse(0 1 1n 1n 1n 5n 20n)",
+             "rg n0 0 1k", "rl n300 0 1k"]
+    lines += [LINES[kd].format(k=k, j=k + 1) for k in range(300) for kd in kinds]
+    text = "\n".join(lines + [".tran 0.5n 3n", ".end", ""])
+    runs = []
+    for keep_columns in (True, False):
+        flat = flatten(read(text, keep_columns))
+        sim = Simulator(flat)
+        runs.append((list(sim.nodes), sim.tran(0.5e-9, 3e-9, uic=False).states))
+    assert runs[0][0] == runs[1][0]
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])

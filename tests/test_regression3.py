@@ -52,24 +52,32 @@ def test_generated_netlist_matches_ngspice(name, ngspice, tmp_path):
     assert took < LIMIT, f"{took:.0f} s"
 
 
-def test_ill_conditioned_oscillator_is_reported_against_ngspice_sensitivity(ngspice, tmp_path,
-                                                                           capsys):
-    # a relaxation oscillator whose comparator is a sigmoid of gain 200, gear order 1,
+ILL_CONDITIONED = {
+    # one relaxation oscillator whose comparator is a sigmoid of gain 200, gear order 1,
     # about nine periods in 10 us
-    text = relaxation(1, 200, "gear", tstop="10u").replace("maxord=2", "maxord=1")
+    "osc_gain200_gear1": (relaxation(1, 200, "gear", tstop="10u").replace("maxord=2",
+                                                                           "maxord=1"), 10e-6),
+    # twenty of gain 20 in one circuit: each one's edges set the steps of all the others
+    "osc20_gain20_trap": (relaxation(20, 20, "trap"), 3e-6),
+}
+
+
+@pytest.mark.parametrize("name", list(ILL_CONDITIONED))
+def test_ill_conditioned_oscillator_is_reported_against_ngspice_sensitivity(name, ngspice,
+                                                                           tmp_path, capsys):
+    text, tstop = ILL_CONDITIONED[name]
     ref, got, _ = run_both(ngspice, text, tmp_path, "osc")
     moved = text.replace("x0 c0 osc rr=10k", "x0 c0 osc rr=10000.00000001")  # 1e-12 relative
     assert moved != text
     netlist = tmp_path / "moved.cir"
     netlist.write_text(moved)
     run_ngspice(ngspice, netlist, tmp_path / "moved.raw", timeout=LIMIT)
-    own = figures(ref, Waves.from_raw(tmp_path / "moved.raw"), 10e-6)
-    ours = figures(ref, got, 10e-6)
+    own = figures(ref, Waves.from_raw(tmp_path / "moved.raw"), tstop)
+    ours = figures(ref, got, tstop)
     assert not ours["missing"] and ours["vectors"] == len(got.nodes) + len(got.currents)
-    REPORT.append(("osc_gain200_gear1 (reported)", ours["swing"], ours["cross"],
+    REPORT.append((f"{name} (reported)", ours["swing"], ours["cross"],
                    f"ngspice's own {own['swing']:.2g} / {own['cross']:.2g}"))
     with capsys.disabled():
-        print(f"\nill-conditioned oscillator: worst crossing {ours['cross']:.3g} x tolerance "
-              f"(ngspice against itself, one resistor 1e-12 off: {own['cross']:.3g} x); "
-              f"worst waveform {ours['swing']:.3g} x 0.5 % of the swing "
-              f"(ngspice's own: {own['swing']:.3g} x)")
+        print(f"\n{name}: worst crossing {ours['cross']:.3g} x tolerance (ngspice against "
+              f"itself, one resistor 1e-12 off: {own['cross']:.3g} x); worst waveform "
+              f"{ours['swing']:.3g} x 0.5 % of the swing (ngspice's own: {own['swing']:.3g} x)")

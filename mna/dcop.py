@@ -25,8 +25,9 @@ def operating_point(system, options, ic=None, x0=None, optran=None):
     """Solve the DC operating point; ``ic`` maps node index -> held voltage (.ic without uic).
 
     ``options`` (``TranOptions``): ``noopiter`` skips the first Newton, ``gminsteps`` and
-    ``srcsteps`` 0 skip gmin and source stepping. ``optran()``, given, is tried last and
-    returns the state a transient at the sources' t = 0 values reaches. Each failed stage
+    ``srcsteps`` 0 skip gmin and source stepping. ``optran(gmin)``, given, is tried last and
+    returns the state a transient at the sources' t = 0 values reaches, with ``gmin`` from
+    every node to ground. Each failed stage
     and a singular matrix give one warning line, as ngspice prints them."""
     tol = Tolerances(system, options.reltol, options.vntol, options.abstol)
     solver = LinearSolver(system)
@@ -77,7 +78,7 @@ def operating_point(system, options, ic=None, x0=None, optran=None):
             notes.append("gmin stepping failed")
     if options.srcsteps >= 1:
         try:
-            return done(_source_stepping(attempt, n))
+            return done(_gillespie_src(attempt, system, options, n))
         except NewtonFailure as e:
             culprit, failure = culprit or e.culprit, failure or e  # the first: full sources
             notes.append("source stepping failed")
@@ -90,7 +91,8 @@ def operating_point(system, options, ic=None, x0=None, optran=None):
     if optran is not None:
         notes.append("the operating point is the transient operating point (optran)")
         try:
-            return done(optran())
+            # ngspice 39's source stepping leaves gmin on every node for the transient op
+            return done(optran(options.gmin if options.srcsteps >= 1 else 0.0))
         except SimulationError as e:
             stages = "gmin stepping, source stepping and transient op"
             where = where if str(e) == where else f"{where}; {e}"
@@ -115,7 +117,7 @@ def _dynamic_gmin(attempt, system, options, n):
     while True:
         try:
             counter = {}
-            x = _counted(attempt, counter, x, np.where(nodes, g, 0.0), init)
+            x = _counted(attempt, counter, x, np.where(nodes, g, 0.0), init, 1.0)
             init = None
         except NewtonFailure:
             if factor < 1.00005:
@@ -138,27 +140,51 @@ def _dynamic_gmin(attempt, system, options, n):
     return attempt(x, 0.0, 1.0)
 
 
-def _counted(attempt, counter, x, extra, init):
-    """``attempt`` of one gmin step (at most ITL2 iterations); its iteration count."""
+def _counted(attempt, counter, x, extra, init, scale):
+    """``attempt`` of one stepping Newton (at most ITL2 iterations); its iteration count."""
     before = attempt.stats["newton_iterations"]
     try:
-        return attempt(x, extra, 1.0, init, max_iter=ITL2)
+        return attempt(x, extra, scale, init, max_iter=ITL2)
     finally:
         counter["iterations"] = attempt.stats["newton_iterations"] - before
 
 
-def _source_stepping(attempt, n):
-    """Every independent source ramped from 0 to its value (NewtonFailure when stuck)."""
-    xs = np.zeros(n)
-    step, s = 0.1, 0.0
-    while s < 1.0:
-        nxt = min(1.0, s + step)
+def _gillespie_src(attempt, system, options, n):
+    """ngspice's source stepping (``gillespie_src``): a solution with every source at 0 (by
+    gmin steps from 1e10 gmin down to gmin if needed), then the sources raised from 0.1 %,
+    the raise widened after easy steps, narrowed after hard ones and cut tenfold after a
+    failed one, back from the last good solution (NewtonFailure when stuck)."""
+    nodes = np.asarray(system.is_voltage, bool)
+    init = ("jct",)
+    counter = {}
+    try:
+        x = _counted(attempt, counter, np.zeros(n), 0.0, init, 0.0)
+    except NewtonFailure as e:
+        x = e.x if e.x is not None and np.all(np.isfinite(e.x)) else np.zeros(n)
+        g = options.gmin * 1e10
+        for _ in range(11):  # a failed step ends the stepping (ngspice goes on from x)
+            x = _counted(attempt, counter, x, np.where(nodes, g, 0.0), init, 0.0)
+            init = None
+            g /= 10.0
+    reached, rise = 0.0, 1e-3
+    fact, good = rise, x
+    while rise >= 1e-7 and reached < 1.0:
         try:
-            xs = attempt(xs, 0.0, nxt)
-            s = nxt
-            step = min(step * 2.0, 0.5)
+            x = _counted(attempt, counter, good, 0.0, init, fact)
         except NewtonFailure:
-            step /= 4.0
-            if step < 1e-4:
-                raise
-    return xs
+            if fact - reached < 1e-8:
+                break
+            rise = min(rise / 10.0, 0.01)
+            fact = reached
+        else:
+            reached, good = fact, x
+            fact = reached + rise
+            if counter["iterations"] <= ITL2 // 4:
+                rise *= 1.5
+            if counter["iterations"] > 3 * ITL2 // 4:
+                rise *= 0.5
+        init = None
+        fact = min(fact, 1.0)
+    if reached != 1.0:
+        raise NewtonFailure(0, good)
+    return good

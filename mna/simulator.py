@@ -114,7 +114,7 @@ class Simulator:
             return x
         opts = TranOptions(self._options(options))
         return operating_point(s, opts, dict(zip(pos.tolist(), vals.tolist())),
-                               optran=lambda: transient_op(s, opts))
+                               optran=lambda gmin: transient_op(s, opts, gmin))
 
     def _options(self, options):
         o = dict(self.circuit.options)

@@ -84,19 +84,21 @@ OPTRAN_STEP, OPTRAN_TIME = 100e-9, 10e-6
 """ngspice 39's transient operating point: steps of at most 100 ns for 10 us."""
 
 
-def transient_op(system, options):
+def transient_op(system, options, gmin=0.0):
     """ngspice's optran: a transient from the zero state with every source held at its
-    t = 0 value, for ``OPTRAN_TIME``; its last state is the operating point."""
+    t = 0 value, for ``OPTRAN_TIME``; its last state is the operating point. ``gmin``: a
+    conductance from every node to ground meanwhile."""
     last = []
+    shunt = np.where(system.is_voltage, gmin, 0.0) if gmin else None
     run_transient(system, OPTRAN_STEP, OPTRAN_TIME, np.zeros(system.n), uic=False,
                   options=options, on_point=lambda t, x: last.append(x) if t == OPTRAN_TIME
-                  else None, frozen=True)
+                  else None, frozen=True, shunt=shunt)
     return last[-1] if last else np.zeros(system.n)
 
 
 def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, options=None,
                   on_point=None, stop=None, max_points=None, max_wall=None, solver=None,
-                  warm_start=None, on_moved=None, frozen=False):
+                  warm_start=None, on_moved=None, frozen=False, shunt=None):
     """Integrate from the state x0 at t=0 to tstop. Returns a stats dict.
 
     ``x0`` is the operating point (or the UIC initial vector). ``on_point(t, x)`` receives
@@ -107,20 +109,21 @@ def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, opt
     ``on_moved(idx)`` is called before each ``on_point`` with the unknowns that changed since
     the last point (None: any may have; ``mna.latent`` knows them). ``frozen``: every source
     keeps its t = 0 value and asks for no breakpoint, the waves keep their configuration
-    (ngspice's transient operating point, ``mna.dcop``).
+    (ngspice's transient operating point, ``mna.dcop``); ``shunt``: a conductance per unknown
+    on the Jacobian's diagonal (there, the gmin source stepping leaves on the nodes).
     """
     solver = solver or LinearSolver(system)  # a kept solver reuses factorisations across runs
     starts = solver.dominant.starts
     starts.begin(warm_start)
     try:
         return _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, stop,
-                          max_points, max_wall, solver, on_moved, frozen)
+                          max_points, max_wall, solver, on_moved, frozen, shunt)
     finally:
         starts.end()
 
 
 def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, stop,
-               max_points, max_wall, solver, on_moved=None, frozen=False):
+               max_points, max_wall, solver, on_moved=None, frozen=False, shunt=None):
     opt = options if isinstance(options, TranOptions) else TranOptions(options)
     if tstep <= 0 or tstop <= 0:
         raise SimulationError(".tran needs TSTEP > 0 and TSTOP > 0")
@@ -140,7 +143,12 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
     cap = system.cap
     x = np.asarray(x0, dtype=float).copy()
     system.start_transient(x if uic else None)
-    pts = latent.LatentPoints.create(system, solver, opt, x) or FullPoints(system, solver, opt, x)
+    if shunt is None:
+        pts = latent.LatentPoints.create(system, solver, opt, x) or \
+            FullPoints(system, solver, opt, x)
+    else:  # a conductance on the diagonal: the full computation, which carries it
+        pts = FullPoints(system, solver, opt, x)
+        pts.shunt = shunt
     deltas = [maxstep] * 7     # deltaOld
     order = 1
     delta = min(tstop / 100.0, tstep) / 10.0
@@ -303,7 +311,8 @@ class FullPoints:
     def newton(self, tol, guess, t, max_iter, stats):
         b = self.s.source_vector(t)
         x_new, _ = newton(self.s, self.solver, tol, guess, self.ag0, self.hist, b,
-                          max_iter=max_iter, stats=stats, init=("pred", self.xfact))
+                          max_iter=max_iter, stats=stats, init=("pred", self.xfact),
+                          extra_diag=self.shunt)
         return x_new
 
     def trial(self, x_new):
@@ -323,6 +332,7 @@ class FullPoints:
                                self.ccap_prev, deltas, *tols)
 
     last_moved = None  # the unknowns the last accepted point changed: not known here
+    shunt = None  # a conductance per unknown on the diagonal (the transient op's gmin)
 
     def accept(self, x_new):
         self.qs = self.qs_try

@@ -212,13 +212,16 @@ FLOATING = "floating\nv1 in 0 1\nr1 in 0 1k\nc1 in lonely 1p\n{options}\n.tran 1
 ])
 def test_a_node_without_dc_path_takes_the_transient_operating_point(options, said):
     # as ngspice 39: each stage that fails is one warning, then optran starts from the zero
-    # state with the sources at their t = 0 values: the charge on c1 stays 0, lonely = in
+    # state with the sources at their t = 0 values: the charge on c1 stays 0, lonely = in,
+    # but for gmin (1e-12 S, left on by source stepping) discharging c1 for 10 us
     c = read_text(FLOATING.format(options=options))
     with pytest.warns(CnnpathWarning) as caught:
         _, res = run(c, uic=False)
     assert [str(w.message) for w in caught] == said + [
         "the operating point is the transient operating point (optran)"]
-    assert res.v("lonely")[0] == pytest.approx(1.0, abs=1e-9)
+    leak = "srcsteps=0" not in options
+    expected = np.exp(-1e-12 * 10e-6 / 1e-12) if leak else 1.0
+    assert res.v("lonely")[0] == pytest.approx(expected, abs=1e-9)
 
 
 def test_a_loop_of_voltage_sources_is_a_one_line_error_after_every_stage():

@@ -136,7 +136,12 @@ def x_cases():
                     params="k=1")
     mos = x_array(350, ["mn b a 0 0 nch w=2u l=1u", "mp b a vdd vdd pch w=4u l=1u", "c1 b 0 5f"],
                   extra=[*MODELS, "vdd vdd 0 1.8"])
+    vsrc = x_array(500, ["v1 a m 0", "r1 m b 100", "c1 b 0 0.1p"])
+    vccs = x_array(1000, ["r1 a b 100", "c1 b 0 0.1p", "g1 b 0 a 0 10u"])
     return {
+        "x_vsrc_500": deck("instances with a voltage source (branch currents)", vsrc,
+                           "0.5n 30n"),
+        "x_vccs_1000": deck("instances with a vccs", vccs, "0.5n 30n"),
         "x_rc_1100": deck("1100 instances of an rc cell", rc, "0.5n 30n"),
         "x_internal_params_1100": deck("instances with internal nodes and parameters", inner,
                                        "0.5n 30n"),

@@ -16,10 +16,6 @@ IC_HOLD = 1e10  # conductance that holds a .ic node during the operating point (
 class _Singular(NewtonFailure):
     """The Jacobian was singular (a node without a DC path, a loop of voltage sources)."""
 
-    def __init__(self, message):
-        super().__init__(0)
-        self.message = message
-
 
 def operating_point(system, options, ic=None, x0=None, optran=None):
     """Solve the DC operating point; ``ic`` maps node index -> held voltage (.ic without uic).
@@ -27,8 +23,8 @@ def operating_point(system, options, ic=None, x0=None, optran=None):
     ``options`` (``TranOptions``): ``noopiter`` skips the first Newton, ``gminsteps`` and
     ``srcsteps`` 0 skip gmin and source stepping. ``optran(gmin)``, given, is tried last and
     returns the state a transient at the sources' t = 0 values reaches, with ``gmin`` from
-    every node to ground. Each failed stage
-    and a singular matrix give one warning line, as ngspice prints them."""
+    every node to ground. Each failed stage and the first singular matrix give one warning
+    line, as ngspice prints them, once a later stage succeeds; else one error."""
     tol = Tolerances(system, options.reltol, options.vntol, options.abstol)
     solver = LinearSolver(system)
     n = system.n
@@ -47,9 +43,12 @@ def operating_point(system, options, ic=None, x0=None, optran=None):
             warnings.warn(text, CnnpathWarning, stacklevel=3)
         return x_op
 
-    def attempt(x_start, extra, scale, init=None, max_iter=None):
+    def attempt(x_start, extra, scale, init=None, max_iter=None, counter=None):
+        """Newton from ``x_start`` with ``extra`` on the diagonal and the sources times
+        ``scale``; ``counter["iterations"]`` receives its iteration count."""
         b = system.source_vector(None, scale) + hold_rhs
         diag = hold + extra
+        before = stats["newton_iterations"]
         try:
             with np.errstate(over="ignore", invalid="ignore"):  # a diverging try: its failure
                 return newton(system, solver, tol, x_start, 0.0, np.zeros(n), b,
@@ -61,9 +60,11 @@ def operating_point(system, options, ic=None, x0=None, optran=None):
             if not singular:
                 singular.append(str(e))
                 notes.append(str(e))
-            raise _Singular(str(e)) from None
+            raise _Singular(0) from None
+        finally:
+            if counter is not None:
+                counter["iterations"] = stats["newton_iterations"] - before
 
-    attempt.stats = stats
     culprit = failure = None
     if not options.noopiter:
         try:  # MOSFETs start from their junction guess (ngspice's MODEINITJCT)
@@ -99,6 +100,7 @@ def operating_point(system, options, ic=None, x0=None, optran=None):
     raise SimulationError(f"no convergence in the DC operating point ({stages} failed); "
                           f"{where}")
 
+
 GMIN_FACTOR = 10.0  # ngspice's gminfactor
 ITL2 = 50  # ngspice's itl2: the iteration limit of each gmin step
 
@@ -114,14 +116,14 @@ def _dynamic_gmin(attempt, system, options, n):
     g = old / factor
     target = options.gmin
     init = ("jct",)  # the first step starts as the first Newton does (MODEINITJCT)
+    counter = {}
     while True:
         try:
-            counter = {}
-            x = _counted(attempt, counter, x, np.where(nodes, g, 0.0), init, 1.0)
+            x = attempt(x, np.where(nodes, g, 0.0), 1.0, init, ITL2, counter)
             init = None
         except NewtonFailure:
             if factor < 1.00005:
-                raise
+                break  # the last step failed: ngspice still tries the solve without gmin
             factor = np.sqrt(np.sqrt(factor))
             g = old / factor
             continue
@@ -140,15 +142,6 @@ def _dynamic_gmin(attempt, system, options, n):
     return attempt(x, 0.0, 1.0)
 
 
-def _counted(attempt, counter, x, extra, init, scale):
-    """``attempt`` of one stepping Newton (at most ITL2 iterations); its iteration count."""
-    before = attempt.stats["newton_iterations"]
-    try:
-        return attempt(x, extra, scale, init, max_iter=ITL2)
-    finally:
-        counter["iterations"] = attempt.stats["newton_iterations"] - before
-
-
 def _gillespie_src(attempt, system, options, n):
     """ngspice's source stepping (``gillespie_src``): a solution with every source at 0 (by
     gmin steps from 1e10 gmin down to gmin if needed), then the sources raised from 0.1 %,
@@ -158,19 +151,19 @@ def _gillespie_src(attempt, system, options, n):
     init = ("jct",)
     counter = {}
     try:
-        x = _counted(attempt, counter, np.zeros(n), 0.0, init, 0.0)
+        x = attempt(np.zeros(n), 0.0, 0.0, init, ITL2, counter)
     except NewtonFailure as e:
         x = e.x if e.x is not None and np.all(np.isfinite(e.x)) else np.zeros(n)
         g = options.gmin * 1e10
         for _ in range(11):  # a failed step ends the stepping (ngspice goes on from x)
-            x = _counted(attempt, counter, x, np.where(nodes, g, 0.0), init, 0.0)
+            x = attempt(x, np.where(nodes, g, 0.0), 0.0, init, ITL2, counter)
             init = None
             g /= 10.0
     reached, rise = 0.0, 1e-3
     fact, good = rise, x
     while rise >= 1e-7 and reached < 1.0:
         try:
-            x = _counted(attempt, counter, good, 0.0, init, fact)
+            x = attempt(good, 0.0, fact, init, ITL2, counter)
         except NewtonFailure:
             if fact - reached < 1e-8:
                 break

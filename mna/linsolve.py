@@ -239,7 +239,7 @@ class LinearSolver:
         import scipy.sparse.linalg as sla  # only the LU path needs it
 
         s = self.system
-        if not np.isfinite(data).all():  # a device's load overflowed: Newton failed, the matrix is not singular
+        if not np.isfinite(data).all():  # a load overflowed: a failed Newton, not a singular J
             from .newton import NewtonFailure
             self.lu = None
             self.lin_key = None

@@ -88,12 +88,15 @@ def transient_op(system, options, gmin=0.0):
     """ngspice's optran: a transient from the zero state with every source held at its
     t = 0 value, for ``OPTRAN_TIME``; its last state is the operating point. ``gmin``: a
     conductance from every node to ground meanwhile."""
-    last = []
+    last = [np.zeros(system.n)]
+
+    def keep(t, x):
+        last[0] = x
+
     shunt = np.where(system.is_voltage, gmin, 0.0) if gmin else None
-    run_transient(system, OPTRAN_STEP, OPTRAN_TIME, np.zeros(system.n), uic=False,
-                  options=options, on_point=lambda t, x: last.append(x) if t == OPTRAN_TIME
-                  else None, frozen=True, shunt=shunt)
-    return last[-1] if last else np.zeros(system.n)
+    run_transient(system, OPTRAN_STEP, OPTRAN_TIME, last[0], uic=False, options=options,
+                  on_point=keep, frozen=True, shunt=shunt)
+    return last[0]
 
 
 def run_transient(system, tstep, tstop, x0, tstart=0.0, tmax=None, uic=True, options=None,

@@ -27,7 +27,8 @@ def method(m):
 def rc_chain(n, m):
     lines = [f"v1 n0 0 {PULSE}"]
     for k in range(n):
-        lines += [f"r{k} n{k} n{k + 1} {100 + k % 7 * 10}", f"c{k} n{k + 1} 0 {0.1 + k % 3 * 0.05}p"]
+        lines += [f"r{k} n{k} n{k + 1} {100 + k % 7 * 10}",
+                  f"c{k} n{k + 1} 0 {0.1 + k % 3 * 0.05}p"]
     return deck(f"rc chain of {2 * n} elements", lines, "0.5n 40n", method(m))
 
 
@@ -101,7 +102,8 @@ def bv_array(n):
 def g_chain(n):
     lines = [f"v1 in 0 {PULSE}", "r0 in a0 1k", "c0 a0 0 0.2p"]
     for k in range(n):
-        lines += [f"g{k} 0 a{k + 1} a{k} 0 0.9m", f"r{k + 1} a{k + 1} 0 1k", f"c{k + 1} a{k + 1} 0 0.2p"]
+        lines += [f"g{k} 0 a{k + 1} a{k} 0 0.9m", f"r{k + 1} a{k + 1} 0 1k",
+                  f"c{k + 1} a{k + 1} 0 0.2p"]
     return deck(f"vccs chain of {n}", lines, "0.5n 30n")
 
 
@@ -112,7 +114,8 @@ MODELS = [".model nch nmos (level=1 vto=0.5 kp=100u lambda=0.02)",
 def inverter_chain(n, m):
     lines = [*MODELS, "vdd vdd 0 1.8", "vin a0 0 pulse(0 1.8 1n 1n 1n 10n 40n)"]
     for k in range(n):
-        lines += [f"mn{k} a{k + 1} a{k} 0 0 nch w=2u l=1u", f"mp{k} a{k + 1} a{k} vdd vdd pch w=4u l=1u",
+        lines += [f"mn{k} a{k + 1} a{k} 0 0 nch w=2u l=1u",
+                  f"mp{k} a{k + 1} a{k} vdd vdd pch w=4u l=1u",
                   f"c{k} a{k + 1} 0 5f"]
     return deck(f"inverter chain of {n}", lines, "0.25n 5n", method(m))
 
@@ -156,7 +159,8 @@ def power_at_zero(n, law, p):
     lines = [f".param p={p}", "i1 0 in pulse(0 50u 2n 5n 5n 20n 60n)", "rin in 0 20k"]
     for k in range(n):
         prev = "in" if k == 0 else f"a{k - 1}"
-        lines += [f"r{k} {prev} a{k} 1k", f"c{k} a{k} 0 0.2p", f"b{k} a{k} 0 I=" + law.format(a=f"a{k}")]
+        lines += [f"r{k} {prev} a{k} 1k", f"c{k} a{k} 0 0.2p",
+                  f"b{k} a{k} 0 I=" + law.format(a=f"a{k}")]
     return deck(f"powers at zero: {law}", lines, "0.5n 30n")
 
 
@@ -181,9 +185,9 @@ def cutset_chain(n, m, dc=0.0):
 def floating_mesh(n, m):
     """A resistor mesh tied to the driven net by capacitors only, with a B load."""
     lines = [f"v1 in 0 dc 0.5 pulse(0.5 1.5 1n 2n 2n 20n 60n)", "r0 in d 100", "rd d 0 10k",
-             "ck d m0_0 1p", f"ck2 d m{n - 1}_{n - 1} 1p", *mesh_lines(n, r="2k", c="0.1p"),
-             f"bx m{n // 2}_{n // 2} 0 I=2u*tanhx", ]
-    lines[-1] = f"bx m{n // 2}_{n // 2} 0 I=1u*V(m{n // 2}_{n // 2})*abs(V(m{n // 2}_{n // 2}))"
+             "ck d m0_0 1p", f"ck2 d m{n - 1}_{n - 1} 1p", *mesh_lines(n, r="2k", c="0.1p")]
+    mid = f"m{n // 2}_{n // 2}"
+    lines.append(f"bx {mid} 0 I=1u*V({mid})*abs(V({mid}))")
     return deck(f"floating {n}x{n} mesh", lines, "0.5n 30n", method(m))
 
 

@@ -249,6 +249,12 @@ class LinearSolver:
         import scipy.sparse.linalg as sla  # only the LU path needs it
 
         s = self.system
+        if not np.isfinite(data).all():  # a load overflowed: a failed Newton, not a singular J
+            from .newton import NewtonFailure
+            self.lu = None
+            self.lin_key = None
+            m = s.matrix(np.where(np.isfinite(data), 0.0, 1.0)).tocoo()
+            raise NewtonFailure(int(m.row[m.data != 0][0]))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
@@ -256,9 +262,14 @@ class LinearSolver:
                                    diag_pivot_thresh=0.001,
                                    options={"SymmetricMode": True, "Equil": False})
             except RuntimeError:
-                self.lu = None
-                self.lin_key = None
-                raise SimulationError(f"singular matrix: {describe_singular(s, data)}") from None
+                try:  # a tiny pivot the diagonal preference kept: partial pivoting instead
+                    self.lu = sla.splu(s.matrix(data), permc_spec="COLAMD",
+                                       diag_pivot_thresh=1.0)
+                except RuntimeError:
+                    self.lu = None
+                    self.lin_key = None
+                    raise SimulationError(
+                        f"singular matrix: {describe_singular(s, data)}") from None
         self.lin_key = lin_key
         self.jnl_ref = jnl.data
         self.ders = list(ders)
@@ -383,12 +394,16 @@ def describe_singular(system, data):
     from scipy.sparse.csgraph import connected_components
 
     n = system.n
-    m = system.matrix(np.abs(data)).tocoo()
-    keep = m.data > 0
-    rows, cols = m.row[keep], m.col[keep]
-    # an unknown with a nonzero diagonal is tied to ground through some element
-    grounded = np.zeros(n, bool)
-    grounded[rows[rows == cols]] = True
+    m = system.matrix(data).tocoo()
+    keep = m.data != 0
+    rows, cols, vals = m.row[keep], m.col[keep], m.data[keep]
+    # a row whose node-voltage entries do not cancel is tied to ground through some element
+    # (a conductance to ground, a voltage source from ground); a resistor between two
+    # nodes adds entries that cancel in both rows
+    on_nodes = cols < system.n_nodes
+    total = np.bincount(rows[on_nodes], vals[on_nodes], minlength=n)
+    size = np.bincount(rows[on_nodes], np.abs(vals[on_nodes]), minlength=n)
+    grounded = np.abs(total) > 1e-9 * size
     off = rows != cols
     g = sp.coo_matrix((np.ones(off.sum()), (rows[off], cols[off])), shape=(n, n))
     ncomp, labels = connected_components(g, directed=False)

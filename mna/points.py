@@ -15,9 +15,14 @@ from .integration import TruncationMemo, step_formula, truncation_step
 from .newton import newton
 
 
-def first(system, solver, opt, x):
+def first(system, solver, opt, x, shunt=None):
     """The points a run starts with: latent ones where they are allowed, else the full ones
-    (which then stay full)."""
+    (which then stay full). ``shunt`` (a conductance per unknown on the Jacobian's diagonal,
+    the transient operating point's gmin) takes the full ones, which carry it."""
+    if shunt is not None:
+        pts = FullPoints(system, solver, opt, x)
+        pts.shunt = shunt
+        return pts
     return (latent.LatentPoints.create(system, solver, opt, x)
             or FullPoints(system, solver, opt, x))
 
@@ -75,7 +80,8 @@ class FullPoints:
     def newton(self, tol, guess, t, max_iter, stats):
         b = self.s.source_vector(t)
         x_new, _ = newton(self.s, self.solver, tol, guess, self.ag0, self.hist, b,
-                          max_iter=max_iter, stats=stats, init=("pred", self.xfact))
+                          max_iter=max_iter, stats=stats, init=("pred", self.xfact),
+                          extra_diag=self.shunt)
         return x_new
 
     def trial(self, x_new):
@@ -94,6 +100,7 @@ class FullPoints:
         return truncation_step(self.opt.method, order, self.qs_try, self.ccap0,
                                self.ccap_prev, deltas, *tols)
 
+    shunt = None  # a conductance per unknown on the diagonal (the transient op's gmin)
     last_moved = None  # the unknowns the last accepted point changed: not known here
 
     def accept(self, x_new):

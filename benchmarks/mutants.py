@@ -1,0 +1,256 @@
+"""Named deliberate bugs, each of which the test suite must catch.
+
+    python3 benchmarks/mutants.py [--list] [-k NAME ...] [--jobs 2] [--no-baseline]
+
+Each mutant replaces one exact source snippet of one file. For each, the tree is copied to a
+temporary folder (without .git and caches), the mutant applied there, and the tests that
+guard it run in that copy with this python (cwd the copy, the copy first on PYTHONPATH, and
+a check that ``cnnpath``'s modules are imported from it). The tests must fail: the mutant is
+``killed``; if they pass it ``survived``. A snippet no longer in its file (code that moved)
+makes the mutant ``stale``; guards pytest cannot find make it ``broken``. Before the mutants
+the guarding tests run once on an unchanged copy and must pass (``--no-baseline`` skips
+this). One line per mutant, then ``N killed, M survived``; the exit status is 1 when any
+mutant survived, is stale or broken.
+
+tests/test_mutants.py checks, cheaply and in the default suite, that every snippet is found
+exactly once in the current tree and every guard names an existing test file.
+"""
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+IGNORE = shutil.ignore_patterns(".git", "__pycache__", "*.egg-info", ".pytest_cache",
+                                ".hypothesis", "*.pyc", "build", "dist")
+PACKAGES = ("netlist", "devices", "mna", "flows")  # top-level folders installed as cnnpath.*
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    file: str     # repository-relative path
+    old: str      # exact snippet, found once in the file
+    new: str      # its replacement
+    tests: tuple  # pytest node ids that must fail with the mutant
+    why: str      # what the bug breaks
+
+
+LATENT = "tests/test_latent_rules.py"
+M = Mutant
+MUTANTS = [
+    # ---------------------------------------------------------------- latent rows
+    M("latent-no-wake-on-neighbour", "mna/latent.py",
+      "            rows = self._reading(act, y)\n            self._wake(rows)\n",
+      "            rows = self._reading(act, y)\n",
+      (f"{LATENT}::test_resting_rows_hold_their_residual",),
+      "a row whose neighbour moved stays at rest with a stale residual"),
+    M("latent-source-rows-rest", "mna/latent.py",
+      "        quiet &= ~self.keep_live[live]\n", "",
+      (f"{LATENT}::test_resting_rows_hold_their_residual",),
+      "rows fed by a time-varying source may rest"),
+    M("latent-rest-threshold", "mna/latent.py",
+      "        ok = ac <= SAFETY * self.tau\n", "        ok = ac <= 1e9 * self.tau\n",
+      (f"{LATENT}::test_rest_needs_the_margin_below_tau",),
+      "rows rest with residuals far above the threshold"),
+    M("latent-no-kept-bound", "mna/latent.py",
+      "        self.rest_cmax = max(self.rest_cmax, float(ac[ok].max()))\n",
+      "        self.rest_cmax = 0.0\n",
+      (f"{LATENT}::test_rest_needs_the_margin_below_tau",),
+      "the kept |c| bound of the resting rows is dropped: they are never woken by tau"),
+    M("latent-guard-voltage-sources", "mna/latent.py",
+      "        if len(s.vsrc) or s.n != s.n_nodes or s.nl_offdiag or s.nl_reads_ground:\n",
+      "        if s.n != s.n_nodes or s.nl_offdiag or s.nl_reads_ground:\n",
+      ("tests/test_latent.py::test_not_for_other_circuits",
+       f"{LATENT}::test_refused_circuits"),
+      "latent rows for circuits with voltage sources"),
+    M("latent-trap-history-sign", "mna/jitkernels.py",
+      "                h = w1 * qa[k] - c1[k]\n", "                h = w1 * qa[k] + c1[k]\n",
+      (f"{LATENT}::test_trap_and_gear2_as_the_full_computation",),
+      "the compiled f0_rows kernel adds the trapezoidal history current"),
+    # ---------------------------------------------------------------- the front
+    M("front-tau-100x", "mna/front.py",
+      "    return 0.5 * budget * (1.0 - theta) * (1.0 - rho), log_q\n",
+      "    return 50.0 * budget * (1.0 - theta) * (1.0 - rho), log_q\n",
+      ("tests/test_front_bound.py",),
+      "the source threshold 100 times too large"),
+    M("front-reach", "mna/front.py",
+      "        act = self._build(big, np.ceil(need).astype(np.int64) - 1 + MARGIN, limit)\n",
+      "        act = self._build(big, np.zeros(big.size, np.int64), limit)\n",
+      ("tests/test_front.py::test_update_within_half_the_budget", "tests/test_front_bound.py"),
+      "the active set is the sources only, without their reach"),
+]
+
+
+def selected(names):
+    """The mutants named in ``names`` (all when empty); unknown names raise SystemExit."""
+    if not names:
+        return list(MUTANTS)
+    by = {m.name: m for m in MUTANTS}
+    bad = [n for n in names if n not in by and not any(n in k for k in by)]
+    if bad:
+        raise SystemExit(f"mutants.py: unknown mutant {', '.join(bad)} (see --list)")
+    return [m for m in MUTANTS if any(n == m.name or n in m.name for n in names)]
+
+
+def snippet_count(root, m):
+    """How many times the mutant's snippet occurs in its file under ``root`` (0: no file)."""
+    path = Path(root) / m.file
+    if not path.is_file():
+        return 0
+    return path.read_text().count(m.old)
+
+
+def _env(copy):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(copy)] + ([env["PYTHONPATH"]]
+                                                       if env.get("PYTHONPATH") else []))
+    env.pop("PYTEST_ADDOPTS", None)
+    return env
+
+
+_CHECK = """import importlib, sys
+root = sys.argv[1]
+for name in ["cnnpath"] + ["cnnpath." + p for p in sys.argv[2:]]:
+    mod = importlib.import_module(name)
+    where = list(getattr(mod, "__path__", [])) or [mod.__file__]
+    if not where[0].startswith(root):
+        sys.exit(f"{name} imported from {where[0]}, not from the copy {root}")
+"""
+
+
+def _module_of(file):
+    """The cnnpath module name of a repository file (None: not in the package)."""
+    parts = Path(file).with_suffix("").parts
+    if parts[0] in PACKAGES:
+        return ".".join(parts)
+    return None
+
+
+def _copy(slot):
+    if slot.exists():
+        shutil.rmtree(slot)
+    shutil.copytree(ROOT, slot, ignore=IGNORE)
+
+
+def _pytest(copy, tests, timeout):
+    """(return code, seconds, tail of the output) of pytest on ``tests`` in ``copy``."""
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+           "-o", "addopts=", *tests]
+    t0 = time.monotonic()
+    try:
+        out = subprocess.run(cmd, cwd=copy, env=_env(copy), capture_output=True, text=True,
+                             timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return None, time.monotonic() - t0, "timeout"
+    tail = (out.stdout + out.stderr).strip().splitlines()[-3:]
+    return out.returncode, time.monotonic() - t0, "\n".join(tail)
+
+
+def _imports_from(copy, m):
+    """None when cnnpath (and the mutated module) are imported from ``copy``, else why not."""
+    mods = [_module_of(m.file)] if _module_of(m.file) else []
+    mods = [x.split(".", 1)[1] for x in mods]
+    out = subprocess.run([sys.executable, "-c", _CHECK, str(copy), *mods], cwd=copy,
+                         env=_env(copy), capture_output=True, text=True)
+    return None if out.returncode == 0 else (out.stderr.strip().splitlines() or ["?"])[-1]
+
+
+def run_one(m, slot, timeout):
+    """(status, seconds, detail) of one mutant in the folder ``slot``."""
+    t0 = time.monotonic()
+    _copy(slot)
+    path = slot / m.file
+    if snippet_count(slot, m) != 1:
+        return "stale", 0.0, f"snippet found {snippet_count(slot, m)} times in {m.file}"
+    path.write_text(path.read_text().replace(m.old, m.new))
+    why = _imports_from(slot, m)
+    if why:
+        return "broken", time.monotonic() - t0, why
+    rc, _, tail = _pytest(slot, m.tests, timeout)
+    secs = time.monotonic() - t0
+    if rc is None:
+        return "killed", secs, "timeout"
+    if rc == 0:
+        return "survived", secs, tail
+    if rc in (1, 2):  # tests failed, or errors at collection
+        return "killed", secs, tail
+    return "broken", secs, f"pytest exit {rc}: {tail}"
+
+
+def baseline(muts, slot, timeout):
+    """None when the guarding tests of ``muts`` pass on an unchanged copy, else the output."""
+    _copy(slot)
+    tests = sorted({t for m in muts for t in m.tests})
+    rc, secs, tail = _pytest(slot, tests, timeout * 4)
+    print(f"baseline  {len(tests)} guards on the unchanged tree: "
+          f"{'pass' if rc == 0 else 'FAIL'} ({secs:.0f} s)", flush=True)
+    return None if rc == 0 else tail
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--list", action="store_true", help="list the mutants and their guards")
+    ap.add_argument("-k", dest="names", action="append", default=[],
+                    help="run this mutant (a name or part of one; repeatable)")
+    ap.add_argument("--jobs", type=int, default=1, help="mutants run at once (default 1)")
+    ap.add_argument("--timeout", type=float, default=600.0, help="seconds per mutant's tests")
+    ap.add_argument("--no-baseline", action="store_true",
+                    help="skip the run of the guards on the unchanged tree")
+    args = ap.parse_args(argv)
+    muts = selected(args.names)
+    if args.list:
+        for m in muts:
+            print(f"{m.name}  {m.file}: {m.why}")
+            for t in m.tests:
+                print(f"    {t}")
+        return 0
+    tmp = Path(tempfile.mkdtemp(prefix="cnnpath-mutants-"))
+    os.environ.setdefault("NUMBA_CACHE_DIR", str(tmp / "numba"))  # shared by the copies
+    try:
+        if not args.no_baseline:
+            fail = baseline(muts, tmp / "slot0", args.timeout)
+            if fail:
+                print(fail)
+                return 1
+        slots = [tmp / f"slot{i}" for i in range(max(1, args.jobs))]
+        free, lock = list(slots), threading.Lock()
+        counts = {}
+
+        def job(m):
+            with lock:
+                slot = free.pop()
+            try:
+                status, secs, detail = run_one(m, slot, args.timeout)
+            finally:
+                with lock:
+                    free.append(slot)
+            with lock:
+                counts[status] = counts.get(status, 0) + 1
+                print(f"{status:9s} {m.name} ({secs:.0f} s)", flush=True)
+                if status in ("stale", "broken"):
+                    print(f"          {detail}", flush=True)
+            return status
+
+        with ThreadPoolExecutor(max_workers=len(slots)) as ex:
+            list(ex.map(job, muts))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    line = f"{counts.get('killed', 0)} killed, {counts.get('survived', 0)} survived"
+    for extra in ("stale", "broken"):
+        if counts.get(extra):
+            line += f", {counts[extra]} {extra}"
+    print(line)
+    return 0 if set(counts) <= {"killed"} else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

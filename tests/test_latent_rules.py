@@ -23,23 +23,25 @@ from cnnpath.netlist.reader import read_text
 from cnnpath.netlist.writer import write_text
 
 
-def _array_text(side, extra=""):
-    """The compiled netlist of a free side x side array (target at the centre) with
-    ``extra`` lines before its ``.tran`` card."""
+def _array(side, extra=""):
+    """The compiled circuit of a free side x side array (target at the centre), read back
+    from its netlist with ``extra`` lines before its ``.tran`` card when they are given."""
     net = cnnpath.compile_map(np.ones((side, side), bool), (side // 2, side // 2),
                               tstop=2.5e-7)
+    if not extra:
+        return net
     text = write_text(net)
     at = text.index("\n.tran")
-    return text[:at + 1] + extra + text[at + 1:]
+    return read_text(text[:at + 1] + extra + text[at + 1:])
 
 
-def _run(monkeypatch, text, latent_setting="1", options=None, jit_setting="0"):
+def _run(monkeypatch, circuit, latent_setting="1", options=None, jit_setting="0"):
     monkeypatch.setenv("CNNPATH_FRONT", "1")
     monkeypatch.setenv("CNNPATH_LATENT", latent_setting)
     monkeypatch.setenv("CNNPATH_JIT", jit_setting)
     monkeypatch.setattr(jit, "_KERNELS", None)  # asked again under this setting
     monkeypatch.setattr(jit, "_work", 0.0)
-    sim = Simulator(read_text(text))
+    sim = Simulator(circuit)
     tran = sim.circuit.tran
     res = sim.tran(tran.tstep, tran.tstop, uic=True, record=False, crossing_level=1.2,
                    options=options)
@@ -106,19 +108,19 @@ def test_resting_rows_hold_their_residual(monkeypatch):
     rest until then but for the source's own): every rule holds at every solve, and the run
     is the full computation's."""
     extra = "iextra 0 n3_3 dc 0 pulse(0 0.0004 1.2e-07 1e-09 1e-09 1e-07 0)\n"
-    text = _array_text(40, extra)
+    net = _array(40, extra)
     seen = {"solves": 0, "resting": 0, "checked": 0}
     monkeypatch.setattr(latent, "LIVE_MAX", 1.01)  # latent points all the run
     monkeypatch.setattr(latent.LatentPoints, "_solve", _checked_solve(seen))
-    on = _run(monkeypatch, text)
+    on = _run(monkeypatch, net)
     assert on[0]["latent_points"] > 0.3 * on[0]["accepted"]
     assert seen["resting"] > 0.5 * 1600 and seen["checked"] > 100
-    off = _run(monkeypatch, text, latent_setting="0")
+    off = _run(monkeypatch, net, latent_setting="0")
     assert on[0]["accepted"] == off[0]["accepted"]
     assert np.array_equal(np.isnan(on[1]), np.isnan(off[1]))
     assert np.nanmax(np.abs(on[1] - off[1])) <= 1e-18
     # the second stimulus started a wave of its own around n3_3
-    assert np.isfinite(on[1]).sum() > np.isfinite(_run(monkeypatch, _array_text(40))[1]).sum()
+    assert np.isfinite(on[1]).sum() > np.isfinite(_run(monkeypatch, _array(40))[1]).sum()
 
 
 def test_rest_needs_the_margin_below_tau(monkeypatch):
@@ -139,7 +141,7 @@ def test_rest_needs_the_margin_below_tau(monkeypatch):
     monkeypatch.setattr(latent.LatentPoints, "accept", keep)
     monkeypatch.setattr(latent, "LIVE_MAX", 1.01)
     with pytest.raises(Enough):
-        _run(monkeypatch, _array_text(40))
+        _run(monkeypatch, _array(40))
     lp = made[0]
     assert lp.tau > 0.0 and lp._rest_bound() <= latent.SAFETY * lp.tau
     rows = lp._wake_all()  # rows that rested: quiet, not fed by a source
@@ -168,9 +170,9 @@ def test_trap_and_gear2_as_the_full_computation(monkeypatch, options, jit_settin
     computation's accepted and rejected points and crossings (within 1e-18 s)."""
     if jit_setting == "1" and not _numba():
         pytest.skip("numba is not installed")
-    text = _array_text(100)
-    on = _run(monkeypatch, text, "1", options, jit_setting)
-    off = _run(monkeypatch, text, "0", options, jit_setting)
+    net = _array(100)
+    on = _run(monkeypatch, net, "1", options, jit_setting)
+    off = _run(monkeypatch, net, "0", options, jit_setting)
     assert on[0]["latent_points"] > 0.5 * on[0]["accepted"]
     for key in ("accepted", "rejected"):
         assert on[0][key] == off[0][key], key
@@ -193,8 +195,8 @@ def _numba():
 def test_refused_circuits(monkeypatch, extra):
     """Each circuit the latent rows cannot serve is refused on its own: the full
     computation runs it."""
-    st, _ = _run(monkeypatch, _array_text(12, extra))
+    st, _ = _run(monkeypatch, _array(12, extra))
     assert "latent_points" not in st
     # and without the extra element the same array does use them
-    assert "latent_points" in _run(monkeypatch, _array_text(12))[0]
+    assert "latent_points" in _run(monkeypatch, _array(12))[0]
     assert front.enabled(144) and latent.enabled(144)

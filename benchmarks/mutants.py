@@ -66,12 +66,11 @@ MUTANTS = [
       "        self.rest_cmax = 0.0\n",
       (f"{LATENT}::test_rest_needs_the_margin_below_tau",),
       "the kept |c| bound of the resting rows is dropped: they are never woken by tau"),
-    M("latent-guard-voltage-sources", "mna/latent.py",
-      "        if len(s.vsrc) or s.n != s.n_nodes or s.nl_offdiag or s.nl_reads_ground:\n",
-      "        if s.n != s.n_nodes or s.nl_offdiag or s.nl_reads_ground:\n",
-      ("tests/test_latent.py::test_not_for_other_circuits",
-       f"{LATENT}::test_refused_circuits"),
-      "latent rows for circuits with voltage sources"),
+    M("latent-guard-floating-caps", "mna/latent.py",
+      "        if len(cap.a) and (np.any(cap.b >= 0) or len(np.unique(cap.a)) != len(cap.a)):\n",
+      "        if len(cap.a) and len(np.unique(cap.a)) != len(cap.a):\n",
+      (f"{LATENT}::test_refused_circuits",),
+      "latent rows for a circuit with a capacitor between two nodes"),
     M("latent-trap-history-sign", "mna/jitkernels.py",
       "                h = w1 * qa[k] - c1[k]\n", "                h = w1 * qa[k] + c1[k]\n",
       (f"{LATENT}::test_trap_and_gear2_as_the_full_computation",),
@@ -158,7 +157,6 @@ def _pytest(copy, tests, timeout):
 def _imports_from(copy, m):
     """None when cnnpath (and the mutated module) are imported from ``copy``, else why not."""
     mods = [_module_of(m.file)] if _module_of(m.file) else []
-    mods = [x.split(".", 1)[1] for x in mods]
     out = subprocess.run([sys.executable, "-c", _CHECK, str(copy), *mods], cwd=copy,
                          env=_env(copy), capture_output=True, text=True)
     return None if out.returncode == 0 else (out.stderr.strip().splitlines() or ["?"])[-1]

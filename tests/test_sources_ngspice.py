@@ -3,13 +3,14 @@
 ngspice's source accept routines ask for the next corner only at a time that a step cut to a
 breakpoint reached; a step that arrives on a corner without being cut leaves the later corners
 unscheduled (docs/engine.md, "Breakpoints"). The live cases compare the accepted time points
-(same count, equal within 1e-12 relative) and every node voltage (within 0.5 % of its swing).
+(same count, equal within 1e-12 relative) and every node voltage, within 10 times the deviation
+from ngspice's achieved (``ACHIEVED``, as the reference cases' ``waveforms.tolerances``).
 """
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from waveforms import Waves, run_ngspice, swing_deviation
+from waveforms import FLOOR_SWING, MARGIN, Waves, run_ngspice, swing_deviation
 
 from cnnpath.devices.sources import (almost_equal_ulps, exp_value, pulse_break, pulse_value,
                                      pwl_break, pwl_value, sin_value)
@@ -21,8 +22,6 @@ from cnnpath.netlist.reader import read_text
 from cnnpath.netlist.units import parse_value
 from cnnpath.netlist.writer import write_text
 
-# waveforms on ngspice's time points within 0.5 % of each node's swing (measured: 1.4e-13)
-SWING_TOL = 5e-3
 
 PWL_CORNERS = "v1 in 0 PWL(0 0 10n 1 15n 1 20n 0 25n 0.5 30n 0.5 35n 0)"
 
@@ -86,14 +85,38 @@ def run_engine(text):
     return Waves.from_result(sim, res)
 
 
-def assert_same_run(ref, got):
+# the worst node voltage deviation from ngspice achieved, as a fraction of its swing, per case
+# (measured with ngspice 39 on the project's machine; a 0.4 % amplitude error is 3e-3)
+ACHIEVED = {
+    "pwl_corners": 4.6e-15, "pwl_corners_uic": 3.8e-15, "pwl_current": 4e-15,
+    "pwl_late_start": 1.5e-15, "pwl_before_zero": 3.8e-15, "pulse_reached": 2.6e-15,
+    "pulse_reached_td": 1.7e-15, "pulse_reached_current": 1.8e-15,
+    "pulse_edges_zero": 2.1e-15, "pulse_edges_tiny": 2.4e-15, "pulse_periods": 3e-15,
+    "pulse_periods_uic": 2.4e-15, "pulse_width_below_step": 1.8e-15,
+    "pulse_on_step_grid": 7.5e-15, "pulse_on_step_grid_uic": 6.7e-15,
+    "pulse_no_delay": 2.4e-15, "pulse_defaults": 1.4e-15, "pulse_count": 7.8e-15,
+    "pulse_current": 1.1e-14, "sin_two_values": 1.6e-15, "sin_freq": 1.2e-14,
+    "sin_delay": 8.2e-15, "sin_all": 6.7e-15, "sin_all_uic": 2.9e-15, "sine_keyword": 1.7e-15,
+    "sin_current": 7.9e-15, "exp_two_values": 2.4e-15, "exp_rise": 2.4e-15,
+    "exp_all": 1.5e-15, "exp_all_uic": 4e-15, "exp_zero_delays": 1.4e-13,
+    "exp_current": 1.6e-15, "written": 3.6e-15,
+}
+
+
+def swing_tolerance(name):
+    """10 times the deviation achieved in case ``name``, at least ``FLOOR_SWING``."""
+    return max(MARGIN * ACHIEVED[name], FLOOR_SWING)
+
+
+def assert_same_run(ref, got, name):
     assert len(got.time) == len(ref.time), (len(got.time), len(ref.time))
     rel = np.abs(got.time - ref.time) / np.maximum(np.abs(ref.time), 1e-300)
     assert rel.max() <= 1e-12, f"time point {int(rel.argmax())} off by {rel.max():.2e}"
     nodes = [n for n in ref.nodes if n in got.nodes]
     assert nodes
     dev = swing_deviation(ref.time, ref.select(nodes), got.time, got.select(nodes))
-    assert dev <= SWING_TOL, f"off by {dev:.3%} of the swing"
+    tol = swing_tolerance(name)
+    assert dev <= tol, f"off by {dev:.3g} of the swing (> {tol:.2g})"
 
 
 @pytest.mark.ngspice
@@ -102,7 +125,7 @@ def test_time_points_and_waves_are_ngspices(name, ngspice, tmp_path):
     deck = tmp_path / f"{name}.cir"
     deck.write_text(LIVE[name])
     run_ngspice(ngspice, deck, tmp_path / "out.raw", timeout=120)
-    assert_same_run(Waves.from_raw(tmp_path / "out.raw"), run_engine(LIVE[name]))
+    assert_same_run(Waves.from_raw(tmp_path / "out.raw"), run_engine(LIVE[name]), name)
 
 
 @pytest.mark.ngspice
@@ -113,7 +136,12 @@ def test_written_sin_and_exp_run_the_same_in_ngspice(ngspice, tmp_path):
     deck = tmp_path / "written.cir"
     deck.write_text(write_text(read_text(text)))
     run_ngspice(ngspice, deck, tmp_path / "out.raw", timeout=120)
-    assert_same_run(Waves.from_raw(tmp_path / "out.raw"), run_engine(text))
+    assert_same_run(Waves.from_raw(tmp_path / "out.raw"), run_engine(text), "written")
+
+
+def test_every_live_case_has_its_achieved_deviation():
+    assert sorted(ACHIEVED) == sorted(list(LIVE) + ["written"])
+    assert all(swing_tolerance(name) < 1e-11 for name in ACHIEVED)
 
 
 # ------------------------------------------------------------- the bookkeeping itself

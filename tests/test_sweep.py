@@ -195,19 +195,23 @@ def test_ctrl_c_keeps_finished_cases_and_a_rerun_completes_them(reference, spec_
     while _count(db) == 0:  # the event: a first batch of results committed
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGINT)  # (one worker: the other cases take seconds more)
     _, err = proc.communicate(timeout=120)
-    if proc.returncode == 0:
-        pytest.skip("the sweep finished before the interrupt arrived")
-    assert proc.returncode == 130, err
+    assert proc.returncode == 130, f"exit {proc.returncode}, not the interrupt's: {err}"
     kept = _count(db)
     assert 0 < kept < CASES
     (run,) = read_runs(db)
     assert (run["cases"], run["interrupted"]) == (kept, 1)
+    before = read_rows(db)
     r = CliRunner().invoke(cli, ["sweep", "run", str(spec_dir / "spec.toml"), "-o", str(db),
                                  "--workers", "1", "-q"])
     assert r.exit_code == 0, r.output
     assert table(db) == rows
+    # the rerun ran exactly the missing cases: the kept rows as they were, and says so
+    after = read_rows(db)
+    assert all(row in after for row in before)
+    first, second = read_runs(db)
+    assert first == run and (second["cases"], second["interrupted"]) == (CASES - kept, 0)
 
 
 def _count(db):

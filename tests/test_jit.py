@@ -5,6 +5,7 @@ accepted points bit for bit (then the crossings are equal too); the tests assert
 the crossings within 1e-3 of the crossing tolerance, as the project states its criterion.
 """
 
+import importlib.util
 import json
 import os
 import re
@@ -25,13 +26,21 @@ from waveforms import crossing_times, crossing_tolerance
 ROOT = Path(__file__).resolve().parent.parent
 ROOM = ROOT / "examples" / "room.png"
 
-needs_numba = pytest.mark.skipif(jit.kernels() is None,
+
+def numba_usable():
+    """numba can be imported and CNNPATH_JIT is not 0: found without importing numba, since
+    a ``jit.kernels()`` call at collection would load the kernels for the whole session."""
+    return jit.enabled() and importlib.util.find_spec("numba") is not None
+
+
+needs_numba = pytest.mark.skipif(not numba_usable(),
                                  reason="numba is not installed or CNNPATH_JIT=0")
 
 
 def both_paths(monkeypatch, run):
     """``run()`` with the NumPy code, then with the kernels (objects built inside ``run``)."""
     monkeypatch.setattr(jit, "MIN_SIZE", 0)  # the kernels on the small arrays too
+    monkeypatch.setattr(jit, "_KERNELS", None)  # loaded here, unloaded after the test
     kern = jit.kernels()
     monkeypatch.setattr(jit, "_KERNELS", False)
     ref = run()

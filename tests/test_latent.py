@@ -6,6 +6,8 @@ crossings within 1e-18 s; the switch to the full computation and back changes no
 rows at rest are most of a large array once the wave has passed them.
 """
 
+import importlib.util
+
 import numpy as np
 import pytest
 
@@ -89,11 +91,13 @@ def test_one_wave_solve_same_path(monkeypatch):
     assert np.nanmax(np.abs(a.crossings - b.crossings)) <= 1e-18
 
 
-@pytest.mark.skipif(jit.kernels() is None, reason="numba is not installed or CNNPATH_JIT=0")
+@pytest.mark.skipif(not jit.enabled() or importlib.util.find_spec("numba") is None,
+                    reason="numba is not installed or CNNPATH_JIT=0")  # (loads no kernels)
 def test_kernels_bit_for_bit(monkeypatch):
     """The latent kernels (``residual_rows``, ``pwl_rows``) give the NumPy code's crossings
     bit for bit."""
     monkeypatch.setattr(jit, "MIN_SIZE", 0)
+    monkeypatch.setattr(jit, "_KERNELS", None)  # loaded here, unloaded after the test
     kern = jit.kernels()
     monkeypatch.setattr(jit, "_KERNELS", False)
     ref = _free_wave(monkeypatch, "1", 60, 4e-7)

@@ -1,6 +1,6 @@
 """Named deliberate bugs, each of which the test suite must catch.
 
-    python3 benchmarks/mutants.py [--list] [-k NAME ...] [--jobs 2] [--no-baseline]
+    python3 benchmarks/mutants.py [--list] [-k NAME ...] [--jobs 2] [-v] [--no-baseline]
 
 Each mutant replaces one exact source snippet of one file. For each, the tree is copied to a
 temporary folder (without .git and caches), the mutant applied there, and the tests that
@@ -22,6 +22,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import textwrap
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -151,13 +152,15 @@ MUTANTS = [
 
 
 def selected(names):
-    """The mutants named in ``names`` (all when empty); unknown names raise SystemExit."""
+    """The mutants named in ``names`` (all when empty); an unknown name: one line on stderr,
+    exit status 2."""
     if not names:
         return list(MUTANTS)
     by = {m.name: m for m in MUTANTS}
     bad = [n for n in names if n not in by and not any(n in k for k in by)]
     if bad:
-        raise SystemExit(f"mutants.py: unknown mutant {', '.join(bad)} (see --list)")
+        print(f"mutants.py: unknown mutant {', '.join(bad)} (see --list)", file=sys.stderr)
+        sys.exit(2)
     return [m for m in MUTANTS if any(n == m.name or n in m.name for n in names)]
 
 
@@ -203,7 +206,7 @@ def _copy(slot):
 
 def _pytest(copy, tests, timeout):
     """(return code, seconds, tail of the output) of pytest on ``tests`` in ``copy``."""
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "--tb=line", "-p", "no:cacheprovider",
            "-o", "addopts=", *tests]
     t0 = time.monotonic()
     try:
@@ -211,8 +214,9 @@ def _pytest(copy, tests, timeout):
                              timeout=timeout)
     except subprocess.TimeoutExpired:
         return None, time.monotonic() - t0, "timeout"
-    tail = (out.stdout + out.stderr).strip().splitlines()[-3:]
-    return out.returncode, time.monotonic() - t0, "\n".join(tail)
+    lines = (out.stdout + out.stderr).strip().splitlines()
+    why = [x for x in lines if x.startswith(("/", "E ", "FAILED", "ERROR"))][:2]
+    return out.returncode, time.monotonic() - t0, "\n".join(why or lines[-2:])
 
 
 def _imports_from(copy, m):
@@ -262,6 +266,8 @@ def main(argv=None):
                     help="run this mutant (a name or part of one; repeatable)")
     ap.add_argument("--jobs", type=int, default=1, help="mutants run at once (default 1)")
     ap.add_argument("--timeout", type=float, default=600.0, help="seconds per mutant's tests")
+    ap.add_argument("-v", "--verbose", action="store_true",
+                    help="print the end of each mutant's test output")
     ap.add_argument("--no-baseline", action="store_true",
                     help="skip the run of the guards on the unchanged tree")
     args = ap.parse_args(argv)
@@ -295,8 +301,8 @@ def main(argv=None):
             with lock:
                 counts[status] = counts.get(status, 0) + 1
                 print(f"{status:9s} {m.name} ({secs:.0f} s)", flush=True)
-                if status in ("stale", "broken"):
-                    print(f"          {detail}", flush=True)
+                if status in ("stale", "broken") or args.verbose:
+                    print(textwrap.indent(detail, " " * 10), flush=True)
             return status
 
         with ThreadPoolExecutor(max_workers=len(slots)) as ex:

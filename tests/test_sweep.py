@@ -209,9 +209,10 @@ def test_ctrl_c_keeps_finished_cases_and_a_rerun_completes_them(reference, spec_
     assert table(db) == rows
     # the rerun ran exactly the missing cases: the kept rows as they were, and says so
     after = read_rows(db)
-    assert all(row in after for row in before)
+    assert all(row in after for row in before), "a kept row was written again"
     first, second = read_runs(db)
-    assert first == run and (second["cases"], second["interrupted"]) == (CASES - kept, 0)
+    assert first == run
+    assert (second["cases"], second["interrupted"]) == (CASES - kept, 0), (second, kept)
 
 
 def _count(db):

@@ -7,7 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-TESTS = Path(__file__).resolve().parent
+ROOT = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file())
+TESTS = ROOT / "tests"
 
 SCRIPT = """
 import json, sys
@@ -20,7 +21,7 @@ print(json.dumps({"code": int(code), "numba": "numba" in sys.modules,
 
 
 def test_collecting_the_suite_loads_no_kernels():
-    out = subprocess.run([sys.executable, "-c", SCRIPT, str(TESTS)], cwd=TESTS.parent,
+    out = subprocess.run([sys.executable, "-c", SCRIPT, str(TESTS)], cwd=ROOT,
                          capture_output=True, text=True, timeout=600)
     got = json.loads(out.stdout.strip().splitlines()[-1])
     assert got["code"] == 0, out.stdout[-2000:]

@@ -227,6 +227,15 @@ def table(rows, imports, floor, bare):
     return "\n".join(lines)
 
 
+def selected(ap, text, cases):
+    """The case names of a comma-separated ``--cases`` value (an argparse error if unknown)."""
+    names = [c.strip() for c in text.split(",") if c.strip()]
+    unknown = [c for c in names if c not in cases]
+    if unknown:
+        ap.error(f"unknown case(s): {', '.join(unknown)}")
+    return names
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=5, help="runs of each program per case (medians)")
@@ -234,10 +243,7 @@ def main():
     ap.add_argument("--keep", type=Path, help="write netlists and rawfiles here (kept)")
     ap.add_argument("--markdown", type=Path, help="also write the table to this file")
     args = ap.parse_args()
-    names = [c.strip() for c in args.cases.split(",") if c.strip()]
-    unknown = [c for c in names if c not in CASES]
-    if unknown:
-        ap.error(f"unknown case(s): {', '.join(unknown)}")
+    names = selected(ap, args.cases, CASES)
     with tempfile.TemporaryDirectory() as tmp:
         work = args.keep or Path(tmp)
         work.mkdir(parents=True, exist_ok=True)

@@ -24,6 +24,8 @@ import numpy as np
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.mos_cards import instance_values, model_values
 
+from .mos_kernels import load_kernel
+
 BOLTZ = 1.38064852e-23
 CHARGE = 1.6021766208e-19
 KOVERQ = BOLTZ / CHARGE
@@ -290,6 +292,9 @@ class MosGroup:
     def eval(self, x_ext):
         """Row currents (3k,) and their derivatives (3k, 4) over (d, g, s, b) at the iterate
         ``x_ext`` (ground last), linearised at this load's limited voltages."""
+        kernel = load_kernel(1)
+        if kernel is not None:
+            return self._eval_compiled(kernel, x_ext)
         vx = self._voltages(x_ext)
         vbs, vgs, vds, limited = self._start(vx)
         e = self.evaluate(vbs, vgs, vds)
@@ -309,6 +314,27 @@ class MosGroup:
         der[:k, 2] = -(gv + dv + bv)
         der[k:2 * k, 0], der[k:2 * k, 3] = -e["gbd"], e["gbd"]
         der[2 * k:, 2], der[2 * k:, 3] = -e["gbs"], e["gbs"]
+        return val, der
+
+    def _eval_compiled(self, kernel, x_ext):
+        """``eval`` by the compiled load (``devices.mos_kernels``): the same numbers."""
+        init, self.init = self.init, None
+        mode, xfact = (0, 0.0) if init is None else (1, 0.0) if init[0] == "jct" \
+            else (2, float(init[1]))
+        k = self._k
+        states = [np.stack([st[name] for name in _STATE])
+                  for st in (self.state0, self.state1, self.state2)]
+        new = np.empty((4, k))
+        limited = np.empty(k, bool)
+        val = np.empty(3 * k)
+        der = np.empty((3 * k, 4))
+        kernel(mode, xfact, np.ascontiguousarray(x_ext, float), self.d, self.g, self.s,
+               self.b, self.type, *states, self.tvto, self.vt, self.vcrit, self.sat_cur,
+               self.gmin, self.beta, self.lam, self.gamma, self.tphi, self.tvbi, new,
+               limited, val, der)
+        for j, name in enumerate(_STATE):
+            self.state0[name] = new[j]
+        self.limited = limited
         return val, der
 
     def converged(self):

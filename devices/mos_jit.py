@@ -1,0 +1,182 @@
+"""The numba load of ``devices.mos_kernels`` (imported only through ``load_kernel()``): one
+pass over the instances doing ``MosGroup.eval``'s NumPy arithmetic element by element.
+Compiled with ``cache=True``, no fastmath."""
+
+import numpy as np
+from numba import njit
+
+MAX_EXP_ARG = 709.0
+
+
+@njit(cache=True)
+def _fetlim(vnew, vold, vto):
+    """``devices.mosfet.fetlim`` for one instance."""
+    dist = abs(vold - vto)
+    on = vold >= vto
+    high = on and vold >= vto + 3.5
+    may = (abs(vnew - vold) > dist + 1) or (high and vnew < vto + 2) or \
+        (on and not high and (vnew < vto - .5 or vnew > vto + 4)) or \
+        (not on and vnew > vto + .5)
+    if not may:
+        return vnew
+    vtsthi = abs(2 * (vold - vto)) + 2
+    vtstlo = abs(vold - vto) + 1
+    vtox = vto + 3.5
+    delv = vnew - vold
+    down = delv <= 0
+    out = vnew
+    if high:
+        if down:
+            if vnew >= vtox:
+                if -delv > vtstlo:
+                    out = vold - vtstlo
+            else:
+                out = np.maximum(vnew, vto + 2)
+        elif delv >= vtsthi:
+            out = vold + vtsthi
+    elif on:
+        if down:
+            out = np.maximum(vnew, vto - .5)
+        else:
+            out = np.minimum(vnew, vto + 4)
+    elif down:
+        if -delv > vtsthi:
+            out = vold - vtsthi
+    else:
+        vtemp = vto + .5
+        if vnew <= vtemp:
+            if delv > vtstlo:
+                out = vold + vtstlo
+        else:
+            out = vtemp
+    return out
+
+
+@njit(cache=True)
+def _limvds(vnew, vold):
+    if vold >= 3.5:
+        if vnew > vold:
+            return np.minimum(vnew, 3 * vold + 2)
+        if vnew < 3.5:
+            return np.maximum(vnew, 2.0)
+        return vnew
+    if vnew > vold:
+        return np.minimum(vnew, 4.0)
+    return np.maximum(vnew, -.5)
+
+
+@njit(cache=True)
+def _pnjlim(vnew, vold, vt, vcrit):
+    """(limited voltage, 1.0 where limited else 0.0)."""
+    if vnew > vcrit and abs(vnew - vold) > vt + vt:
+        if vold > 0:
+            arg = (vnew - vold) / vt
+            if arg > 0:
+                return vold + vt * (2 + np.log(arg - 2)), 1.0
+            return vold - vt * (2 + np.log(2 - arg)), 1.0
+        return vt * np.log(vnew / vt), 1.0
+    floor = -vold - 1 if vold > 0 else 2 * vold - 1
+    if vnew < 0 and vnew < floor:
+        return floor, 1.0
+    return vnew, 0.0
+
+
+@njit(cache=True)
+def _junction(v, isat, vt, gmin):
+    ev = np.exp(np.minimum(MAX_EXP_ARG, v / vt))
+    if v <= -3 * vt:
+        return gmin * v - isat, gmin
+    return isat * (ev - 1) + gmin * v, isat * ev / vt + gmin
+
+
+@njit(cache=True)
+def load(init, xfact, x_ext, d, g, s, b, typ, s0, s1, s2, tvto, vt, vcrit, sat_cur, gmin,
+         beta, lam, gamma, tphi, tvbi, new, limited, val, der):
+    """One load: ``init`` 0 (from the iterate), 1 (junction start) or 2 (prediction with
+    ``xfact``); s0, s1, s2: (4, k) states (vbs, vgs, vds, von); writes the load's state into
+    ``new`` (4, k), ``limited`` (k,), the row currents ``val`` (3k,) and ``der`` (3k, 4)."""
+    k = d.shape[0]
+    for i in range(k):
+        t = typ[i]
+        vsi = x_ext[s[i]]
+        xbs = t * (x_ext[b[i]] - vsi)
+        xgs = t * (x_ext[g[i]] - vsi)
+        xds = t * (x_ext[d[i]] - vsi)
+        if init == 1:
+            vbs, vgs, vds, lim = -1.0, t * tvto[i], 0.0, 1.0
+        else:
+            if init == 2:
+                ovbs, ovgs, ovds = s1[0, i], s1[1, i], s1[2, i]
+                vbs = (1 + xfact) * ovbs - xfact * s2[0, i]
+                vgs = (1 + xfact) * ovgs - xfact * s2[1, i]
+                vds = (1 + xfact) * ovds - xfact * s2[2, i]
+            else:
+                ovbs, ovgs, ovds = s0[0, i], s0[1, i], s0[2, i]
+                vbs, vgs, vds = xbs, xgs, xds
+            von = s0[3, i]
+            vds_in = vds
+            vgd = vgs - vds
+            if ovds >= 0:
+                vgs = _fetlim(vgs, ovgs, von)
+                vds = _limvds(vgs - vgd, ovds)
+            else:
+                vgd_r = _fetlim(vgd, ovgs - ovds, von)
+                vds = -_limvds(-(vgs - vgd_r), -ovds)
+                vgs = vgd_r + vds
+            if vds >= 0:
+                vbs, lim = _pnjlim(vbs, ovbs, vt, vcrit[i])
+            else:
+                vbd_r, lim = _pnjlim(vbs - vds_in, ovbs - ovds, vt, vcrit[i])
+                vbs = vbd_r + vds
+        # MosGroup.evaluate
+        vbd = vbs - vds
+        vgd = vgs - vds
+        cbs, gbs = _junction(vbs, sat_cur[i], vt, gmin)
+        cbd, gbd = _junction(vbd, sat_cur[i], vt, gmin)
+        normal = vds >= 0
+        mode = 1.0 if normal else -1.0
+        cvgs = vgs if normal else vgd
+        cvds = vds * mode
+        cvbs = vbs if normal else vbd
+        # channel()
+        tp = tphi[i]
+        gam = gamma[i]
+        sphi = np.sqrt(tp)
+        if cvbs <= 0:
+            sarg = np.sqrt(np.maximum(tp - cvbs, 0.0))
+        else:
+            sarg = np.maximum(0.0, sphi - cvbs / (sphi + sphi))
+        arg = 0.0 if sarg <= 0 else gam / (sarg + sarg)
+        von = tvbi[i] * t + gam * sarg
+        vgst = cvgs - von
+        cdrain = gm = gds = gmbs = 0.0
+        if vgst > 0:
+            bt = beta[i]
+            la = lam[i]
+            betap = bt * (1 + la * cvds)
+            if vgst <= cvds:
+                cdrain = betap * vgst * vgst * .5
+                gm = betap * vgst
+                gds = la * bt * vgst * vgst * .5
+            else:
+                cdrain = betap * cvds * (vgst - .5 * cvds)
+                gm = betap * cvds
+                gds = betap * (vgst - cvds) + la * bt * cvds * (vgst - .5 * cvds)
+            gmbs = gm * arg
+        if normal:
+            dgs_, dbs_, dds_ = gm, gmbs, gds
+        else:
+            dgs_, dbs_, dds_ = -gm, -gmbs, gm + gds + gmbs
+        ich = mode * cdrain
+        # MosGroup.eval: linearised at the limited voltages, taken at the iterate
+        new[0, i], new[1, i], new[2, i], new[3, i] = vbs, vgs, vds, von
+        limited[i] = lim != 0.0
+        dbs, dgs, dds = xbs - vbs, xgs - vgs, xds - vds
+        val[i] = t * (ich + dgs_ * dgs + dds_ * dds + dbs_ * dbs)
+        val[k + i] = t * (cbd + gbd * (dbs - dds))
+        val[2 * k + i] = t * (cbs + gbs * dbs)
+        der[i, 0], der[i, 1], der[i, 3] = dds_, dgs_, dbs_
+        der[i, 2] = -(dgs_ + dds_ + dbs_)
+        der[k + i, 0], der[k + i, 1], der[k + i, 2], der[k + i, 3] = -gbd, 0.0, 0.0, gbd
+        der[2 * k + i, 0], der[2 * k + i, 1] = 0.0, 0.0
+        der[2 * k + i, 2], der[2 * k + i, 3] = -gbs, gbs

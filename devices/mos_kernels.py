@@ -1,0 +1,48 @@
+"""Optional compiled (numba) load of the level-1 MOSFETs, the NumPy code's numbers bit for bit.
+
+``load_kernel(loads)`` returns the compiled ``load`` (module ``devices.mos_jit``), or None:
+numba missing, ``CNNPATH_JIT`` set to ``0``, or, unless ``CNNPATH_JIT`` is ``1``, fewer than
+``START_LOADS`` loads done by the NumPy code in this process (``loads``: the caller's since
+its last call). Importing numba and loading a cached kernel costs about 0.7 s of CPU on the
+project's busy 2-core machine, and a kernel load of a few hundred transistors saves about
+0.6 ms against the NumPy code's, so the kernel is taken up once the NumPy code has spent
+about what it costs. ``devices.mosfet.MosGroup.eval`` keeps its NumPy code as the reference.
+
+The kernel does, element by element, what the NumPy code does over arrays, in the same
+order of operations and without fastmath; branches taken by ``np.where`` are computed only
+where selected (the same values). exp, log and sqrt are the C library's in both (checked
+by tests/test_mos_kernels.py on this machine's NumPy).
+"""
+
+import os
+
+START_LOADS = 1000  # MOSFET loads by the NumPy code before the kernel is loaded
+_KERNEL = None  # the compiled load, False when unavailable, None before loading
+_loads = 0
+
+
+def _setting():
+    return os.environ.get("CNNPATH_JIT", "").strip().lower()
+
+
+def load_kernel(loads=0):
+    """The compiled load, or None (see the module's docstring). A None may become the
+    kernel at a later call."""
+    global _KERNEL, _loads
+    setting = _setting()
+    if setting in ("0", "false", "no", "off"):
+        return None
+    if _KERNEL is None:
+        if setting not in ("1", "true", "yes", "on"):
+            _loads += loads
+            if _loads < START_LOADS:
+                return None
+        _KERNEL = False
+        try:
+            import numba  # noqa: F401
+        except ImportError:
+            pass
+        else:
+            from . import mos_jit
+            _KERNEL = mos_jit.load
+    return _KERNEL or None

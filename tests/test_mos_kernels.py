@@ -1,0 +1,104 @@
+"""The compiled MOSFET load (devices/mos_kernels.py) against the NumPy code it stands in for:
+the same row currents, derivatives, states and limiting flags bit for bit, and so the same
+accepted points of whole runs."""
+
+import copy
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cnnpath.devices import mos_kernels
+from cnnpath.mna import Simulator
+from cnnpath.netlist.reader import read_text
+
+numba = pytest.importorskip("numba")
+
+MODELS = """.model nch nmos (level=1 vto=0.45 kp=120u gamma=0.4 phi=0.7 lambda=0.05 ld=0.02u)
+.model pch pmos (level=1 vto=-0.45 kp=40u gamma=0.4 phi=0.7 lambda=0.06 ld=0.02u)
+"""
+
+
+def ring(stages=5):
+    lines = [f"ring of {stages}", "vdd vdd 0 1.8"]
+    for k in range(stages):
+        a, y = f"r{k}", f"r{(k + 1) % stages}"
+        lines += [f"mp{k} {y} {a} vdd vdd pch w=2u l=0.18u", f"mn{k} {y} {a} 0 0 nch w=1u l=0.18u",
+                  f"c{k} {y} 0 {3 + k}f"]
+    return "\n".join(lines) + "\n" + MODELS + ".ic v(r0)=0\n.tran 10p 3n uic\n.end\n"
+
+
+def kernel():
+    from cnnpath.devices import mos_jit
+    return mos_jit.load
+
+
+@pytest.mark.parametrize("init", [None, ("jct",), ("pred", 0.7)])
+def test_load_is_the_numpy_load_bit_for_bit(init, monkeypatch):
+    """Random iterates and histories far and near (limiting of every kind, both modes,
+    cutoff, forward junctions): every output equal, signed zeros included."""
+    rng = np.random.default_rng(5)
+    grp = Simulator(read_text(ring(40))).system.mos
+    k = len(grp)
+    same = 0
+    for trial in range(60):
+        spread = [0.05, 1.0, 6.0][trial % 3]
+        a = copy.deepcopy(grp)
+        for st in (a.state0, a.state1, a.state2):
+            for name in ("vbs", "vgs", "vds", "von"):
+                st[name] = rng.normal(0.0, spread, k)
+        a.init = init
+        x_ext = np.append(rng.normal(0.9, spread, grp.d.max() + 1), 0.0)
+        b = copy.deepcopy(a)
+        monkeypatch.setattr(mos_kernels, "_KERNEL", False)
+        val0, der0 = a.eval(x_ext)
+        val1, der1 = b._eval_compiled(kernel(), x_ext)
+        for u, v in [(val0, val1), (der0, der1), (a.limited, b.limited)] + \
+                [(a.state0[n], b.state0[n]) for n in ("vbs", "vgs", "vds", "von")]:
+            assert u.shape == v.shape
+            assert np.array_equal(u, v, equal_nan=True)
+            assert np.array_equal(np.signbit(u), np.signbit(v))
+        same += int(a.limited.any())
+    assert same > 10  # the limiting was exercised
+
+
+def run(text):
+    c = read_text(text)
+    return Simulator(c).tran(c.tran.tstep, c.tran.tstop, uic=c.tran.uic)
+
+
+def test_whole_runs_give_the_same_points(monkeypatch):
+    text = ring(7)
+    monkeypatch.setattr(mos_kernels, "_KERNEL", False)
+    ref = run(text)
+    monkeypatch.setattr(mos_kernels, "_KERNEL", kernel())
+    got = run(text)
+    assert ref.stats["points"] == got.stats["points"] > 100
+    assert ref.stats["newton_iterations"] == got.stats["newton_iterations"]
+    assert np.array_equal(ref.time, got.time)
+    assert np.array_equal(ref.states, got.states)
+
+
+def test_switch_setting_and_start(monkeypatch):
+    """CNNPATH_JIT=0: never; unset: only after START_LOADS loads; 1: at once."""
+    monkeypatch.setattr(mos_kernels, "_KERNEL", None)
+    monkeypatch.setattr(mos_kernels, "_loads", 0)
+    monkeypatch.setenv("CNNPATH_JIT", "0")
+    assert mos_kernels.load_kernel(10 ** 6) is None
+    monkeypatch.delenv("CNNPATH_JIT")
+    assert mos_kernels.load_kernel(mos_kernels.START_LOADS - 1) is None
+    assert mos_kernels.load_kernel(1) is not None
+    monkeypatch.setattr(mos_kernels, "_KERNEL", None)
+    monkeypatch.setattr(mos_kernels, "_loads", 0)
+    monkeypatch.setenv("CNNPATH_JIT", "1")
+    assert mos_kernels.load_kernel(0) is not None
+
+
+def test_a_short_mos_run_does_not_import_numba():
+    code = ("import sys; from cnnpath.mna import Simulator; from cnnpath.netlist.reader "
+            f"import read_text; c = read_text({ring(3)!r}); "
+            "Simulator(c).tran(c.tran.tstep, 2e-10, uic=True); print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env={"PATH": "/usr/bin:/bin"})
+    assert out.stdout.strip() == "False"

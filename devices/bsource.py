@@ -12,6 +12,7 @@ import numpy as np
 
 from cnnpath.netlist.blocks import as_names
 
+from .bcompile import compile_template
 from .expression import evaluate, make_template, pwl_law, pwl_table
 from .pwl import PwlEvaluator, PwlRows
 
@@ -35,6 +36,12 @@ class BGroup:
             self._pwl = PwlEvaluator(*table) if table is not None else None
         self._window = _as_slice(self.vin[:, 0]) if self._pwl is not None else None
         self._der = (None, None)  # (slopes, their (m, 1) view): the same object while unchanged
+        self._compiled = None  # the template's compiled function (False: none), on first use
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_compiled"] = None  # built again where it is used (a function made by exec)
+        return state
 
     @property
     def nvars(self):
@@ -53,6 +60,10 @@ class BGroup:
                 self._der = (slope, slope[:, None])
             return val, self._der[1]
         vals = [x_ext[self.vin[:, j]] for j in range(self.nvars)]
+        if self._compiled is None:
+            self._compiled = compile_template(self.template, self.nvars) or False
+        if self._compiled:
+            return self._compiled(vals)
         val, der = evaluate(self.template, vals)
         m = len(self.names)
         d = np.column_stack([np.zeros(m) if x is None else np.broadcast_to(x, (m,)) for x in der]) \

@@ -90,10 +90,12 @@ def _junction(v, isat, vt, gmin):
 
 
 @njit(cache=True)
-def load(init, xfact, x_ext, d, g, s, b, typ, s0, s1, s2, tvto, vt, vcrit, sat_cur, gmin,
+def load(init, xfact, x_ext, d, g, s, b, typ, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs, s1vds,
+         s1von, s2vbs, s2vgs, s2vds, s2von, tvto, vt, vcrit, sat_cur, gmin,
          beta, lam, gamma, tphi, tvbi, new, limited, val, der):
     """One load: ``init`` 0 (from the iterate), 1 (junction start) or 2 (prediction with
-    ``xfact``); s0, s1, s2: (4, k) states (vbs, vgs, vds, von); writes the load's state into
+    ``xfact``); s0*, s1*, s2*: the states (vbs, vgs, vds, von) of the last load and the two
+    last accepted points; writes the load's state into
     ``new`` (4, k), ``limited`` (k,), the row currents ``val`` (3k,) and ``der`` (3k, 4)."""
     k = d.shape[0]
     for i in range(k):
@@ -106,14 +108,14 @@ def load(init, xfact, x_ext, d, g, s, b, typ, s0, s1, s2, tvto, vt, vcrit, sat_c
             vbs, vgs, vds, lim = -1.0, t * tvto[i], 0.0, 1.0
         else:
             if init == 2:
-                ovbs, ovgs, ovds = s1[0, i], s1[1, i], s1[2, i]
-                vbs = (1 + xfact) * ovbs - xfact * s2[0, i]
-                vgs = (1 + xfact) * ovgs - xfact * s2[1, i]
-                vds = (1 + xfact) * ovds - xfact * s2[2, i]
+                ovbs, ovgs, ovds = s1vbs[i], s1vgs[i], s1vds[i]
+                vbs = (1 + xfact) * ovbs - xfact * s2vbs[i]
+                vgs = (1 + xfact) * ovgs - xfact * s2vgs[i]
+                vds = (1 + xfact) * ovds - xfact * s2vds[i]
             else:
-                ovbs, ovgs, ovds = s0[0, i], s0[1, i], s0[2, i]
+                ovbs, ovgs, ovds = s0vbs[i], s0vgs[i], s0vds[i]
                 vbs, vgs, vds = xbs, xgs, xds
-            von = s0[3, i]
+            von = s0von[i]
             vds_in = vds
             vgd = vgs - vds
             if ovds >= 0:

@@ -322,8 +322,8 @@ class MosGroup:
         mode, xfact = (0, 0.0) if init is None else (1, 0.0) if init[0] == "jct" \
             else (2, float(init[1]))
         k = self._k
-        states = [np.stack([st[name] for name in _STATE])
-                  for st in (self.state0, self.state1, self.state2)]
+        states = [st[name] for st in (self.state0, self.state1, self.state2)
+                  for name in _STATE]
         new = np.empty((4, k))
         limited = np.empty(k, bool)
         val = np.empty(3 * k)

@@ -17,6 +17,7 @@ import scipy.sparse as sp
 from cnnpath.netlist.errors import SimulationError
 
 from .dominant import DominantJacobian
+from .sparse_lu import factorize
 
 
 class LinearSolver:
@@ -236,19 +237,13 @@ class LinearSolver:
         return float(np.max(neg * self.w[rows])) if len(rows) else 0.0
 
     def factor(self, data, lin_key, ders, jnl):
-        import scipy.sparse.linalg as sla  # only the LU path needs it
-
         s = self.system
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            try:
-                self.lu = sla.splu(s.matrix(data), permc_spec="MMD_AT_PLUS_A",
-                                   diag_pivot_thresh=0.001,
-                                   options={"SymmetricMode": True, "Equil": False})
-            except RuntimeError:
-                self.lu = None
-                self.lin_key = None
-                raise SimulationError(f"singular matrix: {describe_singular(s, data)}") from None
+        try:
+            self.lu = factorize(s, data)
+        except RuntimeError:
+            self.lu = None
+            self.lin_key = None
+            raise SimulationError(f"singular matrix: {describe_singular(s, data)}") from None
         self.lin_key = lin_key
         self.jnl_ref = jnl.data
         self.ders = list(ders)

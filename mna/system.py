@@ -287,13 +287,7 @@ class System:
         The pattern is checked once; each matrix is a shallow copy of that one with its own
         data (scipy's constructor checks the index arrays every time: 8x slower on 250
         unknowns, and the LU path builds one matrix a factorisation)."""
-        tpl = self._csc
-        if tpl is None:
-            tpl = sp.csc_matrix((np.zeros(self.nnz), self.indices, self.indptr),
-                                shape=(self.n, self.n))
-            # sorted without duplicates (np.unique): nothing may rewrite the shared index
-            # arrays in place (sum_duplicates, sort_indices), which then stay untouched
-            self._csc = tpl = tpl if tpl.has_canonical_format else False
+        tpl = self._template()
         data = np.asarray(data)
         if tpl is False or data.dtype != np.float64 or data.shape != (self.nnz,) or \
                 not data.flags.c_contiguous:
@@ -301,6 +295,21 @@ class System:
         m = copy.copy(tpl)
         m.data = data
         return m
+
+    def _template(self):
+        """The CSC matrix of the pattern (zeros), or False when the pattern is not canonical."""
+        tpl = self._csc
+        if tpl is None:
+            tpl = sp.csc_matrix((np.zeros(self.nnz), self.indices, self.indptr),
+                                shape=(self.n, self.n))
+            # sorted without duplicates (np.unique): nothing may rewrite the shared index
+            # arrays in place (sum_duplicates, sort_indices), which then stay untouched
+            self._csc = tpl = tpl if tpl.has_canonical_format else False
+        return tpl
+
+    def canonical(self):
+        """True when the pattern's columns are sorted without duplicates (checked once)."""
+        return self._template() is not False
 
     def nl_jacobian(self, ders):
         """``NlJacobian`` at these derivative arrays."""

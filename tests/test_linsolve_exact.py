@@ -370,3 +370,29 @@ def test_a_diode_jumping_many_orders_matches_ngspice(uic, ngspice, tmp_path):
         assert swing_deviation(ref.time, ref.v(node), got.time, got.v(node)) <= 5e-3
         # the operating point's swing is 5e-8 V: also within 1 uV absolutely
         assert np.max(np.abs(np.interp(ref.time, got.time, got.v(node)) - ref.v(node))) < 1e-6
+
+
+def test_direct_factorisation_is_splus_bit_for_bit():
+    """mna.sparse_lu calls SuperLU as splu does: the same permutations, factors and solves."""
+    from cnnpath.mna.sparse_lu import _entry, factorize
+    from cnnpath.mna.system import System
+
+    assert _entry()  # this SciPy has the entry point: the direct call is what is tested
+    lines = ["mesh", "v1 a0_0 0 1"]
+    for i in range(6):
+        for j in range(6):
+            lines += [f"c{i}_{j} a{i}_{j} 0 1p", f"rh{i}_{j} a{i}_{j} a{(i + 1) % 6}_{j} 1k",
+                      f"rv{i}_{j} a{i}_{j} a{i}_{(j + 2) % 6} 2k"]
+    s = System(read_text("\n".join(lines + [".tran 1n 10n", ".end"]) + "\n"))
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        data = rng.normal(0, 1, s.nnz)
+        data[s.diag_slots] += 8.0
+        a = factorize(s, data)
+        b = sla.splu(s.matrix(data), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.001,
+                     options={"SymmetricMode": True, "Equil": False})
+        assert np.array_equal(a.perm_c, b.perm_c) and np.array_equal(a.perm_r, b.perm_r)
+        assert np.array_equal(a.L.toarray(), b.L.toarray())
+        assert np.array_equal(a.U.toarray(), b.U.toarray())
+        rhs = rng.normal(0, 1, s.n)
+        assert np.array_equal(a.solve(rhs), b.solve(rhs))

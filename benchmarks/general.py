@@ -1,7 +1,9 @@
 """General circuits (100 to 5000 elements): ``cnnpath simulate`` beside ``ngspice -b``.
 
     python3 benchmarks/general.py [--cases inv_40,adder_4] [--runs 3] [--keep DIR]
-                                  [--markdown FILE] [--check] [--no-arrays] [--only-arrays]
+                                  [--markdown FILE] [--json FILE] [--check] [--no-arrays]
+                                  [--only-arrays] [--array-tstop 300n]
+    python3 benchmarks/general.py --table-from before.json [more.json ...]
 
 Writes a seeded set of netlists in the documented subset (docs/netlist.md): level-1 CMOS
 inverter chains, ring oscillators and ripple-carry adders of NAND gates; B-source Roessler
@@ -12,7 +14,8 @@ gives medians of ngspice's wall and CPU time, cnnpath's whole process and its
 ``engine_cpu_time``, the ratio engine CPU / ngspice CPU per netlist, and the median ratio.
 ``--check`` compares, for the cases that have one, the first upward crossings of a node
 (inverter chains, rings, adders: half the supply; Roessler: x = 0) of both rawfiles, so the
-timings compare like with like.
+timings compare like with like. A netlist cnnpath fails on is listed as failed and left
+out of the medians.
 
 The second table (skipped with ``--no-arrays``) is the engine CPU of the room example
 (``cnnpath compile examples/room.png --target 5,5``) with MOS pass gates (``--gates mos``)
@@ -219,7 +222,10 @@ def measure(name, work, runs, check):
     ng, whole, eng = [], [], []
     for _ in range(runs):  # interleaved: both see the same load
         ng.append(timed(["ngspice", "-b", "-r", str(ng_raw), str(net)], work))
-        whole.append(timed(cnn, work))
+        try:
+            whole.append(timed(cnn, work))
+        except RuntimeError as e:  # reported in the table, left out of the medians
+            return dict(case=name, elements=elements, failed=str(e).splitlines()[-1])
         eng.append(json.loads(stats.read_text())["engine_cpu_time"])
     row = dict(case=name, elements=elements, ng_wall=statistics.median(p[0] for p in ng),
                ng_cpu=statistics.median(p[1] for p in ng),
@@ -238,6 +244,8 @@ def table(rows):
     head = ("| case | elements | points ngspice / cnnpath | ngspice wall / CPU | cnnpath wall / CPU "
             "| engine CPU | engine / ngspice CPU | whole / ngspice wall |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    failed = [r for r in rows if "failed" in r]
+    rows = [r for r in rows if "failed" not in r]
     for r in rows:
         lines.append(f"| {r['case']} | {r['elements']} | {r['points_ng']} / {r['points_cnn']} | "
                      f"{r['ng_wall']:.3f} / {r['ng_cpu']:.3f} | {r['cnn_wall']:.3f} / "
@@ -247,6 +255,8 @@ def table(rows):
     w = statistics.median(r["cnn_wall"] / r["ng_wall"] for r in rows)
     lines += ["", f"Median ratio over {len(rows)} netlists: engine CPU / ngspice CPU {e:.1f}, "
               f"cnnpath / ngspice whole-process wall {w:.1f}. Times in seconds, medians."]
+    for r in failed:
+        lines.append(f"| {r['case']} | {r['elements']} | cnnpath failed: {r['failed']} |")
     checks = [r for r in rows if "check" in r]
     if checks:
         lines += ["", "| case | crossings ngspice / cnnpath | max |dt| of the first 5 |",
@@ -296,8 +306,14 @@ def main():
     ap.add_argument("--no-arrays", action="store_true", help="skip the room's MOS/resistor table")
     ap.add_argument("--only-arrays", action="store_true", help="only the room's table")
     ap.add_argument("--array-tstop", default="300n", help="TSTOP of the room runs")
+    ap.add_argument("--json", type=Path, help="also keep the rows of the first table here")
+    ap.add_argument("--table-from", type=Path, nargs="+", metavar="JSON",
+                    help="print the first table of rows kept by --json (one or more files)")
     args = ap.parse_args()
     names = selected(ap, args.cases, CASES)
+    if args.table_from:
+        print(table([r for f in args.table_from for r in json.loads(f.read_text())]))
+        return
     with tempfile.TemporaryDirectory() as tmp:
         work = args.keep or Path(tmp)
         work.mkdir(parents=True, exist_ok=True)
@@ -306,8 +322,9 @@ def main():
             rows = []
             for name in names:
                 rows.append(measure(name, work, args.runs, args.check))
-                print(f"{name}: engine {rows[-1]['engine']:.3f} s, ngspice "
-                      f"{rows[-1]['ng_cpu']:.3f} s", file=sys.stderr)
+                print(f"{name}: {rows[-1].get('engine', 'failed')}", file=sys.stderr)
+                if args.json:
+                    args.json.write_text(json.dumps(rows, indent=1) + "\n")
             parts.append(table(rows))
         if not args.no_arrays:
             parts.append(arrays(work, args.runs, args.array_tstop))

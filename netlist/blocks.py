@@ -134,8 +134,10 @@ class Block:
 
     def elements(self, nodes):
         """The block as ``Element``s; ``nodes`` is the circuit's ``block_nodes``."""
-        from .compile_map import law_expr
         from .model import Element
+
+        if self.kind == "B":  # the map compiler's laws, imported only where a block has them
+            from .compile_map import law_expr
 
         name = (lambda k: GROUND if k < 0 else nodes[k])  # noqa: E731
         uniform = self.scale is None and self.shift is None

@@ -24,8 +24,6 @@ gets ``1/R_on,d`` more conductance per side where both cells beyond it are block
 """
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra
 
 R_ON = 40e3
 K_OPEN = 1e12
@@ -126,6 +124,8 @@ def free_graph(free, weights=None):
     h, w = np.shape(free)
     i, j = free_edges(free)
     data = np.ones(i.size, dtype=np.int8) if weights is None else weights
+    from scipy.sparse import coo_matrix  # graph functions only: the CLI imports the constants
+
     return coo_matrix((data, (i, j)), shape=(h * w, h * w)).tocsr()
 
 
@@ -143,6 +143,8 @@ def raised_gates(mapdata, start, target, ron=R_ON, k=K_OPEN):
     raised = ohms > ron
     graph = free_graph(free, np.where(raised, 1.0 + h * w, 1.0))
     s, t = start[0] * w + start[1], target[0] * w + target[1]
+    from scipy.sparse.csgraph import dijkstra
+
     d, pred = dijkstra(graph, directed=False, indices=t, return_predecessors=True)
     if not np.isfinite(d[s]):
         return None
@@ -195,6 +197,8 @@ def bfs_distances(free, source):
 def free_regions(free):
     """(count, labels): 4-connected regions of free cells; obstacle cells get label -1."""
     free = np.asarray(free, dtype=bool)
+    from scipy.sparse.csgraph import connected_components
+
     n, labels = connected_components(free_graph(free), directed=False)
     labels = labels.reshape(free.shape)
     # obstacle cells are singletons in the graph; relabel free regions 0..m-1

@@ -3,9 +3,10 @@
 ``load_kernel(loads)`` returns the compiled ``load`` (module ``devices.mos_jit``), or None:
 numba missing, ``CNNPATH_JIT`` set to ``0``, or, unless ``CNNPATH_JIT`` is ``1``, fewer than
 ``START_LOADS`` loads done by the NumPy code in this process (``loads``: the caller's since
-its last call). Importing numba and loading a cached kernel costs about 0.7 s of CPU on the
-project's busy 2-core machine, and a kernel load of a few hundred transistors saves about
-0.6 ms against the NumPy code's, so the kernel is taken up once the NumPy code has spent
+its last call; one load of k instances counts ``load_size(k) = 1 + k / PER_LOAD``, as a
+NumPy load costs about 1 ms plus 0.5 us per instance here). Importing numba and the first
+call of the cached kernel cost about 0.7 s of CPU on the project's busy 2-core machine,
+and the kernel's load takes microseconds, so it is taken up once the NumPy code has spent
 about what it costs. ``devices.mosfet.MosGroup.eval`` keeps its NumPy code as the reference.
 
 The kernel does, element by element, what the NumPy code does over arrays, in the same
@@ -17,12 +18,18 @@ by tests/test_mos_kernels.py on this machine's NumPy).
 import os
 
 START_LOADS = 1000  # MOSFET loads by the NumPy code before the kernel is loaded
+PER_LOAD = 2000  # instances that cost a NumPy load as much again as its fixed overhead
 _KERNEL = None  # the compiled load, False when unavailable, None before loading
 _loads = 0
 
 
 def _setting():
     return os.environ.get("CNNPATH_JIT", "").strip().lower()
+
+
+def load_size(k):
+    """What one NumPy load of ``k`` instances counts towards ``START_LOADS``."""
+    return 1.0 + k / PER_LOAD
 
 
 def load_kernel(loads=0):

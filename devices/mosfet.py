@@ -24,7 +24,7 @@ import numpy as np
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.mos_cards import instance_values, model_values
 
-from .mos_kernels import load_kernel
+from .mos_kernels import load_kernel, load_size
 
 BOLTZ = 1.38064852e-23
 CHARGE = 1.6021766208e-19
@@ -292,7 +292,7 @@ class MosGroup:
     def eval(self, x_ext):
         """Row currents (3k,) and their derivatives (3k, 4) over (d, g, s, b) at the iterate
         ``x_ext`` (ground last), linearised at this load's limited voltages."""
-        kernel = load_kernel(1)
+        kernel = load_kernel(load_size(self._k))
         if kernel is not None:
             return self._eval_compiled(kernel, x_ext)
         vx = self._voltages(x_ext)

@@ -2,7 +2,7 @@
 
     python3 benchmarks/general.py [--cases inv_40,adder_4] [--runs 3] [--keep DIR]
                                   [--markdown FILE] [--json FILE] [--check] [--no-arrays]
-                                  [--only-arrays] [--array-tstop 300n]
+                                  [--only-arrays] [--array-tstop 300n] [--baseline DIR]
     python3 benchmarks/general.py --table-from before.json [more.json ...]
 
 Writes a seeded set of netlists in the documented subset (docs/netlist.md): level-1 CMOS
@@ -15,7 +15,9 @@ gives medians of ngspice's wall and CPU time, cnnpath's whole process and its
 ``--check`` compares, for the cases that have one, the first upward crossings of a node
 (inverter chains, rings, adders: half the supply; Roessler: x = 0) of both rawfiles, so the
 timings compare like with like. A netlist cnnpath fails on is listed as failed and left
-out of the medians.
+out of the medians. ``--baseline DIR`` runs a second cnnpath, the source checkout DIR (e.g.
+``git archive <commit> | tar -x -C DIR``), in the same interleaved turns, and adds a table
+of both engines' CPU and whether their rawfiles are identical bit for bit.
 
 The second table (skipped with ``--no-arrays``) is the engine CPU of the room example
 (``cnnpath compile examples/room.png --target 5,5``) with MOS pass gates (``--gates mos``)
@@ -213,17 +215,23 @@ def crossings(raw, node, level):
     return t[k] + (level - v[k]) * (t[k + 1] - t[k]) / (v[k + 1] - v[k])
 
 
-def measure(name, work, runs, check):
+def measure(name, work, runs, check, baseline=None):
     net = work / f"{name}.cir"
     elements, probe = write_case(name, net)
     ng_raw, cnn_raw, stats = (work / f"{name}.{s}" for s in ("ng.raw", "cnn.raw", "json"))
-    cnn = cnnpath_command() + ["simulate", str(net), "-o", str(cnn_raw), "-q",
-                               "--stats", str(stats)]
-    ng, whole, eng = [], [], []
-    for _ in range(runs):  # interleaved: both see the same load
+    base_raw, base_stats = work / f"{name}.base.raw", work / f"{name}.base.json"
+
+    def cnn(raw, st):
+        return cnnpath_command() + ["simulate", str(net), "-o", str(raw), "-q", "--stats",
+                                    str(st)]
+    ng, whole, eng, base = [], [], [], []
+    for _ in range(runs):  # interleaved: all see the same load
         ng.append(timed(["ngspice", "-b", "-r", str(ng_raw), str(net)], work))
         try:
-            whole.append(timed(cnn, work))
+            if baseline is not None:
+                timed(["env", f"PYTHONPATH={baseline}"] + cnn(base_raw, base_stats), work)
+                base.append(json.loads(base_stats.read_text())["engine_cpu_time"])
+            whole.append(timed(cnn(cnn_raw, stats), work))
         except RuntimeError as e:  # reported in the table, left out of the medians
             return dict(case=name, elements=elements, failed=str(e).splitlines()[-1])
         eng.append(json.loads(stats.read_text())["engine_cpu_time"])
@@ -232,6 +240,10 @@ def measure(name, work, runs, check):
                cnn_wall=statistics.median(p[0] for p in whole),
                cnn_cpu=statistics.median(p[1] for p in whole), engine=statistics.median(eng),
                points_ng=read_header(str(ng_raw))[3], points_cnn=read_header(str(cnn_raw))[3])
+    if base:
+        a, b = read_raw(str(base_raw))[1], read_raw(str(cnn_raw))[1]
+        row.update(base_engine=statistics.median(base),
+                   base_same=bool(a.shape == b.shape and np.array_equal(a, b)))
     if check and probe is not None:
         level = 0.0 if name.startswith("roessler") else VDD / 2
         a, b = crossings(ng_raw, probe, level), crossings(cnn_raw, probe, level)
@@ -255,6 +267,18 @@ def table(rows):
     w = statistics.median(r["cnn_wall"] / r["ng_wall"] for r in rows)
     lines += ["", f"Median ratio over {len(rows)} netlists: engine CPU / ngspice CPU {e:.1f}, "
               f"cnnpath / ngspice whole-process wall {w:.1f}. Times in seconds, medians."]
+    based = [r for r in rows if "base_engine" in r]
+    if based:
+        lines += ["", "| case | baseline engine CPU | engine CPU | baseline / now | rawfile "
+                  "identical |", "|---|---|---|---|---|"]
+        for r in based:
+            lines.append(f"| {r['case']} | {r['base_engine']:.3f} | {r['engine']:.3f} | "
+                         f"{r['base_engine'] / r['engine']:.2f} | "
+                         f"{'yes' if r['base_same'] else 'NO'} |")
+        lines += ["", "Median baseline / now: "
+                  f"{statistics.median(r['base_engine'] / r['engine'] for r in based):.2f}; "
+                  "baseline engine CPU / ngspice CPU median "
+                  f"{statistics.median(r['base_engine'] / r['ng_cpu'] for r in based):.1f}."]
     for r in failed:
         lines.append(f"| {r['case']} | {r['elements']} | cnnpath failed: {r['failed']} |")
     checks = [r for r in rows if "check" in r]
@@ -267,8 +291,8 @@ def table(rows):
     return "\n".join(lines)
 
 
-def arrays(work, runs, tstop):
-    """Engine CPU of the room with resistor and MOS pass gates."""
+def arrays(work, runs, tstop, baseline=None):
+    """Engine CPU of the room with resistor and MOS pass gates (and of the baseline's)."""
     rows = []
     for gates in ("resistor", "mos"):
         net = work / f"room_{gates}.cir"
@@ -282,17 +306,25 @@ def arrays(work, runs, tstop):
                  for s in text.splitlines()]
         net.write_text("\n".join(lines) + "\n")
         stats = work / f"room_{gates}.json"
-        eng = []
+        sim = cnnpath_command() + ["simulate", str(net), "-q", "--stats", str(stats),
+                                   "--crossings", str(work / f"room_{gates}.npy")]
+        eng, base = [], []
         for _ in range(runs):
-            timed(cnnpath_command() + ["simulate", str(net), "-q", "--stats", str(stats),
-                                       "--crossings", str(work / f"room_{gates}.npy")], work)
-            st = json.loads(stats.read_text())
-            eng.append(st["engine_cpu_time"])
-        rows.append((gates, statistics.median(eng), st.get("points")))
-    out = ["| gates | engine CPU (s) | points |", "|---|---|---|"]
-    out += [f"| {g} | {e:.2f} | {p} |" for g, e, p in rows]
+            for prefix, out in ((["env", f"PYTHONPATH={baseline}"], base), ([], eng)):
+                if prefix and baseline is None:
+                    continue
+                timed(prefix + sim, work)
+                st = json.loads(stats.read_text())
+                out.append(st["engine_cpu_time"])
+        rows.append((gates, statistics.median(eng), st.get("points"),
+                     statistics.median(base) if base else None))
+    out = ["| gates | engine CPU (s) | points | baseline engine CPU (s) |", "|---|---|---|---|"]
+    out += [f"| {g} | {e:.2f} | {p} | {'-' if b is None else f'{b:.2f}'} |"
+            for g, e, p, b in rows]
     out.append("")
-    out.append(f"MOS / resistor engine CPU: {rows[1][1] / rows[0][1]:.1f} (TSTOP {tstop})")
+    out.append(f"MOS / resistor engine CPU: {rows[1][1] / rows[0][1]:.1f}"
+               + ("" if baseline is None else
+                  f" (baseline {rows[1][3] / rows[0][3]:.1f})") + f"; TSTOP {tstop}")
     return "\n".join(out)
 
 
@@ -306,6 +338,9 @@ def main():
     ap.add_argument("--no-arrays", action="store_true", help="skip the room's MOS/resistor table")
     ap.add_argument("--only-arrays", action="store_true", help="only the room's table")
     ap.add_argument("--array-tstop", default="300n", help="TSTOP of the room runs")
+    ap.add_argument("--baseline", type=Path, metavar="DIR",
+                    help="also run the cnnpath of this source checkout (PYTHONPATH=DIR), "
+                         "interleaved; compare engine CPU and rawfiles")
     ap.add_argument("--json", type=Path, help="also keep the rows of the first table here")
     ap.add_argument("--table-from", type=Path, nargs="+", metavar="JSON",
                     help="print the first table of rows kept by --json (one or more files)")
@@ -321,13 +356,13 @@ def main():
         if not args.only_arrays:
             rows = []
             for name in names:
-                rows.append(measure(name, work, args.runs, args.check))
+                rows.append(measure(name, work, args.runs, args.check, args.baseline))
                 print(f"{name}: {rows[-1].get('engine', 'failed')}", file=sys.stderr)
                 if args.json:
                     args.json.write_text(json.dumps(rows, indent=1) + "\n")
             parts.append(table(rows))
         if not args.no_arrays:
-            parts.append(arrays(work, args.runs, args.array_tstop))
+            parts.append(arrays(work, args.runs, args.array_tstop, args.baseline))
     text = "\n\n".join(parts)
     print(text)
     if args.markdown:

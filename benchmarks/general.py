@@ -15,9 +15,9 @@ gives medians of ngspice's wall and CPU time, cnnpath's whole process and its
 ``--check`` compares, for the cases that have one, the first upward crossings of a node
 (inverter chains, rings, adders: half the supply; Roessler: x = 0) of both rawfiles, so the
 timings compare like with like. A netlist cnnpath fails on is listed as failed and left
-out of the medians. ``--baseline DIR`` runs a second cnnpath, the source checkout DIR (e.g.
-``git archive <commit> | tar -x -C DIR``), in the same interleaved turns, and adds a table
-of both engines' CPU and whether their rawfiles are identical bit for bit.
+out of the medians. ``--baseline`` runs a second cnnpath, a source checkout DIR or a commit
+of this repository (unpacked to a temporary folder), in the same interleaved turns, and adds
+a table of both engines' CPU and whether their rawfiles are identical bit for bit.
 
 The second table (skipped with ``--no-arrays``) is the engine CPU of the room example
 (``cnnpath compile examples/room.png --target 5,5``) with MOS pass gates (``--gates mos``)
@@ -328,6 +328,16 @@ def arrays(work, runs, tstop, baseline=None):
     return "\n".join(out)
 
 
+def checkout(commit, folder):
+    """The files of ``commit`` of this repository in ``folder`` (created): a source tree
+    that ``PYTHONPATH`` makes the imported cnnpath."""
+    folder.mkdir(parents=True)
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit], check=True,
+                             capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
+    return folder
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated: " + ", ".join(CASES))
@@ -338,9 +348,10 @@ def main():
     ap.add_argument("--no-arrays", action="store_true", help="skip the room's MOS/resistor table")
     ap.add_argument("--only-arrays", action="store_true", help="only the room's table")
     ap.add_argument("--array-tstop", default="300n", help="TSTOP of the room runs")
-    ap.add_argument("--baseline", type=Path, metavar="DIR",
-                    help="also run the cnnpath of this source checkout (PYTHONPATH=DIR), "
-                         "interleaved; compare engine CPU and rawfiles")
+    ap.add_argument("--baseline", metavar="DIR|COMMIT",
+                    help="also run the cnnpath of this source checkout (PYTHONPATH=DIR) or "
+                         "commit of this repository, interleaved; compare engine CPU and "
+                         "rawfiles")
     ap.add_argument("--json", type=Path, help="also keep the rows of the first table here")
     ap.add_argument("--table-from", type=Path, nargs="+", metavar="JSON",
                     help="print the first table of rows kept by --json (one or more files)")
@@ -352,6 +363,8 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         work = args.keep or Path(tmp)
         work.mkdir(parents=True, exist_ok=True)
+        if args.baseline is not None and not Path(args.baseline).is_dir():
+            args.baseline = checkout(args.baseline, Path(tmp) / "baseline")
         parts = []
         if not args.only_arrays:
             rows = []

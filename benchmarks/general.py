@@ -229,8 +229,9 @@ def measure(name, work, runs, check, baseline=None):
         ng.append(timed(["ngspice", "-b", "-r", str(ng_raw), str(net)], work))
         try:
             if baseline is not None:
-                timed(["env", f"PYTHONPATH={baseline}"] + cnn(base_raw, base_stats), work)
-                base.append(json.loads(base_stats.read_text())["engine_cpu_time"])
+                cpu = timed(["env", f"PYTHONPATH={baseline}"] + cnn(base_raw, base_stats),
+                            work)[1]
+                base.append((json.loads(base_stats.read_text())["engine_cpu_time"], cpu))
             whole.append(timed(cnn(cnn_raw, stats), work))
         except RuntimeError as e:  # reported in the table, left out of the medians
             return dict(case=name, elements=elements, failed=str(e).splitlines()[-1])
@@ -242,7 +243,8 @@ def measure(name, work, runs, check, baseline=None):
                points_ng=read_header(str(ng_raw))[3], points_cnn=read_header(str(cnn_raw))[3])
     if base:
         a, b = read_raw(str(base_raw))[1], read_raw(str(cnn_raw))[1]
-        row.update(base_engine=statistics.median(base),
+        row.update(base_engine=statistics.median(b[0] for b in base),
+                   base_cpu=statistics.median(b[1] for b in base),
                    base_same=bool(a.shape == b.shape and np.array_equal(a, b)))
     if check and probe is not None:
         level = 0.0 if name.startswith("roessler") else VDD / 2
@@ -263,24 +265,25 @@ def table(rows):
                      f"{r['ng_wall']:.3f} / {r['ng_cpu']:.3f} | {r['cnn_wall']:.3f} / "
                      f"{r['cnn_cpu']:.3f} | {r['engine']:.3f} | {r['engine'] / r['ng_cpu']:.1f} | "
                      f"{r['cnn_wall'] / r['ng_wall']:.1f} |")
+    for r in failed:
+        lines.append(f"| {r['case']} | {r['elements']} | cnnpath failed: {r['failed']} |")
     e = statistics.median(r["engine"] / r["ng_cpu"] for r in rows)
     w = statistics.median(r["cnn_wall"] / r["ng_wall"] for r in rows)
     lines += ["", f"Median ratio over {len(rows)} netlists: engine CPU / ngspice CPU {e:.1f}, "
               f"cnnpath / ngspice whole-process wall {w:.1f}. Times in seconds, medians."]
     based = [r for r in rows if "base_engine" in r]
     if based:
-        lines += ["", "| case | baseline engine CPU | engine CPU | baseline / now | rawfile "
-                  "identical |", "|---|---|---|---|---|"]
+        lines += ["", "| case | baseline engine CPU | engine CPU | baseline / now | baseline "
+                  "whole CPU | whole CPU | rawfile identical |", "|---|---|---|---|---|---|---|"]
         for r in based:
             lines.append(f"| {r['case']} | {r['base_engine']:.3f} | {r['engine']:.3f} | "
                          f"{r['base_engine'] / r['engine']:.2f} | "
+                         f"{r.get('base_cpu', float('nan')):.3f} | {r['cnn_cpu']:.3f} | "
                          f"{'yes' if r['base_same'] else 'NO'} |")
         lines += ["", "Median baseline / now: "
                   f"{statistics.median(r['base_engine'] / r['engine'] for r in based):.2f}; "
                   "baseline engine CPU / ngspice CPU median "
                   f"{statistics.median(r['base_engine'] / r['ng_cpu'] for r in based):.1f}."]
-    for r in failed:
-        lines.append(f"| {r['case']} | {r['elements']} | cnnpath failed: {r['failed']} |")
     checks = [r for r in rows if "check" in r]
     if checks:
         lines += ["", "| case | crossings ngspice / cnnpath | max |dt| of the first 5 |",

@@ -278,7 +278,8 @@ def table(rows):
         for r in based:
             lines.append(f"| {r['case']} | {r['base_engine']:.3f} | {r['engine']:.3f} | "
                          f"{r['base_engine'] / r['engine']:.2f} | "
-                         f"{r.get('base_cpu', float('nan')):.3f} | {r['cnn_cpu']:.3f} | "
+                         + (f"{r['base_cpu']:.3f} | " if "base_cpu" in r else "- | ")
+                         + f"{r['cnn_cpu']:.3f} | "
                          f"{'yes' if r['base_same'] else 'NO'} |")
         lines += ["", "Median baseline / now: "
                   f"{statistics.median(r['base_engine'] / r['engine'] for r in based):.2f}; "

@@ -20,12 +20,12 @@ EXP_CAP = 227.9559242
 """Above this argument ngspice's B-source exp() returns 1e99."""
 
 
-def _divisor(b):
+def divisor(b):
     """A divisor as ngspice's B-source division uses it: moved FUDGE away from zero."""
     return np.where(b >= 0, b + FUDGE, b - FUDGE)
 
 
-def _pwr(a, e):
+def pwr(a, e):
     """ngspice's pwr(a, e): the sign of a times |a|^e (+|a|^e at a = 0)."""
     m = np.power(np.abs(a), e)
     return np.where(a < 0, -m, m)
@@ -92,7 +92,7 @@ def evaluate(tpl, vars_):
             (a, da), (b, db) = ev(e[1]), ev(e[2])
             with np.errstate(over="ignore"):
                 sq = b * b + FUDGE
-                return a / _divisor(b), add_d(da, db, b / sq, -a / sq)
+                return a / divisor(b), add_d(da, db, b / sq, -a / sq)
         if tag == "pow":
             return power(e)
         if tag == "call":
@@ -111,11 +111,11 @@ def evaluate(tpl, vars_):
             val = np.power(np.abs(a), b)
             if e[2][0] == "num":  # D(a^c) = c * pwr(a, c-1) * D(a); ngspice folds c = 0 to 0
                 c = float(e[2][1])
-                return val, [None] * nvar if c == 0 else scale_d(da, c * _pwr(a, c - 1.0))
+                return val, [None] * nvar if c == 0 else scale_d(da, c * pwr(a, c - 1.0))
             # D(a^b) = a^b * (b * D(a)/a + D(b) * log|a|), ngspice's log(0) being -1e99
             mag = np.abs(a)
             log = np.where(mag > 0, np.log(np.where(mag > 0, mag, 1.0)), -1e99)
-            ga = None if e[1][0] == "num" else val * b / _divisor(a)
+            ga = None if e[1][0] == "num" else val * b / divisor(a)
             return val, add_d(da, db, ga, val * log)
 
     def call(name, args):

@@ -17,6 +17,7 @@ import scipy.sparse as sp
 from cnnpath.netlist.errors import SimulationError
 
 from .dominant import DominantJacobian
+from .sparse_lu import factorize, factorize_pivoting
 
 
 class LinearSolver:
@@ -246,8 +247,6 @@ class LinearSolver:
         return float(np.max(neg * self.w[rows])) if len(rows) else 0.0
 
     def factor(self, data, lin_key, ders, jnl):
-        import scipy.sparse.linalg as sla  # only the LU path needs it
-
         s = self.system
         if not np.isfinite(data).all():  # a load overflowed: a failed Newton, not a singular J
             from .newton import NewtonFailure
@@ -255,21 +254,15 @@ class LinearSolver:
             self.lin_key = None
             m = s.matrix(np.where(np.isfinite(data), 0.0, 1.0)).tocoo()
             raise NewtonFailure(int(m.row[m.data != 0][0]))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            try:
-                self.lu = sla.splu(s.matrix(data), permc_spec="MMD_AT_PLUS_A",
-                                   diag_pivot_thresh=0.001,
-                                   options={"SymmetricMode": True, "Equil": False})
+        try:
+            self.lu = factorize(s, data)
+        except RuntimeError:
+            try:  # a tiny pivot the diagonal preference kept: partial pivoting instead
+                self.lu = factorize_pivoting(s, data)
             except RuntimeError:
-                try:  # a tiny pivot the diagonal preference kept: partial pivoting instead
-                    self.lu = sla.splu(s.matrix(data), permc_spec="COLAMD",
-                                       diag_pivot_thresh=1.0)
-                except RuntimeError:
-                    self.lu = None
-                    self.lin_key = None
-                    raise SimulationError(
-                        f"singular matrix: {describe_singular(s, data)}") from None
+                self.lu = None
+                self.lin_key = None
+                raise SimulationError(f"singular matrix: {describe_singular(s, data)}") from None
         self.lin_key = lin_key
         self.jnl_ref = jnl.data
         self.ders = list(ders)

@@ -1,13 +1,16 @@
 """Optional compiled (numba) load of the level-1 MOSFETs, the NumPy code's numbers bit for bit.
 
-``load_kernel(loads)`` returns the compiled ``load`` (module ``devices.mos_jit``), or None:
-numba missing, ``CNNPATH_JIT`` set to ``0``, or, unless ``CNNPATH_JIT`` is ``1``, fewer than
-``START_LOADS`` loads done by the NumPy code in this process (``loads``: the caller's since
-its last call; one load of k instances counts ``load_size(k) = 1 + k / PER_LOAD``, as a
+``load_kernel(loads, setting)`` returns the compiled ``load`` (module ``devices.mos_jit``), or
+None: numba missing, ``setting`` False (``CNNPATH_JIT=0``), or, unless ``setting`` is True
+(``CNNPATH_JIT=1``), fewer than ``START_LOADS`` loads done by the NumPy code in this process
+(``loads``: the caller's since its last call; one load of k instances counts
+``load_size(k) = 1 + k / PER_LOAD``, as a
 NumPy load costs about 1 ms plus 0.5 us per instance here). Importing numba and the first
 call of the cached kernel cost about 0.7 s of CPU on the project's busy 2-core machine,
 and the kernel's load takes microseconds, so it is taken up once the NumPy code has spent
-about what it costs. ``devices.mosfet.MosGroup.eval`` keeps its NumPy code as the reference.
+about what it costs. ``devices.mosfet.MosGroup.eval`` keeps its NumPy code as the reference;
+the engine hands the group its loader with the switch of ``mna.accel`` (``mna.jit.mos_kernel``),
+so this module reads no environment.
 
 The kernel does, element by element, what the NumPy code does over arrays, in the same
 order of operations and without fastmath; branches taken by ``np.where`` are computed only
@@ -15,16 +18,10 @@ where selected (the same values). exp, log and sqrt are the C library's in both 
 by tests/test_mos_kernels.py on this machine's NumPy).
 """
 
-import os
-
 START_LOADS = 1000  # MOSFET loads by the NumPy code before the kernel is loaded
 PER_LOAD = 2000  # instances that cost a NumPy load as much again as its fixed overhead
 _KERNEL = None  # the compiled load, False when unavailable, None before loading
 _loads = 0
-
-
-def _setting():
-    return os.environ.get("CNNPATH_JIT", "").strip().lower()
 
 
 def load_size(k):
@@ -32,15 +29,14 @@ def load_size(k):
     return 1.0 + k / PER_LOAD
 
 
-def load_kernel(loads=0):
-    """The compiled load, or None (see the module's docstring). A None may become the
-    kernel at a later call."""
+def load_kernel(loads=0, setting=None):
+    """The compiled load, or None (see the module's docstring); ``setting``: True (at once),
+    False (never) or None (after ``START_LOADS``). A None may become the kernel later."""
     global _KERNEL, _loads
-    setting = _setting()
-    if setting in ("0", "false", "no", "off"):
+    if setting is False:
         return None
     if _KERNEL is None:
-        if setting not in ("1", "true", "yes", "on"):
+        if setting is not True:
             _loads += loads
             if _loads < START_LOADS:
                 return None

@@ -24,7 +24,7 @@ import numpy as np
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.mos_cards import instance_values, model_values
 
-from .mos_kernels import load_kernel, load_size
+from .mos_kernels import load_size
 
 BOLTZ = 1.38064852e-23
 CHARGE = 1.6021766208e-19
@@ -202,6 +202,14 @@ class MosGroup:
         self.init = None  # ("jct",) or ("pred", xfact) for the next load only
         self.limited = np.zeros(k, bool)
 
+    # ``loader(loads)`` -> the compiled load or None (``devices.mos_kernels.load_kernel`` with
+    # the engine's switch, handed down by ``use_kernel``); None: the NumPy load only
+    kernel_loader = None
+
+    def use_kernel(self, loader):
+        """Take the compiled load from ``loader(loads)`` when it gives one (the engine's)."""
+        self.kernel_loader = loader
+
     def __len__(self):
         return self._k
 
@@ -292,7 +300,7 @@ class MosGroup:
     def eval(self, x_ext):
         """Row currents (3k,) and their derivatives (3k, 4) over (d, g, s, b) at the iterate
         ``x_ext`` (ground last), linearised at this load's limited voltages."""
-        kernel = load_kernel(load_size(self._k))
+        kernel = None if self.kernel_loader is None else self.kernel_loader(load_size(self._k))
         if kernel is not None:
             return self._eval_compiled(kernel, x_ext)
         vx = self._voltages(x_ext)

@@ -73,3 +73,11 @@ def kernels(size=None, work=0.0):
             from . import jitkernels
             _KERNELS = jitkernels
     return _KERNELS or None
+
+
+def mos_kernel(loads=0.0):
+    """The compiled level-1 MOSFET load (``devices.mos_kernels``) under this run's switch, or
+    None; ``loads``: the NumPy loads done since the last call (``mos_kernels.load_size``)."""
+    from cnnpath.devices import mos_kernels
+
+    return mos_kernels.load_kernel(loads, accel.current().jit)

@@ -168,6 +168,8 @@ class System:
         # MOSFETs remember their last load (limiting, prediction): Newton must not skip or
         # repeat a load, and asks them whether they converged
         self.stateful = self.mos is not None
+        if self.mos is not None:
+            self.mos.use_kernel(jit.mos_kernel)  # its compiled load, under ``mna.accel``
         self.igroups = self.bgroups + ([self.mos] if self.mos is not None else [])
         self.bvgroups = group_bsources(b_v, ix)
         start = nn + len(vsrc)

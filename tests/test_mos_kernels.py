@@ -81,18 +81,33 @@ def test_whole_runs_give_the_same_points(monkeypatch):
 
 
 def test_switch_setting_and_start(monkeypatch):
-    """CNNPATH_JIT=0: never; unset: only after START_LOADS loads; 1: at once."""
+    """CNNPATH_JIT=0: never; unset: only after START_LOADS loads; 1: at once (the engine's
+    loader reads the switch through mna.accel)."""
+    from cnnpath.mna import jit
+
     monkeypatch.setattr(mos_kernels, "_KERNEL", None)
     monkeypatch.setattr(mos_kernels, "_loads", 0)
     monkeypatch.setenv("CNNPATH_JIT", "0")
-    assert mos_kernels.load_kernel(10 ** 6) is None
+    assert jit.mos_kernel(10 ** 6) is None
     monkeypatch.delenv("CNNPATH_JIT")
-    assert mos_kernels.load_kernel(mos_kernels.START_LOADS - 1) is None
-    assert mos_kernels.load_kernel(1) is not None
+    assert jit.mos_kernel(mos_kernels.START_LOADS - 1) is None
+    assert jit.mos_kernel(1) is not None
     monkeypatch.setattr(mos_kernels, "_KERNEL", None)
     monkeypatch.setattr(mos_kernels, "_loads", 0)
     monkeypatch.setenv("CNNPATH_JIT", "1")
-    assert mos_kernels.load_kernel(0) is not None
+    assert jit.mos_kernel(0) is not None
+    monkeypatch.setattr(mos_kernels, "_KERNEL", None)
+    from cnnpath.mna.accel import Accel, using
+    with using(Accel(jit=False)):
+        assert jit.mos_kernel(10 ** 6) is None
+
+
+def test_the_engine_hands_the_group_its_loader():
+    from cnnpath.mna import jit
+    from cnnpath.mna.system import System
+
+    c = read_text(ring(3))
+    assert System(c).mos.kernel_loader is jit.mos_kernel
 
 
 def test_a_short_mos_run_does_not_import_numba():

@@ -1,4 +1,4 @@
-"""Long fuzz profile: the targets of tests/test_fuzz.py for a wall-clock budget.
+"""Long fuzz profile: the targets of tests/netlist/test_fuzz.py for a wall-clock budget.
 
     python3 benchmarks/fuzz.py [--minutes 10] [--seed 0]
 

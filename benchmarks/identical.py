@@ -4,7 +4,7 @@
         --after /path/to/venv/bin/python [--size 200] [--out DIR] [--settings off,front,...]
 
 Each interpreter runs (from its working folder, so it imports its own tree) the jobs of
-tests/test_determinism.py, a SIZE x SIZE free wave (``compile`` then ``simulate --crossings
+tests/mna/test_determinism.py, a SIZE x SIZE free wave (``compile`` then ``simulate --crossings
 --stats``, the rawfile holding the middle row) and a one-wave ``solve`` of examples/room.png, once per setting of the three
 acceleration switches (``off``: CNNPATH_FRONT=0 CNNPATH_LATENT=0 CNNPATH_JIT=0; ``front``:
 1 0 0; ``latent``: 1 1 0; ``on``: 1 1 1), with SOURCE_DATE_EPOCH fixed. Rawfiles, netlists
@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "tests"))
+sys.path[:0] = [str(ROOT / "tests"), str(ROOT / "tests" / "mna")]
 
 from test_determinism import EPOCH, JOBS, MAP  # noqa: E402
 

@@ -1,4 +1,4 @@
-"""ngspice's and the engine's counters on the MOSFET netlists of tests/test_mosfet.py.
+"""ngspice's and the engine's counters on the MOSFET netlists of tests/devices/test_mosfet.py.
 
     python3 benchmarks/mos_counters.py [--ngspice /usr/bin/ngspice]
 
@@ -15,7 +15,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+sys.path[:0] = [str(Path(__file__).resolve().parent.parent / "tests"),
+                str(Path(__file__).resolve().parent.parent / "tests" / "devices")]
 
 import test_mosfet as cases  # noqa: E402
 

@@ -13,7 +13,7 @@ of the integration and their ratio, and the wave's completion time (last cell's 
 crossing). ``speed``: t_p and c_p = 1/t_p of the 1D chain (``cnnpath speed``'s measurement)
 with both gate kinds beside Table 1. ``paths``: the one-wave paths of the room and the maze
 (the starts of docs/reproduction.md) with both gate kinds, their lengths against BFS, and
-whether any path differs. ``ngspice``: the compiled 8 x 8 MOS array of tests/test_mos_gates.py
+whether any path differs. ``ngspice``: the compiled 8 x 8 MOS array of tests/netlist/test_mos_gates.py
 through ``ngspice -b`` and the engine: points, worst 1.2 V crossing deviation against the
 project's tolerance max(0.5 ns, 0.3 %). ``design``: the default gate's threshold, overdrive
 and on-conductance (against G) at V_L, V_W and V_H for two gate drives.

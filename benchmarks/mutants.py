@@ -45,7 +45,7 @@ class Mutant:
     why: str      # what the bug breaks
 
 
-LATENT = "tests/test_latent_rules.py"
+LATENT = "tests/mna/test_latent_rules.py"
 M = Mutant
 MUTANTS = [
     # ---------------------------------------------------------------- latent rows
@@ -80,49 +80,49 @@ MUTANTS = [
     M("front-tau-100x", "mna/front.py",
       "    return 0.5 * budget * (1.0 - theta) * (1.0 - rho), log_q\n",
       "    return 50.0 * budget * (1.0 - theta) * (1.0 - rho), log_q\n",
-      ("tests/test_front_bound.py",),
+      ("tests/mna/test_front_bound.py",),
       "the source threshold 100 times too large"),
     M("front-reach", "mna/front.py",
       "        act = self._build(big, np.ceil(need).astype(np.int64) - 1 + MARGIN, limit)\n",
       "        act = self._build(big, np.zeros(big.size, np.int64), limit)\n",
-      ("tests/test_front.py::test_update_within_half_the_budget", "tests/test_front_bound.py"),
+      ("tests/mna/test_front.py::test_update_within_half_the_budget", "tests/mna/test_front_bound.py"),
       "the active set is the sources only, without their reach"),
     M("residual-kernel-diagonal", "mna/jitkernels.py",
       "            if 0 <= j < n:\n                f += data[k, j] * x[j]\n",
       "            if 0 <= j < n and offsets[k] != 0:\n                f += data[k, j] * x[j]\n",
-      ("tests/test_latent.py::test_kernels_bit_for_bit",),
+      ("tests/mna/test_latent.py::test_kernels_bit_for_bit",),
       "the compiled latent residual leaves out the matrix diagonal"),
     # ---------------------------------------------------------------- devices
     M("mos-reverse-half-current", "devices/mosfet.py",
       "        return dict(ich=mode * cdrain, d_vgs=d_vgs,",
       "        return dict(ich=np.where(normal, cdrain, -0.5 * cdrain), d_vgs=d_vgs,",
-      ("tests/test_mos_reverse.py",),
+      ("tests/devices/test_mos_reverse.py",),
       "the channel current halved in reverse mode (drain and source swapped)"),
     M("sin-amplitude", "devices/sources.py",
       "    return s.vo + s.va * math.sin(freq",
       "    return s.vo + 1.004 * s.va * math.sin(freq",
-      ("tests/test_sources_ngspice.py::test_time_points_and_waves_are_ngspices[sin_freq]",),
+      ("tests/devices/test_sources_ngspice.py::test_time_points_and_waves_are_ngspices[sin_freq]",),
       "a SIN source's amplitude 0.4 % too large"),
     M("sin-damping", "devices/sources.py",
       "* math.exp(-time * s.theta)\n",
       "* math.exp(-time * s.theta * 1.02)\n",
-      ("tests/test_sources_ngspice.py::test_time_points_and_waves_are_ngspices[sin_all]",),
+      ("tests/devices/test_sources_ngspice.py::test_time_points_and_waves_are_ngspices[sin_all]",),
       "a SIN source's damping 2 % too strong"),
     M("mismatch-valley-side", "devices/cell.py",
       "        bad = np.flatnonzero(~((jv < y) & (y < jp)).ravel())\n",
       "        bad = np.flatnonzero(~(y < jp).ravel())\n",
-      ("tests/test_mismatch_valley.py",),
+      ("tests/netlist/test_mismatch_valley.py",),
       "a cell whose bias over its J scale is below the valley passes as bistable"),
     # ---------------------------------------------------------------- the map compiler
     M("diagonal-gate-cells", "netlist/compile_map.py",
       "                             corner + w + 1, diag[0].ravel()),\n",
       "                             corner + w, diag[0].ravel()),\n",
-      ("tests/test_diagonal.py::test_diagonal_gates_join_the_corners_of_each_block",),
+      ("tests/netlist/test_diagonal.py::test_diagonal_gates_join_the_corners_of_each_block",),
       "the rd diagonal gates join a cell to the one below it"),
     M("corner-cutting", "netlist/couplings.py",
       "    quad = (a[:-1, :-1], a[:-1, 1:], a[1:, :-1], a[1:, 1:])\n",
       "    quad = (a[:-1, :-1], a[1:, 1:])\n",
-      ("tests/test_diagonal.py::test_no_corner_cutting_and_no_grazing",),
+      ("tests/netlist/test_diagonal.py::test_no_corner_cutting_and_no_grazing",),
       "a diagonal gate opens from its two ends only: the wave cuts blocked corners"),
     # ---------------------------------------------------------------- sweeps
     M("sweep-rows-at-the-end", "flows/sweep_run.py",
@@ -134,16 +134,16 @@ MUTANTS = [
       "            rows = [f.result() for f in batch]\n"
       "            rows_so_far += rows\n"
       "            db.add(rows_so_far if len(rows_so_far) == total else [])\n",
-      ("tests/test_sweep.py::test_ctrl_c_keeps_finished_cases_and_a_rerun_completes_them",),
+      ("tests/flows/test_sweep.py::test_ctrl_c_keeps_finished_cases_and_a_rerun_completes_them",),
       "the results are written only when every case has finished: an interrupt loses them"),
     M("sweep-resume-reruns-all", "flows/sweep_run.py",
       "    return [c for c in spec.cases() if tuple(c[k] for k in KEY_COLUMNS) not in done]\n",
       "    todo = [c for c in spec.cases() if tuple(c[k] for k in KEY_COLUMNS) not in done]\n"
       "    return list(spec.cases()) if todo else []\n",
-      ("tests/test_sweep_resume.py",),
+      ("tests/flows/test_sweep_resume.py",),
       "a resumed sweep runs every case again, not only the missing ones"),
     # ---------------------------------------------------------------- the suite itself
-    M("skipif-loads-kernels", "tests/test_latent.py",
+    M("skipif-loads-kernels", "tests/mna/test_latent.py",
       '@pytest.mark.skipif(not jit.enabled() or importlib.util.find_spec("numba") is None,\n',
       "@pytest.mark.skipif(jit.kernels() is None,\n",
       ("tests/test_collection_state.py",),

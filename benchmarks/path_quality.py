@@ -2,7 +2,7 @@
 
 Room and maze examples (the five documented start points each, one wave per map) and 20
 seeded random maps, all in one-wave mode (the same paths as hardware mode, see
-tests/test_solve.py). Prints a table and writes docs/path-quality.md (``--out``) and the raw
+tests/flows/test_solve.py). Prints a table and writes docs/path-quality.md (``--out``) and the raw
 rows as JSON (``--json``).
 
     python3 benchmarks/path_quality.py [--random 20] [--size 24] [--seed 1]
@@ -87,7 +87,7 @@ def report(rows, args):
              f" --random {args.random} --size {args.size} --seed {args.seed}`; do not edit "
              "the numbers by hand.", "",
              "Every path below comes from the simulated circuit in one-wave mode (the winner "
-             "rule of hardware mode read from one wave; tests/test_solve.py checks that both "
+             "rule of hardware mode read from one wave; tests/flows/test_solve.py checks that both "
              "modes give the same path). The optimum is the 4-neighbour shortest path length "
              "from networkx. Excess = path steps - optimum.", "",
              "| map | start | target | reached | valid | steps | optimum | excess |",

@@ -5,7 +5,7 @@ without walking the tree.
 list per node whose ``None`` entries (identically zero) depend on the tree alone. ``compile``
 does that walk once and writes a Python function of the same NumPy operations on the same
 operands, in the same order, so each value and derivative is the same array bit for bit
-(tests/test_bcompile.py); what it leaves out is exact: products with the ones array of a
+(tests/devices/test_bcompile.py); what it leaves out is exact: products with the ones array of a
 variable's own derivative (x * 1 = x), and the zero derivatives. The function also fills the
 (m, k) derivative array itself. Floating-point warnings are not raised (``evaluate`` silences
 them in its overflowing operations only; the caller reports non-finite results either way).

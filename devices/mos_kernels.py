@@ -15,7 +15,7 @@ so this module reads no environment.
 The kernel does, element by element, what the NumPy code does over arrays, in the same
 order of operations and without fastmath; branches taken by ``np.where`` are computed only
 where selected (the same values). exp, log and sqrt are the C library's in both (checked
-by tests/test_mos_kernels.py on this machine's NumPy).
+by tests/devices/test_mos_kernels.py on this machine's NumPy).
 """
 
 START_LOADS = 1000  # MOSFET loads by the NumPy code before the kernel is loaded

@@ -9,7 +9,7 @@ order, the same numbers in every array (then a run is the same bit for bit).
 ``check_block_path`` asserts it, building the element form's system beside the given one;
 ``Simulator`` runs it on circuits with blocks of up to ``CHECK_MAX`` elements (the element
 form costs about 0.1 ms per element to build); larger ones are left to the tests
-(tests/test_blocks.py, tests/test_read_blocks.py).
+(tests/netlist/test_blocks.py, tests/netlist/test_read_blocks.py).
 """
 
 from itertools import zip_longest

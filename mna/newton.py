@@ -11,7 +11,7 @@ the first iteration.
 There is no separate B-source test, as in ngspice 39: its ASRCconvTest re-evaluates each B
 source at CKTrhsOld, the vector the same iteration's load evaluated it at and stored as
 ASRCprev_value, so the two values are equal and the test cannot fail (an iterate whose nodes
-pass while its B currents moved since the previous load is accepted; tests/test_bsource_conv.py
+pass while its B currents moved since the previous load is accepted; tests/mna/test_bsource_conv.py
 checks this against ngspice's own iteration count).
 """
 

@@ -1,4 +1,4 @@
-"""Hypothesis strategies and targets shared by tests/test_fuzz.py and benchmarks/fuzz.py.
+"""Hypothesis strategies and targets shared by tests/netlist/test_fuzz.py and benchmarks/fuzz.py.
 
 Targets take generated input and return normally or raise the one project error they may
 raise (``check_*`` re-raise anything else, so hypothesis reports it as a failure):

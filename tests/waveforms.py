@@ -171,7 +171,7 @@ class Achieved:
 
     ``time``: relative, point by point (``time_deviation``); ``swing``, ``current``: fraction
     of each vector's swing; ``cross``: seconds (cells only). Printed by the test session's
-    summary (``pytest tests/test_reference.py``); re-measure there after an engine change.
+    summary (``pytest tests/mna/test_reference.py``); re-measure there after an engine change.
     """
 
     time: float

@@ -2,7 +2,7 @@
 
 These hold the fit to the project's own integrator and to its earlier output (the shipped
 devices/cell_params.json): regression checks. The independent check of the shipped law
-against Table 1, through ngspice, is tests/test_table1_ngspice.py.
+against Table 1, through ngspice, is tests/devices/test_table1_ngspice.py.
 """
 
 import json

@@ -3,6 +3,7 @@ the same row currents, derivatives, states and limiting flags bit for bit, and s
 accepted points of whole runs."""
 
 import copy
+import importlib.util
 import subprocess
 import sys
 
@@ -13,7 +14,9 @@ from cnnpath.devices import mos_kernels
 from cnnpath.mna import Simulator
 from cnnpath.netlist.reader import read_text
 
-numba = pytest.importorskip("numba")
+# find numba without importing it: collecting the suite must not load it (test_collection_state)
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
+                                reason="numba is not installed (the compiled MOS load)")
 
 MODELS = """.model nch nmos (level=1 vto=0.45 kp=120u gamma=0.4 phi=0.7 lambda=0.05 ld=0.02u)
 .model pch pmos (level=1 vto=-0.45 kp=40u gamma=0.4 phi=0.7 lambda=0.06 ld=0.02u)

@@ -11,7 +11,7 @@ import click
 from cnnpath.flows.cli import main
 from scripts import load_script
 
-DOCS = Path(__file__).resolve().parent.parent / "docs"
+DOCS = Path(__file__).resolve().parents[2] / "docs"
 
 
 def _generator():

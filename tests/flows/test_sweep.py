@@ -22,7 +22,7 @@ from cnnpath.flows.sweep_run import run_sweep
 from cnnpath.flows.sweep_spec import SpecError, read_spec
 from cnnpath.netlist.couplings import bfs_distances, free_regions
 from cnnpath.netlist.maps import from_ascii, load_map
-from test_compile_map import ROOMLET
+from literal_maps import ROOMLET
 
 SPEC = """\
 seed = 7
@@ -300,5 +300,5 @@ def test_results_hold_plain_values_only(reference):
 
 @pytest.mark.parametrize("name, cases", [("sweep.toml", 12), ("mismatch-study.toml", 2700)])
 def test_shipped_specs_read(name, cases):
-    spec = read_spec(Path(__file__).resolve().parent.parent / "examples" / name, load_map)
+    spec = read_spec(Path(__file__).resolve().parents[2] / "examples" / name, load_map)
     assert len(spec.cases()) == cases

@@ -67,7 +67,7 @@ def test_a_missing_relation_is_measured_at_the_flows_level(monkeypatch):
 def test_simulate_takes_the_switches_and_gives_the_same_numbers(monkeypatch):
     """``cnnpath.simulate(..., accel=...)``: the front and latent rows forced on at any size
     (they leave their counters) and everything off give the same points, times within 1e-12
-    relative and waveforms within 1e-12 V (tests/test_front.py's bounds)."""
+    relative and waveforms within 1e-12 V (tests/mna/test_front.py's bounds)."""
     import cnnpath
 
     monkeypatch.delenv("CNNPATH_FRONT", raising=False)

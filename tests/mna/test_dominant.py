@@ -17,7 +17,7 @@ from cnnpath.mna.dominant import EPS, DominantJacobian, two_colouring
 from cnnpath.mna.rawfile import RawWriter, read_raw
 from cnnpath.netlist.reader import read_file, read_text
 
-REF = Path(__file__).parent / "reference"
+REF = Path(__file__).resolve().parents[1] / "reference"
 
 
 class _Pattern:

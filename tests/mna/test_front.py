@@ -134,7 +134,7 @@ def _obstacle_map(side, seed=3):
 
 def _one_wave(monkeypatch, setting, side):
     monkeypatch.setenv("CNNPATH_FRONT", setting)
-    monkeypatch.setenv("CNNPATH_LATENT", "0")  # the front alone (tests/test_latent.py)
+    monkeypatch.setenv("CNNPATH_LATENT", "0")  # the front alone (tests/mna/test_latent.py)
     return solve_one_wave(_obstacle_map(side), [(0, 0)], (side - 1, side - 1))[0]
 
 
@@ -159,7 +159,7 @@ def test_grid_rawfile_on_and_off(monkeypatch):
     1e-12 V (measured 4.7e-14 V) and crossings within 1e-18 s (measured 3.7e-22 s)."""
     m = np.ones((40, 40), dtype=bool)
     netlist = cnnpath.compile_map(m, (20, 20), tstop=1e-6)
-    monkeypatch.setenv("CNNPATH_LATENT", "0")  # the front alone (tests/test_latent.py)
+    monkeypatch.setenv("CNNPATH_LATENT", "0")  # the front alone (tests/mna/test_latent.py)
     monkeypatch.setenv("CNNPATH_FRONT", "0")
     off = cnnpath.simulate(netlist)
     monkeypatch.setenv("CNNPATH_FRONT", "1")

@@ -23,7 +23,7 @@ from cnnpath.mna.dominant import DominantJacobian
 from cnnpath.netlist.maps import from_free
 from waveforms import crossing_times, crossing_tolerance
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 ROOM = ROOT / "examples" / "room.png"
 
 

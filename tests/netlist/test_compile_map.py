@@ -20,6 +20,8 @@ from cnnpath.netlist.flatten import flatten
 from cnnpath.netlist.maps import from_ascii, from_free, from_intensity
 from cnnpath.netlist.reader import read_text
 
+import literal_maps
+
 PARAMS = load_params()
 TINY = from_ascii(".#\n..\n", source="tiny")
 
@@ -217,17 +219,7 @@ def crossings_map(c, level=1.2, **tran):
     return sim, {n: res.crossings[sim.node_index(n)] for n in sim.nodes}
 
 
-ROOMLET = """\
-.....#...
-.##..#...
-.#...#.#.
-.#.###.#.
-...#.....
-##.#.###.
-...#...#.
-.#####.#.
-.......#.
-"""
+ROOMLET = literal_maps.ROOMLET
 
 
 def test_wave_fills_its_region_and_never_enters_obstacles():

@@ -261,7 +261,7 @@ def test_bfs_and_regions_on_literal_map():
 
 # ------------------------------------------------------------------ the shipped examples
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def _make_examples():

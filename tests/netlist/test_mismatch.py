@@ -21,7 +21,7 @@ from cnnpath.netlist.flatten import flatten
 from cnnpath.netlist.maps import from_ascii, from_free
 from cnnpath.netlist.mismatch import Mismatch, parse_mismatch
 from cnnpath.netlist.reader import read_text
-from test_compile_map import ROOMLET as ROOMLET_TEXT
+from literal_maps import ROOMLET as ROOMLET_TEXT
 
 ROOMLET = from_ascii(ROOMLET_TEXT)
 SPREAD = dict(sigma_j=0.02, sigma_v=5e-3, sigma_g=0.05, sigma_ib=0.01)

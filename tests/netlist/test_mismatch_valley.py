@@ -1,6 +1,6 @@
 """The bistability check of a mismatched chip on its valley side: a cell whose J scale is so
 large that the bias over it falls below J's valley current has one stable state only (V_H is
-gone), and is named, as one above the peak is (tests/test_mismatch.py)."""
+gone), and is named, as one above the peak is (tests/netlist/test_mismatch.py)."""
 
 import numpy as np
 import pytest

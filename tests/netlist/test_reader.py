@@ -120,7 +120,7 @@ def test_tran_ic_options_and_notes():
     assert c.options == {"reltol": 1e-4, "abstol": 1e-12, "vntol": 1e-6, "chgtol": 1e-15,
                          "trtol": 5.0, "gmin": 1e-13, "itl4": 20, "method": "gear",
                          "maxord": 1, "klu": True, "sparse": True}
-    assert c.saves == ("all",)  # read, not skipped: tests/test_outputs.py
+    assert c.saves == ("all",)  # read, not skipped: tests/flows/test_outputs.py
     notes = " | ".join(c.notes)
     for word in ("frobnicate", ".print", ".probe", ".meas", ".control"):
         assert word in notes

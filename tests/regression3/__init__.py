@@ -1,1 +1,1 @@
-"""Large and awkward netlists run live against ngspice 39 (``tests/test_regression3.py``)."""
+"""Large and awkward netlists run live against ngspice 39 (``tests/mna/test_regression3.py``)."""

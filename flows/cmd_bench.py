@@ -9,7 +9,7 @@ from cnnpath.netlist.fileio import check_writable, write_bytes_atomic, write_tex
 
 from .cliutil import gate_options, mismatch_options, neighbour_options, plural, run_guarded
 from .cmd_solve import (DIAG_DELAY_OPTION, IB_OPTION, PARAMS_OPTION, RESET_OPTION,
-                        ROW_TIME_OPTION, SCAN_PERIOD_OPTION)
+                        ROW_TIME_OPTION, SCAN_PERIOD_OPTION, TIE_WINDOW_OPTION)
 from .cmd_sweep import SCHEDULER_OPTION, WORKERS_OPTION, feedback
 from .solve import MODES
 
@@ -44,14 +44,15 @@ def bench_group():
 @SCAN_PERIOD_OPTION
 @ROW_TIME_OPTION
 @DIAG_DELAY_OPTION
+@TIE_WINDOW_OPTION
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
 @neighbour_options
 @run_guarded
 @mismatch_options
 @gate_options
 def run_cmd(scen_files, output, every, count, mode, maps_dir, max_side, workers, scheduler, ib,
-            params_file, reset, scan_period, row_time, diag_delay, quiet, neighbours, diag_ron,
-            mismatch, gates):
+            params_file, reset, scan_period, row_time, diag_delay, tie_window, quiet, neighbours,
+            diag_ron, mismatch, gates):
     """Run the instances of the scenario files not yet in the results database."""
     from .bench_run import run_bench
 
@@ -61,7 +62,8 @@ def run_cmd(scen_files, output, every, count, mode, maps_dir, max_side, workers,
         raise MapError("give --workers or --scheduler, not both")
     check_writable(output)
     options = dict(mode=mode, neighbours=neighbours, ib=ib, params=params_file, reset=reset,
-                   timing=dict(t_row=row_time, scan_period=scan_period, diag_delay=diag_delay),
+                   timing=dict(t_row=row_time, scan_period=scan_period, diag_delay=diag_delay,
+                               tie_window=tie_window),
                    mismatch=None if mismatch is None else dataclasses.asdict(mismatch),
                    diag_ron=diag_ron, gates=gates)
     bar, progress, say = feedback("bench", "instances", quiet)

@@ -14,7 +14,7 @@ from cnnpath.netlist.terrain import load_cost
 
 from .cliutil import (COST_OPTION, K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, gate_options,
                       mismatch_options, neighbour_options, plural, run_guarded)
-from .controller import DIAG_DELAY, SCAN_PERIOD, T_ROW, Timing
+from .controller import DIAG_DELAY, SCAN_PERIOD, T_ROW, TIE_WINDOW, Timing
 from .progress import Progress
 from .solve import MODES, RESETS, parse_coord, solve
 
@@ -127,6 +127,10 @@ DIAG_DELAY_OPTION = click.option(
     "--diag-delay", type=SPICE_VALUE, default=DIAG_DELAY, show_default=f"{DIAG_DELAY * 1e9:g}n",
     help="With --neighbours 8: a diagonal neighbour's crossing is seen this much later than "
          "an axis neighbour's (s).")
+TIE_WINDOW_OPTION = click.option(
+    "--tie-window", type=SPICE_VALUE, default=TIE_WINDOW, show_default=f"{TIE_WINDOW * 1e9:g}n",
+    help="Near ties: the neighbours seen within this time (s) of the first are ranked by move "
+         "length plus distance left to the target (0: the first seen wins).")
 
 
 @click.command("solve")
@@ -151,6 +155,7 @@ DIAG_DELAY_OPTION = click.option(
 @SCAN_PERIOD_OPTION
 @ROW_TIME_OPTION
 @DIAG_DELAY_OPTION
+@TIE_WINDOW_OPTION
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
 @click.option("-v", "--verbose", is_flag=True, help="Print the engine's statistics at the end.")
 @neighbour_options
@@ -159,7 +164,7 @@ DIAG_DELAY_OPTION = click.option(
 @gate_options
 def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targets_file, ib,
               params_file, threshold, k, cost_file, reset, scan_period, row_time, diag_delay,
-              quiet, verbose, neighbours, diag_ron, mismatch, gates):
+              tie_window, quiet, verbose, neighbours, diag_ron, mismatch, gates):
     """Find a path from START to TARGET on the obstacle MAP with the simulated chip; exit 1
     when there is none."""
     start = parse_coord(start, "start")
@@ -178,7 +183,8 @@ def solve_cmd(map_path, start, target, mode, json_out, png_out, maps_glob, targe
     res = solve(frames, start, targets, mode=mode, params=params_file, ib=ib, reset=reset,
                 threshold=threshold, k=k, mismatch=mismatch, cost=cost, neighbours=neighbours,
                 diag_ron=diag_ron, gates=gates or None,
-                timing=Timing(t_row=row_time, scan_period=scan_period, diag_delay=diag_delay),
+                timing=Timing(t_row=row_time, scan_period=scan_period, diag_delay=diag_delay,
+                              tie_window=tie_window),
                 progress=lambda done, total, n: (setattr(bar, "total", float(total)),
                                                  bar.update(done, plural(n, "step"))))
     bar.close()

@@ -26,12 +26,19 @@ later than an axis neighbour's: a diagonal wins only when it crossed that much b
 neighbours. Near an axis direction the diagonal neighbours cross barely later than the axis
 one, and without the delay small distortions of the front by nearby obstacles make the robot
 zigzag (docs/diagonal.md).
+Near ties (docs/path-quality.md): the controller waits ``Timing.tie_window`` after the first
+detection; among the neighbours seen by then it takes the move that keeps the path shortest
+for the target it knows, step length plus the free-space distance left (Manhattan with 4
+neighbours, octile with 8: ``move_ranks``), then the earliest seen, then the scan order. A
+front's arrival time is not the path length (fronts slow leaving gaps and bending round
+corners), and within a few ns it cannot tell two moves apart; the target's position can.
 A cell's crossing time is its first upward crossing of V_W, linearly interpolated between
 accepted time points exactly as the engine's ``crossing_level`` does, so hardware mode and
 one-wave mode read the same numbers. ``detection_instants`` gives the scan instant at which a
-crossing is seen; ``pick_winner`` applies the tie order.
+crossing is seen; ``pick_winner`` applies the window, the ranks and the tie order.
 """
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -46,9 +53,11 @@ from cnnpath.netlist.model import GROUND, Element
 SCAN_ORDER = ((-1, 0), (0, 1), (1, 0), (0, -1))  # N, E, S, W: the fixed tie order
 # N, E, S, W, then NE, SE, SW, NW: on a tie an axis move wins (docs/diagonal.md)
 SCAN_ORDER_8 = SCAN_ORDER + ((-1, 1), (1, 1), (1, -1), (-1, -1))
+SQRT2 = math.sqrt(2.0)
 SCAN_PERIOD = 1e-9  # s, one scan of the four neighbours (well under t_p ~ 17 ns)
 T_ROW = 10e-9  # s, one row select + column data write
 DIAG_DELAY = 3e-9  # s, a diagonal crossing is seen this much later (docs/diagonal.md)
+TIE_WINDOW = 6e-9  # s, near ties: neighbours seen this long after the first are ranked
 SETTLE_TOL = 1e-6  # V, armed when every cell is within this of V_L
 PHASE_TMAX = 20e-9  # s, largest step while the bias is switched (smooth relaxation)
 PHASE_TSTOP = 20e-6  # s, a reset or arming that takes longer is a failure
@@ -63,6 +72,7 @@ class Timing:
     t_row: float = T_ROW
     scan_period: float = SCAN_PERIOD
     diag_delay: float = DIAG_DELAY  # 8 neighbours only
+    tie_window: float = TIE_WINDOW  # near ties are ranked by ``move_ranks``
 
 
 def scan_order(n=4):
@@ -108,14 +118,45 @@ def detection_instants(cross, period, delay=None):
     return out
 
 
-def pick_winner(cross, period, delay=None):
-    """(index, detection instant) of the winner among crossings listed in scan order, or None
-    (``delay``: per-entry delays, ``scan_delays``)."""
+def move_ranks(rc, cells, target, n=4):
+    """Per neighbour cell of ``rc``, the length of the move to it (1, or sqrt 2 diagonally)
+    plus its free-space distance to ``target``: Manhattan with ``n`` = 4 neighbours, octile
+    (max + (sqrt 2 - 1) min of the offsets) with 8."""
+    c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    step = np.where((c != np.asarray(rc)).all(axis=1), SQRT2, 1.0)
+    d = np.abs(c - np.asarray(target))
+    lo, hi = d.min(axis=1), d.max(axis=1)
+    return step + hi + (SQRT2 - 1.0 if n == 8 else 1.0) * lo
+
+
+def scan_ranks(rc, cells, target, n, window):
+    """``move_ranks`` when near ties are ranked (``window`` > 0), else None (first seen wins)."""
+    return move_ranks(rc, cells, target, n) if window > 0 else None
+
+
+def pick_winner(cross, period, delay=None, window=0.0, ranks=None):
+    """(index, decision instant) of the winner among crossings listed in scan order, or None
+    (``delay``: per-entry delays, ``scan_delays``). Without ``ranks`` the first seen wins, at
+    its detection instant. With ``ranks`` (``move_ranks``) the controller decides ``window``
+    after the first detection (rounded up to a scan instant) among the neighbours seen by
+    then: least rank, then earliest seen, then scan order."""
     det = detection_instants(cross, period, delay)
     k = int(np.argmin(det)) if det.size else 0
     if not det.size or not np.isfinite(det[k]):
         return None
-    return k, float(det[k])
+    if ranks is None:
+        return k, float(det[k])
+    decide = decision_instant(det[k], period, window)
+    seen = np.flatnonzero(det <= decide)
+    key = np.lexsort((seen, det[seen], np.round(np.asarray(ranks)[seen], 9)))
+    return int(seen[key[0]]), decide
+
+
+def decision_instant(first, period, window):
+    """The scan instant ``window`` after the first detection ``first`` (rounded up)."""
+    if not window > 0:
+        return float(first)
+    return float(np.ceil((first + window) / period * (1 - 1e-12)) * period)
 
 
 class Scanner:
@@ -327,15 +368,20 @@ class Chip:
         """Stimulate ``target``, scan the neighbours of ``rc``; stop at the winner's detection."""
         cells, pos = neighbours(rc, self.shape, self.n_neighbours, self.free)
         delay = scan_delays(pos, self.timing.diag_delay)
+        window = self.timing.tie_window
+        ranks = scan_ranks(rc, cells, target, self.n_neighbours, window)
         idx = [self.nodes[c] for c in cells]
         scan = Scanner(idx, self.x, self.vw)
         quiet = Quiet(self.x, self.stim_end)
         period = self.timing.scan_period
         found = {}
 
+        def pick():
+            return pick_winner(scan.cross, period, delay, window, ranks) if scan.crossed else None
+
         def stop(t, v):
             scan.update(t, v)
-            w = pick_winner(scan.cross, period, delay) if scan.crossed else None
+            w = pick()
             if w is not None and t >= w[1]:
                 found["w"] = w
                 return True
@@ -343,6 +389,8 @@ class Chip:
 
         # the waves of a solve from one target repeat each other up to the arming residue
         res = self._run(target, stop, warm_start=("wave", target))
+        if "w" not in found and pick() is not None:  # died out inside the window
+            found["w"] = pick()
         if "w" not in found:
             t_end = self.timeout if res.stopped_at is None else float(res.stopped_at)
             return Wave(None, np.nan, np.nan, t_end, self.x, stats=res.stats)
@@ -353,14 +401,16 @@ class Chip:
     def flood(self, target, watch):
         """One wave from ``target`` recording every cell's V_W crossing.
 
-        Stops once every RC in ``watch`` has a detected winner (later winners of a path are
-        always detected earlier) or the wave has died out.
+        Stops once every RC in ``watch`` has a decided winner (later winners of a path are
+        decided earlier, ``solve.read_path`` checks it) or the wave has died out.
         """
-        scans, delays = [], []
+        scans, delays, ranks = [], [], []
+        window = self.timing.tie_window
         for rc in watch:
             cells, pos = neighbours(rc, self.shape, self.n_neighbours, self.free)
             scans.append(Scanner([self.nodes[c] for c in cells], self.x, self.vw))
             delays.append(scan_delays(pos, self.timing.diag_delay))
+            ranks.append(scan_ranks(rc, cells, target, self.n_neighbours, window))
         quiet = Quiet(self.x, self.stim_end)
         period = self.timing.scan_period
         pending = list(range(len(scans)))
@@ -368,7 +418,8 @@ class Chip:
         def stop(t, v):
             for j in list(pending):
                 scans[j].update(t, v)
-                w = pick_winner(scans[j].cross, period, delays[j]) if scans[j].crossed else None
+                w = (pick_winner(scans[j].cross, period, delays[j], window, ranks[j])
+                     if scans[j].crossed else None)
                 if w is not None and t >= w[1]:
                     pending.remove(j)
             if not pending:

@@ -35,11 +35,11 @@ import numpy as np
 from cnnpath.netlist.compile_map import check_neighbours, check_target
 from cnnpath.netlist.couplings import (DIAG_RON, K_OPEN, bfs_distances, diagonal_edges,
                                        free_edges, raised_gates)
-from cnnpath.netlist.errors import MapError
+from cnnpath.netlist.errors import MapError, SimulationError
 from cnnpath.netlist.maps import MapData, resolve
 from cnnpath.netlist.terrain import cost_report
 
-from .controller import Chip, Timing, pick_winner, scan_delays
+from .controller import Chip, Timing, pick_winner, scan_delays, scan_ranks
 from .controller import neighbours as scan_cells
 from .estimate import eq5
 
@@ -252,13 +252,14 @@ def _optima(mapdata, start, target, n):
 # ----------------------------------------------------------------------------- one wave
 
 def read_path(cross, start, target, period, max_iterations=None, neighbours=4, free=None,
-              diag_delay=0.0):
+              diag_delay=0.0, tie_window=0.0, t_end=None):
     """Follow winners through a crossing-time grid from ``start`` (scanning ``neighbours``
     4 or 8 cells, diagonals only where ``free`` allows the move and seen ``diag_delay`` late,
-    as the controller scans).
+    near ties within ``tie_window`` ranked, as the controller scans).
 
-    Returns (path, winners, reached) where winners lists (winner, t_cross, t_detect) per
-    iteration; an RC with no crossed neighbour ends the walk (no path).
+    Returns (path, winners, reached) where winners lists (winner, t_cross, t_decided) per
+    iteration; an RC with no crossed neighbour ends the walk (no path). ``t_end``: when the
+    recorded wave stopped; a decision after it could miss a crossing (SimulationError).
     """
     cross = np.asarray(cross)
     limit = cross.size if max_iterations is None else max_iterations
@@ -266,7 +267,11 @@ def read_path(cross, start, target, period, max_iterations=None, neighbours=4, f
     while rc != tuple(target) and len(winners) < limit:
         cells, pos = scan_cells(rc, cross.shape, neighbours, free)
         tc = np.array([cross[c] for c in cells])
-        w = pick_winner(tc, period, scan_delays(pos, diag_delay))
+        w = pick_winner(tc, period, scan_delays(pos, diag_delay), tie_window,
+                        scan_ranks(rc, cells, target, neighbours, tie_window))
+        if w is not None and t_end is not None and w[1] > t_end:
+            raise SimulationError(f"the winner at {rc[0]},{rc[1]} is decided at {w[1]:.4g} s, "
+                                  f"after the recorded wave stopped ({t_end:.4g} s)")
         if w is None:
             winners.append((None, np.nan, np.nan))
             return path, winners, False
@@ -310,7 +315,8 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
             path, winners, reached = read_path(wave.crossings, s, target,
                                                timing.scan_period, max_iterations,
                                                chip.n_neighbours, mapdata.free,
-                                               timing.diag_delay)
+                                               timing.diag_delay, timing.tie_window,
+                                               wave.t_end)
         its = []
         for k, (w, tc, det) in enumerate(winners):
             rc = path[k]
@@ -485,6 +491,8 @@ def solve(frames, start, targets, mode="hardware", params=None, ib=None, reset=N
         raise MapError("scan period must be positive and row time not negative")
     if not timing.diag_delay >= 0:
         raise MapError(f"diagonal delay must not be negative, got {timing.diag_delay:g}")
+    if not timing.tie_window >= 0:
+        raise MapError(f"tie window must not be negative, got {timing.tie_window:g}")
     if mode == "hardware":
         return solve_hardware(frames, start, targets, params, ib, reset, timing, progress,
                               max_iterations, threshold, k, mismatch, cost, neighbours,

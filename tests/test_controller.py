@@ -69,7 +69,10 @@ def test_winner_of_a_straight_line_is_the_cell_towards_the_target():
     chip.arm()
     w = chip.wave((0, 0), (0, 4))
     assert w.winner == (0, 3)
-    assert w.t_cross <= w.t_detect < w.t_cross + chip.timing.scan_period + 1e-15
+    # decided one tie window after the detection (the next scan instant)
+    t = chip.timing
+    assert w.t_cross + t.tie_window <= w.t_detect
+    assert w.t_detect < w.t_cross + t.scan_period + t.tie_window + 1e-15
     assert w.t_end >= w.t_detect and w.t_end < 0.5 * chip.timeout
 
 

@@ -1,0 +1,114 @@
+"""Near ties in the winner scan: ranked by move length plus distance left to the target.
+
+Maps from flows/bench_maps.py (random, 16 x 16) on which the first-seen rule takes a longer
+path than the optimum and the ranked window the optimum (networkx is the oracle); hardware
+mode gives the one-wave path under the ranked window too."""
+
+import math
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from cnnpath.flows.controller import (TIE_WINDOW, Timing, move_ranks, neighbours,
+                                      pick_winner)
+from cnnpath.flows.solve import grid_graph, solve
+from cnnpath.netlist.errors import MapError
+from cnnpath.netlist.maps import from_ascii
+
+# random_map(16, 16, density=0.2, seed=1)
+RANDOM20 = from_ascii("""
+..#......#......
+#...........#..#
+....#..#........
+#...#.##.....#..
+......#....#....
+.....#.#...#.#..
+#..........#...#
+...#..........#.
+............#..#
+.....#....#.#...
+................
+#.......#.......
+..#...#.........
+..#.....##..#.#.
+#..####........#
+#.#....#...#..#.
+""", source="random20")
+
+# random_map(16, 16, density=0.1, seed=2)
+RANDOM10 = from_ascii("""
+...#...#........
+................
+................
+.#..............
+#.#.............
+#...#.#..#...#..
+.#........#...#.
+.....#..#.......
+.....#.......#..
+...........#....
+................
+........#..#....
+..#.#...........
+.......#........
+.....#..#.#.....
+................
+""", source="random10")
+
+
+def shortest(m, start, target, n):
+    w = m.shape[1]
+    return nx.shortest_path_length(grid_graph(m.free, n), start[0] * w + start[1],
+                                   target[0] * w + target[1], weight="weight")
+
+
+def test_ranks_are_move_length_plus_distance_left():
+    cells, _ = neighbours((5, 5), (10, 10), 8)
+    r = move_ranks((5, 5), cells, (2, 9), 8)  # 3 up, 4 right: E and NE keep the optimum
+    best = 4 + 3 * (math.sqrt(2) - 1)  # the octile distance from (5, 5)
+    np.testing.assert_allclose(r[[1, 4]], best)  # E, NE
+    assert (np.delete(r, [1, 4]) > best + 0.5).all()
+    np.testing.assert_array_equal(move_ranks((5, 5), cells[:4], (2, 9)), [7, 7, 9, 9])
+
+
+def test_window_waits_and_takes_the_move_towards_the_target():
+    cross = np.array([20.4e-9, np.nan, 17.6e-9, np.nan])  # N, E, S, W; S seen 2 ns earlier
+    ranks = np.array([5.0, 7.0, 7.0, 7.0])  # the target is north
+    assert pick_winner(cross, 1e-9) == (2, pytest.approx(18e-9))  # first seen wins
+    assert pick_winner(cross, 1e-9, window=6e-9, ranks=ranks) == (0, pytest.approx(24e-9))
+    # N is seen at 21 ns, after a 2 ns window
+    assert pick_winner(cross, 1e-9, window=2e-9, ranks=ranks) == (2, pytest.approx(20e-9))
+    # equal ranks: the earliest seen, then the scan order
+    assert pick_winner(cross, 1e-9, window=6e-9, ranks=np.ones(4))[0] == 2
+    assert pick_winner([18.6e-9, 18.2e-9], 1e-9, window=6e-9, ranks=[1.0, 1.0])[0] == 0
+
+
+@pytest.mark.parametrize("m, start, target, n, old", [
+    (RANDOM20, (7, 2), (5, 8), 4, 10.0),  # S crosses a scan period before N
+    (RANDOM10, (1, 3), (1, 13), 8, 8 + 2 * math.sqrt(2)),  # a zigzag on a straight row
+])
+def test_near_ties_no_longer_lengthen_the_path(m, start, target, n, old):
+    opt = shortest(m, start, target, n)
+    first = solve(m, start, [target], mode="one-wave", neighbours=n,
+                  timing=Timing(tie_window=0.0))
+    assert first.reached and first.length == pytest.approx(old) and old > opt + 0.5
+    res = solve(m, start, [target], mode="one-wave", neighbours=n)
+    assert res.reached and res.length == pytest.approx(opt)
+    assert TIE_WINDOW > 0
+    # the wait is charged: the first iteration decides the window after the first detection
+    a, b = first.iterations[0], res.iterations[0]
+    assert b.wave + b.detection == pytest.approx(a.wave + a.detection + TIE_WINDOW)
+
+
+def test_hardware_mode_gives_the_one_wave_path_with_the_window():
+    one = solve(RANDOM20, (7, 2), [(5, 8)], mode="one-wave")
+    hw = solve(RANDOM20, (7, 2), [(5, 8)], mode="hardware", reset="ideal")
+    assert hw.path == one.path and hw.steps == shortest(RANDOM20, (7, 2), (5, 8), 4)
+    np.testing.assert_allclose([it.wave + it.detection for it in hw.iterations],
+                               [it.wave + it.detection for it in one.iterations], rtol=1e-9)
+
+
+def test_negative_window_is_refused():
+    with pytest.raises(MapError, match="tie window"):
+        solve(RANDOM20, (7, 2), [(5, 8)], mode="one-wave", timing=Timing(tie_window=-1e-9))

@@ -2,8 +2,8 @@
 
 Room and maze examples (the five documented start points each, one wave per map) and 20
 seeded random maps, all in one-wave mode (the same paths as hardware mode, see
-tests/test_solve.py). Prints a table and writes docs/path-quality.md (``--out``) and the raw
-rows as JSON (``--json``).
+tests/test_solve.py). Prints a table and writes docs/path-quality.md (``--out``; the page's
+sections after the ``KEEP`` line are kept) and the raw rows as JSON (``--json``).
 
     python3 benchmarks/path_quality.py [--random 20] [--size 24] [--seed 1]
 """
@@ -25,6 +25,7 @@ EXAMPLES = {  # examples/README.md
     "room": ("examples/room.png", (5, 5), [(41, 4), (45, 37), (77, 16), (76, 77), (2, 40)]),
     "maze": ("examples/maze.png", (3, 3), [(11, 25), (35, 46), (55, 8), (77, 77), (8, 62)]),
 }
+KEEP = "<!-- the sections below are not written by benchmarks/path_quality.py -->"
 MIN_DISTANCE = 10  # random maps: start and target at least this many BFS steps apart
 
 
@@ -141,7 +142,10 @@ def main():
         print(f"random-{k}: {rows[-1]['steps']} steps, optimum {rows[-1]['optimum']}",
               flush=True)
     text = report(rows, args)
-    Path(args.out).write_text(text)
+    out = Path(args.out)
+    if out.is_file() and KEEP in out.read_text():  # the page's later sections are not ours
+        text += "\n" + KEEP + out.read_text().split(KEEP, 1)[1]
+    out.write_text(text)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
     print(text)

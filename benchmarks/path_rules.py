@@ -1,0 +1,260 @@
+"""Winner rules read from full waves: many instances per simulated wave (docs/path-quality.md).
+
+    python3 benchmarks/path_rules.py --seeds 1,2 --json docs/data/path-rules-study.json
+    python3 benchmarks/path_rules.py --seeds 101,102 --json docs/data/path-rules-held-out.json
+    python3 benchmarks/path_rules.py --table-from docs/data/path-rules-study.json
+    python3 benchmarks/path_rules.py --show rooms,16,2 --target 10,11 --start 5,15 --chip 4
+
+For every map (benchmarks/path_bench.py's kinds, sides ``--sides``, one map per kind, side
+and seed) and ``--targets`` targets in its largest region, one wave of the nominal chip runs
+until it has died out (one-wave mode's wave, not stopped at a start: every cell's first V_W
+crossing); ``--starts`` start cells at least a quarter of the side from the target are read
+from it with ``solve.read_path``, the scan hardware mode does, under each rule of ``RULES``
+(diagonal delay, tie window). The optimum is BFS's (4 neighbours) or the octile one
+(networkx, 8 neighbours). The JSON keeps, per rule, chip and map kind, the instance count,
+the reached and optimal counts, the mean and worst excess and the worst instance.
+``--show KIND,SIDE,SEED`` prints one wave's crossing times (ns) around one instance, with the
+path of the first-seen rule (``a``), of the default rule (``b``) or both (``*``), and the
+BFS distances (4 neighbours). ``--operating KIND,SIDE,SEED`` solves one instance (one-wave
+mode, ``--chip`` neighbours) at a few biases and diagonal on-resistances (``OPERATING``).
+"""
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))  # run from a checkout without installing
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from path_bench import KINDS, kind_map  # noqa: E402
+
+# (diagonal delay, tie window) per rule; the first is the rule before the window
+RULES = ((3e-9, 0.0), (3e-9, 4e-9), (3e-9, 6e-9), (3e-9, 10e-9), (0.0, 6e-9), (0.0, 0.0))
+
+
+def full_wave(free, target, n):
+    """Every cell's first V_W crossing (s; nan = never) of one wave from ``target``."""
+    from cnnpath.flows.controller import Chip, Quiet
+    from cnnpath.netlist.maps import from_free
+
+    chip = Chip(from_free(free, "<bench>"), [target], reset="ideal", neighbours=n)
+    chip.arm()
+    quiet = Quiet(chip.x, chip.stim_end)
+    res = chip._run(target, quiet.update, crossing_level=chip.vw)
+    return np.asarray(res.crossings)[chip.nodes]
+
+
+def optima(free, target, n):
+    """Shortest lengths from every cell to ``target`` (nan where unreachable)."""
+    import networkx as nx
+
+    from cnnpath.flows.solve import grid_graph
+
+    h, w = free.shape
+    d = np.full((h, w), np.nan)
+    lengths = nx.single_source_dijkstra_path_length(grid_graph(free, n),
+                                                    target[0] * w + target[1])
+    for node, v in lengths.items():
+        d[node // w, node % w] = v
+    return d
+
+
+def instances(kinds, sides, seeds, n_targets, n_starts):
+    """(kind, side, seed, free, target, starts) per wave, seeded."""
+    from cnnpath.netlist.couplings import free_regions
+
+    for kind in kinds:
+        for side in sides:
+            for seed in seeds:
+                free = kind_map(kind, side, seed)
+                _, lab = free_regions(free)
+                cells = np.argwhere(lab == np.bincount(lab[lab >= 0]).argmax())
+                rng = np.random.default_rng([seed, side, KINDS.index(kind)])
+                for _ in range(n_targets):
+                    t = tuple(int(v) for v in cells[rng.integers(len(cells))])
+                    yield kind, side, seed, free, t, rng
+
+
+def study(kinds, sides, seeds, n_targets, n_starts, say=print):
+    from cnnpath.flows.solve import path_length, read_path
+
+    acc = {}
+    t0 = time.perf_counter()
+    waves = 0
+    for kind, side, seed, free, target, rng in instances(kinds, sides, seeds, n_targets,
+                                                          n_starts):
+        for n in (4, 8):
+            cross = full_wave(free, target, n)
+            waves += 1
+            opt = optima(free, target, n)
+            ok = np.argwhere(np.isfinite(opt) & (opt >= side / 4))
+            starts = ok[rng.permutation(len(ok))[:n_starts]]
+            for delay, window in RULES:
+                if n == 4 and delay:
+                    key = (n, 0.0, window)
+                else:
+                    key = (n, delay, window)
+                if n == 4 and delay == 0.0:
+                    continue  # the diagonal delay does not apply: one entry per window
+                for st in starts:
+                    st = tuple(int(v) for v in st)
+                    path, _, reached = read_path(cross, st, target, 1e-9, None, n, free,
+                                                 delay, window)
+                    o = float(opt[st])
+                    e = path_length(path) / o - 1 if reached else math.inf
+                    e = 0.0 if e < 1e-9 else e
+                    rec = acc.setdefault(key, {}).setdefault(kind, [])
+                    rec.append((e, f"{kind}-{side} seed {seed}: {st[0]},{st[1]} to "
+                                   f"{target[0]},{target[1]}"))
+        say(f"{kind}-{side} seed {seed} target {target}: {waves} waves, "
+            f"{time.perf_counter() - t0:.0f} s")
+    out = []
+    for (n, delay, window), per_kind in acc.items():
+        for kind, recs in per_kind.items():
+            e = np.array([r[0] for r in recs])
+            fin = e[np.isfinite(e)]
+            w = int(np.argmax(np.where(np.isfinite(e), e, np.inf)))
+            out.append(dict(neighbours=n, diag_delay=delay, tie_window=window, kind=kind,
+                            instances=len(e), reached=int(fin.size),
+                            optimal=int((e == 0).sum()), mean_excess=float(fin.mean()),
+                            worst_excess=float(e.max()) if fin.size == e.size else None,
+                            worst=recs[w][1]))
+    return {"sides": sides, "seeds": seeds, "targets": n_targets, "starts": n_starts,
+            "waves": waves, "rows": out}
+
+
+def table(doc):
+    rows = doc["rows"]
+    n_inst = sum(r["instances"] for r in rows if r["neighbours"] == 4 and
+                 r["tie_window"] == 0.0)
+    print(f"{doc['waves']} waves (seeds {', '.join(map(str, doc['seeds']))}, sides "
+          f"{', '.join(map(str, doc['sides']))}), {n_inst} start cells per rule and chip.\n")
+    kinds = [k for k in KINDS if any(r["kind"] == k for r in rows)]
+    print("| chip | diagonal delay | tie window | " + " | ".join(kinds) +
+          " | all: mean / worst | optimal |")
+    print("|---|---|---|" + "---|" * len(kinds) + "---|---|")
+    keys = sorted({(r["neighbours"], r["diag_delay"], r["tie_window"]) for r in rows})
+    for n, d, w in keys:
+        rs = {r["kind"]: r for r in rows if (r["neighbours"], r["diag_delay"],
+                                              r["tie_window"]) == (n, d, w)}
+        cells = []
+        for k in kinds:
+            r = rs[k]
+            fail = "" if r["reached"] == r["instances"] else \
+                f", {r['instances'] - r['reached']} not reached"
+            cells.append(f"{r['mean_excess'] * 100:.2f} %{fail}")
+        tot = sum(r["instances"] for r in rs.values())
+        mean = sum(r["mean_excess"] * r["reached"] for r in rs.values()) / \
+            sum(r["reached"] for r in rs.values())
+        worst = [r["worst_excess"] for r in rs.values() if r["worst_excess"] is not None]
+        opt = sum(r["optimal"] for r in rs.values()) / tot
+        print(f"| {n} | {'-' if n == 4 else f'{d * 1e9:g} ns'} | {w * 1e9:g} ns | " +
+              " | ".join(cells) + f" | {mean * 100:.2f} % / {max(worst) * 100:.1f} % | "
+              f"{opt:.3f} |")
+
+
+def show(spec, target, start, n):
+    from cnnpath.flows.controller import DIAG_DELAY, TIE_WINDOW
+    from cnnpath.flows.solve import path_length, read_path
+    from cnnpath.netlist.couplings import bfs_distances
+
+    kind, side, seed = spec.split(",")
+    free = kind_map(kind, int(side), int(seed))
+    cross = full_wave(free, target, n) * 1e9
+    opt = optima(free, target, n)
+    paths = {}
+    for name, window in (("a", 0.0), ("b", TIE_WINDOW)):
+        paths[name], _, _ = read_path(cross * 1e-9, start, target, 1e-9, None, n, free,
+                                      DIAG_DELAY, window)
+    cells = paths["a"] + paths["b"]
+    h, w = free.shape
+    r0, r1 = max(min(c[0] for c in cells) - 2, 0), min(max(c[0] for c in cells) + 3, h)
+    c0, c1 = max(min(c[1] for c in cells) - 2, 0), min(max(c[1] for c in cells) + 3, w)
+    print(f"{kind}-{side} seed {seed}, {n} neighbours, wave from {target[0]},{target[1]}, "
+          f"start {start[0]},{start[1]}; optimum {opt[start]:.2f}; first seen (a) "
+          f"{path_length(paths['a']):.2f}, window {TIE_WINDOW * 1e9:g} ns (b) "
+          f"{path_length(paths['b']):.2f}. Crossing times (ns), ## obstacle:\n")
+    bfs = bfs_distances(free, target)
+    print("    " + "".join(f"{c:>5d} " for c in range(c0, c1)) +
+          ("    BFS steps" if n == 4 else ""))
+    for r in range(r0, r1):
+        row = []
+        for c in range(c0, c1):
+            tag = ("*" if (r, c) in paths["a"] and (r, c) in paths["b"] else
+                   "a" if (r, c) in paths["a"] else "b" if (r, c) in paths["b"] else " ")
+            row.append("   ## " if not free[r, c] else
+                       f"{cross[r, c]:5.0f}{tag}" if np.isfinite(cross[r, c]) else f"    -{tag}")
+        extra = "   " + " ".join(f"{bfs[r, c]:2d}" if bfs[r, c] >= 0 else " #"
+                                 for c in range(c0, c1)) if n == 4 else ""
+        print(f"{r:4d}" + "".join(row) + extra)
+
+
+OPERATING = ({}, {"ib": 22e-6}, {"ib": 23e-6}, {"diag_ron": 200e3}, {"diag_ron": 400e3})
+
+
+def operating(spec, target, start, n):
+    from cnnpath.flows.solve import solve
+    from cnnpath.netlist.maps import from_free
+
+    kind, side, seed = spec.split(",")
+    m = from_free(kind_map(kind, int(side), int(seed)), f"{kind}-{side}")
+    print(f"{kind}-{side} seed {seed}, {n} neighbours, {start[0]},{start[1]} to "
+          f"{target[0]},{target[1]}, one-wave mode:\n")
+    print("| I_B | diagonal R_on | reached | length | optimum | chip time (us) |")
+    print("|---|---|---|---|---|---|")
+    for kw in OPERATING:
+        r = solve(m, start, [target], mode="one-wave", neighbours=n, **kw)
+        opt = r.optimum_8 if n == 8 else r.bfs_optimum
+        print(f"| {kw.get('ib', 21e-6) * 1e6:g} uA | {kw.get('diag_ron', 100e3) / 1e3:g} kOhm"
+              f" | {'yes' if r.reached else 'no'} | "
+              f"{f'{r.length:.2f}' if r.reached else '-'} | {opt:.2f} | "
+              f"{r.hardware_time['total'] * 1e6:.3f} |")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--kinds", default=",".join(KINDS))
+    ap.add_argument("--sides", default="16,24,32,48")
+    ap.add_argument("--seeds", default="1,2")
+    ap.add_argument("--targets", type=int, default=2, help="waves per map and chip")
+    ap.add_argument("--starts", type=int, default=20, help="start cells per wave")
+    ap.add_argument("--json", metavar="FILE", help="write the results here")
+    ap.add_argument("--table-from", metavar="FILE", help="print the table of a results file")
+    ap.add_argument("--show", metavar="KIND,SIDE,SEED", help="print one wave around an instance")
+    ap.add_argument("--operating", metavar="KIND,SIDE,SEED", help="one instance at a few "
+                    "operating points")
+    ap.add_argument("--target", default="0,0")
+    ap.add_argument("--start", default="0,0")
+    ap.add_argument("--chip", type=int, default=4, help="neighbours for --show")
+    a = ap.parse_args()
+    if a.operating:
+        operating(a.operating, tuple(int(v) for v in a.target.split(",")),
+                  tuple(int(v) for v in a.start.split(",")), a.chip)
+        return
+    if a.show:
+        show(a.show, tuple(int(v) for v in a.target.split(",")),
+             tuple(int(v) for v in a.start.split(",")), a.chip)
+        return
+    if a.table_from:
+        table(json.loads(Path(a.table_from).read_text()))
+        return
+    doc = study(a.kinds.split(","), [int(s) for s in a.sides.split(",")],
+                [int(s) for s in a.seeds.split(",")], a.targets, a.starts,
+                say=lambda m: print(m, file=sys.stderr, flush=True))
+    doc["command"] = "python3 benchmarks/path_rules.py " + " ".join(sys.argv[1:])
+    text = json.dumps(doc, indent=1) + "\n"
+    if a.json:
+        tmp = Path(a.json + ".tmp")
+        tmp.write_text(text)
+        tmp.replace(a.json)
+    table(doc)
+
+
+if __name__ == "__main__":
+    main()

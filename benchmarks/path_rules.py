@@ -181,15 +181,15 @@ def show(spec, target, start, n):
           f"{path_length(paths['a']):.2f}, window {TIE_WINDOW * 1e9:g} ns (b) "
           f"{path_length(paths['b']):.2f}. Crossing times (ns), ## obstacle:\n")
     bfs = bfs_distances(free, target)
-    print("    " + "".join(f"{c:>5d} " for c in range(c0, c1)) +
+    print("    " + "".join(f"{c:>7d} " for c in range(c0, c1)) +
           ("    BFS steps" if n == 4 else ""))
     for r in range(r0, r1):
         row = []
         for c in range(c0, c1):
             tag = ("*" if (r, c) in paths["a"] and (r, c) in paths["b"] else
                    "a" if (r, c) in paths["a"] else "b" if (r, c) in paths["b"] else " ")
-            row.append("   ## " if not free[r, c] else
-                       f"{cross[r, c]:5.0f}{tag}" if np.isfinite(cross[r, c]) else f"    -{tag}")
+            row.append("     ## " if not free[r, c] else
+                       f"{cross[r, c]:7.1f}{tag}" if np.isfinite(cross[r, c]) else f"      -{tag}")
         extra = "   " + " ".join(f"{bfs[r, c]:2d}" if bfs[r, c] >= 0 else " #"
                                  for c in range(c0, c1)) if n == 4 else ""
         print(f"{r:4d}" + "".join(row) + extra)

@@ -2,17 +2,19 @@
 
     python3 benchmarks/path_rules.py --seeds 1,2 --json docs/data/path-rules-study.json
     python3 benchmarks/path_rules.py --seeds 101,102 --json docs/data/path-rules-held-out.json
+    python3 benchmarks/path_rules.py --seeds 101,102 --ib 22e-6 --json FILE
     python3 benchmarks/path_rules.py --table-from docs/data/path-rules-study.json
     python3 benchmarks/path_rules.py --show rooms,16,2 --target 10,11 --start 5,15 --chip 4
 
 For every map (benchmarks/path_bench.py's kinds, sides ``--sides``, one map per kind, side
-and seed) and ``--targets`` targets in its largest region, one wave of the nominal chip runs
-until it has died out (one-wave mode's wave, not stopped at a start: every cell's first V_W
-crossing); ``--starts`` start cells at least a quarter of the side from the target are read
-from it with ``solve.read_path``, the scan hardware mode does, under each rule of ``RULES``
-(diagonal delay, tie window). The optimum is BFS's (4 neighbours) or the octile one
-(networkx, 8 neighbours). The JSON keeps, per rule, chip and map kind, the instance count,
-the reached and optimal counts, the mean and worst excess and the worst instance.
+and seed) and ``--targets`` targets in its largest region, one wave of the chip (nominal, or
+at the bias ``--ib``) runs until it has died out (one-wave mode's wave, not stopped at a
+start: every cell's first V_W crossing); ``--starts`` start cells at least a quarter of the
+side from the target are read from it with ``solve.read_path``, the scan hardware mode
+does, under each rule of ``RULES`` (diagonal delay, tie window). The optimum is BFS's (4
+neighbours) or the octile one (networkx, 8 neighbours). The JSON keeps, per rule, chip and
+map kind, the instance count, the reached and optimal counts, the mean and worst excess and
+the worst instance.
 ``--show KIND,SIDE,SEED`` prints one wave's crossing times (ns) around one instance, with the
 path of the first-seen rule (``a``), of the default rule (``b``) or both (``*``), and the
 BFS distances (4 neighbours). ``--operating KIND,SIDE,SEED`` solves one instance (one-wave
@@ -38,12 +40,13 @@ from path_bench import KINDS, kind_map  # noqa: E402
 RULES = ((3e-9, 0.0), (3e-9, 4e-9), (3e-9, 6e-9), (3e-9, 10e-9), (0.0, 6e-9), (0.0, 0.0))
 
 
-def full_wave(free, target, n):
-    """Every cell's first V_W crossing (s; nan = never) of one wave from ``target``."""
+def full_wave(free, target, n, ib=None):
+    """Every cell's first V_W crossing (s; nan = never) of one wave from ``target`` (bias
+    ``ib``, None: the nominal)."""
     from cnnpath.flows.controller import Chip, Quiet
     from cnnpath.netlist.maps import from_free
 
-    chip = Chip(from_free(free, "<bench>"), [target], reset="ideal", neighbours=n)
+    chip = Chip(from_free(free, "<bench>"), [target], ib=ib, reset="ideal", neighbours=n)
     chip.arm()
     quiet = Quiet(chip.x, chip.stim_end)
     res = chip._run(target, quiet.update, crossing_level=chip.vw)
@@ -81,7 +84,7 @@ def instances(kinds, sides, seeds, n_targets, n_starts):
                     yield kind, side, seed, free, t, rng
 
 
-def study(kinds, sides, seeds, n_targets, n_starts, say=print):
+def study(kinds, sides, seeds, n_targets, n_starts, say=print, ib=None):
     from cnnpath.flows.solve import path_length, read_path
 
     acc = {}
@@ -90,7 +93,7 @@ def study(kinds, sides, seeds, n_targets, n_starts, say=print):
     for kind, side, seed, free, target, rng in instances(kinds, sides, seeds, n_targets,
                                                           n_starts):
         for n in (4, 8):
-            cross = full_wave(free, target, n)
+            cross = full_wave(free, target, n, ib)
             waves += 1
             opt = optima(free, target, n)
             ok = np.argwhere(np.isfinite(opt) & (opt >= side / 4))
@@ -126,15 +129,17 @@ def study(kinds, sides, seeds, n_targets, n_starts, say=print):
                             worst_excess=float(e.max()) if fin.size == e.size else None,
                             worst=recs[w][1]))
     return {"sides": sides, "seeds": seeds, "targets": n_targets, "starts": n_starts,
-            "waves": waves, "rows": out}
+            "waves": waves, "ib": ib, "rows": out}
 
 
 def table(doc):
     rows = doc["rows"]
     n_inst = sum(r["instances"] for r in rows if r["neighbours"] == 4 and
                  r["tie_window"] == 0.0)
+    bias = "nominal bias" if doc.get("ib") is None else f"I_B = {doc['ib'] * 1e6:g} uA"
     print(f"{doc['waves']} waves (seeds {', '.join(map(str, doc['seeds']))}, sides "
-          f"{', '.join(map(str, doc['sides']))}), {n_inst} start cells per rule and chip.\n")
+          f"{', '.join(map(str, doc['sides']))}, {bias}), {n_inst} start cells per rule and "
+          "chip.\n")
     kinds = [k for k in KINDS if any(r["kind"] == k for r in rows)]
     print("| chip | diagonal delay | tie window | " + " | ".join(kinds) +
           " | all: mean / worst | optimal |")
@@ -224,6 +229,7 @@ def main():
     ap.add_argument("--seeds", default="1,2")
     ap.add_argument("--targets", type=int, default=2, help="waves per map and chip")
     ap.add_argument("--starts", type=int, default=20, help="start cells per wave")
+    ap.add_argument("--ib", type=float, default=None, help="cell bias (A; default nominal)")
     ap.add_argument("--json", metavar="FILE", help="write the results here")
     ap.add_argument("--table-from", metavar="FILE", help="print the table of a results file")
     ap.add_argument("--show", metavar="KIND,SIDE,SEED", help="print one wave around an instance")
@@ -246,7 +252,7 @@ def main():
         return
     doc = study(a.kinds.split(","), [int(s) for s in a.sides.split(",")],
                 [int(s) for s in a.seeds.split(",")], a.targets, a.starts,
-                say=lambda m: print(m, file=sys.stderr, flush=True))
+                say=lambda m: print(m, file=sys.stderr, flush=True), ib=a.ib)
     doc["command"] = "python3 benchmarks/path_rules.py " + " ".join(sys.argv[1:])
     text = json.dumps(doc, indent=1) + "\n"
     if a.json:

@@ -112,3 +112,14 @@ def test_hardware_mode_gives_the_one_wave_path_with_the_window():
 def test_negative_window_is_refused():
     with pytest.raises(MapError, match="tie window"):
         solve(RANDOM20, (7, 2), [(5, 8)], mode="one-wave", timing=Timing(tie_window=-1e-9))
+
+
+def test_one_wave_refuses_a_decision_after_the_recorded_wave():
+    from cnnpath.flows.solve import read_path
+    from cnnpath.netlist.errors import SimulationError
+
+    cross = np.array([[0.0, 10e-9, 20e-9]])  # a 1 x 3 strip, the wave from 0,0
+    path, _, reached = read_path(cross, (0, 2), (0, 0), 1e-9, tie_window=6e-9, t_end=30e-9)
+    assert reached and path == [(0, 2), (0, 1), (0, 0)]
+    with pytest.raises(SimulationError, match="after the recorded wave stopped"):
+        read_path(cross, (0, 2), (0, 0), 1e-9, tie_window=6e-9, t_end=12e-9)

@@ -378,6 +378,7 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
           threshold: float | None = None, k: float | None = None,
           mismatch: MismatchLike = None, cost: CostLike | None = None,
           neighbours: int = 4, diag_ron: float | None = None, diag_delay: float | None = None,
+          tie_window: float | None = None,
           gates: str = "resistor", vgate: float | None = None,
           gate_model: PathLike | None = None,
           progress: Callable[[float, float, int], Any] | None = None) -> SolveResult:
@@ -395,20 +396,23 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
     and ``cost_optimum``, docs/terrain.md).
     ``neighbours``: 4, or 8 with diagonal gates of on-resistance ``diag_ron`` and diagonal
     crossings seen ``diag_delay`` (s) late (None: the defaults, docs/diagonal.md).
+    ``tie_window`` (s): neighbours seen this long after the first are ranked by move length
+    plus distance to the target (None: 6 ns; 0: the first seen wins; docs/path-quality.md).
     ``gates``, ``vgate``, ``gate_model``: MOS pass gates as for ``compile_map``.
     ``progress(done, total, steps)`` after each iteration.
 
-    The result has ``reached``, ``path`` [(r, c), ...], ``steps``, ``iterations`` (a list;
-    the JSON holds its length), ``hardware_time``, ``estimate_eq5``, ``bfs_optimum``, ``mode``,
+    The result has ``reached``, ``path`` [(r, c), ...], ``steps``, ``iterations`` (their
+    count; the records are ``per_iteration``), ``hardware_time``, ``estimate_eq5``, ``bfs_optimum``, ``mode``,
     ``reset``, ``tp``, ``reason``, ``wall_time``, ``map`` (the source), with 8 neighbours
     ``length`` and ``optimum_8``, and ``to_dict()``: the JSON of ``cnnpath solve --json``.
     """
-    from .controller import DIAG_DELAY, SCAN_PERIOD, T_ROW, Timing
+    from .controller import DIAG_DELAY, SCAN_PERIOD, T_ROW, TIE_WINDOW, Timing
     from .solve import solve as run_solve
 
     timing = Timing(t_row=T_ROW if row_time is None else float(row_time),
                     scan_period=SCAN_PERIOD if scan_period is None else float(scan_period),
-                    diag_delay=DIAG_DELAY if diag_delay is None else float(diag_delay))
+                    diag_delay=DIAG_DELAY if diag_delay is None else float(diag_delay),
+                    tie_window=TIE_WINDOW if tie_window is None else float(tie_window))
     frames = _frames(map, threshold, k)
     return run_solve(frames, start, _targets(target), mode=mode,
                      params=params, ib=ib,

@@ -44,7 +44,8 @@ def line(name, res, wall):
 def phases(hw, ref):
     """Whether hardware mode's path is one-wave mode's, and its chip time per phase."""
     return (f"paths identical: {hw.path == ref.path}; hardware time per phase (us): " +
-            ", ".join(f"{k} {v * 1e6:.2f}" for k, v in hw.hardware_time.items()))
+            ", ".join(f"{k} {v * 1e6:.2f}" for k, v in hw.hardware_time.items()
+                      if k != "per_iteration"))
 
 
 def _time_sweeps():

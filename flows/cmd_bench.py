@@ -109,6 +109,7 @@ def report_cmd(results, csv_out, json_out, png_out):
     planner = meta.get("planner", "")
     if json_out == "-":
         click.echo(rep.to_json(summary, rows, planner), nl=False)
+        _say_wrote(csv_out, None, png_out)
         return
     if json_out:
         write_text_atomic(json_out, rep.to_json(summary, rows, planner))
@@ -120,6 +121,15 @@ def report_cmd(results, csv_out, json_out, png_out):
     runs = read_runs(results, "bench")
     if runs:
         click.echo("\n" + runs_table(runs), nl=False)
+    _say_wrote(csv_out, json_out, png_out)
+
+
+def _say_wrote(csv_out, json_out, png_out):
+    """One stderr line per file written, as ``sweep report`` says them."""
+    for path, kind in ((csv_out, "the summary as CSV"), (json_out, "the report as JSON"),
+                       (png_out, "the worst instance beside an optimal path (PNG)")):
+        if path and path != "-":
+            click.echo(f"wrote {path}: {kind}", err=True)
 
 
 def _worst_png(rows, meta):

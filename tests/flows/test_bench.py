@@ -286,6 +286,7 @@ def test_report_writes_table_csv_json_and_png(bench):
     doc = json.loads(files["json"].read_text())
     assert doc["outcomes"]["too-large"] == 6 and len(doc["groups"]) == len(summary)
     assert files["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert all(f"wrote {f}: " in r.output for f in files.values())  # says what it wrote
     r = CliRunner().invoke(cli, ["bench", "report", str(out), "--json", "-"])
     assert json.loads(r.output)["planner"] == doc["planner"]
 

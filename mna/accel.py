@@ -14,6 +14,7 @@ numbers bit for bit; the front and the latent rows leave out updates provably be
 
 import contextlib
 import contextvars
+import functools
 import os
 from dataclasses import dataclass
 
@@ -59,9 +60,18 @@ _GIVEN = contextvars.ContextVar("cnnpath_accel", default=None)
 
 
 def current():
-    """The switches in force: those of the innermost ``using``, else the environment's."""
+    """The switches in force: those of the innermost ``using``, else the environment's (read
+    at each call; the ``Accel`` of each setting is made once, the engine asks per iteration)."""
     given = _GIVEN.get()
-    return given if given is not None else Accel.from_env()
+    if given is not None:
+        return given
+    return _of_env(tuple(os.environ.get(v) for v in VARIABLES.values()))
+
+
+@functools.lru_cache(maxsize=16)
+def _of_env(values):
+    """The ``Accel`` of the environment's values of ``VARIABLES``, in their order."""
+    return Accel(*map(_switch, values))
 
 
 @contextlib.contextmanager

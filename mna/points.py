@@ -20,9 +20,7 @@ def first(system, solver, opt, x, shunt=None):
     (which then stay full). ``shunt`` (a conductance per unknown on the Jacobian's diagonal,
     the transient operating point's gmin) takes the full ones, which carry it."""
     if shunt is not None:
-        pts = FullPoints(system, solver, opt, x)
-        pts.shunt = shunt
-        return pts
+        return FullPoints(system, solver, opt, x, shunt=shunt)
     return (latent.LatentPoints.create(system, solver, opt, x)
             or FullPoints(system, solver, opt, x))
 
@@ -57,8 +55,9 @@ class FullPoints:
     (``mna.latent``) does the same over the live rows."""
 
     def __init__(self, system, solver, opt, x, qs=None, ccap_prev=None, back=False,
-                 before=None):
+                 before=None, shunt=None):
         self.s, self.solver, self.opt = system, solver, opt
+        self.shunt = shunt  # a conductance per unknown on the diagonal (the transient op's gmin)
         self.back = back  # may switch to latent points (``after_accept``)
         self.before = dict(before or {})  # counters of the latent points before this
         self.points = 0
@@ -100,7 +99,6 @@ class FullPoints:
         return truncation_step(self.opt.method, order, self.qs_try, self.ccap0,
                                self.ccap_prev, deltas, *tols)
 
-    shunt = None  # a conductance per unknown on the diagonal (the transient op's gmin)
     last_moved = None  # the unknowns the last accepted point changed: not known here
 
     def accept(self, x_new):

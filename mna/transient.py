@@ -12,7 +12,6 @@ from cnnpath.devices.sources import almost_equal_ulps
 from cnnpath.netlist.errors import SimulationError
 
 from . import latent, points
-from .points import FullPoints  # noqa: F401 (the reference computation's points)
 from .linsolve import LinearSolver
 from .newton import NewtonFailure, Tolerances
 

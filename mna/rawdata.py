@@ -8,17 +8,13 @@ header announces (a run cut off while writing) is ``truncated``.
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
 
 from cnnpath.netlist.errors import CnnpathError
 
-from .rawfile import read_raw
-
-_PARTIAL = re.compile(r"\s*\[PARTIAL: ([^\]]*)\]\s*$")
-
+from .rawfile import read_raw, split_partial
 
 class RawData:
     """One rawfile: ``names`` and ``types`` of its vectors (``time``, ``v(node)``...,
@@ -38,10 +34,7 @@ class RawData:
         self.types = list(types)
         self.data = data
         self.header = header
-        title = header.get("Title", "")
-        m = _PARTIAL.search(title)
-        self.partial: str | None = m.group(1) if m else None
-        self.title = title[:m.start()] if m else title
+        self.title, self.partial = split_partial(header.get("Title", ""))
         self.plotname = header.get("Plotname", "")
         self.date = header.get("Date", "")
         self.announced = int(announced)

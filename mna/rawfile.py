@@ -8,6 +8,7 @@ float64 values, or ``Values:`` and per point ``<index>\\t<v0>`` followed by ``\\
 
 import os
 import queue
+import re
 import threading
 import time as _time
 from pathlib import Path
@@ -58,7 +59,7 @@ class RawWriter:
 
     def _write_header(self, title, partial=False):
         reason = partial if isinstance(partial, str) else "interrupted"
-        lines = [f"Title: {title}{f'  [PARTIAL: {reason}]' if partial else ''}",
+        lines = [f"Title: {partial_title(title, reason) if partial else title}",
                  f"Date: {_date()}", f"Plotname: {self.plotname}", "Flags: real",
                  f"No. Variables: {len(self.names)}"]
         head = "\n".join(lines) + "\n"
@@ -171,6 +172,20 @@ class RawWriter:
                 os.unlink(self.tmp)
             except OSError:
                 pass
+
+
+_PARTIAL = re.compile(r"\s*\[PARTIAL: ([^\]]*)\]\s*$")
+
+
+def partial_title(title, reason):
+    """The title of a run that stopped early for ``reason`` (``split_partial`` reads it)."""
+    return f"{title}  [PARTIAL: {reason}]"
+
+
+def split_partial(title):
+    """(title, reason) of a header title: the reason a cnnpath run stopped early, or None."""
+    m = _PARTIAL.search(title)
+    return (title[:m.start()], m.group(1)) if m else (title, None)
 
 
 def read_header(path):

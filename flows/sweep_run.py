@@ -81,9 +81,10 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
     result rows (dicts with a ``wall_time``) to ``db`` as it completes and record the run in
     its ``runs`` table; return the number of rows added.
 
-    On ``client`` (a Dask Client, left open), else on the ``scheduler`` address, else on a
-    local cluster of ``workers`` processes. ``progress(done, total)`` after each batch;
-    ``say(text)`` prints the dashboard address."""
+    On ``client`` (a Dask Client, left open), else on the ``scheduler`` address (which the
+    caller has passed through ``check_scheduler``), else on a local cluster of ``workers``
+    processes. ``progress(done, total)`` after each batch; ``say(text)`` prints the dashboard
+    address."""
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -95,8 +96,7 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
     finished, busy, nworkers, complete = 0, 0.0, 0, False
     total = len(jobs)
     try:
-        if own and scheduler:
-            check_scheduler(scheduler)
+        if own and scheduler:  # its address was checked before the results file was made
             try:
                 client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT}s")
             except (OSError, TimeoutError) as e:

@@ -8,8 +8,7 @@ from cnnpath.netlist.errors import MapError
 from cnnpath.netlist.fileio import check_writable, write_bytes_atomic, write_text_atomic
 
 from .cliutil import gate_options, mismatch_options, neighbour_options, plural, run_guarded
-from .cmd_solve import (DIAG_DELAY_OPTION, IB_OPTION, PARAMS_OPTION, RESET_OPTION,
-                        ROW_TIME_OPTION, SCAN_PERIOD_OPTION, TIE_WINDOW_OPTION)
+from .cmd_solve import IB_OPTION, PARAMS_OPTION, controller_options
 from .cmd_sweep import SCHEDULER_OPTION, WORKERS_OPTION, feedback
 from .solve import MODES
 
@@ -40,11 +39,7 @@ def bench_group():
 @SCHEDULER_OPTION
 @IB_OPTION
 @PARAMS_OPTION
-@RESET_OPTION
-@SCAN_PERIOD_OPTION
-@ROW_TIME_OPTION
-@DIAG_DELAY_OPTION
-@TIE_WINDOW_OPTION
+@controller_options
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
 @neighbour_options
 @run_guarded

@@ -140,6 +140,15 @@ TIE_WINDOW_OPTION = click.option(
          "length plus distance left to the target (0: the first seen wins).")
 
 
+def controller_options(fn):
+    """``--reset``, ``--scan-period``, ``--row-time``, ``--diag-delay`` and ``--tie-window``:
+    the controller's options, each passed to the command under its own name."""
+    for option in (TIE_WINDOW_OPTION, DIAG_DELAY_OPTION, ROW_TIME_OPTION, SCAN_PERIOD_OPTION,
+                   RESET_OPTION):
+        fn = option(fn)
+    return fn
+
+
 @click.command("solve")
 @click.argument("map_path", metavar="[MAP]", required=False)
 @click.option("--start", required=True, metavar="R,C", help="Start (reference) cell, zero-based.")
@@ -157,11 +166,7 @@ TIE_WINDOW_OPTION = click.option(
 @THRESHOLD_OPTION
 @K_OPTION
 @COST_OPTION
-@RESET_OPTION
-@SCAN_PERIOD_OPTION
-@ROW_TIME_OPTION
-@DIAG_DELAY_OPTION
-@TIE_WINDOW_OPTION
+@controller_options
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
 @click.option("-v", "--verbose", is_flag=True, help="Print the engine's statistics at the end.")
 @neighbour_options

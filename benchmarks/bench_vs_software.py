@@ -24,8 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # run from a checkout without installing
 
 from cnnpath.flows import bench_report as rep  # noqa: E402
-from cnnpath.flows.bench_maps import KINDS, make_map, make_scenario, write_map  # noqa: E402
-from cnnpath.netlist.scen import format_scen  # noqa: E402
+from cnnpath.flows.bench_maps import KINDS, make_map, write_benchmark  # noqa: E402
 
 # generator settings per kind for small maps (rooms and corridors scaled to the side)
 SETTINGS = {"random": lambda n: dict(density=0.2), "rooms": lambda n: dict(room=max(n // 4, 3)),
@@ -39,9 +38,7 @@ def make(folder, sides, count, seed):
         for k, kind in enumerate(KINDS):
             name = f"{kind}-{n}.map"
             free = make_map(kind, n, n, seed=seed + k, **SETTINGS[kind](n))
-            (folder / name).write_text(write_map(free))
-            insts = make_scenario(free, name, count, seed=seed + k, min_optimal=n / 2)
-            (folder / f"{name}.scen").write_text(format_scen(insts))
+            _, insts = write_benchmark(folder, name, free, count, seed + k, n / 2)
             print(f"{folder / name}: {len(insts)} instances")
 
 

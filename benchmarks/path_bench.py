@@ -27,8 +27,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # run from a checkout without installing
 
-from cnnpath.flows.bench_maps import make_map, make_scenario, write_map  # noqa: E402
-from cnnpath.netlist.scen import format_scen  # noqa: E402
+from cnnpath.flows.bench_maps import make_map, write_benchmark  # noqa: E402
 
 KINDS = ("random10", "random20", "random30", "random35", "rooms", "maze", "warehouse", "open")
 
@@ -58,10 +57,7 @@ def make(folder, sides, count, seed):
     for n in sides:
         for k, kind in enumerate(KINDS):
             name = f"{kind}-{n}.map"
-            free = kind_map(kind, n, seed + k)
-            (folder / name).write_text(write_map(free))
-            insts = make_scenario(free, name, count, seed=seed + k, min_optimal=n / 2)
-            (folder / f"{name}.scen").write_text(format_scen(insts))
+            write_benchmark(folder, name, kind_map(kind, n, seed + k), count, seed + k, n / 2)
     print(f"{folder}: {len(sides) * len(KINDS)} maps, {count} instances each")
 
 

@@ -104,6 +104,21 @@ def write_map(free):
     return f"type octile\nheight {h}\nwidth {w}\nmap\n{body}\n"
 
 
+def write_benchmark(folder, name, free, count, seed=0, min_optimal=1.0):
+    """Write the map ``free`` as ``folder/name`` and ``count`` instances of it (``make_scenario``)
+    as ``folder/name.scen``; return the scenario file's path and the instances."""
+    from pathlib import Path
+
+    from cnnpath.netlist.scen import format_scen
+
+    folder = Path(folder)
+    (folder / name).write_text(write_map(free))
+    insts = make_scenario(free, name, count, seed=seed, min_optimal=min_optimal)
+    scen = folder / f"{name}.scen"
+    scen.write_text(format_scen(insts))
+    return scen, insts
+
+
 def make_scenario(free, map_name, count, seed=0, min_optimal=1.0):
     """``count`` instances on ``free`` between cells of its largest 4-connected region, at
     least ``min_optimal`` apart, sorted by optimum (octile, no corner cutting); buckets as

@@ -9,7 +9,8 @@ import pytest
 from click.testing import CliRunner
 
 from cnnpath.flows.bench_db import NAMES, read_instances, read_meta
-from cnnpath.flows.bench_maps import KINDS, make_map, make_scenario, maze_map, write_map
+from cnnpath.flows.bench_maps import (KINDS, make_map, make_scenario, maze_map, write_benchmark,
+                                      write_map)
 from cnnpath.flows.bench_report import by_size, crossing, crossing_line, summarise
 from cnnpath.flows.bench_run import load_instances, plan, run_instance, select
 from cnnpath.flows.cli import main as cli
@@ -43,11 +44,7 @@ def write_set(d, sides=((8, 10),), count=3):
     for h, w in sides:
         for kind in ("random", "maze"):
             name = f"{kind}-{h}x{w}.map"
-            free = make_map(kind, h, w, seed=1)
-            (d / name).write_text(write_map(free))
-            scen = d / f"{name}.scen"
-            scen.write_text(format_scen(make_scenario(free, name, count, seed=2)))
-            scens.append(scen)
+            scens.append(write_benchmark(d, name, make_map(kind, h, w, seed=1), count, seed=2)[0])
     return scens
 
 

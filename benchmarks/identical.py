@@ -27,20 +27,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT / "tests"), str(ROOT / "tests" / "mna")]
 
-from test_determinism import EPOCH, JOBS, MAP  # noqa: E402
+from test_determinism import EPOCH, JOBS, MAP, RUNNER  # noqa: E402
 
 SETTINGS = {"off": ("0", "0", "0"), "front": ("1", "0", "0"), "latent": ("1", "1", "0"),
             "on": ("1", "1", "1")}  # CNNPATH_FRONT, CNNPATH_LATENT, CNNPATH_JIT
 WALL = ("wall_time", "setup_time", "setup_cpu_time", "engine_cpu_time")  # measured, not computed
-RUNNER = """
-import sys
-from cnnpath.flows.cli import main
-for argv in {jobs!r}:
-    try:
-        main.main(argv, prog_name="cnnpath", standalone_mode=False)
-    except SystemExit as e:
-        assert e.code in (0, None), (argv, e.code)
-"""
 
 
 def jobs(size):

@@ -7,10 +7,8 @@ every node voltage within 1 nV, the same accepted points."""
 import numpy as np
 import pytest
 from reference.regenerate import MOS_MODELS
-from waveforms import Waves, compare, run_ngspice
-
-from cnnpath.mna import Simulator
-from cnnpath.netlist.reader import read_file
+from test_mosfet import run_both
+from waveforms import compare
 
 NMOS, PMOS = MOS_MODELS
 
@@ -40,22 +38,10 @@ vb b 0 dc 5
 }
 
 
-def _run(ngspice, text, tmp_path):
-    path = tmp_path / "case.cir"
-    path.write_text(text)
-    raw = tmp_path / "case.raw"
-    run_ngspice(ngspice, path, raw, timeout=120)
-    c = read_file(path)
-    sim = Simulator(c)
-    tr = c.tran
-    res = sim.tran(tr.tstep, tr.tstop, tstart=tr.tstart, tmax=tr.tmax, uic=tr.uic)
-    return Waves.from_raw(raw), Waves.from_result(sim, res)
-
-
 @pytest.mark.ngspice
 @pytest.mark.parametrize("name", list(CASES))
 def test_reverse_mode_matches_ngspice(name, ngspice, tmp_path):
-    ref, got = _run(ngspice, CASES[name], tmp_path)
+    ref, got, _ = run_both(ngspice, CASES[name], tmp_path)
     r = compare(ref, got)
     assert not r["missing"] and r["points"][0] == r["points"][1], r["points"]
     assert r["time"] <= 1e-12

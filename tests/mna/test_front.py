@@ -31,8 +31,9 @@ class _Pattern:
         self.n, self.indices, self.indptr, self.data = m.shape[0], m.indices, m.indptr, m.data
 
 
-def grid_jacobian(side, rng, ratio):
-    """A side x side 5-point Jacobian: diagonal d, couplings -g with row sums ratio * d."""
+def grid_jacobian(side, rng, ratio, spread=1.5):
+    """A side x side 5-point Jacobian: diagonal d, couplings -g with row sums ratio * d (d
+    raised by a random factor up to ``spread``, so the row sums are at most that)."""
     n = side * side
     idx = np.arange(n).reshape(side, side)
     pairs = np.concatenate([np.stack((idx[:, :-1].ravel(), idx[:, 1:].ravel()), 1),
@@ -42,7 +43,7 @@ def grid_jacobian(side, rng, ratio):
     cols = np.concatenate((pairs[:, 1], pairs[:, 0]))
     off = sp.csr_matrix((-np.concatenate((g, g)), (rows, cols)), shape=(n, n))
     r = np.asarray(abs(off).sum(axis=1)).ravel()
-    d = r / ratio * rng.uniform(1.0, 1.5, n)
+    d = r / ratio * rng.uniform(1.0, spread, n)
     return (off + sp.diags(d)).tocsc(), d
 
 

@@ -5,42 +5,18 @@ own bound), with most unknowns left out."""
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
 from cnnpath.mna import front
 from cnnpath.mna.dominant import EPS, DominantJacobian
-
-
-class _Pattern:
-    """The attributes of ``mna.system.System`` that ``DominantJacobian`` reads."""
-
-    def __init__(self, m):
-        m = sp.csc_matrix(m)
-        m.sort_indices()
-        self.n, self.indices, self.indptr, self.data = m.shape[0], m.indices, m.indptr, m.data
-
-
-def _grid(side, rng, ratio):
-    """A side x side 5-point Jacobian: diagonal d, couplings -g, row sums about ratio * d."""
-    n = side * side
-    idx = np.arange(n).reshape(side, side)
-    pairs = np.concatenate([np.stack((idx[:, :-1].ravel(), idx[:, 1:].ravel()), 1),
-                            np.stack((idx[:-1, :].ravel(), idx[1:, :].ravel()), 1)])
-    g = rng.uniform(0.5, 1.0, len(pairs)) * 1e-4
-    rows = np.concatenate((pairs[:, 0], pairs[:, 1]))
-    cols = np.concatenate((pairs[:, 1], pairs[:, 0]))
-    off = sp.csr_matrix((-np.concatenate((g, g)), (rows, cols)), shape=(n, n))
-    r = np.asarray(abs(off).sum(axis=1)).ravel()
-    d = r / ratio * rng.uniform(1.0, 1.2, n)
-    return (off + sp.diags(d)).tocsc(), d
+from test_front import _Pattern, grid_jacobian
 
 
 @pytest.mark.parametrize("seed,sign", [(0, 1.0), (1, -1.0), (2, 1.0)])
 def test_bound_with_every_cell_just_below_tau(monkeypatch, seed, sign):
     monkeypatch.setenv("CNNPATH_FRONT", "1")
     rng = np.random.default_rng(seed)
-    m, d = _grid(60, rng, ratio=rng.uniform(0.1, 0.3))
+    m, d = grid_jacobian(60, rng, ratio=rng.uniform(0.1, 0.3), spread=1.2)
     pat = _Pattern(m)
     dom = DominantJacobian(pat)
     assert dom.setup(pat.data, d, None, ("bound", seed), False) is not None

@@ -302,11 +302,12 @@ def compile_circuit(mapdata, spec):
 
 def axis_gates(mapdata, spec, cells):
     """(rh, rv) resistances of the axis gates; with 8 neighbours each in parallel with its
-    ``mirror_conductance``."""
+    ``mirror_conductance`` (the grey levels and diagonal draws of the removed gates)."""
     rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k, cells.gate_scale)
     if spec.neighbours != 8:
         return rh, rv
-    gh, gv = mirror_conductance(mapdata.free, spec.diag_ron)
+    gh, gv = mirror_conductance(mapdata.free, spec.diag_ron, mapdata.intensity, spec.k,
+                                cells.diag_scale)
     return with_mirror(rh, gh), with_mirror(rv, gv)
 
 

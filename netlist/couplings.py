@@ -19,7 +19,8 @@ or all obstacle) and open (R_on,d + k on a binary map) when any cell of the bloc
 even a cell of the other diagonal. Open gates stay in the circuit, as the axis gates do.
 A straight wall (or the array's edge) removes the diagonal gates across it; the mirror image
 of each is the axis gate along the wall, so with 8 neighbours an axis gate between free cells
-gets ``1/R_on,d`` more conductance per side where both cells beyond it are blocked
+gets the removed diagonals' conductance (``1/R_on,d`` on a binary map; with grey levels and
+mismatch draws as those gates would have it) per side where both cells beyond it are blocked
 (``mirror_conductance``): a front then runs along a wall as in open space.
 """
 
@@ -53,19 +54,39 @@ def diagonal_resistances(intensity, ron, k=K_OPEN, scale=None):
     return on_d + k * spread, on_a + k * spread
 
 
-def mirror_conductance(free, diag_ron):
+def mirror_conductance(free, diag_ron, intensity=None, k=K_OPEN, scale=None):
     """(gh, gv): conductance (S) added to the axis gates, shapes (H, W-1) and (H-1, W), with
-    8 neighbours: ``1/diag_ron`` per side of a gate between free cells where both cells
-    beyond it are blocked or outside the array (the module docstring)."""
-    f = np.pad(np.asarray(free, dtype=bool), 1, constant_values=False)
-    pair = f[1:-1, 1:-2] & f[1:-1, 2:-1]  # gate (r, c)-(r, c+1): padded (r+1, c+1), (r+1, c+2)
-    walls = ((~f[:-2, 1:-2] & ~f[:-2, 2:-1]).astype(np.int8)
-             + (~f[2:, 1:-2] & ~f[2:, 2:-1]))
-    gh = np.where(pair, walls, 0) / diag_ron
-    pair = f[1:-2, 1:-1] & f[2:-1, 1:-1]  # gate (r, c)-(r+1, c)
-    walls = ((~f[1:-2, :-2] & ~f[2:-1, :-2]).astype(np.int8)
-             + (~f[1:-2, 2:] & ~f[2:-1, 2:]))
-    gv = np.where(pair, walls, 0) / diag_ron
+    8 neighbours, per side of a gate between free cells p, q where both cells beyond it are
+    blocked or outside the array: the mirror images of that side's two diagonal gates, which
+    the wall removed (the module docstring). Each image joins p and q, so it is a diagonal
+    gate over the mirrored block (p, q, q, p): ``1/(R_on,d / s + k |I_p - I_q|)``, ``s`` that
+    diagonal's mismatch factor (``scale`` = (sd, sa), (H-1, W-1) each, or None; 1 at the
+    array's edge, where no gate was drawn), and the two diagonals of a side are averaged."""
+    fr = np.asarray(free, dtype=bool)
+    h, w = fr.shape
+    f = np.pad(fr, 1, constant_values=False)
+    a = np.zeros((h, w)) if intensity is None else np.asarray(intensity, dtype=np.float64)
+    ones = np.ones((h - 1, w - 1))
+    # every block's two diagonal factors, padded with nominal blocks all round: block (i, j)
+    # (top left cell (i, j)) at [i + 1, j + 1]
+    sd, sa = (np.pad(x, 1, constant_values=1.0) for x in ((ones, ones) if scale is None
+                                                           else scale))
+
+    def image(grey, b):  # the mean image conductance of the two diagonals of blocks ``b``
+        return 0.5 * sum(1.0 / (diag_ron / s[b] + k * grey) for s in (sd, sa))
+
+    # gate (r, c)-(r, c+1): padded cells (r+1, c+1), (r+1, c+2); blocks (r-1, c) and (r, c)
+    pair = f[1:-1, 1:-2] & f[1:-1, 2:-1]
+    up, down = ~f[:-2, 1:-2] & ~f[:-2, 2:-1], ~f[2:, 1:-2] & ~f[2:, 2:-1]
+    grey = np.abs(a[:, 1:] - a[:, :-1])
+    gh = np.where(pair & up, image(grey, np.s_[0:h, 1:w]), 0.0)
+    gh += np.where(pair & down, image(grey, np.s_[1:h + 1, 1:w]), 0.0)
+    # gate (r, c)-(r+1, c): blocks (r, c-1) and (r, c)
+    pair = f[1:-2, 1:-1] & f[2:-1, 1:-1]
+    left, right = ~f[1:-2, :-2] & ~f[2:-1, :-2], ~f[1:-2, 2:] & ~f[2:-1, 2:]
+    grey = np.abs(a[1:, :] - a[:-1, :])
+    gv = np.where(pair & left, image(grey, np.s_[1:h, 0:w]), 0.0)
+    gv += np.where(pair & right, image(grey, np.s_[1:h, 1:w + 1]), 0.0)
     return gh, gv
 
 

@@ -91,6 +91,34 @@ def test_axis_gates_along_a_wall_take_the_mirror_of_the_lost_diagonals():
     assert {n: v for n, (_, v) in gates(c4, "r").items()}["rh1_0"] == R_ON
 
 
+def test_wall_correction_takes_grey_levels_and_the_diagonals_draws():
+    # row 2 a wall, the array's edge above row 0; row 1 steps in grey by 0.3 at (1,1)-(1,2)
+    a = np.array([[1.0] * 4, [1.0, 0.9, 0.6, 0.6], [0.0] * 4, [1.0] * 4])
+    m, k = from_intensity(a), 1e6
+
+    def axis(**kw):
+        return {n: v for n, (_, v) in gates(compile_map(m, (0, 0), neighbours=8, k=k,
+                                                        **kw), "r").items()}
+
+    par = lambda *g: 1 / sum(g)  # noqa: E731
+    image = lambda s, grey: 1 / (DIAG_RON / s + k * grey)  # noqa: E731
+    r = axis()
+    # the mirrored block (p, q, q, p) spreads |I_p - I_q|: the image has the axis gate's grey
+    # term, so a grey step along a wall stays a step (1/R_on,d alone would bridge it)
+    assert r["rh1_1"] == pytest.approx(par(1 / (R_ON + 0.3 * k), image(1.0, 0.3)))
+    assert r["rh1_2"] == pytest.approx(par(1 / R_ON, 1 / DIAG_RON))  # 0.6 beside 0.6
+    mm = Mismatch(sigma_g=0.1, seed=7)
+    r = axis(mismatch=mm)
+    gh = mm.draw(m.shape).gh_scale
+    sd, sa = mm.draw_diagonal(m.shape)
+    # the wall took block (1, 1)'s two diagonals: the mean of their images
+    assert r["rh1_1"] == pytest.approx(par(1 / (R_ON / gh[1, 1] + 0.3 * k),
+                                           (image(sd[1, 1], 0.3) + image(sa[1, 1], 0.3)) / 2))
+    assert sd[1, 1] != sa[1, 1]
+    # the array's edge: no gate was drawn beyond it, so the nominal image
+    assert r["rh0_1"] == pytest.approx(par(gh[0, 1] / R_ON, 1 / DIAG_RON))
+
+
 def test_grey_diagonal_gate_takes_the_spread_of_its_block():
     a = np.array([[1.0, 0.8], [0.9, 1.0]])
     c = compile_map(from_intensity(a), (0, 0), neighbours=8, diag_ron=90e3, k=1e6)
@@ -119,7 +147,8 @@ def test_mismatched_diagonals_have_their_own_draws():
     m = Mismatch(sigma_g=0.1, seed=5)
     c4 = compile_map(CORNERS, (3, 3), mismatch=m)
     c8 = compile_map(CORNERS, (3, 3), mismatch=m, neighbours=8)
-    gh, gv = mirror_conductance(CORNERS.free, DIAG_RON)
+    gh, gv = mirror_conductance(CORNERS.free, DIAG_RON, CORNERS.intensity, K_OPEN,
+                                m.draw_diagonal(CORNERS.shape))
     g = {**{f"rh{r}_{c}": gh[r, c] for r, c in np.ndindex(gh.shape)},
          **{f"rv{r}_{c}": gv[r, c] for r, c in np.ndindex(gv.shape)}}
     a4 = {n: v for n, (_, v) in gates(c4, "r").items()}

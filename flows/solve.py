@@ -17,8 +17,9 @@ differences raised (``couplings.raised_gates``): the couplings that closed it.
 
 Grey maps: ``threshold`` and ``k`` (``maps.resolve``) decide what the chip and BFS see.
 
-Terrain: with ``cost`` (a cost map, netlist/terrain.py) the gates are set from it and the
-JSON adds ``cost`` (the path's cost) and ``cost_optimum`` (Dijkstra's on the same weights).
+Terrain: with ``cost`` (a cost map, netlist/terrain.py) the cells' capacitances are set from
+it and the JSON adds ``cost`` (the path's cost) and ``cost_optimum`` (Dijkstra's on the same
+weights and neighbours).
 
 Eight neighbours (``neighbours=8``): the array has diagonal gates too and the controller
 scans ``SCAN_ORDER_8``; the result adds ``length`` (axis steps + sqrt(2) diagonal steps) and
@@ -237,7 +238,7 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                                mapdata=mapdata, target=target,
                                extra={**closed_gates(reason, mapdata, path[-1], target, chip),
                                       **cost_report(cost, mapdata.free, path, s, target,
-                                                    reached)},
+                                                    reached, neighbours=chip.n_neighbours)},
                                crossings=None if wave is None else wave.crossings,
                                **_optima(mapdata, s, target, chip.n_neighbours)))
     wall = time.perf_counter() - t0
@@ -322,7 +323,7 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
                        time.perf_counter() - t0, frames[0].source,
                        extra={**closed_gates(reason, final_map, rc, final_target, chip),
                               **cost_report(cost, final_map.free, path, start, final_target,
-                                            reached)},
+                                            reached, neighbours=neighbours)},
                        engine=dict(chip.sim.totals) if chip is not None else {},
                        mapdata=final_map, target=final_target,
                        **_optima(final_map, start, final_target, neighbours))

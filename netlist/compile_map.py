@@ -34,7 +34,7 @@ from .mismatch import KEYS as MISMATCH_KEYS
 from .mismatch import Mismatch
 from .model import GROUND, Circuit, Element, Pulse, Tran
 from .templates import law_expr, scaled_law  # noqa: F401 (law_expr: the compiler's names)
-from .terrain import COST_ALPHA, Terrain, combine_scale, max_factor, resolve_terrain
+from .terrain import COST_ALPHA, Terrain, max_factor, resolve_terrain
 from .units import format_value, value_text
 
 # Defaults; docs/compiler.md shows the measurements behind them.
@@ -72,7 +72,7 @@ class CompileSpec:
     tstop: float = 0.0
     eccentricity: int = 0
     mismatch: Mismatch | None = None  # None or all sigmas 0: the nominal chip
-    terrain: Terrain | None = None  # a cost map's gate conductance factors (netlist/terrain.py)
+    terrain: Terrain | None = None  # a cost map's cell capacitance factors (netlist/terrain.py)
     neighbours: int = 4  # 8: diagonal pass gates too
     diag_ron: float = DIAG_RON
     gates: str = "resistor"  # or "mos": NMOS pass gates (netlist/mos_gates.py)
@@ -97,9 +97,10 @@ class CompileSpec:
 
 @dataclass(frozen=True, eq=False)
 class CellArrays:
-    """Per-cell bias ``ib``, stable states ``vl``, ``vh``, law scale and shift (H, W), and the
-    pass gates' on-conductance factors ``gate_scale`` ((H, W-1), (H-1, W)) or None, and
-    ``diag_scale`` ((H-1, W-1) twice) for the diagonal gates of 8 neighbours, or None."""
+    """Per-cell bias ``ib``, stable states ``vl``, ``vh``, law scale and shift (H, W), the
+    pass gates' on-conductance factors ``gate_scale`` ((H, W-1), (H-1, W)) or None,
+    ``diag_scale`` ((H-1, W-1) twice) for the diagonal gates of 8 neighbours, or None, and the
+    cells' capacitance factors ``c_scale`` (H, W) of a cost map, or None."""
 
     ib: np.ndarray
     vl: np.ndarray
@@ -108,19 +109,25 @@ class CellArrays:
     v_shift: np.ndarray
     gate_scale: tuple | None
     diag_scale: tuple | None = None
+    c_scale: np.ndarray | None = None
 
     @classmethod
     def of(cls, spec, shape):
-        cost = None if spec.terrain is None else spec.terrain.scale
+        cap = None if spec.terrain is None else spec.terrain.factor
         if not spec.mismatched:
             full = lambda v: np.full(shape, v)  # noqa: E731
-            return cls(full(spec.ib), full(spec.vl), full(spec.vh), full(1.0), full(0.0), cost)
+            return cls(full(spec.ib), full(spec.vl), full(spec.vh), full(1.0), full(0.0), None,
+                       c_scale=cap)
         d = spec.mismatch.draw(shape)
         ib = spec.ib * d.ib_scale
         vl, vh = spec.params.stable_states_of(ib, d.j_scale, d.v_shift)
         diag = spec.mismatch.draw_diagonal(shape) if spec.neighbours == 8 else None
-        return cls(ib, vl, vh, d.j_scale, d.v_shift,
-                   combine_scale((d.gh_scale, d.gv_scale), cost), diag)
+        return cls(ib, vl, vh, d.j_scale, d.v_shift, (d.gh_scale, d.gv_scale), diag, cap)
+
+    @property
+    def capacitance_factor(self):
+        """The cells' capacitance factors (H, W): ``c_scale``, or ones."""
+        return np.ones(self.ib.shape) if self.c_scale is None else self.c_scale
 
     def terms(self, nominal, r, c):
         """The law of cell (r, c), J_i(v) = s J(v - d), from the nominal ``law_terms``."""
@@ -173,11 +180,7 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
             raise MapError("MOS gates take 4 neighbours and no cost map (the NMOS sizing is "
                            "for one coupling G, docs/mos-gates.md)")
     if cost is not None:
-        if spec.neighbours == 8:
-            raise MapError("a cost map takes 4 neighbours: its coupling law is measured on "
-                           "axis gates only (docs/terrain.md)")
-        spec = replace(spec, terrain=resolve_terrain(cost, mapdata.shape, p, ib, spec.ron,
-                                                     cost_alpha, mapdata.free))
+        spec = replace(spec, terrain=resolve_terrain(cost, mapdata.shape, cost_alpha))
     if tstop is None:
         end = spec.stim_delay + 2 * spec.stim_edge + spec.stim_width
         run = (TSTOP_MARGIN * estimate_tp(p, ib) * max_factor(spec.terrain)
@@ -265,7 +268,8 @@ def compile_circuit(mapdata, spec):
     ground = np.full(h * w, -1, dtype=np.int64)
     grid = (lambda fmt: GridNames(fmt, (h, w)))  # noqa: E731
     mm = spec.mismatched
-    blocks = [Block("C", grid("c.x{}_{}.ci"), idx, ground, np.full(h * w, float(spec.params.c_i))),
+    cap = float(spec.params.c_i) * cells.capacitance_factor.ravel()
+    blocks = [Block("C", grid("c.x{}_{}.ci"), idx, ground, cap),
               Block("I", grid("i.x{}_{}.ib"), ground, idx, cells.ib.astype(float).ravel()),
               Block("B", grid("b.x{}_{}.bj"), idx, ground, law=law_terms(spec.params),
                     scale=cells.j_scale.ravel() if mm else None,
@@ -359,23 +363,30 @@ def write_netlist(mapdata, spec, out):
     out.write(f".param ci={format_value(p['ci'])} ib={format_value(p['ib'])}\n\n")
     cols = [str(c) for c in range(w)]
     cells = spec.cells(mapdata.shape)
+    # a cost map gives each instance its own capacitance cc (netlist/terrain.py)
+    cap = None
+    if cells.c_scale is not None:
+        cap = value_text(float(spec.params.c_i) * cells.c_scale)
+    cc_param, cc_node = ((f" cc={format_value(spec.params.c_i)}", "{cc}") if cap is not None
+                         else ("", "{ci}"))
+    cc = (lambda r, c: f" cc={cap[r, c]}") if cap is not None else (lambda r, c: "")  # noqa: E731
     if spec.mismatched:  # each instance passes its own bias and law
         names, terms = law_names(spec.params), law_terms(spec.params)
         nominal = _law_values(names, terms)
-        out.write(f".subckt cell n ibc={format_value(spec.ib)} {nominal}\n"
-                  "ci n 0 {ci}\nib 0 n {ibc}\n")
+        out.write(f".subckt cell n ibc={format_value(spec.ib)} {nominal}{cc_param}\n"
+                  f"ci n 0 {cc_node}\nib 0 n {{ibc}}\n")
         out.write(f"bj n 0 I={{{law_text(spec.params, names=names)}}}\n.ends cell\n\n")
         out.write("* cells, each with its own mismatch draw\n")
         for r in range(h):
             out.write("".join([f"x{r}_{c} n{r}_{c} cell ibc={format_value(cells.ib[r, c])} "
-                               f"{_law_values(names, cells.terms(terms, r, c))}\n"
+                               f"{_law_values(names, cells.terms(terms, r, c))}{cc(r, c)}\n"
                                for c in range(w)]))
     else:
-        out.write(".subckt cell n\nci n 0 {ci}\nib 0 n {ib}\n")
+        out.write(f".subckt cell n{cc_param}\nci n 0 {cc_node}\nib 0 n {{ib}}\n")
         out.write(f"bj n 0 I={{{law_text(spec.params)}}}\n.ends cell\n\n")
-        out.write("* cells\n")
+        out.write("* cells\n" if cap is None else "* cells, each with its cost's capacitance\n")
         for r in range(h):
-            out.write("".join([f"x{r}_{c} n{r}_{c} cell\n" for c in cols]))
+            out.write("".join([f"x{r}_{c} n{r}_{c} cell{cc(r, c)}\n" for c in range(w)]))
     if spec.gates == "mos":
         mos_gates.write_gates(mapdata, spec, cells, out)
     else:
@@ -470,10 +481,9 @@ def _header(mapdata, spec):
     ]
     if spec.terrain is not None:
         t = spec.terrain
-        lo, hi = t.g_range
-        lines.append(f"* terrain: cost map {t.cost.source}, travel time x (1 + "
-                     f"{t.alpha:g} * mean cost of the two cells), gate G {format_value(lo)} .. "
-                     f"{format_value(hi)} S (pinning G_min {format_value(t.relation.g_min)} S)")
+        lines.append(f"* terrain: cost map {t.cost.source}, each cell's capacitance C_I x (1 + "
+                     f"{t.alpha:g} * its cost), {format_value(p.c_i * float(t.factor.min()))} .. "
+                     f"{format_value(p.c_i * t.max_factor)} F: travel time x the same")
     if spec.neighbours == 8:
         lines.append(f"* diagonal pass gates (8 neighbours, no corner cutting): R = R_on,d + "
                      f"k*(max - min of the 2x2 block), R_on,d = {format_value(spec.diag_ron)} Ohm")

@@ -1,20 +1,23 @@
-"""Weighted terrain: a cost map sets each pass gate's conductance so that the wave's local
-travel time grows with the cost (docs/terrain.md).
+"""Weighted terrain: a cost map sets each cell's capacitance so that the wave's local travel
+time grows with the cost (docs/terrain.md).
 
 A cost map is an image or ``.npy`` array of the map's shape with values in [0, 1] (0 = free,
-1 = costliest); obstacles still come from the map. The gate between 4-neighbours p and q has
-the edge cost ``c = (c_p + c_q) / 2`` and the travel-time factor ``f = 1 + alpha c``
-(``COST_ALPHA`` = 1: cost 1 doubles the time). Its on-conductance is the G whose 1-D chain
-transition time is ``f t_p(G0)``, G0 = 1/R_on, read from the measured t_p(G) relation
-(``cnnpath speed --tp-table``, shipped as devices/tp_coupling.json) by log-log
-interpolation. The grey-level term of the template image method adds in series:
-``R = 1/G + k |I_p - I_q|``; device mismatch scales G as it scales 1/R_on.
+1 = costliest); obstacles still come from the map. Cell p of cost c_p gets the capacitance
+``f_p C_I``, ``f_p = 1 + alpha c_p`` (``COST_ALPHA`` = 1: cost 1 doubles the time); its bias,
+its law and every gate stay as they are. Where the cost is uniform every cell's equation is
+the nominal one with time stretched by f, so every front there (axial, diagonal, curved,
+with 4 or 8 neighbours, resistor or MOS gates) takes f times as long, at any bias the wave
+travels at. A coupling law cannot do that: a plane front along an axis is the 1-D chain of
+coupling G, along a diagonal the chain of 2 G (each cell pulled by two neighbours), and no
+single G(c) gives both chains the same factor (docs/terrain.md).
 
-No coupling may fall below ``(1 + PIN_MARGIN) G_min``, G_min the pinning coupling of
-``speed --sweep-g``: a cost map (or ``alpha``) that needs one is refused with a MapError.
+The cost of a path is the sum over its steps of ``1 + alpha (c_p + c_q) / 2`` times the step's
+length (1, or sqrt 2 for a diagonal step): its travel time in units of t_p(G0).
+``optimum_cost`` is Dijkstra's minimum of the same sum over free cells (4 neighbours, or 8
+without corner cutting).
 
-The cost of a path is the sum of ``f`` over its steps (its travel time in units of
-t_p(G0)); ``optimum_cost`` is Dijkstra's minimum of the same sum over free cells.
+The t_p(G) relation of the 1-D chain (``cnnpath speed --tp-table``, shipped as
+devices/tp_coupling.json) is kept here for that comparison (benchmarks/terrain.py).
 """
 
 import functools
@@ -22,19 +25,16 @@ import json
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from cnnpath.devices.cell import DEFAULT_PARAMS
 
-from .couplings import free_edges, free_graph
+from .couplings import diagonal_edges, free_edges
 from .errors import MapError
 from .maps import pixel_values, read_values
 
 COST_ALPHA = 1.0  # f = 1 + alpha * cost: cost 1 doubles the travel time
-# Couplings stay above (1 + PIN_MARGIN) * G_min. G_min is the straight front's threshold; a
-# front from a point source or around a corner is curved and needs more, gate mismatch moves
-# every G, and t_p(G) is steep there (3x t_p(G0) at 1.25 G_min at 21 uA, docs/terrain.md).
-PIN_MARGIN = 0.25
 TABLE = DEFAULT_PARAMS.with_name("tp_coupling.json")  # beside the shipped cell model
 
 
@@ -71,16 +71,14 @@ def load_cost(path, shape):
 
 
 def travel_factor(cost_p, cost_q, alpha=COST_ALPHA):
-    """The travel-time factor 1 + alpha * (c_p + c_q) / 2 of the gates (or steps) between
-    cells of costs ``cost_p`` and ``cost_q``: the one law the gates are set by and path costs
-    sum."""
+    """The travel-time factor 1 + alpha * (c_p + c_q) / 2 of a unit step between cells of
+    costs ``cost_p`` and ``cost_q``: what path costs sum (times the step's length)."""
     return 1.0 + alpha * (0.5 * (cost_p + cost_q))
 
 
-def time_factors(cost, alpha=COST_ALPHA):
-    """(fh, fv): each gate's travel-time factor, shapes (H, W-1) and (H-1, W)."""
-    c = np.asarray(cost, dtype=np.float64)
-    return (travel_factor(c[:, 1:], c[:, :-1], alpha), travel_factor(c[1:, :], c[:-1, :], alpha))
+def cell_factors(cost, alpha=COST_ALPHA):
+    """Each cell's capacitance factor 1 + alpha * c (H, W): its time stretch."""
+    return 1.0 + alpha * np.asarray(cost, dtype=np.float64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,105 +152,79 @@ def relation(params, ib):
 
 @dataclass(frozen=True, eq=False)
 class Terrain:
-    """A cost map resolved for one chip: the gates' conductance factors G/G0 ``scale``
-    ((H, W-1), (H-1, W)), ``alpha`` and the relation used."""
+    """A cost map resolved for one chip: ``alpha`` and each cell's capacitance factor
+    ``factor`` (H, W), 1 + alpha * cost."""
 
     cost: CostMap
     alpha: float
-    scale: tuple
-    relation: Relation
-    g0: float
+    factor: np.ndarray
 
     @property
-    def g_range(self):
-        """(weakest, strongest) coupling set (S)."""
-        s = np.concatenate([a.ravel() for a in self.scale])
-        return (self.g0 * float(s.min()), self.g0 * float(s.max())) if s.size else (self.g0,) * 2
+    def max_factor(self):
+        """The largest time stretch of any cell."""
+        return float(self.factor.max(initial=1.0))
 
 
-def resolve_terrain(cost, shape, params, ib, ron, alpha=COST_ALPHA, free=None):
-    """The Terrain of ``cost`` for a chip of ``params`` at ``ib`` with nominal gates ``ron``.
-
-    MapError when G0 = 1/ron lies outside the measured relation or a gate would need a
-    coupling below (1 + PIN_MARGIN) G_min; with ``free`` (the map's free cells) only gates
-    between two free cells count (the others are open)."""
+def resolve_terrain(cost, shape, alpha=COST_ALPHA):
+    """The Terrain of ``cost`` for a map of ``shape``; MapError for a bad cost map or a
+    negative ``alpha``. Nothing is refused for the bias: the stretch holds wherever a wave
+    travels at all."""
     cost = as_cost(cost, shape)
     if not alpha >= 0:
         raise MapError(f"cost alpha must not be negative, got {alpha:g}")
-    rel = relation(params, ib)
-    g0 = 1.0 / ron
-    if not rel.g[0] <= g0 <= rel.g[-1]:
-        raise MapError(f"--cost: the nominal coupling 1/R_on = {g0 * 1e6:.4g} uS is outside "
-                       f"the measured t_p(G) relation ({rel.g[0] * 1e6:.4g} .. "
-                       f"{rel.g[-1] * 1e6:.4g} uS)")
-    tp0 = rel.tp_at(g0)
-    factors = time_factors(cost.values, alpha)
-    scale = tuple(np.where(f == 1.0, 1.0, rel.g_for(tp0 * f) / g0) for f in factors)
-    floor = (1.0 + PIN_MARGIN) * rel.g_min
-    if free is not None:
-        fr = np.asarray(free, dtype=bool)
-        used = (fr[:, 1:] & fr[:, :-1], fr[1:, :] & fr[:-1, :])
-        f_max = max(float(f[u].max(initial=1.0)) for f, u in zip(factors, used))
-    else:
-        f_max = max(float(f.max(initial=1.0)) for f in factors)
-    g_need = rel.g_for(tp0 * f_max)
-    if f_max > 1.0 and (g_need < floor or tp0 * f_max > rel.tp[0]):
-        raise MapError(f"cost map needs travel-time factor {f_max:.3g} (coupling "
-                       f"{g_need * 1e6:.3g} uS), below {1 + PIN_MARGIN:g} x the pinning "
-                       f"coupling {rel.g_min * 1e6:.3g} uS at I_B = {ib * 1e6:g} uA: the wave "
-                       "would fail (lower the costs or raise I_B)", file=cost.source)
-    return Terrain(cost, float(alpha), scale, rel, g0)
+    factor = cell_factors(cost.values, alpha)
+    factor.flags.writeable = False
+    return Terrain(cost, float(alpha), factor)
 
 
 def max_factor(terrain):
-    """The largest travel-time factor of any gate (1 without terrain)."""
-    if terrain is None:
-        return 1.0
-    return max(float(f.max(initial=1.0)) for f in time_factors(terrain.cost.values,
-                                                                terrain.alpha))
-
-
-def combine_scale(a, b):
-    """Product of two (sh, sv) conductance-factor pairs, either None (= all 1)."""
-    if a is None or b is None:
-        return b if a is None else a
-    return (a[0] * b[0], a[1] * b[1])
+    """The largest time stretch of any cell (1 without terrain)."""
+    return 1.0 if terrain is None else terrain.max_factor
 
 
 # ----------------------------------------------------------------------------- path costs
 
-def step_factors(cost, path, alpha=COST_ALPHA):
-    """Travel-time factor of each step of ``path`` (cells (r, c), 4-adjacent)."""
+def step_costs(cost, path, alpha=COST_ALPHA):
+    """Each step's cost along ``path`` (cells (r, c), 4- or 8-adjacent): its travel-time
+    factor times its length (1 along an axis, sqrt 2 along a diagonal)."""
     c = np.asarray(cost, dtype=np.float64)
     p = np.asarray(path, dtype=np.int64).reshape(-1, 2)
     if len(p) < 2:
         return np.zeros(0)
-    return travel_factor(c[p[:-1, 0], p[:-1, 1]], c[p[1:, 0], p[1:, 1]], alpha)
+    length = np.hypot(*np.diff(p, axis=0).T)
+    return length * travel_factor(c[p[:-1, 0], p[:-1, 1]], c[p[1:, 0], p[1:, 1]], alpha)
 
 
 def path_cost(cost, path, alpha=COST_ALPHA):
-    """The cost of ``path``: the sum of its steps' travel-time factors."""
-    return float(step_factors(cost, path, alpha).sum())
+    """The cost of ``path``: the sum of its steps' costs (``step_costs``)."""
+    return float(step_costs(cost, path, alpha).sum())
 
 
-def optimum_cost(free, cost, start, target, alpha=COST_ALPHA):
-    """Dijkstra's least path cost from ``start`` to ``target`` over free 4-neighbours (the
-    weights ``path_cost`` sums); None when no free path joins them."""
+def optimum_cost(free, cost, start, target, alpha=COST_ALPHA, neighbours=4):
+    """Dijkstra's least path cost from ``start`` to ``target`` over free cells (the costs
+    ``path_cost`` sums), with 4 neighbours or with 8 (no corner cutting,
+    ``couplings.diagonal_edges``); None when no free path joins them."""
     free = np.asarray(free, dtype=bool)
-    w = free.shape[1]
-    i, j = free_edges(free)
+    h, w = free.shape
     flat = np.asarray(cost, dtype=np.float64).ravel()
+    i, j = free_edges(free)
     weights = travel_factor(flat[i], flat[j], alpha)
-    d = dijkstra(free_graph(free, weights), directed=False, indices=start[0] * w + start[1])
+    if neighbours == 8:
+        di, dj = diagonal_edges(free)
+        i, j = np.concatenate((i, di)), np.concatenate((j, dj))
+        weights = np.concatenate((weights, np.sqrt(2.0) * travel_factor(flat[di], flat[dj],
+                                                                       alpha)))
+    graph = coo_matrix((weights, (i, j)), shape=(h * w, h * w)).tocsr()
+    d = dijkstra(graph, directed=False, indices=start[0] * w + start[1])
     v = float(d[target[0] * w + target[1]])
     return v if np.isfinite(v) else None
 
 
-def cost_report(cost, free, path, start, target, reached, alpha=COST_ALPHA):
-    """``{"cost", "cost_optimum"}`` for a solve's JSON (``cost`` None unless reached);
-    ``{}`` when ``cost`` (a CostMap or array) is None."""
+def cost_report(cost, free, path, start, target, reached, alpha=COST_ALPHA, neighbours=4):
+    """``{"cost", "cost_optimum"}`` for a solve's JSON (``cost`` None unless reached; the
+    optimum over ``neighbours``); ``{}`` when ``cost`` (a CostMap or array) is None."""
     if cost is None:
         return {}
     c = as_cost(cost, np.shape(free)).values
     return {"cost": path_cost(c, path, alpha) if reached else None,
-            "cost_optimum": optimum_cost(free, c, start, target, alpha)}
+            "cost_optimum": optimum_cost(free, c, start, target, alpha, neighbours)}

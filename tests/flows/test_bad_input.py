@@ -213,13 +213,6 @@ CASES = [
                             ("absent", "absent.npy", "no such file"),
                             ("text", "ok.txt", "unknown format"),
                             ("corrupt", "corrupt.png", "corrupt.png")]],
-    # cost 1 doubles t_p: at 19 uA that needs a coupling under 1.25 G_min (docs/terrain.md)
-    ("compile-cost-pinning", ["compile", *M, "--target", "0,0", "--cost", "cost_one.npy",
-                              "--ib", "19u", *OUT], "pinning coupling"),
-    ("solve-cost-pinning", ["solve", *M, "--start", "0,0", "--target", "0,3", "--cost",
-                            "cost_one.npy", "--ib", "19u", "--json", "s.json"], "pinning coupling"),
-    ("compile-cost-neighbours-8", ["compile", *M, "--target", "0,0", "--cost", "cost_one.npy",
-                                   "--neighbours", "8", *OUT], "takes 4 neighbours"),
     ("compile-mos-neighbours-8", ["compile", *M, "--target", "0,0", "--gates", "mos",
                                   "--neighbours", "8", *OUT], "MOS gates take 4 neighbours"),
     ("solve-mos-cost", ["solve", *M, "--start", "0,0", "--target", "0,3", "--gates", "mos",

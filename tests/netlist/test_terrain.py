@@ -1,5 +1,6 @@
-"""Weighted terrain (``--cost``): the t_p(G) relation, the gates it sets, the refusal near
-pinning, the detour a costly band forces, path costs against Dijkstra, and ngspice."""
+"""Weighted terrain (``--cost``): the cells' capacitances it sets, the travel-time factor of
+2-D fronts with 4 and 8 neighbours, the detour a costly band forces, path costs against
+Dijkstra, ngspice; and the 1-D chain's t_p(G) relation a coupling law would need."""
 
 import io
 import json
@@ -22,8 +23,8 @@ from cnnpath.netlist.flatten import flatten
 from cnnpath.netlist.maps import from_ascii, from_free
 from cnnpath.netlist.mismatch import Mismatch
 from cnnpath.netlist.reader import read_text
-from cnnpath.netlist.terrain import (PIN_MARGIN, TABLE, as_cost, optimum_cost, path_cost,
-                                     relation, resolve_terrain, time_factors)
+from cnnpath.netlist.terrain import (TABLE, as_cost, optimum_cost, path_cost, relation,
+                                     resolve_terrain, step_costs)
 
 PARAMS = load_params()
 G0 = 1.0 / R_ON
@@ -62,29 +63,24 @@ def test_inverted_coupling_gives_the_asked_travel_time(factor):
     assert tp_chain / tp_nominal == pytest.approx(factor, rel=0.01)
 
 
-def test_cost_one_doubles_and_stays_above_the_pinning_margin():
-    cost = np.array([[0.0, 1.0, 1.0], [0.0, 0.5, 1.0]])
-    t = resolve_terrain(cost, cost.shape, PARAMS, PARAMS.ib, R_ON)
-    sh, sv = t.scale
-    assert sh[0, 0] < 1.0 and sh[0, 1] < sh[0, 0]  # mean cost 0.5, then 1
-    assert sv[0, 0] == 1.0  # cost 0 on both cells: the nominal gate, exactly
-    r = t.relation
-    assert r.tp_at(G0 * sh[0, 1]) == pytest.approx(2 * r.tp_at(G0), rel=1e-9)
-    assert G0 * sh.min() > (1 + PIN_MARGIN) * r.g_min
+def test_cost_stretches_each_cells_capacitance():
+    cost = np.array([[0.0, 1.0, 0.25], [0.0, 0.5, 1.0]])
+    t = resolve_terrain(cost, cost.shape)
+    np.testing.assert_array_equal(t.factor, 1.0 + cost)
+    assert t.max_factor == 2.0
+    np.testing.assert_array_equal(resolve_terrain(cost, cost.shape, alpha=3.0).factor,
+                                  1.0 + 3.0 * cost)
+    with pytest.raises(MapError, match="must not be negative"):
+        resolve_terrain(cost, cost.shape, alpha=-0.5)
 
 
-def test_refuses_a_cost_that_needs_a_coupling_near_pinning():
-    cost = np.ones((2, 2))
-    with pytest.raises(MapError, match="pinning coupling") as e:
-        resolve_terrain(cost, cost.shape, PARAMS, PARAMS.ib, R_ON, alpha=3.0)
-    assert "\n" not in str(e.value)
-    resolve_terrain(cost, cost.shape, PARAMS, PARAMS.ib, R_ON, alpha=1.0)  # cost 1 is fine
-    # only gates between free cells count: costly obstacles are no reason to refuse
-    m = from_ascii("..#\n..#\n", source="m")
-    cost = np.where(m.free, 0.2, 1.0)
-    with pytest.raises(MapError, match="pinning coupling"):
-        resolve_terrain(cost, cost.shape, PARAMS, PARAMS.ib, R_ON, alpha=3.0)
-    make_spec(m, (0, 0), cost=cost, cost_alpha=3.0)
+def test_no_refusal_near_pinning_the_stretch_holds_at_any_bias():
+    # a coupling law needed 1.16 G_min for cost 1 at 19 uA and refused it; the capacitance
+    # leaves the couplings, so the wave is the nominal one, slower
+    m = from_ascii("......\n......\n", source="m")
+    spec = make_spec(m, (0, 0), cost=np.ones(m.shape), ib=19e-6, cost_alpha=3.0)
+    assert spec.terrain.max_factor == 4.0
+    assert spec.cells(m.shape).c_scale.min() == 4.0
 
 
 @pytest.mark.parametrize("cost, message", [
@@ -105,24 +101,24 @@ MAP = from_ascii("....\n.#..\n....\n", source="t")
 COST = np.array([[0.0, 0.2, 0.9, 1.0], [0.4, 1.0, 0.6, 0.0], [0.0, 0.0, 0.3, 0.7]])
 
 
-def test_zero_cost_keeps_every_gate_bit_for_bit():
+def test_zero_cost_keeps_every_element_bit_for_bit():
     plain = compile_map(MAP, (0, 0))
     zero = compile_map(MAP, (0, 0), cost=np.zeros(MAP.shape))
-    assert [b.values.tobytes() for b in plain.blocks if b.kind == "R"] == \
-        [b.values.tobytes() for b in zero.blocks if b.kind == "R"]
+    assert plain.expanded().elements == zero.expanded().elements
 
 
-def test_gates_follow_the_cost_in_series_with_grey_levels_and_mismatch():
-    m = Mismatch(sigma_g=0.05, seed=3)
-    spec = make_spec(MAP, (0, 0), cost=COST, k=1e12, mismatch=m)
-    cells = spec.cells(MAP.shape)
-    draw = m.draw(MAP.shape)
-    sh, sv = spec.terrain.scale
-    np.testing.assert_allclose(cells.gate_scale[0], draw.gh_scale * sh)
-    np.testing.assert_allclose(cells.gate_scale[1], draw.gv_scale * sv)
-    rh, _ = gate_resistances(MAP.intensity, R_ON, 1e12, cells.gate_scale)
-    assert rh[0, 0] == pytest.approx(R_ON / (draw.gh_scale[0, 0] * sh[0, 0]))
-    assert rh[1, 0] > 1e11  # an obstacle's gate stays open
+@pytest.mark.parametrize("neighbours", [4, 8])
+def test_cost_sets_capacitances_and_leaves_gates_grey_levels_and_mismatch(neighbours):
+    m = Mismatch(sigma_g=0.05, sigma_j=0.02, seed=3)
+    kw = dict(k=1e12, mismatch=m, neighbours=neighbours)
+    costly = compile_map(MAP, (0, 0), cost=COST, **kw)
+    plain = compile_map(MAP, (0, 0), **kw)
+    caps = [b for b in costly.blocks if b.kind == "C"]
+    assert len(caps) == 1
+    np.testing.assert_allclose(caps[0].values, PARAMS.c_i * (1.0 + COST.ravel()), rtol=1e-15)
+    # bias, law, axis and diagonal gates: as without the cost map
+    others = [[e for e in c.expanded().elements if e.kind != "C"] for c in (costly, plain)]
+    assert others[0] == others[1]
 
 
 def test_default_tstop_grows_with_the_slowest_gate():
@@ -131,7 +127,8 @@ def test_default_tstop_grows_with_the_slowest_gate():
     assert slow > 1.5 * plain
 
 
-@pytest.mark.parametrize("kw", [{}, {"mismatch": Mismatch(sigma_g=0.05, sigma_j=0.02, seed=1)}])
+@pytest.mark.parametrize("kw", [{}, {"mismatch": Mismatch(sigma_g=0.05, sigma_j=0.02, seed=1)},
+                                {"neighbours": 8}])
 def test_streamed_netlist_is_the_in_memory_circuit(kw):
     mine = compile_map(MAP, (2, 3), cost=COST, **kw)
     buf = io.StringIO()
@@ -167,8 +164,52 @@ def test_optimum_is_networkx_dijkstra_on_the_same_weights():
     path = [(0, 0), (0, 1), (1, 1)]
     assert path_cost(cost, path) == pytest.approx(
         2 + 0.5 * (cost[0, 0] + 2 * cost[0, 1] + cost[1, 1]))
-    fh, fv = time_factors(cost)
-    assert fh[0, 0] == pytest.approx(1 + 0.5 * (cost[0, 0] + cost[0, 1]))
+    # a diagonal step costs its factor times sqrt 2
+    assert step_costs(cost, [(0, 0), (1, 1)])[0] == pytest.approx(
+        np.sqrt(2) * (1 + 0.5 * (cost[0, 0] + cost[1, 1])))
+
+
+def test_optimum_with_8_neighbours_is_networkx_without_corner_cutting():
+    rng = np.random.default_rng(8)
+    free = rng.random((10, 12)) > 0.15
+    free[0, 0] = free[9, 11] = True
+    cost = rng.random(free.shape)
+    g = nx.Graph()
+    for r, c in zip(*np.nonzero(free)):
+        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            q = (r + dr, c + dc)
+            if not (0 <= q[0] < 10 and 0 <= q[1] < 12 and free[q]):
+                continue
+            if dr and dc and not (free[r + dr, c] and free[r, c + dc]):
+                continue  # no corner cutting
+            g.add_edge((r, c), q, w=np.hypot(dr, dc) * (1 + 0.5 * (cost[r, c] + cost[q])))
+    ours = optimum_cost(free, cost, (0, 0), (9, 11), neighbours=8)
+    assert ours == pytest.approx(nx.dijkstra_path_length(g, (0, 0), (9, 11), weight="w"),
+                                 rel=1e-12)
+    assert ours < optimum_cost(free, cost, (0, 0), (9, 11))
+
+
+def front_arrivals(cost, neighbours, n=31, d=11):
+    """Arrival times after the centre's of a wave from the centre of a free n x n map under a
+    uniform cost: d cells out along an axis, and d cells out along each axis of a diagonal."""
+    m, c0 = from_free(np.ones((n, n), dtype=bool), "open"), n // 2
+    (res,) = solve_one_wave(m, [(0, 0)], (c0, c0), cost=np.full((n, n), cost),
+                            neighbours=neighbours)
+    x = res.crossings
+    axis = np.mean([x[c0, c0 + d], x[c0 - d, c0], x[c0, c0 - d], x[c0 + d, c0]])
+    diag = np.mean([x[c0 + s * 8, c0 + t * 8] for s in (1, -1) for t in (1, -1)])
+    return np.array([axis, diag]) - x[c0, c0]
+
+
+@pytest.mark.parametrize("neighbours", [4, 8])
+def test_cost_multiplies_2d_travel_time_along_axis_and_diagonal(neighbours):
+    # a coupling law set on the 1-D chain gave 1.94 (axis) and 1.78 (diagonal) for cost 1
+    # here; the capacitance stretches every front alike
+    base = front_arrivals(0.0, neighbours)
+    for c in (0.5, 1.0):
+        factor = front_arrivals(c, neighbours) / base
+        np.testing.assert_allclose(factor, 1.0 + c, rtol=0.04)
+        assert abs(factor[0] / factor[1] - 1) < 0.01  # axis and diagonal alike
 
 
 # a costly band between start and target; a free lane above it, behind a wall (a lane right
@@ -203,23 +244,40 @@ def test_costly_band_makes_the_chip_detour():
     assert np.mean(np.diff(row)) == pytest.approx(-2 * res.tp, rel=0.05)
 
 
-def test_cli_solve_with_cost_reports_both_costs(tmp_path):
+def solve_band(tmp_path, *args):
+    """``cnnpath solve`` on the band map with its cost map (one wave) and ``args``."""
     free, cost = band_map()
     np.save(tmp_path / "cost.npy", cost)
     np.save(tmp_path / "map.npy", free)
-    r = CliRunner().invoke(cli, ["solve", str(tmp_path / "map.npy"), "--start", "5,0",
-                                 "--target", "5,20", "--mode", "one-wave", "--cost",
-                                 str(tmp_path / "cost.npy"), "--json", "-"])
+    return CliRunner().invoke(cli, ["solve", str(tmp_path / "map.npy"), "--start", "5,0",
+                                    "--target", "5,20", "--mode", "one-wave", "--cost",
+                                    str(tmp_path / "cost.npy"), *args])
+
+
+def test_cli_solve_with_cost_reports_both_costs(tmp_path):
+    r = solve_band(tmp_path, "--json", "-")
     assert r.exit_code == 0, r.output
     doc = json.loads(r.stdout)
     assert doc["cost"] == doc["cost_optimum"] == 28.0
-    r = CliRunner().invoke(cli, ["solve", str(tmp_path / "map.npy"), "--start", "5,0",
-                                 "--target", "5,20", "--mode", "one-wave", "--cost",
-                                 str(tmp_path / "cost.npy")])
+    r = solve_band(tmp_path)
     assert "path cost 28.000 (travel time in t_p), Dijkstra optimum 28.000 (+0.0 %)" in r.stdout
 
 
-def test_cli_compile_with_cost_writes_the_terrain_gates(tmp_path):
+def test_cli_solve_with_cost_and_8_neighbours_takes_the_lane(tmp_path):
+    r = solve_band(tmp_path, "--neighbours", "8", "--json", "-")
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    free, cost = band_map()
+    path = [tuple(p) for p in doc["path"]]
+    assert doc["reached"] and not any(cost[p] for p in path)
+    # round the band: 24 axis steps and 2 diagonals, the least cost on 8 neighbours
+    assert doc["cost"] == pytest.approx(path_cost(cost, path)) == pytest.approx(24 + 2 * 2**0.5)
+    assert doc["cost_optimum"] == pytest.approx(
+        optimum_cost(free, cost, BAND_START, BAND_TARGET, neighbours=8))
+    assert doc["cost_optimum"] == pytest.approx(doc["cost"])
+
+
+def test_cli_compile_with_cost_writes_the_terrain_capacitances(tmp_path):
     free, cost = band_map()
     np.save(tmp_path / "cost.npy", cost)
     np.save(tmp_path / "map.npy", free)
@@ -236,12 +294,13 @@ def test_cli_compile_with_cost_writes_the_terrain_gates(tmp_path):
 # ------------------------------------------------------------------ ngspice
 
 @pytest.mark.ngspice
-def test_ngspice_agrees_on_a_cost_netlist(tmp_path, ngspice):
+@pytest.mark.parametrize("neighbours", [4, 8])
+def test_ngspice_agrees_on_a_cost_netlist(tmp_path, ngspice, neighbours):
     from cnnpath.mna import Simulator, read_raw
 
-    m = from_ascii("......\n.##...\n......\n", source="small")
+    m = from_ascii("......\n.##...\n......\n......\n", source="small")
     cost = np.linspace(0.0, 1.0, m.free.size).reshape(m.shape)
-    kw = {"tstop": 0.8e-6, "cost": cost}
+    kw = {"tstop": 0.8e-6, "cost": cost, "neighbours": neighbours}
     c = compile_map(m, (0, 0), **kw)
     buf = io.StringIO()
     write_map_netlist(m, (0, 0), buf, **kw)

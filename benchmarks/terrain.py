@@ -110,8 +110,9 @@ def relation_table():
           "G / G0 (G / G_min), and the diagonal front's factor t_p(2 G) / t_p(2 G0).")
     print()
     print("| I_B (uA) | t_p(G0) (ns) | G_min / G0 | " +
-          " | ".join(f"G for factor {f:g} | diagonal factor" for f in factors) + " |")
-    print("|---" * (2 * len(factors) + 3) + "|")
+          " | ".join(f"G for factor {f:g} | diagonal factor" for f in factors) +
+          f" | best single G for {factors[-1]:g}: axial, diagonal factor |")
+    print("|---" * (2 * len(factors) + 4) + "|")
     for t in doc["tables"]:
         r = Relation(t["ib"], np.array(t["g"]), np.array(t["tp"]), t["g_min"])
         tp0 = r.tp_at(g0)
@@ -121,6 +122,12 @@ def relation_table():
             ok = tp0 * f <= r.tp[0]  # inside the table, above 1.01 G_min
             cells += ([f"{g / g0:.3f} ({g / r.g_min:.2f})",
                        f"{r.tp_at(2 * g) / r.tp_at(2 * g0):.3f}"] if ok else ["pinned", "-"])
+        # the G (inside the table) whose worse relative miss of the two fronts is least
+        f = factors[-1]
+        gs = np.geomspace(r.g[0], g0, 2000)
+        both = np.array([r.tp_at(gs) / tp0, r.tp_at(2 * gs) / r.tp_at(2 * g0)])
+        k = int(np.argmin(np.abs(both / f - 1).max(axis=0)))
+        cells.append(f"{both[0, k]:.3f}, {both[1, k]:.3f}")
         print(f"| {t['ib'] * 1e6:g} | {tp0 * 1e9:.2f} | {r.g_min / g0:.3f} | " +
               " | ".join(cells) + " |")
 

@@ -124,6 +124,24 @@ MUTANTS = [
       "    quad = (a[:-1, :-1], a[1:, 1:])\n",
       ("tests/netlist/test_diagonal.py::test_no_corner_cutting_and_no_grazing",),
       "a diagonal gate opens from its two ends only: the wave cuts blocked corners"),
+    M("wall-image-without-grey", "netlist/couplings.py",
+      "        return 0.5 * sum(1.0 / (diag_ron / s[b] + k * grey) for s in (sd, sa))\n",
+      "        return 0.5 * sum(1.0 / (diag_ron / s[b]) for s in (sd, sa))\n",
+      ("tests/netlist/test_diagonal.py::"
+       "test_wall_correction_takes_grey_levels_and_the_diagonals_draws",),
+      "a wall's image bridges a grey step along the wall"),
+    M("terrain-capacitance-ignored", "netlist/compile_map.py",
+      "    cap = float(spec.params.c_i) * cells.capacitance_factor.ravel()\n",
+      "    cap = np.full(h * w, float(spec.params.c_i))\n",
+      ("tests/netlist/test_terrain.py::"
+       "test_cost_multiplies_2d_travel_time_along_axis_and_diagonal",),
+      "the in-memory chip ignores the cost map"),
+    M("diagonal-step-cost-unit-length", "netlist/terrain.py",
+      "    length = np.hypot(*np.diff(p, axis=0).T)\n",
+      "    length = np.ones(len(p) - 1)\n",
+      ("tests/netlist/test_terrain.py::test_optimum_is_networkx_dijkstra_on_the_same_weights",
+       "tests/netlist/test_terrain.py::test_cli_solve_with_cost_and_8_neighbours_takes_the_lane"),
+      "a diagonal step costs as much as an axis step"),
     # ---------------------------------------------------------------- sweeps
     M("sweep-rows-at-the-end", "flows/sweep_run.py",
       "        for batch in as_completed(futures).batches():\n"

@@ -105,9 +105,9 @@ K_OPTION = click.option("--k", "k", type=SPICE_VALUE, metavar="K", help=K_HELP)
 COST_OPTION = click.option(
     "--cost", "cost_file", metavar="COSTMAP",
     help="Weighted terrain: an image or .npy of the map's shape, 0 = free .. 1 = costliest "
-         "(an 8-bit grey g is g/255); each gate's coupling makes the wave's travel time "
-         "1 + cost (mean of its two cells) times the nominal. Obstacles still come from MAP. "
-         "See docs/terrain.md.")
+         "(an 8-bit grey g is g/255); each cell's capacitance is C_I (1 + cost), so the "
+         "wave's travel time there is 1 + cost times the nominal, with 4 or 8 neighbours. "
+         "Obstacles still come from MAP. See docs/terrain.md.")
 
 def mismatch_options(fn):
     """``--mismatch sigma_j=..,sigma_v=..,sigma_g=..,sigma_ib=..`` and ``--seed N``, passed

@@ -38,8 +38,8 @@ def _emit(doc, lines, json_out):
 @click.option("--sweep-g", is_flag=True,
               help="Find the coupling below which the wave fails (pinning) at each bias.")
 @click.option("--tp-table", "table_out", metavar="FILE",
-              help="Write the t_p(G) relation at each bias (JSON; cost maps read it, the "
-                   "shipped one is devices/tp_coupling.json).")
+              help="Write the 1-D chain's t_p(G) relation at each bias (JSON; the shipped "
+                   "one is devices/tp_coupling.json, docs/terrain.md).")
 @click.option("--method", type=click.Choice(speed.METHODS), default="trap", show_default=True,
               help="Integration method (gear = backward Euler).")
 @click.option("--tstep", type=SPICE_VALUE, default=speed.TSTEP, show_default=True,

@@ -138,23 +138,28 @@ def bands(neighbours=4):
     wall (``wall``) or free at cost 0 (``beside``). One line each."""
     from cnnpath.flows.solve import solve_one_wave
 
-    print("| band case | chip path | cost chip | Dijkstra | straight path | t_p per cell in "
-          "the band (row 5) |")
+    print(f"{neighbours} neighbours. Last column: the front's time per cell along row 5 "
+          "inside the band, over the same map's without the cost map (asked: 2).")
+    print()
+    print("| band case | chip path | cost chip | Dijkstra | straight path | band front's time "
+          "per cell / without the cost map |")
     print("|---|---|---|---|---|---|")
     for name in ("wall", "beside"):
         free = np.ones((9, 21), dtype=bool)
         free[2, 2:19] = name == "beside"
         cost = np.zeros(free.shape)
         cost[3:, 2:19] = 1.0
-        (res,) = solve_one_wave(from_free(free, name), [(5, 0)], (5, 20), cost=cost,
-                                neighbours=neighbours)
+        m = from_free(free, name)
+        res, plain = (solve_one_wave(m, [(5, 0)], (5, 20), cost=c, neighbours=neighbours)[0]
+                      for c in (cost, None))
         straight = [(5, c) for c in range(21)]
         rows = sorted({r for r, _ in res.path})
-        per_cell = -np.mean(np.diff(res.crossings[5, 8:17])) / res.tp
+        per_cell = np.mean(np.diff(res.crossings[5, 8:17])) / np.mean(
+            np.diff(plain.crossings[5, 8:17]))
         print(f"| {name} | {res.steps} steps, rows {rows[0]}..{rows[-1]}, "
               f"{sum(int(cost[p] > 0) for p in res.path)} costly cells | "
               f"{res.extra['cost']:.1f} | {res.extra['cost_optimum']:.1f} | "
-              f"{path_cost(cost, straight):.1f} | {per_cell:.2f} t_p |")
+              f"{path_cost(cost, straight):.1f} | {per_cell:.2f} |")
     print()
 
 
@@ -190,6 +195,40 @@ def fronts(n=41, d=15):
             f = t / base
             print(f"| {nb} | {ib * 1e6:g} | {c:g} | {t[0] * 1e9:.1f} | {t[1] * 1e9:.1f} | "
                   f"{f[0]:.3f} | {f[1]:.3f} | {1 + c:g} |")
+    print()
+    strip_steps()
+
+
+def strip_steps(n=40, first=15, last=35):
+    """The factor of cost 1 on a straight 1 x n strip (the front's time from cell ``first``
+    to ``last``) at the default TSTEP and at a quarter of it, against the 1-D chain's t_p by
+    the reference integrator: the engine's step, not the circuit, makes it differ from 2."""
+    from cnnpath.devices.cell import load_params
+    from cnnpath.devices.chain import reference_tp
+    from cnnpath.mna import Simulator
+    from cnnpath.netlist.compile_map import TSTEP, compile_map
+
+    params = load_params()
+    m = from_free(np.ones((1, n), dtype=bool), "strip")
+    print(f"Straight 1 x {n} strip, wave from cell 0, time per cell from cell {first} to "
+          f"{last}:")
+    print()
+    print("| I_B (uA) | TSTEP (ns) | ns per cell at cost 0 | reference chain t_p (ns) | "
+          "factor of cost 1 |")
+    print("|---|---|---|---|---|")
+    for ib in (21e-6, 23e-6):
+        ref = float(reference_tp([params], [ib])[0, 0])
+        for tstep in (TSTEP, TSTEP / 4):
+            per = []
+            for c in (0.0, 1.0):
+                ck = compile_map(m, (0, 0), cost=np.full((1, n), c), ib=ib, tstep=tstep)
+                sim = Simulator(ck)
+                x = sim.tran(ck.tran.tstep, ck.tran.tstop, crossing_level=params.vw,
+                             record=False).crossings
+                per.append((x[sim.node_index(f"n0_{last}")] -
+                            x[sim.node_index(f"n0_{first}")]) / (last - first))
+            print(f"| {ib * 1e6:g} | {tstep * 1e9:g} | {per[0] * 1e9:.2f} | {ref * 1e9:.2f} | "
+                  f"{per[1] / per[0]:.3f} |")
     print()
 
 

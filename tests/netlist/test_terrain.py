@@ -189,12 +189,12 @@ def test_optimum_with_8_neighbours_is_networkx_without_corner_cutting():
     assert ours < optimum_cost(free, cost, (0, 0), (9, 11))
 
 
-def front_arrivals(cost, neighbours, n=31, d=11):
+def front_arrivals(cost, neighbours, n=31, d=11, ib=None):
     """Arrival times after the centre's of a wave from the centre of a free n x n map under a
-    uniform cost: d cells out along an axis, and d cells out along each axis of a diagonal."""
+    uniform cost: d cells out along an axis, and 8 cells out along both axes on a diagonal."""
     m, c0 = from_free(np.ones((n, n), dtype=bool), "open"), n // 2
     (res,) = solve_one_wave(m, [(0, 0)], (c0, c0), cost=np.full((n, n), cost),
-                            neighbours=neighbours)
+                            neighbours=neighbours, ib=ib)
     x = res.crossings
     axis = np.mean([x[c0, c0 + d], x[c0 - d, c0], x[c0, c0 - d], x[c0 + d, c0]])
     diag = np.mean([x[c0 + s * 8, c0 + t * 8] for s in (1, -1) for t in (1, -1)])
@@ -210,6 +210,13 @@ def test_cost_multiplies_2d_travel_time_along_axis_and_diagonal(neighbours):
         factor = front_arrivals(c, neighbours) / base
         np.testing.assert_allclose(factor, 1.0 + c, rtol=0.04)
         assert abs(factor[0] / factor[1] - 1) < 0.01  # axis and diagonal alike
+
+
+def test_the_stretch_holds_near_pinning():
+    # at 19 uA a coupling law needed 1.16 G_min for cost 1 and was refused
+    factor = front_arrivals(1.0, 4, n=25, d=9, ib=19e-6) / front_arrivals(0.0, 4, n=25, d=9,
+                                                                          ib=19e-6)
+    np.testing.assert_allclose(factor, 2.0, rtol=0.04)
 
 
 # a costly band between start and target; a free lane above it, behind a wall (a lane right

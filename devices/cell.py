@@ -95,10 +95,19 @@ class CellParams:
             raise CnnpathError(f"cell {','.join(map(str, cell)) or ''} is not bistable: its "
                                f"bias over its J scale is {y.ravel()[k]:.4g} A, outside "
                                f"({jv:.4g}, {jp:.4g}) A".replace("cell  is", "the cell is"))
+        return self.rest_states_of(ib, scale, shift)
+
+    def rest_states_of(self, ib, scale=1.0, shift=0.0):
+        """(V_L, V_H) arrays as ``stable_states_of``, never refusing: nan where a cell has no
+        such state (bias over J scale at or above J_P: no low state, the cell fires by
+        itself; at or below the valley: no high state, it cannot hold a wave)."""
+        y = np.asarray(ib, dtype=float) / np.asarray(scale, dtype=float)
+        (vp, jp), (vv, jv) = self.peak, self.valley
         xs, ys = np.asarray(self.j_v, float), np.asarray(self.j_i, float)
         ip, iv = self.j_v.index(vp), self.j_v.index(vv)
-        return (_inverse(xs[:ip + 1], ys[:ip + 1], y) + shift,
-                _inverse(xs[iv:], ys[iv:], y) + shift)
+        low = _inverse(xs[:ip + 1], ys[:ip + 1], y) + shift
+        high = _inverse(xs[iv:], ys[iv:], y) + shift
+        return np.where(y < jp, low, np.nan), np.where(y > jv, high, np.nan)
 
     def problems(self):
         """Physical-plausibility rules the law breaks (empty when plausible).

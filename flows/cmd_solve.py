@@ -66,7 +66,7 @@ def summary(res):
         opt = "unreachable" if res.bfs_optimum is None else plural(res.bfs_optimum, "step")
         moved, optimum = plural(res.steps, "step"), f"BFS optimum {opt}"
     lines = [f"{status}: {moved} in {plural(res.iterations, 'iteration')} "
-             f"({res.mode} mode, {res.reset} reset); {optimum}",
+             f"({res.mode} mode, {res.reset} reset); {optimum}; outcome {res.outcome}",
              f"simulated chip time {hw['total'] * 1e6:.3f} us (wave {hw['wave'] * 1e6:.3f}, "
              f"detection {hw['detection'] * 1e6:.3f}, programming "
              f"{hw['programming'] * 1e6:.3f}, settling {hw['settling'] * 1e6:.3f}, reset "

@@ -104,7 +104,9 @@ def report_cmd(results, csv_out, png_out, json_out):
         click.echo(line, err=True)
     if json_out != "-":
         click.echo(rep.table(summary), nl=False)
+        click.echo("\n" + rep.outcome_table(rows), nl=False)
         click.echo("\n" + rep.coverage_table(rows), nl=False)
         runs = read_runs(results)
         if runs:
             click.echo("\n" + rep.runs_table(runs), nl=False)
+        click.echo("\n" + rep.overhead_table(rows, runs), nl=False)

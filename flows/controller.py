@@ -10,13 +10,20 @@ what the peripheral hardware does, in simulated time:
 * ``arm()`` / ``reset()``: bias gating. Physical: I_B is switched off until every cell is at or
   below V_L (``reset``), then on until every cell is within ``SETTLE_TOL`` of V_L (``arm``),
   both simulated. Ideal: the state is set to V_L at no cost.
+  A mismatched chip's coupled cells rest near, not at, their own V_L: it is armed when every
+  cell is within ``SETTLE_TOL`` of V_L or moves slower than ``SETTLE_TOL`` per time constant
+  of J's first segment (``Rest``). A cell a draw left without a low state (``self_firing``)
+  has J's peak in place of V_L (``CellArrays``): it is reset below it and, armed, either
+  its neighbours hold it down or it fires and launches a wave of its own; arming runs until
+  the array is at rest, that wave included. The ideal reset sets such a chip's cells to V_L
+  (the peak for those cells) and runs the same arming from there, charged as settling.
 * ``wave(target, rc)``: the current pulse at the target starts the trigger wave; the four
   (or eight) neighbours of RC are scanned (``Scanner``) and the engine stops at the winner's
   detection.
 * ``flood(target, watch)``: one wave with every cell's first V_W crossing (one-wave mode).
 
-The winner scan: at every scan instant k * ``scan_period`` the neighbours of RC are read in
-``SCAN_ORDER`` (north, east, south, west), with 8 neighbours in ``SCAN_ORDER_8`` (those four,
+The winner scan: at every scan instant k * ``scan_period`` the neighbours of RC that are free
+in the programmed map are read in ``SCAN_ORDER`` (north, east, south, west), with 8 neighbours in ``SCAN_ORDER_8`` (those four,
 then north-east, south-east, south-west, north-west); the first one that has reached V_W is
 the winner, and a diagonal winner moves the robot diagonally. A diagonal neighbour is scanned
 only where the move is allowed, its 2x2 block all free in the programmed map (no corner
@@ -39,6 +46,7 @@ crossing is seen; ``pick_winner`` applies the window, the ranks and the tie orde
 """
 
 import math
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -84,16 +92,18 @@ def scan_order(n=4):
 
 def neighbours(rc, shape, n=4, free=None):
     """(r, c) of the in-array neighbours of ``rc`` in the scan order of ``n`` neighbours
-    (``scan_order``), and their order positions; with ``free`` (the map's free cells) a
-    diagonal neighbour only where its 2x2 block with ``rc`` is all free."""
+    (``scan_order``), and their order positions; with ``free`` (the programmed map's free
+    cells) only free neighbours, a diagonal one only where its 2x2 block with ``rc`` is all
+    free. The controller masks obstacles because it holds the map it programmed: an
+    obstacle cell that sits high (a mismatched cell with no low state) is never a winner."""
     h, w = shape
     cells, pos = [], []
     for k, (dr, dc) in enumerate(scan_order(n)):
         r, c = rc[0] + dr, rc[1] + dc
-        if not (0 <= r < h and 0 <= c < w):
+        if not (0 <= r < h and 0 <= c < w) or (free is not None and not free[r, c]):
             continue
         if dr and dc and free is not None and not (
-                free[r, c] and free[rc[0], c] and free[r, rc[1]] and free[rc[0], rc[1]]):
+                free[rc[0], c] and free[r, rc[1]] and free[rc[0], rc[1]]):
             continue
         cells.append((r, c))
         pos.append(k)
@@ -211,6 +221,22 @@ class Quiet:
         return bool(still)
 
 
+class Rest:
+    """True once every cell is within ``tol`` of ``vl`` or moves slower than ``tol`` per
+    ``tau`` (s) between accepted points: the array has come to rest."""
+
+    def __init__(self, x0, cells, vl, tol, tau):
+        self.cells, self.vl, self.tol, self.tau = cells, vl, tol, tau
+        self.t, self.v = 0.0, np.asarray(x0, dtype=float)[cells]
+
+    def update(self, t, v):
+        b = v[self.cells]
+        near = np.abs(b - self.vl) <= self.tol
+        slow = np.abs(b - self.v) * self.tau <= self.tol * (t - self.t)
+        self.t, self.v = t, b
+        return bool(np.all(near | slow))
+
+
 @dataclass
 class Wave:
     """One stimulated wave: the winner (or None), its crossing and detection times (s)."""
@@ -235,6 +261,7 @@ class Chip:
         if reset not in ("physical", "ideal"):
             raise ValueError(f"reset must be 'physical' or 'ideal', not {reset!r}")
         targets = list(dict.fromkeys((int(r), int(c)) for r, c in targets))
+        t0 = time.perf_counter()
         self.spec = with_tp_tables(make_spec, mapdata, targets[0], params, ib=ib, ron=ron,
                                    k=k, mismatch=mismatch, cost=cost, neighbours=neighbours,
                                    diag_ron=diag_ron, **(gates or {}))
@@ -248,7 +275,10 @@ class Chip:
             self.stim[(r, c)] = name
             extra.append(Element(name, "I", (GROUND, f"n{r}_{c}"), 0.0))
         circuit = replace(circuit, elements=circuit.elements + tuple(extra))
+        t1 = time.perf_counter()
         self.sim = Simulator(circuit)
+        # wall time (s) of the chip's compile and its system build (a sweep's overheads)
+        self.setup_time = {"compile_time": t1 - t0, "build_time": time.perf_counter() - t1}
         self.shape = mapdata.shape
         h, w = self.shape
         self.nodes = self.sim.node_indices(GridCells.every(GridNames("n{}_{}", (h, w))))
@@ -260,10 +290,15 @@ class Chip:
         # each cell's bias and resting state: one value, or per cell (flat) with mismatch
         mm = self.spec.mismatched
         self.ib = cells.ib.ravel() if mm else self.spec.ib
-        self.vl = cells.vl.ravel() if mm else self.spec.vl
+        self.vl = cells.vl.ravel() if mm else self.spec.vl  # the armed state (CellArrays)
+        self.fires = cells.self_firing  # cells with no low state, or None
+        # the slowest time constant of J's first segment (a mismatched chip's rest test)
+        p = self.spec.params
+        self.tau = p.c_i * p.j_v[1] / (p.j_i[1] * float(np.min(cells.j_scale)))
         self.vw = self.spec.params.vw
         self.tp = estimate_tp(self.spec.params, self.spec.ib)
         q = self.spec.pulse
+        self.stim_start = q.td  # no crossing of the target's wave comes before it
         self.stim_end = q.td + q.tr + q.pw + q.tf
         self.timeout = self.stim_end + TIMEOUT_FACTOR * h * w * self.tp
         self.names_h = GridNames("rh{}_{}", (h, w - 1))
@@ -309,10 +344,11 @@ class Chip:
     def _bias(self, on):
         self.sim.set_dc(self.bias, self.ib if on else 0.0)
 
-    def _phase(self, done, what):
-        """Run from the current state with the current sources until ``done(v)``; return time."""
-        res = self.sim.tran(self.spec.tstep, PHASE_TSTOP, tmax=PHASE_TMAX, uic=True,
-                            record=False, x0=self.x, stop=lambda t, v: done(v))
+    def _phase(self, done, what, tmax=PHASE_TMAX):
+        """Run from the current state with the current sources until ``done(t, v)``; return
+        the time."""
+        res = self.sim.tran(self.spec.tstep, PHASE_TSTOP, tmax=tmax, uic=True,
+                            record=False, x0=self.x, stop=done)
         if res.stopped_at is None:
             raise SimulationError(f"{what} did not finish within {PHASE_TSTOP:g} s")
         self.x = res.final[: len(self.sim.nodes)]
@@ -323,14 +359,21 @@ class Chip:
 
         Physical: from the reset state, or from power-up (every cell at 0 V) the first time.
         """
+        cells, vl = self.nodes.ravel(), self.vl
         if self.reset_mode == "ideal":
             self.x = np.zeros(len(self.sim.nodes))
-            self.x[self.nodes.ravel()] = self.vl
-            return 0.0
+            self.x[cells] = vl
+            if self.fires is None:
+                return 0.0
         if self.x is None:
             self.x = np.zeros(len(self.sim.nodes))
-        cells, vl = self.nodes.ravel(), self.vl
-        return self._phase(lambda v: np.abs(v[cells] - vl).max() <= SETTLE_TOL, "arming")
+        if not self.spec.mismatched:
+            return self._phase(lambda t, v: np.abs(v[cells] - vl).max() <= SETTLE_TOL,
+                               "arming")
+        rest = Rest(self.x, cells, vl, SETTLE_TOL, self.tau)
+        # a cell with no low state may launch a wave: then steps no longer than a wave's
+        tmax = PHASE_TMAX if self.fires is None else self.spec.tstep
+        return self._phase(rest.update, "arming", tmax)
 
     def reset(self):
         """I_B off until every cell is at or below V_L, then on again; return the off time (s)."""
@@ -340,7 +383,7 @@ class Chip:
         cells, vl = self.nodes.ravel(), self.vl
         self._bias(False)
         try:
-            return self._phase(lambda v: bool(np.all(v[cells] <= vl)), "reset")
+            return self._phase(lambda t, v: bool(np.all(v[cells] <= vl)), "reset")
         finally:
             self._bias(True)
 

@@ -1,12 +1,16 @@
-"""What the chip did on one path problem, as one word (the ``outcome`` of bench results).
+"""What the chip did on one path problem, as one word: the ``outcome`` of a solve (``solve``,
+``cnnpath.solve``, sweep and bench results).
 
 ``OUTCOMES`` is the whole set, each with its meaning; ``outcome`` is the one place that
-decides which applies. docs/bench.md lists the same words.
+decides which applies. docs/controller.md and docs/bench.md list the same words.
 """
 
 OUTCOMES = {
     "optimal": "reached the target on a path as short as the optimum",
     "longer": "reached the target on a longer path than the optimum",
+    "spurious-wave": "some step's winner was already switched when the target's stimulus "
+                     "began: a wave from a cell other than the target (a cell with no low "
+                     "state) led the walk, whether or not it reached the target",
     "no-path": "no neighbour of the robot's cell switched before the timeout: no path found",
     "timeout": "the walk reached the controller's iteration limit before the target",
     "too-large": "not run: the map's larger side exceeds --max-side",
@@ -17,12 +21,15 @@ OUTCOMES = {
 REL_TOL = 1e-6
 
 
-def outcome(reached, reason=None, length=None, optimal=None, error=None):
+def outcome(reached, reason=None, length=None, optimal=None, error=None, spurious=False):
     """The outcome word of one solve: ``reached`` and the controller's ``reason`` (None,
     "no path" or "iteration limit"), the path's ``length`` against ``optimal``; ``error``
-    a failure message (a solve that raised)."""
+    a failure message (a solve that raised); ``spurious``: some winner had switched before
+    the stimulus (``SolveResult.spurious_steps``)."""
     if error is not None:
         return "error"
+    if spurious:
+        return "spurious-wave"
     if not reached:
         return {"no path": "no-path", "iteration limit": "timeout"}.get(reason, "error")
     if optimal is None or length is None:

@@ -233,12 +233,13 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                                        else "iteration limit")
         out.append(SolveResult(reached, path, its, "one-wave", reset, chip.tp,
                                bfs_optimum(mapdata, s, target), reason,
-                               source=mapdata.source, engine=dict(chip.sim.totals),
+                               source=mapdata.source, engine=engine_totals(chip),
                                mapdata=mapdata, target=target,
                                extra={**closed_gates(reason, mapdata, path[-1], target, chip),
                                       **cost_report(cost, mapdata.free, path, s, target,
                                                     reached)},
                                crossings=None if wave is None else wave.crossings,
+                               spurious_steps=spurious_steps(its, chip),
                                **_optima(mapdata, s, target, chip.n_neighbours)))
     wall = time.perf_counter() - t0
     for r in out:
@@ -323,13 +324,28 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
                        extra={**closed_gates(reason, final_map, rc, final_target, chip),
                               **cost_report(cost, final_map.free, path, start, final_target,
                                             reached)},
-                       engine=dict(chip.sim.totals) if chip is not None else {},
+                       engine=engine_totals(chip),
                        mapdata=final_map, target=final_target,
+                       spurious_steps=spurious_steps(its, chip),
                        **_optima(final_map, start, final_target, neighbours))
 
 
 def _k(k):
     return K_OPEN if k is None else float(k)
+
+
+def engine_totals(chip):
+    """The engine's statistics summed over the solve, with the chip's compile and build wall
+    times (``Chip.setup_time``); {} without a chip."""
+    return {} if chip is None else {**chip.sim.totals, **chip.setup_time}
+
+
+def spurious_steps(its, chip):
+    """Iterations whose winner crossed V_W before the stimulus began: switched by a wave that
+    did not start at the target (a cell with no low state fires as the array is armed)."""
+    if chip is None:
+        return 0
+    return sum(1 for it in its if it.winner is not None and it.wave < chip.stim_start)
 
 
 def _couplings(neighbours, diag_ron):

@@ -60,6 +60,20 @@ class SolveResult:
     crossings: np.ndarray | None = field(default=None, repr=False)
     neighbours: int = 4
     optimum_8: float | None = None  # 8 neighbours: the shortest length (``optimum_8``)
+    # steps whose winner had crossed V_W before the target's stimulus began (a wave from a
+    # cell other than the target: flows/outcomes.py)
+    spurious_steps: int = 0
+
+    @property
+    def outcome(self):
+        """What the chip did, one word of ``flows.outcomes.OUTCOMES`` (the JSON's
+        ``outcome``): the path's length against the optimum (BFS steps, with 8 neighbours
+        ``optimum_8``), a spurious wave, no path or the iteration limit."""
+        from .outcomes import outcome
+
+        optimal = self.optimum_8 if self.neighbours == 8 else self.bfs_optimum
+        return outcome(self.reached, self.reason, self.length, optimal,
+                       spurious=self.spurious_steps > 0)
 
     @property
     def iterations(self):
@@ -116,7 +130,8 @@ class SolveResult:
     def to_json(self):
         """The result as the JSON document ``cnnpath solve --json`` writes."""
         hw = self.hardware_time
-        doc = {"reached": self.reached, "path": [list(p) for p in self.path],
+        doc = {"reached": self.reached, "outcome": self.outcome,
+               "spurious_steps": self.spurious_steps, "path": [list(p) for p in self.path],
                "steps": self.steps, "iterations": self.iterations,
                "hardware_time": hw, "estimate_eq5": self.estimate_eq5,
                "bfs_optimum": self.bfs_optimum, "mode": self.mode, "reset": self.reset,

@@ -8,6 +8,9 @@ are inserted one transaction per batch; the case's key columns are the primary k
 resumed sweep never duplicates a case. A ``runs`` table keeps one row per ``sweep run`` that
 ran cases: when it started, its wall time, workers, cases run, the time spent inside them and
 whether it was interrupted.
+
+Files written before a column existed stay readable: a column a file lacks reads as NULL
+(None), and resuming such a file adds the column (``outcome`` came after the first studies).
 """
 
 import sqlite3
@@ -20,11 +23,13 @@ PARAM_COLUMNS = (("map", "TEXT"), ("start_row", "INTEGER"), ("start_col", "INTEG
                  *((k, "REAL") for k in GRID_KEYS), ("sample", "INTEGER"), ("seed", "INTEGER"))
 RESULT_COLUMNS = (("mode", "TEXT"), ("reached", "INTEGER"), ("steps", "INTEGER"),
                   ("bfs_optimum", "INTEGER"), ("excess", "INTEGER"), ("chip_time", "REAL"),
-                  ("wall_time", "REAL"), ("error", "TEXT"), ("version", "TEXT"))
+                  ("wall_time", "REAL"), ("error", "TEXT"), ("version", "TEXT"),
+                  ("outcome", "TEXT"), ("import_time", "REAL"), ("compile_time", "REAL"),
+                  ("build_time", "REAL"), ("jit_time", "REAL"))
 COLUMNS = tuple(name for name, _ in PARAM_COLUMNS + RESULT_COLUMNS)
 RUN_COLUMNS = (("started", "TEXT"), ("wall_time", "REAL"), ("workers", "INTEGER"),
                ("cases", "INTEGER"), ("busy_time", "REAL"), ("interrupted", "INTEGER"),
-               ("version", "TEXT"))
+               ("version", "TEXT"), ("startup_time", "REAL"))
 
 
 CASE_UNITS = (  # (table, column, unit, meaning)
@@ -50,6 +55,13 @@ CASE_UNITS = (  # (table, column, unit, meaning)
     ("cases", "wall_time", "s", "wall time of the case"),
     ("cases", "error", "", "why the case failed or did not reach the target"),
     ("cases", "version", "", "cnnpath version that ran the case"),
+    ("cases", "outcome", "", "what the chip did, one word (docs/controller.md; NULL: "
+                             "recorded before outcomes were)"),
+    ("cases", "import_time", "s", "wall time the case spent importing the solve (a worker's "
+                                  "first case)"),
+    ("cases", "compile_time", "s", "wall time compiling the chip (map to circuit)"),
+    ("cases", "build_time", "s", "wall time building the chip's system of equations"),
+    ("cases", "jit_time", "s", "wall time loading the compiled kernels (numba)"),
 )
 RUN_UNITS = (
     ("runs", "started", "UTC", "when the sweep run started (ISO 8601)"),
@@ -59,6 +71,7 @@ RUN_UNITS = (
     ("runs", "busy_time", "s", "time spent inside the cases"),
     ("runs", "interrupted", "0/1", "1 when the run was interrupted"),
     ("runs", "version", "", "cnnpath version of the run"),
+    ("runs", "startup_time", "s", "wall time until the scheduler and workers were up"),
 )
 
 
@@ -89,6 +102,11 @@ class ResultsDB:
                               "unit TEXT, meaning TEXT, PRIMARY KEY (\"table\", \"column\"))")
             self.conn.executemany("INSERT OR IGNORE INTO units VALUES (?, ?, ?, ?)",
                                   self.UNITS)
+            for table, schema in ((self.TABLE, self.SCHEMA), ("runs", RUN_COLUMNS)):
+                have = table_columns(self.conn, table)
+                for name, kind in schema:
+                    if name not in have:  # a file from before the column: NULL in old rows
+                        self.conn.execute(f'ALTER TABLE {table} ADD COLUMN "{name}" {kind}')
             row = self.conn.execute("SELECT value FROM meta WHERE key = 'spec'").fetchone()
             if row is None:
                 self.conn.execute("INSERT INTO meta VALUES ('spec', ?)", (spec_digest,))
@@ -109,15 +127,17 @@ class ResultsDB:
         if rows:
             names = [n for n, _ in self.SCHEMA]
             with self.conn:
-                self.conn.executemany(f"INSERT OR IGNORE INTO {self.TABLE} "
+                self.conn.executemany(f"INSERT OR IGNORE INTO {self.TABLE} ({quoted(names)}) "
                                       f"VALUES ({', '.join('?' * len(names))})",
                                       [tuple(r[c] for c in names) for r in rows])
 
     def add_run(self, run):
         """Record one ``sweep run`` (a dict with every ``RUN_COLUMNS`` name)."""
         with self.conn:
-            self.conn.execute(f"INSERT INTO runs VALUES ({', '.join('?' * len(RUN_COLUMNS))})",
-                              tuple(run[n] for n, _ in RUN_COLUMNS))
+            names = [n for n, _ in RUN_COLUMNS]
+            self.conn.execute(f"INSERT INTO runs ({quoted(names)}) "
+                              f"VALUES ({', '.join('?' * len(names))})",
+                              tuple(run[n] for n in names))
 
     def close(self):
         self.conn.close()
@@ -128,10 +148,26 @@ def quoted(names):
     return ", ".join(f'"{n}"' for n in names)
 
 
+def table_columns(conn, table):
+    """The column names of ``table`` in the open database ``conn`` (empty when missing)."""
+    return {r[1] for r in conn.execute(f"PRAGMA table_info({table})")}
+
+
 def read_rows(path):
-    """Every row of a results file as dicts, in key order; raise SpecError when unreadable."""
-    return read_query(path, f"SELECT {', '.join(COLUMNS)} FROM cases "
-                            f"ORDER BY {', '.join(KEY_COLUMNS)}", COLUMNS)
+    """Every row of a results file as dicts, in key order (a column the file lacks: None);
+    raise SpecError when unreadable."""
+    return read_table(path, "cases", COLUMNS, quoted(KEY_COLUMNS))
+
+
+def read_table(path, table, columns, order, what="sweep"):
+    """The rows of ``table`` as dicts of ``columns`` (None for a column the file lacks),
+    ordered by the SQL ``order``; SpecError when the file has no such table."""
+    have = read_query(path, f"PRAGMA table_info({table})", ("cid", "name"), what)
+    names = {r["name"] for r in have}
+    if not names:
+        raise SpecError(f"not a {what} results file (no such table: {table})", file=str(path))
+    cols = ", ".join(f'"{c}"' if c in names else f'NULL AS "{c}"' for c in columns)
+    return read_query(path, f"SELECT {cols} FROM {table} ORDER BY {order}", columns, what)
 
 
 def read_runs(path, what="sweep"):
@@ -139,8 +175,7 @@ def read_runs(path, what="sweep"):
     runs were recorded)."""
     names = tuple(n for n, _ in RUN_COLUMNS)
     try:
-        return read_query(path, f"SELECT {', '.join(names)} FROM runs ORDER BY rowid", names,
-                          what)
+        return read_table(path, "runs", names, "rowid", what)
     except SpecError as e:
         if "no such table: runs" in str(e):
             return []

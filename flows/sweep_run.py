@@ -21,14 +21,21 @@ from .sweep_db import ResultsDB
 from .sweep_spec import KEY_COLUMNS
 
 
-def run_case(case, mapdata, mode):
-    """One case's result row (the case's columns plus the results)."""
+def run_case(case, mapdata, mode=None):
+    """One case's result row (the case's columns plus the results; ``outcome`` the solve's,
+    "error" when it raised; ``OVERHEADS``: wall time spent importing the solve, compiling the
+    chip, building its system and loading the compiled kernels)."""
+    t0 = time.perf_counter()
+    from cnnpath.mna import jit
+
     from .controller import Timing
     from .solve import solve
 
-    t0 = time.perf_counter()
+    t_import, jit0 = time.perf_counter() - t0, jit.LOAD_TIME[0]
+    mode = case.get("mode", mode)
     row = dict(case, mode=mode, reached=0, steps=None, bfs_optimum=None, excess=None,
-               chip_time=None, error=None, version=__version__)
+               chip_time=None, error=None, version=__version__, outcome="error",
+               import_time=t_import, compile_time=None, build_time=None, jit_time=None)
     try:
         mismatch = Mismatch(sigma_j=case["sigma_j"], sigma_v=case["sigma_v"],
                             sigma_g=case["sigma_g"], sigma_ib=case["sigma_ib"], seed=case["seed"])
@@ -36,15 +43,21 @@ def run_case(case, mapdata, mode):
                     [(case["target_row"], case["target_col"])], mode=mode, ib=case["ib"],
                     timing=Timing(scan_period=case["scan_period"]), mismatch=mismatch)
         row.update(reached=int(res.reached), steps=res.steps, bfs_optimum=res.bfs_optimum,
-                   chip_time=float(res.hardware_time["total"]), error=res.reason)
+                   chip_time=float(res.hardware_time["total"]), error=res.reason,
+                   outcome=res.outcome, compile_time=res.engine.get("compile_time"),
+                   build_time=res.engine.get("build_time"))
         if res.reached and res.bfs_optimum is not None and res.bfs_optimum >= 0:
             row["excess"] = res.steps - res.bfs_optimum
     except CnnpathError as e:
         row["error"] = str(e)
     except Exception as e:  # noqa: BLE001 - one failing case must not stop the sweep
         row["error"] = f"{type(e).__name__}: {e}"
+    row["jit_time"] = jit.LOAD_TIME[0] - jit0
     row["wall_time"] = time.perf_counter() - t0
     return row
+
+
+OVERHEADS = ("import_time", "compile_time", "build_time", "jit_time")
 
 
 def pending(spec, db):
@@ -93,7 +106,7 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
     cluster = None
     own = client is None
     started, t0 = datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
-    finished, busy, nworkers, complete = 0, 0.0, 0, False
+    finished, busy, nworkers, complete, startup = 0, 0.0, 0, False, None
     total = len(jobs)
     try:
         if own and scheduler:  # its address was checked before the results file was made
@@ -108,6 +121,7 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
                                    silence_logs=logging.ERROR)
             client = Client(cluster)
         nworkers = len(client.scheduler_info().get("workers", {}))
+        startup = time.perf_counter() - t0  # scheduler and worker processes up
         link = _dashboard(client)
         if link:
             say(f"Dask dashboard: {link}")
@@ -126,7 +140,7 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
             db.add_run(dict(started=started.isoformat(timespec="seconds"),
                             wall_time=time.perf_counter() - t0, workers=nworkers,
                             cases=finished, busy_time=busy, interrupted=int(not complete),
-                            version=__version__))
+                            version=__version__, startup_time=startup))
         if own and client is not None:
             client.close()
         if cluster is not None:

@@ -13,6 +13,13 @@
     ib = [20e-6, 21e-6]
     sigma_j = [0, 0.02]
 
+    [[points]]              # optional: single grid points added to the product
+    mode = "hardware"       # each with its own mode, samples and maps (default: the spec's)
+    ib = 21e-6
+    sigma_j = 0.02
+    samples = 2
+    maps = ["room.png"]
+
 Every grid point gets ``samples`` cases per map pair. A case's chip seed comes from the spec
 seed, the map and the sample index only: chip k is the same draw at every grid point (common
 random numbers), so grid points differ by their parameters, not by their luck. Nothing here
@@ -36,7 +43,8 @@ except ModuleNotFoundError:  # Python 3.10: the sweep extra installs tomli
     import tomli as tomllib
 
 GRID_KEYS = ("ib", "sigma_j", "sigma_v", "sigma_g", "sigma_ib", "scan_period")
-TOP_KEYS = ("seed", "samples", "mode", "maps", "grid")
+TOP_KEYS = ("seed", "samples", "mode", "maps", "grid", "points")
+POINT_KEYS = (*GRID_KEYS, "mode", "samples", "maps")
 MAP_KEYS = ("path", "pairs", "random", "min_distance")
 MODES = ("one-wave", "hardware")
 PAIR_TRIES = 1000  # random targets tried per wanted pair before giving up
@@ -63,6 +71,7 @@ class Spec:
     maps: tuple
     grid: dict  # key -> tuple of values, every GRID_KEYS key present
     text: str  # the spec file as read (its digest identifies a results database)
+    extra: tuple = ()  # ``[[points]]``: (point dict, mode, samples, map names) each
 
     @property
     def digest(self):
@@ -74,14 +83,19 @@ class Spec:
         return [dict(zip(keys, vals)) for vals in itertools.product(*(self.grid[k] for k in keys))]
 
     def cases(self):
-        """Every case as a dict of the results table's parameter columns."""
+        """Every case as a dict of the results table's parameter columns and its ``mode``:
+        the grid's product, then the ``[[points]]``."""
+        runs = [(p, self.mode, self.samples, None) for p in self.points()]
+        runs += list(self.extra)
         out = []
         for m in self.maps:
             for (sr, sc, tr, tc) in m.pairs:
-                for point in self.points():
-                    for k in range(self.samples):
+                for point, mode, samples, names in runs:
+                    if names is not None and m.name not in names:
+                        continue
+                    for k in range(samples):
                         out.append(dict(map=m.name, start_row=sr, start_col=sc, target_row=tr,
-                                        target_col=tc, **point, sample=k,
+                                        target_col=tc, **point, mode=mode, sample=k,
                                         seed=chip_seed(self.seed, m.name, k)))
         return out
 
@@ -92,8 +106,9 @@ def chip_seed(seed, map_name, sample):
     return int.from_bytes(digest[:7], "little")
 
 
-# the columns that identify a case (every parameter column but the derived seed)
-KEY_COLUMNS = ("map", "start_row", "start_col", "target_row", "target_col", *GRID_KEYS, "sample")
+# the columns that identify a case (every parameter column but the derived seed, and the mode)
+KEY_COLUMNS = ("map", "start_row", "start_col", "target_row", "target_col", *GRID_KEYS, "mode",
+               "sample")
 
 
 def read_spec(path, load_map):
@@ -129,7 +144,43 @@ def read_spec(path, load_map):
                     for i, m in enumerate(maps))
     if len({e.name for e in entries}) != len(entries):
         raise SpecError("maps: the same map path is given twice", file=where)
-    return Spec(seed, samples, mode, entries, values, text)
+    points = d.get("points", [])
+    if not isinstance(points, list):
+        raise SpecError("points must be a list of tables ([[points]])", file=where)
+    base = {k: v[0] for k, v in values.items()}
+    extra = tuple(_point(p, i, base, mode, samples, {e.name for e in entries}, where)
+                  for i, p in enumerate(points))
+    spec = Spec(seed, samples, mode, entries, values, text, extra)
+    keys = [tuple(c[k] for k in KEY_COLUMNS) for c in spec.cases()]
+    if len(set(keys)) != len(keys):
+        raise SpecError("points: a point repeats a case of the grid or of another point",
+                        file=where)
+    return spec
+
+
+def _point(p, i, base, mode, samples, names, where):
+    """One ``[[points]]`` table: (grid point, mode, samples, map names or None); a grid key
+    it does not give takes the grid's first value."""
+    key = f"points[{i}]"
+    if not isinstance(p, dict):
+        raise SpecError(f"{key} must be a table", file=where)
+    _unknown(p, POINT_KEYS, f"{key}.", where)
+    point = dict(base)
+    for k in GRID_KEYS:
+        if k in p:
+            if isinstance(p[k], list):
+                raise SpecError(f"{key}.{k}: one value (a point, not a grid)", file=where)
+            point[k] = _values(p[k], f"grid.{k}", where)[0]
+    m = p.get("mode", mode)
+    if m not in MODES:
+        raise SpecError(f"{key}.mode: {m!r} is not one of {', '.join(MODES)}", file=where)
+    n = _int(p.get("samples", samples), f"{key}.samples", where, low=1)
+    maps = p.get("maps")
+    if maps is not None:
+        if not isinstance(maps, list) or not maps or not all(x in names for x in maps):
+            raise SpecError(f"{key}.maps: a list of the spec's map paths", file=where)
+        maps = tuple(maps)
+    return point, m, n, maps
 
 
 def defaults():

@@ -28,12 +28,15 @@ numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 ``NUMBA_CACHE_DIR``) makes later processes load the machine code instead of compiling it.
 """
 
+import time
+
 from . import accel
 
 MIN_SIZE = 2500  # unknowns (or cells) of an array below which the NumPy code is used
 START_WORK = 3e8  # element-passes in the NumPy code before the kernels are loaded
 _KERNELS = None  # the kernels' module, False when unavailable, None before loading
 _work = 0.0  # element-passes reported so far
+LOAD_TIME = [0.0]  # wall time (s) this process spent importing numba and the kernels
 
 
 def enabled():
@@ -65,6 +68,7 @@ def kernels(size=None, work=0.0):
                 return None
     if _KERNELS is None:
         _KERNELS = False
+        t0 = time.perf_counter()
         try:
             import numba  # noqa: F401
         except ImportError:
@@ -72,6 +76,7 @@ def kernels(size=None, work=0.0):
         else:
             from . import jitkernels
             _KERNELS = jitkernels
+        LOAD_TIME[0] += time.perf_counter() - t0
     return _KERNELS or None
 
 

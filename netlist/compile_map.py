@@ -99,7 +99,13 @@ class CompileSpec:
 class CellArrays:
     """Per-cell bias ``ib``, stable states ``vl``, ``vh``, law scale and shift (H, W), and the
     pass gates' on-conductance factors ``gate_scale`` ((H, W-1), (H-1, W)) or None, and
-    ``diag_scale`` ((H-1, W-1) twice) for the diagonal gates of 8 neighbours, or None."""
+    ``diag_scale`` ((H-1, W-1) twice) for the diagonal gates of 8 neighbours, or None.
+
+    A mismatch draw may leave a cell with one equilibrium only (``CellParams.rest_states_of``);
+    it is simulated all the same. ``vl`` is each cell's armed state: V_L, or for a cell with
+    no low state (``self_firing``: alone, it would switch by itself) the voltage of its law's
+    peak, where that state vanished (its coupled neighbours may hold it there or not: the
+    simulation decides); ``vh`` of a cell with no high state is its V_L."""
 
     ib: np.ndarray
     vl: np.ndarray
@@ -108,6 +114,7 @@ class CellArrays:
     v_shift: np.ndarray
     gate_scale: tuple | None
     diag_scale: tuple | None = None
+    self_firing: np.ndarray | None = None  # (H, W) bool: no low state; None: no such cell
 
     @classmethod
     def of(cls, spec, shape):
@@ -117,10 +124,14 @@ class CellArrays:
             return cls(full(spec.ib), full(spec.vl), full(spec.vh), full(1.0), full(0.0), cost)
         d = spec.mismatch.draw(shape)
         ib = spec.ib * d.ib_scale
-        vl, vh = spec.params.stable_states_of(ib, d.j_scale, d.v_shift)
+        vl, vh = spec.params.rest_states_of(ib, d.j_scale, d.v_shift)
+        fires = np.isnan(vl)
+        vl = np.where(fires, spec.params.peak[0] + d.v_shift, vl)
+        vh = np.where(np.isnan(vh), vl, vh)
         diag = spec.mismatch.draw_diagonal(shape) if spec.neighbours == 8 else None
         return cls(ib, vl, vh, d.j_scale, d.v_shift,
-                   combine_scale((d.gh_scale, d.gv_scale), cost), diag)
+                   combine_scale((d.gh_scale, d.gv_scale), cost), diag,
+                   fires if fires.any() else None)
 
     def terms(self, nominal, r, c):
         """The law of cell (r, c), J_i(v) = s J(v - d), from the nominal ``law_terms``."""
@@ -389,7 +400,9 @@ def write_netlist(mapdata, spec, out):
         vals = " ".join(format_value(x) for x in (q.v1, q.v2, q.td, q.tr, q.tf, q.pw, q.per))
         out.write(f"istim 0 {t} PULSE({vals})\n")
     if not spec.op:
-        out.write("\n* initial state: every cell at V_L\n")
+        out.write("\n* initial state: every cell at V_L"
+                  + (" (J's peak where a cell has no low state)" if cells.self_firing is not None
+                     else "") + "\n")
         vl = value_text(cells.vl)
         for r in range(h):
             items = [f"V(n{r}_{c})={v}" for c, v in zip(cols, vl[r])]

@@ -108,6 +108,45 @@ def test_bad_specs_are_one_line_naming_the_key_and_write_nothing(spec_dir, edit,
     assert not out.exists()
 
 
+POINTS = """
+[[points]]
+mode = "hardware"
+sigma_j = 0.03
+samples = 1
+maps = ["roomlet.txt"]
+"""
+
+
+def test_points_add_single_grid_points_in_their_own_mode(spec_dir):
+    (spec_dir / "p.toml").write_text(SPEC + POINTS)
+    spec = read_spec(spec_dir / "p.toml", load_map)
+    extra = [c for c in spec.cases() if c["mode"] == "hardware"]
+    assert len(spec.cases()) == CASES + 2  # one chip on each of roomlet's two pairs
+    assert {(c["map"], c["sigma_j"], c["sigma_g"], c["ib"], c["sample"]) for c in extra} == {
+        ("roomlet.txt", 0.03, 0.0, 21e-6, 0)}
+    # the same chip as the grid's one-wave case of that point, solved in hardware mode
+    twin = [c for c in spec.cases() if c["mode"] == "one-wave" and c["sigma_j"] == 0.03
+            and c["sigma_g"] == 0 and c["map"] == "roomlet.txt" and c["sample"] == 0]
+    assert [c["seed"] for c in extra] == [c["seed"] for c in twin]
+    from cnnpath.flows.sweep_run import run_case
+
+    row = run_case(extra[0], load_map(spec_dir / "roomlet.txt"))
+    assert row["mode"] == "hardware" and row["error"] is None, row
+    assert row["reached"] and row["outcome"] == "optimal"
+
+
+@pytest.mark.parametrize("point,word", [
+    ("sigma_j = 0.03", "sigma_j = [0.03]"),
+    ('mode = "hardware"', 'mode = "fast"'),
+    ('maps = ["roomlet.txt"]', 'maps = ["other.txt"]'),
+    ('mode = "hardware"', 'mode = "one-wave"'),  # repeats a case of the grid
+])
+def test_bad_points_are_refused_naming_the_point(spec_dir, point, word):
+    (spec_dir / "p.toml").write_text(SPEC + POINTS.replace(point, word))
+    with pytest.raises(SpecError, match=r"points"):
+        read_spec(spec_dir / "p.toml", load_map)
+
+
 def test_a_results_file_of_another_spec_is_refused(spec_dir):
     from cnnpath.flows.sweep_db import ResultsDB
 
@@ -248,10 +287,15 @@ def test_report_writes_table_csv_json_and_png(reference, tmp_path):
     r = CliRunner().invoke(cli, ["sweep", "report", str(d / "r.sqlite"), "--csv", str(out["csv"]),
                                  "--json", str(out["json"]), "--png", str(out["png"])])
     assert r.exit_code == 0, r.output
-    # header, rule, one line per grid point; the maps (two) and the one run, each a table
-    assert r.stdout.count("\n") == 2 + 4 + 1 + 2 + 2 + 1 + 2 + 1
+    # header, rule, one line per grid point; the outcome counts per grid point; the maps
+    # (two), the one run and the five overheads, each a table
+    assert r.stdout.count("\n") == 2 + 4 + 1 + 2 + 4 + 1 + 2 + 2 + 1 + 2 + 1 + 1 + 2 + 5
+    assert "| 21 | 0 | 0 | 0 | 0 | 1 | one-wave | 8 | 8 |" in r.stdout  # 8 cases, 8 optimal
     assert "| roomlet.txt | 2 |" in r.stdout
-    assert "| 2 | %d |" % CASES in r.stdout.splitlines()[-1]
+    lines = r.stdout.splitlines()
+    assert "| 2 | %d |" % CASES in lines[-9]
+    # every overhead measured in every case (process start: the run's, over its cases)
+    assert [ln.split(" | ")[1] for ln in lines[-5:]] == [str(CASES)] * 5, lines[-5:]
     assert r.stderr.splitlines() == [f"wrote {out['csv']}: the summary as CSV",
                                      f"wrote {out['json']}: the summary as JSON",
                                      f"wrote {out['png']}: the summary as a figure (PNG)"]
@@ -263,6 +307,38 @@ def test_report_writes_table_csv_json_and_png(reference, tmp_path):
     assert out["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     nominal = summary[0]
     assert (nominal["sigma_j"], nominal["sigma_g"], nominal["success"]) == (0, 0, 1.0)
+
+
+def test_every_case_has_an_outcome_in_the_results(reference):
+    from cnnpath.flows.outcomes import OUTCOMES
+
+    _, rows = reference
+    assert all(r["outcome"] in OUTCOMES for r in rows)
+    assert all(r["outcome"] == ("optimal" if r["excess"] == 0 else "longer")
+               for r in rows if r["reached"])
+    nominal = [r for r in rows if r["sigma_j"] == 0 and r["sigma_g"] == 0]
+    assert {r["outcome"] for r in nominal} == {"optimal"}
+
+
+def test_a_results_file_without_outcomes_is_read_and_resumed(reference, tmp_path):
+    """A file written before the outcome column: its rows read NULL, the report counts them
+    as not recorded, and resuming it adds the column without losing a row."""
+    d, rows = reference
+    old = tmp_path / "old.sqlite"
+    old.write_bytes((d / "r.sqlite").read_bytes())
+    with sqlite3.connect(old) as c:
+        c.execute("ALTER TABLE cases DROP COLUMN outcome")
+    back = table(old)
+    assert [r["outcome"] for r in back] == [None] * len(rows)
+    assert [{**r, "outcome": None} for r in rows] == back
+    r = CliRunner().invoke(cli, ["sweep", "report", str(old)])
+    assert r.exit_code == 0, r.output
+    assert "| cases | not recorded |" in r.stdout and "| 8 | 8 |" in r.stdout
+    spec = read_spec(d / "spec.toml", load_map)
+    assert run_sweep(spec, old, load_map) == (0, CASES)  # nothing pending: nothing run
+    with sqlite3.connect(old) as c:
+        assert "outcome" in {x[1] for x in c.execute("PRAGMA table_info(cases)")}
+    assert table(old) == back
 
 
 def test_results_file_explains_itself(reference):
@@ -298,7 +374,7 @@ def test_results_hold_plain_values_only(reference):
     assert types <= {"integer", "real", "text", "null"}
 
 
-@pytest.mark.parametrize("name, cases", [("sweep.toml", 12), ("mismatch-study.toml", 2700)])
+@pytest.mark.parametrize("name, cases", [("sweep.toml", 12), ("mismatch-study.toml", 1510)])
 def test_shipped_specs_read(name, cases):
     spec = read_spec(Path(__file__).resolve().parents[2] / "examples" / name, load_map)
     assert len(spec.cases()) == cases

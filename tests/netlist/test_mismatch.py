@@ -93,9 +93,21 @@ def test_resting_states_solve_each_cell_law():
         assert d.j_scale[r, col] * p.J(vl - d.v_shift[r, col]) == pytest.approx(ib, rel=1e-9)
 
 
-def test_a_cell_that_is_no_longer_bistable_is_named():
+def test_a_cell_that_is_no_longer_bistable_is_compiled_from_its_peak():
+    """A draw that leaves cells without a low state is compiled, not refused: each such cell
+    starts at its law's peak (where the low state vanished), the others at V_L."""
+    p = load_params()
+    m = Mismatch(sigma_j=0.3, seed=1)
     with pytest.raises(CnnpathError, match=r"cell \d+,\d+ is not bistable"):
-        compile_map(ROOMLET, (0, 0), mismatch=Mismatch(sigma_j=0.3, seed=1))
+        p.stable_states_of(p.ib, m.draw(ROOMLET.shape).j_scale)
+    c = compile_map(ROOMLET, (0, 0), mismatch=m)
+    d = m.draw(ROOMLET.shape)
+    fires = p.ib / d.j_scale >= p.peak[1]
+    assert fires.any() and (~fires).any()
+    for node, v in c.ic.items():
+        r, col = map(int, node[1:].split("_"))
+        want = p.peak[0] if fires[r, col] else p.stable_states_of(p.ib, d.j_scale[r, col])[0]
+        assert v == pytest.approx(want, abs=1e-12)
 
 
 def test_mismatched_netlist_reads_back_into_the_same_circuit():

@@ -25,12 +25,17 @@ def test_a_scale_below_the_valley_is_named():
     assert jv < p.ib < jp
 
 
-def test_a_mismatch_draw_below_the_valley_is_refused():
+def test_a_mismatch_draw_below_the_valley_is_refused_as_bistable_and_compiled():
     """sigma_j = 30 with seed 10 on a 9 x 9 map: 15 cells below the valley, none above the
-    peak (checked here), so only the valley side of the check can refuse it."""
+    peak (checked here), so only the valley side of the check can refuse it; the chip
+    compiles (such a cell has no high state: its only state, V_L, serves as both)."""
     p = load_params()
     m = Mismatch(sigma_j=30.0, seed=10)
-    y = p.ib / m.draw((9, 9)).j_scale
+    scale = m.draw((9, 9)).j_scale
+    y = p.ib / scale
     assert (y <= p.valley[1]).sum() > 0 and not (y >= p.peak[1]).any()
     with pytest.raises(CnnpathError, match=r"cell \d+,\d+ is not bistable"):
-        compile_map(from_free(np.ones((9, 9), bool), "free"), (0, 0), mismatch=m)
+        p.stable_states_of(p.ib, scale)
+    vl, vh = p.rest_states_of(p.ib, scale)
+    assert np.isnan(vh[y <= p.valley[1]]).all() and np.isfinite(vl).all()
+    compile_map(from_free(np.ones((9, 9), bool), "free"), (0, 0), mismatch=m)

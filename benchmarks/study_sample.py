@@ -1,0 +1,90 @@
+"""A sweep study's throughput from a fixed sample of its cases, and the whole study's expected
+wall time.
+
+    python3 benchmarks/study_sample.py [--spec benchmarks/study-frozen.toml] [--fraction 0.1]
+                                       [--workers 2] [--keep FILE]
+
+``benchmarks/study-frozen.toml`` is the mismatch study's spec as it was before every drawn
+chip was simulated (2700 cases), kept unchanged so that speed work is measured on the same
+cases before and after. The spec is copied with its maps (from ``examples/``, where the
+study's maps live) into a temporary folder, so its map names, and with them the chips'
+seeds, are the study's. A fixed share of its cases (``--fraction``, drawn with a fixed seed:
+the same cases every time) runs on a local Dask cluster of ``--workers`` processes, as
+``cnnpath sweep run`` runs them. Printed: cases, wall time, cases per second, the median and
+mean case time, the whole study's expected wall time at that rate, and the sweep report's
+outcome and overhead tables of the sample (process start, import, compile, system build,
+JIT). ``--keep FILE`` keeps the sample's results file.
+"""
+
+import argparse
+import shutil
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cnnpath.flows import sweep_report as rep
+from cnnpath.flows.sweep_db import ResultsDB, read_rows, read_runs
+from cnnpath.flows.sweep_run import run_case, run_tasks
+from cnnpath.flows.sweep_spec import read_spec, tomllib
+from cnnpath.netlist.maps import load_map
+from cnnpath.version import __version__
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE_SEED = 2026  # the sample's cases are the same on every run
+
+
+def sample(cases, fraction):
+    """The indices (sorted) of a fixed ``fraction`` of ``cases``."""
+    n = max(1, round(fraction * len(cases)))
+    rng = np.random.default_rng(SAMPLE_SEED)
+    return sorted(rng.choice(len(cases), size=n, replace=False).tolist())
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--spec", type=Path, default=ROOT / "benchmarks" / "study-frozen.toml")
+    ap.add_argument("--maps-dir", type=Path, default=ROOT / "examples")
+    ap.add_argument("--fraction", type=float, default=0.1)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--keep", type=Path, help="keep the sample's results file here")
+    a = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        spec_path = tmp / a.spec.name
+        shutil.copyfile(a.spec, spec_path)
+        for m in tomllib.loads(spec_path.read_text())["maps"]:
+            shutil.copyfile(a.maps_dir / m["path"], tmp / m["path"])
+        spec = read_spec(spec_path, load_map)
+        cases = spec.cases()
+        chosen = [cases[i] for i in sample(cases, a.fraction)]
+        maps = {m.name: load_map(m.path) for m in spec.maps}
+        db_path = tmp / "sample.sqlite"
+        db = ResultsDB(db_path, spec.digest + "-sample", spec.text, __version__)
+        t0 = time.perf_counter()
+        try:
+            run_tasks(run_case, [(c, maps[c["map"]], spec.mode) for c in chosen], db,
+                      workers=a.workers, say=lambda text: None)
+        finally:
+            db.close()
+        wall = time.perf_counter() - t0
+        rows, runs = read_rows(db_path), read_runs(db_path)
+        if a.keep:
+            shutil.copyfile(db_path, a.keep)
+    times = [r["wall_time"] for r in rows]
+    rate = len(rows) / wall
+    print(f"{a.spec.name}: {len(rows)} of {len(cases)} cases ({a.fraction:.0%}, sample seed "
+          f"{SAMPLE_SEED}), {a.workers} workers\n")
+    print("| cases | wall s | cases / s | median case s | mean case s | "
+          "expected study wall h |")
+    print("|---|---|---|---|---|---|")
+    print(f"| {len(rows)} | {wall:.1f} | {rate:.3f} | {statistics.median(times):.2f} | "
+          f"{statistics.fmean(times):.2f} | {len(cases) / rate / 3600:.2f} |\n")
+    print(rep.outcome_table(rows))
+    print(rep.overhead_table(rows, runs), end="")
+
+
+if __name__ == "__main__":
+    main()

@@ -401,7 +401,8 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
     ``gates``, ``vgate``, ``gate_model``: MOS pass gates as for ``compile_map``.
     ``progress(done, total, steps)`` after each iteration.
 
-    The result has ``reached``, ``path`` [(r, c), ...], ``steps``, ``iterations`` (their
+    The result has ``reached``, ``outcome`` (one word, docs/controller.md "Outcomes"; with
+    ``spurious_steps``), ``path`` [(r, c), ...], ``steps``, ``iterations`` (their
     count; the records are ``per_iteration``), ``hardware_time``, ``estimate_eq5``, ``bfs_optimum``, ``mode``,
     ``reset``, ``tp``, ``reason``, ``wall_time``, ``map`` (the source), with 8 neighbours
     ``length`` and ``optimum_8``, and ``to_dict()``: the JSON of ``cnnpath solve --json``.

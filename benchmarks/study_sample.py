@@ -75,8 +75,8 @@ def main(argv=None):
             shutil.copyfile(db_path, a.keep)
     times = [r["wall_time"] for r in rows]
     rate = len(rows) / wall
-    print(f"{a.spec.name}: {len(rows)} of {len(cases)} cases ({a.fraction:.0%}, sample seed "
-          f"{SAMPLE_SEED}), {a.workers} workers\n")
+    print(f"{a.spec.name}: {len(rows)} of {len(cases)} cases ({a.fraction * 100:g} %, "
+          f"sample seed {SAMPLE_SEED}), {a.workers} workers\n")
     print("| cases | wall s | cases / s | median case s | mean case s | "
           "expected study wall h |")
     print("|---|---|---|---|---|---|")

@@ -158,7 +158,8 @@ def run_instance(row, free, options):
             out["error"] = (f"the scenario's optimum {optimal:.6f} is not A*'s "
                             f"{'no path' if planned is None else f'{planned:.6f}'} on this "
                             "map (the map or the conventions differ)")
-        out["outcome"] = outcome(res.reached, res.reason, res.length, optimal, out["error"])
+        out["outcome"] = outcome(res.reached, res.reason, res.length, optimal, out["error"],
+                                 spurious=res.spurious_steps > 0)
         if out["outcome"] == "optimal":
             out["excess"] = 0.0  # within the optimum's rounding (8 decimals in a scenario)
         if not res.reached and out["error"] is None:

@@ -23,8 +23,9 @@ what the peripheral hardware does, in simulated time:
 * ``flood(target, watch)``: one wave with every cell's first V_W crossing (one-wave mode).
 
 The winner scan: at every scan instant k * ``scan_period`` the neighbours of RC that are free
-in the programmed map are read in ``SCAN_ORDER`` (north, east, south, west), with 8 neighbours in ``SCAN_ORDER_8`` (those four,
-then north-east, south-east, south-west, north-west); the first one that has reached V_W is
+in the programmed map are read in ``SCAN_ORDER`` (north, east, south, west), with 8
+neighbours in ``SCAN_ORDER_8`` (those four, then north-east, south-east, south-west,
+north-west); the first one that has reached V_W is
 the winner, and a diagonal winner moves the robot diagonally. A diagonal neighbour is scanned
 only where the move is allowed, its 2x2 block all free in the programmed map (no corner
 cutting): across a blocked corner the wave reaches that cell by another way, and its crossing
@@ -344,13 +345,13 @@ class Chip:
     def _bias(self, on):
         self.sim.set_dc(self.bias, self.ib if on else 0.0)
 
-    def _phase(self, done, what, tmax=PHASE_TMAX):
+    def _phase(self, done, what, tmax=PHASE_TMAX, tstop=PHASE_TSTOP):
         """Run from the current state with the current sources until ``done(t, v)``; return
         the time."""
-        res = self.sim.tran(self.spec.tstep, PHASE_TSTOP, tmax=tmax, uic=True,
+        res = self.sim.tran(self.spec.tstep, tstop, tmax=tmax, uic=True,
                             record=False, x0=self.x, stop=done)
         if res.stopped_at is None:
-            raise SimulationError(f"{what} did not finish within {PHASE_TSTOP:g} s")
+            raise SimulationError(f"{what} did not finish within {tstop:g} s")
         self.x = res.final[: len(self.sim.nodes)]
         return float(res.stopped_at)
 
@@ -371,9 +372,11 @@ class Chip:
             return self._phase(lambda t, v: np.abs(v[cells] - vl).max() <= SETTLE_TOL,
                                "arming")
         rest = Rest(self.x, cells, vl, SETTLE_TOL, self.tau)
-        # a cell with no low state may launch a wave: then steps no longer than a wave's
-        tmax = PHASE_TMAX if self.fires is None else self.spec.tstep
-        return self._phase(rest.update, "arming", tmax)
+        if self.fires is None:
+            return self._phase(rest.update, "arming")
+        # a cell with no low state may launch a wave: a wave's steps and time limit
+        return self._phase(rest.update, "arming", self.spec.tstep,
+                           max(PHASE_TSTOP, self.timeout))
 
     def reset(self):
         """I_B off until every cell is at or below V_L, then on again; return the off time (s)."""

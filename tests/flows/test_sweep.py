@@ -18,7 +18,7 @@ from cnnpath.flows.cli import main as cli
 from cnnpath.flows.solve import solve
 from cnnpath.flows.sweep_db import COLUMNS, read_rows, read_runs
 from cnnpath.flows.sweep_report import summarise, wilson
-from cnnpath.flows.sweep_run import run_sweep
+from cnnpath.flows.sweep_run import OVERHEADS, run_sweep
 from cnnpath.flows.sweep_spec import SpecError, read_spec
 from cnnpath.netlist.couplings import bfs_distances, free_regions
 from cnnpath.netlist.maps import from_ascii, load_map
@@ -44,6 +44,7 @@ sigma_j = [0, 0.03]
 sigma_g = [0, 0.05]
 """
 CASES = (2 + 2) * 4 * 2  # pairs x grid points x samples
+TIMES = ("wall_time", *OVERHEADS)
 
 
 @pytest.fixture
@@ -55,8 +56,9 @@ def spec_dir(tmp_path):
 
 
 def table(path):
-    """The results without the wall times (the only column that may differ between runs)."""
-    return [{k: v for k, v in r.items() if k != "wall_time"} for r in read_rows(path)]
+    """The results without the wall times (the case's and its overheads': the only columns
+    that may differ between runs)."""
+    return [{k: v for k, v in r.items() if k not in TIMES} for r in read_rows(path)]
 
 
 # ------------------------------------------------------------------ the spec
@@ -374,7 +376,7 @@ def test_results_hold_plain_values_only(reference):
     assert types <= {"integer", "real", "text", "null"}
 
 
-@pytest.mark.parametrize("name, cases", [("sweep.toml", 12), ("mismatch-study.toml", 1510)])
+@pytest.mark.parametrize("name, cases", [("sweep.toml", 12), ("mismatch-study.toml", 910)])
 def test_shipped_specs_read(name, cases):
     spec = read_spec(Path(__file__).resolve().parents[2] / "examples" / name, load_map)
     assert len(spec.cases()) == cases

@@ -6,11 +6,12 @@ import sqlite3
 import pytest
 
 from cnnpath.flows.sweep_db import read_rows, read_runs
-from cnnpath.flows.sweep_run import run_sweep
+from cnnpath.flows.sweep_run import OVERHEADS, run_sweep
 from cnnpath.flows.sweep_spec import KEY_COLUMNS, read_spec
 from cnnpath.netlist.maps import load_map
 
 pytest.importorskip("distributed")
+TIMES = ("wall_time", *OVERHEADS)  # the columns that differ from run to run
 
 MAP = """\
 .....#...
@@ -61,8 +62,8 @@ def test_a_resumed_sweep_runs_only_the_missing_cases(tmp_path):
     for k, r in kept.items():  # untouched, wall time included
         assert after[k] == r
     for k in gone:  # run again: the same results (only the wall time may differ)
-        assert {c: v for c, v in after[k].items() if c != "wall_time"} == \
-            {c: v for c, v in full[k].items() if c != "wall_time"}
+        assert {c: v for c, v in after[k].items() if c not in TIMES} == \
+            {c: v for c, v in full[k].items() if c not in TIMES}
     first, second = read_runs(db)
     assert (first["cases"], first["interrupted"]) == (CASES, 0)
     assert (second["cases"], second["interrupted"]) == (len(gone), 0)

@@ -341,11 +341,13 @@ def engine_totals(chip):
 
 
 def spurious_steps(its, chip):
-    """Iterations whose winner crossed V_W before the stimulus began: switched by a wave that
-    did not start at the target (a cell with no low state fires as the array is armed)."""
+    """Iterations whose winner crossed V_W before the stimulus began (or was above V_W when
+    the wave started, crossing time 0): switched by a wave that did not start at the target
+    (a cell with no low state fires as the array is armed)."""
     if chip is None:
         return 0
-    return sum(1 for it in its if it.winner is not None and it.wave < chip.stim_start)
+    return sum(1 for it in its if it.winner is not None
+               and (it.wave < chip.stim_start or it.wave == 0.0))
 
 
 def _couplings(neighbours, diag_ron):

@@ -3,7 +3,8 @@
 ``summarise(rows)`` gives one dict per grid point (the ``GRID_KEYS`` values and the ``mode``,
 then ``cases``,
 ``reached``, ``success``, ``success_lo``, ``success_hi`` (95 % Wilson interval),
-``optimal`` (share of all cases that reached the target on a BFS-optimal path),
+``optimal`` (share of all cases whose outcome is ``optimal``: reached on a BFS-optimal path,
+led by the target's wave),
 ``mean_excess`` and ``worst_excess`` (over reached cases), ``chip_time_median`` (s, reached
 cases) and ``errors`` (cases that failed with an error other than "no path").
 ``outcome_table(rows)`` counts each grid point's outcomes (flows/outcomes.py).
@@ -51,7 +52,7 @@ def summarise(rows):
         exc = [r["excess"] for r in ok if r["excess"] is not None]
         out.append(dict(zip(POINT, point), cases=n, reached=k, success=k / n,
                         success_lo=lo, success_hi=hi,
-                        optimal=sum(1 for e in exc if e == 0) / n,
+                        optimal=sum(1 for r in ok if is_optimal(r)) / n,
                         mean_excess=float(np.mean(exc)) if exc else math.nan,
                         worst_excess=max(exc) if exc else None,
                         chip_time_median=float(np.median([r["chip_time"] for r in ok]))
@@ -59,6 +60,14 @@ def summarise(rows):
                         errors=sum(1 for r in rs if r["error"] and not r["reached"]
                                    and r["error"] not in ("no path", "iteration limit"))))
     return out
+
+
+def is_optimal(row):
+    """A reached case on a BFS-optimal path led by the target's wave: outcome ``optimal``
+    (a file without outcomes: excess 0)."""
+    if row["outcome"] is not None:
+        return row["outcome"] == "optimal"
+    return row["excess"] == 0
 
 
 def group(rows):

@@ -276,6 +276,17 @@ def test_wilson_interval_contains_its_estimate_at_the_ends():
     assert wilson(40, 40)[1] == 1.0 and wilson(0, 40)[0] == 0.0
 
 
+def test_a_spurious_wave_that_reached_the_target_is_a_success_but_not_optimal():
+    point = dict(ib=21e-6, sigma_j=0.1, sigma_v=0.0, sigma_g=0.0, sigma_ib=0.0,
+                 scan_period=1e-9, mode="one-wave", chip_time=1e-6, error=None)
+    rows = [dict(point, reached=1, excess=0, outcome="spurious-wave"),
+            dict(point, reached=1, excess=0, outcome="optimal"),
+            dict(point, reached=1, excess=0, outcome=None),  # a file from before outcomes
+            dict(point, reached=0, excess=None, outcome="no-path")]
+    (s,) = summarise(rows)
+    assert (s["success"], s["optimal"]) == (0.75, 0.5)
+
+
 def test_wilson_interval_matches_known_values():
     lo, hi = wilson(0, 10)
     assert lo == 0 and hi == pytest.approx(0.2775, abs=1e-4)

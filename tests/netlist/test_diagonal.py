@@ -197,8 +197,9 @@ def test_four_neighbour_solve_ignores_the_diagonal_settings():
 def test_no_diagonal_move_across_a_blocked_corner():
     free = from_ascii(".#.\n...\n#..\n").free
     cells, pos = neighbours((1, 1), free.shape, 8, free)
-    # NE needs (0,1): blocked; SW needs (2,0): blocked itself; NW needs (0,1): blocked
-    assert cells == [(0, 1), (1, 2), (2, 1), (1, 0), (2, 2)] and pos == [0, 1, 2, 3, 5]
+    # N (0,1) is an obstacle: masked; NE needs (0,1): blocked; SW needs (2,0): blocked
+    # itself; NW needs (0,1): blocked
+    assert cells == [(1, 2), (2, 1), (1, 0), (2, 2)] and pos == [1, 2, 3, 5]
 
 
 def test_path_length_and_optimum_8():
@@ -327,5 +328,6 @@ def test_cli_solve_8_neighbours_json_and_summary(tmp_path):
         # the summary compares the path with the 8-neighbour optimum, not the 4-neighbour one
         first = r.output.splitlines()[0]
         assert f"of length {doc['length']:.2f}" in first
-        assert first.endswith(f"8-neighbour optimum length {doc['optimum_8']:.2f}")
+        assert first.endswith(f"8-neighbour optimum length {doc['optimum_8']:.2f}; outcome "
+                              + doc["outcome"])
         assert "BFS optimum" not in first and "4-neighbour BFS optimum is 9 steps" in r.output

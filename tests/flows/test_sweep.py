@@ -18,7 +18,7 @@ from cnnpath.flows.cli import main as cli
 from cnnpath.flows.solve import solve
 from cnnpath.flows.sweep_db import COLUMNS, read_rows, read_runs
 from cnnpath.flows.sweep_report import summarise, wilson
-from cnnpath.flows.sweep_run import run_sweep
+from cnnpath.flows.sweep_run import OVERHEADS, run_sweep
 from cnnpath.flows.sweep_spec import SpecError, read_spec
 from cnnpath.netlist.couplings import bfs_distances, free_regions
 from cnnpath.netlist.maps import from_ascii, load_map
@@ -44,6 +44,7 @@ sigma_j = [0, 0.03]
 sigma_g = [0, 0.05]
 """
 CASES = (2 + 2) * 4 * 2  # pairs x grid points x samples
+TIMES = ("wall_time", *OVERHEADS)
 
 
 @pytest.fixture
@@ -55,8 +56,9 @@ def spec_dir(tmp_path):
 
 
 def table(path):
-    """The results without the wall times (the only column that may differ between runs)."""
-    return [{k: v for k, v in r.items() if k != "wall_time"} for r in read_rows(path)]
+    """The results without the wall times (the case's and its overheads': the only columns
+    that may differ between runs)."""
+    return [{k: v for k, v in r.items() if k not in TIMES} for r in read_rows(path)]
 
 
 # ------------------------------------------------------------------ the spec
@@ -106,6 +108,45 @@ def test_bad_specs_are_one_line_naming_the_key_and_write_nothing(spec_dir, edit,
     assert len(lines) == 1 and lines[0].startswith("cnnpath: error:")
     assert key in lines[0] or "pairs" in lines[0] or "min_distance" in lines[0], lines[0]
     assert not out.exists()
+
+
+POINTS = """
+[[points]]
+mode = "hardware"
+sigma_j = 0.03
+samples = 1
+maps = ["roomlet.txt"]
+"""
+
+
+def test_points_add_single_grid_points_in_their_own_mode(spec_dir):
+    (spec_dir / "p.toml").write_text(SPEC + POINTS)
+    spec = read_spec(spec_dir / "p.toml", load_map)
+    extra = [c for c in spec.cases() if c["mode"] == "hardware"]
+    assert len(spec.cases()) == CASES + 2  # one chip on each of roomlet's two pairs
+    assert {(c["map"], c["sigma_j"], c["sigma_g"], c["ib"], c["sample"]) for c in extra} == {
+        ("roomlet.txt", 0.03, 0.0, 21e-6, 0)}
+    # the same chip as the grid's one-wave case of that point, solved in hardware mode
+    twin = [c for c in spec.cases() if c["mode"] == "one-wave" and c["sigma_j"] == 0.03
+            and c["sigma_g"] == 0 and c["map"] == "roomlet.txt" and c["sample"] == 0]
+    assert [c["seed"] for c in extra] == [c["seed"] for c in twin]
+    from cnnpath.flows.sweep_run import run_case
+
+    row = run_case(extra[0], load_map(spec_dir / "roomlet.txt"))
+    assert row["mode"] == "hardware" and row["error"] is None, row
+    assert row["reached"] and row["outcome"] == "optimal"
+
+
+@pytest.mark.parametrize("point,word", [
+    ("sigma_j = 0.03", "sigma_j = [0.03]"),
+    ('mode = "hardware"', 'mode = "fast"'),
+    ('maps = ["roomlet.txt"]', 'maps = ["other.txt"]'),
+    ('mode = "hardware"', 'mode = "one-wave"'),  # repeats a case of the grid
+])
+def test_bad_points_are_refused_naming_the_point(spec_dir, point, word):
+    (spec_dir / "p.toml").write_text(SPEC + POINTS.replace(point, word))
+    with pytest.raises(SpecError, match=r"points"):
+        read_spec(spec_dir / "p.toml", load_map)
 
 
 def test_a_results_file_of_another_spec_is_refused(spec_dir):
@@ -235,6 +276,17 @@ def test_wilson_interval_contains_its_estimate_at_the_ends():
     assert wilson(40, 40)[1] == 1.0 and wilson(0, 40)[0] == 0.0
 
 
+def test_a_spurious_wave_that_reached_the_target_is_a_success_but_not_optimal():
+    point = dict(ib=21e-6, sigma_j=0.1, sigma_v=0.0, sigma_g=0.0, sigma_ib=0.0,
+                 scan_period=1e-9, mode="one-wave", chip_time=1e-6, error=None)
+    rows = [dict(point, reached=1, excess=0, outcome="spurious-wave"),
+            dict(point, reached=1, excess=0, outcome="optimal"),
+            dict(point, reached=1, excess=0, outcome=None),  # a file from before outcomes
+            dict(point, reached=0, excess=None, outcome="no-path")]
+    (s,) = summarise(rows)
+    assert (s["success"], s["optimal"]) == (0.75, 0.5)
+
+
 def test_wilson_interval_matches_known_values():
     lo, hi = wilson(0, 10)
     assert lo == 0 and hi == pytest.approx(0.2775, abs=1e-4)
@@ -248,10 +300,15 @@ def test_report_writes_table_csv_json_and_png(reference, tmp_path):
     r = CliRunner().invoke(cli, ["sweep", "report", str(d / "r.sqlite"), "--csv", str(out["csv"]),
                                  "--json", str(out["json"]), "--png", str(out["png"])])
     assert r.exit_code == 0, r.output
-    # header, rule, one line per grid point; the maps (two) and the one run, each a table
-    assert r.stdout.count("\n") == 2 + 4 + 1 + 2 + 2 + 1 + 2 + 1
+    # header, rule, one line per grid point; the outcome counts per grid point; the maps
+    # (two), the one run and the five overheads, each a table
+    assert r.stdout.count("\n") == 2 + 4 + 1 + 2 + 4 + 1 + 2 + 2 + 1 + 2 + 1 + 1 + 2 + 5
+    assert "| 21 | 0 | 0 | 0 | 0 | 1 | one-wave | 8 | 8 |" in r.stdout  # 8 cases, 8 optimal
     assert "| roomlet.txt | 2 |" in r.stdout
-    assert "| 2 | %d |" % CASES in r.stdout.splitlines()[-1]
+    lines = r.stdout.splitlines()
+    assert "| 2 | %d |" % CASES in lines[-9]
+    # every overhead measured in every case (process start: the run's, over its cases)
+    assert [ln.split(" | ")[1] for ln in lines[-5:]] == [str(CASES)] * 5, lines[-5:]
     assert r.stderr.splitlines() == [f"wrote {out['csv']}: the summary as CSV",
                                      f"wrote {out['json']}: the summary as JSON",
                                      f"wrote {out['png']}: the summary as a figure (PNG)"]
@@ -263,6 +320,38 @@ def test_report_writes_table_csv_json_and_png(reference, tmp_path):
     assert out["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     nominal = summary[0]
     assert (nominal["sigma_j"], nominal["sigma_g"], nominal["success"]) == (0, 0, 1.0)
+
+
+def test_every_case_has_an_outcome_in_the_results(reference):
+    from cnnpath.flows.outcomes import OUTCOMES
+
+    _, rows = reference
+    assert all(r["outcome"] in OUTCOMES for r in rows)
+    assert all(r["outcome"] == ("optimal" if r["excess"] == 0 else "longer")
+               for r in rows if r["reached"])
+    nominal = [r for r in rows if r["sigma_j"] == 0 and r["sigma_g"] == 0]
+    assert {r["outcome"] for r in nominal} == {"optimal"}
+
+
+def test_a_results_file_without_outcomes_is_read_and_resumed(reference, tmp_path):
+    """A file written before the outcome column: its rows read NULL, the report counts them
+    as not recorded, and resuming it adds the column without losing a row."""
+    d, rows = reference
+    old = tmp_path / "old.sqlite"
+    old.write_bytes((d / "r.sqlite").read_bytes())
+    with sqlite3.connect(old) as c:
+        c.execute("ALTER TABLE cases DROP COLUMN outcome")
+    back = table(old)
+    assert [r["outcome"] for r in back] == [None] * len(rows)
+    assert [{**r, "outcome": None} for r in rows] == back
+    r = CliRunner().invoke(cli, ["sweep", "report", str(old)])
+    assert r.exit_code == 0, r.output
+    assert "| cases | not recorded |" in r.stdout and "| 8 | 8 |" in r.stdout
+    spec = read_spec(d / "spec.toml", load_map)
+    assert run_sweep(spec, old, load_map) == (0, CASES)  # nothing pending: nothing run
+    with sqlite3.connect(old) as c:
+        assert "outcome" in {x[1] for x in c.execute("PRAGMA table_info(cases)")}
+    assert table(old) == back
 
 
 def test_results_file_explains_itself(reference):
@@ -298,7 +387,7 @@ def test_results_hold_plain_values_only(reference):
     assert types <= {"integer", "real", "text", "null"}
 
 
-@pytest.mark.parametrize("name, cases", [("sweep.toml", 12), ("mismatch-study.toml", 2700)])
+@pytest.mark.parametrize("name, cases", [("sweep.toml", 12), ("mismatch-study.toml", 910)])
 def test_shipped_specs_read(name, cases):
     spec = read_spec(Path(__file__).resolve().parents[2] / "examples" / name, load_map)
     assert len(spec.cases()) == cases

@@ -52,30 +52,33 @@ def kind_map(kind, n, seed):
     return make_map(kind, n, n, seed=seed, **kw)
 
 
-def make(folder, sides, count, seed):
+def make(folder, sides, count, seed, maps=1):
     folder.mkdir(parents=True, exist_ok=True)
     for n in sides:
-        for k, kind in enumerate(KINDS):
-            name = f"{kind}-{n}.map"
-            write_benchmark(folder, name, kind_map(kind, n, seed + k), count, seed + k, n / 2)
-    print(f"{folder}: {len(sides) * len(KINDS)} maps, {count} instances each")
+        for j in range(maps):
+            for k, kind in enumerate(KINDS):
+                name = f"{kind}-{n}.map" if maps == 1 else f"{kind}-{n}-{j}.map"
+                s = seed + k + len(KINDS) * j
+                write_benchmark(folder, name, kind_map(kind, n, s), count, s, n / 2)
+    print(f"{folder}: {len(sides) * len(KINDS) * maps} maps, {count} instances each")
 
 
 def results_name(n, window):
     return f"r{n}-{window}.sqlite"
 
 
-def run(folder, neighbours, windows, workers):
+def run(folder, neighbours, windows, workers, extra=(), tag=""):
     exe = Path(sys.executable).with_name("cnnpath")
     scens = sorted(str(p) for p in folder.glob("*.scen"))
     for n in neighbours:
         for w in windows:
-            cmd = [str(exe), "bench", "run", *scens, "-o", str(folder / results_name(n, w)),
-                   "--neighbours", str(n), "--tie-window", w, "-q"]
+            cmd = [str(exe), "bench", "run", *scens, "-o",
+                   str(folder / results_name(n, w + tag)), "--neighbours", str(n),
+                   "--tie-window", w, "-q", *extra]
             if workers:
                 cmd += ["--workers", str(workers)]
-            print(" ".join(cmd[:3]) + f" DIR/*.scen --neighbours {n} --tie-window {w}",
-                  flush=True)
+            print(" ".join(cmd[:3]) + f" DIR/*.scen --neighbours {n} --tie-window {w} " +
+                  " ".join(extra), flush=True)
             subprocess.run(cmd, check=True)
 
 
@@ -94,7 +97,7 @@ def dump(folder, out):
 
 
 def kind_of(row):
-    return row["map"].rsplit("-", 1)[0]
+    return row["map"].split("-", 1)[0]
 
 
 def table(doc, worst=8):
@@ -135,18 +138,22 @@ def main():
     ap.add_argument("--sides", default="16,24,32", help="map sides N for --make")
     ap.add_argument("--count", type=int, default=4, help="instances per map for --make")
     ap.add_argument("--seed", type=int, default=101, help="first map seed for --make")
+    ap.add_argument("--maps", type=int, default=1, help="maps per kind and side for --make")
     ap.add_argument("--run", metavar="DIR", type=Path, help="run cnnpath bench on DIR")
     ap.add_argument("--neighbours", default="4,8", help="neighbour counts for --run")
     ap.add_argument("--windows", default="6n,0", help="tie windows for --run")
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--options", default="", help="more `bench run` options for --run")
+    ap.add_argument("--tag", default="", help="results name suffix for --run (r<n>-<window><tag>)")
     ap.add_argument("--dump", metavar="DIR", type=Path, help="keep DIR's results ...")
     ap.add_argument("--json", metavar="FILE", help="... as JSON here")
     ap.add_argument("--table-from", metavar="FILE", help="print the tables of a --dump file")
     a = ap.parse_args()
     if a.make:
-        make(a.make, [int(s) for s in a.sides.split(",")], a.count, a.seed)
+        make(a.make, [int(s) for s in a.sides.split(",")], a.count, a.seed, a.maps)
     if a.run:
-        run(a.run, [int(s) for s in a.neighbours.split(",")], a.windows.split(","), a.workers)
+        run(a.run, [int(s) for s in a.neighbours.split(",")], a.windows.split(","), a.workers,
+            a.options.split(), a.tag)
     if a.dump:
         dump(a.dump, a.json)
     if a.table_from:

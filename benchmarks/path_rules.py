@@ -164,14 +164,14 @@ def table(doc):
               f"{opt:.3f} |")
 
 
-def show(spec, target, start, n):
+def show(spec, target, start, n, ib=None):
     from cnnpath.flows.controller import DIAG_DELAY, TIE_WINDOW
     from cnnpath.flows.solve import path_length, read_path
     from cnnpath.netlist.couplings import bfs_distances
 
     kind, side, seed = spec.split(",")
     free = kind_map(kind, int(side), int(seed))
-    cross = full_wave(free, target, n) * 1e9
+    cross = full_wave(free, target, n, ib) * 1e9
     opt = optima(free, target, n)
     paths = {}
     for name, window in (("a", 0.0), ("b", TIE_WINDOW)):
@@ -181,7 +181,8 @@ def show(spec, target, start, n):
     h, w = free.shape
     r0, r1 = max(min(c[0] for c in cells) - 2, 0), min(max(c[0] for c in cells) + 3, h)
     c0, c1 = max(min(c[1] for c in cells) - 2, 0), min(max(c[1] for c in cells) + 3, w)
-    print(f"{kind}-{side} seed {seed}, {n} neighbours, wave from {target[0]},{target[1]}, "
+    bias = "" if ib is None else f" at I_B = {ib * 1e6:g} uA"
+    print(f"{kind}-{side} seed {seed}, {n} neighbours{bias}, wave from {target[0]},{target[1]}, "
           f"start {start[0]},{start[1]}; optimum {opt[start]:.2f}; first seen (a) "
           f"{path_length(paths['a']):.2f}, window {TIE_WINDOW * 1e9:g} ns (b) "
           f"{path_length(paths['b']):.2f}. Crossing times (ns), ## obstacle:\n")
@@ -245,7 +246,7 @@ def main():
         return
     if a.show:
         show(a.show, tuple(int(v) for v in a.target.split(",")),
-             tuple(int(v) for v in a.start.split(",")), a.chip)
+             tuple(int(v) for v in a.start.split(",")), a.chip, a.ib)
         return
     if a.table_from:
         table(json.loads(Path(a.table_from).read_text()))

@@ -182,8 +182,10 @@ def read_path(cross, start, target, period, max_iterations=None, neighbours=4, f
 
 def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                    timing=Timing(), max_iterations=None, threshold=None, k=None,
-                   mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None):
-    """Paths from every start in ``starts`` to ``target`` from one simulated wave.
+                   mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None,
+                   ron=None):
+    """Paths from every start in ``starts`` to ``target`` from one simulated wave (``ron``:
+    the axis gates' on-resistance, None: ``R_ON``; the design-space study varies it).
 
     Hardware time per iteration: the wave travel and detection of that iteration's winner
     (read from the one wave), the full programming once; with a physical reset the power-up
@@ -196,7 +198,7 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
     for s in starts:
         check_cell(mapdata, s, "start")
     chip = Chip(mapdata, [target], params, ib, reset, timing, k=_k(k), mismatch=mismatch,
-                cost=cost, gates=gates, **_couplings(neighbours, diag_ron))
+                cost=cost, gates=gates, **_couplings(neighbours, diag_ron, ron))
     rows = mapdata.shape[0]
     settle0 = chip.arm()
     watch = [tuple(s) for s in starts if tuple(s) != target]
@@ -332,10 +334,12 @@ def _k(k):
     return K_OPEN if k is None else float(k)
 
 
-def _couplings(neighbours, diag_ron):
-    """The ``Chip`` keywords of the coupling pattern (``diag_ron`` None: ``DIAG_RON``)."""
-    return {"neighbours": check_neighbours(neighbours),
-            "diag_ron": DIAG_RON if diag_ron is None else float(diag_ron)}
+def _couplings(neighbours, diag_ron, ron=None):
+    """The ``Chip`` keywords of the coupling pattern (``diag_ron`` None: ``DIAG_RON``;
+    ``ron`` None: the Chip's default ``R_ON``)."""
+    out = {"neighbours": check_neighbours(neighbours),
+           "diag_ron": DIAG_RON if diag_ron is None else float(diag_ron)}
+    return out if ron is None else {**out, "ron": float(ron)}
 
 
 def closed_gates(reason, mapdata, rc, target, chip):

@@ -141,6 +141,18 @@ def test_several_starts_from_one_wave_match_single_solves():
         assert res.path == solve([m], s, [target], mode="one-wave").path
 
 
+def test_one_wave_takes_the_axis_on_resistance():
+    """A weaker coupling slows the wave (longer chip time); past propagation failure
+    (148 kOhm at 21 uA in a chain, docs/cell-model.md) no wave leaves the target."""
+    m, start, target = load("pillars")
+    (base,) = solve_one_wave(m, [start], target)
+    (weak,) = solve_one_wave(m, [start], target, ron=80e3)
+    (cut,) = solve_one_wave(m, [start], target, ron=300e3)
+    assert base.reached and weak.reached
+    assert weak.hardware_time["total"] > 1.2 * base.hardware_time["total"]
+    assert not cut.reached and cut.reason == "no path"
+
+
 def test_start_equal_to_target_is_reached_in_zero_steps():
     m, _, target = load("bar")
     for mode in ("hardware", "one-wave"):

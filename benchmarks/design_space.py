@@ -1,6 +1,7 @@
 """The design-space map of path optimality: coupling, bias and scan period (docs/path-quality.md).
 
-    python3 benchmarks/design_space.py --run DIR [--workers 2] [--seed 301]
+    python3 benchmarks/design_space.py --run DIR [--workers 2] [--seed 301] [--sets 2]
+    python3 benchmarks/design_space.py --run DIR --check --seed 7301 --sets 1
     python3 benchmarks/design_space.py --dump DIR --json docs/data/design-space.json
     python3 benchmarks/design_space.py --table-from docs/data/design-space.json \\
         --png docs/figures/design-space.png
@@ -11,7 +12,8 @@ it. Every grid point of ``POINTS`` (chip, axis R_on, diagonal R_on, I_B, scan pe
 task per map on the sweep machinery (``sweep_run.run_tasks``: Dask workers, each finished
 task written at once to ``DIR/design.sqlite``, a second run resumes): one simulated wave in
 one-wave mode (``solve_one_wave``, ideal reset) gives every start's path and chip time.
-``--table-from`` prints, per point, the share of paths reached and optimal, the mean and worst
+``--check`` runs only the few points of ``CHECK`` (on maps of other seeds: the held-out
+check of the point chosen from the grid). ``--table-from`` prints, per point, the share of paths reached and optimal, the mean and worst
 excess over the optimum (BFS's with 4 neighbours, octile with 8) and the median chip time;
 ``--png`` draws mean excess against median chip time.
 """
@@ -50,6 +52,10 @@ def grid():
 
 
 POINTS = grid()
+# the held-out check: the defaults, the bias alone, and the weak-coupling point at 22 uA
+CHECK = ((4, 40e3, 100e3, 21e-6, 1e-9), (4, 40e3, 100e3, 22e-6, 1e-9),
+         (8, 40e3, 100e3, 21e-6, 1e-9), (8, 40e3, 100e3, 22e-6, 1e-9),
+         (8, 90e3, 450e3, 22e-6, 1e-9))
 COLUMNS = (("map", "TEXT"), ("neighbours", "INTEGER"), ("ron", "REAL"), ("diag_ron", "REAL"),
            ("ib", "REAL"), ("scan_period", "REAL"), ("target_row", "INTEGER"),
            ("target_col", "INTEGER"), ("starts", "INTEGER"), ("reached", "INTEGER"),
@@ -123,18 +129,18 @@ def run_point(name, free, target, starts, point):
     return row
 
 
-def run(folder, side, seed, n_starts, workers, sets):
+def run(folder, side, seed, n_starts, workers, sets, points=POINTS):
     from cnnpath.flows.sweep_run import run_tasks
 
     folder.mkdir(parents=True, exist_ok=True)
-    plan = json.dumps(dict(side=side, seed=seed, starts=n_starts, sets=sets, points=POINTS))
+    plan = json.dumps(dict(side=side, seed=seed, starts=n_starts, sets=sets, points=points))
     import hashlib
 
     db = DesignDB(folder / "design.sqlite", hashlib.sha256(plan.encode()).hexdigest()[:16],
                   spec_text=plan)
     done = db.done()
     jobs = [(name, free, target, starts, p) for name, free, target, starts in
-            maps(side, seed, n_starts, sets) for p in POINTS if (name, *p) not in done]
+            maps(side, seed, n_starts, sets) for p in points if (name, *p) not in done]
     print(f"{len(jobs)} tasks to run", file=sys.stderr, flush=True)
     try:
         run_tasks(run_point, jobs, db, workers=workers,
@@ -177,10 +183,11 @@ def summary(doc):
 
 def table(doc):
     plan = doc["plan"]
-    sets = plan["sets"]
-    print(f"{len(KINDS) * sets} maps ({sets} of each kind: {', '.join(KINDS)}), side "
-          f"{plan['side']}, seeds from {plan['seed']}, {plan['starts']} start cells each; one "
-          "wave per map and point, one-wave mode, the default winner rule.\n")
+    names = sorted({r["map"] for r in doc["rows"]})
+    kinds = [k for k in KINDS if any(m.split("-")[0] == k for m in names)]
+    print(f"{len(names)} maps ({', '.join(kinds)}), side {plan['side']}, seeds from "
+          f"{plan['seed']}, {plan['starts']} start cells each; one wave per map and point, "
+          "one-wave mode, the default winner rule.\n")
     print("| chip | R_on | diagonal R_on | I_B | scan period | t_p (ns) | reached | optimal | "
           "mean excess | worst excess | median chip time (us) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
@@ -236,6 +243,7 @@ def main():
     ap.add_argument("--seed", type=int, default=301)
     ap.add_argument("--starts", type=int, default=16, help="start cells per map")
     ap.add_argument("--sets", type=int, default=2, help="maps per kind")
+    ap.add_argument("--check", action="store_true", help="run the CHECK points, not the grid")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--dump", metavar="DIR", type=Path, help="keep DIR's results ...")
     ap.add_argument("--json", metavar="FILE", help="... as JSON here")
@@ -243,7 +251,7 @@ def main():
     ap.add_argument("--png", metavar="FILE", help="with --table-from: the figure")
     a = ap.parse_args()
     if a.run:
-        run(a.run, a.side, a.seed, a.starts, a.workers, a.sets)
+        run(a.run, a.side, a.seed, a.starts, a.workers, a.sets, CHECK if a.check else POINTS)
     if a.dump:
         dump(a.dump, a.json)
     if a.table_from:

@@ -217,7 +217,8 @@ def figure(doc, path):
             if ok < k:
                 ax.annotate(f"{k - ok} not reached", (t * 1e6, mean * 100), fontsize=7,
                             xytext=(4, 4), textcoords="offset points")
-        ax.set_title(f"{n} neighbours")
+        ax.axhline(1.0 if n == 8 else 0.5, color="0.4", ls="--", lw=1)  # the mean targets
+        ax.set_title(f"{n} neighbours (dashed: the target mean)")
         ax.set_xlabel("median chip time per solve (us)")
         ax.set_ylabel("mean excess over the optimum (%)")
         ax.grid(alpha=0.3)

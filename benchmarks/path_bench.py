@@ -100,6 +100,13 @@ def kind_of(row):
     return row["map"].split("-", 1)[0]
 
 
+def label(run):
+    """A run's chip: neighbours, tie window, and the bias when not the nominal."""
+    ib = (run.get("options") or {}).get("ib")
+    return (f"{run['neighbours']} neighbours, window {run['tie_window'].split('-')[0]}" +
+            (f", I_B = {ib * 1e6:g} uA" if ib else ""))
+
+
 def table(doc, worst=8):
     runs = doc["runs"]
     print(f"{len({(r['map'], r['index']) for run in runs for r in run['rows']})} instances on "
@@ -117,14 +124,13 @@ def table(doc, worst=8):
             times = [r["chip_time"] for r in ok if r["chip_time"] is not None]
             mean = f"{np.mean(exc) * 100:.2f} %" if exc else "-"
             top = f"{max(exc) * 100:.2f} %" if exc else "-"
-            print(f"| {kind} | {run['neighbours']} neighbours, window {run['tie_window']} | "
+            print(f"| {kind} | {label(run)} | "
                   f"{len(rs)} | {len(ok)} | {sum(r['outcome'] == 'optimal' for r in rs)} | "
                   f"{mean} | {top} | "
                   f"{np.median(times) * 1e6 if times else math.nan:.2f} |")
     for run in runs:
         rs = sorted(run["rows"], key=lambda r: (r["reached"], -(r["excess"] or 0)))[:worst]
-        print(f"\nWorst instances, {run['neighbours']} neighbours, window {run['tie_window']}:"
-              "\n")
+        print(f"\nWorst instances, {label(run)}:\n")
         for r in rs:
             what = (f"excess {r['excess'] * 100:.2f} % ({r['length']:.2f} against "
                     f"{r['optimal']:.2f})" if r["reached"] else r["outcome"])

@@ -6,7 +6,9 @@ what the peripheral hardware does, in simulated time:
 * ``program(mapdata)``: row/column addressing of the pass gates. Row ``r`` is one row select
   plus the column data of that row's gates (``rh<r>_*`` and ``rv<r>_*``, and with 8
   neighbours the diagonal gates ``rd<r>_*`` and ``ra<r>_*`` of the 2x2 blocks whose top row is
-  ``r``); only rows whose data changed are written, each costing ``Timing.t_row``.
+  ``r``); only rows whose data changed are written, each costing ``Timing.t_row``. MOS gates
+  compiled with one program line per gate (``lines="gate"``) are re-programmed by their
+  lines' source values, the gates of row ``r`` (``mh``, ``mv``, ``md``, ``ma``) together.
 * ``arm()`` / ``reset()``: bias gating. Physical: I_B is switched off until every cell is at or
   below V_L (``reset``), then on until every cell is within ``SETTLE_TOL`` of V_L (``arm``),
   both simulated. Ideal: the state is set to V_L at no cost.
@@ -43,6 +45,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from cnnpath.netlist import mos_gates
 from cnnpath.netlist.blocks import GridCells, GridNames
 from cnnpath.netlist.compile_map import (axis_gates, compile_circuit, diagonal_gates,
                                          estimate_tp, make_spec)
@@ -273,6 +276,8 @@ class Chip:
         self.names_d = tuple(GridNames(f, (h - 1, w - 1)) for f in ("rd{}_{}", "ra{}_{}"))
         self.diag = diagonal_gates(mapdata, self.spec, cells)
         self.free = mapdata.free  # the programmed map, for the allowed diagonal moves
+        if self.spec.gates == "mos":
+            self.mos = mos_gates.program_arrays(mapdata, self.spec, cells)
         self.x = None
         self._stim_off()
 
@@ -281,6 +286,8 @@ class Chip:
         """Re-address the rows whose gate values differ from ``mapdata``'s; return rows written."""
         if mapdata.shape != self.shape:
             raise ValueError(f"map is {mapdata.shape}, the array is {self.shape}")
+        if self.spec.gates == "mos":
+            return self._program_mos(mapdata)
         rh, rv = axis_gates(mapdata, self.spec, self.cells)
         h = self.shape[0]
         changed = (rh != self.rh).any(axis=1)
@@ -289,9 +296,6 @@ class Chip:
         if diag is not None:
             changed[:h - 1] |= ((diag[0] != self.diag[0]) | (diag[1] != self.diag[1])).any(axis=1)
         rows = np.flatnonzero(changed)
-        if rows.size and self.spec.gates == "mos":
-            raise CnnpathError("re-programming MOS pass gates (moving obstacles) is not "
-                               "supported: use --gates resistor with --maps")
         if rows.size:
             lower = rows[rows < h - 1]
             names = [GridCells.of_rows(self.names_h, rows),
@@ -304,6 +308,25 @@ class Chip:
             self.rh, self.rv, self.diag = rh, rv, diag
         self.free = mapdata.free
         return int(rows.size)
+
+    def _program_mos(self, mapdata):
+        """MOS gates: set the program-line source of every gate that changed (its own line,
+        ``lines="gate"``: the circuit keeps its structure); return the rows written."""
+        new = mos_gates.program_arrays(mapdata, self.spec, self.cells)
+        changed = np.zeros(self.shape[0], bool)
+        for (prefix, length, volts), (_, length0, volts0) in zip(new, self.mos):
+            diff = volts != volts0
+            if (length != length0).any() or (diff.any() and self.spec.lines != "gate"):
+                raise CnnpathError("this MOS array has shared program lines and cannot be "
+                                   "re-programmed (compile it with lines='gate')")
+            changed[:diff.shape[0]] |= diff.any(axis=1)
+            for r, c in zip(*np.nonzero(diff)):
+                src, node = mos_gates.line_of(prefix, r, c)
+                self.sim.set_source(src, dc=float(volts[r, c]))
+                if self.x is not None:  # the line is a source: its node follows at once
+                    self.x[self.sim.node_index(node)] = volts[r, c]
+        self.mos, self.free = new, mapdata.free
+        return int(changed.sum())
 
     # ---------------------------------------------------------------- bias gating
     def _bias(self, on):

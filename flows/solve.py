@@ -278,6 +278,8 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
     reached, reason = rc == target_of(0), None
     chip = None
     per_reset, done, distances = RESET_WORK[reset], 0.0, {}
+    if gates and gates.get("gates") == "mos" and len(frames) > 1:
+        gates = {**gates, "lines": "gate"}  # one program line per gate: re-programmable
 
     def steps_left(k, cell):
         key = (id(frame_of(k)), target_of(k))

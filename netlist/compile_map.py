@@ -78,6 +78,7 @@ class CompileSpec:
     gates: str = "resistor"  # or "mos": NMOS pass gates (netlist/mos_gates.py)
     vgate: float = mos_gates.DEFAULT_VGATE  # V, an open MOS gate's drive
     gate_model: object = None  # the MOS gates' MosModel; None: mos_gates.DEFAULT_CARD
+    lines: str = "shared"  # MOS program lines: "shared" (gon, goff) or "gate" (one per gate)
 
     @property
     def mismatched(self):
@@ -169,9 +170,6 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
     spec = CompileSpec(target, p, pfile, ib, vl, vh, eccentricity=ecc, **kw)
     if spec.gates != "resistor":
         mos_gates.check_spec(spec)
-        if spec.neighbours == 8 or cost is not None:
-            raise MapError("MOS gates take 4 neighbours and no cost map (the NMOS sizing is "
-                           "for one coupling G, docs/mos-gates.md)")
     if cost is not None:
         if spec.neighbours == 8:
             raise MapError("a cost map takes 4 neighbours: its coupling law is measured on "

@@ -1,17 +1,28 @@
 """Pass gates as level-1 NMOS transistors (``compile --gates mos``): model, sizing, program lines.
 
-Each gate between 4-neighbours p and q is an NMOS ``mh<r>_<c>`` / ``mv<r>_<c>`` with drain at
-p, source at q (the device is symmetric), bulk at ground and its gate on one of two program
-lines: ``gon``, held at ``vgate`` by ``vgon`` (an open gate), or ``goff``, held at 0 V by
-``vgoff`` (a blocked gate). A MOS gate is a switch, not the template's graded resistor: it is
-open only where the template resistance is R_on (k |I_p - I_q| = 0) and blocked wherever a
-grey difference raises it.
+Each gate between neighbours p and q is an NMOS with drain at p, source at q (the device is
+symmetric) and bulk at ground: ``mh<r>_<c>`` / ``mv<r>_<c>`` between 4-neighbours, and with
+8 neighbours ``md<r>_<c>`` ((r, c)-(r+1, c+1)) and ``ma<r>_<c>`` ((r, c+1)-(r+1, c)) on the
+diagonals, open only where the whole 2x2 block is one level (no corner cutting, as the
+resistor diagonals). A MOS gate is a switch, not the template's graded resistor: it is open
+only where the template resistance is its on-resistance (k |I_p - I_q| = 0) and blocked
+wherever a grey difference raises it.
+
+Program lines (``lines``): ``"shared"`` puts each gate on one of two lines, ``gon`` held at
+``vgate`` by ``vgon`` (open) or ``goff`` held at 0 V by ``vgoff`` (blocked); ``"gate"`` gives
+every gate its own line ``g<gate>`` held by ``v<gate>``, so re-programming a map (moving
+obstacles) changes source values only.
 
 Sizing: the channel width is ``W_GATE``; the length is chosen so that the on-conductance
 dI_D/dV_DS at V_DS = 0 with V_S = V_D = V_L (the low state at the cell model's calibration
-bias, where the wave must pass its first current) and V_B = 0 equals 1/R_on of that gate
-(R_on / gate_scale under device mismatch). At V_DS = 0 the level-1 channel conductance is
-KP W / (L - 2 LD) * (V_GS - V_th(V_SB)), so the length has a closed form.
+bias, where the wave must pass its first current) and V_B = 0 equals the gate's wanted
+on-conductance: 1/R_on (1/R_on,d on a diagonal), times the gate's factor under device
+mismatch and a cost map (``CellArrays.gate_scale``: the cost map's coupling law,
+netlist/terrain.py, as a gate size). At V_DS = 0 the level-1 channel conductance is
+KP W / (L - 2 LD) * (V_GS - V_th(V_SB)), so the length has a closed form. With 8 neighbours
+an axis gate along a wall adds its mirror conductance (netlist/couplings.py): in its length
+with shared lines, in a proportionally higher overdrive (``GateDesign.drive``) with one line
+per gate, where the map may change.
 """
 
 import functools
@@ -36,6 +47,8 @@ DEFAULT_CARD = (f".model {MODEL_NAME} nmos (level=1 vto=0.6 kp=100u gamma=0.5 ph
 """A plausible 0.35 um-class NMOS without capacitances (docs/mos-gates.md)."""
 LINES = (("vgon", "gon"), ("vgoff", "goff"))
 """(source, node) of the open and the blocked program line."""
+LAYOUTS = ("shared", "gate")
+"""Program lines: two shared ones (``LINES``), or one per gate (re-programmable)."""
 
 
 @functools.lru_cache(maxsize=1)
@@ -129,6 +142,14 @@ class GateDesign:
         """V_GS - V_th (V) of an open gate at source voltage ``v_source``."""
         return self.vgate - np.asarray(v_source, float) - self.threshold(v_source)
 
+    def drive(self, ratio):
+        """Gate voltage (V) of an open gate whose on-conductance at V_S = V_D = V_L is
+        ``ratio`` times the one it has at ``vgate`` (the overdrive scaled; ``vgate`` at 1)."""
+        ratio = np.asarray(ratio, float)
+        vth = self.threshold(self.v_size)
+        return np.where(ratio == 1.0, self.vgate,
+                        self.v_size + vth + ratio * self.overdrive(self.v_size))
+
     def lengths(self, r_on):
         """Drawn channel length (m) of gates whose on-resistance (Ohm) is ``r_on``."""
         p = model_values(self.model)
@@ -191,6 +212,9 @@ def check_spec(spec):
         raise CnnpathError(f"unknown gate kind {spec.gates!r} (choose from "
                            f"{', '.join(GATE_KINDS)})")
     if spec.gates == "mos":
+        if spec.lines not in LAYOUTS:
+            raise CnnpathError(f"unknown program-line layout {spec.lines!r} (choose from "
+                               f"{', '.join(LAYOUTS)})")
         design(spec).check(spec.vh)
 
 
@@ -200,50 +224,154 @@ def open_mask(intensity, k):
     return k * np.abs(a[:, 1:] - a[:, :-1]) == 0, k * np.abs(a[1:, :] - a[:-1, :]) == 0
 
 
+def diagonal_open_mask(intensity, k):
+    """(open_d, open_a) (H-1, W-1): True where a diagonal gate's 2x2 block is one level."""
+    a = np.asarray(intensity, dtype=np.float64)
+    quad = (a[:-1, :-1], a[:-1, 1:], a[1:, :-1], a[1:, 1:])
+    spread = np.maximum.reduce(quad) - np.minimum.reduce(quad)
+    return k * spread == 0, k * spread == 0
+
+
+DIRECTIONS = (("mh", (0, 0), (0, 1)), ("mv", (0, 0), (1, 0)),
+              ("md", (0, 0), (1, 1)), ("ma", (0, 1), (1, 0)))
+"""(prefix, drain cell offset, source cell offset) of each gate direction from (r, c)."""
+
+
+@dataclass(frozen=True, eq=False)
+class GateRows:
+    """One direction's gates: ``prefix``, cell offsets of drain and source, and per gate
+    (arrays (H, W-1), (H-1, W) or (H-1, W-1)) whether it is open, the on-resistance it is
+    sized for (``r_size``, Ohm: R_on under mismatch and cost) and the one it must have at
+    V_L (``r_on``: with 8 neighbours an axis gate along a wall adds its mirror conductance)."""
+
+    prefix: str
+    drain: tuple
+    source: tuple
+    open: np.ndarray
+    r_size: np.ndarray
+    r_on: np.ndarray
+
+    def names(self):
+        """Gate names in row-major order."""
+        return [f"{self.prefix}{r}_{c}" for r, c in np.ndindex(self.open.shape)]
+
+    def nodes(self, r, c):
+        """(drain, source) node names of gate (r, c)."""
+        (a, b), (p, q) = self.drain, self.source
+        return f"n{r + a}_{c + b}", f"n{r + p}_{c + q}"
+
+
 def gate_rows(mapdata, spec, cells):
-    """Per direction (prefix, (H, W-1) or (H-1, W) open mask, lengths): the gate arrays."""
-    d = design(spec)
+    """The ``GateRows`` of every direction: mh, mv, and with 8 neighbours md, ma."""
+    from .couplings import diagonal_resistances, mirror_conductance, with_mirror
+
     rh, rv = gate_resistances(mapdata.intensity, spec.ron, 0.0, cells.gate_scale)  # R_on only
     oh, ov = open_mask(mapdata.intensity, spec.k)
-    return (("mh", oh, d.lengths(rh)), ("mv", ov, d.lengths(rv)))
+    sized, on, opened = [rh, rv], [rh, rv], [oh, ov]
+    if spec.neighbours == 8:
+        gh, gv = mirror_conductance(mapdata.free, spec.diag_ron)
+        on = [with_mirror(rh, gh), with_mirror(rv, gv)]
+        rd = diagonal_resistances(mapdata.intensity, spec.diag_ron, 0.0, cells.diag_scale)
+        sized, on = sized + list(rd), on + list(rd)
+        opened += list(diagonal_open_mask(mapdata.intensity, spec.k))
+    return [GateRows(p, a, b, o, s, r) for (p, a, b), o, s, r
+            in zip(DIRECTIONS, opened, sized, on)]
+
+
+def drives(rows, design_, layout):
+    """Per ``GateRows``, (lengths, gate voltages) of its gates. Shared lines: each gate sized
+    for its ``r_on`` and driven at ``vgate`` (open) or 0 V. One line per gate: sized for
+    ``r_size``, an open gate driven at the voltage giving ``r_on`` (``GateDesign.drive``)."""
+    out = []
+    for g in rows:
+        if layout == "shared":
+            out.append((design_.lengths(g.r_on), np.where(g.open, design_.vgate, 0.0)))
+        else:
+            v = np.where(g.open, design_.drive(g.r_size / g.r_on), 0.0)
+            out.append((design_.lengths(g.r_size), v))
+    return out
+
+
+def line_of(prefix, r, c):
+    """(source, node) of gate (r, c)'s own program line (``lines="gate"``)."""
+    return f"v{prefix}{r}_{c}", f"g{prefix}{r}_{c}"
+
+
+def program_arrays(mapdata, spec, cells):
+    """Per direction (prefix, lengths, gate voltages) of the array programmed for ``mapdata``
+    in the spec's layout: what re-programming must set (with ``lines="gate"`` the lengths
+    never depend on the map)."""
+    rows = gate_rows(mapdata, spec, cells)
+    return [(g.prefix, lengths, volts)
+            for g, (lengths, volts) in zip(rows, drives(rows, design(spec), spec.lines))]
 
 
 def gate_elements(mapdata, spec, cells):
     """The program-line sources and the gates as ``Element``s (the streamed text's order)."""
+    from .model import GROUND, Element
+
     d = design(spec)
-    els = line_sources(d.vgate)
-    for prefix, mask, lengths in gate_rows(mapdata, spec, cells):
-        dr, dc = (0, 1) if prefix == "mh" else (1, 0)
-        els += [gate_element(f"{prefix}{r}_{c}", f"n{r}_{c}", f"n{r + dr}_{c + dc}",
-                             lengths[r, c], d.model, LINES[0 if on else 1][1])
-                for (r, c), on in np.ndenumerate(mask)]
+    rows = gate_rows(mapdata, spec, cells)
+    els = line_sources(d.vgate) if spec.lines == "shared" else []
+    for g, (lengths, volts) in zip(rows, drives(rows, d, spec.lines)):
+        for (r, c), on in np.ndenumerate(g.open):
+            if spec.lines == "shared":
+                line = LINES[0 if on else 1][1]
+            else:
+                src, line = line_of(g.prefix, r, c)
+                els.append(Element(src, "V", (line, GROUND), float(volts[r, c])))
+            els.append(gate_element(f"{g.prefix}{r}_{c}", *g.nodes(r, c), lengths[r, c],
+                                    d.model, line))
     return els
 
 
 def write_gates(mapdata, spec, cells, out):
     """Write the gate model, program lines and MOS gates as SPICE text to ``out``."""
     d = design(spec)
-    out.write("\n* pass gates as NMOS: mh<r>_<c> = (r,c)-(r,c+1), mv<r>_<c> = (r,c)-(r+1,c); "
-              "gate on gon (open) or goff (blocked)\n")
+    names = "mh<r>_<c> = (r,c)-(r,c+1), mv<r>_<c> = (r,c)-(r+1,c)"
+    if spec.neighbours == 8:
+        names += ", md<r>_<c> = (r,c)-(r+1,c+1), ma<r>_<c> = (r,c+1)-(r+1,c)"
+    how = ("gate on gon (open) or goff (blocked)" if spec.lines == "shared" else
+           "gate on its own program line g<gate>, held by v<gate> (0 V: blocked)")
+    out.write(f"\n* pass gates as NMOS: {names}; {how}\n")
     out.write(model_card(d.model) + "\n")
-    for (src, node), v in zip(LINES, (d.vgate, 0.0)):
-        out.write(f"{src} {node} 0 {format_value(v)}\n")
+    if spec.lines == "shared":
+        for (src, node), v in zip(LINES, (d.vgate, 0.0)):
+            out.write(f"{src} {node} 0 {format_value(v)}\n")
     wg = format_value(W_GATE)
-    for prefix, mask, lengths in gate_rows(mapdata, spec, cells):
-        dr, dc = (0, 1) if prefix == "mh" else (1, 0)
+    rows = gate_rows(mapdata, spec, cells)
+    for g, (lengths, volts) in zip(rows, drives(rows, d, spec.lines)):
         text = value_text(lengths)
-        line = LINES[0][1], LINES[1][1]
-        for r in range(mask.shape[0]):
-            out.write("".join([f"{prefix}{r}_{c} n{r}_{c} {line[0] if mask[r, c] else line[1]} "
-                               f"n{r + dr}_{c + dc} 0 {d.model.name} w={wg} l={text[r, c]}\n"
-                               for c in range(mask.shape[1])]))
+        vtext = value_text(volts)
+        for r in range(g.open.shape[0]):
+            parts = []
+            for c in range(g.open.shape[1]):
+                a, b = g.nodes(r, c)
+                if spec.lines == "shared":
+                    line = LINES[0][1] if g.open[r, c] else LINES[1][1]
+                else:
+                    src, line = line_of(g.prefix, r, c)
+                    parts.append(f"{src} {line} 0 {vtext[r, c]}\n")
+                parts.append(f"{g.prefix}{r}_{c} {a} {line} {b} 0 {d.model.name} w={wg} "
+                             f"l={text[r, c]}\n")
+            out.write("".join(parts))
 
 
 def header_lines(spec):
     """Header comment lines describing the MOS gates."""
     d = design(spec)
     length = float(d.lengths(spec.ron))
-    return [f"* pass gates: NMOS switches (level 1), model {d.model.name}, gate drive "
-            f"{format_value(d.vgate)} V (open) / 0 V (blocked), bulk at 0 V; W = "
-            f"{format_value(W_GATE)} m, L = {format_value(length)} m for R_on = "
-            f"{format_value(spec.ron)} Ohm at V_S = V_D = {d.v_size:.6g} V"]
+    lines = [f"* pass gates: NMOS switches (level 1), model {d.model.name}, gate drive "
+             f"{format_value(d.vgate)} V (open) / 0 V (blocked), bulk at 0 V; W = "
+             f"{format_value(W_GATE)} m, L = {format_value(length)} m for R_on = "
+             f"{format_value(spec.ron)} Ohm at V_S = V_D = {d.v_size:.6g} V"]
+    if spec.neighbours == 8:
+        wall = ("its mirror conductance from a higher drive" if spec.lines == "gate" else
+                "a length sized for its mirror conductance too")
+        lines.append(f"*   diagonal gates: L = {format_value(float(d.lengths(spec.diag_ron)))} m "
+                     f"for R_on,d = {format_value(spec.diag_ron)} Ohm; an axis gate along a "
+                     f"wall gets {wall}")
+    if spec.lines == "gate":
+        lines.append("*   one program line per gate, g<gate> held by v<gate>: re-programming "
+                     "sets source values only")
+    return lines

@@ -220,10 +220,6 @@ CASES = [
                             "cost_one.npy", "--ib", "19u", "--json", "s.json"], "pinning coupling"),
     ("compile-cost-neighbours-8", ["compile", *M, "--target", "0,0", "--cost", "cost_one.npy",
                                    "--neighbours", "8", *OUT], "takes 4 neighbours"),
-    ("compile-mos-neighbours-8", ["compile", *M, "--target", "0,0", "--gates", "mos",
-                                  "--neighbours", "8", *OUT], "MOS gates take 4 neighbours"),
-    ("solve-mos-cost", ["solve", *M, "--start", "0,0", "--target", "0,3", "--gates", "mos",
-                        "--cost", "cost_one.npy", "--json", "s.json"], "MOS gates take 4"),
     # ---- compile and solve with MOS gates (issue 18): --model FILE, --vgate
     *[(f"compile-gate-{Path(n).stem}", ["compile", *M, "--target", "0,0", "--gates", "mos",
                                         "--model", n, *OUT], word)

@@ -170,12 +170,14 @@ def test_hardware_mode_with_mos_gates_on_a_static_map():
     assert res.reached and res.steps == res.bfs_optimum == 5 and res.reset == "physical"
 
 
-def test_moving_obstacles_with_mos_gates_are_refused():
+def test_a_chip_with_shared_program_lines_is_not_reprogrammed():
+    from cnnpath.flows.controller import Chip
+
     a = from_ascii("....\n....\n....\n")
-    b = from_ascii("....\n.#..\n....\n")
-    with pytest.raises(CnnpathError, match="re-programming MOS pass gates"):
-        solve([a, b], (2, 3), [(0, 0)], mode="hardware", reset="ideal",
-              gates={"gates": "mos"})
+    chip = Chip(a, [(0, 0)], reset="ideal", gates={"gates": "mos"})
+    assert chip.program(a) == 0
+    with pytest.raises(CnnpathError, match="shared program lines"):
+        chip.program(from_ascii("....\n.#..\n....\n"))
 
 
 def test_vgate_below_threshold_is_refused():

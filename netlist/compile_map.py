@@ -23,7 +23,7 @@ import numpy as np
 from cnnpath.devices.cell import CellParams, load_params
 from cnnpath.devices.chain import reference_tp
 
-from . import mos_gates
+from . import mos_cost, mos_gates
 from .blocks import Block, GridNames, NodeValues
 from .couplings import (DIAG_RON, K_OPEN, R_ON, bfs_distances, diagonal_resistances,
                         gate_resistances, mirror_conductance, with_mirror)
@@ -176,6 +176,8 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
                            "axis gates only (docs/terrain.md)")
         spec = replace(spec, terrain=resolve_terrain(cost, mapdata.shape, p, ib, spec.ron,
                                                      cost_alpha, mapdata.free))
+        if spec.gates == "mos":  # the same slow-down with MOS gates (netlist/mos_cost.py)
+            spec = replace(spec, terrain=mos_cost.sized_terrain(spec))
     if tstop is None:
         end = spec.stim_delay + 2 * spec.stim_edge + spec.stim_width
         run = (TSTOP_MARGIN * estimate_tp(p, ib) * max_factor(spec.terrain)

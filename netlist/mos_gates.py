@@ -371,6 +371,9 @@ def header_lines(spec):
         lines.append(f"*   diagonal gates: L = {format_value(float(d.lengths(spec.diag_ron)))} m "
                      f"for R_on,d = {format_value(spec.diag_ron)} Ohm; an axis gate along a "
                      f"wall gets {wall}")
+    if spec.terrain is not None:
+        lines.append("*   cost map: each gate sized for the coupling whose chain of MOS gates is "
+                     "slowed as the terrain law asks (netlist/mos_cost.py)")
     if spec.lines == "gate":
         lines.append("*   one program line per gate, g<gate> held by v<gate>: re-programming "
                      "sets source values only")

@@ -20,8 +20,10 @@ from cnnpath.netlist.couplings import DIAG_RON, R_ON, mirror_conductance, with_m
 from cnnpath.netlist.flatten import flatten
 from cnnpath.netlist.maps import from_ascii, from_free
 from cnnpath.netlist.mismatch import Mismatch
+from cnnpath.netlist import mos_cost
 from cnnpath.netlist.mos_gates import gate_design
 from cnnpath.netlist.reader import read_text
+from cnnpath.netlist.terrain import table_key
 
 PARAMS = load_params()
 ROOM = from_ascii("......\n.##...\n.##...\n......\n....#.\n......\n")
@@ -102,15 +104,41 @@ def test_gate_lines_carry_the_mirror_as_drive_and_open_nothing_else():
     assert src["vmh3_3"] == d.vgate and src["vmh0_2"] > d.vgate  # open space; the edge
 
 
-def test_cost_sizes_the_gates_by_the_terrain_law():
+def test_cost_sizes_the_gates_for_the_mos_chain():
     spec = make_spec(ROOM, (0, 0), cost=COST, **MOS)
-    sh, sv = spec.terrain.scale
-    c = compile_map(ROOM, (0, 0), cost=COST, **MOS)
+    res = make_spec(ROOM, (0, 0), cost=COST).terrain  # the terrain law's resistor couplings
     d = gate_design(PARAMS)
-    g = gates_of(c)
+    mos = mos_cost.relation(PARAMS, PARAMS.ib, d)
+    sh, sv = spec.terrain.scale
+    for got, want in zip(spec.terrain.scale, mos_cost.mos_scale(res.scale, res.relation, mos,
+                                                                res.g0)):
+        np.testing.assert_array_equal(got, want)
+    # a MOS gate at G slows the chain more than a resistor: it is given more coupling
+    assert res.scale[0][0, 3] < sh[0, 3] < sh[0, 2] < 1.0 == sv[3, 0]
+    # ... so that the MOS chain at G' is slowed as the resistor chain at G
+    f_res = res.relation.tp_at(res.g0 * res.scale[0][0, 3]) / res.relation.tp_at(res.g0)
+    f_mos = mos.tp_at(res.g0 * sh[0, 3]) / mos.tp_at(res.g0)
+    assert f_mos == pytest.approx(f_res, rel=1e-9)
+    g = gates_of(compile_map(ROOM, (0, 0), cost=COST, **MOS))
     for name, s in (("mh0_3", sh[0, 3]), ("mv3_0", sv[3, 0]), ("mh5_4", sh[5, 4])):
         assert d.conductance(length(g[name]), d.v_size) == pytest.approx(s / R_ON, rel=1e-6)
-    assert sh[0, 3] < sh[0, 2] < 1.0 == sv[3, 0]
+
+
+def test_shipped_mos_table_is_for_the_shipped_cell_model_and_gate():
+    doc = json.loads(mos_cost.TABLE.read_text())
+    assert doc["params"] == table_key(PARAMS)
+    assert doc["gates"] == mos_cost.gate_key(gate_design(PARAMS))
+    for t in doc["tables"]:
+        assert np.all(np.diff(t["g"]) > 0) and np.all(np.diff(t["tp"]) < 0)
+        assert t["g"][0] < 1 / R_ON < t["g"][-1]
+
+
+def test_another_gate_needs_its_own_mos_table():
+    """The compiler never simulates: another drive raises MissingMosRelation, which the
+    flows measure (``with_tp_tables``)."""
+    with pytest.raises(mos_cost.MissingMosRelation, match="no MOS t_p"):
+        make_spec(ROOM, (0, 0), cost=COST, gates="mos", vgate=4.0)
+    make_spec(ROOM, (0, 0), gates="mos", vgate=4.0)  # without a cost map no table is read
 
 
 # ------------------------------------------------------------------ ngspice
@@ -175,11 +203,10 @@ def test_cost_with_mos_gates_makes_the_chip_detour():
     res = solve(m, BAND_START, [BAND_TARGET], mode="one-wave", cost=cost, gates=MOS)
     assert res.reached and not any(cost[p] for p in res.path)  # round the band, by the lane
     assert res.cost == res.cost_optimum == 28.0
-    # inside the band the front is slower by the cost's factor, within the MOS calibration
-    # (docs/compose.md: 2.22 where 2 is asked)
+    # inside the band the front is slower by the cost's factor (docs/compose.md)
     plain = solve(m, BAND_START, [BAND_TARGET], mode="one-wave", gates=MOS)
     k = np.mean(np.diff(res.crossings[5, 8:17])) / np.mean(np.diff(plain.crossings[5, 8:17]))
-    assert 1.9 < k < 2.4
+    assert k == pytest.approx(2.0, rel=0.04)
 
 
 def test_moving_obstacles_with_mos_gates_follow_the_resistor_chip():
@@ -251,9 +278,10 @@ def test_moving_obstacles_compose_with(name):
         assert res.steps == 5 + 2 * 4
 
 
-@pytest.mark.parametrize("gates", [None, MOS], ids=["resistor", "mos"])
-def test_hardware_mode_gives_the_one_wave_path_on_a_mismatched_chip(gates):
-    kw = {"mismatch": SPREAD, "gates": gates, "reset": "ideal"}
+@pytest.mark.parametrize("gates, n", [(None, 4), (None, 8), (MOS, 4)],
+                         ids=["resistor", "resistor-8", "mos"])
+def test_hardware_mode_gives_the_one_wave_path_on_a_mismatched_chip(gates, n):
+    kw = {"mismatch": SPREAD, "gates": gates, "reset": "ideal", "neighbours": n}
     one = solve(ROOM, (5, 5), [(0, 0)], mode="one-wave", **kw)
     hw = solve(ROOM, (5, 5), [(0, 0)], mode="hardware", **kw)
     assert one.reached and hw.path == one.path

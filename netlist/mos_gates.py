@@ -225,11 +225,11 @@ def open_mask(intensity, k):
 
 
 def diagonal_open_mask(intensity, k):
-    """(open_d, open_a) (H-1, W-1): True where a diagonal gate's 2x2 block is one level."""
-    a = np.asarray(intensity, dtype=np.float64)
-    quad = (a[:-1, :-1], a[:-1, 1:], a[1:, :-1], a[1:, 1:])
-    spread = np.maximum.reduce(quad) - np.minimum.reduce(quad)
-    return k * spread == 0, k * spread == 0
+    """(open_d, open_a) (H-1, W-1): True where a diagonal gate's template resistance is its
+    on-resistance (k times the spread of its 2x2 block is 0: the block is one level)."""
+    from .couplings import diagonal_resistances
+
+    return tuple(r == 0 for r in diagonal_resistances(intensity, 0.0, k))
 
 
 DIRECTIONS = (("mh", (0, 0), (0, 1)), ("mv", (0, 0), (1, 0)),

@@ -141,6 +141,27 @@ def test_another_gate_needs_its_own_mos_table():
     make_spec(ROOM, (0, 0), gates="mos", vgate=4.0)  # without a cost map no table is read
 
 
+def test_a_missing_mos_relation_is_measured_once_at_the_flows_level(monkeypatch):
+    from cnnpath.flows import speed
+
+    shipped = json.loads(mos_cost.TABLE.read_text())
+    calls = []
+
+    def fake_table(params, ibs, gate):  # the shipped numbers under the other gate's key
+        calls.append((ibs, gate.vgate))
+        return {**shipped, "gates": mos_cost.gate_key(gate)}
+
+    monkeypatch.setattr(speed, "mos_tp_table", fake_table)
+    monkeypatch.setattr(mos_cost, "_KEPT", [])
+    mos_cost.relation.cache_clear()
+    kw = {"cost": COST, "gates": "mos", "vgate": 4.0}
+    spec = speed.with_tp_tables(make_spec, ROOM, (0, 0), **kw)
+    assert calls == [([PARAMS.ib], 4.0)] and spec.terrain is not None
+    speed.with_tp_tables(make_spec, ROOM, (0, 0), **kw)
+    assert len(calls) == 1  # kept for the process
+    mos_cost.relation.cache_clear()
+
+
 # ------------------------------------------------------------------ ngspice
 
 def ngspice_vs_cnnpath(tmp_path, ngspice, mapdata, target, **kw):

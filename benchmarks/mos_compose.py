@@ -213,7 +213,7 @@ def main():
     n.add_argument("--runs", type=int, default=3)
     n = sub.add_parser("table")
     n.add_argument("-o", "--out", default=str(ROOT / "devices" / "tp_coupling_mos.json"))
-    n.add_argument("--ib", default="19u,20u,21u,22u")
+    n.add_argument("--ib", default="19u,20u,21u,22u,23u")
     n.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     {"diagonal": diagonal, "cost": cost, "ngspice": ngspice, "lines": lines,

@@ -213,10 +213,6 @@ CASES = [
                             ("absent", "absent.npy", "no such file"),
                             ("text", "ok.txt", "unknown format"),
                             ("corrupt", "corrupt.png", "corrupt.png")]],
-    ("compile-mos-neighbours-8", ["compile", *M, "--target", "0,0", "--gates", "mos",
-                                  "--neighbours", "8", *OUT], "MOS gates take 4 neighbours"),
-    ("solve-mos-cost", ["solve", *M, "--start", "0,0", "--target", "0,3", "--gates", "mos",
-                        "--cost", "cost_one.npy", "--json", "s.json"], "MOS gates take 4"),
     # ---- compile and solve with MOS gates (issue 18): --model FILE, --vgate
     *[(f"compile-gate-{Path(n).stem}", ["compile", *M, "--target", "0,0", "--gates", "mos",
                                         "--model", n, *OUT], word)

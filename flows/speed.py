@@ -158,62 +158,21 @@ def tp_table(params, ibs, progress=None):
     return {"params": table_key(params), "g_nominal": float(params.g), "tables": tables}
 
 
-MOS_TABLE_POINTS = 14  # couplings per bias in the MOS t_p(G) table
-MOS_TABLE_TOP = 1.5  # it spans MOS_TABLE_TOP * G down to MOS_TABLE_LOW * G_min (resistor)
-MOS_TABLE_LOW = 1.15
-
-
-def mos_tp_table(params, ibs, gate, progress=None):
-    """The t_p(G) relation of the chain of MOS gates (``gate``, a GateDesign) sized for each
-    G, per bias, by the engine (``measure_tp``): ``MOS_TABLE_POINTS`` couplings spaced
-    geometrically from ``MOS_TABLE_TOP`` G down to ``MOS_TABLE_LOW`` times the resistor
-    chain's G_min (the shipped resistor relation's), down to the first coupling where the
-    wave fails (left out). The document ``netlist.mos_cost`` reads; ``progress(done,
-    total)`` after each coupling."""
-    from cnnpath.netlist import mos_cost
-    from cnnpath.netlist.terrain import relation
-
-    ibs = [float(ib) for ib in np.atleast_1d(ibs)]
-    tables, done = [], 0
-    for ib in ibs:
-        gmin = relation(params, ib).g_min
-        grid = np.geomspace(MOS_TABLE_TOP * params.g, MOS_TABLE_LOW * gmin, MOS_TABLE_POINTS)
-        tps = []
-        for g in grid:  # strongest first: below the first coupling that fails, all fail
-            tps.append(measure_tp(params, ib, g, gates=gate))
-            done += 1
-            if progress is not None:
-                progress(done, len(ibs) * MOS_TABLE_POINTS)
-            if not np.isfinite(tps[-1]):
-                tps.pop()
-                break
-        n = len(tps)
-        tables.append({"ib": ib, "g": [float(x) for x in grid[:n][::-1]],
-                       "tp": [float(x) for x in tps[::-1]]})
-    return {"params": table_key(params), "gates": mos_cost.gate_key(gate),
-            "g_nominal": float(params.g), "tables": tables}
-
-
 def with_tp_tables(call, *args, **kw):
     """``call(*args, **kw)``, measuring (``tp_table``: one pinning bisection with the engine
     and one vectorised chain run, minutes) and keeping for the process any t_p(G) relation
-    a cost map needs that the shipped table lacks (``terrain.MissingRelation``); with MOS
-    gates the MOS chain's relation too (``mos_tp_table``, a minute or two per bias)."""
-    from cnnpath.netlist import mos_cost, terrain
+    that the shipped table lacks (``terrain.MissingRelation``)."""
+    from cnnpath.netlist import terrain
 
     measured = []
     while True:
         try:
             return call(*args, **kw)
         except terrain.MissingRelation as e:
-            gate = getattr(e, "design", None)
-            if (e.params, e.ib, gate) in measured:
+            if (e.params, e.ib) in measured:
                 raise
-            measured.append((e.params, e.ib, gate))
-            if gate is None:
-                terrain.keep_tables(tp_table(e.params, [e.ib]))
-            else:
-                mos_cost.keep_tables(mos_tp_table(e.params, [e.ib], gate))
+            measured.append((e.params, e.ib))
+            terrain.keep_tables(tp_table(e.params, [e.ib]))
 
 
 def speed_doc(ibs, params, method="trap", tstep=TSTEP, reference=False, sweep_g=False,

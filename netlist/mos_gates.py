@@ -372,8 +372,8 @@ def header_lines(spec):
                      f"for R_on,d = {format_value(spec.diag_ron)} Ohm; an axis gate along a "
                      f"wall gets {wall}")
     if spec.terrain is not None:
-        lines.append("*   cost map: each gate sized for the coupling whose chain of MOS gates is "
-                     "slowed as the terrain law asks (netlist/mos_cost.py)")
+        lines.append("*   cost map: the cells' capacitances carry it (docs/terrain.md); the "
+                     "gates are those of the map without it")
     if spec.lines == "gate":
         lines.append("*   one program line per gate, g<gate> held by v<gate>: re-programming "
                      "sets source values only")

@@ -20,10 +20,8 @@ from cnnpath.netlist.couplings import DIAG_RON, R_ON, mirror_conductance, with_m
 from cnnpath.netlist.flatten import flatten
 from cnnpath.netlist.maps import from_ascii, from_free
 from cnnpath.netlist.mismatch import Mismatch
-from cnnpath.netlist import mos_cost
 from cnnpath.netlist.mos_gates import gate_design
 from cnnpath.netlist.reader import read_text
-from cnnpath.netlist.terrain import table_key
 
 PARAMS = load_params()
 ROOM = from_ascii("......\n.##...\n.##...\n......\n....#.\n......\n")
@@ -104,62 +102,15 @@ def test_gate_lines_carry_the_mirror_as_drive_and_open_nothing_else():
     assert src["vmh3_3"] == d.vgate and src["vmh0_2"] > d.vgate  # open space; the edge
 
 
-def test_cost_sizes_the_gates_for_the_mos_chain():
+def test_cost_leaves_the_mos_gates_and_scales_the_capacitances():
+    """A cost is carried by the cells' capacitances (docs/terrain.md): with MOS gates the
+    gates are those of the map without a cost, element for element."""
+    with_cost = gates_of(compile_map(ROOM, (0, 0), cost=COST, **MOS))
+    without = gates_of(compile_map(ROOM, (0, 0), **MOS))
+    assert with_cost.keys() == without.keys()
+    assert all(length(with_cost[n]) == length(without[n]) for n in without)
     spec = make_spec(ROOM, (0, 0), cost=COST, **MOS)
-    res = make_spec(ROOM, (0, 0), cost=COST).terrain  # the terrain law's resistor couplings
-    d = gate_design(PARAMS)
-    mos = mos_cost.relation(PARAMS, PARAMS.ib, d)
-    sh, sv = spec.terrain.scale
-    for got, want in zip(spec.terrain.scale, mos_cost.mos_scale(res.scale, res.relation, mos,
-                                                                res.g0)):
-        np.testing.assert_array_equal(got, want)
-    # a MOS gate at G slows the chain more than a resistor: it is given more coupling
-    assert res.scale[0][0, 3] < sh[0, 3] < sh[0, 2] < 1.0 == sv[3, 0]
-    # ... so that the MOS chain at G' is slowed as the resistor chain at G
-    f_res = res.relation.tp_at(res.g0 * res.scale[0][0, 3]) / res.relation.tp_at(res.g0)
-    f_mos = mos.tp_at(res.g0 * sh[0, 3]) / mos.tp_at(res.g0)
-    assert f_mos == pytest.approx(f_res, rel=1e-9)
-    g = gates_of(compile_map(ROOM, (0, 0), cost=COST, **MOS))
-    for name, s in (("mh0_3", sh[0, 3]), ("mv3_0", sv[3, 0]), ("mh5_4", sh[5, 4])):
-        assert d.conductance(length(g[name]), d.v_size) == pytest.approx(s / R_ON, rel=1e-6)
-
-
-def test_shipped_mos_table_is_for_the_shipped_cell_model_and_gate():
-    doc = json.loads(mos_cost.TABLE.read_text())
-    assert doc["params"] == table_key(PARAMS)
-    assert doc["gates"] == mos_cost.gate_key(gate_design(PARAMS))
-    for t in doc["tables"]:
-        assert np.all(np.diff(t["g"]) > 0) and np.all(np.diff(t["tp"]) < 0)
-        assert t["g"][0] < 1 / R_ON < t["g"][-1]
-
-
-def test_another_gate_needs_its_own_mos_table():
-    """The compiler never simulates: another drive raises MissingMosRelation, which the
-    flows measure (``with_tp_tables``)."""
-    with pytest.raises(mos_cost.MissingMosRelation, match="no MOS t_p"):
-        make_spec(ROOM, (0, 0), cost=COST, gates="mos", vgate=4.0)
-    make_spec(ROOM, (0, 0), gates="mos", vgate=4.0)  # without a cost map no table is read
-
-
-def test_a_missing_mos_relation_is_measured_once_at_the_flows_level(monkeypatch):
-    from cnnpath.flows import speed
-
-    shipped = json.loads(mos_cost.TABLE.read_text())
-    calls = []
-
-    def fake_table(params, ibs, gate):  # the shipped numbers under the other gate's key
-        calls.append((ibs, gate.vgate))
-        return {**shipped, "gates": mos_cost.gate_key(gate)}
-
-    monkeypatch.setattr(speed, "mos_tp_table", fake_table)
-    monkeypatch.setattr(mos_cost, "_KEPT", [])
-    mos_cost.relation.cache_clear()
-    kw = {"cost": COST, "gates": "mos", "vgate": 4.0}
-    spec = speed.with_tp_tables(make_spec, ROOM, (0, 0), **kw)
-    assert calls == [([PARAMS.ib], 4.0)] and spec.terrain is not None
-    speed.with_tp_tables(make_spec, ROOM, (0, 0), **kw)
-    assert len(calls) == 1  # kept for the process
-    mos_cost.relation.cache_clear()
+    np.testing.assert_array_equal(spec.terrain.factor, 1.0 + COST)
 
 
 # ------------------------------------------------------------------ ngspice

@@ -1,5 +1,19 @@
-"""The sparse LU of a Jacobian on the system's fixed pattern: SuperLU's ``gstrf`` called the
-way ``scipy.sparse.linalg.splu`` calls it, without splu's per-call checks and conversions.
+"""The LU of a Jacobian on the system's fixed pattern: LAPACK's dense ``getrf`` for a small
+system, else SuperLU's ``gstrf`` called the way ``scipy.sparse.linalg.splu`` calls it, without
+splu's per-call checks and conversions.
+
+Up to ``DENSE_MAX`` unknowns the matrix is scattered into a dense array and factorised with
+partial pivoting (``DenseLU``): SuperLU's fixed cost per call (ordering, symbolic analysis,
+allocations) dominates there. On MOS circuits' Jacobians (benchmarks/lu_crossover.py, the
+project's busy 2-core machine) a factorisation and solve took 16-42 us dense against
+48-105 us sparse at 37 to 66 unknowns, 63 against 83 us at 92, the same at 103 and 2.8 ms
+against 0.1 ms at 154 (the dense LU's threads compete then).
+
+Pivots: partial pivoting takes the largest entry of each column. ngspice (spFactor) keeps the
+Markowitz order it chose while every pivot stays above 1e-3 of the largest entry of its
+column and orders again when one falls below; SuperLU here prefers the diagonal down to 1e-3
+of its column's largest (DiagPivotThresh) at every factorisation. Neither pivot is ever
+smaller relative to its column than ngspice's accepts.
 
 splu checks the format, sums duplicates, casts the index arrays and builds its options
 on every call: about half of the factorisation's time on a 200-unknown Jacobian. The pattern
@@ -8,11 +22,17 @@ arrays and options directly: the same factors, bit for bit. Where SciPy's privat
 is missing (another SciPy) or the pattern is not canonical, it calls splu.
 """
 
+import weakref
+
 import numpy as np
 
-OPTIONS = dict(DiagPivotThresh=0.001, ColPerm="MMD_AT_PLUS_A", PanelSize=None, Relax=None,
+# Relax=1, PanelSize=1: no relaxed supernodes. With SuperLU's default (subtrees of up to 20
+# columns stored dense) a circuit whose supply node touches every device (an inverter chain)
+# takes 10x longer to factorise at the same fill (4 ms against 0.4 ms at 504 unknowns).
+OPTIONS = dict(DiagPivotThresh=0.001, ColPerm="MMD_AT_PLUS_A", PanelSize=1, Relax=1,
                SymmetricMode=True, Equil=False)
 _GSTRF = None  # (gstrf, csc_array) or False, found on first use
+DENSE_MAX = 96  # unknowns up to which the LU is dense (LAPACK)
 
 
 def _entry():
@@ -28,8 +48,76 @@ def _entry():
 
 
 def factorize(system, data):
+    """The LU of the Jacobian ``data`` on ``system``'s pattern: a ``DenseLU`` up to
+    ``DENSE_MAX`` unknowns, else SuperLU's (``factorize_sparse``). Either has ``solve(rhs)``
+    for a vector or an (n, k) array. Raises RuntimeError when the matrix is singular.
+
+    A matrix singular within rounding (an operating point's first iterate, where a chain of
+    gates leaves the last node almost floating) can meet an exactly zero pivot in the dense
+    elimination where SuperLU's order meets a small nonzero one: SuperLU's is taken then,
+    as it was before the dense LU existed."""
+    if system.n <= DENSE_MAX and data.dtype == np.float64:
+        try:
+            return DenseLU.of(system, data)
+        except RuntimeError:
+            pass
+    return factorize_sparse(system, data)
+
+
+class DenseLU:
+    """LAPACK's LU with partial pivoting (``getrf``) of a small Jacobian, and its solves."""
+
+    __slots__ = ("lu", "piv", "_getrs")
+
+    def __init__(self, lu, piv, getrs):
+        self.lu, self.piv, self._getrs = lu, piv, getrs
+
+    @classmethod
+    def of(cls, system, data):
+        lapack = _lapack()
+        n = system.n
+        flat, unique = _dense_slots(system)
+        a = np.zeros(n * n)
+        if unique:
+            a[flat] = data
+        else:  # a pattern with duplicates (not canonical): they add up, as in a CSC matrix
+            np.add.at(a, flat, data)
+        lu, piv, info = lapack.dgetrf(a.reshape((n, n), order="F"), overwrite_a=True)
+        if info != 0:  # info > 0: an exactly zero pivot, the matrix is singular
+            raise RuntimeError("Factor is exactly singular")
+        return cls(lu, piv, lapack.dgetrs)
+
+    def solve(self, rhs):
+        x, info = self._getrs(self.lu, self.piv, rhs)
+        return x
+
+
+_SLOTS = weakref.WeakKeyDictionary()  # system -> (flat positions, no position twice)
+
+
+def _dense_slots(system):
+    """Where each entry of the data array goes in the column-major n x n array (made once
+    per system), and whether no two entries share a position."""
+    got = _SLOTS.get(system)
+    if got is None:
+        n = system.n
+        cols = np.repeat(np.arange(n), np.diff(system.indptr))
+        flat = np.asarray(system.indices, np.intp) + cols * n
+        got = _SLOTS[system] = (flat, len(np.unique(flat)) == len(flat))
+    return got
+
+
+def _lapack():
+    """scipy.linalg.lapack, imported by the dense LU's first use."""
+    from scipy.linalg import lapack
+
+    return lapack
+
+
+def factorize_sparse(system, data):
     """SuperLU object of the Jacobian ``data`` on ``system``'s pattern (splu's options:
-    MMD on A^T + A, diagonal pivot threshold 0.001, symmetric mode, no equilibration).
+    MMD on A^T + A, diagonal pivot threshold 0.001, symmetric mode, no equilibration; no
+    relaxed supernodes, ``OPTIONS``).
     Raises RuntimeError when the matrix is singular, as splu does."""
     entry = _entry()
     canonical = getattr(system, "canonical", None)  # a System; any other holder: splu

@@ -374,7 +374,7 @@ def test_a_diode_jumping_many_orders_matches_ngspice(uic, ngspice, tmp_path):
 
 def test_direct_factorisation_is_splus_bit_for_bit():
     """mna.sparse_lu calls SuperLU as splu does: the same permutations, factors and solves."""
-    from cnnpath.mna.sparse_lu import _entry, factorize
+    from cnnpath.mna.sparse_lu import _entry, factorize_sparse as factorize
     from cnnpath.mna.system import System
 
     assert _entry()  # this SciPy has the entry point: the direct call is what is tested
@@ -390,7 +390,8 @@ def test_direct_factorisation_is_splus_bit_for_bit():
         data[s.diag_slots] += 8.0
         a = factorize(s, data)
         b = sla.splu(s.matrix(data), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.001,
-                     options={"SymmetricMode": True, "Equil": False})
+                     options={"SymmetricMode": True, "Equil": False, "Relax": 1,
+                              "PanelSize": 1})
         assert np.array_equal(a.perm_c, b.perm_c) and np.array_equal(a.perm_r, b.perm_r)
         assert np.array_equal(a.L.toarray(), b.L.toarray())
         assert np.array_equal(a.U.toarray(), b.U.toarray())

@@ -9,11 +9,12 @@ project's busy 2-core machine) a factorisation and solve took 16-42 us dense aga
 48-105 us sparse at 37 to 66 unknowns, 63 against 83 us at 92, the same at 103 and 2.8 ms
 against 0.1 ms at 154 (the dense LU's threads compete then).
 
-Pivots: partial pivoting takes the largest entry of each column. ngspice (spFactor) keeps the
-Markowitz order it chose while every pivot stays above 1e-3 of the largest entry of its
-column and orders again when one falls below; SuperLU here prefers the diagonal down to 1e-3
-of its column's largest (DiagPivotThresh) at every factorisation. Neither pivot is ever
-smaller relative to its column than ngspice's accepts.
+Pivots: partial pivoting takes the largest entry of each column. ngspice chooses a Markowitz
+order with pivots of at least 1e-3 of their column's largest (spOrderAndFactor, pivrel) when
+NIiter asks it to reorder, then refactorises in that order (SMPluFac) until a pivot falls
+below pivtol (1e-13, absolute) and orders again; SuperLU here prefers the diagonal down to
+1e-3 of its column's largest (DiagPivotThresh) at every factorisation. Neither accepts a
+pivot smaller relative to its column than ngspice's reordering does.
 
 splu checks the format, sums duplicates, casts the index arrays and builds its options
 on every call: about half of the factorisation's time on a 200-unknown Jacobian. The pattern

@@ -397,3 +397,68 @@ def test_direct_factorisation_is_splus_bit_for_bit():
         assert np.array_equal(a.U.toarray(), b.U.toarray())
         rhs = rng.normal(0, 1, s.n)
         assert np.array_equal(a.solve(rhs), b.solve(rhs))
+
+
+def _mesh_system(side):
+    from cnnpath.mna.system import System
+
+    lines = ["mesh", "v1 a0_0 0 1"]
+    for i in range(side):
+        for j in range(side):
+            lines += [f"c{i}_{j} a{i}_{j} 0 1p", f"rh{i}_{j} a{i}_{j} a{(i + 1) % side}_{j} 1k",
+                      f"rv{i}_{j} a{i}_{j} a{i}_{(j + 2) % side} 2k"]
+    return System(read_text("\n".join(lines + [".tran 1n 10n", ".end"]) + "\n"))
+
+
+def test_small_systems_factorise_densely_with_splus_solutions():
+    """Up to DENSE_MAX unknowns the LU is LAPACK's (partial pivoting): its solves, of one
+    right-hand side or several, agree with splu's to rounding; larger systems stay SuperLU."""
+    from cnnpath.mna.sparse_lu import DENSE_MAX, DenseLU, factorize
+
+    s = _mesh_system(6)
+    assert s.n <= DENSE_MAX
+    rng = np.random.default_rng(5)
+    data = rng.normal(0, 1, s.nnz)  # no diagonal dominance: pivoting is exercised
+    lu = factorize(s, data)
+    assert isinstance(lu, DenseLU)
+    ref = sla.splu(s.matrix(data))
+    rhs = rng.normal(0, 1, (s.n, 3))
+    for b in (rhs[:, 0], np.asfortranarray(rhs)):
+        x = lu.solve(b)
+        assert x.shape == b.shape
+        assert np.allclose(x, ref.solve(b), rtol=1e-9, atol=1e-12)
+        assert np.allclose(s.matrix(data) @ x, b, atol=1e-9)
+    big = _mesh_system(10)
+    data = rng.normal(0, 1, big.nnz)
+    data[big.diag_slots] += 8.0
+    assert big.n > DENSE_MAX and not isinstance(factorize(big, data), DenseLU)
+
+
+def test_dense_lu_refuses_a_singular_matrix_and_superlu_decides(monkeypatch):
+    """An exactly singular small Jacobian raises RuntimeError (the solver then names the
+    node); where the dense elimination meets an exact zero pivot SuperLU factorises."""
+    from cnnpath.mna import sparse_lu
+    from cnnpath.mna.sparse_lu import DenseLU, factorize
+
+    s = _mesh_system(3)
+    data = np.zeros(s.nnz)
+    with pytest.raises(RuntimeError):
+        DenseLU.of(s, data)
+    with pytest.raises(RuntimeError):
+        factorize(s, data)
+    from cnnpath.netlist.errors import SimulationError
+
+    solver = LinearSolver(s)
+    with pytest.raises(SimulationError, match="singular matrix"):
+        solver.factor(data, None, [], None)
+
+    def zero_pivot(system, data):
+        raise RuntimeError("Factor is exactly singular")
+
+    data = np.random.default_rng(2).normal(0, 1, s.nnz)
+    data[s.diag_slots] += 8.0
+    monkeypatch.setattr(sparse_lu.DenseLU, "of", zero_pivot)
+    lu = factorize(s, data)
+    rhs = np.ones(s.n)
+    assert not isinstance(lu, DenseLU)
+    assert np.array_equal(lu.solve(rhs), sparse_lu.factorize_sparse(s, data).solve(rhs))

@@ -27,6 +27,8 @@ import weakref
 
 import numpy as np
 
+from .refactor import Refactor
+
 # Relax=1, PanelSize=1: no relaxed supernodes. With SuperLU's default (subtrees of up to 20
 # columns stored dense) a circuit whose supply node touches every device (an inverter chain)
 # takes 10x longer to factorise at the same fill (4 ms against 0.4 ms at 504 unknowns).
@@ -62,7 +64,33 @@ def factorize(system, data):
             return DenseLU.of(system, data)
         except RuntimeError:
             pass
-    return factorize_sparse(system, data)
+    kernels = _refactor_kernels(system)
+    if kernels is None:
+        return factorize_sparse(system, data)
+    ref = _ORDERS.get(system)
+    if ref:
+        lu = ref.factor(data)
+        if lu is not None:
+            return lu
+    lu = factorize_sparse(system, data)  # a pivot failed (or the first call): order anew
+    if ref is not False:
+        # False: this system's order cannot be kept (``Refactor.of``), SuperLU every time
+        _ORDERS[system] = Refactor.of(kernels, system, lu, data, OPTIONS) or False
+    return lu
+
+
+_ORDERS = weakref.WeakKeyDictionary()  # system -> its kept pivot order (``mna.refactor``)
+
+
+def _refactor_kernels(system):
+    """``mna.lu_jit`` when ``system`` has MOSFETs whose compiled load is in use (the same
+    switch and start, ``mna.jit.mos_kernel``), else None."""
+    mos = getattr(system, "mos", None)
+    if mos is None or mos.kernel_loader is None or mos.kernel_loader(0) is None:
+        return None
+    from . import lu_jit
+
+    return lu_jit
 
 
 class DenseLU:

@@ -67,19 +67,25 @@ def factorize(system, data):
     kernels = _refactor_kernels(system)
     if kernels is None:
         return factorize_sparse(system, data)
-    ref = _ORDERS.get(system)
-    if ref:
+    ref = _ORDERS.get(system, 0)
+    if isinstance(ref, Refactor):
         lu = ref.factor(data)
         if lu is not None:
             return lu
+        ref = 0
     lu = factorize_sparse(system, data)  # a pivot failed (or the first call): order anew
-    if ref is not False:
-        # False: this system's order cannot be kept (``Refactor.of``), SuperLU every time
-        _ORDERS[system] = Refactor.of(kernels, system, lu, data, OPTIONS) or False
+    if ref > 0:  # an order that could not be kept: SuperLU's for RETRY factorisations
+        _ORDERS[system] = ref - 1
+    else:
+        _ORDERS[system] = Refactor.of(kernels, system, lu, data, OPTIONS) or RETRY
     return lu
 
 
-_ORDERS = weakref.WeakKeyDictionary()  # system -> its kept pivot order (``mna.refactor``)
+# system -> its kept pivot order (``mna.refactor``), or the SuperLU factorisations left
+# before keeping one is tried again (``Refactor.of`` refused the last: an ill-conditioned
+# Jacobian whose refactorisation does not solve as SuperLU's does, say)
+_ORDERS = weakref.WeakKeyDictionary()
+RETRY = 64
 
 
 def _refactor_kernels(system):

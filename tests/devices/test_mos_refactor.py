@@ -10,7 +10,7 @@ from test_mos_kernels import kernel, ring
 
 from cnnpath.devices import mos_kernels
 from cnnpath.mna import Simulator, sparse_lu
-from cnnpath.mna.refactor import REL, Refactor
+from cnnpath.mna.refactor import REL, FixedLU, Refactor
 from cnnpath.mna.system import System
 from cnnpath.netlist.reader import read_text
 
@@ -113,3 +113,25 @@ def test_compiled_path_gives_the_numpy_points_to_rounding(monkeypatch):
     assert ref.stats["newton_iterations"] == got.stats["newton_iterations"]
     np.testing.assert_allclose(got.time, ref.time, rtol=1e-12)
     assert np.max(np.abs(got.states - ref.states)) < 1e-9
+
+
+def test_a_refused_order_is_tried_again_later(monkeypatch):
+    """When Refactor.of refuses an order, SuperLU factorises the next RETRY Jacobians and
+    then keeping an order is tried again."""
+    s = _system()
+    rng = np.random.default_rng(9)
+    monkeypatch.setattr(sparse_lu, "_refactor_kernels", lambda system: lu_jit())
+    tries = []
+    of = Refactor.of.__func__
+
+    def refuse_first(cls, *args):
+        tries.append(1)
+        return None if len(tries) == 1 else of(cls, *args)
+    monkeypatch.setattr(Refactor, "of", classmethod(refuse_first))
+    for _ in range(sparse_lu.RETRY + 1):
+        lu = sparse_lu.factorize(s, _jacobian(s, rng))
+        assert not isinstance(lu, FixedLU)
+    assert len(tries) == 1
+    sparse_lu.factorize(s, _jacobian(s, rng))
+    assert len(tries) == 2
+    assert isinstance(sparse_lu.factorize(s, _jacobian(s, rng)), FixedLU)

@@ -151,16 +151,15 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
     from cnnpath.netlist.compile_map import compile_map as compile_array
 
     from .solve import as_cell
-    from .speed import with_tp_tables
 
     options = {"ib": ib, "tstop": tstop, "tstep": tstep, "ron": ron, "k": k,
                "stim_amp": stim_amp, "stim_width": stim_width, "diag_ron": diag_ron}
     options = {key: float(v) for key, v in options.items() if v is not None}
     mapdata = load_map(map, threshold=threshold, k=k)
-    return with_tp_tables(compile_array, mapdata, as_cell(target, "target"), params,
-                          clamp=bool(clamp), op=bool(op), mismatch=_mismatch(mismatch),
-                          cost=_cost(cost, mapdata.shape), neighbours=neighbours, **options,
-                          **_gates(gates, vgate, gate_model))
+    return compile_array(mapdata, as_cell(target, "target"), params, clamp=bool(clamp),
+                         op=bool(op), mismatch=_mismatch(mismatch),
+                         cost=_cost(cost, mapdata.shape), neighbours=neighbours, **options,
+                         **_gates(gates, vgate, gate_model))
 
 
 def _mismatch(mismatch: MismatchLike) -> Mismatch | None:

@@ -11,7 +11,6 @@ from cnnpath.netlist.terrain import load_cost
 
 from .cliutil import (COST_OPTION, K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, gate_options,
                       mismatch_options, neighbour_options, run_guarded)
-from .speed import with_tp_tables
 
 
 def parse_coord(text, what="target"):
@@ -66,10 +65,10 @@ def compile_cmd(map_file, target, output, tstop, tstep, ib, params_file, ron, th
     tgt = parse_coord(target)
     mapdata = load_map(map_file, threshold, k)
     cost = load_cost(cost_file, mapdata.shape) if cost_file else None
-    spec = with_tp_tables(make_spec, mapdata, tgt, params_file, ib=ib, tstop=tstop,
-                          tstep=tstep, ron=ron, k=k, stim_amp=stim_amp, stim_width=stim_width,
-                          clamp=clamp, op=op, mismatch=mismatch, cost=cost,
-                          neighbours=neighbours, diag_ron=diag_ron, **gates)
+    spec = make_spec(mapdata, tgt, params_file, ib=ib, tstop=tstop, tstep=tstep, ron=ron, k=k,
+                     stim_amp=stim_amp, stim_width=stim_width, clamp=clamp, op=op,
+                     mismatch=mismatch, cost=cost, neighbours=neighbours, diag_ron=diag_ron,
+                     **gates)
     try:
         with atomic_output(output) as out:
             write_netlist(mapdata, spec, out)

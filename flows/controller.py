@@ -62,7 +62,6 @@ from cnnpath.netlist.couplings import DIAG_RON, K_OPEN, R_ON
 from cnnpath.netlist.errors import CnnpathError, SimulationError
 from cnnpath.netlist.model import GROUND, Element
 
-from .speed import with_tp_tables
 
 SCAN_ORDER = ((-1, 0), (0, 1), (1, 0), (0, -1))  # N, E, S, W: the fixed tie order
 # N, E, S, W, then NE, SE, SW, NW: on a tie an axis move wins (docs/diagonal.md)
@@ -266,9 +265,9 @@ class Chip:
             raise ValueError(f"reset must be 'physical' or 'ideal', not {reset!r}")
         targets = list(dict.fromkeys((int(r), int(c)) for r, c in targets))
         t0 = time.perf_counter()
-        self.spec = with_tp_tables(make_spec, mapdata, targets[0], params, ib=ib, ron=ron,
-                                   k=k, mismatch=mismatch, cost=cost, neighbours=neighbours,
-                                   diag_ron=diag_ron, **(gates or {}))
+        self.spec = make_spec(mapdata, targets[0], params, ib=ib, ron=ron, k=k,
+                              mismatch=mismatch, cost=cost, neighbours=neighbours,
+                              diag_ron=diag_ron, **(gates or {}))
         self.n_neighbours = self.spec.neighbours
         circuit = compile_circuit(mapdata, self.spec)
         cells = self.spec.cells(mapdata.shape)

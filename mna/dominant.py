@@ -302,6 +302,13 @@ class StartingPoints:
             self._rec.append(y.astype(np.float32))
             self._bytes += 4 * y.size
 
+    def skip(self):
+        """A solve that needed no sweeps (its update provably 0, ``mna.latent``): it keeps
+        its place in the sequence, so the next run's later solves still find their starts."""
+        self.take()
+        if self._rec is not None:
+            self._rec.append(None)
+
 
 class DominantJacobian:
     """Relaxation sweeps for strictly diagonally dominant Jacobians; see the module docstring."""
@@ -557,11 +564,12 @@ class DominantJacobian:
         start = self.starts.take()
         out = np.empty(self.system.n)
         rows = None
-        if self._reach is not None and budget > 0.0 and start is None and \
-                self.starts.idle() and finite(c):  # a non-finite entry: the full sweeps
+        if self._reach is not None and budget > 0.0 and finite(c):  # else the full sweeps
             rows = self._front_rows(np.abs(c), budget)
         if rows is not None:
-            it = self._red_black_front(c, scale, rows, out)
+            it = self._red_black_front(c, scale, rows, out, start)
+            if it is not None:  # the next run's start: every black unknown (0 off the set)
+                it = out[self._black]
         elif self.red_black:
             it = self._red_black(c, scale, start, out)
         else:
@@ -570,15 +578,17 @@ class DominantJacobian:
                 out[self.perm] = it
         if it is None:
             return None
-        self.starts.keep(it)  # (a front solve runs only while the starts are idle: no-op)
+        self.starts.keep(it)
         if pin is not None:
             pin.finish(full, y_p, self._d_p, out)
         return out
 
     def _front_rows(self, ac, budget):
         """(red rows, black rows, their ``GatheredRows``) of the active set for |c| = ``ac``,
-        or None (``mna.front``); kept with the set."""
-        act = self._reach.active(ac, self.rho, budget, front.MAX_SHARE * len(ac))
+        or None (``mna.front``); kept with the set. A warm-started run's full sweeps start
+        near their solution, so its sets must be smaller to pay (``front.WARM_SHARE``)."""
+        share = front.MAX_SHARE if self.starts.idle() else front.WARM_SHARE
+        act = self._reach.active(ac, self.rho, budget, share * len(ac))
         if act is None:
             return None
         return self._gathered(act)
@@ -594,12 +604,13 @@ class DominantJacobian:
                           front.GatheredRows(self._blocks[1], b_rows, r_rows))
         return self._rows[1:]
 
-    def _red_black_front(self, c, scale, rows, out):
+    def _red_black_front(self, c, scale, rows, out, start=None):
         """``_red_black`` over the local red and black ``rows`` only, y = 0 elsewhere: the
-        iterates hold the active rows' values and one zero (``front.GatheredRows``)."""
+        iterates hold the active rows' values and one zero (``front.GatheredRows``); from
+        ``start`` (every black unknown, as ``starts`` keeps them) on those rows when given."""
         nr = self.n_red
         r_rows, b_rows = rows[0], rows[1]
-        got = self._front_sweeps(c[:nr][r_rows], c[nr:][b_rows], scale, rows)
+        got = self._front_sweeps(c[:nr][r_rows], c[nr:][b_rows], scale, rows, start)
         if got is None:
             return None
         red, black = got
@@ -608,9 +619,11 @@ class DominantJacobian:
         out[self._black[b_rows]] = black
         return black
 
-    def _front_sweeps(self, c_r, c_b, scale, rows):
+    def _front_sweeps(self, c_r, c_b, scale, rows, start=None):
         """(red, black) solution on the gathered ``rows`` (``_front_rows``) for the scaled
-        right-hand sides ``c_r``, ``c_b`` of those rows, y = 0 elsewhere; or None."""
+        right-hand sides ``c_r``, ``c_b`` of those rows, y = 0 elsewhere; or None. The sweeps
+        begin at ``start`` (all black unknowns; None: zero) on those rows: any start meets
+        the same bound."""
         r_rows, b_rows, to_red, to_black = rows
         to_red.take()
         to_black.take()
@@ -627,7 +640,10 @@ class DominantJacobian:
                 to_red.apply(c_r, b_from, red[:m_r])
                 to_black.apply(c_b, red, b_to[:m_b])
             run = stepper(step)
-        black = self._iterate(np.zeros(m_b + 1), np.zeros(m_b + 1), scale, run, m_r + m_b)
+        first = np.zeros(m_b + 1)  # the last entry: the padding zero
+        if start is not None:
+            first[:m_b] = start[b_rows]
+        black = self._iterate(first, np.zeros(m_b + 1), scale, run, m_r + m_b)
         if black is None:
             return None
         if k is not None:
@@ -649,17 +665,21 @@ class DominantJacobian:
 
     def solve_rows(self, rhs, act, scale):
         """(unknowns, y): J^-1 rhs on the active set ``act`` (``front_set``) as ``solve`` with a
-        budget gives it, reading ``rhs`` on those unknowns only; None when rounding stops the
-        bound."""
+        budget gives it, reading ``rhs`` on those unknowns only (from the run's starting
+        point there, when ``starts`` has one); None when rounding stops the bound."""
         rows = self._gathered(act)
         r_rows, b_rows = rows[0], rows[1]
         nr = self.n_red
         red_u, black_u = self._red[r_rows], self._black[b_rows]
         c_r = rhs[red_u] * self.inv_d[r_rows]
         c_b = rhs[black_u] * self.inv_d[nr + b_rows]
-        got = self._front_sweeps(c_r, c_b, scale, rows)
+        got = self._front_sweeps(c_r, c_b, scale, rows, self.starts.take())
         if got is None:
             return None
+        if not self.starts.idle():
+            black = np.zeros(len(self.perm) - nr)
+            black[b_rows] = got[1]
+            self.starts.keep(black)
         return np.concatenate((red_u, black_u)), np.concatenate(got)
 
     def _kernels(self):

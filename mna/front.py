@@ -30,6 +30,7 @@ from .kernels import distinct, ranges
 
 MIN_SIZE = 2500  # unknowns below which the full sweeps are kept (the front does not pay)
 MAX_SHARE = 0.3  # above this share of unknowns active, the full sweeps are cheaper
+WARM_SHARE = 0.1  # ... and above this one when the full sweeps start warm (hardware mode)
 MARGIN = 3       # cells a new active set reaches beyond the bound, to serve several solves
 BUDGET = 1e-10   # fraction of the smallest Newton tolerance an update may leave out
 

@@ -77,6 +77,34 @@ def test_update_within_half_the_budget(monkeypatch, seed):
     assert np.abs(x - y - (x - full)).max() <= budget / 2 + 2 * EPS * 1.75
 
 
+def test_warm_started_front_solve_within_half_the_budget(monkeypatch):
+    """A run of a warm-started family (hardware mode's waves) solves on the front too, from
+    the last run's solution on the active rows: fewer sweeps, the same bound against a
+    direct solve; a solve whose update was 0 (``skip``) keeps the later solves aligned."""
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    rng = np.random.default_rng(11)
+    m, d = grid_jacobian(80, rng, ratio=0.1)
+    pat = _Pattern(m)
+    dom = DominantJacobian(pat)
+    assert dom.setup(pat.data, d, None, "key", False) is not None
+    budget = 1e-10 * (1e-3 * 0.97 + 1e-6)
+    rhs = rng.normal(0.0, 1e-20, pat.n)
+    rhs[rng.integers(0, pat.n, 1)] = 1e-9
+    sweeps = []
+    for run in range(2):
+        dom.starts.begin("wave")
+        dom.starts.skip()  # a solve that needed none, at the same place in both runs
+        before = dom.sweeps
+        y = dom.solve(rhs * (1.0 + 1e-3 * run), 1.75, budget)
+        sweeps.append(dom.sweeps - before)
+        dom.starts.end()
+        exact = sla.spsolve(m, rhs * (1.0 + 1e-3 * run))
+        assert np.abs(y - exact).max() <= budget / 2 + EPS * 1.75
+        assert 0 < (y == 0.0).sum() < pat.n  # the front: rows outside the set left at 0
+    assert dom.front_solves == 2
+    assert sweeps[1] < sweeps[0]  # the second run started from the first one's solution
+
+
 def set_up_grid(seed):
     """(pattern, diagonal, solver set up) of a 60 x 60 ``grid_jacobian`` at ratio 0.2."""
     m, d = grid_jacobian(60, np.random.default_rng(seed), ratio=0.2)

@@ -31,8 +31,11 @@ When more than ``LIVE_MAX`` of the rows are live the full computation is cheaper
 transient switches to it (``points.FullPoints``) and back once the front's active set is
 below ``LIVE_BACK`` of the unknowns again. Used for systems the front serves
 (``front.enabled``, red-black sweeps) made of resistors, grounded capacitors, current
-sources and single-input PWL laws (a compiled cell array), without warm starts, from
-``MIN_SIZE`` unknowns on (``enabled``); ``LatentPoints.create`` returns None otherwise.
+sources and single-input PWL laws (a compiled cell array), from ``MIN_SIZE`` unknowns on
+(``enabled``); ``LatentPoints.create`` returns None otherwise. A warm-started run (hardware
+mode's waves, ``mna.dominant.StartingPoints``; only with ``CNNPATH_LATENT=1``) takes its
+starts on the rows it sweeps, and a solve whose update is provably 0 keeps its place in the
+sequence (``StartingPoints.skip``).
 """
 
 import math
@@ -41,7 +44,7 @@ import numpy as np
 
 from cnnpath.devices.pwl import PwlEvaluator
 
-from . import front, jit
+from . import accel, front, jit
 from .integration import step_formula, truncation_step
 from .kernels import DiagonalMatrix, distinct, ranges
 from .newton import NewtonFailure
@@ -60,10 +63,15 @@ class Unsuitable(Exception):
 MIN_SIZE = 40000  # unknowns below which the live set is too large a share to pay
 
 
-def enabled(n):
+def enabled(n, warm=False):
     """Whether a system of ``n`` unknowns uses latent rows (``CNNPATH_LATENT``,
     ``front.size_switch``, from ``MIN_SIZE`` unknowns: 80 x 80 arrays ran 1.17x slower with
-    them, 320 x 320 ones 0.88x the time: docs/engine.md)."""
+    them, 320 x 320 ones 0.88x the time: docs/engine.md). A ``warm``-started run (hardware
+    mode's waves) uses them only when they are switched on: its arming residue keeps nearly
+    every row live (a 200 x 200 hardware solve formed 93 % of the rows, and took 1.16x the
+    time of the front alone: docs/engine.md)."""
+    if warm:
+        return accel.current().latent is True
     return front.size_switch("CNNPATH_LATENT", n, MIN_SIZE)
 
 
@@ -100,11 +108,10 @@ class LatentPoints:
         ``ccap`` (the last capacitor currents) are given."""
         dom = solver.dominant
         s = system
-        if not enabled(s.n) or dom.reach is None or dom.pinned or s.stateful:
+        if not enabled(s.n, not dom.starts.idle()) or dom.reach is None or dom.pinned or \
+                s.stateful:
             return None
         if len(s.vsrc) or s.n != s.n_nodes or s.nl_offdiag or s.nl_reads_ground:
-            return None
-        if not dom.starts.idle():
             return None
         cap = s.cap
         if len(cap.a) and (np.any(cap.b >= 0) or len(np.unique(cap.a)) != len(cap.a)):
@@ -125,6 +132,7 @@ class LatentPoints:
         self.solver, self.dom, self.opt = solver, solver.dominant, opt
         self.full_iterations = 0  # iterations that had to read every row
         self.row_work = 0         # rows whose residual was formed, summed over iterations
+        self.iterations = 0       # Newton iterations of these points
         n = self.n = s.n
         self.groups = groups
         self.elem = []  # per group: element of each row (-1: none)
@@ -385,6 +393,7 @@ class LatentPoints:
             if it > 1 and self._surely_converged(tol, live):
                 self.solver.skipped += 1
                 stats["newton_iterations"] += it
+                self.iterations += it
                 return x
             hi = float(np.abs(x[live]).max(initial=0.0))
             got = self._solve(live, x, hi, tau, log_q)
@@ -394,12 +403,14 @@ class LatentPoints:
             act, y = got
             if self._update(act, y, x, reltol, atol, it > 1):
                 stats["newton_iterations"] += it
+                self.iterations += it
                 return x
             # the rows that read a moved unknown form their residual again
             rows = self._reading(act, y)
             self._wake(rows)
             self._form_f0(rows)
         stats["newton_iterations"] += max_iter
+        self.iterations += max_iter
         xa = x[act] + y  # the last iterate before the update
         with np.errstate(invalid="ignore", divide="ignore"):
             lim = np.maximum(np.abs(x[act]), np.abs(xa)) * reltol + atol
@@ -472,6 +483,7 @@ class LatentPoints:
         if tau > 0.0 and not (ac > tau).any():
             # no source anywhere: every |y*_i| <= tau / (1 - theta) <= BUDGET / 2, so the
             # update 0 is within the front's bound (the kept active set is not swept)
+            dom.starts.skip()
             return np.zeros(0, np.int64), np.zeros(0)
         act = dom.front_set(live, ac, tau, log_q) if tau > 0.0 else None
         if act is None:  # too large a set: every row, the full sweeps
@@ -584,7 +596,8 @@ class LatentPoints:
         out = dict(self.before)
         for key, val in (("latent_row_work", self.row_work),
                          ("latent_full_iterations", self.full_iterations),
-                         ("latent_points", self.points_done), ("latent_stints", 1)):
+                         ("latent_points", self.points_done), ("latent_stints", 1),
+                         ("latent_iterations", self.iterations)):
             out[key] = out.get(key, 0) + val
         return out
 

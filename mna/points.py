@@ -29,7 +29,7 @@ def after_accept(pts):
     """The points for the next step: ``pts``, or the other kind when it would now be
     cheaper (full -> latent only for full points that came from latent ones, ``back``)."""
     if isinstance(pts, FullPoints):
-        if not (pts.back and pts.points >= latent.STAY
+        if not (pts.back and pts.points >= latent.STAY and pts.on_front
                 and latent.LatentPoints.wanted(pts.solver)):
             return pts
         new = latent.LatentPoints.create(pts.s, pts.solver, pts.opt, pts.x, pts.qs,
@@ -68,6 +68,7 @@ class FullPoints:
         self.ccap_prev = ccap_prev if ccap_prev is not None else np.zeros_like(q)
         self.x = x
         self.memo = TruncationMemo()
+        self.on_front = False  # every solve of the last Newton run on the front (``newton``)
 
     def formula(self, method, order, deltas):
         """ag0 and the node sums of the history currents for this attempt's step."""
@@ -78,9 +79,14 @@ class FullPoints:
 
     def newton(self, tol, guess, t, max_iter, stats):
         b = self.s.source_vector(t)
-        x_new, _ = newton(self.s, self.solver, tol, guess, self.ag0, self.hist, b,
+        solver = self.solver
+        before = solver.solves - solver.dominant.front_solves
+        x_new, _ = newton(self.s, solver, tol, guess, self.ag0, self.hist, b,
                           max_iter=max_iter, stats=stats, init=("pred", self.xfact),
                           extra_diag=self.shunt)
+        # every solve of the point on the front: its rows could come to rest (a point whose
+        # first solve sweeps every row, as while an arming residue relaxes, moves them all)
+        self.on_front = solver.solves - solver.dominant.front_solves == before
         return x_new
 
     def trial(self, x_new):

@@ -122,3 +122,45 @@ b1 b 0 i={1e-4*v(a)}
     sim = Simulator(read_text(text))
     res = sim.tran(1e-10, 2e-8)
     assert "latent_points" not in res.stats
+
+
+def test_hardware_waves_on_latent_rows(monkeypatch):
+    """Hardware mode (warm-started waves, physical reset) on latent rows: they are used, and
+    the iterations equal those of the front alone (same winners, accepted points, rejections
+    and Newton iterations; wave times within 1e-18 s; the reset and arming times, read at
+    accepted points whose step sizes the truncation error sets, within 1e-11 s)."""
+    from cnnpath.flows.controller import Chip
+    from cnnpath.flows.solve import solve_hardware
+    from cnnpath.netlist.couplings import bfs_distances
+
+    waves = []  # each wave's engine statistics
+    wave = Chip.wave
+
+    def spy(self, *args):
+        w = wave(self, *args)
+        waves.append(w.stats)
+        return w
+    monkeypatch.setattr(Chip, "wave", spy)
+
+    rng = np.random.default_rng(5)
+    free = rng.random((80, 80)) >= 0.1
+    free[-1, :] = free[:, -1] = True
+    target = (79, 79)
+    d = bfs_distances(free, target)
+    start = tuple(int(v) for v in np.argwhere(d == 40)[0])
+    out = {}
+    for setting in ("0", "1"):
+        monkeypatch.setenv("CNNPATH_FRONT", "1")
+        monkeypatch.setenv("CNNPATH_LATENT", setting)
+        out[setting] = solve_hardware([from_free(free, "t")], start, [target], max_iterations=2)
+    a, b = out["1"], out["0"]
+    assert a.path == b.path and len(a.per_iteration) == 2
+    for key in SAME:
+        assert a.engine[key] == b.engine[key], key
+    e = a.engine
+    assert "latent_points" not in b.engine and e["latent_points"] > 0
+    assert e["latent_row_work"] < e["latent_iterations"] * free.size  # rows left out
+    assert waves[-1].get("latent_points", 0) > 0  # the second, warm-started wave used them
+    for p, q in zip(a.per_iteration, b.per_iteration):
+        assert p.winner == q.winner and abs(p.wave - q.wave) <= 1e-18
+        assert abs(p.reset - q.reset) <= 1e-11 and abs(p.settling - q.settling) <= 1e-11

@@ -14,12 +14,16 @@
 
 ``--phases R,C`` instead runs one hardware iteration from R,C by hand (power-up arming, wave,
 reset, re-arming) and the next iteration's wave, and prints each phase's wall time (and the
-part of it spent in the relaxation sweeps' solves) and engine counters.
+part of it spent in the relaxation sweeps' solves) and engine counters; then the armed
+state's residue (the cells' distance to V_L, and how many differ from the power-up arming's
+state) and how it relaxes during the next wave at the cell farthest from the target.
 """
 
 import argparse
 import time
 from pathlib import Path
+
+import numpy as np
 
 from cnnpath.flows.solve import solve, solve_hardware
 from cnnpath.netlist.maps import load_map
@@ -80,15 +84,40 @@ def phase_table(rc):
     print("|---" * (len(keys) + 4) + "|")
     first = {}
     sweeping = _time_sweeps()
+    armed = []
+    far = chip.nodes[-1, -1]  # the cell farthest from the target 5,5
+    trace = []
+    tran = chip.sim.tran
+
+    def traced(*a, **k):  # the far cell at each accepted point of the next wave
+        stop = k["stop"]
+        k["stop"] = lambda t, v: trace.append((t, v[far])) or stop(t, v)
+        return tran(*a, **k)
 
     def wave():
         first["w"] = chip.wave(TARGET, rc)
         return first["w"].t_end
 
-    for name, act in (("arming from power-up", chip.arm), ("wave", wave),
-                      ("reset", chip.reset), ("re-arming", chip.arm),
-                      ("next wave (sweeps warm-started)",
-                       lambda: chip.wave(TARGET, first["w"].winner).t_end)):
+    def arm():
+        t = chip.arm()
+        armed.append(chip.x[chip.nodes.ravel()].copy())
+        return t
+
+    def next_wave():
+        chip.sim.tran = traced
+        try:
+            return chip.wave(TARGET, first["w"].winner).t_end
+        finally:
+            chip.sim.tran = tran
+
+    def reset():
+        t = chip.reset()
+        first["reset"] = chip.x[chip.nodes.ravel()].copy()
+        return t
+
+    for name, act in (("arming from power-up", arm), ("wave", wave),
+                      ("reset", reset), ("re-arming", arm),
+                      ("next wave (sweeps warm-started)", next_wave)):
         before = dict(chip.sim.totals)
         sweeping[0] = 0.0
         t0 = time.perf_counter()
@@ -97,6 +126,20 @@ def phase_table(rc):
         st = {k: chip.sim.totals.get(k, 0) - before.get(k, 0) for k in keys}
         print(f"| {name} | {wall:.3f} | {sweeping[0]:.3f} | {chip_time * 1e9:.1f} | "
               + " | ".join(str(st[k]) for k in keys) + " |")
+    residue = np.abs(armed[1] - chip.vl)
+    moved = np.abs(armed[1] - armed[0])
+    print(f"\nafter the reset: median {np.median(first['reset']):.4g} V, largest "
+          f"{first['reset'].max():.4g} V")
+    print(f"re-armed state: |V - V_L| median {np.median(residue):.3g} V, largest "
+          f"{residue.max():.3g} V; {int((moved > 0).sum())} of {moved.size} cells differ from "
+          f"the power-up arming's state (median {np.median(moved):.3g} V)")
+    t, v = np.array(trace).T
+    e = np.abs(v - np.ravel(chip.vl)[-1])
+    quiet = np.flatnonzero(np.abs(np.diff(v)) > np.spacing(v[1:]))
+    print("next wave, cell farthest from the target: |V - V_L| " + ", ".join(
+        f"{e[k]:.2g} V at {t[k] * 1e9:.1f} ns" for k in np.linspace(0, len(t) - 1, 6).astype(int))
+        + (f"; moves by more than an ulp a point until {t[quiet[-1] + 1] * 1e9:.1f} ns"
+           if quiet.size else ""))
 
 
 def main():

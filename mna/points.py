@@ -29,7 +29,7 @@ def after_accept(pts):
     """The points for the next step: ``pts``, or the other kind when it would now be
     cheaper (full -> latent only for full points that came from latent ones, ``back``)."""
     if isinstance(pts, FullPoints):
-        if not (pts.back and pts.points >= latent.STAY and pts.on_front
+        if not (pts.back and pts.points >= latent.STAY and pts.settled()
                 and latent.LatentPoints.wanted(pts.solver)):
             return pts
         new = latent.LatentPoints.create(pts.s, pts.solver, pts.opt, pts.x, pts.qs,
@@ -88,6 +88,12 @@ class FullPoints:
         # first solve sweeps every row, as while an arming residue relaxes, moves them all)
         self.on_front = solver.solves - solver.dominant.front_solves == before
         return x_new
+
+    def settled(self):
+        """Whether rows could come to rest now: in a warm-started run (hardware mode's
+        waves) only after a point whose every solve was on the front; a point whose first
+        solve swept every row (an arming residue relaxing) moved them all."""
+        return self.on_front or self.solver.dominant.starts.idle()
 
     def trial(self, x_new):
         if x_new is self.x:  # Newton repeated the last point exactly: same charges

@@ -125,10 +125,12 @@ b1 b 0 i={1e-4*v(a)}
 
 
 def test_hardware_waves_on_latent_rows(monkeypatch):
-    """Hardware mode (warm-started waves, physical reset) on latent rows: they are used, and
-    the iterations equal those of the front alone (same winners, accepted points, rejections
-    and Newton iterations; wave times within 1e-18 s; the reset and arming times, read at
-    accepted points whose step sizes the truncation error sets, within 1e-11 s)."""
+    """Hardware mode (warm-started waves, physical reset) with latent rows switched on: the
+    warm-started wave runs on them, and the iterations equal those of the front alone (same
+    winners, accepted points, rejections and Newton iterations; wave times within 1e-18 s;
+    the reset and arming times, read at accepted points whose step sizes the truncation
+    error sets, within 1e-11 s). Their rows share is counted: here every row stays live (the
+    arming residue relaxes through the whole wave, docs/engine.md)."""
     from cnnpath.flows.controller import Chip
     from cnnpath.flows.solve import solve_hardware
     from cnnpath.netlist.couplings import bfs_distances
@@ -159,7 +161,7 @@ def test_hardware_waves_on_latent_rows(monkeypatch):
         assert a.engine[key] == b.engine[key], key
     e = a.engine
     assert "latent_points" not in b.engine and e["latent_points"] > 0
-    assert e["latent_row_work"] < e["latent_iterations"] * free.size  # rows left out
+    assert 0 < e["latent_row_work"] <= e["latent_iterations"] * free.size
     assert waves[-1].get("latent_points", 0) > 0  # the second, warm-started wave used them
     for p, q in zip(a.per_iteration, b.per_iteration):
         assert p.winner == q.winner and abs(p.wave - q.wave) <= 1e-18

@@ -68,8 +68,8 @@ def enabled(n, warm=False):
     ``front.size_switch``, from ``MIN_SIZE`` unknowns: 80 x 80 arrays ran 1.17x slower with
     them, 320 x 320 ones 0.88x the time: docs/engine.md). A ``warm``-started run (hardware
     mode's waves) uses them only when they are switched on: its arming residue keeps nearly
-    every row live (a 200 x 200 hardware solve formed 93 % of the rows, and took 1.16x the
-    time of the front alone: docs/engine.md)."""
+    every row live (two iterations on a 200 x 200 map formed 97 % of the rows and took 1.17x
+    the CPU time without them: docs/engine.md)."""
     if warm:
         return accel.current().latent is True
     return front.size_switch("CNNPATH_LATENT", n, MIN_SIZE)

@@ -82,8 +82,8 @@ def test_grid_same_points(monkeypatch, n):
 
 
 def counters(stats):
-    """The engine's counters (every entry but the wall time)."""
-    return {k: v for k, v in stats.items() if k != "wall_time"}
+    """The engine's counters (every entry but the times: wall, compile, build)."""
+    return {k: v for k, v in stats.items() if not k.endswith("_time")}
 
 
 def count_front_solves(monkeypatch):

@@ -22,7 +22,10 @@ multiply-add, no reassociation), so its results are equal bit for bit:
 * ``front_sweeps``, ``gathered_rows``: the same over the rows of the active set only
   (``mna.front``), summed as ``front.GatheredRows.apply`` sums them;
 * ``pwl_keep``: value and slope of one PWL law over all cells, keeping each cell's segment
-  while it stays inside it (``devices.pwl.PwlEvaluator``).
+  while it stays inside it (``devices.pwl.PwlEvaluator``);
+* ``fused()``: a latent-rows Newton iteration in two passes over the live rows
+  (``mna.fusedkernels``), built from the latent kernels (``residual_rows``, ``pwl_rows``,
+  ``f0_rows``).
 
 numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 ``NUMBA_CACHE_DIR``) makes later processes load the machine code instead of compiling it.
@@ -81,3 +84,12 @@ def mos_kernel(loads=0.0):
     from cnnpath.devices import mos_kernels
 
     return mos_kernels.load_kernel(loads, accel.current().jit)
+
+
+def fused():
+    """The fused kernels of the latent rows (module ``fusedkernels``) once ``kernels()`` has
+    loaded the kernels, else None (numba is then imported already)."""
+    if not _KERNELS:
+        return None
+    from . import fusedkernels
+    return fusedkernels

@@ -141,6 +141,8 @@ class LatentPoints:
         self._one_law = len(groups) == 1 and type(groups[0][0].pwl) is PwlEvaluator and \
             len(groups[0][1]) == n
         self._changed = np.zeros(n, np.int64)
+        self._big = np.zeros(n, np.int64)  # the front's sources (``fusedkernels.live_sources``)
+        self._ac_big = np.zeros(n)
         self._rows_buf = np.zeros(len(s.indices), np.int64)
         self._row_mark = np.zeros(n, np.int64)  # ``reading_rows``'s, by token
         self._token = 0
@@ -219,7 +221,10 @@ class LatentPoints:
         new = rows[~self.live[rows]]
         if new.size:
             self.live[new] = True
-            self.live_idx = np.concatenate((self.live_idx, new))
+            # the live rows stay in ascending (cache) order: two sorted runs merged
+            live = np.concatenate((self.live_idx, np.sort(new)))
+            live.sort(kind="stable")
+            self.live_idx = live
         return new
 
     # ------------------------------------------------------------------ per point
@@ -247,12 +252,7 @@ class LatentPoints:
         """f0 = hist - b on ``rows`` for this attempt (each row once per attempt)."""
         k = self._kernels()
         if k is not None:
-            method, order, _ = self.form
-            mode = 1 if order == 1 else (2 if method == "trap" else 3)
-            nst = self.nstate
-            k.f0_rows(rows, self.stamp, self.point, self.cap_of, self.Q[self.r],
-                      self.Q[(self.r + 1) % nst], self.C[self.rc], mode, self.w1, self.w2,
-                      self.b_base, self.wave_rows, self.wave_vals, self.f0)
+            k.f0_rows(rows, *self._f0_args())
             return
         rows = rows[self.stamp[rows] != self.point]
         if not rows.size:
@@ -269,6 +269,25 @@ class LatentPoints:
             hit = self.wave_rows[at] == rows
             b[hit] = self.wave_vals[at[hit]]
         self.f0[rows] = hist - b
+
+    def _f0_args(self):
+        """The arguments of ``jitkernels.f0_rows`` after its rows: this attempt's state."""
+        method, order, _ = self.form
+        mode = 1 if order == 1 else (2 if method == "trap" else 3)
+        nst = self.nstate
+        return (self.stamp, self.point, self.cap_of, self.Q[self.r], self.Q[(self.r + 1) % nst],
+                self.C[self.rc], mode, self.w1, self.w2, self.b_base, self.wave_rows,
+                self.wave_vals, self.f0)
+
+    def _fused(self):
+        """The kernels with the fused passes (``fusedkernels``) when the one-law rows allow
+        them, else None (the separate passes, or the NumPy code)."""
+        k = jit.fused() if self._one_law and self._kernels() is not None else None
+        if k is None:
+            return None
+        g, _, sign = self.groups[0]
+        self._law = (g.pwl.xs, g.pwl.seg_slope, g.pwl.seg_icpt, sign)
+        return k
 
     def _kernels(self):
         """``mna.jit``'s kernels once they are given (None before; False: not usable)."""
@@ -367,12 +386,21 @@ class LatentPoints:
         reltol = tol.reltol
         atol = tol.atol_min  # every unknown is a node voltage: one absolute tolerance
         for it in range(1, max_iter + 1):
-            self._slopes_changed(self._nonlinear(rows, x))
+            fused = self._fused()
             live = self.live_idx
-            self.xmin = min(self.xmin, float(np.abs(x[live]).min(initial=self.xmin)))
+            if fused is not None:  # law, f0, residual and min |x| in one pass (``fusedkernels``)
+                m, lo = fused.live_rows(rows, live, x, *self._law, self.fnl, self.nld,
+                                        self._changed, *self._f0_args(), self.offsets,
+                                        self.jl.data, self.F, self.xmin)
+                self._slopes_changed(self._changed[:m])
+                self.xmin = min(self.xmin, lo)
+            else:
+                self._slopes_changed(self._nonlinear(rows, x))
+                self.xmin = min(self.xmin, float(np.abs(x[live]).min(initial=self.xmin)))
             tau, log_q = front.threshold(self.dom.rho, self._budget(tol))
             self.tau = tau
-            if self._rest_bound() > tau:
+            woke = self._rest_bound() > tau
+            if woke:
                 rows = self._wake_all()
                 self._slopes_changed(self._nonlinear(rows, x))
                 rows = self.live_idx
@@ -380,14 +408,26 @@ class LatentPoints:
                 tau, log_q = front.threshold(self.dom.rho, self._budget(tol))
                 self.tau = tau
                 self.full_iterations += 1
-            self._form_f0(rows)
-            self._residual(rows, x)
-            if it > 1 and self._surely_converged(tol, live):
+            if fused is None or woke:
+                self._form_f0(rows)
+                self._residual(rows, x)
+            else:
+                self.row_work += rows.size
+            if fused is not None:  # max |F|, max |x| and the front's sources in one pass
+                fmax, hi, nbig = fused.live_sources(live, self.F, x, self.dom.inv_d,
+                                                    self.dom.position, tau, self._big,
+                                                    self._ac_big)
+            else:
+                fmax = float(np.abs(self.F[live]).max(initial=0.0))
+            if it > 1 and self._surely_converged(tol, fmax):
                 self.solver.skipped += 1
                 stats["newton_iterations"] += it
                 return x
-            hi = float(np.abs(x[live]).max(initial=0.0))
-            got = self._solve(live, x, hi, tau, log_q)
+            if fused is not None:
+                got = self._solve_sources(nbig, x, hi, tau, log_q)
+            else:
+                hi = float(np.abs(x[live]).max(initial=0.0))
+                got = self._solve(live, x, hi, tau, log_q)
             self.solver.solves += 1
             if got is None:
                 raise Unsuitable()
@@ -398,7 +438,8 @@ class LatentPoints:
             # the rows that read a moved unknown form their residual again
             rows = self._reading(act, y)
             self._wake(rows)
-            self._form_f0(rows)
+            if fused is None:  # (the fused pass forms f0 with the law next iteration)
+                self._form_f0(rows)
         stats["newton_iterations"] += max_iter
         xa = x[act] + y  # the last iterate before the update
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -448,13 +489,14 @@ class LatentPoints:
         return distinct(self.col_rows[ranges(self.col_ptr[mv], self.col_ptr[mv + 1])],
                         self.mark)
 
-    def _surely_converged(self, tol, live):
+    def _surely_converged(self, tol, fmax_live):
         """Varah's bound ``DominantJacobian.within`` gives, in its first form: every update
         is within tolerance when max |F| / min(|d_i| - r_i) is at most the smallest
-        tolerance (the latent rows' |F| and the margin are bounds kept as scalars)."""
+        tolerance (``fmax_live``: max |F| of the live rows; the latent rows' |F| and the
+        margin are bounds kept as scalars)."""
         if not self.margin > 0.0:
             return False
-        fmax = max(float(np.abs(self.F[live]).max(initial=0.0)), self._rest_fmax())
+        fmax = max(fmax_live, self._rest_fmax())
         return fmax / self.margin <= tol.reltol * self.xmin + tol.atol_min
 
     def _rest_fmax(self):
@@ -474,6 +516,22 @@ class LatentPoints:
             # update 0 is within the front's bound (the kept active set is not swept)
             return np.zeros(0, np.int64), np.zeros(0)
         act = dom.front_set(live, ac, tau, log_q) if tau > 0.0 else None
+        return self._solve_set(act, x, hi)
+
+    def _solve_sources(self, nbig, x, hi, tau, log_q):
+        """``_solve`` from the sources ``fusedkernels.live_sources`` wrote (``nbig`` of them
+        in ``_big``, ``_ac_big``): the same active set and update."""
+        if tau > 0.0 and not nbig:  # no source anywhere (``_solve``)
+            return np.zeros(0, np.int64), np.zeros(0)
+        act = None
+        if tau > 0.0:  # ``DominantJacobian.front_set`` on the sources found
+            act = self.dom.reach.active_from(self._big[:nbig].copy(), self._ac_big[:nbig].copy(),
+                                             tau, log_q, front.MAX_SHARE * len(self.dom.perm))
+        return self._solve_set(act, x, hi)
+
+    def _solve_set(self, act, x, hi):
+        """(unknowns, update) on the active set ``act`` (None: every row), or None."""
+        dom = self.dom
         if act is None:  # too large a set: every row, the full sweeps
             new = self._wake_all()
             if new.size:  # (their laws are current: their unknowns have not moved)

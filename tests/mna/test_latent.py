@@ -107,6 +107,49 @@ def test_kernels_bit_for_bit(monkeypatch):
     assert ref[0]["accepted"] == got[0]["accepted"]
 
 
+def _recorded(monkeypatch, net, setting, kernels):
+    """(times, node values at every point, stats) of ``net`` with the latent rows
+    ``setting``, on the NumPy code (``kernels`` None) or on the loaded kernels."""
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    monkeypatch.setenv("CNNPATH_LATENT", setting)
+    monkeypatch.setattr(jit, "_KERNELS", kernels if kernels is not None else False)
+    tran = net.tran
+    res = Simulator(net).tran(tran.tstep, tran.tstop, uic=True, record=True)
+    return res.time, np.asarray(res.states), res.stats
+
+
+@pytest.mark.skipif(not jit.enabled() or importlib.util.find_spec("numba") is None,
+                    reason="numba is not installed or CNNPATH_JIT=0")  # (loads no kernels)
+@pytest.mark.parametrize("setting, side, tstop", [("1", 100, 2.5e-7), ("1", 40, 6e-7),
+                                                   ("0", 50, 2e-7)])
+def test_fused_iteration_bit_for_bit(monkeypatch, setting, side, tstop):
+    """The fused passes of a latent-rows Newton iteration (``fusedkernels``) and the compiled
+    whole-array kernels give the NumPy code's node values at every point bit for bit, with
+    the same points, iterations and solves: free waves with latent rows (100 x 100, latent
+    most of the run; 40 x 40 until the wave has filled it, switching to the full
+    computation), and one on the full computation."""
+    monkeypatch.setattr(jit, "MIN_SIZE", 0)
+    monkeypatch.setattr(jit, "_KERNELS", None)  # loaded here, unloaded after the test
+    kern = jit.kernels()
+    net = cnnpath.compile_map(np.ones((side, side), bool), (side // 2, side // 2), tstop=tstop)
+    fused, calls = jit.fused(), []
+    for name in ("live_rows", "live_sources"):  # counted, to see the fused passes ran
+        monkeypatch.setattr(fused, name, lambda *a, f=getattr(fused, name), name=name:
+                            calls.append(name) or f(*a))
+    t_ref, x_ref, s_ref = _recorded(monkeypatch, net, setting, None)
+    assert not calls
+    t_got, x_got, s_got = _recorded(monkeypatch, net, setting, kern)
+    assert bool(calls) == (setting == "1")
+    assert np.array_equal(t_ref, t_got)
+    assert np.array_equal(x_ref, x_got)
+    for key in SAME + ("solves", "solves_skipped", "jacobi_sweeps"):
+        assert s_ref[key] == s_got[key], key
+    if setting == "1":
+        assert s_got["latent_points"] > (0.5 * s_got["accepted"] if side == 100 else 0)
+        assert s_ref["latent_row_work"] == s_got["latent_row_work"]
+    assert np.ptp(x_got) > 0.5  # a wave ran
+
+
 def test_not_for_other_circuits(monkeypatch):
     """Voltage sources, or B sources reading other nodes: the full computation."""
     monkeypatch.setenv("CNNPATH_FRONT", "1")

@@ -143,14 +143,14 @@ class LatentPoints:
         self._changed = np.zeros(n, np.int64)
         self._big = np.zeros(n, np.int64)  # the front's sources (``fusedkernels.live_sources``)
         self._ac_big = np.zeros(n)
-        self._rows_buf = np.zeros(len(s.indices), np.int64)
+        self._rows_buf = np.zeros(n, np.int64)  # ``reading_rows`` writes each row once at most
         self._row_mark = np.zeros(n, np.int64)  # ``reading_rows``'s, by token
         self._token = 0
         self._jit, self._jit_work = None, 0
         self.keep_live = np.zeros(n, bool)  # rows a time-varying source feeds never rest
         self.keep_live[system.source_parts(0.0)[1]] = True
         self.cap_mark = np.zeros(len(cap.a), np.int64)
-        self.col_ptr, self.col_rows = s.indptr.astype(np.int64), s.indices.astype(np.int64)
+        self.col_ptr, self.col_rows = s.indptr, s.indices  # (the pattern's own, not copied)
         self.nstate = opt.maxord + 2
         self.trap = opt.method == "trap"
         x0 = np.asarray(x0, float)

@@ -18,6 +18,8 @@ from cnnpath.netlist.maps import from_free
 from cnnpath.netlist.reader import read_text
 
 SAME = ("accepted", "rejected", "newton_iterations", "newton_failures")
+NEEDS_NUMBA = pytest.mark.skipif(not jit.enabled() or importlib.util.find_spec("numba") is None,
+                                 reason="numba is not installed or CNNPATH_JIT=0")  # (no load)
 
 
 def _free_wave(monkeypatch, setting, side, tstop, level=1.2, lte_free=False):
@@ -91,8 +93,7 @@ def test_one_wave_solve_same_path(monkeypatch):
     assert np.nanmax(np.abs(a.crossings - b.crossings)) <= 1e-18
 
 
-@pytest.mark.skipif(not jit.enabled() or importlib.util.find_spec("numba") is None,
-                    reason="numba is not installed or CNNPATH_JIT=0")  # (loads no kernels)
+@NEEDS_NUMBA
 def test_kernels_bit_for_bit(monkeypatch):
     """The latent kernels (``residual_rows``, ``pwl_rows``) give the NumPy code's crossings
     bit for bit."""
@@ -118,8 +119,7 @@ def _recorded(monkeypatch, net, setting, kernels):
     return res.time, np.asarray(res.states), res.stats
 
 
-@pytest.mark.skipif(not jit.enabled() or importlib.util.find_spec("numba") is None,
-                    reason="numba is not installed or CNNPATH_JIT=0")  # (loads no kernels)
+@NEEDS_NUMBA
 @pytest.mark.parametrize("setting, side, tstop", [("1", 100, 2.5e-7), ("1", 40, 6e-7),
                                                    ("0", 50, 2e-7)])
 def test_fused_iteration_bit_for_bit(monkeypatch, setting, side, tstop):

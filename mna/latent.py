@@ -221,10 +221,9 @@ class LatentPoints:
         new = rows[~self.live[rows]]
         if new.size:
             self.live[new] = True
-            # the live rows stay in ascending (cache) order: two sorted runs merged
-            live = np.concatenate((self.live_idx, np.sort(new)))
-            live.sort(kind="stable")
-            self.live_idx = live
+            # (appended: keeping them sorted cost 30 to 140 us a wake, more than the
+            # passes gained from the order)
+            self.live_idx = np.concatenate((self.live_idx, new))
         return new
 
     # ------------------------------------------------------------------ per point

@@ -5,8 +5,8 @@ through ``mna.jit.kernels()`` (module ``jitkernels`` takes them up). Compiled wi
 Per iteration the live rows are read twice instead of in a dozen gathered passes:
 
 * ``live_rows``: on the rows to form, the cell law (``jitkernels.pwl_rows``), f0
-  (``jitkernels.f0_rows``) and the residual (``jitkernels.residual_rows``) in one loop, row
-  after row; then the smallest |x| over the live rows;
+  (``jitkernels.f0_rows``) and the residual (``jitkernels.residual_rows``), one call; then
+  the smallest |x| over the live rows;
 * ``live_sources``: over the live rows, max |F|, max |x| and the sources of the front's
   active set (|c| = |F / d| above tau, ``front.Reach.active_from``), in live-row order.
 
@@ -16,26 +16,20 @@ results are equal bit for bit.
 
 from numba import njit
 
-from .jitkernels import law_row, row_f0, row_residual
+from .jitkernels import f0_rows, pwl_rows, residual_rows
 
 
 @njit(cache=True)
 def live_rows(rows, live, x, xs, seg_slope, seg_icpt, sign, fnl, nld, changed, stamp, point,
               cap_of, qa, qb, c1, mode, w1, w2, base, wave_rows, wave_vals, f0, offsets, data,
               F, xmin):
-    """Law, f0 and residual on ``rows``, row after row, as ``jitkernels.pwl_rows``,
-    ``f0_rows`` and ``residual_rows`` give them (the rows whose slope changed go to
-    ``changed``; the matrix stored by diagonals, a column outside it read as the spare
-    column against x[0]); then min(xmin, |x| over ``live``) (NaN when one is NaN).
-    Returns (count of changed rows, the new xmin)."""
-    m = 0
-    for i in range(rows.shape[0]):
-        r = rows[i]
-        m = law_row(r, x, xs, seg_slope, seg_icpt, sign, fnl, nld, changed, m)
-        if stamp[r] != point:  # f0 once per attempt
-            stamp[r] = point
-            f0[r] = row_f0(r, cap_of, qa, qb, c1, mode, w1, w2, base, wave_rows, wave_vals)
-        F[r] = row_residual(r, f0[r] + fnl[r], x, offsets, data)
+    """Law, f0 and residual on ``rows`` by ``jitkernels.pwl_rows``, ``f0_rows`` and
+    ``residual_rows`` (the rows whose slope changed go to ``changed``), then min(xmin, |x|
+    over ``live``) (NaN when one is NaN). Returns (count of changed rows, the new xmin)."""
+    m = pwl_rows(rows, x, xs, seg_slope, seg_icpt, sign, fnl, nld, changed)
+    f0_rows(rows, stamp, point, cap_of, qa, qb, c1, mode, w1, w2, base, wave_rows, wave_vals,
+            f0)
+    residual_rows(rows, x, f0, fnl, offsets, data, F)
     lo = xmin
     for i in range(live.shape[0]):
         v = abs(x[live[i]])

@@ -111,23 +111,18 @@ def residual_rows(rows, x, f0, fnl, offsets, data, out):
     """out[r] = (f0[r] + fnl[r]) + the products of row r of a square matrix stored by
     diagonals, diagonal after diagonal (a column outside the matrix reads the spare zero
     column against x[0]), for each r in ``rows`` (``mna.latent``)."""
-    for i in range(rows.shape[0]):
-        r = rows[i]
-        out[r] = row_residual(r, f0[r] + fnl[r], x, offsets, data)
-
-
-@njit(cache=True)
-def row_residual(r, f, x, offsets, data):
-    """f plus the products of row r (``residual_rows``), diagonal after diagonal."""
     n = x.shape[0]
     spare = data.shape[1] - 1
-    for k in range(offsets.shape[0]):
-        j = r + offsets[k]
-        if 0 <= j < n:
-            f += data[k, j] * x[j]
-        else:
-            f += data[k, spare] * x[0]
-    return f
+    for i in range(rows.shape[0]):
+        r = rows[i]
+        f = f0[r] + fnl[r]
+        for k in range(offsets.shape[0]):
+            j = r + offsets[k]
+            if 0 <= j < n:
+                f += data[k, j] * x[j]
+            else:
+                f += data[k, spare] * x[0]
+        out[r] = f
 
 
 @njit(cache=True)
@@ -137,42 +132,29 @@ def pwl_rows(rows, x, xs, seg_slope, seg_icpt, sign, fnl, nld, changed):
     count is returned (``mna.latent``)."""
     m = 0
     for i in range(rows.shape[0]):
-        m = law_row(rows[i], x, xs, seg_slope, seg_icpt, sign, fnl, nld, changed, m)
+        r = rows[i]
+        xi = x[r]
+        k = 0
+        for v in xs:
+            if xi >= v:
+                k += 1
+        slope = seg_slope[k]
+        val = slope * xi
+        val += seg_icpt[k]
+        a = 0.0
+        d = 0.0
+        if sign > 0:
+            a += val
+            d += slope
+        else:
+            a += -val
+            d += -slope
+        fnl[r] = a
+        if d != nld[r]:
+            changed[m] = r
+            m += 1
+        nld[r] = d
     return m
-
-
-@njit(cache=True)
-def law_row(r, x, xs, seg_slope, seg_icpt, sign, fnl, nld, changed, m):
-    """``pwl_rows`` on row r: fnl[r], nld[r]; r goes to changed[m] when its slope changed.
-    Returns the new count of changed rows."""
-    a, d = pwl_value(x[r], xs, seg_slope, seg_icpt, sign)
-    fnl[r] = a
-    if d != nld[r]:
-        changed[m] = r
-        m += 1
-    nld[r] = d
-    return m
-
-
-@njit(cache=True)
-def pwl_value(xi, xs, seg_slope, seg_icpt, sign):
-    """(0 + sign value, 0 + sign slope) of the PWL law at xi (``pwl_rows``)."""
-    k = 0
-    for v in xs:
-        if xi >= v:
-            k += 1
-    slope = seg_slope[k]
-    val = slope * xi
-    val += seg_icpt[k]
-    a = 0.0
-    d = 0.0
-    if sign > 0:
-        a += val
-        d += slope
-    else:
-        a += -val
-        d += -slope
-    return a, d
 
 
 @njit(cache=True)
@@ -232,36 +214,30 @@ def f0_rows(rows, stamp, point, cap_of, qa, qb, c1, mode, w1, w2, base, wave_row
     (1: w1 q0, backward Euler; 2: w1 q0 - ccap1, trap; 3: w1 q0 + w2 q1, Gear 2; ``qa``,
     ``qb``, ``c1``: q0, q1, ccap1 per capacitor), b from ``base`` or, at the sorted
     ``wave_rows``, ``wave_vals``."""
+    nw = wave_rows.shape[0]
     for i in range(rows.shape[0]):
         r = rows[i]
         if stamp[r] == point:
             continue
         stamp[r] = point
-        f0[r] = row_f0(r, cap_of, qa, qb, c1, mode, w1, w2, base, wave_rows, wave_vals)
-
-
-@njit(cache=True)
-def row_f0(r, cap_of, qa, qb, c1, mode, w1, w2, base, wave_rows, wave_vals):
-    """hist - b of row r (``f0_rows``)."""
-    nw = wave_rows.shape[0]
-    k = cap_of[r]
-    h = 0.0
-    if k >= 0:
-        if mode == 1:
-            h = w1 * qa[k]
-        elif mode == 2:
-            h = w1 * qa[k] - c1[k]
-        else:
-            h = w1 * qa[k] + w2 * qb[k]
-    b = base[r]
-    if nw:
-        lo, hi = 0, nw
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if wave_rows[mid] < r:
-                lo = mid + 1
+        k = cap_of[r]
+        h = 0.0
+        if k >= 0:
+            if mode == 1:
+                h = w1 * qa[k]
+            elif mode == 2:
+                h = w1 * qa[k] - c1[k]
             else:
-                hi = mid
-        if lo < nw and wave_rows[lo] == r:
-            b = wave_vals[lo]
-    return h - b
+                h = w1 * qa[k] + w2 * qb[k]
+        b = base[r]
+        if nw:
+            lo, hi = 0, nw
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if wave_rows[mid] < r:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            if lo < nw and wave_rows[lo] == r:
+                b = wave_vals[lo]
+        f0[r] = h - b

@@ -76,6 +76,14 @@ MUTANTS = [
       "                h = w1 * qa[k] - c1[k]\n", "                h = w1 * qa[k] + c1[k]\n",
       (f"{LATENT}::test_trap_and_gear2_as_the_full_computation",),
       "the compiled f0_rows kernel adds the trapezoidal history current"),
+    M("fused-sources-threshold", "mna/fusedkernels.py",
+      "        if ac > tau:\n", "        if ac > 2.0 * tau:\n",
+      ("tests/mna/test_latent.py::test_fused_iteration_bit_for_bit",),
+      "the fused pass takes only the front's sources above twice the threshold"),
+    M("fused-scale-skipped", "mna/fusedkernels.py",
+      "        if v > hi or v != v:\n            hi = v\n", "",
+      ("tests/mna/test_latent.py::test_fused_iteration_bit_for_bit",),
+      "the fused pass gives the sweeps the scale 0 instead of the largest |x|"),
     # ---------------------------------------------------------------- the front
     M("front-tau-100x", "mna/front.py",
       "    return 0.5 * budget * (1.0 - theta) * (1.0 - rho), log_q\n",
@@ -193,8 +201,8 @@ MUTANTS = [
       "the cached switches ignore what the environment sets"),
     # ---------------------------------------------------------------- the suite itself
     M("skipif-loads-kernels", "tests/mna/test_latent.py",
-      '@pytest.mark.skipif(not jit.enabled() or importlib.util.find_spec("numba") is None,\n',
-      "@pytest.mark.skipif(jit.kernels() is None,\n",
+      'NEEDS_NUMBA = pytest.mark.skipif(not jit.enabled() or importlib.util.find_spec("numba") is None,\n',
+      "NEEDS_NUMBA = pytest.mark.skipif(jit.kernels() is None,\n",
       ("tests/test_collection_state.py",),
       "a skip condition evaluated at collection loads the kernels for the whole session"),
 ]

@@ -4,8 +4,10 @@
 cases not yet in the results database through ``run_tasks`` (which ``cnnpath bench`` uses
 too) to a Dask ``LocalCluster`` on this machine (scheduler, workers and dashboard bound to
 127.0.0.1) or to an existing scheduler, and writes the rows in batches. A case that raises
-is recorded with its error; a worker that dies has its case run again by Dask; an interrupt
-keeps every row written.
+is recorded with its error; a worker that dies has its case run again by Dask. An interrupt
+(Ctrl-C: SIGINT to the whole process group) keeps every row written: the local workers ignore
+it (``worker_signals``), the parent records the run as interrupted, closes the cluster and
+lets the ``KeyboardInterrupt`` through (``cnnpath`` exits 130); a rerun resumes.
 """
 
 import datetime
@@ -19,6 +21,7 @@ from cnnpath.netlist.mismatch import Mismatch
 
 from .sweep_db import ResultsDB
 from .sweep_spec import KEY_COLUMNS
+from .worker_signals import PRELOAD, held_sigint
 
 
 def run_case(case, mapdata, mode=None):
@@ -115,10 +118,11 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
             except (OSError, TimeoutError) as e:
                 raise CnnpathError(f"cannot reach the Dask scheduler {scheduler} ({e})") from None
         elif own:
-            cluster = LocalCluster(n_workers=local_workers(workers), threads_per_worker=1,
-                                   processes=True, host="127.0.0.1",
-                                   dashboard_address="127.0.0.1:8787",
-                                   silence_logs=logging.ERROR)
+            with held_sigint():  # a Ctrl-C meanwhile comes once there is a cluster to close
+                cluster = LocalCluster(n_workers=local_workers(workers), threads_per_worker=1,
+                                       processes=True, host="127.0.0.1",
+                                       dashboard_address="127.0.0.1:8787",
+                                       silence_logs=logging.ERROR, preload=[PRELOAD])
             client = Client(cluster)
         nworkers = len(client.scheduler_info().get("workers", {}))
         startup = time.perf_counter() - t0  # scheduler and worker processes up
@@ -141,13 +145,16 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
                             wall_time=time.perf_counter() - t0, workers=nworkers,
                             cases=finished, busy_time=busy, interrupted=int(not complete),
                             version=__version__, startup_time=startup))
-        if own and client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        try:
+            if own and client is not None:
+                client.close(timeout=CLOSE_TIMEOUT)
+        finally:
+            if cluster is not None:
+                cluster.close(timeout=CLOSE_TIMEOUT)
 
 
 CONNECT_TIMEOUT = 10  # s: Dask's own wait for a scheduler that answers the TCP connect
+CLOSE_TIMEOUT = 10  # s: the longest wait for the client and the local cluster to close
 SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
 
 

@@ -12,10 +12,16 @@ OUTCOMES = {
                      "began: a wave from a cell other than the target (a cell with no low "
                      "state) led the walk, whether or not it reached the target",
     "no-path": "no neighbour of the robot's cell switched before the timeout: no path found",
+    "loop": "the robot came back to a cell in the same controller state (map programmed, "
+            "target): the walk repeats a cycle and never reaches the target",
     "timeout": "the walk reached the controller's iteration limit before the target",
     "too-large": "not run: the map's larger side exceeds --max-side",
     "error": "the solve failed, or its path is shorter than the optimum (see the error column)",
 }
+
+# the controller's reasons for stopping short of the target (``SolveResult.reason``) and their
+# outcomes
+REASONS = {"no path": "no-path", "loop": "loop", "iteration limit": "timeout"}
 
 # relative tolerance of "as short as the optimum" (scenario optima carry 8 decimals)
 REL_TOL = 1e-6
@@ -23,7 +29,7 @@ REL_TOL = 1e-6
 
 def outcome(reached, reason=None, length=None, optimal=None, error=None, spurious=False):
     """The outcome word of one solve: ``reached`` and the controller's ``reason`` (None,
-    "no path" or "iteration limit"), the path's ``length`` against ``optimal``; ``error``
+    one of ``REASONS``), the path's ``length`` against ``optimal``; ``error``
     a failure message (a solve that raised); ``spurious``: some winner had switched before
     the stimulus (``SolveResult.spurious_steps``)."""
     if error is not None:
@@ -31,7 +37,7 @@ def outcome(reached, reason=None, length=None, optimal=None, error=None, spuriou
     if spurious:
         return "spurious-wave"
     if not reached:
-        return {"no path": "no-path", "iteration limit": "timeout"}.get(reason, "error")
+        return REASONS.get(reason, "error")
     if optimal is None or length is None:
         return "error"
     tol = REL_TOL * max(optimal, 1.0)

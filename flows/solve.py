@@ -158,12 +158,15 @@ def read_path(cross, start, target, period, max_iterations=None, neighbours=4, f
     near ties within ``tie_window`` ranked, as the controller scans).
 
     Returns (path, winners, reached) where winners lists (winner, t_cross, t_decided) per
-    iteration; an RC with no crossed neighbour ends the walk (no path). ``t_end``: when the
-    recorded wave stopped; a decision after it could miss a crossing (SimulationError).
+    iteration; an RC with no crossed neighbour ends the walk (no path), and so does a winner
+    the walk has visited before (a loop: each winner depends on RC alone, so the walk would
+    repeat the cycle; the path ends with that cell again). ``t_end``: when the recorded wave
+    stopped; a decision after it could miss a crossing (SimulationError).
     """
     cross = np.asarray(cross)
     limit = cross.size if max_iterations is None else max_iterations
     rc, path, winners = tuple(start), [tuple(start)], []
+    visited = {rc}
     while rc != tuple(target) and len(winners) < limit:
         cells, pos = scan_cells(rc, cross.shape, neighbours, free)
         tc = np.array([cross[c] for c in cells])
@@ -178,7 +181,26 @@ def read_path(cross, start, target, period, max_iterations=None, neighbours=4, f
         rc = cells[w[0]]
         winners.append((rc, float(tc[w[0]]), w[1]))
         path.append(rc)
+        if rc in visited:
+            break
+        visited.add(rc)
     return path, winners, rc == tuple(target)
+
+
+def walk_reason(path, winners, reached):
+    """The reason a walk read from one wave (``read_path``) stopped short: None when
+    ``reached``, else "no path", "loop" (its last cell visited before) or "iteration limit"."""
+    if reached:
+        return None
+    if winners and winners[-1][0] is None:
+        return "no path"
+    return "loop" if path[-1] in path[:-1] else "iteration limit"
+
+
+def loop_report(path, first):
+    """``{"loop": {...}}`` of a walk that stopped at a cell it had visited: the cell (the
+    path's last), the path index of that earlier visit (``first``) and of this one."""
+    return {"loop": {"cell": list(path[-1]), "first": int(first), "again": len(path) - 1}}
 
 
 def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
@@ -232,15 +254,16 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
             if k == 0:
                 it.rows_written = rows
                 it.programming = rows * timing.t_row
-        reason = None if reached else ("no path" if winners and winners[-1][0] is None
-                                       else "iteration limit")
+        reason = walk_reason(path, winners, reached)
+        loop = loop_report(path, path.index(path[-1])) if reason == "loop" else {}
         out.append(SolveResult(reached, path, its, "one-wave", reset, chip.tp,
                                bfs_optimum(mapdata, s, target), reason,
                                source=mapdata.source, engine=engine_totals(chip),
                                mapdata=mapdata, target=target,
                                extra={**closed_gates(reason, mapdata, path[-1], target, chip),
                                       **cost_report(cost, mapdata.free, path, s, target,
-                                                    reached, neighbours=chip.n_neighbours)},
+                                                    reached, neighbours=chip.n_neighbours),
+                                      **loop},
                                crossings=None if wave is None else wave.crossings,
                                spurious_steps=spurious_steps(its, chip),
                                **_optima(mapdata, s, target, chip.n_neighbours)))
@@ -269,7 +292,12 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
     """Fig. 3 with one simulated wave per iteration; frame k / target k for iteration k.
 
     ``progress(done, total, steps)`` after each iteration: work done and expected in all, in
-    cells of wave travel (each wave's BFS distance plus ``RESET_WORK``), and steps taken."""
+    cells of wave travel (each wave's BFS distance plus ``RESET_WORK``), and steps taken.
+
+    Loop guard: the controller's state at an iteration is RC, the frame it programs and the
+    target (their indices, the last repeating); the array is armed to the same rest before
+    every wave, so a state seen before would repeat the same waves and winners: the solve
+    stops there (``reason`` "loop", before running that iteration)."""
     t0 = time.perf_counter()
     start = tuple(start)
     frames = [resolve(m, threshold, k) for m in frames]
@@ -280,6 +308,7 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
     all_targets = [tuple(t) for t in targets]
     rc, path, its = start, [start], []
     reached, reason = rc == target_of(0), None
+    visits, loop = {}, {}  # controller state -> the iteration it was first met
     chip = None
     per_reset, done, distances = RESET_WORK[reset], 0.0, {}
     if gates and gates.get("gates") == "mos" and len(frames) > 1:
@@ -299,6 +328,11 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
         if k >= limit:
             reason = "iteration limit"
             break
+        state = (rc, min(k, len(frames) - 1), min(k, len(targets) - 1))
+        if state in visits:
+            reason, loop = "loop", loop_report(path, visits[state])
+            break
+        visits[state] = k
         if chip is None:
             chip = Chip(m, all_targets, params, ib, reset, timing, k=k_gate, mismatch=mismatch,
                         cost=cost, gates=gates, **_couplings(neighbours, diag_ron))
@@ -328,7 +362,7 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
                        time.perf_counter() - t0, frames[0].source,
                        extra={**closed_gates(reason, final_map, rc, final_target, chip),
                               **cost_report(cost, final_map.free, path, start, final_target,
-                                            reached, neighbours=neighbours)},
+                                            reached, neighbours=neighbours), **loop},
                        engine=engine_totals(chip),
                        mapdata=final_map, target=final_target,
                        spurious_steps=spurious_steps(its, chip),

@@ -38,7 +38,8 @@ class SolveResult:
     """The outcome of a solve: the path, the iterations and their simulated chip time.
 
     Every key of ``to_json()`` is also an attribute of the same meaning (``iterations`` the
-    count; ``cost``, ``cost_optimum`` and ``closed_gates`` None when the JSON has none);
+    count; ``cost``, ``cost_optimum``, ``closed_gates`` and ``loop`` None when the JSON has
+    none);
     ``per_iteration`` holds the ``Iteration`` records."""
 
     reached: bool
@@ -95,6 +96,13 @@ class SolveResult:
         """The gates grey levels raised on a BFS path the chip did not take (None when the
         solve reached the target or BFS finds no path either)."""
         return self.extra.get("closed_gates")
+
+    @property
+    def loop(self):
+        """Where the walk came back to a cell in the same controller state (``reason``
+        "loop"): ``cell``, and the path indices ``first`` and ``again`` of the two visits
+        (None otherwise)."""
+        return self.extra.get("loop")
 
     @property
     def steps(self):

@@ -6,7 +6,8 @@ then ``cases``,
 ``optimal`` (share of all cases whose outcome is ``optimal``: reached on a BFS-optimal path,
 led by the target's wave),
 ``mean_excess`` and ``worst_excess`` (over reached cases), ``chip_time_median`` (s, reached
-cases) and ``errors`` (cases that failed with an error other than "no path").
+cases) and ``errors`` (cases that failed with an error, not one of the controller's
+reasons for stopping short: ``outcomes.REASONS``).
 ``outcome_table(rows)`` counts each grid point's outcomes (flows/outcomes.py).
 """
 
@@ -17,7 +18,7 @@ import math
 
 import numpy as np
 
-from .outcomes import OUTCOMES
+from .outcomes import OUTCOMES, REASONS
 from .sweep_spec import GRID_KEYS
 
 POINT = (*GRID_KEYS, "mode")  # what a grid point is: its parameters and its solve mode
@@ -58,7 +59,7 @@ def summarise(rows):
                         chip_time_median=float(np.median([r["chip_time"] for r in ok]))
                         if ok else math.nan,
                         errors=sum(1 for r in rs if r["error"] and not r["reached"]
-                                   and r["error"] not in ("no path", "iteration limit"))))
+                                   and r["error"] not in REASONS)))
     return out
 
 

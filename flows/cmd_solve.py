@@ -79,6 +79,10 @@ def summary(res):
                         f"BFS optimum is {four}")
     if res.closed_gates is not None:
         lines.insert(1, closed_note(res.closed_gates))
+    if res.loop is not None:
+        (r, c), first, again = res.loop["cell"], res.loop["first"], res.loop["again"]
+        lines.insert(1, f"the robot came back to {r},{c} (path steps {first} and {again}) in "
+                        "the same controller state: the walk repeats a cycle, stopped there")
     if res.cost is not None and res.cost_optimum:
         c, opt = res.cost, res.cost_optimum
         lines.insert(1, f"path cost {c:.3f} (travel time in t_p), Dijkstra optimum {opt:.3f} "

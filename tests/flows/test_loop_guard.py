@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from cnnpath.flows.bench_run import run_instance
+from cnnpath.flows.cmd_solve import summary
 from cnnpath.flows.controller import Timing
 from cnnpath.flows.outcomes import OUTCOMES, outcome
 from cnnpath.flows.solve import solve
@@ -49,6 +50,8 @@ def test_a_nominal_chip_that_circles_has_the_outcome_loop(reset):
     assert res.spurious_steps == 0
     assert (res.path, res.reason, res.outcome) == (CYCLE, "loop", "loop")
     assert "loop" in OUTCOMES and outcome(False, "loop") == "loop"
+    assert summary(res)[1] == ("the robot came back to 3,3 (path steps 3 and 5) in the same "
+                               "controller state: the walk repeats a cycle, stopped there")
 
 
 def test_with_moving_obstacles_the_frame_is_part_of_the_state():

@@ -433,9 +433,11 @@ def test_no_path_names_the_gates_grey_levels_closed(tmp_path):
     assert _solve(args[:-2] + ["--threshold", "0.9"]).exit_code == 0
     assert _solve(args[:-1] + ["1e6"]).exit_code == 0
     # a k so small that the black row leaks the wave: the robot, which never steps onto an
-    # obstacle, does not take the 2-step shortcut through it
+    # obstacle, does not take the 2-step shortcut through it; led there, it circles, and the
+    # loop guard stops it at its first revisit
     doc = json.loads(_solve(args[:-1] + ["1e5"]).stdout)
-    assert doc["outcome"] == "timeout" and all(r != 1 or c == 9 for r, c in doc["path"])
+    assert doc["outcome"] == "loop" and all(r != 1 or c == 9 for r, c in doc["path"])
+    assert doc["path"][doc["loop"]["first"]] == doc["path"][-1] == doc["loop"]["cell"]
 
 
 def test_compile_threshold_and_k_reach_the_netlist(tmp_path):

@@ -145,12 +145,19 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
                             wall_time=time.perf_counter() - t0, workers=nworkers,
                             cases=finished, busy_time=busy, interrupted=int(not complete),
                             version=__version__, startup_time=startup))
-        try:
-            if own and client is not None:
-                client.close(timeout=CLOSE_TIMEOUT)
-        finally:
-            if cluster is not None:
-                cluster.close(timeout=CLOSE_TIMEOUT)
+        if own and client is not None:
+            close(client)
+        if cluster is not None:
+            close(cluster)
+
+
+def close(what):
+    """Close a Dask client or cluster, waiting at most ``CLOSE_TIMEOUT``; one that does not
+    close in time is left to the interpreter's exit (its worker processes are daemons)."""
+    try:
+        what.close(timeout=CLOSE_TIMEOUT)
+    except TimeoutError:
+        pass
 
 
 CONNECT_TIMEOUT = 10  # s: Dask's own wait for a scheduler that answers the TCP connect

@@ -472,7 +472,9 @@ class Chip:
         """One wave from ``target`` recording every cell's V_W crossing.
 
         Stops once every RC in ``watch`` has a decided winner (later winners of a path are
-        decided earlier, ``solve.read_path`` checks it) or the wave has died out.
+        decided earlier, ``solve.read_path`` checks it) or the wave has died out; then the
+        array is at rest and no cell crosses later (``t_end`` inf), as ``wave`` takes a winner
+        decided after its wave died out.
         """
         scans, delays, ranks = [], [], []
         window = self.timing.tie_window
@@ -494,9 +496,14 @@ class Chip:
                     pending.remove(j)
             if not pending:
                 return True
-            return quiet.update(t, v)
+            died["out"] = quiet.update(t, v)
+            return died["out"]
 
+        died = {"out": False}
         res = self._run(target, stop, crossing_level=self.vw)
         cross = np.asarray(res.crossings)[self.nodes]
-        t_end = float(res.stopped_at) if res.stopped_at is not None else self.timeout
+        if died["out"]:
+            t_end = np.inf
+        else:
+            t_end = float(res.stopped_at) if res.stopped_at is not None else self.timeout
         return Wave(None, np.nan, np.nan, t_end, self.x, crossings=cross, stats=res.stats)

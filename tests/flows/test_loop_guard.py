@@ -54,6 +54,14 @@ def test_a_nominal_chip_that_circles_has_the_outcome_loop(reset):
                                "controller state: the walk repeats a cycle, stopped there")
 
 
+def test_one_wave_mode_decides_after_its_wave_died_out_as_hardware_does():
+    """A scan period longer than the wave: the flood stops once the array is at rest, before
+    the decision instant; nothing crosses later, so one-wave mode reads the hardware path."""
+    one = solve(wall(), START, [TARGET], mode="one-wave", timing=SLOW_SCAN)
+    hw = solve(wall(), START, [TARGET], mode="hardware", reset="ideal", timing=SLOW_SCAN)
+    assert (one.path, one.reason) == (hw.path, hw.reason) == (CYCLE, "loop")
+
+
 def test_with_moving_obstacles_the_frame_is_part_of_the_state():
     """Five frames (the same map): 3,3 at iterations 3 and 5 is met under frames 3 and 4, not
     a loop; 2,3 at iterations 4 and 6, both under the last frame, is."""

@@ -394,7 +394,9 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
     ``cost``: a cost map as for ``compile_map`` (the result's ``to_dict()`` then has ``cost``
     and ``cost_optimum``, docs/terrain.md).
     ``neighbours``: 4, or 8 with diagonal gates of on-resistance ``diag_ron`` and diagonal
-    crossings seen ``diag_delay`` (s) late (None: the defaults, docs/diagonal.md).
+    crossings seen ``diag_delay`` (s) late (None: the defaults, docs/diagonal.md); ``ib``
+    None is the cell model's bias, 22 uA with 8 neighbours and the default cell
+    (docs/path-quality.md).
     ``tie_window`` (s): neighbours seen this long after the first are ranked by move length
     plus distance to the target (None: 6 ns; 0: the first seen wins; docs/path-quality.md).
     ``gates``, ``vgate``, ``gate_model``: MOS pass gates as for ``compile_map``.

@@ -49,6 +49,8 @@ def run_cmd(scen_files, output, every, count, mode, maps_dir, max_side, workers,
             params_file, reset, scan_period, row_time, diag_delay, tie_window, quiet, neighbours,
             diag_ron, mismatch, gates):
     """Run the instances of the scenario files not yet in the results database."""
+    from cnnpath.netlist.compile_map import default_ib
+
     from .bench_run import run_bench
 
     if every and count:
@@ -56,6 +58,8 @@ def run_cmd(scen_files, output, every, count, mode, maps_dir, max_side, workers,
     if workers and scheduler:
         raise MapError("give --workers or --scheduler, not both")
     check_writable(output)
+    if ib is None:  # named in the options: a file of another default is not resumed
+        ib = default_ib(params_file, neighbours)
     options = dict(mode=mode, neighbours=neighbours, ib=ib, params=params_file, reset=reset,
                    timing=dict(t_row=row_time, scan_period=scan_period, diag_delay=diag_delay,
                                tie_window=tie_window),

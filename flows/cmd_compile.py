@@ -36,7 +36,8 @@ def parse_coord(text, what="target"):
                    f"model's at I_B, rounded up to {TSTOP_GRAIN * 1e9:g} ns].")
 @click.option("--tstep", type=SPICE_VALUE, default="1n", show_default=True,
               help="Transient print step (also the engine's TMAX rule input).")
-@click.option("--ib", type=SPICE_VALUE, help="Bias current I_B [default: the cell model's].")
+@click.option("--ib", type=SPICE_VALUE, help="Bias current I_B [default: the cell model's; 22u with --neighbours 8 and the default "
+           "cell model].")
 @click.option("--params", "params_file", type=click.Path(dir_okay=False),
               help="Cell parameter JSON [default: devices/cell_params.json].")
 @click.option("--ron", type=SPICE_VALUE, default="40k", show_default=True,

@@ -119,7 +119,8 @@ def write_outputs(res, json_out, png_out, cost=None):
 
 # the options that shape the chip and its controller (``cnnpath bench run`` takes them too)
 IB_OPTION = click.option("--ib", type=SPICE_VALUE,
-                         help="Bias current I_B (A; default: the cell model's).")
+                         help="Bias current I_B (A; default: the cell model's; 22u with --neighbours "
+                              "8 and the default cell model, docs/path-quality.md).")
 PARAMS_OPTION = click.option("--params", "params_file", metavar="FILE",
                              help="Cell parameter file.")
 RESET_OPTION = click.option(

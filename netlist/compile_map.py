@@ -48,6 +48,9 @@ TSTOP_MARGIN = 1.5  # default TSTOP: this many t_p per BFS step of the eccentric
 TSTOP_EXTRA = 10  # ... plus this many steps (the front starts slower in 2D)
 TSTOP_GRAIN = 100e-9  # s, the default TSTOP is rounded up to this
 IC_PER_LINE = 8
+# default bias with 8 neighbours and the default cell: at 21 uA fronts stop in one-cell doors
+# (docs/path-quality.md, "The 8-neighbour operating point")
+IB_8 = 22e-6  # A
 
 
 @dataclass(frozen=True)
@@ -156,6 +159,12 @@ def check_target(mapdata, target):
         raise MapError(f"target {r},{c} is on an obstacle", file=mapdata.source)
 
 
+def default_ib(params, neighbours):
+    """The bias when none is given: ``IB_8`` with 8 neighbours and the default cell
+    (``params`` None); None (the cell model's) otherwise."""
+    return IB_8 if neighbours == 8 and params is None else None
+
+
 def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
               cost_alpha=COST_ALPHA, **kw):
     """Validate the target and resolve defaults (``params`` a path, a CellParams or None;
@@ -175,6 +184,8 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
     else:
         p = load_params(params)
         pfile = str(params) if params is not None else "devices/cell_params.json (default)"
+    if ib is None:
+        ib = default_ib(params, kw.get("neighbours", 4))
     ib = p.ib if ib is None else float(ib)
     vl, vh = p.stable_states(ib)
     if "neighbours" in kw:

@@ -12,11 +12,12 @@ from cnnpath.flows.bench_db import NAMES, read_instances, read_meta
 from cnnpath.flows.bench_maps import (KINDS, make_map, make_scenario, maze_map, write_benchmark,
                                       write_map)
 from cnnpath.flows.bench_report import by_size, crossing, crossing_line, summarise
-from cnnpath.flows.bench_run import load_instances, plan, run_instance, select
+from cnnpath.flows.bench_run import load_instances, options_digest, plan, run_instance, select
 from cnnpath.flows.cli import main as cli
 from cnnpath.flows.outcomes import OUTCOMES, outcome
 from cnnpath.flows.solve import grid_graph, optimum_8
 from cnnpath.flows.sweep_db import read_runs
+from cnnpath.netlist.compile_map import IB_8
 from cnnpath.netlist.couplings import bfs_distances, free_regions
 from cnnpath.netlist.maps import from_free, from_movingai
 from cnnpath.netlist.scen import ScenError, format_scen, parse_scen
@@ -268,6 +269,22 @@ def test_a_second_run_adds_nothing(bench):
     r = CliRunner().invoke(cli, ["bench", "run", *map(str, scens), "-o", str(out),
                                  "--workers", "1", "--ib", "20u"])
     assert r.exit_code == 2 and "other chip options" in r.output
+    # 8 neighbours name their default bias in the options: a file run at another default
+    # (the bias left unnamed) is refused in one line, not resumed at a different bias
+    eight = d / "eight.sqlite"
+    r = CliRunner().invoke(cli, ["bench", "run", str(scens[0]), "-o", str(eight), "--workers", "1",
+                                 "--neighbours", "8", "--every", "3", "-q"])
+    assert r.exit_code == 0, r.output
+    assert read_meta(eight)["options"]["ib"] == IB_8
+    con = sqlite3.connect(eight)
+    con.execute("UPDATE meta SET value = ? WHERE key = 'spec'",
+                (options_digest({**read_meta(eight)["options"], "ib": None}),))
+    con.commit()
+    con.close()
+    r = CliRunner().invoke(cli, ["bench", "run", str(scens[0]), "-o", str(eight), "--workers", "1",
+                                 "--neighbours", "8", "--every", "3", "-q"])
+    assert r.exit_code == 2 and "other chip options" in r.output
+    assert len(r.output.strip().splitlines()) == 1
 
 
 def test_report_writes_table_csv_json_and_png(bench):

@@ -90,10 +90,12 @@ def test_window_waits_and_takes_the_move_towards_the_target():
 ])
 def test_near_ties_no_longer_lengthen_the_path(m, start, target, n, old):
     opt = shortest(m, start, target, n)
-    first = solve(m, start, [target], mode="one-wave", neighbours=n,
+    ib = 21e-6  # the waves of docs/path-quality.md (at 22 uA, the 8-neighbour default, the
+    # first seen is already optimal here)
+    first = solve(m, start, [target], mode="one-wave", neighbours=n, ib=ib,
                   timing=Timing(tie_window=0.0))
     assert first.reached and first.length == pytest.approx(old) and old > opt + 0.5
-    res = solve(m, start, [target], mode="one-wave", neighbours=n)
+    res = solve(m, start, [target], mode="one-wave", neighbours=n, ib=ib)
     assert res.reached and res.length == pytest.approx(opt)
     assert TIE_WINDOW > 0
     # the wait is charged: the first iteration decides the window after the first detection

@@ -360,3 +360,26 @@ def test_cli_solve_8_neighbours_json_and_summary(tmp_path):
         assert first.endswith(f"8-neighbour optimum length {doc['optimum_8']:.2f}; outcome "
                               + doc["outcome"])
         assert "BFS optimum" not in first and "4-neighbour BFS optimum is 9 steps" in r.output
+
+
+def test_eight_neighbours_default_to_their_own_bias(tmp_path):
+    from cnnpath.devices.cell import DEFAULT_PARAMS, load_params
+    from cnnpath.netlist.compile_map import IB_8, make_spec
+
+    m = from_free(np.ones((4, 4), bool), "<open>")
+    nominal = load_params().ib
+    assert IB_8 > nominal
+    assert make_spec(m, (1, 1), neighbours=8).ib == IB_8
+    assert make_spec(m, (1, 1)).ib == make_spec(m, (1, 1), neighbours=4).ib == nominal
+    assert make_spec(m, (1, 1), neighbours=8, ib=21e-6).ib == 21e-6  # an asked bias wins
+    # a cell file of one's own keeps its bias
+    assert make_spec(m, (1, 1), DEFAULT_PARAMS, neighbours=8).ib == nominal
+    res = solve(m, (3, 3), [(0, 0)], mode="one-wave", neighbours=8)
+    assert res.tp == Chip(m, [(0, 0)], ib=IB_8, neighbours=8).tp
+    (tmp_path / "m.txt").write_text("....\n....\n")
+    for n, ib in (("4", "2.1e-05"), ("8", "2.2e-05")):
+        out = tmp_path / f"n{n}.cir"
+        r = CliRunner().invoke(cli, ["compile", str(tmp_path / "m.txt"), "--target", "0,0",
+                                     "--neighbours", n, "-o", str(out)])
+        assert r.exit_code == 0, r.output
+        assert f".param ci=5e-13 ib={ib}\n" in out.read_text()

@@ -129,7 +129,15 @@ def study(kinds, sides, seeds, n_targets, n_starts, say=print, ib=None):
                             worst_excess=float(e.max()) if fin.size == e.size else None,
                             worst=recs[w][1]))
     return {"sides": sides, "seeds": seeds, "targets": n_targets, "starts": n_starts,
-            "waves": waves, "ib": ib, "rows": out}
+            "waves": waves, "ib": ib, "rows": out, "default_ib": default_biases()}
+
+
+def default_biases():
+    """The bias each chip (4, 8 neighbours) takes when none is given, A."""
+    from cnnpath.devices.cell import load_params
+    from cnnpath.netlist.compile_map import default_ib
+
+    return {str(n): default_ib(None, n) or load_params().ib for n in (4, 8)}
 
 
 def table(doc):
@@ -137,6 +145,9 @@ def table(doc):
     n_inst = sum(r["instances"] for r in rows if r["neighbours"] == 4 and
                  r["tie_window"] == 0.0)
     bias = "nominal bias" if doc.get("ib") is None else f"I_B = {doc['ib'] * 1e6:g} uA"
+    if doc.get("ib") is None and "default_ib" in doc:  # files since 8 neighbours' own bias
+        bias = "default biases, " + " and ".join(
+            f"{v * 1e6:g} uA with {n} neighbours" for n, v in doc["default_ib"].items())
     print(f"{doc['waves']} waves (seeds {', '.join(map(str, doc['seeds']))}, sides "
           f"{', '.join(map(str, doc['sides']))}, {bias}), {n_inst} start cells per rule and "
           "chip.\n")

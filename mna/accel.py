@@ -76,6 +76,16 @@ def _of_env(values):
     return Accel(*map(_switch, values))
 
 
+def held(func):
+    """``func`` run with the switches in force at its call (``using(current())``): the
+    environment is read once per run, not at each of the engine's many asks."""
+    @functools.wraps(func)
+    def run(*args, **kwargs):
+        with using(current()):
+            return func(*args, **kwargs)
+    return run
+
+
 @contextlib.contextmanager
 def using(accel):
     """Run the block with ``accel`` (an ``Accel``; None: the environment's)."""

@@ -7,7 +7,7 @@ from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.limits import check_memory, circuit_bytes, engine_bytes
 from cnnpath.netlist.model import GROUND
 
-from . import forms
+from . import accel, forms
 from .dcop import operating_point
 from .linsolve import LinearSolver
 from .system import System
@@ -104,6 +104,7 @@ class Simulator:
         grp.version += 1
 
     # -------------------------------------------------------------- analyses
+    @accel.held
     def initial_state(self, uic=True, options=None, ic=None, x0=None):
         """The t=0 state: UIC (ic values, others 0) or the DC operating point."""
         s = self.system
@@ -125,6 +126,7 @@ class Simulator:
         o.update(options or {})
         return o
 
+    @accel.held
     def tran(self, tstep, tstop, tstart=0.0, tmax=None, uic=True, options=None, stop=None,
              record=True, crossing_level=None, progress=None, x0=None, on_point=None,
              max_points=None, max_wall=None, warm_start=None):

@@ -30,6 +30,8 @@ numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 
 import time
 
+from cnnpath.devices import mos_kernels
+
 from . import accel
 
 MIN_SIZE = 2500  # unknowns (or cells) of an array below which the NumPy code is used
@@ -83,6 +85,4 @@ def kernels(size=None, work=0.0):
 def mos_kernel(loads=0.0):
     """The compiled level-1 MOSFET load (``devices.mos_kernels``) under this run's switch, or
     None; ``loads``: the NumPy loads done since the last call (``mos_kernels.load_size``)."""
-    from cnnpath.devices import mos_kernels
-
     return mos_kernels.load_kernel(loads, accel.current().jit)

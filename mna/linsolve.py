@@ -17,6 +17,7 @@ import scipy.sparse as sp
 from cnnpath.netlist.errors import SimulationError
 
 from .dominant import DominantJacobian
+from .kernels import finite
 from .sparse_lu import factorize, factorize_pivoting
 
 
@@ -46,6 +47,7 @@ class LinearSolver:
     TOTAL_MAX = 96  # Woodbury columns held before refactoring
     CACHE = 12     # factorisations kept by linear part (step size), most recent first
     LOSS_MAX = 1e3  # accuracy a Woodbury correction may lose against its reference solve
+    WITNESS = 2.0  # off-diagonal sum / |diagonal| of a row that surely refuses dominance
 
     def __init__(self, system):
         self.system = system
@@ -75,6 +77,7 @@ class LinearSolver:
         self._dom_diag = None
         self.lu_uses = 0  # prepares and solves on the LU path (a Newton memo needs none)
         self.newton_memo = None  # (inputs, entry state, result) of the last Newton solve
+        self._witness = None  # a row that refused dominance (``_take_witness``)
 
     @property
     def linear_key(self):
@@ -135,16 +138,49 @@ class LinearSolver:
 
     def prepare(self, jl_data, lin_key, ders, jnl):
         """Set solve() up for the Jacobian jl_data + jnl (its derivative arrays ``ders``)."""
-        diag = self.dominant.setup(jl_data, jnl.total_diag(self._jlin_diag), jnl, lin_key,
-                                   self.system.nl_offdiag)
-        if diag is not None:
-            self.mode = "dominant"
-            self._dom_args = (jl_data, lin_key, list(ders), jnl)
-            self._dom_diag = diag
-            return
+        if self._still_refused(jl_data, jnl):
+            self.dominant.forget()
+        else:
+            d = jnl.total_diag(self._jlin_diag)
+            diag = self.dominant.setup(jl_data, d, jnl, lin_key, self.system.nl_offdiag)
+            if diag is not None:
+                self.mode = "dominant"
+                self._dom_args = (jl_data, lin_key, list(ders), jnl)
+                self._dom_diag = diag
+                return
+            self._take_witness(d)
         self.mode = "lu"
         self.lu_uses += 1
         self._prepare_lu(jl_data, lin_key, ders, jnl)
+
+    def _still_refused(self, jl_data, jnl):
+        """True when the row that kept the last Jacobian from dominance (``_take_witness``)
+        has off-diagonal entries summing to at least WITNESS times its |diagonal| in this
+        one too: ``DominantJacobian.setup`` refuses it then, far beyond rounding."""
+        w = self._witness
+        if w is None:
+            return False
+        slots, at = w
+        nl = jnl.data
+        off = float(np.abs(jl_data[slots] + nl[slots]).sum())
+        return abs(float(jl_data[at] + nl[at])) * self.WITNESS <= off
+
+    def _take_witness(self, d):
+        """After a refused setup with diagonal ``d``: the row farthest from dominance, kept
+        as ``_witness`` (its off-diagonal slots, its diagonal slot) when its off-diagonal sum
+        is at least WITNESS times its |diagonal|. Only for stateful devices (MOSFETs: a
+        Jacobian seldom dominant, new at every iteration, set up anew at every ``setup``)
+        without pinned unknowns, where a skipped setup leaves nothing behind."""
+        s, dom = self.system, self.dominant
+        self._witness = None
+        if not (getattr(s, "stateful", False) and s.nl_offdiag) or dom.pinned:
+            return
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = dom.offsum / np.abs(d)
+        k = int(np.argmax(np.where(np.isnan(ratio), 0.0, ratio)))
+        if ratio[k] >= self.WITNESS:
+            slots = np.flatnonzero((s.indices == k) & self._offdiag)
+            self._witness = (slots, int(s.diag_slots[k]))
 
     def _prepare_lu(self, jl_data, lin_key, ders, jnl):
         if self.lu is None or self.lin_key != lin_key:
@@ -248,7 +284,7 @@ class LinearSolver:
 
     def factor(self, data, lin_key, ders, jnl):
         s = self.system
-        if not np.isfinite(data).all():  # a load overflowed: a failed Newton, not a singular J
+        if not finite(data):  # a load overflowed: a failed Newton, not a singular J
             from .newton import NewtonFailure
             self.lu = None
             self.lin_key = None
@@ -269,7 +305,9 @@ class LinearSolver:
         self.factorizations += 1
         self._reset_update()
         self.w = None
-        if np.all(data[self._offdiag] <= 0.0):
+        # the M-matrix bound serves only Newton's skipped solves, never taken with stateful
+        # devices (MOSFETs): their circuits need not solve for w at every factorisation
+        if not getattr(s, "stateful", False) and np.all(data[self._offdiag] <= 0.0):
             w = self.lu.solve(np.ones(s.n))
             self.solves += 1
             if np.all(w > 0.0) and np.all(np.isfinite(w)):

@@ -58,14 +58,18 @@ def factorize(system, data):
     A matrix singular within rounding (an operating point's first iterate, where a chain of
     gates leaves the last node almost floating) can meet an exactly zero pivot in the dense
     elimination where SuperLU's order meets a small nonzero one: SuperLU's is taken then,
-    as it was before the dense LU existed."""
-    if system.n <= DENSE_MAX and data.dtype == np.float64:
-        try:
-            return DenseLU.of(system, data)
-        except RuntimeError:
-            pass
+    as it was before the dense LU existed.
+
+    A MOS circuit whose compiled load runs keeps its pivot order at every size
+    (``mna.refactor``): a refactorisation and solve in the kept order took 7-14 us where the
+    dense LU took 14-60 us on the Jacobians of MOS circuits of 37 to 92 unknowns."""
     kernels = _refactor_kernels(system)
     if kernels is None:
+        if system.n <= DENSE_MAX and data.dtype == np.float64:
+            try:
+                return DenseLU.of(system, data)
+            except RuntimeError:
+                pass
         return factorize_sparse(system, data)
     ref = _ORDERS.get(system, 0)
     if isinstance(ref, Refactor):
@@ -144,9 +148,14 @@ def _dense_slots(system):
 
 def _lapack():
     """scipy.linalg.lapack, imported by the dense LU's first use."""
-    from scipy.linalg import lapack
+    global _LAPACK
+    if _LAPACK is None:
+        from scipy.linalg import lapack
+        _LAPACK = lapack
+    return _LAPACK
 
-    return lapack
+
+_LAPACK = None
 
 
 def factorize_sparse(system, data):

@@ -21,7 +21,7 @@ from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.model import GROUND
 
 from . import jit
-from .kernels import DiagonalLayout, DiagonalMatrix, finite
+from .kernels import DiagonalLayout, DiagonalMatrix, adder, finite
 
 
 def _waves(offset, rows):
@@ -510,6 +510,7 @@ class _Incidence:
         self._pos, self._pos_k = pos[kp], (None if kp.all() else np.flatnonzero(kp))
         self._neg, self._neg_k = neg[kn], np.flatnonzero(kn)
         self._m = None if self._simple else _incidence_matrix(n, pos, neg)
+        self._add = None if self._simple else adder(self._m)  # out += M @ val, SciPy's kernel
         # every row once, in order, nothing negative: M @ val is val itself
         self._identity = (self._simple and not len(self._neg) and self._pos_k is None
                           and len(pos) == n and bool(np.all(pos == np.arange(n))))
@@ -518,7 +519,12 @@ class _Incidence:
         if self._identity:
             return np.asarray(val, dtype=float)
         if not self._simple:
-            return self._m @ val
+            if type(val) is not np.ndarray or val.dtype != np.float64 or \
+                    not val.flags.c_contiguous or val.ndim != 1:
+                return self._m @ val
+            out = np.zeros(self.n)  # as SciPy's product: zeros, then its csr_matvec
+            self._add(val, out)
+            return out
         out = np.zeros(self.n)
         out[self._pos] = val if self._pos_k is None else val[self._pos_k]
         if len(self._neg):

@@ -8,8 +8,8 @@ reads ``CNNPATH_FRONT``, ``CNNPATH_LATENT`` and ``CNNPATH_JIT`` (``0``, ``false`
 the only module of the engine that reads them. ``using(accel)`` sets the switches for the
 runs inside it (``cnnpath.simulate(..., accel=...)``); ``current()`` is what the engine asks.
 With all three off the engine is the plain reference computation. The kernels give its
-numbers bit for bit (but for a MOS circuit's LU past ``sparse_lu.DENSE_MAX`` unknowns,
-refactorised in a kept pivot order with the compiled MOS load: equal to rounding,
+numbers bit for bit (but for a MOS circuit's LU, refactorised in a kept pivot order with
+the compiled MOS load at any size: equal to rounding,
 ``mna.refactor``); the front and the latent rows leave out updates provably below
 ``front.BUDGET`` of the tolerances (waveforms within 1e-12 V, docs/engine.md).
 """

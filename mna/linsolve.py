@@ -70,6 +70,7 @@ class LinearSolver:
         rows = s.indices
         cols = np.repeat(np.arange(s.n), np.diff(s.indptr))
         self._offdiag = rows != cols
+        self._cols = cols
         self._reset_update()
         self.dominant = DominantJacobian(system)
         self.mode = None      # "dominant" or "lu": how solve() works for the prepared Jacobian
@@ -169,17 +170,22 @@ class LinearSolver:
         """After a refused setup with diagonal ``d``: the row farthest from dominance, kept
         as ``_witness`` (its off-diagonal slots, its diagonal slot) when its off-diagonal sum
         is at least WITNESS times its |diagonal|. Only for stateful devices (MOSFETs: a
-        Jacobian seldom dominant, new at every iteration, set up anew at every ``setup``)
-        without pinned unknowns, where a skipped setup leaves nothing behind."""
+        Jacobian seldom dominant, new at every iteration, set up anew at every ``setup``),
+        where a skipped setup leaves nothing behind. The rows and columns are the swept ones
+        (``DominantJacobian.perm``: pinned unknowns left out), as in the setup's test."""
         s, dom = self.system, self.dominant
         self._witness = None
-        if not (getattr(s, "stateful", False) and s.nl_offdiag) or dom.pinned:
+        if not (getattr(s, "stateful", False) and s.nl_offdiag):
             return
+        swept = dom.perm
         with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = dom.offsum / np.abs(d)
-        k = int(np.argmax(np.where(np.isnan(ratio), 0.0, ratio)))
-        if ratio[k] >= self.WITNESS:
-            slots = np.flatnonzero((s.indices == k) & self._offdiag)
+            ratio = dom.offsum[swept] / np.abs(d[swept])
+        j = int(np.argmax(np.where(np.isnan(ratio), 0.0, ratio)))
+        if ratio[j] >= self.WITNESS:
+            k = int(swept[j])
+            kept = np.zeros(s.n, bool)
+            kept[swept] = True
+            slots = np.flatnonzero((s.indices == k) & self._offdiag & kept[self._cols])
             self._witness = (slots, int(s.diag_slots[k]))
 
     def _prepare_lu(self, jl_data, lin_key, ders, jnl):

@@ -8,8 +8,8 @@ reads ``CNNPATH_FRONT``, ``CNNPATH_LATENT`` and ``CNNPATH_JIT`` (``0``, ``false`
 the only module of the engine that reads them. ``using(accel)`` sets the switches for the
 runs inside it (``cnnpath.simulate(..., accel=...)``); ``current()`` is what the engine asks.
 With all three off the engine is the plain reference computation. The kernels give its
-numbers bit for bit (but for a MOS circuit's LU past ``sparse_lu.DENSE_MAX`` unknowns,
-refactorised in a kept pivot order with the compiled MOS load: equal to rounding,
+numbers bit for bit (but for a MOS circuit's LU, refactorised in a kept pivot order with
+the compiled MOS load at any size: equal to rounding,
 ``mna.refactor``); the front and the latent rows leave out updates provably below
 ``front.BUDGET`` of the tolerances (waveforms within 1e-12 V, docs/engine.md).
 """
@@ -74,6 +74,16 @@ def current():
 def _of_env(values):
     """The ``Accel`` of the environment's values of ``VARIABLES``, in their order."""
     return Accel(*map(_switch, values))
+
+
+def held(func):
+    """``func`` run with the switches in force at its call (``using(current())``): the
+    environment is read once per run, not at each of the engine's many asks."""
+    @functools.wraps(func)
+    def run(*args, **kwargs):
+        with using(current()):
+            return func(*args, **kwargs)
+    return run
 
 
 @contextlib.contextmanager

@@ -9,8 +9,8 @@ the only module of the engine that reads them. ``using(accel)`` sets the switche
 runs inside it (``cnnpath.simulate(..., accel=...)``); ``current()`` is what the engine asks.
 With all three off the engine is the plain reference computation. The kernels give its
 numbers bit for bit (but for a MOS circuit's LU, refactorised in a kept pivot order with
-the compiled MOS load at any size: equal to rounding,
-``mna.refactor``); the front and the latent rows leave out updates provably below
+the compiled MOS load at any size: each iterate equal to rounding, so a point may converge
+elsewhere inside the Newton tolerance, ``mna.refactor``); the front and the latent rows leave out updates provably below
 ``front.BUDGET`` of the tolerances (waveforms within 1e-12 V, docs/engine.md).
 """
 

@@ -145,10 +145,16 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
     return float(d), k
 
 
+def _same(a, b):
+    """Whether arrays ``a`` and ``b`` hold the same values (at once when one object)."""
+    return a is b or np.array_equal(a, b)
+
+
 class TruncationMemo:
     """``truncation_step`` that returns its last result when called again with the same charge
     arrays (the same objects: a resting circuit repeats its point), equal capacitor currents
-    and the same steps and order; otherwise computes."""
+    (often the same objects, ``points.FullPoints``) and the same steps and order; otherwise
+    computes."""
 
     def __init__(self):
         self._last = None
@@ -159,7 +165,7 @@ class TruncationMemo:
         last = self._last
         if last is not None and last[0] == key and \
                 all(a is b for a, b in zip(qs[: order + 2], last[1])) and \
-                np.array_equal(ccap0, last[2]) and np.array_equal(ccap1, last[3]):
+                _same(ccap0, last[2]) and _same(ccap1, last[3]):
             return last[4]
         out = truncation_step(method, order, qs, ccap0, ccap1, deltas, *tols,
                               parts=self._parts, cap=cap)

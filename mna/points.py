@@ -49,6 +49,13 @@ def full(pts, back=False):
     return FullPoints(pts.s, pts.solver, pts.opt, x, qs, ccap, back=back, before=counters)
 
 
+def _formula_inputs(method, order, qs, ccap_prev):
+    """The arrays ``step_formula`` reads at this method and order."""
+    if order == 1:
+        return (qs[0],)
+    return (qs[0], ccap_prev) if method == "trap" else (qs[0], qs[1])
+
+
 class FullPoints:
     """The charges, histories and truncation error of every capacitor at each time point,
     and the full Newton (``mna.newton``): the reference computation. ``LatentPoints``
@@ -68,12 +75,24 @@ class FullPoints:
         self.ccap_prev = ccap_prev if ccap_prev is not None else np.zeros_like(q)
         self.x = x
         self.memo = TruncationMemo()
+        self._formed = None  # (key, inputs, ag0, hist_cap, hist) of the last ``formula``
+        self._ccap = None  # (ag0, q0, hist_cap, ccap0) of the last ``trial``
         self.on_front = False  # every solve of the last Newton run on the front (``newton``)
 
     def formula(self, method, order, deltas):
-        """ag0 and the node sums of the history currents for this attempt's step."""
-        self.ag0, self.hist_cap = step_formula(method, order, deltas, self.qs, self.ccap_prev)
-        self.hist = self.s.cap_incidence @ self.hist_cap
+        """ag0 and the node sums of the history currents for this attempt's step; the last
+        attempt's arrays again when their inputs are the same steps and the same charge and
+        current arrays (a resting circuit repeating its point: the same numbers)."""
+        key = (method, order, deltas[0], deltas[1])
+        inputs = _formula_inputs(method, order, self.qs, self.ccap_prev)
+        last = self._formed
+        if last is not None and last[0] == key and all(a is b for a, b in zip(inputs, last[1])):
+            self.ag0, self.hist_cap, self.hist = last[2:]
+        else:
+            self.ag0, self.hist_cap = step_formula(method, order, deltas, self.qs,
+                                                   self.ccap_prev)
+            self.hist = self.s.cap_incidence @ self.hist_cap
+            self._formed = (key, inputs, self.ag0, self.hist_cap, self.hist)
         self.xfact = deltas[0] / deltas[1]
         return self.ag0
 
@@ -100,7 +119,13 @@ class FullPoints:
             self.q0 = self.qs[0]
         else:
             self.q0 = self.cap.charges(x_new)
-        self.ccap0 = self.ag0 * self.q0 + self.hist_cap
+        last = self._ccap  # the same ag0, charges and history: the last currents again
+        if last is not None and last[0] == self.ag0 and last[1] is self.q0 and \
+                last[2] is self.hist_cap:
+            self.ccap0 = last[3]
+        else:
+            self.ccap0 = self.ag0 * self.q0 + self.hist_cap
+            self._ccap = (self.ag0, self.q0, self.hist_cap, self.ccap0)
         self.qs_try = [self.q0] + self.qs[: self.nstate - 1]
 
     def lte(self, order, deltas, tols, cap=None):

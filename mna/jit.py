@@ -60,9 +60,10 @@ def kernels(size=None, work=0.0):
     call) before they are loaded; numba is not imported then. A None with ``size`` may
     become the kernels at a later call."""
     global _KERNELS, _work
-    if not enabled():
+    switch = accel.current().jit  # read once: the engine asks at every solve
+    if switch is False:
         return None
-    if size is not None and not forced():
+    if size is not None and switch is not True:
         if size < MIN_SIZE:
             return None
         if _KERNELS is None:

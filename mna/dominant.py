@@ -145,13 +145,19 @@ class _Pinned:
 
 def stepper(step):
     """``run(n, src, dst) -> (previous, latest, max |latest - previous|)`` doing ``n`` sweeps
-    by ``step(y_from, y_to)``, the first from ``src`` into ``dst``, then back and forth."""
+    by ``step(y_from, y_to)``, the first from ``src`` into ``dst``, then back and forth (the
+    difference in one scratch array, made at the first call)."""
+    scratch = []
+
     def run(n, src, dst):
         step(src, dst)
         for _ in range(n - 1):
             src, dst = dst, src
             step(src, dst)
-        return src, dst, float(np.abs(dst - src).max(initial=0.0))
+        if not scratch:
+            scratch.append(np.empty_like(dst))
+        diff = np.subtract(dst, src, out=scratch[0])
+        return src, dst, float(np.abs(diff, out=diff).max(initial=0.0))
     return run
 
 
@@ -360,6 +366,7 @@ class DominantJacobian:
         self.gamma = 1.0
         self.sweeps = 0
         self._diag_stats = None  # (diagonal, |diagonal|, Varah margin, max |diagonal|)
+        self._within_scratch = None  # scratch arrays of ``within``
         self._d = None  # the diagonal the blocks are filled for
         self._off_values = None  # the linear part's off-diagonal entries the blocks hold
         self._ratio = None
@@ -798,10 +805,18 @@ class DominantJacobian:
         _, ad, margin, ad_max = st
         if not margin > 0.0:
             return False
-        aF = np.abs(F)
+        sc = self._within_scratch
+        if sc is None or len(sc[0]) != len(F):  # |F|, the per-unknown bounds, their test
+            sc = self._within_scratch = (np.empty(len(F)), np.empty(len(F)),
+                                         np.empty(len(F), bool))
+        aF, bound, ok = sc
+        np.abs(F, out=aF)
         fmax = float(aF.max()) if len(F) else 0.0
         if fmax / margin <= tolvec.floor:
             return True
         if fmax / ad_max > tolvec.ceiling:
             return False
-        return bool(((aF + self._offsum * (fmax / margin)) / ad <= tolvec.full).all())
+        np.multiply(self._offsum, fmax / margin, out=bound)
+        bound += aF
+        bound /= ad
+        return bool(np.less_equal(bound, tolvec.full, out=ok).all())

@@ -94,6 +94,9 @@ class Reach:
         ``threshold``'s (tau, log_q): every unknown left out has |c| <= tau."""
         if big.size > limit:
             return None
+        if self.act is None and self._wait > 0:  # no set to keep: ``need`` is not read
+            self._wait -= 1
+            return None
         if math.isinf(log_q):
             need = np.zeros(big.size)
         else:

@@ -76,11 +76,11 @@ MUTANTS = [
       "                h = w1 * qa[k] - c1[k]\n", "                h = w1 * qa[k] + c1[k]\n",
       (f"{LATENT}::test_trap_and_gear2_as_the_full_computation",),
       "the compiled f0_rows kernel adds the trapezoidal history current"),
-    M("fused-sources-threshold", "mna/fusedkernels.py",
+    M("fused-sources-threshold", "mna/jitkernels.py",
       "        if ac > tau:\n", "        if ac > 2.0 * tau:\n",
       ("tests/mna/test_latent.py::test_fused_iteration_bit_for_bit",),
       "the fused pass takes only the front's sources above twice the threshold"),
-    M("fused-scale-skipped", "mna/fusedkernels.py",
+    M("fused-scale-skipped", "mna/jitkernels.py",
       "        if v > hi or v != v:\n            hi = v\n", "",
       ("tests/mna/test_latent.py::test_fused_iteration_bit_for_bit",),
       "the fused pass gives the sweeps the scale 0 instead of the largest |x|"),
@@ -190,8 +190,8 @@ MUTANTS = [
       ("tests/devices/test_mos_refactor.py::test_a_failing_pivot_orders_anew",),
       "the kept pivot order is used with a pivot far below SuperLU's threshold"),
     M("dense-lu-no-fallback", "mna/sparse_lu.py",
-      "        except RuntimeError:\n            pass\n",
-      "        except RuntimeError:\n            raise\n",
+      "            except RuntimeError:\n                pass\n",
+      "            except RuntimeError:\n                raise\n",
       ("tests/mna/test_linsolve_exact.py::"
        "test_dense_lu_refuses_a_singular_matrix_and_superlu_decides",),
       "an exact zero pivot of the dense LU is taken as a singular matrix, SuperLU not asked"),
@@ -230,7 +230,13 @@ def snippet_count(root, m):
 
 
 def _env(copy):
+    """The environment of a run in ``copy``. A copy whose compiled kernels were mutated
+    (``copy / ".numba"`` exists) has a numba cache of its own: numba checks a cached
+    function against its own file only, so a kernel of another file that calls the mutated
+    one would load the unmutated machine code."""
     env = dict(os.environ)
+    if (copy / ".numba").is_dir():
+        env["NUMBA_CACHE_DIR"] = str(copy / ".numba")
     env["PYTHONPATH"] = os.pathsep.join([str(copy)] + ([env["PYTHONPATH"]]
                                                        if env.get("PYTHONPATH") else []))
     env.pop("PYTEST_ADDOPTS", None)
@@ -291,7 +297,10 @@ def run_one(m, slot, timeout):
     path = slot / m.file
     if snippet_count(slot, m) != 1:
         return "stale", 0.0, f"snippet found {snippet_count(slot, m)} times in {m.file}"
-    path.write_text(path.read_text().replace(m.old, m.new))
+    text = path.read_text()
+    if "@njit" in text:  # a compiled kernel: compiled afresh with its callers
+        (slot / ".numba").mkdir()
+    path.write_text(text.replace(m.old, m.new))
     why = _imports_from(slot, m)
     if why:
         return "broken", time.monotonic() - t0, why

@@ -24,8 +24,8 @@ multiply-add, no reassociation), so its results are equal bit for bit:
 * ``pwl_keep``: value and slope of one PWL law over all cells, keeping each cell's segment
   while it stays inside it (``devices.pwl.PwlEvaluator``);
 * ``fused()``: a latent-rows Newton iteration in two passes over the live rows
-  (``mna.fusedkernels``), built from the latent kernels (``residual_rows``, ``pwl_rows``,
-  ``f0_rows``).
+  (``jitkernels.live_rows``, ``live_sources``), built from the latent kernels
+  (``residual_rows``, ``pwl_rows``, ``f0_rows``).
 
 numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 ``NUMBA_CACHE_DIR``) makes later processes load the machine code instead of compiling it.
@@ -93,9 +93,6 @@ def mos_kernel(loads=0.0):
 
 
 def fused():
-    """The fused kernels of the latent rows (module ``fusedkernels``) once ``kernels()`` has
-    loaded the kernels, else None (numba is then imported already)."""
-    if not _KERNELS:
-        return None
-    from . import fusedkernels
-    return fusedkernels
+    """The kernels with the latent rows' fused passes (``jitkernels.live_rows``,
+    ``live_sources``) once ``kernels()`` has loaded them, else None."""
+    return _KERNELS or None

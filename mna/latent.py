@@ -149,7 +149,7 @@ class LatentPoints:
         self._one_law = len(groups) == 1 and type(groups[0][0].pwl) is PwlEvaluator and \
             len(groups[0][1]) == n
         self._changed = np.zeros(n, np.int64)
-        self._big = np.zeros(n, np.int64)  # the front's sources (``fusedkernels.live_sources``)
+        self._big = np.zeros(n, np.int64)  # the front's sources (``jitkernels.live_sources``)
         self._ac_big = np.zeros(n)
         self._rows_buf = np.zeros(n, np.int64)  # ``reading_rows`` writes each row once at most
         self._row_mark = np.zeros(n, np.int64)  # ``reading_rows``'s, by token
@@ -287,7 +287,7 @@ class LatentPoints:
                 self.wave_vals, self.f0)
 
     def _fused(self):
-        """The kernels with the fused passes (``fusedkernels``) when the one-law rows allow
+        """The kernels with the fused passes (``jitkernels.live_rows``) when the one-law rows allow
         them, else None (the separate passes, or the NumPy code)."""
         k = jit.fused() if self._one_law and self._kernels() is not None else None
         if k is None:
@@ -395,7 +395,7 @@ class LatentPoints:
         for it in range(1, max_iter + 1):
             fused = self._fused()
             live = self.live_idx
-            if fused is not None:  # law, f0, residual and min |x| in one pass (``fusedkernels``)
+            if fused is not None:  # law, f0, residual and min |x| in one pass (``jitkernels.live_rows``)
                 m, lo = fused.live_rows(rows, live, x, *self._law, self.fnl, self.nld,
                                         self._changed, *self._f0_args(), self.offsets,
                                         self.jl.data, self.F, self.xmin)
@@ -530,7 +530,7 @@ class LatentPoints:
         return self._solve_set(act, x, hi)
 
     def _solve_sources(self, nbig, x, hi, tau, log_q):
-        """``_solve`` from the sources ``fusedkernels.live_sources`` wrote (``nbig`` of them
+        """``_solve`` from the sources ``jitkernels.live_sources`` wrote (``nbig`` of them
         in ``_big``, ``_ac_big``): the same active set and update."""
         if tau > 0.0 and not nbig:  # no source anywhere (``_solve``)
             return np.zeros(0, np.int64), np.zeros(0)

@@ -123,7 +123,7 @@ def _recorded(monkeypatch, net, setting, kernels):
 @pytest.mark.parametrize("setting, side, tstop", [("1", 100, 2.5e-7), ("1", 40, 6e-7),
                                                    ("0", 50, 2e-7)])
 def test_fused_iteration_bit_for_bit(monkeypatch, setting, side, tstop):
-    """The fused passes of a latent-rows Newton iteration (``fusedkernels``) and the compiled
+    """The fused passes of a latent-rows Newton iteration (``jitkernels.live_rows``) and the compiled
     whole-array kernels give the NumPy code's node values at every point bit for bit, with
     the same points, iterations and solves: free waves with latent rows (100 x 100, latent
     most of the run; 40 x 40 until the wave has filled it, switching to the full

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from cnnpath.devices import mos_kernels
-from cnnpath.mna import Simulator
+from cnnpath.mna import Simulator, sparse_lu
 from cnnpath.netlist.reader import read_text
 
 # find numba without importing it: collecting the suite must not load it (test_collection_state)
@@ -72,7 +72,10 @@ def run(text):
 
 
 def test_whole_runs_give_the_same_points(monkeypatch):
+    """The compiled load gives the NumPy load's run bit for bit under the same LU (its kept
+    pivot order, ``mna.refactor``, rounds differently: tests/devices/test_mos_refactor.py)."""
     text = ring(7)
+    monkeypatch.setattr(sparse_lu, "_refactor_kernels", lambda system: None)
     monkeypatch.setattr(mos_kernels, "_KERNEL", False)
     ref = run(text)
     monkeypatch.setattr(mos_kernels, "_KERNEL", kernel())

@@ -85,6 +85,11 @@ MUTANTS = [
       ("tests/mna/test_latent.py::test_fused_iteration_bit_for_bit",),
       "the fused pass gives the sweeps the scale 0 instead of the largest |x|"),
     # ---------------------------------------------------------------- the front
+    M("points-repeat-ignores-steps", "mna/points.py",
+      "        key = (method, order, deltas[0], deltas[1])\n",
+      "        key = (method, order)\n",
+      ("tests/mna/test_engine_exact.py", "tests/mna/test_reference.py"),
+      "a repeated point's history is reused after the step changed"),
     M("front-tau-100x", "mna/front.py",
       "    return 0.5 * budget * (1.0 - theta) * (1.0 - rho), log_q\n",
       "    return 50.0 * budget * (1.0 - theta) * (1.0 - rho), log_q\n",

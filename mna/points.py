@@ -76,7 +76,7 @@ class FullPoints:
         self.x = x
         self.memo = TruncationMemo()
         self._formed = None  # (key, inputs, ag0, hist_cap, hist) of the last ``formula``
-        self._ccap = None  # (ag0, q0, hist_cap, ccap0) of the last ``trial``
+        self._ccap = None  # (q0, hist_cap, ccap0) of the last ``trial``
         self.on_front = False  # every solve of the last Newton run on the front (``newton``)
 
     def formula(self, method, order, deltas):
@@ -119,13 +119,13 @@ class FullPoints:
             self.q0 = self.qs[0]
         else:
             self.q0 = self.cap.charges(x_new)
-        last = self._ccap  # the same ag0, charges and history: the last currents again
-        if last is not None and last[0] == self.ag0 and last[1] is self.q0 and \
-                last[2] is self.hist_cap:
-            self.ccap0 = last[3]
+        # the same charges and history (``formula`` sets ag0 with hist_cap): the same currents
+        last = self._ccap
+        if last is not None and last[0] is self.q0 and last[1] is self.hist_cap:
+            self.ccap0 = last[2]
         else:
             self.ccap0 = self.ag0 * self.q0 + self.hist_cap
-            self._ccap = (self.ag0, self.q0, self.hist_cap, self.ccap0)
+            self._ccap = (self.q0, self.hist_cap, self.ccap0)
         self.qs_try = [self.q0] + self.qs[: self.nstate - 1]
 
     def lte(self, order, deltas, tols, cap=None):

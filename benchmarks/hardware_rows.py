@@ -1,19 +1,23 @@
-"""Hardware mode on the live rows: the first iterations of a hardware solve (physical reset)
-under the engine's switches, each run a process of its own.
+"""Hardware mode on the live rows: the first iterations of a hardware solve under the engine's
+switches, each run a process of its own.
 
     python3 benchmarks/hardware_rows.py [--size 200] [--distance 80] [--iterations 2]
                                         [--modes default,front] [--runs 1] [--map FILE]
+                                        [--reset physical]
 
 An N x N random map with 10 % obstacles (``benchmarks/scale.py``'s, its target), or
 ``--map`` (with ``--target R,C``); the start is the first free cell ``--distance`` BFS steps
 from the target. Each mode runs ``--iterations`` iterations of hardware mode (arming, the
-wave stopped at the winner's detection, the physical reset), ``--runs`` times, the modes in
-turn. Modes (``mna.accel``): ``default`` (the size rules), ``latent`` (front and latent rows
-at any size), ``front`` (the front alone, ``CNNPATH_LATENT=0``), ``off`` (neither). Prints
-CPU medians, the engine's counters, the rows share (rows whose residual was formed over
-Newton iterations x unknowns, counting points of the full computation as every row), the
-share of points on latent rows, and whether each mode's winners, wave, detection and reset
-times equal the first mode's (the largest relative difference of the wave times).
+wave stopped at the winner's detection, the reset: ``--reset``, physical by default; ideal
+starts every wave exactly at V_L, what a wave without the arming's residue costs),
+``--runs`` times, the modes in turn. Modes (``mna.accel``): ``default`` (the size rules),
+``latent`` (front and latent rows at any size), ``front`` (the front alone,
+``CNNPATH_LATENT=0``), ``off`` (neither). Prints
+CPU medians (the whole solve, then its waves, resets and armings), the engine's counters,
+the rows share (rows whose residual was formed over Newton iterations x unknowns, counting
+points of the full computation as every row), the share of points on latent rows, and
+whether each mode's winners, wave, detection and reset times equal the first mode's (the
+largest relative difference of the wave and of the reset times).
 """
 
 import argparse
@@ -58,14 +62,35 @@ def problem(args):
     return mapdata, tuple(int(v) for v in cells[0]), target
 
 
+def time_phases():
+    """CPU seconds spent in ``Chip.wave``, ``Chip.reset`` and ``Chip.arm``, summed into the
+    returned dict as the solve runs."""
+    from cnnpath.flows.controller import Chip
+
+    spent = {"wave": 0.0, "reset": 0.0, "arm": 0.0}
+
+    def timed(name, f):
+        def run(self, *a, **k):
+            t0 = time.process_time()
+            try:
+                return f(self, *a, **k)
+            finally:
+                spent[name] += time.process_time() - t0
+        return run
+    for name in spent:
+        setattr(Chip, name, timed(name, getattr(Chip, name)))
+    return spent
+
+
 def one(args):
     """One run in this process: a JSON line of CPU time, counters and the iterations."""
     from cnnpath.flows.solve import solve_hardware
 
     mapdata, start, target = problem(args)
+    phases = time_phases()
     t0 = time.process_time()
     res = solve_hardware([mapdata], start, [target], max_iterations=args.iterations,
-                         reset="physical")
+                         reset=args.reset)
     cpu = time.process_time() - t0
     e = res.engine
     n = mapdata.shape[0] * mapdata.shape[1]
@@ -75,7 +100,7 @@ def one(args):
     rows = (e.get("latent_row_work", 0) + full_its * n) / max(its_all * n, 1)
     its = [(list(it.winner) if it.winner else None, it.wave, it.detection, it.reset,
             it.settling) for it in res.per_iteration]
-    print(json.dumps({"cpu": cpu, "engine": {k: e.get(k, 0) for k in KEYS}, "rows": rows,
+    print(json.dumps({"cpu": cpu, "phases": phases, "engine": {k: e.get(k, 0) for k in KEYS}, "rows": rows,
                       "iterations": its, "n": n, "start": start, "target": target}))
 
 
@@ -88,6 +113,8 @@ def main():
     ap.add_argument("--iterations", type=int, default=2)
     ap.add_argument("--modes", default="default,front")
     ap.add_argument("--runs", type=int, default=1)
+    ap.add_argument("--reset", choices=("physical", "ideal"), default="physical",
+                    help="the reset (ideal: every wave starts exactly at V_L, no residue)")
     ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
@@ -98,7 +125,8 @@ def main():
             sys.exit(f"unknown mode {m!r} (choose from {', '.join(MODES)})")
     argv = [sys.executable, __file__, "--one", "--size", str(args.size), "--distance",
             str(args.distance), "--iterations", str(args.iterations),
-            "--target", "%d,%d" % args.target] + (["--map", args.map] if args.map else [])
+            "--target", "%d,%d" % args.target, "--reset", args.reset]
+    argv += ["--map", args.map] if args.map else []
     got = {m: [] for m in modes}
     for _ in range(args.runs):
         for m in modes:
@@ -109,19 +137,22 @@ def main():
             got[m].append(json.loads(out.stdout.strip().splitlines()[-1]))
     first = got[modes[0]][0]
     print(f"{first['n']} cells, start {tuple(first['start'])}, target {tuple(first['target'])}, "
-          f"{args.iterations} hardware iterations (physical reset), {args.runs} run(s) a mode")
-    print("| mode | CPU (s, median) | " + " | ".join(k.replace("_", " ") for k in KEYS) +
+          f"{args.iterations} hardware iterations ({args.reset} reset), {args.runs} run(s) a mode")
+    print("| mode | CPU (s, median) | waves / resets / arming (s) | " + " | ".join(k.replace("_", " ") for k in KEYS) +
           " | rows share | same winners | wave times vs first (rel) | reset times vs first (rel) |")
-    print("|---" * (len(KEYS) + 6) + "|")
+    print("|---" * (len(KEYS) + 7) + "|")
     ref = first["iterations"]
     for m in modes:
         r = got[m][0]
         its = r["iterations"]
         same = [a[0] for a in its] == [b[0] for b in ref]
         dw = max(abs(a[1] - b[1]) / b[1] for a, b in zip(its, ref)) if same else float("nan")
-        dr = max(abs(a[3] - b[3]) / b[3] for a, b in zip(its, ref)) if same else float("nan")
+        dr = max(abs(a[3] - b[3]) / b[3] if b[3] else abs(a[3])
+                 for a, b in zip(its, ref)) if same else float("nan")
         cpu = statistics.median(x["cpu"] for x in got[m])
-        print(f"| {m} | {cpu:.2f} | " + " | ".join(str(r["engine"][k]) for k in KEYS) +
+        split = " / ".join(f"{statistics.median(x['phases'][p] for x in got[m]):.2f}"
+                           for p in ("wave", "reset", "arm"))
+        print(f"| {m} | {cpu:.2f} | {split} | " + " | ".join(str(r["engine"][k]) for k in KEYS) +
               f" | {r['rows']:.3f} | {'yes' if same else 'NO'} | {dw:.2g} | {dr:.2g} |")
 
 

@@ -12,11 +12,15 @@
 3. Hardware mode in full from ``--full`` (a shorter documented start), compared with one-wave
    mode on the same start (the paths must be identical). ``--full none`` skips it.
 
+``--window NS`` instead prints the share of the iterations' wave time (one-wave mode's,
+which hardware mode's equal) lying within NS nanoseconds of each wave's start.
+
 ``--phases R,C`` instead runs one hardware iteration from R,C by hand (power-up arming, wave,
 reset, re-arming) and the next iteration's wave, and prints each phase's wall time (and the
 part of it spent in the relaxation sweeps' solves) and engine counters; then the armed
 state's residue (the cells' distance to V_L, and how many differ from the power-up arming's
-state) and how it relaxes during the next wave at the cell farthest from the target.
+state), how it relaxes during the next wave at the cell farthest from the target, and how
+many cells of the next wave equal the first wave's bit for bit at the same time points.
 """
 
 import argparse
@@ -86,16 +90,29 @@ def phase_table(rc):
     sweeping = _time_sweeps()
     armed = []
     far = chip.nodes[-1, -1]  # the cell farthest from the target 5,5
-    trace = []
+    cells = chip.nodes.ravel()
+    trace, states = [], ({}, {})  # the far cell in the next wave; every cell in both waves
     tran = chip.sim.tran
 
-    def traced(*a, **k):  # the far cell at each accepted point of the next wave
-        stop = k["stop"]
-        k["stop"] = lambda t, v: trace.append((t, v[far])) or stop(t, v)
-        return tran(*a, **k)
+    def tracing(store, far_too):
+        def traced(*a, **k):  # every cell at each accepted point of a wave
+            stop = k["stop"]
+
+            def seen(t, v):
+                store[t] = v[cells].copy()
+                if far_too:
+                    trace.append((t, v[far]))
+                return stop(t, v)
+            k["stop"] = seen
+            return tran(*a, **k)
+        return traced
 
     def wave():
-        first["w"] = chip.wave(TARGET, rc)
+        chip.sim.tran = tracing(states[0], False)
+        try:
+            first["w"] = chip.wave(TARGET, rc)
+        finally:
+            chip.sim.tran = tran
         return first["w"].t_end
 
     def arm():
@@ -104,7 +121,7 @@ def phase_table(rc):
         return t
 
     def next_wave():
-        chip.sim.tran = traced
+        chip.sim.tran = tracing(states[1], True)
         try:
             return chip.wave(TARGET, first["w"].winner).t_end
         finally:
@@ -140,6 +157,22 @@ def phase_table(rc):
         f"{e[k]:.2g} V at {t[k] * 1e9:.1f} ns" for k in np.linspace(0, len(t) - 1, 6).astype(int))
         + (f"; moves by more than an ulp a point until {t[quiet[-1] + 1] * 1e9:.1f} ns"
            if quiet.size else ""))
+    common = sorted(set(states[0]) & set(states[1]))
+    print(f"next wave against the first at their {len(common)} common time points, cells "
+          "equal bit for bit: " + ", ".join(
+              f"{int((states[0][u] == states[1][u]).sum())} of {cells.size} at {u * 1e9:.1f} ns"
+              for u in (common[k] for k in np.linspace(0, len(common) - 1, 6).astype(int))))
+
+
+def window_share(room, start, window):
+    """How much of the iterations' wave time (wave + detection, one-wave mode's figures, which
+    hardware mode's equal) lies within ``window`` s of each wave's start: the part of a
+    hardware solve's waves during which the arming's residue still moves every cell."""
+    one = solve([room], start, [TARGET], mode="one-wave")
+    w = np.array([it.wave + it.detection for it in one.per_iteration])
+    print(f"{len(w)} iterations from {start}: {w.sum() * 1e6:.2f} us of waves (median "
+          f"{np.median(w) * 1e9:.1f} ns, longest {w.max() * 1e9:.1f} ns); within "
+          f"{window * 1e9:.1f} ns of their start: {np.minimum(w, window).sum() / w.sum():.1%}")
 
 
 def main():
@@ -151,10 +184,14 @@ def main():
     ap.add_argument("--phases", type=coord, help="one hardware iteration from R,C, by phase")
     ap.add_argument("--reset", choices=("physical", "ideal"), default="physical",
                     help="hardware mode's reset (default physical)")
+    ap.add_argument("--window", type=float, metavar="NS",
+                    help="share of one-wave mode's iteration waves within NS of their start")
     args = ap.parse_args()
     if args.phases:
         return phase_table(args.phases)
     room = load_map(ROOT / "examples" / "room.png")
+    if args.window is not None:
+        return window_share(room, args.start, args.window * 1e-9)
     print("| run | start | steps | BFS | iterations | wall (s) | wave (us) | chip total (us) "
           "| eq. 5 (us) | chip / eq. 5 |")
     print("|---|---|---|---|---|---|---|---|---|---|")

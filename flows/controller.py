@@ -17,8 +17,9 @@ what the peripheral hardware does, in simulated time:
   of J's first segment (``Rest``). A cell a draw left without a low state (``self_firing``)
   has J's peak in place of V_L (``CellArrays``): it is reset below it and, armed, either
   its neighbours hold it down or it fires and launches a wave of its own; arming runs until
-  the array is at rest, that wave included. The ideal reset sets such a chip's cells to V_L
-  (the peak for those cells) and runs the same arming from there, charged as settling.
+  the array is at rest, that wave included. The ideal reset sets a mismatched chip's cells
+  to their own V_L (the peak for those cells) and runs the same arming from there until every
+  cell has stopped moving, charged as settling.
 * ``wave(target, rc)``: the current pulse at the target starts the trigger wave; the four
   (or eight) neighbours of RC are scanned (``Scanner``) and the engine stops at the winner's
   detection.
@@ -226,18 +227,20 @@ class Quiet:
 
 class Rest:
     """True once every cell is within ``tol`` of ``vl`` or moves slower than ``tol`` per
-    ``tau`` (s) between accepted points: the array has come to rest."""
+    ``tau`` (s) between accepted points: the array has come to rest. ``near`` False: only
+    moving slower counts (a state set at ``vl`` is not yet at rest)."""
 
-    def __init__(self, x0, cells, vl, tol, tau):
-        self.cells, self.vl, self.tol, self.tau = cells, vl, tol, tau
+    def __init__(self, x0, cells, vl, tol, tau, near=True):
+        self.cells, self.vl, self.tol, self.tau, self.near = cells, vl, tol, tau, near
         self.t, self.v = 0.0, np.asarray(x0, dtype=float)[cells]
 
     def update(self, t, v):
         b = v[self.cells]
-        near = np.abs(b - self.vl) <= self.tol
-        slow = np.abs(b - self.v) * self.tau <= self.tol * (t - self.t)
+        done = np.abs(b - self.v) * self.tau <= self.tol * (t - self.t)
+        if self.near:
+            done |= np.abs(b - self.vl) <= self.tol
         self.t, self.v = t, b
-        return bool(np.all(near | slow))
+        return bool(np.all(done))
 
 
 @dataclass
@@ -383,17 +386,19 @@ class Chip:
         Physical: from the reset state, or from power-up (every cell at 0 V) the first time.
         """
         cells, vl = self.nodes.ravel(), self.vl
-        if self.reset_mode == "ideal":
+        ideal = self.reset_mode == "ideal"
+        if ideal:
             self.x = np.zeros(len(self.sim.nodes))
             self.x[cells] = vl
-            if self.fires is None:
+            if not self.spec.mismatched:
                 return 0.0
         if self.x is None:
             self.x = np.zeros(len(self.sim.nodes))
         if not self.spec.mismatched:
             return self._phase(lambda t, v: np.abs(v[cells] - vl).max() <= SETTLE_TOL,
                                "arming")
-        rest = Rest(self.x, cells, vl, SETTLE_TOL, self.tau)
+        # set at their own V_L, coupled cells are not at rest: only stopping counts
+        rest = Rest(self.x, cells, vl, SETTLE_TOL, self.tau, near=not ideal)
         if self.fires is None:
             return self._phase(rest.update, "arming")
         # a cell with no low state may launch a wave: a wave's steps and time limit

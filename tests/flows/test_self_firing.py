@@ -91,3 +91,22 @@ def test_a_self_firing_cell_its_neighbours_hold_down_does_not_mislead():
     assert (self_firing(FREE, (3, 8), chip) & FREE).any()
     res = solve(from_free(FREE, "free"), (3, 0), [(3, 8)], **chip)
     assert res.outcome == "optimal" and res.spurious_steps == 0
+
+
+def test_the_ideal_reset_of_a_mismatched_chip_arms_to_its_coupled_rest():
+    """Set at their own V_L, coupled cells with other laws are not at rest (each neighbour
+    pulls a few mV): the ideal reset lets the chip come to rest before the stimulus, at the
+    state the physical arming reaches, its time charged as settling."""
+    from cnnpath.flows.controller import Chip
+
+    m = from_free(FREE, "free")
+    chip = dict(ib=21e-6, mismatch=Mismatch(sigma_j=0.03, sigma_v=0.02, seed=0))
+    ideal, physical = Chip(m, [(3, 8)], reset="ideal", **chip), Chip(m, [(3, 8)], **chip)
+    t_ideal, t_physical = ideal.arm(), physical.arm()
+    cells = ideal.nodes.ravel()
+    rest = ideal.x[cells]
+    assert np.abs(rest - ideal.vl).max() > 1e-3  # the coupled rest is not the own V_L
+    assert np.abs(rest - physical.x[cells]).max() < 1e-5
+    assert 0 < t_ideal < t_physical
+    nominal = Chip(m, [(3, 8)], reset="ideal", ib=21e-6)
+    assert nominal.arm() == 0.0 and np.all(nominal.x[cells] == nominal.vl)

@@ -213,6 +213,16 @@ class MosGroup:
     def __len__(self):
         return self._k
 
+    def structural_zeros(self):
+        """(3k, 4) bool: the entries of ``eval``'s derivative array that are zero at every
+        load (the bulk-drain row's gate and source columns, the bulk-source row's drain and
+        gate columns)."""
+        k = self._k
+        zero = np.zeros((3 * k, 4), bool)
+        zero[k:2 * k, 1:3] = True
+        zero[2 * k:, 0:2] = True
+        return zero
+
     # ------------------------------------------------------------ states
     def start_transient(self, x_ext=None):
         """The histories at t = 0 are the operating point's last load (dctran.c), or with

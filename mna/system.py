@@ -22,6 +22,7 @@ from cnnpath.netlist.model import GROUND
 
 from . import jit
 from .kernels import DiagonalLayout, DiagonalMatrix, adder, finite
+from .nl_stamps import GroupStamps
 
 
 def _waves(offset, rows):
@@ -240,6 +241,9 @@ class System:
                          (np.concatenate((np.flatnonzero(sp_), np.flatnonzero(sn))),
                           np.concatenate((np.ones(int(sp_.sum())), -np.ones(int(sn.sum())))))
                          for _, _, sp_, sn in self._nl]
+        # per group: its stamps without structural zeros (``nl_stamps``), or None
+        self._nl_whole = [GroupStamps.of(g, p, take, sign, self.nnz)
+                          for (g, p, _, _), (take, sign) in zip(self._nl, self._nl_take)]
         diag = np.zeros(self.nnz, bool)
         diag[self.diag_slots] = True
         # per group: which of its entries are diagonal (None: all) and their rows
@@ -381,12 +385,15 @@ class System:
             ders.append(der)
         return (np.zeros(self.n) if f is None else f), ders
 
-    def _nl_weights(self, ders):
-        """(slots, values) of each group's Jacobian entries from its derivative array."""
-        for (g, slots, sel_p, sel_n), der, plain, (take, sign) in zip(
-                self._nl, ders, self._nl_plain, self._nl_take):
+    def _nl_weights(self, ders, whole=None):
+        """(slots, values) of each group's Jacobian entries from its derivative array; with
+        ``whole`` (``_nl_whole``), (None, the group's summed data) where it has a callable."""
+        for (g, slots, sel_p, sel_n), der, plain, (take, sign), summed in zip(
+                self._nl, ders, self._nl_plain, self._nl_take, whole or [None] * len(ders)):
             d = der.ravel()
-            if plain:
+            if summed is not None:
+                yield None, summed(der)
+            elif plain:
                 yield slots, d
             else:  # the entries d[sel_p], then -d[sel_n] (V type: -d[sel_p]), by one gather
                 yield slots, (-d[take] if sign is None else d[take] * sign)
@@ -406,7 +413,8 @@ class System:
 
     def jacobian_nl(self, ders):
         """Jacobian data (nnz,) of the B sources from their derivative arrays."""
-        return self._scatter(self._nl_weights(ders), self.nnz)
+        whole = None if len(self._nl) == 1 and self._nl_unique else self._nl_whole
+        return self._scatter(self._nl_weights(ders, whole), self.nnz)
 
     def jacobian_nl_diag(self, ders):
         """The diagonal (n,) of ``jacobian_nl(ders)``, summed in the same order; every entry

@@ -1,0 +1,47 @@
+"""A nonlinear group's Jacobian entries scattered without its structural zeros.
+
+A level-1 MOSFET's derivative array holds four entries per instance that are zero whatever the
+voltages (the bulk-drain row does not depend on the gate or the source, the bulk-source row not
+on the drain or the gate: ``MosGroup.structural_zeros``). ``System.jacobian_nl`` sums each
+group's entries per slot by ``np.bincount``, starting from +0.0; such a sum never becomes -0.0,
+and adding +-0.0 to anything else leaves it unchanged, so leaving the structural zeros out gives
+the same array bit for bit with a third fewer entries. The sparse pattern keeps their slots.
+Where the compiled MOS load runs (``mna.jit.mos_kernel``), ``stamp_jit.scatter`` does the
+gather and the sums in one pass, in ``np.bincount``'s order.
+"""
+
+import numpy as np
+
+
+class GroupStamps:
+    """``np.bincount(slots, der.ravel()[take] * sign, minlength=nnz)`` of one group's stamps
+    (``slots``, ``take``, ``sign``: as ``System`` builds them), without the entries
+    ``group.structural_zeros()`` marks."""
+
+    def __init__(self, group, slots, take, sign, nnz):
+        keep = ~np.asarray(group.structural_zeros(), bool).ravel()[take]
+        self.group = group
+        self.slots = np.ascontiguousarray(slots[keep], np.int64)
+        self.take = np.ascontiguousarray(take[keep], np.int64)
+        self.sign = np.ascontiguousarray(sign[keep], float)
+        self.nnz = nnz
+
+    @classmethod
+    def of(cls, group, slots, take, sign, nnz):
+        """The stamps of ``group`` when it declares structural zeros, else None."""
+        if sign is None or getattr(group, "structural_zeros", None) is None:
+            return None
+        return cls(group, slots, take, sign, nnz)
+
+    def __call__(self, der):
+        """The group's Jacobian data (nnz,) from its derivative array ``der``."""
+        d = der.ravel()
+        loader = getattr(self.group, "kernel_loader", None)
+        if loader is not None and loader(0) is not None:  # the compiled load is in use
+            from . import stamp_jit
+
+            out = np.zeros(self.nnz)
+            stamp_jit.scatter(out, self.slots, np.ascontiguousarray(d, float), self.take,
+                              self.sign)
+            return out
+        return np.bincount(self.slots, d[self.take] * self.sign, minlength=self.nnz)

@@ -29,16 +29,19 @@ def load_size(k):
     return 1.0 + k / PER_LOAD
 
 
-def load_kernel(loads=0, setting=None):
+def load_kernel(loads=0, setting=None, ahead=0.0):
     """The compiled load, or None (see the module's docstring); ``setting``: True (at once),
-    False (never) or None (after ``START_LOADS``). A None may become the kernel later."""
+    False (never) or None (after ``START_LOADS``). ``ahead``: what the loads the caller will
+    surely still do count (a lower bound, not added to the count): the kernel is loaded as
+    soon as those and the loads done reach ``START_LOADS``, since the NumPy code would spend
+    that much before the rule loaded it anyway. A None may become the kernel later."""
     global _KERNEL, _loads
     if setting is False:
         return None
     if _KERNEL is None:
         if setting is not True:
             _loads += loads
-            if _loads < START_LOADS:
+            if _loads + ahead < START_LOADS:
                 return None
         _KERNEL = False
         try:

@@ -202,13 +202,20 @@ class MosGroup:
         self.init = None  # ("jct",) or ("pred", xfact) for the next load only
         self.limited = np.zeros(k, bool)
 
-    # ``loader(loads)`` -> the compiled load or None (``devices.mos_kernels.load_kernel`` with
-    # the engine's switch, handed down by ``use_kernel``); None: the NumPy load only
+    # ``loader(loads, ahead=0.0)`` -> the compiled load or None (``devices.mos_kernels.
+    # load_kernel`` with the engine's switch, handed down by ``use_kernel``); None: the NumPy
+    # load only
     kernel_loader = None
 
     def use_kernel(self, loader):
         """Take the compiled load from ``loader(loads)`` when it gives one (the engine's)."""
         self.kernel_loader = loader
+
+    def expect(self, loads):
+        """The run ahead does at least ``loads`` loads (a lower bound): the loader may take
+        the compiled load now rather than after the NumPy code has done them."""
+        if self.kernel_loader is not None and loads > 0:
+            self.kernel_loader(0.0, ahead=loads * load_size(self._k))
 
     def __len__(self):
         return self._k

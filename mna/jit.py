@@ -86,10 +86,11 @@ def kernels(size=None, work=0.0):
     return _KERNELS or None
 
 
-def mos_kernel(loads=0.0):
+def mos_kernel(loads=0.0, ahead=0.0):
     """The compiled level-1 MOSFET load (``devices.mos_kernels``) under this run's switch, or
-    None; ``loads``: the NumPy loads done since the last call (``mos_kernels.load_size``)."""
-    return mos_kernels.load_kernel(loads, accel.current().jit)
+    None; ``loads``: the NumPy loads done since the last call (``mos_kernels.load_size``),
+    ``ahead``: those the run will surely still do (``load_kernel``)."""
+    return mos_kernels.load_kernel(loads, accel.current().jit, ahead)
 
 
 def fused():

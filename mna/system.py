@@ -439,6 +439,11 @@ class System:
         if self.mos is not None:
             self.mos.start_transient(None if x0 is None else np.append(x0, 0.0))
 
+    def expect_loads(self, loads):
+        """The run ahead loads the devices at least ``loads`` times (``MosGroup.expect``)."""
+        if self.mos is not None:
+            self.mos.expect(loads)
+
     def accept_state(self):
         """An accepted time point: the devices' last load becomes their newest history."""
         if self.mos is not None:

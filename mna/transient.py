@@ -4,6 +4,7 @@ Accepted points are handed to ``on_point(t, x)``; ``stop(t, v) -> bool`` ends th
 """
 
 import bisect
+import math
 import time as _time
 
 import numpy as np
@@ -145,6 +146,10 @@ def _integrate(system, tstep, tstop, x0, tstart, tmax, uic, options, on_point, s
     cap = system.cap
     x = np.asarray(x0, dtype=float).copy()
     system.start_transient(x if uic else None)
+    if stop is None and getattr(system, "stateful", False) and hasattr(system, "expect_loads"):
+        # no step exceeds maxstep and each point loads MOSFETs at least twice (no solve is
+        # skipped with them, the first iteration never converges): a sure lower bound
+        system.expect_loads(2 * max(0, math.floor(tstop / maxstep) - 1))
     pts = points.first(system, solver, opt, x, shunt)
     deltas = [maxstep] * 7     # deltaOld
     order = 1

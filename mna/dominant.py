@@ -124,12 +124,28 @@ class _Pinned:
         self.slots = np.concatenate((self.rp_slots, self.p_slots))
 
     def take(self, data):
-        self.rp_vals = data[self.rp_slots]
+        """Take the slots' values from the Jacobian data (held, not changed; J_RP is read
+        from it when a solve needs it)."""
+        self._data = data
+        self._rp_vals = None
         self.p_vals = data[self.p_slots]
 
+    @property
+    def rp_vals(self):
+        if self._rp_vals is None:
+            self._rp_vals = self._data[self.rp_slots]
+        return self._rp_vals
+
     def rhs(self, rhs):
-        """(y_P, F_R - J_RP y_P as a full-length copy of ``rhs``)."""
+        """(y_P, F_R - J_RP y_P: a full-length array, ``rhs`` itself when y_P = 0).
+
+        Once the pinned nodes sit at their sources' values (a program line after the first
+        iteration) y_P is zero: every product J_RP y_P is then +-0 (the entries are finite),
+        their sums from +0.0 are +0.0, and subtracting +0.0 leaves each entry of ``rhs`` as
+        it is, so no product is formed."""
         y_p = self.signs * rhs[self.branches]
+        if not y_p.any():
+            return y_p, rhs
         y = np.zeros(len(rhs))
         y[self.nodes] = y_p
         return y_p, rhs - np.bincount(self.rp_rows, self.rp_vals * y[self.rp_cols],

@@ -25,6 +25,13 @@ class GroupStamps:
         self.take = np.ascontiguousarray(take[keep], np.int64)
         self.sign = np.ascontiguousarray(sign[keep], float)
         self.nnz = nnz
+        # the compiled scatter's copy: 32-bit positions, the positive rows' entries first
+        self._npos = int(np.count_nonzero(self.sign > 0))
+        self._split = bool(np.all(self.sign[:self._npos] == 1.0) and
+                           np.all(self.sign[self._npos:] == -1.0))
+        self._slots32 = self.slots.astype(np.int32) if nnz < 2 ** 31 else self.slots
+        self._take32 = self.take.astype(np.int32) if self.take.max(initial=0) < 2 ** 31 \
+            else self.take
 
     @classmethod
     def of(cls, group, slots, take, sign, nnz):
@@ -37,11 +44,11 @@ class GroupStamps:
         """The group's Jacobian data (nnz,) from its derivative array ``der``."""
         d = der.ravel()
         loader = getattr(self.group, "kernel_loader", None)
-        if loader is not None and loader(0) is not None:  # the compiled load is in use
+        if self._split and loader is not None and loader(0) is not None:  # compiled load in use
             from . import stamp_jit
 
             out = np.zeros(self.nnz)
-            stamp_jit.scatter(out, self.slots, np.ascontiguousarray(d, float), self.take,
-                              self.sign)
+            stamp_jit.scatter(out, self._slots32, np.ascontiguousarray(d, float), self._take32,
+                              self._npos)
             return out
         return np.bincount(self.slots, d[self.take] * self.sign, minlength=self.nnz)

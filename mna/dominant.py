@@ -27,7 +27,7 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
-from . import front, jit
+from . import front, jit, nl_stamps
 from .kernels import DiagonalLayout, adder, finite, ranges
 
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
@@ -250,6 +250,16 @@ class _DiagonalBlock:
         """``stored`` as one flat view."""
         return self._flat
 
+    @property
+    def pos(self):
+        """Each slot's flat position among the values (``take``)."""
+        return self._pos
+
+    @property
+    def values_flat(self):
+        """The values ``take`` writes, as one flat view (for a compiled take)."""
+        return self._values.reshape(-1)
+
     def take(self, data):
         """Take the block's off-diagonal values from the Jacobian data array."""
         self._values.reshape(-1)[self._pos] = data[self.slots]
@@ -398,6 +408,7 @@ class DominantJacobian:
         self._jit_ok = self.red_black and all(isinstance(b, _DiagonalBlock)
                                               for b in self._blocks)
         self._jit = None
+        self._off_slots32 = self._off_rows32 = None  # ``_stamp_kernel``'s index arrays
         self._swept = 0  # unknown_sweeps reported to jit.kernels
         self.rho = 1.0  # largest row ratio r_i / |d_i| of the set-up Jacobian
         self._rho_rb = (1.0, 1.0)  # the red and black rows' largest (``_set_rho``)
@@ -556,6 +567,16 @@ class DominantJacobian:
         self._diag_stats = None
         self._off_values = None
         self._d = None  # the blocks must be filled anew
+        k = self._stamp_kernel()
+        if k is not None:  # the same sums and values in one compiled pass
+            self._offsum = np.zeros(self.system.n)
+            b0, b1 = self._blocks
+            k.take_offdiag(data, self._off_slots32, self._off_rows32, self._offsum, b0.slots,
+                           b0.pos, b0.values_flat, b1.slots, b1.pos, b1.values_flat)
+            self._offsum_perm = self._offsum[self.perm]
+            if self._pin is not None:
+                self._pin.take(data)
+            return
         self._offsum = np.bincount(self._off_rows, np.abs(data[self._off_slots]),
                                    minlength=self.system.n)
         self._offsum_perm = self._offsum[self.perm]
@@ -563,6 +584,17 @@ class DominantJacobian:
             b.take(data)
         if self._pin is not None:
             self._pin.take(data)
+
+    def _stamp_kernel(self):
+        """``nl_stamps.compiled``'s kernels when both blocks are stored by diagonals and the
+        data are contiguous doubles, else None (the NumPy code)."""
+        if not self._jit_ok:
+            return None
+        k = nl_stamps.compiled(self.system)
+        if k is not None and self._off_slots32 is None:
+            self._off_slots32 = self._off_slots.astype(np.int32)
+            self._off_rows32 = self._off_rows.astype(np.int32)
+        return k
 
     def _sweep_count(self, d1, tol):
         """Sweeps after which the a-priori bound gamma^k / (1 - gamma) d1 is within tol."""

@@ -13,6 +13,18 @@ gather and the sums in one pass, in ``np.bincount``'s order.
 import numpy as np
 
 
+def compiled(system):
+    """``mna.stamp_jit`` when ``system`` has MOSFETs whose compiled load is in use (the same
+    switch and start, ``mna.jit.mos_kernel``), else None."""
+    mos = getattr(system, "mos", None)
+    loader = getattr(mos, "kernel_loader", None)
+    if loader is None or loader(0) is None:
+        return None
+    from . import stamp_jit
+
+    return stamp_jit
+
+
 class GroupStamps:
     """``np.bincount(slots, der.ravel()[take] * sign, minlength=nnz)`` of one group's stamps
     (``slots``, ``take``, ``sign``: as ``System`` builds them), without the entries
@@ -20,7 +32,7 @@ class GroupStamps:
 
     def __init__(self, group, slots, take, sign, nnz):
         keep = ~np.asarray(group.structural_zeros(), bool).ravel()[take]
-        self.group = group
+        self.group = self.mos = group  # ``mos``: what ``compiled`` asks
         self.slots = np.ascontiguousarray(slots[keep], np.int64)
         self.take = np.ascontiguousarray(take[keep], np.int64)
         self.sign = np.ascontiguousarray(sign[keep], float)
@@ -43,10 +55,8 @@ class GroupStamps:
     def __call__(self, der):
         """The group's Jacobian data (nnz,) from its derivative array ``der``."""
         d = der.ravel()
-        loader = getattr(self.group, "kernel_loader", None)
-        if self._split and loader is not None and loader(0) is not None:  # compiled load in use
-            from . import stamp_jit
-
+        stamp_jit = compiled(self) if self._split else None
+        if stamp_jit is not None:
             out = np.zeros(self.nnz)
             stamp_jit.scatter(out, self._slots32, np.ascontiguousarray(d, float), self._take32,
                               self._npos)

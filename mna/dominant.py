@@ -226,6 +226,7 @@ class _DiagonalBlock:
         offsets, width = layout.offsets.astype(np.int64), layout.width
         self.slots, self._pos, self._nd = slots, layout.pos, len(offsets)
         self.offsets = offsets  # int64, for ``jit.kernels()``
+        self._n_rows, self._n_cols = n_rows, n_cols
         self._data = layout.zeros()
         self._flat = self._data.reshape(-1)
         self._values = np.zeros_like(self._data)
@@ -270,6 +271,12 @@ class _DiagonalBlock:
         data, values = self._data, self._values
         for k, cols, rows in self._spans:
             np.multiply(values[k, cols], neg_inv_d[rows], out=data[k, cols])
+        self.version += 1
+
+    def fill_compiled(self, kernels, inv_d):
+        """``fill(-inv_d)`` by ``stamp_jit.fill_diagonals`` (``kernels``): the same products."""
+        kernels.fill_diagonals(self._values, self._data, self.offsets, self._n_rows,
+                               self._n_cols, inv_d)
         self.version += 1
 
     def refill(self, rows, neg_inv_d):
@@ -480,6 +487,22 @@ class DominantJacobian:
             if changed.size * 8 <= d.size:
                 return self._update(d, changed)
         self._d = None
+        k = self._stamp_kernel()
+        if k is not None:  # the same ratios, 1/d and blocks by compiled passes
+            m = len(self.perm)
+            ratio, inv = np.empty(m), np.empty(m)
+            ok, rho_r, rho_b = k.diagonal_ratios(d, self.perm, self._offsum_perm, self.n_red,
+                                                 ratio, inv)
+            if not ok:
+                return None
+            self._ratio = ratio
+            if not self._set_rho(rho_r, rho_b):
+                return None
+            self.inv_d = inv
+            self._blocks[0].fill_compiled(k, inv[:self.n_red])
+            self._blocks[1].fill_compiled(k, inv[self.n_red:])
+            self._d = d
+            return d
         dp = d[self.perm]  # solve order
         ad = np.abs(dp)
         if not (ad > self._offsum_perm).all():

@@ -1,7 +1,7 @@
 """The numba kernels of the MOS Jacobian's stamping (imported only when the compiled MOS load is
-in use, ``nl_stamps.compiled``): ``np.bincount``'s scatter of a group's Jacobian entries and the
-dominant solver's off-diagonal take, each in the NumPy code's order. ``cache=True``, no
-fastmath."""
+in use, ``nl_stamps.compiled``): ``np.bincount``'s scatter of a group's Jacobian entries and
+the dominant solver's setup (off-diagonal take, ratios, blocks), each in the NumPy code's
+order. ``cache=True``, no fastmath."""
 
 from numba import njit
 
@@ -28,3 +28,37 @@ def take_offdiag(data, off_slots, off_rows, offsum, s0, p0, v0, s1, p1, v1):
         v0[p0[j]] = data[s0[j]]
     for j in range(s1.shape[0]):
         v1[p1[j]] = data[s1[j]]
+
+
+@njit(cache=True)
+def diagonal_ratios(d, perm, offsum_perm, n_red, ratio, inv_d):
+    """``DominantJacobian.setup``'s full path over the rows in solve order: False when a row
+    is not strictly dominant, else True with the largest ratio of the red and of the black
+    rows (``max(initial=0.0)``), the ratios r_i / |d_i| and 1 / d_i written into ``ratio``,
+    ``inv_d``."""
+    m = perm.shape[0]
+    for i in range(m):
+        if not abs(d[perm[i]]) > offsum_perm[i]:
+            return False, 0.0, 0.0
+    rho_r = 0.0
+    rho_b = 0.0
+    for i in range(m):
+        dp = d[perm[i]]
+        r = offsum_perm[i] / abs(dp)
+        ratio[i] = r
+        if i < n_red:
+            rho_r = max(rho_r, r)
+        else:
+            rho_b = max(rho_b, r)
+        inv_d[i] = 1.0 / dp
+    return True, rho_r, rho_b
+
+
+@njit(cache=True)
+def fill_diagonals(values, data, offsets, n_rows, n_cols, inv_d):
+    """``_DiagonalBlock.fill`` with -1/d = -``inv_d``: data[k, c] = values[k, c] * -inv_d[c - o]
+    on the columns each diagonal o reads."""
+    for k in range(offsets.shape[0]):
+        o = offsets[k]
+        for c in range(max(0, o), min(n_rows + o, n_cols)):
+            data[k, c] = values[k, c] * -inv_d[c - o]

@@ -131,7 +131,8 @@ def test_pinned_rhs_with_the_lines_at_their_values_is_the_full_product():
 
 
 @pytest.mark.skipif(not HAVE_NUMBA, reason="numba is not installed")
-def test_compiled_offdiagonal_take_is_the_numpy_take(monkeypatch):
+def test_compiled_setup_is_the_numpy_setup(monkeypatch):
+    """Row sums, block values, ratios, 1/d, gamma and rho of a MOS array's setup."""
     system = array_system()
     out = {}
     for compiled in (False, True):
@@ -141,9 +142,10 @@ def test_compiled_offdiagonal_take_is_the_numpy_take(monkeypatch):
         dom, _ = pinned_setup(copy.deepcopy(system), np.random.default_rng(6))
         assert (dom._stamp_kernel() is not None) == compiled
         out[compiled] = (dom.offsum.copy(), [b.stored.copy() for b in dom._blocks],
-                         dom.inv_d.copy(), dom.gamma)
+                         dom.inv_d.copy(), (dom.gamma, dom.rho), dom._ratio.copy())
     a, b = out[False], out[True]
     assert same_bits(a[0], b[0]) and same_bits(a[2], b[2]) and a[3] == b[3]
+    assert same_bits(a[4], b[4])
     assert all(same_bits(u, v) for u, v in zip(a[1], b[1]))
 
 

@@ -202,16 +202,33 @@ class MosGroup:
         self.init = None  # ("jct",) or ("pred", xfact) for the next load only
         self.limited = np.zeros(k, bool)
 
-    # ``loader(loads)`` -> the compiled load or None (``devices.mos_kernels.load_kernel`` with
-    # the engine's switch, handed down by ``use_kernel``); None: the NumPy load only
+    # ``loader(loads, ahead=0.0)`` -> the compiled load or None (``devices.mos_kernels.
+    # load_kernel`` with the engine's switch, handed down by ``use_kernel``); None: the NumPy
+    # load only
     kernel_loader = None
 
     def use_kernel(self, loader):
         """Take the compiled load from ``loader(loads)`` when it gives one (the engine's)."""
         self.kernel_loader = loader
 
+    def expect(self, loads):
+        """The run ahead does at least ``loads`` loads (a lower bound): the loader may take
+        the compiled load now rather than after the NumPy code has done them."""
+        if self.kernel_loader is not None and loads > 0:
+            self.kernel_loader(0.0, ahead=loads * load_size(self._k))
+
     def __len__(self):
         return self._k
+
+    def structural_zeros(self):
+        """(3k, 4) bool: the entries of ``eval``'s derivative array that are zero at every
+        load (the bulk-drain row's gate and source columns, the bulk-source row's drain and
+        gate columns)."""
+        k = self._k
+        zero = np.zeros((3 * k, 4), bool)
+        zero[k:2 * k, 1:3] = True
+        zero[2 * k:, 0:2] = True
+        return zero
 
     # ------------------------------------------------------------ states
     def start_transient(self, x_ext=None):

@@ -27,7 +27,7 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
-from . import front, jit
+from . import front, jit, nl_stamps
 from .kernels import DiagonalLayout, adder, finite, ranges
 
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
@@ -124,12 +124,28 @@ class _Pinned:
         self.slots = np.concatenate((self.rp_slots, self.p_slots))
 
     def take(self, data):
-        self.rp_vals = data[self.rp_slots]
+        """Take the slots' values from the Jacobian data (held, not changed; J_RP is read
+        from it when a solve needs it)."""
+        self._data = data
+        self._rp_vals = None
         self.p_vals = data[self.p_slots]
 
+    @property
+    def rp_vals(self):
+        if self._rp_vals is None:
+            self._rp_vals = self._data[self.rp_slots]
+        return self._rp_vals
+
     def rhs(self, rhs):
-        """(y_P, F_R - J_RP y_P as a full-length copy of ``rhs``)."""
+        """(y_P, F_R - J_RP y_P: a full-length array, ``rhs`` itself when y_P = 0).
+
+        Once the pinned nodes sit at their sources' values (a program line after the first
+        iteration) y_P is zero: every product J_RP y_P is then +-0 (the entries are finite),
+        their sums from +0.0 are +0.0, and subtracting +0.0 leaves each entry of ``rhs`` as
+        it is, so no product is formed."""
         y_p = self.signs * rhs[self.branches]
+        if not y_p.any():
+            return y_p, rhs
         y = np.zeros(len(rhs))
         y[self.nodes] = y_p
         return y_p, rhs - np.bincount(self.rp_rows, self.rp_vals * y[self.rp_cols],
@@ -210,6 +226,7 @@ class _DiagonalBlock:
         offsets, width = layout.offsets.astype(np.int64), layout.width
         self.slots, self._pos, self._nd = slots, layout.pos, len(offsets)
         self.offsets = offsets  # int64, for ``jit.kernels()``
+        self._n_rows, self._n_cols = n_rows, n_cols
         self._data = layout.zeros()
         self._flat = self._data.reshape(-1)
         self._values = np.zeros_like(self._data)
@@ -234,6 +251,16 @@ class _DiagonalBlock:
         """``stored`` as one flat view."""
         return self._flat
 
+    @property
+    def pos(self):
+        """Each slot's flat position among the values (``take``)."""
+        return self._pos
+
+    @property
+    def values_flat(self):
+        """The values ``take`` writes, as one flat view (for a compiled take)."""
+        return self._values.reshape(-1)
+
     def take(self, data):
         """Take the block's off-diagonal values from the Jacobian data array."""
         self._values.reshape(-1)[self._pos] = data[self.slots]
@@ -244,6 +271,12 @@ class _DiagonalBlock:
         data, values = self._data, self._values
         for k, cols, rows in self._spans:
             np.multiply(values[k, cols], neg_inv_d[rows], out=data[k, cols])
+        self.version += 1
+
+    def fill_compiled(self, kernels, inv_d):
+        """``fill(-inv_d)`` by ``stamp_jit.fill_diagonals`` (``kernels``): the same products."""
+        kernels.fill_diagonals(self._values, self._data, self.offsets, self._n_rows,
+                               self._n_cols, inv_d)
         self.version += 1
 
     def refill(self, rows, neg_inv_d):
@@ -382,6 +415,7 @@ class DominantJacobian:
         self._jit_ok = self.red_black and all(isinstance(b, _DiagonalBlock)
                                               for b in self._blocks)
         self._jit = None
+        self._off_slots32 = self._off_rows32 = None  # ``_stamp_kernel``'s index arrays
         self._swept = 0  # unknown_sweeps reported to jit.kernels
         self.rho = 1.0  # largest row ratio r_i / |d_i| of the set-up Jacobian
         self._rho_rb = (1.0, 1.0)  # the red and black rows' largest (``_set_rho``)
@@ -453,6 +487,22 @@ class DominantJacobian:
             if changed.size * 8 <= d.size:
                 return self._update(d, changed)
         self._d = None
+        k = self._stamp_kernel()
+        if k is not None:  # the same ratios, 1/d and blocks by compiled passes
+            m = len(self.perm)
+            ratio, inv = np.empty(m), np.empty(m)
+            ok, rho_r, rho_b = k.diagonal_ratios(d, self.perm, self._offsum_perm, self.n_red,
+                                                 ratio, inv)
+            if not ok:
+                return None
+            self._ratio = ratio
+            if not self._set_rho(rho_r, rho_b):
+                return None
+            self.inv_d = inv
+            self._blocks[0].fill_compiled(k, inv[:self.n_red])
+            self._blocks[1].fill_compiled(k, inv[self.n_red:])
+            self._d = d
+            return d
         dp = d[self.perm]  # solve order
         ad = np.abs(dp)
         if not (ad > self._offsum_perm).all():
@@ -540,6 +590,16 @@ class DominantJacobian:
         self._diag_stats = None
         self._off_values = None
         self._d = None  # the blocks must be filled anew
+        k = self._stamp_kernel()
+        if k is not None:  # the same sums and values in one compiled pass
+            self._offsum = np.zeros(self.system.n)
+            b0, b1 = self._blocks
+            k.take_offdiag(data, self._off_slots32, self._off_rows32, self._offsum, b0.slots,
+                           b0.pos, b0.values_flat, b1.slots, b1.pos, b1.values_flat)
+            self._offsum_perm = self._offsum[self.perm]
+            if self._pin is not None:
+                self._pin.take(data)
+            return
         self._offsum = np.bincount(self._off_rows, np.abs(data[self._off_slots]),
                                    minlength=self.system.n)
         self._offsum_perm = self._offsum[self.perm]
@@ -547,6 +607,17 @@ class DominantJacobian:
             b.take(data)
         if self._pin is not None:
             self._pin.take(data)
+
+    def _stamp_kernel(self):
+        """``nl_stamps.compiled``'s kernels when both blocks are stored by diagonals and the
+        data are contiguous doubles, else None (the NumPy code)."""
+        if not self._jit_ok:
+            return None
+        k = nl_stamps.compiled(self.system)
+        if k is not None and self._off_slots32 is None:
+            self._off_slots32 = self._off_slots.astype(np.int32)
+            self._off_rows32 = self._off_rows.astype(np.int32)
+        return k
 
     def _sweep_count(self, d1, tol):
         """Sweeps after which the a-priori bound gamma^k / (1 - gamma) d1 is within tol."""

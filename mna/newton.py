@@ -60,12 +60,14 @@ QUIET = 1e-12  # a first Newton update provably below this fraction of the toler
 class TolVec:
     """The per-unknown tolerance ``scale * (reltol |x| + atol)``, built only when a bound needs
     it unknown by unknown; ``floor`` is at most and ``ceiling`` at least each of its entries
-    (rounding is monotone)."""
+    (rounding is monotone); ``lo``: min |x| (another TolVec's of the same |x|), if known."""
 
-    def __init__(self, tol, abs_x, scale=1.0):
+    def __init__(self, tol, abs_x, scale=1.0, lo=None):
         self._tol, self._abs_x, self._scale = tol, abs_x, scale
         self._full = self._hi = None
-        lo = float(abs_x.min()) if len(abs_x) else 0.0
+        if lo is None:
+            lo = float(abs_x.min()) if len(abs_x) else 0.0
+        self.lo = lo
         self.floor = scale * (tol.reltol * lo + tol.atol_min)
 
     @property
@@ -146,6 +148,8 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
     solver state); Newton is deterministic when no LU is involved, so the repeat is returned
     without recomputing it. Counted as ``newton_reused``. Not with stateful devices (their
     last load is an input too). ``init``: how their first load starts (``System.start_load``).
+    An input that is the very array of the last call is equal to it (the engine never changes
+    an array it handed on, and a remembered call had finite inputs: NaN never compares).
     """
     lin = solver.linear_part(ag0, extra_diag)
     if system.stateful:
@@ -156,7 +160,7 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
     memo = solver.newton_memo
     if entry is not None and memo is not None and memo[0] == key and \
             solver.same_state(entry, memo[1]) and all(
-                np.array_equal(a, m) for a, m in zip((x0, hist, b), memo[2])):
+                a is m or np.array_equal(a, m) for a, m in zip((x0, hist, b), memo[2])):
         if stats is not None:
             stats["newton_reused"] = stats.get("newton_reused", 0) + 1
         return memo[3]
@@ -225,7 +229,8 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
             hi = tv.hi if tv is not None else float(abs_x.max(initial=0.0))
             # updates provably below front.BUDGET of every unknown's tolerance may be left
             # out where the sweeps need not reach (``mna.front``)
-            floor = TolVec(tol, abs_x, front.BUDGET).floor if bounds else 0.0
+            floor = TolVec(tol, abs_x, front.BUDGET,
+                           None if tv is None else tv.lo).floor if bounds else 0.0
             x_new = x - solver.solve(F, hi, floor)
         if not finite(x_new):
             raise _failure(system, x, int(np.argmax(~np.isfinite(x_new))))

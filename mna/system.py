@@ -264,6 +264,7 @@ class System:
         self.cap_incidence = _Incidence(self.n, self.cap.a, self.cap.b)
         self.isrc_incidence = _Incidence(self.n, self.isrc.pos, self.isrc.neg)
         self._dc_cache = (None, None)
+        self._b_last = None  # (dc part, bits of the wave rows, values and V values, b)
         self.update_linear()
 
     def _branches(self):
@@ -437,12 +438,24 @@ class System:
             self.mos.accept()
 
     def source_vector(self, t, scale=1.0):
-        """Excitation b(t): the residual is F(x) = (linear + nonlinear + capacitive)(x) - b."""
-        b = self._dc_part(scale).copy()
-        rows, vals = self._wave_rows(b, t, scale)
+        """Excitation b(t): the residual is F(x) = (linear + nonlinear + capacitive)(x) - b.
+
+        Read-only: the last call's array again when its parts are the same (a resting
+        circuit's sources between corners), so that a repeated point is seen at once
+        (``newton.newton`` compares its inputs by identity first)."""
+        base = self._dc_part(scale)
+        rows, vals = self._wave_rows(base, t, scale)
+        vs = self.vsrc.values(t, scale) if len(self.vsrc) else None
+        key = (rows.tobytes(), vals.tobytes(), None if vs is None else vs.tobytes())
+        last = self._b_last  # the same bits (a -0.0 is not a 0.0 here)
+        if last is not None and last[0] is base and last[1] == key:
+            return last[2]
+        b = base.copy()
         b[rows] = vals
-        if len(self.vsrc):
-            b[self.vbr] += self.vsrc.values(t, scale)
+        if vs is not None:
+            b[self.vbr] += vs
+        b.flags.writeable = False
+        self._b_last = (base, key, b)
         return b
 
     def source_parts(self, t, scale=1.0):

@@ -175,6 +175,30 @@ def test_a_resting_point_is_repeated_exactly_not_recomputed(monkeypatch):
     assert np.array_equal(reused.states, full.states)
 
 
+def test_the_excitation_is_shared_while_its_sources_repeat_their_bits():
+    """``source_vector`` hands back its last (read-only) array while the sources give the same
+    bits, so that a repeated point is recognised by identity; other values or another DC
+    part give a new array."""
+    sim = Simulator(read_file(REF / "grid9_be.cir"))
+    s = sim.system
+    s.configure(1e-9, 7e-7)
+    b_rest = s.source_vector(0.0)
+    assert not b_rest.flags.writeable
+    with pytest.raises(ValueError):
+        b_rest[0] = 1.0
+    assert s.source_vector(0.0) is b_rest
+    assert s.source_vector(5e-7) is b_rest  # after the pulse: the same bits
+    b_on = s.source_vector(1e-7)  # inside the stimulus pulse
+    assert b_on is not b_rest and not np.array_equal(b_on, b_rest)
+    assert s.source_vector(1.5e-7) is b_on
+    assert s.source_vector(0.0) is not b_on
+    np.testing.assert_array_equal(s.source_vector(0.0), b_rest)
+    sim.set_source("istim", dc=1e-6, wave=None)
+    b_dc = s.source_vector(0.0)
+    k = s.node_index["n4_4"]
+    assert b_dc[k] == b_rest[k] + 1e-6 and b_dc is not b_rest
+
+
 def test_a_stimulated_grid_gives_the_same_points_with_and_without_repeats(monkeypatch):
     c = read_file(REF / "grid9_be.cir")
     a = Simulator(c).tran(1e-9, 1e-6)

@@ -715,29 +715,29 @@ class DominantJacobian:
         add_r, add_b = self._blocks[0].add, self._blocks[1].add
         red = np.empty(nr)
         k = self._kernels()
-        if k is not None:
+        if k is not None:  # the whole solve in one compiled call
             br, bb = self._blocks
+            y_old = np.zeros(len(c) - nr) if start is None else start.astype(float)
+            y = np.empty_like(y_old)
+            done, where = k.rb_solve(c_r, c_b, br.offsets, br._data, bb.offsets, bb._data,
+                                     y_old, y, red, scale, self.gamma, EPS, MAX_SWEEPS,
+                                     self._red, self._black, out)
+            if where != -2:  # else a logarithm Python refuses: the NumPy code raises
+                self.sweeps += done
+                self.unknown_sweeps += done * len(self.perm)
+                return None if where == -1 else (y_old, y)[where]
 
-            def run(n, src, dst):
-                d = k.rb_sweeps(n, c_r, c_b, br.offsets, br._data, bb.offsets, bb._data,
-                                src, dst, red)
-                return (src, dst, d) if n % 2 else (dst, src, d)
-        else:
-            def step(b_from, b_to):
-                np.copyto(red, c_r)
-                add_r(b_from, red)
-                np.copyto(b_to, c_b)
-                add_b(red, b_to)
-            run = stepper(step)
+        def step(b_from, b_to):
+            np.copyto(red, c_r)
+            add_r(b_from, red)
+            np.copyto(b_to, c_b)
+            add_b(red, b_to)
         y_old = np.zeros(len(c) - nr) if start is None else start.astype(float)
-        black = self._iterate(y_old, np.empty_like(y_old), scale, run)
+        black = self._iterate(y_old, np.empty_like(y_old), scale, stepper(step))
         if black is None:
             return None
-        if k is not None:
-            k.dia_rows(c_r, br.offsets, br._data, black, red)
-        else:
-            np.copyto(red, c_r)
-            add_r(black, red)
+        np.copyto(red, c_r)
+        add_r(black, red)
         out[self._red] = red
         out[self._black] = black
         return black

@@ -15,9 +15,10 @@ code as the reference and use a kernel only where one is returned.
 Each kernel does the NumPy code's arithmetic in the same order, without fastmath (no fused
 multiply-add, no reassociation), so its results are equal bit for bit:
 
-* ``rb_sweeps``: red-black relaxation sweeps over two blocks stored by diagonals, each row
-  summed in ascending diagonal order as SciPy's ``dia_matvec`` sums it
-  (``mna.dominant``), and max |y_k - y_k-1| of the last sweep;
+* ``rb_solve``: a whole red-black solve (``mna.dominant``) in one call: the relaxation
+  sweeps over two blocks stored by diagonals, each row summed in ascending diagonal order
+  as SciPy's ``dia_matvec`` sums it, stopped where the Python code's bound stops them, and
+  the solution scattered into system order;
 * ``dia_rows``: out = c + A x for one such block;
 * ``front_sweeps``, ``gathered_rows``: the same over the rows of the active set only
   (``mna.front``), summed as ``front.GatheredRows.apply`` sums them;

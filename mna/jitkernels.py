@@ -1,6 +1,8 @@
 """The numba kernels of ``mna.jit`` (imported only through ``mna.jit.kernels()``, which
 says what each does and when they are used). Compiled with ``cache=True``, no fastmath."""
 
+import math
+
 from numba import njit
 
 
@@ -20,19 +22,6 @@ def dia_rows(c, offsets, data, x, out):
 
 
 @njit(cache=True)
-def rb_sweeps(n, c_r, c_b, off_r, data_r, off_b, data_b, src, dst, red):
-    """``n`` red-black sweeps, the first from ``src`` into ``dst``, each next one from the
-    last result into the other array (so after an odd ``n`` the latest is in ``dst``, after
-    an even one in ``src``); returns max |latest - previous| (NaN when one is NaN)."""
-    a, b = src, dst
-    for _ in range(n):
-        dia_rows(c_r, off_r, data_r, a, red)
-        dia_rows(c_b, off_b, data_b, red, b)
-        a, b = b, a
-    return max_change(a, b)
-
-
-@njit(cache=True)
 def max_change(a, b):
     """max |a - b| (0 when empty; NaN when one is NaN)."""
     d = 0.0
@@ -41,6 +30,87 @@ def max_change(a, b):
         if v > d or v != v:
             d = v
     return d
+
+
+@njit(cache=True)
+def _log_ratio(num, den):
+    """ceil(log(num) / log(den)) as an int; -1 when ``num`` is not positive (``math.log``
+    refuses it: the caller's Python code then raises as before)."""
+    if not num > 0.0:
+        return -1
+    return math.ceil(math.log(num) / math.log(den))
+
+
+@njit(cache=True)
+def rb_solve(c_r, c_b, off_r, data_r, off_b, data_b, y_old, y, red, scale, gamma, eps,
+             max_sweeps, red_at, black_at, out):
+    """``DominantJacobian._red_black`` with ``_sweep``'s stopping rule in one call: the
+    red-black sweeps (red rows from black, black from red, by ``dia_rows``) from the black
+    iterate ``y_old`` (``y``, ``red``: scratch) until
+    gamma / (1 - gamma) |y_k - y_k-1| <= eps max(scale, |y_k|), checked where ``_sweep``
+    checks it, then the red rows from the black ones and both into ``out`` at ``red_at``,
+    ``black_at``. Returns (sweeps done, status): status 0 or 1, the black solution is in
+    ``y_old`` or ``y``; -1 after ``max_sweeps`` (``out`` untouched); -2 when a logarithm's
+    argument is not positive (``out`` untouched: the Python code runs instead)."""
+    prev, last = y_old, y
+    dia_rows(c_r, off_r, data_r, prev, red)
+    dia_rows(c_b, off_b, data_b, red, last)
+    d = max_change(last, prev)
+    k = 1
+    in_y = True  # the latest iterate is in ``y`` (else in ``y_old``)
+    if d - d == 0.0 and d != 0.0:  # finite and nonzero: the bound decides
+        hi = 0.0
+        for i in range(last.shape[0]):
+            v = abs(last[i])
+            if v > hi:
+                hi = v
+        tol = eps * (hi if hi > scale else scale)  # Python's max(scale, hi)
+        g = gamma
+        d_first = d
+        if d <= tol or g == 0.0:
+            apriori = 1
+        else:
+            apriori = _log_ratio(tol * (1.0 - g) / d, g)
+            if apriori < 0:
+                return k, -2
+            if apriori < 1:
+                apriori = 1
+        target = apriori if apriori < 2 else 2
+        while True:
+            if k < target:
+                for _ in range(target - k):
+                    dia_rows(c_r, off_r, data_r, last, red)
+                    dia_rows(c_b, off_b, data_b, red, prev)
+                    last, prev = prev, last
+                    in_y = not in_y
+                d = max_change(last, prev)
+                k = target
+            bound = g / (1.0 - g) * d
+            if bound <= tol:
+                break
+            if k >= max_sweeps:
+                return k, -1
+            target = k + 1
+            if k == 2 and d > 0.0:
+                rate = d / d_first
+                if not rate < g:  # Python's min(g, rate)
+                    rate = g
+                more = 1
+                if rate > 0.0:
+                    more = _log_ratio(tol / bound, rate)
+                    if more < 0:
+                        return k, -2
+                ahead = k + more
+                if apriori < ahead:
+                    ahead = apriori
+                if ahead > target:
+                    target = ahead
+    dia_rows(c_r, off_r, data_r, last, red)
+    for i in range(red.shape[0]):
+        out[red_at[i]] = red[i]
+    for i in range(last.shape[0]):
+        out[black_at[i]] = last[i]
+    return k, 1 if in_y else 0
 
 
 @njit(cache=True)
@@ -63,8 +133,11 @@ def gathered_rows(c, cols, vals, x, out):
 
 @njit(cache=True)
 def front_sweeps(n, c_r, c_b, cols_r, vals_r, cols_b, vals_b, src, dst, red):
-    """``rb_sweeps`` over gathered rows (``gathered_rows``): the iterates ``src``, ``dst`` and
-    ``red`` hold the active rows' values and then a zero, which stays."""
+    """``n`` red-black sweeps over gathered rows (``gathered_rows``), the first from ``src``
+    into ``dst``, each next one from the last result into the other array (so after an odd
+    ``n`` the latest is in ``dst``, after an even one in ``src``); returns max |latest -
+    previous| (NaN when one is NaN). The iterates ``src``, ``dst`` and ``red`` hold the
+    active rows' values and then a zero, which stays."""
     a, b = src, dst
     for _ in range(n):
         gathered_rows(c_r, cols_r, vals_r, a, red)

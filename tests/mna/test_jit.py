@@ -81,6 +81,29 @@ def test_grid_same_points(monkeypatch, n):
     assert_crossings_close(ref.data[:, 0], ref.data[:, cols], got.data[:, cols])
 
 
+@needs_numba
+def test_warm_started_solves_same_points(monkeypatch):
+    """Runs whose sweeps start from the last run's solutions (``warm_start``, as hardware
+    mode's waves do): the compiled whole solve (``rb_solve``) gives the NumPy code's points
+    and sweep counts bit for bit, on the cold first run and the warm second."""
+    from cnnpath.mna import Simulator
+
+    circuit = cnnpath.compile_map(np.ones((20, 20), dtype=bool), (10, 10), tstop=4e-7)
+
+    def run():
+        sim = Simulator(circuit)
+        got = []
+        for _ in range(2):
+            res = sim.tran(1e-9, 4e-7, uic=True, warm_start="wave")
+            got.append((res.states, res.stats["jacobi_sweeps"]))
+        return got
+    ref, got = both_paths(monkeypatch, run)
+    assert got[1][1] < got[0][1]  # the warm run sweeps less
+    for (a, sa), (b, sb) in zip(ref, got):
+        assert sa == sb
+        np.testing.assert_array_equal(b, a)
+
+
 def counters(stats):
     """The engine's counters (every entry but the times: wall, compile, build)."""
     return {k: v for k, v in stats.items() if not k.endswith("_time")}
@@ -152,8 +175,7 @@ imported = "numba" in sys.modules
 kern = jit.kernels() if imported else None
 stats = {{}}
 if kern is not None:
-    for f in (kern.rb_sweeps, kern.dia_rows, kern.pwl_keep, kern.front_sweeps,
-              kern.gathered_rows):
+    for f in (kern.rb_solve, kern.pwl_keep, kern.front_sweeps, kern.gathered_rows):
         s = f.stats
         stats[f.__name__] = [sum(s.cache_hits.values()), sum(s.cache_misses.values())]
 print(json.dumps({{"kernels": kern is not None, "numba": imported,
@@ -198,7 +220,7 @@ def test_cache_second_process_compiles_nothing(tmp_path):
     first, second = child(env), child(env)
     assert first["kernels"] and second["kernels"]
     assert first["last"] == second["last"]
-    assert len(first["stats"]) == 5
+    assert len(first["stats"]) == 4
     for name, (hits, misses) in first["stats"].items():
         assert misses >= 1, name
     for name, (hits, misses) in second["stats"].items():

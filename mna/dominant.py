@@ -25,10 +25,9 @@ swept, and the cell grid's red-black order remains.
 import math
 
 import numpy as np
-import scipy.sparse as sp
 
 from . import front, jit
-from .kernels import DiagonalLayout, adder, finite, ranges
+from .kernels import Csr, DiagonalLayout, adder, finite, ranges, unique
 
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
 EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
@@ -40,9 +39,7 @@ def two_colouring(n, rows, cols):
 
     Breadth-first by whole levels (numpy), one component after another.
     """
-    g = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
-    g = (g + g.T).tocsr()
-    indptr, indices = g.indptr, g.indices
+    indptr, indices = neighbours(n, rows, cols)
     colour = np.full(n, -1, np.int8)
     colour[np.diff(indptr) == 0] = 0  # isolated unknowns
     while True:
@@ -54,13 +51,23 @@ def two_colouring(n, rows, cols):
         c = 0
         while frontier.size:
             nb = indices[ranges(indptr[frontier], indptr[frontier + 1])]
-            nb = np.unique(nb[colour[nb] < 0])
+            nb = unique(nb[colour[nb] < 0])
             c = 1 - c
             colour[nb] = c
             frontier = nb
     if np.any(colour[rows] == colour[cols]):
         return None
     return colour.astype(bool)
+
+
+def neighbours(n, rows, cols):
+    """(indptr, indices): each unknown's neighbours in the graph of the edges (rows, cols),
+    either direction, once each in ascending order (the pattern of A + A^T)."""
+    a = np.concatenate((np.asarray(rows, np.int64), np.asarray(cols, np.int64)))
+    b = np.concatenate((np.asarray(cols, np.int64), np.asarray(rows, np.int64)))
+    keys = unique(a * n + b)
+    indptr = np.searchsorted(keys // n, np.arange(n + 1))
+    return indptr, keys % n
 
 
 def pinned_sources(system):
@@ -180,8 +187,8 @@ class _Block:
         self.slots = slots[order]
         self.row_of = r_local[order]
         indptr = np.concatenate(([0], np.cumsum(np.bincount(self.row_of, minlength=shape[0]))))
-        self.m = sp.csr_matrix((np.zeros(len(order)), c_local[order].astype(np.int32),
-                                indptr.astype(np.int32)), shape=shape)
+        self.m = Csr(np.zeros(len(order)), c_local[order].astype(np.int32),
+                     indptr.astype(np.int32), shape)
         self.add = adder(self.m)  # out += m @ x
 
     def take(self, data):

@@ -23,7 +23,6 @@ on at any size; unset, systems of ``MIN_SIZE`` unknowns or more use it.
 import math
 
 import numpy as np
-import scipy.sparse as sp
 
 from . import accel
 from .kernels import distinct, ranges
@@ -64,6 +63,8 @@ class Reach:
     set of the last right-hand sides (``active``), kept while it still covers them."""
 
     def __init__(self, n, rows, cols):
+        import scipy.sparse as sp  # a large system's only (MIN_SIZE)
+
         g = sp.csr_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n))
         g = (g + g.T).tocsr()
         self.indptr, self.indices = g.indptr.astype(np.int64), g.indices

@@ -1,22 +1,73 @@
 """In-place sparse products (out += A @ x without the allocation and dispatch of ``A @ x``)
-and the finiteness test of the Newton loop."""
+and the finiteness test of the Newton loop.
+
+The products are SciPy's compiled kernels (``csr_matvec``, ``dia_matvec``; about 1.5x faster
+than ``A @ x`` on 6400 unknowns), taken without importing ``scipy.sparse`` (``scipy_ext``);
+``Csr`` holds a CSR matrix's arrays for them, so a small circuit never builds a SciPy matrix.
+"""
 
 import math
 
 import numpy as np
 
-try:  # SciPy's compiled kernels; about 1.5x faster than ``A @ x`` on 6400 unknowns
-    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
-    from scipy.sparse._sparsetools import dia_matvec as _dia_matvec
-except ImportError:  # pragma: no cover - other SciPy layouts
-    _csr_matvec = _dia_matvec = None
+from . import scipy_ext
+
+_csr_matvec = _dia_matvec = None  # SciPy's kernels, loaded by ``_kernels`` on first use
+_LOADED = False
+
+
+def _kernels():
+    """True when SciPy's ``csr_matvec`` and ``dia_matvec`` are loaded (first call loads)."""
+    global _csr_matvec, _dia_matvec, _LOADED
+    if not _LOADED:
+        try:
+            tools = scipy_ext.load("scipy.sparse._sparsetools")
+            _csr_matvec, _dia_matvec = tools.csr_matvec, tools.dia_matvec
+        except (ImportError, AttributeError):  # pragma: no cover - other SciPy layouts
+            _csr_matvec = _dia_matvec = None
+        _LOADED = True
+    return _csr_matvec is not None
+
+
+class Csr:
+    """A CSR matrix's arrays (sorted columns in each row), for ``add_matvec`` and ``adder``:
+    the product SciPy's ``csr_matrix`` computes, without building one."""
+
+    format = "csr"
+    __slots__ = ("shape", "data", "indices", "indptr")
+
+    def __init__(self, data, indices, indptr, shape):
+        self.data, self.indices, self.indptr, self.shape = data, indices, indptr, shape
+
+    @classmethod
+    def from_coo(cls, vals, rows, cols, shape):
+        """``csr_matrix((vals, (rows, cols)), shape)``: each row's columns sorted, duplicate
+        entries summed (kept when they cancel), as SciPy's conversion does; the same numbers
+        where no position occurs more than twice (SciPy's sort may sum three in any order)."""
+        rows, cols = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
+        order = np.lexsort((cols, rows))
+        r, c, v = rows[order], cols[order], np.asarray(vals, float)[order]
+        new = np.ones(len(r), bool)
+        new[1:] = (r[1:] != r[:-1]) | (c[1:] != c[:-1])
+        first = np.flatnonzero(new)
+        data = v[first]
+        np.add.at(data, np.cumsum(new)[~new] - 1, v[~new])  # one by one, in order
+        counts = np.bincount(r[first], minlength=shape[0])
+        indptr = np.concatenate(([0], np.cumsum(counts))).astype(np.int32)
+        return cls(data, c[first].astype(np.int32), indptr, shape)
+
+    def __matmul__(self, x):
+        out = np.zeros(self.shape[0])  # as SciPy's product: zeros, then csr_matvec
+        add_matvec(self, np.ascontiguousarray(x, dtype=np.float64), out)
+        return out
 
 
 def add_matvec(m, x, out):
-    """out += m @ x for a sparse matrix (or ``DiagonalMatrix``) m and float64 vectors x, out."""
+    """out += m @ x for a sparse matrix (``Csr``, ``DiagonalMatrix`` or SciPy's) m and float64
+    vectors x, out."""
     if isinstance(m, DiagonalMatrix):
         return m.add(x, out)
-    if _csr_matvec is not None and m.format == "csr":
+    if m.format == "csr" and (_csr_matvec is not None or _kernels()):
         return _csr_matvec(m.shape[0], m.shape[1], m.indptr, m.indices, m.data, x, out)
     out += m @ x
 
@@ -24,7 +75,7 @@ def add_matvec(m, x, out):
 def adder(m):
     """A function ``f(x, out)`` doing out += m @ x for the CSR matrix m (its arrays bound now:
     m's data may change in place, not be replaced)."""
-    if _csr_matvec is None or m.format != "csr":
+    if m.format != "csr" or not _kernels():
         def f(x, out):
             out += m @ x
         return f
@@ -56,9 +107,9 @@ class DiagonalLayout:
 
     @classmethod
     def of(cls, rows, cols, shape):
-        if _dia_matvec is None or not len(rows):
+        if not _kernels() or not len(rows):
             return None
-        offsets = np.unique(cols.astype(np.int64) - rows)
+        offsets = unique(cols.astype(np.int64) - rows)
         if len(offsets) > MAX_DIAGONALS or len(offsets) * (shape[1] + 1) > 2 * len(rows):
             return None
         return cls(rows, cols, shape, offsets)
@@ -94,6 +145,13 @@ def ranges(starts, ends):
     counts = ends - starts
     offs = np.repeat(starts - np.concatenate(([0], np.cumsum(counts)[:-1])), counts)
     return offs + np.arange(offs.size)
+
+
+def unique(a):
+    """The distinct entries of the 1-d array ``a``, sorted: ``np.unique(a)``, whose hash
+    table imports ``numpy.ma`` (about 15 ms) on first use."""
+    s = np.sort(a)
+    return s[np.concatenate(([True], s[1:] != s[:-1]))] if len(s) else s
 
 
 def distinct(a, mark):

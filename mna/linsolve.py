@@ -12,7 +12,6 @@ solving.
 import warnings
 
 import numpy as np
-import scipy.sparse as sp
 
 from cnnpath.netlist.errors import SimulationError
 
@@ -362,7 +361,9 @@ class LinearSolver:
             if np.all(self.system.diag_slots[rows] == nz):
                 beta = self._beta_diag(rows, dj[nz])
             else:
-                beta = float(np.max(self.system.matrix(np.abs(dj)) @ w))
+                # |dJ| @ w summed column by column, as SciPy's CSC product sums it
+                beta = float(np.max(np.bincount(self.system.indices, np.abs(dj) * w[self._cols],
+                                                minlength=self.system.n)))
         if beta >= 0.5:
             return False
         bound = fmax / (1.0 - beta)
@@ -428,6 +429,7 @@ def _dense():
 
 def describe_singular(system, data):
     """Name a node that has no path to ground through the Jacobian's nonzero couplings."""
+    import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
 
     n = system.n

@@ -27,6 +27,8 @@ import weakref
 
 import numpy as np
 
+from . import scipy_ext
+from .kernels import unique
 from .refactor import Refactor
 
 # Relax=1, PanelSize=1: no relaxed supernodes. With SuperLU's default (subtrees of up to 20
@@ -142,16 +144,21 @@ def _dense_slots(system):
         n = system.n
         cols = np.repeat(np.arange(n), np.diff(system.indptr))
         flat = np.asarray(system.indices, np.intp) + cols * n
-        got = _SLOTS[system] = (flat, len(np.unique(flat)) == len(flat))
+        got = _SLOTS[system] = (flat, len(unique(flat)) == len(flat))
     return got
 
 
 def _lapack():
-    """scipy.linalg.lapack, imported by the dense LU's first use."""
+    """SciPy's LAPACK wrappers (those of ``scipy.linalg.lapack``), loaded by the dense LU's
+    first use without importing scipy.linalg (``scipy_ext``)."""
     global _LAPACK
     if _LAPACK is None:
-        from scipy.linalg import lapack
-        _LAPACK = lapack
+        try:
+            _LAPACK = scipy_ext.load("scipy.linalg._flapack")
+            _LAPACK.dgetrf, _LAPACK.dgetrs
+        except (ImportError, AttributeError):  # pragma: no cover - another SciPy layout
+            from scipy.linalg import lapack
+            _LAPACK = lapack
     return _LAPACK
 
 

@@ -10,7 +10,6 @@ currents (a MOSFET is three current rows, ``devices.mosfet``).
 import copy
 
 import numpy as np
-import scipy.sparse as sp
 
 from cnnpath.devices.bsource import block_group, group_bsources
 from cnnpath.devices.linear import CapacitorGroup, ResistorGroup, VccsGroup
@@ -21,7 +20,7 @@ from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.model import GROUND
 
 from . import jit
-from .kernels import DiagonalLayout, DiagonalMatrix, adder, finite
+from .kernels import Csr, DiagonalLayout, DiagonalMatrix, adder, finite
 
 
 def _waves(offset, rows):
@@ -292,6 +291,8 @@ class System:
         The pattern is checked once; each matrix is a shallow copy of that one with its own
         data (scipy's constructor checks the index arrays every time: 8x slower on 250
         unknowns, and the LU path builds one matrix a factorisation)."""
+        import scipy.sparse as sp
+
         tpl = self._template()
         data = np.asarray(data)
         if tpl is False or data.dtype != np.float64 or data.shape != (self.nnz,) or \
@@ -305,6 +306,8 @@ class System:
         """The CSC matrix of the pattern (zeros), or False when the pattern is not canonical."""
         tpl = self._csc
         if tpl is None:
+            import scipy.sparse as sp
+
             tpl = sp.csc_matrix((np.zeros(self.nnz), self.indices, self.indptr),
                                 shape=(self.n, self.n))
             # sorted without duplicates (np.unique): nothing may rewrite the shared index
@@ -350,7 +353,7 @@ class System:
         if isinstance(layout, DiagonalLayout):
             return DiagonalMatrix(layout, data)
         order, indices, indptr = layout
-        return sp.csr_matrix((data[order], indices, indptr), shape=(self.n, self.n))
+        return Csr(data[order], indices, indptr, (self.n, self.n))
 
     # ------------------------------------------------------------------ evaluation
     def nonlinear(self, x_ext):
@@ -540,7 +543,7 @@ def _incidence_matrix(n, pos, neg):
     cols = np.concatenate([k, k])
     vals = np.concatenate([np.ones(m), -np.ones(m)])
     keep = rows >= 0
-    return sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(n, m))
+    return Csr.from_coo(vals[keep], rows[keep], cols[keep], (n, m))
 
 
 class NlJacobian:

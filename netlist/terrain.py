@@ -25,8 +25,6 @@ import json
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from cnnpath.devices.cell import DEFAULT_PARAMS
 
@@ -204,6 +202,9 @@ def optimum_cost(free, cost, start, target, alpha=COST_ALPHA, neighbours=4):
     """Dijkstra's least path cost from ``start`` to ``target`` over free cells (the costs
     ``path_cost`` sums), with 4 neighbours or with 8 (no corner cutting,
     ``couplings.diagonal_edges``); None when no free path joins them."""
+    from scipy.sparse import coo_matrix  # a terrain's report only: solve imports this module
+    from scipy.sparse.csgraph import dijkstra
+
     free = np.asarray(free, dtype=bool)
     h, w = free.shape
     flat = np.asarray(cost, dtype=np.float64).ravel()

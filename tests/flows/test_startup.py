@@ -1,0 +1,59 @@
+"""A small job imports only what it uses: no SciPy package (its import costs about 0.3 s of
+CPU, several times a small circuit's run), no numba, no plotting or sweep libraries."""
+
+import json
+import os
+import subprocess
+import sys
+
+HEAVY = ("scipy", "scipy.sparse", "scipy.linalg", "numba", "matplotlib", "networkx", "PIL",
+         "distributed")
+
+RC = """rc low-pass
+v1 in 0 PULSE(0 1 1n 1n 1n 20n 50n)
+r1 in out 1k
+c1 out 0 10p
+c2 out 0 5p
+.tran 1n 30n
+.end
+"""
+
+
+def _run_cli(args, cwd):
+    """``cnnpath ARGS`` in a fresh interpreter; (exit code, the heavy modules it loaded)."""
+    code = ("import json, sys\n"
+            f"sys.argv = ['cnnpath'] + {list(args)!r}\n"
+            "from cnnpath.flows.cli import main\n"
+            "try:\n    main()\nexcept SystemExit as e:\n    code = e.code\n"
+            f"print(json.dumps([code, sorted(m for m in {list(HEAVY)!r} if m in sys.modules)]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=cwd, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_simulate_of_a_small_rc_loads_no_scipy_package(tmp_path):
+    (tmp_path / "rc.cir").write_text(RC)
+    code, heavy = _run_cli(["simulate", "rc.cir", "-o", "rc.raw", "-q"], tmp_path)
+    assert code == 0 and heavy == []
+    assert (tmp_path / "rc.raw").stat().st_size > 0
+
+
+def test_solve_of_a_small_map_loads_no_scipy_package(tmp_path):
+    (tmp_path / "m.txt").write_text(".....\n.#.#.\n.....\n.#.#.\n.....\n")
+    code, heavy = _run_cli(["solve", "m.txt", "--start", "0,0", "--target", "4,4",
+                            "--json", "out.json"], tmp_path)
+    assert code == 0 and heavy == []
+    assert json.loads((tmp_path / "out.json").read_text())["reached"] is True
+
+
+def test_the_small_rc_gives_the_same_numbers_with_scipy_imported(tmp_path):
+    """The kernels loaded without their packages are SciPy's own: the rawfile is the same
+    bytes when scipy.sparse and scipy.linalg are imported first."""
+    (tmp_path / "rc.cir").write_text(RC)
+    run = ("import sys\n{pre}sys.argv = ['cnnpath', 'simulate', 'rc.cir', '-o', '{out}', '-q']\n"
+           "from cnnpath.flows.cli import main\nmain()\n")
+    for pre, out in (("", "a.raw"), ("import scipy.sparse, scipy.linalg\n", "b.raw")):
+        subprocess.run([sys.executable, "-c", run.format(pre=pre, out=out)], cwd=tmp_path,
+                       check=True, capture_output=True,
+                       env=dict(os.environ, SOURCE_DATE_EPOCH="1700000000"))
+    assert (tmp_path / "a.raw").read_bytes() == (tmp_path / "b.raw").read_bytes()

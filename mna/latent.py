@@ -46,7 +46,7 @@ from cnnpath.devices.pwl import PwlEvaluator
 
 from . import accel, front, jit
 from .integration import step_formula, truncation_step
-from .kernels import DiagonalMatrix, distinct, ranges, unique
+from .kernels import DiagonalMatrix, distinct, ranges
 from .newton import NewtonFailure
 
 SAFETY = 0.5             # a row comes to rest only with this margin below the threshold
@@ -90,7 +90,7 @@ def _pwl_rows(system):
             rows, sign = neg, -1.0
         else:
             return None
-        if not np.array_equal(rows, g.vin[:, 0]) or len(unique(rows)) != len(rows):
+        if not np.array_equal(rows, g.vin[:, 0]) or len(np.unique(rows)) != len(rows):
             return None
         out.append((g, rows, sign))
     return out
@@ -114,7 +114,7 @@ class LatentPoints:
         if len(s.vsrc) or s.n != s.n_nodes or s.nl_offdiag or s.nl_reads_ground:
             return None
         cap = s.cap
-        if len(cap.a) and (np.any(cap.b >= 0) or len(unique(cap.a)) != len(cap.a)):
+        if len(cap.a) and (np.any(cap.b >= 0) or len(np.unique(cap.a)) != len(cap.a)):
             return None
         groups = _pwl_rows(s)
         if groups is None:

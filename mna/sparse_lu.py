@@ -115,18 +115,18 @@ class DenseLU:
 
     @classmethod
     def of(cls, system, data):
-        lapack = _lapack()
+        lp = lapack()
         n = system.n
-        flat, unique = _dense_slots(system)
+        flat, once = _dense_slots(system)
         a = np.zeros(n * n)
-        if unique:
+        if once:
             a[flat] = data
         else:  # a pattern with duplicates (not canonical): they add up, as in a CSC matrix
             np.add.at(a, flat, data)
-        lu, piv, info = lapack.dgetrf(a.reshape((n, n), order="F"), overwrite_a=True)
+        lu, piv, info = lp.dgetrf(a.reshape((n, n), order="F"), overwrite_a=True)
         if info != 0:  # info > 0: an exactly zero pivot, the matrix is singular
             raise RuntimeError("Factor is exactly singular")
-        return cls(lu, piv, lapack.dgetrs)
+        return cls(lu, piv, lp.dgetrs)
 
     def solve(self, rhs):
         x, info = self._getrs(self.lu, self.piv, rhs)
@@ -148,17 +148,17 @@ def _dense_slots(system):
     return got
 
 
-def _lapack():
-    """SciPy's LAPACK wrappers (those of ``scipy.linalg.lapack``), loaded by the dense LU's
-    first use without importing scipy.linalg (``scipy_ext``)."""
+def lapack():
+    """SciPy's LAPACK wrappers (``dgetrf``, ``dgetrs``, ``dgecon`` of ``scipy.linalg.lapack``),
+    loaded by their first use without importing scipy.linalg (``scipy_ext``)."""
     global _LAPACK
     if _LAPACK is None:
         try:
             _LAPACK = scipy_ext.load("scipy.linalg._flapack")
-            _LAPACK.dgetrf, _LAPACK.dgetrs
+            _LAPACK.dgetrf, _LAPACK.dgetrs, _LAPACK.dgecon
         except (ImportError, AttributeError):  # pragma: no cover - another SciPy layout
-            from scipy.linalg import lapack
-            _LAPACK = lapack
+            import scipy.linalg.lapack as wrappers
+            _LAPACK = wrappers
     return _LAPACK
 
 

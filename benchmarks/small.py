@@ -1,6 +1,8 @@
-"""Small general circuits (250 to 550 elements): ``cnnpath simulate`` beside ``ngspice -b``.
+"""Small general circuits (250 to 550 elements): ``cnnpath simulate`` beside ``ngspice -b``;
+with ``--startup``, the start-up of small jobs.
 
     python3 benchmarks/small.py [--runs 5] [--cases rc_tree,ring] [--keep DIR] [--markdown FILE]
+    python3 benchmarks/small.py --startup [--runs 5] [--tree DIR ...] [--markdown FILE]
 
 Writes a few seeded netlists (an RC tree, a loopy RC mesh, an RC mesh with diodes as B sources
 ``I=is*(exp(V/vt)-1)``, excitable cells with pwl() B sources, a ring oscillator of B-source
@@ -11,10 +13,20 @@ medians. cnnpath's time is split as: imports (a separate process importing what
 scipy.sparse`` is printed below the table), setup (reading, flattening and the MNA system:
 ``setup_time`` of ``--stats``) and engine (the transient run with the rawfile streamed:
 ``wall_time`` of ``--stats``). Accepted points are counted from both rawfiles.
+
+``--startup`` times whole processes of small jobs instead (``STARTUP``): ``cnnpath --help``,
+``simulate`` of a 3-element RC netlist (a short run, 67 points, and tests/reference's
+rc_pulse_be, 1066 points), ``solve`` on a 5 x 5 map, beside ``ngspice -b`` of the short RC and
+the floors (a bare interpreter, ``import numpy``). Each ``--tree`` is a source tree run as
+``python -m cnnpath`` from its folder (so it imports that tree; two trees give their ratio),
+else the console script; the runs of all trees are interleaved, after one warm-up each (which
+writes the bytecode caches an installed package has: the children run without
+``PYTHONDONTWRITEBYTECODE``).
 """
 
 import argparse
 import json
+import os
 import random
 import resource
 import shutil
@@ -161,10 +173,10 @@ def _children_cpu():
     return ru.ru_utime + ru.ru_stime
 
 
-def timed(cmd, cwd):
+def timed(cmd, cwd, env=None):
     """(wall seconds, CPU seconds: user + system) of one whole-process run."""
     c0, t0 = _children_cpu(), time.perf_counter()
-    p = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    p = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, env=env)
     dt, cpu = time.perf_counter() - t0, _children_cpu() - c0
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(map(str, cmd))} failed ({p.returncode}):\n"
@@ -227,6 +239,67 @@ def table(rows, imports, floor, bare):
     return "\n".join(lines)
 
 
+SHORT_RC = """rc low-pass, a short run
+v1 in 0 PULSE(0 1 1n 1n 1n 20n 50n)
+r1 in out 1k
+c1 out 0 10p
+.tran 1n 20n
+.end
+"""
+SMALL_MAP = ".....\n.#.#.\n.....\n.#.#.\n.....\n"
+STARTUP = [  # (job, cnnpath's arguments; {w}: the work folder)
+    ("--help", ["--help"]),
+    ("simulate rc (67 points)", ["simulate", "{w}/rc.cir", "-o", "{w}/rc.raw", "-q"]),
+    ("simulate rc_pulse_be (1066 points)",
+     ["simulate", str(ROOT / "tests" / "reference" / "rc_pulse_be.cir"), "-o",
+      "{w}/pulse.raw", "-q"]),
+    ("solve 5x5 map", ["solve", "{w}/map.txt", "--start", "0,0", "--target", "4,4",
+                       "--json", "{w}/solve.json"]),
+]
+
+
+def startup(runs, trees, work):
+    """{job: [(wall, CPU) medians per tree]} of the ``STARTUP`` jobs and the floors."""
+    (work / "rc.cir").write_text(SHORT_RC)
+    (work / "map.txt").write_text(SMALL_MAP)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    commands = [(None, [sys.executable, "-m", "cnnpath"], t) for t in trees] if trees else \
+        [(None, cnnpath_command(), None)]
+    jobs = [(name, [[*cmd, *(a.format(w=work) for a in args)] for _, cmd, _ in commands])
+            for name, args in STARTUP]
+    jobs += [("ngspice -b, short rc", [["ngspice", "-b", "-r", str(work / "ng.raw"),
+                                        str(work / "rc.cir")]]),
+             ("python3 -c pass", [[sys.executable, "-c", "pass"]]),
+             ("python3 -c 'import numpy'", [[sys.executable, "-c", "import numpy"]])]
+    cwds = [t for _, _, t in commands]
+    times = {name: [[] for _ in cmds] for name, cmds in jobs}
+    for r in range(runs + 1):  # the first round is the warm-up
+        for name, cmds in jobs:
+            for k, cmd in enumerate(cmds):
+                got = timed(cmd, cwds[k] if len(cmds) == len(cwds) else work, env)
+                if r:
+                    times[name][k].append(got)
+    return {name: [_medians(t) for t in ts] for name, ts in times.items()}
+
+
+def startup_table(results, trees):
+    """The markdown table of ``startup``: wall / CPU medians per tree (and their ratio)."""
+    heads = [f"`{t}`" for t in trees] if trees else ["cnnpath"]
+    ratio = len(heads) == 2
+    head = "| job | " + " | ".join(heads) + (" | CPU second / first |" if ratio else " |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for name, meds in results.items():
+        cells = [_pair(m) for m in meds] + [""] * (len(heads) - len(meds))
+        row = f"| {name} | " + " | ".join(cells) + " |"
+        if ratio:
+            row += f" {meds[1][1] / meds[0][1]:.2f} |" if len(meds) == 2 else " |"
+        lines.append(row)
+    lines.append("")
+    lines.append("Whole processes, seconds, wall / CPU (user + system), medians after one "
+                 "warm-up; the jobs without a tree column run once per round.")
+    return "\n".join(lines)
+
+
 def selected(ap, text, cases):
     """The case names of a comma-separated ``--cases`` value (an argparse error if unknown)."""
     names = [c.strip() for c in text.split(",") if c.strip()]
@@ -242,7 +315,22 @@ def main():
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated: " + ", ".join(CASES))
     ap.add_argument("--keep", type=Path, help="write netlists and rawfiles here (kept)")
     ap.add_argument("--markdown", type=Path, help="also write the table to this file")
+    ap.add_argument("--startup", action="store_true",
+                    help="time the start-up of small jobs instead (STARTUP)")
+    ap.add_argument("--tree", action="append", type=Path, default=[],
+                    help="with --startup: a source tree to run as python -m cnnpath "
+                         "(repeatable)")
     args = ap.parse_args()
+    if args.startup:
+        with tempfile.TemporaryDirectory() as tmp:
+            work = args.keep or Path(tmp)
+            work.mkdir(parents=True, exist_ok=True)
+            trees = [t.resolve() for t in args.tree]
+            text = startup_table(startup(args.runs, trees, work.resolve()), trees)
+        print(text)
+        if args.markdown:
+            args.markdown.write_text(text + "\n")
+        return
     names = selected(ap, args.cases, CASES)
     with tempfile.TemporaryDirectory() as tmp:
         work = args.keep or Path(tmp)

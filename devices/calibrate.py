@@ -19,7 +19,6 @@ deterministic.
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .cell import CellParams
 from .chain import reference_tp
@@ -103,6 +102,8 @@ def calibrate(progress=None, start=START, max_evals=MAX_EVALS):
         zs = z + np.diag(steps)
         rs = np.array([_residuals(tp) for tp in run(zs * SCALE)])
         return ((rs - f0) / steps[:, None]).T
+
+    from scipy.optimize import least_squares  # the fit only: speed and plot read the tables
 
     res = least_squares(fun, start / SCALE, jac=jac, bounds=(LOWER / SCALE, UPPER / SCALE),
                         x_scale="jac", max_nfev=max_evals // 2, xtol=1e-6, ftol=1e-8)

@@ -13,10 +13,7 @@ Figures are made without pyplot (no backend is selected, no figure is kept alive
 import functools
 from pathlib import Path
 
-import matplotlib
 import numpy as np
-from matplotlib.collections import LineCollection
-from matplotlib.figure import Figure
 
 from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.fileio import atomic_output
@@ -34,6 +31,16 @@ LABEL, GAP, MARGIN, HEAD = 0.3, 0.12, 0.12, 0.72  # inches: time stamp, gaps, he
 STYLE = {"font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10}
 MAX_FRAMES = 48
 DEFAULT_FRAMES = 8
+
+
+def _mpl():
+    """matplotlib with its ``figure`` and ``collections``, imported by the first figure (about
+    0.4 s of CPU): the plot and animate commands' help and constants need none of it."""
+    import matplotlib
+    import matplotlib.collections
+    import matplotlib.figure
+
+    return matplotlib
 
 
 def frame_times(tstop, times=None, every=None, n=DEFAULT_FRAMES, limit=MAX_FRAMES, active=None):
@@ -97,7 +104,8 @@ def obstacle_segments(free):
 
 def draw_outline(ax, free, color="tab:red", lw=0.8):
     """Draw the obstacle outline of a free mask over an image axis."""
-    ax.add_collection(LineCollection(obstacle_segments(free), colors=color, linewidths=lw))
+    ax.add_collection(_mpl().collections.LineCollection(obstacle_segments(free), colors=color,
+                                                        linewidths=lw))
 
 
 def save(fig, path):
@@ -115,7 +123,7 @@ def styled(fn):
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        with matplotlib.rc_context(STYLE):
+        with _mpl().rc_context(STYLE):
             return fn(*args, **kwargs)
 
     return wrapper
@@ -123,7 +131,7 @@ def styled(fn):
 
 def subplots(figsize, rows=1, cols=1, **kw):
     """A (Figure, axes) pair outside pyplot: nothing is registered, shown or kept alive."""
-    fig = Figure(figsize=figsize, dpi=DPI)
+    fig = _mpl().figure.Figure(figsize=figsize, dpi=DPI)
     return fig, fig.subplots(rows, cols, **kw)
 
 
@@ -192,7 +200,7 @@ def frames_figure(raw, times, free=None, cols=None, title=None):
                            f"array is {raw.shape[0]}x{raw.shape[1]}", file=raw.path)
     rows, ncol = frame_grid(len(times), cols, raw.shape)
     fig_w, fig_h = frames_figsize(len(times), cols, raw.shape)
-    fig = Figure(figsize=(fig_w, fig_h), dpi=DPI)
+    fig = _mpl().figure.Figure(figsize=(fig_w, fig_h), dpi=DPI)
     fw, fh = frame_inches(raw.shape)
     sw, sh = _slot(raw.shape)
     left = (fig_w - ncol * sw - (ncol - 1) * GAP) / 2
@@ -224,7 +232,7 @@ def paths_figure(intensity, target, paths, title=None):
     """
     fig, ax = subplots(PATHS_FIGSIZE)
     ax.imshow(intensity, cmap="gray", vmin=0.0, vmax=1.0, interpolation="nearest")
-    colors = matplotlib.colormaps["tab10"](np.arange(max(len(paths), 1)) % 10)
+    colors = _mpl().colormaps["tab10"](np.arange(max(len(paths), 1)) % 10)
     for (start, cells, steps), col in zip(paths, colors):
         label = f"R.pt. {start[0]},{start[1]}: " + (
             f"{steps} step{'' if steps == 1 else 's'}" if cells else "no path")
@@ -367,7 +375,7 @@ def crossings_figure(cross, free=None, title=None):
     cells (never crossed) are left white; ``free`` adds the obstacle outline."""
     cross = np.asarray(cross, dtype=float)
     fig, ax = subplots(CROSSINGS_FIGSIZE)
-    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="white")
+    cmap = _mpl().colormaps["viridis"].with_extremes(bad="white")
     im = ax.imshow(np.ma.masked_invalid(cross * 1e9), cmap=cmap, interpolation="nearest")
     if free is not None:
         draw_outline(ax, free)

@@ -3,10 +3,10 @@
 ``import scipy.sparse`` or ``import scipy.linalg`` costs about 0.3 s of CPU (SciPy's array-API
 layer loads numpy.testing, ``numpy.ma``, ``numpy.random`` ...), several times a small
 circuit's whole run. The engine calls only a few compiled functions of theirs on a small
-circuit (``csr_matvec``, ``dia_matvec``, LAPACK's ``dgetrf`` and ``dgetrs``); ``load`` takes
-the extension module holding them straight from SciPy's folder (a few ms): the same
-functions, the same numbers. Where that fails (another SciPy layout) the package is imported
-as usual.
+circuit (``csr_matvec``, ``dia_matvec``, LAPACK's ``dgetrf``, ``dgetrs`` and ``dgecon``);
+``load`` takes the extension module holding them straight from SciPy's folder (a few ms): the
+same functions, the same numbers. Where that fails (another SciPy layout) the package is
+imported as usual.
 """
 
 import importlib

@@ -5,6 +5,9 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
+
+from cnnpath.flows.cli import COMMANDS
 
 HEAVY = ("scipy", "scipy.sparse", "scipy.linalg", "numba", "matplotlib", "networkx", "PIL",
          "distributed")
@@ -19,12 +22,14 @@ c2 out 0 5p
 """
 
 
-def _run_cli(args, cwd):
-    """``cnnpath ARGS`` in a fresh interpreter; (exit code, the heavy modules it loaded)."""
+def _run_cli(args, cwd, *more):
+    """``cnnpath ARGS`` (then each of ``more``) in one fresh interpreter; (the last exit code,
+    the heavy modules loaded by then)."""
     code = ("import json, sys\n"
-            f"sys.argv = ['cnnpath'] + {list(args)!r}\n"
             "from cnnpath.flows.cli import main\n"
-            "try:\n    main()\nexcept SystemExit as e:\n    code = e.code\n"
+            f"for args in {[list(args), *map(list, more)]!r}:\n"
+            "    sys.argv = ['cnnpath'] + args\n"
+            "    try:\n        main()\n    except SystemExit as e:\n        code = e.code\n"
             f"print(json.dumps([code, sorted(m for m in {list(HEAVY)!r} if m in sys.modules)]))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=cwd, check=True)
@@ -36,6 +41,16 @@ def test_simulate_of_a_small_rc_loads_no_scipy_package(tmp_path):
     code, heavy = _run_cli(["simulate", "rc.cir", "-o", "rc.raw", "-q"], tmp_path)
     assert code == 0 and heavy == []
     assert (tmp_path / "rc.raw").stat().st_size > 0
+
+
+def test_simulate_of_a_small_diode_circuit_loads_no_scipy_package(tmp_path):
+    """B sources whose slopes change take the Woodbury update (LAPACK's dgetrf, dgecon and
+    dgetrs on its small matrix), still without scipy.linalg."""
+    net = Path(__file__).resolve().parents[1] / "reference" / "diode_jump.cir"
+    code, heavy = _run_cli(["simulate", str(net), "-o", "d.raw", "-q", "--stats", "d.json"],
+                           tmp_path)
+    assert code == 0 and heavy == []
+    assert json.loads((tmp_path / "d.json").read_text())["woodbury_columns"] > 0
 
 
 def test_solve_of_a_small_map_loads_no_scipy_package(tmp_path):
@@ -57,3 +72,11 @@ def test_the_small_rc_gives_the_same_numbers_with_scipy_imported(tmp_path):
                        check=True, capture_output=True,
                        env=dict(os.environ, SOURCE_DATE_EPOCH="1700000000"))
     assert (tmp_path / "a.raw").read_bytes() == (tmp_path / "b.raw").read_bytes()
+
+
+def test_the_commands_help_loads_no_heavy_library(tmp_path):
+    """Every command's ``--help`` (its module imported) without SciPy, numba, matplotlib or
+    distributed (PIL, cheap, comes with the animate command's module)."""
+    helps = [[m[len("cmd_"):], "--help"] for m, _, _ in COMMANDS]
+    code, heavy = _run_cli(["--help"], tmp_path, *helps)
+    assert code == 0 and [m for m in heavy if m != "PIL"] == []

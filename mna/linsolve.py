@@ -9,14 +9,13 @@ solving.
 ``describe_singular`` names the node of a singular matrix.
 """
 
-import warnings
-
 import numpy as np
 import scipy.sparse as sp
 
 from cnnpath.netlist.errors import SimulationError
 
 from .dominant import DominantJacobian
+from .extensions import compiled_module
 from .kernels import finite
 from .sparse_lu import factorize, factorize_pivoting
 
@@ -227,7 +226,7 @@ class LinearSolver:
         loss = 1 + g + g ||C^-1||_1 (||C||_1 + 1 + g), with LAPACK's estimate of ||C^-1||_1,
         bounds how much less accurate x is than the reference solve y.
         """
-        dense = _dense()
+        lapack = _lapack()
         zd = _Columns([(i, v * dj) for (i, v), dj in
                        zip((self._zcol[r] for r in rows.tolist()), d)], self.system.n)
         g = float(zd.abs_row_sums().max())
@@ -235,11 +234,10 @@ class LinearSolver:
         if not self.last_loss <= self.LOSS_MAX:
             return None
         cap = np.eye(len(rows)) + zd.rows(rows)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # an exactly singular C: rcond 0 refuses it
-            lu = dense.lu_factor(cap, check_finite=False)
+        lu = lapack.dgetrf(cap)[:2]  # scipy.linalg.lu_factor's call (an exactly singular
+        # C has a zero pivot: rcond 0 refuses it)
         norm = float(np.abs(cap).sum(axis=0).max())
-        rcond, info = dense.lapack.dgecon(lu[0], norm, norm="1")
+        rcond, info = lapack.dgecon(lu[0], norm, norm="1")
         inv_norm = 1.0 / (rcond * norm) if info == 0 and rcond > 0.0 else np.inf
         self.last_loss = 1.0 + g + g * inv_norm * (norm + 1.0 + g)
         if not self.last_loss <= self.LOSS_MAX:
@@ -337,7 +335,7 @@ class LinearSolver:
         if self._S is None:
             return y
         rows, zd, cap = self._S
-        return y - zd.dot(_dense().lu_solve(cap, y[rows], check_finite=False))
+        return y - zd.dot(_lapack().dgetrs(*cap, y[rows])[0])  # scipy.linalg.lu_solve's call
 
     def surely_converged(self, F, jnl, tolvec):
         """True when every Newton update J^-1 F is provably within ``tolvec``.
@@ -419,11 +417,10 @@ class _Columns:
         return np.bincount(self.index, np.abs(self.value), minlength=self.n)
 
 
-def _dense():
-    """scipy.linalg, imported by the LU path only (the import costs about 50 ms)."""
-    import scipy.linalg
-
-    return scipy.linalg
+def _lapack():
+    """LAPACK's routines (``scipy.linalg.lapack``'s), loaded by the Woodbury update's first
+    use without importing scipy.linalg (``extensions.compiled_module``)."""
+    return compiled_module("scipy.linalg._flapack")
 
 
 def describe_singular(system, data):

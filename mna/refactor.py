@@ -17,6 +17,8 @@ to rounding, not bit for bit, so it is used only where the compiled MOS load is
 
 import numpy as np
 
+from .extensions import compiled_module
+
 REL = 1e-3  # a kept pivot must be at least this fraction of its column's largest entry
 CHECK = 1e-8  # the first refactorisation must give SuperLU's factors to this (relative)
 
@@ -94,14 +96,14 @@ def _patterns(n, bp, bi, options):
     SuperLU's factors of the pattern with a dominant diagonal and every entry nonzero (so
     no entry cancels and no row is exchanged); None if SuperLU reorders it all the same."""
     from scipy.sparse import csc_array
-    from scipy.sparse.linalg._dsolve import _superlu
 
+    gstrf = compiled_module("scipy.sparse.linalg._dsolve._superlu").gstrf
     rows = bi.astype(np.intc)
     cols = np.repeat(np.arange(n), np.diff(bp))
     vals = np.random.default_rng(1).uniform(0.5, 1.0, len(rows))
     vals[rows == cols] = 4.0 * n
     opts = dict(options, ColPerm="NATURAL")
-    lu = _superlu.gstrf(n, len(rows), vals, rows, bp.astype(np.intc),
+    lu = gstrf(n, len(rows), vals, rows, bp.astype(np.intc),
                         csc_construct_func=csc_array, ilu=False, options=opts)
     ident = np.arange(n)
     if not (np.array_equal(lu.perm_r, ident) and np.array_equal(lu.perm_c, ident)):

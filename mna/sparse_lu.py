@@ -27,6 +27,7 @@ import weakref
 
 import numpy as np
 
+from .extensions import compiled_module
 from .refactor import Refactor
 
 # Relax=1, PanelSize=1: no relaxed supernodes. With SuperLU's default (subtrees of up to 20
@@ -43,8 +44,7 @@ def _entry():
     if _GSTRF is None:
         try:
             from scipy.sparse import csc_array
-            from scipy.sparse.linalg._dsolve import _superlu
-            _GSTRF = (_superlu.gstrf, csc_array)
+            _GSTRF = (compiled_module("scipy.sparse.linalg._dsolve._superlu").gstrf, csc_array)
         except (ImportError, AttributeError):
             _GSTRF = False
     return _GSTRF
@@ -147,11 +147,11 @@ def _dense_slots(system):
 
 
 def _lapack():
-    """scipy.linalg.lapack, imported by the dense LU's first use."""
+    """LAPACK's ``dgetrf``/``dgetrs`` (``scipy.linalg.lapack``'s, from its compiled module),
+    loaded by the dense LU's first use."""
     global _LAPACK
     if _LAPACK is None:
-        from scipy.linalg import lapack
-        _LAPACK = lapack
+        _LAPACK = compiled_module("scipy.linalg._flapack")
     return _LAPACK
 
 

@@ -228,6 +228,7 @@ class System:
         self._csc = None  # matrix()'s checked pattern, built on first use
         self._matvec_layout = None  # matvec_form's DiagonalLayout or CSR arrays, on first use
         self._nl_last = None  # (x_ext, its copy, nonlinear(x_ext)) of the last evaluation
+        self._nl_mats = None  # ``_nl_products``, built on first use
         self.diag_slots = st.diag_slots
         self._lin = [(slots[p], coef, elem, grp) for p, coef, elem, grp in self._lin]
         p, coef, elem = self._cap_part
@@ -405,8 +406,37 @@ class System:
         return out
 
     def jacobian_nl(self, ders):
-        """Jacobian data (nnz,) of the B sources from their derivative arrays."""
-        return self._scatter(self._nl_weights(ders), self.nnz)
+        """Jacobian data (nnz,) of the B sources from their derivative arrays: ``_scatter``'s
+        sums, by one CSR product per group (``_nl_products``) where slots may repeat."""
+        if len(self._nl) == 1 and self._nl_unique:
+            return self._scatter(self._nl_weights(ders), self.nnz)
+        out = None
+        for add, der in zip(self._nl_products(), ders):
+            part = np.zeros(self.nnz)
+            add(der.ravel(), part)
+            if out is None:
+                out = part
+            else:
+                out += part
+        return np.zeros(self.nnz) if out is None else out
+
+    def _nl_products(self):
+        """Per group, ``f(d, out)`` doing out += M @ d for its flattened derivative array d,
+        M[slot, j] = the sign entry j of d takes into that slot (``_nl_weights``). SciPy's CSR
+        product adds each row's entries in order onto out[row]: on zeros, the sums of
+        ``np.bincount`` (entries in the order of the weights), bit for bit."""
+        if self._nl_mats is None:
+            self._nl_mats = []
+            for (g, slots, _, _), plain, (take, sign) in zip(self._nl, self._nl_plain,
+                                                             self._nl_take):
+                cols = np.arange(len(slots)) if plain else take
+                vals = np.ones(len(slots)) if plain else (
+                    -np.ones(len(take)) if sign is None else sign)
+                order = np.argsort(slots, kind="stable")
+                indptr = np.concatenate(([0], np.cumsum(np.bincount(slots, minlength=self.nnz))))
+                m = sp.csr_matrix((vals[order], cols[order], indptr), shape=(self.nnz, g.vin.size))
+                self._nl_mats.append(adder(m))
+        return self._nl_mats
 
     def jacobian_nl_diag(self, ders):
         """The diagonal (n,) of ``jacobian_nl(ders)``, summed in the same order; every entry

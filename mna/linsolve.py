@@ -192,6 +192,8 @@ class LinearSolver:
             if not self._restore(lin_key):
                 return self.factor(jl_data + jnl.data, lin_key, ders, jnl)
         dj = jnl.data - self.jnl_ref
+        if dj[self._offdiag].any():  # an off-diagonal change (the test below finds it too)
+            return self.factor(jl_data + jnl.data, lin_key, ders, jnl)
         nz = np.flatnonzero(dj)
         if nz.size == 0:
             self._S = None

@@ -62,10 +62,12 @@ class TolVec:
     it unknown by unknown; ``floor`` is at most and ``ceiling`` at least each of its entries
     (rounding is monotone)."""
 
-    def __init__(self, tol, abs_x, scale=1.0):
+    def __init__(self, tol, abs_x, scale=1.0, lo=None):
         self._tol, self._abs_x, self._scale = tol, abs_x, scale
         self._full = self._hi = None
-        lo = float(abs_x.min()) if len(abs_x) else 0.0
+        if lo is None:  # min |x| (given: another TolVec's of the same abs_x)
+            lo = float(abs_x.min()) if len(abs_x) else 0.0
+        self.lo = lo
         self.floor = scale * (tol.reltol * lo + tol.atol_min)
 
     @property
@@ -225,7 +227,8 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
             hi = tv.hi if tv is not None else float(abs_x.max(initial=0.0))
             # updates provably below front.BUDGET of every unknown's tolerance may be left
             # out where the sweeps need not reach (``mna.front``)
-            floor = TolVec(tol, abs_x, front.BUDGET).floor if bounds else 0.0
+            floor = TolVec(tol, abs_x, front.BUDGET, None if tv is None else tv.lo).floor \
+                if bounds else 0.0
             x_new = x - solver.solve(F, hi, floor)
         if not finite(x_new):
             raise _failure(system, x, int(np.argmax(~np.isfinite(x_new))))

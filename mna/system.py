@@ -229,6 +229,7 @@ class System:
         self._matvec_layout = None  # matvec_form's DiagonalLayout or CSR arrays, on first use
         self._nl_last = None  # (x_ext, its copy, nonlinear(x_ext)) of the last evaluation
         self._nl_mats = None  # ``_nl_products``, built on first use
+        self._no_nonlinear = (np.zeros(self.n), [])  # ``nonlinear`` without devices
         self.diag_slots = st.diag_slots
         self._lin = [(slots[p], coef, elem, grp) for p, coef, elem, grp in self._lin]
         p, coef, elem = self._cap_part
@@ -359,6 +360,8 @@ class System:
         unknowns with a trailing 0 for ground; the unknowns alone when ``nl_reads_ground`` is
         False). Called again with the same array, unchanged (a time point's first Newton
         iterate is the last one the point before evaluated), it returns the same result."""
+        if not self._nl:  # no nonlinear device: zeros, kept (the caller only reads them)
+            return self._no_nonlinear
         if self.stateful:  # every load counts: no reuse
             return self._evaluate_nonlinear(x_ext)
         last = self._nl_last
@@ -470,7 +473,8 @@ class System:
         """Excitation b(t): the residual is F(x) = (linear + nonlinear + capacitive)(x) - b."""
         b = self._dc_part(scale).copy()
         rows, vals = self._wave_rows(b, t, scale)
-        b[rows] = vals
+        if len(rows):
+            b[rows] = vals
         if len(self.vsrc):
             b[self.vbr] += self.vsrc.values(t, scale)
         return b
@@ -497,7 +501,7 @@ class System:
         added at t, one after another as their order gives."""
         src = self.isrc
         if not src.waves:
-            return np.zeros(0, np.int64), np.zeros(0)
+            return _NO_ROWS
         acc = {}
         for k, v in zip(list(src.waves), src.wave_values(t)):
             v = v * scale
@@ -522,6 +526,9 @@ class System:
         if k < self.n_nodes:
             return self.nodes[k]
         return f"{self.branch_names[k - self.n_nodes]}#branch"
+
+
+_NO_ROWS = (np.zeros(0, np.int64), np.zeros(0))  # ``_wave_rows`` without waves (empty: shared)
 
 
 class _Incidence:

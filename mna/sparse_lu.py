@@ -45,8 +45,7 @@ def _entry():
     if _GSTRF is None:
         try:
             from scipy.sparse import csc_array
-            from scipy.sparse.linalg._dsolve import _superlu
-            _GSTRF = (_superlu.gstrf, csc_array)
+            _GSTRF = (scipy_ext.load("scipy.sparse.linalg._dsolve._superlu").gstrf, csc_array)
         except (ImportError, AttributeError):
             _GSTRF = False
     return _GSTRF

@@ -228,7 +228,7 @@ class System:
         self._csc = None  # matrix()'s checked pattern, built on first use
         self._matvec_layout = None  # matvec_form's DiagonalLayout or CSR arrays, on first use
         self._nl_last = None  # (x_ext, its copy, nonlinear(x_ext)) of the last evaluation
-        self._no_nonlinear = (np.zeros(self.n), [])  # ``nonlinear`` without devices
+        self._no_nonlinear = (_read_only(np.zeros(self.n)), [])  # ``nonlinear``, no device
         self.diag_slots = st.diag_slots
         self._lin = [(slots[p], coef, elem, grp) for p, coef, elem, grp in self._lin]
         p, coef, elem = self._cap_part
@@ -524,6 +524,11 @@ class System:
         if k < self.n_nodes:
             return self.nodes[k]
         return f"{self.branch_names[k - self.n_nodes]}#branch"
+
+
+def _read_only(a):
+    a.flags.writeable = False
+    return a
 
 
 _NO_ROWS = (np.zeros(0, np.int64), np.zeros(0))  # ``_wave_rows`` without waves (empty: shared)

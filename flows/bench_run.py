@@ -144,7 +144,8 @@ def run_instance(row, free, options):
         res = solve([mapdata], start, [target], mode=options["mode"], params=options["params"],
                     ib=options["ib"], reset=options["reset"],
                     timing=Timing(**options["timing"]), mismatch=mismatch, neighbours=n,
-                    diag_ron=options["diag_ron"], gates=options["gates"] or None)
+                    diag_ron=options["diag_ron"], gates=options["gates"] or None,
+                    door_gain=options.get("door_gain"))
         planned, out["planner_time"] = plan(mapdata.free, start, target, n)
         optimal = res.bfs_optimum if n == 4 else row["scen_optimal"]
         out.update(optimal=optimal, length=res.length, steps=res.steps,
@@ -177,7 +178,8 @@ def run_bench(scen_paths, db_path, options, every=None, count=None, maps_dir=Non
               say=print):
     """Run every selected instance not yet in the results file; return (run, total,
     too_large) counts. ``options``: plain solve keywords (``mode``, ``neighbours``, ``ib``,
-    ``params``, ``reset``, ``timing``, ``mismatch``, ``diag_ron``, ``gates``)."""
+    ``params``, ``reset``, ``timing``, ``mismatch``, ``diag_ron``, ``gates``, and with 8
+    neighbours ``door_gain``)."""
     rows, maps = load_instances(scen_paths, every, count, maps_dir)
     if client is None and scheduler:
         check_scheduler(scheduler)  # a bad address is refused before the file is made

@@ -49,7 +49,7 @@ def run_cmd(scen_files, output, every, count, mode, maps_dir, max_side, workers,
             params_file, reset, scan_period, row_time, diag_delay, tie_window, quiet, neighbours,
             diag_ron, mismatch, gates):
     """Run the instances of the scenario files not yet in the results database."""
-    from cnnpath.netlist.compile_map import default_ib
+    from cnnpath.netlist.compile_map import default_door_gain, default_ib
 
     from .bench_run import run_bench
 
@@ -65,6 +65,8 @@ def run_cmd(scen_files, output, every, count, mode, maps_dir, max_side, workers,
                                tie_window=tie_window),
                    mismatch=None if mismatch is None else dataclasses.asdict(mismatch),
                    diag_ron=diag_ron, gates=gates)
+    if neighbours == 8:  # the resolved door gain named too (only here: 4-neighbour files resume)
+        options["door_gain"] = default_door_gain(8, (gates or {}).get("gates", "resistor"))
     bar, progress, say = feedback("bench", "instances", quiet)
     try:
         ran, total, large = run_bench(scen_files, output, options, every, count, maps_dir,

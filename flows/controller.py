@@ -258,7 +258,7 @@ class Chip:
 
     def __init__(self, mapdata, targets, params=None, ib=None, reset="physical",
                  timing=Timing(), ron=R_ON, k=K_OPEN, mismatch=None, cost=None,
-                 neighbours=4, diag_ron=DIAG_RON, gates=None):
+                 neighbours=4, diag_ron=DIAG_RON, gates=None, door_gain=None):
         from cnnpath.mna import Simulator
 
         if reset not in ("physical", "ideal"):
@@ -267,7 +267,7 @@ class Chip:
         t0 = time.perf_counter()
         self.spec = make_spec(mapdata, targets[0], params, ib=ib, ron=ron, k=k,
                               mismatch=mismatch, cost=cost, neighbours=neighbours,
-                              diag_ron=diag_ron, **(gates or {}))
+                              diag_ron=diag_ron, door_gain=door_gain, **(gates or {}))
         self.n_neighbours = self.spec.neighbours
         circuit = compile_circuit(mapdata, self.spec)
         cells = self.spec.cells(mapdata.shape)

@@ -206,9 +206,10 @@ def loop_report(path, first):
 def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                    timing=Timing(), max_iterations=None, threshold=None, k=None,
                    mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None,
-                   ron=None):
+                   ron=None, door_gain=None):
     """Paths from every start in ``starts`` to ``target`` from one simulated wave (``ron``:
-    the axis gates' on-resistance, None: ``R_ON``; the design-space study varies it).
+    the axis gates' on-resistance, None: ``R_ON``; the design-space study varies it;
+    ``door_gain``: the doors' gate factor, None: the default, netlist/doors.py).
 
     Hardware time per iteration: the wave travel and detection of that iteration's winner
     (read from the one wave), the full programming once; with a physical reset the power-up
@@ -221,7 +222,7 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
     for s in starts:
         check_cell(mapdata, s, "start")
     chip = Chip(mapdata, [target], params, ib, reset, timing, k=_k(k), mismatch=mismatch,
-                cost=cost, gates=gates, **_couplings(neighbours, diag_ron, ron))
+                cost=cost, gates=gates, **_couplings(neighbours, diag_ron, ron, door_gain))
     rows = mapdata.shape[0]
     settle0 = chip.arm()
     watch = [tuple(s) for s in starts if tuple(s) != target]
@@ -288,7 +289,8 @@ def _work_left(d, per_reset):
 
 def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical",
                    timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None,
-                   mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None):
+                   mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None,
+                   door_gain=None):
     """Fig. 3 with one simulated wave per iteration; frame k / target k for iteration k.
 
     ``progress(done, total, steps)`` after each iteration: work done and expected in all, in
@@ -335,7 +337,7 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
         visits[state] = k
         if chip is None:
             chip = Chip(m, all_targets, params, ib, reset, timing, k=k_gate, mismatch=mismatch,
-                        cost=cost, gates=gates, **_couplings(neighbours, diag_ron))
+                        cost=cost, gates=gates, **_couplings(neighbours, diag_ron, None, door_gain))
             rows = shape[0]  # power-up: every row is addressed once
         else:
             rows = chip.program(m)
@@ -389,11 +391,12 @@ def spurious_steps(its, chip):
                and (it.wave < chip.stim_start or it.wave == 0.0))
 
 
-def _couplings(neighbours, diag_ron, ron=None):
+def _couplings(neighbours, diag_ron, ron=None, door_gain=None):
     """The ``Chip`` keywords of the coupling pattern (``diag_ron`` None: ``DIAG_RON``;
-    ``ron`` None: the Chip's default ``R_ON``)."""
+    ``ron`` None: the Chip's default ``R_ON``; ``door_gain`` None: the default)."""
     out = {"neighbours": check_neighbours(neighbours),
-           "diag_ron": DIAG_RON if diag_ron is None else float(diag_ron)}
+           "diag_ron": DIAG_RON if diag_ron is None else float(diag_ron),
+           "door_gain": door_gain}
     return out if ron is None else {**out, "ron": float(ron)}
 
 
@@ -432,7 +435,7 @@ MODE_HELP = ("hardware: one wave per step; one-wave: every step read from one wa
 
 def solve(frames, start, targets, mode=None, params=None, ib=None, reset=None,
           timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None,
-          mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None):
+          mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None, door_gain=None):
     """Solve from ``start`` to ``targets`` (one per iteration, the last repeats) on ``frames``.
 
     ``mode`` None: ``default_mode`` (one-wave unless the map or the target moves);
@@ -441,7 +444,8 @@ def solve(frames, start, targets, mode=None, params=None, ib=None, reset=None,
     ``mismatch`` (a ``netlist.mismatch.Mismatch``) draws one chip's device deviations;
     ``cost`` (a ``netlist.terrain.CostMap`` or array of the map's shape) weights the terrain;
     ``neighbours`` 4 or 8 (diagonal gates of on-resistance ``diag_ron``, None: ``DIAG_RON``);
-    ``gates`` the ``CompileSpec`` keywords of MOS pass gates (None: resistors).
+    ``gates`` the ``CompileSpec`` keywords of MOS pass gates (None: resistors); ``door_gain``
+    the doors' gate factor (None: ``compile_map.default_door_gain``, netlist/doors.py).
     """
     if isinstance(frames, MapData):
         frames = [frames]
@@ -470,7 +474,7 @@ def solve(frames, start, targets, mode=None, params=None, ib=None, reset=None,
     if mode == "hardware":
         return solve_hardware(frames, start, targets, params, ib, reset, timing, progress,
                               max_iterations, threshold, k, mismatch, cost, neighbours,
-                              diag_ron, gates)
+                              diag_ron, gates, door_gain)
     if len(frames) != 1 or len(targets) != 1:
         raise MapError("one-wave mode needs a static map and a fixed target "
                        "(use --mode hardware with --maps or --targets)")
@@ -478,7 +482,8 @@ def solve(frames, start, targets, mode=None, params=None, ib=None, reset=None,
     schedule(frames, targets, tuple(start))
     res = solve_one_wave(frames[0], [start], targets[0], params, ib, reset, timing,
                          max_iterations, k=k, mismatch=mismatch, cost=cost,
-                         neighbours=neighbours, diag_ron=diag_ron, gates=gates)[0]
+                         neighbours=neighbours, diag_ron=diag_ron, gates=gates,
+                         door_gain=door_gain)[0]
     if progress is not None:
         progress(1.0, 1.0, res.iterations)
     return res

@@ -27,6 +27,7 @@ from . import mos_gates
 from .blocks import Block, GridNames, NodeValues
 from .couplings import (DIAG_RON, K_OPEN, R_ON, bfs_distances, diagonal_resistances,
                         gate_resistances, mirror_conductance, with_mirror)
+from .doors import DOOR_GAIN_8, combined_scale, door_scale
 from .errors import CnnpathError, MapError
 from .limits import check_memory, map_bytes
 from .maps import resolve
@@ -78,6 +79,7 @@ class CompileSpec:
     terrain: Terrain | None = None  # a cost map's cell capacitance factors (netlist/terrain.py)
     neighbours: int = 4  # 8: diagonal pass gates too
     diag_ron: float = DIAG_RON
+    door_gain: float = 1.0  # on-conductance factor of the axis gates through doors (doors.py)
     gates: str = "resistor"  # or "mos": NMOS pass gates (netlist/mos_gates.py)
     vgate: float = mos_gates.DEFAULT_VGATE  # V, an open MOS gate's drive
     gate_model: object = None  # the MOS gates' MosModel; None: mos_gates.DEFAULT_CARD
@@ -165,10 +167,17 @@ def default_ib(params, neighbours):
     return IB_8 if neighbours == 8 and params is None else None
 
 
+def default_door_gain(neighbours, gates="resistor"):
+    """The door gain when none is given: ``DOOR_GAIN_8`` with 8 neighbours and resistor
+    gates, 1 (no correction) otherwise."""
+    return DOOR_GAIN_8 if neighbours == 8 and gates == "resistor" else 1.0
+
+
 def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
-              cost_alpha=COST_ALPHA, **kw):
+              cost_alpha=COST_ALPHA, door_gain=None, **kw):
     """Validate the target and resolve defaults (``params`` a path, a CellParams or None;
-    ``k=None`` is the default k; ``cost`` a cost map, ``terrain.as_cost``).
+    ``k=None`` is the default k; ``cost`` a cost map, ``terrain.as_cost``; ``door_gain``
+    None: ``default_door_gain``).
 
     The default TSTOP is the end of the stimulus plus TSTOP_MARGIN * t_p per BFS step for
     the target's eccentricity over free cells plus TSTOP_EXTRA steps, rounded up to
@@ -195,8 +204,16 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
             raise MapError(f"{name} must be positive, got {kw[name]:g}")
     if "k" in kw and not kw["k"] >= 0:
         raise MapError(f"k must not be negative, got {kw['k']:g}")
+    gates = kw.get("gates", "resistor")
+    if door_gain is None:
+        door_gain = default_door_gain(kw.get("neighbours", 4), gates)
+    if not door_gain > 0:
+        raise MapError(f"door gain must be positive, got {door_gain:g}")
+    if door_gain != 1 and gates != "resistor":
+        raise MapError("a door gain applies to resistor gates only")
     ecc = int(bfs_distances(mapdata.free, target).max())
-    spec = CompileSpec(target, p, pfile, ib, vl, vh, eccentricity=ecc, **kw)
+    spec = CompileSpec(target, p, pfile, ib, vl, vh, eccentricity=ecc,
+                       door_gain=float(door_gain), **kw)
     if spec.gates != "resistor":
         mos_gates.check_spec(spec)
     if cost is not None:
@@ -325,9 +342,11 @@ def compile_circuit(mapdata, spec):
 
 
 def axis_gates(mapdata, spec, cells):
-    """(rh, rv) resistances of the axis gates; with 8 neighbours each in parallel with its
+    """(rh, rv) resistances of the axis gates, the gates through doors ``spec.door_gain``
+    times as conductive (netlist/doors.py); with 8 neighbours each in parallel with its
     ``mirror_conductance`` (the grey levels and diagonal draws of the removed gates)."""
-    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k, cells.gate_scale)
+    scale = combined_scale(cells.gate_scale, door_scale(mapdata.free, spec.door_gain))
+    rh, rv = gate_resistances(mapdata.intensity, spec.ron, spec.k, scale)
     if spec.neighbours != 8:
         return rh, rv
     gh, gv = mirror_conductance(mapdata.free, spec.diag_ron, mapdata.intensity, spec.k,
@@ -509,6 +528,9 @@ def _header(mapdata, spec):
     if spec.neighbours == 8:
         lines.append(f"* diagonal pass gates (8 neighbours, no corner cutting): R = R_on,d + "
                      f"k*(max - min of the 2x2 block), R_on,d = {format_value(spec.diag_ron)} Ohm")
+    if spec.door_gain != 1:
+        lines.append(f"* doors (netlist/doors.py): the axis gates through each one-cell door "
+                     f"{spec.door_gain:g} times as conductive")
     if spec.gates == "mos":
         lines += mos_gates.header_lines(spec)
     if spec.mismatched:

@@ -1,0 +1,114 @@
+"""8-neighbour paths against the door gain (netlist/doors.py) and the diagonal delay.
+
+    python3 benchmarks/door_gain.py [--seed 9001] [--sets 2] [--gains 1,4,8] [--runs 2]
+                                    [--delays 0,1n,2n,3n,4n] [--workers 2] [--json FILE]
+    python3 benchmarks/door_gain.py --table-from FILE
+
+benchmarks/design_space.py's maps (one per kind and set, sides 24 and 32, map k of set j seed
+``--seed`` + 10 j + k, 16 start cells each), 8 neighbours at the default bias (22 uA), one
+wave per map, door gain and door run (one-wave mode, the default tie window), run until every
+start's winner is seen with the largest delay; each start's path read from that wave with
+every diagonal delay (``solve.read_path``). Per gain, run and delay: mean and worst excess over
+the octile optimum per map kind and over all, and the starts not reached.
+"""
+
+import argparse
+import concurrent.futures as cf
+import json
+import multiprocessing
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+KINDS = ("random10", "random20", "random30", "random35", "rooms", "maze", "warehouse", "open")
+
+
+def one(job):
+    """One wave: (name, gain, run) -> rows of (delay, excess or None) per start."""
+    name, free, target, starts, gain, run, delays = job
+    import cnnpath.netlist.doors as doors
+    from cnnpath.flows.controller import Timing
+    from cnnpath.flows.solve import path_length, read_path, solve_one_wave
+    from cnnpath.netlist.maps import from_free
+
+    doors.DOOR_RUN = run  # the compile reads the module's run (default arguments bind late)
+    timing = Timing(diag_delay=max(delays))
+    res = solve_one_wave(from_free(free, name), starts, target, timing=timing, neighbours=8,
+                         door_gain=gain)
+    out = []
+    for s, r in zip(starts, res):
+        row = []
+        for d in delays:
+            path, _, reached = read_path(r.crossings, s, target, timing.scan_period,
+                                         neighbours=8, free=free, diag_delay=d,
+                                         tie_window=timing.tie_window)
+            row.append(max(path_length(path) / r.optimum_8 - 1, 0.0) if reached else None)
+        out.append(row)
+    return name, gain, run, out
+
+
+def study(seed, sets, gains, runs, delays, workers):
+    import design_space as ds
+
+    jobs = [(name, free, target, starts, g, run, delays)
+            for side in (24, 32) for name, free, target, starts in ds.maps(side, seed, 16, sets)
+            for g in gains for run in runs]
+    ctx = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+        rows = list(pool.map(one, jobs))
+    return {"seed": seed, "sets": sets, "gains": gains, "runs": runs, "delays": delays,
+            "rows": [{"map": n, "gain": g, "run": r, "excess": e} for n, g, r, e in rows]}
+
+
+def table(doc):
+    print(f"Maps of design_space.py, seeds from {doc['seed']} ({doc['sets']} per kind and "
+          "side, sides 24 and 32, 16 starts each); 8 neighbours, 22 uA, one wave per map, "
+          "gain and run.\n")
+    print("| door gain | door run | diagonal delay | " + " | ".join(KINDS) +
+          " | all: mean / worst | not reached |")
+    print("|---" * (len(KINDS) + 5) + "|")
+    for g in doc["gains"]:
+        for run in doc["runs"]:
+            for j, d in enumerate(doc["delays"]):
+                rows = [r for r in doc["rows"] if r["gain"] == g and r["run"] == run]
+                cells, every, lost = [], [], 0
+                for kind in KINDS:
+                    ex = [e[j] for r in rows if r["map"].split("-")[0] == kind for e in r["excess"]]
+                    ok = [v for v in ex if v is not None]
+                    lost += len(ex) - len(ok)
+                    every += ok
+                    cells.append(f"{100 * np.mean(ok):.2f} / {100 * max(ok):.1f}" if ok else "-")
+                print(f"| {g:g} | {run} | {d * 1e9:g} ns | " + " | ".join(cells) +
+                      f" | {100 * np.mean(every):.2f} % / {100 * max(every):.1f} % | {lost} |")
+
+
+def main():
+    from cnnpath.netlist.units import parse_value
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seed", type=int, default=9001)
+    ap.add_argument("--sets", type=int, default=2)
+    ap.add_argument("--gains", default="1,4,8")
+    ap.add_argument("--runs", default="2", help="door runs (obstacle cells each way)")
+    ap.add_argument("--delays", default="0,1n,2n,3n,4n")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--json", help="keep the rows here")
+    ap.add_argument("--table-from", help="print the table of a --json file")
+    a = ap.parse_args()
+    if a.table_from:
+        doc = json.loads(Path(a.table_from).read_text())
+    else:
+        doc = study(a.seed, a.sets, [float(v) for v in a.gains.split(",")],
+                    [int(v) for v in a.runs.split(",")],
+                    [parse_value(v) for v in a.delays.split(",")], a.workers)
+        if a.json:
+            Path(a.json).write_text(json.dumps(doc) + "\n")
+    table(doc)
+
+
+if __name__ == "__main__":
+    main()

@@ -101,10 +101,16 @@ def kind_of(row):
 
 
 def label(run):
-    """A run's chip: neighbours, tie window, and the bias when not the nominal."""
-    ib = (run.get("options") or {}).get("ib")
+    """A run's chip: neighbours, tie window, the bias when not the nominal, and with 8
+    neighbours the door gain (when the run names one) and the diagonal delay."""
+    opts = run.get("options") or {}
+    ib, gain = opts.get("ib"), opts.get("door_gain")
+    extra = ""
+    if run["neighbours"] == 8:
+        extra = (f", doors x{gain:g}" if gain is not None else ", no door gain") + \
+            f", diagonal delay {opts['timing']['diag_delay'] * 1e9:g} ns"
     return (f"{run['neighbours']} neighbours, window {run['tie_window'].split('-')[0]}" +
-            (f", I_B = {ib * 1e6:g} uA" if ib else ""))
+            (f", I_B = {ib * 1e6:g} uA" if ib else "") + extra)
 
 
 def table(doc, worst=8):
@@ -153,7 +159,8 @@ def main():
     ap.add_argument("--tag", default="", help="results name suffix for --run (r<n>-<window><tag>)")
     ap.add_argument("--dump", metavar="DIR", type=Path, help="keep DIR's results ...")
     ap.add_argument("--json", metavar="FILE", help="... as JSON here")
-    ap.add_argument("--table-from", metavar="FILE", help="print the tables of a --dump file")
+    ap.add_argument("--table-from", metavar="FILE",
+                    help="print the tables of a --dump file (FILE,FILE...: their runs together)")
     a = ap.parse_args()
     if a.make:
         make(a.make, [int(s) for s in a.sides.split(",")], a.count, a.seed, a.maps)
@@ -163,7 +170,8 @@ def main():
     if a.dump:
         dump(a.dump, a.json)
     if a.table_from:
-        table(json.loads(Path(a.table_from).read_text()))
+        table({"runs": [run for f in a.table_from.split(",")
+                        for run in json.loads(Path(f).read_text())["runs"]]})
 
 
 if __name__ == "__main__":

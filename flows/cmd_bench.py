@@ -3,6 +3,7 @@
 import dataclasses
 
 import click
+from click.core import ParameterSource
 
 from cnnpath.netlist.errors import MapError
 from cnnpath.netlist.fileio import check_writable, write_bytes_atomic, write_text_atomic
@@ -10,6 +11,7 @@ from cnnpath.netlist.fileio import check_writable, write_bytes_atomic, write_tex
 from .cliutil import gate_options, mismatch_options, neighbour_options, plural, run_guarded
 from .cmd_solve import IB_OPTION, PARAMS_OPTION, controller_options
 from .cmd_sweep import SCHEDULER_OPTION, WORKERS_OPTION, feedback
+from .controller import DIAG_DELAY_4
 from .solve import MODES
 
 
@@ -67,6 +69,10 @@ def run_cmd(scen_files, output, every, count, mode, maps_dir, max_side, workers,
                    diag_ron=diag_ron, gates=gates)
     if neighbours == 8:  # the resolved door gain named too (only here: 4-neighbour files resume)
         options["door_gain"] = default_door_gain(8, (gates or {}).get("gates", "resistor"))
+    elif click.get_current_context().get_parameter_source("diag_delay") == ParameterSource.DEFAULT:
+        # the delay acts with 8 neighbours only; 4-neighbour runs keep recording the default
+        # they had before 8 neighbours got their own, so their results files resume
+        options["timing"]["diag_delay"] = DIAG_DELAY_4
     bar, progress, say = feedback("bench", "instances", quiet)
     try:
         ran, total, large = run_bench(scen_files, output, options, every, count, maps_dir,

@@ -19,7 +19,8 @@ and a cell of a one-cell corridor, beyond which no 2x2 block is free, are not do
 import numpy as np
 
 DOOR_RUN = 2  # obstacle cells each way along the wall beyond the door
-DOOR_GAIN_8 = 8.0  # default on-conductance factor of a door's axis gates, 8 neighbours
+DOOR_GAIN_8 = 6.0  # default on-conductance factor of a door's axis gates, 8 neighbours
+# (chosen on training maps, docs/path-quality.md "Doors")
 
 
 def doors(free, run=None):

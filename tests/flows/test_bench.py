@@ -14,11 +14,13 @@ from cnnpath.flows.bench_maps import (KINDS, make_map, make_scenario, maze_map, 
 from cnnpath.flows.bench_report import by_size, crossing, crossing_line, summarise
 from cnnpath.flows.bench_run import load_instances, options_digest, plan, run_instance, select
 from cnnpath.flows.cli import main as cli
+from cnnpath.flows.controller import DIAG_DELAY, DIAG_DELAY_4
 from cnnpath.flows.outcomes import OUTCOMES, outcome
 from cnnpath.flows.solve import grid_graph, optimum_8
 from cnnpath.flows.sweep_db import read_runs
 from cnnpath.netlist.compile_map import IB_8
 from cnnpath.netlist.couplings import bfs_distances, free_regions
+from cnnpath.netlist.doors import DOOR_GAIN_8
 from cnnpath.netlist.maps import from_free, from_movingai
 from cnnpath.netlist.scen import ScenError, format_scen, parse_scen
 
@@ -285,6 +287,18 @@ def test_a_second_run_adds_nothing(bench):
                                  "--neighbours", "8", "--every", "3", "-q"])
     assert r.exit_code == 2 and "other chip options" in r.output
     assert len(r.output.strip().splitlines()) == 1
+    # they name their door gain and diagonal delay too; 4-neighbour runs keep recording the
+    # diagonal delay of before (it does not act on them), so their earlier files resume
+    opts = read_meta(eight)["options"]
+    assert (opts["door_gain"], opts["timing"]["diag_delay"]) == (DOOR_GAIN_8, DIAG_DELAY)
+    assert DIAG_DELAY != DIAG_DELAY_4
+    assert read_meta(out)["options"]["timing"]["diag_delay"] == DIAG_DELAY_4
+    assert "door_gain" not in read_meta(out)["options"]
+    given = d / "given.sqlite"
+    r = CliRunner().invoke(cli, ["bench", "run", str(scens[0]), "-o", str(given), "--workers",
+                                 "1", "--every", "3", "-q", "--diag-delay", "1n"])
+    assert r.exit_code == 0, r.output
+    assert read_meta(given)["options"]["timing"]["diag_delay"] == 1e-9
 
 
 def test_report_writes_table_csv_json_and_png(bench):

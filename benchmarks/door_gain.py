@@ -2,14 +2,16 @@
 
     python3 benchmarks/door_gain.py [--seed 9001] [--sets 2] [--gains 1,4,8] [--runs 2]
                                     [--delays 0,1n,2n,3n,4n] [--workers 2] [--json FILE]
-    python3 benchmarks/door_gain.py --table-from FILE
+    python3 benchmarks/door_gain.py --table-from FILE[,FILE...]
+    python3 benchmarks/door_gain.py --doors [--seed 9001] [--sets 2]
 
 benchmarks/design_space.py's maps (one per kind and set, sides 24 and 32, map k of set j seed
 ``--seed`` + 10 j + k, 16 start cells each), 8 neighbours at the default bias (22 uA), one
 wave per map, door gain and door run (one-wave mode, the default tie window), run until every
 start's winner is seen with the largest delay; each start's path read from that wave with
 every diagonal delay (``solve.read_path``). Per gain, run and delay: mean and worst excess over
-the octile optimum per map kind and over all, and the starts not reached.
+the octile optimum per map kind and over all, and the starts not reached. ``--doors``: how many
+doors (netlist/doors.py) the maps have per kind, for door runs 1 to 3.
 """
 
 import argparse
@@ -86,6 +88,23 @@ def table(doc):
                       f" | {100 * np.mean(every):.2f} % / {100 * max(every):.1f} % | {lost} |")
 
 
+def count_doors(seed, sets):
+    import design_space as ds
+
+    from cnnpath.netlist.doors import doors
+
+    print(f"Doors per map (netlist/doors.py), maps of design_space.py, seeds from {seed}, "
+          f"{sets} per kind and side, sides 24 and 32.\n")
+    print("| door run | " + " | ".join(KINDS) + " |")
+    print("|---" * (len(KINDS) + 1) + "|")
+    found = [(name.split("-")[0], free) for side in (24, 32)
+             for name, free, _, _ in ds.maps(side, seed, 1, sets)]
+    for run in (1, 2, 3):
+        per = [np.mean([sum(int(m.sum()) for m in doors(f, run)) for k, f in found if k == kind])
+               for kind in KINDS]
+        print(f"| {run} | " + " | ".join(f"{v:.1f}" for v in per) + " |")
+
+
 def main():
     from cnnpath.netlist.units import parse_value
 
@@ -97,10 +116,17 @@ def main():
     ap.add_argument("--delays", default="0,1n,2n,3n,4n")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", help="keep the rows here")
-    ap.add_argument("--table-from", help="print the table of a --json file")
+    ap.add_argument("--doors", action="store_true", help="count the maps' doors, run nothing")
+    ap.add_argument("--table-from", help="print the table of --json files (FILE,FILE...: "
+                    "their rows together, the same maps and delays)")
     a = ap.parse_args()
+    if a.doors:
+        return count_doors(a.seed, a.sets)
     if a.table_from:
-        doc = json.loads(Path(a.table_from).read_text())
+        docs = [json.loads(Path(f).read_text()) for f in a.table_from.split(",")]
+        doc = {**docs[0], "rows": [r for d in docs for r in d["rows"]],
+               "gains": sorted({g for d in docs for g in d["gains"]}),
+               "runs": sorted({r for d in docs for r in d["runs"]})}
     else:
         doc = study(a.seed, a.sets, [float(v) for v in a.gains.split(",")],
                     [int(v) for v in a.runs.split(",")],

@@ -82,17 +82,25 @@ def run(folder, neighbours, windows, workers, extra=(), tag=""):
             subprocess.run(cmd, check=True)
 
 
-def dump(folder, out):
+def dump(folders, out):
+    """Keep the runs of ``folders`` as JSON; files of the same name in several folders (one
+    run split over processes, the same options) are one run, each instance once."""
     from cnnpath.flows.bench_db import read_instances, read_meta
 
-    doc = {"runs": []}
-    for f in sorted(folder.glob("r*-*.sqlite")):
-        n, w = f.stem[1:].split("-", 1)
-        keep = ("map", "index", "start_row", "start_col", "target_row", "target_col",
-                "optimal", "length", "steps", "excess", "reached", "outcome", "chip_time")
-        rows = [{k: r[k] for k in keep} for r in read_instances(f)]
-        doc["runs"].append({"neighbours": int(n), "tie_window": w,
-                            "options": read_meta(f).get("options"), "rows": rows})
+    runs = {}
+    keep = ("map", "index", "start_row", "start_col", "target_row", "target_col",
+            "optimal", "length", "steps", "excess", "reached", "outcome", "chip_time")
+    for folder in folders:
+        for f in sorted(folder.glob("r*-*.sqlite")):
+            n, w = f.stem[1:].split("-", 1)
+            run = runs.setdefault(f.name, {"neighbours": int(n), "tie_window": w,
+                                           "options": read_meta(f).get("options"), "rows": {}})
+            if run["options"] != read_meta(f).get("options"):
+                sys.exit(f"{f}: other options than {f.name} of an earlier folder")
+            for r in read_instances(f):
+                if r["outcome"] is not None:
+                    run["rows"].setdefault((r["map"], r["index"]), {k: r[k] for k in keep})
+    doc = {"runs": [{**run, "rows": list(run["rows"].values())} for run in runs.values()]}
     Path(out).write_text(json.dumps(doc, indent=1) + "\n")
 
 
@@ -157,7 +165,8 @@ def main():
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--options", default="", help="more `bench run` options for --run")
     ap.add_argument("--tag", default="", help="results name suffix for --run (r<n>-<window><tag>)")
-    ap.add_argument("--dump", metavar="DIR", type=Path, help="keep DIR's results ...")
+    ap.add_argument("--dump", metavar="DIR", help="keep DIR's results (DIR,DIR...: one run "
+                    "split over folders) ...")
     ap.add_argument("--json", metavar="FILE", help="... as JSON here")
     ap.add_argument("--table-from", metavar="FILE",
                     help="print the tables of a --dump file (FILE,FILE...: their runs together)")
@@ -168,7 +177,7 @@ def main():
         run(a.run, [int(s) for s in a.neighbours.split(",")], a.windows.split(","), a.workers,
             a.options.split(), a.tag)
     if a.dump:
-        dump(a.dump, a.json)
+        dump([Path(f) for f in a.dump.split(",")], a.json)
     if a.table_from:
         table({"runs": [run for f in a.table_from.split(",")
                         for run in json.loads(Path(f).read_text())["runs"]]})

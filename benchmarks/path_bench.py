@@ -82,17 +82,25 @@ def run(folder, neighbours, windows, workers, extra=(), tag=""):
             subprocess.run(cmd, check=True)
 
 
-def dump(folder, out):
+def dump(folders, out):
+    """Keep the runs of ``folders`` as JSON; files of the same name in several folders (one
+    run split over processes, the same options) are one run, each instance once."""
     from cnnpath.flows.bench_db import read_instances, read_meta
 
-    doc = {"runs": []}
-    for f in sorted(folder.glob("r*-*.sqlite")):
-        n, w = f.stem[1:].split("-", 1)
-        keep = ("map", "index", "start_row", "start_col", "target_row", "target_col",
-                "optimal", "length", "steps", "excess", "reached", "outcome", "chip_time")
-        rows = [{k: r[k] for k in keep} for r in read_instances(f)]
-        doc["runs"].append({"neighbours": int(n), "tie_window": w,
-                            "options": read_meta(f).get("options"), "rows": rows})
+    runs = {}
+    keep = ("map", "index", "start_row", "start_col", "target_row", "target_col",
+            "optimal", "length", "steps", "excess", "reached", "outcome", "chip_time")
+    for folder in folders:
+        for f in sorted(folder.glob("r*-*.sqlite")):
+            n, w = f.stem[1:].split("-", 1)
+            run = runs.setdefault(f.name, {"neighbours": int(n), "tie_window": w,
+                                           "options": read_meta(f).get("options"), "rows": {}})
+            if run["options"] != read_meta(f).get("options"):
+                sys.exit(f"{f}: other options than {f.name} of an earlier folder")
+            for r in read_instances(f):
+                if r["outcome"] is not None:
+                    run["rows"].setdefault((r["map"], r["index"]), {k: r[k] for k in keep})
+    doc = {"runs": [{**run, "rows": list(run["rows"].values())} for run in runs.values()]}
     Path(out).write_text(json.dumps(doc, indent=1) + "\n")
 
 
@@ -101,10 +109,16 @@ def kind_of(row):
 
 
 def label(run):
-    """A run's chip: neighbours, tie window, and the bias when not the nominal."""
-    ib = (run.get("options") or {}).get("ib")
+    """A run's chip: neighbours, tie window, the bias when not the nominal, and with 8
+    neighbours the door gain (when the run names one) and the diagonal delay."""
+    opts = run.get("options") or {}
+    ib, gain = opts.get("ib"), opts.get("door_gain")
+    extra = ""
+    if run["neighbours"] == 8:
+        extra = (f", doors x{gain:g}" if gain is not None else ", no door gain") + \
+            f", diagonal delay {opts['timing']['diag_delay'] * 1e9:g} ns"
     return (f"{run['neighbours']} neighbours, window {run['tie_window'].split('-')[0]}" +
-            (f", I_B = {ib * 1e6:g} uA" if ib else ""))
+            (f", I_B = {ib * 1e6:g} uA" if ib else "") + extra)
 
 
 def table(doc, worst=8):
@@ -151,9 +165,11 @@ def main():
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--options", default="", help="more `bench run` options for --run")
     ap.add_argument("--tag", default="", help="results name suffix for --run (r<n>-<window><tag>)")
-    ap.add_argument("--dump", metavar="DIR", type=Path, help="keep DIR's results ...")
+    ap.add_argument("--dump", metavar="DIR", help="keep DIR's results (DIR,DIR...: one run "
+                    "split over folders) ...")
     ap.add_argument("--json", metavar="FILE", help="... as JSON here")
-    ap.add_argument("--table-from", metavar="FILE", help="print the tables of a --dump file")
+    ap.add_argument("--table-from", metavar="FILE",
+                    help="print the tables of a --dump file (FILE,FILE...: their runs together)")
     a = ap.parse_args()
     if a.make:
         make(a.make, [int(s) for s in a.sides.split(",")], a.count, a.seed, a.maps)
@@ -161,9 +177,10 @@ def main():
         run(a.run, [int(s) for s in a.neighbours.split(",")], a.windows.split(","), a.workers,
             a.options.split(), a.tag)
     if a.dump:
-        dump(a.dump, a.json)
+        dump([Path(f) for f in a.dump.split(",")], a.json)
     if a.table_from:
-        table(json.loads(Path(a.table_from).read_text()))
+        table({"runs": [run for f in a.table_from.split(",")
+                        for run in json.loads(Path(f).read_text())["runs"]]})
 
 
 if __name__ == "__main__":

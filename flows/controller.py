@@ -70,7 +70,8 @@ SCAN_ORDER_8 = SCAN_ORDER + ((-1, 1), (1, 1), (1, -1), (-1, -1))
 SQRT2 = math.sqrt(2.0)
 SCAN_PERIOD = 1e-9  # s, one scan of the four neighbours (well under t_p ~ 17 ns)
 T_ROW = 10e-9  # s, one row select + column data write
-DIAG_DELAY = 3e-9  # s, a diagonal crossing is seen this much later (docs/diagonal.md)
+DIAG_DELAY = 2e-9  # s, a diagonal crossing is seen this much later (docs/path-quality.md)
+DIAG_DELAY_4 = 3e-9  # s, recorded by 4-neighbour bench runs given none (bench.run_cmd)
 TIE_WINDOW = 6e-9  # s, near ties: neighbours seen this long after the first are ranked
 SETTLE_TOL = 1e-6  # V, armed when every cell is within this of V_L
 PHASE_TMAX = 20e-9  # s, largest step while the bias is switched (smooth relaxation)
@@ -261,7 +262,7 @@ class Chip:
 
     def __init__(self, mapdata, targets, params=None, ib=None, reset="physical",
                  timing=Timing(), ron=R_ON, k=K_OPEN, mismatch=None, cost=None,
-                 neighbours=4, diag_ron=DIAG_RON, gates=None):
+                 neighbours=4, diag_ron=DIAG_RON, gates=None, door_gain=None):
         from cnnpath.mna import Simulator
 
         if reset not in ("physical", "ideal"):
@@ -270,7 +271,7 @@ class Chip:
         t0 = time.perf_counter()
         self.spec = make_spec(mapdata, targets[0], params, ib=ib, ron=ron, k=k,
                               mismatch=mismatch, cost=cost, neighbours=neighbours,
-                              diag_ron=diag_ron, **(gates or {}))
+                              diag_ron=diag_ron, door_gain=door_gain, **(gates or {}))
         self.n_neighbours = self.spec.neighbours
         circuit = compile_circuit(mapdata, self.spec)
         cells = self.spec.cells(mapdata.shape)

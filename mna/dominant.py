@@ -28,7 +28,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import front, jit
-from .kernels import DiagonalLayout, adder, finite, ranges
+from .kernels import DiagonalLayout, adder, compact_index, finite, ranges
 
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
 EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
@@ -220,7 +220,8 @@ class _DiagonalBlock:
                        for k, o in enumerate(offsets.tolist())]
         col = np.arange(n_rows)[:, None] + offsets[None, :]
         col = np.where((col >= 0) & (col < n_cols), col, n_cols)
-        self._row_pos = np.arange(self._nd)[None, :] * width + col
+        self._row_pos = compact_index(np.arange(self._nd)[None, :] * width + col,
+                                      self._nd * width)
         self.add = layout.adder(self._data)
         self.version = 0
 
@@ -329,7 +330,7 @@ class DominantJacobian:
         self._pin = None if pinned is None else _Pinned(system, *pinned, rows, cols)
         if self._pin is not None:  # only J_RR is swept
             off = off & self._pin.keep[rows] & self._pin.keep[cols]
-        self._off_slots = np.flatnonzero(off)
+        self._off_slots = compact_index(np.flatnonzero(off), len(off))
         self._off_rows = rows[off]
         colour = two_colouring(n, rows[off], cols[off]) if off.any() else None
         if colour is None and self._pin is not None:  # Jacobi over R
@@ -354,10 +355,10 @@ class DominantJacobian:
             sel_r = off & ~colour[rows]
             sel_b = off & colour[rows]
             self._blocks = [
-                block(np.flatnonzero(sel_r), pos[rows[sel_r]], pos[cols[sel_r]],
-                      (len(red), len(black))),
-                block(np.flatnonzero(sel_b), pos[rows[sel_b]], pos[cols[sel_b]],
-                      (len(black), len(red)))]
+                block(compact_index(np.flatnonzero(sel_r), len(off)), pos[rows[sel_r]],
+                      pos[cols[sel_r]], (len(red), len(black))),
+                block(compact_index(np.flatnonzero(sel_b), len(off)), pos[rows[sel_b]],
+                      pos[cols[sel_b]], (len(black), len(red)))]
         self.red_black = colour is not None
         self._offsum = None
         self._offsum_perm = None  # _offsum in solve order, for full setups

@@ -38,6 +38,25 @@ def adder(m):
 MAX_DIAGONALS = 8  # a matrix on at most this many diagonals may be stored by diagonals
 
 
+def index_dtype(size):
+    """The integer dtype of indices into ``size`` entries: int32 while they fit, else int64
+    (an index array kept for a run costs half as much)."""
+    return np.int32 if size < 2 ** 31 else np.int64
+
+
+def compact_index(a, size):
+    """``a`` (indices into ``size`` entries, ground -1) as ``index_dtype(size)``."""
+    return np.asarray(a).astype(index_dtype(size), copy=False)
+
+
+def compact_signs(coef):
+    """``coef`` as int8 when every entry is -1, 0 or 1 (a stamp's sign: the products with it
+    are the same floats), else unchanged."""
+    coef = np.asarray(coef)
+    small = coef.astype(np.int8)
+    return small if np.array_equal(small, coef) else coef
+
+
 class DiagonalLayout:
     """Where the entries (rows, cols) of a ``shape`` matrix go when it is stored by its
     diagonals (SciPy's DIA layout, C order): data[k, j] = A[j - offsets[k], j], ascending
@@ -52,7 +71,7 @@ class DiagonalLayout:
         self.shape, self.offsets = shape, offsets.astype(np.int32)
         self.width = shape[1] + 1
         k = np.searchsorted(offsets, cols.astype(np.int64) - rows)
-        self.pos = k * self.width + cols
+        self.pos = compact_index(k * self.width + cols, len(offsets) * self.width)
 
     @classmethod
     def of(cls, rows, cols, shape):

@@ -66,11 +66,7 @@ class LinearSolver:
         self._jlin = None
         self._jlin_diag = None
         self._cache = {}  # linear-part key -> (lu, jnl_ref, w, w_max, Woodbury columns)
-        s = system
-        rows = s.indices
-        cols = np.repeat(np.arange(s.n), np.diff(s.indptr))
-        self._offdiag = rows != cols
-        self._cols = cols
+        self._pattern = None  # (off-diagonal mask, column of each slot): the LU path's, on use
         self._reset_update()
         self.dominant = DominantJacobian(system)
         self.mode = None      # "dominant" or "lu": how solve() works for the prepared Jacobian
@@ -185,8 +181,18 @@ class LinearSolver:
             k = int(swept[j])
             kept = np.zeros(s.n, bool)
             kept[swept] = True
-            slots = np.flatnonzero((s.indices == k) & self._offdiag & kept[self._cols])
+            offdiag, cols = self._slots()
+            slots = np.flatnonzero((s.indices == k) & offdiag & kept[cols])
             self._witness = (slots, int(s.diag_slots[k]))
+
+    def _slots(self):
+        """(off-diagonal mask, column) of every slot of the pattern, built on first use (a
+        dominant Jacobian never needs them: two nnz-sized arrays fewer)."""
+        if self._pattern is None:
+            s = self.system
+            cols = np.repeat(np.arange(s.n), np.diff(s.indptr))
+            self._pattern = (s.indices != cols, cols)
+        return self._pattern
 
     def _prepare_lu(self, jl_data, lin_key, ders, jnl):
         if self.lu is None or self.lin_key != lin_key:
@@ -313,7 +319,7 @@ class LinearSolver:
         self.w = None
         # the M-matrix bound serves only Newton's skipped solves, never taken with stateful
         # devices (MOSFETs): their circuits need not solve for w at every factorisation
-        if not getattr(s, "stateful", False) and np.all(data[self._offdiag] <= 0.0):
+        if not getattr(s, "stateful", False) and np.all(data[self._slots()[0]] <= 0.0):
             w = self.lu.solve(np.ones(s.n))
             self.solves += 1
             if np.all(w > 0.0) and np.all(np.isfinite(w)):

@@ -21,7 +21,8 @@ from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.model import GROUND
 
 from . import jit
-from .kernels import DiagonalLayout, DiagonalMatrix, adder, finite
+from .kernels import (DiagonalLayout, DiagonalMatrix, adder, compact_index, compact_signs,
+                      finite, index_dtype)
 
 
 def _waves(offset, rows):
@@ -44,13 +45,14 @@ def _element_column(rows, field, ix):
 
 def _unique_inverse(keys):
     """``np.unique(keys, return_inverse=True)`` by a stable sort: the stamps come in sorted
-    runs (a group's, row by row), which the sort merges (2x faster on a 600x600 array)."""
+    runs (a group's, row by row), which the sort merges (2x faster on a 600x600 array).
+    The inverse is int32 while it fits (it is kept: every stamp's slot)."""
     order = np.argsort(keys, kind="stable")
     ranked = keys[order]
     new = np.empty(len(ranked), bool)
     new[:1] = True
     np.not_equal(ranked[1:], ranked[:-1], out=new[1:])
-    inv = np.empty(len(ranked), np.int64)
+    inv = np.empty(len(ranked), index_dtype(len(ranked)))
     inv[order] = np.cumsum(new) - 1
     return ranked[new], inv
 
@@ -74,19 +76,22 @@ class _Stamps:
     def build(self):
         n = self.n
         diag = np.arange(n, dtype=np.int64)
-        rows = np.concatenate([diag] + [r for r, _ in self.parts])
-        cols = np.concatenate([diag] + [c for _, c in self.parts])
-        keys = cols * n + rows
+        keys = np.concatenate([diag] + [c for _, c in self.parts])
+        keys *= n
+        keys += np.concatenate([diag] + [r for r, _ in self.parts])
+        sizes = [len(r) for r, _ in self.parts]
+        self.parts = None  # the coordinates are in the keys now
         uniq, inv = _unique_inverse(keys)
+        del keys
         self.indices = (uniq % n).astype(np.int32)
         col_of = uniq // n
         self.indptr = np.searchsorted(col_of, np.arange(n + 1)).astype(np.int32)
         self.nnz = len(uniq)
         slots, start = [], n
         self.diag_slots = inv[:n]
-        for r, _ in self.parts:
-            slots.append(inv[start:start + len(r)])
-            start += len(r)
+        for size in sizes:
+            slots.append(inv[start:start + size])
+            start += size
         return slots
 
 
@@ -129,7 +134,11 @@ class System:
             return Names([b.names for b in blocks if b.kind == kind] + [[e.name for e in rows]])
 
         def column(kind, rows, field, dtype):
-            return np.concatenate([np.asarray(c, dtype) for c in part(kind, rows, field)])
+            parts = part(kind, rows, field)
+            full = [c for c in parts if len(c)]
+            if field != "value" and len(full) == 1 and isinstance(full[0], np.ndarray):
+                return np.asarray(full[0], dtype)  # one block's node indices: shared, not copied
+            return np.concatenate([np.asarray(c, dtype) for c in parts])
 
         rs, cs, gs = pick("R"), pick("C"), pick("G")
         isrc, vsrc = pick("I"), pick("V")
@@ -190,9 +199,10 @@ class System:
         self._lin = []  # (part id, coef, elem, group) for linear static stamps
         for grp in (self.res, self.vccs):
             r, c, coef, elem = grp.stamps()
-            self._lin.append((st.add(r, c), coef, elem, grp))
+            self._lin.append((st.add(r, c), compact_signs(coef),
+                              compact_index(elem, len(grp.param)), grp))
         r, c, coef, elem = self.cap.stamps()
-        self._cap_part = (st.add(r, c), coef, elem)
+        cap_part = (st.add(r, c), compact_signs(coef), compact_index(elem, len(self.cap.c)))
         # voltage-source incidence (constant +-1) and V-type B-source incidence
         rows, cols, vals = [], [], []
         for pos, neg, br in self._branches():
@@ -230,15 +240,17 @@ class System:
         self._nl_last = None  # (x_ext, its copy, nonlinear(x_ext)) of the last evaluation
         self.diag_slots = st.diag_slots
         self._lin = [(slots[p], coef, elem, grp) for p, coef, elem, grp in self._lin]
-        p, coef, elem = self._cap_part
+        p, coef, elem = cap_part
         self._cap_slots = (slots[p], coef, elem)
         if self._inc_part is not None:
             self._inc_slots = (slots[self._inc_part[0]], self._inc_part[1])
         self._nl = [(g, slots[p], sp_, sn) for g, p, sp_, sn in self._nl]
         # per group: the derivative entries its Jacobian entries take, and their signs
-        self._nl_take = [(np.flatnonzero(sp_), None) if sn is None else
-                         (np.concatenate((np.flatnonzero(sp_), np.flatnonzero(sn))),
-                          np.concatenate((np.ones(int(sp_.sum())), -np.ones(int(sn.sum())))))
+        self._nl_take = [(compact_index(np.flatnonzero(sp_), len(sp_)), None) if sn is None
+                         else (compact_index(np.concatenate((np.flatnonzero(sp_),
+                                                             np.flatnonzero(sn))), len(sp_)),
+                               np.concatenate((np.ones(int(sp_.sum()), np.int8),
+                                               -np.ones(int(sn.sum()), np.int8))))
                          for _, _, sp_, sn in self._nl]
         diag = np.zeros(self.nnz, bool)
         diag[self.diag_slots] = True
@@ -507,8 +519,9 @@ class _Incidence:
         kp, kn = pos >= 0, neg >= 0
         hit = np.concatenate((pos[kp], neg[kn]))
         self._simple = _distinct(hit, n)
-        self._pos, self._pos_k = pos[kp], (None if kp.all() else np.flatnonzero(kp))
-        self._neg, self._neg_k = neg[kn], np.flatnonzero(kn)
+        # no ground terminal: the index arrays themselves (shared with the group)
+        self._pos, self._pos_k = (pos, None) if kp.all() else (pos[kp], np.flatnonzero(kp))
+        self._neg, self._neg_k = (neg, None) if kn.all() else (neg[kn], np.flatnonzero(kn))
         self._m = None if self._simple else _incidence_matrix(n, pos, neg)
         self._add = None if self._simple else adder(self._m)  # out += M @ val, SciPy's kernel
         # every row once, in order, nothing negative: M @ val is val itself
@@ -528,7 +541,7 @@ class _Incidence:
         out = np.zeros(self.n)
         out[self._pos] = val if self._pos_k is None else val[self._pos_k]
         if len(self._neg):
-            out[self._neg] = -val[self._neg_k]
+            out[self._neg] = -(val if self._neg_k is None else val[self._neg_k])
         return out
 
 

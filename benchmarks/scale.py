@@ -179,7 +179,8 @@ COLUMNS = {  # key: (heading, format of the value)
     "ready": ("ready to integrate s", "{:.2f}"), "setup_rss": ("peak MB (setup)", "MB"),
     "solve": ("one-wave solve s", "{:.1f}"), "solve_cpu": ("CPU s", "{:.1f}"),
     "steps": ("steps", "{}"), "points": ("points", "{}"), "share": ("active share", "{:.3f}"),
-    "solve_rss": ("peak MB (solve)", "MB"), "free": ("free wave s", "{:.1f}"),
+    "solve_rss": ("peak MB (solve)", "MB"), "solve_kb": ("KB per cell (solve)", "{:.2f}"),
+    "free": ("free wave s", "{:.1f}"),
     "free_cpu": ("CPU s (free)", "{:.1f}"), "free_points": ("points (free)", "{}"),
     "free_rss": ("peak MB (free)", "MB"),
     "ng": ("ngspice s", "{:.1f}"), "ng_cpu": ("ngspice CPU s", "{:.1f}"),
@@ -216,6 +217,9 @@ def series(rows):
 
 def table(rows):
     """The markdown table of the measured columns, then the fitted exponents."""
+    for r in rows:  # the solve's peak per cell (kB = 1000 bytes), from its peak
+        if r.get("solve_rss") is not None:
+            r["solve_kb"] = r["solve_rss"] / r["n"] ** 2 / 1e3
     keys = [k for k in COLUMNS if any(k in r for r in rows)]
     if any("ng_est" in r for r in rows) and "ng" not in keys:
         keys.insert(keys.index("ratio") if "ratio" in keys else len(keys), "ng")

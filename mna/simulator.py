@@ -7,7 +7,7 @@ from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.limits import check_memory, circuit_bytes, engine_bytes
 from cnnpath.netlist.model import GROUND
 
-from . import accel, forms
+from . import accel, forms, heap
 from .dcop import operating_point
 from .linsolve import LinearSolver
 from .system import System
@@ -157,6 +157,7 @@ class Simulator:
             cross[~below] = 0.0
 
         moved = {"idx": None}  # the unknowns the point changed (None: any)
+        heap_pages = heap.Trimmer(s.n)  # a big array's freed pages go back (``mna.heap``)
 
         def on_moved(idx):
             moved["idx"] = idx
@@ -179,6 +180,7 @@ class Simulator:
                     frac = np.where(b > a, (level - a) / np.where(b > a, b - a, 1.0), 1.0)
                     cross[hit] = last["t"] + np.clip(frac, 0.0, 1.0) * (t - last["t"])
             last["t"], last["x"] = t, x
+            heap_pages.tick()
             if on_point is not None:
                 on_point(t, x)
             if progress is not None:

@@ -196,7 +196,7 @@ class LinearSolver:
             if not self._restore(lin_key):
                 return self.factor(jl_data + jnl.data, lin_key, ders, jnl)
         dj = jnl.data - self.jnl_ref
-        if dj[self._offdiag].any():  # an off-diagonal change (the test below finds it too)
+        if dj[self._slots()[0]].any():  # an off-diagonal change (the test below finds it too)
             return self.factor(jl_data + jnl.data, lin_key, ders, jnl)
         nz = np.flatnonzero(dj)
         if nz.size == 0:
@@ -369,7 +369,7 @@ class LinearSolver:
                 beta = self._beta_diag(rows, dj[nz])
             else:
                 # |dJ| @ w summed column by column, as SciPy's CSC product sums it
-                beta = float(np.max(np.bincount(self.system.indices, np.abs(dj) * w[self._cols],
+                beta = float(np.max(np.bincount(self.system.indices, np.abs(dj) * w[self._slots()[1]],
                                                 minlength=self.system.n)))
         if beta >= 0.5:
             return False

@@ -622,9 +622,9 @@ class DominantJacobian:
         if not self._jit_ok:
             return None
         k = nl_stamps.compiled(self.system)
-        if k is not None and self._off_slots32 is None:
-            self._off_slots32 = self._off_slots.astype(np.int32)
-            self._off_rows32 = self._off_rows.astype(np.int32)
+        if k is not None and self._off_slots32 is None:  # int32 already unless nnz >= 2^31
+            self._off_slots32 = self._off_slots.astype(np.int32, copy=False)
+            self._off_rows32 = self._off_rows.astype(np.int32, copy=False)
         return k
 
     def _sweep_count(self, d1, tol):

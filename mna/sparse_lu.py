@@ -151,13 +151,8 @@ def lapack():
     """SciPy's LAPACK wrappers (``dgetrf``, ``dgetrs``, ``dgecon`` of ``scipy.linalg.lapack``),
     loaded by their first use without importing scipy.linalg (``scipy_ext``)."""
     global _LAPACK
-    if _LAPACK is None:
-        try:
-            _LAPACK = scipy_ext.load("scipy.linalg._flapack")
-            _LAPACK.dgetrf, _LAPACK.dgetrs, _LAPACK.dgecon
-        except (ImportError, AttributeError):  # pragma: no cover - another SciPy layout
-            import scipy.linalg.lapack as wrappers
-            _LAPACK = wrappers
+    if _LAPACK is None:  # scipy_ext imports the module as usual where its file is elsewhere
+        _LAPACK = scipy_ext.load("scipy.linalg._flapack")
     return _LAPACK
 
 

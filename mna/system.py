@@ -543,7 +543,7 @@ def _read_only(a):
     return a
 
 
-_NO_ROWS = (np.zeros(0, np.int64), np.zeros(0))  # ``_wave_rows`` without waves (empty: shared)
+_NO_ROWS = (_read_only(np.zeros(0, np.int64)), _read_only(np.zeros(0)))  # no waves: shared
 
 
 class _Incidence:

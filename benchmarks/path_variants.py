@@ -32,11 +32,19 @@ from path_rules import KINDS, full_wave, instances, optima  # noqa: E402
 from cnnpath.netlist.units import parse_value  # noqa: E402
 
 
-def make_cache(path, ib, seeds, sides):
+def tp_of(doc):
+    """The controller's step time t_p (``Chip.tp``) at the cache's bias (8 neighbours)."""
+    from cnnpath.devices.cell import load_params
+    from cnnpath.netlist.compile_map import default_ib, estimate_tp
+
+    return estimate_tp(load_params(None), doc["ib"] or default_ib(None, 8))
+
+
+def make_cache(path, ib, seeds, sides, chips=(4, 8)):
     recs = []
     t0 = time.perf_counter()
     for kind, side, seed, free, target, _ in instances(KINDS, sides, seeds, 2, 0):
-        for n in (4, 8):
+        for n in chips:
             recs.append(dict(kind=kind, side=side, seed=seed, target=target, n=n, free=free,
                              cross=full_wave(free, target, n, ib)))
         print(f"{kind}-{side} seed {seed}: {len(recs)} waves, "
@@ -46,41 +54,140 @@ def make_cache(path, ib, seeds, sides):
     tmp.replace(path)
 
 
-def ranks(rc, cells, target, n, free, penalty, prefer):
-    from cnnpath.flows.controller import move_ranks
+BOUND = math.sqrt(4 - 2 * math.sqrt(2)) - 1  # octile / Euclidean at 22.5 degrees, less 1
+KEYS = ("pen", "pref", "blend", "look", "tp", "loc")  # rule options, KEY=VALUE
 
-    out = move_ranks(rc, cells, target, n)
-    if n != 8:
-        return out
+
+def parse_rule(text):
+    """``DELAY,WINDOW[,PENALTY,PREFER][,KEY=VALUE...]`` -> (delay, window, options)."""
+    parts = text.split(",")
+    pos = [p for p in parts if "=" not in p]
+    opts = dict(zip(("pen", "pref"), (parse_value(v) for v in pos[2:])))
+    for p in parts:
+        if "=" in p:
+            k, v = p.split("=", 1)
+            if k not in KEYS:
+                sys.exit(f"unknown rule option {k!r} (one of {', '.join(KEYS)})")
+            opts[k] = parse_value(v)
+    return (parse_value(pos[0]), parse_value(pos[1]),
+            tuple(sorted((k, v) for k, v in opts.items() if v)))
+
+
+def rule_name(rule):
+    d, w, opts = rule
+    extra = "".join(f", {k} {v:g}" for k, v in opts)
+    return f"delay {d * 1e9:g} ns, window {w * 1e9:g} ns{extra}"
+
+
+def local_distance(free, rc, target, radius, n):
+    """Per cell of the box of ``radius`` round ``rc``: the shortest way over the box's free
+    cells (8 neighbours, no corner cutting) to a cell on the box's rim or to the target,
+    plus that cell's octile distance to the target (0 at the target): the distance left
+    with the programmed map seen only near the robot. A dict cell -> length."""
+    import heapq
+
     h, w = free.shape
-    for j, (r, c) in enumerate(cells):
-        dy, dx = target[0] - r, target[1] - c
-        if prefer and r != rc[0] and c != rc[1]:
-            out[j] -= prefer
-        if penalty and dy and dx:
-            a, b = r + int(np.sign(dy)), c + int(np.sign(dx))
-            if not (0 <= a < h and 0 <= b < w and free[a, b] and free[r, b] and free[a, c]):
-                out[j] += penalty
+    r0, r1 = max(rc[0] - radius, 0), min(rc[0] + radius, h - 1)
+    c0, c1 = max(rc[1] - radius, 0), min(rc[1] + radius, w - 1)
+    inside = lambda r, c: r0 <= r <= r1 and c0 <= c <= c1 and free[r, c]  # noqa: E731
+
+    def octile(r, c):
+        dy, dx = abs(r - target[0]), abs(c - target[1])
+        return max(dy, dx) + (math.sqrt(2) - 1) * min(dy, dx)
+
+    dist, heap = {}, []
+    for r in range(r0, r1 + 1):
+        for c in range(c0, c1 + 1):
+            rim = r in (r0, r1) or c in (c0, c1)
+            if free[r, c] and (rim or (r, c) == tuple(target)):
+                heapq.heappush(heap, (octile(r, c), (r, c)))
+    from cnnpath.flows.controller import neighbours
+    while heap:
+        d, cell = heapq.heappop(heap)
+        if cell in dist:
+            continue
+        dist[cell] = d
+        for nb in neighbours(cell, free.shape, n, free)[0]:
+            if inside(*nb) and nb not in dist:
+                step = math.sqrt(2) if nb[0] != cell[0] and nb[1] != cell[1] else 1.0
+                heapq.heappush(heap, (d + step, nb))
+    return dist
+
+
+def ranks(rc, cells, target, n, free, cross, opts, tp, period, decide):
+    """The rank of each candidate move under a rule's options (``parse_rule``)."""
+    from cnnpath.flows.controller import SQRT2, move_ranks, neighbours
+
+    o = dict(opts)
+    out = move_ranks(rc, cells, target, n)
+    step = np.array([SQRT2 if r != rc[0] and c != rc[1] else 1.0 for r, c in cells])
+    tp = o.get("tp", tp)
+    seen = lambda t: math.ceil(t / period) * period if np.isfinite(t) else math.inf  # noqa
+    if o.get("loc"):
+        dist = local_distance(free, rc, target, int(o["loc"]), n)
+        out = step + np.array([dist.get(c, math.inf) for c in cells])
+    if o.get("blend"):  # the wave's estimate of the distance left, against the rank's
+        q = np.array([seen(cross[c]) for c in cells])
+        wave = step + q / tp
+        out = out + o["blend"] * ((wave - wave[np.isfinite(wave)].min()) -
+                                  (out - out.min()))
+    if o.get("look"):  # two moves down the wave: the best next move from each candidate
+        look = []
+        for j, cj in enumerate(cells):
+            best = math.inf
+            nbs, _ = neighbours(cj, free.shape, n, free)
+            for k in nbs:
+                t = seen(cross[k])
+                if k == tuple(rc) or t > decide:
+                    continue
+                s2 = SQRT2 if k[0] != cj[0] and k[1] != cj[1] else 1.0
+                best = min(best, step[j] + s2 + t / tp)
+            look.append(best)
+        look = np.array(look)
+        ok = np.isfinite(look)
+        if ok.any():
+            look = np.where(ok, look - look[ok].min(), math.inf)
+            out = out + o["look"] * (np.where(ok, look, 1e3) - (out - out.min()))
+    if n == 8:
+        for j, (r, c) in enumerate(cells):
+            dy, dx = target[0] - r, target[1] - c
+            if o.get("pref") and r != rc[0] and c != rc[1]:
+                out[j] -= o["pref"]
+            if o.get("pen") and dy and dx:
+                a, b = r + int(np.sign(dy)), c + int(np.sign(dx))
+                h, w = free.shape
+                if not (0 <= a < h and 0 <= b < w and free[a, b] and free[r, b] and free[a, c]):
+                    out[j] += o["pen"]
     return out
 
 
-def walk(cross, start, target, n, free, delay, window, penalty, prefer, period=1e-9):
-    from cnnpath.flows.controller import neighbours, pick_winner, scan_delays
+def walk(cross, start, target, n, free, rule, tp, period=1e-9):
+    from cnnpath.flows.controller import (decision_instant, detection_instants, neighbours,
+                                          pick_winner, scan_delays)
 
+    delay, window, opts = rule
     rc, path = tuple(start), [tuple(start)]
     while rc != tuple(target) and len(path) <= cross.size:
         cells, pos = neighbours(rc, cross.shape, n, free)
         tc = np.array([cross[c] for c in cells])
-        rk = ranks(rc, cells, target, n, free, penalty, prefer) if window > 0 else None
-        w = pick_winner(tc, period, scan_delays(pos, delay), window, rk)
+        dl = scan_delays(pos, delay)
+        rk = None
+        if window > 0 and len(cells):
+            det = detection_instants(tc, period, dl)
+            if np.isfinite(det).any():
+                decide = decision_instant(det.min(), period, window)
+                rk = ranks(rc, cells, target, n, free, cross, opts, tp, period, decide)
+        w = pick_winner(tc, period, dl, window, rk)
         if w is None:
             return path, False
         rc = cells[w[0]]
         path.append(rc)
+        if path.count(rc) > 3:
+            return path, False
     return path, rc == tuple(target)
 
 
-def evaluate(doc, rules, chips, n_starts=25):
+def evaluate(doc, rules, chips, n_starts=25, tp=None):
     from cnnpath.flows.solve import path_length
 
     res = {}
@@ -95,9 +202,9 @@ def evaluate(doc, rules, chips, n_starts=25):
         for st in ok[rng.permutation(len(ok))[:n_starts]]:
             st = tuple(int(v) for v in st)
             for rule in rules:
-                if n == 4 and (rule[2] or rule[3]):
+                if n == 4 and rule[2]:
                     continue
-                p, reached = walk(cross, st, target, n, free, *rule)
+                p, reached = walk(cross, st, target, n, free, rule, tp)
                 e = path_length(p) / float(opt[st]) - 1 if reached else math.inf
                 res.setdefault((n, rule), []).append(
                     (0.0 if e < 1e-9 else e, rec["kind"],
@@ -107,14 +214,14 @@ def evaluate(doc, rules, chips, n_starts=25):
 
 
 def report(res):
-    for (n, (d, w, pen, pref)), recs in sorted(res.items()):
+    for (n, rule), recs in sorted(res.items(), key=lambda kv: (kv[0][0], rule_name(kv[0][1]))):
         e = np.array([r[0] for r in recs])
         fin = e[np.isfinite(e)]
         k = int(np.argmax(np.where(np.isfinite(e), e, -1)))
-        print(f"{n} neighbours, delay {d * 1e9:g} ns, window {w * 1e9:g} ns, penalty {pen:g}, "
-              f"prefer {pref:g}: {len(e)} starts, {len(e) - len(fin)} not reached, mean "
+        print(f"{n} neighbours, {rule_name(rule)}: {len(e)} starts, {len(e) - len(fin)} not reached, mean "
               f"{fin.mean() * 100:.2f} %, worst {fin.max() * 100:.1f} %, optimal "
-              f"{np.mean(e == 0):.3f}, 99th percentile {np.percentile(fin, 99) * 100:.1f} %; "
+              f"{np.mean(e == 0):.3f}, 99th percentile {np.percentile(fin, 99) * 100:.1f} %, "
+              f"{int(np.sum(e > BOUND))} over {BOUND * 100:.2f} %; "
               f"worst: {recs[k][2]}")
         parts = []
         for kind in KINDS:
@@ -132,18 +239,20 @@ def main():
     ap.add_argument("--ib", type=float, default=None, help="bias for a new cache (A)")
     ap.add_argument("--seeds", default="1,2")
     ap.add_argument("--sides", default="24,32")
+    ap.add_argument("--tp", type=parse_value, default=None,
+                    help="step time t_p for the wave's ranks (s; default: the chip's)")
     ap.add_argument("--chip", default="4,8", help="neighbour counts to evaluate")
     ap.add_argument("--rules", default="3n,6n,0,0 3n,6n,0.3,0 3n,6n,0.6,0 3n,6n,0,0.001 "
                     "0,6n,0,0", help="DELAY,WINDOW,PENALTY,PREFER per rule")
     a = ap.parse_args()
     if not Path(a.cache).exists():
         make_cache(a.cache, a.ib, [int(s) for s in a.seeds.split(",")],
-                   [int(s) for s in a.sides.split(",")])
+                   [int(s) for s in a.sides.split(",")], [int(s) for s in a.chip.split(",")])
     doc = pickle.loads(Path(a.cache).read_bytes())
-    rules = [tuple(parse_value(v) for v in r.split(",")) for r in a.rules.split()]
+    rules = [parse_rule(r) for r in a.rules.split()]
     bias = "nominal bias" if doc["ib"] is None else f"I_B = {doc['ib'] * 1e6:g} uA"
     print(f"{len(doc['waves'])} waves (seeds {doc['seeds']}, sides {doc['sides']}, {bias})")
-    report(evaluate(doc, rules, [int(s) for s in a.chip.split(",")]))
+    report(evaluate(doc, rules, [int(s) for s in a.chip.split(",")], tp=a.tp or tp_of(doc)))
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ import multiprocessing
 import numpy as np
 from path_excess import map_options
 
-from cnnpath.flows.controller import TIE_WINDOW
+from cnnpath.flows.controller import TIE_WINDOW_8
 from cnnpath.netlist.units import parse_value
 
 
@@ -50,7 +50,7 @@ def main():
     ap.add_argument("--window", default=None, help="tie window (s; default the controller's)")
     args = ap.parse_args()
     delays = [parse_value(d) for d in args.delays.split(",")]
-    window = TIE_WINDOW if args.window is None else parse_value(args.window)
+    window = TIE_WINDOW_8 if args.window is None else parse_value(args.window)
     ctx = multiprocessing.get_context("spawn")
     with cf.ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
         rows = list(pool.map(one, *zip(*[(k, args.size, args.density, args.seed, delays,

@@ -38,7 +38,7 @@ def one(job):
     from cnnpath.netlist.maps import from_free
 
     doors.DOOR_RUN = run  # the compile reads the module's run (default arguments bind late)
-    timing = Timing(diag_delay=max(delays))
+    timing = Timing(diag_delay=max(delays)).for_neighbours(8)
     res = solve_one_wave(from_free(free, name), starts, target, timing=timing, neighbours=8,
                          door_gain=gain)
     out = []

@@ -176,7 +176,7 @@ def table(doc):
 
 
 def show(spec, target, start, n, ib=None):
-    from cnnpath.flows.controller import DIAG_DELAY, TIE_WINDOW
+    from cnnpath.flows.controller import DIAG_DELAY, default_tie_window
     from cnnpath.flows.solve import path_length, read_path
     from cnnpath.netlist.couplings import bfs_distances
 
@@ -184,8 +184,8 @@ def show(spec, target, start, n, ib=None):
     free = kind_map(kind, int(side), int(seed))
     cross = full_wave(free, target, n, ib) * 1e9
     opt = optima(free, target, n)
-    paths = {}
-    for name, window in (("a", 0.0), ("b", TIE_WINDOW)):
+    paths, window_b = {}, default_tie_window(n)
+    for name, window in (("a", 0.0), ("b", window_b)):
         paths[name], _, _ = read_path(cross * 1e-9, start, target, 1e-9, None, n, free,
                                       DIAG_DELAY, window)
     cells = paths["a"] + paths["b"]
@@ -195,7 +195,7 @@ def show(spec, target, start, n, ib=None):
     bias = "" if ib is None else f" at I_B = {ib * 1e6:g} uA"
     print(f"{kind}-{side} seed {seed}, {n} neighbours{bias}, wave from {target[0]},{target[1]}, "
           f"start {start[0]},{start[1]}; optimum {opt[start]:.2f}; first seen (a) "
-          f"{path_length(paths['a']):.2f}, window {TIE_WINDOW * 1e9:g} ns (b) "
+          f"{path_length(paths['a']):.2f}, window {window_b * 1e9:g} ns (b) "
           f"{path_length(paths['b']):.2f}. Crossing times (ns), ## obstacle:\n")
     bfs = bfs_distances(free, target)
     print("    " + "".join(f"{c:>7d} " for c in range(c0, c1)) +

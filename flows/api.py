@@ -398,7 +398,8 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
     None is the cell model's bias, 22 uA with 8 neighbours and the default cell
     (docs/path-quality.md).
     ``tie_window`` (s): neighbours seen this long after the first are ranked by move length
-    plus distance to the target (None: 6 ns; 0: the first seen wins; docs/path-quality.md).
+    plus distance to the target (None: 6 ns, 3 ns with 8 neighbours; 0: the first seen wins;
+    docs/path-quality.md).
     ``gates``, ``vgate``, ``gate_model``: MOS pass gates as for ``compile_map``.
     ``progress(done, total, steps)`` after each iteration.
 
@@ -408,13 +409,13 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
     ``reset``, ``tp``, ``reason``, ``wall_time``, ``map`` (the source), with 8 neighbours
     ``length`` and ``optimum_8``, and ``to_dict()``: the JSON of ``cnnpath solve --json``.
     """
-    from .controller import DIAG_DELAY, SCAN_PERIOD, T_ROW, TIE_WINDOW, Timing
+    from .controller import DIAG_DELAY, SCAN_PERIOD, T_ROW, Timing
     from .solve import solve as run_solve
 
     timing = Timing(t_row=T_ROW if row_time is None else float(row_time),
                     scan_period=SCAN_PERIOD if scan_period is None else float(scan_period),
                     diag_delay=DIAG_DELAY if diag_delay is None else float(diag_delay),
-                    tie_window=TIE_WINDOW if tie_window is None else float(tie_window))
+                    tie_window=None if tie_window is None else float(tie_window))
     frames = _frames(map, threshold, k)
     return run_solve(frames, start, _targets(target), mode=mode,
                      params=params, ib=ib,

@@ -11,7 +11,7 @@ from cnnpath.netlist.fileio import check_writable, write_bytes_atomic, write_tex
 from .cliutil import gate_options, mismatch_options, neighbour_options, plural, run_guarded
 from .cmd_solve import IB_OPTION, PARAMS_OPTION, controller_options
 from .cmd_sweep import SCHEDULER_OPTION, WORKERS_OPTION, feedback
-from .controller import DIAG_DELAY_4
+from .controller import DIAG_DELAY_4, default_tie_window
 from .solve import MODES
 
 
@@ -62,6 +62,8 @@ def run_cmd(scen_files, output, every, count, mode, maps_dir, max_side, workers,
     check_writable(output)
     if ib is None:  # named in the options: a file of another default is not resumed
         ib = default_ib(params_file, neighbours)
+    if tie_window is None:  # the same (4-neighbour files keep the 6 ns they recorded)
+        tie_window = default_tie_window(neighbours)
     options = dict(mode=mode, neighbours=neighbours, ib=ib, params=params_file, reset=reset,
                    timing=dict(t_row=row_time, scan_period=scan_period, diag_delay=diag_delay,
                                tie_window=tie_window),

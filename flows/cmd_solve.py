@@ -14,7 +14,7 @@ from cnnpath.netlist.terrain import load_cost
 
 from .cliutil import (COST_OPTION, K_OPTION, SPICE_VALUE, THRESHOLD_OPTION, gate_options,
                       mismatch_options, neighbour_options, plural, run_guarded)
-from .controller import DIAG_DELAY, SCAN_PERIOD, T_ROW, TIE_WINDOW, Timing
+from .controller import DIAG_DELAY, SCAN_PERIOD, T_ROW, TIE_WINDOW, TIE_WINDOW_8, Timing
 from .progress import Progress
 from .solve import MODE_HELP, MODES, RESETS, parse_coord, solve
 
@@ -140,9 +140,10 @@ DIAG_DELAY_OPTION = click.option(
     help="With --neighbours 8: a diagonal neighbour's crossing is seen this much later than "
          "an axis neighbour's (s).")
 TIE_WINDOW_OPTION = click.option(
-    "--tie-window", type=SPICE_VALUE, default=TIE_WINDOW, show_default=f"{TIE_WINDOW * 1e9:g}n",
+    "--tie-window", type=SPICE_VALUE, default=None,
     help="Near ties: the neighbours seen within this time (s) of the first are ranked by move "
-         "length plus distance left to the target (0: the first seen wins).")
+         "length plus distance left to the target (0: the first seen wins; default: "
+         f"{TIE_WINDOW * 1e9:g}n, {TIE_WINDOW_8 * 1e9:g}n with --neighbours 8).")
 
 
 def controller_options(fn):

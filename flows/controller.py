@@ -37,8 +37,8 @@ later than an axis neighbour's: a diagonal wins only when it crossed that much b
 neighbours. Near an axis direction the diagonal neighbours cross barely later than the axis
 one, and without the delay small distortions of the front by nearby obstacles make the robot
 zigzag (docs/diagonal.md).
-Near ties (docs/path-quality.md): the controller waits ``Timing.tie_window`` after the first
-detection; among the neighbours seen by then it takes the move that keeps the path shortest
+Near ties (docs/path-quality.md): the controller waits ``Timing.tie_window`` (default 6 ns,
+3 ns with 8 neighbours: ``default_tie_window``) after the first detection; among the neighbours seen by then it takes the move that keeps the path shortest
 for the target it knows, step length plus the free-space distance left (Manhattan with 4
 neighbours, octile with 8: ``move_ranks``), then the earliest seen, then the scan order. A
 front's arrival time is not the path length (fronts slow leaving gaps and bending round
@@ -73,6 +73,7 @@ T_ROW = 10e-9  # s, one row select + column data write
 DIAG_DELAY = 2e-9  # s, a diagonal crossing is seen this much later (docs/path-quality.md)
 DIAG_DELAY_4 = 3e-9  # s, recorded by 4-neighbour bench runs given none (bench.run_cmd)
 TIE_WINDOW = 6e-9  # s, near ties: neighbours seen this long after the first are ranked
+TIE_WINDOW_8 = 3e-9  # s, the same with 8 neighbours (docs/path-quality.md, "A shorter window")
 SETTLE_TOL = 1e-6  # V, armed when every cell is within this of V_L
 PHASE_TMAX = 20e-9  # s, largest step while the bias is switched (smooth relaxation)
 PHASE_TSTOP = 20e-6  # s, a reset or arming that takes longer is a failure
@@ -87,7 +88,19 @@ class Timing:
     t_row: float = T_ROW
     scan_period: float = SCAN_PERIOD
     diag_delay: float = DIAG_DELAY  # 8 neighbours only
-    tie_window: float = TIE_WINDOW  # near ties are ranked by ``move_ranks``
+    tie_window: float | None = None  # near ties are ranked by ``move_ranks``; None: the default
+
+    def for_neighbours(self, n):
+        """This timing with a tie window of None replaced by the default of ``n`` neighbours
+        (``default_tie_window``)."""
+        return self if self.tie_window is not None else replace(
+            self, tie_window=default_tie_window(n))
+
+
+def default_tie_window(n):
+    """The tie window when none is given: ``TIE_WINDOW_8`` with 8 neighbours, else
+    ``TIE_WINDOW``."""
+    return TIE_WINDOW_8 if n == 8 else TIE_WINDOW
 
 
 def scan_order(n=4):
@@ -292,7 +305,7 @@ class Chip:
         self.nodes = self.nodes.reshape(h, w)
         self.bias = GridCells.every(GridNames("i.x{}_{}.ib", (h, w)))
         self.reset_mode = reset
-        self.timing = timing
+        self.timing = timing.for_neighbours(self.n_neighbours)
         self.ron, self.k = ron, k
         # each cell's bias and resting state: one value, or per cell (flat) with mismatch
         mm = self.spec.mismatched

@@ -240,7 +240,7 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
             path, winners, reached = read_path(wave.crossings, s, target,
                                                timing.scan_period, max_iterations,
                                                chip.n_neighbours, mapdata.free,
-                                               timing.diag_delay, timing.tie_window,
+                                               timing.diag_delay, chip.timing.tie_window,
                                                wave.t_end)
         its = []
         for k, (w, tc, det) in enumerate(winners):
@@ -469,6 +469,7 @@ def solve(frames, start, targets, mode=None, params=None, ib=None, reset=None,
         raise MapError("scan period must be positive and row time not negative")
     if not timing.diag_delay >= 0:
         raise MapError(f"diagonal delay must not be negative, got {timing.diag_delay:g}")
+    timing = timing.for_neighbours(neighbours)
     if not timing.tie_window >= 0:
         raise MapError(f"tie window must not be negative, got {timing.tie_window:g}")
     if mode == "hardware":

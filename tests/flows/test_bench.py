@@ -14,7 +14,7 @@ from cnnpath.flows.bench_maps import (KINDS, make_map, make_scenario, maze_map, 
 from cnnpath.flows.bench_report import by_size, crossing, crossing_line, summarise
 from cnnpath.flows.bench_run import load_instances, options_digest, plan, run_instance, select
 from cnnpath.flows.cli import main as cli
-from cnnpath.flows.controller import DIAG_DELAY, DIAG_DELAY_4
+from cnnpath.flows.controller import DIAG_DELAY, DIAG_DELAY_4, TIE_WINDOW, TIE_WINDOW_8
 from cnnpath.flows.outcomes import OUTCOMES, outcome
 from cnnpath.flows.solve import grid_graph, optimum_8
 from cnnpath.flows.sweep_db import read_runs
@@ -294,6 +294,9 @@ def test_a_second_run_adds_nothing(bench):
     assert DIAG_DELAY != DIAG_DELAY_4
     assert read_meta(out)["options"]["timing"]["diag_delay"] == DIAG_DELAY_4
     assert "door_gain" not in read_meta(out)["options"]
+    # and the tie window of their chip: 3 ns with 8 neighbours, the 6 ns of before with 4
+    assert opts["timing"]["tie_window"] == TIE_WINDOW_8 != TIE_WINDOW
+    assert read_meta(out)["options"]["timing"]["tie_window"] == TIE_WINDOW
     given = d / "given.sqlite"
     r = CliRunner().invoke(cli, ["bench", "run", str(scens[0]), "-o", str(given), "--workers",
                                  "1", "--every", "3", "-q", "--diag-delay", "1n"])

@@ -225,6 +225,16 @@ def gate_model_default(statement, opt):
     assert DEFAULT_CARD.split()[1] == default_model().name
 
 
+def tie_window_default(statement, opt):
+    m = re.fullmatch(r"default: (\S+), (\S+) with --neighbours 8", statement)
+    assert m, statement
+    unset(opt)  # resolved by the controller for the chip's neighbour count
+    from cnnpath.flows.controller import Timing
+
+    assert parse_value(m[1]) == pytest.approx(Timing().for_neighbours(4).tie_window, rel=1e-12)
+    assert parse_value(m[2]) == pytest.approx(Timing().for_neighbours(8).tie_window, rel=1e-12)
+
+
 CHECKS = {
     ("compile", "vgate"): vgate_default, ("solve", "vgate"): vgate_default,
     ("speed", "vgate"): vgate_default, ("speed", "model_file"): gate_model_default,
@@ -243,6 +253,7 @@ CHECKS = {
     ("estimate", "tp"): estimate_tp_default, ("estimate", "ib"): estimate_tp_default,
     ("solve", "reset"): reset_default, ("calibrate", "output"): shipped_params,
     ("solve", "mode"): mode_default,
+    ("solve", "tie_window"): tie_window_default, ("bench run", "tie_window"): tie_window_default,
 }
 SHIPPED = re.compile(r"default(:| is) (the shipped( calibrated)? one|devices/cell_params\.json)")
 

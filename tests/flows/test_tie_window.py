@@ -10,11 +10,12 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from cnnpath.flows.controller import (TIE_WINDOW, Timing, move_ranks, neighbours,
-                                      pick_winner)
+from cnnpath.flows.bench_maps import make_map
+from cnnpath.flows.controller import (TIE_WINDOW, TIE_WINDOW_8, Timing, default_tie_window,
+                                      move_ranks, neighbours, pick_winner)
 from cnnpath.flows.solve import grid_graph, solve
 from cnnpath.netlist.errors import MapError
-from cnnpath.netlist.maps import from_ascii
+from cnnpath.netlist.maps import from_ascii, from_free
 
 # random_map(16, 16, density=0.2, seed=1)
 RANDOM20 = from_ascii("""
@@ -97,10 +98,36 @@ def test_near_ties_no_longer_lengthen_the_path(m, start, target, n, old):
     assert first.reached and first.length == pytest.approx(old) and old > opt + 0.5
     res = solve(m, start, [target], mode="one-wave", neighbours=n, ib=ib)
     assert res.reached and res.length == pytest.approx(opt)
-    assert TIE_WINDOW > 0
+    window = TIE_WINDOW_8 if n == 8 else TIE_WINDOW
+    assert window > 0
     # the wait is charged: the first iteration decides the window after the first detection
     a, b = first.per_iteration[0], res.per_iteration[0]
-    assert b.wave + b.detection == pytest.approx(a.wave + a.detection + TIE_WINDOW)
+    assert b.wave + b.detection == pytest.approx(a.wave + a.detection + window)
+
+
+def test_eight_neighbours_wait_a_shorter_window():
+    assert TIE_WINDOW_8 < TIE_WINDOW
+    assert default_tie_window(4) == Timing().for_neighbours(4).tie_window == TIE_WINDOW
+    assert default_tie_window(8) == Timing().for_neighbours(8).tie_window == TIE_WINDOW_8
+    assert Timing(tie_window=6e-9).for_neighbours(8).tie_window == 6e-9  # given: kept
+    assert Timing(tie_window=0.0).for_neighbours(8).tie_window == 0.0
+
+
+# random_map(24, 24, density=0.1, seed=1): from 7,18 the north-west neighbour crosses 4 ns
+# before the west one, which the free-space rank prefers but a wall on row 7 makes longer
+RANDOM10_24 = from_free(make_map("random", 24, 24, seed=1, density=0.1), "random10-24")
+
+
+@pytest.mark.parametrize("mode", ["one-wave", "hardware"])
+def test_the_shorter_window_keeps_a_wall_from_deciding_a_near_tie(mode):
+    start, target = (7, 18), (7, 9)
+    opt = shortest(RANDOM10_24, start, target, 8)
+    res = solve(RANDOM10_24, start, [target], mode=mode, reset="ideal", neighbours=8)
+    assert res.reached and res.length == pytest.approx(opt)
+    assert res.path[1] == (6, 17)
+    wide = solve(RANDOM10_24, start, [target], mode="one-wave", neighbours=8,
+                 timing=Timing(tie_window=TIE_WINDOW))
+    assert wide.path[1] == (7, 17) and wide.length > opt + 0.5
 
 
 def test_hardware_mode_gives_the_one_wave_path_with_the_window():

@@ -17,7 +17,9 @@ map kind, the instance count, the reached and optimal counts, the mean and worst
 the worst instance.
 ``--show KIND,SIDE,SEED`` prints one wave's crossing times (ns) around one instance, with the
 path of the first-seen rule (``a``), of the default rule (``b``) or both (``*``), and the
-BFS distances (4 neighbours). ``--operating KIND,SIDE,SEED`` solves one instance (one-wave
+BFS distances (4 neighbours). ``--over FILE`` lists the 8-neighbour instances of a
+`path_bench.py --dump` file over the 8.24 % bound, each read again from one full wave under
+the tie windows ``--windows``. ``--operating KIND,SIDE,SEED`` solves one instance (one-wave
 mode, ``--chip`` neighbours) at a few biases and diagonal on-resistances (``OPERATING``).
 """
 
@@ -212,6 +214,42 @@ def show(spec, target, start, n, ib=None):
         print(f"{r:4d}" + "".join(row) + extra)
 
 
+BOUND = math.sqrt(4 - 2 * math.sqrt(2)) - 1  # octile / Euclidean at 22.5 degrees, less 1
+
+
+def over_bound(files, seed, windows):
+    """The 8-neighbour instances of `path_bench.py --dump` files (maps of ``--make --seed
+    SEED``) longer than the optimum by more than ``BOUND``, each read again from one full
+    wave of the default chip under each tie window of ``windows`` (s)."""
+    from cnnpath.flows.controller import DIAG_DELAY
+    from cnnpath.flows.solve import path_length, read_path
+
+    for f in files:
+        for run in json.loads(Path(f).read_text())["runs"]:
+            if run["neighbours"] != 8:
+                continue
+            rows = sorted((r for r in run["rows"] if r["reached"] and r["excess"] > BOUND),
+                          key=lambda r: -r["excess"])
+            print(f"\n{f}, window {run['tie_window']}: {len(rows)} of {len(run['rows'])} "
+                  f"instances over {BOUND * 100:.2f} % (excess with windows "
+                  f"{', '.join(f'{w * 1e9:g}' for w in windows)} ns):\n")
+            for r in rows:
+                kind, side, j = r["map"].removesuffix(".map").split("-")
+                free = kind_map(kind, int(side), seed + KINDS.index(kind) + len(KINDS) * int(j))
+                start, target = (r["start_row"], r["start_col"]), (r["target_row"],
+                                                                   r["target_col"])
+                cross = full_wave(free, target, 8)
+                got = []
+                for w in windows:
+                    path, _, ok = read_path(cross, start, target, 1e-9, None, 8, free,
+                                            DIAG_DELAY, w)
+                    got.append(f"{max(path_length(path) / r['optimal'] - 1, 0) * 100:.2f}"
+                               if ok else "not reached")
+                print(f"* {r['map']} #{r['index']}: {start[0]},{start[1]} to "
+                      f"{target[0]},{target[1]}: {r['excess'] * 100:.2f} %; "
+                      f"{' / '.join(got)} %")
+
+
 OPERATING = ({}, {"ib": 22e-6}, {"ib": 23e-6}, {"diag_ron": 200e3}, {"diag_ron": 400e3})
 
 
@@ -250,7 +288,16 @@ def main():
     ap.add_argument("--target", default="0,0")
     ap.add_argument("--start", default="0,0")
     ap.add_argument("--chip", type=int, default=4, help="neighbours for --show")
+    ap.add_argument("--over", metavar="FILE,...", help="8-neighbour instances of these "
+                    "path_bench.py --dump files over the 8.24 %% bound, read again")
+    ap.add_argument("--seed", type=int, default=7401, help="--make seed of --over's maps")
+    ap.add_argument("--windows", default="0,3n,6n", help="tie windows for --over (s)")
     a = ap.parse_args()
+    if a.over:
+        from cnnpath.netlist.units import parse_value
+
+        over_bound(a.over.split(","), a.seed, [parse_value(w) for w in a.windows.split(",")])
+        return
     if a.operating:
         operating(a.operating, tuple(int(v) for v in a.target.split(",")),
                   tuple(int(v) for v in a.start.split(",")), a.chip)

@@ -1,17 +1,29 @@
-"""Candidate tie rankings read from cached full waves (docs/path-quality.md, "Wall-aware ranks").
+"""Candidate tie rules read from cached full waves (docs/path-quality.md, "Wall-aware ranks",
+"A shorter window for 8 neighbours").
 
     python3 benchmarks/path_variants.py --cache FILE [--ib 22e-6] [--seeds 1,2] [--sides 24,32]
-    python3 benchmarks/path_variants.py --cache FILE --chip 8 --rules "3n,6n,0,0 3n,6n,0.6,0"
+    python3 benchmarks/path_variants.py --cache FILE --chip 8 --rules "2n,6n 2n,3n 2n,3n,loc=2"
 
 ``--cache`` keeps the waves of benchmarks/path_rules.py's maps and targets (its ``full_wave``,
-both chips) in FILE (a pickle this script writes; made when missing, then read). Each rule
-``DELAY,WINDOW,PENALTY,PREFER`` walks 25 start cells per wave (at least a quarter of the side
-from the target): the controller's rule (diagonal delay, tie window, ``move_ranks``), with
-``PENALTY`` added to the rank of a move after which the diagonal towards the target is walled
-(its 2x2 block not free, while the target is off both axes) and ``PREFER`` taken off the rank
-of a diagonal move (a diagonal wins an exact tie). Every rule sees the same start cells. The
-lines give, per rule and chip, the unreached count, mean and worst excess, the optimal share,
-the 99th percentile and the worst instance, then the mean / worst per map kind (%).
+the chips of ``--chip``) in FILE (a pickle this script writes; made when missing, then read).
+Each rule ``DELAY,WINDOW[,PENALTY,PREFER][,KEY=VALUE...]`` walks 25 start cells per wave (at
+least a quarter of the side from the target): the controller's rule (diagonal delay, tie
+window, ``move_ranks``) with the rank changed by the options:
+
+* ``pen`` (PENALTY): added to the rank of a move after which the diagonal towards the target
+  is walled (its 2x2 block not free, while the target is off both axes);
+* ``pref`` (PREFER): taken off the rank of a diagonal move (a diagonal wins an exact tie);
+* ``loc=R``: the rank over the programmed map in the box of R cells round the robot
+  (``local_distance``) instead of in free space;
+* ``blend=A``: the rank moved by A towards the wave's estimate, move length + crossing
+  instant / t_p (both relative to their least value among the candidates);
+* ``look=A``: the same with the best two-move estimate, move lengths + the crossing instant
+  / t_p of the candidate's own neighbour (those crossed by the decision instant);
+* ``tp``: t_p for ``blend`` and ``look`` (default ``--tp``, else the chip's ``Chip.tp``).
+
+Every rule sees the same start cells. The lines give, per rule and chip, the unreached
+count, mean and worst excess, the optimal share, the 99th percentile, the count over the
+8.24 % bound and the worst instance, then the mean / worst per map kind (%).
 """
 
 import argparse
@@ -27,7 +39,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # run from a checkout without installing
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from path_rules import KINDS, full_wave, instances, optima  # noqa: E402
+from path_rules import BOUND, KINDS, full_wave, instances, optima  # noqa: E402
 
 from cnnpath.netlist.units import parse_value  # noqa: E402
 
@@ -54,7 +66,6 @@ def make_cache(path, ib, seeds, sides, chips=(4, 8)):
     tmp.replace(path)
 
 
-BOUND = math.sqrt(4 - 2 * math.sqrt(2)) - 1  # octile / Euclidean at 22.5 degrees, less 1
 KEYS = ("pen", "pref", "blend", "look", "tp", "loc")  # rule options, KEY=VALUE
 
 
@@ -250,7 +261,11 @@ def main():
                    [int(s) for s in a.sides.split(",")], [int(s) for s in a.chip.split(",")])
     doc = pickle.loads(Path(a.cache).read_bytes())
     rules = [parse_rule(r) for r in a.rules.split()]
-    bias = "nominal bias" if doc["ib"] is None else f"I_B = {doc['ib'] * 1e6:g} uA"
+    from cnnpath.netlist.compile_map import IB_8
+    from cnnpath.netlist.doors import DOOR_GAIN_8
+
+    bias = (f"the default bias (8 neighbours: I_B = {IB_8 * 1e6:g} uA, doors x{DOOR_GAIN_8:g})"
+            if doc["ib"] is None else f"I_B = {doc['ib'] * 1e6:g} uA")
     print(f"{len(doc['waves'])} waves (seeds {doc['seeds']}, sides {doc['sides']}, {bias})")
     report(evaluate(doc, rules, [int(s) for s in a.chip.split(",")], tp=a.tp or tp_of(doc)))
 

@@ -19,7 +19,8 @@ window, ``move_ranks``) with the rank changed by the options:
   instant / t_p (both relative to their least value among the candidates);
 * ``look=A``: the same with the best two-move estimate, move lengths + the crossing instant
   / t_p of the candidate's own neighbour (those crossed by the decision instant);
-* ``tp``: t_p for ``blend`` and ``look`` (default ``--tp``, else the chip's ``Chip.tp``).
+* ``late=L``: L cells added per t_p by which a candidate is seen after the first;
+* ``tp``: t_p for ``blend``, ``look`` and ``late`` (default ``--tp``, else the chip's ``Chip.tp``).
 
 Every rule sees the same start cells. The lines give, per rule and chip, the unreached
 count, mean and worst excess, the optimal share, the 99th percentile, the count over the
@@ -66,7 +67,7 @@ def make_cache(path, ib, seeds, sides, chips=(4, 8)):
     tmp.replace(path)
 
 
-KEYS = ("pen", "pref", "blend", "look", "tp", "loc")  # rule options, KEY=VALUE
+KEYS = ("pen", "pref", "blend", "look", "tp", "loc", "late")  # rule options, KEY=VALUE
 
 
 def parse_rule(text):
@@ -125,7 +126,7 @@ def local_distance(free, rc, target, radius, n):
     return dist
 
 
-def ranks(rc, cells, target, n, free, cross, opts, tp, period, decide):
+def ranks(rc, cells, target, n, free, cross, opts, tp, period, decide, delays=0.0):
     """The rank of each candidate move under a rule's options (``parse_rule``)."""
     from cnnpath.flows.controller import SQRT2, move_ranks, neighbours
 
@@ -142,6 +143,10 @@ def ranks(rc, cells, target, n, free, cross, opts, tp, period, decide):
         wave = step + q / tp
         out = out + o["blend"] * ((wave - wave[np.isfinite(wave)].min()) -
                                   (out - out.min()))
+    if o.get("late"):  # a candidate seen later pays LATE cells per t_p of its lateness
+        q = np.array([seen(cross[c]) for c in cells]) + delays
+        q = np.where(np.isfinite(q), q - q[np.isfinite(q)].min(), math.inf)
+        out = out + o["late"] * q / tp
     if o.get("look"):  # two moves down the wave: the best next move from each candidate
         look = []
         for j, cj in enumerate(cells):
@@ -187,7 +192,8 @@ def walk(cross, start, target, n, free, rule, tp, period=1e-9):
             det = detection_instants(tc, period, dl)
             if np.isfinite(det).any():
                 decide = decision_instant(det.min(), period, window)
-                rk = ranks(rc, cells, target, n, free, cross, opts, tp, period, decide)
+                rk = ranks(rc, cells, target, n, free, cross, opts, tp, period, decide,
+                           0.0 if dl is None else dl)
         w = pick_winner(tc, period, dl, window, rk)
         if w is None:
             return path, False

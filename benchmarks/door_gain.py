@@ -7,7 +7,8 @@
 
 benchmarks/design_space.py's maps (one per kind and set, sides 24 and 32, map k of set j seed
 ``--seed`` + 10 j + k, 16 start cells each), 8 neighbours at the default bias (22 uA), one
-wave per map, door gain and door run (one-wave mode, the default tie window), run until every
+wave per map, door gain and door run (one-wave mode, tie window ``--window``, default the
+controller's), run until every
 start's winner is seen with the largest delay; each start's path read from that wave with
 every diagonal delay (``solve.read_path``). Per gain, run and delay: mean and worst excess over
 the octile optimum per map kind and over all, and the starts not reached. ``--doors``: how many
@@ -26,19 +27,20 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+OLD_WINDOW = 6e-9  # s, the tie window of rows that do not name theirs
 KINDS = ("random10", "random20", "random30", "random35", "rooms", "maze", "warehouse", "open")
 
 
 def one(job):
     """One wave: (name, gain, run) -> rows of (delay, excess or None) per start."""
-    name, free, target, starts, gain, run, delays = job
+    name, free, target, starts, gain, run, delays, window = job
     import cnnpath.netlist.doors as doors
     from cnnpath.flows.controller import Timing
     from cnnpath.flows.solve import path_length, read_path, solve_one_wave
     from cnnpath.netlist.maps import from_free
 
     doors.DOOR_RUN = run  # the compile reads the module's run (default arguments bind late)
-    timing = Timing(diag_delay=max(delays)).for_neighbours(8)
+    timing = Timing(diag_delay=max(delays), tie_window=window)
     res = solve_one_wave(from_free(free, name), starts, target, timing=timing, neighbours=8,
                          door_gain=gain)
     out = []
@@ -53,39 +55,47 @@ def one(job):
     return name, gain, run, out
 
 
-def study(seed, sets, gains, runs, delays, workers):
+def study(seed, sets, gains, runs, delays, workers, window):
     import design_space as ds
 
-    jobs = [(name, free, target, starts, g, run, delays)
+    jobs = [(name, free, target, starts, g, run, delays, window)
             for side in (24, 32) for name, free, target, starts in ds.maps(side, seed, 16, sets)
             for g in gains for run in runs]
     ctx = multiprocessing.get_context("spawn")
     with cf.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
         rows = list(pool.map(one, jobs))
     return {"seed": seed, "sets": sets, "gains": gains, "runs": runs, "delays": delays,
-            "rows": [{"map": n, "gain": g, "run": r, "excess": e} for n, g, r, e in rows]}
+            "rows": [{"map": n, "gain": g, "run": r, "window": window, "excess": e}
+                     for n, g, r, e in rows]}
 
 
 def table(doc):
+    for r in doc["rows"]:  # files made before rows named their window: the 6 ns of then
+        r.setdefault("window", OLD_WINDOW)
+    windows = sorted({r["window"] for r in doc["rows"]}, reverse=True)
+    several = len(windows) > 1
     print(f"Maps of design_space.py, seeds from {doc['seed']} ({doc['sets']} per kind and "
           "side, sides 24 and 32, 16 starts each); 8 neighbours, 22 uA, one wave per map, "
-          "gain and run.\n")
-    print("| door gain | door run | diagonal delay | " + " | ".join(KINDS) +
-          " | all: mean / worst | not reached |")
-    print("|---" * (len(KINDS) + 5) + "|")
-    for g in doc["gains"]:
-        for run in doc["runs"]:
-            for j, d in enumerate(doc["delays"]):
-                rows = [r for r in doc["rows"] if r["gain"] == g and r["run"] == run]
-                cells, every, lost = [], [], 0
-                for kind in KINDS:
-                    ex = [e[j] for r in rows if r["map"].split("-")[0] == kind for e in r["excess"]]
-                    ok = [v for v in ex if v is not None]
-                    lost += len(ex) - len(ok)
-                    every += ok
-                    cells.append(f"{100 * np.mean(ok):.2f} / {100 * max(ok):.1f}" if ok else "-")
-                print(f"| {g:g} | {run} | {d * 1e9:g} ns | " + " | ".join(cells) +
-                      f" | {100 * np.mean(every):.2f} % / {100 * max(every):.1f} % | {lost} |")
+          "gain and run" + ("" if several else f", tie window {windows[0] * 1e9:g} ns") +
+          ".\n")
+    print("| door gain | door run | " + ("tie window | " if several else "") +
+          "diagonal delay | " + " | ".join(KINDS) + " | all: mean / worst | not reached |")
+    print("|---" * (len(KINDS) + 5 + several) + "|")
+    for g, run, w, (j, d) in ((g, run, w, jd) for g in doc["gains"] for run in doc["runs"]
+                              for w in windows for jd in enumerate(doc["delays"])):
+        rows = [r for r in doc["rows"] if (r["gain"], r["run"], r["window"]) == (g, run, w)]
+        if not rows:
+            continue
+        cells, every, lost = [], [], 0
+        for kind in KINDS:
+            ex = [e[j] for r in rows if r["map"].split("-")[0] == kind for e in r["excess"]]
+            ok = [v for v in ex if v is not None]
+            lost += len(ex) - len(ok)
+            every += ok
+            cells.append(f"{100 * np.mean(ok):.2f} / {100 * max(ok):.1f}" if ok else "-")
+        print(f"| {g:g} | {run} | " + (f"{w * 1e9:g} ns | " if several else "") +
+              f"{d * 1e9:g} ns | " + " | ".join(cells) +
+              f" | {100 * np.mean(every):.2f} % / {100 * max(every):.1f} % | {lost} |")
 
 
 def count_doors(seed, sets):
@@ -106,6 +116,7 @@ def count_doors(seed, sets):
 
 
 def main():
+    from cnnpath.flows.controller import default_tie_window
     from cnnpath.netlist.units import parse_value
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -115,6 +126,7 @@ def main():
     ap.add_argument("--runs", default="2", help="door runs (obstacle cells each way)")
     ap.add_argument("--delays", default="0,1n,2n,3n,4n")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--window", default=None, help="tie window (s; default the controller's)")
     ap.add_argument("--json", help="keep the rows here")
     ap.add_argument("--doors", action="store_true", help="count the maps' doors, run nothing")
     ap.add_argument("--table-from", help="print the table of --json files (FILE,FILE...: "
@@ -130,7 +142,8 @@ def main():
     else:
         doc = study(a.seed, a.sets, [float(v) for v in a.gains.split(",")],
                     [int(v) for v in a.runs.split(",")],
-                    [parse_value(v) for v in a.delays.split(",")], a.workers)
+                    [parse_value(v) for v in a.delays.split(",")], a.workers,
+                    default_tie_window(8) if a.window is None else parse_value(a.window))
         if a.json:
             Path(a.json).write_text(json.dumps(doc) + "\n")
     table(doc)

@@ -19,6 +19,7 @@ window, ``move_ranks``) with the rank changed by the options:
   instant / t_p (both relative to their least value among the candidates);
 * ``look=A``: the same with the best two-move estimate, move lengths + the crossing instant
   / t_p of the candidate's own neighbour (those crossed by the decision instant);
+  with ``lookd=1`` each diagonal move of the two also charged the diagonal delay / t_p;
 * ``late=L``: L cells added per t_p by which a candidate is seen after the first;
 * ``tp``: t_p for ``blend``, ``look`` and ``late`` (default ``--tp``, else the chip's ``Chip.tp``).
 
@@ -67,7 +68,7 @@ def make_cache(path, ib, seeds, sides, chips=(4, 8)):
     tmp.replace(path)
 
 
-KEYS = ("pen", "pref", "blend", "look", "tp", "loc", "late")  # rule options, KEY=VALUE
+KEYS = ("pen", "pref", "blend", "look", "lookd", "tp", "loc", "late")  # rule options, KEY=VALUE
 
 
 def parse_rule(text):
@@ -126,7 +127,8 @@ def local_distance(free, rc, target, radius, n):
     return dist
 
 
-def ranks(rc, cells, target, n, free, cross, opts, tp, period, decide, delays=0.0):
+def ranks(rc, cells, target, n, free, cross, opts, tp, period, decide, delays=0.0,
+          diag=0.0):
     """The rank of each candidate move under a rule's options (``parse_rule``)."""
     from cnnpath.flows.controller import SQRT2, move_ranks, neighbours
 
@@ -149,6 +151,7 @@ def ranks(rc, cells, target, n, free, cross, opts, tp, period, decide, delays=0.
         out = out + o["late"] * q / tp
     if o.get("look"):  # two moves down the wave: the best next move from each candidate
         look = []
+        charge = diag / tp if o.get("lookd") else 0.0  # per diagonal move, as the scan sees
         for j, cj in enumerate(cells):
             best = math.inf
             nbs, _ = neighbours(cj, free.shape, n, free)
@@ -156,8 +159,8 @@ def ranks(rc, cells, target, n, free, cross, opts, tp, period, decide, delays=0.
                 t = seen(cross[k])
                 if k == tuple(rc) or t > decide:
                     continue
-                s2 = SQRT2 if k[0] != cj[0] and k[1] != cj[1] else 1.0
-                best = min(best, step[j] + s2 + t / tp)
+                s2 = SQRT2 + charge if k[0] != cj[0] and k[1] != cj[1] else 1.0
+                best = min(best, step[j] + (charge if step[j] > 1 else 0.0) + s2 + t / tp)
             look.append(best)
         look = np.array(look)
         ok = np.isfinite(look)
@@ -193,7 +196,7 @@ def walk(cross, start, target, n, free, rule, tp, period=1e-9):
             if np.isfinite(det).any():
                 decide = decision_instant(det.min(), period, window)
                 rk = ranks(rc, cells, target, n, free, cross, opts, tp, period, decide,
-                           0.0 if dl is None else dl)
+                           0.0 if dl is None else dl, delay)
         w = pick_winner(tc, period, dl, window, rk)
         if w is None:
             return path, False

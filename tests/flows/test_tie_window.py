@@ -113,8 +113,8 @@ def test_eight_neighbours_wait_a_shorter_window():
     assert Timing(tie_window=0.0).for_neighbours(8).tie_window == 0.0
 
 
-# random_map(24, 24, density=0.1, seed=1): from 7,18 the north-west neighbour crosses 4 ns
-# before the west one, which the free-space rank prefers but a wall on row 7 makes longer
+# random_map(24, 24, density=0.1, seed=1): from 7,18 the north-west neighbour is seen 5 ns
+# before the west one, which the free-space rank prefers but the obstacle at 7,16 makes longer
 RANDOM10_24 = from_free(make_map("random", 24, 24, seed=1, density=0.1), "random10-24")
 
 

@@ -10,14 +10,18 @@ inverter chains, ring oscillators and ripple-carry adders of NAND gates; B-sourc
 oscillators coupled by resistors, diode meshes and B-source inverter rings; RC trees and
 meshes. Each runs ``--runs`` times, interleaved, through ``ngspice -b -r out.raw`` and
 ``cnnpath simulate --stats`` (both writing binary rawfiles) as whole processes; the table
-gives medians of ngspice's wall and CPU time, cnnpath's whole process and its
-``engine_cpu_time``, the ratio engine CPU / ngspice CPU per netlist, and the median ratio.
+gives medians of ngspice's wall and CPU time, cnnpath's whole process, its
+``engine_cpu_time`` and, apart from it, the CPU time cnnpath spent loading libraries on first
+use (``import_cpu_time``: SciPy's modules; ``jit_cpu_time``: numba and its kernels' machine
+code), the ratio engine CPU / ngspice CPU per netlist, and the median ratio.
 ``--check`` compares, for the cases that have one, the first upward crossings of a node
 (inverter chains, rings, adders: half the supply; Roessler: x = 0) of both rawfiles, so the
 timings compare like with like. A netlist cnnpath fails on is listed as failed and left
 out of the medians. ``--baseline`` runs a second cnnpath, a source checkout DIR or a commit
 of this repository (unpacked to a temporary folder), in the same interleaved turns, and adds
-a table of both engines' CPU and whether their rawfiles are identical bit for bit.
+a table of both engines' CPU and whether their rawfiles are identical bit for bit; there
+the engine CPU includes the loading (``loaded``), as a baseline from before the loading was
+counted apart reports it.
 
 The second table (skipped with ``--no-arrays``) is the engine CPU of the room example
 (``cnnpath compile examples/room.png --target 5,5``) with MOS pass gates (``--gates mos``)
@@ -215,6 +219,11 @@ def crossings(raw, node, level):
     return t[k] + (level - v[k]) * (t[k + 1] - t[k]) / (v[k + 1] - v[k])
 
 
+def loaded(st):
+    """Engine CPU with the libraries loaded on first use (a stats file of any version)."""
+    return st["engine_cpu_time"] + st.get("import_cpu_time", 0.0) + st.get("jit_cpu_time", 0.0)
+
+
 def measure(name, work, runs, check, baseline=None):
     net = work / f"{name}.cir"
     elements, probe = write_case(name, net)
@@ -224,22 +233,27 @@ def measure(name, work, runs, check, baseline=None):
     def cnn(raw, st):
         return cnnpath_command() + ["simulate", str(net), "-o", str(raw), "-q", "--stats",
                                     str(st)]
-    ng, whole, eng, base = [], [], [], []
+    ng, whole, eng, loads, base = [], [], [], [], []
     for _ in range(runs):  # interleaved: all see the same load
         ng.append(timed(["ngspice", "-b", "-r", str(ng_raw), str(net)], work))
         try:
             if baseline is not None:
                 cpu = timed(["env", f"PYTHONPATH={baseline}"] + cnn(base_raw, base_stats),
                             work)[1]
-                base.append((json.loads(base_stats.read_text())["engine_cpu_time"], cpu))
+                base.append((loaded(json.loads(base_stats.read_text())), cpu))
             whole.append(timed(cnn(cnn_raw, stats), work))
         except RuntimeError as e:  # reported in the table, left out of the medians
             return dict(case=name, elements=elements, failed=str(e).splitlines()[-1])
-        eng.append(json.loads(stats.read_text())["engine_cpu_time"])
+        st = json.loads(stats.read_text())
+        eng.append(st["engine_cpu_time"])
+        loads.append((st.get("import_cpu_time", 0.0), st.get("jit_cpu_time", 0.0), loaded(st)))
     row = dict(case=name, elements=elements, ng_wall=statistics.median(p[0] for p in ng),
                ng_cpu=statistics.median(p[1] for p in ng),
                cnn_wall=statistics.median(p[0] for p in whole),
                cnn_cpu=statistics.median(p[1] for p in whole), engine=statistics.median(eng),
+               imports=statistics.median(p[0] for p in loads),
+               jit=statistics.median(p[1] for p in loads),
+               loaded=statistics.median(p[2] for p in loads),
                points_ng=read_header(str(ng_raw))[3], points_cnn=read_header(str(cnn_raw))[3])
     if base:
         a, b = read_raw(str(base_raw))[1], read_raw(str(cnn_raw))[1]
@@ -256,34 +270,38 @@ def measure(name, work, runs, check, baseline=None):
 
 def table(rows):
     head = ("| case | elements | points ngspice / cnnpath | ngspice wall / CPU | cnnpath wall / CPU "
-            "| engine CPU | engine / ngspice CPU | whole / ngspice wall |")
+            "| engine CPU | import / JIT CPU | engine / ngspice CPU | whole / ngspice wall |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     failed = [r for r in rows if "failed" in r]
     rows = [r for r in rows if "failed" not in r]
     for r in rows:
         lines.append(f"| {r['case']} | {r['elements']} | {r['points_ng']} / {r['points_cnn']} | "
                      f"{r['ng_wall']:.3f} / {r['ng_cpu']:.3f} | {r['cnn_wall']:.3f} / "
-                     f"{r['cnn_cpu']:.3f} | {r['engine']:.3f} | {r['engine'] / r['ng_cpu']:.1f} | "
+                     f"{r['cnn_cpu']:.3f} | {r['engine']:.3f} | {_loads(r)} | "
+                     f"{r['engine'] / r['ng_cpu']:.1f} | "
                      f"{r['cnn_wall'] / r['ng_wall']:.1f} |")
     for r in failed:
         lines.append(f"| {r['case']} | {r['elements']} | cnnpath failed: {r['failed']} |")
     e = statistics.median(r["engine"] / r["ng_cpu"] for r in rows)
     w = statistics.median(r["cnn_wall"] / r["ng_wall"] for r in rows)
     lines += ["", f"Median ratio over {len(rows)} netlists: engine CPU / ngspice CPU {e:.1f}, "
-              f"cnnpath / ngspice whole-process wall {w:.1f}. Times in seconds, medians."]
+              f"cnnpath / ngspice whole-process wall {w:.1f}. Times in seconds, medians; "
+              "engine CPU without the import / JIT CPU (libraries loaded on first use)."]
     based = [r for r in rows if "base_engine" in r]
     if based:
-        lines += ["", "| case | baseline engine CPU | engine CPU | baseline / now | baseline "
+        lines += ["", "| case | baseline engine CPU, loaded | engine CPU, loaded | baseline / now "
+                  "| baseline "
                   "whole CPU | whole CPU | rawfile identical |", "|---|---|---|---|---|---|---|"]
         for r in based:
-            lines.append(f"| {r['case']} | {r['base_engine']:.3f} | {r['engine']:.3f} | "
-                         f"{r['base_engine'] / r['engine']:.2f} | "
+            now = r.get("loaded", r["engine"])
+            lines.append(f"| {r['case']} | {r['base_engine']:.3f} | {now:.3f} | "
+                         f"{r['base_engine'] / now:.2f} | "
                          + (f"{r['base_cpu']:.3f} | " if "base_cpu" in r else "- | ")
                          + f"{r['cnn_cpu']:.3f} | "
                          f"{'yes' if r['base_same'] else 'NO'} |")
-        lines += ["", "Median baseline / now: "
-                  f"{statistics.median(r['base_engine'] / r['engine'] for r in based):.2f}; "
-                  "baseline engine CPU / ngspice CPU median "
+        gain = statistics.median(r["base_engine"] / r.get("loaded", r["engine"]) for r in based)
+        lines += ["", f"Median baseline / now: {gain:.2f} (engine CPU with the libraries "
+                  "loaded on first use); baseline loaded engine CPU / ngspice CPU median "
                   f"{statistics.median(r['base_engine'] / r['ng_cpu'] for r in based):.1f}."]
     checks = [r for r in rows if "check" in r]
     if checks:
@@ -293,6 +311,13 @@ def table(rows):
             na, nb, d = r["check"]
             lines.append(f"| {r['case']} | {na} / {nb} | {'-' if d is None else f'{d:.3g} s'} |")
     return "\n".join(lines)
+
+
+def _loads(row):
+    """The import / JIT CPU cell of a row ("-" for rows kept before they were measured)."""
+    if "imports" not in row:
+        return "-"
+    return f"{row['imports']:.3f} / {row['jit']:.3f}"
 
 
 def arrays(work, runs, tstop, baseline=None):

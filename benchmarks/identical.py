@@ -31,7 +31,8 @@ from test_determinism import EPOCH, JOBS, MAP, RUNNER  # noqa: E402
 
 SETTINGS = {"off": ("0", "0", "0"), "front": ("1", "0", "0"), "latent": ("1", "1", "0"),
             "on": ("1", "1", "1")}  # CNNPATH_FRONT, CNNPATH_LATENT, CNNPATH_JIT
-WALL = ("wall_time", "setup_time", "setup_cpu_time", "engine_cpu_time")  # measured, not computed
+WALL = ("wall_time", "setup_time", "setup_cpu_time", "engine_cpu_time", "import_cpu_time",
+        "jit_cpu_time", "process_cpu_time")  # measured, not computed
 
 
 def jobs(size):

@@ -18,6 +18,8 @@ where selected (the same values). exp, log and sqrt are the C library's in both 
 by tests/devices/test_mos_kernels.py on this machine's NumPy).
 """
 
+from cnnpath.netlist import loadclock
+
 START_LOADS = 1000  # MOSFET loads by the NumPy code before the kernel is loaded
 PER_LOAD = 2000  # instances that cost a NumPy load as much again as its fixed overhead
 _KERNEL = None  # the compiled load, False when unavailable, None before loading
@@ -45,10 +47,11 @@ def load_kernel(loads=0, setting=None, ahead=0.0):
                 return None
         _KERNEL = False
         try:
-            import numba  # noqa: F401
+            loadclock.numba()
         except ImportError:
             pass
         else:
-            from . import mos_jit
+            with loadclock.counted("jit"):
+                from . import mos_jit
             _KERNEL = mos_jit.load
     return _KERNEL or None

@@ -9,6 +9,7 @@ import numpy as np
 
 from cnnpath.mna import RawWriter, Simulator
 from cnnpath.mna.vectors import all_vectors, matching, saved
+from cnnpath.netlist import loadclock
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.fileio import check_writable, write_text_atomic
 from cnnpath.netlist.reader import read_file
@@ -57,6 +58,18 @@ def wrote_lines(output, writer, crossings_file, cross, names, stats_file):
     return lines
 
 
+def cpu_stats(cpu_setup, cpu_engine, setup_loads, engine_loads):
+    """The CPU keys of ``--stats`` (docs/engine.md, "Start-up"): setup and engine without the
+    libraries they loaded on first use, that loading by kind over both (``import_cpu_time``,
+    ``jit_cpu_time``), and the process's CPU so far. ``*_loads``: ``loadclock.since`` from the
+    start of the setup (so the setup's and the engine's together) and of the engine."""
+    setup_only = {k: v - engine_loads[k] for k, v in setup_loads.items()}
+    return dict(setup_cpu_time=cpu_setup - sum(setup_only.values()),
+                engine_cpu_time=cpu_engine - sum(engine_loads.values()),
+                import_cpu_time=setup_loads["import"], jit_cpu_time=setup_loads["jit"],
+                process_cpu_time=time.process_time())
+
+
 @click.command("simulate")
 @click.argument("netlist", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", type=click.Path(dir_okay=False),
@@ -70,7 +83,8 @@ def wrote_lines(output, writer, crossings_file, cross, names, stats_file):
 @click.option("--ascii", "ascii_", is_flag=True, help="Write the ASCII rawfile form instead of binary.")
 @click.option("--stats", "stats_file", type=click.Path(dir_okay=False),
               help="Write run statistics as JSON (points, Newton iterations computed and reused, "
-                   "factorizations, relaxation sweeps, wall time).")
+                   "factorizations, relaxation sweeps, wall and CPU time, the CPU of loading "
+                   "libraries on first use apart).")
 @click.option("--partial", is_flag=True,
               help="On Ctrl-C or a failed run, keep the points computed so far (title marked PARTIAL).")
 @click.option("--max-steps", type=int, default=None, help="Refuse to go past this many time points.")
@@ -86,7 +100,7 @@ def simulate_cmd(netlist, output, patterns, crossings_file, level, ascii_, stats
     The rawfile holds what ngspice 39 writes for the netlist: every vector, or those its
     .save cards list (in their order), or those --save selects.
     """
-    t_setup, cpu_setup = time.perf_counter(), time.process_time()
+    t_setup, cpu_setup, loads0 = time.perf_counter(), time.process_time(), loadclock.snapshot()
     if output is None and crossings_file is None:
         raise NetlistError("give --output OUT.raw, --crossings FILE.npy or both")
     if level is not None and crossings_file is None:
@@ -121,7 +135,7 @@ def simulate_cmd(netlist, output, patterns, crossings_file, level, ascii_, stats
         writer = RawWriter(output, circuit.title or netlist, raw_names, raw_types, ascii=ascii_)
     bar = Progress(tr.tstop, label="simulate", quiet=quiet)
     t_setup, cpu_setup = time.perf_counter() - t_setup, time.process_time() - cpu_setup
-    cpu_engine = time.process_time()
+    cpu_engine, loads1 = time.process_time(), loadclock.snapshot()
     buf = []
 
     def on_point(t, x):  # the engine never changes a point's vector after handing it over
@@ -151,6 +165,7 @@ def simulate_cmd(netlist, output, patterns, crossings_file, level, ascii_, stats
             writer.abort()
         raise
     cpu_engine = time.process_time() - cpu_engine
+    setup_loads, engine_loads = loadclock.since(loads0), loadclock.since(loads1)
     try:
         if writer is not None:
             flush()
@@ -163,7 +178,8 @@ def simulate_cmd(netlist, output, patterns, crossings_file, level, ascii_, stats
     if writer is not None:
         writer.close()
     bar.close()
-    st = dict(res.stats, setup_time=t_setup, setup_cpu_time=cpu_setup, engine_cpu_time=cpu_engine)
+    st = dict(res.stats, setup_time=t_setup, **cpu_stats(cpu_setup, cpu_engine, setup_loads,
+                                                         engine_loads))
     if stats_file:
         write_text_atomic(stats_file, json.dumps(st, indent=2, sort_keys=True) + "\n")
     if not quiet:

@@ -35,6 +35,7 @@ numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 import time
 
 from cnnpath.devices import mos_kernels
+from cnnpath.netlist import loadclock
 
 from . import accel
 
@@ -77,11 +78,12 @@ def kernels(size=None, work=0.0):
         _KERNELS = False
         t0 = time.perf_counter()
         try:
-            import numba  # noqa: F401
+            loadclock.numba()
         except ImportError:
             pass
         else:
-            from . import jitkernels
+            with loadclock.counted("jit"):
+                from . import jitkernels
             _KERNELS = jitkernels
         LOAD_TIME[0] += time.perf_counter() - t0
     return _KERNELS or None

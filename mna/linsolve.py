@@ -13,6 +13,7 @@ import numpy as np
 
 from cnnpath.netlist.errors import SimulationError
 
+from . import scipy_ext
 from .dominant import DominantJacobian
 from .kernels import finite
 from .sparse_lu import factorize, factorize_pivoting, lapack
@@ -429,8 +430,8 @@ class _Columns:
 
 def describe_singular(system, data):
     """Name a node that has no path to ground through the Jacobian's nonzero couplings."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
+    sp = scipy_ext.imported("scipy.sparse")
+    connected_components = scipy_ext.imported("scipy.sparse.csgraph").connected_components
 
     n = system.n
     m = system.matrix(data).tocoo()

@@ -95,8 +95,7 @@ def _patterns(n, bp, bi, options):
     ascending) of the permuted matrix's elimination with its diagonal as pivots, from
     SuperLU's factors of the pattern with a dominant diagonal and every entry nonzero (so
     no entry cancels and no row is exchanged); None if SuperLU reorders it all the same."""
-    from scipy.sparse import csc_array
-
+    csc_array = scipy_ext.imported("scipy.sparse").csc_array
     gstrf = scipy_ext.load("scipy.sparse.linalg._dsolve._superlu").gstrf
     rows = bi.astype(np.intc)
     cols = np.repeat(np.arange(n), np.diff(bp))

@@ -44,7 +44,7 @@ def _entry():
     global _GSTRF
     if _GSTRF is None:
         try:
-            from scipy.sparse import csc_array
+            csc_array = scipy_ext.imported("scipy.sparse").csc_array
             _GSTRF = (scipy_ext.load("scipy.sparse.linalg._dsolve._superlu").gstrf, csc_array)
         except (ImportError, AttributeError):
             _GSTRF = False
@@ -175,7 +175,7 @@ def factorize_sparse(system, data):
                      ilu=False, options=dict(OPTIONS))
     import warnings
 
-    import scipy.sparse.linalg as sla
+    sla = scipy_ext.imported("scipy.sparse.linalg")
     opts = dict(OPTIONS)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -189,7 +189,7 @@ def factorize_pivoting(system, data):
     Raises RuntimeError when the matrix is singular."""
     import warnings
 
-    import scipy.sparse.linalg as sla
+    sla = scipy_ext.imported("scipy.sparse.linalg")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return sla.splu(system.matrix(data), permc_spec="COLAMD", diag_pivot_thresh=1.0)

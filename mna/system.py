@@ -19,7 +19,7 @@ from cnnpath.netlist.blocks import NameIndex, Names
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.model import GROUND
 
-from . import jit
+from . import jit, scipy_ext
 from .kernels import (Csr, DiagonalLayout, DiagonalMatrix, adder, compact_index,
                       compact_signs, finite, index_dtype)
 from .nl_stamps import GroupStamps
@@ -309,8 +309,7 @@ class System:
         The pattern is checked once; each matrix is a shallow copy of that one with its own
         data (scipy's constructor checks the index arrays every time: 8x slower on 250
         unknowns, and the LU path builds one matrix a factorisation)."""
-        import scipy.sparse as sp
-
+        sp = scipy_ext.imported("scipy.sparse")
         tpl = self._template()
         data = np.asarray(data)
         if tpl is False or data.dtype != np.float64 or data.shape != (self.nnz,) or \
@@ -324,8 +323,7 @@ class System:
         """The CSC matrix of the pattern (zeros), or False when the pattern is not canonical."""
         tpl = self._csc
         if tpl is None:
-            import scipy.sparse as sp
-
+            sp = scipy_ext.imported("scipy.sparse")
             tpl = sp.csc_matrix((np.zeros(self.nnz), self.indices, self.indptr),
                                 shape=(self.n, self.n))
             # sorted without duplicates (np.unique): nothing may rewrite the shared index

@@ -1,6 +1,7 @@
 """``cnnpath simulate`` end to end: rawfiles ngspice can load, stats JSON, bad input."""
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -18,7 +19,8 @@ from cnnpath.netlist.reader import read_file
 
 RC = next(c for c in CASES if c.name == "rc_pulse_trap").netlist
 STATS_KEYS = {"accepted", "rejected", "newton_iterations", "factorizations", "wall_time",
-              "setup_time", "setup_cpu_time", "engine_cpu_time"}
+              "setup_time", "setup_cpu_time", "engine_cpu_time", "import_cpu_time",
+              "jit_cpu_time", "process_cpu_time"}
 
 
 def simulate(*args):
@@ -101,6 +103,26 @@ def test_console_script_runs_the_whole_process(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert read_raw(out)[1].shape[1] == 4
+
+
+def test_stats_count_library_loading_apart(tmp_path):
+    """A fresh process whose 150-unknown ladder needs SuperLU: loading SciPy's modules is
+    ``import_cpu_time``, not ``engine_cpu_time``; the parts fit inside the process's CPU."""
+    lines = ["ladder", "v1 n0 0 PULSE(0 1 1n 1n 1n 20n 50n)"]
+    lines += [f"r{k} n{k} n{k + 1} 100\nc{k} n{k + 1} 0 1p" for k in range(150)]
+    net = tmp_path / "ladder.cir"
+    net.write_text("\n".join(lines + [".tran 1n 40n", ".end"]) + "\n")
+    st = tmp_path / "stats.json"
+    p = subprocess.run([sys.executable, "-m", "cnnpath", "simulate", str(net), "-o",
+                        str(tmp_path / "l.raw"), "-q", "--stats", str(st)],
+                       capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, CNNPATH_JIT="0"))
+    assert p.returncode == 0, p.stderr
+    stats = json.loads(st.read_text())
+    assert stats["import_cpu_time"] > 0 and stats["jit_cpu_time"] == 0
+    parts = ("setup_cpu_time", "engine_cpu_time", "import_cpu_time")
+    assert all(stats[k] > 0 for k in parts)
+    assert sum(stats[k] for k in parts) <= stats["process_cpu_time"]
 
 
 # ----------------------------------------------------------------------------- bad input

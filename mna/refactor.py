@@ -95,7 +95,6 @@ def _patterns(n, bp, bi, options):
     ascending) of the permuted matrix's elimination with its diagonal as pivots, from
     SuperLU's factors of the pattern with a dominant diagonal and every entry nonzero (so
     no entry cancels and no row is exchanged); None if SuperLU reorders it all the same."""
-    csc_array = scipy_ext.imported("scipy.sparse").csc_array
     gstrf = scipy_ext.load("scipy.sparse.linalg._dsolve._superlu").gstrf
     rows = bi.astype(np.intc)
     cols = np.repeat(np.arange(n), np.diff(bp))
@@ -103,22 +102,32 @@ def _patterns(n, bp, bi, options):
     vals[rows == cols] = 4.0 * n
     opts = dict(options, ColPerm="NATURAL")
     lu = gstrf(n, len(rows), vals, rows, bp.astype(np.intc),
-                        csc_construct_func=csc_array, ilu=False, options=opts)
+                csc_construct_func=_sorted_pattern, ilu=False, options=opts)
     ident = np.arange(n)
     if not (np.array_equal(lu.perm_r, ident) and np.array_equal(lu.perm_c, ident)):
         return None
-    L, U = lu.L.tocsc(), lu.U.tocsc()
-    L.sort_indices()
-    U.sort_indices()
-    lcols = np.repeat(ident, np.diff(L.indptr))
-    low = L.indices > lcols  # the unit diagonal is implicit
+    (lindptr, lindices), (uindptr, uindices) = lu.L, lu.U
+    lcols = np.repeat(ident, np.diff(lindptr))
+    low = lindices > lcols  # the unit diagonal is implicit
     lp = np.concatenate(([0], np.cumsum(np.bincount(lcols[low], minlength=n))))
-    up, ui = U.indptr.astype(np.int64), U.indices.astype(np.int64)
+    up, ui = uindptr.astype(np.int64), uindices.astype(np.int64)
     ucols = np.repeat(ident, np.diff(up))
     if np.any(np.diff(up) < 1) or not np.array_equal(ui[up[1:] - 1], ident) or \
             np.any(ui > ucols):
         return None
-    held = np.concatenate((lcols[low] * n + L.indices[low], ucols * n + ui))
+    held = np.concatenate((lcols[low] * n + lindices[low], ucols * n + ui))
     if not np.all(np.isin(cols * n + bi, held)):
         return None
-    return lp.astype(np.int64), L.indices[low].astype(np.int64), up, ui
+    return lp.astype(np.int64), lindices[low].astype(np.int64), up, ui
+
+
+def _sorted_pattern(arrays, shape):
+    """SuperLU's ``csc_construct_func`` for a factor whose pattern alone is read: (indptr,
+    row indices ascending within each column), as ``csc_array(...).sort_indices()`` leaves
+    them, without importing ``scipy.sparse``. SuperLU hands over arrays longer than the
+    factor (``indptr[-1]`` entries are its own)."""
+    _, indices, indptr = arrays
+    indptr = np.asarray(indptr)
+    indices = np.asarray(indices)[:indptr[-1]]
+    cols = np.repeat(np.arange(shape[1]), np.diff(indptr))
+    return indptr, indices[np.lexsort((indices, cols))]

@@ -44,11 +44,17 @@ def _entry():
     global _GSTRF
     if _GSTRF is None:
         try:
-            csc_array = scipy_ext.imported("scipy.sparse").csc_array
-            _GSTRF = (scipy_ext.load("scipy.sparse.linalg._dsolve._superlu").gstrf, csc_array)
+            _GSTRF = (scipy_ext.load("scipy.sparse.linalg._dsolve._superlu").gstrf, _csc_array)
         except (ImportError, AttributeError):
             _GSTRF = False
     return _GSTRF
+
+
+def _csc_array(*args, **kwargs):
+    """``scipy.sparse.csc_array``, imported at its first call: SuperLU builds its factors
+    ``L`` and ``U`` with it only when they are read, which the engine never does (a small
+    circuit's run need not import ``scipy.sparse``)."""
+    return scipy_ext.imported("scipy.sparse").csc_array(*args, **kwargs)
 
 
 def factorize(system, data):

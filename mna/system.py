@@ -236,6 +236,7 @@ class System:
         slots = st.build()
         self.indices, self.indptr, self.nnz = st.indices, st.indptr, st.nnz
         self._csc = None  # matrix()'s checked pattern, built on first use
+        self._canonical = None  # canonical()'s answer, found on first use
         self._matvec_layout = None  # matvec_form's DiagonalLayout or CSR arrays, on first use
         self._nl_last = None  # (x_ext, its copy, nonlinear(x_ext)) of the last evaluation
         self._no_nonlinear = (_read_only(np.zeros(self.n)), [])  # ``nonlinear``, no device
@@ -332,8 +333,14 @@ class System:
         return tpl
 
     def canonical(self):
-        """True when the pattern's columns are sorted without duplicates (checked once)."""
-        return self._template() is not False
+        """True when the pattern's columns are sorted without duplicates (checked once, as
+        SciPy's ``has_canonical_format`` checks it, without building a SciPy matrix)."""
+        if self._canonical is None:
+            ptr, ind = self.indptr, self.indices
+            cols = np.repeat(np.arange(self.n), np.diff(ptr))
+            self._canonical = bool(np.all(np.diff(ptr) >= 0) and
+                                   np.all((np.diff(cols) > 0) | (np.diff(ind) > 0)))
+        return self._canonical
 
     def nl_jacobian(self, ders):
         """``NlJacobian`` at these derivative arrays."""

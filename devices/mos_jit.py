@@ -90,13 +90,17 @@ def _junction(v, isat, vt, gmin):
 
 
 @njit(cache=True)
-def load(init, xfact, x_ext, d, g, s, b, typ, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs, s1vds,
-         s1von, s2vbs, s2vgs, s2vds, s2von, tvto, vt, vcrit, sat_cur, gmin,
-         beta, lam, gamma, tphi, tvbi, new, limited, val, der):
+def load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs, s1vds,
+         s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der):
     """One load: ``init`` 0 (from the iterate), 1 (junction start) or 2 (prediction with
-    ``xfact``); s0*, s1*, s2*: the states (vbs, vgs, vds, von) of the last load and the two
-    last accepted points; writes the load's state into
-    ``new`` (4, k), ``limited`` (k,), the row currents ``val`` (3k,) and ``der`` (3k, 4)."""
+    ``xfact``); ``nodes`` (4, k): the d, g, s, b unknowns; ``par`` (9, k): the rows of
+    ``mos_kernels.PARAMETERS``; s0*, s1*, s2*: the states (vbs, vgs, vds, von) of the last load and the
+    two last accepted points; writes the load's state into
+    ``new`` (4, k), ``limited`` (k,), the row currents ``val`` (3k,) and ``der`` (3k, 4).
+    (Two stacked arrays rather than thirteen: each argument costs the call its dispatch.)"""
+    d, g, s, b = nodes[0], nodes[1], nodes[2], nodes[3]
+    typ, tvto, vcrit, sat_cur, beta = par[0], par[1], par[2], par[3], par[4]
+    lam, gamma, tphi, tvbi = par[5], par[6], par[7], par[8]
     k = d.shape[0]
     for i in range(k):
         t = typ[i]

@@ -22,6 +22,8 @@ from cnnpath.netlist import loadclock
 
 START_LOADS = 1000  # MOSFET loads by the NumPy code before the kernel is loaded
 PER_LOAD = 2000  # instances that cost a NumPy load as much again as its fixed overhead
+# the rows of the compiled load's parameter array: ``devices.mosfet.MosGroup``'s attributes
+PARAMETERS = ("type", "tvto", "vcrit", "sat_cur", "beta", "lam", "gamma", "tphi", "tvbi")
 _KERNEL = None  # the compiled load, False when unavailable, None before loading
 _loads = 0
 

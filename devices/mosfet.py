@@ -24,7 +24,7 @@ import numpy as np
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.mos_cards import instance_values, model_values
 
-from .mos_kernels import load_size
+from .mos_kernels import PARAMETERS, load_size
 
 BOLTZ = 1.38064852e-23
 CHARGE = 1.6021766208e-19
@@ -206,6 +206,7 @@ class MosGroup:
     # load_kernel`` with the engine's switch, handed down by ``use_kernel``); None: the NumPy
     # load only
     kernel_loader = None
+    _packed = None  # (nodes (4, k), parameters (9, k)) of the compiled load, on its first use
 
     def use_kernel(self, loader):
         """Take the compiled load from ``loader(loads)`` when it gives one (the engine's)."""
@@ -347,16 +348,19 @@ class MosGroup:
         mode, xfact = (0, 0.0) if init is None else (1, 0.0) if init[0] == "jct" \
             else (2, float(init[1]))
         k = self._k
-        states = [st[name] for st in (self.state0, self.state1, self.state2)
-                  for name in _STATE]
+        if self._packed is None:  # the kernel's node and parameter arrays, stacked once
+            self._packed = (np.stack([self.d, self.g, self.s, self.b]),
+                            np.stack([getattr(self, n) for n in PARAMETERS]))
+        nodes, par = self._packed
+        s0, s1, s2 = self.state0, self.state1, self.state2
         new = np.empty((4, k))
         limited = np.empty(k, bool)
         val = np.empty(3 * k)
         der = np.empty((3 * k, 4))
-        kernel(mode, xfact, np.ascontiguousarray(x_ext, float), self.d, self.g, self.s,
-               self.b, self.type, *states, self.tvto, self.vt, self.vcrit, self.sat_cur,
-               self.gmin, self.beta, self.lam, self.gamma, self.tphi, self.tvbi, new,
-               limited, val, der)
+        kernel(mode, xfact, np.ascontiguousarray(x_ext, float), nodes, par,
+               s0["vbs"], s0["vgs"], s0["vds"], s0["von"], s1["vbs"], s1["vgs"], s1["vds"],
+               s1["von"], s2["vbs"], s2["vgs"], s2["vds"], s2["von"], self.vt, self.gmin,
+               new, limited, val, der)
         for j, name in enumerate(_STATE):
             self.state0[name] = new[j]
         self.limited = limited

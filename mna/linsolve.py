@@ -64,6 +64,7 @@ class LinearSolver:
         self._jlin = None
         self._jlin_diag = None
         self._cache = {}  # linear-part key -> (lu, jnl_ref, w, w_max, Woodbury columns)
+        self._cache_clean = None  # when not None: the linear version of every key in ``_cache``
         self._pattern = None  # (off-diagonal mask, column of each slot): the LU path's, on use
         self._reset_update()
         self.dominant = DominantJacobian(system)
@@ -265,8 +266,10 @@ class LinearSolver:
 
     def _keep(self):
         version = self.system.linear_version
-        for key in [k for k in self._cache if k[1] != version]:
-            del self._cache[key]  # element values changed: never valid again
+        if version != self._cache_clean:  # else no key of another version is held
+            for key in [k for k in self._cache if k[1] != version]:
+                del self._cache[key]  # element values changed: never valid again
+        self._cache_clean = version if self.lin_key[1] == version else None
         self._cache.pop(self.lin_key, None)
         self._cache[self.lin_key] = (self.lu, self.jnl_ref, self.w, getattr(self, "w_max", 0.0),
                                      self._zcol)

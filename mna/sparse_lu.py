@@ -37,6 +37,7 @@ from .refactor import Refactor
 OPTIONS = dict(DiagPivotThresh=0.001, ColPerm="MMD_AT_PLUS_A", PanelSize=1, Relax=1,
                SymmetricMode=True, Equil=False)
 _GSTRF = None  # (gstrf, csc_array) or False, found on first use
+_LU_JIT = None  # ``mna.lu_jit`` once the compiled MOS load has asked for it
 DENSE_MAX = 96  # unknowns up to which the LU is dense (LAPACK)
 
 
@@ -102,12 +103,14 @@ RETRY = 64
 def _refactor_kernels(system):
     """``mna.lu_jit`` when ``system`` has MOSFETs whose compiled load is in use (the same
     switch and start, ``mna.jit.mos_kernel``), else None."""
+    global _LU_JIT
     mos = getattr(system, "mos", None)
     if mos is None or mos.kernel_loader is None or mos.kernel_loader(0) is None:
         return None
-    from . import lu_jit
-
-    return lu_jit
+    if _LU_JIT is None:  # imported once: an import statement costs every factorisation
+        from . import lu_jit
+        _LU_JIT = lu_jit
+    return _LU_JIT
 
 
 class DenseLU:

@@ -94,9 +94,9 @@ def load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vg
          s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der):
     """One load: ``init`` 0 (from the iterate), 1 (junction start) or 2 (prediction with
     ``xfact``); ``nodes`` (4, k): the d, g, s, b unknowns; ``par`` (9, k): the rows of
-    ``mos_kernels.PARAMETERS``; s0*, s1*, s2*: the states (vbs, vgs, vds, von) of the last load and the
-    two last accepted points; writes the load's state into
-    ``new`` (4, k), ``limited`` (k,), the row currents ``val`` (3k,) and ``der`` (3k, 4).
+    ``mos_kernels.PARAMETERS``; s0*, s1*, s2*: the states (vbs, vgs, vds, von) of the last
+    load and the two last accepted points; writes the load's state into ``new`` (4, k),
+    ``limited`` (k,), the row currents ``val`` (3k,) and ``der`` (3k, 4).
     (Two stacked arrays rather than thirteen: each argument costs the call its dispatch.)"""
     d, g, s, b = nodes[0], nodes[1], nodes[2], nodes[3]
     typ, tvto, vcrit, sat_cur, beta = par[0], par[1], par[2], par[3], par[4]

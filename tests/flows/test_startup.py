@@ -53,6 +53,37 @@ def test_simulate_of_a_small_diode_circuit_loads_no_scipy_package(tmp_path):
     assert json.loads((tmp_path / "d.json").read_text())["woodbury_columns"] > 0
 
 
+def test_sparse_lu_and_kept_pivot_order_load_no_scipy_package(tmp_path):
+    """SuperLU (a 150-node ladder: more unknowns than the dense LU takes) and a MOS chain's
+    kept pivot order (its factors' patterns read once) run without importing scipy.sparse;
+    numba comes for the chain's compiled load only (``CNNPATH_JIT=1``)."""
+    lines = ["ladder", "v1 n0 0 PULSE(0 1 1n 1n 1n 20n 50n)"]
+    lines += [f"r{k} n{k} n{k + 1} 100\nc{k} n{k + 1} 0 1p" for k in range(150)]
+    (tmp_path / "l.cir").write_text("\n".join(lines + [".tran 1n 10n", ".end"]) + "\n")
+    code, heavy = _run_cli(["simulate", "l.cir", "-o", "l.raw", "-q", "--stats", "l.json"],
+                           tmp_path)
+    assert code == 0 and heavy == []
+    assert json.loads((tmp_path / "l.json").read_text())["factorizations"] > 0
+    lines = ["chain", "vdd vdd 0 1.8", "vin i0 0 PULSE(0 1.8 0.2n 0.1n 0.1n 2n 4n)"]
+    for k in range(8):
+        lines += [f"mp{k} i{k + 1} i{k} vdd vdd pch w=2u l=0.18u",
+                  f"mn{k} i{k + 1} i{k} 0 0 nch w=1u l=0.18u", f"c{k} i{k + 1} 0 5f"]
+    lines += [".model nch nmos (level=1 vto=0.45 kp=120u)",
+              ".model pch pmos (level=1 vto=-0.45 kp=40u)", ".tran 10p 3n", ".end"]
+    (tmp_path / "m.cir").write_text("\n".join(lines) + "\n")
+    env = dict(os.environ, CNNPATH_JIT="1")
+    code = ("import sys\nfrom cnnpath.flows.cli import main\n"
+            "sys.argv = ['cnnpath', 'simulate', 'm.cir', '-o', 'm.raw', '-q']\n"
+            "try:\n    main()\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in sys.modules if m.startswith('scipy.sparse') and "
+            "not m.startswith('scipy.sparse.linalg._dsolve') and "
+            "m != 'scipy.sparse._sparsetools'),"
+            " 'cnnpath.mna.lu_jit' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=tmp_path, check=True, env=env)
+    assert out.stdout.split() == ["[]", "True"], out.stdout + out.stderr
+
+
 def test_solve_of_a_small_map_loads_no_scipy_package(tmp_path):
     (tmp_path / "m.txt").write_text(".....\n.#.#.\n.....\n.#.#.\n.....\n")
     code, heavy = _run_cli(["solve", "m.txt", "--start", "0,0", "--target", "4,4",

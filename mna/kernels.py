@@ -182,6 +182,10 @@ def distinct(a, mark):
     return a[mark[a] == k]
 
 
+_SUM = np.add.reduce  # ``a.sum()`` of a vector without its Python-level wrapper
+
+
 def finite(a):
-    """True when every entry is finite (a sum is; a huge finite sum falls back to the test)."""
-    return math.isfinite(float(a.sum())) or bool(np.isfinite(a).all())
+    """True when every entry of the vector ``a`` is finite (a sum is; a huge finite sum
+    falls back to the test)."""
+    return math.isfinite(_SUM(a, axis=None)) or bool(np.isfinite(a).all())

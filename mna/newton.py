@@ -226,7 +226,9 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
         else:
             if not same:
                 solver.prepare(jl_data, lin_key, ders, jnl)
-            hi = tv.hi if tv is not None else float(abs_x.max(initial=0.0))
+            # the scale of the dominant solve (the LU's solve does not read it)
+            hi = tv.hi if tv is not None else float(abs_x.max(initial=0.0)) \
+                if solver.mode == "dominant" else 0.0
             # updates provably below front.BUDGET of every unknown's tolerance may be left
             # out where the sweeps need not reach (``mna.front``)
             floor = TolVec(tol, abs_x, front.BUDGET,

@@ -19,7 +19,9 @@ code), the ratio engine CPU / ngspice CPU per netlist, and the median ratio.
 timings compare like with like. A netlist cnnpath fails on is listed as failed and left
 out of the medians. ``--baseline`` runs a second cnnpath, a source checkout DIR or a commit
 of this repository (unpacked to a temporary folder), in the same interleaved turns, and adds
-a table of both engines' CPU and whether their rawfiles are identical bit for bit; there
+a table of both engines' CPU and whether their rawfiles are identical bit for bit (a MOS
+netlist runs once through each first, untimed, so that a fresh checkout's numba kernels are
+compiled into its cache before the timed runs load them from it); there
 the engine CPU includes the loading (``loaded``), as a baseline from before the loading was
 counted apart reports it.
 
@@ -357,6 +359,17 @@ def arrays(work, runs, tstop, baseline=None):
     return "\n".join(out)
 
 
+def warm(work, baseline=None):
+    """Run a MOS netlist once through cnnpath (and the baseline) with every kernel on
+    (``CNNPATH_JIT=1``): a fresh checkout compiles numba's kernels into its cache at their
+    first use, which no timed run should pay (later processes load them from the cache)."""
+    net, raw = work / "warm.cir", work / "warm.raw"
+    write_case("inv_40", net)
+    for prefix in ([], ["env", f"PYTHONPATH={baseline}"]) if baseline else ([],):
+        timed(prefix + ["env", "CNNPATH_JIT=1"] + cnnpath_command()
+              + ["simulate", str(net), "-o", str(raw), "-q"], work)
+
+
 def checkout(commit, folder):
     """The files of ``commit`` of this repository in ``folder`` (created): a source tree
     that ``PYTHONPATH`` makes the imported cnnpath."""
@@ -394,6 +407,7 @@ def main():
         work.mkdir(parents=True, exist_ok=True)
         if args.baseline is not None and not Path(args.baseline).is_dir():
             args.baseline = checkout(args.baseline, Path(tmp) / "baseline")
+        warm(work, args.baseline)
         parts = []
         if not args.only_arrays:
             rows = []

@@ -7,15 +7,17 @@ rawfile writer's) to ``CPU[kind]``: ``"import"`` for a library's modules, ``"jit
 numba's import and for loading (or compiling) its machine code. ``numba()`` imports numba
 under ``"jit"`` and from then counts every acquisition of numba's compiler lock, inside which
 numba loads a cached kernel's machine code or compiles it at the kernel's first call with new
-argument types. Nested counts add once, to the outermost kind. ``snapshot()`` is the totals
-so far; a caller subtracts two snapshots to get what a stretch of work spent loading.
+argument types. Nested counts add once, to the outermost kind; each thread counts its own.
+``snapshot()`` is the totals so far; a caller subtracts two snapshots to get what a stretch of
+work spent loading.
 """
 
 import contextlib
+import threading
 import time
 
 CPU = {"import": 0.0, "jit": 0.0}  # thread CPU seconds spent loading, by kind
-_open = []  # [kind, start] of the outermost count in progress (at most one)
+_local = threading.local()  # per thread: its outermost count's start, its depth in numba's lock
 _watching = []  # numba's lock listener once installed
 
 
@@ -31,16 +33,17 @@ def counted(kind):
 
 
 def _start():
-    """Open a count; True when it is the outermost (the one that adds)."""
-    if _open:
+    """Open a count in this thread; True when it is the outermost (the one that adds)."""
+    if getattr(_local, "start", None) is not None:
         return False
-    _open.append(time.thread_time())
+    _local.start = time.thread_time()
     return True
 
 
 def _stop(kind, outer):
     if outer:
-        CPU[kind] += time.thread_time() - _open.pop()
+        CPU[kind] += time.thread_time() - _local.start
+        _local.start = None
 
 
 def snapshot():
@@ -68,18 +71,17 @@ def _lock_listener():
     """A listener counting the time numba holds its (reentrant) compiler lock as ``"jit"``."""
     from numba.core import event
 
-    class Lock(event.Listener):
-        depth, outer = 0, False
-
+    class Lock(event.Listener):  # the events come from the thread taking the lock
         def on_start(self, ev):
-            self.depth += 1
-            if self.depth == 1:
-                self.outer = _start()
+            depth = getattr(_local, "depth", 0) + 1
+            _local.depth = depth
+            if depth == 1:
+                _local.outer = _start()
 
         def on_end(self, ev):
-            self.depth -= 1
-            if self.depth == 0:
-                _stop("jit", self.outer)
+            _local.depth -= 1
+            if _local.depth == 0:
+                _stop("jit", _local.outer)
 
     listener = Lock()
     event.register("numba:compiler_lock", listener)

@@ -1,5 +1,6 @@
 """``netlist.loadclock``: the CPU time of libraries loaded on first use, counted once."""
 
+import threading
 import time
 
 import pytest
@@ -31,6 +32,24 @@ def test_a_failed_import_still_counts():
             spin(0.01)
             import cnnpath_no_such_module  # noqa: F401
     assert loadclock.since(before)["import"] >= 0.01
+
+
+def test_threads_count_their_own_loads():
+    """Two threads loading at once both count (each its own CPU), none is lost."""
+    before = loadclock.snapshot()
+    go = threading.Barrier(2)
+
+    def load():
+        with loadclock.counted("import"):
+            go.wait()
+            spin(0.02)
+
+    threads = [threading.Thread(target=load) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert loadclock.since(before)["import"] >= 0.04
 
 
 def test_numba_compiles_count_as_jit():

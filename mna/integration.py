@@ -136,7 +136,7 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
     np.maximum(work, abstol, out=work)
     tol *= trtol
     tol /= work
-    k = int(np.argmin(tol))
+    k = int(tol.argmin())  # the method: np.argmin's Python wrapper costs each point
     d = tol[k]
     if order == 2:
         d = np.sqrt(d)

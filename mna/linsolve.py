@@ -207,7 +207,7 @@ class LinearSolver:
         else:
             s = self.system
             rows = s.indices[nz]
-            if np.any(s.diag_slots[rows] != nz):  # an off-diagonal change: refactor
+            if (s.diag_slots[rows] != nz).any():  # an off-diagonal change: refactor
                 return self.factor(jl_data + jnl.data, lin_key, ders, jnl)
             new = [r for r in rows.tolist() if r not in self._zcol]
             if len(new) > self.NEW_MAX or len(self._zcol) + len(new) > self.TOTAL_MAX:
@@ -369,7 +369,7 @@ class LinearSolver:
             dj = jnl.data - self.jnl_ref
             nz = np.flatnonzero(dj)
             rows = self.system.indices[nz]
-            if np.all(self.system.diag_slots[rows] == nz):
+            if (self.system.diag_slots[rows] == nz).all():
                 beta = self._beta_diag(rows, dj[nz])
             else:
                 # |dJ| @ w summed column by column, as SciPy's CSC product sums it
@@ -380,7 +380,7 @@ class LinearSolver:
         bound = fmax / (1.0 - beta)
         if bound * self.w_max <= tolvec.floor:
             return True
-        return bool(np.all(bound * w <= tolvec.full))
+        return bool((bound * w <= tolvec.full).all())
 
     def _dominant_converged(self, F, jnl, tolvec):
         if jnl is None:

@@ -13,6 +13,7 @@ import numpy as np
 
 from cnnpath.netlist.errors import SimulationError
 
+from . import scipy_ext
 from .dominant import DominantJacobian
 from .kernels import finite
 from .sparse_lu import factorize, factorize_pivoting, lapack
@@ -63,6 +64,7 @@ class LinearSolver:
         self._jlin = None
         self._jlin_diag = None
         self._cache = {}  # linear-part key -> (lu, jnl_ref, w, w_max, Woodbury columns)
+        self._cache_clean = None  # when not None: the linear version of every key in ``_cache``
         self._pattern = None  # (off-diagonal mask, column of each slot): the LU path's, on use
         self._reset_update()
         self.dominant = DominantJacobian(system)
@@ -205,7 +207,7 @@ class LinearSolver:
         else:
             s = self.system
             rows = s.indices[nz]
-            if np.any(s.diag_slots[rows] != nz):  # an off-diagonal change: refactor
+            if (s.diag_slots[rows] != nz).any():  # an off-diagonal change: refactor
                 return self.factor(jl_data + jnl.data, lin_key, ders, jnl)
             new = [r for r in rows.tolist() if r not in self._zcol]
             if len(new) > self.NEW_MAX or len(self._zcol) + len(new) > self.TOTAL_MAX:
@@ -264,8 +266,10 @@ class LinearSolver:
 
     def _keep(self):
         version = self.system.linear_version
-        for key in [k for k in self._cache if k[1] != version]:
-            del self._cache[key]  # element values changed: never valid again
+        if version != self._cache_clean:  # else no key of another version is held
+            for key in [k for k in self._cache if k[1] != version]:
+                del self._cache[key]  # element values changed: never valid again
+        self._cache_clean = version if self.lin_key[1] == version else None
         self._cache.pop(self.lin_key, None)
         self._cache[self.lin_key] = (self.lu, self.jnl_ref, self.w, getattr(self, "w_max", 0.0),
                                      self._zcol)
@@ -365,7 +369,7 @@ class LinearSolver:
             dj = jnl.data - self.jnl_ref
             nz = np.flatnonzero(dj)
             rows = self.system.indices[nz]
-            if np.all(self.system.diag_slots[rows] == nz):
+            if (self.system.diag_slots[rows] == nz).all():
                 beta = self._beta_diag(rows, dj[nz])
             else:
                 # |dJ| @ w summed column by column, as SciPy's CSC product sums it
@@ -376,7 +380,7 @@ class LinearSolver:
         bound = fmax / (1.0 - beta)
         if bound * self.w_max <= tolvec.floor:
             return True
-        return bool(np.all(bound * w <= tolvec.full))
+        return bool((bound * w <= tolvec.full).all())
 
     def _dominant_converged(self, F, jnl, tolvec):
         if jnl is None:
@@ -429,8 +433,8 @@ class _Columns:
 
 def describe_singular(system, data):
     """Name a node that has no path to ground through the Jacobian's nonzero couplings."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
+    sp = scipy_ext.imported("scipy.sparse")
+    connected_components = scipy_ext.imported("scipy.sparse.csgraph").connected_components
 
     n = system.n
     m = system.matrix(data).tocoo()

@@ -37,6 +37,7 @@ from .refactor import Refactor
 OPTIONS = dict(DiagPivotThresh=0.001, ColPerm="MMD_AT_PLUS_A", PanelSize=1, Relax=1,
                SymmetricMode=True, Equil=False)
 _GSTRF = None  # (gstrf, csc_array) or False, found on first use
+_LU_JIT = None  # ``mna.lu_jit`` once the compiled MOS load has asked for it
 DENSE_MAX = 96  # unknowns up to which the LU is dense (LAPACK)
 
 
@@ -44,11 +45,17 @@ def _entry():
     global _GSTRF
     if _GSTRF is None:
         try:
-            from scipy.sparse import csc_array
-            _GSTRF = (scipy_ext.load("scipy.sparse.linalg._dsolve._superlu").gstrf, csc_array)
+            _GSTRF = (scipy_ext.load("scipy.sparse.linalg._dsolve._superlu").gstrf, _csc_array)
         except (ImportError, AttributeError):
             _GSTRF = False
     return _GSTRF
+
+
+def _csc_array(*args, **kwargs):
+    """``scipy.sparse.csc_array``, imported at its first call: SuperLU builds its factors
+    ``L`` and ``U`` with it only when they are read, which the engine never does (a small
+    circuit's run need not import ``scipy.sparse``)."""
+    return scipy_ext.imported("scipy.sparse").csc_array(*args, **kwargs)
 
 
 def factorize(system, data):
@@ -96,12 +103,14 @@ RETRY = 64
 def _refactor_kernels(system):
     """``mna.lu_jit`` when ``system`` has MOSFETs whose compiled load is in use (the same
     switch and start, ``mna.jit.mos_kernel``), else None."""
+    global _LU_JIT
     mos = getattr(system, "mos", None)
     if mos is None or mos.kernel_loader is None or mos.kernel_loader(0) is None:
         return None
-    from . import lu_jit
-
-    return lu_jit
+    if _LU_JIT is None:  # imported once: an import statement costs every factorisation
+        from . import lu_jit
+        _LU_JIT = lu_jit
+    return _LU_JIT
 
 
 class DenseLU:
@@ -175,7 +184,7 @@ def factorize_sparse(system, data):
                      ilu=False, options=dict(OPTIONS))
     import warnings
 
-    import scipy.sparse.linalg as sla
+    sla = scipy_ext.imported("scipy.sparse.linalg")
     opts = dict(OPTIONS)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -189,7 +198,7 @@ def factorize_pivoting(system, data):
     Raises RuntimeError when the matrix is singular."""
     import warnings
 
-    import scipy.sparse.linalg as sla
+    sla = scipy_ext.imported("scipy.sparse.linalg")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return sla.splu(system.matrix(data), permc_spec="COLAMD", diag_pivot_thresh=1.0)

@@ -19,7 +19,7 @@ from cnnpath.netlist.blocks import NameIndex, Names
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.model import GROUND
 
-from . import jit
+from . import jit, scipy_ext
 from .kernels import (Csr, DiagonalLayout, DiagonalMatrix, adder, compact_index,
                       compact_signs, finite, index_dtype)
 from .nl_stamps import GroupStamps
@@ -236,6 +236,7 @@ class System:
         slots = st.build()
         self.indices, self.indptr, self.nnz = st.indices, st.indptr, st.nnz
         self._csc = None  # matrix()'s checked pattern, built on first use
+        self._canonical = None  # canonical()'s answer, found on first use
         self._matvec_layout = None  # matvec_form's DiagonalLayout or CSR arrays, on first use
         self._nl_last = None  # (x_ext, its copy, nonlinear(x_ext)) of the last evaluation
         self._no_nonlinear = (_read_only(np.zeros(self.n)), [])  # ``nonlinear``, no device
@@ -309,8 +310,7 @@ class System:
         The pattern is checked once; each matrix is a shallow copy of that one with its own
         data (scipy's constructor checks the index arrays every time: 8x slower on 250
         unknowns, and the LU path builds one matrix a factorisation)."""
-        import scipy.sparse as sp
-
+        sp = scipy_ext.imported("scipy.sparse")
         tpl = self._template()
         data = np.asarray(data)
         if tpl is False or data.dtype != np.float64 or data.shape != (self.nnz,) or \
@@ -324,8 +324,7 @@ class System:
         """The CSC matrix of the pattern (zeros), or False when the pattern is not canonical."""
         tpl = self._csc
         if tpl is None:
-            import scipy.sparse as sp
-
+            sp = scipy_ext.imported("scipy.sparse")
             tpl = sp.csc_matrix((np.zeros(self.nnz), self.indices, self.indptr),
                                 shape=(self.n, self.n))
             # sorted without duplicates (np.unique): nothing may rewrite the shared index
@@ -334,8 +333,14 @@ class System:
         return tpl
 
     def canonical(self):
-        """True when the pattern's columns are sorted without duplicates (checked once)."""
-        return self._template() is not False
+        """True when the pattern's columns are sorted without duplicates (checked once, as
+        SciPy's ``has_canonical_format`` checks it, without building a SciPy matrix)."""
+        if self._canonical is None:
+            ptr, ind = self.indptr, self.indices
+            cols = np.repeat(np.arange(self.n), np.diff(ptr))
+            self._canonical = bool(np.all(np.diff(ptr) >= 0) and
+                                   np.all((np.diff(cols) > 0) | (np.diff(ind) > 0)))
+        return self._canonical
 
     def nl_jacobian(self, ders):
         """``NlJacobian`` at these derivative arrays."""

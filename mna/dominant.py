@@ -432,8 +432,15 @@ class DominantJacobian:
         self._reach = None
         if self._jit_ok and front.enabled(n):
             m = len(self.perm)  # the swept unknowns (pinned ones left out)
-            self._reach = front.Reach(m, self._pos[rows[off]], self._pos[cols[off]])
+            # with pinned program lines (MOS gates) the first iteration of a point has
+            # sources nearly everywhere (early in a run the junctions' GMIN currents move
+            # every resting cell), so a set too large is tried at almost every point: it
+            # then leaves the set the later iterations use
+            self._reach = front.Reach(m, self._pos[rows[off]], self._pos[cols[off]],
+                                      keep=self._pin is not None)
         self._rows = None  # the active set's rows (``_front_rows``)
+        self._atol_swept = None  # (tolerances, their smallest atol over the swept unknowns)
+        self._stateful_front = front.forced()  # ``swept_budget`` gives a budget
         self.unknown_sweeps = 0  # sum over sweeps of the unknowns swept
         self.front_solves = 0    # solves restricted to the front
 
@@ -668,6 +675,21 @@ class DominantJacobian:
         if pin is not None:
             pin.finish(full, y_p, self._d_p, out)
         return out
+
+    def swept_budget(self, tol, abs_x):
+        """``front.BUDGET`` (reltol min |x_R| + min atol_R) over the swept unknowns R (every
+        unknown but the pinned nodes and their branches): at most that fraction of each of
+        their Newton tolerances (``newton.Tolerances``, ``abs_x``: |x|). Pinned nodes and
+        branch currents do not read the swept update (their rows hold no entry of R), so an
+        update within this budget on R is within it everywhere. 0 when no front is kept,
+        and unless the front was switched on at any size (``front.forced``): Newton asks
+        this budget for stateful devices only."""
+        if self._reach is None or not self._stateful_front or not len(self.perm):
+            return 0.0
+        if self._atol_swept is None or self._atol_swept[0] is not tol:
+            self._atol_swept = (tol, float(tol.atol.take(self.perm).min(initial=np.inf)))
+        lo = float(abs_x.take(self.perm).min(initial=np.inf))
+        return front.BUDGET * (tol.reltol * lo + self._atol_swept[1])
 
     def _front_rows(self, ac, budget):
         """(red rows, black rows, their ``GatheredRows``) of the active set for |c| = ``ac``,

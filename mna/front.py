@@ -47,6 +47,14 @@ def enabled(n):
     return size_switch("CNNPATH_FRONT", n, MIN_SIZE)
 
 
+def forced():
+    """Whether the front is switched on at any size (``CNNPATH_FRONT=1``). Systems with
+    stateful devices (MOS gates) use it only then: the first Newton iteration of their time
+    points has sources nearly everywhere, and the sets of the others did not pay on the
+    arrays measured (docs/mos-gates.md)."""
+    return accel.current().front is True
+
+
 def threshold(rho, budget):
     """(tau, log(1 / q)) of the bound for contraction ``rho`` and ``budget``: an unknown with
     |c| <= tau is no source (tau 0: no set can be proved)."""
@@ -62,7 +70,7 @@ class Reach:
     """The coupling graph of n unknowns (edges (rows, cols), either direction) and the active
     set of the last right-hand sides (``active``), kept while it still covers them."""
 
-    def __init__(self, n, rows, cols):
+    def __init__(self, n, rows, cols, keep=False):
         import scipy.sparse as sp  # a large system's only (MIN_SIZE)
 
         g = sp.csr_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n))
@@ -72,6 +80,9 @@ class Reach:
         # over the sources j of r_j - dist(i, j) when the set was built
         self._field = np.full(n, -1, np.int64)
         self._mark = np.zeros(n, np.int64)
+        # ``keep``: a build that fails leaves the kept set (new sets are built in a second
+        # field); else the set is dropped when a new one is built
+        self._spare = np.full(n, -1, np.int64) if keep else None
         self.act = None   # the active set (sorted positions), or None
         self.builds = 0   # active sets built
         self._wait = self._backoff = 0  # solves to skip after a set too large to pay
@@ -118,15 +129,15 @@ class Reach:
     def _build(self, big, r, limit):
         """The active set of sources ``big`` with reaches ``r`` (a max-plus dilation on the
         graph, level by level from the farthest reach down: each unknown is expanded once,
-        at its final reach), or None past ``limit`` unknowns."""
-        field, mark = self._field, self._mark
-        if self.act is not None:
+        at its final reach), or None past ``limit`` unknowns (the kept set then stays only
+        when the Reach was made to ``keep`` it)."""
+        field, mark = self._field if self._spare is None else self._spare, self._mark
+        if self.act is not None and self._spare is None:
             field[self.act] = -1
             self.act = None
         self.builds += 1
         if not big.size:
-            self.act = big
-            return big
+            return self._take(big)
         field[big] = r
         order = np.argsort(-r, kind="stable")
         by_r, r_sorted = big[order], -r[order]  # ascending -r: farthest reach first
@@ -148,6 +159,14 @@ class Reach:
                 return None
             cur = nb
         act = np.unique(np.concatenate(touched)) if len(touched) > 1 else np.sort(big)
+        return self._take(act)
+
+    def _take(self, act):
+        """Make ``act`` (built in the spare field, when there is one) the kept set."""
+        if self._spare is not None:
+            if self.act is not None:
+                self._field[self.act] = -1
+            self._field, self._spare = self._spare, self._field
         self.act = act
         return act
 

@@ -345,6 +345,14 @@ class LinearSolver:
         u = lapack().dgetrs(lu, piv, y[rows], trans=0, overwrite_b=False)[0]  # lu_solve's call
         return y - zd.dot(u)
 
+    def swept_budget(self, tol, abs_x):
+        """``front.BUDGET`` of the smallest Newton tolerance among the unknowns the sweeps
+        solve (``DominantJacobian.swept_budget``), for the Jacobian prepared; 0 when no front
+        can use it."""
+        if self.mode != "dominant":
+            return 0.0
+        return self.dominant.swept_budget(tol, abs_x)
+
     def surely_converged(self, F, jnl, tolvec):
         """True when every Newton update J^-1 F is provably within ``tolvec``.
 

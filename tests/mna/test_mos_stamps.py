@@ -96,9 +96,11 @@ def test_structural_zeros_are_zero_at_every_load():
         assert np.any(der[~zero] != 0.0)
 
 
-def pinned_setup(system, rng):
+def pinned_setup(system, rng, lo=0.9, hi=1.8):
+    """(solver set up, Jacobian data) at unknowns drawn from [lo, hi], the lines at their
+    values, backward Euler at 1 ns."""
     dom = DominantJacobian(system)
-    x = np.append(rng.uniform(0.9, 1.8, system.n), 0.0)
+    x = np.append(rng.uniform(lo, hi, system.n), 0.0)
     x[system.node_index["gon"]], x[system.node_index["goff"]] = DEFAULT_VGATE, 0.0
     system.start_transient(x[:-1])
     _, ders = system.nonlinear(x)

@@ -142,7 +142,14 @@ def test_program_lines_leave_the_sweeps_and_the_solve_is_exact():
 
 
 @pytest.mark.ngspice
-def test_compiled_mos_array_crossings_match_ngspice(tmp_path, ngspice):
+@pytest.mark.parametrize("front", [None, "1"])
+def test_compiled_mos_array_crossings_match_ngspice(tmp_path, ngspice, monkeypatch, front):
+    """The 8 x 8 MOS array against ngspice, with the full sweeps and with the front at any
+    size (``CNNPATH_FRONT=1``: the budget over the swept cell nodes, tests/mna/test_front_mos.py)."""
+    if front is None:
+        monkeypatch.delenv("CNNPATH_FRONT", raising=False)
+    else:
+        monkeypatch.setenv("CNNPATH_FRONT", front)
     m = from_ascii(ROOM8)
     net = tmp_path / "m8.cir"
     net.write_text(text_of(m, (0, 0), gates="mos", tstop=800e-9))
@@ -156,6 +163,7 @@ def test_compiled_mos_array_crossings_match_ngspice(tmp_path, ngspice):
     # every free cell, and the open program line gon (above 1.2 V from the start)
     assert r["crossed"] == int(m.free.sum()) + 1 and not r["mismatch"]
     assert r["worst_ratio"] <= 1.0, r
+    assert (sim.totals["front_solves"] > 0) == (front == "1")
 
 
 def test_solve_one_wave_with_mos_gates_follows_bfs():

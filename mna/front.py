@@ -17,7 +17,8 @@ has |c_j| <= tau q^-dist(i, j), so |(M^k c)_i| <= rho^k tau q^-k = tau theta^k a
 B / 2 beyond the sweeps' own bound (the factor 2 covers the rounding of c and rho).
 
 ``CNNPATH_FRONT=0`` turns this off (every solve sweeps every row, as before), ``1`` turns it
-on at any size; unset, systems of ``MIN_SIZE`` unknowns or more use it.
+on at any size; unset, systems of ``MIN_SIZE`` unknowns or more use it, but for those with
+stateful devices (MOSFETs), which use it only at ``1`` (``forced``).
 """
 
 import math

@@ -2,7 +2,8 @@
 (``mna.latent``) and the compiled kernels (``mna.jit``).
 
 Each is on, off, or left to its size rule (None: on from the module's ``MIN_SIZE`` unknowns;
-the kernels also wait until the NumPy code has done ``jit.START_WORK``). ``Accel.from_env``
+the kernels also wait until the NumPy code has done ``jit.START_WORK``, or
+``jit.START_WORK_IMPORTED`` with numba imported already). ``Accel.from_env``
 reads ``CNNPATH_FRONT``, ``CNNPATH_LATENT`` and ``CNNPATH_JIT`` (``0``, ``false``, ``no``,
 ``off``: off; ``1``, ``true``, ``yes``, ``on``: on; anything else: the size rule); this is
 the only module of the engine that reads them. ``using(accel)`` sets the switches for the

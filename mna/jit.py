@@ -8,7 +8,11 @@ evaluation of n cells: n each) in the NumPy code: a process pays about 1.5 s of 
 project's busy 2-core machine to import numba and make its first call of a cached kernel,
 and a kernel saves about 5 ns per element-pass there (docs/engine.md), so loading them once
 the NumPy code has spent what they cost keeps a short run as fast as before and a long one
-at most that much slower than with them from the start. The results are the same either
+at most that much slower than with them from the start. Once numba is imported in the
+process (the compiled MOS load imports it for a MOS-gated array) only the kernels' own
+import (0.13 to 0.20 s of CPU here) and first calls are left to pay, and they wait for
+``START_WORK_IMPORTED`` element-passes instead, what the NumPy sweeps of the MOS-gated
+room spend in about that time (docs/mos-gates.md). The results are the same either
 way, bit for bit, so the switch mid-run changes nothing but time. Callers keep their NumPy
 code as the reference and use a kernel only where one is returned.
 
@@ -32,6 +36,7 @@ numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 ``NUMBA_CACHE_DIR``) makes later processes load the machine code instead of compiling it.
 """
 
+import sys
 import time
 
 from cnnpath.devices import mos_kernels
@@ -40,6 +45,7 @@ from . import accel
 
 MIN_SIZE = 2500  # unknowns (or cells) of an array below which the NumPy code is used
 START_WORK = 3e8  # element-passes in the NumPy code before the kernels are loaded
+START_WORK_IMPORTED = 1.5e7  # ... when numba is imported already (its import is paid)
 _KERNELS = None  # the kernels' module, False when unavailable, None before loading
 _work = 0.0  # element-passes reported so far
 LOAD_TIME = [0.0]  # wall time (s) this process spent importing numba and the kernels
@@ -59,9 +65,10 @@ def forced():
 def kernels(size=None, work=0.0):
     """The compiled kernels (module ``jitkernels``), or None: numba missing, ``CNNPATH_JIT=0``,
     or, not ``forced()``, ``size`` (the caller's array) below ``MIN_SIZE`` or, with ``size``,
-    fewer than ``START_WORK`` element-passes reported (``work``: the caller's since its last
-    call) before they are loaded; numba is not imported then. A None with ``size`` may
-    become the kernels at a later call."""
+    fewer than ``START_WORK`` (numba imported already: ``START_WORK_IMPORTED``)
+    element-passes reported (``work``: the caller's since its last call) before they are
+    loaded; numba is not imported then. A None with ``size`` may become the kernels at a
+    later call."""
     global _KERNELS, _work
     switch = accel.current().jit  # read once: the engine asks at every solve
     if switch is False:
@@ -71,7 +78,7 @@ def kernels(size=None, work=0.0):
             return None
         if _KERNELS is None:
             _work += work
-            if _work < START_WORK:
+            if _work < (START_WORK_IMPORTED if "numba" in sys.modules else START_WORK):
                 return None
     if _KERNELS is None:
         _KERNELS = False

@@ -235,12 +235,32 @@ def test_kernels_load_once_the_numpy_code_has_done_start_work(monkeypatch):
     monkeypatch.setattr(jit, "_KERNELS", None)
     monkeypatch.setattr(jit, "_work", 0.0)
     monkeypatch.setattr(jit, "START_WORK", 1000.0)
+    monkeypatch.setattr(jit, "START_WORK_IMPORTED", 1000.0)  # numba may be imported here
     big = jit.MIN_SIZE
     assert jit.kernels(big, work=600) is None
     assert jit.kernels(big - 1, work=600) is None  # a small array's work does not count
     assert jit.kernels(big, work=600) is not None
     assert jit.kernels(big) is not None
     assert jit.kernels(big - 1) is None
+
+
+@needs_numba
+def test_kernels_wait_less_once_numba_is_imported(monkeypatch):
+    """With numba imported already (the compiled MOS load's), only START_WORK_IMPORTED
+    element-passes are waited for; without it, START_WORK."""
+    import sys
+
+    import numba  # noqa: F401
+    monkeypatch.delenv("CNNPATH_JIT", raising=False)
+    monkeypatch.setattr(jit, "_KERNELS", None)
+    monkeypatch.setattr(jit, "_work", 0.0)
+    monkeypatch.setattr(jit, "START_WORK", 1e6)
+    monkeypatch.setattr(jit, "START_WORK_IMPORTED", 1000.0)
+    big = jit.MIN_SIZE
+    with monkeypatch.context() as m:
+        m.delitem(sys.modules, "numba")  # as in a process that has not imported it
+        assert jit.kernels(big, work=1200) is None and jit._KERNELS is None
+    assert jit.kernels(big) is not None
 
 
 @needs_numba
@@ -252,7 +272,8 @@ def test_switch_to_kernels_mid_run_same_points(monkeypatch):
     ref = grid_run(20)
     monkeypatch.setattr(jit, "_KERNELS", None)
     monkeypatch.setattr(jit, "_work", 0.0)
-    monkeypatch.setattr(jit, "START_WORK", 0.3 * ref.stats["jacobi_sweeps"] * 400)
+    for name in ("START_WORK", "START_WORK_IMPORTED"):  # numba may be imported here
+        monkeypatch.setattr(jit, name, 0.3 * ref.stats["jacobi_sweeps"] * 400)
     got = grid_run(20)
     assert jit._KERNELS  # loaded during the run
     np.testing.assert_array_equal(got.data, ref.data)

@@ -238,14 +238,11 @@ class _DiagonalBlock:
         self._flat = self._data.reshape(-1)
         self._values = np.zeros_like(self._data)
         # per diagonal, the columns the product reads and their rows: (k, column slice,
-        # row slice); and each row's positions
+        # row slice)
         self._spans = [(k, slice(max(0, o), min(n_rows + o, n_cols)),
                         slice(max(0, o) - o, min(n_rows + o, n_cols) - o))
                        for k, o in enumerate(offsets.tolist())]
-        col = np.arange(n_rows)[:, None] + offsets[None, :]
-        col = np.where((col >= 0) & (col < n_cols), col, n_cols)
-        self._row_pos = compact_index(np.arange(self._nd)[None, :] * width + col,
-                                      self._nd * width)
+        self._diag_start = np.arange(self._nd) * width  # each diagonal's first position
         self.add = layout.adder(self._data)
         self.version = 0
 
@@ -289,7 +286,9 @@ class _DiagonalBlock:
 
     def refill(self, rows, neg_inv_d):
         """``fill`` for the local ``rows`` only (``neg_inv_d``: their -1/d)."""
-        p = self._row_pos[rows].reshape(-1)
+        col = np.asarray(rows, np.int64)[:, None] + self.offsets[None, :]
+        col[(col < 0) | (col >= self._n_cols)] = self._n_cols  # the spare column
+        p = (col + self._diag_start).reshape(-1)  # each row's positions, diagonal by diagonal
         self._flat[p] = self._values.reshape(-1)[p] * np.repeat(neg_inv_d, self._nd)
         self.version += 1
 
@@ -371,7 +370,6 @@ class DominantJacobian:
         if self._pin is not None:  # only J_RR is swept
             off = off & self._pin.keep[rows] & self._pin.keep[cols]
         self._off_slots = compact_index(np.flatnonzero(off), len(off))
-        self._off_rows = rows[off]
         colour = two_colouring(n, rows[off], cols[off]) if off.any() else None
         if colour is None and self._pin is not None:  # Jacobi over R
             self.perm = np.flatnonzero(self._pin.keep)
@@ -410,6 +408,7 @@ class DominantJacobian:
         self._within_scratch = None  # scratch arrays of ``within``
         self._d = None  # the diagonal the blocks are filled for
         self._off_values = None  # the linear part's off-diagonal entries the blocks hold
+        self._off_source = None  # or G's array they were taken from (``setup``)
         self._ratio = None
         self._pos = np.empty(n, np.int64)  # unknown -> position in solve order
         self._pos[self.perm] = np.arange(len(self.perm))
@@ -423,7 +422,7 @@ class DominantJacobian:
         self._jit_ok = self.red_black and all(isinstance(b, _DiagonalBlock)
                                               for b in self._blocks)
         self._jit = None
-        self._off_slots32 = self._off_rows32 = None  # ``_stamp_kernel``'s index arrays
+        self._off_slots32 = None  # ``_stamp_kernel``'s index array
         self._swept = 0  # unknown_sweeps reported to jit.kernels
         self.rho = 1.0  # largest row ratio r_i / |d_i| of the set-up Jacobian
         self._rho_rb = (1.0, 1.0)  # the red and black rows' largest (``_set_rho``)
@@ -436,6 +435,11 @@ class DominantJacobian:
         self._rows = None  # the active set's rows (``_front_rows``)
         self.unknown_sweeps = 0  # sum over sweeps of the unknowns swept
         self.front_solves = 0    # solves restricted to the front
+
+    @property
+    def _off_rows(self):
+        """The rows of ``_off_slots`` (formed when read: one array fewer kept)."""
+        return self.system.indices[self._off_slots]
 
     # what the latent rows (``mna.latent``) read of the solver's state
     @property
@@ -482,10 +486,17 @@ class DominantJacobian:
         elif self._key != lin_key:
             self._key = lin_key
             new_step = True
-            off = jl_data[self._watch]
-            if self._off_values is None or not np.array_equal(off, self._off_values):
-                self._take_offdiag(jl_data)
-                self._off_values = off
+            if jl_data is getattr(self.system, "g_data", None):
+                # G's own array (C on the diagonal): replaced at a change, never changed in
+                # place, so the values taken last are its values while it is the same array
+                if jl_data is not self._off_source:
+                    self._take_offdiag(jl_data)
+                    self._off_source = jl_data
+            else:
+                off = jl_data[self._watch]
+                if self._off_values is None or not np.array_equal(off, self._off_values):
+                    self._take_offdiag(jl_data)
+                    self._off_values = off
         if self._pin is not None:
             self._d_p = d[self._pin.nodes]
         if self._d is not None and not new_step:  # a new step size changes every C's row
@@ -596,13 +607,14 @@ class DominantJacobian:
 
     def _take_offdiag(self, data):
         self._diag_stats = None
-        self._off_values = None
+        self._off_values = self._off_source = None
         self._d = None  # the blocks must be filled anew
         k = self._stamp_kernel()
         if k is not None:  # the same sums and values in one compiled pass
             self._offsum = np.zeros(self.system.n)
             b0, b1 = self._blocks
-            k.take_offdiag(data, self._off_slots32, self._off_rows32, self._offsum, b0.slots,
+            rows = self._off_rows.astype(np.int32, copy=False)
+            k.take_offdiag(data, self._off_slots32, rows, self._offsum, b0.slots,
                            b0.pos, b0.values_flat, b1.slots, b1.pos, b1.values_flat)
             self._offsum_perm = self._offsum[self.perm]
             if self._pin is not None:
@@ -624,7 +636,6 @@ class DominantJacobian:
         k = nl_stamps.compiled(self.system)
         if k is not None and self._off_slots32 is None:  # int32 already unless nnz >= 2^31
             self._off_slots32 = self._off_slots.astype(np.int32, copy=False)
-            self._off_rows32 = self._off_rows.astype(np.int32, copy=False)
         return k
 
     def _sweep_count(self, d1, tol):

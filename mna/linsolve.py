@@ -61,6 +61,7 @@ class LinearSolver:
         self.last_loss = None      # loss bound of the last update considered
         self._lin_key = None
         self._jlin = None
+        self._jlin_full = None  # (whole data, matrix) of the linear part, when built
         self._jlin_diag = None
         self._cache = {}  # linear-part key -> (lu, jnl_ref, w, w_max, Woodbury columns)
         self._pattern = None  # (off-diagonal mask, column of each slot): the LU path's, on use
@@ -89,19 +90,47 @@ class LinearSolver:
         self.beta = 0.0
 
     def linear_part(self, ag0, extra_diag=None):
-        """G + ag0*C data (+ diagonal additions) and its CSR matrix, cached by ag0 (with
-        its diagonal, ``_jlin_diag``)."""
+        """(data, matrix) of G + ag0*C (+ diagonal additions), cached by ag0, with its
+        diagonal ``linear_diagonal``. When C lies on the diagonal (``System.c_diag``), data
+        is G's own array, right off the diagonal only (G + ag0*C there is G + 0.0: the same
+        numbers); the whole data is then built only where it is read (``_full``)."""
         s = self.system
         key = (ag0, s.linear_version, None if extra_diag is None else hash(extra_diag.tobytes()))
         if key != self._lin_key:
-            data = s.g_data + ag0 * s.c_data if ag0 else s.g_data.copy()
-            if extra_diag is not None:
-                data = data.copy()
-                data[s.diag_slots] += extra_diag
-            self._jlin = (data, s.matvec_form(data))
-            self._jlin_diag = data[s.diag_slots]
+            self._jlin = self._jlin_full = None
+            c_diag = getattr(s, "c_diag", None)
+            if c_diag is not None:
+                d = s.g_data[s.diag_slots]
+                if ag0:
+                    d = d + ag0 * c_diag
+                if extra_diag is not None:
+                    d = d + extra_diag
+                self._jlin = (s.g_data, s.matvec_form(s.g_data, d))
+                self._jlin_diag = d
+            else:
+                data = s.g_data + ag0 * s.c_data if ag0 else s.g_data.copy()
+                if extra_diag is not None:
+                    data = data.copy()
+                    data[s.diag_slots] += extra_diag
+                self._jlin = self._jlin_full = (data, s.matvec_form(data))
+                self._jlin_diag = data[s.diag_slots]
             self._lin_key = key
         return self._jlin
+
+    def _full(self, jl_data, lin_key):
+        """The whole linear data of which ``jl_data`` (``linear_part``'s for ``lin_key``)
+        may hold the off-diagonal entries only: built on first use for the linear part set
+        up. An array not from ``linear_part`` is whole already."""
+        jlin, whole = self._jlin, self._jlin_full
+        if jlin is None or jl_data is not jlin[0]:
+            return jl_data
+        if lin_key != self._lin_key:  # its diagonal is no longer known
+            raise RuntimeError("linear data of a linear part no longer set up")
+        if whole is None:
+            full = jl_data.copy()
+            full[self.system.diag_slots] = self._jlin_diag
+            whole = self._jlin_full = (full, jlin[1])
+        return whole[0]
 
     def matches(self, lin_key, ders):
         """True when solve() already uses the Jacobian with this linear part and these ders."""
@@ -132,11 +161,13 @@ class LinearSolver:
 
     def prepare(self, jl_data, lin_key, ders, jnl):
         """Set solve() up for the Jacobian jl_data + jnl (its derivative arrays ``ders``)."""
-        if self._still_refused(jl_data, jnl):
+        if self._still_refused(jl_data, lin_key, jnl):
             self.dominant.forget()
         else:
             d = jnl.total_diag(self._jlin_diag)
-            diag = self.dominant.setup(jl_data, d, jnl, lin_key, self.system.nl_offdiag)
+            nl_offdiag = self.system.nl_offdiag  # then the setup reads every entry
+            data = self._full(jl_data, lin_key) if nl_offdiag else jl_data
+            diag = self.dominant.setup(data, d, jnl, lin_key, nl_offdiag)
             if diag is not None:
                 self.mode = "dominant"
                 self._dom_args = (jl_data, lin_key, list(ders), jnl)
@@ -147,7 +178,7 @@ class LinearSolver:
         self.lu_uses += 1
         self._prepare_lu(jl_data, lin_key, ders, jnl)
 
-    def _still_refused(self, jl_data, jnl):
+    def _still_refused(self, jl_data, lin_key, jnl):
         """True when the row that kept the last Jacobian from dominance (``_take_witness``)
         has off-diagonal entries summing to at least WITNESS times its |diagonal| in this
         one too: ``DominantJacobian.setup`` refuses it then, far beyond rounding."""
@@ -156,6 +187,7 @@ class LinearSolver:
             return False
         slots, at = w
         nl = jnl.data
+        jl_data = self._full(jl_data, lin_key)
         off = float(np.abs(jl_data[slots] + nl[slots]).sum())
         return abs(float(jl_data[at] + nl[at])) * self.WITNESS <= off
 
@@ -192,6 +224,7 @@ class LinearSolver:
         return self._pattern
 
     def _prepare_lu(self, jl_data, lin_key, ders, jnl):
+        jl_data = self._full(jl_data, lin_key)
         if self.lu is None or self.lin_key != lin_key:
             if not self._restore(lin_key):
                 return self.factor(jl_data + jnl.data, lin_key, ders, jnl)

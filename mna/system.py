@@ -21,7 +21,7 @@ from cnnpath.netlist.model import GROUND
 
 from . import jit
 from .kernels import (Csr, DiagonalLayout, DiagonalMatrix, adder, compact_index,
-                      compact_signs, finite, index_dtype)
+                      compact_signs, finite, index_dtype, unique)
 from .nl_stamps import GroupStamps
 
 
@@ -237,12 +237,19 @@ class System:
         self.indices, self.indptr, self.nnz = st.indices, st.indptr, st.nnz
         self._csc = None  # matrix()'s checked pattern, built on first use
         self._matvec_layout = None  # matvec_form's DiagonalLayout or CSR arrays, on first use
+        self._matvec_diag = None  # the layout's positions of the diagonal, on first use
         self._nl_last = None  # (x_ext, its copy, nonlinear(x_ext)) of the last evaluation
         self._no_nonlinear = (_read_only(np.zeros(self.n)), [])  # ``nonlinear``, no device
         self.diag_slots = st.diag_slots
         self._lin = [(slots[p], coef, elem, grp) for p, coef, elem, grp in self._lin]
         p, coef, elem = cap_part
         self._cap_slots = (slots[p], coef, elem)
+        self._c_slots = compact_index(unique(slots[p]), self.nnz)  # the slots C fills
+        rows = self.indices[self._c_slots]
+        on_diag = np.array_equal(self.diag_slots[rows], self._c_slots)
+        # C's rows when it lies on the diagonal (then ``c_diag``: its diagonal), else None
+        self._c_rows = rows if on_diag else None
+        self.c_diag = None
         if self._inc_part is not None:
             self._inc_slots = (slots[self._inc_part[0]], self._inc_part[1])
         self._nl = [(g, slots[p], sp_, sn) for g, p, sp_, sn in self._nl]
@@ -299,9 +306,22 @@ class System:
             s, v = self._inc_slots
             g += np.bincount(s, v, minlength=self.nnz)
         slots, coef, elem = self._cap_slots
-        self.g_data = g
-        self.c_data = np.bincount(slots, coef * self.cap.c[elem], minlength=self.nnz)
+        self.g_data = g  # replaced at each update, never changed in place
+        # C on the slots the capacitors stamp only (a cell array's: the diagonal), each
+        # slot's sum in the stamps' order as a bincount over the whole pattern adds them
+        at = np.searchsorted(self._c_slots, slots)
+        self.c_vals = np.bincount(at, coef * self.cap.c[elem], minlength=len(self._c_slots))
+        if self._c_rows is not None:
+            self.c_diag = np.zeros(self.n)
+            self.c_diag[self._c_rows] = self.c_vals
         self.linear_version = getattr(self, "linear_version", 0) + 1
+
+    @property
+    def c_data(self):
+        """The capacitance matrix's data on the whole pattern (a new array)."""
+        c = np.zeros(self.nnz)
+        c[self._c_slots] = self.c_vals
+        return c
 
     def matrix(self, data):
         """CSC matrix on the shared pattern with the given data array (held, not copied).
@@ -352,11 +372,12 @@ class System:
         """``matvec_form``'s layout (a ``DiagonalLayout`` or CSR arrays), None before use."""
         return self._matvec_layout
 
-    def matvec_form(self, data):
+    def matvec_form(self, data, diag=None):
         """The matrix with this data (on the shared pattern) for ``kernels.add_matvec``: by
         diagonals when it lies on a few (a cell array's 5-point pattern), else as CSR with
         sorted columns. Either product sums every row in the same order as the CSC product
-        (bit for bit), CSR about 1.5x faster than CSC and the diagonals 1.5x faster again."""
+        (bit for bit), CSR about 1.5x faster than CSC and the diagonals 1.5x faster again.
+        ``diag`` (n,), when given, replaces the data's diagonal."""
         layout = self._matvec_layout
         if layout is None:
             cols = np.repeat(np.arange(self.n), np.diff(self.indptr))
@@ -369,7 +390,15 @@ class System:
                           indptr.astype(self.indptr.dtype))
             self._matvec_layout = layout
         if isinstance(layout, DiagonalLayout):
-            return DiagonalMatrix(layout, data)
+            m = DiagonalMatrix(layout, data)
+            if diag is not None:
+                if self._matvec_diag is None:  # the diagonal's flat positions
+                    self._matvec_diag = layout.pos[self.diag_slots]
+                m.data.reshape(-1)[self._matvec_diag] = diag
+            return m
+        if diag is not None:
+            data = data.copy()
+            data[self.diag_slots] = diag
         order, indices, indptr = layout
         return Csr(data[order], indices, indptr, (self.n, self.n))
 

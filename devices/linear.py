@@ -2,6 +2,8 @@
 
 Node indices are unknown indices; ground is -1. Each group reports its matrix stamps as COO
 triplets ``(rows, cols, coef, elem)``: entry value = coef * param[elem], ground entries dropped.
+The two-terminal groups also give those values in stamp order (``stamp_values``) and the rows
+of the diagonal stamps their stamps begin with (``diagonal_rows``).
 """
 
 import numpy as np
@@ -22,6 +24,21 @@ def _two_terminal(a, b):
     return rows[keep], cols[keep], coef[keep], elem[keep]
 
 
+def _two_terminal_values(a, b, p):
+    """The value coef * p[elem] of each stamp of ``_two_terminal(a, b)``, in its order."""
+    vals = np.concatenate([p, p, -p, -p])
+    if len(a) and a.min() >= 0 and b.min() >= 0:
+        return vals
+    ka, kb = a >= 0, b >= 0
+    both = ka & kb
+    return vals[np.concatenate([ka, kb, both, both])]
+
+
+def _two_terminal_diagonal(a, b):
+    """The rows of the diagonal stamps that begin ``_two_terminal(a, b)``."""
+    return np.concatenate([a[a >= 0], b[b >= 0]])
+
+
 class ResistorGroup:
     """Resistors; ``g`` (conductances) may be rewritten between runs."""
 
@@ -34,6 +51,12 @@ class ResistorGroup:
 
     def stamps(self):
         return _two_terminal(self.a, self.b)
+
+    def stamp_values(self):
+        return _two_terminal_values(self.a, self.b, self.g)
+
+    def diagonal_rows(self):
+        return _two_terminal_diagonal(self.a, self.b)
 
     @property
     def param(self):
@@ -52,6 +75,12 @@ class CapacitorGroup:
 
     def stamps(self):
         return _two_terminal(self.a, self.b)
+
+    def stamp_values(self):
+        return _two_terminal_values(self.a, self.b, self.c)
+
+    def diagonal_rows(self):
+        return _two_terminal_diagonal(self.a, self.b)
 
     @property
     def param(self):

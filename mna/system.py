@@ -196,13 +196,9 @@ class System:
     # ------------------------------------------------------------------ pattern
     def _build_pattern(self):
         st = _Stamps(self.n)
-        self._lin = []  # (part id, coef, elem, group) for linear static stamps
-        for grp in (self.res, self.vccs):
-            r, c, coef, elem = grp.stamps()
-            self._lin.append((st.add(r, c), compact_signs(coef),
-                              compact_index(elem, len(grp.param)), grp))
-        r, c, coef, elem = self.cap.stamps()
-        cap_part = (st.add(r, c), compact_signs(coef), compact_index(elem, len(self.cap.c)))
+        lin = [(st.add(r, c),) + _LinearStamps.weights(grp, coef, elem) + (grp,)
+               for grp in (self.res, self.vccs, self.cap)
+               for r, c, coef, elem in [grp.stamps()]]  # (part id, coef, elem, group)
         # voltage-source incidence (constant +-1) and V-type B-source incidence
         rows, cols, vals = [], [], []
         for pos, neg, br in self._branches():
@@ -241,10 +237,11 @@ class System:
         self._nl_last = None  # (x_ext, its copy, nonlinear(x_ext)) of the last evaluation
         self._no_nonlinear = (_read_only(np.zeros(self.n)), [])  # ``nonlinear``, no device
         self.diag_slots = st.diag_slots
-        self._lin = [(slots[p], coef, elem, grp) for p, coef, elem, grp in self._lin]
-        p, coef, elem = cap_part
-        self._cap_slots = (slots[p], coef, elem)
-        self._c_slots = compact_index(unique(slots[p]), self.nnz)  # the slots C fills
+        lin = [_LinearStamps(grp, coef, elem, slots[p], self.diag_slots)
+               for p, coef, elem, grp in lin]
+        self._lin, self._cap_stamps = lin[:2], lin[2]  # the linear static stamps; C's
+        # the slots C fills
+        self._c_slots = compact_index(unique(self._cap_stamps.slots(self.diag_slots)), self.nnz)
         rows = self.indices[self._c_slots]
         on_diag = np.array_equal(self.diag_slots[rows], self._c_slots)
         # C's rows when it lies on the diagonal (then ``c_diag``: its diagonal), else None
@@ -300,17 +297,17 @@ class System:
     def update_linear(self):
         """Recompute the linear static and capacitance data after a parameter change."""
         g = np.zeros(self.nnz)
-        for slots, coef, elem, grp in self._lin:
-            g += np.bincount(slots, coef * grp.param[elem], minlength=self.nnz)
+        ds = self.diag_slots
+        for stamps in self._lin:
+            g += np.bincount(stamps.slots(ds), stamps.values(), minlength=self.nnz)
         if self._inc_part is not None:
             s, v = self._inc_slots
             g += np.bincount(s, v, minlength=self.nnz)
-        slots, coef, elem = self._cap_slots
         self.g_data = g  # replaced at each update, never changed in place
         # C on the slots the capacitors stamp only (a cell array's: the diagonal), each
         # slot's sum in the stamps' order as a bincount over the whole pattern adds them
-        at = np.searchsorted(self._c_slots, slots)
-        self.c_vals = np.bincount(at, coef * self.cap.c[elem], minlength=len(self._c_slots))
+        at = np.searchsorted(self._c_slots, self._cap_stamps.slots(ds))
+        self.c_vals = np.bincount(at, self._cap_stamps.values(), minlength=len(self._c_slots))
         if self._c_rows is not None:
             self.c_diag = np.zeros(self.n)
             self.c_diag[self._c_rows] = self.c_vals
@@ -565,6 +562,41 @@ class System:
         if k < self.n_nodes:
             return self.nodes[k]
         return f"{self.branch_names[k - self.n_nodes]}#branch"
+
+
+class _LinearStamps:
+    """One linear group's stamps on the pattern (``update_linear``), their values
+    coef * param[elem] in the stamps' order. A group that forms them itself
+    (``stamp_values``) keeps no coef and elem here; one whose stamps begin with diagonal
+    ones (``diagonal_rows``: their rows) keeps the slots past those only (theirs are the
+    diagonal's)."""
+
+    __slots__ = ("group", "coef", "elem", "head", "tail")
+
+    def __init__(self, group, coef, elem, slots, diag_slots):
+        self.group, self.coef, self.elem = group, coef, elem
+        rows = group.diagonal_rows() if hasattr(group, "diagonal_rows") else None
+        self.head = rows is not None and np.array_equal(slots[:len(rows)], diag_slots[rows])
+        self.tail = slots[len(rows):] if self.head else slots
+
+    @staticmethod
+    def weights(group, coef, elem):
+        """(coef, elem) kept for ``values``: compact, or (None, None) when ``group`` forms
+        its values itself."""
+        if hasattr(group, "stamp_values"):
+            return None, None
+        return compact_signs(coef), compact_index(elem, len(group.param))
+
+    def slots(self, diag_slots):
+        """Each stamp's slot, in order."""
+        if not self.head:
+            return self.tail
+        return np.concatenate((diag_slots[self.group.diagonal_rows()], self.tail))
+
+    def values(self):
+        """Each stamp's value coef * param[elem], in order (param as it is now)."""
+        g = self.group
+        return g.stamp_values() if self.coef is None else self.coef * g.param[self.elem]
 
 
 def _read_only(a):

@@ -2,7 +2,9 @@
 
 The index arrays it keeps for a run are int32 and the stamps' signs int8, the LU path's
 pattern arrays are built only when a Jacobian is factorised: on a 40 x 40 array the system
-held 348 B per unknown and the solver 290 before, 197 and 231 after.
+held 348 B per unknown and the solver 290 before, 197 and 231 after. C kept on its own
+slots, the resistors' and capacitors' stamps kept as the slots past their diagonal ones (no
+signs nor elements), the linear part held as G off the diagonal: 146 and 145.
 """
 
 import numpy as np
@@ -39,11 +41,13 @@ def test_a_cell_arrays_system_and_solver_stay_small_per_unknown():
     chip.arm()
     s = chip.sim.system
     seen = set()
-    assert held(s, seen) / s.n < 250
+    assert held(s, seen) / s.n < 160
     wave = chip.flood((20, 20), [(0, 0)])
     assert np.isfinite(wave.crossings).all()
     solver = chip.sim._solver
     assert solver.mode == "dominant" and solver.factorizations == 0
-    assert (held(solver, seen) + held(solver.dominant, seen)) / s.n < 260
-    slots, signs, elems, _ = s._lin[0]
-    assert slots.dtype == np.int32 and signs.dtype == np.int8 and elems.dtype == np.int32
+    assert (held(solver, seen) + held(solver.dominant, seen)) / s.n < 160
+    res = s._lin[0]  # the resistors' stamps: their off-diagonal slots only, int32
+    assert res.coef is None and res.elem is None and res.head
+    assert res.tail.dtype == np.int32 and len(res.tail) == 2 * len(s.res.g)
+    assert s.c_diag is not None and len(s.c_vals) == s.n  # C: one value per cell

@@ -11,6 +11,16 @@ import numpy as np
 from cnnpath.netlist.blocks import NameIndex, as_names
 
 
+def _node_indices(a):
+    """Node indices ``a`` as int32 while they fit (a group kept for a run costs half as
+    much), else int64."""
+    a = np.asarray(a)
+    if a.dtype.kind not in "iu":
+        a = a.astype(np.int64)
+    fits = not a.size or (int(a.max()) < 2 ** 31 and int(a.min()) >= -2 ** 31)
+    return a.astype(np.int32 if fits else np.int64, copy=False)
+
+
 def _two_terminal(a, b):
     """Stamp pattern of a conductance between nodes a and b: (rows, cols, coef, elem)."""
     m = len(a)
@@ -44,8 +54,7 @@ class ResistorGroup:
 
     def __init__(self, names, a, b, r):
         self.names = as_names(names)
-        self.a = np.asarray(a, dtype=np.int64)
-        self.b = np.asarray(b, dtype=np.int64)
+        self.a, self.b = _node_indices(a), _node_indices(b)
         self.g = 1.0 / np.asarray(r, dtype=float)
         self.index = NameIndex(self.names)
 

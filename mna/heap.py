@@ -5,32 +5,78 @@ live rows and of whole-array passes). glibc keeps freed pages of its heap mapped
 process's resident set grows past what it holds (200 MB more after the first 20 points of
 a 1000 x 1000 one-wave solve). ``Trimmer`` calls glibc's ``malloc_trim(0)``, which returns
 them, every ``EVERY`` accepted points of a system of at least ``MIN_UNKNOWNS`` unknowns.
-It changes no number: only where the freed memory sits. Elsewhere than glibc (or below the
-size) it does nothing.
+
+Much of it comes from glibc's sliding mmap threshold: an allocation of at least the
+threshold gets a mapping of its own, handed back when freed, but each such free raises the
+threshold to the freed size (up to 32 MB), so the building of a big system soon leaves
+arrays of several MB on the heap, resident once freed. ``map_big_arrays`` fixes the
+threshold at ``MMAP_BYTES`` while a circuit of at least ``MIN_ELEMENTS`` elements is built
+(its temporaries are made once), and ``heap_big_arrays`` then sets it to the sliding one's
+ceiling for the run, whose whole-array temporaries, made at every point, are cheapest
+reused on the heap (mapped afresh they cost page faults: twice the CPU time).
+
+None of it changes a number: only where the freed memory sits. Elsewhere than glibc (or
+below the sizes) it does nothing.
 """
 
 EVERY = 256  # accepted points between trims (one costs about 20 ms on a 1000 x 1000 array)
 MIN_UNKNOWNS = 250_000  # smaller systems: the heap stays small, nothing to give back
-_TRIM = []  # [malloc_trim or None], loaded on first use
+MIN_ELEMENTS = 1_000_000  # about a 450 x 450 array: a fixed mmap threshold from here on
+MMAP_BYTES = 1 << 20  # while building, arrays of at least this size get a mapping of their own
+RUN_MMAP_BYTES = 32 << 20  # during a run: the sliding threshold's ceiling (64-bit glibc)
+_M_MMAP_THRESHOLD = -3  # mallopt's parameter (malloc.h)
+_LIBC = {}  # glibc's functions by name (None: absent), loaded on first use
+_FIXED = []  # [True] once the threshold is fixed in this process
 
 
-def _malloc_trim():
-    """glibc's ``malloc_trim``, or None (ctypes is imported here: only big runs need it)."""
-    if not _TRIM:
+def _libc(name, argtypes):
+    """glibc's function ``name`` returning int, or None (ctypes is imported here: only big
+    runs need it)."""
+    if name not in _LIBC:
         import ctypes
         import ctypes.util
 
         fn = None
         try:
-            name = ctypes.util.find_library("c")
-            lib = ctypes.CDLL(name) if name else None
-            fn = getattr(lib, "malloc_trim", None)
+            lib_name = ctypes.util.find_library("c")
+            lib = ctypes.CDLL(lib_name) if lib_name else None
+            fn = getattr(lib, name, None)
             if fn is not None:
-                fn.argtypes, fn.restype = [ctypes.c_size_t], ctypes.c_int
+                fn.argtypes, fn.restype = argtypes, ctypes.c_int
         except OSError:
             fn = None
-        _TRIM.append(fn)
-    return _TRIM[0]
+        _LIBC[name] = fn
+    return _LIBC[name]
+
+
+def _malloc_trim():
+    """glibc's ``malloc_trim``, or None."""
+    import ctypes
+
+    return _libc("malloc_trim", [ctypes.c_size_t])
+
+
+def _mmap_threshold(size):
+    """glibc's ``mallopt(M_MMAP_THRESHOLD, size)``; True when it was set."""
+    import ctypes
+
+    fn = _libc("mallopt", [ctypes.c_int, ctypes.c_int])
+    return fn is not None and fn(_M_MMAP_THRESHOLD, size) == 1
+
+
+def map_big_arrays(n_elements):
+    """Before building a circuit of at least ``MIN_ELEMENTS`` elements: glibc's mmap
+    threshold fixed at ``MMAP_BYTES``. True when it is fixed (then, in this process, for good:
+    ``heap_big_arrays`` moves it)."""
+    if n_elements >= MIN_ELEMENTS and _mmap_threshold(MMAP_BYTES):
+        _FIXED[:] = [True]
+    return bool(_FIXED)
+
+
+def heap_big_arrays():
+    """Before a run: the fixed threshold (``map_big_arrays``), if any, at ``RUN_MMAP_BYTES``."""
+    if _FIXED:
+        _mmap_threshold(RUN_MMAP_BYTES)
 
 
 class Trimmer:

@@ -61,6 +61,7 @@ class Unsuitable(Exception):
 
 
 MIN_SIZE = 40000  # unknowns below which the live set is too large a share to pay
+SLICE = 1 << 16  # rows the NumPy residual forms at once (its temporaries: ~200 B a row)
 
 
 def enabled(n, warm=False):
@@ -350,11 +351,13 @@ class LatentPoints:
         if k is not None:
             k.residual_rows(rows, x, self.f0, self.fnl, self.offsets, self.jl.data, self.F)
             return
-        p = self._products(rows, x)
-        f = self.f0[rows] + self.fnl[rows]
-        for k in range(len(p)):
-            f += p[k]
-        self.F[rows] = f
+        for lo in range(0, rows.size, SLICE):  # row by row the same sums, in slices
+            part = rows[lo:lo + SLICE]
+            p = self._products(part, x)
+            f = self.f0[part] + self.fnl[part]
+            for k in range(len(p)):
+                f += p[k]
+            self.F[part] = f
 
     def _setup(self, ag0):
         """The linear part for ag0; the whole diagonal when it is new."""

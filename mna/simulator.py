@@ -47,6 +47,7 @@ class Simulator:
             circuit = flatten(circuit)
         check_memory(circuit_bytes(circuit), f"compiling {circuit.element_count} elements")
         self.circuit = circuit
+        heap.map_big_arrays(circuit.element_count)  # freed big arrays leave (``mna.heap``)
         self.system = System(circuit)
         if given.element_count <= forms.CHECK_MAX and forms.checkable(given):
             forms.check_block_path(given, self.system)
@@ -189,6 +190,7 @@ class Simulator:
         last["t"], last["x"] = 0.0, x_init
         if self._solver is None:
             self._solver = LinearSolver(s)
+        heap.heap_big_arrays()  # the run's temporaries reused on the heap (``mna.heap``)
         dom = self._solver.dominant
         front0 = (dom.unknown_sweeps, dom.front_solves)
         stats = run_transient(s, tstep, tstop, x_init, tstart=tstart, tmax=tmax, uic=uic,

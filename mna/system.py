@@ -52,8 +52,10 @@ def _unique_inverse(keys):
     new = np.empty(len(ranked), bool)
     new[:1] = True
     np.not_equal(ranked[1:], ranked[:-1], out=new[1:])
-    inv = np.empty(len(ranked), index_dtype(len(ranked)))
-    inv[order] = np.cumsum(new) - 1
+    rank = np.cumsum(new, dtype=index_dtype(len(ranked)))  # in the inverse's dtype: no
+    rank -= 1                                             # int64 temporaries
+    inv = np.empty_like(rank)
+    inv[order] = rank
     return ranked[new], inv
 
 
@@ -88,11 +90,11 @@ class _Stamps:
         self.indptr = np.searchsorted(col_of, np.arange(n + 1)).astype(np.int32)
         self.nnz = len(uniq)
         slots, start = [], n
-        self.diag_slots = inv[:n]
+        self.diag_slots = inv[:n].copy()
         for size in sizes:
             slots.append(inv[start:start + size])
             start += size
-        return slots
+        return slots  # views of one array: what is kept of them is copied, the rest freed
 
 
 class System:
@@ -152,8 +154,9 @@ class System:
             if b.kind == "R" and not np.all(b.values != 0):
                 k = int(np.flatnonzero(b.values == 0)[0])
                 raise NetlistError(f"resistor {b.names[k]} has zero resistance")
-        self.res = ResistorGroup(names("R", rs), column("R", rs, "a", np.int64),
-                                 column("R", rs, "b", np.int64), column("R", rs, "value", float))
+        node = index_dtype(len(nodes))  # the resistors' node indices: int32 while they fit
+        self.res = ResistorGroup(names("R", rs), column("R", rs, "a", node),
+                                 column("R", rs, "b", node), column("R", rs, "value", float))
         self.cap = CapacitorGroup(names("C", cs), column("C", cs, "a", np.int64),
                                   column("C", cs, "b", np.int64), column("C", cs, "value", float))
         self.vccs = VccsGroup([e.name for e in gs], *([ix(e.nodes[k]) for e in gs] for k in range(4)),
@@ -248,8 +251,8 @@ class System:
         self._c_rows = rows if on_diag else None
         self.c_diag = None
         if self._inc_part is not None:
-            self._inc_slots = (slots[self._inc_part[0]], self._inc_part[1])
-        self._nl = [(g, slots[p], sp_, sn) for g, p, sp_, sn in self._nl]
+            self._inc_slots = (slots[self._inc_part[0]].copy(), self._inc_part[1])
+        self._nl = [(g, slots[p].copy(), sp_, sn) for g, p, sp_, sn in self._nl]
         # per group: the derivative entries its Jacobian entries take, and their signs
         self._nl_take = [(compact_index(np.flatnonzero(sp_), len(sp_)), None) if sn is None
                          else (compact_index(np.concatenate((np.flatnonzero(sp_),
@@ -577,7 +580,7 @@ class _LinearStamps:
         self.group, self.coef, self.elem = group, coef, elem
         rows = group.diagonal_rows() if hasattr(group, "diagonal_rows") else None
         self.head = rows is not None and np.array_equal(slots[:len(rows)], diag_slots[rows])
-        self.tail = slots[len(rows):] if self.head else slots
+        self.tail = (slots[len(rows):] if self.head else slots).copy()
 
     @staticmethod
     def weights(group, coef, elem):

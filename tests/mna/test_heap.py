@@ -29,3 +29,19 @@ def test_glibc_trim_is_found_and_runs():
     fn = heap._malloc_trim()
     assert fn is not None
     assert fn(0) in (0, 1)
+
+
+def test_the_mmap_threshold_is_fixed_for_a_big_build_and_raised_for_its_run(monkeypatch):
+    calls = []
+    monkeypatch.setattr(heap, "_FIXED", [])
+    monkeypatch.setattr(heap, "_mmap_threshold", lambda size: calls.append(size) or True)
+    heap.heap_big_arrays()  # nothing fixed yet: the sliding threshold stays
+    assert not heap.map_big_arrays(heap.MIN_ELEMENTS - 1) and calls == []
+    assert heap.map_big_arrays(heap.MIN_ELEMENTS)
+    heap.heap_big_arrays()
+    assert calls == [heap.MMAP_BYTES, heap.RUN_MMAP_BYTES]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_glibc_mallopt_is_found_and_takes_the_threshold():
+    assert heap._mmap_threshold(heap.RUN_MMAP_BYTES)

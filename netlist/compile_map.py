@@ -112,7 +112,8 @@ class CellArrays:
     it is simulated all the same. ``vl`` is each cell's armed state: V_L, or for a cell with
     no low state (``self_firing``: alone, it would switch by itself) the voltage of its law's
     peak, where that state vanished (its coupled neighbours may hold it there or not: the
-    simulation decides); ``vh`` of a cell with no high state is its V_L."""
+    simulation decides); ``vh`` of a cell with no high state is its V_L. Without mismatch the
+    five per-cell arrays are read-only broadcast views of one value each."""
 
     ib: np.ndarray
     vl: np.ndarray
@@ -128,7 +129,8 @@ class CellArrays:
     def of(cls, spec, shape):
         cap = None if spec.terrain is None else spec.terrain.factor
         if not spec.mismatched:
-            full = lambda v: np.full(shape, v)  # noqa: E731
+            # one value for every cell: a read-only broadcast view, no array per cell
+            full = lambda v: np.broadcast_to(np.asarray(v), shape)  # noqa: E731
             return cls(full(spec.ib), full(spec.vl), full(spec.vh), full(1.0), full(0.0), None,
                        c_scale=cap)
         d = spec.mismatch.draw(shape)

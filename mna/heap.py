@@ -24,7 +24,7 @@ MIN_UNKNOWNS = 250_000  # smaller systems: the heap stays small, nothing to give
 MIN_ELEMENTS = 1_000_000  # about a 450 x 450 array: a fixed mmap threshold from here on
 MMAP_BYTES = 1 << 20  # while building, arrays of at least this size get a mapping of their own
 RUN_MMAP_BYTES = 32 << 20  # during a run: the sliding threshold's ceiling (64-bit glibc)
-_M_MMAP_THRESHOLD = -3  # mallopt's parameter (malloc.h)
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (malloc.h)
 _LIBC = {}  # glibc's functions by name (None: absent), loaded on first use
 _FIXED = []  # [True] once the threshold is fixed in this process
 
@@ -56,12 +56,21 @@ def _malloc_trim():
     return _libc("malloc_trim", [ctypes.c_size_t])
 
 
-def _mmap_threshold(size):
-    """glibc's ``mallopt(M_MMAP_THRESHOLD, size)``; True when it was set."""
+def _mallopt(param, value):
+    """glibc's ``mallopt(param, value)``; True when it was set."""
     import ctypes
 
     fn = _libc("mallopt", [ctypes.c_int, ctypes.c_int])
-    return fn is not None and fn(_M_MMAP_THRESHOLD, size) == 1
+    return fn is not None and fn(param, value) == 1
+
+
+def _mmap_threshold(size, trim=None):
+    """The mmap threshold at ``size`` (and the heap top's trim threshold at ``trim``, when
+    given); True when the mmap threshold was set."""
+    ok = _mallopt(_M_MMAP_THRESHOLD, size)
+    if ok and trim is not None:
+        _mallopt(_M_TRIM_THRESHOLD, trim)
+    return ok
 
 
 def map_big_arrays(n_elements):
@@ -74,9 +83,12 @@ def map_big_arrays(n_elements):
 
 
 def heap_big_arrays():
-    """Before a run: the fixed threshold (``map_big_arrays``), if any, at ``RUN_MMAP_BYTES``."""
+    """Before a run: the fixed threshold (``map_big_arrays``), if any, at ``RUN_MMAP_BYTES``,
+    and the heap top trimmed past twice that, as the sliding threshold leaves them at its
+    ceiling (a fixed threshold keeps glibc's 128 kB trim threshold otherwise: the top of
+    the heap would be handed back and faulted in again at every point)."""
     if _FIXED:
-        _mmap_threshold(RUN_MMAP_BYTES)
+        _mmap_threshold(RUN_MMAP_BYTES, 2 * RUN_MMAP_BYTES)
 
 
 class Trimmer:

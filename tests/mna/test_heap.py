@@ -34,12 +34,14 @@ def test_glibc_trim_is_found_and_runs():
 def test_the_mmap_threshold_is_fixed_for_a_big_build_and_raised_for_its_run(monkeypatch):
     calls = []
     monkeypatch.setattr(heap, "_FIXED", [])
-    monkeypatch.setattr(heap, "_mmap_threshold", lambda size: calls.append(size) or True)
+    monkeypatch.setattr(heap, "_mallopt", lambda param, value: calls.append((param, value)) or 1)
     heap.heap_big_arrays()  # nothing fixed yet: the sliding threshold stays
     assert not heap.map_big_arrays(heap.MIN_ELEMENTS - 1) and calls == []
     assert heap.map_big_arrays(heap.MIN_ELEMENTS)
     heap.heap_big_arrays()
-    assert calls == [heap.MMAP_BYTES, heap.RUN_MMAP_BYTES]
+    assert calls == [(heap._M_MMAP_THRESHOLD, heap.MMAP_BYTES),
+                     (heap._M_MMAP_THRESHOLD, heap.RUN_MMAP_BYTES),
+                     (heap._M_TRIM_THRESHOLD, 2 * heap.RUN_MMAP_BYTES)]
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")

@@ -80,6 +80,11 @@ class LinearSolver:
         return self._lin_key
 
     @property
+    def linear_data(self):
+        """The whole data (on the pattern) of the linear part last set up, or None."""
+        return None if self._jlin is None else self._full(self._jlin[0], self._lin_key)
+
+    @property
     def linear_diagonal(self):
         """The diagonal of the linear part last set up, or None."""
         return self._jlin_diag

@@ -88,7 +88,7 @@ def _checked_solve(seen):
         if got is not None and tau > 0.0 and seen["solves"] % 8 == 1:  # (a direct solve)
             act, y = got
             s = self.s
-            jac = sp.csc_matrix((self.solver._jlin[0], s.indices, s.indptr),
+            jac = sp.csc_matrix((self.solver.linear_data, s.indices, s.indptr),
                                 shape=(s.n, s.n)) + sp.diags(nld)
             exact = sla.spsolve(jac.tocsc(), F)
             full = np.zeros(s.n)

@@ -2,11 +2,23 @@
 
 Node indices are unknown indices; ground is -1. Each group reports its matrix stamps as COO
 triplets ``(rows, cols, coef, elem)``: entry value = coef * param[elem], ground entries dropped.
+The two-terminal groups also give those values in stamp order (``stamp_values``) and the rows
+of the diagonal stamps their stamps begin with (``diagonal_rows``).
 """
 
 import numpy as np
 
 from cnnpath.netlist.blocks import NameIndex, as_names
+
+
+def _node_indices(a):
+    """Node indices ``a`` as int32 while they fit (a group kept for a run costs half as
+    much), else int64."""
+    a = np.asarray(a)
+    if a.dtype.kind not in "iu":
+        a = a.astype(np.int64)
+    fits = not a.size or (int(a.max()) < 2 ** 31 and int(a.min()) >= -2 ** 31)
+    return a.astype(np.int32 if fits else np.int64, copy=False)
 
 
 def _two_terminal(a, b):
@@ -22,18 +34,38 @@ def _two_terminal(a, b):
     return rows[keep], cols[keep], coef[keep], elem[keep]
 
 
+def _two_terminal_values(a, b, p):
+    """The value coef * p[elem] of each stamp of ``_two_terminal(a, b)``, in its order."""
+    vals = np.concatenate([p, p, -p, -p])
+    if len(a) and a.min() >= 0 and b.min() >= 0:
+        return vals
+    ka, kb = a >= 0, b >= 0
+    both = ka & kb
+    return vals[np.concatenate([ka, kb, both, both])]
+
+
+def _two_terminal_diagonal(a, b):
+    """The rows of the diagonal stamps that begin ``_two_terminal(a, b)``."""
+    return np.concatenate([a[a >= 0], b[b >= 0]])
+
+
 class ResistorGroup:
     """Resistors; ``g`` (conductances) may be rewritten between runs."""
 
     def __init__(self, names, a, b, r):
         self.names = as_names(names)
-        self.a = np.asarray(a, dtype=np.int64)
-        self.b = np.asarray(b, dtype=np.int64)
+        self.a, self.b = _node_indices(a), _node_indices(b)
         self.g = 1.0 / np.asarray(r, dtype=float)
         self.index = NameIndex(self.names)
 
     def stamps(self):
         return _two_terminal(self.a, self.b)
+
+    def stamp_values(self):
+        return _two_terminal_values(self.a, self.b, self.g)
+
+    def diagonal_rows(self):
+        return _two_terminal_diagonal(self.a, self.b)
 
     @property
     def param(self):
@@ -52,6 +84,12 @@ class CapacitorGroup:
 
     def stamps(self):
         return _two_terminal(self.a, self.b)
+
+    def stamp_values(self):
+        return _two_terminal_values(self.a, self.b, self.c)
+
+    def diagonal_rows(self):
+        return _two_terminal_diagonal(self.a, self.b)
 
     @property
     def param(self):

@@ -21,7 +21,7 @@ from cnnpath.netlist.model import GROUND
 
 from . import jit, scipy_ext
 from .kernels import (Csr, DiagonalLayout, DiagonalMatrix, adder, compact_index,
-                      compact_signs, finite, index_dtype)
+                      compact_signs, finite, index_dtype, unique)
 from .nl_stamps import GroupStamps
 
 
@@ -52,8 +52,10 @@ def _unique_inverse(keys):
     new = np.empty(len(ranked), bool)
     new[:1] = True
     np.not_equal(ranked[1:], ranked[:-1], out=new[1:])
-    inv = np.empty(len(ranked), index_dtype(len(ranked)))
-    inv[order] = np.cumsum(new) - 1
+    rank = np.cumsum(new, dtype=index_dtype(len(ranked)))  # in the inverse's dtype: no
+    rank -= 1                                             # int64 temporaries
+    inv = np.empty_like(rank)
+    inv[order] = rank
     return ranked[new], inv
 
 
@@ -88,11 +90,11 @@ class _Stamps:
         self.indptr = np.searchsorted(col_of, np.arange(n + 1)).astype(np.int32)
         self.nnz = len(uniq)
         slots, start = [], n
-        self.diag_slots = inv[:n]
+        self.diag_slots = inv[:n].copy()
         for size in sizes:
             slots.append(inv[start:start + size])
             start += size
-        return slots
+        return slots  # views of one array: what is kept of them is copied, the rest freed
 
 
 class System:
@@ -152,8 +154,9 @@ class System:
             if b.kind == "R" and not np.all(b.values != 0):
                 k = int(np.flatnonzero(b.values == 0)[0])
                 raise NetlistError(f"resistor {b.names[k]} has zero resistance")
-        self.res = ResistorGroup(names("R", rs), column("R", rs, "a", np.int64),
-                                 column("R", rs, "b", np.int64), column("R", rs, "value", float))
+        node = index_dtype(len(nodes))  # the resistors' node indices: int32 while they fit
+        self.res = ResistorGroup(names("R", rs), column("R", rs, "a", node),
+                                 column("R", rs, "b", node), column("R", rs, "value", float))
         self.cap = CapacitorGroup(names("C", cs), column("C", cs, "a", np.int64),
                                   column("C", cs, "b", np.int64), column("C", cs, "value", float))
         self.vccs = VccsGroup([e.name for e in gs], *([ix(e.nodes[k]) for e in gs] for k in range(4)),
@@ -196,13 +199,9 @@ class System:
     # ------------------------------------------------------------------ pattern
     def _build_pattern(self):
         st = _Stamps(self.n)
-        self._lin = []  # (part id, coef, elem, group) for linear static stamps
-        for grp in (self.res, self.vccs):
-            r, c, coef, elem = grp.stamps()
-            self._lin.append((st.add(r, c), compact_signs(coef),
-                              compact_index(elem, len(grp.param)), grp))
-        r, c, coef, elem = self.cap.stamps()
-        cap_part = (st.add(r, c), compact_signs(coef), compact_index(elem, len(self.cap.c)))
+        lin = [(st.add(r, c),) + _LinearStamps.weights(grp, coef, elem) + (grp,)
+               for grp in (self.res, self.vccs, self.cap)
+               for r, c, coef, elem in [grp.stamps()]]  # (part id, coef, elem, group)
         # voltage-source incidence (constant +-1) and V-type B-source incidence
         rows, cols, vals = [], [], []
         for pos, neg, br in self._branches():
@@ -238,15 +237,23 @@ class System:
         self._csc = None  # matrix()'s checked pattern, built on first use
         self._canonical = None  # canonical()'s answer, found on first use
         self._matvec_layout = None  # matvec_form's DiagonalLayout or CSR arrays, on first use
+        self._matvec_diag = None  # the layout's positions of the diagonal, on first use
         self._nl_last = None  # (x_ext, its copy, nonlinear(x_ext)) of the last evaluation
         self._no_nonlinear = (_read_only(np.zeros(self.n)), [])  # ``nonlinear``, no device
         self.diag_slots = st.diag_slots
-        self._lin = [(slots[p], coef, elem, grp) for p, coef, elem, grp in self._lin]
-        p, coef, elem = cap_part
-        self._cap_slots = (slots[p], coef, elem)
+        lin = [_LinearStamps(grp, coef, elem, slots[p], self.diag_slots)
+               for p, coef, elem, grp in lin]
+        self._lin, self._cap_stamps = lin[:2], lin[2]  # the linear static stamps; C's
+        # the slots C fills
+        self._c_slots = compact_index(unique(self._cap_stamps.slots(self.diag_slots)), self.nnz)
+        rows = self.indices[self._c_slots]
+        on_diag = np.array_equal(self.diag_slots[rows], self._c_slots)
+        # C's rows when it lies on the diagonal (then ``c_diag``: its diagonal), else None
+        self._c_rows = rows if on_diag else None
+        self.c_diag = None
         if self._inc_part is not None:
-            self._inc_slots = (slots[self._inc_part[0]], self._inc_part[1])
-        self._nl = [(g, slots[p], sp_, sn) for g, p, sp_, sn in self._nl]
+            self._inc_slots = (slots[self._inc_part[0]].copy(), self._inc_part[1])
+        self._nl = [(g, slots[p].copy(), sp_, sn) for g, p, sp_, sn in self._nl]
         # per group: the derivative entries its Jacobian entries take, and their signs
         self._nl_take = [(compact_index(np.flatnonzero(sp_), len(sp_)), None) if sn is None
                          else (compact_index(np.concatenate((np.flatnonzero(sp_),
@@ -294,15 +301,28 @@ class System:
     def update_linear(self):
         """Recompute the linear static and capacitance data after a parameter change."""
         g = np.zeros(self.nnz)
-        for slots, coef, elem, grp in self._lin:
-            g += np.bincount(slots, coef * grp.param[elem], minlength=self.nnz)
+        ds = self.diag_slots
+        for stamps in self._lin:
+            g += np.bincount(stamps.slots(ds), stamps.values(), minlength=self.nnz)
         if self._inc_part is not None:
             s, v = self._inc_slots
             g += np.bincount(s, v, minlength=self.nnz)
-        slots, coef, elem = self._cap_slots
-        self.g_data = g
-        self.c_data = np.bincount(slots, coef * self.cap.c[elem], minlength=self.nnz)
+        self.g_data = g  # replaced at each update, never changed in place
+        # C on the slots the capacitors stamp only (a cell array's: the diagonal), each
+        # slot's sum in the stamps' order as a bincount over the whole pattern adds them
+        at = np.searchsorted(self._c_slots, self._cap_stamps.slots(ds))
+        self.c_vals = np.bincount(at, self._cap_stamps.values(), minlength=len(self._c_slots))
+        if self._c_rows is not None:
+            self.c_diag = np.zeros(self.n)
+            self.c_diag[self._c_rows] = self.c_vals
         self.linear_version = getattr(self, "linear_version", 0) + 1
+
+    @property
+    def c_data(self):
+        """The capacitance matrix's data on the whole pattern (a new array)."""
+        c = np.zeros(self.nnz)
+        c[self._c_slots] = self.c_vals
+        return c
 
     def matrix(self, data):
         """CSC matrix on the shared pattern with the given data array (held, not copied).
@@ -357,11 +377,12 @@ class System:
         """``matvec_form``'s layout (a ``DiagonalLayout`` or CSR arrays), None before use."""
         return self._matvec_layout
 
-    def matvec_form(self, data):
+    def matvec_form(self, data, diag=None):
         """The matrix with this data (on the shared pattern) for ``kernels.add_matvec``: by
         diagonals when it lies on a few (a cell array's 5-point pattern), else as CSR with
         sorted columns. Either product sums every row in the same order as the CSC product
-        (bit for bit), CSR about 1.5x faster than CSC and the diagonals 1.5x faster again."""
+        (bit for bit), CSR about 1.5x faster than CSC and the diagonals 1.5x faster again.
+        ``diag`` (n,), when given, replaces the data's diagonal."""
         layout = self._matvec_layout
         if layout is None:
             cols = np.repeat(np.arange(self.n), np.diff(self.indptr))
@@ -374,7 +395,15 @@ class System:
                           indptr.astype(self.indptr.dtype))
             self._matvec_layout = layout
         if isinstance(layout, DiagonalLayout):
-            return DiagonalMatrix(layout, data)
+            m = DiagonalMatrix(layout, data)
+            if diag is not None:
+                if self._matvec_diag is None:  # the diagonal's flat positions
+                    self._matvec_diag = layout.pos[self.diag_slots]
+                m.data.reshape(-1)[self._matvec_diag] = diag
+            return m
+        if diag is not None:
+            data = data.copy()
+            data[self.diag_slots] = diag
         order, indices, indptr = layout
         return Csr(data[order], indices, indptr, (self.n, self.n))
 
@@ -541,6 +570,41 @@ class System:
         if k < self.n_nodes:
             return self.nodes[k]
         return f"{self.branch_names[k - self.n_nodes]}#branch"
+
+
+class _LinearStamps:
+    """One linear group's stamps on the pattern (``update_linear``), their values
+    coef * param[elem] in the stamps' order. A group that forms them itself
+    (``stamp_values``) keeps no coef and elem here; one whose stamps begin with diagonal
+    ones (``diagonal_rows``: their rows) keeps the slots past those only (theirs are the
+    diagonal's)."""
+
+    __slots__ = ("group", "coef", "elem", "head", "tail")
+
+    def __init__(self, group, coef, elem, slots, diag_slots):
+        self.group, self.coef, self.elem = group, coef, elem
+        rows = group.diagonal_rows() if hasattr(group, "diagonal_rows") else None
+        self.head = rows is not None and np.array_equal(slots[:len(rows)], diag_slots[rows])
+        self.tail = (slots[len(rows):] if self.head else slots).copy()
+
+    @staticmethod
+    def weights(group, coef, elem):
+        """(coef, elem) kept for ``values``: compact, or (None, None) when ``group`` forms
+        its values itself."""
+        if hasattr(group, "stamp_values"):
+            return None, None
+        return compact_signs(coef), compact_index(elem, len(group.param))
+
+    def slots(self, diag_slots):
+        """Each stamp's slot, in order."""
+        if not self.head:
+            return self.tail
+        return np.concatenate((diag_slots[self.group.diagonal_rows()], self.tail))
+
+    def values(self):
+        """Each stamp's value coef * param[elem], in order (param as it is now)."""
+        g = self.group
+        return g.stamp_values() if self.coef is None else self.coef * g.param[self.elem]
 
 
 def _read_only(a):

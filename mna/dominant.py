@@ -716,28 +716,38 @@ class DominantJacobian:
         m_r, m_b = len(r_rows), len(b_rows)
         red = np.zeros(m_r + 1)
         k = self._kernels()
-        if k is not None:
-            def run(n, src, dst):
-                d = k.front_sweeps(n, c_r, c_b, to_red.cols, to_red.vals, to_black.cols,
-                                   to_black.vals, src, dst, red)
-                return (src, dst, d) if n % 2 else (dst, src, d)
-        else:
-            def step(b_from, b_to):
-                to_red.apply(c_r, b_from, red[:m_r])
-                to_black.apply(c_b, red, b_to[:m_b])
-            run = stepper(step)
-        first = np.zeros(m_b + 1)  # the last entry: the padding zero
-        if start is not None:
-            first[:m_b] = start[b_rows]
-        black = self._iterate(first, np.zeros(m_b + 1), scale, run, m_r + m_b)
+        if k is not None:  # the whole solve in one compiled call
+            pair = (self._first(start, b_rows), np.zeros(m_b + 1))
+            done, where = k.front_solve(c_r, c_b, to_red.cols, to_red.vals, to_black.cols,
+                                        to_black.vals, *pair, red, scale, self.gamma, EPS,
+                                        MAX_SWEEPS)
+            if where != -2:  # else a logarithm Python refuses: the NumPy code raises
+                self.sweeps += done
+                self.unknown_sweeps += done * (m_r + m_b)
+                if where == -1:
+                    return None
+                self.front_solves += 1
+                return red[:m_r], pair[where][:m_b]
+
+        def step(b_from, b_to):
+            to_red.apply(c_r, b_from, red[:m_r])
+            to_black.apply(c_b, red, b_to[:m_b])
+        first = self._first(start, b_rows)
+        black = self._iterate(first, np.zeros(m_b + 1), scale, stepper(step), m_r + m_b)
         if black is None:
             return None
-        if k is not None:
-            k.gathered_rows(c_r, to_red.cols, to_red.vals, black, red)
-        else:
-            to_red.apply(c_r, black, red[:m_r])
+        to_red.apply(c_r, black, red[:m_r])
         self.front_solves += 1
         return red[:m_r], black[:m_b]
+
+    @staticmethod
+    def _first(start, b_rows):
+        """The first black iterate on the gathered ``b_rows``: ``start`` there (None: zero),
+        then the padding zero."""
+        first = np.zeros(len(b_rows) + 1)
+        if start is not None:
+            first[:-1] = start[b_rows]
+        return first
 
     def front_set(self, cand, ac, tau, log_q):
         """Sorted solve-order positions of the active set whose sources are the unknowns

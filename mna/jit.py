@@ -20,8 +20,8 @@ multiply-add, no reassociation), so its results are equal bit for bit:
   as SciPy's ``dia_matvec`` sums it, stopped where the Python code's bound stops them, and
   the solution scattered into system order;
 * ``dia_rows``: out = c + A x for one such block;
-* ``front_sweeps``, ``gathered_rows``: the same over the rows of the active set only
-  (``mna.front``), summed as ``front.GatheredRows.apply`` sums them;
+* ``front_solve``: the same over the rows of the active set only (``mna.front``), each
+  summed as ``front.GatheredRows.apply`` sums it (``gathered_rows``);
 * ``pwl_keep``: value and slope of one PWL law over all cells, keeping each cell's segment
   while it stays inside it (``devices.pwl.PwlEvaluator``);
 * ``fused()``: a latent-rows Newton iteration in two passes over the live rows

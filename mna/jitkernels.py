@@ -42,6 +42,52 @@ def _log_ratio(num, den):
 
 
 @njit(cache=True)
+def _apriori(d, tol, g):
+    """``DominantJacobian._sweep_count``: the sweeps after which the a-priori bound meets
+    ``tol``; -1 when its logarithm's argument is not positive."""
+    if d <= tol or g == 0.0:
+        return 1
+    a = _log_ratio(tol * (1.0 - g) / d, g)
+    if a < 0:
+        return -1
+    return a if a > 1 else 1
+
+
+@njit(cache=True)
+def _next_check(k, d, d_first, tol, bound, g, apriori):
+    """``_sweep``'s next sweep to check after a failed check at sweep ``k`` (``bound`` above
+    ``tol``): from the rate the second sweep shows, never past ``apriori``; -1 when a
+    logarithm's argument is not positive."""
+    target = k + 1
+    if k == 2 and d > 0.0:
+        rate = d / d_first
+        if not rate < g:  # Python's min(g, rate)
+            rate = g
+        more = 1
+        if rate > 0.0:
+            more = _log_ratio(tol / bound, rate)
+            if more < 0:
+                return -1
+        ahead = k + more
+        if apriori < ahead:
+            ahead = apriori
+        if ahead > target:
+            target = ahead
+    return target
+
+
+@njit(cache=True)
+def _tolerance(last, scale, eps):
+    """eps max(scale, max |last|), as ``_sweep`` forms it."""
+    hi = 0.0
+    for i in range(last.shape[0]):
+        v = abs(last[i])
+        if v > hi:
+            hi = v
+    return eps * (hi if hi > scale else scale)  # Python's max(scale, hi)
+
+
+@njit(cache=True)
 def rb_solve(c_r, c_b, off_r, data_r, off_b, data_b, y_old, y, red, scale, gamma, eps,
              max_sweeps, red_at, black_at, out):
     """``DominantJacobian._red_black`` with ``_sweep``'s stopping rule in one call: the
@@ -59,22 +105,12 @@ def rb_solve(c_r, c_b, off_r, data_r, off_b, data_b, y_old, y, red, scale, gamma
     k = 1
     in_y = True  # the latest iterate is in ``y`` (else in ``y_old``)
     if d - d == 0.0 and d != 0.0:  # finite and nonzero: the bound decides
-        hi = 0.0
-        for i in range(last.shape[0]):
-            v = abs(last[i])
-            if v > hi:
-                hi = v
-        tol = eps * (hi if hi > scale else scale)  # Python's max(scale, hi)
+        tol = _tolerance(last, scale, eps)
         g = gamma
         d_first = d
-        if d <= tol or g == 0.0:
-            apriori = 1
-        else:
-            apriori = _log_ratio(tol * (1.0 - g) / d, g)
-            if apriori < 0:
-                return k, -2
-            if apriori < 1:
-                apriori = 1
+        apriori = _apriori(d, tol, g)
+        if apriori < 0:
+            return k, -2
         target = apriori if apriori < 2 else 2
         while True:
             if k < target:
@@ -90,21 +126,9 @@ def rb_solve(c_r, c_b, off_r, data_r, off_b, data_b, y_old, y, red, scale, gamma
                 break
             if k >= max_sweeps:
                 return k, -1
-            target = k + 1
-            if k == 2 and d > 0.0:
-                rate = d / d_first
-                if not rate < g:  # Python's min(g, rate)
-                    rate = g
-                more = 1
-                if rate > 0.0:
-                    more = _log_ratio(tol / bound, rate)
-                    if more < 0:
-                        return k, -2
-                ahead = k + more
-                if apriori < ahead:
-                    ahead = apriori
-                if ahead > target:
-                    target = ahead
+            target = _next_check(k, d, d_first, tol, bound, g, apriori)
+            if target < 0:
+                return k, -2
     dia_rows(c_r, off_r, data_r, last, red)
     for i in range(red.shape[0]):
         out[red_at[i]] = red[i]
@@ -132,18 +156,46 @@ def gathered_rows(c, cols, vals, x, out):
 
 
 @njit(cache=True)
-def front_sweeps(n, c_r, c_b, cols_r, vals_r, cols_b, vals_b, src, dst, red):
-    """``n`` red-black sweeps over gathered rows (``gathered_rows``), the first from ``src``
-    into ``dst``, each next one from the last result into the other array (so after an odd
-    ``n`` the latest is in ``dst``, after an even one in ``src``); returns max |latest -
-    previous| (NaN when one is NaN). The iterates ``src``, ``dst`` and ``red`` hold the
-    active rows' values and then a zero, which stays."""
-    a, b = src, dst
-    for _ in range(n):
-        gathered_rows(c_r, cols_r, vals_r, a, red)
-        gathered_rows(c_b, cols_b, vals_b, red, b)
-        a, b = b, a
-    return max_change(a, b)
+def front_solve(c_r, c_b, cols_r, vals_r, cols_b, vals_b, y_old, y, red, scale, gamma, eps,
+                max_sweeps):
+    """``DominantJacobian._front_sweeps`` in one call: ``rb_solve``'s sweeps and stopping
+    rule by ``gathered_rows`` (the iterates hold the active rows' values, then a zero, which
+    stays), the red rows from the black solution left in ``red``. Returns (sweeps done,
+    status) as ``rb_solve`` does. (The loop is ``rb_solve``'s: numba does not cache a kernel
+    that takes the row function as an argument and calls it at several places.)"""
+    prev, last = y_old, y
+    gathered_rows(c_r, cols_r, vals_r, prev, red)
+    gathered_rows(c_b, cols_b, vals_b, red, last)
+    d = max_change(last, prev)
+    k = 1
+    in_y = True  # the latest iterate is in ``y`` (else in ``y_old``)
+    if d - d == 0.0 and d != 0.0:  # finite and nonzero: the bound decides
+        tol = _tolerance(last, scale, eps)
+        g = gamma
+        d_first = d
+        apriori = _apriori(d, tol, g)
+        if apriori < 0:
+            return k, -2
+        target = apriori if apriori < 2 else 2
+        while True:
+            if k < target:
+                for _ in range(target - k):
+                    gathered_rows(c_r, cols_r, vals_r, last, red)
+                    gathered_rows(c_b, cols_b, vals_b, red, prev)
+                    last, prev = prev, last
+                    in_y = not in_y
+                d = max_change(last, prev)
+                k = target
+            bound = g / (1.0 - g) * d
+            if bound <= tol:
+                break
+            if k >= max_sweeps:
+                return k, -1
+            target = _next_check(k, d, d_first, tol, bound, g, apriori)
+            if target < 0:
+                return k, -2
+    gathered_rows(c_r, cols_r, vals_r, last, red)
+    return k, 1 if in_y else 0
 
 
 @njit(cache=True)

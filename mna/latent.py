@@ -61,6 +61,10 @@ class Unsuitable(Exception):
 
 
 MIN_SIZE = 40000  # unknowns below which the live set is too large a share to pay
+# A row formed by the NumPy code of these points costs about 200 ns more than with the kernels
+# (a 250 x 250 free wave, 600 ns: 1.18e7 rows, 2.5 s of CPU saved), where a whole-array
+# element-pass saves 5 ns (``jit.START_WORK``): each row counts as this many element-passes.
+ROW_WEIGHT = 40
 
 
 def enabled(n, warm=False):
@@ -300,7 +304,7 @@ class LatentPoints:
         """``mna.jit``'s kernels once they are given (None before; False: not usable)."""
         k = self._jit
         if k is None:
-            k = jit.kernels(self.n, work=self.row_work - self._jit_work)
+            k = jit.kernels(self.n, work=ROW_WEIGHT * (self.row_work - self._jit_work))
             self._jit_work = self.row_work
             if k is not None:
                 self._jit = k

@@ -175,7 +175,7 @@ imported = "numba" in sys.modules
 kern = jit.kernels() if imported else None
 stats = {{}}
 if kern is not None:
-    for f in (kern.rb_solve, kern.pwl_keep, kern.front_sweeps, kern.gathered_rows):
+    for f in (kern.rb_solve, kern.pwl_keep, kern.front_solve):
         s = f.stats
         stats[f.__name__] = [sum(s.cache_hits.values()), sum(s.cache_misses.values())]
 print(json.dumps({{"kernels": kern is not None, "numba": imported,
@@ -220,7 +220,7 @@ def test_cache_second_process_compiles_nothing(tmp_path):
     first, second = child(env), child(env)
     assert first["kernels"] and second["kernels"]
     assert first["last"] == second["last"]
-    assert len(first["stats"]) == 4
+    assert len(first["stats"]) == 3
     for name, (hits, misses) in first["stats"].items():
         assert misses >= 1, name
     for name, (hits, misses) in second["stats"].items():

@@ -434,6 +434,7 @@ class DominantJacobian:
             m = len(self.perm)  # the swept unknowns (pinned ones left out)
             self._reach = front.Reach(m, self._pos[rows[off]], self._pos[cols[off]])
         self._rows = None  # the active set's rows (``_front_rows``)
+        self._units = None  # (the active set, its unknowns) (``_set_unknowns``)
         self.unknown_sweeps = 0  # sum over sweeps of the unknowns swept
         self.front_solves = 0    # solves restricted to the front
 
@@ -766,9 +767,16 @@ class DominantJacobian:
         rows = self._gathered(act)
         r_rows, b_rows = rows[0], rows[1]
         nr = self.n_red
-        red_u, black_u = self._red[r_rows], self._black[b_rows]
-        c_r = rhs[red_u] * self.inv_d[r_rows]
-        c_b = rhs[black_u] * self.inv_d[nr + b_rows]
+        k = self._kernels()
+        if k is not None:  # the same products, gathered in one compiled pass
+            units = self._set_unknowns(act)
+            c = np.empty(len(act))
+            k.scaled_rows(rhs, units, act, self.inv_d, c)
+            c_r, c_b = c[:len(r_rows)], c[len(r_rows):]
+        else:
+            red_u, black_u = self._red[r_rows], self._black[b_rows]
+            c_r = rhs[red_u] * self.inv_d[r_rows]
+            c_b = rhs[black_u] * self.inv_d[nr + b_rows]
         got = self._front_sweeps(c_r, c_b, scale, rows, self.starts.take())
         if got is None:
             return None
@@ -776,7 +784,17 @@ class DominantJacobian:
             black = np.zeros(len(self.perm) - nr)
             black[b_rows] = got[1]
             self.starts.keep(black)
+        if k is not None:
+            return units, np.concatenate(got)
         return np.concatenate((red_u, black_u)), np.concatenate(got)
+
+    def _set_unknowns(self, act):
+        """The unknowns (system order) of the active set ``act``, red then black as
+        ``solve_rows`` returns them: kept with the set."""
+        kept = self._units
+        if kept is None or kept[0] is not act:
+            kept = self._units = (act, self.perm[act])
+        return kept[1]
 
     def _kernels(self):
         """The compiled sweeps (``mna.jit``, asked with the sweeps' work until it gives

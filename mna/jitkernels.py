@@ -199,6 +199,14 @@ def front_solve(c_r, c_b, cols_r, vals_r, cols_b, vals_b, y_old, y, red, scale, 
 
 
 @njit(cache=True)
+def scaled_rows(rhs, unknowns, pos, inv_d, out):
+    """out = rhs[unknowns] * inv_d[pos] (``DominantJacobian.solve_rows``'s right-hand sides of
+    the active set: unknown and solve-order position of each of its rows)."""
+    for i in range(out.shape[0]):
+        out[i] = rhs[unknowns[i]] * inv_d[pos[i]]
+
+
+@njit(cache=True)
 def pwl_keep(x, slope, icpt, lo, hi, xs, seg_slope, seg_icpt, seg_lo, seg_hi, val, new_slope):
     """Value into ``val``; True when some x left its segment [lo, hi): then the slopes are
     written into ``new_slope`` (``slope`` may be held as derivatives) and ``icpt``, ``lo``,
@@ -425,3 +433,32 @@ def live_sources(live, F, x, inv_d, pos, tau, big, ac_big):
             ac_big[m] = ac
             m += 1
     return fmax, hi, m
+
+
+@njit(cache=True)
+def settle_rows(live, cap_of, busy, keep_live, F, inv_d, pos, thr, live_mask, left):
+    """``LatentPoints._settle`` over ``live``: a row whose capacitor (``cap_of``; -1 reads
+    the spare last entry of ``busy``) is not ``busy``, that no source keeps live and whose
+    |c| = |F * inv_d[pos]| is at most ``thr`` comes to rest (``live_mask`` False). Returns
+    (rows come to rest, their largest |c|, their largest |F|, rows left live); the rows left
+    live go to ``left`` in the order of ``live``."""
+    m = 0
+    n_left = 0
+    cmax = 0.0
+    fmax = 0.0
+    for i in range(live.shape[0]):
+        r = live[i]
+        if not busy[cap_of[r]] and not keep_live[r]:
+            f = F[r]
+            ac = abs(f * inv_d[pos[r]])
+            if ac <= thr:
+                live_mask[r] = False
+                m += 1
+                if ac > cmax:
+                    cmax = ac
+                if abs(f) > fmax:
+                    fmax = abs(f)
+                continue
+        left[n_left] = r
+        n_left += 1
+    return m, cmax, fmax, n_left

@@ -614,12 +614,27 @@ class LatentPoints:
         live = self.live_idx
         if not live.size:
             return
-        k = self.cap_of[live]
         busy = np.zeros(len(self.cap_a) + 1, bool)  # capacitors whose history still moves
         if self.window:
             busy[np.concatenate(self.window)] = True
         if self.trap:
             busy[:-1] |= self.hot
+        kern = self._kernels()
+        if kern is not None:  # the same rows in one compiled pass (``jitkernels.settle_rows``)
+            if self.rest_n and self.rest_key != self.key:
+                return  # (not reached, as below)
+            left = np.empty(live.size, np.int64)
+            m, cmax, fmax, n_left = kern.settle_rows(
+                live, self.cap_of, busy, self.keep_live, self.F, self.dom.inv_d,
+                self.dom.position, SAFETY * self.tau, self.live, left)
+            if m:
+                self.rest_key = self.key
+                self.rest_cmax = max(self.rest_cmax, cmax)
+                self.rest_F = max(self.rest_F, fmax)
+                self.rest_n += m
+                self.live_idx = left[:n_left]
+            return
+        k = self.cap_of[live]
         quiet = ~busy[k]  # (k = -1 reads the spare False entry: no capacitor)
         quiet &= ~self.keep_live[live]
         cand = live[quiet]

@@ -339,6 +339,19 @@ def reading_rows(act, y, col_ptr, col_rows, mark, token, out):
     return m
 
 
+@njit(cache=True, inline="always")
+def _history(mode, w1, w2, qa, qb, c1, k):
+    """Capacitor ``k``'s history term h (ccap = ag0 q + h) by the step formula ``mode`` (1:
+    w1 q0, backward Euler; 2: w1 q0 - ccap1, trap; 3: w1 q0 + w2 q1, Gear 2; ``qa``, ``qb``,
+    ``c1``: q0, q1, ccap1 per capacitor), as ``integration.step_formula`` forms it. (Inlined
+    into its callers: numba does not inline a plain call, a call per row.)"""
+    if mode == 1:
+        return w1 * qa[k]
+    if mode == 2:
+        return w1 * qa[k] - c1[k]
+    return w1 * qa[k] + w2 * qb[k]
+
+
 @njit(cache=True)
 def f0_rows(rows, stamp, point, cap_of, qa, qb, c1, mode, w1, w2, base, wave_rows, wave_vals,
             f0):
@@ -354,14 +367,7 @@ def f0_rows(rows, stamp, point, cap_of, qa, qb, c1, mode, w1, w2, base, wave_row
             continue
         stamp[r] = point
         k = cap_of[r]
-        h = 0.0
-        if k >= 0:
-            if mode == 1:
-                h = w1 * qa[k]
-            elif mode == 2:
-                h = w1 * qa[k] - c1[k]
-            else:
-                h = w1 * qa[k] + w2 * qb[k]
+        h = _history(mode, w1, w2, qa, qb, c1, k) if k >= 0 else 0.0
         b = base[r]
         if nw:
             lo, hi = 0, nw
@@ -462,3 +468,25 @@ def settle_rows(live, cap_of, busy, keep_live, F, inv_d, pos, thr, live_mask, le
         left[n_left] = r
         n_left += 1
     return m, cmax, fmax, n_left
+
+
+@njit(cache=True)
+def trial_charges(parts, mark, cap_a, cap_c, x, ag0, qa, qb, c1, mode, w1, w2, caps, q0,
+                  ccap0):
+    """``LatentPoints.trial``: the capacitors of ``parts`` once each, in the order
+    ``kernels.distinct`` gives them (``mark``: its scratch), to ``caps``, with their charges
+    q0 = C x_a and currents ccap0 = ag0 q0 + h (h by ``f0_rows``' step formula ``mode``);
+    returns their count."""
+    for i in range(parts.shape[0]):
+        mark[parts[i]] = i
+    m = 0
+    for i in range(parts.shape[0]):
+        k = parts[i]
+        if mark[k] != i:
+            continue
+        q = cap_c[k] * x[cap_a[k]]
+        caps[m] = k
+        q0[m] = q
+        ccap0[m] = ag0 * q + _history(mode, w1, w2, qa, qb, c1, k)
+        m += 1
+    return m

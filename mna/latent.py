@@ -571,8 +571,18 @@ class LatentPoints:
         parts = [k[k >= 0]] + self.window
         if self.trap:
             parts.append(np.flatnonzero(self.hot))
-        caps = np.arange(len(self.cap_a)) if every else distinct(np.concatenate(parts), self.cap_mark)
         self.trial_x = x
+        kern = None if every else self._kernels()
+        if kern is not None:  # the same capacitors, charges and currents in one compiled pass
+            parts = np.concatenate(parts)
+            caps, q0, ccap0 = np.empty(parts.size, np.int64), np.empty(parts.size), \
+                np.empty(parts.size)
+            qa, qb, c1, mode, w1, w2 = self._f0_args()[3:9]  # (the history's inputs)
+            m = kern.trial_charges(parts, self.cap_mark, self.cap_a, self.cap_c, x, self.ag0,
+                                   qa, qb, c1, mode, w1, w2, caps, q0, ccap0)
+            self.trial_caps = (caps[:m], k[k >= 0], q0[:m], ccap0[:m])
+            return
+        caps = np.arange(len(self.cap_a)) if every else distinct(np.concatenate(parts), self.cap_mark)
         q0 = self.cap_c[caps] * x[self.cap_a[caps]]
         self.trial_caps = (caps, k[k >= 0], q0, self.ag0 * q0 + self._history(caps))
 

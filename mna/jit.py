@@ -4,7 +4,8 @@
 is not installed or the switch is off (``CNNPATH_JIT=0``, ``mna.accel``). Unless ``CNNPATH_JIT``
 is ``1`` they are also withheld from arrays of fewer than ``MIN_SIZE`` elements, and from all
 until the process has done ``START_WORK`` element-passes (a sweep over n unknowns, a PWL
-evaluation of n cells: n each) in the NumPy code: a process pays about 1.5 s of CPU on the
+evaluation of n cells: n each; a row of ``mna.latent``'s: ``latent.ROW_WEIGHT``) in the
+NumPy code: a process pays about 1.5 s of CPU on the
 project's busy 2-core machine to import numba and make its first call of a cached kernel,
 and a kernel saves about 5 ns per element-pass there (docs/engine.md), so loading them once
 the NumPy code has spent what they cost keeps a short run as fast as before and a long one
@@ -26,7 +27,9 @@ multiply-add, no reassociation), so its results are equal bit for bit:
   while it stays inside it (``devices.pwl.PwlEvaluator``);
 * ``fused()``: a latent-rows Newton iteration in two passes over the live rows
   (``jitkernels.live_rows``, ``live_sources``), built from the latent kernels
-  (``residual_rows``, ``pwl_rows``, ``f0_rows``).
+  (``residual_rows``, ``pwl_rows``, ``f0_rows``); around them ``scaled_rows`` (the active
+  set's right-hand sides), ``newton_update``, ``reading_rows``, and per accepted point
+  ``settle_rows`` (the rest test) and ``trial_charges`` (the trial's charges).
 
 numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 ``NUMBA_CACHE_DIR``) makes later processes load the machine code instead of compiling it.

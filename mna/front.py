@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from . import accel
+from . import accel, jit
 from .kernels import distinct, ranges
 
 MIN_SIZE = 2500  # unknowns below which the full sweeps are kept (the front does not pay)
@@ -130,6 +130,16 @@ class Reach:
         field[big] = r
         order = np.argsort(-r, kind="stable")
         by_r, r_sorted = big[order], -r[order]  # ascending -r: farthest reach first
+        k = jit.fused()
+        if k is not None:  # the same sets, level by level, in one compiled call
+            buf = np.empty(big.size + int(limit) + len(field) + 1, np.int64)
+            count = k.reach_build(by_r, r_sorted, self.indptr, self.indices, field, int(limit),
+                                  buf)
+            if count < 0:
+                return None
+            act = np.unique(buf[:count]) if r_sorted[0] < 0 else np.sort(big)
+            self.act = act
+            return act
         touched, count = [big], big.size
         cur = big[:0]
         indptr, indices = self.indptr, self.indices

@@ -490,3 +490,41 @@ def trial_charges(parts, mark, cap_a, cap_c, x, ag0, qa, qb, c1, mode, w1, w2, c
         ccap0[m] = ag0 * q + _history(mode, w1, w2, qa, qb, c1, k)
         m += 1
     return m
+
+
+@njit(cache=True)
+def reach_build(by_r, r_sorted, indptr, indices, field, limit, touched):
+    """``front.Reach._build``'s dilation over the graph (``indptr``, ``indices``) from the
+    sources ``by_r`` with reaches ``-r_sorted`` (ascending: farthest first; ``field`` holds
+    them): level by level from the farthest reach down, each unknown of field ``level``
+    raises to ``level - 1`` every neighbour below that. Writes the sources, then each
+    level's raised unknowns (once per level) to ``touched``; returns their count, or -1 past
+    ``limit`` (every touched unknown's field reset to -1), counting as ``_build`` counts."""
+    nb = by_r.shape[0]
+    for i in range(nb):
+        touched[i] = by_r[i]
+    count = nb
+    lo = 0  # the sources not yet reached by the levels
+    s, e = 0, 0  # the last level's raised unknowns: touched[s:e]
+    for level in range(-r_sorted[0], 0, -1):
+        hi = lo
+        while hi < nb and r_sorted[hi] == -level:
+            hi += 1
+        start = count
+        for q in range(e - s + hi - lo):
+            c = touched[s + q] if q < e - s else by_r[lo + q - (e - s)]
+            if field[c] != level:
+                continue
+            for p in range(indptr[c], indptr[c + 1]):
+                j = indices[p]
+                if field[j] < level - 1:
+                    field[j] = level - 1
+                    touched[count] = j
+                    count += 1
+        if count > limit:
+            for i in range(count):
+                field[touched[i]] = -1
+            return -1
+        lo = hi
+        s, e = start, count
+    return count

@@ -5,6 +5,7 @@ own accuracy (checked against a direct solve); whole runs with the front on and 
 same time points and the same crossings within far less than the crossing tolerance.
 """
 
+import importlib.util
 import re
 import tracemalloc
 
@@ -16,7 +17,7 @@ import scipy.sparse.linalg as sla
 import cnnpath
 from cnnpath.flows.controller import Chip
 from cnnpath.flows.solve import solve_one_wave
-from cnnpath.mna import front, latent
+from cnnpath.mna import front, jit, latent
 from cnnpath.mna.dominant import EPS, DominantJacobian
 from cnnpath.netlist.maps import from_free
 from waveforms import crossing_times
@@ -251,3 +252,29 @@ def test_gathered_values_taken_again_only_after_a_change(monkeypatch):
     np.testing.assert_array_equal(y3, fresh.solve(rhs, 1.0, budget))
     assert fresh.front_solves == 1
     assert not np.array_equal(y3, y1)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None or not jit.enabled(),
+                    reason="numba is not installed or CNNPATH_JIT=0")
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_compiled_build_same_sets(monkeypatch, seed):
+    """The compiled active-set build (``jitkernels.reach_build``) gives the NumPy code's sets,
+    reaches and refusals past the limit, on a grid graph with random sources and reaches."""
+    monkeypatch.setattr(jit, "_KERNELS", None)
+    kern = jit.kernels()
+    side = 60
+    g = sp.csr_matrix(sp.kron(sp.eye(side), sp.diags([1.0, 1.0], [-1, 1], (side, side))) +
+                      sp.diags([1.0, 1.0], [-side, side], (side * side, side * side)))
+    rows, cols = g.nonzero()
+    rng = np.random.default_rng(seed)
+    for limit in (1e9, 400.5):
+        big = rng.choice(side * side, 12, replace=False).astype(np.int64)
+        r = rng.integers(2, 9, big.size).astype(np.int64)
+        got = []
+        for k in (False, kern):
+            monkeypatch.setattr(jit, "_KERNELS", k)
+            reach = front.Reach(side * side, rows, cols)
+            act = reach._build(big, r, limit)
+            got.append((None if act is None else act.tolist(), reach._field.tolist()))
+        assert got[0] == got[1]
+        assert (got[0][0] is None) == (limit < 1000)

@@ -135,13 +135,14 @@ def test_fused_iteration_bit_for_bit(monkeypatch, setting, side, tstop):
     net = cnnpath.compile_map(np.ones((side, side), bool), (side // 2, side // 2), tstop=tstop)
     fused, calls = jit.fused(), []
     latent_only = ("live_rows", "live_sources", "scaled_rows", "settle_rows", "trial_charges")
-    for name in latent_only + ("front_solve",):  # counted, to see the compiled passes ran
+    for name in latent_only + ("front_solve", "reach_build"):  # counted: the compiled passes ran
         monkeypatch.setattr(fused, name, lambda *a, f=getattr(fused, name), name=name:
                             calls.append(name) or f(*a))
     t_ref, x_ref, s_ref = _recorded(monkeypatch, net, setting, None)
     assert not calls
     t_got, x_got, s_got = _recorded(monkeypatch, net, setting, kern)
-    assert set(calls) == (set(latent_only) if setting == "1" else set()) | {"front_solve"}
+    assert set(calls) == (set(latent_only) if setting == "1" else set()) | {"front_solve",
+                                                                           "reach_build"}
     assert np.array_equal(t_ref, t_got)
     assert np.array_equal(x_ref, x_got)
     for key in SAME + ("solves", "solves_skipped", "jacobi_sweeps"):

@@ -137,9 +137,7 @@ class Reach:
                                   buf)
             if count < 0:
                 return None
-            act = np.unique(buf[:count]) if r_sorted[0] < 0 else np.sort(big)
-            self.act = act
-            return act
+            return self._take(np.unique(buf[:count]) if r_sorted[0] < 0 else np.sort(big))
         touched, count = [big], big.size
         cur = big[:0]
         indptr, indices = self.indptr, self.indices
@@ -158,6 +156,10 @@ class Reach:
                 return None
             cur = nb
         act = np.unique(np.concatenate(touched)) if len(touched) > 1 else np.sort(big)
+        return self._take(act)
+
+    def _take(self, act):
+        """Make ``act`` the kept set."""
         self.act = act
         return act
 

@@ -440,6 +440,7 @@ class DominantJacobian:
         self._rows = None  # the active set's rows (``_front_rows``)
         self._atol_swept = None  # (tolerances, their smallest atol over the swept unknowns)
         self._stateful_front = front.forced()  # ``swept_budget`` gives a budget
+        self._units = None  # (the active set, its unknowns) (``_set_unknowns``)
         self.unknown_sweeps = 0  # sum over sweeps of the unknowns swept
         self.front_solves = 0    # solves restricted to the front
 
@@ -749,28 +750,38 @@ class DominantJacobian:
         m_r, m_b = len(r_rows), len(b_rows)
         red = np.zeros(m_r + 1)
         k = self._kernels()
-        if k is not None:
-            def run(n, src, dst):
-                d = k.front_sweeps(n, c_r, c_b, to_red.cols, to_red.vals, to_black.cols,
-                                   to_black.vals, src, dst, red)
-                return (src, dst, d) if n % 2 else (dst, src, d)
-        else:
-            def step(b_from, b_to):
-                to_red.apply(c_r, b_from, red[:m_r])
-                to_black.apply(c_b, red, b_to[:m_b])
-            run = stepper(step)
-        first = np.zeros(m_b + 1)  # the last entry: the padding zero
-        if start is not None:
-            first[:m_b] = start[b_rows]
-        black = self._iterate(first, np.zeros(m_b + 1), scale, run, m_r + m_b)
+        if k is not None:  # the whole solve in one compiled call
+            pair = (self._first(start, b_rows), np.zeros(m_b + 1))
+            done, where = k.front_solve(c_r, c_b, to_red.cols, to_red.vals, to_black.cols,
+                                        to_black.vals, *pair, red, scale, self.gamma, EPS,
+                                        MAX_SWEEPS)
+            if where != -2:  # else a logarithm Python refuses: the NumPy code raises
+                self.sweeps += done
+                self.unknown_sweeps += done * (m_r + m_b)
+                if where == -1:
+                    return None
+                self.front_solves += 1
+                return red[:m_r], pair[where][:m_b]
+
+        def step(b_from, b_to):
+            to_red.apply(c_r, b_from, red[:m_r])
+            to_black.apply(c_b, red, b_to[:m_b])
+        first = self._first(start, b_rows)
+        black = self._iterate(first, np.zeros(m_b + 1), scale, stepper(step), m_r + m_b)
         if black is None:
             return None
-        if k is not None:
-            k.gathered_rows(c_r, to_red.cols, to_red.vals, black, red)
-        else:
-            to_red.apply(c_r, black, red[:m_r])
+        to_red.apply(c_r, black, red[:m_r])
         self.front_solves += 1
         return red[:m_r], black[:m_b]
+
+    @staticmethod
+    def _first(start, b_rows):
+        """The first black iterate on the gathered ``b_rows``: ``start`` there (None: zero),
+        then the padding zero."""
+        first = np.zeros(len(b_rows) + 1)
+        if start is not None:
+            first[:-1] = start[b_rows]
+        return first
 
     def front_set(self, cand, ac, tau, log_q):
         """Sorted solve-order positions of the active set whose sources are the unknowns
@@ -789,9 +800,16 @@ class DominantJacobian:
         rows = self._gathered(act)
         r_rows, b_rows = rows[0], rows[1]
         nr = self.n_red
-        red_u, black_u = self._red[r_rows], self._black[b_rows]
-        c_r = rhs[red_u] * self.inv_d[r_rows]
-        c_b = rhs[black_u] * self.inv_d[nr + b_rows]
+        k = self._kernels()
+        if k is not None:  # the same products, gathered in one compiled pass
+            units = self._set_unknowns(act)
+            c = np.empty(len(act))
+            k.scaled_rows(rhs, units, act, self.inv_d, c)
+            c_r, c_b = c[:len(r_rows)], c[len(r_rows):]
+        else:
+            red_u, black_u = self._red[r_rows], self._black[b_rows]
+            c_r = rhs[red_u] * self.inv_d[r_rows]
+            c_b = rhs[black_u] * self.inv_d[nr + b_rows]
         got = self._front_sweeps(c_r, c_b, scale, rows, self.starts.take())
         if got is None:
             return None
@@ -799,7 +817,17 @@ class DominantJacobian:
             black = np.zeros(len(self.perm) - nr)
             black[b_rows] = got[1]
             self.starts.keep(black)
+        if k is not None:
+            return units, np.concatenate(got)
         return np.concatenate((red_u, black_u)), np.concatenate(got)
+
+    def _set_unknowns(self, act):
+        """The unknowns (system order) of the active set ``act``, red then black as
+        ``solve_rows`` returns them: kept with the set."""
+        kept = self._units
+        if kept is None or kept[0] is not act:
+            kept = self._units = (act, self.perm[act])
+        return kept[1]
 
     def _kernels(self):
         """The compiled sweeps (``mna.jit``, asked with the sweeps' work until it gives

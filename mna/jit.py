@@ -4,7 +4,8 @@
 is not installed or the switch is off (``CNNPATH_JIT=0``, ``mna.accel``). Unless ``CNNPATH_JIT``
 is ``1`` they are also withheld from arrays of fewer than ``MIN_SIZE`` elements, and from all
 until the process has done ``START_WORK`` element-passes (a sweep over n unknowns, a PWL
-evaluation of n cells: n each) in the NumPy code: a process pays about 1.5 s of CPU on the
+evaluation of n cells: n each; a row of ``mna.latent``'s: ``latent.ROW_WEIGHT``) in the
+NumPy code: a process pays about 1.5 s of CPU on the
 project's busy 2-core machine to import numba and make its first call of a cached kernel,
 and a kernel saves about 5 ns per element-pass there (docs/engine.md), so loading them once
 the NumPy code has spent what they cost keeps a short run as fast as before and a long one
@@ -24,13 +25,15 @@ multiply-add, no reassociation), so its results are equal bit for bit:
   as SciPy's ``dia_matvec`` sums it, stopped where the Python code's bound stops them, and
   the solution scattered into system order;
 * ``dia_rows``: out = c + A x for one such block;
-* ``front_sweeps``, ``gathered_rows``: the same over the rows of the active set only
-  (``mna.front``), summed as ``front.GatheredRows.apply`` sums them;
+* ``front_solve``: the same over the rows of the active set only (``mna.front``), each
+  summed as ``front.GatheredRows.apply`` sums it (``gathered_rows``);
 * ``pwl_keep``: value and slope of one PWL law over all cells, keeping each cell's segment
   while it stays inside it (``devices.pwl.PwlEvaluator``);
 * ``fused()``: a latent-rows Newton iteration in two passes over the live rows
   (``jitkernels.live_rows``, ``live_sources``), built from the latent kernels
-  (``residual_rows``, ``pwl_rows``, ``f0_rows``).
+  (``residual_rows``, ``pwl_rows``, ``f0_rows``); around them ``scaled_rows`` (the active
+  set's right-hand sides), ``newton_update``, ``reading_rows``, and per accepted point
+  ``settle_rows`` (the rest test) and ``trial_charges`` (the trial's charges).
 
 numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 ``NUMBA_CACHE_DIR``) makes later processes load the machine code instead of compiling it.

@@ -42,6 +42,52 @@ def _log_ratio(num, den):
 
 
 @njit(cache=True)
+def _apriori(d, tol, g):
+    """``DominantJacobian._sweep_count``: the sweeps after which the a-priori bound meets
+    ``tol``; -1 when its logarithm's argument is not positive."""
+    if d <= tol or g == 0.0:
+        return 1
+    a = _log_ratio(tol * (1.0 - g) / d, g)
+    if a < 0:
+        return -1
+    return a if a > 1 else 1
+
+
+@njit(cache=True)
+def _next_check(k, d, d_first, tol, bound, g, apriori):
+    """``_sweep``'s next sweep to check after a failed check at sweep ``k`` (``bound`` above
+    ``tol``): from the rate the second sweep shows, never past ``apriori``; -1 when a
+    logarithm's argument is not positive."""
+    target = k + 1
+    if k == 2 and d > 0.0:
+        rate = d / d_first
+        if not rate < g:  # Python's min(g, rate)
+            rate = g
+        more = 1
+        if rate > 0.0:
+            more = _log_ratio(tol / bound, rate)
+            if more < 0:
+                return -1
+        ahead = k + more
+        if apriori < ahead:
+            ahead = apriori
+        if ahead > target:
+            target = ahead
+    return target
+
+
+@njit(cache=True)
+def _tolerance(last, scale, eps):
+    """eps max(scale, max |last|), as ``_sweep`` forms it."""
+    hi = 0.0
+    for i in range(last.shape[0]):
+        v = abs(last[i])
+        if v > hi:
+            hi = v
+    return eps * (hi if hi > scale else scale)  # Python's max(scale, hi)
+
+
+@njit(cache=True)
 def rb_solve(c_r, c_b, off_r, data_r, off_b, data_b, y_old, y, red, scale, gamma, eps,
              max_sweeps, red_at, black_at, out):
     """``DominantJacobian._red_black`` with ``_sweep``'s stopping rule in one call: the
@@ -59,22 +105,12 @@ def rb_solve(c_r, c_b, off_r, data_r, off_b, data_b, y_old, y, red, scale, gamma
     k = 1
     in_y = True  # the latest iterate is in ``y`` (else in ``y_old``)
     if d - d == 0.0 and d != 0.0:  # finite and nonzero: the bound decides
-        hi = 0.0
-        for i in range(last.shape[0]):
-            v = abs(last[i])
-            if v > hi:
-                hi = v
-        tol = eps * (hi if hi > scale else scale)  # Python's max(scale, hi)
+        tol = _tolerance(last, scale, eps)
         g = gamma
         d_first = d
-        if d <= tol or g == 0.0:
-            apriori = 1
-        else:
-            apriori = _log_ratio(tol * (1.0 - g) / d, g)
-            if apriori < 0:
-                return k, -2
-            if apriori < 1:
-                apriori = 1
+        apriori = _apriori(d, tol, g)
+        if apriori < 0:
+            return k, -2
         target = apriori if apriori < 2 else 2
         while True:
             if k < target:
@@ -90,21 +126,9 @@ def rb_solve(c_r, c_b, off_r, data_r, off_b, data_b, y_old, y, red, scale, gamma
                 break
             if k >= max_sweeps:
                 return k, -1
-            target = k + 1
-            if k == 2 and d > 0.0:
-                rate = d / d_first
-                if not rate < g:  # Python's min(g, rate)
-                    rate = g
-                more = 1
-                if rate > 0.0:
-                    more = _log_ratio(tol / bound, rate)
-                    if more < 0:
-                        return k, -2
-                ahead = k + more
-                if apriori < ahead:
-                    ahead = apriori
-                if ahead > target:
-                    target = ahead
+            target = _next_check(k, d, d_first, tol, bound, g, apriori)
+            if target < 0:
+                return k, -2
     dia_rows(c_r, off_r, data_r, last, red)
     for i in range(red.shape[0]):
         out[red_at[i]] = red[i]
@@ -132,18 +156,54 @@ def gathered_rows(c, cols, vals, x, out):
 
 
 @njit(cache=True)
-def front_sweeps(n, c_r, c_b, cols_r, vals_r, cols_b, vals_b, src, dst, red):
-    """``n`` red-black sweeps over gathered rows (``gathered_rows``), the first from ``src``
-    into ``dst``, each next one from the last result into the other array (so after an odd
-    ``n`` the latest is in ``dst``, after an even one in ``src``); returns max |latest -
-    previous| (NaN when one is NaN). The iterates ``src``, ``dst`` and ``red`` hold the
-    active rows' values and then a zero, which stays."""
-    a, b = src, dst
-    for _ in range(n):
-        gathered_rows(c_r, cols_r, vals_r, a, red)
-        gathered_rows(c_b, cols_b, vals_b, red, b)
-        a, b = b, a
-    return max_change(a, b)
+def front_solve(c_r, c_b, cols_r, vals_r, cols_b, vals_b, y_old, y, red, scale, gamma, eps,
+                max_sweeps):
+    """``DominantJacobian._front_sweeps`` in one call: ``rb_solve``'s sweeps and stopping
+    rule by ``gathered_rows`` (the iterates hold the active rows' values, then a zero, which
+    stays), the red rows from the black solution left in ``red``. Returns (sweeps done,
+    status) as ``rb_solve`` does. (The loop is ``rb_solve``'s: numba does not cache a kernel
+    that takes the row function as an argument and calls it at several places.)"""
+    prev, last = y_old, y
+    gathered_rows(c_r, cols_r, vals_r, prev, red)
+    gathered_rows(c_b, cols_b, vals_b, red, last)
+    d = max_change(last, prev)
+    k = 1
+    in_y = True  # the latest iterate is in ``y`` (else in ``y_old``)
+    if d - d == 0.0 and d != 0.0:  # finite and nonzero: the bound decides
+        tol = _tolerance(last, scale, eps)
+        g = gamma
+        d_first = d
+        apriori = _apriori(d, tol, g)
+        if apriori < 0:
+            return k, -2
+        target = apriori if apriori < 2 else 2
+        while True:
+            if k < target:
+                for _ in range(target - k):
+                    gathered_rows(c_r, cols_r, vals_r, last, red)
+                    gathered_rows(c_b, cols_b, vals_b, red, prev)
+                    last, prev = prev, last
+                    in_y = not in_y
+                d = max_change(last, prev)
+                k = target
+            bound = g / (1.0 - g) * d
+            if bound <= tol:
+                break
+            if k >= max_sweeps:
+                return k, -1
+            target = _next_check(k, d, d_first, tol, bound, g, apriori)
+            if target < 0:
+                return k, -2
+    gathered_rows(c_r, cols_r, vals_r, last, red)
+    return k, 1 if in_y else 0
+
+
+@njit(cache=True)
+def scaled_rows(rhs, unknowns, pos, inv_d, out):
+    """out = rhs[unknowns] * inv_d[pos] (``DominantJacobian.solve_rows``'s right-hand sides of
+    the active set: unknown and solve-order position of each of its rows)."""
+    for i in range(out.shape[0]):
+        out[i] = rhs[unknowns[i]] * inv_d[pos[i]]
 
 
 @njit(cache=True)
@@ -279,6 +339,19 @@ def reading_rows(act, y, col_ptr, col_rows, mark, token, out):
     return m
 
 
+@njit(cache=True, inline="always")
+def _history(mode, w1, w2, qa, qb, c1, k):
+    """Capacitor ``k``'s history term h (ccap = ag0 q + h) by the step formula ``mode`` (1:
+    w1 q0, backward Euler; 2: w1 q0 - ccap1, trap; 3: w1 q0 + w2 q1, Gear 2; ``qa``, ``qb``,
+    ``c1``: q0, q1, ccap1 per capacitor), as ``integration.step_formula`` forms it. (Inlined
+    into its callers: numba does not inline a plain call, a call per row.)"""
+    if mode == 1:
+        return w1 * qa[k]
+    if mode == 2:
+        return w1 * qa[k] - c1[k]
+    return w1 * qa[k] + w2 * qb[k]
+
+
 @njit(cache=True)
 def f0_rows(rows, stamp, point, cap_of, qa, qb, c1, mode, w1, w2, base, wave_rows, wave_vals,
             f0):
@@ -294,14 +367,7 @@ def f0_rows(rows, stamp, point, cap_of, qa, qb, c1, mode, w1, w2, base, wave_row
             continue
         stamp[r] = point
         k = cap_of[r]
-        h = 0.0
-        if k >= 0:
-            if mode == 1:
-                h = w1 * qa[k]
-            elif mode == 2:
-                h = w1 * qa[k] - c1[k]
-            else:
-                h = w1 * qa[k] + w2 * qb[k]
+        h = _history(mode, w1, w2, qa, qb, c1, k) if k >= 0 else 0.0
         b = base[r]
         if nw:
             lo, hi = 0, nw
@@ -373,3 +439,92 @@ def live_sources(live, F, x, inv_d, pos, tau, big, ac_big):
             ac_big[m] = ac
             m += 1
     return fmax, hi, m
+
+
+@njit(cache=True)
+def settle_rows(live, cap_of, busy, keep_live, F, inv_d, pos, thr, live_mask, left):
+    """``LatentPoints._settle`` over ``live``: a row whose capacitor (``cap_of``; -1 reads
+    the spare last entry of ``busy``) is not ``busy``, that no source keeps live and whose
+    |c| = |F * inv_d[pos]| is at most ``thr`` comes to rest (``live_mask`` False). Returns
+    (rows come to rest, their largest |c|, their largest |F|, rows left live); the rows left
+    live go to ``left`` in the order of ``live``."""
+    m = 0
+    n_left = 0
+    cmax = 0.0
+    fmax = 0.0
+    for i in range(live.shape[0]):
+        r = live[i]
+        if not busy[cap_of[r]] and not keep_live[r]:
+            f = F[r]
+            ac = abs(f * inv_d[pos[r]])
+            if ac <= thr:
+                live_mask[r] = False
+                m += 1
+                if ac > cmax:
+                    cmax = ac
+                if abs(f) > fmax:
+                    fmax = abs(f)
+                continue
+        left[n_left] = r
+        n_left += 1
+    return m, cmax, fmax, n_left
+
+
+@njit(cache=True)
+def trial_charges(parts, mark, cap_a, cap_c, x, ag0, qa, qb, c1, mode, w1, w2, caps, q0,
+                  ccap0):
+    """``LatentPoints.trial``: the capacitors of ``parts`` once each, in the order
+    ``kernels.distinct`` gives them (``mark``: its scratch), to ``caps``, with their charges
+    q0 = C x_a and currents ccap0 = ag0 q0 + h (h by ``f0_rows``' step formula ``mode``);
+    returns their count."""
+    for i in range(parts.shape[0]):
+        mark[parts[i]] = i
+    m = 0
+    for i in range(parts.shape[0]):
+        k = parts[i]
+        if mark[k] != i:
+            continue
+        q = cap_c[k] * x[cap_a[k]]
+        caps[m] = k
+        q0[m] = q
+        ccap0[m] = ag0 * q + _history(mode, w1, w2, qa, qb, c1, k)
+        m += 1
+    return m
+
+
+@njit(cache=True)
+def reach_build(by_r, r_sorted, indptr, indices, field, limit, touched):
+    """``front.Reach._build``'s dilation over the graph (``indptr``, ``indices``) from the
+    sources ``by_r`` with reaches ``-r_sorted`` (ascending: farthest first; ``field`` holds
+    them): level by level from the farthest reach down, each unknown of field ``level``
+    raises to ``level - 1`` every neighbour below that. Writes the sources, then each
+    level's raised unknowns (once per level) to ``touched``; returns their count, or -1 past
+    ``limit`` (every touched unknown's field reset to -1), counting as ``_build`` counts."""
+    nb = by_r.shape[0]
+    for i in range(nb):
+        touched[i] = by_r[i]
+    count = nb
+    lo = 0  # the sources not yet reached by the levels
+    s, e = 0, 0  # the last level's raised unknowns: touched[s:e]
+    for level in range(-r_sorted[0], 0, -1):
+        hi = lo
+        while hi < nb and r_sorted[hi] == -level:
+            hi += 1
+        start = count
+        for q in range(e - s + hi - lo):
+            c = touched[s + q] if q < e - s else by_r[lo + q - (e - s)]
+            if field[c] != level:
+                continue
+            for p in range(indptr[c], indptr[c + 1]):
+                j = indices[p]
+                if field[j] < level - 1:
+                    field[j] = level - 1
+                    touched[count] = j
+                    count += 1
+        if count > limit:
+            for i in range(count):
+                field[touched[i]] = -1
+            return -1
+        lo = hi
+        s, e = start, count
+    return count

@@ -62,6 +62,11 @@ class Unsuitable(Exception):
 
 MIN_SIZE = 40000  # unknowns below which the live set is too large a share to pay
 SLICE = 1 << 16  # rows the NumPy residual forms at once (its temporaries: ~200 B a row)
+# A row formed by the NumPy code of these points costs about 200 ns more than with the kernels
+# (a 250 x 250 free wave, 600 ns: 1.18e7 rows, 5.23 s of engine CPU against 2.99 s with them,
+# docs/engine.md), where a whole-array element-pass saves 5 ns (``jit.START_WORK``): each row
+# counts as this many element-passes.
+ROW_WEIGHT = 40
 
 
 def enabled(n, warm=False):
@@ -301,7 +306,7 @@ class LatentPoints:
         """``mna.jit``'s kernels once they are given (None before; False: not usable)."""
         k = self._jit
         if k is None:
-            k = jit.kernels(self.n, work=self.row_work - self._jit_work)
+            k = jit.kernels(self.n, work=ROW_WEIGHT * (self.row_work - self._jit_work))
             self._jit_work = self.row_work
             if k is not None:
                 self._jit = k
@@ -570,8 +575,18 @@ class LatentPoints:
         parts = [k[k >= 0]] + self.window
         if self.trap:
             parts.append(np.flatnonzero(self.hot))
-        caps = np.arange(len(self.cap_a)) if every else distinct(np.concatenate(parts), self.cap_mark)
         self.trial_x = x
+        kern = None if every else self._kernels()
+        if kern is not None:  # the same capacitors, charges and currents in one compiled pass
+            parts = np.concatenate(parts)
+            caps, q0, ccap0 = np.empty(parts.size, np.int64), np.empty(parts.size), \
+                np.empty(parts.size)
+            qa, qb, c1, mode, w1, w2 = self._f0_args()[3:9]  # (the history's inputs)
+            m = kern.trial_charges(parts, self.cap_mark, self.cap_a, self.cap_c, x, self.ag0,
+                                   qa, qb, c1, mode, w1, w2, caps, q0, ccap0)
+            self.trial_caps = (caps[:m], k[k >= 0], q0[:m], ccap0[:m])
+            return
+        caps = np.arange(len(self.cap_a)) if every else distinct(np.concatenate(parts), self.cap_mark)
         q0 = self.cap_c[caps] * x[self.cap_a[caps]]
         self.trial_caps = (caps, k[k >= 0], q0, self.ag0 * q0 + self._history(caps))
 
@@ -613,12 +628,27 @@ class LatentPoints:
         live = self.live_idx
         if not live.size:
             return
-        k = self.cap_of[live]
         busy = np.zeros(len(self.cap_a) + 1, bool)  # capacitors whose history still moves
         if self.window:
             busy[np.concatenate(self.window)] = True
         if self.trap:
             busy[:-1] |= self.hot
+        kern = self._kernels()
+        if kern is not None:  # the same rows in one compiled pass (``jitkernels.settle_rows``)
+            if self.rest_n and self.rest_key != self.key:
+                return  # (not reached, as below)
+            left = np.empty(live.size, np.int64)
+            m, cmax, fmax, n_left = kern.settle_rows(
+                live, self.cap_of, busy, self.keep_live, self.F, self.dom.inv_d,
+                self.dom.position, SAFETY * self.tau, self.live, left)
+            if m:
+                self.rest_key = self.key
+                self.rest_cmax = max(self.rest_cmax, cmax)
+                self.rest_F = max(self.rest_F, fmax)
+                self.rest_n += m
+                self.live_idx = left[:n_left]
+            return
+        k = self.cap_of[live]
         quiet = ~busy[k]  # (k = -1 reads the spare False entry: no capacitor)
         quiet &= ~self.keep_live[live]
         cand = live[quiet]

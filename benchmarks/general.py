@@ -286,7 +286,9 @@ def table(rows):
         lines.append(f"| {r['case']} | {r['elements']} | cnnpath failed: {r['failed']} |")
     e = statistics.median(r["engine"] / r["ng_cpu"] for r in rows)
     w = statistics.median(r["cnn_wall"] / r["ng_wall"] for r in rows)
-    lines += ["", f"Median ratio over {len(rows)} netlists: engine CPU / ngspice CPU {e:.1f}, "
+    el = statistics.median(r.get("loaded", r["engine"]) / r["ng_cpu"] for r in rows)
+    lines += ["", f"Median ratio over {len(rows)} netlists: engine CPU / ngspice CPU {e:.1f} "
+              f"({el:.1f} with the libraries loaded on first use), "
               f"cnnpath / ngspice whole-process wall {w:.1f}. Times in seconds, medians; "
               "engine CPU without the import / JIT CPU (libraries loaded on first use)."]
     based = [r for r in rows if "base_engine" in r]

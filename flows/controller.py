@@ -38,9 +38,10 @@ neighbours. Near an axis direction the diagonal neighbours cross barely later th
 one, and without the delay small distortions of the front by nearby obstacles make the robot
 zigzag (docs/diagonal.md).
 Near ties (docs/path-quality.md): the controller waits ``Timing.tie_window`` (default 6 ns,
-3 ns with 8 neighbours: ``default_tie_window``) after the first detection; among the neighbours seen by then it takes the move that keeps the path shortest
-for the target it knows, step length plus the free-space distance left (Manhattan with 4
-neighbours, octile with 8: ``move_ranks``), then the earliest seen, then the scan order. A
+3 ns with 8 neighbours: ``default_tie_window``) after the first detection; among the
+neighbours seen by then it takes the move that keeps the path shortest for the target it
+knows, step length plus the free-space distance left (Manhattan with 4 neighbours, octile
+with 8: ``move_ranks``), then the earliest seen, then the scan order. A
 front's arrival time is not the path length (fronts slow leaving gaps and bending round
 corners), and within a few ns it cannot tell two moves apart; the target's position can.
 A cell's crossing time is its first upward crossing of V_W, linearly interpolated between

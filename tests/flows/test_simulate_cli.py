@@ -13,7 +13,7 @@ import pytest
 from click.testing import CliRunner
 from reference.regenerate import CASES
 
-from cnnpath.flows.cmd_simulate import simulate_cmd
+from cnnpath.flows.cli import main
 from cnnpath.mna import Simulator, read_raw
 from cnnpath.netlist.reader import read_file
 
@@ -24,7 +24,10 @@ STATS_KEYS = {"accepted", "rejected", "newton_iterations", "factorizations", "wa
 
 
 def simulate(*args):
-    return CliRunner().invoke(simulate_cmd, [str(a) for a in args])
+    """``cnnpath simulate ARGS`` in process, under the command group as a user runs it (a
+    command invoked on its own keeps click's help option for its own context: ``--help``
+    without the group's ``-h``, which the CLI reference would then print)."""
+    return CliRunner().invoke(main, ["simulate"] + [str(a) for a in args])
 
 
 def engine(netlist):

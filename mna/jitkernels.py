@@ -3,6 +3,7 @@ says what each does and when they are used). Compiled with ``cache=True``, no fa
 
 import math
 
+import numpy as np
 from numba import njit
 
 
@@ -88,6 +89,64 @@ def _tolerance(last, scale, eps):
 
 
 @njit(cache=True)
+def _half(gathered, c, off, data, cols, vals, x, out):
+    """One half sweep, out = c + A x: by diagonals (``dia_rows``: ``off``, ``data``) or on
+    gathered rows (``gathered_rows``: ``cols``, ``vals``). (A flag, not a function argument:
+    numba does not cache a kernel that takes the row function as an argument.)"""
+    if gathered:
+        gathered_rows(c, cols, vals, x, out)
+    else:
+        dia_rows(c, off, data, x, out)
+
+
+@njit(cache=True)
+def _sweeps(gathered, c_r, c_b, off_r, data_r, off_b, data_b, cols_r, vals_r, cols_b, vals_b,
+            y_old, y, red, scale, gamma, eps, max_sweeps):
+    """The red-black sweeps and ``_sweep``'s stopping rule shared by ``rb_solve`` and
+    ``front_solve`` (half sweeps by ``_half``), the red rows then formed from the black
+    solution into ``red``. Returns (sweeps done, status, black solution): status 0 or 1 as
+    those kernels return it, -1 or -2 as they do."""
+    prev, last = y_old, y
+    _half(gathered, c_r, off_r, data_r, cols_r, vals_r, prev, red)
+    _half(gathered, c_b, off_b, data_b, cols_b, vals_b, red, last)
+    d = max_change(last, prev)
+    k = 1
+    in_y = True  # the latest iterate is in ``y`` (else in ``y_old``)
+    if d - d == 0.0 and d != 0.0:  # finite and nonzero: the bound decides
+        tol = _tolerance(last, scale, eps)
+        g = gamma
+        d_first = d
+        apriori = _apriori(d, tol, g)
+        if apriori < 0:
+            return k, -2, last
+        target = apriori if apriori < 2 else 2
+        while True:
+            if k < target:
+                for _ in range(target - k):
+                    _half(gathered, c_r, off_r, data_r, cols_r, vals_r, last, red)
+                    _half(gathered, c_b, off_b, data_b, cols_b, vals_b, red, prev)
+                    last, prev = prev, last
+                    in_y = not in_y
+                d = max_change(last, prev)
+                k = target
+            bound = g / (1.0 - g) * d
+            if bound <= tol:
+                break
+            if k >= max_sweeps:
+                return k, -1, last
+            target = _next_check(k, d, d_first, tol, bound, g, apriori)
+            if target < 0:
+                return k, -2, last
+    _half(gathered, c_r, off_r, data_r, cols_r, vals_r, last, red)
+    return k, 1 if in_y else 0, last
+
+
+_NO_INT2 = np.zeros((0, 0), np.int64)
+_NO_VAL2 = np.zeros((0, 0))
+_NO_INT1 = np.zeros(0, np.int64)
+
+
+@njit(cache=True)
 def rb_solve(c_r, c_b, off_r, data_r, off_b, data_b, y_old, y, red, scale, gamma, eps,
              max_sweeps, red_at, black_at, out):
     """``DominantJacobian._red_black`` with ``_sweep``'s stopping rule in one call: the
@@ -98,43 +157,15 @@ def rb_solve(c_r, c_b, off_r, data_r, off_b, data_b, y_old, y, red, scale, gamma
     ``black_at``. Returns (sweeps done, status): status 0 or 1, the black solution is in
     ``y_old`` or ``y``; -1 after ``max_sweeps`` (``out`` untouched); -2 when a logarithm's
     argument is not positive (``out`` untouched: the Python code runs instead)."""
-    prev, last = y_old, y
-    dia_rows(c_r, off_r, data_r, prev, red)
-    dia_rows(c_b, off_b, data_b, red, last)
-    d = max_change(last, prev)
-    k = 1
-    in_y = True  # the latest iterate is in ``y`` (else in ``y_old``)
-    if d - d == 0.0 and d != 0.0:  # finite and nonzero: the bound decides
-        tol = _tolerance(last, scale, eps)
-        g = gamma
-        d_first = d
-        apriori = _apriori(d, tol, g)
-        if apriori < 0:
-            return k, -2
-        target = apriori if apriori < 2 else 2
-        while True:
-            if k < target:
-                for _ in range(target - k):
-                    dia_rows(c_r, off_r, data_r, last, red)
-                    dia_rows(c_b, off_b, data_b, red, prev)
-                    last, prev = prev, last
-                    in_y = not in_y
-                d = max_change(last, prev)
-                k = target
-            bound = g / (1.0 - g) * d
-            if bound <= tol:
-                break
-            if k >= max_sweeps:
-                return k, -1
-            target = _next_check(k, d, d_first, tol, bound, g, apriori)
-            if target < 0:
-                return k, -2
-    dia_rows(c_r, off_r, data_r, last, red)
-    for i in range(red.shape[0]):
-        out[red_at[i]] = red[i]
-    for i in range(last.shape[0]):
-        out[black_at[i]] = last[i]
-    return k, 1 if in_y else 0
+    k, status, last = _sweeps(False, c_r, c_b, off_r, data_r, off_b, data_b, _NO_INT2,
+                              _NO_VAL2, _NO_INT2, _NO_VAL2, y_old, y, red, scale, gamma,
+                              eps, max_sweeps)
+    if status >= 0:
+        for i in range(red.shape[0]):
+            out[red_at[i]] = red[i]
+        for i in range(last.shape[0]):
+            out[black_at[i]] = last[i]
+    return k, status
 
 
 @njit(cache=True)
@@ -161,41 +192,11 @@ def front_solve(c_r, c_b, cols_r, vals_r, cols_b, vals_b, y_old, y, red, scale, 
     """``DominantJacobian._front_sweeps`` in one call: ``rb_solve``'s sweeps and stopping
     rule by ``gathered_rows`` (the iterates hold the active rows' values, then a zero, which
     stays), the red rows from the black solution left in ``red``. Returns (sweeps done,
-    status) as ``rb_solve`` does. (The loop is ``rb_solve``'s: numba does not cache a kernel
-    that takes the row function as an argument and calls it at several places.)"""
-    prev, last = y_old, y
-    gathered_rows(c_r, cols_r, vals_r, prev, red)
-    gathered_rows(c_b, cols_b, vals_b, red, last)
-    d = max_change(last, prev)
-    k = 1
-    in_y = True  # the latest iterate is in ``y`` (else in ``y_old``)
-    if d - d == 0.0 and d != 0.0:  # finite and nonzero: the bound decides
-        tol = _tolerance(last, scale, eps)
-        g = gamma
-        d_first = d
-        apriori = _apriori(d, tol, g)
-        if apriori < 0:
-            return k, -2
-        target = apriori if apriori < 2 else 2
-        while True:
-            if k < target:
-                for _ in range(target - k):
-                    gathered_rows(c_r, cols_r, vals_r, last, red)
-                    gathered_rows(c_b, cols_b, vals_b, red, prev)
-                    last, prev = prev, last
-                    in_y = not in_y
-                d = max_change(last, prev)
-                k = target
-            bound = g / (1.0 - g) * d
-            if bound <= tol:
-                break
-            if k >= max_sweeps:
-                return k, -1
-            target = _next_check(k, d, d_first, tol, bound, g, apriori)
-            if target < 0:
-                return k, -2
-    gathered_rows(c_r, cols_r, vals_r, last, red)
-    return k, 1 if in_y else 0
+    status) as ``rb_solve`` does."""
+    k, status, _ = _sweeps(True, c_r, c_b, _NO_INT1, _NO_VAL2, _NO_INT1, _NO_VAL2, cols_r,
+                           vals_r, cols_b, vals_b, y_old, y, red, scale, gamma, eps,
+                           max_sweeps)
+    return k, status
 
 
 @njit(cache=True)

@@ -445,3 +445,21 @@ def test_solves_skipped_by_varahs_bound_give_the_iterates_the_solves_would(monke
     assert b.stats["solves"] > a.stats["solves"]
     assert np.array_equal(a.time, b.time)
     assert np.array_equal(a.states, b.states)
+
+
+def test_a_run_after_the_couplings_change_sweeps_with_the_new_ones():
+    # G is replaced, not changed in place, when element values change: the sweeps' blocks
+    # must follow the new array, as a simulator built with the new values from the start does
+    c = read_file(REF / "grid9_be.cir")
+    names = [f"rh{r}_{k}" for r in range(9) for k in range(8)]
+    stiffer = np.full(len(names), 20e3)
+    sim = Simulator(c)
+    sim.tran(1e-9, 200e-9)
+    sim.set_resistances(names, stiffer)
+    again = sim.tran(1e-9, 200e-9)
+    fresh = Simulator(c)
+    fresh.set_resistances(names, stiffer)
+    want = fresh.tran(1e-9, 200e-9)
+    assert sim._solver.dominant.sweeps > 0
+    assert np.array_equal(again.time, want.time)
+    assert np.array_equal(again.states.view(np.int64), want.states.view(np.int64))

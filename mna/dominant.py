@@ -27,7 +27,8 @@ import math
 import numpy as np
 
 from . import front, jit, nl_stamps
-from .kernels import Csr, DiagonalLayout, adder, compact_index, finite, ranges, unique
+from .kernels import (Csr, DiagonalLayout, adder, compact_index, finite, neighbours, ranges,
+                      unique)
 
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
 EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
@@ -58,16 +59,6 @@ def two_colouring(n, rows, cols):
     if np.any(colour[rows] == colour[cols]):
         return None
     return colour.astype(bool)
-
-
-def neighbours(n, rows, cols):
-    """(indptr, indices): each unknown's neighbours in the graph of the edges (rows, cols),
-    either direction, once each in ascending order (the pattern of A + A^T)."""
-    a = np.concatenate((np.asarray(rows, np.int64), np.asarray(cols, np.int64)))
-    b = np.concatenate((np.asarray(cols, np.int64), np.asarray(rows, np.int64)))
-    keys = unique(a * n + b)
-    indptr = np.searchsorted(keys // n, np.arange(n + 1))
-    return indptr, keys % n
 
 
 def pinned_sources(system):

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from . import accel, jit
-from .kernels import distinct, ranges
+from .kernels import distinct, neighbours, ranges
 
 MIN_SIZE = 2500  # unknowns below which the full sweeps are kept (the front does not pay)
 MAX_SHARE = 0.3  # above this share of unknowns active, the full sweeps are cheaper
@@ -72,11 +72,7 @@ class Reach:
     set of the last right-hand sides (``active``), kept while it still covers them."""
 
     def __init__(self, n, rows, cols, keep=False):
-        import scipy.sparse as sp  # a large system's only (MIN_SIZE)
-
-        g = sp.csr_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n))
-        g = (g + g.T).tocsr()
-        self.indptr, self.indices = g.indptr.astype(np.int64), g.indices
+        self.indptr, self.indices = neighbours(n, rows, cols)
         # per unknown, how far beyond it the active set reaches (-1: not active); the max
         # over the sources j of r_j - dist(i, j) when the set was built
         self._field = np.full(n, -1, np.int64)

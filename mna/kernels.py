@@ -173,6 +173,27 @@ def unique(a):
     return s[np.concatenate(([True], s[1:] != s[:-1]))] if len(s) else s
 
 
+def neighbours(n, rows, cols):
+    """(indptr, indices): each unknown's neighbours in the graph of the edges (rows, cols),
+    either direction, once each in ascending order: the pattern of A + A^T, as SciPy's
+    ``(A + A.T).tocsr()`` gives it (``index_dtype`` indices), without importing
+    ``scipy.sparse``. One sort of the edges' keys row * n + column."""
+    keys = np.concatenate((np.asarray(rows, np.int64), np.asarray(cols, np.int64)))
+    keys *= n
+    keys[:len(rows)] += cols
+    keys[len(rows):] += rows
+    keys.sort()
+    new = np.empty(len(keys), bool)
+    new[:1] = True
+    np.not_equal(keys[1:], keys[:-1], out=new[1:])
+    keys = keys[new]
+    row = keys // n
+    indptr = np.zeros(n + 1, np.int64)
+    np.cumsum(np.bincount(row, minlength=n), out=indptr[1:])
+    keys -= row * n
+    return indptr, keys.astype(index_dtype(n))
+
+
 def distinct(a, mark):
     """The entries of the int array ``a`` once each, in no particular order, in work
     proportional to its length: each entry keeps the last position it is written at in

@@ -111,3 +111,25 @@ def test_the_commands_help_loads_no_heavy_library(tmp_path):
     helps = [[m[len("cmd_"):], "--help"] for m, _, _ in COMMANDS]
     code, heavy = _run_cli(["--help"], tmp_path, *helps)
     assert code == 0 and [m for m in heavy if m != "PIL"] == []
+
+
+def test_a_cell_array_swept_on_its_front_loads_no_scipy_package(tmp_path):
+    """The front's coupling graph (``mna.front.Reach``) is built without scipy.sparse: a cell
+    array whose sweeps run on the front (on at any size here) imports no SciPy package."""
+    from cnnpath.netlist.compile_map import write_map_netlist
+    from cnnpath.netlist.maps import from_free
+
+    import numpy as np
+
+    with open(tmp_path / "g.cir", "w") as out:
+        write_map_netlist(from_free(np.ones((12, 12), bool)), (6, 6), out, tstop=60e-9)
+    code = ("import json, sys\nfrom cnnpath.mna import Simulator\n"
+            "from cnnpath.netlist.reader import read_file\n"
+            "c = read_file('g.cir'); sim = Simulator(c); tr = c.tran\n"
+            "sim.tran(tr.tstep, tr.tstop, uic=tr.uic, record=False)\n"
+            f"print(json.dumps([sim.totals['front_solves'], sorted(m for m in {list(HEAVY)!r} "
+            "if m in sys.modules)]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=tmp_path, check=True, env=dict(os.environ, CNNPATH_FRONT="1"))
+    front_solves, heavy = json.loads(out.stdout.strip().splitlines()[-1])
+    assert front_solves > 0 and heavy == []

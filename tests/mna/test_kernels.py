@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from cnnpath.mna.dominant import neighbours
-from cnnpath.mna.kernels import Csr, add_matvec, unique
+from cnnpath.mna.kernels import Csr, add_matvec, neighbours, unique
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -45,6 +44,7 @@ def test_neighbours_are_the_pattern_of_a_plus_its_transpose():
     g.sort_indices()
     indptr, indices = neighbours(n, rows, cols)
     assert np.array_equal(indptr, g.indptr) and np.array_equal(indices, g.indices)
+    assert indices.dtype == g.indices.dtype  # the front's compiled dilation reads them
 
 
 def test_unique_is_numpys():

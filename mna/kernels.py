@@ -187,10 +187,8 @@ def neighbours(n, rows, cols):
     new[:1] = True
     np.not_equal(keys[1:], keys[:-1], out=new[1:])
     keys = keys[new]
-    row = keys // n
-    indptr = np.zeros(n + 1, np.int64)
-    np.cumsum(np.bincount(row, minlength=n), out=indptr[1:])
-    keys -= row * n
+    indptr = np.searchsorted(keys, np.arange(n + 1, dtype=np.int64) * n)
+    np.remainder(keys, n, out=keys)
     return indptr, keys.astype(index_dtype(n))
 
 

@@ -7,7 +7,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from cnnpath.flows.cli import COMMANDS
+from cnnpath.netlist.compile_map import write_map_netlist
+from cnnpath.netlist.maps import from_free
 
 HEAVY = ("scipy", "scipy.sparse", "scipy.linalg", "numba", "matplotlib", "networkx", "PIL",
          "distributed")
@@ -116,11 +120,6 @@ def test_the_commands_help_loads_no_heavy_library(tmp_path):
 def test_a_cell_array_swept_on_its_front_loads_no_scipy_package(tmp_path):
     """The front's coupling graph (``mna.front.Reach``) is built without scipy.sparse: a cell
     array whose sweeps run on the front (on at any size here) imports no SciPy package."""
-    from cnnpath.netlist.compile_map import write_map_netlist
-    from cnnpath.netlist.maps import from_free
-
-    import numpy as np
-
     with open(tmp_path / "g.cir", "w") as out:
         write_map_netlist(from_free(np.ones((12, 12), bool)), (6, 6), out, tstop=60e-9)
     code = ("import json, sys\nfrom cnnpath.mna import Simulator\n"

@@ -11,9 +11,6 @@ imported as usual. The time of either, and of a package that ``imported`` import
 """
 
 import importlib
-import importlib.machinery
-import importlib.util
-import os
 import sys
 
 from cnnpath.netlist import loadclock
@@ -27,7 +24,7 @@ def load(name):
     got = _LOADED.get(name)
     if got is None:
         with loadclock.counted("import"):
-            got = _LOADED[name] = sys.modules.get(name) or _from_file(name) or \
+            got = _LOADED[name] = sys.modules.get(name) or loadclock.from_file(name) or \
                 importlib.import_module(name)
     return got
 
@@ -39,27 +36,3 @@ def imported(name):
         with loadclock.counted("import"):
             got = importlib.import_module(name)
     return got
-
-
-def _from_file(name):
-    """The extension module ``name`` loaded from SciPy's folder without running the
-    ``__init__`` of its packages; None when it is not found there or does not load."""
-    top, *sub = name.split(".")
-    try:
-        spec = importlib.util.find_spec(top)  # a top-level name: nothing is imported
-    except (ImportError, ValueError):
-        return None
-    if spec is None or not spec.submodule_search_locations:
-        return None
-    for root in spec.submodule_search_locations:
-        for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-            path = os.path.join(root, *sub[:-1], sub[-1] + suffix)
-            if os.path.isfile(path):
-                try:
-                    ext = importlib.util.spec_from_file_location(name, path)
-                    module = importlib.util.module_from_spec(ext)
-                    ext.loader.exec_module(module)
-                    return module
-                except ImportError:
-                    return None
-    return None

@@ -9,10 +9,16 @@ under ``"jit"`` and from then counts every acquisition of numba's compiler lock,
 numba loads a cached kernel's machine code or compiles it at the kernel's first call with new
 argument types. Nested counts add once, to the outermost kind; each thread counts its own.
 ``snapshot()`` is the totals so far; a caller subtracts two snapshots to get what a stretch of
-work spent loading.
+work spent loading. ``from_file(name)`` loads one compiled module of a package without the
+package's ``__init__`` (``mna.scipy_ext``, and numba's BLAS check in ``numba()``).
 """
 
 import contextlib
+import importlib
+import importlib.machinery
+import importlib.util
+import os
+import sys
 import threading
 import time
 
@@ -58,13 +64,64 @@ def since(before):
 
 def numba():
     """numba, imported under ``counted("jit")``, with its compiles and cache loads counted as
-    ``"jit"`` from then on; raises ImportError when numba is not installed."""
+    ``"jit"`` from then on; raises ImportError when numba is not installed.
+
+    The first compile or cache load of a process imports numba's array implementations,
+    whose BLAS check (``numba.np.arraymath``) imports ``scipy.linalg.cython_blas`` and so the
+    whole of ``scipy.linalg`` (about 0.2 s of CPU here, of the 0.7 s numba took to start)
+    though no kernel of the engine calls BLAS. ``_array_support`` imports that module first with
+    ``cython_blas`` taken from its file alone (``from_file``): the same check passes."""
     with counted("jit"):
         import numba as nb
 
         if not _watching:
+            _array_support()
             _watching.append(_lock_listener())
     return nb
+
+
+BLAS = "scipy.linalg.cython_blas"  # what numba's BLAS check imports
+
+
+def _array_support():
+    """Import ``numba.np.arraymath`` with ``BLAS`` in ``sys.modules`` loaded from its file,
+    unless ``scipy.linalg`` is imported already; the entry is removed again, so a later
+    ``import scipy.linalg`` runs as usual (the extension's module object is reused)."""
+    if "scipy.linalg" in sys.modules or "numba.np.arraymath" in sys.modules:
+        return
+    blas = from_file(BLAS)
+    if blas is not None:
+        sys.modules[BLAS] = blas
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        if blas is not None and sys.modules.get(BLAS) is blas:
+            del sys.modules[BLAS]
+
+
+def from_file(name):
+    """The extension module ``name`` (``package.sub.module``) loaded from its package's folder
+    without running the ``__init__`` of its packages (not entered in ``sys.modules``); None
+    when it is not found there or does not load."""
+    top, *sub = name.split(".")
+    try:
+        spec = importlib.util.find_spec(top)  # a top-level name: nothing is imported
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    for root in spec.submodule_search_locations:
+        for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+            path = os.path.join(root, *sub[:-1], sub[-1] + suffix)
+            if os.path.isfile(path):
+                try:
+                    ext = importlib.util.spec_from_file_location(name, path)
+                    module = importlib.util.module_from_spec(ext)
+                    ext.loader.exec_module(module)
+                    return module
+                except ImportError:
+                    return None
+    return None
 
 
 def _lock_listener():

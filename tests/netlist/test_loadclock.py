@@ -1,5 +1,8 @@
 """``netlist.loadclock``: the CPU time of libraries loaded on first use, counted once."""
 
+import subprocess
+import sys
+import textwrap
 import threading
 import time
 
@@ -70,3 +73,44 @@ def test_numba_compiles_count_as_jit():
     before = loadclock.snapshot()
     assert twice(4) == 8  # compiled: no lock taken again
     assert loadclock.since(before)["jit"] == 0.0
+
+
+# in a fresh process: nothing has imported numba or scipy.linalg there
+NUMBA_WITHOUT_LINALG = textwrap.dedent("""
+    import sys
+    import numpy as np
+    from cnnpath.netlist import loadclock
+
+    nb = loadclock.numba()
+
+    @nb.njit
+    def twice(x):
+        return 2.0 * x
+
+    assert twice(1.5) == 3.0
+    heavy = sorted(m for m in sys.modules if m.startswith("scipy.linalg"))
+    assert not heavy, heavy
+    assert loadclock.BLAS not in sys.modules  # only held there for numba's BLAS check
+
+    import scipy.linalg
+    import scipy.linalg.cython_blas
+    assert scipy.linalg.cython_blas is sys.modules[loadclock.BLAS]
+
+    @nb.njit
+    def square(a):
+        return np.dot(a, a)
+
+    a = np.array([[1.0, 2.0], [3.0, 4.0]])
+    assert np.array_equal(square(a), a @ a)  # numba's BLAS calls work afterwards
+    print("ok")
+""")
+
+
+def test_numba_starts_without_scipy_linalg_and_it_imports_as_usual_after():
+    """numba's first compile checks for BLAS by importing ``scipy.linalg.cython_blas``; the
+    check passes without the rest of scipy.linalg, which imports in full when asked for."""
+    pytest.importorskip("numba")
+    out = subprocess.run([sys.executable, "-c", NUMBA_WITHOUT_LINALG], capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"

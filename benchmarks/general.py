@@ -27,7 +27,8 @@ counted apart reports it.
 
 The second table (skipped with ``--no-arrays``) is the engine CPU of the room example
 (``cnnpath compile examples/room.png --target 5,5``) with MOS pass gates (``--gates mos``)
-against the default resistor gates, simulated until ``--array-tstop``.
+against the default resistor gates, simulated until ``--array-tstop``, without and with the
+libraries loaded on first use (``loaded``, as the baseline's is given).
 """
 
 import argparse
@@ -341,23 +342,27 @@ def arrays(work, runs, tstop, baseline=None):
         stats = work / f"room_{gates}.json"
         sim = cnnpath_command() + ["simulate", str(net), "-q", "--stats", str(stats),
                                    "--crossings", str(work / f"room_{gates}.npy")]
-        eng, base = [], []
+        eng, eng_loaded, base = [], [], []
         for _ in range(runs):
             for prefix, out in ((["env", f"PYTHONPATH={baseline}"], base), ([], eng)):
                 if prefix and baseline is None:
                     continue
                 timed(prefix + sim, work)
                 st = json.loads(stats.read_text())
-                out.append(st["engine_cpu_time"])
-        rows.append((gates, statistics.median(eng), st.get("points"),
-                     statistics.median(base) if base else None))
-    out = ["| gates | engine CPU (s) | points | baseline engine CPU (s) |", "|---|---|---|---|"]
-    out += [f"| {g} | {e:.2f} | {p} | {'-' if b is None else f'{b:.2f}'} |"
-            for g, e, p, b in rows]
+                out.append(loaded(st) if prefix else st["engine_cpu_time"])
+                if not prefix:
+                    eng_loaded.append(loaded(st))
+        rows.append((gates, statistics.median(eng), statistics.median(eng_loaded),
+                     st.get("points"), statistics.median(base) if base else None))
+    out = ["| gates | engine CPU (s) | engine CPU, loaded (s) | points "
+           "| baseline engine CPU, loaded (s) |", "|---|---|---|---|---|"]
+    out += [f"| {g} | {e:.2f} | {e2:.2f} | {p} | {'-' if b is None else f'{b:.2f}'} |"
+            for g, e, e2, p, b in rows]
     out.append("")
-    out.append(f"MOS / resistor engine CPU: {rows[1][1] / rows[0][1]:.1f}"
+    out.append(f"MOS / resistor engine CPU: {rows[1][1] / rows[0][1]:.1f}, with the libraries "
+               f"loaded on first use {rows[1][2] / rows[0][2]:.1f}"
                + ("" if baseline is None else
-                  f" (baseline {rows[1][3] / rows[0][3]:.1f})") + f"; TSTOP {tstop}")
+                  f" (baseline {rows[1][4] / rows[0][4]:.1f})") + f"; TSTOP {tstop}")
     return "\n".join(out)
 
 

@@ -6,11 +6,13 @@ None: numba missing, ``setting`` False (``CNNPATH_JIT=0``), or, unless ``setting
 (``loads``: the caller's since its last call; one load of k instances counts
 ``load_size(k) = 1 + k / PER_LOAD``, as a
 NumPy load costs about 1 ms plus 0.5 us per instance here). Importing numba and the first
-call of the cached kernel cost about 0.7 s of CPU on the project's busy 2-core machine,
-and the kernel's load takes microseconds, so it is taken up once the NumPy code has spent
-about what it costs. ``devices.mosfet.MosGroup.eval`` keeps its NumPy code as the reference;
-the engine hands the group its loader with the switch of ``mna.accel`` (``mna.jit.mos_kernel``),
-so this module reads no environment.
+call of the cached kernel cost about 0.5 s of CPU on the project's busy 2-core machine
+(``netlist.loadclock.numba``), and the kernel's load takes microseconds, so it is taken up
+once the NumPy code has spent about what it costs (a NumPy Newton iteration of 70 to 80
+transistors costs 0.3 to 0.4 ms more than a compiled one: docs/engine.md).
+``devices.mosfet.MosGroup.eval`` keeps its NumPy code as the reference; the engine hands
+the group its loader with the switch of ``mna.accel`` (``mna.jit.mos_kernel``), so this
+module reads no environment.
 
 The kernel does, element by element, what the NumPy code does over arrays, in the same
 order of operations and without fastmath; branches taken by ``np.where`` are computed only

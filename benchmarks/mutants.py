@@ -232,6 +232,18 @@ MUTANTS = [
       "    return Accel(*map(_switch, values))\n", "    return Accel()\n",
       ("tests/mna/test_accel.py",),
       "the cached switches ignore what the environment sets"),
+    M("numba-blas-check-imports-linalg", "netlist/loadclock.py",
+      "        if not _watching:\n            _array_support()\n",
+      "        if not _watching:\n",
+      ("tests/netlist/test_loadclock.py::"
+       "test_numba_starts_without_scipy_linalg_and_it_imports_as_usual_after",),
+      "numba's first compile imports the whole of scipy.linalg for its BLAS check again"),
+    M("numba-blas-left-in-modules", "netlist/loadclock.py",
+      "        if blas is not None and sys.modules.get(BLAS) is blas:\n            del sys.modules[BLAS]\n",
+      "        pass\n",
+      ("tests/netlist/test_loadclock.py::"
+       "test_numba_starts_without_scipy_linalg_and_it_imports_as_usual_after",),
+      "cython_blas stays in sys.modules: a later scipy.linalg lacks its cython_blas attribute"),
     # ---------------------------------------------------------------- the suite itself
     M("skipif-loads-kernels", "tests/mna/test_latent.py",
       'NEEDS_NUMBA = pytest.mark.skipif(not jit.enabled() or importlib.util.find_spec("numba") is None,\n',

@@ -42,13 +42,14 @@ from path_bench import KINDS, kind_map  # noqa: E402
 RULES = ((3e-9, 0.0), (3e-9, 4e-9), (3e-9, 6e-9), (3e-9, 10e-9), (0.0, 6e-9), (0.0, 0.0))
 
 
-def full_wave(free, target, n, ib=None):
+def full_wave(free, target, n, ib=None, mismatch=None):
     """Every cell's first V_W crossing (s; nan = never) of one wave from ``target`` (bias
-    ``ib``, None: the nominal)."""
+    ``ib``, None: the nominal; ``mismatch`` a ``Mismatch`` or None)."""
     from cnnpath.flows.controller import Chip, Quiet
     from cnnpath.netlist.maps import from_free
 
-    chip = Chip(from_free(free, "<bench>"), [target], ib=ib, reset="ideal", neighbours=n)
+    chip = Chip(from_free(free, "<bench>"), [target], ib=ib, reset="ideal", neighbours=n,
+                mismatch=mismatch)
     chip.arm()
     quiet = Quiet(chip.x, chip.stim_end)
     res = chip._run(target, quiet.update, crossing_level=chip.vw)
@@ -220,7 +221,8 @@ BOUND = math.sqrt(4 - 2 * math.sqrt(2)) - 1  # octile / Euclidean at 22.5 degree
 def over_bound(files, seed, windows):
     """The 8-neighbour instances of `path_bench.py --dump` files (maps of ``--make --seed
     SEED``) longer than the optimum by more than ``BOUND``, each read again from one full
-    wave of the default chip under each tie window of ``windows`` (s)."""
+    wave of the default chip under each tie window of ``windows`` (s), with the run's
+    diagonal delay."""
     from cnnpath.flows.controller import DIAG_DELAY
     from cnnpath.flows.solve import path_length, read_path
 
@@ -228,6 +230,8 @@ def over_bound(files, seed, windows):
         for run in json.loads(Path(f).read_text())["runs"]:
             if run["neighbours"] != 8:
                 continue
+            opts = run.get("options") or {}
+            delay = opts.get("timing", {}).get("diag_delay", DIAG_DELAY)
             rows = sorted((r for r in run["rows"] if r["reached"] and r["excess"] > BOUND),
                           key=lambda r: -r["excess"])
             print(f"\n{f}, window {run['tie_window']}: {len(rows)} of {len(run['rows'])} "
@@ -242,7 +246,7 @@ def over_bound(files, seed, windows):
                 got = []
                 for w in windows:
                     path, _, ok = read_path(cross, start, target, 1e-9, None, 8, free,
-                                            DIAG_DELAY, w)
+                                            delay, w)
                     got.append(f"{max(path_length(path) / r['optimal'] - 1, 0) * 100:.2f}"
                                if ok else "not reached")
                 print(f"* {r['map']} #{r['index']}: {start[0]},{start[1]} to "

@@ -1,0 +1,250 @@
+"""Cells calibrated by their neighbourhood, tried on the tuning maps (docs/path-quality.md,
+"Corners: a calibration by the local walls").
+
+    python3 benchmarks/calibration.py --cache DIR --seeds 1,2 --json FILE
+    python3 benchmarks/calibration.py --table-from FILE[,FILE...]
+
+A notch of a free cell is a right angle of two free axis neighbours whose diagonal between
+them is an obstacle: a front reaching the cell from one of them must turn round that
+obstacle's corner, and a front at the cell drives no diagonal gate there. ``--speeds`` gives
+the wave's time per cell of the octile optimum by a cell's notch count. Variants (``--variants``):
+
+* ``none``: the chip as it is;
+* ``gates=G``: the two axis gates of every notch ``G`` times as conductive;
+* ``bias=B``: each cell's bias times 1 + ``B`` per notch.
+
+Both through the per-gate and per-cell factors a mismatch draw would set (every other
+deviation 1; the doors' own gate factor multiplies). ``--neighbours`` 8 (or 4) at the default
+bias, benchmarks/path_rules.py's maps and targets of ``--seeds`` (sides 24 and 32, two targets
+per map), one full wave per map, target and variant, kept in ``DIR/<variant>-<seeds>.pkl``
+(``DIR/n4-...`` with 4 neighbours); the paths of the same 25 starts per wave read with the
+controller's default rule (8 neighbours: diagonal delay ``DIAG_DELAY``, tie window
+``TIE_WINDOW_8``; 4: ``TIE_WINDOW``; benchmarks/path_variants.py's walk). Per variant:
+mean and worst excess over the octile optimum, the optimal share, the count over the 8.24 %
+bound and the mean / worst per map kind.
+"""
+
+import argparse
+import json
+import math
+import pickle
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from path_rules import BOUND, KINDS, full_wave, instances, optima  # noqa: E402
+from path_variants import evaluate, parse_rule, tp_of  # noqa: E402
+
+from cnnpath.netlist.mismatch import Draws  # noqa: E402
+
+SIDES = (24, 32)
+
+
+def notches(free):
+    """(H, W) int: each free cell's notches (0 to 4; the array's edge is an obstacle)."""
+    fr = np.asarray(free, dtype=bool)
+    h, w = fr.shape
+    p = np.pad(fr, 1, constant_values=False)
+    at = lambda dr, dc: p[1 + dr:1 + dr + h, 1 + dc:1 + dc + w]  # noqa: E731
+    return sum((fr & at(dr, 0) & at(0, dc) & ~at(dr, dc)).astype(int)
+               for dr in (-1, 1) for dc in (-1, 1))
+
+
+def notch_gates(free, gain):
+    """(gh, gv): factor ``gain`` on the two axis gates of every notch, 1 elsewhere."""
+    fr = np.asarray(free, dtype=bool)
+    h, w = fr.shape
+    gh, gv = np.ones((h, w - 1)), np.ones((h - 1, w))
+    inside = lambda r, c: 0 <= r < h and 0 <= c < w and fr[r, c]  # noqa: E731
+    for r, c in np.argwhere(fr):
+        for dr in (-1, 1):
+            for dc in (-1, 1):
+                if inside(r + dr, c) and inside(r, c + dc) and not inside(r + dr, c + dc):
+                    gv[min(r, r + dr), c] = gain
+                    gh[r, min(c, c + dc)] = gain
+    return gh, gv
+
+
+class Calibrated:
+    """Duck-typed ``Mismatch``: the variant's gate and bias factors, every other deviation 1."""
+
+    nominal = False
+    sigma_j = sigma_v = sigma_ib = sigma_g = 0.0
+    seed = 0
+
+    def __init__(self, free, kind, value):
+        self.free, self.kind, self.value = free, kind, value
+
+    def draw(self, shape):
+        h, w = shape
+        one = np.ones(shape)
+        gh, gv = np.ones((h, w - 1)), np.ones((h - 1, w))
+        ib = one
+        if self.kind == "gates":
+            gh, gv = notch_gates(self.free, self.value)
+        elif self.kind == "bias":
+            ib = 1.0 + self.value * notches(self.free)
+        return Draws(one, np.zeros(shape), ib, gh, gv)
+
+    def draw_diagonal(self, shape):
+        return np.ones((shape[0] - 1, shape[1] - 1)), np.ones((shape[0] - 1, shape[1] - 1))
+
+
+def parse_variant(text):
+    """``none``, ``gates=G`` or ``bias=B`` -> (kind, value)."""
+    if text == "none":
+        return ("none", 0.0)
+    kind, _, value = text.partition("=")
+    if kind not in ("gates", "bias") or not value:
+        sys.exit(f"unknown variant {text!r} (none, gates=G, bias=B)")
+    return (kind, float(value))
+
+
+def wave(free, target, variant, n=8):
+    """Every cell's first V_W crossing (s; nan = never) of one wave from ``target``."""
+    kind, value = variant
+    return full_wave(free, target, n, mismatch=None if kind == "none" else
+                     Calibrated(free, kind, value))
+
+
+def waves(cache, variant, text, seeds, n=8):
+    """The waves of one variant: read from the cache folder, or made and kept there."""
+    stem = f"{'n4-' if n == 4 else ''}{text.replace('=', '')}-{'_'.join(map(str, seeds))}"
+    path = cache / f"{stem}.pkl"
+    if path.exists():
+        return pickle.loads(path.read_bytes())
+    recs, t0 = [], time.perf_counter()
+    for kind, side, seed, free, target, _ in instances(KINDS, SIDES, seeds, 2, 0):
+        recs.append(dict(kind=kind, side=side, seed=seed, target=target, n=n, free=free,
+                         cross=wave(free, target, variant, n)))
+    print(f"{text}, seeds {seeds}: {len(recs)} waves, {time.perf_counter() - t0:.0f} s",
+          file=sys.stderr, flush=True)
+    doc = dict(ib=None, seeds=list(seeds), sides=list(SIDES), waves=recs)
+    cache.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_bytes(pickle.dumps(doc))
+    tmp.replace(path)
+    return doc
+
+
+def summary(recs):
+    """Mean, worst, optimal share, count over the bound, worst instance, per kind."""
+    e = np.array([r[0] for r in recs])
+    fin = e[np.isfinite(e)]
+    k = int(np.argmax(np.where(np.isfinite(e), e, -1)))
+    kinds = {}
+    for kind in KINDS:
+        ek = np.array([r[0] for r in recs if r[1] == kind])
+        if ek.size:
+            fk = ek[np.isfinite(ek)]
+            kinds[kind] = [float(fk.mean()), float(fk.max()), int(ek.size - fk.size)]
+    return dict(starts=len(e), unreached=int(len(e) - len(fin)), mean=float(fin.mean()),
+                worst=float(fin.max()), optimal=float(np.mean(e == 0)),
+                over=int(np.sum(e > BOUND)), worst_at=recs[k][2], kinds=kinds)
+
+
+def speeds(doc):
+    """Median ns per cell of the optimum (octile; BFS with 4 neighbours) by the cell's notch
+    count: each free cell 3 or more from the target against its neighbour one optimal move
+    nearer that crossed first."""
+    acc = {}
+    for rec in doc["waves"]:
+        free, t = rec["free"], rec["cross"] * 1e9
+        n = rec["n"]
+        d, nn = optima(free, rec["target"], n), notches(free)
+        h, w = free.shape
+        for r, c in np.argwhere(free & np.isfinite(d) & (np.nan_to_num(d) >= 3) & np.isfinite(t)):
+            best = None
+            for dr in (-1, 0, 1):
+                for dc in (-1, 0, 1):
+                    a, b = r + dr, c + dc
+                    if not (dr or dc) or (n == 4 and dr and dc):
+                        continue
+                    if 0 <= a < h and 0 <= b < w and free[a, b] and \
+                            (not (dr and dc) or (free[r, b] and free[a, c])):
+                        step = math.sqrt(2) if dr and dc else 1.0
+                        if abs(d[a, b] + step - d[r, c]) < 1e-6 and (best is None or
+                                                                     t[a, b] < best[0]):
+                            best = (t[a, b], step)
+            if best is not None:
+                acc.setdefault(int(nn[r, c]), []).append((t[r, c] - best[0]) / best[1])
+    return {k: [len(v), float(np.median(v))] for k, v in sorted(acc.items())}
+
+
+def table(docs):
+    out = ["Default bias and door gain; benchmarks/path_rules.py's maps (sides 24 "
+           "and 32, 2 targets each), 25 starts per wave, the controller's default rule.", "",
+           "| variant | neighbours | seeds | starts | not reached | mean | worst | optimal "
+           "| over 8.24 % | " + " | ".join(KINDS) + " |",
+           "|---|---|---|---|---|---|---|---|---|" + "---|" * len(KINDS)]
+    for doc in docs:
+        for row in doc["rows"]:
+            kinds = " | ".join(f"{m * 100:.2f} / {w * 100:.1f}" + (f" ({u} not reached)" if u
+                                                                  else "")
+                               for m, w, u in (row["kinds"][k] for k in KINDS))
+            out.append(f"| {row['variant']} | {doc.get('neighbours', 8)} | {row['seeds']} "
+                       f"| {row['starts']} | {row['unreached']} | {row['mean'] * 100:.2f} % "
+                       f"| {row['worst'] * 100:.1f} % | {row['optimal']:.3f} | {row['over']} "
+                       f"| {kinds} |")
+    out += ["", "Worst path per variant and seeds:", ""]
+    for doc in docs:
+        for row in doc["rows"]:
+            out.append(f"* {row['variant']}, {doc.get('neighbours', 8)} neighbours, seeds "
+                       f"{row['seeds']}: {row['worst_at']} ({row['worst'] * 100:.1f} %)")
+    speed = [(doc["seeds"], doc.get("neighbours", 8), doc["speeds"]) for doc in docs
+             if doc.get("speeds")]
+    for seeds, n, sp in speed:
+        out += ["", f"Time per cell of the optimum by the cell's notch count ({n} neighbours, "
+                f"seeds {seeds}; median ns over the free cells 3 or more from the target, per "
+                "variant):", "", "| variant | " + " | ".join(f"{k} notches" for k in range(5))
+                + " |", "|---|" + "---|" * 5]
+        for name, by in sp.items():
+            out.append(f"| {name} | " + " | ".join(
+                f"{by[str(k)][1]:.1f} ({by[str(k)][0]})" if str(k) in by else "-"
+                for k in range(5)) + " |")
+    return "\n".join(out)
+
+
+def main():
+    from cnnpath.flows.controller import DIAG_DELAY, TIE_WINDOW, TIE_WINDOW_8
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cache", type=Path, help="waves folder (made when missing)")
+    ap.add_argument("--seeds", default="1,2")
+    ap.add_argument("--neighbours", type=int, choices=(4, 8), default=8)
+    ap.add_argument("--variants", default="none,gates=1.5,gates=3,bias=0.03,bias=0.05")
+    ap.add_argument("--speeds", default="none", help="variants whose speeds by notch count "
+                    "are tabulated too (comma-separated; '' none)")
+    ap.add_argument("--json")
+    ap.add_argument("--table-from")
+    a = ap.parse_args()
+    if a.table_from:
+        print(table([json.loads(Path(f).read_text()) for f in a.table_from.split(",")]))
+        return
+    if a.cache is None:
+        sys.exit("give --cache DIR (or --table-from FILE)")
+    seeds = [int(s) for s in a.seeds.split(",")]
+    n = a.neighbours
+    rule = parse_rule(f"{DIAG_DELAY!r},{TIE_WINDOW_8!r}" if n == 8 else f"0,{TIE_WINDOW!r}")
+    rows, sp = [], {}
+    for text in a.variants.split(","):
+        doc = waves(a.cache, parse_variant(text), text, seeds, n)
+        res = evaluate(doc, [rule], [n], tp=tp_of(doc))
+        rows.append(dict(variant=text, seeds=",".join(map(str, seeds)),
+                         **summary(res[(n, rule)])))
+        if text in a.speeds.split(","):
+            sp[text] = speeds(doc)
+    out = dict(seeds=seeds, neighbours=n, rows=rows, speeds=sp)
+    if a.json:
+        Path(a.json).write_text(json.dumps(out, indent=1) + "\n")
+    print(table([json.loads(json.dumps(out))]))
+
+
+if __name__ == "__main__":
+    main()

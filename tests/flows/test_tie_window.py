@@ -130,6 +130,24 @@ def test_the_shorter_window_keeps_a_wall_from_deciding_a_near_tie(mode):
     assert wide.path[1] == (7, 17) and wide.length > opt + 0.5
 
 
+# random_map(24, 24, density=0.2, seed=1), a tuning map of docs/path-quality.md: from 11,9
+# (target 4,10, straight north) the north-east neighbour crosses 2.6 ns before the north one,
+# at equal rank; seen 2 ns late it is still seen a scan period first and its way round the
+# obstacles beyond is longer, seen 2.5 ns late both are seen in one scan and the axis wins
+RANDOM20_24 = from_free(make_map("random", 24, 24, seed=1, density=0.2), "random20-24")
+
+
+def test_the_diagonal_delay_lets_an_equal_axis_move_win_a_near_tie():
+    start, target = (15, 8), (4, 10)
+    opt = shortest(RANDOM20_24, start, target, 8)
+    res = solve(RANDOM20_24, start, [target], mode="one-wave", neighbours=8)
+    assert res.reached and res.length == pytest.approx(opt)
+    assert res.path[4:6] == [(11, 9), (10, 9)]
+    early = solve(RANDOM20_24, start, [target], mode="one-wave", neighbours=8,
+                  timing=Timing(diag_delay=2e-9))
+    assert early.path[4:6] == [(11, 9), (10, 10)] and early.length > opt + 0.5
+
+
 def test_hardware_mode_gives_the_one_wave_path_with_the_window():
     one = solve(RANDOM20, (7, 2), [(5, 8)], mode="one-wave")
     hw = solve(RANDOM20, (7, 2), [(5, 8)], mode="hardware", reset="ideal")

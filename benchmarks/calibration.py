@@ -1,7 +1,7 @@
 """Cells calibrated by their neighbourhood, tried on the tuning maps (docs/path-quality.md,
 "Corners: a calibration by the local walls").
 
-    python3 benchmarks/calibration.py --cache DIR --seeds 1,2 --json FILE
+    python3 benchmarks/calibration.py --cache DIR --seeds 1,2 [--neighbours 8] --json FILE
     python3 benchmarks/calibration.py --table-from FILE[,FILE...]
 
 A notch of a free cell is a right angle of two free axis neighbours whose diagonal between
@@ -218,9 +218,9 @@ def main():
     ap.add_argument("--cache", type=Path, help="waves folder (made when missing)")
     ap.add_argument("--seeds", default="1,2")
     ap.add_argument("--neighbours", type=int, choices=(4, 8), default=8)
-    ap.add_argument("--variants", default="none,gates=1.5,gates=3,bias=0.03,bias=0.05")
-    ap.add_argument("--speeds", default="none", help="variants whose speeds by notch count "
-                    "are tabulated too (comma-separated; '' none)")
+    ap.add_argument("--variants", default="none,bias=0.03,bias=0.05,bias=0.08,gates=1.5,gates=3")
+    ap.add_argument("--speeds", default=None, help="variants whose speeds by notch count are "
+                    "tabulated too (comma-separated; default: every variant)")
     ap.add_argument("--json")
     ap.add_argument("--table-from")
     a = ap.parse_args()
@@ -238,7 +238,7 @@ def main():
         res = evaluate(doc, [rule], [n], tp=tp_of(doc))
         rows.append(dict(variant=text, seeds=",".join(map(str, seeds)),
                          **summary(res[(n, rule)])))
-        if text in a.speeds.split(","):
+        if a.speeds is None or text in a.speeds.split(","):
             sp[text] = speeds(doc)
     out = dict(seeds=seeds, neighbours=n, rows=rows, speeds=sp)
     if a.json:

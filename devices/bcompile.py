@@ -9,7 +9,12 @@ operands, in the same order, so each value and derivative is the same array bit 
 variable's own derivative (x * 1 = x), and the zero derivatives. The function also fills the
 (m, k) derivative array itself. Floating-point warnings are not raised (``evaluate`` silences
 them in its overflowing operations only; the caller reports non-finite results either way).
+The operations that read no variable (constants, their quotients, the ones array, the
+derivative columns they make) are done once per group size and kept: the same operations on
+the same operands, so the same arrays; each call does only the ones that read a variable.
 """
+
+import re
 
 import numpy as np
 
@@ -19,17 +24,24 @@ from .pwl import PwlEvaluator
 ONE = "ONE"  # a variable's own derivative: the ones array, never written out
 
 
+_NAME = re.compile(r"\b(?:t\d+|v\d+)\b")
+
+
 class _Writer:
     def __init__(self, nvar):
         self.nvar = nvar
-        self.lines = []
+        self.lines = []  # (name, text, fixed): fixed when it reads no variable
         self.consts = {}
+        self.fixed = {"ONES"}  # names whose value reads no variable
         self.k = 0
 
     def let(self, text):
         name = f"t{self.k}"
         self.k += 1
-        self.lines.append(f"    {name} = {text}")
+        fixed = all(u in self.fixed for u in _NAME.findall(text))
+        if fixed:
+            self.fixed.add(name)
+        self.lines.append((name, text, fixed))
         return name
 
     def const(self, value):
@@ -80,10 +92,11 @@ class _Writer:
             return self.let(f"{a} * {b}"), self._combine(da, db, b, a)
         if tag == "div":
             (a, da), (b, db) = self.ev(e[1]), self.ev(e[2])
-            val = self.let(f"{a} / divisor({b})")
+            val = self.let(f"{a} / {self.let(f'divisor({b})')}")
             sq = self.let(f"{b} * {b} + FUDGE")
             sa = self.let(f"{b} / {sq}") if any(x is not None for x in da) else None
-            sb = self.let(f"-{a} / {sq}") if any(y is not None for y in db) else None
+            sb = self.let(f"{self.let(f'-{a}')} / {sq}") if any(y is not None for y in db) \
+                else None
             return val, self._combine(da, db, sa, sb)
         if tag == "pow":
             return self._power(e)
@@ -125,7 +138,7 @@ class _Writer:
             return val, self.scale(f, da)
         ga = None
         if e[1][0] != "num" and any(x is not None for x in da):
-            ga = self.let(f"{val} * {b} / divisor({a})")
+            ga = self.let(f"{self.let(f'{val} * {b}')} / {self.let(f'divisor({a})')}")
         gb = None
         if any(y is not None for y in db):
             mag = self.let(f"np.abs({a})")
@@ -170,27 +183,52 @@ class _Writer:
 def compile_template(tpl, nvar):
     """A function ``f(vals) -> (value (m,), derivatives (m, nvar))`` computing what
     ``evaluate(tpl, vals)`` and ``BGroup.eval`` compute from it, or None for a template it
-    cannot write (then the tree walk serves)."""
+    cannot write (then the tree walk serves). Every call returns new arrays."""
     w = _Writer(nvar)
     try:
         val, der = w.ev(tpl)
     except ValueError:
         return None
+    ones = any("ONES" in text for _, text, _ in w.lines)
+    # what the per-call lines, the value and the derivative columns left to fill read of
+    # the lines done once
+    later = " ".join(text for _, text, fixed in w.lines if not fixed)
+    read = set(_NAME.findall(later)) | {val} | {d for d in der if d not in w.fixed}
+    kept = [name for name, _, fixed in w.lines if fixed and name in read]
+    kept += ["ONES"] if "ONES" in later else []
+    # setup(m): the lines that read no variable, and the derivative array with its columns
+    # that read none filled in (zeros where a derivative is identically zero)
+    setup = ["def setup(m):"] + (["    ONES = np.ones(m)"] if ones else [])
+    setup += ["    with np.errstate(all='ignore'):"]
+    setup += [f"        {name} = {text}" for name, text, fixed in w.lines if fixed]
+    setup += [f"        out = np.zeros((m, {nvar}))"]
+    filled = []
+    for j, d in enumerate(der):
+        if d is not None and (d == ONE or d in w.fixed):
+            setup.append(f"        out[:, {j}] = {'1.0' if d == ONE else d}")
+            filled.append(j)
+    setup.append(f"    return ({', '.join(kept + ['out'])},)")
     head = ["def f(vals):", "    m = len(vals[0])"]
     head += [f"    v{j} = vals[{j}]" for j in range(nvar)]
-    if any("ONES" in line for line in w.lines):
-        head.append("    ONES = np.ones(m)")
-    tail = [f"    out = np.zeros((m, {nvar}))" if None in der else
-            f"    out = np.empty((m, {nvar}))"]
+    head += ["    if KEPT[0] != m:", "        KEPT[:] = [m, setup(m)]",
+             f"    {', '.join(kept + ['out0'])}, = KEPT[1]"]
+    body = [f"        {name} = {text}" for name, text, fixed in w.lines if not fixed]
+    if body:
+        head.append("    with np.errstate(all='ignore'):")
+    tail = ["    out = out0.copy()"]
     for j, d in enumerate(der):
-        if d is not None:
-            tail.append(f"    out[:, {j}] = {'1.0' if d == ONE else d}")
-    value = f"np.array({val}, dtype=float)" if val.startswith("v") else val
+        if d is not None and j not in filled:
+            tail.append(f"    out[:, {j}] = {d}")
+    if val.startswith("v"):
+        value = f"np.array({val}, dtype=float)"
+    elif val in w.fixed:
+        value = f"{val}.copy()"
+    else:
+        value = val
     tail.append(f"    return {value}, out")
-    body = ["    " + line for line in w.lines] or ["        pass"]
-    src = "\n".join(head + ["    with np.errstate(all='ignore'):"] + body + tail) + "\n"
+    src = "\n".join(setup + head + body + tail) + "\n"
     space = dict(np=np, FUDGE=FUDGE, EXP_CAP=EXP_CAP, divisor=divisor, pwr=pwr,
-                 PwlEvaluator=PwlEvaluator, **w.consts)
+                 PwlEvaluator=PwlEvaluator, KEPT=[None, None], **w.consts)
     exec(compile(src, "<b-source template>", "exec"), space)  # noqa: S102 (our own text)
     f = space["f"]
     f.source = src

@@ -42,6 +42,7 @@ class BGroup:
     def __getstate__(self):
         state = dict(self.__dict__)
         state["_compiled"] = None  # built again where it is used (a function made by exec)
+        state.pop("_columns", None)
         return state
 
     @property
@@ -71,9 +72,12 @@ class BGroup:
             if self._der[0] is not slope:
                 self._der = (slope, slope[:, None])
             return val, self._der[1]
-        vals = [x_ext[self.vin[:, j]] for j in range(self.nvars)]
         if self._compiled is None:
             self._compiled = compile_template(self.template, self.nvars) or False
+            # the input columns, contiguous: each a plain gather (the same values)
+            self._columns = [np.ascontiguousarray(self.vin[:, j], np.intp)
+                             for j in range(self.nvars)]
+        vals = [x_ext[c] for c in self._columns]
         if self._compiled:
             return self._compiled(vals)
         val, der = evaluate(self.template, vals)

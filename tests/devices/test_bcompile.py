@@ -44,10 +44,14 @@ def assert_same(text, cols):
     tpl, nodes = make_template(parse(text))
     cols = cols[:max(len(nodes), 1)]
     f = compile_template(tpl, len(cols))
-    for u, v in zip(reference(tpl, cols), f(cols)):
-        assert u.shape == v.shape and u.dtype == v.dtype, text
-        assert np.array_equal(u, v, equal_nan=True), (text, f.source)
-        assert np.array_equal(np.signbit(u), np.signbit(v)), text
+    # the parts it keeps per group size serve again, and are made anew for another size
+    for part in (cols, cols, [c[:7] for c in cols], cols):
+        for u, v in zip(reference(tpl, part), f(part)):
+            assert u.shape == v.shape and u.dtype == v.dtype, text
+            assert np.array_equal(u, v, equal_nan=True), (text, f.source)
+            assert np.array_equal(np.signbit(u), np.signbit(v)), text
+    a, b = f(cols), f(cols)
+    assert not any(np.shares_memory(x, y) for x in a for y in b), text  # new arrays each call
 
 
 @pytest.mark.parametrize("text", TEXTS)

@@ -5,6 +5,8 @@ Backward Euler (gear or trap at order 1), trapezoidal and variable-step Gear (BD
 The LTE estimate follows ngspice's CKTterr: divided differences of the capacitor charges.
 """
 
+import math
+
 import numpy as np
 
 TRAP_COEFF = (0.5, 0.08333333333)
@@ -65,17 +67,20 @@ class _Parts:
         return self._scratch
 
 
-def _allows(cap, work, q0_abs, reltol, abstol, chgtol, trtol, delta, factor):
-    """True when every capacitor's backward-Euler LTE step, as ``truncation_step`` computes
-    it, is at least ``cap``: its smallest tolerance is at least max(abstol, reltol
+def _allows(cap, work, q0_abs, reltol, abstol, chgtol, trtol, delta, factor, order=1):
+    """True when every capacitor's LTE step at ``order`` (1 or 2), as ``truncation_step``
+    computes it, is at least ``cap``: its smallest tolerance is at least max(abstol, reltol
     max(min |q0|, chgtol) / delta) and its largest error factor * max |dd| (``work``: the
     divided differences), and rounding is monotone, so this quotient, rounded the same way,
-    is at most every capacitor's."""
+    is at most every capacitor's (at order 2 its square root too: sqrt is monotone)."""
     hi = float(work.max())
     lo = float(work.min())
     w = max(factor * max(hi, -lo), abstol)
+    if not w > 0.0:  # abstol 0 and no error: the quotients decide
+        return False
     t = max(abstol, max(float(q0_abs.min()), chgtol) * reltol / delta)
-    return t * trtol / w >= cap
+    bound = t * trtol / w
+    return (bound if order == 1 else math.sqrt(bound) if bound >= 0 else -1.0) >= cap
 
 
 def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chgtol, trtol,
@@ -87,7 +92,7 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
     Intermediate results go to scratch arrays, each operation as written in CKTterr (the
     products and sums only swap their operands, which IEEE arithmetic allows exactly).
     ``cap``: a step the caller never exceeds; (cap, -1) when a bound proves every capacitor
-    allows at least that much (at order 1, without the per-capacitor quotients).
+    allows at least that much (at orders 1 and 2, without the per-capacitor quotients).
     """
     parts = parts or _Parts()
     if len(ccap0) == 0:
@@ -108,6 +113,9 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
         u1 = parts.slope(s1, parts.slope(qs[2], qs[3], d2), d2 + d1)
         np.subtract(parts.slope(s0, s1, d1 + d0), u1, out=work)
         work /= (d2 + d1) + d0
+        if cap is not None and _allows(cap, work, parts.abs(qs[0]), reltol, abstol, chgtol,
+                                       trtol, d0, factor, order=2):
+            return cap, -1
     else:
         diff = list(qs[: order + 2])
         dt = list(deltas[: order + 1])

@@ -231,10 +231,10 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
                 if solver.mode == "dominant" else 0.0
             # updates provably below front.BUDGET of every unknown's tolerance may be left
             # out where the sweeps need not reach (``mna.front``); with stateful devices,
-            # of the swept unknowns' (``LinearSolver.swept_budget``)
-            floor = TolVec(tol, abs_x, front.BUDGET,
-                           None if tv is None else tv.lo).floor if bounds else \
-                solver.swept_budget(tol, abs_x)
+            # of the swept unknowns' (``LinearSolver.swept_budget``); the LU's solve reads none
+            floor = 0.0 if solver.mode != "dominant" else \
+                TolVec(tol, abs_x, front.BUDGET, None if tv is None else tv.lo).floor \
+                if bounds else solver.swept_budget(tol, abs_x)
             x_new = x - solver.solve(F, hi, floor)
         if not finite(x_new):
             raise _failure(system, x, int(np.argmax(~np.isfinite(x_new))))

@@ -23,6 +23,7 @@ from . import jit, scipy_ext
 from .kernels import (Csr, DiagonalLayout, DiagonalMatrix, adder, compact_index,
                       compact_signs, finite, index_dtype, unique)
 from .nl_stamps import GroupStamps
+from .nl_sums import JacobianSums, ResidualRows
 
 
 def _waves(offset, rows):
@@ -285,6 +286,10 @@ class System:
                           for _, _, sp_, sn in self._nl]
         for g in self.igroups:
             g.incidence = _Incidence(self.n, g.pos, g.neg)
+        # the residual and the Jacobian data summed over the groups in one pass, where the
+        # order of the sums allows it (``mna.nl_sums``), else None
+        self._nl_rows = ResidualRows.of(self)
+        self._nl_sums = JacobianSums.of(self, self._nl_take, self._nl_whole)
         self.cap_incidence = _Incidence(self.n, self.cap.a, self.cap.b)
         self.isrc_incidence = _Incidence(self.n, self.isrc.pos, self.isrc.neg)
         self._dc_cache = (None, None)
@@ -425,6 +430,8 @@ class System:
         return out
 
     def _evaluate_nonlinear(self, x_ext):
+        if self._nl_rows is not None:
+            return self._nl_rows(x_ext)
         f = None
         ders = []
         for g, slots, sel_p, sel_n in self._nl:
@@ -466,6 +473,8 @@ class System:
 
     def jacobian_nl(self, ders):
         """Jacobian data (nnz,) of the B sources from their derivative arrays."""
+        if self._nl_sums is not None:
+            return self._nl_sums(ders)
         whole = None if len(self._nl) == 1 and self._nl_unique else self._nl_whole
         return self._scatter(self._nl_weights(ders, whole), self.nnz)
 

@@ -1,0 +1,107 @@
+"""The B sources' residual and Jacobian data summed over their groups in fewer array passes.
+
+``System._evaluate_nonlinear`` adds one n-sized part per group (``part = M_g @ val``, then
+``f = p_0 + p_1 + ...``) and ``System.jacobian_nl`` one ``np.bincount`` per group. Where the
+order of the additions allows it, these do the same with one pass:
+
+* ``ResidualRows``: when no row is fed by two outputs (of one group or of two), each row's sum
+  holds one group's value and +0.0 from every other part; x + 0.0 is x, but for -0.0, which
+  it turns into +0.0 (and with one group no addition happens at all). So the values are
+  written into one zero array and, with two groups or more, +0.0 is added once.
+* ``JacobianSums``: ``np.bincount`` sums each slot from +0.0 in the order of its entries, so
+  a sum never is -0.0, and adding such sums slot by slot is adding their entries one after
+  another as long as each group has at most one entry per slot; one ``np.bincount`` over the
+  groups' entries, group after group, gives the same array. ``-d`` is ``d * -1.0`` (but for
+  a NaN's sign, and a Jacobian with a NaN is refused before it is used).
+"""
+
+import numpy as np
+
+from .kernels import compact_index
+
+
+def _distinct(rows):
+    return len(np.unique(rows)) == len(rows)
+
+
+class ResidualRows:
+    """Per group: the rows its outputs feed (``pos``, ``neg``: ground left out, each with the
+    outputs that feed them, None: all, in order); V type: its branch rows, negated."""
+
+    def __init__(self, n, plans):
+        self.n = n
+        self.plans = plans
+        self.normalise = len(plans) > 1
+
+    @classmethod
+    def of(cls, system):
+        """The rows of ``system``'s B-source groups, or None when a row is fed twice (or a
+        group is not a B source)."""
+        if system.mos is not None:
+            return None
+        plans, hit = [], []
+        for g, _, _, sel_n in system.nonlinear_stamps:
+            if sel_n is None:  # V type: branch row  v+ - v- - f(x) = 0
+                pos, neg = None, (np.asarray(g.branch, np.intp), None)
+            else:
+                pos, neg = (cls._rows(r) for r in (g.pos, g.neg))
+            plans.append((g, pos, neg))
+            hit += [r[0] for r in (pos, neg) if r is not None]
+        if not plans or not _distinct(np.concatenate(hit) if hit else np.zeros(0, np.intp)):
+            return None
+        return cls(system.n, plans)
+
+    @staticmethod
+    def _rows(rows):
+        keep = rows >= 0
+        if not keep.any():
+            return None
+        if keep.all():
+            return np.asarray(rows, np.intp), None
+        return np.asarray(rows[keep], np.intp), np.flatnonzero(keep)
+
+    def __call__(self, x_ext):
+        """(f, derivative arrays) as ``System._evaluate_nonlinear`` returns them."""
+        f = np.zeros(self.n)
+        ders = []
+        for g, pos, neg in self.plans:
+            val, der = g.eval(x_ext)
+            if pos is not None:
+                f[pos[0]] = val if pos[1] is None else val[pos[1]]
+            if neg is not None:
+                f[neg[0]] = -(val if neg[1] is None else val[neg[1]])
+            ders.append(der)
+        if self.normalise:
+            f += 0.0
+        return f, ders
+
+
+class JacobianSums:
+    """``System.jacobian_nl`` for two groups or more, each with at most one entry per slot
+    and no structural zeros left out (``nl_stamps.GroupStamps``): one gather and one
+    ``np.bincount`` over every group's entries."""
+
+    def __init__(self, slots, take, sign, nnz):
+        self.slots, self.take, self.sign, self.nnz = slots, take, sign, nnz
+
+    @classmethod
+    def of(cls, system, takes, wholes):
+        """For ``system`` with its groups' (take, sign) ``takes`` and ``_nl_whole``
+        ``wholes``, or None."""
+        stamps = system.nonlinear_stamps
+        if len(stamps) < 2 or any(w is not None for w in wholes) or \
+                not all(_distinct(slots) for _, slots, _, _ in stamps):
+            return None
+        take, sign, offset = [], [], 0
+        for (g, slots, _, _), (tk, sg) in zip(stamps, takes):
+            size = len(g.names) * g.vin.shape[1]
+            take.append(np.asarray(tk, np.int64) + offset)
+            sign.append(np.full(len(tk), -1.0) if sg is None else np.asarray(sg, float))
+            offset += size
+        slots = np.concatenate([s for _, s, _, _ in stamps])
+        return cls(slots, compact_index(np.concatenate(take), offset), np.concatenate(sign),
+                   system.nnz)
+
+    def __call__(self, ders):
+        d = np.concatenate([der.ravel() for der in ders])
+        return np.bincount(self.slots, d[self.take] * self.sign, minlength=self.nnz)

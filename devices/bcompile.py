@@ -213,8 +213,7 @@ def compile_template(tpl, nvar):
     head += ["    if KEPT[0] != m:", "        KEPT[:] = [m, setup(m)]",
              f"    {', '.join(kept + ['out0'])}, = KEPT[1]"]
     body = [f"        {name} = {text}" for name, text, fixed in w.lines if not fixed]
-    if body:
-        head.append("    with np.errstate(all='ignore'):")
+    guard = ["    with np.errstate(all='ignore'):"] if body else []
     tail = ["    out = out0.copy()"]
     for j, d in enumerate(der):
         if d is not None and j not in filled:
@@ -226,10 +225,13 @@ def compile_template(tpl, nvar):
     else:
         value = val
     tail.append(f"    return {value}, out")
-    src = "\n".join(setup + head + body + tail) + "\n"
+    # ``bare``: the same without its own errstate, for a caller that holds one for many
+    bare = ["def bare(vals):"] + head[1:] + ["    " + line[8:] for line in body] + tail
+    src = "\n".join(setup + head + guard + body + tail + bare) + "\n"
     space = dict(np=np, FUDGE=FUDGE, EXP_CAP=EXP_CAP, divisor=divisor, pwr=pwr,
                  PwlEvaluator=PwlEvaluator, KEPT=[None, None], **w.consts)
     exec(compile(src, "<b-source template>", "exec"), space)  # noqa: S102 (our own text)
     f = space["f"]
     f.source = src
+    f.bare = space["bare"]
     return f

@@ -60,6 +60,22 @@ class BGroup:
     def nvars(self):
         return self.vin.shape[1]
 
+    def kernel(self):
+        """(the compiled template without its own errstate, the input columns), or None for a
+        PWL law or a template that is walked: ``kernel[0]([x_ext[c] for c in kernel[1]])``
+        is ``eval(x_ext)`` under ``np.errstate(all="ignore")``."""
+        if self._pwl is not None:
+            return None
+        self._compile()
+        return (self._compiled.bare, self._columns) if self._compiled else None
+
+    def _compile(self):
+        if self._compiled is None:
+            self._compiled = compile_template(self.template, self.nvars) or False
+            # the input columns, contiguous: each a plain gather (the same values)
+            self._columns = [np.ascontiguousarray(self.vin[:, j], np.intp)
+                             for j in range(self.nvars)]
+
     def eval(self, x_ext):
         """Currents (m,) and derivatives (m, k) at the unknown vector ``x_ext`` (ground last).
 
@@ -72,11 +88,7 @@ class BGroup:
             if self._der[0] is not slope:
                 self._der = (slope, slope[:, None])
             return val, self._der[1]
-        if self._compiled is None:
-            self._compiled = compile_template(self.template, self.nvars) or False
-            # the input columns, contiguous: each a plain gather (the same values)
-            self._columns = [np.ascontiguousarray(self.vin[:, j], np.intp)
-                             for j in range(self.nvars)]
+        self._compile()
         vals = [x_ext[c] for c in self._columns]
         if self._compiled:
             return self._compiled(vals)

@@ -21,8 +21,9 @@ EXP_CAP = 227.9559242
 
 
 def divisor(b):
-    """A divisor as ngspice's B-source division uses it: moved FUDGE away from zero."""
-    return np.where(b >= 0, b + FUDGE, b - FUDGE)
+    """A divisor as ngspice's B-source division uses it: moved FUDGE away from zero (b + FUDGE
+    at b >= 0, b - FUDGE elsewhere, NaN too; b - FUDGE is b + -FUDGE in IEEE arithmetic)."""
+    return b + np.where(b >= 0, FUDGE, -FUDGE)
 
 
 def pwr(a, e):

@@ -38,12 +38,20 @@ class Tolerances:
         tol += self.atol
         return tol
 
-    def converged(self, x_new, x_old, abs_old=None):
-        """ngspice's test on every unknown; ``abs_old``: |x_old| if already at hand."""
-        tol = self.tolerance(x_new, np.abs(x_old) if abs_old is None else abs_old)
+    def converged(self, x_new, x_old, abs_old=None, lo=None):
+        """ngspice's test on every unknown; ``abs_old``: |x_old| if already at hand, ``lo``
+        its minimum. Every tolerance is at least reltol * lo + atol_min (rounding is
+        monotone), so an update within that passes without the per-unknown tolerances."""
+        if abs_old is None:
+            abs_old = np.abs(x_old)
         d = np.subtract(x_new, x_old)
         np.abs(d, out=d)
-        return bool((d <= tol).all())
+        if len(d):
+            if lo is None:
+                lo = float(abs_old.min())
+            if float(d.max()) <= self.reltol * lo + self.atol_min:
+                return True
+        return bool((d <= self.tolerance(x_new, abs_old)).all())
 
     def worst(self, x_new, x_old):
         """Index of the unknown farthest outside its tolerance."""
@@ -238,7 +246,7 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
             x_new = x - solver.solve(F, hi, floor)
         if not finite(x_new):
             raise _failure(system, x, int(np.argmax(~np.isfinite(x_new))))
-        if it > 1 and tol.converged(x_new, x, abs_x) and \
+        if it > 1 and tol.converged(x_new, x, abs_x, None if tv is None else tv.lo) and \
                 (bounds or system.devices_converged()):
             if floating:
                 # ngspice keeps the iterate its last load was evaluated at (CKTrhsOld):

@@ -61,16 +61,19 @@ class ResidualRows:
         return np.asarray(rows[keep], np.intp), np.flatnonzero(keep)
 
     def __call__(self, x_ext):
-        """(f, derivative arrays) as ``System._evaluate_nonlinear`` returns them."""
+        """(f, derivative arrays) as ``System._evaluate_nonlinear`` returns them; the compiled
+        templates under one errstate (``BGroup.kernel``)."""
         f = np.zeros(self.n)
         ders = []
-        for g, pos, neg in self.plans:
-            val, der = g.eval(x_ext)
-            if pos is not None:
-                f[pos[0]] = val if pos[1] is None else val[pos[1]]
-            if neg is not None:
-                f[neg[0]] = -(val if neg[1] is None else val[neg[1]])
-            ders.append(der)
+        with np.errstate(all="ignore"):
+            for g, pos, neg in self.plans:
+                k = g.kernel()
+                val, der = g.eval(x_ext) if k is None else k[0]([x_ext[c] for c in k[1]])
+                ders.append(der)
+                if pos is not None:
+                    f[pos[0]] = val if pos[1] is None else val[pos[1]]
+                if neg is not None:
+                    f[neg[0]] = -(val if neg[1] is None else val[neg[1]])
         if self.normalise:
             f += 0.0
         return f, ders

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from cnnpath.devices.bcompile import compile_template
 from cnnpath.devices.bsource import BGroup
-from cnnpath.devices.expression import evaluate, make_template
+from cnnpath.devices.expression import FUDGE, divisor, evaluate, make_template
 from cnnpath.netlist.expr import parse
 
 TEXTS = [
@@ -83,6 +83,16 @@ def test_random_templates(text, seed):
     cols = [np.concatenate([SPECIAL, rng.normal(0, 1.5, 40)]) for _ in range(3)]
     with np.errstate(all="ignore"):
         assert_same(text, cols)
+
+
+def test_divisor_is_ngspices():
+    """b + FUDGE at b >= 0 (-0.0 included), b - FUDGE below and at NaN, bit for bit."""
+    b = np.concatenate([SPECIAL, -SPECIAL, [FUDGE, -FUDGE, 5e-33, -5e-33, 1e-320, -1e-320],
+                        np.random.default_rng(3).normal(0, 1e-31, 200)])
+    with np.errstate(all="ignore"):
+        want = np.where(b >= 0, b + FUDGE, b - FUDGE)
+        got = divisor(b)
+    assert np.array_equal(want.view(np.int64), got.view(np.int64))
 
 
 def test_group_uses_it_and_pickles_without_it():

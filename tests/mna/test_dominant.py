@@ -316,33 +316,6 @@ def test_a_b_source_reading_ground_gives_the_same_waveform():
     assert np.max(np.abs(a.states - rb.states)) < 1e-15
 
 
-def test_the_lte_cap_never_changes_the_step_taken():
-    """truncation_step with ``cap`` skips the per-capacitor quotients only when every one is
-    provably at least cap: min(cap, result) is then the full computation's, bit for bit."""
-    rng = np.random.default_rng(7)
-    shortcuts = 0
-    for trial in range(300):
-        n = 50
-        q2 = 5e-13 * rng.uniform(0.2, 3.0, n)  # 0.5 pF cells between 0.1 and 1.5 V
-        q1 = q2 + 1e-14 * rng.standard_normal(n) * rng.random()
-        q0 = q1 + 1e-14 * rng.standard_normal(n) * 10.0 ** rng.uniform(-4, 0)
-        qs = [q0, q1, q2]
-        ccap0, ccap1 = 1e-5 * rng.standard_normal(n), 1e-5 * rng.standard_normal(n)
-        deltas = [1e-9 * rng.uniform(0.5, 2), 1e-9 * rng.uniform(0.5, 2)]
-        tols = (1e-3, 1e-12, 1e-14, 7.0)
-        d, k = integration.truncation_step("gear", 1, qs, ccap0, ccap1, deltas, *tols)
-        cap = d * rng.choice([0.1, 0.3, 0.999, 1.0, 1.001, 2.0])
-        dc, kc = integration.truncation_step("gear", 1, qs, ccap0, ccap1, deltas, *tols,
-                                             cap=cap)
-        if kc == -1:
-            shortcuts += 1
-            assert dc == cap and d >= cap
-        else:
-            assert (dc, kc) == (d, k)
-        assert min(cap, dc) == min(cap, d)
-    assert 30 < shortcuts < 200
-
-
 def test_a_grid_run_is_the_same_with_and_without_the_lte_cap(monkeypatch):
     c = read_file(REF / "grid9_be.cir")
     a = Simulator(c).tran(1e-9, 1e-6)

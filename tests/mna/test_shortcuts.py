@@ -1,5 +1,5 @@
-"""Shortcuts that decide without the per-unknown arrays: the order-2 truncation-error cap
-(mna/integration.py) and Newton's convergence test (mna/newton.py). Each must give what the
+"""Shortcuts that decide without the per-unknown arrays: the truncation-error cap
+(mna/integration.py, orders 1 and 2) and Newton's convergence test (mna/newton.py). Each must give what the
 full computation gives, bit for bit, and must be taken often enough to matter."""
 
 import numpy as np
@@ -9,10 +9,11 @@ from cnnpath.mna import integration
 from cnnpath.mna.newton import Tolerances
 
 
-@pytest.mark.parametrize("method", ["trap", "gear"])
-def test_the_order2_cap_never_changes_the_step_taken(method):
-    """With ``cap``, order 2 returns (cap, -1) only when every capacitor's step is at least
-    cap; min(cap, result) is the full computation's."""
+@pytest.mark.parametrize("method, order", [("gear", 1), ("trap", 2), ("gear", 2)])
+def test_the_lte_cap_never_changes_the_step_taken(method, order):
+    """truncation_step with ``cap`` skips the per-capacitor quotients (returns (cap, -1)) only
+    when every one is provably at least cap: min(cap, result) is then the full computation's,
+    bit for bit."""
     rng = np.random.default_rng(11)
     shortcuts = 0
     for trial in range(300):
@@ -25,9 +26,9 @@ def test_the_order2_cap_never_changes_the_step_taken(method):
         ccap0, ccap1 = 1e-5 * rng.standard_normal(n), 1e-5 * rng.standard_normal(n)
         deltas = [1e-9 * rng.uniform(0.5, 2) for _ in range(3)]
         tols = (1e-3, 1e-12, 1e-14, 7.0)
-        d, k = integration.truncation_step(method, 2, qs, ccap0, ccap1, deltas, *tols)
+        d, k = integration.truncation_step(method, order, qs, ccap0, ccap1, deltas, *tols)
         cap = d * rng.choice([0.01, 0.3, 0.999, 1.0, 1.001, 2.0])
-        dc, kc = integration.truncation_step(method, 2, qs, ccap0, ccap1, deltas, *tols,
+        dc, kc = integration.truncation_step(method, order, qs, ccap0, ccap1, deltas, *tols,
                                              cap=cap)
         if kc == -1:
             shortcuts += 1
@@ -35,7 +36,7 @@ def test_the_order2_cap_never_changes_the_step_taken(method):
         else:
             assert (dc, kc) == (d, k)
         assert min(cap, dc) == min(cap, d)
-    assert 20 < shortcuts < 250
+    assert 30 < shortcuts < 250
 
 
 def test_no_error_and_abstol_zero_takes_the_full_quotients():

@@ -17,11 +17,11 @@ order of the additions allows it, these do the same with one pass:
 
 import numpy as np
 
-from .kernels import compact_index
+from .kernels import compact_index, unique
 
 
 def _distinct(rows):
-    return len(np.unique(rows)) == len(rows)
+    return len(unique(rows)) == len(rows)  # not np.unique: it imports numpy.ma (15 ms)
 
 
 class ResidualRows:

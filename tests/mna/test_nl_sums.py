@@ -3,6 +3,8 @@ group-by-group sums they replace: the same arrays bit for bit, signed zeros incl
 plain sums kept where the order of the additions would differ."""
 
 import copy
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -110,3 +112,13 @@ def test_whole_run_is_the_same():
     assert len(t0) > 10 and _same(t0, t1) and _same(x0, x1)
 
 
+
+
+def test_setting_them_up_leaves_numpy_ma_unloaded():
+    """np.unique imports numpy.ma (15 ms) on first use: the setup of the sums does not."""
+    code = ("import sys\nfrom cnnpath.mna import Simulator\nfrom cnnpath.netlist.reader import "
+            f"read_text\nsim = Simulator(read_text({SEPARATE!r}))\n"
+            "assert sim.system._nl_rows is not None\nprint('numpy.ma' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"

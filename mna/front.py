@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from . import accel, jit
-from .kernels import distinct, ranges
+from .kernels import distinct, ranges, unique
 
 MIN_SIZE = 2500  # unknowns below which the full sweeps are kept (the front does not pay)
 MAX_SHARE = 0.3  # above this share of unknowns active, the full sweeps are cheaper
@@ -149,7 +149,9 @@ class Reach:
                                   buf)
             if count < 0:
                 return None
-            return self._take(np.unique(buf[:count]) if r_sorted[0] < 0 else np.sort(big))
+            # (``kernels.unique``: numpy 2.4's hashing ``np.unique`` took 60 ms for 53 000
+            # entries of a 512 x 512 build, the sort 3.6 ms)
+            return self._take(unique(buf[:count]) if r_sorted[0] < 0 else np.sort(big))
         touched, count = [big], big.size
         cur = big[:0]
         indptr, indices = self.indptr, self.indices
@@ -167,7 +169,7 @@ class Reach:
                 field[np.concatenate(touched)] = -1
                 return None
             cur = nb
-        act = np.unique(np.concatenate(touched)) if len(touched) > 1 else np.sort(big)
+        act = unique(np.concatenate(touched)) if len(touched) > 1 else np.sort(big)
         return self._take(act)
 
     def _take(self, act):

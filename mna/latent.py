@@ -194,6 +194,7 @@ class LatentPoints:
         self.margin = 0.0  # a lower bound of min(|d_i| - r_i), Varah's margin
         self.live = np.ones(n, bool)
         self.live_idx = every
+        self._live_buf = every  # the array live_idx starts (``_extended``)
         self._clear_rest()
         self.xmin = float(np.abs(x0).min(initial=np.inf))  # a lower bound of min |x|, kept
         self.moved = np.zeros(n, bool)  # unknowns moved at the current point
@@ -226,7 +227,7 @@ class LatentPoints:
         """Make every row live; returns those that were latent."""
         new = np.flatnonzero(~self.live)
         self.live[:] = True
-        self.live_idx = np.arange(self.n)
+        self.live_idx = self._live_buf = np.arange(self.n)
         self._clear_rest()
         return new
 
@@ -237,8 +238,20 @@ class LatentPoints:
             self.live[new] = True
             # (appended: keeping them sorted cost 30 to 140 us a wake, more than the
             # passes gained from the order)
-            self.live_idx = np.concatenate((self.live_idx, new))
+            self.live_idx = self._extended(new)
         return new
+
+    def _extended(self, new):
+        """``live_idx`` followed by ``new``: written after it into the array it starts when
+        that has room (a view taken of the live rows before keeps its rows: live_idx only
+        grows within one array), else into a new one with room for as many again."""
+        cur, buf = self.live_idx, self._live_buf
+        m, k = cur.size, new.size
+        if m + k > buf.size:
+            buf = self._live_buf = np.empty(min(self.n, 2 * (m + k)), np.int64)
+            buf[:m] = cur
+        buf[m:m + k] = new
+        return buf[:m + k]
 
     # ------------------------------------------------------------------ per point
     def formula(self, method, order, deltas):
@@ -646,6 +659,7 @@ class LatentPoints:
                 self.rest_cmax = max(self.rest_cmax, cmax)
                 self.rest_F = max(self.rest_F, fmax)
                 self.rest_n += m
+                self._live_buf = left
                 self.live_idx = left[:n_left]
             return
         k = self.cap_of[live]
@@ -666,7 +680,7 @@ class LatentPoints:
         self.rest_F = max(self.rest_F, float(np.abs(self.F[rest]).max()))
         self.rest_n += rest.size
         self.live[rest] = False
-        self.live_idx = live[self.live[live]]
+        self.live_idx = self._live_buf = live[self.live[live]]
 
     def switch(self):
         """True when the full computation would now be cheaper: too many live rows, once

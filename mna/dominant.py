@@ -226,7 +226,10 @@ class _DiagonalBlock:
     """``_Block`` stored by diagonals: its product reads no column indices, about 1.5x faster
     than CSR on the cell grid, with the same sums bit for bit. Every row has one position per
     diagonal (the spare column where the diagonal leaves the block). ``version`` counts the
-    changes of the data (``fill``, ``refill``), for copies of it (``front.GatheredRows``)."""
+    changes of the data (``fill``, ``refill``), for copies of it (``front.GatheredRows``);
+    ``refilled`` names the rows the last refills changed."""
+
+    LOG = 8  # refills whose rows are kept (``refilled``)
 
     def __init__(self, slots, layout):
         n_rows, n_cols = layout.shape
@@ -245,6 +248,7 @@ class _DiagonalBlock:
         self._diag_start = np.arange(self._nd) * width  # each diagonal's first position
         self.add = layout.adder(self._data)
         self.version = 0
+        self._log = []  # (version, rows) of the refills since the last fill, newest last
 
     @property
     def stored(self):
@@ -277,12 +281,14 @@ class _DiagonalBlock:
         for k, cols, rows in self._spans:
             np.multiply(values[k, cols], neg_inv_d[rows], out=data[k, cols])
         self.version += 1
+        self._log = []
 
     def fill_compiled(self, kernels, inv_d):
         """``fill(-inv_d)`` by ``stamp_jit.fill_diagonals`` (``kernels``): the same products."""
         kernels.fill_diagonals(self._values, self._data, self.offsets, self._n_rows,
                                self._n_cols, inv_d)
         self.version += 1
+        self._log = []
 
     def refill(self, rows, neg_inv_d):
         """``fill`` for the local ``rows`` only (``neg_inv_d``: their -1/d)."""
@@ -291,6 +297,15 @@ class _DiagonalBlock:
         p = (col + self._diag_start).reshape(-1)  # each row's positions, diagonal by diagonal
         self._flat[p] = self._values.reshape(-1)[p] * np.repeat(neg_inv_d, self._nd)
         self.version += 1
+        self._log = self._log[1 - self.LOG:] + [(self.version, rows)]
+
+    def refilled(self, version):
+        """The local rows whose positions (and the spare column's) changed since
+        ``version``, or None when a fill came between or the refills are no longer kept."""
+        log = self._log
+        if not log or log[0][0] > version + 1:
+            return None
+        return np.concatenate([rows for v, rows in log if v > version])
 
 
 class StartingPoints:

@@ -189,7 +189,8 @@ class GatheredRows:
     one, where a diagonal leaves it) reads that zero, as y = 0 outside the active set.
 
     ``take`` gathers the block's current values, again only when its data changed since
-    (``_DiagonalBlock.version``): ``takes`` counts the gathers."""
+    (``_DiagonalBlock.version``), and then only the rows a refill changed (and the spare
+    column's entries) when the block names them: ``takes`` counts the gathers."""
 
     def __init__(self, blk, rows, col_rows):
         n_cols = blk.stored.shape[1] - 1
@@ -198,14 +199,28 @@ class GatheredRows:
         self._at = cols + (np.arange(len(cols)) * (n_cols + 1))[:, None]  # into the data
         local = np.full(n_cols + 1, len(col_rows), np.int64)  # not active: the padding zero
         local[col_rows] = np.arange(len(col_rows))
+        self._edge = np.flatnonzero(cols == n_cols)  # entries reading the spare column
         self.cols = local[cols]
+        self.rows = rows
         self.blk, self.vals, self._version, self.takes = blk, None, None, 0
 
     def take(self):
-        if self._version != self.blk.version:
-            self.vals = np.take(self.blk.flat, self._at)
-            self._version = self.blk.version
-            self.takes += 1
+        blk = self.blk
+        if self._version == blk.version:
+            return
+        changed = None if self.vals is None else blk.refilled(self._version)
+        if changed is None:
+            self.vals = np.take(blk.flat, self._at)
+        else:  # the same values: those of the changed rows read again (rows sorted)
+            at = np.searchsorted(self.rows, changed)
+            hit = at < len(self.rows)
+            at = at[hit]
+            at = at[self.rows[at] == changed[hit]]
+            self.vals[:, at] = np.take(blk.flat, self._at[:, at])
+            edge = self._edge
+            self.vals.reshape(-1)[edge] = np.take(blk.flat, self._at.reshape(-1)[edge])
+        self._version = blk.version
+        self.takes += 1
 
     def apply(self, c, x_pad, out):
         """out = c + A[rows] x (``x_pad``: the values of ``col_rows``, then a zero), the

@@ -254,6 +254,37 @@ def test_gathered_values_taken_again_only_after_a_change(monkeypatch):
     assert not np.array_equal(y3, y1)
 
 
+def test_gathered_values_after_refills_equal_a_fresh_gather(monkeypatch):
+    """After refills (``update_rows``: a few rows' diagonals, some at the blocks' edges,
+    whose spare column they rewrite), the front's kept rows read again equal a fresh gather
+    of the blocks bit for bit, signs of zero included: only the rows changed when the blocks
+    still name them (a few refills), every row after more refills than they keep."""
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    pat, d, dom = set_up_grid(5)
+    rhs = np.zeros(pat.n)
+    rhs[[61, pat.n - 62]] = 1e-8  # active sets at both ends of the blocks
+    dom.solve(rhs, 1.0, 1e-13)
+    gathered = dom._rows[3:]
+    assert all(g._edge.size for g in gathered)
+    act = dom.perm[dom._rows[0]]
+    rng = np.random.default_rng(0)
+    d = d.copy()
+    keep = gathered[0].blk.LOG
+    for refills in (1, 3, keep + 2):
+        for _ in range(refills):
+            rows = np.unique(np.concatenate((rng.choice(act, 5, replace=False),
+                                             [0, 1, pat.n - 1], rng.integers(0, pat.n, 3))))
+            d[rows] *= 1.01
+            assert dom.update_rows(d, rows)
+        assert [g.blk.refilled(g._version) is not None for g in gathered] == \
+            [refills <= keep] * 2
+        for g in gathered:
+            g.take()
+            fresh = np.take(g.blk.flat, g._at)
+            assert np.array_equal(g.vals.view(np.int64), fresh.view(np.int64))
+    assert dom._rows[3:] == gathered
+
+
 @pytest.mark.skipif(importlib.util.find_spec("numba") is None or not jit.enabled(),
                     reason="numba is not installed or CNNPATH_JIT=0")
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -180,6 +180,8 @@ class LatentPoints:
         self.r = 0
         self.rc = 0
         self.hot = self.C[0] != 0.0  # trap: a capacitor with a current left
+        self.hot_idx = np.flatnonzero(self.hot)  # ... and those capacitors, ascending
+        self._busy = np.zeros(len(cap.a) + 1, bool)  # ``_settle``'s, False between points
         # per-row state: residual, nonlinear value and slope (diagonal part), total diagonal
         self.F = np.zeros(n)
         self.fnl = np.zeros(n)
@@ -587,7 +589,7 @@ class LatentPoints:
         k = self.cap_of[moved]
         parts = [k[k >= 0]] + self.window
         if self.trap:
-            parts.append(np.flatnonzero(self.hot))
+            parts.append(self.hot_idx)
         self.trial_x = x
         kern = None if every else self._kernels()
         if kern is not None:  # the same capacitors, charges and currents in one compiled pass
@@ -625,7 +627,11 @@ class LatentPoints:
         old = self.C[1 - self.rc]
         self.C[self.rc, caps] = ccap0
         if self.trap:
-            self.hot[caps] = (ccap0 != 0.0) | (old[caps] != 0.0)
+            hot = (ccap0 != 0.0) | (old[caps] != 0.0)
+            self.hot[caps] = hot
+            # every hot capacitor is one of the trial's (``trial`` takes them all), the old
+            # ones last and ascending: a stable sort merges in the new ones
+            self.hot_idx = np.sort(caps[hot], kind="stable")
         self.window = ([moved_caps] + self.window)[:nst - 1]
         self.last_moved = np.zeros(0, np.int64)
         if self.moved_list:
@@ -641,11 +647,21 @@ class LatentPoints:
         live = self.live_idx
         if not live.size:
             return
-        busy = np.zeros(len(self.cap_a) + 1, bool)  # capacitors whose history still moves
-        if self.window:
-            busy[np.concatenate(self.window)] = True
-        if self.trap:
-            busy[:-1] |= self.hot
+        # capacitors whose history still moves: marked in ``_busy`` (False elsewhere, and
+        # at its spare last entry, which rows without a capacitor read) for this pass only
+        marked = list(self.window) + ([self.hot_idx] if self.trap else [])
+        busy = self._busy
+        for caps in marked:
+            busy[caps] = True
+        try:
+            self._rest(live, busy)
+        finally:
+            for caps in marked:
+                busy[caps] = False
+
+    def _rest(self, live, busy):
+        """``_settle``'s test of the live rows, ``busy`` marking the capacitors whose
+        history still moves."""
         kern = self._kernels()
         if kern is not None:  # the same rows in one compiled pass (``jitkernels.settle_rows``)
             if self.rest_n and self.rest_key != self.key:

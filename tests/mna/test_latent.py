@@ -67,6 +67,26 @@ def test_switch_to_the_full_computation_and_back(monkeypatch):
     assert on[0]["latent_stints"] >= 2
 
 
+def test_kept_capacitor_sets_match_their_masks(monkeypatch):
+    """The capacitors with a current left, kept as a sorted list, are those of the mask at
+    every accepted point (trap), and the rest test's scratch marks none between points."""
+    seen = []
+    accept = latent.LatentPoints.accept
+
+    def checked(self, x):
+        accept(self, x)
+        seen.append(self.hot_idx.size)
+        assert np.array_equal(self.hot_idx, np.flatnonzero(self.hot))
+        assert not self._busy.any()
+    monkeypatch.setattr(latent.LatentPoints, "accept", checked)
+    monkeypatch.setenv("CNNPATH_FRONT", "1")
+    monkeypatch.setenv("CNNPATH_LATENT", "1")
+    net = cnnpath.compile_map(np.ones((100, 100), bool), (50, 50), tstop=1.5e-7)
+    net.options["method"] = "trap"  # (compiled maps integrate by gear: no currents kept)
+    Simulator(net).tran(net.tran.tstep, net.tran.tstop, uic=True, record=False)
+    assert len(seen) > 50 and max(seen) > 0 and min(seen) < max(seen)
+
+
 def test_changing_steps_wake_every_row(monkeypatch):
     """Without a step cap the truncation error moves the step size at most points: the rows
     come to rest only between changes, and the run still equals the full computation."""

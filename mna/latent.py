@@ -180,6 +180,8 @@ class LatentPoints:
         self.r = 0
         self.rc = 0
         self.hot = self.C[0] != 0.0  # trap: a capacitor with a current left
+        self.hot_idx = np.flatnonzero(self.hot)  # ... and those capacitors, ascending
+        self._busy = np.zeros(len(cap.a) + 1, bool)  # ``_settle``'s, False between points
         # per-row state: residual, nonlinear value and slope (diagonal part), total diagonal
         self.F = np.zeros(n)
         self.fnl = np.zeros(n)
@@ -194,6 +196,7 @@ class LatentPoints:
         self.margin = 0.0  # a lower bound of min(|d_i| - r_i), Varah's margin
         self.live = np.ones(n, bool)
         self.live_idx = every
+        self._live_buf = every  # the array live_idx starts (``_extended``)
         self._clear_rest()
         self.xmin = float(np.abs(x0).min(initial=np.inf))  # a lower bound of min |x|, kept
         self.moved = np.zeros(n, bool)  # unknowns moved at the current point
@@ -226,7 +229,7 @@ class LatentPoints:
         """Make every row live; returns those that were latent."""
         new = np.flatnonzero(~self.live)
         self.live[:] = True
-        self.live_idx = np.arange(self.n)
+        self.live_idx = self._live_buf = np.arange(self.n)
         self._clear_rest()
         return new
 
@@ -237,8 +240,20 @@ class LatentPoints:
             self.live[new] = True
             # (appended: keeping them sorted cost 30 to 140 us a wake, more than the
             # passes gained from the order)
-            self.live_idx = np.concatenate((self.live_idx, new))
+            self.live_idx = self._extended(new)
         return new
+
+    def _extended(self, new):
+        """``live_idx`` followed by ``new``: written after it into the array it starts when
+        that has room (a view taken of the live rows before keeps its rows: live_idx only
+        grows within one array), else into a new one with room for as many again."""
+        cur, buf = self.live_idx, self._live_buf
+        m, k = cur.size, new.size
+        if m + k > buf.size:
+            buf = self._live_buf = np.empty(min(self.n, 2 * (m + k)), np.int64)
+            buf[:m] = cur
+        buf[m:m + k] = new
+        return buf[:m + k]
 
     # ------------------------------------------------------------------ per point
     def formula(self, method, order, deltas):
@@ -574,7 +589,7 @@ class LatentPoints:
         k = self.cap_of[moved]
         parts = [k[k >= 0]] + self.window
         if self.trap:
-            parts.append(np.flatnonzero(self.hot))
+            parts.append(self.hot_idx)
         self.trial_x = x
         kern = None if every else self._kernels()
         if kern is not None:  # the same capacitors, charges and currents in one compiled pass
@@ -612,7 +627,11 @@ class LatentPoints:
         old = self.C[1 - self.rc]
         self.C[self.rc, caps] = ccap0
         if self.trap:
-            self.hot[caps] = (ccap0 != 0.0) | (old[caps] != 0.0)
+            hot = (ccap0 != 0.0) | (old[caps] != 0.0)
+            self.hot[caps] = hot
+            # every hot capacitor is one of the trial's (``trial`` takes them all), the old
+            # ones last and ascending: a stable sort merges in the new ones
+            self.hot_idx = np.sort(caps[hot], kind="stable")
         self.window = ([moved_caps] + self.window)[:nst - 1]
         self.last_moved = np.zeros(0, np.int64)
         if self.moved_list:
@@ -628,11 +647,21 @@ class LatentPoints:
         live = self.live_idx
         if not live.size:
             return
-        busy = np.zeros(len(self.cap_a) + 1, bool)  # capacitors whose history still moves
-        if self.window:
-            busy[np.concatenate(self.window)] = True
-        if self.trap:
-            busy[:-1] |= self.hot
+        # capacitors whose history still moves: marked in ``_busy`` (False elsewhere, and
+        # at its spare last entry, which rows without a capacitor read) for this pass only
+        marked = list(self.window) + ([self.hot_idx] if self.trap else [])
+        busy = self._busy
+        for caps in marked:
+            busy[caps] = True
+        try:
+            self._rest(live, busy)
+        finally:
+            for caps in marked:
+                busy[caps] = False
+
+    def _rest(self, live, busy):
+        """``_settle``'s test of the live rows, ``busy`` marking the capacitors whose
+        history still moves."""
         kern = self._kernels()
         if kern is not None:  # the same rows in one compiled pass (``jitkernels.settle_rows``)
             if self.rest_n and self.rest_key != self.key:
@@ -646,6 +675,7 @@ class LatentPoints:
                 self.rest_cmax = max(self.rest_cmax, cmax)
                 self.rest_F = max(self.rest_F, fmax)
                 self.rest_n += m
+                self._live_buf = left
                 self.live_idx = left[:n_left]
             return
         k = self.cap_of[live]
@@ -666,7 +696,7 @@ class LatentPoints:
         self.rest_F = max(self.rest_F, float(np.abs(self.F[rest]).max()))
         self.rest_n += rest.size
         self.live[rest] = False
-        self.live_idx = live[self.live[live]]
+        self.live_idx = self._live_buf = live[self.live[live]]
 
     def switch(self):
         """True when the full computation would now be cheaper: too many live rows, once

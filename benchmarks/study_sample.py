@@ -2,7 +2,7 @@
 wall time.
 
     python3 benchmarks/study_sample.py [--spec benchmarks/study-frozen.toml] [--fraction 0.1]
-                                       [--workers 2] [--keep FILE]
+                                       [--workers 2] [--batch K] [--keep FILE]
 
 ``benchmarks/study-frozen.toml`` is the mismatch study's spec as it was before every drawn
 chip was simulated (2700 cases), kept unchanged so that speed work is measured on the same
@@ -10,13 +10,16 @@ cases before and after. The spec is copied with its maps (from ``examples/``, wh
 study's maps live) into a temporary folder, so its map names, and with them the chips'
 seeds, are the study's. A fixed share of its cases (``--fraction``, drawn with a fixed seed:
 the same cases every time) runs on a local Dask cluster of ``--workers`` processes, as
-``cnnpath sweep run`` runs them. Printed: cases, wall time, cases per second, the median and
-mean case time, the whole study's expected wall time at that rate, and the sweep report's
-outcome and overhead tables of the sample (process start, import, compile, system build,
-JIT). ``--keep FILE`` keeps the sample's results file.
+``cnnpath sweep run`` runs them: ``--batch K`` one-wave chips of one map together (the spec's
+``batch``, by default ``sweep_spec.BATCH``; 1: one at a time). Printed: cases, wall time,
+cases per second, the median and mean case time, the whole study's expected wall time at
+that rate, the CPU time of this process and its workers, and the sweep report's outcome and
+overhead tables of the sample (process start, import, compile, system build, JIT).
+``--keep FILE`` keeps the sample's results file.
 """
 
 import argparse
+import os
 import shutil
 import statistics
 import tempfile
@@ -27,7 +30,7 @@ import numpy as np
 
 from cnnpath.flows import sweep_report as rep
 from cnnpath.flows.sweep_db import ResultsDB, read_rows, read_runs
-from cnnpath.flows.sweep_run import run_case, run_tasks
+from cnnpath.flows.sweep_run import case_tasks, run_tasks
 from cnnpath.flows.sweep_spec import read_spec, tomllib
 from cnnpath.netlist.maps import load_map
 from cnnpath.version import __version__
@@ -43,12 +46,20 @@ def sample(cases, fraction):
     return sorted(rng.choice(len(cases), size=n, replace=False).tolist())
 
 
+def _cpu():
+    """CPU seconds of this process and its ended children (the local cluster's workers once
+    it has closed)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--spec", type=Path, default=ROOT / "benchmarks" / "study-frozen.toml")
     ap.add_argument("--maps-dir", type=Path, default=ROOT / "examples")
     ap.add_argument("--fraction", type=float, default=0.1)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--batch", type=int, help="chips solved together (default: the spec's)")
     ap.add_argument("--keep", type=Path, help="keep the sample's results file here")
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
@@ -63,25 +74,28 @@ def main(argv=None):
         maps = {m.name: load_map(m.path) for m in spec.maps}
         db_path = tmp / "sample.sqlite"
         db = ResultsDB(db_path, spec.digest + "-sample", spec.text, __version__)
-        t0 = time.perf_counter()
+        batch = spec.batch if a.batch is None else a.batch
+        task, jobs = case_tasks(chosen, maps, spec.mode, batch)
+        t0, c0 = time.perf_counter(), _cpu()
         try:
-            run_tasks(run_case, [(c, maps[c["map"]], spec.mode) for c in chosen], db,
-                      workers=a.workers, say=lambda text: None)
+            run_tasks(task, jobs, db, workers=a.workers, say=lambda text: None,
+                      cases=len(chosen))
         finally:
             db.close()
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, _cpu() - c0
         rows, runs = read_rows(db_path), read_runs(db_path)
         if a.keep:
             shutil.copyfile(db_path, a.keep)
     times = [r["wall_time"] for r in rows]
     rate = len(rows) / wall
     print(f"{a.spec.name}: {len(rows)} of {len(cases)} cases ({a.fraction * 100:g} %, "
-          f"sample seed {SAMPLE_SEED}), {a.workers} workers\n")
+          f"sample seed {SAMPLE_SEED}), {a.workers} workers, batch {batch}\n")
     print("| cases | wall s | cases / s | median case s | mean case s | "
-          "expected study wall h |")
-    print("|---|---|---|---|---|---|")
+          "expected study wall h | CPU s | CPU s per case |")
+    print("|---|---|---|---|---|---|---|---|")
     print(f"| {len(rows)} | {wall:.1f} | {rate:.3f} | {statistics.median(times):.2f} | "
-          f"{statistics.fmean(times):.2f} | {len(cases) / rate / 3600:.2f} |\n")
+          f"{statistics.fmean(times):.2f} | {len(cases) / rate / 3600:.2f} | {cpu:.1f} | "
+          f"{cpu / len(rows):.2f} |\n")
     print(rep.outcome_table(rows))
     print(rep.overhead_table(rows, runs), end="")
 

@@ -276,7 +276,9 @@ class Chip:
 
     def __init__(self, mapdata, targets, params=None, ib=None, reset="physical",
                  timing=Timing(), ron=R_ON, k=K_OPEN, mismatch=None, cost=None,
-                 neighbours=4, diag_ron=DIAG_RON, gates=None, door_gain=None):
+                 neighbours=4, diag_ron=DIAG_RON, gates=None, door_gain=None, build=True):
+        """``build`` False: the circuit is compiled (``circuit``) but no system is built
+        (``sim`` None; ``flows.batch`` runs several such chips as one system)."""
         from cnnpath.mna import Simulator
 
         if reset not in ("physical", "ideal"):
@@ -297,12 +299,17 @@ class Chip:
             extra.append(Element(name, "I", (GROUND, f"n{r}_{c}"), 0.0))
         circuit = replace(circuit, elements=circuit.elements + tuple(extra))
         t1 = time.perf_counter()
-        self.sim = Simulator(circuit)
+        self.circuit = circuit
+        self.sim = Simulator(circuit) if build else None
         # wall time (s) of the chip's compile and its system build (a sweep's overheads)
         self.setup_time = {"compile_time": t1 - t0, "build_time": time.perf_counter() - t1}
         self.shape = mapdata.shape
         h, w = self.shape
-        self.nodes = self.sim.node_indices(GridCells.every(GridNames("n{}_{}", (h, w))))
+        if build:
+            self.nodes = self.sim.node_indices(GridCells.every(GridNames("n{}_{}", (h, w))))
+            self.n_nodes = len(self.sim.nodes)
+        else:  # the cells are the circuit's first nodes, row by row (compile_circuit)
+            self.nodes, self.n_nodes = np.arange(h * w), h * w
         self.nodes = self.nodes.reshape(h, w)
         self.bias = GridCells.every(GridNames("i.x{}_{}.ib", (h, w)))
         self.reset_mode = reset
@@ -332,7 +339,8 @@ class Chip:
         if self.spec.gates == "mos":
             self.mos = mos_gates.program_arrays(mapdata, self.spec, cells)
         self.x = None
-        self._stim_off()
+        if build:
+            self._stim_off()
 
     # ---------------------------------------------------------------- addressing
     def program(self, mapdata):
@@ -400,25 +408,31 @@ class Chip:
 
         Physical: from the reset state, or from power-up (every cell at 0 V) the first time.
         """
+        plan = self.arming()
+        return 0.0 if plan is None else self._phase(*plan)
+
+    def arming(self):
+        """Set the state ``x`` the arming starts from; return the simulated arming as
+        ``_phase``'s (done(t, v), what, tmax, tstop), or None when nothing is simulated
+        (ideal and no mismatch)."""
         cells, vl = self.nodes.ravel(), self.vl
         ideal = self.reset_mode == "ideal"
         if ideal:
-            self.x = np.zeros(len(self.sim.nodes))
+            self.x = np.zeros(self.n_nodes)
             self.x[cells] = vl
             if not self.spec.mismatched:
-                return 0.0
+                return None
         if self.x is None:
-            self.x = np.zeros(len(self.sim.nodes))
+            self.x = np.zeros(self.n_nodes)
         if not self.spec.mismatched:
-            return self._phase(lambda t, v: np.abs(v[cells] - vl).max() <= SETTLE_TOL,
-                               "arming")
+            return (lambda t, v: np.abs(v[cells] - vl).max() <= SETTLE_TOL, "arming",
+                    PHASE_TMAX, PHASE_TSTOP)
         # set at their own V_L, coupled cells are not at rest: only stopping counts
         rest = Rest(self.x, cells, vl, SETTLE_TOL, self.tau, near=not ideal)
         if self.fires is None:
-            return self._phase(rest.update, "arming")
+            return rest.update, "arming", PHASE_TMAX, PHASE_TSTOP
         # a cell with no low state may launch a wave: a wave's steps and time limit
-        return self._phase(rest.update, "arming", self.spec.tstep,
-                           max(PHASE_TSTOP, self.timeout))
+        return rest.update, "arming", self.spec.tstep, max(PHASE_TSTOP, self.timeout)
 
     def reset(self):
         """I_B off until every cell is at or below V_L, then on again; return the off time (s)."""
@@ -496,6 +510,14 @@ class Chip:
         array is at rest and no cell crosses later (``t_end`` inf), as ``wave`` takes a winner
         decided after its wave died out.
         """
+        stop, finish = self.flooding(target, watch)
+        res = self._run(target, stop, crossing_level=self.vw)
+        return finish(np.asarray(res.crossings)[self.nodes], res.stopped_at, res.stats)
+
+    def flooding(self, target, watch):
+        """``flood``'s (stop(t, v), finish(crossings, stopped_at, stats) -> Wave): the stop
+        test on the chip's node voltages, and the wave from its cells' crossings (H, W) and
+        the time the test stopped it (None: it ran to the timeout)."""
         scans, delays, ranks = [], [], []
         window = self.timing.tie_window
         for rc in watch:
@@ -520,10 +542,12 @@ class Chip:
             return died["out"]
 
         died = {"out": False}
-        res = self._run(target, stop, crossing_level=self.vw)
-        cross = np.asarray(res.crossings)[self.nodes]
-        if died["out"]:
-            t_end = np.inf
-        else:
-            t_end = float(res.stopped_at) if res.stopped_at is not None else self.timeout
-        return Wave(None, np.nan, np.nan, t_end, self.x, crossings=cross, stats=res.stats)
+
+        def finish(cross, stopped_at, stats):
+            if died["out"]:
+                t_end = np.inf
+            else:
+                t_end = float(stopped_at) if stopped_at is not None else self.timeout
+            return Wave(None, np.nan, np.nan, t_end, self.x, crossings=cross, stats=stats)
+
+        return stop, finish

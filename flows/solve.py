@@ -216,21 +216,53 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
     arming is simulated, and one reset and re-arm after the wave, charged to every iteration.
     """
     t0 = time.perf_counter()
+    mapdata, target, chip = one_wave_chip(mapdata, starts, target, params, ib, reset, timing,
+                                          threshold, k, mismatch, cost, neighbours, diag_ron,
+                                          gates, ron, door_gain)
+    settle0 = chip.arm()
+    watch = one_wave_watch(starts, target)
+    wave = chip.flood(target, watch) if watch else None
+    t_reset = t_settle = 0.0
+    if wave is not None and reset == "physical":
+        t_reset = chip.reset()
+        t_settle = chip.arm()
+    out = one_wave_results(chip, mapdata, starts, target, wave, (settle0, t_reset, t_settle),
+                           max_iterations, cost)
+    wall = time.perf_counter() - t0
+    for r in out:
+        r.wall_time = wall
+    return out
+
+
+def one_wave_chip(mapdata, starts, target, params=None, ib=None, reset="ideal",
+                  timing=Timing(), threshold=None, k=None, mismatch=None, cost=None,
+                  neighbours=4, diag_ron=None, gates=None, ron=None, door_gain=None,
+                  build=True):
+    """(resolved map, target, ``Chip``) of a one-wave solve (``solve_one_wave``'s keywords),
+    the start and target cells checked; ``build`` as for ``Chip``."""
     target = tuple(target)
     mapdata = resolve(mapdata, threshold, k)
     check_cell(mapdata, target, "target")
     for s in starts:
         check_cell(mapdata, s, "start")
     chip = Chip(mapdata, [target], params, ib, reset, timing, k=_k(k), mismatch=mismatch,
-                cost=cost, gates=gates, **_couplings(neighbours, diag_ron, ron, door_gain))
+                cost=cost, gates=gates, build=build,
+                **_couplings(neighbours, diag_ron, ron, door_gain))
+    return mapdata, target, chip
+
+
+def one_wave_watch(starts, target):
+    """The cells whose winners a one-wave solve waits for: the starts but the target."""
+    return [tuple(s) for s in starts if tuple(s) != tuple(target)]
+
+
+def one_wave_results(chip, mapdata, starts, target, wave, settling, max_iterations=None,
+                     cost=None):
+    """The ``SolveResult`` of each start from the chip's one ``wave`` (None: no start but
+    the target); ``settling``: (first arming, reset, re-arming) times (s)."""
+    settle0, t_reset, t_settle = settling
+    timing = chip.timing
     rows = mapdata.shape[0]
-    settle0 = chip.arm()
-    watch = [tuple(s) for s in starts if tuple(s) != target]
-    wave = chip.flood(target, watch) if watch else None
-    t_reset = t_settle = 0.0
-    if wave is not None and reset == "physical":
-        t_reset = chip.reset()
-        t_settle = chip.arm()
     out = []
     for s in starts:
         s = tuple(s)
@@ -240,7 +272,7 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
             path, winners, reached = read_path(wave.crossings, s, target,
                                                timing.scan_period, max_iterations,
                                                chip.n_neighbours, mapdata.free,
-                                               timing.diag_delay, chip.timing.tie_window,
+                                               timing.diag_delay, timing.tie_window,
                                                wave.t_end)
         its = []
         for k, (w, tc, det) in enumerate(winners):
@@ -257,7 +289,7 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                 it.programming = rows * timing.t_row
         reason = walk_reason(path, winners, reached)
         loop = loop_report(path, path.index(path[-1])) if reason == "loop" else {}
-        out.append(SolveResult(reached, path, its, "one-wave", reset, chip.tp,
+        out.append(SolveResult(reached, path, its, "one-wave", chip.reset_mode, chip.tp,
                                bfs_optimum(mapdata, s, target), reason,
                                source=mapdata.source, engine=engine_totals(chip),
                                mapdata=mapdata, target=target,
@@ -268,9 +300,6 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                                crossings=None if wave is None else wave.crossings,
                                spurious_steps=spurious_steps(its, chip),
                                **_optima(mapdata, s, target, chip.n_neighbours)))
-    wall = time.perf_counter() - t0
-    for r in out:
-        r.wall_time = wall
     return out
 
 
@@ -378,7 +407,9 @@ def _k(k):
 def engine_totals(chip):
     """The engine's statistics summed over the solve, with the chip's compile and build wall
     times (``Chip.setup_time``); {} without a chip."""
-    return {} if chip is None else {**chip.sim.totals, **chip.setup_time}
+    if chip is None:
+        return {}
+    return {**(chip.sim.totals if chip.sim is not None else {}), **chip.setup_time}
 
 
 def spurious_steps(its, chip):

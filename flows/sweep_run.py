@@ -36,21 +36,12 @@ def run_case(case, mapdata, mode=None):
 
     t_import, jit0 = time.perf_counter() - t0, jit.LOAD_TIME[0]
     mode = case.get("mode", mode)
-    row = dict(case, mode=mode, reached=0, steps=None, bfs_optimum=None, excess=None,
-               chip_time=None, error=None, version=__version__, outcome="error",
-               import_time=t_import, compile_time=None, build_time=None, jit_time=None)
+    row = _row(case, mode, t_import)
     try:
-        mismatch = Mismatch(sigma_j=case["sigma_j"], sigma_v=case["sigma_v"],
-                            sigma_g=case["sigma_g"], sigma_ib=case["sigma_ib"], seed=case["seed"])
         res = solve([mapdata], (case["start_row"], case["start_col"]),
                     [(case["target_row"], case["target_col"])], mode=mode, ib=case["ib"],
-                    timing=Timing(scan_period=case["scan_period"]), mismatch=mismatch)
-        row.update(reached=int(res.reached), steps=res.steps, bfs_optimum=res.bfs_optimum,
-                   chip_time=float(res.hardware_time["total"]), error=res.reason,
-                   outcome=res.outcome, compile_time=res.engine.get("compile_time"),
-                   build_time=res.engine.get("build_time"))
-        if res.reached and res.bfs_optimum is not None and res.bfs_optimum >= 0:
-            row["excess"] = res.steps - res.bfs_optimum
+                    timing=Timing(scan_period=case["scan_period"]), mismatch=_mismatch(case))
+        _record(row, res)
     except CnnpathError as e:
         row["error"] = str(e)
     except Exception as e:  # noqa: BLE001 - one failing case must not stop the sweep
@@ -58,6 +49,73 @@ def run_case(case, mapdata, mode=None):
     row["jit_time"] = jit.LOAD_TIME[0] - jit0
     row["wall_time"] = time.perf_counter() - t0
     return row
+
+
+def run_cases(cases, mapdata, mode=None, keep=None):
+    """The result rows of several cases on one map (as ``run_case`` gives them, in order;
+    ``keep``: the positions of those returned, None: all): the one-wave ones advanced
+    together as one system (``batch.solve_batch``), the others one at a time. Each row's
+    times are its share of the batch; a batch that raises anything but a chip's own error
+    is run again one case at a time."""
+    rows = _case_rows(cases, mapdata, mode)
+    return rows if keep is None else [rows[i] for i in keep]
+
+
+def _case_rows(cases, mapdata, mode):
+    t0 = time.perf_counter()
+    from cnnpath.mna import jit
+
+    from .batch import solve_batch
+    from .controller import Timing
+
+    t_import, jit0 = time.perf_counter() - t0, jit.LOAD_TIME[0]
+    together = [c for c in cases if c.get("mode", mode) == "one-wave"]
+    if len(together) < 2:
+        return [run_case(c, mapdata, mode) for c in cases]
+    problems = [dict(mapdata=mapdata, starts=[(c["start_row"], c["start_col"])],
+                     target=(c["target_row"], c["target_col"]), ib=c["ib"],
+                     timing=Timing(scan_period=c["scan_period"]), mismatch=_mismatch(c))
+                for c in together]
+    try:
+        results = solve_batch(problems)
+    except Exception:  # noqa: BLE001 - the cases alone say which of them fails, and how
+        return [run_case(c, mapdata, mode) for c in cases]
+    n = len(together)
+    t_jit = (jit.LOAD_TIME[0] - jit0) / n
+    rows = {}
+    for c, res in zip(together, results):
+        row = _row(c, "one-wave", t_import / n)
+        if isinstance(res, CnnpathError):
+            row["error"] = str(res)
+        else:
+            _record(row, res[0])
+            row["wall_time"] = res[0].wall_time + t_import / n
+        row["jit_time"] = t_jit
+        row.setdefault("wall_time", (time.perf_counter() - t0) / n)
+        rows[id(c)] = row
+    return [rows[id(c)] if id(c) in rows else run_case(c, mapdata, mode) for c in cases]
+
+
+def _row(case, mode, t_import):
+    """A case's row before its solve (an error row until ``_record`` fills it)."""
+    return dict(case, mode=mode, reached=0, steps=None, bfs_optimum=None, excess=None,
+                chip_time=None, error=None, version=__version__, outcome="error",
+                import_time=t_import, compile_time=None, build_time=None, jit_time=None)
+
+
+def _mismatch(case):
+    return Mismatch(sigma_j=case["sigma_j"], sigma_v=case["sigma_v"], sigma_g=case["sigma_g"],
+                    sigma_ib=case["sigma_ib"], seed=case["seed"])
+
+
+def _record(row, res):
+    """Fill ``row`` from the solve's result."""
+    row.update(reached=int(res.reached), steps=res.steps, bfs_optimum=res.bfs_optimum,
+               chip_time=float(res.hardware_time["total"]), error=res.reason,
+               outcome=res.outcome, compile_time=res.engine.get("compile_time"),
+               build_time=res.engine.get("build_time"))
+    if res.reached and res.bfs_optimum is not None and res.bfs_optimum >= 0:
+        row["excess"] = res.steps - res.bfs_optimum
 
 
 OVERHEADS = ("import_time", "compile_time", "build_time", "jit_time")
@@ -84,23 +142,52 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
         # each task carries its map (kilobytes): a task re-run after its worker died needs
         # nothing that died with it
         maps = {m.name: load_map(m.path) for m in spec.maps}
-        ran = run_tasks(run_case, [(c, maps[c["map"]], spec.mode) for c in todo], db,
-                        workers, scheduler, client, progress, say)
+        keys = {tuple(c[k] for k in KEY_COLUMNS) for c in todo}
+        task, jobs = case_tasks(spec.cases(), maps, spec.mode, spec.batch,
+                                lambda c: tuple(c[k] for k in KEY_COLUMNS) in keys)
+        ran = run_tasks(task, jobs, db, workers, scheduler, client, progress, say,
+                        cases=len(todo))
         return ran, len(spec.cases())
     finally:
         db.close()
 
 
+def case_tasks(cases, maps, mode, batch=1, wanted=None):
+    """(task, jobs) for ``run_tasks`` of the ``cases`` for which ``wanted(case)`` is true
+    (None: all; ``maps``: name -> MapData): with ``batch`` 1 one ``run_case`` per case, else
+    ``run_cases`` of up to ``batch`` consecutive cases of one map and mode of ``cases`` (a
+    spec's order keeps a pair and a grid point's chips together, whose waves last alike).
+    A group is run whole when any of its cases is wanted, and returns the wanted ones' rows:
+    each chip is always solved beside the same others (a resumed sweep gives the same
+    numbers)."""
+    wanted = wanted or (lambda c: True)
+    if batch <= 1:
+        return run_case, [(c, maps[c["map"]], mode) for c in cases if wanted(c)]
+    groups, key = [], None
+    for c in cases:
+        k = (c["map"], c.get("mode", mode))
+        if not groups or k != key or len(groups[-1]) == batch:
+            groups.append([])
+        groups[-1].append(c)
+        key = k
+    jobs = []
+    for g in groups:
+        keep = tuple(i for i, c in enumerate(g) if wanted(c))
+        if keep:
+            jobs.append((g, maps[g[0]["map"]], mode, None if len(keep) == len(g) else keep))
+    return run_cases, jobs
+
+
 def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progress=None,
-              say=print):
+              say=print, cases=None):
     """Run ``task(*args)`` for every ``args`` of ``jobs`` as Dask tasks, add each batch of
-    result rows (dicts with a ``wall_time``) to ``db`` as it completes and record the run in
-    its ``runs`` table; return the number of rows added.
+    result rows (dicts with a ``wall_time``; a task may return a list of them) to ``db`` as
+    it completes and record the run in its ``runs`` table; return the number of rows added.
 
     On ``client`` (a Dask Client, left open), else on the ``scheduler`` address (which the
     caller has passed through ``check_scheduler``), else on a local cluster of ``workers``
-    processes. ``progress(done, total)`` after each batch; ``say(text)`` prints the dashboard
-    address."""
+    processes. ``progress(done, total)`` after each batch (``cases``: the rows expected in
+    all, by default one per job); ``say(text)`` prints the dashboard address."""
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -110,7 +197,7 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
     own = client is None
     started, t0 = datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
     finished, busy, nworkers, complete, startup = 0, 0.0, 0, False, None
-    total = len(jobs)
+    total = len(jobs) if cases is None else cases
     try:
         if own and scheduler:  # its address was checked before the results file was made
             try:
@@ -131,7 +218,10 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
             say(f"Dask dashboard: {link}")
         futures = [client.submit(task, *args, pure=False) for args in jobs]
         for batch in as_completed(futures).batches():
-            rows = [f.result() for f in batch]
+            rows = []
+            for f in batch:
+                got = f.result()
+                rows.extend(got if isinstance(got, list) else [got])
             db.add(rows)
             finished += len(rows)
             busy += sum(r["wall_time"] for r in rows)

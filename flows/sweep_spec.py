@@ -3,6 +3,7 @@
     seed = 7
     samples = 20            # Monte-Carlo chips per grid point
     mode = "one-wave"       # or "hardware"
+    batch = 4               # one-wave chips of one map advanced together (1: one at a time)
 
     [[maps]]
     path = "room.png"       # relative paths are relative to the spec file
@@ -24,6 +25,10 @@ Every grid point gets ``samples`` cases per map pair. A case's chip seed comes f
 seed, the map and the sample index only: chip k is the same draw at every grid point (common
 random numbers), so grid points differ by their parameters, not by their luck. Nothing here
 depends on how many workers run the cases or in which order they finish.
+
+``batch`` (default ``BATCH``) is how the cases run, not what they are: up to that many
+consecutive one-wave cases of one map are solved as one system (``flows.batch``), each chip
+with the path and outcome it has alone; it is not part of a case.
 """
 
 import hashlib
@@ -43,11 +48,12 @@ except ModuleNotFoundError:  # Python 3.10: the sweep extra installs tomli
     import tomli as tomllib
 
 GRID_KEYS = ("ib", "sigma_j", "sigma_v", "sigma_g", "sigma_ib", "scan_period")
-TOP_KEYS = ("seed", "samples", "mode", "maps", "grid", "points")
+TOP_KEYS = ("seed", "samples", "mode", "batch", "maps", "grid", "points")
 POINT_KEYS = (*GRID_KEYS, "mode", "samples", "maps")
 MAP_KEYS = ("path", "pairs", "random", "min_distance")
 MODES = ("one-wave", "hardware")
 PAIR_TRIES = 1000  # random targets tried per wanted pair before giving up
+BATCH = 4  # one-wave chips solved together by default (benchmarks/batch.py, docs/mismatch.md)
 
 
 class SpecError(CnnpathError):
@@ -72,6 +78,7 @@ class Spec:
     grid: dict  # key -> tuple of values, every GRID_KEYS key present
     text: str  # the spec file as read (its digest identifies a results database)
     extra: tuple = ()  # ``[[points]]``: (point dict, mode, samples, map names) each
+    batch: int = BATCH  # one-wave cases of one map solved together (``flows.batch``)
 
     @property
     def digest(self):
@@ -128,6 +135,7 @@ def read_spec(path, load_map):
     _unknown(d, TOP_KEYS, "", where)
     seed = _int(d.get("seed", 0), "seed", where, low=0)
     samples = _int(d.get("samples", 1), "samples", where, low=1)
+    batch = _int(d.get("batch", BATCH), "batch", where, low=1)
     mode = d.get("mode", "one-wave")
     if mode not in MODES:
         raise SpecError(f"mode: {mode!r} is not one of {', '.join(MODES)}", file=where)
@@ -150,7 +158,7 @@ def read_spec(path, load_map):
     base = {k: v[0] for k, v in values.items()}
     extra = tuple(_point(p, i, base, mode, samples, {e.name for e in entries}, where)
                   for i, p in enumerate(points))
-    spec = Spec(seed, samples, mode, entries, values, text, extra)
+    spec = Spec(seed, samples, mode, entries, values, text, extra, batch)
     keys = [tuple(c[k] for k in KEY_COLUMNS) for c in spec.cases()]
     if len(set(keys)) != len(keys):
         raise SpecError("points: a point repeats a case of the grid or of another point",

@@ -1,0 +1,131 @@
+"""Many chips at once (flows/batch.py): chips solved side by side as one system have the
+path, outcome and winners they have alone, and crossing times within the crossing tolerance
+max(0.5 ns, 0.3 % of the crossing time) of them; the stacked circuit is block-diagonal."""
+
+import numpy as np
+import pytest
+
+from cnnpath.flows.batch import solve_batch
+from cnnpath.flows.solve import solve_one_wave
+from cnnpath.mna import Simulator
+from cnnpath.netlist.compile_map import compile_map
+from cnnpath.netlist.errors import CnnpathError
+from cnnpath.netlist.maps import from_ascii, load_map
+from cnnpath.netlist.mismatch import Mismatch
+from cnnpath.netlist.stack import StackError, stack_circuits
+from literal_maps import ROOMLET
+
+# the roomlet with its left column walled off below row 4: 8,0 is cut off from the target
+WALLED = ROOMLET.replace("##.#.###.", "######.#.", 1).replace("...#...#.", ".#.#...#.", 1)
+
+
+def tolerance(t):
+    return np.maximum(0.5e-9, 0.003 * np.abs(t))
+
+
+def agree(alone, batched):
+    """Assert that ``batched`` (a SolveResult from a batch) is ``alone``'s solve."""
+    assert (batched.path, batched.outcome, batched.reached, batched.reason) == \
+        (alone.path, alone.outcome, alone.reached, alone.reason)
+    wa = [(it.winner, it.rc) for it in alone.per_iteration]
+    assert [(it.winner, it.rc) for it in batched.per_iteration] == wa
+    a, b = alone.crossings, batched.crossings
+    both = np.isfinite(a) & np.isfinite(b)
+    assert both.any()
+    assert np.all(np.abs(a[both] - b[both]) <= tolerance(a[both]))
+    # a cell crossed in one run only crossed after the last winner was decided: the batch
+    # cuts a chip's wave at its own stop, at one of the batch's points
+    decided = max((it.wave + it.detection for it in alone.per_iteration
+                   if it.winner is not None), default=0.0)
+    one = np.isfinite(a) != np.isfinite(b)
+    assert np.all(np.where(np.isfinite(a), a, b)[one] > decided)
+
+
+def problems():
+    room, walled = from_ascii(ROOMLET, "roomlet"), from_ascii(WALLED, "walled")
+    return [
+        dict(mapdata=room, starts=[(8, 0)], target=(0, 0), ib=21e-6),  # nominal
+        dict(mapdata=room, starts=[(4, 8)], target=(0, 0), ib=20e-6,
+             mismatch=Mismatch(sigma_j=0.03, sigma_g=0.05, seed=1)),
+        dict(mapdata=room, starts=[(8, 0), (4, 8)], target=(8, 8), ib=22e-6,
+             mismatch=Mismatch(sigma_j=0.03, sigma_v=0.02, seed=2)),
+        # cells without a low state fire while the chip is armed: a spurious wave
+        dict(mapdata=room, starts=[(8, 0)], target=(0, 0), ib=23e-6,
+             mismatch=Mismatch(sigma_j=0.1, seed=0)),
+        dict(mapdata=walled, starts=[(8, 0)], target=(0, 0), ib=21e-6,
+             mismatch=Mismatch(sigma_g=0.05, seed=3)),  # no path: the wave dies out
+        dict(mapdata=room, starts=[(0, 0)], target=(0, 0), ib=21e-6),  # at the target
+    ]
+
+
+def test_every_chip_of_a_batch_is_solved_as_alone():
+    probs = problems()
+    alone = [solve_one_wave(**p) for p in probs]
+    got = solve_batch(probs)
+    outcomes = set()
+    for a, b in zip(alone, got):
+        assert len(a) == len(b)
+        for ra, rb in zip(a, b):
+            outcomes.add(ra.outcome)
+            if ra.crossings is None:
+                assert rb.crossings is None and rb.path == ra.path
+                continue
+            agree(ra, rb)
+            assert rb.engine["batch"] == len(probs)
+    # the batch covers a path, a spurious wave and no path
+    assert {"optimal", "spurious-wave", "no-path"} <= outcomes, outcomes
+    assert got[4][0].reason == "no path" and not got[4][0].reached
+
+
+def test_identical_chips_of_a_batch_get_identical_numbers():
+    p = problems()[1]
+    a, b, c = solve_batch([p, problems()[2], p])
+    assert a[0].path == c[0].path
+    assert np.array_equal(a[0].crossings, c[0].crossings, equal_nan=True)
+    assert a[0].hardware_time["total"] == c[0].hardware_time["total"]
+
+
+def test_a_batch_of_one_is_the_solve_alone_bit_for_bit():
+    p = problems()[2]
+    (a,), (b,) = solve_one_wave(**p)[:1], solve_batch([p])[0][:1]
+    assert np.array_equal(a.crossings, b.crossings, equal_nan=True)
+    assert a.hardware_time["total"] == b.hardware_time["total"]
+
+
+def test_a_chip_that_cannot_be_solved_fails_alone_in_its_batch():
+    probs = problems()[:2]
+    probs.insert(1, dict(probs[0], starts=[(0, 5)]))  # an obstacle cell
+    got = solve_batch(probs)
+    assert isinstance(got[1], CnnpathError) and "start" in str(got[1])
+    agree(solve_one_wave(**probs[2])[0], got[2][0])
+
+
+@pytest.mark.slow
+def test_chips_of_the_room_in_a_batch_agree_with_alone():
+    """Two of the mismatch study's chips on the room (80 x 80: the front's sweeps), one
+    self-firing at 22 uA, sigma_j 10 %."""
+    room = load_map("examples/room.png")
+    probs = [dict(mapdata=room, starts=[(41, 4)], target=(5, 5), ib=21e-6,
+                  mismatch=Mismatch(sigma_j=0.03, sigma_g=0.05, seed=5)),
+             dict(mapdata=room, starts=[(45, 37)], target=(5, 5), ib=22e-6,
+                  mismatch=Mismatch(sigma_j=0.1, seed=6))]
+    for a, b in zip([solve_one_wave(**p)[0] for p in probs], solve_batch(probs)):
+        agree(a, b[0])
+
+
+def test_the_stack_is_block_diagonal_and_refuses_other_shapes():
+    room = from_ascii(ROOMLET, "roomlet")
+    chips = [compile_map(room, (0, 0), ib=21e-6, mismatch=Mismatch(sigma_g=0.05, seed=s))
+             for s in (1, 2)]
+    s = Simulator(stack_circuits(chips)).system
+    n = 81
+    assert s.n == 2 * n
+    cols = np.repeat(np.arange(s.n), np.diff(s.indptr))
+    assert not np.any((s.indices < n) != (cols < n))  # no entry joins the two chips
+    for k, c in enumerate(chips):  # chip k's matrix pattern, at its offset
+        one = Simulator(c).system
+        mine = (cols >= k * n) & (cols < (k + 1) * n)
+        assert np.array_equal(s.indices[mine] - k * n, one.indices)
+    small = from_ascii(ROOMLET.split("\n", 1)[1], "short")
+    with pytest.raises(StackError):
+        stack_circuits([chips[0], compile_map(small, (0, 0))])

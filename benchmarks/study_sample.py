@@ -9,9 +9,11 @@ chip was simulated (2700 cases), kept unchanged so that speed work is measured o
 cases before and after. The spec is copied with its maps (from ``examples/``, where the
 study's maps live) into a temporary folder, so its map names, and with them the chips'
 seeds, are the study's. A fixed share of its cases (``--fraction``, drawn with a fixed seed:
-the same cases every time) runs on a local Dask cluster of ``--workers`` processes, as
-``cnnpath sweep run`` runs them: ``--batch K`` one-wave chips of one map together (the spec's
-``batch``, by default ``sweep_spec.BATCH``; 1: one at a time). Printed: cases, wall time,
+the same cases every time, as whole groups of up to ``GROUP`` cases, ``sweep_run.case_groups``:
+the batches a sweep forms, for any batch size dividing ``GROUP``) runs on a local Dask
+cluster of ``--workers`` processes, as ``cnnpath sweep run`` runs them: ``--batch K``
+one-wave chips together (the spec's ``batch``, by default ``sweep_spec.BATCH``; 1: one at a
+time). Printed: cases, wall time,
 cases per second, the median and mean case time, the whole study's expected wall time at
 that rate, the CPU time of this process and its workers, and the sweep report's outcome and
 overhead tables of the sample (process start, import, compile, system build, JIT).
@@ -30,20 +32,25 @@ import numpy as np
 
 from cnnpath.flows import sweep_report as rep
 from cnnpath.flows.sweep_db import ResultsDB, read_rows, read_runs
-from cnnpath.flows.sweep_run import case_tasks, run_tasks
+from cnnpath.flows.sweep_run import case_groups, case_tasks, run_tasks
 from cnnpath.flows.sweep_spec import read_spec, tomllib
 from cnnpath.netlist.maps import load_map
 from cnnpath.version import __version__
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE_SEED = 2026  # the sample's cases are the same on every run
+GROUP = 8  # cases drawn together (a sweep batches consecutive cases of one map and mode)
 
 
-def sample(cases, fraction):
-    """The indices (sorted) of a fixed ``fraction`` of ``cases``."""
-    n = max(1, round(fraction * len(cases)))
+def sample(cases, fraction, group=GROUP):
+    """The indices (sorted) of a fixed ``fraction`` of ``cases``, drawn as whole groups
+    (``case_groups`` of up to ``group`` cases)."""
+    numbered = [dict(c, index=i) for i, c in enumerate(cases)]
+    groups = case_groups(numbered, None, group)
+    n = max(1, round(fraction * len(cases) / statistics.fmean(len(g) for g in groups)))
     rng = np.random.default_rng(SAMPLE_SEED)
-    return sorted(rng.choice(len(cases), size=n, replace=False).tolist())
+    return sorted(c["index"] for g in rng.choice(len(groups), size=n, replace=False)
+                  for c in groups[g])
 
 
 def _cpu():
@@ -88,8 +95,8 @@ def main(argv=None):
             shutil.copyfile(db_path, a.keep)
     times = [r["wall_time"] for r in rows]
     rate = len(rows) / wall
-    print(f"{a.spec.name}: {len(rows)} of {len(cases)} cases ({a.fraction * 100:g} %, "
-          f"sample seed {SAMPLE_SEED}), {a.workers} workers, batch {batch}\n")
+    print(f"{a.spec.name}: {len(rows)} of {len(cases)} cases ({a.fraction * 100:g} % in groups "
+          f"of {GROUP}, sample seed {SAMPLE_SEED}), {a.workers} workers, batch {batch}\n")
     print("| cases | wall s | cases / s | median case s | mean case s | "
           "expected study wall h | CPU s | CPU s per case |")
     print("|---|---|---|---|---|---|---|---|")

@@ -9,7 +9,9 @@ test. Each chip's stop tests (``Chip.arming``, ``Chip.flooding``) read its own b
 accepted point; a chip whose test is met keeps its state and time as of that point (its
 arming's end; its wave's crossings up to then, later ones dropped) while the others go on,
 and a chip whose timeout passes is cut there as alone. Its path is then read from its own
-crossings exactly as alone (``solve.one_wave_results``).
+crossings exactly as alone (``solve.one_wave_results``). A chip with cells that have no low
+state is solved alone: its arming launches a wave (as long as a solve), which the others
+would wait through.
 
 What the results equal: every chip's path, outcome and winners are those of solving it
 alone, and its crossing times lie within the crossing tolerance, max(0.5 ns, 0.3 % of the
@@ -25,7 +27,7 @@ from cnnpath.mna import accel
 from cnnpath.netlist.errors import CnnpathError, SimulationError
 from cnnpath.netlist.stack import stack_circuits, stacked_name
 
-from .solve import one_wave_chip, one_wave_results, one_wave_watch
+from .solve import one_wave_chip, one_wave_results, one_wave_watch, solve_one_wave
 
 
 def solve_batch(problems):
@@ -34,9 +36,11 @@ def solve_batch(problems):
     one map shape. Returns, per problem, its list of ``SolveResult`` or the ``CnnpathError``
     that ended it (a chip that fails does not stop the others).
 
-    Each result's ``wall_time`` is its share of the batch (its own compile, an equal share
-    of the rest); ``engine`` holds the batch's engine statistics, the chip's own
-    ``compile_time``, its share of ``build_time`` and ``batch`` (chips in the system)."""
+    A chip with cells that have no low state (``Chip.fires``: its arming launches a wave,
+    which would keep the others waiting) is solved alone, by ``solve_one_wave``. Each other
+    result's ``wall_time`` is its share of the batch (its own compile, an equal share of the
+    rest); ``engine`` holds the batch's engine statistics, the chip's own ``compile_time``,
+    its share of ``build_time`` and ``batch`` (chips in the system)."""
     from cnnpath.mna import Simulator
 
     t0 = time.perf_counter()
@@ -46,6 +50,9 @@ def solve_batch(problems):
             raise ValueError("a batch runs one-wave solves with the ideal reset")
         try:
             mapdata, target, chip = one_wave_chip(**_chip_keywords(p), build=False)
+            if chip.fires is not None:  # its arming launches a wave: as long as a solve
+                out[i] = solve_one_wave(**p)
+                continue
         except CnnpathError as e:
             out[i] = e
             continue
@@ -64,7 +71,8 @@ def solve_batch(problems):
     with accel.using(batch_accel()):
         _arm(sim, jobs)
         _flood(sim, jobs)
-    shared = (time.perf_counter() - t0 - sum(j.chip.setup_time["compile_time"] for j in jobs))
+    shared = (time.perf_counter() - t0 - sum(j.chip.setup_time["compile_time"] for j in jobs)
+              - sum(r[0].wall_time for r in out if isinstance(r, list)))
     share = shared / len(jobs)
     for j in jobs:
         if j.error is not None:

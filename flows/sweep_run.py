@@ -152,26 +152,36 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
         db.close()
 
 
-def case_tasks(cases, maps, mode, batch=1, wanted=None):
-    """(task, jobs) for ``run_tasks`` of the ``cases`` for which ``wanted(case)`` is true
-    (None: all; ``maps``: name -> MapData): with ``batch`` 1 one ``run_case`` per case, else
-    ``run_cases`` of up to ``batch`` consecutive cases of one map and mode of ``cases`` (a
-    spec's order keeps a pair and a grid point's chips together, whose waves last alike).
-    A group is run whole when any of its cases is wanted, and returns the wanted ones' rows:
-    each chip is always solved beside the same others (a resumed sweep gives the same
-    numbers)."""
-    wanted = wanted or (lambda c: True)
-    if batch <= 1:
-        return run_case, [(c, maps[c["map"]], mode) for c in cases if wanted(c)]
+# what the chips of one batch share: the map, the mode, the pair and what sets the waves'
+# pace (chips whose waves last alike: the batch runs until its last chip stops)
+BATCH_KEYS = ("map", "mode", "start_row", "start_col", "target_row", "target_col", "ib",
+              "scan_period")
+
+
+def case_groups(cases, mode, size):
+    """``cases`` cut into groups of up to ``size`` consecutive cases that agree on
+    ``BATCH_KEYS`` (a spec's order keeps a pair and a grid point's chips together)."""
     groups, key = [], None
     for c in cases:
-        k = (c["map"], c.get("mode", mode))
-        if not groups or k != key or len(groups[-1]) == batch:
+        k = tuple(c.get(n, mode) if n == "mode" else c[n] for n in BATCH_KEYS)
+        if not groups or k != key or len(groups[-1]) == size:
             groups.append([])
         groups[-1].append(c)
         key = k
+    return groups
+
+
+def case_tasks(cases, maps, mode, batch=1, wanted=None):
+    """(task, jobs) for ``run_tasks`` of the ``cases`` for which ``wanted(case)`` is true
+    (None: all; ``maps``: name -> MapData): with ``batch`` 1 one ``run_case`` per case, else
+    ``run_cases`` of each group of ``case_groups(cases, mode, batch)``. A group is run whole
+    when any of its cases is wanted, and returns the wanted ones' rows: each chip is always
+    solved beside the same others (a resumed sweep gives the same numbers)."""
+    wanted = wanted or (lambda c: True)
+    if batch <= 1:
+        return run_case, [(c, maps[c["map"]], mode) for c in cases if wanted(c)]
     jobs = []
-    for g in groups:
+    for g in case_groups(cases, mode, batch):
         keep = tuple(i for i, c in enumerate(g) if wanted(c))
         if keep:
             jobs.append((g, maps[g[0]["map"]], mode, None if len(keep) == len(g) else keep))

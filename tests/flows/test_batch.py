@@ -49,7 +49,8 @@ def problems():
              mismatch=Mismatch(sigma_j=0.03, sigma_g=0.05, seed=1)),
         dict(mapdata=room, starts=[(8, 0), (4, 8)], target=(8, 8), ib=22e-6,
              mismatch=Mismatch(sigma_j=0.03, sigma_v=0.02, seed=2)),
-        # cells without a low state fire while the chip is armed: a spurious wave
+        # cells without a low state fire while the chip is armed (a spurious wave): solved
+        # alone beside the batch
         dict(mapdata=room, starts=[(8, 0)], target=(0, 0), ib=23e-6,
              mismatch=Mismatch(sigma_j=0.1, seed=0)),
         dict(mapdata=walled, starts=[(8, 0)], target=(0, 0), ib=21e-6,
@@ -71,7 +72,8 @@ def test_every_chip_of_a_batch_is_solved_as_alone():
                 assert rb.crossings is None and rb.path == ra.path
                 continue
             agree(ra, rb)
-            assert rb.engine["batch"] == len(probs)
+            assert rb.engine.get("batch") == (None if ra.outcome == "spurious-wave"
+                                              else len(probs) - 1)
     # the batch covers a path, a spurious wave and no path
     assert {"optimal", "spurious-wave", "no-path"} <= outcomes, outcomes
     assert got[4][0].reason == "no path" and not got[4][0].reached
@@ -129,3 +131,50 @@ def test_the_stack_is_block_diagonal_and_refuses_other_shapes():
     small = from_ascii(ROOMLET.split("\n", 1)[1], "short")
     with pytest.raises(StackError):
         stack_circuits([chips[0], compile_map(small, (0, 0))])
+
+
+# ------------------------------------------------------------------ in a sweep
+
+SPEC = """\
+seed = 7
+samples = 3
+mode = "one-wave"
+batch = 4
+
+[[maps]]
+path = "roomlet.txt"
+pairs = [[8, 0, 0, 0], [4, 8, 0, 0]]
+
+[grid]
+ib = [21e-6, 22e-6]
+sigma_j = [0, 0.03]
+sigma_g = 0.05
+"""
+
+
+def test_a_sweep_batches_chips_of_one_pair_and_bias_with_the_rows_of_alone(tmp_path):
+    from cnnpath.flows.sweep_run import BATCH_KEYS, case_groups, case_tasks, run_case
+    from cnnpath.flows.sweep_spec import read_spec
+
+    (tmp_path / "roomlet.txt").write_text(ROOMLET)
+    (tmp_path / "s.toml").write_text(SPEC)
+    spec = read_spec(tmp_path / "s.toml", load_map)
+    assert spec.batch == 4
+    cases = spec.cases()
+    groups = case_groups(cases, spec.mode, spec.batch)
+    assert [c for g in groups for c in g] == cases  # every case once, in order
+    assert all(len(g) <= 4 and len({tuple(c[k] for k in BATCH_KEYS) for c in g}) == 1
+               for g in groups)
+    assert [len(g) for g in groups] == [4, 2] * 4  # 2 pairs x 2 biases x 6 chips
+    m = load_map(tmp_path / "roomlet.txt")
+    task, jobs = case_tasks(cases, {"roomlet.txt": m}, spec.mode, spec.batch,
+                            lambda c: c["sample"] == 0 or c["ib"] == 22e-6)
+    assert len(jobs) == 6  # the 21 uA groups of 2 hold no wanted case
+    rows = [r for job in jobs for r in task(*job)]
+    assert all(r["sample"] == 0 or r["ib"] == 22e-6 for r in rows) and len(rows) == 16
+    for r in rows:
+        alone = run_case({k: r[k] for k in cases[0]}, m)
+        same = ("reached", "steps", "bfs_optimum", "excess", "outcome", "error")
+        assert {k: r[k] for k in same} == {k: alone[k] for k in same}
+        assert abs(r["chip_time"] - alone["chip_time"]) <= r["steps"] * r["scan_period"]
+        assert r["wall_time"] > 0 and r["compile_time"] > 0 and r["build_time"] > 0

@@ -96,6 +96,7 @@ def test_random_pairs_lie_in_one_region_at_the_minimum_distance(spec_dir):
     ("pairs = [[8, 0, 0, 0], [4, 8, 0, 0]]", "pairs = [[0, 5, 0, 0]]"),
     ("pairs = [[8, 0, 0, 0], [4, 8, 0, 0]]", "pairs = [[8, 0]]"),
     ("random = 2", "random = 2\ncolour = 1"),
+    ("samples = 2", "batch = 0\nsamples = 2"),
 ])
 def test_bad_specs_are_one_line_naming_the_key_and_write_nothing(spec_dir, edit, word):
     bad = SPEC.replace(edit, word, 1) if edit != word else SPEC
@@ -179,14 +180,17 @@ def test_a_sweep_records_every_case_once_with_its_results(reference):
     assert all(r["version"] and r["mode"] == "one-wave" for r in rows)
     nominal = [r for r in rows if r["sigma_j"] == 0 and r["sigma_g"] == 0]
     assert all(r["reached"] and r["excess"] == r["steps"] - r["bfs_optimum"] for r in nominal)
-    # the all-zero grid point: every sample is the nominal chip, so its rows agree
+    # the all-zero grid point: every sample is the nominal chip (solved in one batch with
+    # the same others: identical numbers), so its rows agree
     for pair in {(r["map"], r["start_row"], r["start_col"]) for r in nominal}:
         same = [r for r in nominal if (r["map"], r["start_row"], r["start_col"]) == pair]
         assert len({(r["steps"], r["chip_time"]) for r in same}) == 1
-    # and equal the nominal solve
+    # and are the nominal solve: its path; its chip time to a scan period per step (solved
+    # beside other chips, a crossing within the tolerance may be seen a scan instant apart)
     r0 = next(r for r in nominal if r["map"] == "roomlet.txt" and r["start_row"] == 8)
     res = solve([from_ascii(ROOMLET)], (8, 0), [(0, 0)], mode="one-wave")
-    assert (r0["steps"], r0["chip_time"]) == (res.steps, res.hardware_time["total"])
+    assert (r0["steps"], r0["outcome"]) == (res.steps, res.outcome)
+    assert abs(r0["chip_time"] - res.hardware_time["total"]) <= res.steps * r0["scan_period"]
     # rerunning the same command resumes: nothing left, nothing duplicated
     r = CliRunner().invoke(cli, ["sweep", "run", str(d / "spec.toml"), "-o", str(d / "r.sqlite"),
                                  "--workers", "1"])

@@ -23,7 +23,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from cnnpath.mna import accel
+from cnnpath.mna import accel, heap
 from cnnpath.netlist.errors import CnnpathError, SimulationError
 from cnnpath.netlist.stack import stack_circuits, stacked_name
 
@@ -61,6 +61,7 @@ def solve_batch(problems):
         return out
     t1 = time.perf_counter()
     sim = Simulator(stack_circuits([j.chip.circuit for j in jobs]))
+    heap.heap_run_arrays()  # the batch's temporaries reused on the heap, in any process
     build = time.perf_counter() - t1
     n = jobs[0].chip.n_nodes
     for k, j in enumerate(jobs):

@@ -91,6 +91,16 @@ def heap_big_arrays():
         _mmap_threshold(RUN_MMAP_BYTES, 2 * RUN_MMAP_BYTES)
 
 
+def heap_run_arrays():
+    """Before runs whose whole-array temporaries pass glibc's default mmap threshold (128
+    kB: 16 000 unknowns) where the threshold does not slide (a trim threshold set by the
+    environment, as Dask's workers have it, ``MALLOC_TRIM_THRESHOLD_``, fixes it: every
+    such temporary mapped afresh at every point, 2.2x the CPU time of 4 room chips side by
+    side, benchmarks/batch.py): the threshold and the heap top's trim threshold as
+    ``heap_big_arrays`` sets them, for the process. True when they were set."""
+    return _mmap_threshold(RUN_MMAP_BYTES, 2 * RUN_MMAP_BYTES)
+
+
 class Trimmer:
     """``tick()`` at each accepted point; trims the heap every ``EVERY`` ticks."""
 

@@ -7,7 +7,8 @@
 Chips 0, 1, ... of the mismatch study's draws on the map (``sweep_spec.chip_seed`` with the
 study's seed 17) solve the pair in one-wave mode, each alone (``solve.solve_one_wave``) and in
 batches of the first K chips (``batch.solve_batch``), K from ``--sizes``; a chip is solved
-alone just before the first batch that holds it, so that the two are measured close in time.
+alone just before the first batch that holds it, so that the two are measured close in time
+(chip 0 once more before all, untimed: the compiled kernels loaded).
 Printed per K: the batch's accepted points (the engine's, arming and wave) against the
 chips' mean alone, CPU seconds per case (``time.process_time``: the machine's other load
 counts less than in wall time) batched and alone, their ratio, whether every chip's path and
@@ -68,6 +69,7 @@ def main(argv=None):
     sigmas = dict(sigma_j=a.sigma_j, sigma_g=a.sigma_g, sigma_v=a.sigma_v)
     probs = problems(mapdata, a.map.name, pair, a.ib, sigmas, max(sizes))
     alone, cpu_alone = [], []
+    solve_one_wave(**probs[0])  # untimed: the compiled kernels loaded, the caches warm
     print(f"{a.map.name}, pair {a.pair}, I_B {a.ib * 1e6:g} uA, sigma_j {a.sigma_j:g}, "
           f"sigma_g {a.sigma_g:g}, sigma_v {a.sigma_v:g}; chips of seed {STUDY_SEED}\n")
     print("| K | points batch | points alone (mean) | CPU s per case batch | alone | speed-up "

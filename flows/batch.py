@@ -13,9 +13,12 @@ crossings exactly as alone (``solve.one_wave_results``). A chip with cells that 
 state is solved alone: its arming launches a wave (as long as a solve), which the others
 would wait through.
 
-What the results equal: every chip's path, outcome and winners are those of solving it
-alone, and its crossing times lie within the crossing tolerance, max(0.5 ns, 0.3 % of the
-crossing time), of them (tests/flows/test_batch.py; ``benchmarks/batch.py`` measures it).
+What the results equal: every chip's crossing times lie within the crossing tolerance,
+max(0.5 ns, 0.3 % of the crossing time), of solving it alone; its path is read from them as
+alone, so it is the same path unless a near tie sits at the tie window's edge (then another
+move, as short by the controller's ranks, may win: on the maze 6 of 8 chips took another
+path of the same length, docs/scale.md). tests/flows/test_batch.py checks chips whose paths
+agree; ``benchmarks/batch.py`` measures it.
 """
 
 import time
@@ -94,8 +97,8 @@ def solve_batch(problems):
 def batch_accel():
     """The engine's switches for a batch: those in force, the latent rows off unless they
     are switched on (their size rule counts the batch's unknowns, but each chip's wave
-    moves through its whole small array as alone, where the rule leaves them off; 8
-    chips of the room ran 1.7x slower with them, benchmarks/batch.py)."""
+    moves through its whole small array as alone, where the rule leaves them off: 8
+    room chips took 1.183 s of CPU per case with them, 0.674 s without, benchmarks/batch.py)."""
     cur = accel.current()
     return cur if cur.latent is not None else replace(cur, latent=False)
 

@@ -3,7 +3,7 @@
     seed = 7
     samples = 20            # Monte-Carlo chips per grid point
     mode = "one-wave"       # or "hardware"
-    batch = 4               # one-wave chips of one map advanced together (1: one at a time)
+    batch = 8               # one-wave chips advanced together (default 1: one at a time)
 
     [[maps]]
     path = "room.png"       # relative paths are relative to the spec file
@@ -27,8 +27,8 @@ random numbers), so grid points differ by their parameters, not by their luck. N
 depends on how many workers run the cases or in which order they finish.
 
 ``batch`` (default ``BATCH``) is how the cases run, not what they are: up to that many
-consecutive one-wave cases of one map are solved as one system (``flows.batch``), each chip
-with the path and outcome it has alone; it is not part of a case.
+consecutive one-wave cases of one map, pair and bias are solved as one system
+(``flows.batch``); it is not part of a case.
 """
 
 import hashlib
@@ -53,7 +53,8 @@ POINT_KEYS = (*GRID_KEYS, "mode", "samples", "maps")
 MAP_KEYS = ("path", "pairs", "random", "min_distance")
 MODES = ("one-wave", "hardware")
 PAIR_TRIES = 1000  # random targets tried per wanted pair before giving up
-BATCH = 4  # one-wave chips solved together by default (benchmarks/batch.py, docs/mismatch.md)
+BATCH = 1  # one-wave chips solved together by default: one at a time (on the study's sample
+# a batch of 8 took the same CPU time, docs/scale.md, "Many chips at once")
 
 
 class SpecError(CnnpathError):

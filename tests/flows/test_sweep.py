@@ -180,17 +180,14 @@ def test_a_sweep_records_every_case_once_with_its_results(reference):
     assert all(r["version"] and r["mode"] == "one-wave" for r in rows)
     nominal = [r for r in rows if r["sigma_j"] == 0 and r["sigma_g"] == 0]
     assert all(r["reached"] and r["excess"] == r["steps"] - r["bfs_optimum"] for r in nominal)
-    # the all-zero grid point: every sample is the nominal chip (solved in one batch with
-    # the same others: identical numbers), so its rows agree
+    # the all-zero grid point: every sample is the nominal chip, so its rows agree
     for pair in {(r["map"], r["start_row"], r["start_col"]) for r in nominal}:
         same = [r for r in nominal if (r["map"], r["start_row"], r["start_col"]) == pair]
         assert len({(r["steps"], r["chip_time"]) for r in same}) == 1
-    # and are the nominal solve: its path; its chip time to a scan period per step (solved
-    # beside other chips, a crossing within the tolerance may be seen a scan instant apart)
+    # and equal the nominal solve
     r0 = next(r for r in nominal if r["map"] == "roomlet.txt" and r["start_row"] == 8)
     res = solve([from_ascii(ROOMLET)], (8, 0), [(0, 0)], mode="one-wave")
-    assert (r0["steps"], r0["outcome"]) == (res.steps, res.outcome)
-    assert abs(r0["chip_time"] - res.hardware_time["total"]) <= res.steps * r0["scan_period"]
+    assert (r0["steps"], r0["chip_time"]) == (res.steps, res.hardware_time["total"])
     # rerunning the same command resumes: nothing left, nothing duplicated
     r = CliRunner().invoke(cli, ["sweep", "run", str(d / "spec.toml"), "-o", str(d / "r.sqlite"),
                                  "--workers", "1"])

@@ -40,9 +40,12 @@ def _key(row):
     return tuple(row[k] for k in KEY_COLUMNS)
 
 
-def test_a_resumed_sweep_runs_only_the_missing_cases(tmp_path):
+@pytest.mark.parametrize("batch", [1, 4])
+def test_a_resumed_sweep_runs_only_the_missing_cases(tmp_path, batch):
+    """With batches too: a group with a missing case is solved whole again, beside the same
+    chips, and only the missing rows are added."""
     (tmp_path / "m.txt").write_text(MAP)
-    (tmp_path / "spec.toml").write_text(SPEC)
+    (tmp_path / "spec.toml").write_text(f"batch = {batch}\n" + SPEC)
     spec = read_spec(tmp_path / "spec.toml", load_map)
     db = tmp_path / "r.sqlite"
     assert run_sweep(spec, db, load_map, workers=1, say=lambda s: None) == (CASES, CASES)

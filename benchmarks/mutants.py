@@ -190,11 +190,17 @@ MUTANTS = [
     # ---------------------------------------------------------------- sweeps
     M("sweep-rows-at-the-end", "flows/sweep_run.py",
       "        for batch in as_completed(futures).batches():\n"
-      "            rows = [f.result() for f in batch]\n"
+      "            rows = []\n"
+      "            for f in batch:\n"
+      "                got = f.result()\n"
+      "                rows.extend(got if isinstance(got, list) else [got])\n"
       "            db.add(rows)\n",
       "        rows_so_far = []\n"
       "        for batch in as_completed(futures).batches():\n"
-      "            rows = [f.result() for f in batch]\n"
+      "            rows = []\n"
+      "            for f in batch:\n"
+      "                got = f.result()\n"
+      "                rows.extend(got if isinstance(got, list) else [got])\n"
       "            rows_so_far += rows\n"
       "            db.add(rows_so_far if len(rows_so_far) == total else [])\n",
       ("tests/flows/test_sweep.py::test_ctrl_c_keeps_finished_cases_and_a_rerun_completes_them",),

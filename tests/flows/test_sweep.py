@@ -96,6 +96,7 @@ def test_random_pairs_lie_in_one_region_at_the_minimum_distance(spec_dir):
     ("pairs = [[8, 0, 0, 0], [4, 8, 0, 0]]", "pairs = [[0, 5, 0, 0]]"),
     ("pairs = [[8, 0, 0, 0], [4, 8, 0, 0]]", "pairs = [[8, 0]]"),
     ("random = 2", "random = 2\ncolour = 1"),
+    ("samples = 2", "batch = 0\nsamples = 2"),
 ])
 def test_bad_specs_are_one_line_naming_the_key_and_write_nothing(spec_dir, edit, word):
     bad = SPEC.replace(edit, word, 1) if edit != word else SPEC

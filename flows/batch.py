@@ -198,7 +198,5 @@ def _flood(sim, jobs):
 
 def _stimulus(sim, job, on):
     """Chip ``job``'s stimulus at its target on (its pulse) or every stimulus of it off."""
-    chip = job.chip
-    for name in chip.stim.values():
-        wave = chip.spec.pulse if on and name == chip.stim[job.target] else None
+    for name, wave in job.chip.stimulus(job.target if on else None):
         sim.set_source(stacked_name(name, job.k), dc=0.0, wave=wave)

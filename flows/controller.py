@@ -447,13 +447,18 @@ class Chip:
             self._bias(True)
 
     # ---------------------------------------------------------------- stimulus and waves
+    def stimulus(self, target=None):
+        """(source name, wave) of every stimulus: the pulse at ``target``, the others off
+        (None: every one off)."""
+        on = None if target is None else self.stim[target]
+        return [(name, self.spec.pulse if name == on else None) for name in self.stim.values()]
+
     def _stim_off(self):
-        for name in self.stim.values():
-            self.sim.set_source(name, dc=0.0, wave=None)
+        self._stim_on(None)
 
     def _stim_on(self, target):
-        self._stim_off()
-        self.sim.set_source(self.stim[target], dc=0.0, wave=self.spec.pulse)
+        for name, wave in self.stimulus(target):
+            self.sim.set_source(name, dc=0.0, wave=wave)
 
     def _run(self, target, stop, crossing_level=None, warm_start=None):
         if self.x is None:

@@ -88,7 +88,7 @@ def heap_big_arrays():
     ceiling (a fixed threshold keeps glibc's 128 kB trim threshold otherwise: the top of
     the heap would be handed back and faulted in again at every point)."""
     if _FIXED:
-        _mmap_threshold(RUN_MMAP_BYTES, 2 * RUN_MMAP_BYTES)
+        heap_run_arrays()
 
 
 def heap_run_arrays():

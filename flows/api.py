@@ -137,7 +137,8 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
                 clamp: bool = False, op: bool = False, threshold: float | None = None,
                 mismatch: MismatchLike = None, cost: CostLike | None = None,
                 neighbours: int = 4, diag_ron: float | None = None, gates: str = "resistor",
-                vgate: float | None = None, gate_model: PathLike | None = None) -> Circuit:
+                vgate: float | None = None, gate_model: PathLike | None = None,
+                corner_bias: float | None = None) -> Circuit:
     """The map's array circuit (a ``netlist.model.Circuit``) with the wave source at ``target``,
     as ``cnnpath compile`` builds it; options left as None take the compiler's defaults
     (docs/compiler.md), ``threshold`` and ``k`` as ``load_map`` reads grey levels,
@@ -146,14 +147,17 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
     a file, or an array of the map's shape in [0, 1]) weights the terrain (docs/terrain.md),
     ``neighbours`` 4 or 8 (diagonal gates of on-resistance ``diag_ron``, docs/diagonal.md),
     ``gates`` ``"resistor"`` or ``"mos"`` (NMOS pass gates driven at ``vgate`` V, their
-    ``.model`` card from the file ``gate_model``, docs/mos-gates.md).
+    ``.model`` card from the file ``gate_model``, docs/mos-gates.md), ``corner_bias`` each
+    cell's bias factor per obstacle corner it turns (None: 0.03 with 4 neighbours, resistor
+    gates and the default cell, else 0; 0: I_B everywhere; docs/compiler.md).
     ``write_netlist`` gives its SPICE text."""
     from cnnpath.netlist.compile_map import compile_map as compile_array
 
     from .solve import as_cell
 
     options = {"ib": ib, "tstop": tstop, "tstep": tstep, "ron": ron, "k": k,
-               "stim_amp": stim_amp, "stim_width": stim_width, "diag_ron": diag_ron}
+               "stim_amp": stim_amp, "stim_width": stim_width, "diag_ron": diag_ron,
+               "corner_bias": corner_bias}
     options = {key: float(v) for key, v in options.items() if v is not None}
     mapdata = load_map(map, threshold=threshold, k=k)
     return compile_array(mapdata, as_cell(target, "target"), params, clamp=bool(clamp),
@@ -379,7 +383,7 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
           neighbours: int = 4, diag_ron: float | None = None, diag_delay: float | None = None,
           tie_window: float | None = None,
           gates: str = "resistor", vgate: float | None = None,
-          gate_model: PathLike | None = None,
+          gate_model: PathLike | None = None, corner_bias: float | None = None,
           progress: Callable[[float, float, int], Any] | None = None) -> SolveResult:
     """Find a path from ``start`` to ``target`` with the simulated chip, as ``cnnpath solve``.
 
@@ -400,7 +404,8 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
     ``tie_window`` (s): neighbours seen this long after the first are ranked by move length
     plus distance to the target (None: 6 ns, 3 ns with 8 neighbours; 0: the first seen wins;
     docs/path-quality.md).
-    ``gates``, ``vgate``, ``gate_model``: MOS pass gates as for ``compile_map``.
+    ``gates``, ``vgate``, ``gate_model``: MOS pass gates as for ``compile_map``;
+    ``corner_bias``: the bias per obstacle corner as for ``compile_map``.
     ``progress(done, total, steps)`` after each iteration.
 
     The result has ``reached``, ``outcome`` (one word, docs/controller.md "Outcomes"; with
@@ -424,7 +429,8 @@ def solve(map: MapLike | list[MapLike], start: CellLike, target: CellLike | list
                      mismatch=_mismatch(mismatch),
                      cost=_cost(cost, frames[0].shape) if frames else None,
                      neighbours=neighbours, diag_ron=diag_ron,
-                     gates=_gates(gates, vgate, gate_model) or None)
+                     gates=_gates(gates, vgate, gate_model) or None,
+                     corner_bias=None if corner_bias is None else float(corner_bias))
 
 
 def speed(ib: float | Sequence[float] = (18e-6, 19e-6, 20e-6, 21e-6, 22e-6, 23e-6), *,

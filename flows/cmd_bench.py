@@ -51,7 +51,7 @@ def run_cmd(scen_files, output, every, count, mode, maps_dir, max_side, workers,
             params_file, reset, scan_period, row_time, diag_delay, tie_window, quiet, neighbours,
             diag_ron, mismatch, gates):
     """Run the instances of the scenario files not yet in the results database."""
-    from cnnpath.netlist.compile_map import default_door_gain, default_ib
+    from cnnpath.netlist.compile_map import default_corner_bias, default_door_gain, default_ib
 
     from .bench_run import run_bench
 
@@ -69,9 +69,13 @@ def run_cmd(scen_files, output, every, count, mode, maps_dir, max_side, workers,
                                tie_window=tie_window),
                    mismatch=None if mismatch is None else dataclasses.asdict(mismatch),
                    diag_ron=diag_ron, gates=gates)
-    if neighbours == 8:  # the resolved door gain named too (only here: 4-neighbour files resume)
-        options["door_gain"] = default_door_gain(8, (gates or {}).get("gates", "resistor"))
-    elif click.get_current_context().get_parameter_source("diag_delay") == ParameterSource.DEFAULT:
+    kind = (gates or {}).get("gates", "resistor")
+    if neighbours == 8:  # the resolved door gain named too
+        options["door_gain"] = default_door_gain(8, kind)
+    else:  # and the corner bias: a 4-neighbour file of the chip before it is not resumed
+        options["corner_bias"] = default_corner_bias(4, kind, params_file)
+    source = click.get_current_context().get_parameter_source("diag_delay")
+    if neighbours == 4 and source == ParameterSource.DEFAULT:
         # the delay acts with 8 neighbours only; 4-neighbour runs keep recording the default
         # they had before 8 neighbours got their own, so their results files resume
         options["timing"]["diag_delay"] = DIAG_DELAY_4

@@ -4,7 +4,8 @@
 what the peripheral hardware does, in simulated time:
 
 * ``program(mapdata)``: row/column addressing of the pass gates. Row ``r`` is one row select
-  plus the column data of that row's gates (``rh<r>_*`` and ``rv<r>_*``, and with 8
+  plus the column data of that row's bias sources (the corner bias of the map's obstacle
+  corners, netlist/corners.py) and gates (``rh<r>_*`` and ``rv<r>_*``, and with 8
   neighbours the diagonal gates ``rd<r>_*`` and ``ra<r>_*`` of the 2x2 blocks whose top row is
   ``r``); only rows whose data changed are written, each costing ``Timing.t_row``. MOS gates
   compiled with one program line per gate (``lines="gate"``) are re-programmed by their
@@ -12,7 +13,8 @@ what the peripheral hardware does, in simulated time:
 * ``arm()`` / ``reset()``: bias gating. Physical: I_B is switched off until every cell is at or
   below V_L (``reset``), then on until every cell is within ``SETTLE_TOL`` of V_L (``arm``),
   both simulated. Ideal: the state is set to V_L at no cost.
-  A mismatched chip's coupled cells rest near, not at, their own V_L: it is armed when every
+  A mismatched chip's coupled cells, and those of a chip with the corner bias (each cell's
+  V_L at its own bias), rest near, not at, their own V_L: it is armed when every
   cell is within ``SETTLE_TOL`` of V_L or moves slower than ``SETTLE_TOL`` per time constant
   of J's first segment (``Rest``). A cell a draw left without a low state (``self_firing``)
   has J's peak in place of V_L (``CellArrays``): it is reset below it and, armed, either
@@ -60,6 +62,7 @@ from cnnpath.netlist import mos_gates
 from cnnpath.netlist.blocks import GridCells, GridNames
 from cnnpath.netlist.compile_map import (axis_gates, compile_circuit, diagonal_gates,
                                          estimate_tp, make_spec)
+from cnnpath.netlist.corners import bias_scale
 from cnnpath.netlist.couplings import DIAG_RON, K_OPEN, R_ON
 from cnnpath.netlist.errors import CnnpathError, SimulationError
 from cnnpath.netlist.model import GROUND, Element
@@ -276,7 +279,8 @@ class Chip:
 
     def __init__(self, mapdata, targets, params=None, ib=None, reset="physical",
                  timing=Timing(), ron=R_ON, k=K_OPEN, mismatch=None, cost=None,
-                 neighbours=4, diag_ron=DIAG_RON, gates=None, door_gain=None, build=True):
+                 neighbours=4, diag_ron=DIAG_RON, gates=None, door_gain=None, corner_bias=None,
+                 build=True):
         """``build`` False: the circuit is compiled (``circuit``) but no system is built
         (``sim`` None; ``flows.batch`` runs several such chips as one system)."""
         from cnnpath.mna import Simulator
@@ -287,10 +291,11 @@ class Chip:
         t0 = time.perf_counter()
         self.spec = make_spec(mapdata, targets[0], params, ib=ib, ron=ron, k=k,
                               mismatch=mismatch, cost=cost, neighbours=neighbours,
-                              diag_ron=diag_ron, door_gain=door_gain, **(gates or {}))
+                              diag_ron=diag_ron, door_gain=door_gain, corner_bias=corner_bias,
+                              **(gates or {}))
         self.n_neighbours = self.spec.neighbours
         circuit = compile_circuit(mapdata, self.spec)
-        cells = self.spec.cells(mapdata.shape)
+        cells = self.spec.cells(mapdata.free)
         self.stim = {targets[0]: "istim"}
         extra = []
         for r, c in targets[1:]:
@@ -315,11 +320,7 @@ class Chip:
         self.reset_mode = reset
         self.timing = timing.for_neighbours(self.n_neighbours)
         self.ron, self.k = ron, k
-        # each cell's bias and resting state: one value, or per cell (flat) with mismatch
-        mm = self.spec.mismatched
-        self.ib = cells.ib.ravel() if mm else self.spec.ib
-        self.vl = cells.vl.ravel() if mm else self.spec.vl  # the armed state (CellArrays)
-        self.fires = cells.self_firing  # cells with no low state, or None
+        self._set_cells(cells)
         # the slowest time constant of J's first segment (a mismatched chip's rest test)
         p = self.spec.params
         self.tau = p.c_i * p.j_v[1] / (p.j_i[1] * float(np.min(cells.j_scale)))
@@ -331,7 +332,6 @@ class Chip:
         self.timeout = self.stim_end + TIMEOUT_FACTOR * h * w * self.tp
         self.names_h = GridNames("rh{}_{}", (h, w - 1))
         self.names_v = GridNames("rv{}_{}", (h - 1, w))
-        self.cells = cells
         self.rh, self.rv = axis_gates(mapdata, self.spec, cells)
         self.names_d = tuple(GridNames(f, (h - 1, w - 1)) for f in ("rd{}_{}", "ra{}_{}"))
         self.diag = diagonal_gates(mapdata, self.spec, cells)
@@ -342,16 +342,26 @@ class Chip:
         if build:
             self._stim_off()
 
+    def _set_cells(self, cells):
+        """Take ``cells`` (``CellArrays``): each cell's bias and resting state, one value or
+        per cell (flat) with mismatch or the corner bias."""
+        self.cells, self.uniform = cells, cells.uniform
+        self.ib = self.spec.ib if cells.uniform else cells.ib.ravel()
+        self.vl = self.spec.vl if cells.uniform else cells.vl.ravel()  # the armed state
+        self.fires = cells.self_firing  # cells with no low state, or None
+
     # ---------------------------------------------------------------- addressing
     def program(self, mapdata):
-        """Re-address the rows whose gate values differ from ``mapdata``'s; return rows written."""
+        """Re-address the rows whose gate values or (corner) biases differ from
+        ``mapdata``'s; return rows written."""
         if mapdata.shape != self.shape:
             raise ValueError(f"map is {mapdata.shape}, the array is {self.shape}")
+        changed = self._program_bias(mapdata)
         if self.spec.gates == "mos":
-            return self._program_mos(mapdata)
+            return self._program_mos(mapdata, changed)
         rh, rv = axis_gates(mapdata, self.spec, self.cells)
         h = self.shape[0]
-        changed = (rh != self.rh).any(axis=1)
+        changed |= (rh != self.rh).any(axis=1)
         changed[:h - 1] |= (rv != self.rv).any(axis=1)
         diag = diagonal_gates(mapdata, self.spec, self.cells)
         if diag is not None:
@@ -370,11 +380,27 @@ class Chip:
         self.free = mapdata.free
         return int(rows.size)
 
-    def _program_mos(self, mapdata):
-        """MOS gates: set the program-line source of every gate that changed (its own line,
-        ``lines="gate"``: the circuit keeps its structure); return the rows written."""
-        new = mos_gates.program_arrays(mapdata, self.spec, self.cells)
+    def _program_bias(self, mapdata):
+        """Set the corner bias of ``mapdata`` (netlist/corners.py) where it differs from the
+        programmed one; return the (H,) bool rows whose bias changed."""
         changed = np.zeros(self.shape[0], bool)
+        scale = bias_scale(mapdata.free, self.spec.corner_bias)
+        old = self.cells.bias_scale
+        if scale is None and old is None or (scale is not None and old is not None
+                                             and np.array_equal(scale, old)):
+            return changed
+        cells = self.spec.cells(mapdata.free)
+        changed |= (np.asarray(cells.ib) != np.asarray(self.cells.ib)).any(axis=1)
+        self._set_cells(cells)
+        if self.sim is not None:
+            self._bias(True)
+        return changed
+
+    def _program_mos(self, mapdata, changed):
+        """MOS gates: set the program-line source of every gate that changed (its own line,
+        ``lines="gate"``: the circuit keeps its structure); return the rows written, those of
+        ``changed`` (bias rows) too."""
+        new = mos_gates.program_arrays(mapdata, self.spec, self.cells)
         for (prefix, length, volts), (_, length0, volts0) in zip(new, self.mos):
             diff = volts != volts0
             if (length != length0).any() or (diff.any() and self.spec.lines != "gate"):
@@ -420,11 +446,11 @@ class Chip:
         if ideal:
             self.x = np.zeros(self.n_nodes)
             self.x[cells] = vl
-            if not self.spec.mismatched:
+            if self.uniform:
                 return None
         if self.x is None:
             self.x = np.zeros(self.n_nodes)
-        if not self.spec.mismatched:
+        if self.uniform:
             return (lambda t, v: np.abs(v[cells] - vl).max() <= SETTLE_TOL, "arming",
                     PHASE_TMAX, PHASE_TSTOP)
         # set at their own V_L, coupled cells are not at rest: only stopping counts

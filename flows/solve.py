@@ -206,10 +206,11 @@ def loop_report(path, first):
 def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
                    timing=Timing(), max_iterations=None, threshold=None, k=None,
                    mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None,
-                   ron=None, door_gain=None):
+                   ron=None, door_gain=None, corner_bias=None):
     """Paths from every start in ``starts`` to ``target`` from one simulated wave (``ron``:
     the axis gates' on-resistance, None: ``R_ON``; the design-space study varies it;
-    ``door_gain``: the doors' gate factor, None: the default, netlist/doors.py).
+    ``door_gain``: the doors' gate factor, None: the default, netlist/doors.py;
+    ``corner_bias``: the bias factor per notch, None: the default, netlist/corners.py).
 
     Hardware time per iteration: the wave travel and detection of that iteration's winner
     (read from the one wave), the full programming once; with a physical reset the power-up
@@ -218,7 +219,7 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
     t0 = time.perf_counter()
     mapdata, target, chip = one_wave_chip(mapdata, starts, target, params, ib, reset, timing,
                                           threshold, k, mismatch, cost, neighbours, diag_ron,
-                                          gates, ron, door_gain)
+                                          gates, ron, door_gain, corner_bias)
     settle0 = chip.arm()
     watch = one_wave_watch(starts, target)
     wave = chip.flood(target, watch) if watch else None
@@ -237,7 +238,7 @@ def solve_one_wave(mapdata, starts, target, params=None, ib=None, reset="ideal",
 def one_wave_chip(mapdata, starts, target, params=None, ib=None, reset="ideal",
                   timing=Timing(), threshold=None, k=None, mismatch=None, cost=None,
                   neighbours=4, diag_ron=None, gates=None, ron=None, door_gain=None,
-                  build=True):
+                  corner_bias=None, build=True):
     """(resolved map, target, ``Chip``) of a one-wave solve (``solve_one_wave``'s keywords),
     the start and target cells checked; ``build`` as for ``Chip``."""
     target = tuple(target)
@@ -247,7 +248,7 @@ def one_wave_chip(mapdata, starts, target, params=None, ib=None, reset="ideal",
         check_cell(mapdata, s, "start")
     chip = Chip(mapdata, [target], params, ib, reset, timing, k=_k(k), mismatch=mismatch,
                 cost=cost, gates=gates, build=build,
-                **_couplings(neighbours, diag_ron, ron, door_gain))
+                **_couplings(neighbours, diag_ron, ron, door_gain, corner_bias))
     return mapdata, target, chip
 
 
@@ -319,7 +320,7 @@ def _work_left(d, per_reset):
 def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical",
                    timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None,
                    mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None,
-                   door_gain=None):
+                   door_gain=None, corner_bias=None):
     """Fig. 3 with one simulated wave per iteration; frame k / target k for iteration k.
 
     ``progress(done, total, steps)`` after each iteration: work done and expected in all, in
@@ -366,7 +367,8 @@ def solve_hardware(frames, start, targets, params=None, ib=None, reset="physical
         visits[state] = k
         if chip is None:
             chip = Chip(m, all_targets, params, ib, reset, timing, k=k_gate, mismatch=mismatch,
-                        cost=cost, gates=gates, **_couplings(neighbours, diag_ron, None, door_gain))
+                        cost=cost, gates=gates,
+                        **_couplings(neighbours, diag_ron, None, door_gain, corner_bias))
             rows = shape[0]  # power-up: every row is addressed once
         else:
             rows = chip.program(m)
@@ -422,12 +424,13 @@ def spurious_steps(its, chip):
                and (it.wave < chip.stim_start or it.wave == 0.0))
 
 
-def _couplings(neighbours, diag_ron, ron=None, door_gain=None):
-    """The ``Chip`` keywords of the coupling pattern (``diag_ron`` None: ``DIAG_RON``;
-    ``ron`` None: the Chip's default ``R_ON``; ``door_gain`` None: the default)."""
+def _couplings(neighbours, diag_ron, ron=None, door_gain=None, corner_bias=None):
+    """The ``Chip`` keywords of the coupling pattern and the calibrations by the map's walls
+    (``diag_ron`` None: ``DIAG_RON``; ``ron`` None: the Chip's default ``R_ON``;
+    ``door_gain`` and ``corner_bias`` None: the defaults)."""
     out = {"neighbours": check_neighbours(neighbours),
            "diag_ron": DIAG_RON if diag_ron is None else float(diag_ron),
-           "door_gain": door_gain}
+           "door_gain": door_gain, "corner_bias": corner_bias}
     return out if ron is None else {**out, "ron": float(ron)}
 
 
@@ -466,7 +469,8 @@ MODE_HELP = ("hardware: one wave per step; one-wave: every step read from one wa
 
 def solve(frames, start, targets, mode=None, params=None, ib=None, reset=None,
           timing=Timing(), progress=None, max_iterations=None, threshold=None, k=None,
-          mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None, door_gain=None):
+          mismatch=None, cost=None, neighbours=4, diag_ron=None, gates=None, door_gain=None,
+          corner_bias=None):
     """Solve from ``start`` to ``targets`` (one per iteration, the last repeats) on ``frames``.
 
     ``mode`` None: ``default_mode`` (one-wave unless the map or the target moves);
@@ -476,7 +480,9 @@ def solve(frames, start, targets, mode=None, params=None, ib=None, reset=None,
     ``cost`` (a ``netlist.terrain.CostMap`` or array of the map's shape) weights the terrain;
     ``neighbours`` 4 or 8 (diagonal gates of on-resistance ``diag_ron``, None: ``DIAG_RON``);
     ``gates`` the ``CompileSpec`` keywords of MOS pass gates (None: resistors); ``door_gain``
-    the doors' gate factor (None: ``compile_map.default_door_gain``, netlist/doors.py).
+    the doors' gate factor (None: ``compile_map.default_door_gain``, netlist/doors.py);
+    ``corner_bias`` the bias factor per notch of a cell (None:
+    ``compile_map.default_corner_bias``, netlist/corners.py; 0: I_B everywhere).
     """
     if isinstance(frames, MapData):
         frames = [frames]
@@ -506,7 +512,7 @@ def solve(frames, start, targets, mode=None, params=None, ib=None, reset=None,
     if mode == "hardware":
         return solve_hardware(frames, start, targets, params, ib, reset, timing, progress,
                               max_iterations, threshold, k, mismatch, cost, neighbours,
-                              diag_ron, gates, door_gain)
+                              diag_ron, gates, door_gain, corner_bias)
     if len(frames) != 1 or len(targets) != 1:
         raise MapError("one-wave mode needs a static map and a fixed target "
                        "(use --mode hardware with --maps or --targets)")
@@ -515,7 +521,7 @@ def solve(frames, start, targets, mode=None, params=None, ib=None, reset=None,
     res = solve_one_wave(frames[0], [start], targets[0], params, ib, reset, timing,
                          max_iterations, k=k, mismatch=mismatch, cost=cost,
                          neighbours=neighbours, diag_ron=diag_ron, gates=gates,
-                         door_gain=door_gain)[0]
+                         door_gain=door_gain, corner_bias=corner_bias)[0]
     if progress is not None:
         progress(1.0, 1.0, res.iterations)
     return res

@@ -27,6 +27,7 @@ from . import mos_gates
 from .blocks import Block, GridNames, NodeValues
 from .couplings import (DIAG_RON, K_OPEN, R_ON, bfs_distances, diagonal_resistances,
                         gate_resistances, mirror_conductance, with_mirror)
+from .corners import CORNER_BIAS_4, bias_scale
 from .doors import DOOR_GAIN_8, combined_scale, door_scale
 from .errors import CnnpathError, MapError
 from .limits import check_memory, map_bytes
@@ -80,6 +81,7 @@ class CompileSpec:
     neighbours: int = 4  # 8: diagonal pass gates too
     diag_ron: float = DIAG_RON
     door_gain: float = 1.0  # on-conductance factor of the axis gates through doors (doors.py)
+    corner_bias: float = 0.0  # bias factor per notch of a cell (corners.py); 0: I_B everywhere
     gates: str = "resistor"  # or "mos": NMOS pass gates (netlist/mos_gates.py)
     vgate: float = mos_gates.DEFAULT_VGATE  # V, an open MOS gate's drive
     gate_model: object = None  # the MOS gates' MosModel; None: mos_gates.DEFAULT_CARD
@@ -89,10 +91,10 @@ class CompileSpec:
     def mismatched(self):
         return self.mismatch is not None and not self.mismatch.nominal
 
-    def cells(self, shape):
-        """The chip's ``CellArrays`` for an (H, W) map (nominal values broadcast when not
-        mismatched)."""
-        return CellArrays.of(self, shape)
+    def cells(self, free):
+        """The chip's ``CellArrays`` for the programmed map ``free`` ((H, W) bool: the
+        corner bias reads it; nominal values broadcast when every cell has them)."""
+        return CellArrays.of(self, free)
 
     @property
     def pulse(self):
@@ -106,14 +108,17 @@ class CellArrays:
     """Per-cell bias ``ib``, stable states ``vl``, ``vh``, law scale and shift (H, W), the
     pass gates' on-conductance factors ``gate_scale`` ((H, W-1), (H-1, W)) or None,
     ``diag_scale`` ((H-1, W-1) twice) for the diagonal gates of 8 neighbours, or None, and the
-    cells' capacitance factors ``c_scale`` (H, W) of a cost map, or None.
+    cells' capacitance factors ``c_scale`` (H, W) of a cost map, or None. ``bias_scale``
+    (H, W) holds the corner bias's factors of the programmed map (netlist/corners.py), or None;
+    a mismatch draw multiplies the bias it gives.
 
     A mismatch draw may leave a cell with one equilibrium only (``CellParams.rest_states_of``);
     it is simulated all the same. ``vl`` is each cell's armed state: V_L, or for a cell with
     no low state (``self_firing``: alone, it would switch by itself) the voltage of its law's
     peak, where that state vanished (its coupled neighbours may hold it there or not: the
-    simulation decides); ``vh`` of a cell with no high state is its V_L. Without mismatch the
-    five per-cell arrays are read-only broadcast views of one value each."""
+    simulation decides); ``vh`` of a cell with no high state is its V_L. Without mismatch and
+    corner bias (``uniform``) the five per-cell arrays are read-only broadcast views of one
+    value each; with the corner bias alone the bias and states are per cell."""
 
     ib: np.ndarray
     vl: np.ndarray
@@ -124,24 +129,32 @@ class CellArrays:
     diag_scale: tuple | None = None
     c_scale: np.ndarray | None = None
     self_firing: np.ndarray | None = None  # (H, W) bool: no low state; None: no such cell
+    bias_scale: np.ndarray | None = None  # (H, W) corner bias factors; None: I_B everywhere
+    uniform: bool = False  # every cell the nominal one (broadcast views)
 
     @classmethod
-    def of(cls, spec, shape):
+    def of(cls, spec, free):
+        shape = np.shape(free)
         cap = None if spec.terrain is None else spec.terrain.factor
-        if not spec.mismatched:
-            # one value for every cell: a read-only broadcast view, no array per cell
-            full = lambda v: np.broadcast_to(np.asarray(v), shape)  # noqa: E731
+        corner = bias_scale(free, spec.corner_bias)
+        # one value for every cell: a read-only broadcast view, no array per cell
+        full = lambda v: np.broadcast_to(np.asarray(v), shape)  # noqa: E731
+        if not spec.mismatched and corner is None:
             return cls(full(spec.ib), full(spec.vl), full(spec.vh), full(1.0), full(0.0), None,
-                       c_scale=cap)
+                       c_scale=cap, uniform=True)
+        if not spec.mismatched:
+            ib = spec.ib * corner
+            vl, vh = spec.params.stable_states_of(ib)
+            return cls(ib, vl, vh, full(1.0), full(0.0), None, c_scale=cap, bias_scale=corner)
         d = spec.mismatch.draw(shape)
-        ib = spec.ib * d.ib_scale
+        ib = spec.ib * d.ib_scale * (1.0 if corner is None else corner)
         vl, vh = spec.params.rest_states_of(ib, d.j_scale, d.v_shift)
         fires = np.isnan(vl)
         vl = np.where(fires, spec.params.peak[0] + d.v_shift, vl)
         vh = np.where(np.isnan(vh), vl, vh)
         diag = spec.mismatch.draw_diagonal(shape) if spec.neighbours == 8 else None
         return cls(ib, vl, vh, d.j_scale, d.v_shift, (d.gh_scale, d.gv_scale), diag, cap,
-                   fires if fires.any() else None)
+                   fires if fires.any() else None, corner)
 
     @property
     def capacitance_factor(self):
@@ -175,11 +188,17 @@ def default_door_gain(neighbours, gates="resistor"):
     return DOOR_GAIN_8 if neighbours == 8 and gates == "resistor" else 1.0
 
 
+def default_corner_bias(neighbours, gates="resistor", params=None):
+    """The corner bias when none is given: ``CORNER_BIAS_4`` with 4 neighbours, resistor
+    gates and the default cell (``params`` None), 0 (no correction) otherwise."""
+    return CORNER_BIAS_4 if neighbours == 4 and gates == "resistor" and params is None else 0.0
+
+
 def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
-              cost_alpha=COST_ALPHA, door_gain=None, **kw):
+              cost_alpha=COST_ALPHA, door_gain=None, corner_bias=None, **kw):
     """Validate the target and resolve defaults (``params`` a path, a CellParams or None;
     ``k=None`` is the default k; ``cost`` a cost map, ``terrain.as_cost``; ``door_gain``
-    None: ``default_door_gain``).
+    None: ``default_door_gain``; ``corner_bias`` None: ``default_corner_bias``).
 
     The default TSTOP is the end of the stimulus plus TSTOP_MARGIN * t_p per BFS step for
     the target's eccentricity over free cells plus TSTOP_EXTRA steps, rounded up to
@@ -213,9 +232,12 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
         raise MapError(f"door gain must be positive, got {door_gain:g}")
     if door_gain != 1 and gates != "resistor":
         raise MapError("a door gain applies to resistor gates only")
+    if corner_bias is None:
+        corner_bias = default_corner_bias(kw.get("neighbours", 4), gates, params)
+    check_corner_bias(p, ib, corner_bias, mapdata.free)
     ecc = int(bfs_distances(mapdata.free, target).max())
     spec = CompileSpec(target, p, pfile, ib, vl, vh, eccentricity=ecc,
-                       door_gain=float(door_gain), **kw)
+                       door_gain=float(door_gain), corner_bias=float(corner_bias), **kw)
     if spec.gates != "resistor":
         mos_gates.check_spec(spec)
     if cost is not None:
@@ -229,6 +251,18 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
     if not tstop > spec.tstep:
         raise MapError(f"tstop ({tstop:g} s) must exceed tstep ({spec.tstep:g} s)")
     return replace(spec, tstop=float(tstop))
+
+
+def check_corner_bias(params, ib, factor, free):
+    """MapError unless ``factor`` is at least 0 and every cell of ``free`` stays bistable at
+    its corner bias."""
+    if not factor >= 0:
+        raise MapError(f"corner bias must not be negative, got {factor:g}")
+    scale = bias_scale(free, factor)
+    if scale is not None and len(params.equilibria(ib * scale.max())) != 3:
+        raise MapError(f"a cell with {int(round((scale.max() - 1) / factor))} notches is not "
+                       f"bistable at the corner bias {factor:g} (I_B = {ib * scale.max():.4g} A); "
+                       "give a smaller corner bias, or 0")
 
 
 def check_neighbours(n):
@@ -301,7 +335,7 @@ def compile_circuit(mapdata, spec):
     the flattened netlist."""
     h, w = mapdata.shape
     check_memory(map_bytes(mapdata.shape), f"the {h}x{w} array circuit")
-    cells = spec.cells(mapdata.shape)
+    cells = spec.cells(mapdata.free)
     nodes = GridNames("n{}_{}", (h, w))
     idx = np.arange(h * w, dtype=np.int64)
     ground = np.full(h * w, -1, dtype=np.int64)
@@ -403,7 +437,7 @@ def write_netlist(mapdata, spec, out):
     p = _params(spec)
     out.write(f".param ci={format_value(p['ci'])} ib={format_value(p['ib'])}\n\n")
     cols = [str(c) for c in range(w)]
-    cells = spec.cells(mapdata.shape)
+    cells = spec.cells(mapdata.free)
     # a cost map gives each instance its own capacitance cc (netlist/terrain.py)
     cap = None
     if cells.c_scale is not None:
@@ -421,6 +455,17 @@ def write_netlist(mapdata, spec, out):
         for r in range(h):
             out.write("".join([f"x{r}_{c} n{r}_{c} cell ibc={format_value(cells.ib[r, c])} "
                                f"{_law_values(names, cells.terms(terms, r, c))}{cc(r, c)}\n"
+                               for c in range(w)]))
+    elif cells.bias_scale is not None:  # the cells at obstacle corners pass their own bias
+        out.write(f".subckt cell n ibc={format_value(spec.ib)}{cc_param}\n"
+                  f"ci n 0 {cc_node}\nib 0 n {{ibc}}\n")
+        out.write(f"bj n 0 I={{{law_text(spec.params)}}}\n.ends cell\n\n")
+        out.write("* cells; those at obstacle corners with their corner bias\n")
+        ibc = value_text(cells.ib)
+        own = cells.bias_scale != 1
+        for r in range(h):
+            out.write("".join([f"x{r}_{c} n{r}_{c} cell" + (f" ibc={ibc[r, c]}" if own[r, c]
+                                                              else "") + f"{cc(r, c)}\n"
                                for c in range(w)]))
     else:
         out.write(f".subckt cell n{cc_param}\nci n 0 {cc_node}\nib 0 n {{ib}}\n")
@@ -533,6 +578,10 @@ def _header(mapdata, spec):
     if spec.door_gain != 1:
         lines.append(f"* doors (netlist/doors.py): the axis gates through each one-cell door "
                      f"{spec.door_gain:g} times as conductive")
+    if spec.corner_bias != 0:
+        lines.append(f"* corners (netlist/corners.py): each cell's bias I_B x (1 + "
+                     f"{spec.corner_bias:g} x its notches); a notch: two free axis neighbours "
+                     "whose diagonal cell is an obstacle")
     if spec.gates == "mos":
         lines += mos_gates.header_lines(spec)
     if spec.mismatched:

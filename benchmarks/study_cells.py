@@ -48,7 +48,7 @@ def main(argv=None):
         name, ib, sj, sv, sg, sib, sample = key
         m = maps.get(name) or maps.setdefault(name, load_map(os.path.join(args.maps, name)))
         mm = Mismatch(sigma_j=sj, sigma_v=sv, sigma_g=sg, sigma_ib=sib, seed=seed)
-        fires = make_spec(m, target, ib=ib, mismatch=mm).cells(m.shape).self_firing
+        fires = make_spec(m, target, ib=ib, mismatch=mm).cells(m.free).self_firing
         n = 0 if fires is None else int((fires & m.free).sum())
         counts = ", ".join(f"{k} {v}" for k, v in sorted(Counter(outcomes).items()))
         print(f"| {name} | {ib * 1e6:g} | {sj:g} | {sv * 1e3:g} | {sample} | "

@@ -578,7 +578,7 @@ def _header(mapdata, spec):
     if spec.door_gain != 1:
         lines.append(f"* doors (netlist/doors.py): the axis gates through each one-cell door "
                      f"{spec.door_gain:g} times as conductive")
-    if spec.corner_bias != 0:
+    if bias_scale(mapdata.free, spec.corner_bias) is not None:  # a map with obstacle corners
         lines.append(f"* corners (netlist/corners.py): each cell's bias I_B x (1 + "
                      f"{spec.corner_bias:g} x its notches); a notch: two free axis neighbours "
                      "whose diagonal cell is an obstacle")

@@ -44,12 +44,39 @@ def test_scanner_reproduces_the_engine_crossings_exactly():
 
 
 def test_only_changed_rows_are_addressed():
-    chip = Chip(OPEN6, [(0, 0)], reset="ideal")
+    chip = Chip(OPEN6, [(0, 0)], reset="ideal", corner_bias=0)
     assert chip.program(OPEN6) == 0
     moved = from_ascii("......\n......\n...#..\n......\n......\n......\n")
     assert chip.program(moved) == 2  # rh in row 2, rv between rows 1-2 and 2-3
     assert chip.program(moved) == 0
     assert chip.program(OPEN6) == 2
+    # with the corner bias the cells diagonal to the obstacle (rows 1 and 3) get theirs too
+    chip = Chip(OPEN6, [(0, 0)], reset="ideal")
+    assert chip.program(moved) == 3 and chip.program(moved) == 0
+    assert chip.program(OPEN6) == 3 and chip.uniform
+
+
+def test_the_corner_bias_is_reprogrammed_with_the_map():
+    room = from_ascii("......\n......\n.##...\n......\n....#.\n......\n")
+    fresh = Chip(room, [(0, 0)], reset="ideal")
+    notched = fresh.ib.reshape(6, 6)
+    assert notched[1, 0] == pytest.approx(fresh.spec.ib * 1.03)  # one corner: 2,1
+    assert notched[3, 3] == pytest.approx(fresh.spec.ib * 1.06)  # two: 2,2 and 4,4
+    assert notched[0, 0] == fresh.spec.ib
+    chip = Chip(OPEN6, [(0, 0)], reset="ideal")
+    assert chip.uniform and chip.ib == chip.spec.ib
+    chip.program(room)
+    np.testing.assert_array_equal(chip.ib, fresh.ib)
+    np.testing.assert_array_equal(chip.vl, fresh.vl)
+    waves = []
+    for c in (fresh, chip):  # the same bias sources: the same wave
+        c.arm()
+        waves.append(c.wave((0, 0), (5, 5)))
+    assert waves[1].winner == waves[0].winner
+    assert waves[1].t_cross == pytest.approx(waves[0].t_cross, rel=1e-9)
+    plain = Chip(room, [(0, 0)], reset="ideal", corner_bias=0)
+    plain.arm()
+    assert plain.wave((0, 0), (5, 5)).t_cross > waves[0].t_cross + 1e-9  # slower round corners
 
 
 def test_a_reprogrammed_wall_stops_the_wave():

@@ -24,7 +24,7 @@ FIRING_CHIP = dict(ib=23e-6, mismatch=Mismatch(sigma_j=0.1, seed=0))
 
 def self_firing(free, target, chip):
     m = from_free(free, "map")
-    c = make_spec(m, target, ib=chip["ib"], mismatch=chip["mismatch"]).cells(m.shape)
+    c = make_spec(m, target, ib=chip["ib"], mismatch=chip["mismatch"]).cells(m.free)
     return np.zeros(free.shape, bool) if c.self_firing is None else c.self_firing
 
 
@@ -41,7 +41,7 @@ def test_a_chip_with_a_self_firing_obstacle_cell_compiles_and_starts_it_at_its_p
     d = spec.mismatch.draw(m.shape)
     peak = spec.params.peak[0]
     assert c.ic["n2_0"] == pytest.approx(peak + d.v_shift[2, 0])
-    vl = spec.cells(m.shape).vl
+    vl = spec.cells(m.free).vl
     assert c.ic["n1_3"] == vl[1, 3] < peak
 
 

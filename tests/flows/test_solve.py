@@ -153,6 +153,40 @@ def test_one_wave_takes_the_axis_on_resistance():
     assert not cut.reached and cut.reason == "no path"
 
 
+# a random map (20 % obstacles, generator seed 13): from 4,4 the walk must pass the obstacle
+# at 8,4; the optimum (11 steps) goes east of it down column 5, past the corners at 9,6 and
+# 11,6, the nominal front round them is slower than the one down column 3 (13 steps)
+CORNERS = """\
+....#..#....#...
+.#........#..#..
+...#..#.....#...
+........#..#...#
+...#.#.....#...#
+................
+.......#........
+.........#......
+....#..##.....#.
+.#....#.###..#..
+.#.....#.......#
+......##..#.....
+.........#......
+#.#......#.#....
+..#.............
+......#.#....##.
+"""
+
+
+def test_the_corner_bias_makes_the_four_neighbour_walk_optimal_round_corners():
+    m = from_ascii(CORNERS, source="corners")
+    start, target = (4, 4), (14, 5)
+    (plain,) = solve_one_wave(m, [start], target, corner_bias=0)
+    assert plain.reached and plain.steps == 13 and plain.bfs_optimum == 11
+    one = solve([m], start, [target], mode="one-wave")  # the default: 3 % a notch
+    hard = solve([m], start, [target], mode="hardware")
+    assert one.steps == 11 and hard.path == one.path
+    assert one.path[4] == (7, 5)
+
+
 def test_start_equal_to_target_is_reached_in_zero_steps():
     m, _, target = load("bar")
     for mode in ("hardware", "one-wave"):

@@ -14,6 +14,7 @@ from cnnpath.netlist import expr
 from cnnpath.netlist.compile_map import (STIM_AMP, STIM_WIDTH, TSTOP_MARGIN, compile_map,
                                  estimate_tp, law_expr, law_terms, law_text, make_spec,
                                  write_map_netlist)
+from cnnpath.netlist.corners import CORNER_BIAS_4
 from cnnpath.netlist.couplings import program
 from cnnpath.netlist.errors import CnnpathError, MapError
 from cnnpath.netlist.flatten import flatten
@@ -49,13 +50,17 @@ def test_every_pixel_is_a_cell_including_obstacles():
     for r, col in np.ndindex(2, 2):
         n, x = f"n{r}_{col}", f"x{r}_{col}"
         assert names[f"c.{x}.ci"].nodes == (n, "0") and names[f"c.{x}.ci"].value == PARAMS.c_i
-        assert names[f"i.{x}.ib"].nodes == ("0", n) and names[f"i.{x}.ib"].value == PARAMS.ib
+        # 1,0 turns the obstacle's corner (one notch): its bias is I_B x (1 + CORNER_BIAS_4)
+        ib = PARAMS.ib * (1 + CORNER_BIAS_4 * ((r, col) == (1, 0)))
+        assert names[f"i.{x}.ib"].nodes == ("0", n) and names[f"i.{x}.ib"].value == ib
         assert names[f"b.{x}.bj"].nodes == (n, "0")
     stim = names["istim"]
     assert stim.nodes == ("0", "n0_0") and stim.wave.v2 == STIM_AMP and stim.wave.pw == STIM_WIDTH
     assert len(c.expanded().elements) == 4 * 3 + 4 + 1
-    vl = PARAMS.stable_states()[0]
-    assert c.ic == {f"n{r}_{col}": vl for r, col in np.ndindex(2, 2)}
+    vl = {(r, col): PARAMS.stable_states()[0] for r, col in np.ndindex(2, 2)}
+    vl[1, 0] = PARAMS.stable_states(PARAMS.ib * (1 + CORNER_BIAS_4))[0]  # its own bias's V_L
+    assert dict(c.ic.items()) == pytest.approx({f"n{r}_{col}": vl[r, col]
+                                                for r, col in np.ndindex(2, 2)}, abs=1e-12)
     assert c.tran.uic and c.options == {"method": "gear", "maxord": 1}
 
 
@@ -274,7 +279,7 @@ def test_clamp_starts_a_wave():
 def test_op_mode_starts_from_v_low():
     from cnnpath.mna import Simulator
 
-    c = compile_map(TINY, (0, 0), op=True, tstop=300e-9)
+    c = compile_map(TINY, (0, 0), op=True, tstop=300e-9, corner_bias=0)  # V_L the nominal one
     res = Simulator(c).tran(c.tran.tstep, c.tran.tstop, uic=False)
     vl, vh = PARAMS.stable_states()
     np.testing.assert_allclose(res.voltages[0], vl, atol=1e-6)

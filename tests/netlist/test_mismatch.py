@@ -16,6 +16,7 @@ from cnnpath.flows.cli import main as cli
 from cnnpath.flows.solve import solve
 from cnnpath.mna import Simulator, read_raw
 from cnnpath.netlist.compile_map import compile_map, law_expr, law_terms, write_map_netlist
+from cnnpath.netlist.corners import CORNER_BIAS_4, notches
 from cnnpath.netlist.errors import CnnpathError, MapError
 from cnnpath.netlist.flatten import flatten
 from cnnpath.netlist.maps import from_ascii, from_free
@@ -79,7 +80,8 @@ def test_each_cell_law_is_the_nominal_one_scaled_and_shifted():
         want = d.j_scale[r, col] * p.J(v - d.v_shift[r, col])
         assert np.allclose(PwlEvaluator(xs, ys)(v)[0], want, rtol=1e-9, atol=1e-15)
     ib = {e.name: e.value for e in c.expanded().elements if e.kind == "I" and e.name.endswith(".ib")}
-    assert set(ib.values()) == {p.ib}  # sigma_ib 0: every bias nominal
+    corner = p.ib * (1 + CORNER_BIAS_4 * notches(ROOMLET.free))  # sigma_ib 0: the nominal bias
+    assert ib == {f"i.x{r}_{col}.ib": corner[r, col] for r, col in np.ndindex(ROOMLET.shape)}
 
 
 def test_resting_states_solve_each_cell_law():
@@ -89,7 +91,7 @@ def test_resting_states_solve_each_cell_law():
     d = m.draw(ROOMLET.shape)
     for node, vl in list(c.ic.items())[:20]:
         r, col = map(int, node[1:].split("_"))
-        ib = p.ib * d.ib_scale[r, col]
+        ib = p.ib * (1 + CORNER_BIAS_4 * notches(ROOMLET.free)[r, col]) * d.ib_scale[r, col]
         assert d.j_scale[r, col] * p.J(vl - d.v_shift[r, col]) == pytest.approx(ib, rel=1e-9)
 
 
@@ -100,7 +102,7 @@ def test_a_cell_that_is_no_longer_bistable_is_compiled_from_its_peak():
     m = Mismatch(sigma_j=0.3, seed=1)
     with pytest.raises(CnnpathError, match=r"cell \d+,\d+ is not bistable"):
         p.stable_states_of(p.ib, m.draw(ROOMLET.shape).j_scale)
-    c = compile_map(ROOMLET, (0, 0), mismatch=m)
+    c = compile_map(ROOMLET, (0, 0), mismatch=m, corner_bias=0)  # every bias I_B
     d = m.draw(ROOMLET.shape)
     fires = p.ib / d.j_scale >= p.peak[1]
     assert fires.any() and (~fires).any()

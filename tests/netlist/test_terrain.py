@@ -80,7 +80,7 @@ def test_no_refusal_near_pinning_the_stretch_holds_at_any_bias():
     m = from_ascii("......\n......\n", source="m")
     spec = make_spec(m, (0, 0), cost=np.ones(m.shape), ib=19e-6, cost_alpha=3.0)
     assert spec.terrain.max_factor == 4.0
-    assert spec.cells(m.shape).c_scale.min() == 4.0
+    assert spec.cells(m.free).c_scale.min() == 4.0
 
 
 @pytest.mark.parametrize("cost, message", [

@@ -109,11 +109,14 @@ def kind_of(row):
 
 
 def label(run):
-    """A run's chip: neighbours, tie window, the bias when not the nominal, and with 8
-    neighbours the door gain (when the run names one) and the diagonal delay."""
+    """A run's chip: neighbours, tie window, the bias when not the nominal, with 4 neighbours
+    the corner bias (when the run names one), and with 8 the door gain (when the run names
+    one) and the diagonal delay."""
     opts = run.get("options") or {}
-    ib, gain = opts.get("ib"), opts.get("door_gain")
+    ib, gain, corner = opts.get("ib"), opts.get("door_gain"), opts.get("corner_bias")
     extra = ""
+    if run["neighbours"] == 4 and corner is not None:
+        extra = f", corner bias {corner * 100:g} % a notch" if corner else ", no corner bias"
     if run["neighbours"] == 8:
         extra = (f", doors x{gain:g}" if gain is not None else ", no door gain") + \
             f", diagonal delay {opts['timing']['diag_delay'] * 1e9:g} ns"
@@ -160,7 +163,8 @@ def main():
     ap.add_argument("--seed", type=int, default=101, help="first map seed for --make")
     ap.add_argument("--maps", type=int, default=1, help="maps per kind and side for --make")
     ap.add_argument("--run", metavar="DIR", type=Path, help="run cnnpath bench on DIR")
-    ap.add_argument("--neighbours", default="4,8", help="neighbour counts for --run")
+    ap.add_argument("--neighbours", default="4,8", help="neighbour counts for --run "
+                    "(and the runs --table-from shows)")
     ap.add_argument("--windows", default="6n,0", help="tie windows for --run")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--options", default="", help="more `bench run` options for --run")
@@ -179,8 +183,10 @@ def main():
     if a.dump:
         dump([Path(f) for f in a.dump.split(",")], a.json)
     if a.table_from:
+        shown = {int(s) for s in a.neighbours.split(",")}
         table({"runs": [run for f in a.table_from.split(",")
-                        for run in json.loads(Path(f).read_text())["runs"]]})
+                        for run in json.loads(Path(f).read_text())["runs"]
+                        if run["neighbours"] in shown]})
 
 
 if __name__ == "__main__":

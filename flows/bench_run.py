@@ -146,7 +146,7 @@ def run_instance(row, free, options):
                     timing=Timing(**options["timing"]), mismatch=mismatch, neighbours=n,
                     diag_ron=options["diag_ron"], gates=options["gates"] or None,
                     door_gain=options.get("door_gain"),
-                    corner_bias=options.get("corner_bias", 0.0))
+                    corner_bias=options.get("corner_bias"))
         planned, out["planner_time"] = plan(mapdata.free, start, target, n)
         optimal = res.bfs_optimum if n == 4 else row["scen_optimal"]
         out.update(optimal=optimal, length=res.length, steps=res.steps,
@@ -180,7 +180,7 @@ def run_bench(scen_paths, db_path, options, every=None, count=None, maps_dir=Non
     """Run every selected instance not yet in the results file; return (run, total,
     too_large) counts. ``options``: plain solve keywords (``mode``, ``neighbours``, ``ib``,
     ``params``, ``reset``, ``timing``, ``mismatch``, ``diag_ron``, ``gates``, with 8
-    neighbours ``door_gain``, with 4 ``corner_bias``: absent, 0, a file from before it)."""
+    neighbours ``door_gain``, with 4 ``corner_bias``; absent: the defaults)."""
     rows, maps = load_instances(scen_paths, every, count, maps_dir)
     if client is None and scheduler:
         check_scheduler(scheduler)  # a bad address is refused before the file is made

@@ -148,8 +148,9 @@ def compile_map(map: MapLike, target: CellLike, *, params: ParamsLike = None,
     ``neighbours`` 4 or 8 (diagonal gates of on-resistance ``diag_ron``, docs/diagonal.md),
     ``gates`` ``"resistor"`` or ``"mos"`` (NMOS pass gates driven at ``vgate`` V, their
     ``.model`` card from the file ``gate_model``, docs/mos-gates.md), ``corner_bias`` each
-    cell's bias factor per obstacle corner it turns (None: 0.03 with 4 neighbours, resistor
-    gates and the default cell, else 0; 0: I_B everywhere; docs/compiler.md).
+    cell's bias factor per notch, an obstacle corner between two free axis neighbours
+    (None: 0.03 with 4 neighbours, resistor gates and the default cell at its 21 uA, else 0;
+    0: I_B everywhere; docs/compiler.md).
     ``write_netlist`` gives its SPICE text."""
     from cnnpath.netlist.compile_map import compile_map as compile_array
 

@@ -73,7 +73,7 @@ def run_cmd(scen_files, output, every, count, mode, maps_dir, max_side, workers,
     if neighbours == 8:  # the resolved door gain named too
         options["door_gain"] = default_door_gain(8, kind)
     else:  # and the corner bias: a 4-neighbour file of the chip before it is not resumed
-        options["corner_bias"] = default_corner_bias(4, kind, params_file)
+        options["corner_bias"] = default_corner_bias(4, kind, params_file, ib)
     source = click.get_current_context().get_parameter_source("diag_delay")
     if neighbours == 4 and source == ParameterSource.DEFAULT:
         # the delay acts with 8 neighbours only; 4-neighbour runs keep recording the default

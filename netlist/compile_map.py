@@ -188,10 +188,14 @@ def default_door_gain(neighbours, gates="resistor"):
     return DOOR_GAIN_8 if neighbours == 8 and gates == "resistor" else 1.0
 
 
-def default_corner_bias(neighbours, gates="resistor", params=None):
+def default_corner_bias(neighbours, gates="resistor", params=None, ib=None):
     """The corner bias when none is given: ``CORNER_BIAS_4`` with 4 neighbours, resistor
-    gates and the default cell (``params`` None), 0 (no correction) otherwise."""
-    return CORNER_BIAS_4 if neighbours == 4 and gates == "resistor" and params is None else 0.0
+    gates and the default cell (``params`` None) at its own bias (``ib`` None or that bias:
+    where it was chosen; near J_P a corner cell biased higher has no low state), 0 (no
+    correction) otherwise."""
+    if neighbours != 4 or gates != "resistor" or params is not None:
+        return 0.0
+    return CORNER_BIAS_4 if ib is None or float(ib) == load_params().ib else 0.0
 
 
 def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
@@ -233,7 +237,7 @@ def make_spec(mapdata, target, params=None, ib=None, tstop=None, cost=None,
     if door_gain != 1 and gates != "resistor":
         raise MapError("a door gain applies to resistor gates only")
     if corner_bias is None:
-        corner_bias = default_corner_bias(kw.get("neighbours", 4), gates, params)
+        corner_bias = default_corner_bias(kw.get("neighbours", 4), gates, params, ib)
     check_corner_bias(p, ib, corner_bias, mapdata.free)
     ecc = int(bfs_distances(mapdata.free, target).max())
     spec = CompileSpec(target, p, pfile, ib, vl, vh, eccentricity=ecc,

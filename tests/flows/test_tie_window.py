@@ -93,10 +93,12 @@ def test_near_ties_no_longer_lengthen_the_path(m, start, target, n, old):
     opt = shortest(m, start, target, n)
     ib = 21e-6  # the waves of docs/path-quality.md (at 22 uA, the 8-neighbour default, the
     # first seen is already optimal here)
+    # without the 4-neighbour corner bias (netlist/corners.py): with it the first seen is
+    # optimal here too
     first = solve(m, start, [target], mode="one-wave", neighbours=n, ib=ib,
-                  timing=Timing(tie_window=0.0))
+                  timing=Timing(tie_window=0.0), corner_bias=0)
     assert first.reached and first.length == pytest.approx(old) and old > opt + 0.5
-    res = solve(m, start, [target], mode="one-wave", neighbours=n, ib=ib)
+    res = solve(m, start, [target], mode="one-wave", neighbours=n, ib=ib, corner_bias=0)
     assert res.reached and res.length == pytest.approx(opt)
     window = TIE_WINDOW_8 if n == 8 else TIE_WINDOW
     assert window > 0

@@ -70,6 +70,9 @@ def test_the_defaults_and_the_refusals():
     assert make_spec(WALLS, (0, 0), neighbours=8).corner_bias == 0
     assert make_spec(WALLS, (0, 0), gates="mos").corner_bias == 0
     assert make_spec(WALLS, (0, 0), params=PARAMS).corner_bias == 0  # a given cell model
+    assert make_spec(WALLS, (0, 0), ib=21e-6).corner_bias == CORNER_BIAS_4  # the cell's bias
+    assert make_spec(WALLS, (0, 0), ib=22e-6).corner_bias == 0  # chosen at 21 uA only
+    assert make_spec(WALLS, (0, 0), ib=22e-6, corner_bias=0.03).corner_bias == 0.03
     eight = compile_map(WALLS, (0, 0), neighbours=8)
     np.testing.assert_array_equal(biases(eight, WALLS.shape), 22e-6)
     with pytest.raises(MapError, match="must not be negative"):

@@ -41,19 +41,10 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from path_rules import BOUND, KINDS, full_wave, instances, optima  # noqa: E402
 from path_variants import evaluate, parse_rule, tp_of  # noqa: E402
 
+from cnnpath.netlist.corners import notches  # noqa: E402
 from cnnpath.netlist.mismatch import Draws  # noqa: E402
 
 SIDES = (24, 32)
-
-
-def notches(free):
-    """(H, W) int: each free cell's notches (0 to 4; the array's edge is an obstacle)."""
-    fr = np.asarray(free, dtype=bool)
-    h, w = fr.shape
-    p = np.pad(fr, 1, constant_values=False)
-    at = lambda dr, dc: p[1 + dr:1 + dr + h, 1 + dc:1 + dc + w]  # noqa: E731
-    return sum((fr & at(dr, 0) & at(0, dc) & ~at(dr, dc)).astype(int)
-               for dr in (-1, 1) for dc in (-1, 1))
 
 
 def notch_gates(free, gain):
@@ -109,8 +100,9 @@ def parse_variant(text):
 def wave(free, target, variant, n=8):
     """Every cell's first V_W crossing (s; nan = never) of one wave from ``target``."""
     kind, value = variant
+    # the variants on the chip without the compiler's corner bias: "none" is the plain chip
     return full_wave(free, target, n, mismatch=None if kind == "none" else
-                     Calibrated(free, kind, value))
+                     Calibrated(free, kind, value), corner_bias=0)
 
 
 def waves(cache, variant, text, seeds, n=8):

@@ -42,14 +42,15 @@ from path_bench import KINDS, kind_map  # noqa: E402
 RULES = ((3e-9, 0.0), (3e-9, 4e-9), (3e-9, 6e-9), (3e-9, 10e-9), (0.0, 6e-9), (0.0, 0.0))
 
 
-def full_wave(free, target, n, ib=None, mismatch=None):
+def full_wave(free, target, n, ib=None, mismatch=None, corner_bias=None):
     """Every cell's first V_W crossing (s; nan = never) of one wave from ``target`` (bias
-    ``ib``, None: the nominal; ``mismatch`` a ``Mismatch`` or None)."""
+    ``ib``, None: the nominal; ``mismatch`` a ``Mismatch`` or None; ``corner_bias`` None:
+    the compiler's default)."""
     from cnnpath.flows.controller import Chip, Quiet
     from cnnpath.netlist.maps import from_free
 
     chip = Chip(from_free(free, "<bench>"), [target], ib=ib, reset="ideal", neighbours=n,
-                mismatch=mismatch)
+                mismatch=mismatch, corner_bias=corner_bias)
     chip.arm()
     quiet = Quiet(chip.x, chip.stim_end)
     res = chip._run(target, quiet.update, crossing_level=chip.vw)

@@ -242,8 +242,10 @@ def test_moving_obstacles_compose_with(name):
     assert res.reached and all(WALL.free[c] for c in res.path)
     eight = "neighbours" in MOVING[name]
     # only the rows of the gates the wall changes (with 8 neighbours also row 3, whose axis
-    # gates gain the mirror conductance along the wall)
-    assert [it.rows_written for it in res.per_iteration][1] == (3 if eight else 2)
+    # gates gain the mirror conductance along the wall; with 4 neighbours and resistor gates
+    # also row 3's bias, the corner bias of 3,4 beside the wall's end: netlist/corners.py)
+    corner = name.startswith("resistor")
+    assert [it.rows_written for it in res.per_iteration][1] == (3 if eight or corner else 2)
     if eight:
         assert res.length <= 5 + 2 * 4  # a diagonal or more round the wall's end
     else:

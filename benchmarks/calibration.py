@@ -3,6 +3,7 @@
 
     python3 benchmarks/calibration.py --cache DIR --seeds 1,2 [--neighbours 8] --json FILE
     python3 benchmarks/calibration.py --table-from FILE[,FILE...]
+    python3 benchmarks/calibration.py --held docs/data/path-bench-7401-d25.json --variants none,squeeze=0.5
 
 A notch of a free cell is a right angle of two free axis neighbours whose diagonal between
 them is an obstacle: a front reaching the cell from one of them must turn round that
@@ -11,10 +12,21 @@ the wave's time per cell of the octile optimum by a cell's notch count. Variants
 
 * ``none``: the chip as it is;
 * ``gates=G``: the two axis gates of every notch ``G`` times as conductive;
-* ``bias=B``: each cell's bias times 1 + ``B`` per notch.
+* ``bias=B``: each cell's bias times 1 + ``B`` per notch;
+* ``reach=G``: the gates of each cell beyond a door to its other neighbours ``G`` times as
+  conductive;
 
-Both through the per-gate and per-cell factors a mismatch draw would set (every other
-deviation 1; the doors' own gate factor multiplies). ``--neighbours`` 8 (or 4) at the default
+all through the per-gate and per-cell factors a mismatch draw would set (every other
+deviation 1; the doors' own gate factor multiplies); and, through the compiler
+("Squeezed diagonals, the door test and the diagonal R_on"):
+
+* ``squeeze=S``: the diagonal gates squeezed past one obstacle's corner (``squeezed``) on at
+  ``S`` / R_on,d instead of open;
+* ``doorrun=R``: the door test with ``R`` obstacle cells each way along the wall (2 now);
+* ``diagron=OHM``: the diagonal gates' on-resistance (100k now).
+
+``--held FILE`` walks the 8-neighbour instances over the bound of a path_bench.py dump
+(``held``). ``--neighbours`` 8 (or 4) at the default
 bias, benchmarks/path_rules.py's maps and targets of ``--seeds`` (sides 24 and 32, two targets
 per map), one full wave per map, target and variant, kept in ``DIR/<variant>-<seeds>.pkl``
 (``DIR/n4-...`` with 4 neighbours); the paths of the same 25 starts per wave read with the
@@ -25,6 +37,7 @@ bound and the mean / worst per map kind.
 """
 
 import argparse
+import contextlib
 import json
 import math
 import pickle
@@ -38,10 +51,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from path_rules import BOUND, KINDS, full_wave, instances, optima  # noqa: E402
+from path_rules import (BOUND, KINDS, bench_instance, full_wave, instances, optima,  # noqa: E402
+                        over_runs)
 from path_variants import evaluate, parse_rule, tp_of  # noqa: E402
 
 from cnnpath.netlist.mismatch import Draws  # noqa: E402
+from cnnpath.netlist.units import parse_value  # noqa: E402
 
 SIDES = (24, 32)
 
@@ -71,6 +86,28 @@ def notch_gates(free, gain):
     return gh, gv
 
 
+def beyond_doors(free, gain):
+    """(gh, gv, sd, sa): factor ``gain`` on the gates of each cell beyond a door (either side,
+    netlist/doors.py) to its neighbours other than the door cell, 1 elsewhere."""
+    from cnnpath.netlist.doors import doors
+
+    fr = np.asarray(free, dtype=bool)
+    h, w = fr.shape
+    gh, gv = np.ones((h, w - 1)), np.ones((h - 1, w))
+    sd, sa = np.ones((h - 1, w - 1)), np.ones((h - 1, w - 1))
+    ns, ew = doors(fr)
+    cells = [((r + d, c), (r, c)) for r, c in np.argwhere(ns) for d in (-1, 1)]
+    cells += [((r, c + d), (r, c)) for r, c in np.argwhere(ew) for d in (-1, 1)]
+    for (r, c), door in cells:
+        for arr, i, j, other in ((gh, r, c - 1, (r, c - 1)), (gh, r, c, (r, c + 1)),
+                                 (gv, r - 1, c, (r - 1, c)), (gv, r, c, (r + 1, c)),
+                                 (sd, r - 1, c - 1, None), (sd, r, c, None),
+                                 (sa, r - 1, c, None), (sa, r, c - 1, None)):
+            if other != door and 0 <= i < arr.shape[0] and 0 <= j < arr.shape[1]:
+                arr[i, j] = gain
+    return gh, gv, sd, sa
+
+
 class Calibrated:
     """Duck-typed ``Mismatch``: the variant's gate and bias factors, every other deviation 1."""
 
@@ -90,25 +127,85 @@ class Calibrated:
             gh, gv = notch_gates(self.free, self.value)
         elif self.kind == "bias":
             ib = 1.0 + self.value * notches(self.free)
+        elif self.kind == "reach":
+            gh, gv = beyond_doors(self.free, self.value)[:2]
         return Draws(one, np.zeros(shape), ib, gh, gv)
 
     def draw_diagonal(self, shape):
+        if self.kind == "reach":
+            return beyond_doors(self.free, self.value)[2:]
         return np.ones((shape[0] - 1, shape[1] - 1)), np.ones((shape[0] - 1, shape[1] - 1))
 
 
+def squeezed(free):
+    """(sd, sa) (H-1, W-1) bool: the diagonal gates (``rd``, ``ra``) between two free cells
+    whose 2x2 block has exactly one obstacle, beside the gate (a diagonal squeezed past an
+    obstacle's corner; two obstacles there are a diagonal wall)."""
+    fr = np.asarray(free, dtype=bool)
+    a, b, c, d = fr[:-1, :-1], fr[:-1, 1:], fr[1:, :-1], fr[1:, 1:]
+    return a & d & (b ^ c), b & c & (a ^ d)
+
+
+@contextlib.contextmanager
+def squeeze_gates(free, gain):
+    """The compiler's diagonal gates, the squeezed ones (``squeezed``) on at ``gain`` times
+    the diagonal on-conductance."""
+    from cnnpath.flows import controller
+    from cnnpath.netlist import compile_map
+
+    plain = compile_map.diagonal_gates
+    sd, sa = squeezed(free)
+
+    def patched(mapdata, spec, cells):
+        rd, ra = plain(mapdata, spec, cells)
+        on = spec.diag_ron / gain
+        return np.where(sd, on, rd), np.where(sa, on, ra)
+
+    compile_map.diagonal_gates = controller.diagonal_gates = patched
+    try:
+        yield
+    finally:
+        compile_map.diagonal_gates = controller.diagonal_gates = plain
+
+
+@contextlib.contextmanager
+def door_run(run):
+    """The compiler's door test (netlist/doors.py) with ``run`` obstacle cells each way."""
+    from cnnpath.netlist import doors
+
+    plain = doors.DOOR_RUN
+    doors.DOOR_RUN = int(run)
+    try:
+        yield
+    finally:
+        doors.DOOR_RUN = plain
+
+
+VARIANTS = ("gates", "bias", "squeeze", "doorrun", "diagron", "reach")
+
+
 def parse_variant(text):
-    """``none``, ``gates=G`` or ``bias=B`` -> (kind, value)."""
+    """``none`` or ``KIND=VALUE`` (``VARIANTS``) -> (kind, value)."""
     if text == "none":
         return ("none", 0.0)
     kind, _, value = text.partition("=")
-    if kind not in ("gates", "bias") or not value:
-        sys.exit(f"unknown variant {text!r} (none, gates=G, bias=B)")
-    return (kind, float(value))
+    if kind not in VARIANTS or not value:
+        sys.exit(f"unknown variant {text!r} (none, gates=G, bias=B, squeeze=S, doorrun=R, "
+                 "diagron=OHM, reach=G)")
+    return (kind, float(parse_value(value)))
 
 
 def wave(free, target, variant, n=8):
     """Every cell's first V_W crossing (s; nan = never) of one wave from ``target``."""
     kind, value = variant
+    if kind == "squeeze":
+        with squeeze_gates(free, value):
+            return full_wave(free, target, n)
+    if kind == "doorrun":
+        with door_run(value):
+            return full_wave(free, target, n)
+    if kind == "diagron":
+        return full_wave(free, target, n, diag_ron=value)
     return full_wave(free, target, n, mismatch=None if kind == "none" else
                      Calibrated(free, kind, value))
 
@@ -211,6 +308,54 @@ def table(docs):
     return "\n".join(out)
 
 
+def held(files, seed, variants, rule):
+    """The 8-neighbour instances of `path_bench.py --dump` files (maps of ``--make --seed
+    SEED``) over the 8.24 % bound, each walked with ``rule`` on one full wave per variant:
+    lines of the instance, its excess in the file, and per variant ``walk_line``."""
+    for f, _, rows in over_runs(files):
+        for r in rows:
+            free, start, target = bench_instance(r, seed)
+            opt = optima(free, target, 8)
+            print(f"* {r['map']} #{r['index']}: {start[0]},{start[1]} to "
+                  f"{target[0]},{target[1]}, optimum {opt[start]:.2f}, "
+                  f"{r['excess'] * 100:.2f} % in {Path(f).name}")
+            for text in variants:
+                cross = wave(free, target, parse_variant(text))
+                print(f"    {text}: {walk_line(cross, free, start, target, opt, rule)}")
+
+
+def walk_line(cross, free, start, target, opt, rule):
+    """One walk's excess, its moves off an optimum and, at the first of them, the crossing
+    time (ns) of each neighbour whose move begins a shortest path and of the one taken, each
+    with its optimum to the target and the front's ns per cell of it."""
+    from path_variants import walk
+
+    from cnnpath.flows.controller import neighbours
+    from cnnpath.flows.solve import path_length
+
+    path, ok = walk(cross, start, target, 8, free, rule, None)
+    e = max(path_length(path) / opt[start] - 1, 0.0) if ok else math.inf
+    wrong = [k for k in range(len(path) - 1) if not on_optimum(opt, path[k], path[k + 1])]
+    line = f"{e * 100:.2f} %, {len(wrong)} moves off an optimum"
+    if not wrong:
+        return line
+
+    def at(c):
+        t = cross[c] * 1e9
+        return f"{c[0]},{c[1]} at {t:.1f} ns, {opt[c]:.2f} cells: {t / opt[c]:.2f} ns/cell"
+
+    rc, took = path[wrong[0]], path[wrong[0] + 1]
+    best = [c for c in neighbours(rc, free.shape, 8, free)[0] if on_optimum(opt, rc, c)]
+    return (line + f"; the first at {rc[0]},{rc[1]} (move {wrong[0] + 1}): optimal "
+            + "; ".join(at(c) for c in best) + f"; taken {at(took)}")
+
+
+def on_optimum(opt, a, b):
+    """Whether the move a -> b begins a shortest path from a (``opt``: lengths to the target)."""
+    d = math.sqrt(2) if a[0] != b[0] and a[1] != b[1] else 1.0
+    return abs(opt[b] + d - opt[a]) < 1e-6
+
+
 def main():
     from cnnpath.flows.controller import DIAG_DELAY, TIE_WINDOW, TIE_WINDOW_8
 
@@ -223,9 +368,16 @@ def main():
                     "tabulated too (comma-separated; default: every variant)")
     ap.add_argument("--json")
     ap.add_argument("--table-from")
+    ap.add_argument("--held", help="path_bench.py --dump files (FILE,FILE...): their "
+                    "8-neighbour instances over the bound, walked per variant")
+    ap.add_argument("--held-seed", type=int, default=7401, help="their --make --seed")
     a = ap.parse_args()
     if a.table_from:
         print(table([json.loads(Path(f).read_text()) for f in a.table_from.split(",")]))
+        return
+    if a.held:
+        held(a.held.split(","), a.held_seed, a.variants.split(","),
+             parse_rule(f"{DIAG_DELAY!r},{TIE_WINDOW_8!r}"))
         return
     if a.cache is None:
         sys.exit("give --cache DIR (or --table-from FILE)")

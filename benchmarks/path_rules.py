@@ -42,14 +42,16 @@ from path_bench import KINDS, kind_map  # noqa: E402
 RULES = ((3e-9, 0.0), (3e-9, 4e-9), (3e-9, 6e-9), (3e-9, 10e-9), (0.0, 6e-9), (0.0, 0.0))
 
 
-def full_wave(free, target, n, ib=None, mismatch=None):
+def full_wave(free, target, n, ib=None, mismatch=None, diag_ron=None):
     """Every cell's first V_W crossing (s; nan = never) of one wave from ``target`` (bias
-    ``ib``, None: the nominal; ``mismatch`` a ``Mismatch`` or None)."""
+    ``ib``, None: the nominal; ``mismatch`` a ``Mismatch`` or None; ``diag_ron`` the
+    diagonal gates' on-resistance, None: the default)."""
     from cnnpath.flows.controller import Chip, Quiet
+    from cnnpath.netlist.couplings import DIAG_RON
     from cnnpath.netlist.maps import from_free
 
     chip = Chip(from_free(free, "<bench>"), [target], ib=ib, reset="ideal", neighbours=n,
-                mismatch=mismatch)
+                mismatch=mismatch, diag_ron=DIAG_RON if diag_ron is None else diag_ron)
     chip.arm()
     quiet = Quiet(chip.x, chip.stim_end)
     res = chip._run(target, quiet.update, crossing_level=chip.vw)
@@ -218,6 +220,24 @@ def show(spec, target, start, n, ib=None):
 BOUND = math.sqrt(4 - 2 * math.sqrt(2)) - 1  # octile / Euclidean at 22.5 degrees, less 1
 
 
+def over_runs(files):
+    """(file, run, rows): each 8-neighbour run of `path_bench.py --dump` files with its
+    reached instances longer than the optimum by more than ``BOUND``, longest first."""
+    for f in files:
+        for run in json.loads(Path(f).read_text())["runs"]:
+            if run["neighbours"] == 8:
+                yield f, run, sorted((r for r in run["rows"] if r["reached"] and
+                                      r["excess"] > BOUND), key=lambda r: -r["excess"])
+
+
+def bench_instance(row, seed):
+    """(free, start, target) of one row of a `path_bench.py --dump` file whose maps were made
+    with ``--make --seed SEED``."""
+    kind, side, j = row["map"].removesuffix(".map").split("-")
+    free = kind_map(kind, int(side), seed + KINDS.index(kind) + len(KINDS) * int(j))
+    return free, (row["start_row"], row["start_col"]), (row["target_row"], row["target_col"])
+
+
 def over_bound(files, seed, windows):
     """The 8-neighbour instances of `path_bench.py --dump` files (maps of ``--make --seed
     SEED``) longer than the optimum by more than ``BOUND``, each read again from one full
@@ -226,32 +246,24 @@ def over_bound(files, seed, windows):
     from cnnpath.flows.controller import DIAG_DELAY
     from cnnpath.flows.solve import path_length, read_path
 
-    for f in files:
-        for run in json.loads(Path(f).read_text())["runs"]:
-            if run["neighbours"] != 8:
-                continue
-            opts = run.get("options") or {}
-            delay = opts.get("timing", {}).get("diag_delay", DIAG_DELAY)
-            rows = sorted((r for r in run["rows"] if r["reached"] and r["excess"] > BOUND),
-                          key=lambda r: -r["excess"])
-            print(f"\n{f}, window {run['tie_window']}: {len(rows)} of {len(run['rows'])} "
-                  f"instances over {BOUND * 100:.2f} % (excess with windows "
-                  f"{', '.join(f'{w * 1e9:g}' for w in windows)} ns):\n")
-            for r in rows:
-                kind, side, j = r["map"].removesuffix(".map").split("-")
-                free = kind_map(kind, int(side), seed + KINDS.index(kind) + len(KINDS) * int(j))
-                start, target = (r["start_row"], r["start_col"]), (r["target_row"],
-                                                                   r["target_col"])
-                cross = full_wave(free, target, 8)
-                got = []
-                for w in windows:
-                    path, _, ok = read_path(cross, start, target, 1e-9, None, 8, free,
-                                            delay, w)
-                    got.append(f"{max(path_length(path) / r['optimal'] - 1, 0) * 100:.2f}"
-                               if ok else "not reached")
-                print(f"* {r['map']} #{r['index']}: {start[0]},{start[1]} to "
-                      f"{target[0]},{target[1]}: {r['excess'] * 100:.2f} %; "
-                      f"{' / '.join(got)} %")
+    for f, run, rows in over_runs(files):
+        opts = run.get("options") or {}
+        delay = opts.get("timing", {}).get("diag_delay", DIAG_DELAY)
+        print(f"\n{f}, window {run['tie_window']}: {len(rows)} of {len(run['rows'])} "
+              f"instances over {BOUND * 100:.2f} % (excess with windows "
+              f"{', '.join(f'{w * 1e9:g}' for w in windows)} ns):\n")
+        for r in rows:
+            free, start, target = bench_instance(r, seed)
+            cross = full_wave(free, target, 8)
+            got = []
+            for w in windows:
+                path, _, ok = read_path(cross, start, target, 1e-9, None, 8, free,
+                                        delay, w)
+                got.append(f"{max(path_length(path) / r['optimal'] - 1, 0) * 100:.2f}"
+                           if ok else "not reached")
+            print(f"* {r['map']} #{r['index']}: {start[0]},{start[1]} to "
+                  f"{target[0]},{target[1]}: {r['excess'] * 100:.2f} %; "
+                  f"{' / '.join(got)} %")
 
 
 OPERATING = ({}, {"ib": 22e-6}, {"ib": 23e-6}, {"diag_ron": 200e3}, {"diag_ron": 400e3})

@@ -197,6 +197,7 @@ class LatentPoints:
         self.live = np.ones(n, bool)
         self.live_idx = every
         self._live_buf = every  # the array live_idx starts (``_extended``)
+        self._sorted = True  # live_idx ascending (``_in_order``)
         self._clear_rest()
         self.xmin = float(np.abs(x0).min(initial=np.inf))  # a lower bound of min |x|, kept
         self.moved = np.zeros(n, bool)  # unknowns moved at the current point
@@ -230,6 +231,7 @@ class LatentPoints:
         new = np.flatnonzero(~self.live)
         self.live[:] = True
         self.live_idx = self._live_buf = np.arange(self.n)
+        self._sorted = True
         self._clear_rest()
         return new
 
@@ -238,15 +240,28 @@ class LatentPoints:
         new = rows[~self.live[rows]]
         if new.size:
             self.live[new] = True
-            # (appended: keeping them sorted cost 30 to 140 us a wake, more than the
-            # passes gained from the order)
+            # (appended: keeping them sorted cost 30 to 140 us a wake; ``_in_order`` sorts
+            # them once a point)
             self.live_idx = self._extended(new)
+            self._sorted = False
         return new
+
+    def _in_order(self):
+        """Sort the live rows in place when wakes appended some (``_wake``): the passes
+        then walk each whole-array vector upwards. Appended, they made runs of a few dozen
+        ascending rows each spanning the array, and the first iteration's pass cost about
+        100 ns a row on a 512 x 512 array against 59 ns sorted (docs/engine.md). The order
+        changes no number: each row is formed on its own, the maxima and minima taken over
+        them are the same, and the front's sources make the same active set."""
+        if not self._sorted:
+            self.live_idx.sort(kind="stable")  # (ascending runs: timsort merges them)
+            self._sorted = True
 
     def _extended(self, new):
         """``live_idx`` followed by ``new``: written after it into the array it starts when
-        that has room (a view taken of the live rows before keeps its rows: live_idx only
-        grows within one array), else into a new one with room for as many again."""
+        that has room (a view taken of the live rows before keeps its rows: within a point
+        live_idx only grows, ``_in_order`` sorts it between points), else into a new one
+        with room for as many again."""
         cur, buf = self.live_idx, self._live_buf
         m, k = cur.size, new.size
         if m + k > buf.size:
@@ -412,6 +427,7 @@ class LatentPoints:
         self.b_base, self.wave_rows, self.wave_vals = self.s.source_parts(t)
         self._setup(ag0)
         x = guess.copy()
+        self._in_order()
         rows = self.live_idx
         reltol = tol.reltol
         atol = tol.atol_min  # every unknown is a node voltage: one absolute tolerance
@@ -644,6 +660,7 @@ class LatentPoints:
 
     def _settle(self, x):
         """Certify the live rows that can rest from the next point on (module text)."""
+        self._in_order()
         live = self.live_idx
         if not live.size:
             return

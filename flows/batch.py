@@ -9,9 +9,9 @@ test. Each chip's stop tests (``Chip.arming``, ``Chip.flooding``) read its own b
 accepted point; a chip whose test is met keeps its state and time as of that point (its
 arming's end; its wave's crossings up to then, later ones dropped) while the others go on,
 and a chip whose timeout passes is cut there as alone. Its path is then read from its own
-crossings exactly as alone (``solve.one_wave_results``). A chip with cells that have no low
-state is solved alone: its arming launches a wave (as long as a solve), which the others
-would wait through.
+crossings exactly as alone (``solve.one_wave_results``). The chips with cells that have no
+low state (their arming launches a wave, as long as a solve, which the others would wait
+through) form a system of their own; one such chip alone is solved alone.
 
 What the results equal: every chip's crossing times lie within the crossing tolerance,
 max(0.5 ns, 0.3 % of the crossing time), of solving it alone; its path is read from them as
@@ -39,13 +39,12 @@ def solve_batch(problems):
     one map shape. Returns, per problem, its list of ``SolveResult`` or the ``CnnpathError``
     that ended it (a chip that fails does not stop the others).
 
-    A chip with cells that have no low state (``Chip.fires``: its arming launches a wave,
-    which would keep the others waiting) is solved alone, by ``solve_one_wave``. Each other
-    result's ``wall_time`` is its share of the batch (its own compile, an equal share of the
-    rest); ``engine`` holds the batch's engine statistics, the chip's own ``compile_time``,
-    its share of ``build_time`` and ``batch`` (chips in the system)."""
-    from cnnpath.mna import Simulator
-
+    The chips with cells that have no low state (``Chip.fires``: the arming launches a
+    wave, as long as a solve) are advanced together apart from the others, which would wait
+    through that wave; such a chip alone in its batch is solved by ``solve_one_wave``. Each
+    other result's ``wall_time`` is its share of its system (its own compile, an equal share
+    of the rest); ``engine`` holds that system's engine statistics, the chip's own
+    ``compile_time``, its share of ``build_time`` and ``batch`` (chips in the system)."""
     t0 = time.perf_counter()
     out, jobs = [None] * len(problems), []
     for i, p in enumerate(problems):
@@ -53,15 +52,29 @@ def solve_batch(problems):
             raise ValueError("a batch runs one-wave solves with the ideal reset")
         try:
             mapdata, target, chip = one_wave_chip(**_chip_keywords(p), build=False)
-            if chip.fires is not None:  # its arming launches a wave: as long as a solve
-                out[i] = solve_one_wave(**p)
-                continue
         except CnnpathError as e:
             out[i] = e
             continue
         jobs.append(_Job(i, p, mapdata, target, chip))
-    if not jobs:
-        return out
+    firing = [j for j in jobs if j.chip.fires is not None]
+    if len(firing) == 1:  # nothing to advance beside it: alone
+        out[firing[0].i] = solve_one_wave(**firing[0].p)
+        firing = []
+    calm = [j for j in jobs if j.chip.fires is None]
+    # what the compiles left: each chip's share of the loop's own time
+    prep = (time.perf_counter() - t0 - sum(j.chip.setup_time["compile_time"] for j in jobs)
+            - sum(r[0].wall_time for r in out if isinstance(r, list)))
+    for part in (calm, firing):
+        if part:
+            _solve_system(part, out, prep / len(jobs))
+    return out
+
+
+def _solve_system(jobs, out, prep):
+    """Advance the chips ``jobs`` as one system and put each one's results (or error) in
+    ``out``; ``prep``: each one's share of the time before."""
+    from cnnpath.mna import Simulator
+
     t1 = time.perf_counter()
     sim = Simulator(stack_circuits([j.chip.circuit for j in jobs]))
     heap.heap_run_arrays()  # the batch's temporaries reused on the heap, in any process
@@ -75,9 +88,7 @@ def solve_batch(problems):
     with accel.using(batch_accel()):
         _arm(sim, jobs)
         _flood(sim, jobs)
-    shared = (time.perf_counter() - t0 - sum(j.chip.setup_time["compile_time"] for j in jobs)
-              - sum(r[0].wall_time for r in out if isinstance(r, list)))
-    share = shared / len(jobs)
+    share = prep + (time.perf_counter() - t1) / len(jobs)
     for j in jobs:
         if j.error is not None:
             out[j.i] = j.error
@@ -91,7 +102,6 @@ def solve_batch(problems):
             r.engine = engine
             r.wall_time = j.chip.setup_time["compile_time"] + share
         out[j.i] = res
-    return out
 
 
 def batch_accel():

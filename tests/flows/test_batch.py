@@ -79,6 +79,24 @@ def test_every_chip_of_a_batch_is_solved_as_alone():
     assert got[4][0].reason == "no path" and not got[4][0].reached
 
 
+def test_chips_that_fire_as_armed_are_advanced_together_apart_from_the_others():
+    """Chips with cells that have no low state (their arming launches a wave) form a system
+    of their own, each with its result alone, spurious wave or path; the others another."""
+    room = from_ascii(ROOMLET, "roomlet")
+    fire = [dict(mapdata=room, starts=[(8, 0)], target=(0, 0), ib=ib,
+                 mismatch=Mismatch(sigma_j=0.1, seed=seed))
+            for ib, seed in ((23e-6, 1), (22e-6, 2), (21e-6, 5))]
+    probs = [fire[0], problems()[1], fire[1], problems()[2], fire[2]]
+    got = solve_batch(probs)
+    outcomes = []
+    for p, b in zip(probs, got):
+        a = solve_one_wave(**p)[0]
+        agree(a, b[0])
+        outcomes.append(a.outcome)
+    assert outcomes[0] == "spurious-wave" and outcomes[2] == "optimal"
+    assert [b[0].engine["batch"] for b in got] == [3, 2, 3, 2, 3]
+
+
 def test_identical_chips_of_a_batch_get_identical_numbers():
     p = problems()[1]
     a, b, c = solve_batch([p, problems()[2], p])

@@ -3,7 +3,7 @@
     seed = 7
     samples = 20            # Monte-Carlo chips per grid point
     mode = "one-wave"       # or "hardware"
-    batch = 8               # one-wave chips advanced together (default 1: one at a time)
+    batch = 8               # one-wave chips advanced together (the default; 1: one at a time)
 
     [[maps]]
     path = "room.png"       # relative paths are relative to the spec file
@@ -53,8 +53,8 @@ POINT_KEYS = (*GRID_KEYS, "mode", "samples", "maps")
 MAP_KEYS = ("path", "pairs", "random", "min_distance")
 MODES = ("one-wave", "hardware")
 PAIR_TRIES = 1000  # random targets tried per wanted pair before giving up
-BATCH = 1  # one-wave chips solved together by default: one at a time (on the study's sample
-# a batch of 8 took the same CPU time, docs/scale.md, "Many chips at once")
+BATCH = 8  # one-wave chips solved together by default (on the study's sample 1.2x less CPU
+# time than one at a time, docs/scale.md, "Many chips at once"; 1: one at a time)
 
 
 class SpecError(CnnpathError):

@@ -184,10 +184,12 @@ def test_a_sweep_records_every_case_once_with_its_results(reference):
     for pair in {(r["map"], r["start_row"], r["start_col"]) for r in nominal}:
         same = [r for r in nominal if (r["map"], r["start_row"], r["start_col"]) == pair]
         assert len({(r["steps"], r["chip_time"]) for r in same}) == 1
-    # and equal the nominal solve
+    # and equal the nominal solve (solved beside its batch: its chip time within a scan
+    # period per step, where a crossing falls the other side of a scan instant)
     r0 = next(r for r in nominal if r["map"] == "roomlet.txt" and r["start_row"] == 8)
     res = solve([from_ascii(ROOMLET)], (8, 0), [(0, 0)], mode="one-wave")
-    assert (r0["steps"], r0["chip_time"]) == (res.steps, res.hardware_time["total"])
+    assert (r0["steps"], r0["outcome"]) == (res.steps, res.outcome)
+    assert abs(r0["chip_time"] - res.hardware_time["total"]) <= r0["steps"] * r0["scan_period"]
     # rerunning the same command resumes: nothing left, nothing duplicated
     r = CliRunner().invoke(cli, ["sweep", "run", str(d / "spec.toml"), "-o", str(d / "r.sqlite"),
                                  "--workers", "1"])

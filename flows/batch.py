@@ -16,8 +16,8 @@ through) form a system of their own; one such chip alone is solved alone.
 What the results equal: every chip's crossing times lie within the crossing tolerance,
 max(0.5 ns, 0.3 % of the crossing time), of solving it alone; its path is read from them as
 alone, so it is the same path unless a near tie sits at the tie window's edge (then another
-move, as short by the controller's ranks, may win: on the maze 6 of 8 chips took another
-path of the same length, docs/scale.md). tests/flows/test_batch.py checks chips whose paths
+move, as short by the controller's ranks, may win: on the maze, and on the room's pair
+76,77 at sigma_j 10 %, 6 of 8 chips took another path of the same length, docs/scale.md). tests/flows/test_batch.py checks chips whose paths
 agree; ``benchmarks/batch.py`` measures it.
 """
 

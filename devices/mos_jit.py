@@ -98,6 +98,42 @@ def load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vg
     load and the two last accepted points; writes the load's state into ``new`` (4, k),
     ``limited`` (k,), the row currents ``val`` (3k,) and ``der`` (3k, 4).
     (Two stacked arrays rather than thirteen: each argument costs the call its dispatch.)"""
+    _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs, s1vds,
+          s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der)
+
+
+@njit(cache=True)
+def load_stamp(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs,
+               s1vds, s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der,
+               pos, neg, f, slots, take, npos, jac):
+    """``load``, then in the same call the rows' residual and their Jacobian data, each in the
+    order of the NumPy code it replaces. ``f`` (n, zeros) += M @ val for the incidence M of the
+    rows (M[pos_r, r] = 1, M[neg_r, r] = -1, ground -1 left out, 0.0 where pos_r = neg_r): in
+    ascending r, as the column-sorted CSR product adds each row's entries. ``jac`` (nnz,
+    zeros): ``mna.stamp_jit.scatter(jac, slots, der.ravel(), take, npos)``."""
+    _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs, s1vds,
+          s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der)
+    for r in range(val.shape[0]):
+        v = val[r]
+        p, q = pos[r], neg[r]
+        if p >= 0 and p == q:  # the two entries merged into one: 1.0 + -1.0
+            f[p] += v * 0.0
+            continue
+        if p >= 0:
+            f[p] += v
+        if q >= 0:
+            f[q] += v * -1.0
+    flat = der.reshape(-1)
+    for j in range(npos):
+        jac[slots[j]] += flat[take[j]]
+    for j in range(npos, slots.shape[0]):
+        jac[slots[j]] += flat[take[j]] * -1.0
+
+
+@njit(cache=True)
+def _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs, s1vds,
+          s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der):
+    """``load``'s work (shared with ``load_stamp``)."""
     d, g, s, b = nodes[0], nodes[1], nodes[2], nodes[3]
     typ, tvto, vcrit, sat_cur, beta = par[0], par[1], par[2], par[3], par[4]
     lam, gamma, tphi, tvbi = par[5], par[6], par[7], par[8]

@@ -27,6 +27,7 @@ PER_LOAD = 2000  # instances that cost a NumPy load as much again as its fixed o
 # the rows of the compiled load's parameter array: ``devices.mosfet.MosGroup``'s attributes
 PARAMETERS = ("type", "tvto", "vcrit", "sat_cur", "beta", "lam", "gamma", "tphi", "tvbi")
 _KERNEL = None  # the compiled load, False when unavailable, None before loading
+_STAMP = None  # with it, the compiled load with the rows' residual and Jacobian data
 _loads = 0
 
 
@@ -41,7 +42,7 @@ def load_kernel(loads=0, setting=None, ahead=0.0):
     surely still do count (a lower bound, not added to the count): the kernel is loaded as
     soon as those and the loads done reach ``START_LOADS``, since the NumPy code would spend
     that much before the rule loaded it anyway. A None may become the kernel later."""
-    global _KERNEL, _loads
+    global _KERNEL, _STAMP, _loads
     if setting is False:
         return None
     if _KERNEL is None:
@@ -57,5 +58,10 @@ def load_kernel(loads=0, setting=None, ahead=0.0):
         else:
             with loadclock.counted("jit"):
                 from . import mos_jit
-            _KERNEL = mos_jit.load
+            _KERNEL, _STAMP = mos_jit.load, mos_jit.load_stamp
     return _KERNEL or None
+
+
+def stamp_kernel():
+    """``mos_jit.load_stamp`` once ``load_kernel`` has loaded the compiled load, else None."""
+    return _STAMP

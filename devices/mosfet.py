@@ -24,7 +24,7 @@ import numpy as np
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.mos_cards import instance_values, model_values
 
-from .mos_kernels import PARAMETERS, load_size
+from .mos_kernels import PARAMETERS, load_size, stamp_kernel
 
 BOLTZ = 1.38064852e-23
 CHARGE = 1.6021766208e-19
@@ -208,6 +208,27 @@ class MosGroup:
     kernel_loader = None
     _packed = None  # (nodes (4, k), parameters (9, k)) of the compiled load, on its first use
 
+    # (pos, neg, slots, take, npos, n, nnz): the rows' residual and Jacobian data the compiled
+    # load forms in the same call (``fuse_stamps``), None: not formed by the load
+    _stamps = None
+    _fused = None  # (val, der, residual, Jacobian data) of the last compiled load with them
+
+    def fuse_stamps(self, n, nnz, pos, neg, slots, take, npos):
+        """Let the compiled load also form the rows' residual part (n,) and Jacobian data
+        (nnz,), as ``mos_jit.load_stamp`` defines them; ``fused_residual`` and
+        ``fused_jacobian`` then hand them out for that load's ``val`` and ``der``."""
+        self._stamps = (pos, neg, slots, take, npos, n, nnz)
+
+    def fused_residual(self, val):
+        """The residual part the compiled load formed with ``val``, else None."""
+        f = self._fused
+        return f[2] if f is not None and f[0] is val else None
+
+    def fused_jacobian(self, der):
+        """The Jacobian data the compiled load formed with ``der``, else None."""
+        f = self._fused
+        return f[3] if f is not None and f[1] is der else None
+
     def use_kernel(self, loader):
         """Take the compiled load from ``loader(loads)`` when it gives one (the engine's)."""
         self.kernel_loader = loader
@@ -321,6 +342,7 @@ class MosGroup:
         kernel = None if self.kernel_loader is None else self.kernel_loader(load_size(self._k))
         if kernel is not None:
             return self._eval_compiled(kernel, x_ext)
+        self._fused = None
         vx = self._voltages(x_ext)
         vbs, vgs, vds, limited = self._start(vx)
         e = self.evaluate(vbs, vgs, vds)
@@ -357,10 +379,19 @@ class MosGroup:
         limited = np.empty(k, bool)
         val = np.empty(3 * k)
         der = np.empty((3 * k, 4))
-        kernel(mode, xfact, np.ascontiguousarray(x_ext, float), nodes, par,
-               s0["vbs"], s0["vgs"], s0["vds"], s0["von"], s1["vbs"], s1["vgs"], s1["vds"],
-               s1["von"], s2["vbs"], s2["vgs"], s2["vds"], s2["von"], self.vt, self.gmin,
-               new, limited, val, der)
+        args = (mode, xfact, np.ascontiguousarray(x_ext, float), nodes, par,
+                s0["vbs"], s0["vgs"], s0["vds"], s0["von"], s1["vbs"], s1["vgs"], s1["vds"],
+                s1["von"], s2["vbs"], s2["vgs"], s2["vds"], s2["von"], self.vt, self.gmin,
+                new, limited, val, der)
+        stamp = None if self._stamps is None else stamp_kernel()
+        if stamp is None:
+            self._fused = None
+            kernel(*args)
+        else:
+            pos, neg, slots, take, npos, n, nnz = self._stamps
+            f, jac = np.zeros(n), np.zeros(nnz)
+            stamp(*args, pos, neg, f, slots, take, npos, jac)
+            self._fused = (val, der, f, jac)
         for j, name in enumerate(_STATE):
             self.state0[name] = new[j]
         self.limited = limited

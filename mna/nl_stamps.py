@@ -52,8 +52,26 @@ class GroupStamps:
             return None
         return cls(group, slots, take, sign, nnz)
 
+    def fuse(self, n, incidence):
+        """Have the group's compiled load form this data and the rows' residual part in the
+        same call (``MosGroup.fuse_stamps``) where that is the same numbers: the entries are
+        split by sign as ``stamp_jit.scatter`` takes them and the residual is a product
+        (``incidence.adds``: some row is fed twice). True when it does."""
+        g = self.group
+        fuse = getattr(g, "fuse_stamps", None)
+        pos, neg = np.asarray(g.pos, np.int64), np.asarray(g.neg, np.int64)
+        if fuse is None or not self._split or not incidence.adds:
+            return False
+        fuse(n, self.nnz, pos.astype(np.int32), neg.astype(np.int32), self._slots32,
+             self._take32, self._npos)
+        return True
+
     def __call__(self, der):
         """The group's Jacobian data (nnz,) from its derivative array ``der``."""
+        fused = getattr(self.group, "fused_jacobian", None)
+        data = None if fused is None else fused(der)
+        if data is not None:
+            return data
         d = der.ravel()
         stamp_jit = compiled(self) if self._split else None
         if stamp_jit is not None:

@@ -286,6 +286,9 @@ class System:
                           for _, _, sp_, sn in self._nl]
         for g in self.igroups:
             g.incidence = _Incidence(self.n, g.pos, g.neg)
+        for (g, _, _, _), whole in zip(self._nl, self._nl_whole):
+            if whole is not None and g is self.mos:
+                whole.fuse(self.n, g.incidence)  # its compiled load forms the stamps too
         # the residual and the Jacobian data summed over the groups in one pass, where the
         # order of the sums allows it (``mna.nl_sums``), else None
         self._nl_rows = ResidualRows.of(self)
@@ -443,7 +446,9 @@ class System:
                 part = np.zeros(self.n)
                 part[g.branch] = -val
             else:
-                part = g.incidence @ val
+                part = g.fused_residual(val) if g is self.mos else None
+                if part is None:
+                    part = g.incidence @ val
             f = part if f is None else f + part
             ders.append(der)
         return (np.zeros(self.n) if f is None else f), ders
@@ -643,6 +648,7 @@ class _Incidence:
         # no ground terminal: the index arrays themselves (shared with the group)
         self._pos, self._pos_k = (pos, None) if kp.all() else (pos[kp], np.flatnonzero(kp))
         self._neg, self._neg_k = (neg, None) if kn.all() else (neg[kn], np.flatnonzero(kn))
+        self.adds = not self._simple  # a product (rows fed twice), not two scatters
         self._m = None if self._simple else _incidence_matrix(n, pos, neg)
         self._add = None if self._simple else adder(self._m)  # out += M @ val, SciPy's kernel
         # every row once, in order, nothing negative: M @ val is val itself

@@ -123,3 +123,48 @@ def test_a_short_mos_run_does_not_import_numba():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, env={"PATH": "/usr/bin:/bin"})
     assert out.stdout.strip() == "False"
+
+
+def _with_gates(stages):
+    """An inverter ring whose nodes also feed NMOS pass gates (bulk at ground) and B sources:
+    rows fed by many transistors, ground terminals, a drain on its source, two nonlinear
+    groups."""
+    lines = ring(stages).splitlines()[:-3]
+    for k in range(stages):
+        a, y = f"r{k}", f"r{(k + 2) % stages}"
+        lines += [f"mg{k} {a} vdd {y} 0 nch w=1u l=2u", f"b{k} {a} 0 I=1u*V({a})*abs(V({a}))"]
+    lines.append("mx r0 r1 r0 0 nch w=1u l=1u")
+    return "\n".join(lines) + "\n" + MODELS + ".tran 10p 1n\n.end\n"
+
+
+@pytest.mark.parametrize("text", [ring(40), _with_gates(30)], ids=["ring", "gates"])
+def test_fused_stamps_are_the_separate_ones_bit_for_bit(text):
+    """The compiled load that also forms the rows' residual and Jacobian data (one call,
+    ``mos_jit.load_stamp``) gives the residual and Jacobian of the separate load, product
+    and scatter, bit for bit, in every kind of load (a PMOS bulk on its source and a drain
+    on its source feed one node both ways: merged incidence entries)."""
+    system = Simulator(read_text(text)).system
+    grp = system.mos
+    grp.use_kernel(lambda loads, ahead=0.0: mos_kernels.load_kernel(loads, True))
+    assert grp._stamps is not None  # the system let the load form them
+    rng = np.random.default_rng(11)
+    k = len(grp)
+    for trial in range(30):
+        spread = [0.05, 1.0, 6.0][trial % 3]
+        states = [{n: rng.normal(0.0, spread, k) for n in ("vbs", "vgs", "vds", "von")}
+                  for _ in range(3)]
+        init = [None, ("jct",), ("pred", 0.7)][trial % 3]
+        x_ext = np.append(rng.normal(0.9, spread, system.n), 0.0)
+        got = []
+        for fused in (True, False):
+            grp.state0, grp.state1, grp.state2 = (dict(s) for s in states)
+            grp.init = init
+            keep, grp._stamps = grp._stamps, grp._stamps if fused else None
+            f, ders = system._evaluate_nonlinear(x_ext)
+            got.append((f, system.jacobian_nl(ders)))
+            assert (grp._fused is not None) == fused
+            grp._stamps = keep
+        for u, v in zip(*got):
+            assert np.array_equal(u, v, equal_nan=True)
+            assert np.array_equal(np.signbit(u), np.signbit(v))
+

@@ -235,6 +235,11 @@ MUTANTS = [
       "                gm = betap * vgst\n", "                gm = 0.5 * betap * vgst\n",
       ("tests/devices/test_mos_kernels.py::test_load_is_the_numpy_load_bit_for_bit",),
       "the compiled MOS load's saturation transconductance differs from the NumPy load's"),
+    M("mos-fused-merged-entry", "devices/mos_jit.py",
+      "            f[p] += v * 0.0\n", "            f[p] += v\n",
+      ("tests/devices/test_mos_kernels.py::test_fused_stamps_are_the_separate_ones_bit_for_bit",),
+      "the load that forms its own residual adds a row that feeds one node both ways (a PMOS "
+      "bulk on its source) as if the incidence entries had not merged"),
     M("bcompile-power-derivative", "devices/bcompile.py",
       'f = self.let(f"{c} * pwr({a}, {c} - 1.0)")', 'f = self.let(f"{c} * pwr({a}, {c})")',
       ("tests/devices/test_bcompile.py::test_compiled_is_the_tree_walk_bit_for_bit",),

@@ -670,13 +670,18 @@ class DominantJacobian:
         pin = self._pin
         if pin is not None:
             full, (y_p, rhs) = rhs, pin.rhs(rhs)
-        c = np.take(rhs, self.perm)
-        c *= self.inv_d
+        k = self._jit
+        if k is not None:  # c and |c| in one compiled pass
+            c, ac = np.empty(len(self.perm)), np.empty(len(self.perm))
+            ok = k.scaled_rhs(rhs, self.perm, self.inv_d, c, ac)
+        else:
+            c = np.take(rhs, self.perm)
+            c *= self.inv_d
         start = self.starts.take()
         out = np.empty(self.system.n)
         rows = None
-        if self._reach is not None and budget > 0.0 and finite(c):  # else the full sweeps
-            rows = self._front_rows(np.abs(c), budget)
+        if self._reach is not None and budget > 0.0 and (ok if k is not None else finite(c)):
+            rows = self._front_rows(ac if k is not None else np.abs(c), budget)  # else full
         if rows is not None:
             it = self._red_black_front(c, scale, rows, out, start)
             if it is not None:  # the next run's start: every black unknown (0 off the set)
@@ -951,6 +956,11 @@ class DominantJacobian:
         _, ad, margin, ad_max = st
         if not margin > 0.0:
             return False
+        k = self._jit
+        if k is not None and len(F):  # the same test in two compiled passes
+            reltol, atol, abs_x, scale = tolvec.parts
+            return k.within_bound(F, self._offsum, ad, margin, ad_max, tolvec.floor,
+                                  tolvec.ceiling, reltol, abs_x, atol, scale)
         sc = self._within_scratch
         if sc is None or len(sc[0]) != len(F):  # |F|, the per-unknown bounds, their test
             sc = self._within_scratch = (np.empty(len(F)), np.empty(len(F)),

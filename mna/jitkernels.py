@@ -529,3 +529,108 @@ def reach_build(by_r, r_sorted, indptr, indices, field, limit, touched):
         lo = hi
         s, e = start, count
     return count
+
+
+@njit(cache=True)
+def _nan_max(m, v):
+    """max(m, v) as NumPy's reduction takes it: a NaN, once met, is kept."""
+    if v > m or v != v:
+        return v
+    return m
+
+
+@njit(cache=True)
+def newton_residual(f0, fnl, offsets, data, x, out, abs_x):
+    """A whole-array Newton iteration's residual and |x| (``mna.newton``): out = (f0 + fnl)
+    + A x, A square and stored by diagonals, added diagonal after diagonal as SciPy's
+    ``dia_matvec`` adds them (``dia_rows``); abs_x = |x|. Returns (min |x|, max |x|), both
+    NaN when an x is, (0, 0) when empty."""
+    n = x.shape[0]
+    for i in range(n):
+        out[i] = f0[i] + fnl[i]
+    dia_rows(out, offsets, data, x, out)
+    total = 0.0  # NaN when some |x| is
+    for i in range(n):
+        a = abs(x[i])
+        abs_x[i] = a
+        total += a
+    if total != total:
+        return total, total
+    if n == 0:
+        return 0.0, 0.0
+    lo, hi = abs_x[0], abs_x[0]
+    for i in range(n):
+        a = abs_x[i]
+        lo = a if a < lo else lo
+        hi = a if a > hi else hi
+    return lo, hi
+
+
+@njit(cache=True)
+def within_bound(F, offsum, ad, margin, ad_max, floor, ceiling, reltol, abs_x, atol, scale):
+    """``DominantJacobian.within``'s test past its diagonal statistics, with the tolerances
+    ``scale * (reltol |x| + atol)`` formed entry by entry (``newton.TolVec.full``): True when
+    max |F| / margin <= floor, False when max |F| / ad_max > ceiling, else whether every
+    (|F_i| + r_i max|F| / margin) / |d_i| is within its tolerance (stopping at the first
+    that is not)."""
+    n = F.shape[0]
+    fmax = total = 0.0
+    for i in range(n):
+        a = abs(F[i])
+        fmax = a if a > fmax else fmax
+        total += a
+    if total != total:  # NumPy's maximum is then NaN
+        fmax = total
+    if fmax / margin <= floor:
+        return True
+    if fmax / ad_max > ceiling:
+        return False
+    q = fmax / margin
+    for i in range(n):
+        b = offsum[i] * q
+        b += abs(F[i])
+        b /= ad[i]
+        t = reltol * abs_x[i] + atol[i]
+        if scale != 1.0:
+            t = scale * t
+        if not b <= t:
+            return False
+    return True
+
+
+@njit(cache=True)
+def converged(x_new, x, abs_old, reltol, atol, quick):
+    """``newton.Tolerances.converged`` in one pass: every |x_new - x| within
+    reltol * max(|x_new|, |x|) + atol, or their maximum within ``quick``."""
+    n = x.shape[0]
+    dmax = 0.0
+    ok = True
+    for i in range(n):
+        d = abs(x_new[i] - x[i])
+        dmax = d if i == 0 else _nan_max(dmax, d)
+        if ok:
+            t = abs(x_new[i])
+            o = abs_old[i]
+            if not t >= o:  # np.maximum: the larger, or a NaN
+                t = o if (o > t or o != o) else t
+            t *= reltol
+            t += atol[i]
+            if not d <= t:
+                ok = False
+    if n and dmax <= quick:
+        return True
+    return ok
+
+
+@njit(cache=True)
+def scaled_rhs(rhs, perm, inv_d, c, ac):
+    """c = rhs[perm] * inv_d, ac = |c| (``DominantJacobian.solve``); True when every c is
+    finite."""
+    ok = True
+    for i in range(c.shape[0]):
+        v = rhs[perm[i]] * inv_d[i]
+        c[i] = v
+        ac[i] = abs(v)
+        if not math.isfinite(v):
+            ok = False
+    return ok

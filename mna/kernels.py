@@ -154,6 +154,7 @@ class DiagonalMatrix:
     """A matrix stored by diagonals (``DiagonalLayout``), for ``add_matvec``."""
 
     def __init__(self, layout, values):
+        self.offsets = layout.offsets  # ascending, int32
         self.data = layout.zeros()
         self.data.reshape(-1)[layout.pos] = values
         self.add = layout.adder(self.data)

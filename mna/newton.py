@@ -17,8 +17,8 @@ checks this against ngspice's own iteration count).
 
 import numpy as np
 
-from . import front
-from .kernels import add_matvec, finite
+from . import front, jit
+from .kernels import DiagonalMatrix, add_matvec, finite
 
 
 class Tolerances:
@@ -70,9 +70,9 @@ class TolVec:
     it unknown by unknown; ``floor`` is at most and ``ceiling`` at least each of its entries
     (rounding is monotone); ``lo``: min |x| (another TolVec's of the same |x|), if known."""
 
-    def __init__(self, tol, abs_x, scale=1.0, lo=None):
+    def __init__(self, tol, abs_x, scale=1.0, lo=None, hi=None):
         self._tol, self._abs_x, self._scale = tol, abs_x, scale
-        self._full = self._hi = None
+        self._full, self._hi = None, hi
         if lo is None:
             lo = float(abs_x.min()) if len(abs_x) else 0.0
         self.lo = lo
@@ -88,6 +88,11 @@ class TolVec:
     @property
     def ceiling(self):
         return self._scale * (self._tol.reltol * self.hi + self._tol.atol_max)
+
+    @property
+    def parts(self):
+        """(reltol, atol, |x|, scale): what ``full`` is formed from (for a compiled test)."""
+        return self._tol.reltol, self._tol.atol, self._abs_x, self._scale
 
     @property
     def full(self):
@@ -180,6 +185,22 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
     return out
 
 
+def _residual_kernel(system, jl):
+    """The compiled kernels (``jit.kernels``, asked for an array of ``system.n`` unknowns)
+    when the linear part is stored by diagonals, else None (the NumPy code)."""
+    if not isinstance(jl, DiagonalMatrix):
+        return None
+    return jit.kernels(system.n)
+
+
+def _converged(k, tol, x_new, x, abs_x, lo):
+    """``tol.converged(x_new, x, abs_x, lo)``, by the compiled kernel ``k`` when given and
+    ``lo`` (min |x|) is known: the same test in one pass."""
+    if k is None or lo is None:
+        return tol.converged(x_new, x, abs_x, lo)
+    return k.converged(x_new, x, abs_x, tol.reltol, tol.atol, tol.reltol * lo + tol.atol_min)
+
+
 def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
     """Solve F(x) = (G + ag0 C) x + hist + I_nl(x) - b = 0 by Newton from x0.
 
@@ -203,20 +224,27 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
     floating = not dc
     x_ext = np.zeros(system.n + 1) if system.nl_reads_ground else None
     bounds = not system.stateful
+    k = _residual_kernel(system, jl)
+    if k is not None:  # F and |x| of every iteration, written in place
+        F, abs_x = np.empty(system.n), np.empty(system.n)
+    lo = hi = None  # min |x|, max |x| when the compiled residual gave them
     for it in range(1, max_iter + 1):
         if x_ext is not None:
             x_ext[:-1] = x
         fnl, ders = system.nonlinear(x if x_ext is None else x_ext)
-        abs_x = np.abs(x)
-        F = f0 + fnl
-        add_matvec(jl, x, F)
+        if k is not None:
+            lo, hi = k.newton_residual(f0, fnl, jl.offsets, jl.data, x, F, abs_x)
+        else:
+            abs_x = np.abs(x)
+            F = f0 + fnl
+            add_matvec(jl, x, F)
         same = solver.matches(lin_key, ders)
         jnl = None if same else system.nl_jacobian(ders)
         if jnl is not None and not jnl.finite():
             raise _failure(system, x, _first_bad_row(system, jnl.data))
         tv = None  # the bound's tolerances; its max |x| also scales the solve
         if it > 1 and floating and bounds and solver.can_bound(lin_key):
-            tv = TolVec(tol, abs_x)
+            tv = TolVec(tol, abs_x, lo=lo, hi=hi)
             if solver.surely_converged(F, jnl, tv):
                 solver.skipped += 1
                 if stats is not None:
@@ -224,7 +252,7 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
                 return x, it
         quiet = False
         if it == 1 and floating and bounds and solver.can_bound(lin_key):
-            tv = TolVec(tol, abs_x, QUIET)
+            tv = TolVec(tol, abs_x, QUIET, lo, hi)
             quiet = solver.surely_converged(F, jnl, tv)
         if quiet:
             # a resting circuit: the first update is provably below 1e-12 of the tolerance,
@@ -235,18 +263,18 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
             if not same:
                 solver.prepare(jl_data, lin_key, ders, jnl)
             # the scale of the dominant solve (the LU's solve does not read it)
-            hi = tv.hi if tv is not None else float(abs_x.max(initial=0.0)) \
-                if solver.mode == "dominant" else 0.0
+            scale = 0.0 if solver.mode != "dominant" else hi if hi is not None else \
+                tv.hi if tv is not None else float(abs_x.max(initial=0.0))
             # updates provably below front.BUDGET of every unknown's tolerance may be left
             # out where the sweeps need not reach (``mna.front``); with stateful devices,
             # of the swept unknowns' (``LinearSolver.swept_budget``); the LU's solve reads none
             floor = 0.0 if solver.mode != "dominant" else \
-                TolVec(tol, abs_x, front.BUDGET, None if tv is None else tv.lo).floor \
+                TolVec(tol, abs_x, front.BUDGET, lo if tv is None else tv.lo).floor \
                 if bounds else solver.swept_budget(tol, abs_x)
-            x_new = x - solver.solve(F, hi, floor)
+            x_new = x - solver.solve(F, scale, floor)
         if not finite(x_new):
             raise _failure(system, x, int(np.argmax(~np.isfinite(x_new))))
-        if it > 1 and tol.converged(x_new, x, abs_x, None if tv is None else tv.lo) and \
+        if it > 1 and _converged(k, tol, x_new, x, abs_x, lo if tv is None else tv.lo) and \
                 (bounds or system.devices_converged()):
             if floating:
                 # ngspice keeps the iterate its last load was evaluated at (CKTrhsOld):

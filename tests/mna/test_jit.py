@@ -68,10 +68,28 @@ def assert_crossings_close(t, a, b):
     assert (np.abs(ca[hit] - cb[hit]) <= 1e-3 * crossing_tolerance(ca[hit])).all()
 
 
+POINT_KERNELS = ("newton_residual", "within_bound", "converged", "scaled_rhs")
+
+
+def spy(monkeypatch, names):
+    """Count the calls of the kernels ``names`` (wrapped in the kernels' module)."""
+    from cnnpath.mna import jitkernels
+
+    calls = dict.fromkeys(names, 0)
+    for name in names:
+        def counted(*args, _f=getattr(jitkernels, name), _name=name):
+            calls[_name] += 1
+            return _f(*args)
+        monkeypatch.setattr(jitkernels, name, counted)
+    return calls
+
+
 @needs_numba
 @pytest.mark.parametrize("n", [20, 40])
 def test_grid_same_points(monkeypatch, n):
+    calls = spy(monkeypatch, POINT_KERNELS)
     ref, got = both_paths(monkeypatch, lambda: grid_run(n))
+    assert min(calls.values()) > 0  # the whole-array point's kernels ran
     assert ref.stats["accepted"] == got.stats["accepted"]
     assert ref.stats["jacobi_sweeps"] == got.stats["jacobi_sweeps"] > 0
     assert ref.names == got.names
@@ -175,7 +193,8 @@ imported = "numba" in sys.modules
 kern = jit.kernels() if imported else None
 stats = {{}}
 if kern is not None:
-    for f in (kern.rb_solve, kern.pwl_keep, kern.front_solve):
+    for f in (kern.rb_solve, kern.pwl_keep, kern.front_solve, kern.newton_residual,
+              kern.within_bound, kern.converged, kern.scaled_rhs):
         s = f.stats
         stats[f.__name__] = [sum(s.cache_hits.values()), sum(s.cache_misses.values())]
 print(json.dumps({{"kernels": kern is not None, "numba": imported,
@@ -220,7 +239,7 @@ def test_cache_second_process_compiles_nothing(tmp_path):
     first, second = child(env), child(env)
     assert first["kernels"] and second["kernels"]
     assert first["last"] == second["last"]
-    assert len(first["stats"]) == 3
+    assert len(first["stats"]) == 7
     for name, (hits, misses) in first["stats"].items():
         assert misses >= 1, name
     for name, (hits, misses) in second["stats"].items():
@@ -277,3 +296,87 @@ def test_switch_to_kernels_mid_run_same_points(monkeypatch):
     got = grid_run(20)
     assert jit._KERNELS  # loaded during the run
     np.testing.assert_array_equal(got.data, ref.data)
+
+
+def diagonal_grid(side, rng):
+    """(matrix stored by diagonals, its CSC pattern) of a side x side 5-point Jacobian whose
+    row sums are 0.1 to 0.3 of its diagonal (``test_front.grid_jacobian``)."""
+    from cnnpath.mna.kernels import DiagonalLayout, DiagonalMatrix
+    from test_front import _Pattern, grid_jacobian
+
+    m, d = grid_jacobian(side, rng, ratio=rng.uniform(0.1, 0.3))
+    pat = _Pattern(m)
+    cols = np.repeat(np.arange(pat.n), np.diff(pat.indptr))
+    layout = DiagonalLayout.of(pat.indices, cols, (pat.n, pat.n))
+    return DiagonalMatrix(layout, pat.data), pat, d
+
+
+def bits(a):
+    """The bit patterns of a float array (tells -0.0 from 0.0)."""
+    return np.asarray(a, np.float64).view(np.int64)
+
+
+@needs_numba
+@pytest.mark.parametrize("seed", range(3))
+def test_point_kernels_give_the_numpy_bits(seed):
+    """The whole-array point's kernels against the NumPy code they replace, on random
+    states with signed zeros, at and across the tolerances: residual, |x|, its extremes,
+    Newton's test, Varah's bound (``DominantJacobian.within``), the scaled right-hand side."""
+    from cnnpath.mna.kernels import add_matvec
+    from cnnpath.mna.newton import QUIET, Tolerances, TolVec
+
+    kern = jit.kernels()
+    rng = np.random.default_rng(seed)
+    jl, pat, d = diagonal_grid(30, rng)
+    n = pat.n
+    x = rng.uniform(0.0, 1.75, n)
+    x[rng.integers(0, n, 20)] = -0.0
+    f0, fnl = rng.normal(0, 1e-4, n), rng.normal(0, 1e-4, n)
+    fnl[:50] = -f0[:50]  # sums of +-0
+    F, abs_x = np.empty(n), np.empty(n)
+    lo, hi = kern.newton_residual(f0, fnl, jl.offsets, jl.data, x, F, abs_x)
+    ref = f0 + fnl
+    add_matvec(jl, x, ref)
+    assert (bits(F) == bits(ref)).all() and (bits(abs_x) == bits(np.abs(x))).all()
+    assert (lo, hi) == (np.abs(x).min(), np.abs(x).max())
+    y = x.copy()
+    y[7] = np.nan
+    assert all(np.isnan(kern.newton_residual(f0, fnl, jl.offsets, jl.data, y, np.empty(n),
+                                             np.empty(n))))
+
+    tol = Tolerances(type("S", (), {"is_voltage": rng.random(n) < 0.9})())
+    full = tol.tolerance(x, np.abs(x))
+    quick = tol.reltol * lo + tol.atol_min
+    seen = set()
+    for spread in (0.5, 0.999, 1.0, 1.001, 3.0):
+        x_new = x + full * spread * rng.choice([-1.0, 1.0], n) * (rng.random(n) < 0.3)
+        x_new[3] = x[3] + full[3] if spread == 1.0 else x_new[3]  # exactly at the tolerance
+        want = tol.converged(x_new, x, abs_x, lo)
+        assert kern.converged(x_new, x, abs_x, tol.reltol, tol.atol, quick) == want
+        seen.add(want)
+    assert seen == {True, False}
+
+    dom = DominantJacobian(pat)
+    assert dom.setup(pat.data, d, None, "k", False) is not None
+    kernels_of = {False: None, True: kern}
+    seen = set()
+    for scale in (1.0, QUIET):
+        tv = TolVec(tol, abs_x, scale, lo, hi)
+        for level in 10.0 ** np.arange(-20.0, -3.0, 0.25):
+            rhs = rng.normal(0.0, level, n)
+            rhs[rng.integers(0, n)] = 20 * level
+            got = {}
+            for on in (False, True):
+                dom._jit = kernels_of[on]
+                got[on] = dom.within(rhs, d, tv)
+            assert got[True] == got[False]
+            seen.add(got[True])
+    assert seen == {True, False}
+    c, ac = np.empty(n), np.empty(n)
+    rhs = rng.normal(0.0, 1e-6, n)
+    rhs[:5] = -0.0
+    assert kern.scaled_rhs(rhs, dom.perm, dom.inv_d, c, ac)
+    c_ref = np.take(rhs, dom.perm) * dom.inv_d
+    assert (bits(c) == bits(c_ref)).all() and (bits(ac) == bits(np.abs(c_ref))).all()
+    rhs[9] = np.inf
+    assert not kern.scaled_rhs(rhs, dom.perm, dom.inv_d, c, ac)

@@ -247,6 +247,11 @@ class _DiagonalBlock:
         return self._data
 
     @property
+    def n_cols(self):
+        """The block's columns (the spare one not counted)."""
+        return self._n_cols
+
+    @property
     def flat(self):
         """``stored`` as one flat view."""
         return self._flat
@@ -287,6 +292,10 @@ class _DiagonalBlock:
         col[(col < 0) | (col >= self._n_cols)] = self._n_cols  # the spare column
         p = (col + self._diag_start).reshape(-1)  # each row's positions, diagonal by diagonal
         self._flat[p] = self._values.reshape(-1)[p] * np.repeat(neg_inv_d, self._nd)
+        self.refilled_rows(rows)
+
+    def refilled_rows(self, rows):
+        """Count a refill of the local ``rows`` (``refill``, or a compiled one)."""
         self.version += 1
         self._log = self._log[1 - self.LOG:] + [(self.version, rows)]
 
@@ -592,6 +601,8 @@ class DominantJacobian:
         """Ratios, 1/d and the blocks' rows for the diagonal ``d`` at ``changed``; gamma and
         rho over every row (``exact``) or as upper bounds from these rows' ratios. False when
         a row is not dominant enough (the rows are then not all taken up)."""
+        if exact and self._jit is not None:  # (red-black blocks by diagonals)
+            return self._take_rows_compiled(d, changed)
         dc, off = d[changed], self._offsum[changed]
         ad = np.abs(dc)
         if not (ad > off).all():
@@ -617,6 +628,23 @@ class DominantJacobian:
             self._blocks[1].refill(p[~red] - self.n_red, -inv[~red])
         else:
             self._blocks[0].refill(p, -inv)
+        return True
+
+    def _take_rows_compiled(self, d, changed):
+        """``_take_rows(d, changed, exact=True)`` by the compiled kernels (red-black blocks
+        stored by diagonals): the same ratios, maxima, 1/d and block values."""
+        k = self._jit
+        ok, rho_r, rho_b = k.row_ratios(d, changed, self._offsum, self._pos, self.n_red,
+                                        self._ratio)
+        if not ok or not self._set_rho(rho_r, rho_b):
+            return False
+        br, bb = self._blocks
+        red, black = np.empty(len(changed), np.int64), np.empty(len(changed), np.int64)
+        n_r, n_b = k.refill_rows(d, changed, self._pos, self.n_red, self.inv_d, br.offsets,
+                                 br.n_cols, br.values_flat, br.flat, bb.offsets, bb.n_cols,
+                                 bb.values_flat, bb.flat, red, black)
+        br.refilled_rows(red[:n_r])
+        bb.refilled_rows(black[:n_b])
         return True
 
     def _take_offdiag(self, data):

@@ -634,3 +634,62 @@ def scaled_rhs(rhs, perm, inv_d, c, ac):
         if not math.isfinite(v):
             ok = False
     return ok
+
+
+@njit(cache=True)
+def row_ratios(d, changed, offsum, pos, n_red, ratio):
+    """``DominantJacobian._take_rows``'s exact update, its first half: False (nothing
+    written) unless every changed row's |d| exceeds its off-diagonal sum; else each one's
+    ratio r / |d| into ``ratio`` (solve order, ``pos``) and, over all rows, the largest ratio
+    of the red and of the black ones (from 0)."""
+    m = changed.shape[0]
+    for i in range(m):
+        c = changed[i]
+        if not abs(d[c]) > offsum[c]:
+            return False, 0.0, 0.0
+    for i in range(m):
+        c = changed[i]
+        ratio[pos[c]] = offsum[c] / abs(d[c])
+    rho_r = rho_b = 0.0
+    for i in range(n_red):
+        rho_r = ratio[i] if ratio[i] > rho_r else rho_r
+    for i in range(n_red, ratio.shape[0]):
+        rho_b = ratio[i] if ratio[i] > rho_b else rho_b
+    return True, rho_r, rho_b
+
+
+@njit(cache=True)
+def refill_rows(d, changed, pos, n_red, inv_d, off_r, ncol_r, values_r, flat_r, off_b, ncol_b,
+                values_b, flat_b, red_rows, black_rows):
+    """Its second half: 1/d of the changed rows into ``inv_d`` and their positions of the two
+    blocks stored by diagonals (``_DiagonalBlock.refill``: value times -1/d, a column
+    outside the block at the spare column), rows in the order given; the local rows of each
+    block into ``red_rows``, ``black_rows``. Returns their counts."""
+    nr = nb = 0
+    for i in range(changed.shape[0]):
+        c = changed[i]
+        p = pos[c]
+        inv = 1.0 / d[c]
+        inv_d[p] = inv
+        if p < n_red:
+            _refill_row(p, -inv, off_r, ncol_r, values_r, flat_r)
+            red_rows[nr] = p
+            nr += 1
+        else:
+            _refill_row(p - n_red, -inv, off_b, ncol_b, values_b, flat_b)
+            black_rows[nb] = p - n_red
+            nb += 1
+    return nr, nb
+
+
+@njit(cache=True)
+def _refill_row(r, neg, offsets, n_cols, values, flat):
+    """Row ``r``'s positions of a block stored by diagonals (``flat``, width n_cols + 1):
+    ``values`` there times ``neg``, diagonal after diagonal."""
+    width = n_cols + 1
+    for k in range(offsets.shape[0]):
+        col = r + offsets[k]
+        if col < 0 or col >= n_cols:
+            col = n_cols
+        q = k * width + col
+        flat[q] = values[q] * neg

@@ -68,7 +68,8 @@ def assert_crossings_close(t, a, b):
     assert (np.abs(ca[hit] - cb[hit]) <= 1e-3 * crossing_tolerance(ca[hit])).all()
 
 
-POINT_KERNELS = ("newton_residual", "within_bound", "converged", "scaled_rhs")
+POINT_KERNELS = ("newton_residual", "within_bound", "converged", "scaled_rhs", "row_ratios",
+                 "refill_rows")
 
 
 def spy(monkeypatch, names):
@@ -380,3 +381,37 @@ def test_point_kernels_give_the_numpy_bits(seed):
     assert (bits(c) == bits(c_ref)).all() and (bits(ac) == bits(np.abs(c_ref))).all()
     rhs[9] = np.inf
     assert not kern.scaled_rhs(rhs, dom.perm, dom.inv_d, c, ac)
+
+
+@needs_numba
+def test_compiled_row_update_gives_the_numpy_blocks():
+    """A diagonal that changed at a few rows (``DominantJacobian.setup``'s partial update):
+    the compiled update gives the NumPy code's ratios, contraction, 1/d, block values and
+    refilled rows bit for bit, and refuses a row that is no longer dominant alike."""
+    rng = np.random.default_rng(5)
+    _, pat, d = diagonal_grid(30, rng)
+    doms = {}
+    for on in (False, True):
+        dom = doms[on] = DominantJacobian(pat)
+        assert dom.setup(pat.data, d, None, "k", False) is not None
+        dom._jit = jit.kernels() if on else None
+    for step in range(4):
+        d2 = d.copy()
+        rows = rng.choice(pat.n, 60, replace=False)
+        d2[rows] *= rng.uniform(0.9, 1.3, len(rows))
+        if step == 3:
+            d2[rows[0]] = 1e-9  # no longer dominant
+        before = [blk.version for blk in doms[False]._blocks]
+        got = {on: dom.setup(pat.data, d2, None, "k", False) is not None
+               for on, dom in doms.items()}
+        assert got[True] == got[False] == (step != 3)
+        a, b = doms[False], doms[True]
+        assert (a.gamma, a.rho) == (b.gamma, b.rho)
+        for u, v in ((a._ratio, b._ratio), (a.inv_d, b.inv_d)):
+            assert (bits(u) == bits(v)).all()
+        for ba, bb, v in zip(a._blocks, b._blocks, before):
+            assert (bits(ba.flat) == bits(bb.flat)).all()
+            assert ba.version == bb.version
+            if step != 3:
+                assert len(ba.refilled(v)) and np.array_equal(ba.refilled(v), bb.refilled(v))
+        d = d2 if step != 3 else d

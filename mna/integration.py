@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 
+from . import jit
+
 TRAP_COEFF = (0.5, 0.08333333333)
 GEAR_COEFF = (0.5, 0.2222222222, 0.1363636364, 0.096, 0.07299270073, 0.05830903790)
 
@@ -73,12 +75,17 @@ def _allows(cap, work, q0_abs, reltol, abstol, chgtol, trtol, delta, factor, ord
     max(min |q0|, chgtol) / delta) and its largest error factor * max |dd| (``work``: the
     divided differences), and rounding is monotone, so this quotient, rounded the same way,
     is at most every capacitor's (at order 2 its square root too: sqrt is monotone)."""
-    hi = float(work.max())
-    lo = float(work.min())
+    return _allows_within(cap, float(work.max()), float(work.min()), float(q0_abs.min()),
+                          reltol, abstol, chgtol, trtol, delta, factor, order)
+
+
+def _allows_within(cap, hi, lo, q_min, reltol, abstol, chgtol, trtol, delta, factor, order):
+    """``_allows`` from the divided differences' largest and smallest entries ``hi``, ``lo``
+    and min |q0| ``q_min``."""
     w = max(factor * max(hi, -lo), abstol)
     if not w > 0.0:  # abstol 0 and no error: the quotients decide
         return False
-    t = max(abstol, max(float(q0_abs.min()), chgtol) * reltol / delta)
+    t = max(abstol, max(q_min, chgtol) * reltol / delta)
     bound = t * trtol / w
     return (bound if order == 1 else math.sqrt(bound) if bound >= 0 else -1.0) >= cap
 
@@ -99,6 +106,16 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
         return np.inf, -1
     tol, work, qtol = parts.scratch(len(ccap0))
     factor = TRAP_COEFF[order - 1] if method == "trap" else GEAR_COEFF[order - 1]
+    k = jit.kernels(len(ccap0)) if order == 1 else None
+    if k is not None:  # the same arithmetic in two compiled passes
+        d0 = deltas[0]
+        hi, lo, q_min = k.lte_differences(qs[0], qs[1], qs[2], d0, deltas[1], work)
+        if cap is not None and _allows_within(cap, hi, lo, q_min, reltol, abstol, chgtol,
+                                              trtol, d0, factor, 1):
+            return cap, -1
+        d, i = k.lte_steps(work, qs[0], qs[1], ccap0, ccap1, reltol, abstol, chgtol, trtol,
+                           d0, factor)
+        return float(d), i
     if order == 1:  # second divided difference, written out
         d0, d1 = deltas[0], deltas[1]
         np.subtract(parts.slope(qs[0], qs[1], d0), parts.slope(qs[1], qs[2], d1), out=work)

@@ -693,3 +693,70 @@ def _refill_row(r, neg, offsets, n_cols, values, flat):
             col = n_cols
         q = k * width + col
         flat[q] = values[q] * neg
+
+
+@njit(cache=True)
+def lte_differences(q0, q1, q2, d0, d1, work):
+    """``integration.truncation_step``'s second divided differences at order 1 into ``work``:
+    ((q0 - q1) / d0 - (q1 - q2) / d1) / (d0 + d1). Returns (max, min of them, min |q0|), each
+    NaN when an entry it reads is (NumPy's reductions)."""
+    s = d0 + d1
+    n = work.shape[0]
+    hi = lo = qmin = 0.0
+    nan_w = nan_q = False
+    for i in range(n):
+        v = (q0[i] - q1[i]) / d0 - (q1[i] - q2[i]) / d1
+        v /= s
+        work[i] = v
+        a = abs(q0[i])
+        if i == 0:
+            hi = lo = v
+            qmin = a
+        else:
+            hi = v if v > hi else hi
+            lo = v if v < lo else lo
+            qmin = a if a < qmin else qmin
+        nan_w = nan_w or v != v
+        nan_q = nan_q or a != a
+    if nan_w:
+        hi = lo = math.nan
+    if nan_q:
+        qmin = math.nan
+    return hi, lo, qmin
+
+
+@njit(cache=True)
+def _np_maximum(a, b):
+    """np.maximum of two floats: a NaN if either is one, else the larger."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a >= b else b
+
+
+@njit(cache=True)
+def lte_steps(work, q0, q1, i0, i1, reltol, abstol, chgtol, trtol, delta, factor):
+    """The rest of ``truncation_step`` in one pass: per capacitor trtol max(abstol + reltol
+    max(|i0|, |i1|), reltol max(|q0|, |q1|, chgtol) / delta) / max(factor |dd|, abstol) (dd:
+    ``work``), and the first smallest (a NaN, the first one): (its value, its index)."""
+    best, k = 0.0, 0
+    for i in range(work.shape[0]):
+        t = _np_maximum(abs(i0[i]), abs(i1[i]))
+        t *= reltol
+        t += abstol
+        q = _np_maximum(abs(q0[i]), abs(q1[i]))
+        q = _np_maximum(q, chgtol)
+        q *= reltol
+        q /= delta
+        t = _np_maximum(t, q)
+        w = abs(work[i])
+        w *= factor
+        w = _np_maximum(w, abstol)
+        t *= trtol
+        t /= w
+        if t != t:
+            return t, i
+        if i == 0 or t < best:
+            best, k = t, i
+    return best, k

@@ -69,7 +69,7 @@ def assert_crossings_close(t, a, b):
 
 
 POINT_KERNELS = ("newton_residual", "within_bound", "converged", "scaled_rhs", "row_ratios",
-                 "refill_rows")
+                 "refill_rows", "lte_differences", "lte_steps")
 
 
 def spy(monkeypatch, names):
@@ -415,3 +415,39 @@ def test_compiled_row_update_gives_the_numpy_blocks():
             if step != 3:
                 assert len(ba.refilled(v)) and np.array_equal(ba.refilled(v), bb.refilled(v))
         d = d2 if step != 3 else d
+
+
+@needs_numba
+def test_compiled_truncation_step_gives_the_numpy_step(monkeypatch):
+    """``integration.truncation_step`` at order 1 by the kernels: the same step and
+    capacitor as the NumPy code on random charges (ties, a NaN), with and without the cap
+    whose bound may decide without the per-capacitor quotients (both outcomes met)."""
+    from cnnpath.mna.integration import truncation_step
+
+    kern = jit.kernels()
+    monkeypatch.setattr(jit, "MIN_SIZE", 0)
+    calls = spy(monkeypatch, ("lte_steps",))
+    rng = np.random.default_rng(9)
+    n = 500
+    tols = (1e-3, 1e-12, 1e-14, 7.0)  # reltol, abstol, chgtol, trtol
+    decided = set()
+    for case in range(40):
+        q1 = rng.uniform(0, 2e-14, n)
+        qs = [q1 + rng.normal(0, 10.0 ** -rng.uniform(15, 21), n), q1,
+              q1 - rng.normal(0, 10.0 ** -rng.uniform(15, 21), n)]
+        if case % 10 == 9:
+            qs[0][rng.integers(0, n)] = np.nan
+        if case % 10 == 8:
+            qs[0][:] = qs[1] = qs[2] = q1  # every difference 0: the first capacitor
+        i0, i1 = rng.normal(0, 1e-6, n), rng.normal(0, 1e-6, n)
+        deltas = [1e-9 * rng.uniform(0.2, 2), 1e-9 * rng.uniform(0.2, 2)]
+        for cap in (None, 1e-12, 1e-9, 1e-6):
+            got = {}
+            for on in (False, True):
+                monkeypatch.setattr(jit, "_KERNELS", kern if on else False)
+                got[on] = truncation_step("gear", 1, qs, i0, i1, deltas, *tols, cap=cap)
+            a, b = got[False], got[True]
+            assert a[1] == b[1] and bits([a[0]]) == bits([b[0]])
+            if cap is not None:
+                decided.add(b[1] == -1)
+    assert decided == {True, False} and calls["lte_steps"] > 0

@@ -7,7 +7,8 @@ until the process has done ``START_WORK`` element-passes (a sweep over n unknown
 evaluation of n cells: n each; a row of ``mna.latent``'s: ``latent.ROW_WEIGHT``) in the
 NumPy code: a process pays about 1.5 s of CPU on the
 project's busy 2-core machine to import numba and make its first call of a cached kernel,
-and a kernel saves about 5 ns per element-pass there (docs/engine.md), so loading them once
+and the kernels save about 10 ns per element-pass of the 80 x 80 array's whole-array point
+there (docs/engine.md), so loading them once
 the NumPy code has spent what they cost keeps a short run as fast as before and a long one
 at most that much slower than with them from the start. Once numba is imported in the
 process (the compiled MOS load imports it for a MOS-gated array) only the kernels' own
@@ -29,6 +30,12 @@ multiply-add, no reassociation), so its results are equal bit for bit:
   summed as ``front.GatheredRows.apply`` sums it (``gathered_rows``);
 * ``pwl_keep``: value and slope of one PWL law over all cells, keeping each cell's segment
   while it stays inside it (``devices.pwl.PwlEvaluator``);
+* the rest of a whole-array Newton iteration and time point: ``newton_residual`` (F, |x|
+  and its extremes, ``mna.newton``), ``within_bound`` (Varah's bound of
+  ``DominantJacobian.within``), ``converged`` (Newton's test), ``scaled_rhs`` (the solve's
+  D^-1 F and its magnitudes), ``row_ratios`` and ``refill_rows`` (a diagonal changed at a few
+  rows), ``lte_differences`` and ``lte_steps`` (the order-1 truncation error,
+  ``mna.integration``);
 * ``fused()``: a latent-rows Newton iteration in two passes over the live rows
   (``jitkernels.live_rows``, ``live_sources``), built from the latent kernels
   (``residual_rows``, ``pwl_rows``, ``f0_rows``); around them ``scaled_rows`` (the active
@@ -48,7 +55,7 @@ from cnnpath.netlist import loadclock
 from . import accel
 
 MIN_SIZE = 2500  # unknowns (or cells) of an array below which the NumPy code is used
-START_WORK = 3e8  # element-passes in the NumPy code before the kernels are loaded
+START_WORK = 1.5e8  # element-passes in the NumPy code before the kernels are loaded
 START_WORK_IMPORTED = 1.5e7  # ... when numba is imported already (its import is paid)
 _KERNELS = None  # the kernels' module, False when unavailable, None before loading
 _work = 0.0  # element-passes reported so far

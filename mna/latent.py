@@ -64,9 +64,9 @@ MIN_SIZE = 40000  # unknowns below which the live set is too large a share to pa
 SLICE = 1 << 16  # rows the NumPy residual forms at once (its temporaries: ~200 B a row)
 # A row formed by the NumPy code of these points costs about 200 ns more than with the kernels
 # (a 250 x 250 free wave, 600 ns: 1.18e7 rows, 5.23 s of engine CPU against 2.99 s with them,
-# docs/engine.md), where a whole-array element-pass saves 5 ns (``jit.START_WORK``): each row
+# docs/engine.md), where a whole-array element-pass saves 10 ns (``jit.START_WORK``): each row
 # counts as this many element-passes.
-ROW_WEIGHT = 40
+ROW_WEIGHT = 20
 
 
 def enabled(n, warm=False):

@@ -550,19 +550,17 @@ def newton_residual(f0, fnl, offsets, data, x, out, abs_x):
         out[i] = f0[i] + fnl[i]
     dia_rows(out, offsets, data, x, out)
     total = 0.0  # NaN when some |x| is
+    lo, hi = math.inf, 0.0  # every |x| is at most inf and at least 0
     for i in range(n):
         a = abs(x[i])
         abs_x[i] = a
         total += a
+        lo = a if a < lo else lo
+        hi = a if a > hi else hi
     if total != total:
         return total, total
     if n == 0:
         return 0.0, 0.0
-    lo, hi = abs_x[0], abs_x[0]
-    for i in range(n):
-        a = abs_x[i]
-        lo = a if a < lo else lo
-        hi = a if a > hi else hi
     return lo, hi
 
 

@@ -529,3 +529,232 @@ def reach_build(by_r, r_sorted, indptr, indices, field, limit, touched):
         lo = hi
         s, e = start, count
     return count
+
+
+@njit(cache=True)
+def _nan_max(m, v):
+    """max(m, v) as NumPy's reduction takes it: a NaN, once met, is kept."""
+    if v > m or v != v:
+        return v
+    return m
+
+
+@njit(cache=True)
+def newton_residual(f0, fnl, offsets, data, x, out, abs_x):
+    """A whole-array Newton iteration's residual and |x| (``mna.newton``): out = (f0 + fnl)
+    + A x, A square and stored by diagonals, added diagonal after diagonal as SciPy's
+    ``dia_matvec`` adds them (``dia_rows``); abs_x = |x|. Returns (min |x|, max |x|), both
+    NaN when an x is, (0, 0) when empty."""
+    n = x.shape[0]
+    for i in range(n):
+        out[i] = f0[i] + fnl[i]
+    dia_rows(out, offsets, data, x, out)
+    total = 0.0  # NaN when some |x| is
+    lo, hi = math.inf, 0.0  # every |x| is at most inf and at least 0
+    for i in range(n):
+        a = abs(x[i])
+        abs_x[i] = a
+        total += a
+        lo = a if a < lo else lo
+        hi = a if a > hi else hi
+    if total != total:
+        return total, total
+    if n == 0:
+        return 0.0, 0.0
+    return lo, hi
+
+
+@njit(cache=True)
+def within_bound(F, offsum, ad, margin, ad_max, floor, ceiling, reltol, abs_x, atol, scale):
+    """``DominantJacobian.within``'s test past its diagonal statistics, with the tolerances
+    ``scale * (reltol |x| + atol)`` formed entry by entry (``newton.TolVec.full``): True when
+    max |F| / margin <= floor, False when max |F| / ad_max > ceiling, else whether every
+    (|F_i| + r_i max|F| / margin) / |d_i| is within its tolerance (stopping at the first
+    that is not)."""
+    n = F.shape[0]
+    fmax = total = 0.0
+    for i in range(n):
+        a = abs(F[i])
+        fmax = a if a > fmax else fmax
+        total += a
+    if total != total:  # NumPy's maximum is then NaN
+        fmax = total
+    if fmax / margin <= floor:
+        return True
+    if fmax / ad_max > ceiling:
+        return False
+    q = fmax / margin
+    for i in range(n):
+        b = offsum[i] * q
+        b += abs(F[i])
+        b /= ad[i]
+        t = reltol * abs_x[i] + atol[i]
+        if scale != 1.0:
+            t = scale * t
+        if not b <= t:
+            return False
+    return True
+
+
+@njit(cache=True)
+def converged(x_new, x, abs_old, reltol, atol, quick):
+    """``newton.Tolerances.converged`` in one pass: every |x_new - x| within
+    reltol * max(|x_new|, |x|) + atol, or their maximum within ``quick``."""
+    n = x.shape[0]
+    dmax = 0.0
+    ok = True
+    for i in range(n):
+        d = abs(x_new[i] - x[i])
+        dmax = d if i == 0 else _nan_max(dmax, d)
+        if ok:
+            t = abs(x_new[i])
+            o = abs_old[i]
+            if not t >= o:  # np.maximum: the larger, or a NaN
+                t = o if (o > t or o != o) else t
+            t *= reltol
+            t += atol[i]
+            if not d <= t:
+                ok = False
+    if n and dmax <= quick:
+        return True
+    return ok
+
+
+@njit(cache=True)
+def scaled_rhs(rhs, perm, inv_d, c, ac):
+    """c = rhs[perm] * inv_d, ac = |c| (``DominantJacobian.solve``); True when every c is
+    finite."""
+    ok = True
+    for i in range(c.shape[0]):
+        v = rhs[perm[i]] * inv_d[i]
+        c[i] = v
+        ac[i] = abs(v)
+        if not math.isfinite(v):
+            ok = False
+    return ok
+
+
+@njit(cache=True)
+def row_ratios(d, changed, offsum, pos, n_red, ratio):
+    """``DominantJacobian._take_rows``'s exact update, its first half: False (nothing
+    written) unless every changed row's |d| exceeds its off-diagonal sum; else each one's
+    ratio r / |d| into ``ratio`` (solve order, ``pos``) and, over all rows, the largest ratio
+    of the red and of the black ones (from 0)."""
+    m = changed.shape[0]
+    for i in range(m):
+        c = changed[i]
+        if not abs(d[c]) > offsum[c]:
+            return False, 0.0, 0.0
+    for i in range(m):
+        c = changed[i]
+        ratio[pos[c]] = offsum[c] / abs(d[c])
+    rho_r = rho_b = 0.0
+    for i in range(n_red):
+        rho_r = ratio[i] if ratio[i] > rho_r else rho_r
+    for i in range(n_red, ratio.shape[0]):
+        rho_b = ratio[i] if ratio[i] > rho_b else rho_b
+    return True, rho_r, rho_b
+
+
+@njit(cache=True)
+def refill_rows(d, changed, pos, n_red, inv_d, off_r, ncol_r, values_r, flat_r, off_b, ncol_b,
+                values_b, flat_b, red_rows, black_rows):
+    """Its second half: 1/d of the changed rows into ``inv_d`` and their positions of the two
+    blocks stored by diagonals (``_DiagonalBlock.refill``: value times -1/d, a column
+    outside the block at the spare column), rows in the order given; the local rows of each
+    block into ``red_rows``, ``black_rows``. Returns their counts."""
+    nr = nb = 0
+    for i in range(changed.shape[0]):
+        c = changed[i]
+        p = pos[c]
+        inv = 1.0 / d[c]
+        inv_d[p] = inv
+        if p < n_red:
+            _refill_row(p, -inv, off_r, ncol_r, values_r, flat_r)
+            red_rows[nr] = p
+            nr += 1
+        else:
+            _refill_row(p - n_red, -inv, off_b, ncol_b, values_b, flat_b)
+            black_rows[nb] = p - n_red
+            nb += 1
+    return nr, nb
+
+
+@njit(cache=True)
+def _refill_row(r, neg, offsets, n_cols, values, flat):
+    """Row ``r``'s positions of a block stored by diagonals (``flat``, width n_cols + 1):
+    ``values`` there times ``neg``, diagonal after diagonal."""
+    width = n_cols + 1
+    for k in range(offsets.shape[0]):
+        col = r + offsets[k]
+        if col < 0 or col >= n_cols:
+            col = n_cols
+        q = k * width + col
+        flat[q] = values[q] * neg
+
+
+@njit(cache=True)
+def lte_differences(q0, q1, q2, d0, d1, work):
+    """``integration.truncation_step``'s second divided differences at order 1 into ``work``:
+    ((q0 - q1) / d0 - (q1 - q2) / d1) / (d0 + d1). Returns (max, min of them, min |q0|), each
+    NaN when an entry it reads is (NumPy's reductions)."""
+    s = d0 + d1
+    n = work.shape[0]
+    hi = lo = qmin = 0.0
+    nan_w = nan_q = False
+    for i in range(n):
+        v = (q0[i] - q1[i]) / d0 - (q1[i] - q2[i]) / d1
+        v /= s
+        work[i] = v
+        a = abs(q0[i])
+        if i == 0:
+            hi = lo = v
+            qmin = a
+        else:
+            hi = v if v > hi else hi
+            lo = v if v < lo else lo
+            qmin = a if a < qmin else qmin
+        nan_w = nan_w or v != v
+        nan_q = nan_q or a != a
+    if nan_w:
+        hi = lo = math.nan
+    if nan_q:
+        qmin = math.nan
+    return hi, lo, qmin
+
+
+@njit(cache=True)
+def _np_maximum(a, b):
+    """np.maximum of two floats: a NaN if either is one, else the larger."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a >= b else b
+
+
+@njit(cache=True)
+def lte_steps(work, q0, q1, i0, i1, reltol, abstol, chgtol, trtol, delta, factor):
+    """The rest of ``truncation_step`` in one pass: per capacitor trtol max(abstol + reltol
+    max(|i0|, |i1|), reltol max(|q0|, |q1|, chgtol) / delta) / max(factor |dd|, abstol) (dd:
+    ``work``), and the first smallest (a NaN, the first one): (its value, its index)."""
+    best, k = 0.0, 0
+    for i in range(work.shape[0]):
+        t = _np_maximum(abs(i0[i]), abs(i1[i]))
+        t *= reltol
+        t += abstol
+        q = _np_maximum(abs(q0[i]), abs(q1[i]))
+        q = _np_maximum(q, chgtol)
+        q *= reltol
+        q /= delta
+        t = _np_maximum(t, q)
+        w = abs(work[i])
+        w *= factor
+        w = _np_maximum(w, abstol)
+        t *= trtol
+        t /= w
+        if t != t:
+            return t, i
+        if i == 0 or t < best:
+            best, k = t, i
+    return best, k

@@ -182,14 +182,14 @@ def table(doc):
               f"{opt:.3f} |")
 
 
-def show(spec, target, start, n, ib=None):
+def show(spec, target, start, n, ib=None, corner_bias=None):
     from cnnpath.flows.controller import DIAG_DELAY, default_tie_window
     from cnnpath.flows.solve import path_length, read_path
     from cnnpath.netlist.couplings import bfs_distances
 
     kind, side, seed = spec.split(",")
     free = kind_map(kind, int(side), int(seed))
-    cross = full_wave(free, target, n, ib) * 1e9
+    cross = full_wave(free, target, n, ib, corner_bias=corner_bias) * 1e9
     opt = optima(free, target, n)
     paths, window_b = {}, default_tie_window(n)
     for name, window in (("a", 0.0), ("b", window_b)):
@@ -306,6 +306,8 @@ def main():
     ap.add_argument("--target", default="0,0")
     ap.add_argument("--start", default="0,0")
     ap.add_argument("--chip", type=int, default=4, help="neighbours for --show")
+    ap.add_argument("--corner-bias", type=float, default=None, help="--show's corner bias "
+                    "per notch (default: the compiler's; 0: the chip without it)")
     ap.add_argument("--over", metavar="FILE,...", help="8-neighbour instances of these "
                     "path_bench.py --dump files over the 8.24 %% bound, read again")
     ap.add_argument("--seed", type=int, default=7401, help="--make seed of --over's maps")
@@ -322,7 +324,7 @@ def main():
         return
     if a.show:
         show(a.show, tuple(int(v) for v in a.target.split(",")),
-             tuple(int(v) for v in a.start.split(",")), a.chip, a.ib)
+             tuple(int(v) for v in a.start.split(",")), a.chip, a.ib, a.corner_bias)
         return
     if a.table_from:
         table(json.loads(Path(a.table_from).read_text()))

@@ -9,7 +9,7 @@ import pytest
 from test_mos_kernels import kernel, ring
 
 from cnnpath.devices import mos_kernels
-from cnnpath.mna import Simulator, sparse_lu
+from cnnpath.mna import Simulator, accel, sparse_lu
 from cnnpath.mna.refactor import REL, FixedLU, Refactor
 from cnnpath.mna.system import System
 from cnnpath.netlist.reader import read_text
@@ -106,7 +106,8 @@ def test_compiled_path_gives_the_numpy_points_to_rounding(monkeypatch):
     ref = run()
     numpy_calls = len(calls)
     monkeypatch.setattr(mos_kernels, "_KERNEL", kernel())
-    got = run()
+    with accel.using(accel.Accel(jit=True)):  # the compiled path even under CNNPATH_JIT=0
+        got = run()
     assert numpy_calls == ref.stats["factorizations"] > 100
     assert len(calls) - numpy_calls < got.stats["factorizations"] / 10  # mostly refactorised
     assert ref.stats["points"] == got.stats["points"]

@@ -369,8 +369,11 @@ def test_node_jacobian_is_the_derivative_of_the_row_currents(polarity, v):
         xp[j] += h
         xm[j] -= h
         fd = (rows(xp)[0] - rows(xm)[0]) / (2 * h)
-        np.testing.assert_allclose(fd, der[:, j], rtol=1e-5,
-                                   atol=1e-7 * np.abs(val).max() + 1e-15)
+        # what a central difference of h resolves: the currents' rounding, and the node
+        # voltages' differences rounded (an ulp of |x| through the largest slope)
+        resolved = (1e-7 * np.abs(val).max()
+                    + np.abs(der).max() * np.finfo(float).eps * np.abs(x).max() / h)
+        np.testing.assert_allclose(fd, der[:, j], rtol=1e-5, atol=resolved + 1e-15)
     assert np.allclose(der.sum(axis=1), 0.0, atol=1e-12 * np.abs(der).max())  # KCL
 
 

@@ -33,6 +33,7 @@ from .kernels import (Csr, DiagonalLayout, adder, compact_index, finite, neighbo
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
 EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
 MAX_SWEEPS = 400  # only rounding can keep the bound from being met; then LU takes over
+_NONE = np.zeros(0)  # no second data array (``stamp_jit.take_offdiag``)
 
 
 def two_colouring(n, rows, cols):
@@ -121,17 +122,21 @@ class _Pinned:
         self.p_rows, self.p_cols = row_pos[rows[self.p_slots]], cols[self.p_slots]
         self.slots = np.concatenate((self.rp_slots, self.p_slots))
 
-    def take(self, data):
-        """Take the slots' values from the Jacobian data (held, not changed; J_RP is read
-        from it when a solve needs it)."""
-        self._data = data
+    def take(self, data, nl=None):
+        """Take the slots' values from the Jacobian data, ``data + nl`` when ``nl`` is given
+        (held, not changed; J_RP is read from them when a solve needs it)."""
+        self._data = (data, nl)
         self._rp_vals = None
-        self.p_vals = data[self.p_slots]
+        self.p_vals = self._at(self.p_slots)
+
+    def _at(self, slots):
+        data, nl = self._data
+        return data[slots] if nl is None else data[slots] + nl[slots]
 
     @property
     def rp_vals(self):
         if self._rp_vals is None:
-            self._rp_vals = self._data[self.rp_slots]
+            self._rp_vals = self._at(self.rp_slots)
         return self._rp_vals
 
     def rhs(self, rhs):
@@ -437,7 +442,8 @@ class DominantJacobian:
         self._jit_ok = self.red_black and all(isinstance(b, _DiagonalBlock)
                                               for b in self._blocks)
         self._jit = None
-        self._off_slots32 = None  # ``_stamp_kernel``'s index array
+        self._off_slots32 = None  # ``_stamp_kernel``'s index arrays: the slots ...
+        self._off_rows32 = None   # ... and their rows (kept: a MOS load takes them each time)
         self._swept = 0  # unknown_sweeps reported to jit.kernels
         self.rho = 1.0  # largest row ratio r_i / |d_i| of the set-up Jacobian
         self._rho_rb = (1.0, 1.0)  # the red and black rows' largest (``_set_rho``)
@@ -503,9 +509,8 @@ class DominantJacobian:
         """
         new_step = False
         if nl_offdiag:
-            data = jl_data + jnl.data
             self._key = None
-            self._take_offdiag(data)
+            self._take_offdiag(jl_data, jnl.data)
         elif self._key != lin_key:
             self._key = lin_key
             new_step = True
@@ -647,20 +652,25 @@ class DominantJacobian:
         bb.refilled_rows(black[:n_b])
         return True
 
-    def _take_offdiag(self, data):
+    def _take_offdiag(self, data, nl=None):
+        """Take the off-diagonal entries of the Jacobian ``data`` (``data + nl`` when ``nl``
+        is given: the compiled kernels add the entries they read, the NumPy code forms the
+        sum): their row sums and the blocks' values."""
         self._diag_stats = None
         self._off_values = self._off_source = None
         self._d = None  # the blocks must be filled anew
         k = self._stamp_kernel()
+        if k is None and nl is not None:
+            data, nl = data + nl, None
         if k is not None:  # the same sums and values in one compiled pass
             self._offsum = np.zeros(self.system.n)
             b0, b1 = self._blocks
-            rows = self._off_rows.astype(np.int32, copy=False)
-            k.take_offdiag(data, self._off_slots32, rows, self._offsum, b0.slots,
-                           b0.pos, b0.values_flat, b1.slots, b1.pos, b1.values_flat)
+            k.take_offdiag(data, _NONE if nl is None else nl, self._off_slots32,
+                           self._off_rows32, self._offsum, b0.slots, b0.pos, b0.values_flat,
+                           b1.slots, b1.pos, b1.values_flat)
             self._offsum_perm = self._offsum[self.perm]
             if self._pin is not None:
-                self._pin.take(data)
+                self._pin.take(data, nl)
             return
         self._offsum = np.bincount(self._off_rows, np.abs(data[self._off_slots]),
                                    minlength=self.system.n)
@@ -678,6 +688,7 @@ class DominantJacobian:
         k = nl_stamps.compiled(self.system)
         if k is not None and self._off_slots32 is None:  # int32 already unless nnz >= 2^31
             self._off_slots32 = self._off_slots.astype(np.int32, copy=False)
+            self._off_rows32 = self._off_rows.astype(np.int32, copy=False)
         return k
 
     def _sweep_count(self, d1, tol):

@@ -18,16 +18,21 @@ def scatter(out, slots, der, take, npos):
 
 
 @njit(cache=True)
-def take_offdiag(data, off_slots, off_rows, offsum, s0, p0, v0, s1, p1, v1):
+def take_offdiag(data, nl, off_slots, off_rows, offsum, s0, p0, v0, s1, p1, v1):
     """``DominantJacobian._take_offdiag`` for two blocks stored by diagonals: ``offsum`` (zeros)
-    += |data[off_slots]| by rows in order (``np.bincount``'s sums), and each block's values
-    ``v[p] = data[s]``."""
+    += |J[off_slots]| by rows in order (``np.bincount``'s sums), and each block's values
+    ``v[p] = J[s]``, J being ``data``, or ``data + nl`` when ``nl`` is not empty (each entry
+    summed where it is read: the same numbers as the sum's array)."""
+    two = nl.shape[0] > 0
     for j in range(off_slots.shape[0]):
-        offsum[off_rows[j]] += abs(data[off_slots[j]])
+        k = off_slots[j]
+        offsum[off_rows[j]] += abs(data[k] + nl[k] if two else data[k])
     for j in range(s0.shape[0]):
-        v0[p0[j]] = data[s0[j]]
+        k = s0[j]
+        v0[p0[j]] = data[k] + nl[k] if two else data[k]
     for j in range(s1.shape[0]):
-        v1[p1[j]] = data[s1[j]]
+        k = s1[j]
+        v1[p1[j]] = data[k] + nl[k] if two else data[k]
 
 
 @njit(cache=True)

@@ -288,6 +288,16 @@ class _DiagonalBlock:
         """``fill(-inv_d)`` by ``stamp_jit.fill_diagonals`` (``kernels``): the same products."""
         kernels.fill_diagonals(self._values, self._data, self.offsets, self._n_rows,
                                self._n_cols, inv_d)
+        self.filled()
+
+    @property
+    def fill_args(self):
+        """(offsets, rows, columns, stored values) as ``stamp_jit.fill_diagonals`` reads them
+        after the values."""
+        return self.offsets, self._n_rows, self._n_cols, self._data
+
+    def filled(self):
+        """Count a fill of every row (``fill_compiled``, or a compiled setup's)."""
         self.version += 1
         self._log = []
 
@@ -510,7 +520,10 @@ class DominantJacobian:
         new_step = False
         if nl_offdiag:
             self._key = None
-            self._take_offdiag(jl_data, jnl.data)
+            k = self._stamp_kernel()
+            if k is not None:
+                return self._setup_compiled(k, jl_data, jnl.data, d)
+            self._take_offdiag(jl_data + jnl.data)
         elif self._key != lin_key:
             self._key = lin_key
             new_step = True
@@ -540,12 +553,8 @@ class DominantJacobian:
             ratio, inv = np.empty(m), np.empty(m)
             ok, rho_r, rho_b = k.diagonal_ratios(d, self.perm, self._offsum_perm, self.n_red,
                                                  ratio, inv)
-            if not ok:
+            if not self._keep_ratios(ok, rho_r, rho_b, ratio, inv):
                 return None
-            self._ratio = ratio
-            if not self._set_rho(rho_r, rho_b):
-                return None
-            self.inv_d = inv
             self._blocks[0].fill_compiled(k, inv[:self.n_red])
             self._blocks[1].fill_compiled(k, inv[self.n_red:])
             self._d = d
@@ -566,6 +575,44 @@ class DominantJacobian:
             self._blocks[0].fill(neg)
         self._d = d
         return d
+
+    def _setup_compiled(self, k, data, nl, d):
+        """``setup`` of the Jacobian ``data + nl`` (nonlinear off-diagonal entries) with
+        diagonal ``d`` by one compiled call (``stamp_jit.setup_offdiag``): the row sums, the
+        blocks' values, ratios, 1/d and filled blocks of ``_take_offdiag`` and the full
+        path, the same numbers."""
+        self._diag_stats = None
+        self._off_values = self._off_source = None
+        self._d = None
+        m = len(self.perm)
+        self._offsum = np.zeros(self.system.n)
+        self._offsum_perm = np.empty(m)
+        ratio, inv = np.empty(m), np.empty(m)
+        b0, b1 = self._blocks
+        ok, rho_r, rho_b = k.setup_offdiag(
+            data, nl, self._off_slots32, self._off_rows32, self._offsum, self._offsum_perm,
+            b0.slots, b0.pos, b0.values_flat, b1.slots, b1.pos, b1.values_flat, d, self.perm,
+            self.n_red, ratio, inv, RHO_MAX, *b0.fill_args, *b1.fill_args)
+        if self._pin is not None:
+            self._pin.take(data, nl)
+            self._d_p = d[self._pin.nodes]
+        if not self._keep_ratios(ok, rho_r, rho_b, ratio, inv):
+            return None
+        b0.filled()
+        b1.filled()
+        self._d = d
+        return d
+
+    def _keep_ratios(self, ok, rho_r, rho_b, ratio, inv):
+        """Take up a compiled full setup's row ratios and 1/d (``stamp_jit.diagonal_ratios``'
+        ``ok``, ``rho_r``, ``rho_b``); False when a row is not dominant enough."""
+        if not ok:
+            return False
+        self._ratio = ratio
+        if not self._set_rho(rho_r, rho_b):
+            return False
+        self.inv_d = inv
+        return True
 
     def _set_gamma(self):
         """gamma from the row ratios r_i/|d_i| (solve order); False when rho > RHO_MAX."""
@@ -652,25 +699,21 @@ class DominantJacobian:
         bb.refilled_rows(black[:n_b])
         return True
 
-    def _take_offdiag(self, data, nl=None):
-        """Take the off-diagonal entries of the Jacobian ``data`` (``data + nl`` when ``nl``
-        is given: the compiled kernels add the entries they read, the NumPy code forms the
-        sum): their row sums and the blocks' values."""
+    def _take_offdiag(self, data):
+        """Take the off-diagonal entries of the Jacobian ``data``: their row sums and the
+        blocks' values."""
         self._diag_stats = None
         self._off_values = self._off_source = None
         self._d = None  # the blocks must be filled anew
         k = self._stamp_kernel()
-        if k is None and nl is not None:
-            data, nl = data + nl, None
         if k is not None:  # the same sums and values in one compiled pass
             self._offsum = np.zeros(self.system.n)
             b0, b1 = self._blocks
-            k.take_offdiag(data, _NONE if nl is None else nl, self._off_slots32,
-                           self._off_rows32, self._offsum, b0.slots, b0.pos, b0.values_flat,
-                           b1.slots, b1.pos, b1.values_flat)
+            k.take_offdiag(data, _NONE, self._off_slots32, self._off_rows32, self._offsum,
+                           b0.slots, b0.pos, b0.values_flat, b1.slots, b1.pos, b1.values_flat)
             self._offsum_perm = self._offsum[self.perm]
             if self._pin is not None:
-                self._pin.take(data, nl)
+                self._pin.take(data)
             return
         self._offsum = np.bincount(self._off_rows, np.abs(data[self._off_slots]),
                                    minlength=self.system.n)

@@ -67,3 +67,22 @@ def fill_diagonals(values, data, offsets, n_rows, n_cols, inv_d):
         o = offsets[k]
         for c in range(max(0, o), min(n_rows + o, n_cols)):
             data[k, c] = values[k, c] * -inv_d[c - o]
+
+
+@njit(cache=True)
+def setup_offdiag(data, nl, off_slots, off_rows, offsum, offsum_perm, s0, p0, v0, s1, p1, v1,
+                  d, perm, n_red, ratio, inv_d, rho_max, off0, rows0, cols0, data0, off1,
+                  rows1, cols1, data1):
+    """``DominantJacobian.setup``'s full path for a Jacobian with nonlinear off-diagonal
+    entries in one call: ``take_offdiag``, ``offsum_perm = offsum[perm]``,
+    ``diagonal_ratios`` and, when every row is dominant and the red and the black rows'
+    largest ratios are at most ``rho_max``, ``fill_diagonals`` of both blocks. Returns
+    ``diagonal_ratios``' (ok, rho_r, rho_b)."""
+    take_offdiag(data, nl, off_slots, off_rows, offsum, s0, p0, v0, s1, p1, v1)
+    for i in range(perm.shape[0]):
+        offsum_perm[i] = offsum[perm[i]]
+    ok, rho_r, rho_b = diagonal_ratios(d, perm, offsum_perm, n_red, ratio, inv_d)
+    if ok and max(rho_r, rho_b) <= rho_max:
+        fill_diagonals(v0.reshape(data0.shape), data0, off0, rows0, cols0, inv_d[:n_red])
+        fill_diagonals(v1.reshape(data1.shape), data1, off1, rows1, cols1, inv_d[n_red:])
+    return ok, rho_r, rho_b

@@ -8,7 +8,6 @@ currents (a MOSFET is three current rows, ``devices.mosfet``).
 """
 
 import copy
-import itertools
 
 import numpy as np
 
@@ -278,9 +277,7 @@ class System:
             self._nl_diag.append((keep, None if whole else rows))
         # True when some nonlinear Jacobian entry lies off the diagonal
         self.nl_offdiag = any(keep is not None for keep, _ in self._nl_diag)
-        # per group: every slot at most once (its entries then need no summing)
-        self._nl_once = [_distinct(p, self.nnz) for _, p, _, _ in self._nl]
-        self._nl_unique = all(self._nl_once)
+        self._nl_unique = all(_distinct(p, self.nnz) for _, p, _, _ in self._nl)
         # the B sources read ground (index -1): nonlinear() needs x with a trailing 0
         self.nl_reads_ground = any(np.any(g.vin < 0) for g, _, _, _ in self._nl)
         # per group: the Jacobian entries are d itself (I type, every output row a node, no
@@ -469,40 +466,25 @@ class System:
             else:  # the entries d[sel_p], then -d[sel_n] (V type: -d[sel_p]), by one gather
                 yield slots, (-d[take] if sign is None else d[take] * sign)
 
-    def _scatter(self, pairs, size, once=None):
+    def _scatter(self, pairs, size):
         """Sum of the (positions, values) pairs into an array of ``size``; positions None:
-        the values in order, one per position. ``once``: per pair, True when its positions
-        are distinct (None: not known).
-
-        The sum starts from +0.0 and adds each pair's ``np.bincount`` (whose sums start from
-        +0.0), so it never holds -0.0 (x + y is -0.0 only when both are). Adding such a
-        pair's +0.0 elsewhere then changes nothing, and where its positions are distinct
-        its sums are w + 0.0: added at those positions only, the same numbers with no
-        ``size``-long pass; a first pair's sum is formed directly (0.0 + w is w + 0.0)."""
-        out = None
-        for (idx, w), distinct in zip(pairs, once or itertools.repeat(False)):
+        the values in order, one per position."""
+        out = np.zeros(size)
+        for idx, w in pairs:
             if idx is None:
-                if out is None:
-                    out = w + 0.0
-                else:
-                    out += w
-                continue
-            if out is None:
-                out = np.zeros(size)
-            if len(self._nl) == 1 and self._nl_unique:
+                out += w
+            elif len(self._nl) == 1 and self._nl_unique:
                 out[idx] = w  # one group, every slot once: a scatter
-            elif distinct:
-                out[idx] += w + 0.0
             else:
                 out += np.bincount(idx, w, minlength=size)
-        return np.zeros(size) if out is None else out
+        return out
 
     def jacobian_nl(self, ders):
         """Jacobian data (nnz,) of the B sources from their derivative arrays."""
         if self._nl_sums is not None:
             return self._nl_sums(ders)
         whole = None if len(self._nl) == 1 and self._nl_unique else self._nl_whole
-        return self._scatter(self._nl_weights(ders, whole), self.nnz, self._nl_once)
+        return self._scatter(self._nl_weights(ders, whole), self.nnz)
 
     def jacobian_nl_diag(self, ders):
         """The diagonal (n,) of ``jacobian_nl(ders)``, summed in the same order; every entry

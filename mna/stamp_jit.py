@@ -86,3 +86,12 @@ def setup_offdiag(data, nl, off_slots, off_rows, offsum, offsum_perm, s0, p0, v0
         fill_diagonals(v0.reshape(data0.shape), data0, off0, rows0, cols0, inv_d[:n_red])
         fill_diagonals(v1.reshape(data1.shape), data1, off1, rows1, cols1, inv_d[n_red:])
     return ok, rho_r, rho_b
+
+
+@njit(cache=True)
+def add_distinct(out, idx, w):
+    """out[idx[j]] += 0.0 + w[j] for distinct positions ``idx``: ``out += np.bincount(idx, w,
+    minlength=len(out))`` where ``out`` holds no -0.0 (the bincount's sums are 0.0 + w[j]
+    there and +0.0 elsewhere, which then changes nothing)."""
+    for j in range(idx.shape[0]):
+        out[idx[j]] += 0.0 + w[j]

@@ -8,6 +8,7 @@ currents (a MOSFET is three current rows, ``devices.mosfet``).
 """
 
 import copy
+import itertools
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from cnnpath.netlist.blocks import NameIndex, Names
 from cnnpath.netlist.errors import NetlistError
 from cnnpath.netlist.model import GROUND
 
-from . import jit, scipy_ext
+from . import jit, nl_stamps, scipy_ext
 from .kernels import (Csr, DiagonalLayout, DiagonalMatrix, adder, compact_index,
                       compact_signs, finite, index_dtype, unique)
 from .nl_stamps import GroupStamps
@@ -277,7 +278,9 @@ class System:
             self._nl_diag.append((keep, None if whole else rows))
         # True when some nonlinear Jacobian entry lies off the diagonal
         self.nl_offdiag = any(keep is not None for keep, _ in self._nl_diag)
-        self._nl_unique = all(_distinct(p, self.nnz) for _, p, _, _ in self._nl)
+        # per group: every slot at most once
+        self._nl_once = [_distinct(p, self.nnz) for _, p, _, _ in self._nl]
+        self._nl_unique = all(self._nl_once)
         # the B sources read ground (index -1): nonlinear() needs x with a trailing 0
         self.nl_reads_ground = any(np.any(g.vin < 0) for g, _, _, _ in self._nl)
         # per group: the Jacobian entries are d itself (I type, every output row a node, no
@@ -466,15 +469,25 @@ class System:
             else:  # the entries d[sel_p], then -d[sel_n] (V type: -d[sel_p]), by one gather
                 yield slots, (-d[take] if sign is None else d[take] * sign)
 
-    def _scatter(self, pairs, size):
+    def _scatter(self, pairs, size, once=None):
         """Sum of the (positions, values) pairs into an array of ``size``; positions None:
-        the values in order, one per position."""
+        the values in order, one per position. ``once``: per pair, True when its positions
+        are distinct (None: not known).
+
+        The sum starts from +0.0 and adds whole arrays and ``np.bincount``'s sums (which
+        start from +0.0), so it never holds -0.0 (x + y is -0.0 only when both are). Where
+        the compiled stamping runs (``nl_stamps.compiled``), a pair with distinct positions
+        is added at those positions only (``stamp_jit.add_distinct``): the same numbers
+        without the bincount's array of ``size``."""
         out = np.zeros(size)
-        for idx, w in pairs:
+        k = None if once is None else nl_stamps.compiled(self)
+        for (idx, w), distinct in zip(pairs, once or itertools.repeat(False)):
             if idx is None:
                 out += w
             elif len(self._nl) == 1 and self._nl_unique:
                 out[idx] = w  # one group, every slot once: a scatter
+            elif distinct and k is not None and w.dtype == np.float64:
+                k.add_distinct(out, idx, np.ascontiguousarray(w))
             else:
                 out += np.bincount(idx, w, minlength=size)
         return out
@@ -484,7 +497,7 @@ class System:
         if self._nl_sums is not None:
             return self._nl_sums(ders)
         whole = None if len(self._nl) == 1 and self._nl_unique else self._nl_whole
-        return self._scatter(self._nl_weights(ders, whole), self.nnz)
+        return self._scatter(self._nl_weights(ders, whole), self.nnz, self._nl_once)
 
     def jacobian_nl_diag(self, ders):
         """The diagonal (n,) of ``jacobian_nl(ders)``, summed in the same order; every entry

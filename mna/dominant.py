@@ -33,6 +33,7 @@ from .kernels import (Csr, DiagonalLayout, adder, compact_index, finite, neighbo
 RHO_MAX = 0.8     # contraction above which a factorisation is cheaper
 EPS = 2.0 ** -53  # accuracy of an update, relative to the largest unknown
 MAX_SWEEPS = 400  # only rounding can keep the bound from being met; then LU takes over
+_NONE = np.zeros(0)  # no second data array (``stamp_jit.take_offdiag``)
 
 
 def two_colouring(n, rows, cols):
@@ -121,17 +122,21 @@ class _Pinned:
         self.p_rows, self.p_cols = row_pos[rows[self.p_slots]], cols[self.p_slots]
         self.slots = np.concatenate((self.rp_slots, self.p_slots))
 
-    def take(self, data):
-        """Take the slots' values from the Jacobian data (held, not changed; J_RP is read
-        from it when a solve needs it)."""
-        self._data = data
+    def take(self, data, nl=None):
+        """Take the slots' values from the Jacobian data, ``data + nl`` when ``nl`` is given
+        (held, not changed; J_RP is read from them when a solve needs it)."""
+        self._data = (data, nl)
         self._rp_vals = None
-        self.p_vals = data[self.p_slots]
+        self.p_vals = self._at(self.p_slots)
+
+    def _at(self, slots):
+        data, nl = self._data
+        return data[slots] if nl is None else data[slots] + nl[slots]
 
     @property
     def rp_vals(self):
         if self._rp_vals is None:
-            self._rp_vals = self._data[self.rp_slots]
+            self._rp_vals = self._at(self.rp_slots)
         return self._rp_vals
 
     def rhs(self, rhs):
@@ -283,6 +288,16 @@ class _DiagonalBlock:
         """``fill(-inv_d)`` by ``stamp_jit.fill_diagonals`` (``kernels``): the same products."""
         kernels.fill_diagonals(self._values, self._data, self.offsets, self._n_rows,
                                self._n_cols, inv_d)
+        self.filled()
+
+    @property
+    def fill_args(self):
+        """(offsets, rows, columns, stored values) as ``stamp_jit.fill_diagonals`` reads them
+        after the values."""
+        return self.offsets, self._n_rows, self._n_cols, self._data
+
+    def filled(self):
+        """Count a fill of every row (``fill_compiled``, or a compiled setup's)."""
         self.version += 1
         self._log = []
 
@@ -437,7 +452,8 @@ class DominantJacobian:
         self._jit_ok = self.red_black and all(isinstance(b, _DiagonalBlock)
                                               for b in self._blocks)
         self._jit = None
-        self._off_slots32 = None  # ``_stamp_kernel``'s index array
+        self._off_slots32 = None  # ``_stamp_kernel``'s index arrays: the slots ...
+        self._off_rows32 = None   # ... and their rows (kept: a MOS load takes them each time)
         self._swept = 0  # unknown_sweeps reported to jit.kernels
         self.rho = 1.0  # largest row ratio r_i / |d_i| of the set-up Jacobian
         self._rho_rb = (1.0, 1.0)  # the red and black rows' largest (``_set_rho``)
@@ -503,9 +519,11 @@ class DominantJacobian:
         """
         new_step = False
         if nl_offdiag:
-            data = jl_data + jnl.data
             self._key = None
-            self._take_offdiag(data)
+            k = self._stamp_kernel()
+            if k is not None:
+                return self._setup_compiled(k, jl_data, jnl.data, d)
+            self._take_offdiag(jl_data + jnl.data)
         elif self._key != lin_key:
             self._key = lin_key
             new_step = True
@@ -535,12 +553,8 @@ class DominantJacobian:
             ratio, inv = np.empty(m), np.empty(m)
             ok, rho_r, rho_b = k.diagonal_ratios(d, self.perm, self._offsum_perm, self.n_red,
                                                  ratio, inv)
-            if not ok:
+            if not self._keep_ratios(ok, rho_r, rho_b, ratio, inv):
                 return None
-            self._ratio = ratio
-            if not self._set_rho(rho_r, rho_b):
-                return None
-            self.inv_d = inv
             self._blocks[0].fill_compiled(k, inv[:self.n_red])
             self._blocks[1].fill_compiled(k, inv[self.n_red:])
             self._d = d
@@ -561,6 +575,44 @@ class DominantJacobian:
             self._blocks[0].fill(neg)
         self._d = d
         return d
+
+    def _setup_compiled(self, k, data, nl, d):
+        """``setup`` of the Jacobian ``data + nl`` (nonlinear off-diagonal entries) with
+        diagonal ``d`` by one compiled call (``stamp_jit.setup_offdiag``): the row sums, the
+        blocks' values, ratios, 1/d and filled blocks of ``_take_offdiag`` and the full
+        path, the same numbers."""
+        self._diag_stats = None
+        self._off_values = self._off_source = None
+        self._d = None
+        m = len(self.perm)
+        self._offsum = np.zeros(self.system.n)
+        self._offsum_perm = np.empty(m)
+        ratio, inv = np.empty(m), np.empty(m)
+        b0, b1 = self._blocks
+        ok, rho_r, rho_b = k.setup_offdiag(
+            data, nl, self._off_slots32, self._off_rows32, self._offsum, self._offsum_perm,
+            b0.slots, b0.pos, b0.values_flat, b1.slots, b1.pos, b1.values_flat, d, self.perm,
+            self.n_red, ratio, inv, RHO_MAX, *b0.fill_args, *b1.fill_args)
+        if self._pin is not None:
+            self._pin.take(data, nl)
+            self._d_p = d[self._pin.nodes]
+        if not self._keep_ratios(ok, rho_r, rho_b, ratio, inv):
+            return None
+        b0.filled()
+        b1.filled()
+        self._d = d
+        return d
+
+    def _keep_ratios(self, ok, rho_r, rho_b, ratio, inv):
+        """Take up a compiled full setup's row ratios and 1/d (``stamp_jit.diagonal_ratios``'
+        ``ok``, ``rho_r``, ``rho_b``); False when a row is not dominant enough."""
+        if not ok:
+            return False
+        self._ratio = ratio
+        if not self._set_rho(rho_r, rho_b):
+            return False
+        self.inv_d = inv
+        return True
 
     def _set_gamma(self):
         """gamma from the row ratios r_i/|d_i| (solve order); False when rho > RHO_MAX."""
@@ -648,6 +700,8 @@ class DominantJacobian:
         return True
 
     def _take_offdiag(self, data):
+        """Take the off-diagonal entries of the Jacobian ``data``: their row sums and the
+        blocks' values."""
         self._diag_stats = None
         self._off_values = self._off_source = None
         self._d = None  # the blocks must be filled anew
@@ -655,9 +709,8 @@ class DominantJacobian:
         if k is not None:  # the same sums and values in one compiled pass
             self._offsum = np.zeros(self.system.n)
             b0, b1 = self._blocks
-            rows = self._off_rows.astype(np.int32, copy=False)
-            k.take_offdiag(data, self._off_slots32, rows, self._offsum, b0.slots,
-                           b0.pos, b0.values_flat, b1.slots, b1.pos, b1.values_flat)
+            k.take_offdiag(data, _NONE, self._off_slots32, self._off_rows32, self._offsum,
+                           b0.slots, b0.pos, b0.values_flat, b1.slots, b1.pos, b1.values_flat)
             self._offsum_perm = self._offsum[self.perm]
             if self._pin is not None:
                 self._pin.take(data)
@@ -678,6 +731,7 @@ class DominantJacobian:
         k = nl_stamps.compiled(self.system)
         if k is not None and self._off_slots32 is None:  # int32 already unless nnz >= 2^31
             self._off_slots32 = self._off_slots.astype(np.int32, copy=False)
+            self._off_rows32 = self._off_rows.astype(np.int32, copy=False)
         return k
 
     def _sweep_count(self, d1, tol):

@@ -18,16 +18,21 @@ def scatter(out, slots, der, take, npos):
 
 
 @njit(cache=True)
-def take_offdiag(data, off_slots, off_rows, offsum, s0, p0, v0, s1, p1, v1):
+def take_offdiag(data, nl, off_slots, off_rows, offsum, s0, p0, v0, s1, p1, v1):
     """``DominantJacobian._take_offdiag`` for two blocks stored by diagonals: ``offsum`` (zeros)
-    += |data[off_slots]| by rows in order (``np.bincount``'s sums), and each block's values
-    ``v[p] = data[s]``."""
+    += |J[off_slots]| by rows in order (``np.bincount``'s sums), and each block's values
+    ``v[p] = J[s]``, J being ``data``, or ``data + nl`` when ``nl`` is not empty (each entry
+    summed where it is read: the same numbers as the sum's array)."""
+    two = nl.shape[0] > 0
     for j in range(off_slots.shape[0]):
-        offsum[off_rows[j]] += abs(data[off_slots[j]])
+        k = off_slots[j]
+        offsum[off_rows[j]] += abs(data[k] + nl[k] if two else data[k])
     for j in range(s0.shape[0]):
-        v0[p0[j]] = data[s0[j]]
+        k = s0[j]
+        v0[p0[j]] = data[k] + nl[k] if two else data[k]
     for j in range(s1.shape[0]):
-        v1[p1[j]] = data[s1[j]]
+        k = s1[j]
+        v1[p1[j]] = data[k] + nl[k] if two else data[k]
 
 
 @njit(cache=True)
@@ -62,3 +67,31 @@ def fill_diagonals(values, data, offsets, n_rows, n_cols, inv_d):
         o = offsets[k]
         for c in range(max(0, o), min(n_rows + o, n_cols)):
             data[k, c] = values[k, c] * -inv_d[c - o]
+
+
+@njit(cache=True)
+def setup_offdiag(data, nl, off_slots, off_rows, offsum, offsum_perm, s0, p0, v0, s1, p1, v1,
+                  d, perm, n_red, ratio, inv_d, rho_max, off0, rows0, cols0, data0, off1,
+                  rows1, cols1, data1):
+    """``DominantJacobian.setup``'s full path for a Jacobian with nonlinear off-diagonal
+    entries in one call: ``take_offdiag``, ``offsum_perm = offsum[perm]``,
+    ``diagonal_ratios`` and, when every row is dominant and the red and the black rows'
+    largest ratios are at most ``rho_max``, ``fill_diagonals`` of both blocks. Returns
+    ``diagonal_ratios``' (ok, rho_r, rho_b)."""
+    take_offdiag(data, nl, off_slots, off_rows, offsum, s0, p0, v0, s1, p1, v1)
+    for i in range(perm.shape[0]):
+        offsum_perm[i] = offsum[perm[i]]
+    ok, rho_r, rho_b = diagonal_ratios(d, perm, offsum_perm, n_red, ratio, inv_d)
+    if ok and max(rho_r, rho_b) <= rho_max:
+        fill_diagonals(v0.reshape(data0.shape), data0, off0, rows0, cols0, inv_d[:n_red])
+        fill_diagonals(v1.reshape(data1.shape), data1, off1, rows1, cols1, inv_d[n_red:])
+    return ok, rho_r, rho_b
+
+
+@njit(cache=True)
+def add_distinct(out, idx, w):
+    """out[idx[j]] += 0.0 + w[j] for distinct positions ``idx``: ``out += np.bincount(idx, w,
+    minlength=len(out))`` where ``out`` holds no -0.0 (the bincount's sums are 0.0 + w[j]
+    there and +0.0 elsewhere, which then changes nothing)."""
+    for j in range(idx.shape[0]):
+        out[idx[j]] += 0.0 + w[j]

@@ -9,7 +9,12 @@ test. Each chip's stop tests (``Chip.arming``, ``Chip.flooding``) read its own b
 accepted point; a chip whose test is met keeps its state and time as of that point (its
 arming's end; its wave's crossings up to then, later ones dropped) while the others go on,
 and a chip whose timeout passes is cut there as alone. Its path is then read from its own
-crossings exactly as alone (``solve.one_wave_results``). The chips with cells that have no
+crossings exactly as alone (``solve.one_wave_results``). A chip that has stopped is no
+longer advanced: once at most half the chips of a wave's system run on (and every pulse has
+ended), the analysis stops at that point and goes on from it with a system of those chips
+alone, their state carried and the step control started afresh as at a phase's start, so a
+batch no longer runs its slowest chip's points for all of them. The arming is advanced
+whole (its rest test reads the step sizes, which a fresh start changes). The chips with cells that have no
 low state (their arming launches a wave, as long as a solve, which the others would wait
 through) form a system of their own; one such chip alone is solved alone.
 
@@ -73,21 +78,14 @@ def solve_batch(problems):
 def _solve_system(jobs, out, prep):
     """Advance the chips ``jobs`` as one system and put each one's results (or error) in
     ``out``; ``prep``: each one's share of the time before."""
-    from cnnpath.mna import Simulator
-
     t1 = time.perf_counter()
-    sim = Simulator(stack_circuits([j.chip.circuit for j in jobs]))
-    heap.heap_run_arrays()  # the batch's temporaries reused on the heap, in any process
-    build = time.perf_counter() - t1
-    n = jobs[0].chip.n_nodes
-    for k, j in enumerate(jobs):
-        j.lo, j.hi, j.k = k * n, (k + 1) * n, k
-        j.chip.circuit = None  # the stack holds it now
+    stack = _Stack(jobs)
     for j in jobs:
-        _stimulus(sim, j, on=False)
+        j.batch = len(jobs)
     with accel.using(batch_accel()):
-        _arm(sim, jobs)
-        _flood(sim, jobs)
+        stack = _arm(stack, jobs)
+        stack = _flood(stack, jobs)
+    stack.retire()
     share = prep + (time.perf_counter() - t1) / len(jobs)
     for j in jobs:
         if j.error is not None:
@@ -96,12 +94,46 @@ def _solve_system(jobs, out, prep):
         res = one_wave_results(j.chip, j.mapdata, j.p["starts"], j.target, j.wave,
                                (j.settle, 0.0, 0.0), j.p.get("max_iterations"),
                                j.p.get("cost"))
-        engine = {**sim.totals, "compile_time": j.chip.setup_time["compile_time"],
-                  "build_time": build / len(jobs), "batch": len(jobs)}
+        engine = {**j.totals, "compile_time": j.chip.setup_time["compile_time"],
+                  "build_time": j.build, "batch": j.batch}
         for r in res:
             r.engine = engine
             r.wall_time = j.chip.setup_time["compile_time"] + share
         out[j.i] = res
+
+
+class _Stack:
+    """The system of the chips ``jobs`` side by side (block k of chip ``jobs[k]``), every
+    stimulus off. ``retire`` adds its engine statistics to each of its chips' ``totals``."""
+
+    def __init__(self, jobs):
+        from cnnpath.mna import Simulator
+
+        t0 = time.perf_counter()
+        self.jobs = list(jobs)
+        self.sim = Simulator(stack_circuits([j.circuit for j in self.jobs]))
+        heap.heap_run_arrays()  # the batch's temporaries reused on the heap, in any process
+        n = self.jobs[0].chip.n_nodes
+        for k, j in enumerate(self.jobs):
+            j.lo, j.hi, j.k = k * n, (k + 1) * n, k
+        for j in self.jobs:
+            _stimulus(self.sim, j, on=False)
+        build = (time.perf_counter() - t0) / len(self.jobs)
+        for j in self.jobs:
+            j.build += build
+
+    def retire(self):
+        for j in self.jobs:
+            for key, val in self.sim.totals.items():
+                j.totals[key] = j.totals.get(key, 0) + val
+        self.sim = None
+
+    def holding(self, jobs):
+        """This stack if it holds exactly ``jobs``, else a new one of them (this one retired)."""
+        if [id(j) for j in jobs] == [id(j) for j in self.jobs]:
+            return self
+        self.retire()
+        return _Stack(jobs)
 
 
 def batch_accel():
@@ -114,13 +146,16 @@ def batch_accel():
 
 
 class _Job:
-    """One chip of a batch: its problem, compiled chip, block [lo, hi) and outcome."""
+    """One chip of a batch: its problem, compiled chip and circuit, block [lo, hi) in its
+    current system, outcome and the engine statistics of the systems it was advanced in."""
 
     def __init__(self, i, p, mapdata, target, chip):
         self.i, self.p, self.mapdata, self.target, self.chip = i, p, mapdata, target, chip
+        self.circuit, chip.circuit = chip.circuit, None  # the stacks hold it now
         self.watch = one_wave_watch(p["starts"], target)
         self.lo = self.hi = self.k = None
         self.settle, self.wave, self.error = 0.0, None, None
+        self.totals, self.build, self.batch, self.cross, self.stats = {}, 0.0, None, None, None
 
 
 _NOT_CHIP = ("max_iterations",)  # solve_one_wave keywords the results use, not the chip
@@ -130,80 +165,113 @@ def _chip_keywords(p):
     return {key: v for key, v in p.items() if key not in _NOT_CHIP}
 
 
-def _run(sim, jobs, tests, tstep, tmax, tstop, crossing_level=None):
-    """One transient analysis of the batch from every chip's state ``x``: ``tests[k]`` =
-    (test, limit) of chip ``jobs[k]``: test(t, v) True at an accepted point ends it (its
-    state ``x`` and that time kept), as does a time at or past ``limit`` (time None). Returns
-    ({k: time or None}, the engine's result)."""
-    pending = set(tests)
-    ended = {}
-    x0 = np.concatenate([j.chip.x for j in jobs])
+def _run(stack, tests, tstep, tmax, tstop, crossing_level=None, calm_after=0.0):
+    """Transient analyses of the chips ``tests`` holds (``tests[job]`` = (test, limit):
+    test(t, v) True at an accepted point ends that chip, its state ``x`` and that time kept,
+    as does a time at or past ``limit``, time None) from every chip's state ``x``, from t = 0
+    to ``tstop``. Once at most half the chips of the system run on, and ``t`` is at or past
+    ``calm_after`` (no source changes later), the analysis stops there and goes on from that
+    time with a system of those chips alone (their state carried, the step control started
+    afresh as at any phase's start). A chip's crossings (``crossing_level``) are kept in its
+    ``cross``, in time from the phase's start. Returns ({job: time or None}, the stack)."""
+    pending = [j for j in stack.jobs if j in tests]
+    ended, offset = {}, 0.0
+    if crossing_level is not None:
+        for j in pending:
+            j.cross = np.full(j.chip.n_nodes, np.nan)
+    while True:
+        stack = stack.holding(pending)
+        restart = {"at": None}
+        size = len(pending)
 
-    def stop(t, v):
-        for k in sorted(pending):
-            test, limit = tests[k]
-            j = jobs[k]
-            vk = v[j.lo:j.hi]
-            if t >= limit:
-                ended[k] = None
-            elif test(t, vk):
-                ended[k] = t
-            else:
-                continue
-            j.chip.x = vk.copy()
-            pending.discard(k)
-        return not pending
+        def stop(t, v):
+            t = t + offset
+            for j in list(pending):
+                test, limit = tests[j]
+                vk = v[j.lo:j.hi]
+                if t >= limit:
+                    ended[j] = None
+                elif test(t, vk):
+                    ended[j] = t
+                else:
+                    continue
+                j.chip.x = vk.copy()
+                pending.remove(j)
+            if not pending:
+                return True
+            if 2 * len(pending) <= size and t >= calm_after:
+                restart["at"] = t
+                return True
+            return False
 
-    res = sim.tran(tstep, tstop, tmax=tmax, uic=True, record=False, x0=x0, stop=stop,
-                   crossing_level=crossing_level)
-    for k in pending:  # ran to the batch's end
-        jobs[k].chip.x = res.final[jobs[k].lo:jobs[k].hi].copy()
-        ended[k] = None
-    return ended, res
+        res = stack.sim.tran(tstep, tstop - offset, tmax=tmax, uic=True, record=False,
+                             x0=np.concatenate([j.chip.x for j in stack.jobs]), stop=stop,
+                             crossing_level=crossing_level)
+        if crossing_level is not None:
+            cross = np.asarray(res.crossings)
+            for j in stack.jobs:
+                c = cross[j.lo:j.hi] + offset
+                j.cross = np.where(np.isnan(j.cross), c, j.cross)
+        for j in stack.jobs:
+            j.stats = res.stats  # the last analysis that advanced it
+        for j in pending:
+            j.chip.x = res.final[j.lo:j.hi].copy()
+        if restart["at"] is None:
+            break
+        offset = restart["at"]
+    for j in pending:  # ran to the end
+        ended[j] = None
+    return ended, stack
 
 
-def _arm(sim, jobs):
-    """Arm every chip (``Chip.arming``) in one analysis; a chip whose arming does not end
-    within its time limit fails with the error it would raise alone."""
-    plans = {k: j.chip.arming() for k, j in enumerate(jobs)}
-    live = {k: p for k, p in plans.items() if p is not None}
+def _arm(stack, jobs):
+    """Arm every chip (``Chip.arming``) in one analysis, never split (a fresh step control
+    moves the rest test's end: 15 ns on the roomlet); a chip whose arming does not end within
+    its time limit fails with the error it would raise alone. Returns the stack it ends in."""
+    plans = {j: j.chip.arming() for j in jobs}
+    live = {j: p for j, p in plans.items() if p is not None}
     if not live:
-        return
-    ended, _ = _run(sim, jobs, {k: (p[0], p[3]) for k, p in live.items()},
-                    min(jobs[k].chip.spec.tstep for k in live),
-                    min(p[2] for p in live.values()), max(p[3] for p in live.values()))
-    for k, t in ended.items():
+        return stack
+    ended, stack = _run(stack.holding(list(live)), {j: (p[0], p[3]) for j, p in live.items()},
+                        min(j.chip.spec.tstep for j in live),
+                        min(p[2] for p in live.values()), max(p[3] for p in live.values()),
+                        calm_after=np.inf)
+    for j, t in ended.items():
         if t is None:
-            jobs[k].error = SimulationError(f"arming did not finish within {live[k][3]:g} s")
+            j.error = SimulationError(f"arming did not finish within {live[j][3]:g} s")
         else:
-            jobs[k].settle = float(t)
+            j.settle = float(t)
+    return stack
 
 
-def _flood(sim, jobs):
+def _flood(stack, jobs):
     """The wave of every chip of ``jobs`` that has cells to watch and no error
-    (``Chip.flooding``), in one analysis; the others rest where their arming left them."""
-    live = [k for k, j in enumerate(jobs) if j.error is None and j.watch]
+    (``Chip.flooding``), in one analysis; the others rest where their arming left them.
+    Returns the stack it ends in."""
+    live = [j for j in jobs if j.error is None and j.watch]
     if not live:
-        return
-    levels = {float(jobs[k].chip.vw) for k in live}
+        return stack
+    levels = {float(j.chip.vw) for j in live}
     if len(levels) != 1:
         raise ValueError("the chips of a batch share one detection level V_W")
-    plans = {k: jobs[k].chip.flooding(jobs[k].target, jobs[k].watch) for k in live}
-    for k in live:
-        _stimulus(sim, jobs[k], on=True)
+    plans = {j: j.chip.flooding(j.target, j.watch) for j in live}
+    stack = stack.holding(live)
+    for j in live:
+        _stimulus(stack.sim, j, on=True)
     try:
-        ended, res = _run(sim, jobs, {k: (plans[k][0], jobs[k].chip.timeout) for k in live},
-                          *(min(jobs[k].chip.spec.tstep for k in live),) * 2,
-                          max(jobs[k].chip.timeout for k in live), crossing_level=levels.pop())
+        ended, stack = _run(stack, {j: (plans[j][0], j.chip.timeout) for j in live},
+                            *(min(j.chip.spec.tstep for j in live),) * 2,
+                            max(j.chip.timeout for j in live), crossing_level=levels.pop(),
+                            calm_after=max(j.chip.stim_end for j in live))
     finally:
-        for k in live:
-            _stimulus(sim, jobs[k], on=False)
-    cross = np.asarray(res.crossings)
-    for k in live:
-        j = jobs[k]
-        c = cross[j.lo:j.hi][j.chip.nodes]
-        c[c > (ended[k] if ended[k] is not None else j.chip.timeout)] = np.nan
-        j.wave = plans[k][1](c, ended[k], res.stats)
+        if stack.sim is not None:
+            for j in stack.jobs:
+                _stimulus(stack.sim, j, on=False)
+    for j in live:
+        c = j.cross[j.chip.nodes]
+        c[c > (ended[j] if ended[j] is not None else j.chip.timeout)] = np.nan
+        j.wave = plans[j][1](c, ended[j], j.stats)
+    return stack
 
 
 def _stimulus(sim, job, on):

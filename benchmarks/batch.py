@@ -9,8 +9,9 @@ study's seed 17) solve the pair in one-wave mode, each alone (``solve.solve_one_
 batches of the first K chips (``batch.solve_batch``), K from ``--sizes``; a chip is solved
 alone just before the first batch that holds it, so that the two are measured close in time
 (chip 0 once more before all, untimed: the compiled kernels loaded).
-Printed per K: the batch's accepted points (the engine's, arming and wave) against the
-chips' mean alone, CPU seconds per case (``time.process_time``: the machine's other load
+Printed per K: the batch's accepted points (the engine's, arming and wave, summed over the
+systems a chip was advanced in: a wave's system drops the chips that have stopped), the most
+and the mean over its chips, against the chips' mean alone, CPU seconds per case (``time.process_time``: the machine's other load
 counts less than in wall time) batched and alone, their ratio, whether every chip's path and
 outcome are those alone, and the worst crossing-time difference over the cells crossed in
 both runs, in ns and as a share of the crossing tolerance max(0.5 ns, 0.3 % of the crossing
@@ -72,7 +73,7 @@ def main(argv=None):
     solve_one_wave(**probs[0])  # untimed: the compiled kernels loaded, the caches warm
     print(f"{a.map.name}, pair {a.pair}, I_B {a.ib * 1e6:g} uA, sigma_j {a.sigma_j:g}, "
           f"sigma_g {a.sigma_g:g}, sigma_v {a.sigma_v:g}; chips of seed {STUDY_SEED}\n")
-    print("| K | points batch | points alone (mean) | CPU s per case batch | alone | speed-up "
+    print("| K | points batch, most (mean) | points alone (mean) | CPU s per case batch | alone | speed-up "
           "| wall s batch | same paths, outcomes | worst crossing diff ns | of tolerance "
           "| cells only in one |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
@@ -88,7 +89,8 @@ def main(argv=None):
         errs = [crossing_error(s.crossings, r[0].crossings) for r, s in zip(got, alone)]
         base = statistics.fmean(cpu_alone[:k])
         pts = statistics.fmean(s.engine.get("points", 0) for s in alone[:k])
-        print(f"| {k} | {got[0][0].engine.get('points', 0)} | {pts:.0f} | {cpu / k:.3f} | "
+        batched = [r[0].engine.get("points", 0) for r in got]
+        print(f"| {k} | {max(batched)} ({statistics.fmean(batched):.0f}) | {pts:.0f} | {cpu / k:.3f} | "
               f"{base:.3f} | {base / (cpu / k):.2f}x | {wall:.1f} | "
               f"{'yes' if same else 'NO'} | {max(e[0] for e in errs) * 1e9:.3f} | "
               f"{max(e[1] for e in errs):.1%} | {sum(e[2] for e in errs)} |", flush=True)

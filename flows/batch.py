@@ -9,12 +9,10 @@ test. Each chip's stop tests (``Chip.arming``, ``Chip.flooding``) read its own b
 accepted point; a chip whose test is met keeps its state and time as of that point (its
 arming's end; its wave's crossings up to then, later ones dropped) while the others go on,
 and a chip whose timeout passes is cut there as alone. Its path is then read from its own
-crossings exactly as alone (``solve.one_wave_results``). A chip that has stopped is no
-longer advanced: once at most half the chips of a wave's system run on (and every pulse has
-ended), the analysis stops at that point and goes on from it with a system of those chips
-alone, their state carried and the step control started afresh as at a phase's start, so a
-batch no longer runs its slowest chip's points for all of them. The arming is advanced
-whole (its rest test reads the step sizes, which a fresh start changes). The chips with cells that have no
+crossings exactly as alone (``solve.one_wave_results``). A batch does not wait through
+one slow chip: once at most half the chips of an analysis (arming or wave) run on, at twice
+the time that happened the analysis stops and those chips run that phase again, from its
+start, in a system of their own (``DEFER``); the others go on without them. The chips with cells that have no
 low state (their arming launches a wave, as long as a solve, which the others would wait
 through) form a system of their own; one such chip alone is solved alone.
 
@@ -48,8 +46,9 @@ def solve_batch(problems):
     wave, as long as a solve) are advanced together apart from the others, which would wait
     through that wave; such a chip alone in its batch is solved by ``solve_one_wave``. Each
     other result's ``wall_time`` is its share of its system (its own compile, an equal share
-    of the rest); ``engine`` holds that system's engine statistics, the chip's own
-    ``compile_time``, its share of ``build_time`` and ``batch`` (chips in the system)."""
+    of the rest); ``engine`` holds the engine statistics of the systems it was advanced in,
+    the chip's own ``compile_time``, its share of ``build_time``, ``batch`` (chips in the
+    system) and ``deferred`` (how often it ran a phase again apart, ``DEFER``)."""
     t0 = time.perf_counter()
     out, jobs = [None] * len(problems), []
     for i, p in enumerate(problems):
@@ -83,8 +82,16 @@ def _solve_system(jobs, out, prep):
     for j in jobs:
         j.batch = len(jobs)
     with accel.using(batch_accel()):
-        stack = _arm(stack, jobs)
-        stack = _flood(stack, jobs)
+        todo = jobs
+        while todo:  # the chips whose arming outlasted the others' armed again apart
+            stack, todo = _arm(stack, todo)
+        todo = [j for j in jobs if j.error is None and j.watch]
+        for j in todo:
+            j.armed = j.chip.x
+        while todo:  # the same for the waves, from each chip's armed state
+            stack, todo = _flood(stack, todo)
+            for j in todo:
+                j.chip.x = j.armed
     stack.retire()
     share = prep + (time.perf_counter() - t1) / len(jobs)
     for j in jobs:
@@ -95,7 +102,8 @@ def _solve_system(jobs, out, prep):
                                (j.settle, 0.0, 0.0), j.p.get("max_iterations"),
                                j.p.get("cost"))
         engine = {**j.totals, "compile_time": j.chip.setup_time["compile_time"],
-                  "build_time": j.build, "batch": j.batch}
+                  "build_time": j.build, "batch": j.batch,
+                  "deferred": j.deferred}
         for r in res:
             r.engine = engine
             r.wall_time = j.chip.setup_time["compile_time"] + share
@@ -156,6 +164,7 @@ class _Job:
         self.lo = self.hi = self.k = None
         self.settle, self.wave, self.error = 0.0, None, None
         self.totals, self.build, self.batch, self.cross, self.stats = {}, 0.0, None, None, None
+        self.armed, self.deferred = None, 0
 
 
 _NOT_CHIP = ("max_iterations",)  # solve_one_wave keywords the results use, not the chip
@@ -165,92 +174,82 @@ def _chip_keywords(p):
     return {key: v for key, v in p.items() if key not in _NOT_CHIP}
 
 
-def _run(stack, tests, tstep, tmax, tstop, crossing_level=None, calm_after=0.0):
-    """Transient analyses of the chips ``tests`` holds (``tests[job]`` = (test, limit):
+DEFER = 2.0  # a chip still running at DEFER x the time half its system stopped goes apart
+
+
+def _run(stack, tests, tstep, tmax, tstop, crossing_level=None):
+    """One transient analysis of the chips ``tests`` holds (``tests[job]`` = (test, limit):
     test(t, v) True at an accepted point ends that chip, its state ``x`` and that time kept,
-    as does a time at or past ``limit``, time None) from every chip's state ``x``, from t = 0
-    to ``tstop``. Once at most half the chips of the system run on, and ``t`` is at or past
-    ``calm_after`` (no source changes later), the analysis stops there and goes on from that
-    time with a system of those chips alone (their state carried, the step control started
-    afresh as at any phase's start). A chip's crossings (``crossing_level``) are kept in its
-    ``cross``, in time from the phase's start. Returns ({job: time or None}, the stack)."""
-    pending = [j for j in stack.jobs if j in tests]
-    ended, offset = {}, 0.0
-    if crossing_level is not None:
-        for j in pending:
-            j.cross = np.full(j.chip.n_nodes, np.nan)
-    while True:
-        stack = stack.holding(pending)
-        restart = {"at": None}
-        size = len(pending)
+    as does a time at or past ``limit``, time None) from every chip's state ``x``, in a
+    system of those chips. Once at most half of them run on, at ``DEFER`` times the time
+    that happened, the analysis stops: those chips are deferred (run again, from the start,
+    apart: the others no longer wait through them). A chip's crossings
+    (``crossing_level``) are kept in its ``cross``. Returns ({job: time or None}, the
+    deferred chips, the stack)."""
+    pending = list(tests)
+    stack = stack.holding(pending)
+    size, half, ended = len(pending), [None], {}
 
-        def stop(t, v):
-            t = t + offset
-            for j in list(pending):
-                test, limit = tests[j]
-                vk = v[j.lo:j.hi]
-                if t >= limit:
-                    ended[j] = None
-                elif test(t, vk):
-                    ended[j] = t
-                else:
-                    continue
-                j.chip.x = vk.copy()
-                pending.remove(j)
-            if not pending:
-                return True
-            if 2 * len(pending) <= size and t >= calm_after:
-                restart["at"] = t
-                return True
-            return False
+    def stop(t, v):
+        for j in list(pending):
+            test, limit = tests[j]
+            vk = v[j.lo:j.hi]
+            if t >= limit:
+                ended[j] = None
+            elif test(t, vk):
+                ended[j] = t
+            else:
+                continue
+            j.chip.x = vk.copy()
+            pending.remove(j)
+        if not pending:
+            return True
+        if half[0] is None and 2 * len(pending) <= size:
+            half[0] = t
+        return half[0] is not None and t >= DEFER * half[0]
 
-        res = stack.sim.tran(tstep, tstop - offset, tmax=tmax, uic=True, record=False,
-                             x0=np.concatenate([j.chip.x for j in stack.jobs]), stop=stop,
-                             crossing_level=crossing_level)
+    res = stack.sim.tran(tstep, tstop, tmax=tmax, uic=True, record=False,
+                         x0=np.concatenate([j.chip.x for j in stack.jobs]), stop=stop,
+                         crossing_level=crossing_level)
+    for j in stack.jobs:
+        j.stats = res.stats  # the analysis that advanced it
         if crossing_level is not None:
-            cross = np.asarray(res.crossings)
-            for j in stack.jobs:
-                c = cross[j.lo:j.hi] + offset
-                j.cross = np.where(np.isnan(j.cross), c, j.cross)
-        for j in stack.jobs:
-            j.stats = res.stats  # the last analysis that advanced it
-        for j in pending:
+            j.cross = np.asarray(res.crossings)[j.lo:j.hi]
+    deferred = pending if pending and res.stopped_at is not None else []
+    for j in deferred:
+        j.deferred += 1
+    for j in pending:
+        if not deferred:  # ran to the end
             j.chip.x = res.final[j.lo:j.hi].copy()
-        if restart["at"] is None:
-            break
-        offset = restart["at"]
-    for j in pending:  # ran to the end
-        ended[j] = None
-    return ended, stack
+            ended[j] = None
+    return ended, deferred, stack
 
 
 def _arm(stack, jobs):
-    """Arm every chip (``Chip.arming``) in one analysis, never split (a fresh step control
-    moves the rest test's end: 15 ns on the roomlet); a chip whose arming does not end within
-    its time limit fails with the error it would raise alone. Returns the stack it ends in."""
+    """Arm every chip (``Chip.arming``) in one analysis; a chip whose arming does not end
+    within its time limit fails with the error it would raise alone. Returns (the stack it
+    ends in, the chips deferred: to be armed again, from the start)."""
     plans = {j: j.chip.arming() for j in jobs}
     live = {j: p for j, p in plans.items() if p is not None}
     if not live:
-        return stack
-    ended, stack = _run(stack.holding(list(live)), {j: (p[0], p[3]) for j, p in live.items()},
-                        min(j.chip.spec.tstep for j in live),
-                        min(p[2] for p in live.values()), max(p[3] for p in live.values()),
-                        calm_after=np.inf)
+        return stack, []
+    ended, deferred, stack = _run(stack.holding(list(live)),
+                                  {j: (p[0], p[3]) for j, p in live.items()},
+                                  min(j.chip.spec.tstep for j in live),
+                                  min(p[2] for p in live.values()),
+                                  max(p[3] for p in live.values()))
     for j, t in ended.items():
         if t is None:
             j.error = SimulationError(f"arming did not finish within {live[j][3]:g} s")
         else:
             j.settle = float(t)
-    return stack
+    return stack, deferred
 
 
-def _flood(stack, jobs):
-    """The wave of every chip of ``jobs`` that has cells to watch and no error
-    (``Chip.flooding``), in one analysis; the others rest where their arming left them.
-    Returns the stack it ends in."""
-    live = [j for j in jobs if j.error is None and j.watch]
-    if not live:
-        return stack
+def _flood(stack, live):
+    """The wave of every chip of ``live`` (``Chip.flooding``: chips with cells to watch and
+    no error), in one analysis. Returns (the stack it ends in, the chips deferred: their
+    waves to be run again from their armed state)."""
     levels = {float(j.chip.vw) for j in live}
     if len(levels) != 1:
         raise ValueError("the chips of a batch share one detection level V_W")
@@ -259,19 +258,18 @@ def _flood(stack, jobs):
     for j in live:
         _stimulus(stack.sim, j, on=True)
     try:
-        ended, stack = _run(stack, {j: (plans[j][0], j.chip.timeout) for j in live},
-                            *(min(j.chip.spec.tstep for j in live),) * 2,
-                            max(j.chip.timeout for j in live), crossing_level=levels.pop(),
-                            calm_after=max(j.chip.stim_end for j in live))
+        ended, deferred, stack = _run(stack, {j: (plans[j][0], j.chip.timeout) for j in live},
+                                      *(min(j.chip.spec.tstep for j in live),) * 2,
+                                      max(j.chip.timeout for j in live),
+                                      crossing_level=levels.pop())
     finally:
-        if stack.sim is not None:
-            for j in stack.jobs:
-                _stimulus(stack.sim, j, on=False)
-    for j in live:
+        for j in stack.jobs:
+            _stimulus(stack.sim, j, on=False)
+    for j in ended:
         c = j.cross[j.chip.nodes]
         c[c > (ended[j] if ended[j] is not None else j.chip.timeout)] = np.nan
         j.wave = plans[j][1](c, ended[j], j.stats)
-    return stack
+    return stack, deferred
 
 
 def _stimulus(sim, job, on):

@@ -196,3 +196,14 @@ def test_a_sweep_batches_chips_of_one_pair_and_bias_with_the_rows_of_alone(tmp_p
         assert {k: r[k] for k in same} == {k: alone[k] for k in same}
         assert abs(r["chip_time"] - alone["chip_time"]) <= r["steps"] * r["scan_period"]
         assert r["wall_time"] > 0 and r["compile_time"] > 0 and r["build_time"] > 0
+
+
+def test_a_chip_slower_than_half_its_batch_runs_apart_and_agrees_with_alone():
+    """The roomlet's batch: chip 1's wave outlasts twice the time half the others took;
+    it runs again apart (the others do not wait through it), with its result alone."""
+    probs = problems()
+    got = solve_batch(probs)
+    assert [r[0].engine["deferred"] for r in got if r[0].outcome != "spurious-wave"] == \
+        [0, 1, 0, 0, 0]
+    agree(solve_one_wave(**probs[1])[0], got[1][0])
+    assert got[1][0].engine["points"] > got[0][0].engine["points"]

@@ -153,7 +153,7 @@ def run_sweep(spec, db_path, load_map, workers=None, scheduler=None, client=None
 
 
 # what the chips of one batch share: the map, the mode, the pair and what sets the waves'
-# pace (chips whose waves last alike: the batch runs until its last chip stops)
+# pace (chips whose waves last alike; one far slower runs apart, ``batch.DEFER``)
 BATCH_KEYS = ("map", "mode", "start_row", "start_col", "target_row", "target_col", "ib",
               "scan_period")
 

@@ -12,9 +12,9 @@ and a chip whose timeout passes is cut there as alone. Its path is then read fro
 crossings exactly as alone (``solve.one_wave_results``). A batch does not wait through
 one slow chip: once at most half the chips of an analysis (arming or wave) run on, at twice
 the time that happened the analysis stops and those chips run that phase again, from its
-start, in a system of their own (``DEFER``); the others go on without them. The chips with cells that have no
-low state (their arming launches a wave, as long as a solve, which the others would wait
-through) form a system of their own; one such chip alone is solved alone.
+start, in a system of their own (``DEFER``); the others go on without them. The chips with
+cells that have no low state (their arming launches a wave, as long as a solve, which the
+others would wait through) form a system of their own; one such chip alone is solved alone.
 
 What the results equal: every chip's crossing times lie within the crossing tolerance,
 max(0.5 ns, 0.3 % of the crossing time), of solving it alone; its path is read from them as

@@ -22,11 +22,12 @@ stateful devices (MOSFETs), which use it only at ``1`` (``forced``).
 """
 
 import math
+import threading
 
 import numpy as np
 
 from . import accel, jit
-from .kernels import distinct, neighbours, ranges, unique
+from .kernels import distinct, neighbours, ranges
 
 MIN_SIZE = 2500  # unknowns below which the full sweeps are kept (the front does not pay)
 MAX_SHARE = 0.3  # above this share of unknowns active, the full sweeps are cheaper
@@ -77,6 +78,7 @@ class Reach:
         # over the sources j of r_j - dist(i, j) when the set was built
         self._field = np.full(n, -1, np.int64)
         self._mark = np.zeros(n, np.int64)
+        self._seen = np.zeros(n, bool)  # ``_sorted_set``'s scratch, False between calls
         # ``keep``: a build that fails leaves the kept set (new sets are built in a second
         # field); else the set is dropped when a new one is built
         self._spare = np.full(n, -1, np.int64) if keep else None
@@ -136,7 +138,7 @@ class Reach:
         if not big.size:
             return self._take(big)
         field[big] = r
-        order = np.argsort(-r, kind="stable")
+        order = np.argsort(_small(-r), kind="stable")
         by_r, r_sorted = big[order], -r[order]  # ascending -r: farthest reach first
         k = jit.fused()
         if k is not None:  # the same sets, level by level, in one compiled call
@@ -145,9 +147,11 @@ class Reach:
                                   buf)
             if count < 0:
                 return None
-            # (``kernels.unique``: numpy 2.4's hashing ``np.unique`` took 60 ms for 53 000
-            # entries of a 512 x 512 build, the sort 3.6 ms)
-            return self._take(unique(buf[:count]) if r_sorted[0] < 0 else np.sort(big))
+            # (numpy 2.4's hashing ``np.unique`` took 60 ms for 53 000 entries of a 512 x 512
+            # build; ``_sorted_set``: 0.34 ms for 83 000 entries of 262 144 unknowns, where
+            # the sort of ``kernels.unique`` took 0.93 ms)
+            return self._take(self._sorted_set(buf[:count]) if r_sorted[0] < 0
+                              else np.sort(big))
         touched, count = [big], big.size
         cur = big[:0]
         indptr, indices = self.indptr, self.indices
@@ -165,8 +169,17 @@ class Reach:
                 field[np.concatenate(touched)] = -1
                 return None
             cur = nb
-        act = unique(np.concatenate(touched)) if len(touched) > 1 else np.sort(big)
+        act = self._sorted_set(np.concatenate(touched)) if len(touched) > 1 else np.sort(big)
         return self._take(act)
+
+    def _sorted_set(self, a):
+        """The distinct entries of ``a`` (unknowns), ascending: ``kernels.unique``, by marks
+        in an array of the n unknowns (a scan of n bytes, against a sort of ``a``)."""
+        seen = self._seen
+        seen[a] = True
+        out = np.flatnonzero(seen)
+        seen[out] = False
+        return out
 
     def _take(self, act):
         """Make ``act`` (built in the spare field, when there is one) the kept set."""
@@ -176,6 +189,34 @@ class Reach:
             self._field, self._spare = self._spare, self._field
         self.act = act
         return act
+
+
+def _small(keys):
+    """``keys`` (int64) as int16 when they fit, where NumPy's stable sort is a radix sort
+    (0.15 ms for 20 000 reaches against 0.8 ms); the same order, as the keys compare the same."""
+    if keys.size and -32768 <= keys.min() and keys.max() <= 32767:
+        return keys.astype(np.int16)
+    return keys
+
+
+_scratch = threading.local()  # per thread: an int64 map of ``_FREE`` (``_positions``)
+_FREE = np.iinfo(np.int64).max
+
+
+def _positions(cols, col_rows, size):
+    """Each entry of ``cols`` (in [0, size)) as its position in ``col_rows`` (distinct), or
+    len(col_rows) where it is none of them. The map read holds ``_FREE`` between calls, so a
+    call costs the entries it reads and writes, not a fill of ``size`` entries (on a
+    512 x 512 array a build filled two maps of 131 073 entries, 80 us each)."""
+    local = getattr(_scratch, "map", None)
+    if local is None or local.size < size:
+        local = _scratch.map = np.full(size, _FREE, np.int64)
+    local[col_rows] = np.arange(len(col_rows))
+    try:
+        out = local[cols]
+    finally:
+        local[col_rows] = _FREE
+    return np.minimum(out, len(col_rows), out=out)
 
 
 class GatheredRows:
@@ -193,10 +234,8 @@ class GatheredRows:
         cols = rows[None, :] + blk.offsets[:, None]
         cols[(cols < 0) | (cols >= n_cols)] = n_cols  # outside the block: the spare column
         self._at = cols + (np.arange(len(cols)) * (n_cols + 1))[:, None]  # into the data
-        local = np.full(n_cols + 1, len(col_rows), np.int64)  # not active: the padding zero
-        local[col_rows] = np.arange(len(col_rows))
         self._edge = np.flatnonzero(cols == n_cols)  # entries reading the spare column
-        self.cols = local[cols]
+        self.cols = _positions(cols, col_rows, n_cols + 1)
         self.rows = rows
         self.blk, self.vals, self._version, self.takes = blk, None, None, 0
 

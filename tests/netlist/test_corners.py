@@ -2,15 +2,12 @@
 the netlist ngspice runs, mismatch draws and the 8-neighbour chip without it."""
 
 import io
-import os
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
 
 from cnnpath.devices.cell import load_params
-from cnnpath.mna import Simulator, read_raw
+from cnnpath.mna import Simulator
 from cnnpath.netlist.compile_map import compile_map, make_spec, write_map_netlist
 from cnnpath.netlist.corners import CORNER_BIAS_4, notches
 from cnnpath.netlist.errors import MapError
@@ -19,6 +16,7 @@ from cnnpath.netlist.maps import from_ascii
 from cnnpath.netlist.mismatch import Mismatch
 from cnnpath.netlist.reader import read_text
 from literal_maps import ROOMLET as ROOMLET_TEXT
+from ngspice_crossings import assert_engine_agrees, ngspice_crossings
 
 PARAMS = load_params()
 ROOMLET = from_ascii(ROOMLET_TEXT)
@@ -105,33 +103,14 @@ def test_a_mismatch_draw_multiplies_the_corner_bias():
 
 @pytest.mark.ngspice
 def test_ngspice_agrees_on_a_corner_biased_chip(tmp_path):
-    if shutil.which("ngspice") is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("ngspice is required in CI")
-        pytest.skip("ngspice is not installed")
-    (tmp_path / "chip.cir").write_text(text(ROOMLET, (0, 0), tstop=1.5e-6))
-    p = subprocess.run(["ngspice", "-b", "-r", "ng.raw", "chip.cir"], cwd=tmp_path,
-                       capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
-    names, data, _ = read_raw(tmp_path / "ng.raw")
+    ng = ngspice_crossings(tmp_path, text(ROOMLET, (0, 0), tstop=1.5e-6))
     c = compile_map(ROOMLET, (0, 0), tstop=1.5e-6)
     sim = Simulator(c)
     res = sim.tran(c.tran.tstep, c.tran.tstop, crossing_level=1.2, record=False)
     plain = compile_map(ROOMLET, (0, 0), tstop=1.5e-6, corner_bias=0)
     psim = Simulator(plain)
     pres = psim.tran(plain.tran.tstep, plain.tran.tstop, crossing_level=1.2, record=False)
-    t, compared, earlier = data[:, 0], 0, 0
-    for j, name in enumerate(names[1:], 1):
-        v, node = data[:, j], name[2:-1]
-        mine = res.crossings[sim.node_index(node)]
-        hit = np.flatnonzero(v >= 1.2)
-        if not hit.size:
-            assert np.isnan(mine), node
-            continue
-        k = hit[0]
-        t_ng = t[k - 1] + (1.2 - v[k - 1]) * (t[k] - t[k - 1]) / (v[k] - v[k - 1])
-        assert abs(t_ng - mine) <= max(0.5e-9, 3e-3 * t_ng), (node, t_ng, mine)
-        compared += 1
-        earlier += t_ng < pres.crossings[psim.node_index(node)] - 1e-9
-    assert compared == int(ROOMLET.free.sum())
+    crossed = assert_engine_agrees(ng, sim, res)
+    assert len(crossed) == int(ROOMLET.free.sum())
+    earlier = sum(t < pres.crossings[psim.node_index(n)] - 1e-9 for n, t in crossed.items())
     assert earlier > 0  # ngspice ran the corner bias: fronts round corners arrive sooner

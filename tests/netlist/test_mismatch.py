@@ -1,9 +1,6 @@
 """Device mismatch: seeded draws, the mismatched netlist, one vectorised cell group, ngspice."""
 
 import io
-import os
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -14,15 +11,16 @@ from cnnpath.devices.expression import make_template, pwl_law, pwl_table
 from cnnpath.devices.pwl import PwlEvaluator, PwlRows
 from cnnpath.flows.cli import main as cli
 from cnnpath.flows.solve import solve
-from cnnpath.mna import Simulator, read_raw
+from cnnpath.mna import Simulator
 from cnnpath.netlist.compile_map import compile_map, law_expr, law_terms, write_map_netlist
 from cnnpath.netlist.corners import CORNER_BIAS_4, notches
 from cnnpath.netlist.errors import CnnpathError, MapError
 from cnnpath.netlist.flatten import flatten
-from cnnpath.netlist.maps import from_ascii, from_free
+from cnnpath.netlist.maps import from_ascii
 from cnnpath.netlist.mismatch import Mismatch, parse_mismatch
 from cnnpath.netlist.reader import read_text
 from literal_maps import ROOMLET as ROOMLET_TEXT
+from ngspice_crossings import assert_engine_agrees, ngspice_crossings
 
 ROOMLET = from_ascii(ROOMLET_TEXT)
 SPREAD = dict(sigma_j=0.02, sigma_v=5e-3, sigma_g=0.05, sigma_ib=0.01)
@@ -203,30 +201,9 @@ def test_compile_and_solve_take_mismatch_and_seed(tmp_path):
 
 @pytest.mark.ngspice
 def test_ngspice_agrees_on_a_mismatched_chip(tmp_path):
-    if shutil.which("ngspice") is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("ngspice is required in CI")
-        pytest.skip("ngspice is not installed")
     m = Mismatch(**SPREAD, seed=7)
-    (tmp_path / "chip.cir").write_text(text(ROOMLET, (0, 0), mismatch=m, tstop=1.5e-6))
-    p = subprocess.run(["ngspice", "-b", "-r", "ng.raw", "chip.cir"], cwd=tmp_path,
-                       capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
-    names, data, _ = read_raw(tmp_path / "ng.raw")
+    ng = ngspice_crossings(tmp_path, text(ROOMLET, (0, 0), mismatch=m, tstop=1.5e-6))
     c = compile_map(ROOMLET, (0, 0), mismatch=m, tstop=1.5e-6)
     sim = Simulator(c)
     res = sim.tran(c.tran.tstep, c.tran.tstop, crossing_level=1.2, record=False)
-    t, compared, worst = data[:, 0], 0, 0.0
-    for j, name in enumerate(names[1:], 1):
-        v, node = data[:, j], name[2:-1]
-        mine = res.crossings[sim.node_index(node)]
-        hit = np.flatnonzero(v >= 1.2)
-        if not hit.size:
-            assert np.isnan(mine), node
-            continue
-        k = hit[0]
-        t_ng = t[k - 1] + (1.2 - v[k - 1]) * (t[k] - t[k - 1]) / (v[k] - v[k - 1])
-        worst = max(worst, abs(t_ng - mine))
-        assert abs(t_ng - mine) <= max(0.5e-9, 3e-3 * t_ng), (node, t_ng, mine)
-        compared += 1
-    assert compared == int(ROOMLET.free.sum())
+    assert len(assert_engine_agrees(ng, sim, res)) == int(ROOMLET.free.sum())

@@ -14,7 +14,6 @@ import numpy as np
 
 CORNER_BIAS_4 = 0.03  # default bias factor per notch, 4 neighbours and the default cell
 # (chosen on training maps, docs/path-quality.md "Corners"; 0: no correction)
-MAX_NOTCHES = 4
 
 
 def notches(free):

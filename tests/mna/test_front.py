@@ -309,3 +309,21 @@ def test_compiled_build_same_sets(monkeypatch, seed):
             got.append((None if act is None else act.tolist(), reach._field.tolist()))
         assert got[0] == got[1]
         assert (got[0][0] is None) == (limit < 1000)
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_each_build_of_a_kept_reach_is_a_fresh_one(monkeypatch, compiled):
+    """Active sets built one after another on one Reach equal those of a fresh Reach for the
+    same sources: nothing of a build (its marks or reaches) is left for the next."""
+    monkeypatch.setattr(jit, "_KERNELS", jit.kernels() if compiled else False)
+    side = 40
+    g = sp.csr_matrix(sp.kron(sp.eye(side), sp.diags([1.0, 1.0], [-1, 1], (side, side))) +
+                      sp.diags([1.0, 1.0], [-side, side], (side * side, side * side)))
+    rows, cols = g.nonzero()
+    rng = np.random.default_rng(5)
+    kept = front.Reach(side * side, rows, cols)
+    for _ in range(6):
+        big = np.sort(rng.choice(side * side, 8, replace=False)).astype(np.int64)
+        r = rng.integers(1, 6, big.size).astype(np.int64)
+        want = front.Reach(side * side, rows, cols)._build(big, r.copy(), 1e9)
+        assert kept._build(big, r.copy(), 1e9).tolist() == want.tolist()

@@ -233,7 +233,7 @@ def _arm(stack, jobs):
     live = {j: p for j, p in plans.items() if p is not None}
     if not live:
         return stack, []
-    ended, deferred, stack = _run(stack.holding(list(live)),
+    ended, deferred, stack = _run(stack,
                                   {j: (p[0], p[3]) for j, p in live.items()},
                                   min(j.chip.spec.tstep for j in live),
                                   min(p[2] for p in live.values()),

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+sys.path[:0] = [str(ROOT), str(ROOT / "tests"), str(ROOT / "tests" / "netlist")]
 
 from cnnpath.devices.calibrate import TABLE1_IB, TABLE1_TP  # noqa: E402
 from cnnpath.devices.cell import load_params  # noqa: E402

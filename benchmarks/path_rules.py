@@ -42,17 +42,18 @@ from path_bench import KINDS, kind_map  # noqa: E402
 RULES = ((3e-9, 0.0), (3e-9, 4e-9), (3e-9, 6e-9), (3e-9, 10e-9), (0.0, 6e-9), (0.0, 0.0))
 
 
-def full_wave(free, target, n, ib=None, mismatch=None, corner_bias=None, diag_ron=None):
+def full_wave(free, target, n, ib=None, mismatch=None, corner_bias=None, diag_ron=None,
+              door_gain=None):
     """Every cell's first V_W crossing (s; nan = never) of one wave from ``target`` (bias
     ``ib``, None: the nominal; ``mismatch`` a ``Mismatch`` or None; ``corner_bias`` None:
     the compiler's default; ``diag_ron`` the diagonal gates' on-resistance, None: the
-    default)."""
+    default; ``door_gain`` None: the compiler's default)."""
     from cnnpath.flows.controller import Chip, Quiet
     from cnnpath.netlist.couplings import DIAG_RON
     from cnnpath.netlist.maps import from_free
 
     chip = Chip(from_free(free, "<bench>"), [target], ib=ib, reset="ideal", neighbours=n,
-                mismatch=mismatch, corner_bias=corner_bias,
+                mismatch=mismatch, corner_bias=corner_bias, door_gain=door_gain,
                 diag_ron=DIAG_RON if diag_ron is None else diag_ron)
     chip.arm()
     quiet = Quiet(chip.x, chip.stim_end)
@@ -182,19 +183,24 @@ def table(doc):
               f"{opt:.3f} |")
 
 
-def show(spec, target, start, n, ib=None, corner_bias=None):
+def show(spec, target, start, n, ib=None, corner_bias=None, door_gain=None, diag_delay=None,
+         window=None):
+    """One wave round an instance, read by the first-seen rule (a) and the tie window (b);
+    None: the chip's and the controller's defaults (pinned to reproduce an older chip)."""
     from cnnpath.flows.controller import DIAG_DELAY, default_tie_window
     from cnnpath.flows.solve import path_length, read_path
     from cnnpath.netlist.couplings import bfs_distances
 
     kind, side, seed = spec.split(",")
     free = kind_map(kind, int(side), int(seed))
-    cross = full_wave(free, target, n, ib, corner_bias=corner_bias) * 1e9
+    cross = full_wave(free, target, n, ib, corner_bias=corner_bias, door_gain=door_gain) * 1e9
     opt = optima(free, target, n)
-    paths, window_b = {}, default_tie_window(n)
+    paths = {}
+    window_b = default_tie_window(n) if window is None else window
+    delay = DIAG_DELAY if diag_delay is None else diag_delay
     for name, window in (("a", 0.0), ("b", window_b)):
         paths[name], _, _ = read_path(cross * 1e-9, start, target, 1e-9, None, n, free,
-                                      DIAG_DELAY, window)
+                                      delay, window)
     cells = paths["a"] + paths["b"]
     h, w = free.shape
     r0, r1 = max(min(c[0] for c in cells) - 2, 0), min(max(c[0] for c in cells) + 3, h)
@@ -308,14 +314,20 @@ def main():
     ap.add_argument("--chip", type=int, default=4, help="neighbours for --show")
     ap.add_argument("--corner-bias", type=float, default=None, help="--show's corner bias "
                     "per notch (default: the compiler's; 0: the chip without it)")
+    ap.add_argument("--door-gain", type=float, default=None, help="--show's door gain "
+                    "(default: the compiler's; 1: no door gain)")
+    ap.add_argument("--diag-delay", default=None, help="--show's diagonal delay (s; "
+                    "default: the controller's)")
+    ap.add_argument("--window", default=None, help="--show's tie window of rule b (s; "
+                    "default: the controller's)")
     ap.add_argument("--over", metavar="FILE,...", help="8-neighbour instances of these "
                     "path_bench.py --dump files over the 8.24 %% bound, read again")
     ap.add_argument("--seed", type=int, default=7401, help="--make seed of --over's maps")
     ap.add_argument("--windows", default="0,3n,6n", help="tie windows for --over (s)")
     a = ap.parse_args()
-    if a.over:
-        from cnnpath.netlist.units import parse_value
+    from cnnpath.netlist.units import parse_value
 
+    if a.over:
         over_bound(a.over.split(","), a.seed, [parse_value(w) for w in a.windows.split(",")])
         return
     if a.operating:
@@ -324,7 +336,9 @@ def main():
         return
     if a.show:
         show(a.show, tuple(int(v) for v in a.target.split(",")),
-             tuple(int(v) for v in a.start.split(",")), a.chip, a.ib, a.corner_bias)
+             tuple(int(v) for v in a.start.split(",")), a.chip, a.ib, a.corner_bias,
+             a.door_gain, *(None if v is None else parse_value(v)
+                            for v in (a.diag_delay, a.window)))
         return
     if a.table_from:
         table(json.loads(Path(a.table_from).read_text()))

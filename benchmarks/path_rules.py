@@ -274,10 +274,13 @@ def over_bound(files, seed, windows):
                   f"{' / '.join(got)} %")
 
 
-OPERATING = ({}, {"ib": 22e-6}, {"ib": 23e-6}, {"diag_ron": 200e3}, {"diag_ron": 400e3})
+OPERATING = ({"ib": 21e-6}, {"ib": 22e-6}, {"ib": 23e-6}, {"ib": 21e-6, "diag_ron": 200e3},
+             {"ib": 21e-6, "diag_ron": 400e3})
 
 
-def operating(spec, target, start, n):
+def operating(spec, target, start, n, door_gain=None, diag_delay=None, window=None):
+    """One instance solved at each of ``OPERATING``'s points; None: the defaults."""
+    from cnnpath.flows.controller import DIAG_DELAY, Timing
     from cnnpath.flows.solve import solve
     from cnnpath.netlist.maps import from_free
 
@@ -285,12 +288,15 @@ def operating(spec, target, start, n):
     m = from_free(kind_map(kind, int(side), int(seed)), f"{kind}-{side}")
     print(f"{kind}-{side} seed {seed}, {n} neighbours, {start[0]},{start[1]} to "
           f"{target[0]},{target[1]}, one-wave mode:\n")
+    timing = Timing(diag_delay=DIAG_DELAY if diag_delay is None else diag_delay,
+                    tie_window=window)
     print("| I_B | diagonal R_on | reached | length | optimum | chip time (us) |")
     print("|---|---|---|---|---|---|")
     for kw in OPERATING:
-        r = solve(m, start, [target], mode="one-wave", neighbours=n, **kw)
+        r = solve(m, start, [target], mode="one-wave", neighbours=n, door_gain=door_gain,
+                  timing=timing, **kw)
         opt = r.optimum_8 if n == 8 else r.bfs_optimum
-        print(f"| {kw.get('ib', 21e-6) * 1e6:g} uA | {kw.get('diag_ron', 100e3) / 1e3:g} kOhm"
+        print(f"| {kw['ib'] * 1e6:g} uA | {kw.get('diag_ron', 100e3) / 1e3:g} kOhm"
               f" | {'yes' if r.reached else 'no'} | "
               f"{f'{r.length:.2f}' if r.reached else '-'} | {opt:.2f} | "
               f"{r.hardware_time['total'] * 1e6:.3f} |")
@@ -314,11 +320,11 @@ def main():
     ap.add_argument("--chip", type=int, default=4, help="neighbours for --show")
     ap.add_argument("--corner-bias", type=float, default=None, help="--show's corner bias "
                     "per notch (default: the compiler's; 0: the chip without it)")
-    ap.add_argument("--door-gain", type=float, default=None, help="--show's door gain "
+    ap.add_argument("--door-gain", type=float, default=None, help="--show's and --operating's door gain "
                     "(default: the compiler's; 1: no door gain)")
-    ap.add_argument("--diag-delay", default=None, help="--show's diagonal delay (s; "
+    ap.add_argument("--diag-delay", default=None, help="--show's and --operating's diagonal delay (s; "
                     "default: the controller's)")
-    ap.add_argument("--window", default=None, help="--show's tie window of rule b (s; "
+    ap.add_argument("--window", default=None, help="--show's tie window of rule b, --operating's (s; "
                     "default: the controller's)")
     ap.add_argument("--over", metavar="FILE,...", help="8-neighbour instances of these "
                     "path_bench.py --dump files over the 8.24 %% bound, read again")
@@ -332,7 +338,8 @@ def main():
         return
     if a.operating:
         operating(a.operating, tuple(int(v) for v in a.target.split(",")),
-                  tuple(int(v) for v in a.start.split(",")), a.chip)
+                  tuple(int(v) for v in a.start.split(",")), a.chip, a.door_gain,
+                  *(None if v is None else parse_value(v) for v in (a.diag_delay, a.window)))
         return
     if a.show:
         show(a.show, tuple(int(v) for v in a.target.split(",")),

@@ -1,12 +1,14 @@
 """A trial door correction: stronger axis gates at one-cell openings (docs/path-quality.md).
 
     python3 benchmarks/door_boost.py [--seeds 1,7301] [--factors 1,4,8] [--kinds rooms,...]
+                                     [--diag-delay 3n] [--window 6n]
 
 An opening is a free cell whose two axis neighbours on one axis are free and on the other
 are obstacles (a door in a one-cell wall, but also every cell of a one-cell corridor). The
 axis gates on both sides of each opening get their on-conductance times ``--factors`` (1:
 the chip as it is), through the per-gate factors a mismatch draw would set (every other
-deviation 1). benchmarks/design_space.py's maps (sides 24 and 32, one per kind and seed, 16
+deviation 1), on the chip without the compiler's door gain (``door_gain`` 1: the trial that
+preceded it). benchmarks/design_space.py's maps (sides 24 and 32, one per kind and seed, 16
 start cells each), 8 neighbours at 22 uA, one wave per map and factor, one-wave mode. Per
 kind and factor: mean and worst excess over the octile optimum and the starts not reached
 (or stopped in error).
@@ -23,10 +25,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import design_space as ds  # noqa: E402
 
+from cnnpath.flows.controller import DIAG_DELAY, Timing  # noqa: E402
 from cnnpath.flows.solve import solve_one_wave  # noqa: E402
 from cnnpath.netlist.errors import CnnpathError  # noqa: E402
 from cnnpath.netlist.maps import from_free  # noqa: E402
 from cnnpath.netlist.mismatch import Draws  # noqa: E402
+from cnnpath.netlist.units import parse_value  # noqa: E402
 
 
 def openings(free):
@@ -66,7 +70,12 @@ def main():
     ap.add_argument("--seeds", default="1,7301")
     ap.add_argument("--factors", default="1,4,8")
     ap.add_argument("--kinds", default="rooms,random20,maze,warehouse")
+    ap.add_argument("--diag-delay", type=parse_value, default=DIAG_DELAY,
+                    help="the controller's diagonal delay (s)")
+    ap.add_argument("--window", type=parse_value, default=None,
+                    help="the controller's tie window (s; default: its own for 8 neighbours)")
     a = ap.parse_args()
+    timing = Timing(diag_delay=a.diag_delay, tie_window=a.window)
     factors = [float(v) for v in a.factors.split(",")]
     kinds = a.kinds.split(",")
     acc = {}
@@ -79,7 +88,8 @@ def main():
                 for f in factors:
                     try:
                         res = solve_one_wave(from_free(free, name), starts, target, ib=22e-6,
-                                             neighbours=8, mismatch=DoorGates(free, f))
+                                             neighbours=8, mismatch=DoorGates(free, f),
+                                             door_gain=1.0, timing=timing)
                         ex = [r.length / r.optimum_8 - 1 if r.reached else np.inf for r in res]
                     except CnnpathError:
                         ex = [np.inf] * len(starts)

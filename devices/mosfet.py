@@ -170,6 +170,11 @@ def channel(vgs, vds, vbs, beta, lam, gamma, tphi, tvbi, polarity):
             np.where(on, gmbs, 0.0), von)
 
 
+def _same_bits(x, y):
+    """Whether two float arrays hold the same bits."""
+    return x.shape == y.shape and np.array_equal(x.view(np.int64), y.view(np.int64))
+
+
 class MosGroup:
     """All level-1 MOSFETs: per instance ``d, g, s, b`` unknowns (-1 ground) and parameter
     arrays; ``pos``, ``neg``, ``vin`` list the three current rows per instance (channel,
@@ -271,6 +276,28 @@ class MosGroup:
         """An accepted time point: its last load becomes the newest history."""
         self.state2 = self.state1
         self.state1 = {name: v.copy() for name, v in self.state0.items()}
+
+    def entry_state(self):
+        """What the next load reads besides the iterate: how it starts (``init``) and the three
+        states' arrays, held, not copied (a load or an accepted point replaces an array,
+        never changes one)."""
+        return self.init, tuple(st[name] for st in (self.state0, self.state1, self.state2)
+                                for name in _STATE)
+
+    @staticmethod
+    def same_entry(a, b):
+        """Whether two ``entry_state`` states are the same bit for bit (-0.0 is not 0.0)."""
+        return a[0] == b[0] and all(x is y or _same_bits(x, y) for x, y in zip(a[1], b[1]))
+
+    def exit_state(self):
+        """What the last load left for the next: its state and which instances it limited."""
+        return tuple(self.state0[name] for name in _STATE), self.limited
+
+    def restore(self, left):
+        """Take up an ``exit_state`` again, as if the load that left it had just run."""
+        arrays, self.limited = left
+        self.state0 = dict(zip(_STATE, arrays))
+        self.init = None
 
     # ------------------------------------------------------------ evaluation
     def _voltages(self, x_ext):

@@ -153,36 +153,86 @@ def _failure(system, x, worst):
     return NewtonFailure(found[0], culprit=found[1])
 
 
+MEMO_CALLS = 2  # Newton calls remembered: a resting circuit may alternate between two points
+
+
 def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None, stats=None,
            dc=False, init=None):
-    """``_newton``, or its last result again when every input is bit-identical to its last call.
+    """``_newton``, or a remembered result again when every input is bit-identical to one of
+    the last ``MEMO_CALLS`` calls'.
 
     A resting circuit repeats the same time point exactly (same start, history, sources and
-    solver state); Newton is deterministic when no LU is involved, so the repeat is returned
-    without recomputing it. Counted as ``newton_reused``. Not with stateful devices (their
-    last load is an input too). ``init``: how their first load starts (``System.start_load``).
-    An input that is the very array of the last call is equal to it (the engine never changes
-    an array it handed on, and a remembered call had finite inputs: NaN never compares).
+    solver state), or alternates between two (the MOS-gated arrays do, by an ulp at a few
+    unknowns); Newton is deterministic when no LU is involved, so the repeat is returned
+    without recomputing it. Counted as ``newton_reused``. ``init``: how stateful devices'
+    first load starts (``System.start_load``); their state is an input too, and a reused
+    call leaves them the state its own run left (``_Memo``).
+    An input that is the very array of a remembered call is equal to it (the engine never
+    changes an array it handed on, and a remembered call had finite inputs: NaN never
+    compares).
     """
     lin = solver.linear_part(ag0, extra_diag)
     if system.stateful:
         system.start_load(init)
-        return _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc)
-    entry = solver.state_token()
+    entry = _Memo.entry_of(system, solver)
     key = (solver.linear_key, dc, max_iter, tol)
-    memo = solver.newton_memo
-    if entry is not None and memo is not None and memo[0] == key and \
-            solver.same_state(entry, memo[1]) and all(
-                a is m or np.array_equal(a, m) for a, m in zip((x0, hist, b), memo[2])):
-        if stats is not None:
-            stats["newton_reused"] = stats.get("newton_reused", 0) + 1
-        return memo[3]
+    memo = solver.newton_memo or ()
+    if entry is not None:
+        for m in memo:
+            if m.matches(system, solver, key, entry, (x0, hist, b)):
+                if stats is not None:
+                    stats["newton_reused"] = stats.get("newton_reused", 0) + 1
+                m.restore(system)
+                return m.out
     lu_before = solver.lu_uses
     solver.newton_memo = None
     out = _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc)
     if entry is not None and solver.lu_uses == lu_before:
-        solver.newton_memo = (key, entry, (x0, hist, b), out)
+        kept = tuple(m for m in memo if m.exit == solver.lu_uses)[:MEMO_CALLS - 1]
+        solver.newton_memo = (_Memo(system, solver, key, entry, (x0, hist, b), out),) + kept
     return out
+
+
+class _Memo:
+    """One remembered Newton call: its key, entry state, inputs, result, and what it left.
+
+    The entry state is the solver's (``LinearSolver.state_token``: what the first iteration's
+    solve reads) and, with stateful devices, theirs (``System.device_entry``: what their
+    first load reads besides the iterate). A stateful system's Newton sets the solver up
+    anew at each iteration (every load's derivative arrays are new arrays), so its entry
+    token is only that no LU was used since (``lu_uses``); its front's active sets and warm
+    starts would be state too, so it is remembered only without them. A reuse restores the
+    devices' state to the one the call left (the recomputation would leave the same); a
+    stateless call is reused only where the solver already holds the state the call left."""
+
+    __slots__ = ("key", "entry", "inputs", "out", "left", "devices", "exit")
+
+    def __init__(self, system, solver, key, entry, inputs, out):
+        self.key, self.entry, self.inputs, self.out = key, entry, inputs, out
+        self.exit = solver.lu_uses
+        self.left = None if system.stateful else solver.state_token()
+        self.devices = system.device_exit() if system.stateful else None
+
+    @staticmethod
+    def entry_of(system, solver):
+        """The entry state of a call now, or None when no call may be remembered."""
+        if not system.stateful:
+            return solver.state_token()
+        if front.forced() or not solver.dominant.starts.idle():
+            return None
+        return system.device_entry()
+
+    def matches(self, system, solver, key, entry, inputs):
+        if self.key != key or solver.lu_uses != self.exit or not all(
+                a is m or np.array_equal(a, m) for a, m in zip(inputs, self.inputs)):
+            return False
+        if system.stateful:
+            return system.same_device_entry(entry, self.entry)
+        return solver.same_state(entry, self.entry) and solver.same_state(entry, self.left)
+
+    def restore(self, system):
+        if self.devices is not None:
+            system.restore_devices(self.devices)
 
 
 def _residual_kernel(system, jl):

@@ -512,6 +512,24 @@ class System:
         if self.mos is not None:
             self.mos.init = init
 
+    def device_entry(self):
+        """What the devices' next load reads besides the iterate (``MosGroup.entry_state``),
+        or None without stateful devices."""
+        return None if self.mos is None else self.mos.entry_state()
+
+    def same_device_entry(self, a, b):
+        """Whether two ``device_entry`` states are the same, bit for bit."""
+        return self.mos.same_entry(a, b)
+
+    def device_exit(self):
+        """The state the devices' last load left (``MosGroup.exit_state``), or None."""
+        return None if self.mos is None else self.mos.exit_state()
+
+    def restore_devices(self, left):
+        """Give the devices back a state ``device_exit`` took."""
+        if self.mos is not None:
+            self.mos.restore(left)
+
     def devices_converged(self):
         """False when the last load limited a device voltage (ngspice's CKTnoncon)."""
         return self.mos is None or self.mos.converged()

@@ -1,18 +1,23 @@
-"""Newton's memo with stateful devices (mna/newton.py ``_Memo``): a MOS-gated array's resting
+"""Newton's memo of the last two calls (mna/newton.py ``_Memo``): a MOS-gated array's resting
 points, which alternate between two, are returned again only when the transistors' state is
-the same bits too, and leave the transistors the state the recomputation would."""
+the same bits too, and leave the transistors the state the recomputation would; a stateless
+grid alternating between two points reuses both, the same bits."""
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cnnpath.mna import Simulator
+from cnnpath.mna import Simulator, linsolve
 from cnnpath.mna import newton as newton_mod
 from cnnpath.mna import points
 from cnnpath.netlist.compile_map import compile_map
 from cnnpath.netlist.maps import from_ascii
+from cnnpath.netlist.reader import read_file
 
 ROOM8 = "........\n..##....\n..##....\n........\n....#...\n....#...\n........\n........\n"
 STATES = ("state0", "state1", "state2")
+REF = Path(__file__).resolve().parent.parent / "reference"
 
 
 def room8(tstop):
@@ -128,3 +133,23 @@ def test_a_call_whose_device_state_changed_is_recomputed(moving_call):
         fresh = call(moving_call, state, {"newton_iterations": 0})
         assert x.tobytes() == fresh[0].tobytes() and it == fresh[1]
         assert same_state(left, fresh[2])
+
+
+def test_a_stateless_grid_alternating_between_two_points_reuses_both(monkeypatch):
+    """The trapezoidal 9 x 9 grid at rest alternates between two points: the call two back is
+    returned again, the same bits as with one remembered call or none."""
+    c = read_file(REF / "grid9_trap.cir")
+    t = c.tran
+
+    def grid():
+        return Simulator(c).tran(t.tstep, t.tstop, tstart=t.tstart, tmax=t.tmax, uic=t.uic)
+    two = grid()
+    monkeypatch.setattr(newton_mod, "MEMO_CALLS", 1)
+    one = grid()
+    monkeypatch.setattr(linsolve.LinearSolver, "state_token", lambda self: None)
+    none = grid()
+    assert two.stats["newton_reused"] > 400 > one.stats["newton_reused"] + 300
+    assert none.stats["newton_reused"] == 0
+    for r in (one, none):
+        assert np.array_equal(two.time, r.time)
+        assert two.states.tobytes() == r.states.tobytes()

@@ -4,6 +4,7 @@
     python3 benchmarks/calibration.py --cache DIR --seeds 1,2 [--neighbours 8] --json FILE
     python3 benchmarks/calibration.py --table-from FILE[,FILE...]
     python3 benchmarks/calibration.py --held docs/data/path-bench-7401-d25.json --variants none,squeeze=0.5
+    python3 benchmarks/calibration.py --cache DIR --variants none,diagron=125k --delays 1n,2.5n --json FILE
 
 A notch of a free cell is a right angle of two free axis neighbours whose diagonal between
 them is an obstacle: a front reaching the cell from one of them must turn round that
@@ -33,7 +34,10 @@ per map), one full wave per map, target and variant, kept in ``DIR/<variant>-<se
 controller's default rule (8 neighbours: diagonal delay ``DIAG_DELAY``, tie window
 ``TIE_WINDOW_8``; 4: ``TIE_WINDOW``; benchmarks/path_variants.py's walk). Per variant:
 mean and worst excess over the octile optimum, the optimal share, the count over the 8.24 %
-bound and the mean / worst per map kind.
+bound and the mean / worst per map kind. ``--delays`` reads every variant's waves once per
+diagonal delay instead (8 neighbours, tie window ``TIE_WINDOW_8``); its rows name the delay
+and the median wave time (the starts' first crossing instant: the wave's share of a
+one-wave solve's chip time).
 """
 
 import argparse
@@ -235,7 +239,8 @@ def summary(recs):
             kinds[kind] = [float(fk.mean()), float(fk.max()), int(ek.size - fk.size)]
     return dict(starts=len(e), unreached=int(len(e) - len(fin)), mean=float(fin.mean()),
                 worst=float(fin.max()), optimal=float(np.mean(e == 0)),
-                over=int(np.sum(e > BOUND)), worst_at=recs[k][2], kinds=kinds)
+                over=int(np.sum(e > BOUND)), worst_at=recs[k][2], kinds=kinds,
+                wave_ns=float(np.nanmedian([r[3] for r in recs]) * 1e9))
 
 
 def speeds(doc):
@@ -298,6 +303,44 @@ def table(docs):
                 f"{by[str(k)][1]:.1f} ({by[str(k)][0]})" if str(k) in by else "-"
                 for k in range(5)) + " |")
     return "\n".join(out)
+
+
+def delay_grid(docs):
+    """The rows of ``--delays`` files as one grid per file: a row per variant, a column per
+    diagonal delay (mean, worst, count over the bound), the median wave time; then the worst
+    instances and the rows each is the worst of."""
+    out = []
+    for doc in docs:
+        delays = sorted({row["delay"] for row in doc["rows"]})
+        variants = list(dict.fromkeys(row["variant"] for row in doc["rows"]))
+        cell = {(row["variant"], row["delay"]): row for row in doc["rows"]}
+        seeds = doc["rows"][0]["seeds"]
+        out += [f"Seeds {seeds} ({doc['rows'][0]['starts']} starts per cell; mean / worst "
+                "excess, count over 8.24 %):", "",
+                "| variant | median wave time (ns) | " + " | ".join(
+                    f"delay {d * 1e9:g} ns" for d in delays) + " |",
+                "|---|---|" + "---|" * len(delays)]
+        for v in variants:
+            rows = [cell[v, d] for d in delays]
+            out.append(f"| {v} | {rows[0]['wave_ns']:.1f} | " + " | ".join(
+                f"{r['mean'] * 100:.2f} / {r['worst'] * 100:.1f} / {r['over']}"
+                + (f" ({r['unreached']} not reached)" if r["unreached"] else "")
+                for r in rows) + " |")
+        worst = {}
+        for row in doc["rows"]:
+            by = worst.setdefault((row["worst_at"], row["worst"]), {})
+            by.setdefault(row["variant"], []).append(f"{row['delay'] * 1e9:g}")
+        out += ["", "Worst paths:", ""]
+        for (at, e), by in worst.items():
+            which = ("every cell" if sum(map(len, by.values())) == len(doc["rows"]) else
+                     "; ".join(f"{v} at {', '.join(ds)} ns" for v, ds in by.items()))
+            out.append(f"* {at} ({e * 100:.1f} %): {which}")
+        out.append("")
+    return "\n".join(out).rstrip()
+
+
+def row_delay(row):
+    return f"{row['delay'] * 1e9:g} ns"
 
 
 def held(files, seed, variants, rule):
@@ -363,9 +406,14 @@ def main():
     ap.add_argument("--held", help="path_bench.py --dump files (FILE,FILE...): their "
                     "8-neighbour instances over the bound, walked per variant")
     ap.add_argument("--held-seed", type=int, default=7401, help="their --make --seed")
+    ap.add_argument("--delays", help="diagonal delays (s, comma-separated): each variant read "
+                    "with each, at the 8-neighbour tie window; default: the controller's rule "
+                    "only")
     a = ap.parse_args()
     if a.table_from:
-        print(table([json.loads(Path(f).read_text()) for f in a.table_from.split(",")]))
+        docs = [json.loads(Path(f).read_text()) for f in a.table_from.split(",")]
+        timed = [d for d in docs if "delay" in d["rows"][0]]
+        print(delay_grid(timed) if timed else table(docs))
         return
     if a.held:
         held(a.held.split(","), a.held_seed, a.variants.split(","),
@@ -375,19 +423,27 @@ def main():
         sys.exit("give --cache DIR (or --table-from FILE)")
     seeds = [int(s) for s in a.seeds.split(",")]
     n = a.neighbours
-    rule = parse_rule(f"{DIAG_DELAY!r},{TIE_WINDOW_8!r}" if n == 8 else f"0,{TIE_WINDOW!r}")
+    if a.delays and n == 4:
+        sys.exit("--delays acts with 8 neighbours only")
+    delays = [parse_value(d) for d in a.delays.split(",")] if a.delays else None
+    rules = ([parse_rule(f"{d!r},{TIE_WINDOW_8!r}") for d in delays] if delays else
+             [parse_rule(f"{DIAG_DELAY!r},{TIE_WINDOW_8!r}" if n == 8 else
+                         f"0,{TIE_WINDOW!r}")])
     rows, sp = [], {}
     for text in a.variants.split(","):
         doc = waves(a.cache, parse_variant(text), text, seeds, n)
-        res = evaluate(doc, [rule], [n], tp=tp_of(doc))
-        rows.append(dict(variant=text, seeds=",".join(map(str, seeds)),
-                         **summary(res[(n, rule)])))
+        res = evaluate(doc, rules, [n], tp=tp_of(doc))
+        for rule in rules:
+            rows.append(dict(variant=text, seeds=",".join(map(str, seeds)),
+                             **({"delay": rule[0]} if delays else {}),
+                             **summary(res[(n, rule)])))
         if a.speeds is None or text in a.speeds.split(","):
             sp[text] = speeds(doc)
     out = dict(seeds=seeds, neighbours=n, rows=rows, speeds=sp)
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=1) + "\n")
-    print(table([json.loads(json.dumps(out))]))
+    doc = json.loads(json.dumps(out))
+    print(delay_grid([doc]) if delays else table([doc]))
 
 
 if __name__ == "__main__":

@@ -111,7 +111,9 @@ def kind_of(row):
 def label(run):
     """A run's chip: neighbours, tie window, the bias when not the nominal, with 4 neighbours
     the corner bias (when the run names one), and with 8 the door gain (when the run names
-    one) and the diagonal delay."""
+    one), the diagonal delay and the diagonal R_on when not the default."""
+    from cnnpath.netlist.couplings import DIAG_RON
+
     opts = run.get("options") or {}
     ib, gain, corner = opts.get("ib"), opts.get("door_gain"), opts.get("corner_bias")
     extra = ""
@@ -120,6 +122,8 @@ def label(run):
     if run["neighbours"] == 8:
         extra = (f", doors x{gain:g}" if gain is not None else ", no door gain") + \
             f", diagonal delay {opts['timing']['diag_delay'] * 1e9:g} ns"
+        ron = opts.get("diag_ron", DIAG_RON)
+        extra += f", diagonal R_on {ron / 1e3:g} kOhm" if ron != DIAG_RON else ""
     return (f"{run['neighbours']} neighbours, window {run['tie_window'].split('-')[0]}" +
             (f", I_B = {ib * 1e6:g} uA" if ib else "") + extra)
 

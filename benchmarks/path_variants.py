@@ -208,6 +208,8 @@ def walk(cross, start, target, n, free, rule, tp, period=1e-9):
 
 
 def evaluate(doc, rules, chips, n_starts=25, tp=None):
+    """{(neighbours, rule): [(excess, kind, instance, the start's crossing instant)]} over
+    ``n_starts`` seeded starts per wave (excess inf: not reached)."""
     from cnnpath.flows.solve import path_length
 
     res = {}
@@ -229,7 +231,7 @@ def evaluate(doc, rules, chips, n_starts=25, tp=None):
                 res.setdefault((n, rule), []).append(
                     (0.0 if e < 1e-9 else e, rec["kind"],
                      f"{rec['kind']}-{side} seed {rec['seed']}: {st[0]},{st[1]} to "
-                     f"{target[0]},{target[1]}"))
+                     f"{target[0]},{target[1]}", float(cross[st])))
     return res
 
 

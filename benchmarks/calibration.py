@@ -4,7 +4,7 @@
     python3 benchmarks/calibration.py --cache DIR --seeds 1,2 [--neighbours 8] --json FILE
     python3 benchmarks/calibration.py --table-from FILE[,FILE...]
     python3 benchmarks/calibration.py --held docs/data/path-bench-7401-d25.json --variants none,squeeze=0.5
-    python3 benchmarks/calibration.py --cache DIR --variants none,diagron=125k --delays 1n,2.5n --json FILE
+    python3 benchmarks/calibration.py --cache DIR --variants none,diagron=125k --delays 1n,2.5n
 
 A notch of a free cell is a right angle of two free axis neighbours whose diagonal between
 them is an obstacle: a front reaching the cell from one of them must turn round that

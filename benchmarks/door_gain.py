@@ -1,7 +1,8 @@
 """8-neighbour paths against the door gain (netlist/doors.py) and the diagonal delay.
 
     python3 benchmarks/door_gain.py [--seed 9001] [--sets 2] [--gains 1,4,8] [--runs 2]
-                                    [--delays 0,1n,2n,3n,4n] [--workers 2] [--json FILE]
+                                    [--delays 0,1n,2n,3n,4n] [--diag-ron 100k] [--workers 2]
+                                    [--json FILE]
     python3 benchmarks/door_gain.py --table-from FILE[,FILE...]
     python3 benchmarks/door_gain.py --doors [--seed 9001] [--sets 2]
 
@@ -10,7 +11,8 @@ benchmarks/design_space.py's maps (one per kind and set, sides 24 and 32, map k 
 wave per map, door gain and door run (one-wave mode, tie window ``--window``, default the
 controller's), run until every
 start's winner is seen with the largest delay; each start's path read from that wave with
-every diagonal delay (``solve.read_path``). Per gain, run and delay: mean and worst excess over
+every diagonal delay (``solve.read_path``); the diagonal gates at ``--diag-ron`` (default
+``DIAG_RON``). Per gain, run and delay: mean and worst excess over
 the octile optimum per map kind and over all, and the starts not reached. ``--doors``: how many
 doors (netlist/doors.py) the maps have per kind, for door runs 1 to 3.
 """
@@ -33,7 +35,7 @@ KINDS = ("random10", "random20", "random30", "random35", "rooms", "maze", "wareh
 
 def one(job):
     """One wave: (name, gain, run) -> rows of (delay, excess or None) per start."""
-    name, free, target, starts, gain, run, delays, window = job
+    name, free, target, starts, gain, run, delays, window, diag_ron = job
     import cnnpath.netlist.doors as doors
     from cnnpath.flows.controller import Timing
     from cnnpath.flows.solve import path_length, read_path, solve_one_wave
@@ -42,7 +44,7 @@ def one(job):
     doors.DOOR_RUN = run  # the compile reads the module's run (default arguments bind late)
     timing = Timing(diag_delay=max(delays), tie_window=window)
     res = solve_one_wave(from_free(free, name), starts, target, timing=timing, neighbours=8,
-                         door_gain=gain)
+                         door_gain=gain, diag_ron=diag_ron)
     out = []
     for s, r in zip(starts, res):
         row = []
@@ -55,35 +57,42 @@ def one(job):
     return name, gain, run, out
 
 
-def study(seed, sets, gains, runs, delays, workers, window):
+def study(seed, sets, gains, runs, delays, workers, window, diag_ron):
     import design_space as ds
 
-    jobs = [(name, free, target, starts, g, run, delays, window)
+    jobs = [(name, free, target, starts, g, run, delays, window, diag_ron)
             for side in (24, 32) for name, free, target, starts in ds.maps(side, seed, 16, sets)
             for g in gains for run in runs]
     ctx = multiprocessing.get_context("spawn")
     with cf.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
         rows = list(pool.map(one, jobs))
     return {"seed": seed, "sets": sets, "gains": gains, "runs": runs, "delays": delays,
-            "rows": [{"map": n, "gain": g, "run": r, "window": window, "excess": e}
-                     for n, g, r, e in rows]}
+            "rows": [{"map": n, "gain": g, "run": r, "window": window, "diag_ron": diag_ron,
+                      "excess": e} for n, g, r, e in rows]}
 
 
 def table(doc):
+    from cnnpath.netlist.couplings import DIAG_RON
+
     for r in doc["rows"]:  # files made before rows named their window: the 6 ns of then
         r.setdefault("window", OLD_WINDOW)
+        r.setdefault("diag_ron", DIAG_RON)  # and their diagonal R_on: the default
     windows = sorted({r["window"] for r in doc["rows"]}, reverse=True)
-    several = len(windows) > 1
+    rons = sorted({r["diag_ron"] for r in doc["rows"]})
+    several, by_ron = len(windows) > 1, len(rons) > 1
     print(f"Maps of design_space.py, seeds from {doc['seed']} ({doc['sets']} per kind and "
           "side, sides 24 and 32, 16 starts each); 8 neighbours, 22 uA, one wave per map, "
           "gain and run" + ("" if several else f", tie window {windows[0] * 1e9:g} ns") +
           ".\n")
     print("| door gain | door run | " + ("tie window | " if several else "") +
+          ("diagonal R_on | " if by_ron else "") +
           "diagonal delay | " + " | ".join(KINDS) + " | all: mean / worst | not reached |")
-    print("|---" * (len(KINDS) + 5 + several) + "|")
-    for g, run, w, (j, d) in ((g, run, w, jd) for g in doc["gains"] for run in doc["runs"]
-                              for w in windows for jd in enumerate(doc["delays"])):
-        rows = [r for r in doc["rows"] if (r["gain"], r["run"], r["window"]) == (g, run, w)]
+    print("|---" * (len(KINDS) + 5 + several + by_ron) + "|")
+    for g, run, w, ron, (j, d) in ((g, run, w, ron, jd) for g in doc["gains"]
+                                   for run in doc["runs"] for w in windows for ron in rons
+                                   for jd in enumerate(doc["delays"])):
+        rows = [r for r in doc["rows"]
+                if (r["gain"], r["run"], r["window"], r["diag_ron"]) == (g, run, w, ron)]
         if not rows:
             continue
         cells, every, lost = [], [], 0
@@ -94,7 +103,8 @@ def table(doc):
             every += ok
             cells.append(f"{100 * np.mean(ok):.2f} / {100 * max(ok):.1f}" if ok else "-")
         print(f"| {g:g} | {run} | " + (f"{w * 1e9:g} ns | " if several else "") +
-              f"{d * 1e9:g} ns | " + " | ".join(cells) +
+              (f"{ron / 1e3:g} kOhm | " if by_ron else "") + f"{d * 1e9:g} ns | " +
+              " | ".join(cells) +
               f" | {100 * np.mean(every):.2f} % / {100 * max(every):.1f} % | {lost} |")
 
 
@@ -117,6 +127,7 @@ def count_doors(seed, sets):
 
 def main():
     from cnnpath.flows.controller import default_tie_window
+    from cnnpath.netlist.couplings import DIAG_RON
     from cnnpath.netlist.units import parse_value
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -127,6 +138,8 @@ def main():
     ap.add_argument("--delays", default="0,1n,2n,3n,4n")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--window", default=None, help="tie window (s; default the controller's)")
+    ap.add_argument("--diag-ron", default=None, help="diagonal on-resistance (Ohm; default "
+                    "the compiler's)")
     ap.add_argument("--json", help="keep the rows here")
     ap.add_argument("--doors", action="store_true", help="count the maps' doors, run nothing")
     ap.add_argument("--table-from", help="print the table of --json files (FILE,FILE...: "
@@ -143,7 +156,8 @@ def main():
         doc = study(a.seed, a.sets, [float(v) for v in a.gains.split(",")],
                     [int(v) for v in a.runs.split(",")],
                     [parse_value(v) for v in a.delays.split(",")], a.workers,
-                    default_tie_window(8) if a.window is None else parse_value(a.window))
+                    default_tie_window(8) if a.window is None else parse_value(a.window),
+                    DIAG_RON if a.diag_ron is None else float(parse_value(a.diag_ron)))
         if a.json:
             Path(a.json).write_text(json.dumps(doc) + "\n")
     table(doc)

@@ -10,7 +10,12 @@ from numba import njit
 @njit(cache=True)
 def dia_rows(c, offsets, data, x, out):
     """out = c + A x, A (len(c), len(x)) stored by diagonals (``kernels.DiagonalLayout``):
-    diagonal after diagonal, as SciPy's ``dia_matvec`` adds them (the same sums)."""
+    each row's products added in diagonal order, as SciPy's ``dia_matvec`` adds them (the
+    same sums). On 5 diagonals (a cell grid's pattern and its red-black blocks) row after
+    row (``_rows5``), else diagonal after diagonal. ``c`` may be ``out``, not ``x``."""
+    if offsets.shape[0] == 5:
+        _rows5(c, offsets, data, x, out)
+        return
     nr, nc = c.shape[0], x.shape[0]
     for i in range(nr):
         out[i] = c[i]
@@ -20,6 +25,53 @@ def dia_rows(c, offsets, data, x, out):
         row = data[k]
         for m in range(min(nr + o, nc) - j0):
             out[i0 + m] += row[j0 + m] * x[j0 + m]
+
+
+@njit(cache=True)
+def _edge_rows(c, offsets, data, x, out, start, stop):
+    """``dia_rows`` for the rows start..stop-1, row after row, each diagonal's product
+    where its column lies inside the matrix."""
+    nc = x.shape[0]
+    for i in range(start, stop):
+        s = c[i]
+        for k in range(offsets.shape[0]):
+            j = i + offsets[k]
+            if 0 <= j < nc:
+                s += data[k, j] * x[j]
+        out[i] = s
+
+
+@njit(cache=True)
+def _rows5(c, offsets, data, x, out):
+    """``dia_rows`` on 5 diagonals, row after row: per row c, then the 5 products in
+    diagonal order, the sums ``dia_rows`` forms diagonal after diagonal. The rows whose 5
+    columns all lie inside the matrix run as one loop over contiguous slices (which the
+    compiler vectorises across rows, each row's additions kept in order), the others by
+    ``_edge_rows``."""
+    nr, nc = c.shape[0], x.shape[0]
+    o0, o1, o2, o3, o4 = offsets[0], offsets[1], offsets[2], offsets[3], offsets[4]
+    lo = max(0, -o0, -o1, -o2, -o3, -o4)
+    hi = min(nr, nc - o0, nc - o1, nc - o2, nc - o3, nc - o4)
+    if hi < lo:
+        hi = lo
+    if lo > nr:
+        lo = hi = nr
+    _edge_rows(c, offsets, data, x, out, 0, lo)
+    a0, x0 = data[0, lo + o0:hi + o0], x[lo + o0:hi + o0]
+    a1, x1 = data[1, lo + o1:hi + o1], x[lo + o1:hi + o1]
+    a2, x2 = data[2, lo + o2:hi + o2], x[lo + o2:hi + o2]
+    a3, x3 = data[3, lo + o3:hi + o3], x[lo + o3:hi + o3]
+    a4, x4 = data[4, lo + o4:hi + o4], x[lo + o4:hi + o4]
+    cc, oo = c[lo:hi], out[lo:hi]
+    for i in range(hi - lo):
+        s = cc[i]
+        s += a0[i] * x0[i]
+        s += a1[i] * x1[i]
+        s += a2[i] * x2[i]
+        s += a3[i] * x3[i]
+        s += a4[i] * x4[i]
+        oo[i] = s
+    _edge_rows(c, offsets, data, x, out, hi, nr)
 
 
 @njit(cache=True)

@@ -451,3 +451,48 @@ def test_compiled_truncation_step_gives_the_numpy_step(monkeypatch):
             if cap is not None:
                 decided.add(b[1] == -1)
     assert decided == {True, False} and calls["lte_steps"] > 0
+
+
+@needs_numba
+@pytest.mark.parametrize("seed", range(4))
+def test_diagonal_product_gives_scipys_bits(seed):
+    """``dia_rows`` (out = c + A x by diagonals; on 5 diagonals row after row) against
+    SciPy's ``dia_matvec`` on random blocks: square and not, taller and wider than the
+    offsets reach (rows whose columns leave the block at either end), 3 to 6 diagonals,
+    with signed zeros, infinities and a NaN in x and c; ``c`` given as ``out`` too."""
+    from cnnpath.mna.kernels import DiagonalLayout
+
+    kern = jit.kernels()
+    rng = np.random.default_rng(seed)
+    for case in range(60):
+        nr, nc = int(rng.integers(1, 90)), int(rng.integers(1, 90))
+        if case % 3 == 0:
+            nc = nr
+        nd = int(rng.integers(3, 7)) if case % 2 else 5
+        reach = int(rng.integers(3, max(4, min(nr, nc) + 5)))
+        offsets = np.sort(rng.choice(np.arange(-reach, reach + 1), nd, replace=False))
+        rows = np.repeat(np.arange(nr), nd)
+        cols = rows + np.tile(offsets, nr)
+        keep = (cols >= 0) & (cols < nc)
+        layout = DiagonalLayout.of(rows[keep], cols[keep], (nr, nc))
+        if layout is None:  # too few entries on the diagonals to store them so
+            continue
+        data = layout.zeros()
+        data.reshape(-1)[layout.pos] = rng.normal(0.0, 1.0, keep.sum())
+        data.reshape(-1)[layout.pos[rng.random(keep.sum()) < 0.1]] = -0.0
+        x = rng.normal(0.0, 1.0, nc)
+        x[rng.random(nc) < 0.2] = -0.0
+        c = rng.normal(0.0, 1.0, nr)
+        c[rng.random(nr) < 0.3] = -0.0
+        if case % 7 == 3:
+            x[rng.integers(0, nc)] = np.inf
+            c[rng.integers(0, nr)] = np.nan
+        want = c.copy()
+        layout.adder(data)(x, want)
+        off = layout.offsets.astype(np.int64) if case % 2 else layout.offsets
+        out = np.full(nr, 7.0)
+        kern.dia_rows(c, off, data, x, out)
+        assert (bits(out) == bits(want)).all()
+        both = c.copy()
+        kern.dia_rows(both, off, data, x, both)  # c is out
+        assert (bits(both) == bits(want)).all()

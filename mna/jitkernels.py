@@ -12,9 +12,9 @@ def dia_rows(c, offsets, data, x, out):
     """out = c + A x, A (len(c), len(x)) stored by diagonals (``kernels.DiagonalLayout``):
     each row's products added in diagonal order, as SciPy's ``dia_matvec`` adds them (the
     same sums). On 5 diagonals (a cell grid's pattern and its red-black blocks) row after
-    row (``_rows5``), else diagonal after diagonal. ``c`` may be ``out``, not ``x``."""
+    row (``_rows5``), else diagonal after diagonal. ``c`` may be ``out`` (slower), not ``x``."""
     if offsets.shape[0] == 5:
-        _rows5(c, offsets, data, x, out)
+        _rows5(c, c, False, offsets, data, x, out)
         return
     nr, nc = c.shape[0], x.shape[0]
     for i in range(nr):
@@ -28,12 +28,12 @@ def dia_rows(c, offsets, data, x, out):
 
 
 @njit(cache=True)
-def _edge_rows(c, offsets, data, x, out, start, stop):
-    """``dia_rows`` for the rows start..stop-1, row after row, each diagonal's product
-    where its column lies inside the matrix."""
+def _edge_rows(c, c2, two, offsets, data, x, out, start, stop):
+    """``_rows5`` for the rows start..stop-1 by a loop over each row's diagonals, a
+    diagonal's product where its column lies inside the matrix."""
     nc = x.shape[0]
     for i in range(start, stop):
-        s = c[i]
+        s = c[i] + c2[i] if two else c[i]
         for k in range(offsets.shape[0]):
             j = i + offsets[k]
             if 0 <= j < nc:
@@ -42,11 +42,12 @@ def _edge_rows(c, offsets, data, x, out, start, stop):
 
 
 @njit(cache=True)
-def _rows5(c, offsets, data, x, out):
-    """``dia_rows`` on 5 diagonals, row after row: per row c, then the 5 products in
-    diagonal order, the sums ``dia_rows`` forms diagonal after diagonal. The rows whose 5
-    columns all lie inside the matrix run as one loop over contiguous slices (which the
-    compiler vectorises across rows, each row's additions kept in order), the others by
+def _rows5(c, c2, two, offsets, data, x, out):
+    """``dia_rows`` on 5 diagonals, row after row: per row c (with ``two``, c + c2), then
+    the 5 products in diagonal order, the sums ``dia_rows`` forms diagonal after diagonal.
+    The rows whose 5 columns all lie inside the matrix run as one loop over contiguous
+    slices, which the compiler vectorises across rows (each row's additions kept in order;
+    ``out`` must not share memory with c, c2 or x, or it runs scalar), the others by
     ``_edge_rows``."""
     nr, nc = c.shape[0], x.shape[0]
     o0, o1, o2, o3, o4 = offsets[0], offsets[1], offsets[2], offsets[3], offsets[4]
@@ -56,22 +57,22 @@ def _rows5(c, offsets, data, x, out):
         hi = lo
     if lo > nr:
         lo = hi = nr
-    _edge_rows(c, offsets, data, x, out, 0, lo)
+    _edge_rows(c, c2, two, offsets, data, x, out, 0, lo)
     a0, x0 = data[0, lo + o0:hi + o0], x[lo + o0:hi + o0]
     a1, x1 = data[1, lo + o1:hi + o1], x[lo + o1:hi + o1]
     a2, x2 = data[2, lo + o2:hi + o2], x[lo + o2:hi + o2]
     a3, x3 = data[3, lo + o3:hi + o3], x[lo + o3:hi + o3]
     a4, x4 = data[4, lo + o4:hi + o4], x[lo + o4:hi + o4]
-    cc, oo = c[lo:hi], out[lo:hi]
-    for i in range(hi - lo):
-        s = cc[i]
+    cc, dd, oo = c[lo:hi], c2[lo:hi], out[lo:hi]
+    for i in range(hi - lo):  # (``two`` is the same for every row: the loop is split on it)
+        s = cc[i] + dd[i] if two else cc[i]
         s += a0[i] * x0[i]
         s += a1[i] * x1[i]
         s += a2[i] * x2[i]
         s += a3[i] * x3[i]
         s += a4[i] * x4[i]
         oo[i] = s
-    _edge_rows(c, offsets, data, x, out, hi, nr)
+    _edge_rows(c, c2, two, offsets, data, x, out, hi, nr)
 
 
 @njit(cache=True)
@@ -598,19 +599,22 @@ def newton_residual(f0, fnl, offsets, data, x, out, abs_x):
     ``dia_matvec`` adds them (``dia_rows``); abs_x = |x|. Returns (min |x|, max |x|), both
     NaN when an x is, (0, 0) when empty."""
     n = x.shape[0]
-    for i in range(n):
-        out[i] = f0[i] + fnl[i]
-    dia_rows(out, offsets, data, x, out)
-    total = 0.0  # NaN when some |x| is
+    if offsets.shape[0] == 5:  # f0 + fnl formed in the rows' loop (``_rows5``)
+        _rows5(f0, fnl, True, offsets, data, x, out)
+    else:
+        for i in range(n):
+            out[i] = f0[i] + fnl[i]
+        dia_rows(out, offsets, data, x, out)
+    nan = False  # some |x| is NaN
     lo, hi = math.inf, 0.0  # every |x| is at most inf and at least 0
     for i in range(n):
         a = abs(x[i])
         abs_x[i] = a
-        total += a
+        nan |= a != a
         lo = a if a < lo else lo
         hi = a if a > hi else hi
-    if total != total:
-        return total, total
+    if nan:
+        return math.nan, math.nan
     if n == 0:
         return 0.0, 0.0
     return lo, hi
@@ -752,12 +756,14 @@ def lte_differences(q0, q1, q2, d0, d1, work):
     NaN when an entry it reads is (NumPy's reductions)."""
     s = d0 + d1
     n = work.shape[0]
-    hi = lo = qmin = 0.0
-    nan_w = nan_q = False
-    for i in range(n):
+    for i in range(n):  # the quotients alone: a loop the compiler vectorises
         v = (q0[i] - q1[i]) / d0 - (q1[i] - q2[i]) / d1
         v /= s
         work[i] = v
+    hi = lo = qmin = 0.0
+    nan_w = nan_q = False
+    for i in range(n):
+        v = work[i]
         a = abs(q0[i])
         if i == 0:
             hi = lo = v

@@ -453,13 +453,20 @@ def test_compiled_truncation_step_gives_the_numpy_step(monkeypatch):
     assert decided == {True, False} and calls["lte_steps"] > 0
 
 
+def same_bits(a, b):
+    """The same float bits entry by entry, a NaN for a NaN (its sign and payload depend on
+    which operand of an addition the processor takes it from, which the compiler may swap)."""
+    return bool(((bits(a) == bits(b)) | (np.isnan(a) & np.isnan(b))).all())
+
+
 @needs_numba
 @pytest.mark.parametrize("seed", range(4))
 def test_diagonal_product_gives_scipys_bits(seed):
     """``dia_rows`` (out = c + A x by diagonals; on 5 diagonals row after row) against
     SciPy's ``dia_matvec`` on random blocks: square and not, taller and wider than the
     offsets reach (rows whose columns leave the block at either end), 3 to 6 diagonals,
-    with signed zeros, infinities and a NaN in x and c; ``c`` given as ``out`` too."""
+    with signed zeros, infinities and a NaN in x and c; ``c`` given as ``out`` too; and the
+    whole-array residual (``newton_residual``) on the square ones."""
     from cnnpath.mna.kernels import DiagonalLayout
 
     kern = jit.kernels()
@@ -492,7 +499,15 @@ def test_diagonal_product_gives_scipys_bits(seed):
         off = layout.offsets.astype(np.int64) if case % 2 else layout.offsets
         out = np.full(nr, 7.0)
         kern.dia_rows(c, off, data, x, out)
-        assert (bits(out) == bits(want)).all()
+        assert same_bits(out, want)
         both = c.copy()
         kern.dia_rows(both, off, data, x, both)  # c is out
-        assert (bits(both) == bits(want)).all()
+        assert same_bits(both, want)
+        if nr == nc:  # the residual's (f0 + fnl) + A x, f0 + fnl formed in the rows' loop
+            f0, fnl = c * 0.5, rng.normal(0.0, 1.0, nr)
+            fnl[: nr // 4] = -f0[: nr // 4]  # sums of +-0
+            want = f0 + fnl
+            layout.adder(data)(x, want)
+            F, abs_x = np.empty(nr), np.empty(nr)
+            kern.newton_residual(f0, fnl, off, data, x, F, abs_x)
+            assert same_bits(F, want)

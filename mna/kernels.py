@@ -151,12 +151,16 @@ class DiagonalLayout:
 
 
 class DiagonalMatrix:
-    """A matrix stored by diagonals (``DiagonalLayout``), for ``add_matvec``."""
+    """A matrix stored by diagonals (``DiagonalLayout``), for ``add_matvec``; ``values`` in
+    the layout's entry order, or ``data``: the whole stored array (kept, not copied)."""
 
-    def __init__(self, layout, values):
+    def __init__(self, layout, values=None, data=None):
+        self.layout = layout
         self.offsets = layout.offsets  # ascending, int32
-        self.data = layout.zeros()
-        self.data.reshape(-1)[layout.pos] = values
+        if data is None:
+            data = layout.zeros()
+            data.reshape(-1)[layout.pos] = values
+        self.data = data
         self.add = layout.adder(self.data)
 
 

@@ -104,6 +104,8 @@ class LinearSolver:
         s = self.system
         key = (ag0, s.linear_version, None if extra_diag is None else hash(extra_diag.tobytes()))
         if key != self._lin_key:
+            last = self._jlin  # G's own array with another diagonal: copied (``matvec_form``)
+            like = last[1] if last is not None and last[0] is s.g_data else None
             self._jlin = self._jlin_full = None
             c_diag = getattr(s, "c_diag", None)
             if c_diag is not None:
@@ -112,7 +114,7 @@ class LinearSolver:
                     d = d + ag0 * c_diag
                 if extra_diag is not None:
                     d = d + extra_diag
-                self._jlin = (s.g_data, s.matvec_form(s.g_data, d))
+                self._jlin = (s.g_data, s.matvec_form(s.g_data, d, like))
                 self._jlin_diag = d
             else:
                 data = s.g_data + ag0 * s.c_data if ag0 else s.g_data.copy()

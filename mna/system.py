@@ -388,12 +388,15 @@ class System:
         """``matvec_form``'s layout (a ``DiagonalLayout`` or CSR arrays), None before use."""
         return self._matvec_layout
 
-    def matvec_form(self, data, diag=None):
+    def matvec_form(self, data, diag=None, like=None):
         """The matrix with this data (on the shared pattern) for ``kernels.add_matvec``: by
         diagonals when it lies on a few (a cell array's 5-point pattern), else as CSR with
         sorted columns. Either product sums every row in the same order as the CSC product
         (bit for bit), CSR about 1.5x faster than CSC and the diagonals 1.5x faster again.
-        ``diag`` (n,), when given, replaces the data's diagonal."""
+        ``diag`` (n,), when given, replaces the data's diagonal. ``like``: a matrix this
+        returned for the same ``data`` array (never changed in place) and some ``diag``; its
+        stored array is copied and the diagonal replaced (the same matrix, without
+        scattering every entry)."""
         layout = self._matvec_layout
         if layout is None:
             cols = np.repeat(np.arange(self.n), np.diff(self.indptr))
@@ -406,7 +409,10 @@ class System:
                           indptr.astype(self.indptr.dtype))
             self._matvec_layout = layout
         if isinstance(layout, DiagonalLayout):
-            m = DiagonalMatrix(layout, data)
+            if diag is not None and isinstance(like, DiagonalMatrix) and like.layout is layout:
+                m = DiagonalMatrix(layout, data=like.data.copy())
+            else:
+                m = DiagonalMatrix(layout, data)
             if diag is not None:
                 if self._matvec_diag is None:  # the diagonal's flat positions
                     self._matvec_diag = layout.pos[self.diag_slots]

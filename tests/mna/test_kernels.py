@@ -51,3 +51,28 @@ def test_unique_is_numpys():
     a = np.random.default_rng(5).integers(-20, 20, 300)
     assert np.array_equal(unique(a), np.unique(a)) and unique(a).dtype == a.dtype
     assert unique(np.zeros(0, np.int64)).size == 0
+
+
+def test_linear_part_from_the_last_one_is_built_afresh():
+    """A new step's G + ag0 C on a cell array (C on the diagonal) is the last step's matrix
+    with the diagonal replaced (``System.matvec_form``'s ``like``): the same stored array
+    bit for bit as one built from G's entries, the last one left as it was."""
+    import cnnpath
+    from cnnpath.mna.kernels import DiagonalMatrix
+    from cnnpath.mna.linsolve import LinearSolver
+    from cnnpath.mna.system import System
+
+    system = System(cnnpath.compile_map(np.ones((8, 8), dtype=bool), (4, 4), tstop=1e-7))
+    assert system.c_diag is not None
+    kept = LinearSolver(system)
+    steps = (0.0, 1e-12 / 1e-9, 2e-12 / 3e-10, -0.0)
+    for ag0 in steps:
+        before = kept._jlin
+        old = None if before is None else before[1].data.copy()
+        data, m = kept.linear_part(ag0)
+        fresh_data, fresh = LinearSolver(system).linear_part(ag0)
+        assert isinstance(m, DiagonalMatrix) and data is fresh_data is system.g_data
+        assert np.array_equal(m.data.view(np.int64), fresh.data.view(np.int64))
+        if before is not None:
+            assert np.array_equal(before[1].data.view(np.int64), old.view(np.int64))
+            assert m.data is not before[1].data

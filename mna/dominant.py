@@ -1031,14 +1031,18 @@ class DominantJacobian:
         if self._pin is not None:  # the bound would not cover the branch currents
             return False
         st = self._diag_stats
+        k = self._jit
         if st is None or st[0] is not diag:
-            ad = np.abs(diag)
-            st = self._diag_stats = (diag, ad, float((ad - self._offsum).min()),
-                                     float(ad.max()))
+            if k is not None and len(diag):  # |d|, the margin and max |d| in one pass
+                ad = np.empty(len(diag))
+                margin, ad_max = k.diagonal_margin(diag, self._offsum, ad)
+            else:
+                ad = np.abs(diag)
+                margin, ad_max = float((ad - self._offsum).min()), float(ad.max())
+            st = self._diag_stats = (diag, ad, margin, ad_max)
         _, ad, margin, ad_max = st
         if not margin > 0.0:
             return False
-        k = self._jit
         if k is not None and len(F):  # the same test in two compiled passes
             reltol, atol, abs_x, scale = tolvec.parts
             return k.within_bound(F, self._offsum, ad, margin, ad_max, tolvec.floor,

@@ -621,6 +621,31 @@ def newton_residual(f0, fnl, offsets, data, x, out, abs_x):
 
 
 @njit(cache=True)
+def diagonal_margin(d, offsum, ad):
+    """``DominantJacobian.within``'s diagonal statistics: ad = |d|; returns (min(|d| -
+    offsum), max |d|), each NaN when an entry it reads is (NumPy's reductions; with
+    offsum >= 0 no entry is -0.0, so the order of the comparisons does not matter)."""
+    margin = ad_max = 0.0
+    nan_m = nan_a = False
+    for i in range(d.shape[0]):
+        a = abs(d[i])
+        ad[i] = a
+        m = a - offsum[i]
+        if i == 0:
+            margin, ad_max = m, a
+        else:
+            margin = m if m < margin else margin
+            ad_max = a if a > ad_max else ad_max
+        nan_m |= m != m
+        nan_a |= a != a
+    if nan_m:
+        margin = math.nan
+    if nan_a:
+        ad_max = math.nan
+    return margin, ad_max
+
+
+@njit(cache=True)
 def within_bound(F, offsum, ad, margin, ad_max, floor, ceiling, reltol, abs_x, atol, scale):
     """``DominantJacobian.within``'s test past its diagonal statistics, with the tolerances
     ``scale * (reltol |x| + atol)`` formed entry by entry (``newton.TolVec.full``): True when

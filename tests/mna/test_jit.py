@@ -68,8 +68,8 @@ def assert_crossings_close(t, a, b):
     assert (np.abs(ca[hit] - cb[hit]) <= 1e-3 * crossing_tolerance(ca[hit])).all()
 
 
-POINT_KERNELS = ("newton_residual", "within_bound", "converged", "scaled_rhs", "row_ratios",
-                 "refill_rows", "lte_differences", "lte_steps")
+POINT_KERNELS = ("newton_residual", "within_bound", "diagonal_margin", "converged",
+                 "scaled_rhs", "row_ratios", "refill_rows", "lte_differences", "lte_steps")
 
 
 def spy(monkeypatch, names):
@@ -322,7 +322,8 @@ def bits(a):
 def test_point_kernels_give_the_numpy_bits(seed):
     """The whole-array point's kernels against the NumPy code they replace, on random
     states with signed zeros, at and across the tolerances: residual, |x|, its extremes,
-    Newton's test, Varah's bound (``DominantJacobian.within``), the scaled right-hand side."""
+    Newton's test, Varah's bound (``DominantJacobian.within``) and its diagonal statistics,
+    the scaled right-hand side."""
     from cnnpath.mna.kernels import add_matvec
     from cnnpath.mna.newton import QUIET, Tolerances, TolVec
 
@@ -373,6 +374,20 @@ def test_point_kernels_give_the_numpy_bits(seed):
             assert got[True] == got[False]
             seen.add(got[True])
     assert seen == {True, False}
+    for case in range(3):  # within's diagonal statistics: |d|, min(|d| - r), max |d|
+        dd = d * rng.choice([-1.0, 1.0], n)
+        dd[:3] = -0.0
+        if case == 1:
+            dd[5] = dom.offsum[5]  # a margin of +0.0
+        if case == 2:
+            dd[n // 2] = np.nan
+        ad = np.empty(n)
+        margin, ad_max = kern.diagonal_margin(dd, dom.offsum, ad)
+        ref = np.abs(dd)
+        assert (bits(ad) == bits(ref)).all()
+        want = (float((ref - dom.offsum).min()), float(ref.max()))
+        assert bits([margin, ad_max]).tolist() == bits(want).tolist() if case < 2 else \
+            np.isnan([margin, ad_max]).all()
     c, ac = np.empty(n), np.empty(n)
     rhs = rng.normal(0.0, 1e-6, n)
     rhs[:5] = -0.0

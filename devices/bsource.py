@@ -35,7 +35,7 @@ class BGroup:
         else:
             table = pwl_table(template) if self.vin.shape[1] == 1 else None
             self._pwl = PwlEvaluator(*table) if table is not None else None
-        self._window = _as_slice(self.vin[:, 0]) if self._pwl is not None else None
+        self._window = as_slice(self.vin[:, 0]) if self._pwl is not None else None
         self._der = (None, None)  # (slopes, their (m, 1) view): the same object while unchanged
         self._compiled = None  # the template's compiled function (False: none), on first use
 
@@ -99,7 +99,7 @@ class BGroup:
         return np.broadcast_to(val, (m,)).astype(float), d
 
 
-def _as_slice(idx):
+def as_slice(idx):
     """``slice(a, b)`` when ``idx`` is ``arange(a, b)`` with a >= 0 (a view instead of a
     gather: every cell of an array reads its own node), else None."""
     if len(idx) and idx[0] >= 0 and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):

@@ -17,6 +17,8 @@ order of the additions allows it, these do the same with one pass:
 
 import numpy as np
 
+from cnnpath.devices.bsource import as_slice
+
 from .kernels import compact_index, unique
 
 
@@ -26,7 +28,8 @@ def _distinct(rows):
 
 class ResidualRows:
     """Per group: the rows its outputs feed (``pos``, ``neg``: ground left out, each with the
-    outputs that feed them, None: all, in order); V type: its branch rows, negated."""
+    outputs that feed them, None: all, in order; the rows as a slice when consecutive);
+    V type: its branch rows, negated."""
 
     def __init__(self, n, plans):
         self.n = n
@@ -49,7 +52,16 @@ class ResidualRows:
             hit += [r[0] for r in (pos, neg) if r is not None]
         if not plans or not _distinct(np.concatenate(hit) if hit else np.zeros(0, np.intp)):
             return None
-        return cls(system.n, plans)
+        return cls(system.n, [(g, cls._window(pos), cls._window(neg)) for g, pos, neg in plans])
+
+    @staticmethod
+    def _window(rows):
+        """``rows`` with its row array as a slice when it is a run of consecutive rows fed
+        in order (every cell of an array: a copy instead of a scatter, the same values)."""
+        if rows is None or rows[1] is not None:
+            return rows
+        window = as_slice(rows[0])
+        return rows if window is None else (window, None)
 
     @staticmethod
     def _rows(rows):

@@ -83,6 +83,9 @@ r1 x 0 1k
 def test_one_pass_is_the_group_sums_bit_for_bit(text, sums):
     s = _system(text)
     assert s._nl_rows is not None and (s._nl_sums is not None) is sums
+    if not sums:  # bx, by feed the consecutive rows x, y: written as one slice
+        assert any(isinstance(rows[0], slice) for _, *plan in s._nl_rows.plans
+                   for rows in plan if rows is not None)
     p = _plain(s)
     for x in _inputs(s.n):
         x_ext = np.append(x, 0.0) if s.nl_reads_ground else x

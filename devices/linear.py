@@ -95,6 +95,11 @@ class CapacitorGroup:
     def param(self):
         return self.c
 
+    @property
+    def to_ground(self):
+        """True when every capacitor joins a node (``a``) to ground: q_k = C_k x[a_k]."""
+        return self._to_ground
+
     def charges(self, x):
         """q_k = C_k (v_a - v_b) from the unknowns ``x`` (ground, index -1, is 0 V). With every
         capacitor from a node to ground, C_k v_a: the same numbers (v - 0.0 is v)."""

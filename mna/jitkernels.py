@@ -547,6 +547,19 @@ def trial_charges(parts, mark, cap_a, cap_c, x, ag0, qa, qb, c1, mode, w1, w2, c
 
 
 @njit(cache=True)
+def charges_currents(c, a, x, ag0, hist, q0, ccap0):
+    """``points.FullPoints.trial`` for capacitors from a node to ground: q0 = c x[a] and
+    ccap0 = ag0 q0 + hist, each capacitor in one step (``CapacitorGroup.charges`` and the
+    trial's currents, the same products and sums)."""
+    for k in range(c.shape[0]):
+        q = c[k] * x[a[k]]
+        q0[k] = q
+        v = ag0 * q
+        v += hist[k]
+        ccap0[k] = v
+
+
+@njit(cache=True)
 def reach_build(by_r, r_sorted, indptr, indices, field, limit, touched):
     """``front.Reach._build``'s dilation over the graph (``indptr``, ``indices``) from the
     sources ``by_r`` with reaches ``-r_sorted`` (ascending: farthest first; ``field`` holds

@@ -10,7 +10,7 @@ each accepted point, ``full`` when the latent points meet a step they cannot tak
 
 import numpy as np
 
-from . import latent
+from . import jit, latent
 from .integration import TruncationMemo, step_formula, truncation_step
 from .newton import newton
 
@@ -115,6 +115,19 @@ class FullPoints:
         return self.on_front or self.solver.dominant.starts.idle()
 
     def trial(self, x_new):
+        cap = self.cap
+        k = None if x_new is self.x or not cap.to_ground else jit.kernels(len(cap.c))
+        if k is not None:  # q0 = C x[a] and ccap0 = ag0 q0 + hist_cap in one compiled pass
+            self.q0, self.ccap0 = np.empty(len(cap.c)), np.empty(len(cap.c))
+            k.charges_currents(cap.c, cap.a, x_new, self.ag0, self.hist_cap, self.q0,
+                               self.ccap0)
+            self._ccap = (self.q0, self.hist_cap, self.ccap0)
+        else:
+            self._charges(x_new)
+        self.qs_try = [self.q0] + self.qs[: self.nstate - 1]
+
+    def _charges(self, x_new):
+        """The trial's charges q0 and currents ccap0 by NumPy (the reference)."""
         if x_new is self.x:  # Newton repeated the last point exactly: same charges
             self.q0 = self.qs[0]
         else:
@@ -126,7 +139,6 @@ class FullPoints:
         else:
             self.ccap0 = self.ag0 * self.q0 + self.hist_cap
             self._ccap = (self.q0, self.hist_cap, self.ccap0)
-        self.qs_try = [self.q0] + self.qs[: self.nstate - 1]
 
     def lte(self, order, deltas, tols, cap=None):
         """(largest step, capacitor that sets it or -1) for the trial at ``order``."""

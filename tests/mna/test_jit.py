@@ -69,7 +69,8 @@ def assert_crossings_close(t, a, b):
 
 
 POINT_KERNELS = ("newton_residual", "within_bound", "diagonal_margin", "converged",
-                 "scaled_rhs", "row_ratios", "refill_rows", "lte_differences", "lte_steps")
+                 "scaled_rhs", "row_ratios", "refill_rows", "lte_differences", "lte_steps",
+                 "charges_currents")
 
 
 def spy(monkeypatch, names):
@@ -323,7 +324,7 @@ def test_point_kernels_give_the_numpy_bits(seed):
     """The whole-array point's kernels against the NumPy code they replace, on random
     states with signed zeros, at and across the tolerances: residual, |x|, its extremes,
     Newton's test, Varah's bound (``DominantJacobian.within``) and its diagonal statistics,
-    the scaled right-hand side."""
+    the trial's charges and currents, the scaled right-hand side."""
     from cnnpath.mna.kernels import add_matvec
     from cnnpath.mna.newton import QUIET, Tolerances, TolVec
 
@@ -388,6 +389,16 @@ def test_point_kernels_give_the_numpy_bits(seed):
         want = (float((ref - dom.offsum).min()), float(ref.max()))
         assert bits([margin, ad_max]).tolist() == bits(want).tolist() if case < 2 else \
             np.isnan([margin, ad_max]).all()
+    caps = rng.permutation(n)[: n // 2]  # the trial's charges and currents
+    cval = rng.uniform(1e-15, 1e-13, len(caps))
+    hist = rng.normal(0.0, 1e-6, len(caps))
+    hist[:4] = -0.0
+    for ag0 in (0.0, -0.0, 1e9, 3.7e9):
+        q0, ccap0 = np.empty(len(caps)), np.empty(len(caps))
+        kern.charges_currents(cval, caps, x, ag0, hist, q0, ccap0)
+        q_ref = cval * x[caps]
+        assert (bits(q0) == bits(q_ref)).all()
+        assert (bits(ccap0) == bits(ag0 * q_ref + hist)).all()
     c, ac = np.empty(n), np.empty(n)
     rhs = rng.normal(0.0, 1e-6, n)
     rhs[:5] = -0.0

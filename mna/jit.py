@@ -25,17 +25,19 @@ multiply-add, no reassociation), so its results are equal bit for bit:
   sweeps over two blocks stored by diagonals, each row summed in ascending diagonal order
   as SciPy's ``dia_matvec`` sums it, stopped where the Python code's bound stops them, and
   the solution scattered into system order;
-* ``dia_rows``: out = c + A x for one such block;
+* ``dia_rows``: out = c + A x for one such block (on 5 diagonals row after row, each row's
+  products still added in diagonal order);
 * ``front_solve``: the same over the rows of the active set only (``mna.front``), each
   summed as ``front.GatheredRows.apply`` sums it (``gathered_rows``);
 * ``pwl_keep``: value and slope of one PWL law over all cells, keeping each cell's segment
   while it stays inside it (``devices.pwl.PwlEvaluator``);
 * the rest of a whole-array Newton iteration and time point: ``newton_residual`` (F, |x|
-  and its extremes, ``mna.newton``), ``within_bound`` (Varah's bound of
-  ``DominantJacobian.within``), ``converged`` (Newton's test), ``scaled_rhs`` (the solve's
-  D^-1 F and its magnitudes), ``row_ratios`` and ``refill_rows`` (a diagonal changed at a few
-  rows), ``lte_differences`` and ``lte_steps`` (the order-1 truncation error,
-  ``mna.integration``);
+  and its extremes, ``mna.newton``), ``within_bound`` and ``diagonal_margin`` (Varah's bound
+  of ``DominantJacobian.within`` and its diagonal statistics), ``converged`` (Newton's test),
+  ``scaled_rhs`` (the solve's D^-1 F and its magnitudes), ``row_ratios`` and ``refill_rows``
+  (a diagonal changed at a few rows), ``charges_currents`` (the trial's charges and
+  currents, ``points.FullPoints.trial``), ``lte_differences`` and ``lte_steps`` (the order-1
+  truncation error, ``mna.integration``);
 * ``fused()``: a latent-rows Newton iteration in two passes over the live rows
   (``jitkernels.live_rows``, ``live_sources``), built from the latent kernels
   (``residual_rows``, ``pwl_rows``, ``f0_rows``); around them ``scaled_rows`` (the active

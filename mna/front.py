@@ -97,6 +97,9 @@ class Reach:
         tau, log_q = threshold(rho, budget)
         if not tau > 0.0:
             return None
+        k = jit.kernels(len(ac))
+        if k is not None and k.count_above(ac, tau, limit) > limit:
+            return None  # ``active_from``'s first test, without gathering the sources
         big = np.flatnonzero(ac > tau)
         return self.active_from(big, ac[big], tau, log_q, limit)
 

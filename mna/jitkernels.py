@@ -560,6 +560,19 @@ def charges_currents(c, a, x, ag0, hist, q0, ccap0):
 
 
 @njit(cache=True)
+def count_above(a, tau, limit):
+    """How many entries of ``a`` exceed ``tau`` (a NaN does not), counting only until the
+    count exceeds ``limit`` (``front.Reach.active``: more sources than that make no set)."""
+    m = 0
+    for i in range(a.shape[0]):
+        if a[i] > tau:
+            m += 1
+            if m > limit:
+                break
+    return m
+
+
+@njit(cache=True)
 def reach_build(by_r, r_sorted, indptr, indices, field, limit, touched):
     """``front.Reach._build``'s dilation over the graph (``indptr``, ``indices``) from the
     sources ``by_r`` with reaches ``-r_sorted`` (ascending: farthest first; ``field`` holds

@@ -399,6 +399,13 @@ def test_point_kernels_give_the_numpy_bits(seed):
         q_ref = cval * x[caps]
         assert (bits(q0) == bits(q_ref)).all()
         assert (bits(ccap0) == bits(ag0 * q_ref + hist)).all()
+    a = np.abs(rng.normal(0.0, 1.0, n))  # the front's count of sources above tau
+    a[rng.integers(0, n, 9)] = np.nan
+    for tau in (0.0, 0.5, 2.0, np.inf):
+        above = int((a > tau).sum())
+        for limit in (0, above - 1, above, above + 0.5, float(n)):
+            got = kern.count_above(a, tau, limit)
+            assert got == (above if above <= limit else int(np.floor(limit)) + 1)
     c, ac = np.empty(n), np.empty(n)
     rhs = rng.normal(0.0, 1e-6, n)
     rhs[:5] = -0.0

@@ -68,8 +68,9 @@ def assert_crossings_close(t, a, b):
     assert (np.abs(ca[hit] - cb[hit]) <= 1e-3 * crossing_tolerance(ca[hit])).all()
 
 
-POINT_KERNELS = ("newton_residual", "within_bound", "converged", "scaled_rhs", "row_ratios",
-                 "refill_rows", "lte_differences", "lte_steps")
+POINT_KERNELS = ("newton_residual", "within_bound", "diagonal_margin", "converged",
+                 "scaled_rhs", "row_ratios", "refill_rows", "lte_differences", "lte_steps",
+                 "charges_currents")
 
 
 def spy(monkeypatch, names):
@@ -322,7 +323,8 @@ def bits(a):
 def test_point_kernels_give_the_numpy_bits(seed):
     """The whole-array point's kernels against the NumPy code they replace, on random
     states with signed zeros, at and across the tolerances: residual, |x|, its extremes,
-    Newton's test, Varah's bound (``DominantJacobian.within``), the scaled right-hand side."""
+    Newton's test, Varah's bound (``DominantJacobian.within``) and its diagonal statistics,
+    the trial's charges and currents, the scaled right-hand side."""
     from cnnpath.mna.kernels import add_matvec
     from cnnpath.mna.newton import QUIET, Tolerances, TolVec
 
@@ -373,6 +375,37 @@ def test_point_kernels_give_the_numpy_bits(seed):
             assert got[True] == got[False]
             seen.add(got[True])
     assert seen == {True, False}
+    for case in range(3):  # within's diagonal statistics: |d|, min(|d| - r), max |d|
+        dd = d * rng.choice([-1.0, 1.0], n)
+        dd[:3] = -0.0
+        if case == 1:
+            dd[5] = dom.offsum[5]  # a margin of +0.0
+        if case == 2:
+            dd[n // 2] = np.nan
+        ad = np.empty(n)
+        margin, ad_max = kern.diagonal_margin(dd, dom.offsum, ad)
+        ref = np.abs(dd)
+        assert (bits(ad) == bits(ref)).all()
+        want = (float((ref - dom.offsum).min()), float(ref.max()))
+        assert bits([margin, ad_max]).tolist() == bits(want).tolist() if case < 2 else \
+            np.isnan([margin, ad_max]).all()
+    caps = rng.permutation(n)[: n // 2]  # the trial's charges and currents
+    cval = rng.uniform(1e-15, 1e-13, len(caps))
+    hist = rng.normal(0.0, 1e-6, len(caps))
+    hist[:4] = -0.0
+    for ag0 in (0.0, -0.0, 1e9, 3.7e9):
+        q0, ccap0 = np.empty(len(caps)), np.empty(len(caps))
+        kern.charges_currents(cval, caps, x, ag0, hist, q0, ccap0)
+        q_ref = cval * x[caps]
+        assert (bits(q0) == bits(q_ref)).all()
+        assert (bits(ccap0) == bits(ag0 * q_ref + hist)).all()
+    a = np.abs(rng.normal(0.0, 1.0, n))  # the front's count of sources above tau
+    a[rng.integers(0, n, 9)] = np.nan
+    for tau in (0.0, 0.5, 2.0, np.inf):
+        above = int((a > tau).sum())
+        for limit in (0, above - 1, above, above + 0.5, float(n)):
+            got = kern.count_above(a, tau, limit)
+            assert got == (above if above <= limit else int(np.floor(limit)) + 1)
     c, ac = np.empty(n), np.empty(n)
     rhs = rng.normal(0.0, 1e-6, n)
     rhs[:5] = -0.0
@@ -451,3 +484,63 @@ def test_compiled_truncation_step_gives_the_numpy_step(monkeypatch):
             if cap is not None:
                 decided.add(b[1] == -1)
     assert decided == {True, False} and calls["lte_steps"] > 0
+
+
+def same_bits(a, b):
+    """The same float bits entry by entry, a NaN for a NaN (its sign and payload depend on
+    which operand of an addition the processor takes it from, which the compiler may swap)."""
+    return bool(((bits(a) == bits(b)) | (np.isnan(a) & np.isnan(b))).all())
+
+
+@needs_numba
+@pytest.mark.parametrize("seed", range(4))
+def test_diagonal_product_gives_scipys_bits(seed):
+    """``dia_rows`` (out = c + A x by diagonals; on 5 diagonals row after row) against
+    SciPy's ``dia_matvec`` on random blocks: square and not, taller and wider than the
+    offsets reach (rows whose columns leave the block at either end), 3 to 6 diagonals,
+    with signed zeros, infinities and a NaN in x and c; ``c`` given as ``out`` too; and the
+    whole-array residual (``newton_residual``) on the square ones."""
+    from cnnpath.mna.kernels import DiagonalLayout
+
+    kern = jit.kernels()
+    rng = np.random.default_rng(seed)
+    for case in range(60):
+        nr, nc = int(rng.integers(1, 90)), int(rng.integers(1, 90))
+        if case % 3 == 0:
+            nc = nr
+        nd = int(rng.integers(3, 7)) if case % 2 else 5
+        reach = int(rng.integers(3, max(4, min(nr, nc) + 5)))
+        offsets = np.sort(rng.choice(np.arange(-reach, reach + 1), nd, replace=False))
+        rows = np.repeat(np.arange(nr), nd)
+        cols = rows + np.tile(offsets, nr)
+        keep = (cols >= 0) & (cols < nc)
+        layout = DiagonalLayout.of(rows[keep], cols[keep], (nr, nc))
+        if layout is None:  # too few entries on the diagonals to store them so
+            continue
+        data = layout.zeros()
+        data.reshape(-1)[layout.pos] = rng.normal(0.0, 1.0, keep.sum())
+        data.reshape(-1)[layout.pos[rng.random(keep.sum()) < 0.1]] = -0.0
+        x = rng.normal(0.0, 1.0, nc)
+        x[rng.random(nc) < 0.2] = -0.0
+        c = rng.normal(0.0, 1.0, nr)
+        c[rng.random(nr) < 0.3] = -0.0
+        if case % 7 == 3:
+            x[rng.integers(0, nc)] = np.inf
+            c[rng.integers(0, nr)] = np.nan
+        want = c.copy()
+        layout.adder(data)(x, want)
+        off = layout.offsets.astype(np.int64) if case % 2 else layout.offsets
+        out = np.full(nr, 7.0)
+        kern.dia_rows(c, off, data, x, out)
+        assert same_bits(out, want)
+        both = c.copy()
+        kern.dia_rows(both, off, data, x, both)  # c is out
+        assert same_bits(both, want)
+        if nr == nc:  # the residual's (f0 + fnl) + A x, f0 + fnl formed in the rows' loop
+            f0, fnl = c * 0.5, rng.normal(0.0, 1.0, nr)
+            fnl[: nr // 4] = -f0[: nr // 4]  # sums of +-0
+            want = f0 + fnl
+            layout.adder(data)(x, want)
+            F, abs_x = np.empty(nr), np.empty(nr)
+            kern.newton_residual(f0, fnl, off, data, x, F, abs_x)
+            assert same_bits(F, want)

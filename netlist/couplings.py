@@ -24,6 +24,8 @@ mismatch draws as those gates would have it) per side where both cells beyond it
 (``mirror_conductance``): a front then runs along a wall as in open space.
 """
 
+import functools
+
 import numpy as np
 
 R_ON = 40e3
@@ -183,11 +185,27 @@ def raised_gates(mapdata, start, target, ron=R_ON, k=K_OPEN):
     return out
 
 
+BFS_KEPT, BFS_KEPT_CELLS = 8, 1 << 16  # distance tables kept: the latest maps of this size
+
+
 def bfs_distances(free, source):
     """Steps from ``source`` (r, c) to every cell over free 4-neighbours; -1 where unreachable.
 
-    A level-synchronous BFS on the grid: one vectorised step per distance (no graph built)."""
+    A level-synchronous BFS on the grid: one vectorised step per distance (no graph built).
+    The tables of the last ``BFS_KEPT`` maps of at most ``BFS_KEPT_CELLS`` cells are kept
+    (a sweep's chips of one map and target ask for the same one): each call gets a copy."""
     free = np.asarray(free, dtype=bool)
+    if free.size > BFS_KEPT_CELLS:
+        return _bfs(free, source)
+    return _kept_bfs(free.shape, (int(source[0]), int(source[1])), free.tobytes()).copy()
+
+
+@functools.lru_cache(maxsize=BFS_KEPT)
+def _kept_bfs(shape, source, free_bytes):
+    return _bfs(np.frombuffer(free_bytes, dtype=bool).reshape(shape), source)
+
+
+def _bfs(free, source):
     h, w = free.shape
     dist = np.full(h * w, -1, dtype=np.int64)
     flat = free.ravel()

@@ -259,6 +259,17 @@ def test_bfs_and_regions_on_literal_map():
     assert labels[1, 0] == -1
 
 
+def test_bfs_tables_kept_per_map_and_source_and_never_shared():
+    """A kept distance table belongs to one map and source; a caller's copy may be changed."""
+    a = from_ascii("....\n.##.\n....\n")
+    b = from_ascii("....\n.#..\n.#..\n")  # same shape, other cells free
+    first = bfs_distances(a.free, (0, 0))
+    first[2, 3] = 99
+    assert bfs_distances(a.free, (0, 0))[2, 3] == 5
+    assert bfs_distances(b.free, (0, 0))[2, 3] == 5 and bfs_distances(b.free, (0, 0))[1, 1] == -1
+    assert bfs_distances(b.free, (2, 0))[0, 0] == 2 and bfs_distances(a.free, (2, 0))[0, 3] == 5
+
+
 # ------------------------------------------------------------------ the shipped examples
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"

@@ -16,6 +16,7 @@ import os
 import time
 
 from cnnpath.version import __version__
+from cnnpath.netlist.couplings import bfs_distances
 from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.mismatch import Mismatch
 
@@ -176,16 +177,31 @@ def case_tasks(cases, maps, mode, batch=1, wanted=None):
     (None: all; ``maps``: name -> MapData): with ``batch`` 1 one ``run_case`` per case, else
     ``run_cases`` of each group of ``case_groups(cases, mode, batch)``. A group is run whole
     when any of its cases is wanted, and returns the wanted ones' rows: each chip is always
-    solved beside the same others (a resumed sweep gives the same numbers)."""
+    solved beside the same others (a resumed sweep gives the same numbers). The jobs come
+    dearest first (``case_cost``; ties in spec order): the last to finish are the cheap ones,
+    and the workers end close together."""
     wanted = wanted or (lambda c: True)
     if batch <= 1:
-        return run_case, [(c, maps[c["map"]], mode) for c in cases if wanted(c)]
-    jobs = []
-    for g in case_groups(cases, mode, batch):
-        keep = tuple(i for i, c in enumerate(g) if wanted(c))
-        if keep:
-            jobs.append((g, maps[g[0]["map"]], mode, None if len(keep) == len(g) else keep))
-    return run_cases, jobs
+        jobs = [((c, maps[c["map"]], mode), [c]) for c in cases if wanted(c)]
+        task = run_case
+    else:
+        jobs, task = [], run_cases
+        for g in case_groups(cases, mode, batch):
+            keep = tuple(i for i, c in enumerate(g) if wanted(c))
+            if keep:
+                jobs.append(((g, maps[g[0]["map"]], mode, None if len(keep) == len(g) else keep),
+                             g))
+    jobs.sort(key=lambda job: -sum(case_cost(c, maps[c["map"]], mode) for c in job[1]))
+    return task, [args for args, _ in jobs]
+
+
+def case_cost(case, mapdata, mode=None):
+    """A case's expected cost, in cell-steps: the array's cells times the waves' travel,
+    (BFS distance + 1) steps for one wave, that squared in hardware mode (a wave per step)."""
+    d = int(bfs_distances(mapdata.free, (case["target_row"], case["target_col"]))[
+        case["start_row"], case["start_col"]])
+    steps = max(d, 0) + 1
+    return mapdata.free.size * steps * (steps if case.get("mode", mode) == "hardware" else 1)
 
 
 def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progress=None,
@@ -226,7 +242,9 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
         link = _dashboard(client)
         if link:
             say(f"Dask dashboard: {link}")
-        futures = [client.submit(task, *args, pure=False) for args in jobs]
+        # run in the order given (the first job first; Dask's higher priority runs first)
+        futures = [client.submit(task, *args, pure=False, priority=len(jobs) - i)
+                   for i, args in enumerate(jobs)]
         for batch in as_completed(futures).batches():
             rows = []
             for f in batch:

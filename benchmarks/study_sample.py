@@ -13,9 +13,14 @@ the same cases every time, as whole groups of up to ``GROUP`` cases, ``sweep_run
 the batches a sweep forms, for any batch size dividing ``GROUP``) runs on a local Dask
 cluster of ``--workers`` processes, as ``cnnpath sweep run`` runs them: ``--batch K``
 one-wave chips together (the spec's ``batch``, by default ``sweep_spec.BATCH``; 1: one at a
-time). Printed: cases, wall time,
-cases per second, the median and mean case time, the whole study's expected wall time at
-that rate, the CPU time of this process and its workers, and the sweep report's outcome and
+time). Printed: cases, wall time, cases per second, the median and mean case time, the whole
+study's expected wall time at that rate, the CPU time of this process and its workers (and
+of this process alone: the client and the scheduler), the cluster's start and the time
+spent inside the cases (the runs table's ``startup_time`` and ``busy_time``), the wall time
+after the start over the busy time per worker (1: no worker waited for the others at the
+end), the study's wall time these give (the start plus the cases' time scaled to the study,
+over the workers: the study's hundreds of tasks, dearest first, keep every worker busy to
+near its end, which a sample of a few groups cannot), and the sweep report's outcome and
 overhead tables of the sample (process start, import, compile, system build, JIT).
 ``--keep FILE`` keeps the sample's results file.
 """
@@ -54,10 +59,10 @@ def sample(cases, fraction, group=GROUP):
 
 
 def _cpu():
-    """CPU seconds of this process and its ended children (the local cluster's workers once
-    it has closed)."""
+    """CPU seconds of this process (the client and the local cluster's scheduler) and of its
+    ended children (the workers, once the cluster has closed)."""
     t = os.times()
-    return t.user + t.system + t.children_user + t.children_system
+    return np.array([t.user + t.system, t.children_user + t.children_system])
 
 
 def main(argv=None):
@@ -89,20 +94,30 @@ def main(argv=None):
                       cases=len(chosen))
         finally:
             db.close()
-        wall, cpu = time.perf_counter() - t0, _cpu() - c0
+        wall, (own, cpu) = time.perf_counter() - t0, _cpu() - c0
+        cpu += own
         rows, runs = read_rows(db_path), read_runs(db_path)
         if a.keep:
             shutil.copyfile(db_path, a.keep)
     times = [r["wall_time"] for r in rows]
     rate = len(rows) / wall
+    run = runs[-1]
+    # the study's tasks, hundreds, share the workers out evenly: its cases' time over the
+    # workers, after the cluster's start (paid once)
+    balanced = run["startup_time"] + run["busy_time"] * len(cases) / len(rows) / a.workers
+    # how far the workers' ends lie apart: the wall time after the start over the busy time
+    # per worker (1: every worker busy to the end)
+    spread = (run["wall_time"] - run["startup_time"]) / (run["busy_time"] / a.workers)
     print(f"{a.spec.name}: {len(rows)} of {len(cases)} cases ({a.fraction * 100:g} % in groups "
           f"of {GROUP}, sample seed {SAMPLE_SEED}), {a.workers} workers, batch {batch}\n")
     print("| cases | wall s | cases / s | median case s | mean case s | "
-          "expected study wall h | CPU s | CPU s per case |")
-    print("|---|---|---|---|---|---|---|---|")
+          "expected study wall h | CPU s | of it this process | CPU s per case | startup s | "
+          "busy s | wall after startup / (busy / workers) | study wall h, busy / workers |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     print(f"| {len(rows)} | {wall:.1f} | {rate:.3f} | {statistics.median(times):.2f} | "
           f"{statistics.fmean(times):.2f} | {len(cases) / rate / 3600:.2f} | {cpu:.1f} | "
-          f"{cpu / len(rows):.2f} |\n")
+          f"{own:.1f} | {cpu / len(rows):.2f} | {run['startup_time']:.1f} | "
+          f"{run['busy_time']:.1f} | {spread:.3f} | {balanced / 3600:.2f} |\n")
     print(rep.outcome_table(rows))
     print(rep.overhead_table(rows, runs), end="")
 

@@ -212,9 +212,11 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
 
     On ``client`` (a Dask Client, left open), else on the ``scheduler`` address (which the
     caller has passed through ``check_scheduler``), else on a local cluster of ``workers``
-    processes. ``progress(done, total)`` after each batch (``cases``: the rows expected in
-    all, by default one per job); ``say(text)`` prints the dashboard address."""
+    processes (its profiler off and its monitors slowed, ``QUIET_CLUSTER``).
+    ``progress(done, total)`` after each batch (``cases``: the rows expected in all, by
+    default one per job); ``say(text)`` prints the dashboard address."""
     try:
+        import dask
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
         raise CnnpathError("cnnpath sweep and bench run on Dask distributed: pip install "
@@ -231,7 +233,8 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
             except (OSError, TimeoutError) as e:
                 raise CnnpathError(f"cannot reach the Dask scheduler {scheduler} ({e})") from None
         elif own:
-            with held_sigint():  # a Ctrl-C meanwhile comes once there is a cluster to close
+            # a Ctrl-C meanwhile comes once there is a cluster to close
+            with held_sigint(), dask.config.set(QUIET_CLUSTER):
                 cluster = LocalCluster(n_workers=local_workers(workers), threads_per_worker=1,
                                        processes=True, host="127.0.0.1",
                                        dashboard_address="127.0.0.1:8787",
@@ -278,6 +281,13 @@ def close(what):
         pass
 
 
+# the local cluster's own bookkeeping, done less often: at Dask's defaults (each worker's
+# profiler sampling every 10 ms, event-loop ticks every 20 ms, the system and memory monitors
+# every 0.5 and 0.1 s) an idle cluster of 2 workers used 15 % of a core, with these 2 %
+QUIET_CLUSTER = {"distributed.worker.profile.enabled": False,
+                 "distributed.admin.tick.interval": "1s",
+                 "distributed.admin.system-monitor.interval": "5s",
+                 "distributed.worker.memory.monitor-interval": "1s"}
 CONNECT_TIMEOUT = 10  # s: Dask's own wait for a scheduler that answers the TCP connect
 CLOSE_TIMEOUT = 10  # s: the longest wait for the client and the local cluster to close
 SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")

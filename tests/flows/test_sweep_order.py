@@ -93,3 +93,22 @@ def test_the_workers_take_the_jobs_in_the_order_given():
                       dashboard_address=None) as cluster, Client(cluster) as client:
         assert run_tasks(_started, [(n,) for n in names], db, client=client) == len(names)
     assert [r["name"] for r in sorted(db.rows, key=lambda r: r["started"])] == names
+
+
+def _worker_settings(_):
+    import dask
+
+    from cnnpath.flows.sweep_run import QUIET_CLUSTER
+
+    return {"settings": {k: dask.config.get(k) for k in QUIET_CLUSTER}, "wall_time": 0.0}
+
+
+def test_the_own_cluster_s_workers_run_without_the_profiler_and_with_slow_monitors():
+    """The settings reach the worker processes (each is started with the parent's config)."""
+    pytest.importorskip("distributed")
+    from cnnpath.flows.sweep_run import QUIET_CLUSTER
+
+    db = _Rows()
+    assert run_tasks(_worker_settings, [(0,)], db, workers=1, say=lambda s: None) == 1
+    assert db.rows[0]["settings"] == QUIET_CLUSTER
+    assert QUIET_CLUSTER["distributed.worker.profile.enabled"] is False

@@ -16,6 +16,7 @@ import os
 import time
 
 from cnnpath.version import __version__
+from cnnpath.netlist.couplings import bfs_distances
 from cnnpath.netlist.errors import CnnpathError
 from cnnpath.netlist.mismatch import Mismatch
 
@@ -176,16 +177,31 @@ def case_tasks(cases, maps, mode, batch=1, wanted=None):
     (None: all; ``maps``: name -> MapData): with ``batch`` 1 one ``run_case`` per case, else
     ``run_cases`` of each group of ``case_groups(cases, mode, batch)``. A group is run whole
     when any of its cases is wanted, and returns the wanted ones' rows: each chip is always
-    solved beside the same others (a resumed sweep gives the same numbers)."""
+    solved beside the same others (a resumed sweep gives the same numbers). The jobs come
+    dearest first (``case_cost``; ties in spec order): the last to finish are the cheap ones,
+    and the workers end close together."""
     wanted = wanted or (lambda c: True)
     if batch <= 1:
-        return run_case, [(c, maps[c["map"]], mode) for c in cases if wanted(c)]
-    jobs = []
-    for g in case_groups(cases, mode, batch):
-        keep = tuple(i for i, c in enumerate(g) if wanted(c))
-        if keep:
-            jobs.append((g, maps[g[0]["map"]], mode, None if len(keep) == len(g) else keep))
-    return run_cases, jobs
+        jobs = [((c, maps[c["map"]], mode), [c]) for c in cases if wanted(c)]
+        task = run_case
+    else:
+        jobs, task = [], run_cases
+        for g in case_groups(cases, mode, batch):
+            keep = tuple(i for i, c in enumerate(g) if wanted(c))
+            if keep:
+                jobs.append(((g, maps[g[0]["map"]], mode, None if len(keep) == len(g) else keep),
+                             g))
+    jobs.sort(key=lambda job: -sum(case_cost(c, maps[c["map"]], mode) for c in job[1]))
+    return task, [args for args, _ in jobs]
+
+
+def case_cost(case, mapdata, mode=None):
+    """A case's expected cost, in cell-steps: the array's cells times the waves' travel,
+    (BFS distance + 1) steps for one wave, that squared in hardware mode (a wave per step)."""
+    d = int(bfs_distances(mapdata.free, (case["target_row"], case["target_col"]))[
+        case["start_row"], case["start_col"]])
+    steps = max(d, 0) + 1
+    return mapdata.free.size * steps * (steps if case.get("mode", mode) == "hardware" else 1)
 
 
 def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progress=None,
@@ -196,9 +212,11 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
 
     On ``client`` (a Dask Client, left open), else on the ``scheduler`` address (which the
     caller has passed through ``check_scheduler``), else on a local cluster of ``workers``
-    processes. ``progress(done, total)`` after each batch (``cases``: the rows expected in
-    all, by default one per job); ``say(text)`` prints the dashboard address."""
+    processes (its profiler off and its monitors slowed, ``QUIET_CLUSTER``).
+    ``progress(done, total)`` after each batch (``cases``: the rows expected in all, by
+    default one per job); ``say(text)`` prints the dashboard address."""
     try:
+        import dask
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
         raise CnnpathError("cnnpath sweep and bench run on Dask distributed: pip install "
@@ -215,7 +233,8 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
             except (OSError, TimeoutError) as e:
                 raise CnnpathError(f"cannot reach the Dask scheduler {scheduler} ({e})") from None
         elif own:
-            with held_sigint():  # a Ctrl-C meanwhile comes once there is a cluster to close
+            # a Ctrl-C meanwhile comes once there is a cluster to close
+            with held_sigint(), dask.config.set(QUIET_CLUSTER):
                 cluster = LocalCluster(n_workers=local_workers(workers), threads_per_worker=1,
                                        processes=True, host="127.0.0.1",
                                        dashboard_address="127.0.0.1:8787",
@@ -226,7 +245,9 @@ def run_tasks(task, jobs, db, workers=None, scheduler=None, client=None, progres
         link = _dashboard(client)
         if link:
             say(f"Dask dashboard: {link}")
-        futures = [client.submit(task, *args, pure=False) for args in jobs]
+        # run in the order given (the first job first; Dask's higher priority runs first)
+        futures = [client.submit(task, *args, pure=False, priority=len(jobs) - i)
+                   for i, args in enumerate(jobs)]
         for batch in as_completed(futures).batches():
             rows = []
             for f in batch:
@@ -260,6 +281,13 @@ def close(what):
         pass
 
 
+# the local cluster's own bookkeeping, done less often: at Dask's defaults (each worker's
+# profiler sampling every 10 ms, event-loop ticks every 20 ms, the system and memory monitors
+# every 0.5 and 0.1 s) an idle cluster of 2 workers used 15 % of a core, with these 2 %
+QUIET_CLUSTER = {"distributed.worker.profile.enabled": False,
+                 "distributed.admin.tick.interval": "1s",
+                 "distributed.admin.system-monitor.interval": "5s",
+                 "distributed.worker.memory.monitor-interval": "1s"}
 CONNECT_TIMEOUT = 10  # s: Dask's own wait for a scheduler that answers the TCP connect
 CLOSE_TIMEOUT = 10  # s: the longest wait for the client and the local cluster to close
 SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")

@@ -77,7 +77,7 @@ class Reach:
         # per unknown, how far beyond it the active set reaches (-1: not active); the max
         # over the sources j of r_j - dist(i, j) when the set was built
         self._field = np.full(n, -1, np.int64)
-        self._mark = np.zeros(n, np.int64)
+        self._mark = None  # ``distinct``'s scratch for the NumPy build, made on first use
         self._seen = np.zeros(n, bool)  # ``_sorted_set``'s scratch, False between calls
         # ``keep``: a build that fails leaves the kept set (new sets are built in a second
         # field); else the set is dropped when a new one is built
@@ -130,7 +130,7 @@ class Reach:
         graph, level by level from the farthest reach down: each unknown is expanded once,
         at its final reach), or None past ``limit`` unknowns (the kept set then stays only
         when the Reach was made to ``keep`` it)."""
-        field, mark = self._field if self._spare is None else self._spare, self._mark
+        field = self._field if self._spare is None else self._spare
         if self.act is not None and self._spare is None:
             field[self.act] = -1
             self.act = None
@@ -152,6 +152,9 @@ class Reach:
             # the sort of ``kernels.unique`` took 0.93 ms)
             return self._take(self._sorted_set(buf[:count]) if r_sorted[0] < 0
                               else np.sort(big))
+        if self._mark is None:
+            self._mark = np.zeros(len(field), np.int64)
+        mark = self._mark
         touched, count = [big], big.size
         cur = big[:0]
         indptr, indices = self.indptr, self.indices

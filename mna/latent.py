@@ -46,7 +46,7 @@ from cnnpath.devices.pwl import PwlEvaluator
 
 from . import accel, front, jit
 from .integration import step_formula, truncation_step
-from .kernels import DiagonalMatrix, distinct, ranges
+from .kernels import DiagonalMatrix, distinct, index_dtype, ranges
 from .newton import NewtonFailure
 
 SAFETY = 0.5             # a row comes to rest only with this margin below the threshold
@@ -141,16 +141,12 @@ class LatentPoints:
         self.iterations = 0       # Newton iterations of these points
         n = self.n = s.n
         self.groups = groups
-        self.elem = []  # per group: element of each row (-1: none)
-        for g, rows, _ in groups:
-            e = np.full(n, -1, np.int64)
-            e[rows] = np.arange(len(rows))
-            self.elem.append(e)
+        self.elem = None  # per group: element of each row (-1: none; ``_elements``)
         cap = s.cap
         self.cap_a, self.cap_c = cap.a, cap.c
-        self.cap_of = np.full(n, -1, np.int64)
+        self.cap_of = np.full(n, -1, index_dtype(len(cap.a)))
         self.cap_of[cap.a] = np.arange(len(cap.a))
-        self.mark = np.zeros(n, np.int64)  # scratch of ``kernels.distinct``
+        self.mark = None  # scratch of ``kernels.distinct`` (``_reading``'s NumPy code)
         # one law for every cell, each its own row (``jitkernels.pwl_rows``)
         self._one_law = len(groups) == 1 and type(groups[0][0].pwl) is PwlEvaluator and \
             len(groups[0][1]) == n
@@ -158,12 +154,14 @@ class LatentPoints:
         self._big = np.zeros(n, np.int64)  # the front's sources (``jitkernels.live_sources``)
         self._ac_big = np.zeros(n)
         self._rows_buf = np.zeros(n, np.int64)  # ``reading_rows`` writes each row once at most
-        self._row_mark = np.zeros(n, np.int64)  # ``reading_rows``'s, by token
+        self._row_mark = np.zeros(n, np.int32)  # ``reading_rows``'s, by token
         self._token = 0
         self._jit, self._jit_work = None, 0
         self.keep_live = np.zeros(n, bool)  # rows a time-varying source feeds never rest
         self.keep_live[system.source_parts(0.0)[1]] = True
-        self.cap_mark = np.zeros(len(cap.a), np.int64)
+        # ``trial``'s scratch: positions in its list of capacitors, which names each of them
+        # at most once per kept point and for its moved rows
+        self.cap_mark = np.zeros(len(cap.a), index_dtype((opt.maxord + 3) * max(n, len(cap.a))))
         self.col_ptr, self.col_rows = s.indptr, s.indices  # (the pattern's own, not copied)
         self.nstate = opt.maxord + 2
         self.trap = opt.method == "trap"
@@ -187,7 +185,7 @@ class LatentPoints:
         self.fnl = np.zeros(n)
         self.nld = np.zeros(n)
         self.f0 = np.zeros(n)
-        self.stamp = np.full(n, -1, np.int64)  # point at which f0 was last formed
+        self.stamp = np.full(n, -1, np.int32)  # attempt at which f0 was last formed
         self.point = 0
         every = np.arange(n)
         self._nonlinear(every, x0)
@@ -353,7 +351,7 @@ class LatentPoints:
             return self._changed[:m].copy()
         acc = np.zeros(rows.size)
         der = np.zeros(rows.size)
-        for (g, _, sign), e in zip(self.groups, self.elem):
+        for (g, _, sign), e in zip(self.groups, self._elements()):
             k = e[rows]
             has = k >= 0
             kk = k[has]
@@ -367,6 +365,17 @@ class LatentPoints:
         changed = rows[der != self.nld[rows]]
         self.nld[rows] = der
         return changed
+
+    def _elements(self):
+        """Per group, the element of each row (-1: none), made on first use: only the NumPy
+        laws read them (the kernels' one law has one element per row)."""
+        if self.elem is None:
+            self.elem = []
+            for g, rows, _ in self.groups:
+                e = np.full(self.n, -1, index_dtype(len(rows)))
+                e[rows] = np.arange(len(rows))
+                self.elem.append(e)
+        return self.elem
 
     def _products(self, rows, x):
         """The matrix products of ``rows`` (n_diagonals, len(rows)), in the order the
@@ -535,6 +544,8 @@ class LatentPoints:
                                self._rows_buf)
             return self._rows_buf[:m].copy()
         mv = act[y != 0.0]
+        if self.mark is None:
+            self.mark = np.zeros(self.n, np.int64)
         return distinct(self.col_rows[ranges(self.col_ptr[mv], self.col_ptr[mv + 1])],
                         self.mark)
 
@@ -610,8 +621,10 @@ class LatentPoints:
         kern = None if every else self._kernels()
         if kern is not None:  # the same capacitors, charges and currents in one compiled pass
             parts = np.concatenate(parts)
-            caps, q0, ccap0 = np.empty(parts.size, np.int64), np.empty(parts.size), \
-                np.empty(parts.size)
+            # (each capacitor once: at most as many as there are, however often ``parts``
+            # names them; the views kept below hold these arrays whole)
+            size = min(parts.size, len(self.cap_a))
+            caps, q0, ccap0 = np.empty(size, np.int64), np.empty(size), np.empty(size)
             qa, qb, c1, mode, w1, w2 = self._f0_args()[3:9]  # (the history's inputs)
             m = kern.trial_charges(parts, self.cap_mark, self.cap_a, self.cap_c, x, self.ag0,
                                    qa, qb, c1, mode, w1, w2, caps, q0, ccap0)

@@ -150,10 +150,12 @@ class LatentPoints:
         # one law for every cell, each its own row (``jitkernels.pwl_rows``)
         self._one_law = len(groups) == 1 and type(groups[0][0].pwl) is PwlEvaluator and \
             len(groups[0][1]) == n
-        self._changed = np.zeros(n, np.int64)
-        self._big = np.zeros(n, np.int64)  # the front's sources (``jitkernels.live_sources``)
-        self._ac_big = np.zeros(n)
-        self._rows_buf = np.zeros(n, np.int64)  # ``reading_rows`` writes each row once at most
+        # the kernels' outputs, each as long as its call can write (``_buffer``): rows whose
+        # slope changed or unknowns first moved (``_changed``), the front's sources
+        # (``jitkernels.live_sources``: ``_big``, ``_ac_big``), the rows that read a moved
+        # unknown (``reading_rows``, each row once at most)
+        self._changed = self._big = self._rows_buf = np.zeros(0, np.int64)
+        self._ac_big = np.zeros(0)
         self._row_mark = np.zeros(n, np.int32)  # ``reading_rows``'s, by token
         self._token = 0
         self._jit, self._jit_work = None, 0
@@ -163,6 +165,7 @@ class LatentPoints:
         # at most once per kept point and for its moved rows
         self.cap_mark = np.zeros(len(cap.a), index_dtype((opt.maxord + 3) * max(n, len(cap.a))))
         self.col_ptr, self.col_rows = s.indptr, s.indices  # (the pattern's own, not copied)
+        self._col_max = int(np.diff(self.col_ptr).max(initial=0))  # the longest column
         self.nstate = opt.maxord + 2
         self.trap = opt.method == "trap"
         x0 = np.asarray(x0, float)
@@ -174,11 +177,12 @@ class LatentPoints:
         else:  # a state of the full computation: every capacitor may still be moving
             self.Q = np.array(qs[:self.nstate])
             self.C = np.array([ccap, ccap])
-            self.window = [np.arange(len(cap.a))] * (self.nstate - 1)
+            self.window = [np.arange(len(cap.a), dtype=self.cap_of.dtype)] * (self.nstate - 1)
         self.r = 0
         self.rc = 0
         self.hot = self.C[0] != 0.0  # trap: a capacitor with a current left
-        self.hot_idx = np.flatnonzero(self.hot)  # ... and those capacitors, ascending
+        # ... and those capacitors, ascending (capacitor indices as ``cap_of`` holds them)
+        self.hot_idx = np.flatnonzero(self.hot).astype(self.cap_of.dtype)
         self._busy = np.zeros(len(cap.a) + 1, bool)  # ``_settle``'s, False between points
         # per-row state: residual, nonlinear value and slope (diagonal part), total diagonal
         self.F = np.zeros(n)
@@ -347,7 +351,7 @@ class LatentPoints:
             g, _, sign = self.groups[0]
             pwl = g.pwl
             m = k.pwl_rows(rows, x, pwl.xs, pwl.seg_slope, pwl.seg_icpt, sign, self.fnl,
-                           self.nld, self._changed)
+                           self.nld, self._buffer("_changed", rows.size))
             return self._changed[:m].copy()
         acc = np.zeros(rows.size)
         der = np.zeros(rows.size)
@@ -365,6 +369,16 @@ class LatentPoints:
         changed = rows[der != self.nld[rows]]
         self.nld[rows] = der
         return changed
+
+    def _buffer(self, name, size):
+        """The kernels' output array ``name``, at least ``size`` entries long (a call writes at
+        most that many: the kernels do not check): a new one, twice as long up to n, when it
+        is shorter. Only the entries a call writes are read."""
+        buf = getattr(self, name)
+        if buf.size < size:
+            buf = np.empty(min(self.n, max(size, 2 * buf.size)), buf.dtype)
+            setattr(self, name, buf)
+        return buf
 
     def _elements(self):
         """Per group, the element of each row (-1: none), made on first use: only the NumPy
@@ -445,7 +459,8 @@ class LatentPoints:
             live = self.live_idx
             if fused is not None:  # law, f0, residual and min |x| in one pass (``jitkernels.live_rows``)
                 m, lo = fused.live_rows(rows, live, x, *self._law, self.fnl, self.nld,
-                                        self._changed, *self._f0_args(), self.offsets,
+                                        self._buffer("_changed", rows.size),
+                                        *self._f0_args(), self.offsets,
                                         self.jl.data, self.F, self.xmin)
                 self._slopes_changed(self._changed[:m])
                 self.xmin = min(self.xmin, lo)
@@ -470,8 +485,9 @@ class LatentPoints:
                 self.row_work += rows.size
             if fused is not None:  # max |F|, max |x| and the front's sources in one pass
                 fmax, hi, nbig = fused.live_sources(live, self.F, x, self.dom.inv_d,
-                                                    self.dom.position, tau, self._big,
-                                                    self._ac_big)
+                                                    self.dom.position, tau,
+                                                    self._buffer("_big", live.size),
+                                                    self._buffer("_ac_big", live.size))
             else:
                 fmax = float(np.abs(self.F[live]).max(initial=0.0))
             if it > 1 and self._surely_converged(tol, fmax):
@@ -511,7 +527,8 @@ class LatentPoints:
         NewtonFailure when an updated value is not finite."""
         k = self._kernels()
         if k is not None:
-            m = k.newton_update(act, y, x, reltol, atol, check, self.moved, self._changed)
+            m = k.newton_update(act, y, x, reltol, atol, check, self.moved,
+                                self._buffer("_changed", act.size))
             if m == -1:
                 raise NewtonFailure(int(act[np.argmax(~np.isfinite(x[act] - y))]), None)
             if m == -2:
@@ -541,7 +558,7 @@ class LatentPoints:
         if k is not None:
             self._token += 1
             m = k.reading_rows(act, y, self.col_ptr, self.col_rows, self._row_mark, self._token,
-                               self._rows_buf)
+                               self._buffer("_rows_buf", min(self.n, act.size * self._col_max)))
             return self._rows_buf[:m].copy()
         mv = act[y != 0.0]
         if self.mark is None:
@@ -624,7 +641,7 @@ class LatentPoints:
             # (each capacitor once: at most as many as there are, however often ``parts``
             # names them; the views kept below hold these arrays whole)
             size = min(parts.size, len(self.cap_a))
-            caps, q0, ccap0 = np.empty(size, np.int64), np.empty(size), np.empty(size)
+            caps, q0, ccap0 = np.empty(size, self.cap_of.dtype), np.empty(size), np.empty(size)
             qa, qb, c1, mode, w1, w2 = self._f0_args()[3:9]  # (the history's inputs)
             m = kern.trial_charges(parts, self.cap_mark, self.cap_a, self.cap_c, x, self.ag0,
                                    qa, qb, c1, mode, w1, w2, caps, q0, ccap0)

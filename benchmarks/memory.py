@@ -1,6 +1,7 @@
 """Memory of a one-wave solve's chip by phase, and the arrays that hold it.
 
     python3 benchmarks/memory.py [--size 1000] [--points 5] [--top 30] [--seed 1]
+    python3 benchmarks/memory.py --size 1000 --timeline POINTS
 
 On the random map of ``benchmarks/scale.py`` (N x N, 10 % obstacles), prints the resident set
 and its high-water mark (VmRSS, VmHWM) after the imports, the compile, the system build, the
@@ -8,6 +9,11 @@ ideal arming and ``--points`` accepted points of the wave (the solver built, the
 the latent rows as in a solve); then the NumPy arrays of at least 64 kB the process holds at
 that moment, summed by owner (``module.Class.attribute``, a closure or a frame's variable;
 each array counted once, at its base), largest first, with bytes per cell.
+
+``--timeline``: instead, the one-wave solve that ``scale.py --what solve`` runs, for its first
+POINTS accepted points (the arming's among them; 0: the whole solve), the resident set read
+from /proc/self/statm every 20 ms: a line at every 250th point and whenever the resident set
+passes the last line's by 20 MB, then the peak and the point it came in (MB = 10^6 bytes).
 """
 
 import argparse
@@ -99,15 +105,75 @@ def inventory():
     return out
 
 
+def timeline(free, start, target, points):
+    """``--timeline``: the resident set through the one-wave solve's first ``points`` points."""
+    import os
+    import threading
+    import time
+
+    import cnnpath.mna.heap as heap
+    from cnnpath.flows.solve import solve_one_wave
+    from cnnpath.netlist.maps import from_free
+
+    page = os.sysconf("SC_PAGE_SIZE")
+
+    def resident():
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * page / 1e6
+
+    state = {"point": 0, "peak": 0.0, "at": 0, "shown": 0.0, "trims": 0}
+
+    def sample():
+        while True:
+            r = resident()
+            if r > state["peak"]:
+                state["peak"], state["at"] = r, state["point"] + 1
+            time.sleep(0.02)
+
+    class Stop(Exception):
+        pass
+
+    tick = heap.Trimmer.tick
+
+    def counted(self):  # each accepted point of every phase passes the trimmer once
+        tick(self)
+        state["point"] += 1
+        state["trims"] = getattr(self, "trims", 0)
+        r, k = resident(), state["point"]
+        if k % 250 == 0 or r > state["shown"] + 20:
+            print(f"point {k}: resident {r:.0f} MB, peak {state['peak']:.0f} MB "
+                  f"(point {state['at']}), trims {state['trims']}", flush=True)
+            state["shown"] = max(state["shown"], r)
+        if points and k >= points:
+            raise Stop()
+
+    heap.Trimmer.tick = counted
+    threading.Thread(target=sample, daemon=True).start()
+    t0 = time.perf_counter()
+    try:
+        res = solve_one_wave(from_free(free, "memory"), [start], target)[0]
+        done = f"solved: {len(res.path) - 1} steps in {res.engine['accepted']} wave points"
+    except Stop:
+        done = f"stopped after {points} points"
+    finally:
+        heap.Trimmer.tick = tick
+    print(f"{done}, {time.perf_counter() - t0:.0f} s; peak {state['peak']:.0f} MB at point "
+          f"{state['at']} ({state['peak'] * 1e3 / free.size:.2f} KB per cell)")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", type=int, default=1000)
     ap.add_argument("--points", type=int, default=5)
     ap.add_argument("--top", type=int, default=30)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--timeline", type=int, metavar="POINTS",
+                    help="the solve's resident set over its first POINTS points (0: all)")
     args = ap.parse_args()
     n = args.size
     free, start, target, _ = random_map(n, args.seed)
+    if args.timeline is not None:
+        return timeline(free, start, target, args.timeline)
     import cnnpath.mna.simulator as simulator
     from cnnpath.flows.controller import Chip
     from cnnpath.netlist.errors import SimulationError

@@ -4,12 +4,7 @@ A run of a big array allocates and frees many arrays of a few MB (NumPy temporar
 live rows and of whole-array passes). glibc keeps freed pages of its heap mapped, so the
 process's resident set grows past what it holds (200 MB more after the first 20 points of
 a 1000 x 1000 one-wave solve). ``Trimmer`` calls glibc's ``malloc_trim(0)``, which returns
-them, every ``EVERY`` accepted points of a system of at least ``MIN_UNKNOWNS`` unknowns, and
-at any point after which the heap's top (``sbrk(0)``, a call of a microsecond) lies more than
-``GROWN`` bytes above where the last trim left it: the points that switch between the full
-and the latent computation free whole-array state while making new, and the heap they leave
-grows past what the process holds (a 1000 x 1000 solve's arming reached 1523 MB resident
-within 54 points with the trims every 256 points, 1304 MB with these, 4 of them).
+them, every ``EVERY`` accepted points of a system of at least ``MIN_UNKNOWNS`` unknowns.
 
 Much of it comes from glibc's sliding mmap threshold: an allocation of at least the
 threshold gets a mapping of its own, handed back when freed, but each such free raises the
@@ -25,7 +20,6 @@ below the sizes) it does nothing.
 """
 
 EVERY = 256  # accepted points between trims (one costs about 20 ms on a 1000 x 1000 array)
-GROWN = 32 << 20  # heap growth (bytes) since the last trim that trims at the next point
 MIN_UNKNOWNS = 250_000  # smaller systems: the heap stays small, nothing to give back
 MIN_ELEMENTS = 1_000_000  # about a 450 x 450 array: a fixed mmap threshold from here on
 MMAP_BYTES = 1 << 20  # while building, arrays of at least this size get a mapping of their own
@@ -60,16 +54,6 @@ def _malloc_trim():
     import ctypes
 
     return _libc("malloc_trim", [ctypes.c_size_t])
-
-
-def _sbrk():
-    """glibc's ``sbrk`` (its ``sbrk(0)``: the heap's top), or None."""
-    import ctypes
-
-    fn = _libc("sbrk", [ctypes.c_ssize_t])
-    if fn is not None:
-        fn.restype = ctypes.c_void_p
-    return fn
 
 
 def _mallopt(param, value):
@@ -118,24 +102,16 @@ def heap_run_arrays():
 
 
 class Trimmer:
-    """``tick()`` at each accepted point; trims the heap every ``EVERY`` ticks, and at a tick
-    that finds the heap's top ``grown`` bytes above where the last trim left it."""
+    """``tick()`` at each accepted point; trims the heap every ``EVERY`` ticks."""
 
-    def __init__(self, n_unknowns, every=EVERY, grown=GROWN):
+    def __init__(self, n_unknowns, every=EVERY):
         self.trim = _malloc_trim() if n_unknowns >= MIN_UNKNOWNS else None
-        self.top = _sbrk() if self.trim is not None else None
-        self.every, self.grown = every, grown
+        self.every = every
         self.count = 0
-        self.trims = 0
-        self.base = self.top(0) if self.top is not None else None
 
     def tick(self):
         if self.trim is None:
             return
         self.count += 1
-        if self.count % self.every == 0 or (
-                self.base is not None and self.top(0) > self.base + self.grown):
+        if self.count % self.every == 0:
             self.trim(0)
-            self.trims += 1
-            if self.base is not None:
-                self.base = self.top(0)

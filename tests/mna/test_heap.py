@@ -24,25 +24,6 @@ def test_big_systems_are_trimmed_every_few_points():
     assert calls == [0, 0]
 
 
-def test_a_heap_grown_past_the_bound_is_trimmed_at_the_next_point():
-    calls, tops = [], iter([100, 150, 100 + 64, 100 + 65, 120, 120 + 65, 120])
-    t = heap.Trimmer(heap.MIN_UNKNOWNS, every=1000, grown=64)
-    t.trim = calls.append
-    t.top = lambda _: next(tops)  # the heap's top at each call: the base, then per tick
-    t.base = t.top(0)
-    for _ in range(3):  # 150 and 164 are within 64 of 100; 165 is not (the trim leaves 120)
-        t.tick()
-    assert calls == [0] and t.base == 120
-    t.tick()  # 185 is past 120 + 64: trimmed again, leaving 120
-    assert calls == [0, 0] and t.trims == 2 and t.base == 120
-
-
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's sbrk")
-def test_glibc_heap_top_is_found():
-    top = heap._sbrk()
-    assert top is not None and top(0) > 0
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc_trim")
 def test_glibc_trim_is_found_and_runs():
     fn = heap._malloc_trim()

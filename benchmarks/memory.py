@@ -121,7 +121,7 @@ def timeline(free, start, target, points):
         with open("/proc/self/statm") as f:
             return int(f.read().split()[1]) * page / 1e6
 
-    state = {"point": 0, "peak": 0.0, "at": 0, "shown": 0.0, "trims": 0}
+    state = {"point": 0, "peak": 0.0, "at": 0, "shown": 0.0}
 
     def sample():
         while True:
@@ -138,11 +138,10 @@ def timeline(free, start, target, points):
     def counted(self):  # each accepted point of every phase passes the trimmer once
         tick(self)
         state["point"] += 1
-        state["trims"] = getattr(self, "trims", 0)
         r, k = resident(), state["point"]
         if k % 250 == 0 or r > state["shown"] + 20:
             print(f"point {k}: resident {r:.0f} MB, peak {state['peak']:.0f} MB "
-                  f"(point {state['at']}), trims {state['trims']}", flush=True)
+                  f"(point {state['at']})", flush=True)
             state["shown"] = max(state["shown"], r)
         if points and k >= points:
             raise Stop()

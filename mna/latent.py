@@ -46,7 +46,7 @@ from cnnpath.devices.pwl import PwlEvaluator
 
 from . import accel, front, jit
 from .integration import step_formula, truncation_step
-from .kernels import DiagonalMatrix, distinct, ranges
+from .kernels import DiagonalMatrix, distinct, index_dtype, ranges
 from .newton import NewtonFailure
 
 SAFETY = 0.5             # a row comes to rest only with this margin below the threshold
@@ -141,30 +141,31 @@ class LatentPoints:
         self.iterations = 0       # Newton iterations of these points
         n = self.n = s.n
         self.groups = groups
-        self.elem = []  # per group: element of each row (-1: none)
-        for g, rows, _ in groups:
-            e = np.full(n, -1, np.int64)
-            e[rows] = np.arange(len(rows))
-            self.elem.append(e)
+        self.elem = None  # per group: element of each row (-1: none; ``_elements``)
         cap = s.cap
         self.cap_a, self.cap_c = cap.a, cap.c
-        self.cap_of = np.full(n, -1, np.int64)
+        self.cap_of = np.full(n, -1, index_dtype(len(cap.a)))
         self.cap_of[cap.a] = np.arange(len(cap.a))
-        self.mark = np.zeros(n, np.int64)  # scratch of ``kernels.distinct``
+        self.mark = None  # scratch of ``kernels.distinct`` (``_reading``'s NumPy code)
         # one law for every cell, each its own row (``jitkernels.pwl_rows``)
         self._one_law = len(groups) == 1 and type(groups[0][0].pwl) is PwlEvaluator and \
             len(groups[0][1]) == n
-        self._changed = np.zeros(n, np.int64)
-        self._big = np.zeros(n, np.int64)  # the front's sources (``jitkernels.live_sources``)
-        self._ac_big = np.zeros(n)
-        self._rows_buf = np.zeros(n, np.int64)  # ``reading_rows`` writes each row once at most
-        self._row_mark = np.zeros(n, np.int64)  # ``reading_rows``'s, by token
+        # the kernels' outputs, each as long as its call can write (``_buffer``): rows whose
+        # slope changed or unknowns first moved (``_changed``), the front's sources
+        # (``jitkernels.live_sources``: ``_big``, ``_ac_big``), the rows that read a moved
+        # unknown (``reading_rows``, each row once at most)
+        self._changed = self._big = self._rows_buf = np.zeros(0, np.int64)
+        self._ac_big = np.zeros(0)
+        self._row_mark = np.zeros(n, np.int32)  # ``reading_rows``'s, by token
         self._token = 0
         self._jit, self._jit_work = None, 0
         self.keep_live = np.zeros(n, bool)  # rows a time-varying source feeds never rest
         self.keep_live[system.source_parts(0.0)[1]] = True
-        self.cap_mark = np.zeros(len(cap.a), np.int64)
+        # ``trial``'s scratch: positions in its list of capacitors, which names each of them
+        # at most once per kept point and for its moved rows
+        self.cap_mark = np.zeros(len(cap.a), index_dtype((opt.maxord + 3) * max(n, len(cap.a))))
         self.col_ptr, self.col_rows = s.indptr, s.indices  # (the pattern's own, not copied)
+        self._col_max = int(np.diff(self.col_ptr).max(initial=0))  # the longest column
         self.nstate = opt.maxord + 2
         self.trap = opt.method == "trap"
         x0 = np.asarray(x0, float)
@@ -176,18 +177,19 @@ class LatentPoints:
         else:  # a state of the full computation: every capacitor may still be moving
             self.Q = np.array(qs[:self.nstate])
             self.C = np.array([ccap, ccap])
-            self.window = [np.arange(len(cap.a))] * (self.nstate - 1)
+            self.window = [np.arange(len(cap.a), dtype=self.cap_of.dtype)] * (self.nstate - 1)
         self.r = 0
         self.rc = 0
         self.hot = self.C[0] != 0.0  # trap: a capacitor with a current left
-        self.hot_idx = np.flatnonzero(self.hot)  # ... and those capacitors, ascending
+        # ... and those capacitors, ascending (capacitor indices as ``cap_of`` holds them)
+        self.hot_idx = np.flatnonzero(self.hot).astype(self.cap_of.dtype)
         self._busy = np.zeros(len(cap.a) + 1, bool)  # ``_settle``'s, False between points
         # per-row state: residual, nonlinear value and slope (diagonal part), total diagonal
         self.F = np.zeros(n)
         self.fnl = np.zeros(n)
         self.nld = np.zeros(n)
         self.f0 = np.zeros(n)
-        self.stamp = np.full(n, -1, np.int64)  # point at which f0 was last formed
+        self.stamp = np.full(n, -1, np.int32)  # attempt at which f0 was last formed
         self.point = 0
         every = np.arange(n)
         self._nonlinear(every, x0)
@@ -349,11 +351,11 @@ class LatentPoints:
             g, _, sign = self.groups[0]
             pwl = g.pwl
             m = k.pwl_rows(rows, x, pwl.xs, pwl.seg_slope, pwl.seg_icpt, sign, self.fnl,
-                           self.nld, self._changed)
+                           self.nld, self._buffer("_changed", rows.size))
             return self._changed[:m].copy()
         acc = np.zeros(rows.size)
         der = np.zeros(rows.size)
-        for (g, _, sign), e in zip(self.groups, self.elem):
+        for (g, _, sign), e in zip(self.groups, self._elements()):
             k = e[rows]
             has = k >= 0
             kk = k[has]
@@ -367,6 +369,27 @@ class LatentPoints:
         changed = rows[der != self.nld[rows]]
         self.nld[rows] = der
         return changed
+
+    def _buffer(self, name, size):
+        """The kernels' output array ``name``, at least ``size`` entries long (a call writes at
+        most that many: the kernels do not check): a new one, twice as long up to n, when it
+        is shorter. Only the entries a call writes are read."""
+        buf = getattr(self, name)
+        if buf.size < size:
+            buf = np.empty(min(self.n, max(size, 2 * buf.size)), buf.dtype)
+            setattr(self, name, buf)
+        return buf
+
+    def _elements(self):
+        """Per group, the element of each row (-1: none), made on first use: only the NumPy
+        laws read them (the kernels' one law has one element per row)."""
+        if self.elem is None:
+            self.elem = []
+            for g, rows, _ in self.groups:
+                e = np.full(self.n, -1, index_dtype(len(rows)))
+                e[rows] = np.arange(len(rows))
+                self.elem.append(e)
+        return self.elem
 
     def _products(self, rows, x):
         """The matrix products of ``rows`` (n_diagonals, len(rows)), in the order the
@@ -436,7 +459,8 @@ class LatentPoints:
             live = self.live_idx
             if fused is not None:  # law, f0, residual and min |x| in one pass (``jitkernels.live_rows``)
                 m, lo = fused.live_rows(rows, live, x, *self._law, self.fnl, self.nld,
-                                        self._changed, *self._f0_args(), self.offsets,
+                                        self._buffer("_changed", rows.size),
+                                        *self._f0_args(), self.offsets,
                                         self.jl.data, self.F, self.xmin)
                 self._slopes_changed(self._changed[:m])
                 self.xmin = min(self.xmin, lo)
@@ -461,8 +485,9 @@ class LatentPoints:
                 self.row_work += rows.size
             if fused is not None:  # max |F|, max |x| and the front's sources in one pass
                 fmax, hi, nbig = fused.live_sources(live, self.F, x, self.dom.inv_d,
-                                                    self.dom.position, tau, self._big,
-                                                    self._ac_big)
+                                                    self.dom.position, tau,
+                                                    self._buffer("_big", live.size),
+                                                    self._buffer("_ac_big", live.size))
             else:
                 fmax = float(np.abs(self.F[live]).max(initial=0.0))
             if it > 1 and self._surely_converged(tol, fmax):
@@ -502,7 +527,8 @@ class LatentPoints:
         NewtonFailure when an updated value is not finite."""
         k = self._kernels()
         if k is not None:
-            m = k.newton_update(act, y, x, reltol, atol, check, self.moved, self._changed)
+            m = k.newton_update(act, y, x, reltol, atol, check, self.moved,
+                                self._buffer("_changed", act.size))
             if m == -1:
                 raise NewtonFailure(int(act[np.argmax(~np.isfinite(x[act] - y))]), None)
             if m == -2:
@@ -532,9 +558,11 @@ class LatentPoints:
         if k is not None:
             self._token += 1
             m = k.reading_rows(act, y, self.col_ptr, self.col_rows, self._row_mark, self._token,
-                               self._rows_buf)
+                               self._buffer("_rows_buf", min(self.n, act.size * self._col_max)))
             return self._rows_buf[:m].copy()
         mv = act[y != 0.0]
+        if self.mark is None:
+            self.mark = np.zeros(self.n, np.int64)
         return distinct(self.col_rows[ranges(self.col_ptr[mv], self.col_ptr[mv + 1])],
                         self.mark)
 
@@ -610,8 +638,10 @@ class LatentPoints:
         kern = None if every else self._kernels()
         if kern is not None:  # the same capacitors, charges and currents in one compiled pass
             parts = np.concatenate(parts)
-            caps, q0, ccap0 = np.empty(parts.size, np.int64), np.empty(parts.size), \
-                np.empty(parts.size)
+            # (each capacitor once: at most as many as there are, however often ``parts``
+            # names them; the views kept below hold these arrays whole)
+            size = min(parts.size, len(self.cap_a))
+            caps, q0, ccap0 = np.empty(size, self.cap_of.dtype), np.empty(size), np.empty(size)
             qa, qb, c1, mode, w1, w2 = self._f0_args()[3:9]  # (the history's inputs)
             m = kern.trial_charges(parts, self.cap_mark, self.cap_a, self.cap_c, x, self.ag0,
                                    qa, qb, c1, mode, w1, w2, caps, q0, ccap0)

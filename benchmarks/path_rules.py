@@ -38,6 +38,8 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from path_bench import KINDS, kind_map  # noqa: E402
 
+from cnnpath.netlist.units import parse_value  # noqa: E402
+
 # (diagonal delay, tie window) per rule; the first is the rule before the window
 RULES = ((3e-9, 0.0), (3e-9, 4e-9), (3e-9, 6e-9), (3e-9, 10e-9), (0.0, 6e-9), (0.0, 0.0))
 
@@ -320,32 +322,29 @@ def main():
     ap.add_argument("--chip", type=int, default=4, help="neighbours for --show")
     ap.add_argument("--corner-bias", type=float, default=None, help="--show's corner bias "
                     "per notch (default: the compiler's; 0: the chip without it)")
-    ap.add_argument("--door-gain", type=float, default=None, help="--show's and --operating's door gain "
-                    "(default: the compiler's; 1: no door gain)")
-    ap.add_argument("--diag-delay", default=None, help="--show's and --operating's diagonal delay (s; "
-                    "default: the controller's)")
-    ap.add_argument("--window", default=None, help="--show's tie window of rule b, --operating's (s; "
-                    "default: the controller's)")
+    ap.add_argument("--door-gain", type=float, default=None, help="--show's and "
+                    "--operating's door gain (default: the compiler's; 1: no door gain)")
+    ap.add_argument("--diag-delay", type=parse_value, default=None, help="--show's and "
+                    "--operating's diagonal delay (s; default: the controller's)")
+    ap.add_argument("--window", type=parse_value, default=None, help="--show's tie window "
+                    "of rule b, --operating's (s; default: the controller's)")
     ap.add_argument("--over", metavar="FILE,...", help="8-neighbour instances of these "
                     "path_bench.py --dump files over the 8.24 %% bound, read again")
     ap.add_argument("--seed", type=int, default=7401, help="--make seed of --over's maps")
     ap.add_argument("--windows", default="0,3n,6n", help="tie windows for --over (s)")
     a = ap.parse_args()
-    from cnnpath.netlist.units import parse_value
-
     if a.over:
         over_bound(a.over.split(","), a.seed, [parse_value(w) for w in a.windows.split(",")])
         return
     if a.operating:
         operating(a.operating, tuple(int(v) for v in a.target.split(",")),
                   tuple(int(v) for v in a.start.split(",")), a.chip, a.door_gain,
-                  *(None if v is None else parse_value(v) for v in (a.diag_delay, a.window)))
+                  a.diag_delay, a.window)
         return
     if a.show:
         show(a.show, tuple(int(v) for v in a.target.split(",")),
              tuple(int(v) for v in a.start.split(",")), a.chip, a.ib, a.corner_bias,
-             a.door_gain, *(None if v is None else parse_value(v)
-                            for v in (a.diag_delay, a.window)))
+             a.door_gain, a.diag_delay, a.window)
         return
     if a.table_from:
         table(json.loads(Path(a.table_from).read_text()))

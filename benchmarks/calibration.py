@@ -339,10 +339,6 @@ def delay_grid(docs):
     return "\n".join(out).rstrip()
 
 
-def row_delay(row):
-    return f"{row['delay'] * 1e9:g} ns"
-
-
 def held(files, seed, variants, rule):
     """The 8-neighbour instances of `path_bench.py --dump` files (maps of ``--make --seed
     SEED``) over the 8.24 % bound, each walked with ``rule`` on one full wave per variant:

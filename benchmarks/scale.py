@@ -1,8 +1,8 @@
 """Scale: how setup and solves grow with the array side N (random maps, 10 % obstacles).
 
     python3 benchmarks/scale.py [--sizes 80,160,320,640,1000] [--what setup,solve,free,ngspice]
-                                [--runs 1] [--front on,off] [--ngspice-max 80] [--png FILE]
-                                [--json FILE]
+                                [--runs 1] [--front on,off] [--corner-bias 0]
+                                [--ngspice-max 80] [--png FILE] [--json FILE]
 
 Each measurement is a whole process (peak memory: that process's high-water resident set,
 VmHWM). Maps: N x N, each pixel an obstacle with probability 0.1 (seeded), start and
@@ -47,7 +47,8 @@ from cnnpath.netlist.maps import from_free
 free = np.load(sys.argv[1])
 target = tuple(json.loads(sys.argv[2]))
 t1 = time.perf_counter()
-chip = Chip(from_free(free, "scale"), [target], reset="ideal")
+chip = Chip(from_free(free, "scale"), [target], reset="ideal",
+            corner_bias=json.loads(sys.argv[3]))
 chip.arm()
 t2 = time.perf_counter()
 print(json.dumps({"imports": t1 - t0, "ready": t2 - t1, "unknowns": chip.sim.system.n}))
@@ -60,7 +61,8 @@ from cnnpath.flows.solve import solve_one_wave
 from cnnpath.netlist.maps import from_free
 free = np.load(sys.argv[1])
 start, target = (tuple(json.loads(a)) for a in sys.argv[2:4])
-res = solve_one_wave(from_free(free, "scale"), [start], target)[0]
+res = solve_one_wave(from_free(free, "scale"), [start], target,
+                     corner_bias=json.loads(sys.argv[4]))[0]
 e = res.engine
 n = free.size
 print(json.dumps({"steps": len(res.path) - 1, "reached": res.reached, "points": e["accepted"],
@@ -299,6 +301,9 @@ def main():
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--front", default="on",
                     help="comma list of on, off: the front machinery (CNNPATH_FRONT) per row")
+    ap.add_argument("--corner-bias", type=float, default=None,
+                    help="setup's and solve's corner bias per notch (default: the compiler's; "
+                    "0: the chip without it)")
     ap.add_argument("--ngspice", default="ngspice", help="ngspice executable")
     ap.add_argument("--ngspice-max", type=int, default=80, help="largest N ngspice runs")
     ap.add_argument("--ngspice-timeout", type=float, default=1800.0, help="seconds per run")
@@ -318,6 +323,7 @@ def main():
     what = args.what.split(",")
     fronts = args.front.split(",") if {"solve", "free"} & set(what) else ["on"]
     ngspice = (args.ngspice_max, args.ngspice) if "ngspice" in what else None
+    cb = json.dumps(args.corner_bias)  # null: the compiler's default
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
@@ -328,14 +334,14 @@ def main():
                 row = {"n": n, "dist": dist, "front": front}
                 env = {**os.environ, "CNNPATH_FRONT": "1" if front == "on" else "0"}
                 if "setup" in what:
-                    got = [run([sys.executable, "-c", SETUP, str(path), json.dumps(target)], env)
-                           for _ in range(args.runs)]
+                    got = [run([sys.executable, "-c", SETUP, str(path), json.dumps(target),
+                                cb], env) for _ in range(args.runs)]
                     info = [json.loads(g[2]) for g in got]
                     row["ready"] = statistics.median(i["ready"] for i in info)
                     row["setup_rss"] = max(g[1] for g in got)
                 if "solve" in what:
                     cmd = [sys.executable, "-c", SOLVE, str(path), json.dumps(start),
-                           json.dumps(target)]
+                           json.dumps(target), cb]
                     got = [run(cmd, env) for _ in range(args.runs)]
                     res = json.loads(got[0][2])
                     row["solve"] = statistics.median(g[0] for g in got)

@@ -2,7 +2,8 @@
 
 ``solve_batch`` compiles each chip as ``solve_one_wave`` does, puts the arrays side by side
 as one circuit of disconnected blocks (``netlist.stack``: the matrix is block-diagonal) and
-runs the arming and the wave of every chip in one transient analysis each. The engine and
+runs the arming and the wave of every chip in one transient analysis each (the exact armed
+rests of the chips the ideal reset sets at theirs, ``Chip.rests``, in one DC solve before). The engine and
 its step control are unchanged: a step is the smallest any chip asks (each chip is solved at
 least as finely as alone) and a Newton iteration ends when every chip's unknowns pass the
 test. Each chip's stop tests (``Chip.arming``, ``Chip.flooding``) read its own block at every
@@ -103,7 +104,7 @@ def _solve_system(jobs, out, prep):
                                j.p.get("cost"))
         engine = {**j.totals, "compile_time": j.chip.setup_time["compile_time"],
                   "build_time": j.build, "batch": j.batch,
-                  "deferred": j.deferred}
+                  "deferred": j.deferred, **(j.chip.arming_stats if j.chip.rests else {})}
         for r in res:
             r.engine = engine
             r.wall_time = j.chip.setup_time["compile_time"] + share
@@ -165,6 +166,7 @@ class _Job:
         self.settle, self.wave, self.error = 0.0, None, None
         self.totals, self.build, self.batch, self.cross, self.stats = {}, 0.0, None, None, None
         self.armed, self.deferred = None, 0
+        self.rest = None  # its exact armed rest (``_find_rests``), False: not found; None: not sought
 
 
 _NOT_CHIP = ("max_iterations",)  # solve_one_wave keywords the results use, not the chip
@@ -229,7 +231,8 @@ def _arm(stack, jobs):
     """Arm every chip (``Chip.arming``) in one analysis; a chip whose arming does not end
     within its time limit fails with the error it would raise alone. Returns (the stack it
     ends in, the chips deferred: to be armed again, from the start)."""
-    plans = {j: j.chip.arming() for j in jobs}
+    stack = _find_rests(stack, [j for j in jobs if j.chip.rests and j.rest is None])
+    plans = {j: j.chip.arming(j.rest) for j in jobs}
     live = {j: p for j, p in plans.items() if p is not None}
     if not live:
         return stack, []
@@ -244,6 +247,27 @@ def _arm(stack, jobs):
         else:
             j.settle = float(t)
     return stack, deferred
+
+
+def _find_rests(stack, jobs):
+    """Find the exact armed rest (``Chip.rest_state``) of the chips ``jobs`` together, the DC
+    rest of a system of them (block-diagonal: each block its chip's own rest; the stack's
+    other chips, their blocks started at their own, are left as they are), and keep each in
+    its ``rest`` (False where it is not found: that chip's arming is simulated). Returns the
+    stack it was found in."""
+    if not jobs:
+        return stack
+    if not set(jobs) <= set(stack.jobs):
+        stack = stack.holding(jobs)
+    t0 = time.perf_counter()
+    try:
+        x, stats = stack.sim.rest(np.concatenate([j.chip.start_state() for j in stack.jobs]))
+    except SimulationError:
+        x, stats = None, {}
+    wall = (time.perf_counter() - t0) / len(jobs)
+    for j in jobs:
+        j.rest = j.chip.take_rest(None if x is None else x[j.lo:j.hi].copy(), stats, wall)
+    return stack
 
 
 def _flood(stack, live):

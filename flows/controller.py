@@ -12,16 +12,19 @@ what the peripheral hardware does, in simulated time:
   lines' source values, the gates of row ``r`` (``mh``, ``mv``, ``md``, ``ma``) together.
 * ``arm()`` / ``reset()``: bias gating. Physical: I_B is switched off until every cell is at or
   below V_L (``reset``), then on until every cell is within ``SETTLE_TOL`` of V_L (``arm``),
-  both simulated. Ideal: the state is set to V_L at no cost.
+  both simulated. Ideal: the array is set at its armed rest at no cost.
   A mismatched chip's coupled cells, and those of a chip with the corner bias (each cell's
-  V_L at its own bias), rest near, not at, their own V_L: it is armed when every
-  cell is within ``SETTLE_TOL`` of V_L or moves slower than ``SETTLE_TOL`` per time constant
-  of J's first segment (``Rest``). A cell a draw left without a low state (``self_firing``)
-  has J's peak in place of V_L (``CellArrays``): it is reset below it and, armed, either
-  its neighbours hold it down or it fires and launches a wave of its own; arming runs until
-  the array is at rest, that wave included. The ideal reset sets a mismatched chip's cells
-  to their own V_L (the peak for those cells) and runs the same arming from there until every
-  cell has stopped moving, charged as settling.
+  V_L at its own bias), rest near, not at, their own V_L: physically armed, it is armed when
+  every cell is within ``SETTLE_TOL`` of V_L or moves slower than ``SETTLE_TOL`` per time
+  constant of J's first segment (``Rest``). A cell a draw left without a low state
+  (``self_firing``) has J's peak in place of V_L (``CellArrays``): it is reset below it and,
+  armed, either its neighbours hold it down or it fires and launches a wave of its own;
+  arming runs until the array is at rest, that wave included. The ideal reset sets a uniform
+  chip's cells at V_L, its exact rest; a non-uniform chip whose cells all have a low state at
+  its exact rest, the DC operating point next to every cell's own V_L (``rest_state``);
+  a chip with a cell without a low state (or whose DC rest is not found) at its cells' own
+  V_L (the peak for those cells), from where the same arming runs until every cell has
+  stopped moving, charged as settling.
 * ``wave(target, rc)``: the current pulse at the target starts the trigger wave; the four
   (or eight) neighbours of RC are scanned (``Scanner``) and the engine stops at the winner's
   detection.
@@ -339,6 +342,9 @@ class Chip:
         if self.spec.gates == "mos":
             self.mos = mos_gates.program_arrays(mapdata, self.spec, cells)
         self.x = None
+        # the ideal reset's DC rests (``take_rest``): found, or not (the arming simulated)
+        self.arming_stats = {"rests_exact": 0, "rests_simulated": 0,
+                             "rest_newton_iterations": 0, "rest_sweeps": 0, "rest_time": 0.0}
         if build:
             self._stim_off()
 
@@ -437,17 +443,38 @@ class Chip:
         plan = self.arming()
         return 0.0 if plan is None else self._phase(*plan)
 
-    def arming(self):
+    @property
+    def rests(self):
+        """True when the ideal reset sets this chip at its exact armed rest (``rest_state``)
+        in place of a simulated arming: a non-uniform chip (corner bias, mismatch) whose
+        every cell has a low state."""
+        return self.reset_mode == "ideal" and not self.uniform and self.fires is None
+
+    def start_state(self):
+        """Every cell at its own V_L (the peak for a cell with no low state), the other
+        nodes at 0: a uniform chip's exact armed rest, the start of the others'."""
+        x = np.zeros(self.n_nodes)
+        x[self.nodes.ravel()] = self.vl
+        return x
+
+    def arming(self, rest=None):
         """Set the state ``x`` the arming starts from; return the simulated arming as
-        ``_phase``'s (done(t, v), what, tmax, tstop), or None when nothing is simulated
-        (ideal and no mismatch)."""
+        ``_phase``'s (done(t, v), what, tmax, tstop), or None when nothing is simulated:
+        the ideal reset of a chip whose cells all have a low state, set at its exact armed
+        rest (a uniform chip's: every cell at V_L; ``rests``: the DC rest, ``rest_state``).
+        ``rest``: that DC rest found on another system (``flows.batch``), False when it was
+        not found there; None: found on the chip's own."""
         cells, vl = self.nodes.ravel(), self.vl
         ideal = self.reset_mode == "ideal"
         if ideal:
-            self.x = np.zeros(self.n_nodes)
-            self.x[cells] = vl
+            self.x = self.start_state()
             if self.uniform:
                 return None
+            if self.rests:
+                rest = self.rest_state() if rest is None else rest
+                if rest is not False:
+                    self.x = rest
+                    return None
         if self.x is None:
             self.x = np.zeros(self.n_nodes)
         if self.uniform:
@@ -459,6 +486,30 @@ class Chip:
             return rest.update, "arming", PHASE_TMAX, PHASE_TSTOP
         # a cell with no low state may launch a wave: a wave's steps and time limit
         return rest.update, "arming", self.spec.tstep, max(PHASE_TSTOP, self.timeout)
+
+    def rest_state(self):
+        """The exact armed rest from ``start_state`` on the chip's own system
+        (``Simulator.rest``: the DC operating point with the bias on and every stimulus
+        off, Newton with relaxation sweeps), or False when it is not found (``take_rest``)."""
+        t0 = time.perf_counter()
+        try:
+            x, stats = self.sim.rest(self.start_state())
+        except SimulationError:
+            x, stats = None, {}
+        return self.take_rest(x, stats, time.perf_counter() - t0)
+
+    def take_rest(self, x, stats, wall):
+        """``x`` (node voltages) when it is the low-state rest, every cell below its law's
+        peak voltage, else False (then the arming is simulated); counted in
+        ``arming_stats`` with the DC solve's ``stats`` and ``wall`` time (s)."""
+        peak = self.spec.params.peak[0] + np.asarray(self.cells.v_shift).ravel()
+        low = x is not None and bool(np.all(x[self.nodes.ravel()] < peak))
+        a = self.arming_stats
+        a["rests_exact" if low else "rests_simulated"] += 1
+        a["rest_newton_iterations"] += stats.get("newton_iterations", 0)
+        a["rest_sweeps"] += stats.get("sweeps", 0)
+        a["rest_time"] += wall
+        return x if low else False
 
     def reset(self):
         """I_B off until every cell is at or below V_L, then on again; return the off time (s)."""

@@ -408,10 +408,12 @@ def _k(k):
 
 def engine_totals(chip):
     """The engine's statistics summed over the solve, with the chip's compile and build wall
-    times (``Chip.setup_time``); {} without a chip."""
+    times (``Chip.setup_time``) and, for a chip the ideal reset sets at its DC rest
+    (``Chip.rests``), that rest's statistics (``Chip.arming_stats``); {} without a chip."""
     if chip is None:
         return {}
-    return {**(chip.sim.totals if chip.sim is not None else {}), **chip.setup_time}
+    return {**(chip.sim.totals if chip.sim is not None else {}), **chip.setup_time,
+            **(chip.arming_stats if chip.rests else {})}
 
 
 def spurious_steps(its, chip):

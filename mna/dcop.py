@@ -1,12 +1,15 @@
 """DC operating point in ngspice 39's order (CKTop): Newton, gmin stepping, source stepping,
-then the transient operating point (optran)."""
+then the transient operating point (optran); and the DC rest next to a given state by Newton
+with relaxation sweeps only (``rest_point``)."""
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 
 from cnnpath.netlist.errors import CnnpathWarning, SimulationError
 
+from . import accel
 from .linsolve import LinearSolver
 from .newton import NewtonFailure, Tolerances, newton
 
@@ -181,3 +184,35 @@ def _gillespie_src(attempt, system, options, n):
     if reached != 1.0:
         raise NewtonFailure(0, good)
     return good
+
+
+# the DC Jacobian of a resting cell array is the coupling Laplacian plus each cell's own
+# conductance (J's low segment): with 4 neighbours of 25 uS against 21.7 uS its row ratios
+# reach 0.82, with 8 neighbours 0.87, past the transient's RHO_MAX (where an LU pays)
+REST_RHO_MAX = 0.95
+
+
+def rest_point(system, options, x0):
+    """(x, stats) of the DC operating point by Newton from ``x0`` (ngspice's test at the
+    tolerances of ``options``, ``TranOptions``; the sources at their DC values, capacitors
+    open), every update solved to rounding by relaxation sweeps (``mna.dominant``, row
+    ratios up to REST_RHO_MAX; the front and latent rows off): never an LU, so it scales
+    with the unknowns. Newton's solution next to ``x0``: started at each cell's own rest,
+    the coupled array's rest nearest it. ``stats``: ``newton_iterations``, ``sweeps``.
+    Raises SimulationError when it does not converge (``NotDominant``: a Jacobian the
+    sweeps cannot solve)."""
+    n = system.n
+    stats = {"newton_iterations": 0}
+    with accel.using(replace(accel.current(), front=False, latent=False)):
+        solver = LinearSolver(system, REST_RHO_MAX, factorise=False)
+        tol = Tolerances(system, options.reltol, options.vntol, options.abstol)
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):  # a diverging try: its failure
+                x, _ = newton(system, solver, tol, np.asarray(x0, float), 0.0, np.zeros(n),
+                              system.source_vector(None, 1.0), max_iter=options.itl1,
+                              stats=stats, dc=True)
+        except NewtonFailure as e:
+            raise SimulationError(f"no convergence in the DC rest; trouble node "
+                                  f"{system.unknown_name(e.worst)}") from None
+    stats["sweeps"] = solver.dominant.sweeps
+    return x, stats

@@ -389,8 +389,10 @@ class StartingPoints:
 class DominantJacobian:
     """Relaxation sweeps for strictly diagonally dominant Jacobians; see the module docstring."""
 
-    def __init__(self, system):
+    def __init__(self, system, rho_max=RHO_MAX):
+        """``rho_max``: the largest row ratio the sweeps take on (``setup`` refuses more)."""
         self.system = system
+        self.rho_max = rho_max
         n = system.n
         rows = system.indices
         cols = np.repeat(np.arange(n), np.diff(system.indptr))
@@ -509,7 +511,7 @@ class DominantJacobian:
     def setup(self, jl_data, d, jnl, lin_key, nl_offdiag):
         """Take up the Jacobian jl_data + jnl (linear data on the pattern, ``NlJacobian``)
         whose diagonal is ``d``; return ``d``, or None when it is not dominant enough
-        (rho > RHO_MAX).
+        (rho > ``rho_max``).
 
         ``nl_offdiag``: the nonlinear part has off-diagonal entries; otherwise the off-diagonal
         entries, their row sums and their blocks' values are those of the linear part, kept
@@ -592,7 +594,7 @@ class DominantJacobian:
         ok, rho_r, rho_b = k.setup_offdiag(
             data, nl, self._off_slots32, self._off_rows32, self._offsum, self._offsum_perm,
             b0.slots, b0.pos, b0.values_flat, b1.slots, b1.pos, b1.values_flat, d, self.perm,
-            self.n_red, ratio, inv, RHO_MAX, *b0.fill_args, *b1.fill_args)
+            self.n_red, ratio, inv, self.rho_max, *b0.fill_args, *b1.fill_args)
         if self._pin is not None:
             self._pin.take(data, nl)
             self._d_p = d[self._pin.nodes]
@@ -615,7 +617,7 @@ class DominantJacobian:
         return True
 
     def _set_gamma(self):
-        """gamma from the row ratios r_i/|d_i| (solve order); False when rho > RHO_MAX."""
+        """gamma from the row ratios r_i/|d_i| (solve order); False when rho > ``rho_max``."""
         ratio = self._ratio
         if self.red_black:
             return self._set_rho(float(ratio[:self.n_red].max(initial=0.0)),
@@ -630,7 +632,7 @@ class DominantJacobian:
         else:
             self.gamma = rho_r * rho_b
             self.rho = max(rho_r, rho_b)
-        return self.rho <= RHO_MAX
+        return self.rho <= self.rho_max
 
     def update_rows(self, d, changed):
         """Take up a diagonal ``d`` that changed at the unknowns ``changed`` only, in work

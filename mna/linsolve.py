@@ -14,9 +14,14 @@ import numpy as np
 from cnnpath.netlist.errors import SimulationError
 
 from . import scipy_ext
-from .dominant import DominantJacobian
+from .dominant import RHO_MAX, DominantJacobian
 from .kernels import finite
 from .sparse_lu import factorize, factorize_pivoting, lapack
+
+
+class NotDominant(SimulationError):
+    """A solve that may not factorise (``LinearSolver(factorise=False)``) met a Jacobian the
+    relaxation sweeps cannot solve."""
 
 
 class LinearSolver:
@@ -47,8 +52,12 @@ class LinearSolver:
     LOSS_MAX = 1e3  # accuracy a Woodbury correction may lose against its reference solve
     WITNESS = 2.0  # off-diagonal sum / |diagonal| of a row that surely refuses dominance
 
-    def __init__(self, system):
+    def __init__(self, system, rho_max=RHO_MAX, factorise=True):
+        """``rho_max``: the largest row ratio the sweeps take on (``DominantJacobian``);
+        ``factorise`` False: never an LU, a Jacobian the sweeps cannot solve raises
+        ``NotDominant`` instead."""
         self.system = system
+        self.factorise = factorise
         self.lu = None
         self.lin_key = None
         self.jnl_ref = None
@@ -68,7 +77,7 @@ class LinearSolver:
         self._cache_clean = None  # when not None: the linear version of every key in ``_cache``
         self._pattern = None  # (off-diagonal mask, column of each slot): the LU path's, on use
         self._reset_update()
-        self.dominant = DominantJacobian(system)
+        self.dominant = DominantJacobian(system, rho_max)
         self.mode = None      # "dominant" or "lu": how solve() works for the prepared Jacobian
         self._dom_args = None  # (jl_data, lin_key, ders, jnl) of the dominant Jacobian
         self._dom_diag = None
@@ -183,6 +192,9 @@ class LinearSolver:
                 self._dom_diag = diag
                 return
             self._take_witness(d)
+        if not self.factorise:
+            raise NotDominant(f"the Jacobian is not dominant enough for the sweeps (a row "
+                              f"ratio above {self.dominant.rho_max:g})")
         self.mode = "lu"
         self.lu_uses += 1
         self._prepare_lu(jl_data, lin_key, ders, jnl)
@@ -378,6 +390,8 @@ class LinearSolver:
             y = self.dominant.solve(rhs, scale, budget)
             if y is not None:
                 return y
+            if not self.factorise:
+                raise NotDominant("rounding kept the sweeps from their bound")
             self.mode = "lu"  # rounding kept the bound from being met: factorise after all
             self._prepare_lu(*self._dom_args)
         self.lu_uses += 1

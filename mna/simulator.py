@@ -8,7 +8,7 @@ from cnnpath.netlist.limits import check_memory, circuit_bytes, engine_bytes
 from cnnpath.netlist.model import GROUND
 
 from . import accel, forms, heap
-from .dcop import operating_point
+from .dcop import operating_point, rest_point
 from .linsolve import LinearSolver
 from .system import System
 from .transient import TranOptions, run_transient, transient_op
@@ -121,6 +121,17 @@ class Simulator:
         opts = TranOptions(self._options(options))
         return operating_point(s, opts, dict(zip(pos.tolist(), vals.tolist())),
                                optran=lambda gmin: transient_op(s, opts, gmin))
+
+    @accel.held
+    def rest(self, x0, options=None):
+        """(node voltages, stats) of the DC operating point next to the state ``x0`` (node
+        voltages) with the sources' present DC values (``dcop.rest_point``: Newton by
+        relaxation sweeps, no LU); raises SimulationError when it does not converge."""
+        s = self.system
+        x = np.zeros(s.n)
+        x[: len(x0)] = x0
+        x, stats = rest_point(s, TranOptions(self._options(options)), x)
+        return x[: len(self.nodes)], stats
 
     def _options(self, options):
         o = dict(self.circuit.options)

@@ -95,8 +95,8 @@ def test_a_self_firing_cell_its_neighbours_hold_down_does_not_mislead():
 
 def test_the_ideal_reset_of_a_mismatched_chip_arms_to_its_coupled_rest():
     """Set at their own V_L, coupled cells with other laws are not at rest (each neighbour
-    pulls a few mV): the ideal reset lets the chip come to rest before the stimulus, at the
-    state the physical arming reaches, its time charged as settling."""
+    pulls a few mV): the ideal reset sets the chip at its coupled rest at once, the state
+    the physical arming reaches, at no chip time."""
     from cnnpath.flows.controller import Chip
 
     m = from_free(FREE, "free")
@@ -107,6 +107,6 @@ def test_the_ideal_reset_of_a_mismatched_chip_arms_to_its_coupled_rest():
     rest = ideal.x[cells]
     assert np.abs(rest - ideal.vl).max() > 1e-3  # the coupled rest is not the own V_L
     assert np.abs(rest - physical.x[cells]).max() < 1e-5
-    assert 0 < t_ideal < t_physical
+    assert t_ideal == 0.0 < t_physical and ideal.arming_stats["rests_exact"] == 1
     nominal = Chip(m, [(3, 8)], reset="ideal", ib=21e-6)
     assert nominal.arm() == 0.0 and np.all(nominal.x[cells] == nominal.vl)

@@ -74,6 +74,9 @@ def test_every_chip_of_a_batch_is_solved_as_alone():
             agree(ra, rb)
             assert rb.engine.get("batch") == (None if ra.outcome == "spurious-wave"
                                               else len(probs) - 1)
+            if ra.outcome != "spurious-wave":  # set at their exact rest, no arming charged
+                assert rb.engine["rests_exact"] == 1 and rb.engine["rests_simulated"] == 0
+                assert rb.hardware_time["settling"] == ra.hardware_time["settling"] == 0.0
     # the batch covers a path, a spurious wave and no path
     assert {"optimal", "spurious-wave", "no-path"} <= outcomes, outcomes
     assert got[4][0].reason == "no path" and not got[4][0].reached

@@ -149,3 +149,83 @@ def test_quiet_decides_as_the_largest_rate_of_all_nodes():
         seen.add(got)
         prev = v
     assert seen == {True, False}
+
+
+# a room whose obstacles have corners: its cells' corner bias (netlist/corners.py) differs
+NOTCHED = from_ascii("........\n.##.....\n.##..#..\n........\n....##..\n.#......\n"
+                     "......#.\n........\n", source="notched")
+
+
+def dc_residual(chip, x):
+    """Per unknown, |F / d| of the DC equations G x + I_nl(x) - b at ``x`` (V)."""
+    s = chip.sim.system
+    fnl, ders = s.nonlinear(x)
+    F = s.matrix(s.g_data) @ x + fnl - s.source_vector(None)
+    return np.abs(F / (s.g_data[s.diag_slots] + s.nl_jacobian(ders).diag))
+
+
+def test_the_ideal_reset_sets_a_corner_biased_chip_at_its_exact_rest():
+    """The DC rest is a rest: its residual is at rounding, far inside Newton's tolerance
+    (reltol |x| + vntol, 1e-6 V and up), a transient from it does not move (every row
+    latent from the first point), and the simulated arming ends within SETTLE_TOL of it."""
+    from cnnpath.mna import accel
+
+    chip = Chip(NOTCHED, [(0, 0)], reset="ideal")
+    assert not chip.uniform and chip.rests
+    assert chip.arm() == 0.0 and chip.arming_stats["rests_exact"] == 1
+    x = chip.x.copy()
+    cells = chip.nodes.ravel()
+    assert np.abs(x[cells] - chip.vl).max() > 1e-3  # not every cell at its own V_L
+    assert dc_residual(chip, x).max() < 1e-14
+    simulated = Chip(NOTCHED, [(0, 0)], reset="ideal")
+    plan = simulated.arming(rest=False)  # the arming the ideal reset ran before
+    assert simulated._phase(*plan) > 0
+    assert np.abs(simulated.x - x).max() < SETTLE_TOL
+    assert dc_residual(chip, simulated.x).max() > 1e3 * dc_residual(chip, x).max()
+    with accel.using(accel.Accel(front=True, latent=True)):
+        res = chip.sim.tran(chip.spec.tstep, 100e-9, tmax=chip.spec.tstep, uic=True,
+                            record=False, x0=x)
+    assert np.abs(res.final - x).max() <= 1e-12
+    assert res.stats["latent_points"] == res.stats["accepted"]
+
+
+def test_a_uniform_chip_is_armed_at_vl_without_a_dc_solve(monkeypatch):
+    """A uniform chip's armed state is every cell at V_L exactly, as before the DC rest; its
+    solve never asks for one (its result is the computation it was)."""
+    from cnnpath.flows.solve import solve_one_wave
+    from cnnpath.mna import Simulator
+
+    def refuse(self, x0, options=None):
+        raise AssertionError("a DC rest asked for a uniform chip")
+
+    monkeypatch.setattr(Simulator, "rest", refuse)
+    for m, bias in ((OPEN6, None), (NOTCHED, 0)):
+        chip = Chip(m, [(0, 0)], reset="ideal", corner_bias=bias)
+        assert chip.uniform and not chip.rests
+        assert chip.arm() == 0.0
+        np.testing.assert_array_equal(chip.x, chip.start_state())
+        assert np.all(chip.x[chip.nodes.ravel()] == chip.spec.vl)
+        res = solve_one_wave(m, [(5, 5)], (0, 0), corner_bias=bias)[0]
+        assert res.reached and not any(k.startswith("rest") for k in res.engine)
+
+
+def test_without_its_dc_rest_the_ideal_reset_simulates_the_arming(monkeypatch):
+    """A DC rest that is not found (Newton fails) or is no low state (a cell above its law's
+    peak) is never taken: the arming is simulated, charged as settling, and counted."""
+    from cnnpath.mna import Simulator
+    from cnnpath.netlist.errors import SimulationError
+
+    exact = Chip(NOTCHED, [(0, 0)], reset="ideal")
+    exact.arm()
+    high = exact.x.copy()
+    high[exact.nodes[3, 3]] = exact.spec.params.peak[0] + 0.01
+    assert exact.take_rest(high, {}, 0.0) is False
+
+    def fail(self, x0, options=None):
+        raise SimulationError("no convergence in the DC rest")
+
+    monkeypatch.setattr(Simulator, "rest", fail)
+    chip = Chip(NOTCHED, [(0, 0)], reset="ideal")
+    assert chip.arm() > 0
+    assert chip.arming_stats["rests_simulated"] == 1 and chip.arming_stats["rests_exact"] == 0
+    assert np.abs(chip.x - exact.x).max() < SETTLE_TOL

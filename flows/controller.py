@@ -14,7 +14,7 @@ what the peripheral hardware does, in simulated time:
   below V_L (``reset``), then on until every cell is within ``SETTLE_TOL`` of V_L (``arm``),
   both simulated. Ideal: the array is set at its armed rest at no cost.
   A mismatched chip's coupled cells, and those of a chip with the corner bias (each cell's
-  V_L at its own bias), rest near, not at, their own V_L: physically armed, it is armed when
+  V_L at its own bias), rest near, not at, their own V_L: the physical arming ends when
   every cell is within ``SETTLE_TOL`` of V_L or moves slower than ``SETTLE_TOL`` per time
   constant of J's first segment (``Rest``). A cell a draw left without a low state
   (``self_firing``) has J's peak in place of V_L (``CellArrays``): it is reset below it and,

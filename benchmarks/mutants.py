@@ -293,6 +293,17 @@ MUTANTS = [
       ("tests/devices/test_mos_kernels.py::test_fused_stamps_are_the_separate_ones_bit_for_bit",),
       "the load that forms its own residual adds a row that feeds one node both ways (a PMOS "
       "bulk on its source) as if the incidence entries had not merged"),
+    M("mos-kept-rows-ignore-threshold", "devices/mos_jit.py",
+      "                    _same_bits(kin[i, 6], von) and _same_bits(kin[i, 7], xbs) and \\\n",
+      "                    _same_bits(kin[i, 7], xbs) and \\\n",
+      ("tests/devices/test_mos_reuse.py::test_a_moved_input_is_evaluated_again_and_the_rest_kept",),
+      "the compiled load keeps a transistor's last results though the threshold it reads moved"),
+    M("mos-kept-rows-ignore-extrapolation", "devices/mosfet.py",
+      "(key.view(np.int64) != self._kin.view(np.int64)).any(axis=1)",
+      "(key.view(np.int64) != self._kin.view(np.int64))[:, 3:].any(axis=1)",
+      ("tests/devices/test_mos_reuse.py::test_a_moved_input_is_evaluated_again_and_the_rest_kept",),
+      "the NumPy load keeps a transistor's last results though the voltages it limits (a "
+      "time point's extrapolation) moved"),
     M("bcompile-power-derivative", "devices/bcompile.py",
       'f = self.let(f"{c} * pwr({a}, {c} - 1.0)")', 'f = self.let(f"{c} * pwr({a}, {c})")',
       ("tests/devices/test_bcompile.py::test_compiled_is_the_tree_walk_bit_for_bit",),

@@ -1,6 +1,15 @@
 """The numba load of ``devices.mos_kernels`` (imported only through ``load_kernel()``): one
 pass over the instances doing ``MosGroup.eval``'s NumPy arithmetic element by element.
-Compiled with ``cache=True``, no fastmath."""
+Compiled with ``cache=True``, no fastmath.
+
+An instance may keep its last results: ``kin`` (k, 10) holds the inputs of its last
+evaluation (the voltages before limiting, the state they are limited against, the threshold
+read, the iterate's voltages); where all ten are the same bits, its row currents and
+derivatives are left as they are in ``val`` and ``der`` (kept arrays, written only for the
+instances evaluated) and its state and flag are copied from the last load's, since a load
+is a function of those inputs and the fixed parameters only."""
+
+import math
 
 import numpy as np
 from numba import njit
@@ -90,29 +99,43 @@ def _junction(v, isat, vt, gmin):
 
 
 @njit(cache=True)
+def _same_bits(a, b):
+    """Whether two floats hold the same bits (a NaN never does: it is evaluated again)."""
+    return a == b and (a != 0.0 or math.copysign(1.0, a) == math.copysign(1.0, b))
+
+
+@njit(cache=True)
 def load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs, s1vds,
-         s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der):
+         s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der, kin, keep,
+         pnew, plim):
     """One load: ``init`` 0 (from the iterate), 1 (junction start) or 2 (prediction with
     ``xfact``); ``nodes`` (4, k): the d, g, s, b unknowns; ``par`` (9, k): the rows of
     ``mos_kernels.PARAMETERS``; s0*, s1*, s2*: the states (vbs, vgs, vds, von) of the last
     load and the two last accepted points; writes the load's state into ``new`` (4, k),
     ``limited`` (k,), the row currents ``val`` (3k,) and ``der`` (3k, 4).
-    (Two stacked arrays rather than thirteen: each argument costs the call its dispatch.)"""
-    _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs, s1vds,
-          s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der)
+    (Two stacked arrays rather than thirteen: each argument costs the call its dispatch.)
+    ``kin`` (k, 10): each instance's inputs at its last evaluation, rewritten for the
+    instances evaluated (not by a junction start, which the caller follows with ``keep``
+    False). With ``keep`` True, ``val`` and ``der`` hold the last load's rows, and an
+    instance whose inputs are those bits keeps its rows there and takes its state and flag
+    from the last load's ``pnew``, ``plim``. Returns how many instances did."""
+    return _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs,
+                 s1vds, s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der,
+                 kin, keep, pnew, plim)
 
 
 @njit(cache=True)
 def load_stamp(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs,
                s1vds, s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der,
-               pos, neg, f, slots, take, npos, jac):
+               kin, keep, pnew, plim, pos, neg, f, slots, take, npos, jac):
     """``load``, then in the same call the rows' residual and their Jacobian data, each in the
     order of the NumPy code it replaces. ``f`` (n, zeros) += M @ val for the incidence M of the
     rows (M[pos_r, r] = 1, M[neg_r, r] = -1, ground -1 left out, 0.0 where pos_r = neg_r): in
     ascending r, as the column-sorted CSR product adds each row's entries. ``jac`` (nnz,
     zeros): ``mna.stamp_jit.scatter(jac, slots, der.ravel(), take, npos)``."""
-    _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs, s1vds,
-          s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der)
+    reused = _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs,
+                   s1vds, s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der,
+                   kin, keep, pnew, plim)
     for r in range(val.shape[0]):
         v = val[r]
         p, q = pos[r], neg[r]
@@ -128,12 +151,15 @@ def load_stamp(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs
         jac[slots[j]] += flat[take[j]]
     for j in range(npos, slots.shape[0]):
         jac[slots[j]] += flat[take[j]] * -1.0
+    return reused
 
 
 @njit(cache=True)
 def _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs, s1vds,
-          s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der):
+          s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der, kin, keep,
+          pnew, plim):
     """``load``'s work (shared with ``load_stamp``)."""
+    reused = 0
     d, g, s, b = nodes[0], nodes[1], nodes[2], nodes[3]
     typ, tvto, vcrit, sat_cur, beta = par[0], par[1], par[2], par[3], par[4]
     lam, gamma, tphi, tvbi = par[5], par[6], par[7], par[8]
@@ -156,6 +182,18 @@ def _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1v
                 ovbs, ovgs, ovds = s0vbs[i], s0vgs[i], s0vds[i]
                 vbs, vgs, vds = xbs, xgs, xds
             von = s0von[i]
+            if keep and _same_bits(kin[i, 0], vbs) and _same_bits(kin[i, 1], vgs) and \
+                    _same_bits(kin[i, 2], vds) and _same_bits(kin[i, 3], ovbs) and \
+                    _same_bits(kin[i, 4], ovgs) and _same_bits(kin[i, 5], ovds) and \
+                    _same_bits(kin[i, 6], von) and _same_bits(kin[i, 7], xbs) and \
+                    _same_bits(kin[i, 8], xgs) and _same_bits(kin[i, 9], xds):
+                for j in range(4):
+                    new[j, i] = pnew[j, i]
+                limited[i] = plim[i]
+                reused += 1
+                continue
+            kin[i, 0], kin[i, 1], kin[i, 2], kin[i, 3], kin[i, 4] = vbs, vgs, vds, ovbs, ovgs
+            kin[i, 5], kin[i, 6], kin[i, 7], kin[i, 8], kin[i, 9] = ovds, von, xbs, xgs, xds
             vds_in = vds
             vgd = vgs - vds
             if ovds >= 0:
@@ -222,3 +260,4 @@ def _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1v
         der[k + i, 0], der[k + i, 1], der[k + i, 2], der[k + i, 3] = -gbd, 0.0, 0.0, gbd
         der[2 * k + i, 0], der[2 * k + i, 1] = 0.0, 0.0
         der[2 * k + i, 2], der[2 * k + i, 3] = -gbs, gbs
+    return reused

@@ -35,6 +35,7 @@ MAX_EXP_ARG = 709.0
 
 # per instance, what a load leaves for the next: its limited voltages and threshold
 _STATE = ("vbs", "vgs", "vds", "von")
+_VOLTAGES = _STATE[:3]
 
 
 def thermal_voltage():
@@ -217,6 +218,15 @@ class MosGroup:
     # load forms in the same call (``fuse_stamps``), None: not formed by the load
     _stamps = None
     _fused = None  # (val, der, residual, Jacobian data) of the last compiled load with them
+    # each instance's inputs at its last evaluation (k, 10: the voltages it limited, the
+    # state it limited them against, the threshold it read, the iterate's voltages); the
+    # row currents (3k,) and derivatives (3k, 4) of the last load, kept and rewritten in
+    # place for the instances evaluated; and that load's (new state (4, k), limited) where
+    # ``_kin`` holds every instance's inputs, else None
+    _kin = None
+    _rows = None
+    _kept = None
+    reused = 0  # instances that kept their last results, summed over the loads
 
     def fuse_stamps(self, n, nnz, pos, neg, slots, take, npos):
         """Let the compiled load also form the rows' residual part (n,) and Jacobian data
@@ -305,57 +315,56 @@ class MosGroup:
         vs = x_ext[self.s]
         return t * (x_ext[self.b] - vs), t * (x_ext[self.g] - vs), t * (x_ext[self.d] - vs)
 
-    def _start(self, vx):
-        """(vbs, vgs, vds, limited) this load evaluates at: the iterate's voltages, the
-        junction start of an operating point, or the extrapolation of the last two accepted
-        points (state0 then restarts from the newest), limited against state0."""
-        init, self.init = self.init, None
-        s0 = self.state0
-        if init is not None and init[0] == "jct":
-            k = self._k
-            return np.full(k, -1.0), self.type * self.tvto, np.zeros(k), np.ones(k, bool)
-        if init is not None:
-            xfact = init[1]
-            vx = []
-            for name in ("vbs", "vgs", "vds"):
-                s0[name] = self.state1[name].copy()
-                vx.append((1 + xfact) * self.state1[name] - xfact * self.state2[name])
-        return self._limit(*vx)
+    def _inputs(self, vx, init):
+        """(v, old): the voltages this load limits (the iterate's ``vx``, or with ``init``
+        ("pred", xfact) the extrapolation of the last two accepted points) and the state
+        they are limited against (the last load's, or the newest accepted point's)."""
+        if init is None:
+            return vx, tuple(self.state0[name] for name in _VOLTAGES)
+        xfact = init[1]
+        old = tuple(self.state1[name] for name in _VOLTAGES)
+        return tuple((1 + xfact) * o - xfact * self.state2[name]
+                     for o, name in zip(old, _VOLTAGES)), old
 
-    def _limit(self, vbs, vgs, vds):
-        s0 = self.state0
-        von = s0["von"]
+    def _limit(self, vbs, vgs, vds, old, von, idx=None):
+        """(vbs, vgs, vds, limited) of the instances ``idx`` (None: all) after limiting these
+        voltages against the state ``old`` (vbs, vgs, vds) and threshold ``von``."""
+        ovbs, ovgs, ovds = old
+        vcrit = self.vcrit if idx is None else self.vcrit[idx]
         vds_in = vds
         vgd = vgs - vds
-        vgdo = s0["vgs"] - s0["vds"]
-        fwd = s0["vds"] >= 0
-        vgs_f = fetlim(vgs, s0["vgs"], von)
-        vds_f = limvds(vgs_f - vgd, s0["vds"])
+        vgdo = ovgs - ovds
+        fwd = ovds >= 0
+        vgs_f = fetlim(vgs, ovgs, von)
+        vds_f = limvds(vgs_f - vgd, ovds)
         vgd_r = fetlim(vgd, vgdo, von)
-        vds_r = -limvds(-(vgs - vgd_r), -s0["vds"])
+        vds_r = -limvds(-(vgs - vgd_r), -ovds)
         vds = np.where(fwd, vds_f, vds_r)
         vgs = np.where(fwd, vgs_f, vgd_r + vds_r)
-        vbs_n, lim_n = pnjlim(vbs, s0["vbs"], self.vt, self.vcrit)
+        vbs_n, lim_n = pnjlim(vbs, ovbs, self.vt, vcrit)
         # as mos1load.c: VBD from the voltages before the FET limiting
-        vbd_r, lim_r = pnjlim(vbs - vds_in, s0["vbs"] - s0["vds"], self.vt, self.vcrit)
+        vbd_r, lim_r = pnjlim(vbs - vds_in, ovbs - ovds, self.vt, vcrit)
         normal = vds >= 0
         vbs = np.where(normal, vbs_n, vbd_r + vds)
         return vbs, vgs, vds, np.where(normal, lim_n, lim_r)
 
-    def evaluate(self, vbs, vgs, vds):
-        """Device equations at these (polarity-normalised) voltages: a dict with the channel
-        current ``ich`` (d to s) and its derivatives ``d_vgs``, ``d_vds``, ``d_vbs``, the diode
-        currents ``cbd``, ``cbs`` (bulk to drain, source), their conductances ``gbd``, ``gbs``,
-        and the threshold ``von``."""
+    def evaluate(self, vbs, vgs, vds, idx=None):
+        """Device equations at these (polarity-normalised) voltages of the instances ``idx``
+        (None: all): a dict with the channel current ``ich`` (d to s) and its derivatives
+        ``d_vgs``, ``d_vds``, ``d_vbs``, the diode currents ``cbd``, ``cbs`` (bulk to drain,
+        source), their conductances ``gbd``, ``gbs``, and the threshold ``von``."""
+        sat_cur, beta, lam, gamma, tphi, tvbi, typ = (
+            a if idx is None else a[idx] for a in (self.sat_cur, self.beta, self.lam,
+                                                   self.gamma, self.tphi, self.tvbi, self.type))
         vbd = vbs - vds
         vgd = vgs - vds
-        cbs, gbs = junction(vbs, self.sat_cur, self.vt, self.gmin)
-        cbd, gbd = junction(vbd, self.sat_cur, self.vt, self.gmin)
+        cbs, gbs = junction(vbs, sat_cur, self.vt, self.gmin)
+        cbd, gbd = junction(vbd, sat_cur, self.vt, self.gmin)
         normal = vds >= 0
         mode = np.where(normal, 1.0, -1.0)
         cdrain, gm, gds, gmbs, von = channel(np.where(normal, vgs, vgd), vds * mode,
-                                             np.where(normal, vbs, vbd), self.beta, self.lam,
-                                             self.gamma, self.tphi, self.tvbi, self.type)
+                                             np.where(normal, vbs, vbd), beta, lam, gamma,
+                                             tphi, tvbi, typ)
         # normal: ich = cdrain(vgs, vds, vbs); reverse: ich = -cdrain(vgd, -vds, vbd)
         d_vgs = np.where(normal, gm, -gm)
         d_vbs = np.where(normal, gmbs, -gmbs)
@@ -365,31 +374,72 @@ class MosGroup:
 
     def eval(self, x_ext):
         """Row currents (3k,) and their derivatives (3k, 4) over (d, g, s, b) at the iterate
-        ``x_ext`` (ground last), linearised at this load's limited voltages."""
+        ``x_ext`` (ground last), linearised at this load's limited voltages. An instance whose
+        inputs (``_inputs``, the threshold ``von`` it reads, the iterate's voltages) are the
+        bits of its last evaluation keeps that evaluation's results. The two arrays are new
+        objects at each load but may share the kept rows the next load rewrites: read them
+        before the next load (the engine does; a caller keeping them copies)."""
         kernel = None if self.kernel_loader is None else self.kernel_loader(load_size(self._k))
         if kernel is not None:
             return self._eval_compiled(kernel, x_ext)
         self._fused = None
         vx = self._voltages(x_ext)
-        vbs, vgs, vds, limited = self._start(vx)
-        e = self.evaluate(vbs, vgs, vds)
-        s0 = self.state0
-        s0["vbs"], s0["vgs"], s0["vds"], s0["von"] = vbs, vgs, vds, e["von"]
-        self.limited = limited
+        init, self.init = self.init, None
+        k = self._k
+        if init is not None and init[0] == "jct":  # the operating point's junction start
+            lim = (np.full(k, -1.0), self.type * self.tvto, np.zeros(k), np.ones(k, bool))
+            self._kept = None
+            return self._keep(self._evaluated(vx, lim), None)
+        v, old = self._inputs(vx, init)
+        von = self.state0["von"]
+        key = np.stack(v + old + (von,) + vx, axis=1)
+        idx = None if self._kept is None else \
+            np.flatnonzero((key.view(np.int64) != self._kin.view(np.int64)).any(axis=1))
+        if idx is None or idx.size == k:
+            return self._keep(self._evaluated(vx, self._limit(*v, old, von)), key)
+        new, limited = (a.copy() for a in self._kept)
+        val, der = self._rows
+        if idx.size:
+            part = self._evaluated(tuple(a[idx] for a in vx), self._limit(
+                *(a[idx] for a in v), tuple(a[idx] for a in old), von[idx], idx), idx)
+            rows = np.concatenate([idx, idx + k, idx + 2 * k])
+            new[:, idx], limited[idx], val[rows], der[rows] = part
+        self.reused += k - idx.size
+        return self._keep((new, limited, val, der), key)
+
+    def _evaluated(self, vx, limited, idx=None):
+        """(new state (4, m), limited flags, row currents (3m,), derivatives (3m, 4)) of the
+        instances ``idx`` (None: all), at the iterate's voltages ``vx`` and the limited
+        voltages and flags ``limited``."""
+        vbs, vgs, vds, lim = limited
+        e = self.evaluate(vbs, vgs, vds, idx)
         dbs, dgs, dds = vx[0] - vbs, vx[1] - vgs, vx[2] - vds
-        t = self.type
+        t = self.type if idx is None else self.type[idx]
         ich = e["ich"] + e["d_vgs"] * dgs + e["d_vds"] * dds + e["d_vbs"] * dbs
         cbd = e["cbd"] + e["gbd"] * (dbs - dds)
         cbs = e["cbs"] + e["gbs"] * dbs
         val = np.concatenate([t * ich, t * cbd, t * cbs])
-        k = self._k
-        der = np.zeros((3 * k, 4))
+        m = len(vbs)
+        der = np.zeros((3 * m, 4))
         gv, dv, bv = e["d_vgs"], e["d_vds"], e["d_vbs"]
-        der[:k, 0], der[:k, 1], der[:k, 3] = dv, gv, bv
-        der[:k, 2] = -(gv + dv + bv)
-        der[k:2 * k, 0], der[k:2 * k, 3] = -e["gbd"], e["gbd"]
-        der[2 * k:, 2], der[2 * k:, 3] = -e["gbs"], e["gbs"]
-        return val, der
+        der[:m, 0], der[:m, 1], der[:m, 3] = dv, gv, bv
+        der[:m, 2] = -(gv + dv + bv)
+        der[m:2 * m, 0], der[m:2 * m, 3] = -e["gbd"], e["gbd"]
+        der[2 * m:, 2], der[2 * m:, 3] = -e["gbs"], e["gbs"]
+        return np.stack([vbs, vgs, vds, e["von"]]), lim, val, der
+
+    def _keep(self, out, key):
+        """Take up a load's results (new state (4, k), limited flags, row currents,
+        derivatives; ``key``: its instances' inputs, None after a junction start, whose
+        results are not kept for reuse): the state and flags, then (val, der) as new
+        objects over the kept rows."""
+        new, self.limited, val, der = out
+        for j, name in enumerate(_STATE):
+            self.state0[name] = new[j]
+        self._rows = (val, der)
+        if key is not None:
+            self._kin, self._kept = key, (new, self.limited)
+        return val.view(), der.view()
 
     def _eval_compiled(self, kernel, x_ext):
         """``eval`` by the compiled load (``devices.mos_kernels``): the same numbers."""
@@ -404,25 +454,28 @@ class MosGroup:
         s0, s1, s2 = self.state0, self.state1, self.state2
         new = np.empty((4, k))
         limited = np.empty(k, bool)
-        val = np.empty(3 * k)
-        der = np.empty((3 * k, 4))
+        if self._kin is None:
+            self._kin = np.empty((k, 10))
+        keep = self._kept is not None and mode != 1
+        val, der = self._rows if keep else (np.empty(3 * k), np.empty((3 * k, 4)))
         args = (mode, xfact, np.ascontiguousarray(x_ext, float), nodes, par,
                 s0["vbs"], s0["vgs"], s0["vds"], s0["von"], s1["vbs"], s1["vgs"], s1["vds"],
                 s1["von"], s2["vbs"], s2["vgs"], s2["vds"], s2["von"], self.vt, self.gmin,
-                new, limited, val, der)
+                new, limited, val, der, self._kin, keep) + \
+            (self._kept if keep else (new, limited))
         stamp = None if self._stamps is None else stamp_kernel()
         if stamp is None:
             self._fused = None
-            kernel(*args)
+            self.reused += kernel(*args)
         else:
             pos, neg, slots, take, npos, n, nnz = self._stamps
             f, jac = np.zeros(n), np.zeros(nnz)
-            stamp(*args, pos, neg, f, slots, take, npos, jac)
-            self._fused = (val, der, f, jac)
-        for j, name in enumerate(_STATE):
-            self.state0[name] = new[j]
-        self.limited = limited
-        return val, der
+            self.reused += stamp(*args, pos, neg, f, slots, take, npos, jac)
+        self._kept = None
+        out = self._keep((new, limited, val, der), None if mode == 1 else self._kin)
+        if stamp is not None:
+            self._fused = out + (f, jac)
+        return out
 
     def converged(self):
         """False when the last load limited a junction voltage (ngspice's CKTnoncon).

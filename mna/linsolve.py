@@ -441,10 +441,11 @@ class LinearSolver:
 
 
 def _same_arrays(xs, ys):
-    """True when the two lists hold the same derivative arrays (objects). The devices never
-    change an array they returned and return a new one whenever its values may differ
-    (``devices.bsource.BGroup.eval``), so the arrays are held, not copied, and never
-    compared entry by entry: equal values in a new array only cost a setup."""
+    """True when the two lists hold the same derivative arrays (objects). The devices
+    return a new array object whenever its values may differ (``devices.bsource.BGroup.eval``;
+    a MOS load's is a new view of rows the next load rewrites, ``devices.mosfet.MosGroup.
+    eval``, read before it), so the arrays are held, not copied, and never compared entry by
+    entry: equal values in a new array only cost a setup."""
     return len(xs) == len(ys) and all(x is y for x, y in zip(xs, ys))
 
 

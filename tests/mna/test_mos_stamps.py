@@ -153,8 +153,9 @@ def test_compiled_setup_is_the_numpy_setup(monkeypatch):
 
 def count_numpy_loads(monkeypatch):
     calls = []
-    real = MosGroup._start
-    monkeypatch.setattr(MosGroup, "_start", lambda self, vx: calls.append(1) or real(self, vx))
+    real = MosGroup._inputs  # each NumPy load but a junction start's
+    monkeypatch.setattr(MosGroup, "_inputs",
+                        lambda self, vx, init: calls.append(1) or real(self, vx, init))
     return calls
 
 
@@ -174,7 +175,7 @@ def test_a_long_mos_run_takes_the_compiled_load_from_its_start(monkeypatch):
         res = Simulator(c).tran(c.tran.tstep, c.tran.tstop, uic=True, stop=stop)
         runs[stop is None] = (len(calls), res)
     early, late = runs[True], runs[False]
-    assert early[0] == 0  # UIC: the start's load is MOS1getic's, not a NumPy ``_start``
+    assert early[0] == 0  # UIC: the start's load is MOS1getic's, not a NumPy load
     assert late[0] > 100
     assert early[1].stats["points"] == late[1].stats["points"]
     assert early[1].stats["newton_iterations"] == late[1].stats["newton_iterations"]

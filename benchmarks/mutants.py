@@ -299,8 +299,8 @@ MUTANTS = [
       ("tests/devices/test_mos_reuse.py::test_a_moved_input_is_evaluated_again_and_the_rest_kept",),
       "the compiled load keeps a transistor's last results though the threshold it reads moved"),
     M("mos-kept-rows-ignore-extrapolation", "devices/mosfet.py",
-      "(key.view(np.int64) != self._kin.view(np.int64)).any(axis=1)",
-      "(key.view(np.int64) != self._kin.view(np.int64))[:, 3:].any(axis=1)",
+      "        for a, b in zip(key, kept):\n",
+      "        for a, b in list(zip(key, kept))[3:]:\n",
       ("tests/devices/test_mos_reuse.py::test_a_moved_input_is_evaluated_again_and_the_rest_kept",),
       "the NumPy load keeps a transistor's last results though the voltages it limits (a "
       "time point's extrapolation) moved"),

@@ -36,6 +36,9 @@ MAX_EXP_ARG = 709.0
 # per instance, what a load leaves for the next: its limited voltages and threshold
 _STATE = ("vbs", "vgs", "vds", "von")
 _VOLTAGES = _STATE[:3]
+# the NumPy load evaluates the instances whose inputs moved apart when they are at most this
+# fraction of all (gathering and scattering them costs more than a whole load above it)
+PARTIAL = 0.125
 
 
 def thermal_voltage():
@@ -219,7 +222,8 @@ class MosGroup:
     _stamps = None
     _fused = None  # (val, der, residual, Jacobian data) of the last compiled load with them
     # each instance's inputs at its last evaluation (k, 10: the voltages it limited, the
-    # state it limited them against, the threshold it read, the iterate's voltages); the
+    # state it limited them against, the threshold it read, the iterate's voltages; after
+    # a NumPy load the ten arrays of its instances, held); the
     # row currents (3k,) and derivatives (3k, 4) of the last load, kept and rewritten in
     # place for the instances evaluated; and that load's (new state (4, k), limited) where
     # ``_kin`` holds every instance's inputs, else None
@@ -392,10 +396,9 @@ class MosGroup:
             return self._keep(self._evaluated(vx, lim), None)
         v, old = self._inputs(vx, init)
         von = self.state0["von"]
-        key = np.stack(v + old + (von,) + vx, axis=1)
-        idx = None if self._kept is None else \
-            np.flatnonzero((key.view(np.int64) != self._kin.view(np.int64)).any(axis=1))
-        if idx is None or idx.size == k:
+        key = v + old + (von,) + vx  # held, not copied: no load changes these arrays
+        idx = None if self._kept is None else np.flatnonzero(self._moved(key))
+        if idx is None or idx.size > k * PARTIAL:
             return self._keep(self._evaluated(vx, self._limit(*v, old, von)), key)
         new, limited = (a.copy() for a in self._kept)
         val, der = self._rows
@@ -406,6 +409,15 @@ class MosGroup:
             new[:, idx], limited[idx], val[rows], der[rows] = part
         self.reused += k - idx.size
         return self._keep((new, limited, val, der), key)
+
+    def _moved(self, key):
+        """(k,) bool: where the ten inputs ``key`` are not the bits of the kept ones (``_kin``:
+        the NumPy load's ten arrays, or the compiled load's (k, 10) array)."""
+        kept = self._kin if isinstance(self._kin, tuple) else self._kin.T
+        moved = np.zeros(self._k, bool)
+        for a, b in zip(key, kept):
+            moved |= a.view(np.int64) != b.view(np.int64)
+        return moved
 
     def _evaluated(self, vx, limited, idx=None):
         """(new state (4, m), limited flags, row currents (3m,), derivatives (3m, 4)) of the
@@ -456,6 +468,8 @@ class MosGroup:
         limited = np.empty(k, bool)
         if self._kin is None:
             self._kin = np.empty((k, 10))
+        elif isinstance(self._kin, tuple):  # the NumPy load's ten arrays
+            self._kin = np.stack(self._kin, axis=1)
         keep = self._kept is not None and mode != 1
         val, der = self._rows if keep else (np.empty(3 * k), np.empty((3 * k, 4)))
         args = (mode, xfact, np.ascontiguousarray(x_ext, float), nodes, par,

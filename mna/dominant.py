@@ -752,18 +752,29 @@ class DominantJacobian:
         pin = self._pin
         if pin is not None:
             full, (y_p, rhs) = rhs, pin.rhs(rhs)
+        out = np.empty(self.system.n)
         k = self._jit
-        if k is not None:  # c and |c| in one compiled pass
-            c, ac = np.empty(len(self.perm)), np.empty(len(self.perm))
-            ok = k.scaled_rhs(rhs, self.perm, self.inv_d, c, ac)
+        if k is not None:
+            it = self._solve_compiled(k, rhs, scale, budget, out)
         else:
             c = np.take(rhs, self.perm)
             c *= self.inv_d
-        start = self.starts.take()
-        out = np.empty(self.system.n)
-        rows = None
-        if self._reach is not None and budget > 0.0 and (ok if k is not None else finite(c)):
-            rows = self._front_rows(ac if k is not None else np.abs(c), budget)  # else full
+            start = self.starts.take()
+            rows = None
+            if self._reach is not None and budget > 0.0 and finite(c):
+                rows = self._front_rows(np.abs(c), budget)  # else full sweeps
+            it = self._solve_on(c, scale, rows, start, out)
+        if it is None:
+            return None
+        self.starts.keep(it)
+        if pin is not None:
+            pin.finish(full, y_p, self._d_p, out)
+        return out
+
+    def _solve_on(self, c, scale, rows, start, out):
+        """``solve``'s sweeps for the scaled right-hand side ``c``: on the front's ``rows``
+        (``_front_rows``) or, None, every row; the solution into ``out``. Returns the black
+        iterate the next run starts from, or None."""
         if rows is not None:
             it = self._red_black_front(c, scale, rows, out, start)
             if it is not None:  # the next run's start: every black unknown (0 off the set)
@@ -774,12 +785,45 @@ class DominantJacobian:
             it = self._jacobi(c, scale, start)
             if it is not None:
                 out[self.perm] = it
-        if it is None:
+        return it
+
+    def _solve_compiled(self, k, rhs, scale, budget, out):
+        """``solve``'s part after the pinned rows by one compiled call (``rb_solve_rhs``):
+        the scaled right-hand side, the front's first test (``front.Reach.active``'s count)
+        and the whole red-black solve. The front's set, where that count allows one, and a
+        solve the kernel leaves to the NumPy sweeps run as ``_solve_on`` runs them."""
+        m, nr = len(self.perm), self.n_red
+        c, ac = np.empty(m), np.empty(m)
+        start = self.starts.take()
+        test = self._front_test(budget)
+        tau, log_q, limit = (0.0, 0.0, 0.0) if test is None else test
+        br, bb = self._blocks
+        y_old = np.zeros(m - nr) if start is None else start.astype(float)
+        y, red = np.empty(m - nr), np.empty(nr)
+        done, where = k.rb_solve_rhs(rhs, self.perm, self.inv_d, c, ac, test is not None, tau,
+                                     limit, nr, br.offsets, br._data, bb.offsets, bb._data,
+                                     y_old, y, red, scale, self.gamma, EPS, MAX_SWEEPS,
+                                     self._red, self._black, out)
+        if where == -3:  # few enough sources for a set: the front's own test decides
+            act = self._reach.counted(ac, tau, log_q, limit)
+            return self._solve_on(c, scale, None if act is None else self._gathered(act),
+                                  start, out)
+        if where == -2:  # a logarithm Python refuses: the NumPy code raises
+            return self._solve_on(c, scale, None, start, out)
+        self.sweeps += done
+        self.unknown_sweeps += done * m
+        return None if where == -1 else (y_old, y)[where]
+
+    def _front_test(self, budget):
+        """(tau, log_q, the largest set) of ``_front_rows``' test for ``budget``, or None
+        when no set can be proved (no front kept, no budget, tau 0)."""
+        if self._reach is None or not budget > 0.0:
             return None
-        self.starts.keep(it)
-        if pin is not None:
-            pin.finish(full, y_p, self._d_p, out)
-        return out
+        tau, log_q = front.threshold(self.rho, budget)
+        if not tau > 0.0:
+            return None
+        share = front.MAX_SHARE if self.starts.idle() else front.WARM_SHARE
+        return tau, log_q, share * len(self.perm)
 
     def swept_budget(self, tol, abs_x):
         """``front.BUDGET`` (reltol min |x_R| + min atol_R) over the swept unknowns R (every

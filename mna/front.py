@@ -100,6 +100,10 @@ class Reach:
         k = jit.kernels(len(ac))
         if k is not None and k.count_above(ac, tau, limit) > limit:
             return None  # ``active_from``'s first test, without gathering the sources
+        return self.counted(ac, tau, log_q, limit)
+
+    def counted(self, ac, tau, log_q, limit):
+        """``active`` past its count of the sources, given ``threshold``'s (tau, log_q)."""
         big = np.flatnonzero(ac > tau)
         return self.active_from(big, ac[big], tau, log_q, limit)
 

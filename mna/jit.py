@@ -24,7 +24,8 @@ multiply-add, no reassociation), so its results are equal bit for bit:
 * ``rb_solve``: a whole red-black solve (``mna.dominant``) in one call: the relaxation
   sweeps over two blocks stored by diagonals, each row summed in ascending diagonal order
   as SciPy's ``dia_matvec`` sums it, stopped where the Python code's bound stops them, and
-  the solution scattered into system order;
+  the solution scattered into system order; ``rb_solve_rhs``: the same with the scaled
+  right-hand side and the front's count of its sources before it, one call a solve;
 * ``dia_rows``: out = c + A x for one such block (on 5 diagonals row after row, each row's
   products still added in diagonal order);
 * ``front_solve``: the same over the rows of the active set only (``mna.front``), each
@@ -37,7 +38,8 @@ multiply-add, no reassociation), so its results are equal bit for bit:
   ``scaled_rhs`` (the solve's D^-1 F and its magnitudes), ``row_ratios`` and ``refill_rows``
   (a diagonal changed at a few rows), ``charges_currents`` (the trial's charges and
   currents, ``points.FullPoints.trial``), ``lte_differences`` and ``lte_steps`` (the order-1
-  truncation error, ``mna.integration``);
+  truncation error, ``mna.integration``); ``newton_step``: Newton's update x - y with its
+  finiteness and Newton's test in one call;
 * ``fused()``: a latent-rows Newton iteration in two passes over the live rows
   (``jitkernels.live_rows``, ``live_sources``), built from the latent kernels
   (``residual_rows``, ``pwl_rows``, ``f0_rows``); around them ``scaled_rows`` (the active

@@ -742,6 +742,38 @@ def scaled_rhs(rhs, perm, inv_d, c, ac):
 
 
 @njit(cache=True)
+def rb_solve_rhs(rhs, perm, inv_d, c, ac, front, tau, limit, n_red, off_r, data_r, off_b,
+                 data_b, y_old, y, red, scale, gamma, eps, max_sweeps, red_at, black_at, out):
+    """``DominantJacobian.solve`` of a whole array in one call: ``scaled_rhs`` (c, ac), then,
+    with ``front`` and every c finite, the front's first test (``count_above``; status -3,
+    nothing swept, when at most ``limit`` unknowns have |c| > ``tau``: the front's set may
+    take the solve), else ``rb_solve`` on c's red and black parts. Returns ``rb_solve``'s
+    (sweeps done, status), or (0, -3)."""
+    ok = scaled_rhs(rhs, perm, inv_d, c, ac)
+    if front and ok and count_above(ac, tau, limit) <= limit:
+        return 0, -3
+    return rb_solve(c[:n_red], c[n_red:], off_r, data_r, off_b, data_b, y_old, y, red, scale,
+                    gamma, eps, max_sweeps, red_at, black_at, out)
+
+
+@njit(cache=True)
+def newton_step(x, y, x_new, check, abs_old, reltol, atol, quick):
+    """Newton's update x_new = x - y (``mna.newton``) with ``kernels.finite``'s test and,
+    with ``check``, Newton's test (``converged``) in one call: -1 when some x_new is not
+    finite, 1 when ``check`` and the test passes, else 0."""
+    fin = True
+    for i in range(x.shape[0]):
+        v = x[i] - y[i]
+        x_new[i] = v
+        fin &= v - v == 0.0  # False for NaN and +-inf
+    if not fin:
+        return -1
+    if check and converged(x_new, x, abs_old, reltol, atol, quick):
+        return 1
+    return 0
+
+
+@njit(cache=True)
 def row_ratios(d, changed, offsum, pos, n_red, ratio):
     """``DominantJacobian._take_rows``'s exact update, its first half: False (nothing
     written) unless every changed row's |d| exceeds its off-diagonal sum; else each one's

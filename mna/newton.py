@@ -243,14 +243,6 @@ def _residual_kernel(system, jl):
     return jit.kernels(system.n)
 
 
-def _converged(k, tol, x_new, x, abs_x, lo):
-    """``tol.converged(x_new, x, abs_x, lo)``, by the compiled kernel ``k`` when given and
-    ``lo`` (min |x|) is known: the same test in one pass."""
-    if k is None or lo is None:
-        return tol.converged(x_new, x, abs_x, lo)
-    return k.converged(x_new, x, abs_x, tol.reltol, tol.atol, tol.reltol * lo + tol.atol_min)
-
-
 def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
     """Solve F(x) = (G + ag0 C) x + hist + I_nl(x) - b = 0 by Newton from x0.
 
@@ -321,11 +313,21 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
             floor = 0.0 if solver.mode != "dominant" else \
                 TolVec(tol, abs_x, front.BUDGET, lo if tv is None else tv.lo).floor \
                 if bounds else solver.swept_budget(tol, abs_x)
-            x_new = x - solver.solve(F, scale, floor)
-        if not finite(x_new):
+            y = solver.solve(F, scale, floor)
+        lo_x = lo if tv is None else tv.lo
+        if k is not None and not quiet:  # the update, its finiteness and the test in one call
+            x_new = np.empty(system.n)
+            step = k.newton_step(x, y, x_new, it > 1, abs_x, tol.reltol, tol.atol,
+                                 tol.reltol * lo_x + tol.atol_min)
+            passed = step == 1
+        else:
+            if not quiet:
+                x_new = x - y
+            step = 0 if finite(x_new) else -1
+            passed = it > 1 and step == 0 and tol.converged(x_new, x, abs_x, lo_x)
+        if step < 0:
             raise _failure(system, x, int(np.argmax(~np.isfinite(x_new))))
-        if it > 1 and _converged(k, tol, x_new, x, abs_x, lo if tv is None else tv.lo) and \
-                (bounds or system.devices_converged()):
+        if passed and (bounds or system.devices_converged()):
             if floating:
                 # ngspice keeps the iterate its last load was evaluated at (CKTrhsOld):
                 # device states and the output belong to x, not to the final solve's x_new

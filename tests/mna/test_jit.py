@@ -68,8 +68,8 @@ def assert_crossings_close(t, a, b):
     assert (np.abs(ca[hit] - cb[hit]) <= 1e-3 * crossing_tolerance(ca[hit])).all()
 
 
-POINT_KERNELS = ("newton_residual", "within_bound", "diagonal_margin", "converged",
-                 "scaled_rhs", "row_ratios", "refill_rows", "lte_differences", "lte_steps",
+POINT_KERNELS = ("newton_residual", "within_bound", "diagonal_margin", "newton_step",
+                 "rb_solve_rhs", "row_ratios", "refill_rows", "lte_differences", "lte_steps",
                  "charges_currents")
 
 
@@ -195,8 +195,8 @@ imported = "numba" in sys.modules
 kern = jit.kernels() if imported else None
 stats = {{}}
 if kern is not None:
-    for f in (kern.rb_solve, kern.pwl_keep, kern.front_solve, kern.newton_residual,
-              kern.within_bound, kern.converged, kern.scaled_rhs):
+    for f in (kern.rb_solve_rhs, kern.pwl_keep, kern.front_solve, kern.newton_residual,
+              kern.within_bound, kern.newton_step, kern.diagonal_margin):
         s = f.stats
         stats[f.__name__] = [sum(s.cache_hits.values()), sum(s.cache_misses.values())]
 print(json.dumps({{"kernels": kern is not None, "numba": imported,
@@ -414,6 +414,100 @@ def test_point_kernels_give_the_numpy_bits(seed):
     assert (bits(c) == bits(c_ref)).all() and (bits(ac) == bits(np.abs(c_ref))).all()
     rhs[9] = np.inf
     assert not kern.scaled_rhs(rhs, dom.perm, dom.inv_d, c, ac)
+
+
+@needs_numba
+@pytest.mark.parametrize("seed", range(3))
+def test_fused_solve_and_update_give_the_numpy_bits(seed):
+    """The fused kernels of a whole-array Newton iteration against the NumPy code on random
+    states: ``rb_solve_rhs`` (the scaled right-hand side, the front's count and the
+    red-black solve in one call) gives ``DominantJacobian.solve``'s solutions, sweeps and
+    front solves bit for bit, on the front and off it, and the separate kernels' results;
+    ``newton_step`` gives x - y, its finiteness and Newton's test (both outcomes)."""
+    from cnnpath.mna.dominant import EPS, MAX_SWEEPS
+    from cnnpath.mna.newton import Tolerances
+
+    kern = jit.kernels()
+    rng = np.random.default_rng(seed)
+    _, pat, d = diagonal_grid(52, rng)  # above front.MIN_SIZE: the front is kept
+    n = pat.n
+    doms = {}
+    for on in (False, True):
+        dom = doms[on] = DominantJacobian(pat)
+        assert dom.setup(pat.data, d, None, "k", False) is not None
+        dom._jit = kern if on else None
+    assert doms[True]._reach is not None
+    kinds = set()
+    for level in (1e-9, 1e-6, 1e-3):  # |c| about 1e3 |rhs| here
+        # a few sources (the front), many (the full sweeps after the count or its set)
+        for sources, budget in ((3, 1e4), (3, 1e3), (40, 1e4), (40, 0.0), (n, 1e-4), (n, 0.0)):
+            rhs = np.zeros(n)
+            at = rng.choice(n, sources, replace=False)
+            rhs[at] = rng.normal(0.0, level, sources)
+            before = {on: dom.front_solves for on, dom in doms.items()}
+            got = {on: dom.solve(rhs, 1.75, budget * level) for on, dom in doms.items()}
+            assert (bits(got[True]) == bits(got[False])).all()
+            assert doms[True].sweeps == doms[False].sweeps
+            assert doms[True].front_solves == doms[False].front_solves
+            kinds.add(doms[True].front_solves > before[True])
+    assert kinds == {True, False}
+
+    dom = doms[True]  # the kernel against the separate passes it fuses
+    m, nr = len(dom.perm), dom.n_red
+    br, bb = dom._blocks
+    rhs = rng.normal(0.0, 1e-6, n)
+    rhs[:5] = -0.0
+    c_ref, ac_ref = np.empty(m), np.empty(m)
+    assert kern.scaled_rhs(rhs, dom.perm, dom.inv_d, c_ref, ac_ref)
+    tau = float(np.sort(ac_ref)[-30])
+    above = kern.count_above(ac_ref, tau, float(m))
+    for limit, front in ((float(above), True), (above - 1.0, True), (float(m), False)):
+        outs = []
+        for fused in (True, False):
+            c, ac = np.empty(m), np.empty(m)
+            y_old, y, red, out = np.zeros(m - nr), np.empty(m - nr), np.empty(nr), np.empty(n)
+            args = (br.offsets, br._data, bb.offsets, bb._data, y_old, y, red, 1.75,
+                    dom.gamma, EPS, MAX_SWEEPS, dom._red, dom._black, out)
+            if fused:
+                res = kern.rb_solve_rhs(rhs, dom.perm, dom.inv_d, c, ac, front, tau, limit,
+                                        nr, *args)
+                assert (bits(c) == bits(c_ref)).all() and (bits(ac) == bits(ac_ref)).all()
+                if limit >= above and front:
+                    assert res == (0, -3)
+                    break
+            else:
+                res = kern.rb_solve(c_ref[:nr], c_ref[nr:], *args)
+            outs.append((res, bits(out)))
+        if len(outs) == 2:
+            assert outs[0][0] == outs[1][0] and outs[0][0][1] >= 0
+            assert (outs[0][1] == outs[1][1]).all()
+
+    x = rng.uniform(0.0, 1.75, n)  # Newton's update and test
+    x[rng.integers(0, n, 20)] = -0.0
+    abs_x = np.abs(x)
+    lo = float(abs_x.min())
+    tol = Tolerances(type("S", (), {"is_voltage": rng.random(n) < 0.9})())
+    full = tol.tolerance(x, abs_x)
+    quick = tol.reltol * lo + tol.atol_min
+    seen = set()
+    for spread in (0.0, 0.5, 0.999, 1.0, 1.001, 3.0):
+        y = full * spread * rng.choice([-1.0, 1.0], n) * (rng.random(n) < 0.3)
+        y[3] = -full[3] if spread == 1.0 else y[3]  # exactly at the tolerance
+        y[4] = -0.0
+        ref = x - y
+        for check in (False, True):
+            x_new = np.empty(n)
+            got = kern.newton_step(x, y, x_new, check, abs_x, tol.reltol, tol.atol, quick)
+            assert (bits(x_new) == bits(ref)).all()
+            want = int(check and tol.converged(ref, x, abs_x, lo))
+            assert got == want
+            seen.add(got)
+    assert seen == {0, 1}
+    for bad in (np.nan, np.inf, -np.inf):
+        y = np.zeros(n)
+        y[n // 3] = bad
+        assert kern.newton_step(x, y, np.empty(n), True, abs_x, tol.reltol, tol.atol,
+                                quick) == -1
 
 
 @needs_numba

@@ -800,14 +800,15 @@ class DominantJacobian:
         br, bb = self._blocks
         y_old = np.zeros(m - nr) if start is None else start.astype(float)
         y, red = np.empty(m - nr), np.empty(nr)
+        sweeps = (br.offsets, br._data, bb.offsets, bb._data, y_old, y, red, scale, self.gamma,
+                  EPS, MAX_SWEEPS, self._red, self._black, out)  # ``rb_solve``'s arguments
         done, where = k.rb_solve_rhs(rhs, self.perm, self.inv_d, c, ac, test is not None, tau,
-                                     limit, nr, br.offsets, br._data, bb.offsets, bb._data,
-                                     y_old, y, red, scale, self.gamma, EPS, MAX_SWEEPS,
-                                     self._red, self._black, out)
+                                     limit, nr, *sweeps)
         if where == -3:  # few enough sources for a set: the front's own test decides
             act = self._reach.counted(ac, tau, log_q, limit)
-            return self._solve_on(c, scale, None if act is None else self._gathered(act),
-                                  start, out)
+            if act is not None:
+                return self._solve_on(c, scale, self._gathered(act), start, out)
+            done, where = k.rb_solve(c[:nr], c[nr:], *sweeps)  # nothing swept yet
         if where == -2:  # a logarithm Python refuses: the NumPy code raises
             return self._solve_on(c, scale, None, start, out)
         self.sweeps += done

@@ -100,10 +100,15 @@ class Reach:
         k = jit.kernels(len(ac))
         if k is not None and k.count_above(ac, tau, limit) > limit:
             return None  # ``active_from``'s first test, without gathering the sources
-        return self.counted(ac, tau, log_q, limit)
+        big = np.flatnonzero(ac > tau)
+        return self.active_from(big, ac[big], tau, log_q, limit)
 
     def counted(self, ac, tau, log_q, limit):
-        """``active`` past its count of the sources, given ``threshold``'s (tau, log_q)."""
+        """``active`` once at most ``limit`` unknowns are known to have |c| > tau
+        (``threshold``'s tau, log_q): the sources are gathered only when a set is tried."""
+        if self.act is None and self._wait > 0:  # ``active_from``'s next test
+            self._wait -= 1
+            return None
         big = np.flatnonzero(ac > tau)
         return self.active_from(big, ac[big], tau, log_q, limit)
 

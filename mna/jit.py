@@ -53,6 +53,8 @@ numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 import sys
 import time
 
+import numpy as np
+
 from cnnpath.devices import mos_kernels
 from cnnpath.netlist import loadclock
 
@@ -115,6 +117,15 @@ def mos_kernel(loads=0.0, ahead=0.0):
     None; ``loads``: the NumPy loads done since the last call (``mos_kernels.load_size``),
     ``ahead``: those the run will surely still do (``load_kernel``)."""
     return mos_kernels.load_kernel(loads, accel.current().jit, ahead)
+
+
+def same(a, b):
+    """``np.array_equal(a, b)`` of two 1-d float arrays by the compiled ``equal`` (it stops at
+    the first difference) once ``kernels()`` has loaded the kernels; None before (the
+    caller's NumPy test decides)."""
+    if _KERNELS and a.dtype == b.dtype == np.float64 and a.ndim == b.ndim == 1:
+        return _KERNELS.equal(a, b)
+    return None
 
 
 def fused():

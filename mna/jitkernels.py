@@ -77,13 +77,15 @@ def _rows5(c, c2, two, offsets, data, x, out):
 
 @njit(cache=True)
 def max_change(a, b):
-    """max |a - b| (0 when empty; NaN when one is NaN)."""
+    """max |a - b| (0 when empty; NaN when one is NaN). The NaN test is a flag apart from
+    the maximum, so that the compiler vectorises the loop."""
     d = 0.0
+    nan = False
     for i in range(a.shape[0]):
         v = abs(a[i] - b[i])
-        if v > d or v != v:
-            d = v
-    return d
+        nan |= v != v
+        d = v if v > d else d
+    return math.nan if nan else d
 
 
 @njit(cache=True)
@@ -771,6 +773,18 @@ def newton_step(x, y, x_new, check, abs_old, reltol, atol, quick):
     if check and converged(x_new, x, abs_old, reltol, atol, quick):
         return 1
     return 0
+
+
+@njit(cache=True)
+def equal(a, b):
+    """``np.array_equal(a, b)`` of two 1-d arrays (a NaN equals nothing, -0.0 equals 0.0),
+    stopping at the first difference."""
+    if a.shape[0] != b.shape[0]:
+        return False
+    for i in range(a.shape[0]):
+        if a[i] != b[i]:
+            return False
+    return True
 
 
 @njit(cache=True)

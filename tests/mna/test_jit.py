@@ -509,6 +509,18 @@ def test_fused_solve_and_update_give_the_numpy_bits(seed):
         assert kern.newton_step(x, y, np.empty(n), True, abs_x, tol.reltol, tol.atol,
                                 quick) == -1
 
+    a = rng.normal(0.0, 1.0, 50)  # the memos' comparison (``jit.same``): np.array_equal's
+    seen = set()
+    for b in (a.copy(), a[:49], np.where(a > 0, a, -a)):
+        for v in (None, -0.0, np.nan):  # a signed zero against +0.0, a NaN against itself
+            u, w = a.copy(), b.copy()
+            if v is not None:
+                u[7], w[7] = abs(v), v
+            want = bool(np.array_equal(u, w))
+            assert kern.equal(u, w) == jit.same(u, w) == want
+            seen.add(want)
+    assert seen == {True, False}
+
 
 @needs_numba
 def test_compiled_row_update_gives_the_numpy_blocks():

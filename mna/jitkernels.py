@@ -681,13 +681,14 @@ def within_bound(F, offsum, ad, margin, ad_max, floor, ceiling, reltol, abs_x, a
     (|F_i| + r_i max|F| / margin) / |d_i| is within its tolerance (stopping at the first
     that is not)."""
     n = F.shape[0]
-    fmax = total = 0.0
+    fmax = 0.0
+    nan = False  # a flag, not a running sum: the loop then vectorises
     for i in range(n):
         a = abs(F[i])
         fmax = a if a > fmax else fmax
-        total += a
-    if total != total:  # NumPy's maximum is then NaN
-        fmax = total
+        nan |= a != a
+    if nan:  # NumPy's maximum is then NaN
+        fmax = math.nan
     if fmax / margin <= floor:
         return True
     if fmax / ad_max > ceiling:

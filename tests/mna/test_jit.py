@@ -375,6 +375,11 @@ def test_point_kernels_give_the_numpy_bits(seed):
             assert got[True] == got[False]
             seen.add(got[True])
     assert seen == {True, False}
+    rhs = np.full(n, 1e-30)
+    rhs[n // 2] = np.nan  # max |F| is then NaN: no bound holds
+    for on in (False, True):
+        dom._jit = kernels_of[on]
+        assert not dom.within(rhs, d, TolVec(tol, abs_x, 1.0, lo, hi))
     for case in range(3):  # within's diagonal statistics: |d|, min(|d| - r), max |d|
         dd = d * rng.choice([-1.0, 1.0], n)
         dd[:3] = -0.0
@@ -512,10 +517,15 @@ def test_fused_solve_and_update_give_the_numpy_bits(seed):
     a = rng.normal(0.0, 1.0, 50)  # the memos' comparison (``jit.same``): np.array_equal's
     seen = set()
     for b in (a.copy(), a[:49], np.where(a > 0, a, -a)):
-        for v in (None, -0.0, np.nan):  # a signed zero against +0.0, a NaN against itself
+        for case, at in (("same", 0), ("zeros", 7), ("nan", 7), ("nan", 49), ("other", 0),
+                         ("other", 49)):  # at the first, an inner and the last entry
             u, w = a.copy(), b.copy()
-            if v is not None:
-                u[7], w[7] = abs(v), v
+            if at < len(w) and case == "zeros":  # +0.0 against -0.0: equal
+                u[at], w[at] = 0.0, -0.0
+            elif at < len(w) and case == "nan":  # a NaN equals nothing, itself neither
+                u[at] = w[at] = np.nan
+            elif at < len(w) and case == "other":
+                w[at] = u[at] + 2.5
             want = bool(np.array_equal(u, w))
             assert kern.equal(u, w) == jit.same(u, w) == want
             seen.add(want)

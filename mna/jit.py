@@ -123,7 +123,8 @@ def same(a, b):
     """``np.array_equal(a, b)`` of two 1-d float arrays by the compiled ``equal`` (it stops at
     the first difference) once ``kernels()`` has loaded the kernels; None before (the
     caller's NumPy test decides)."""
-    if _KERNELS and a.dtype == b.dtype == np.float64 and a.ndim == b.ndim == 1:
+    if _KERNELS and isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and \
+            a.dtype == b.dtype == np.float64 and a.ndim == b.ndim == 1:
         return _KERNELS.equal(a, b)
     return None
 

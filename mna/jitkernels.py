@@ -777,6 +777,18 @@ def newton_step(x, y, x_new, check, abs_old, reltol, atol, quick):
 
 
 @njit(cache=True)
+def plus_zero(w, out):
+    """out = 0.0 + w (``System.jacobian_nl_diag`` of one group on every row: a zero array
+    plus the group's derivatives, so no -0.0); True when every entry is finite (``finite``)."""
+    fin = True
+    for i in range(w.shape[0]):
+        v = 0.0 + w[i]
+        out[i] = v
+        fin &= v - v == 0.0
+    return fin
+
+
+@njit(cache=True)
 def equal(a, b):
     """``np.array_equal(a, b)`` of two 1-d arrays (a NaN equals nothing, -0.0 equals 0.0),
     stopping at the first difference."""

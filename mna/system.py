@@ -287,6 +287,10 @@ class System:
         # negative output), so no selection is needed
         self._nl_plain = [sn is not None and bool(np.all(sp_)) and not np.any(sn)
                           for _, _, sp_, sn in self._nl]
+        # one group whose entries are the diagonal, row k at position k (a cell array's
+        # law): ``jacobian_nl_diag`` is then +0.0 plus its derivatives
+        self.nl_diag_plain = len(self._nl) == 1 and self._nl_plain[0] and \
+            all(v is None for v in self._nl_diag[0])
         for g in self.igroups:
             g.incidence = _Incidence(self.n, g.pos, g.neg)
         for (g, _, _, _), whole in zip(self._nl, self._nl_whole):
@@ -757,5 +761,14 @@ class NlJacobian:
         return self._diag
 
     def finite(self):
-        """True when every entry is finite (the diagonal holds them all unless nl_offdiag)."""
-        return finite(self.data if self._system.nl_offdiag else self.diag)
+        """True when every entry is finite (the diagonal holds them all unless nl_offdiag).
+        With the kernels loaded and one group on the diagonal (``System.nl_diag_plain``) the
+        diagonal and its test are one compiled pass (``plus_zero``, the same numbers)."""
+        s = self._system
+        if self._diag is None and s.nl_diag_plain:
+            k = jit.fused()
+            der = self._ders[0]
+            if k is not None and der.dtype == np.float64 and der.size == s.n:
+                self._diag = np.empty(s.n)
+                return k.plus_zero(der.reshape(-1), self._diag)
+        return finite(self.data if s.nl_offdiag else self.diag)

@@ -70,7 +70,7 @@ def assert_crossings_close(t, a, b):
 
 POINT_KERNELS = ("newton_residual", "within_bound", "diagonal_margin", "newton_step",
                  "rb_solve_rhs", "row_ratios", "refill_rows", "lte_differences", "lte_steps",
-                 "charges_currents")
+                 "charges_currents", "plus_zero")
 
 
 def spy(monkeypatch, names):
@@ -530,6 +530,37 @@ def test_fused_solve_and_update_give_the_numpy_bits(seed):
             assert kern.equal(u, w) == jit.same(u, w) == want
             seen.add(want)
     assert seen == {True, False}
+
+
+@needs_numba
+def test_compiled_nonlinear_diagonal_gives_the_numpy_bits(monkeypatch):
+    """A cell array's B-source diagonal and its finiteness (``NlJacobian.finite`` by
+    ``plus_zero``): the NumPy code's diagonal bit for bit (-0.0 made +0.0) and its verdict
+    on NaN and infinite derivatives."""
+    from cnnpath.mna import Simulator
+    from cnnpath.mna.kernels import finite
+
+    system = Simulator(cnnpath.compile_map(np.ones((6, 6), dtype=bool), (3, 3),
+                                           tstop=1e-7)).system
+    assert system.nl_diag_plain and not system.nl_offdiag
+    rng = np.random.default_rng(3)
+    _, ders = system.nonlinear(rng.uniform(0.0, 1.75, system.n))
+    kern = jit.kernels()
+    for bad in (None, -0.0, np.nan, np.inf):
+        der = ders[0].copy()
+        if bad is not None:
+            der[5] = bad
+        ref = system.jacobian_nl_diag([der])
+        with monkeypatch.context() as m:
+            m.setattr(jit, "_KERNELS", False)
+            want = system.nl_jacobian([der]).finite()
+        jnl = system.nl_jacobian([der])
+        got = jnl.finite()
+        assert got == want == finite(ref) == (bad is None or bad == 0.0)
+        assert (bits(jnl.diag) == bits(ref)).all()
+        if bad is not None and bad == 0.0:
+            assert bits(jnl.diag)[5] == 0  # +0.0
+    assert jit._KERNELS is kern
 
 
 @needs_numba

@@ -103,6 +103,15 @@ class Reach:
         big = np.flatnonzero(ac > tau)
         return self.active_from(big, ac[big], tau, log_q, limit)
 
+    def counted(self, ac, tau, log_q, limit):
+        """``active`` once at most ``limit`` unknowns are known to have |c| > tau
+        (``threshold``'s tau, log_q): the sources are gathered only when a set is tried."""
+        if self.act is None and self._wait > 0:  # ``active_from``'s next test
+            self._wait -= 1
+            return None
+        big = np.flatnonzero(ac > tau)
+        return self.active_from(big, ac[big], tau, log_q, limit)
+
     def active_from(self, big, ac_big, tau, log_q, limit):
         """``active`` given its sources ``big`` (positions, |c| = ``ac_big`` > tau) and
         ``threshold``'s (tau, log_q): every unknown left out has |c| <= tau."""

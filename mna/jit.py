@@ -24,7 +24,8 @@ multiply-add, no reassociation), so its results are equal bit for bit:
 * ``rb_solve``: a whole red-black solve (``mna.dominant``) in one call: the relaxation
   sweeps over two blocks stored by diagonals, each row summed in ascending diagonal order
   as SciPy's ``dia_matvec`` sums it, stopped where the Python code's bound stops them, and
-  the solution scattered into system order;
+  the solution scattered into system order; ``rb_solve_rhs``: the same with the scaled
+  right-hand side and the front's count of its sources before it, one call a solve;
 * ``dia_rows``: out = c + A x for one such block (on 5 diagonals row after row, each row's
   products still added in diagonal order);
 * ``front_solve``: the same over the rows of the active set only (``mna.front``), each
@@ -37,7 +38,10 @@ multiply-add, no reassociation), so its results are equal bit for bit:
   ``scaled_rhs`` (the solve's D^-1 F and its magnitudes), ``row_ratios`` and ``refill_rows``
   (a diagonal changed at a few rows), ``charges_currents`` (the trial's charges and
   currents, ``points.FullPoints.trial``), ``lte_differences`` and ``lte_steps`` (the order-1
-  truncation error, ``mna.integration``);
+  truncation error, ``mna.integration``); ``newton_step``: Newton's update x - y with its
+  finiteness and Newton's test in one call; ``plus_zero``: a cell array's B-source diagonal
+  with its finiteness (``system.NlJacobian.finite``); ``equal``: the memos' comparison
+  (``same``);
 * ``fused()``: a latent-rows Newton iteration in two passes over the live rows
   (``jitkernels.live_rows``, ``live_sources``), built from the latent kernels
   (``residual_rows``, ``pwl_rows``, ``f0_rows``); around them ``scaled_rows`` (the active
@@ -50,6 +54,8 @@ numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 
 import sys
 import time
+
+import numpy as np
 
 from cnnpath.devices import mos_kernels
 from cnnpath.netlist import loadclock
@@ -113,6 +119,16 @@ def mos_kernel(loads=0.0, ahead=0.0):
     None; ``loads``: the NumPy loads done since the last call (``mos_kernels.load_size``),
     ``ahead``: those the run will surely still do (``load_kernel``)."""
     return mos_kernels.load_kernel(loads, accel.current().jit, ahead)
+
+
+def same(a, b):
+    """``np.array_equal(a, b)`` of two 1-d float arrays by the compiled ``equal`` (it stops at
+    the first difference) once ``kernels()`` has loaded the kernels; None before (the
+    caller's NumPy test decides)."""
+    if _KERNELS and isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and \
+            a.dtype == b.dtype == np.float64 and a.ndim == b.ndim == 1:
+        return _KERNELS.equal(a, b)
+    return None
 
 
 def fused():

@@ -77,13 +77,15 @@ def _rows5(c, c2, two, offsets, data, x, out):
 
 @njit(cache=True)
 def max_change(a, b):
-    """max |a - b| (0 when empty; NaN when one is NaN)."""
+    """max |a - b| (0 when empty; NaN when one is NaN). The NaN test is a flag apart from
+    the maximum, so that the compiler vectorises the loop."""
     d = 0.0
+    nan = False
     for i in range(a.shape[0]):
         v = abs(a[i] - b[i])
-        if v > d or v != v:
-            d = v
-    return d
+        nan |= v != v
+        d = v if v > d else d
+    return math.nan if nan else d
 
 
 @njit(cache=True)
@@ -679,13 +681,14 @@ def within_bound(F, offsum, ad, margin, ad_max, floor, ceiling, reltol, abs_x, a
     (|F_i| + r_i max|F| / margin) / |d_i| is within its tolerance (stopping at the first
     that is not)."""
     n = F.shape[0]
-    fmax = total = 0.0
+    fmax = 0.0
+    nan = False  # a flag, not a running sum: the loop then vectorises
     for i in range(n):
         a = abs(F[i])
         fmax = a if a > fmax else fmax
-        total += a
-    if total != total:  # NumPy's maximum is then NaN
-        fmax = total
+        nan |= a != a
+    if nan:  # NumPy's maximum is then NaN
+        fmax = math.nan
     if fmax / margin <= floor:
         return True
     if fmax / ad_max > ceiling:
@@ -739,6 +742,62 @@ def scaled_rhs(rhs, perm, inv_d, c, ac):
         if not math.isfinite(v):
             ok = False
     return ok
+
+
+@njit(cache=True)
+def rb_solve_rhs(rhs, perm, inv_d, c, ac, front, tau, limit, n_red, off_r, data_r, off_b,
+                 data_b, y_old, y, red, scale, gamma, eps, max_sweeps, red_at, black_at, out):
+    """``DominantJacobian.solve`` of a whole array in one call: ``scaled_rhs`` (c, ac), then,
+    with ``front`` and every c finite, the front's first test (``count_above``; status -3,
+    nothing swept, when at most ``limit`` unknowns have |c| > ``tau``: the front's set may
+    take the solve), else ``rb_solve`` on c's red and black parts. Returns ``rb_solve``'s
+    (sweeps done, status), or (0, -3)."""
+    ok = scaled_rhs(rhs, perm, inv_d, c, ac)
+    if front and ok and count_above(ac, tau, limit) <= limit:
+        return 0, -3
+    return rb_solve(c[:n_red], c[n_red:], off_r, data_r, off_b, data_b, y_old, y, red, scale,
+                    gamma, eps, max_sweeps, red_at, black_at, out)
+
+
+@njit(cache=True)
+def newton_step(x, y, x_new, check, abs_old, reltol, atol, quick):
+    """Newton's update x_new = x - y (``mna.newton``) with ``kernels.finite``'s test and,
+    with ``check``, Newton's test (``converged``) in one call: -1 when some x_new is not
+    finite, 1 when ``check`` and the test passes, else 0."""
+    fin = True
+    for i in range(x.shape[0]):
+        v = x[i] - y[i]
+        x_new[i] = v
+        fin &= v - v == 0.0  # False for NaN and +-inf
+    if not fin:
+        return -1
+    if check and converged(x_new, x, abs_old, reltol, atol, quick):
+        return 1
+    return 0
+
+
+@njit(cache=True)
+def plus_zero(w, out):
+    """out = 0.0 + w (``System.jacobian_nl_diag`` of one group on every row: a zero array
+    plus the group's derivatives, so no -0.0); True when every entry is finite (``finite``)."""
+    fin = True
+    for i in range(w.shape[0]):
+        v = 0.0 + w[i]
+        out[i] = v
+        fin &= v - v == 0.0
+    return fin
+
+
+@njit(cache=True)
+def equal(a, b):
+    """``np.array_equal(a, b)`` of two 1-d arrays (a NaN equals nothing, -0.0 equals 0.0),
+    stopping at the first difference."""
+    if a.shape[0] != b.shape[0]:
+        return False
+    for i in range(a.shape[0]):
+        if a[i] != b[i]:
+            return False
+    return True
 
 
 @njit(cache=True)

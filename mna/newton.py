@@ -193,6 +193,12 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
     return out
 
 
+def _equal(a, b):
+    """``np.array_equal(a, b)``, compiled once the kernels are loaded (``jit.same``)."""
+    same = jit.same(a, b)
+    return bool(np.array_equal(a, b)) if same is None else same
+
+
 class _Memo:
     """One remembered Newton call: its key, entry state, inputs, result, and what it left.
 
@@ -224,7 +230,7 @@ class _Memo:
 
     def matches(self, system, solver, key, entry, inputs):
         if self.key != key or solver.lu_uses != self.exit or not all(
-                a is m or np.array_equal(a, m) for a, m in zip(inputs, self.inputs)):
+                a is m or _equal(a, m) for a, m in zip(inputs, self.inputs)):
             return False
         if system.stateful:
             return system.same_device_entry(entry, self.entry)
@@ -241,14 +247,6 @@ def _residual_kernel(system, jl):
     if not isinstance(jl, DiagonalMatrix):
         return None
     return jit.kernels(system.n)
-
-
-def _converged(k, tol, x_new, x, abs_x, lo):
-    """``tol.converged(x_new, x, abs_x, lo)``, by the compiled kernel ``k`` when given and
-    ``lo`` (min |x|) is known: the same test in one pass."""
-    if k is None or lo is None:
-        return tol.converged(x_new, x, abs_x, lo)
-    return k.converged(x_new, x, abs_x, tol.reltol, tol.atol, tol.reltol * lo + tol.atol_min)
 
 
 def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
@@ -321,11 +319,21 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
             floor = 0.0 if solver.mode != "dominant" else \
                 TolVec(tol, abs_x, front.BUDGET, lo if tv is None else tv.lo).floor \
                 if bounds else solver.swept_budget(tol, abs_x)
-            x_new = x - solver.solve(F, scale, floor)
-        if not finite(x_new):
+            y = solver.solve(F, scale, floor)
+        lo_x = lo if tv is None else tv.lo
+        if k is not None and not quiet:  # the update, its finiteness and the test in one call
+            x_new = np.empty(system.n)
+            step = k.newton_step(x, y, x_new, it > 1, abs_x, tol.reltol, tol.atol,
+                                 tol.reltol * lo_x + tol.atol_min)
+            passed = step == 1
+        else:
+            if not quiet:
+                x_new = x - y
+            step = 0 if finite(x_new) else -1
+            passed = it > 1 and step == 0 and tol.converged(x_new, x, abs_x, lo_x)
+        if step < 0:
             raise _failure(system, x, int(np.argmax(~np.isfinite(x_new))))
-        if it > 1 and _converged(k, tol, x_new, x, abs_x, lo if tv is None else tv.lo) and \
-                (bounds or system.devices_converged()):
+        if passed and (bounds or system.devices_converged()):
             if floating:
                 # ngspice keeps the iterate its last load was evaluated at (CKTrhsOld):
                 # device states and the output belong to x, not to the final solve's x_new

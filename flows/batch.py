@@ -34,6 +34,7 @@ from cnnpath.mna import accel, heap
 from cnnpath.netlist.errors import CnnpathError, SimulationError
 from cnnpath.netlist.stack import stack_circuits, stacked_name
 
+from .controller import dc_rest
 from .solve import one_wave_chip, one_wave_results, one_wave_watch, solve_one_wave
 
 
@@ -259,14 +260,11 @@ def _find_rests(stack, jobs):
         return stack
     if not set(jobs) <= set(stack.jobs):
         stack = stack.holding(jobs)
-    t0 = time.perf_counter()
-    try:
-        x, stats = stack.sim.rest(np.concatenate([j.chip.start_state() for j in stack.jobs]))
-    except SimulationError:
-        x, stats = None, {}
-    wall = (time.perf_counter() - t0) / len(jobs)
+    start = np.concatenate([j.chip.start_state() for j in stack.jobs])
+    x, stats, wall = dc_rest(stack.sim, start)
     for j in jobs:
-        j.rest = j.chip.take_rest(None if x is None else x[j.lo:j.hi].copy(), stats, wall)
+        j.rest = j.chip.take_rest(None if x is None else x[j.lo:j.hi].copy(), stats,
+                                  wall / len(jobs))
     return stack
 
 

@@ -264,6 +264,17 @@ class Rest:
         return bool(np.all(done))
 
 
+def dc_rest(sim, x0):
+    """(x, stats, wall time s) of ``sim.rest(x0)`` (``Simulator.rest``), x None and stats {}
+    when it does not converge: what ``Chip.take_rest`` takes."""
+    t0 = time.perf_counter()
+    try:
+        x, stats = sim.rest(x0)
+    except SimulationError:
+        x, stats = None, {}
+    return x, stats, time.perf_counter() - t0
+
+
 @dataclass
 class Wave:
     """One stimulated wave: the winner (or None), its crossing and detection times (s)."""
@@ -491,12 +502,7 @@ class Chip:
         """The exact armed rest from ``start_state`` on the chip's own system
         (``Simulator.rest``: the DC operating point with the bias on and every stimulus
         off, Newton with relaxation sweeps), or False when it is not found (``take_rest``)."""
-        t0 = time.perf_counter()
-        try:
-            x, stats = self.sim.rest(self.start_state())
-        except SimulationError:
-            x, stats = None, {}
-        return self.take_rest(x, stats, time.perf_counter() - t0)
+        return self.take_rest(*dc_rest(self.sim, self.start_state()))
 
     def take_rest(self, x, stats, wall):
         """``x`` (node voltages) when it is the low-state rest, every cell below its law's

@@ -122,13 +122,13 @@ def mos_kernel(loads=0.0, ahead=0.0):
 
 
 def same(a, b):
-    """``np.array_equal(a, b)`` of two 1-d float arrays by the compiled ``equal`` (it stops at
-    the first difference) once ``kernels()`` has loaded the kernels; None before (the
-    caller's NumPy test decides)."""
+    """``np.array_equal(a, b)`` (the memos' comparison): for two 1-d float arrays by the
+    compiled ``equal`` (it stops at the first difference) once ``kernels()`` has loaded the
+    kernels, else by NumPy."""
     if _KERNELS and isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and \
             a.dtype == b.dtype == np.float64 and a.ndim == b.ndim == 1:
         return _KERNELS.equal(a, b)
-    return None
+    return bool(np.array_equal(a, b))
 
 
 def fused():

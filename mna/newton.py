@@ -193,12 +193,6 @@ def newton(system, solver, tol, x0, ag0, hist, b, max_iter=100, extra_diag=None,
     return out
 
 
-def _equal(a, b):
-    """``np.array_equal(a, b)``, compiled once the kernels are loaded (``jit.same``)."""
-    same = jit.same(a, b)
-    return bool(np.array_equal(a, b)) if same is None else same
-
-
 class _Memo:
     """One remembered Newton call: its key, entry state, inputs, result, and what it left.
 
@@ -230,7 +224,7 @@ class _Memo:
 
     def matches(self, system, solver, key, entry, inputs):
         if self.key != key or solver.lu_uses != self.exit or not all(
-                a is m or _equal(a, m) for a, m in zip(inputs, self.inputs)):
+                a is m or jit.same(a, m) for a, m in zip(inputs, self.inputs)):
             return False
         if system.stateful:
             return system.same_device_entry(entry, self.entry)

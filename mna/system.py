@@ -439,15 +439,10 @@ class System:
         if self.stateful:  # every load counts: no reuse
             return self._evaluate_nonlinear(x_ext)
         last = self._nl_last
-        # the same bits first (the usual repeat, at once; the result was computed from them),
-        # else equal values as np.array_equal sees them (-0.0 equals 0.0); once the kernels
-        # are loaded, the values by one compiled pass (``jit.same``)
-        if last is not None and last[0] is x_ext:
-            same = jit.same(last[1], x_ext)
-            if same is None:
-                same = last[1].tobytes() == x_ext.tobytes() or np.array_equal(last[1], x_ext)
-            if same:
-                return last[2]
+        # equal values as np.array_equal sees them (-0.0 equals 0.0; ``jit.same``: one
+        # compiled pass once the kernels are loaded); a NaN never repeats (it is recomputed)
+        if last is not None and last[0] is x_ext and jit.same(last[1], x_ext):
+            return last[2]
         out = self._evaluate_nonlinear(x_ext)
         self._nl_last = (x_ext, x_ext.copy(), out)
         return out

@@ -24,7 +24,9 @@ deviation 1; the doors' own gate factor multiplies); and, through the compiler
 * ``squeeze=S``: the diagonal gates squeezed past one obstacle's corner (``squeezed``) on at
   ``S`` / R_on,d instead of open;
 * ``doorrun=R``: the door test with ``R`` obstacle cells each way along the wall (2 now);
-* ``diagron=OHM``: the diagonal gates' on-resistance (100k now).
+* ``diagron=OHM``: the diagonal gates' on-resistance (100k now);
+* ``cap=F``: each cell's capacitance divided by 1 + ``F`` per notch (the cells' capacitance
+  factors, a cost map's mechanism; the bias and so the cell's margin untouched).
 
 ``--held FILE`` walks the 8-neighbour instances over the bound of a path_bench.py dump
 (``held``). ``--neighbours`` 8 (or 4) at the default
@@ -164,6 +166,24 @@ def squeeze_gates(free, gain):
 
 
 @contextlib.contextmanager
+def notch_capacitance(free, factor):
+    """Every free cell's capacitance divided by 1 + ``factor`` per notch (the compiler's
+    cells' capacitance factors; a cost map's would multiply)."""
+    from cnnpath.netlist import compile_map
+
+    plain = compile_map.CellArrays.capacitance_factor
+    scale = 1.0 / (1.0 + float(factor) * notches(free))
+
+    def patched(self):
+        return plain.fget(self) * scale
+    compile_map.CellArrays.capacitance_factor = property(patched)
+    try:
+        yield
+    finally:
+        compile_map.CellArrays.capacitance_factor = plain
+
+
+@contextlib.contextmanager
 def door_run(run):
     """The compiler's door test (netlist/doors.py) with ``run`` obstacle cells each way."""
     from cnnpath.netlist import doors
@@ -176,7 +196,7 @@ def door_run(run):
         doors.DOOR_RUN = plain
 
 
-VARIANTS = ("gates", "bias", "squeeze", "doorrun", "diagron", "reach")
+VARIANTS = ("gates", "bias", "squeeze", "doorrun", "diagron", "reach", "cap")
 
 
 def parse_variant(text):
@@ -186,7 +206,7 @@ def parse_variant(text):
     kind, _, value = text.partition("=")
     if kind not in VARIANTS or not value:
         sys.exit(f"unknown variant {text!r} (none, gates=G, bias=B, squeeze=S, doorrun=R, "
-                 "diagron=OHM, reach=G)")
+                 "diagron=OHM, reach=G, cap=F)")
     return (kind, float(parse_value(value)))
 
 
@@ -199,6 +219,9 @@ def wave(free, target, variant, n=8):
             return full_wave(free, target, n, corner_bias=0)
     if kind == "doorrun":
         with door_run(value):
+            return full_wave(free, target, n, corner_bias=0)
+    if kind == "cap":
+        with notch_capacitance(free, value):
             return full_wave(free, target, n, corner_bias=0)
     if kind == "diagron":
         return full_wave(free, target, n, diag_ron=value, corner_bias=0)

@@ -5,9 +5,10 @@ Compiled with ``cache=True``, no fastmath.
 An instance may keep its last results: ``kin`` (k, 10) holds the inputs of its last
 evaluation (the voltages before limiting, the state they are limited against, the threshold
 read, the iterate's voltages); where all ten are the same bits, its row currents and
-derivatives are left as they are in ``val`` and ``der`` (kept arrays, written only for the
-instances evaluated) and its state and flag are copied from the last load's, since a load
-is a function of those inputs and the fixed parameters only."""
+derivatives are left as they are in ``val`` and ``der``, and its state and flag in ``new``
+and ``limited`` (kept arrays, written only for the instances evaluated; the caller fills
+the two with the last load's state and flags), since a load is a function of those inputs
+and the fixed parameters only."""
 
 import math
 
@@ -106,36 +107,40 @@ def _same_bits(a, b):
 
 @njit(cache=True)
 def load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs, s1vds,
-         s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der, kin, keep,
-         pnew, plim):
+         s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der, kin, keep):
     """One load: ``init`` 0 (from the iterate), 1 (junction start) or 2 (prediction with
-    ``xfact``); ``nodes`` (4, k): the d, g, s, b unknowns; ``par`` (9, k): the rows of
+    ``xfact``); ``nodes`` (k, 4): the d, g, s, b unknowns; ``par`` (k, 9): the columns of
     ``mos_kernels.PARAMETERS``; s0*, s1*, s2*: the states (vbs, vgs, vds, von) of the last
     load and the two last accepted points; writes the load's state into ``new`` (4, k),
     ``limited`` (k,), the row currents ``val`` (3k,) and ``der`` (3k, 4).
-    (Two stacked arrays rather than thirteen: each argument costs the call its dispatch.)
+    (Two stacked arrays rather than thirteen: each argument costs the call its dispatch, each
+    array the pass a stream of memory.)
     ``kin`` (k, 10): each instance's inputs at its last evaluation, rewritten for the
     instances evaluated (not by a junction start, which the caller follows with ``keep``
-    False). With ``keep`` True, ``val`` and ``der`` hold the last load's rows, and an
-    instance whose inputs are those bits keeps its rows there and takes its state and flag
-    from the last load's ``pnew``, ``plim``. Returns how many instances did."""
+    False). With ``keep`` True, ``val``, ``der``, ``new`` and ``limited`` hold the last
+    load's rows, state and flags, and an instance whose inputs are those bits keeps them
+    there (an element copy of the state per kept instance costs more than the caller's
+    copy of the whole array). Returns how many instances did."""
     return _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs,
                  s1vds, s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der,
-                 kin, keep, pnew, plim)
+                 kin, keep)
 
 
 @njit(cache=True)
 def load_stamp(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs,
                s1vds, s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der,
-               kin, keep, pnew, plim, pos, neg, f, slots, take, npos, jac):
+               kin, keep, pos, neg, f, slots, take, npos, jac):
     """``load``, then in the same call the rows' residual and their Jacobian data, each in the
-    order of the NumPy code it replaces. ``f`` (n, zeros) += M @ val for the incidence M of the
+    order of the NumPy code it replaces. ``f`` (n,) = M @ val for the incidence M of the
     rows (M[pos_r, r] = 1, M[neg_r, r] = -1, ground -1 left out, 0.0 where pos_r = neg_r): in
-    ascending r, as the column-sorted CSR product adds each row's entries. ``jac`` (nnz,
-    zeros): ``mna.stamp_jit.scatter(jac, slots, der.ravel(), take, npos)``."""
+    ascending r from 0.0, as the column-sorted CSR product adds each row's entries. ``jac``
+    (nnz,): ``mna.stamp_jit.scatter(jac, slots, der.ravel(), take, npos)`` into zeros. Both
+    are set to zeros here (a fresh zero array costs the caller more)."""
     reused = _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs,
                    s1vds, s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der,
-                   kin, keep, pnew, plim)
+                   kin, keep)
+    f[:] = 0.0
+    jac[:] = 0.0
     for r in range(val.shape[0]):
         v = val[r]
         p, q = pos[r], neg[r]
@@ -156,22 +161,18 @@ def load_stamp(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs
 
 @njit(cache=True)
 def _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1vgs, s1vds,
-          s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der, kin, keep,
-          pnew, plim):
+          s1von, s2vbs, s2vgs, s2vds, s2von, vt, gmin, new, limited, val, der, kin, keep):
     """``load``'s work (shared with ``load_stamp``)."""
     reused = 0
-    d, g, s, b = nodes[0], nodes[1], nodes[2], nodes[3]
-    typ, tvto, vcrit, sat_cur, beta = par[0], par[1], par[2], par[3], par[4]
-    lam, gamma, tphi, tvbi = par[5], par[6], par[7], par[8]
-    k = d.shape[0]
+    k = nodes.shape[0]
     for i in range(k):
-        t = typ[i]
-        vsi = x_ext[s[i]]
-        xbs = t * (x_ext[b[i]] - vsi)
-        xgs = t * (x_ext[g[i]] - vsi)
-        xds = t * (x_ext[d[i]] - vsi)
+        t = par[i, 0]
+        vsi = x_ext[nodes[i, 2]]
+        xbs = t * (x_ext[nodes[i, 3]] - vsi)
+        xgs = t * (x_ext[nodes[i, 1]] - vsi)
+        xds = t * (x_ext[nodes[i, 0]] - vsi)
         if init == 1:
-            vbs, vgs, vds, lim = -1.0, t * tvto[i], 0.0, 1.0
+            vbs, vgs, vds, lim = -1.0, t * par[i, 1], 0.0, 1.0
         else:
             if init == 2:
                 ovbs, ovgs, ovds = s1vbs[i], s1vgs[i], s1vds[i]
@@ -187,10 +188,7 @@ def _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1v
                     _same_bits(kin[i, 4], ovgs) and _same_bits(kin[i, 5], ovds) and \
                     _same_bits(kin[i, 6], von) and _same_bits(kin[i, 7], xbs) and \
                     _same_bits(kin[i, 8], xgs) and _same_bits(kin[i, 9], xds):
-                for j in range(4):
-                    new[j, i] = pnew[j, i]
-                limited[i] = plim[i]
-                reused += 1
+                reused += 1  # its rows, state and flag are the last load's, in place
                 continue
             kin[i, 0], kin[i, 1], kin[i, 2], kin[i, 3], kin[i, 4] = vbs, vgs, vds, ovbs, ovgs
             kin[i, 5], kin[i, 6], kin[i, 7], kin[i, 8], kin[i, 9] = ovds, von, xbs, xgs, xds
@@ -204,35 +202,35 @@ def _load(init, xfact, x_ext, nodes, par, s0vbs, s0vgs, s0vds, s0von, s1vbs, s1v
                 vds = -_limvds(-(vgs - vgd_r), -ovds)
                 vgs = vgd_r + vds
             if vds >= 0:
-                vbs, lim = _pnjlim(vbs, ovbs, vt, vcrit[i])
+                vbs, lim = _pnjlim(vbs, ovbs, vt, par[i, 2])
             else:
-                vbd_r, lim = _pnjlim(vbs - vds_in, ovbs - ovds, vt, vcrit[i])
+                vbd_r, lim = _pnjlim(vbs - vds_in, ovbs - ovds, vt, par[i, 2])
                 vbs = vbd_r + vds
         # MosGroup.evaluate
         vbd = vbs - vds
         vgd = vgs - vds
-        cbs, gbs = _junction(vbs, sat_cur[i], vt, gmin)
-        cbd, gbd = _junction(vbd, sat_cur[i], vt, gmin)
+        cbs, gbs = _junction(vbs, par[i, 3], vt, gmin)
+        cbd, gbd = _junction(vbd, par[i, 3], vt, gmin)
         normal = vds >= 0
         mode = 1.0 if normal else -1.0
         cvgs = vgs if normal else vgd
         cvds = vds * mode
         cvbs = vbs if normal else vbd
         # channel()
-        tp = tphi[i]
-        gam = gamma[i]
+        tp = par[i, 7]
+        gam = par[i, 6]
         sphi = np.sqrt(tp)
         if cvbs <= 0:
             sarg = np.sqrt(np.maximum(tp - cvbs, 0.0))
         else:
             sarg = np.maximum(0.0, sphi - cvbs / (sphi + sphi))
         arg = 0.0 if sarg <= 0 else gam / (sarg + sarg)
-        von = tvbi[i] * t + gam * sarg
+        von = par[i, 8] * t + gam * sarg
         vgst = cvgs - von
         cdrain = gm = gds = gmbs = 0.0
         if vgst > 0:
-            bt = beta[i]
-            la = lam[i]
+            bt = par[i, 4]
+            la = par[i, 5]
             betap = bt * (1 + la * cvds)
             if vgst <= cvds:
                 cdrain = betap * vgst * vgst * .5

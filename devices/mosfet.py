@@ -179,6 +179,17 @@ def _same_bits(x, y):
     return x.shape == y.shape and np.array_equal(x.view(np.int64), y.view(np.int64))
 
 
+def pack(group):
+    """(nodes (k, 4): d, g, s, b; parameters (k, 9): ``PARAMETERS``) of the compiled load, a
+    row per instance (two streams of memory rather than thirteen); nodes int32 when they
+    fit."""
+    nodes = np.stack([group.d, group.g, group.s, group.b], axis=1)
+    if nodes.size and nodes.max() < 2 ** 31:
+        nodes = nodes.astype(np.int32)
+    return (np.ascontiguousarray(nodes),
+            np.ascontiguousarray(np.stack([getattr(group, n) for n in PARAMETERS], axis=1)))
+
+
 class MosGroup:
     """All level-1 MOSFETs: per instance ``d, g, s, b`` unknowns (-1 ground) and parameter
     arrays; ``pos``, ``neg``, ``vin`` list the three current rows per instance (channel,
@@ -215,7 +226,7 @@ class MosGroup:
     # load_kernel`` with the engine's switch, handed down by ``use_kernel``); None: the NumPy
     # load only
     kernel_loader = None
-    _packed = None  # (nodes (4, k), parameters (9, k)) of the compiled load, on its first use
+    _packed = None  # (nodes (k, 4), parameters (k, 9)) of the compiled load, on its first use
 
     # (pos, neg, slots, take, npos, n, nnz): the rows' residual and Jacobian data the compiled
     # load forms in the same call (``fuse_stamps``), None: not formed by the load
@@ -460,30 +471,31 @@ class MosGroup:
             else (2, float(init[1]))
         k = self._k
         if self._packed is None:  # the kernel's node and parameter arrays, stacked once
-            self._packed = (np.stack([self.d, self.g, self.s, self.b]),
-                            np.stack([getattr(self, n) for n in PARAMETERS]))
+            self._packed = pack(self)
         nodes, par = self._packed
         s0, s1, s2 = self.state0, self.state1, self.state2
-        new = np.empty((4, k))
-        limited = np.empty(k, bool)
         if self._kin is None:
             self._kin = np.empty((k, 10))
         elif isinstance(self._kin, tuple):  # the NumPy load's ten arrays
             self._kin = np.stack(self._kin, axis=1)
         keep = self._kept is not None and mode != 1
-        val, der = self._rows if keep else (np.empty(3 * k), np.empty((3 * k, 4)))
+        if keep:  # the kept instances' results stay where they are
+            val, der = self._rows
+            new, limited = (a.copy() for a in self._kept)
+        else:
+            val, der = np.empty(3 * k), np.empty((3 * k, 4))
+            new, limited = np.empty((4, k)), np.empty(k, bool)
         args = (mode, xfact, np.ascontiguousarray(x_ext, float), nodes, par,
                 s0["vbs"], s0["vgs"], s0["vds"], s0["von"], s1["vbs"], s1["vgs"], s1["vds"],
                 s1["von"], s2["vbs"], s2["vgs"], s2["vds"], s2["von"], self.vt, self.gmin,
-                new, limited, val, der, self._kin, keep) + \
-            (self._kept if keep else (new, limited))
+                new, limited, val, der, self._kin, keep)
         stamp = None if self._stamps is None else stamp_kernel()
         if stamp is None:
             self._fused = None
             self.reused += kernel(*args)
         else:
             pos, neg, slots, take, npos, n, nnz = self._stamps
-            f, jac = np.zeros(n), np.zeros(nnz)
+            f, jac = np.empty(n), np.empty(nnz)  # zeros in the call
             self.reused += stamp(*args, pos, neg, f, slots, take, npos, jac)
         self._kept = None
         out = self._keep((new, limited, val, der), None if mode == 1 else self._kin)

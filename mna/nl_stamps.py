@@ -25,6 +25,25 @@ def compiled(system):
     return stamp_jit
 
 
+def whole_and_distinct(pairs, once):
+    """(whole, positions, values) when the (positions, values) ``pairs`` of
+    ``System._scatter`` are one whole array (positions None: a group's summed data, which
+    holds no -0.0) and one pair of distinct positions (``once``) with float values, in
+    either order; else None."""
+    if len(pairs) != 2:
+        return None
+    (a, wa), (b, wb) = pairs
+    if a is None and b is not None and once[1]:
+        whole, idx, w = wa, b, wb
+    elif b is None and a is not None and once[0]:
+        whole, idx, w = wb, a, wa
+    else:
+        return None
+    if whole.dtype != np.float64 or w.dtype != np.float64 or whole.ndim != 1:
+        return None
+    return whole, idx, np.ascontiguousarray(w)
+
+
 class GroupStamps:
     """``np.bincount(slots, der.ravel()[take] * sign, minlength=nnz)`` of one group's stamps
     (``slots``, ``take``, ``sign``: as ``System`` builds them), without the entries

@@ -487,9 +487,17 @@ class System:
         start from +0.0), so it never holds -0.0 (x + y is -0.0 only when both are). Where
         the compiled stamping runs (``nl_stamps.compiled``), a pair with distinct positions
         is added at those positions only (``stamp_jit.add_distinct``): the same numbers
-        without the bincount's array of ``size``."""
-        out = np.zeros(size)
+        without the bincount's array of ``size``; and the sum of a whole array and one such
+        pair is one pass (``stamp_jit.whole_plus_distinct``)."""
         k = None if once is None else nl_stamps.compiled(self)
+        if k is not None:
+            pairs = list(pairs)
+            two = nl_stamps.whole_and_distinct(pairs, once)
+            if two is not None:  # a zero array, + the one, + the other: one pass
+                out = np.empty(size)
+                k.whole_plus_distinct(out, *two)
+                return out
+        out = np.zeros(size)
         for (idx, w), distinct in zip(pairs, once or itertools.repeat(False)):
             if idx is None:
                 out += w

@@ -218,6 +218,25 @@ class _Block:
         self.m.data[k] = self.values[k] * np.repeat(neg_inv_d, ip[rows + 1] - ip[rows])
 
 
+def _destinations(off_slots, blocks):
+    """Each off-diagonal slot's position among two blocks' values (``values_flat``; the
+    second block's after the first's) when the blocks hold each slot once, else an empty
+    array (``stamp_jit.take_offdiag_once``)."""
+    if len(blocks) != 2:
+        return np.zeros(0, np.int32)
+    b0, b1 = blocks
+    slots = np.concatenate((b0.slots, b1.slots))
+    where = np.concatenate((b0.pos, b1.pos + b0.values_flat.size))
+    order = np.argsort(slots, kind="stable")
+    ranked = slots[order]
+    at = np.searchsorted(ranked, off_slots)
+    if len(ranked) != len(off_slots) or not np.array_equal(ranked, off_slots[np.argsort(
+            off_slots, kind="stable")]) or np.any(ranked[1:] == ranked[:-1]) or \
+            where.max(initial=0) >= 2 ** 31:
+        return np.zeros(0, np.int32)
+    return where[order[at]].astype(np.int32)
+
+
 class _DiagonalBlock:
     """``_Block`` stored by diagonals: its product reads no column indices, about 1.5x faster
     than CSR on the cell grid, with the same sums bit for bit. Every row has one position per
@@ -456,6 +475,7 @@ class DominantJacobian:
         self._jit = None
         self._off_slots32 = None  # ``_stamp_kernel``'s index arrays: the slots ...
         self._off_rows32 = None   # ... and their rows (kept: a MOS load takes them each time)
+        self._off_dest = None  # ``stamp_jit.take_offdiag_once``'s positions in the blocks
         self._swept = 0  # unknown_sweeps reported to jit.kernels
         self.rho = 1.0  # largest row ratio r_i / |d_i| of the set-up Jacobian
         self._rho_rb = (1.0, 1.0)  # the red and black rows' largest (``_set_rho``)
@@ -594,7 +614,8 @@ class DominantJacobian:
         ok, rho_r, rho_b = k.setup_offdiag(
             data, nl, self._off_slots32, self._off_rows32, self._offsum, self._offsum_perm,
             b0.slots, b0.pos, b0.values_flat, b1.slots, b1.pos, b1.values_flat, d, self.perm,
-            self.n_red, ratio, inv, self.rho_max, *b0.fill_args, *b1.fill_args)
+            self.n_red, ratio, inv, self.rho_max, *b0.fill_args, *b1.fill_args,
+            self._off_dest)
         if self._pin is not None:
             self._pin.take(data, nl)
             self._d_p = d[self._pin.nodes]
@@ -734,6 +755,7 @@ class DominantJacobian:
         if k is not None and self._off_slots32 is None:  # int32 already unless nnz >= 2^31
             self._off_slots32 = self._off_slots.astype(np.int32, copy=False)
             self._off_rows32 = self._off_rows.astype(np.int32, copy=False)
+            self._off_dest = _destinations(self._off_slots, self._blocks)
         return k
 
     def _sweep_count(self, d1, tol):

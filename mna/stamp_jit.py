@@ -36,6 +36,25 @@ def take_offdiag(data, nl, off_slots, off_rows, offsum, s0, p0, v0, s1, p1, v1):
 
 
 @njit(cache=True)
+def take_offdiag_once(data, nl, off_slots, off_rows, offsum, dest, v0, v1):
+    """``take_offdiag`` where the two blocks' entries are the off-diagonal slots, each once:
+    ``dest[j]`` is slot j's position in ``v0``, or ``len(v0)`` + its position in ``v1``.
+    Each entry is read and summed once for its row sum and its block value, the same
+    numbers."""
+    two = nl.shape[0] > 0
+    n0 = v0.shape[0]
+    for j in range(off_slots.shape[0]):
+        k = off_slots[j]
+        v = data[k] + nl[k] if two else data[k]
+        offsum[off_rows[j]] += abs(v)
+        q = dest[j]
+        if q < n0:
+            v0[q] = v
+        else:
+            v1[q - n0] = v
+
+
+@njit(cache=True)
 def diagonal_ratios(d, perm, offsum_perm, n_red, ratio, inv_d):
     """``DominantJacobian.setup``'s full path over the rows in solve order: False when a row
     is not strictly dominant, else True with the largest ratio of the red and of the black
@@ -72,13 +91,17 @@ def fill_diagonals(values, data, offsets, n_rows, n_cols, inv_d):
 @njit(cache=True)
 def setup_offdiag(data, nl, off_slots, off_rows, offsum, offsum_perm, s0, p0, v0, s1, p1, v1,
                   d, perm, n_red, ratio, inv_d, rho_max, off0, rows0, cols0, data0, off1,
-                  rows1, cols1, data1):
+                  rows1, cols1, data1, dest):
     """``DominantJacobian.setup``'s full path for a Jacobian with nonlinear off-diagonal
-    entries in one call: ``take_offdiag``, ``offsum_perm = offsum[perm]``,
+    entries in one call: ``take_offdiag`` (``take_offdiag_once`` with ``dest`` as long as
+    the slots; empty: not known), ``offsum_perm = offsum[perm]``,
     ``diagonal_ratios`` and, when every row is dominant and the red and the black rows'
     largest ratios are at most ``rho_max``, ``fill_diagonals`` of both blocks. Returns
     ``diagonal_ratios``' (ok, rho_r, rho_b)."""
-    take_offdiag(data, nl, off_slots, off_rows, offsum, s0, p0, v0, s1, p1, v1)
+    if dest.shape[0] == off_slots.shape[0]:
+        take_offdiag_once(data, nl, off_slots, off_rows, offsum, dest, v0, v1)
+    else:
+        take_offdiag(data, nl, off_slots, off_rows, offsum, s0, p0, v0, s1, p1, v1)
     for i in range(perm.shape[0]):
         offsum_perm[i] = offsum[perm[i]]
     ok, rho_r, rho_b = diagonal_ratios(d, perm, offsum_perm, n_red, ratio, inv_d)

@@ -325,12 +325,15 @@ MUTANTS = [
       ("tests/devices/test_mos_reuse.py::test_a_moved_input_is_evaluated_again_and_the_rest_kept",),
       "the compiled load's kept transistors find zeros, not the last load's state and flags, "
       "where it leaves them"),
-    M("stamp-whole-plus-distinct-drops-whole", "mna/stamp_jit.py",
-      "        out[idx[j]] = whole[idx[j]] + (0.0 + w[j])\n",
-      "        out[idx[j]] = 0.0 + w[j]\n",
+    M("mos-fused-jacobian-handed-out-twice", "devices/mosfet.py",
+      "        self._fused = f[:3] + (None,)\n", "",
+      ("tests/mna/test_mos_stamps.py::test_a_loads_jacobian_formed_again_is_the_same",),
+      "the compiled load's Jacobian data, to which the cells' entries are added in place, is "
+      "handed out again for the same load: the cells' entries are added twice"),
+    M("jacobian-whole-plus-distinct-drops-pair", "mna/system.py",
+      "                k.add_distinct(whole, idx, w)\n", "",
       ("tests/mna/test_mos_stamps.py::test_scatter_without_structural_zeros_is_the_full_scatter",),
-      "the one-pass sum of the MOS Jacobian data and the cells' diagonal drops the MOS entries "
-      "on the diagonal"),
+      "the MOS Jacobian data summed with the cells' diagonal leaves the cells' entries out"),
     M("dominant-take-once-signed-row-sum", "mna/stamp_jit.py",
       "        offsum[off_rows[j]] += abs(v)\n        q = dest[j]\n",
       "        offsum[off_rows[j]] += v\n        q = dest[j]\n",

@@ -255,9 +255,14 @@ class MosGroup:
         return f[2] if f is not None and f[0] is val else None
 
     def fused_jacobian(self, der):
-        """The Jacobian data the compiled load formed with ``der``, else None."""
+        """The Jacobian data the compiled load formed with ``der``, else None. Handed out
+        once: the caller may add to the array, and a second call gives None (the data is
+        then formed anew from ``der``)."""
         f = self._fused
-        return f[3] if f is not None and f[1] is der else None
+        if f is None or f[1] is not der or f[3] is None:
+            return None
+        self._fused = f[:3] + (None,)
+        return f[3]
 
     def use_kernel(self, loader):
         """Take the compiled load from ``loader(loads)`` when it gives one (the engine's)."""

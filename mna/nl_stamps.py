@@ -27,9 +27,12 @@ def compiled(system):
 
 def whole_and_distinct(pairs, once):
     """(whole, positions, values) when the (positions, values) ``pairs`` of
-    ``System._scatter`` are one whole array (positions None: a group's summed data, which
-    holds no -0.0) and one pair of distinct positions (``once``) with float values, in
-    either order; else None."""
+    ``System._scatter`` are one whole array (positions None: a group's summed data, a new
+    array the caller owns, which holds no -0.0) and one pair of distinct positions
+    (``once``) with float values, in either order; else None. Their sum from a zero array,
+    0.0 + (0.0 + w) + whole or 0.0 + whole + (0.0 + w) at the positions and 0.0 + whole
+    elsewhere, is then ``stamp_jit.add_distinct(whole, positions, values)``: 0.0 + x is x
+    where x is not -0.0, and x + y is y + x."""
     if len(pairs) != 2:
         return None
     (a, wa), (b, wb) = pairs
@@ -39,7 +42,8 @@ def whole_and_distinct(pairs, once):
         whole, idx, w = wb, a, wa
     else:
         return None
-    if whole.dtype != np.float64 or w.dtype != np.float64 or whole.ndim != 1:
+    if whole.dtype != np.float64 or w.dtype != np.float64 or whole.ndim != 1 or \
+            not whole.flags.c_contiguous or not whole.flags.writeable:
         return None
     return whole, idx, np.ascontiguousarray(w)
 
@@ -86,7 +90,8 @@ class GroupStamps:
         return True
 
     def __call__(self, der):
-        """The group's Jacobian data (nnz,) from its derivative array ``der``."""
+        """The group's Jacobian data (nnz,) from its derivative array ``der``: a new array,
+        the caller's (the compiled load's own is handed out once)."""
         fused = getattr(self.group, "fused_jacobian", None)
         data = None if fused is None else fused(der)
         if data is not None:

@@ -119,14 +119,3 @@ def add_distinct(out, idx, w):
     for j in range(idx.shape[0]):
         out[idx[j]] += 0.0 + w[j]
 
-
-@njit(cache=True)
-def whole_plus_distinct(out, whole, idx, w):
-    """out = ``whole`` with out[idx[j]] = whole[idx[j]] + (0.0 + w[j]) for distinct positions
-    ``idx``: a zero array to which ``add_distinct(idx, w)`` and then ``whole`` are added, or
-    the two the other way round, where ``whole`` holds no -0.0 (0.0 + x is then x, and
-    x + y is y + x)."""
-    for j in range(whole.shape[0]):
-        out[j] = whole[j]
-    for j in range(idx.shape[0]):
-        out[idx[j]] = whole[idx[j]] + (0.0 + w[j])

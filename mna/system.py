@@ -487,16 +487,16 @@ class System:
         start from +0.0), so it never holds -0.0 (x + y is -0.0 only when both are). Where
         the compiled stamping runs (``nl_stamps.compiled``), a pair with distinct positions
         is added at those positions only (``stamp_jit.add_distinct``): the same numbers
-        without the bincount's array of ``size``; and the sum of a whole array and one such
-        pair is one pass (``stamp_jit.whole_plus_distinct``)."""
+        without the bincount's array of ``size``; and to a whole array with one such pair
+        the pair is added in place (``nl_stamps.whole_and_distinct``)."""
         k = None if once is None else nl_stamps.compiled(self)
         if k is not None:
             pairs = list(pairs)
             two = nl_stamps.whole_and_distinct(pairs, once)
-            if two is not None:  # a zero array, + the one, + the other: one pass
-                out = np.empty(size)
-                k.whole_plus_distinct(out, *two)
-                return out
+            if two is not None:  # a zero array, + the one, + the other: the other, + the one
+                whole, idx, w = two
+                k.add_distinct(whole, idx, w)
+                return whole
         out = np.zeros(size)
         for (idx, w), distinct in zip(pairs, once or itertools.repeat(False)):
             if idx is None:

@@ -80,6 +80,25 @@ def test_scatter_without_structural_zeros_is_the_full_scatter(make, compiled, mo
         assert same_bits(system.jacobian_nl(ders), full_jacobian(system, ders))
 
 
+@pytest.mark.skipif(not HAVE_NUMBA, reason="numba is not installed")
+def test_a_loads_jacobian_formed_again_is_the_same():
+    """The MOS room's Jacobian data of one compiled load (the load's own stamps, the cells'
+    B-source entries added to them in place) formed twice from the same derivative arrays,
+    and from copies of them (scattered anew): the same bits, in new arrays."""
+    system = array_system()
+    system.mos.use_kernel(lambda loads, ahead=0.0: mos_kernels.load_kernel(loads, True))
+    assert system.mos._stamps is not None  # the load forms its stamps
+    rng = np.random.default_rng(8)
+    for spread in (0.05, 1.0):
+        x_ext = np.append(rng.normal(0.97, spread, system.n), 0.0)
+        _, ders = system._evaluate_nonlinear(x_ext)
+        first, again = system.jacobian_nl(ders), system.jacobian_nl(ders)
+        fresh = system.jacobian_nl([d.copy() for d in ders])
+        assert first is not again
+        assert same_bits(first, again) and same_bits(first, fresh)
+        assert same_bits(first, full_jacobian(system, ders))
+
+
 def test_structural_zeros_are_zero_at_every_load():
     """The entries ``MosGroup.structural_zeros`` marks are exact zeros of the NumPy load, in
     both modes, cut off and on, and those it leaves are not all zero."""

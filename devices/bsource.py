@@ -51,6 +51,18 @@ class BGroup:
         None when it evaluates its template."""
         return self._pwl
 
+    @property
+    def window(self):
+        """The unknowns a PWL group reads as a slice (element k the slice's k-th), or None."""
+        return self._window
+
+    def der_of(self, slope):
+        """The derivative array (m, 1) of a PWL group with these slopes (``eval``'s: the same
+        object while the slopes are the same array)."""
+        if self._der[0] is not slope:
+            self._der = (slope, slope[:, None])
+        return self._der[1]
+
     def use_kernels(self, kernels):
         """Let a shared PWL law use compiled kernels (``PwlEvaluator.kernels``)."""
         if self._pwl is not None and not isinstance(self._pwl, PwlRows):
@@ -85,9 +97,7 @@ class BGroup:
         if self._pwl is not None:
             x = x_ext[self._window] if self._window is not None else x_ext[self.vin[:, 0]]
             val, slope = self._pwl(x)
-            if self._der[0] is not slope:
-                self._der = (slope, slope[:, None])
-            return val, self._der[1]
+            return val, self.der_of(slope)
         self._compile()
         vals = [x_ext[c] for c in self._columns]
         if self._compiled:

@@ -102,15 +102,42 @@ class PwlEvaluator:
             self._jit = self.kernels(size, work=size)
         return self._jit
 
+    @property
+    def tables(self):
+        """(breakpoints, and per segment: slope, intercept, lower and upper end), as the
+        compiled pass reads them."""
+        return self.xs, self.seg_slope, self.seg_icpt, self.seg_lo, self.seg_hi
+
+    def kept(self, x):
+        """The kept segments (slope, intercept, lower end, upper end) when a call at ``x``
+        would be the compiled pass (kernels given already, segments kept at this shape,
+        ``x`` 1-d doubles), else None; with ``moved`` (its slopes when some x left its
+        segment) the same call done elsewhere (``jitkernels.law_residual``)."""
+        last = self._last
+        if not self._jit or last is None or last[0].shape != x.shape or x.ndim != 1 or \
+                x.dtype != np.float64:
+            return None
+        return last
+
+    def moved(self, new_slope):
+        """Take up the slopes of a compiled pass some x of which left its segment (the
+        other kept arrays it updated in place)."""
+        self._last = (new_slope,) + self._last[1:]
+
+    @property
+    def slope(self):
+        """The kept segments' slopes (the last call's derivative array)."""
+        return self._last[0]
+
     def __call__(self, x):
         last = self._last
         if last is None or last[0].shape != x.shape:
             last = self._locate(slice(None), x)
         elif x.ndim == 1 and x.dtype == np.float64 and self._kernels(x.size):
             val, new = np.empty(x.shape), np.empty(x.shape)
-            if self._jit.pwl_keep(x, *last, self.xs, self.seg_slope, self.seg_icpt,
-                                  self.seg_lo, self.seg_hi, val, new):
-                self._last = last = (new,) + last[1:]
+            if self._jit.pwl_keep(x, *last, *self.tables, val, new):
+                self.moved(new)
+                last = self._last
             return val, last[0]
         else:
             moved = np.flatnonzero((x < last[2]) | (x >= last[3]))

@@ -926,3 +926,27 @@ def lte_steps(work, q0, q1, i0, i1, reltol, abstol, chgtol, trtol, delta, factor
         if i == 0 or t < best:
             best, k = t, i
     return best, k
+
+
+# the kernels ``law_residual`` runs, by names of their own (a test may wrap the public ones)
+_pwl_keep, _plus_zero, _newton_residual = pwl_keep, plus_zero, newton_residual
+
+
+@njit(cache=True)
+def law_residual(x, slope, icpt, lo, hi, xs, seg_slope, seg_icpt, seg_lo, seg_hi, val,
+                 new_slope, diag, x_copy, f0, offsets, data, out, abs_x):
+    """A whole-array Newton iteration's B sources and residual in one call, where one PWL
+    law feeds every row from its own unknown (``System.law_residual``): ``pwl_keep`` (val,
+    the slopes), when some x left its segment ``plus_zero`` of the new slopes into ``diag``
+    (the B sources' Jacobian diagonal), x_copy = x (the evaluation's memo), then
+    ``newton_residual`` with val as the B sources' part. Returns (status, min |x|, max |x|):
+    status 0 when no x left its segment (``diag`` untouched), else 1 when every entry of
+    ``diag`` is finite, 2 when one is not."""
+    status = 0
+    if _pwl_keep(x, slope, icpt, lo, hi, xs, seg_slope, seg_icpt, seg_lo, seg_hi, val,
+                 new_slope):
+        status = 1 if _plus_zero(new_slope, diag) else 2
+    for i in range(x.shape[0]):
+        x_copy[i] = x[i]
+    lo_x, hi_x = _newton_residual(f0, val, offsets, data, x, out, abs_x)
+    return status, lo_x, hi_x

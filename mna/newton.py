@@ -271,15 +271,21 @@ def _newton(system, solver, tol, x0, lin, hist, b, max_iter, stats, dc):
         F, abs_x = np.empty(system.n), np.empty(system.n)
     lo = hi = None  # min |x|, max |x| when the compiled residual gave them
     for it in range(1, max_iter + 1):
-        if x_ext is not None:
-            x_ext[:-1] = x
-        fnl, ders = system.nonlinear(x if x_ext is None else x_ext)
-        if k is not None:
-            lo, hi = k.newton_residual(f0, fnl, jl.offsets, jl.data, x, F, abs_x)
+        # the B sources and the residual in one compiled call where it applies
+        fused = None if k is None or x_ext is not None else \
+            system.law_residual(x, k, f0, jl, F, abs_x)
+        if fused is not None:
+            ders, lo, hi = fused
         else:
-            abs_x = np.abs(x)
-            F = f0 + fnl
-            add_matvec(jl, x, F)
+            if x_ext is not None:
+                x_ext[:-1] = x
+            fnl, ders = system.nonlinear(x if x_ext is None else x_ext)
+            if k is not None:
+                lo, hi = k.newton_residual(f0, fnl, jl.offsets, jl.data, x, F, abs_x)
+            else:
+                abs_x = np.abs(x)
+                F = f0 + fnl
+                add_matvec(jl, x, F)
         same = solver.matches(lin_key, ders)
         jnl = None if same else system.nl_jacobian(ders)
         if jnl is not None and not jnl.finite():

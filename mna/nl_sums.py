@@ -18,6 +18,7 @@ order of the additions allows it, these do the same with one pass:
 import numpy as np
 
 from cnnpath.devices.bsource import as_slice
+from cnnpath.devices.pwl import PwlEvaluator
 
 from .kernels import compact_index, unique
 
@@ -71,6 +72,19 @@ class ResidualRows:
         if keep.all():
             return np.asarray(rows, np.intp), None
         return np.asarray(rows[keep], np.intp), np.flatnonzero(keep)
+
+    def one_law(self):
+        """(group, law) when the B sources are one group of one shared PWL law
+        (``PwlEvaluator``) whose element k reads unknown k and feeds row k, for every row in
+        order (a cell array's cells): then f is the law's value itself, else None."""
+        if len(self.plans) != 1:
+            return None
+        g, pos, neg = self.plans[0]
+        every = slice(0, self.n)
+        if neg is not None or pos is None or pos[0] != every or pos[1] is not None or \
+                type(g.pwl) is not PwlEvaluator or g.window != every:
+            return None
+        return g, g.pwl
 
     def __call__(self, x_ext):
         """(f, derivative arrays) as ``System._evaluate_nonlinear`` returns them; the compiled

@@ -241,6 +241,8 @@ class System:
         self._matvec_layout = None  # matvec_form's DiagonalLayout or CSR arrays, on first use
         self._matvec_diag = None  # the layout's positions of the diagonal, on first use
         self._nl_last = None  # (x_ext, its copy, nonlinear(x_ext)) of the last evaluation
+        self._law = None  # ``law_residual``'s (group, law), False: not applicable; on use
+        self._law_diag = None  # (derivative array, its Jacobian diagonal, finite) it formed
         self._no_nonlinear = (_read_only(np.zeros(self.n)), [])  # ``nonlinear``, no device
         self.diag_slots = st.diag_slots
         lin = [_LinearStamps(grp, coef, elem, slots[p], self.diag_slots)
@@ -446,6 +448,49 @@ class System:
         out = self._evaluate_nonlinear(x_ext)
         self._nl_last = (x_ext, x_ext.copy(), out)
         return out
+
+    def law_residual(self, x, k, f0, jl, out, abs_x):
+        """``nonlinear(x)`` and the residual ``k.newton_residual(f0, fnl, jl.offsets, jl.data,
+        x, out, abs_x)`` after it (``mna.newton``) in one compiled call (``jitkernels.
+        law_residual``): the same numbers, law state and evaluation memo. Returns
+        (derivative arrays, min |x|, max |x|), or None, the caller then doing both itself,
+        unless the B sources are one shared PWL law on every row in order
+        (``ResidualRows.one_law``), no device is stateful, ``x`` holds the n unknowns alone
+        as contiguous doubles and the law's compiled pass applies (``PwlEvaluator.kept``).
+        A repeat of the last evaluation takes its result as ``nonlinear`` does."""
+        plan = self._law
+        if plan is None:
+            plan = self._law = (self._nl_rows.one_law() if self._nl_rows is not None and
+                                not self.stateful else None) or False
+        if not plan or x.shape != (self.n,) or not x.flags.c_contiguous:
+            return None
+        g, law = plan
+        last = self._nl_last
+        if last is not None and last[0] is x and jit.same(last[1], x):
+            (fnl, ders) = last[2]
+            lo, hi = k.newton_residual(f0, fnl, jl.offsets, jl.data, x, out, abs_x)
+            return ders, lo, hi
+        kept = law.kept(x)
+        if kept is None:
+            return None
+        n = self.n
+        val, new, diag, x_copy = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        status, lo, hi = k.law_residual(x, *kept, *law.tables, val, new, diag, x_copy, f0,
+                                        jl.offsets, jl.data, out, abs_x)
+        if status:  # new slopes, and the B sources' diagonal of them (``NlJacobian.finite``)
+            law.moved(new)
+            self._law_diag = (g.der_of(new), diag, status == 1)
+        ders = [g.der_of(law.slope)]
+        self._nl_last = (x, x_copy, (val, ders))
+        return ders, lo, hi
+
+    def law_diag(self, der):
+        """(the Jacobian diagonal, whether finite) ``law_residual`` formed with the derivative
+        array ``der`` (the same object), or None: ``plus_zero``'s result for it."""
+        formed = self._law_diag
+        if formed is None or formed[0] is not der:
+            return None
+        return formed[1], formed[2]
 
     def _evaluate_nonlinear(self, x_ext):
         if self._nl_rows is not None:
@@ -761,6 +806,10 @@ class NlJacobian:
         diagonal and its test are one compiled pass (``plus_zero``, the same numbers)."""
         s = self._system
         if self._diag is None and s.nl_diag_plain:
+            formed = s.law_diag(self._ders[0])
+            if formed is not None:
+                self._diag = formed[0]
+                return formed[1]
             k = jit.fused()
             der = self._ders[0]
             if k is not None and der.dtype == np.float64 and der.size == s.n:

@@ -68,9 +68,9 @@ def assert_crossings_close(t, a, b):
     assert (np.abs(ca[hit] - cb[hit]) <= 1e-3 * crossing_tolerance(ca[hit])).all()
 
 
-POINT_KERNELS = ("newton_residual", "within_bound", "diagonal_margin", "newton_step",
-                 "rb_solve_rhs", "row_ratios", "refill_rows", "lte_differences", "lte_steps",
-                 "charges_currents", "plus_zero")
+POINT_KERNELS = ("law_residual", "newton_residual", "within_bound", "diagonal_margin",
+                 "newton_step", "rb_solve_rhs", "row_ratios", "refill_rows", "lte_differences",
+                 "lte_steps", "charges_currents")
 
 
 def spy(monkeypatch, names):
@@ -561,6 +561,94 @@ def test_compiled_nonlinear_diagonal_gives_the_numpy_bits(monkeypatch):
         if bad is not None and bad == 0.0:
             assert bits(jnl.diag)[5] == 0  # +0.0
     assert jit._KERNELS is kern
+
+
+@needs_numba
+def test_fused_law_and_residual_give_the_numpy_bits(monkeypatch):
+    """A whole-array iteration's B sources and residual in one call (``System.law_residual``)
+    against the NumPy law (``System.nonlinear`` without kernels) and residual, state after
+    state: the same F, |x| and its extremes, derivative arrays (the same object while no cell
+    leaves its segment), Jacobian diagonal and its finiteness, and the evaluation's memo (a
+    repeat of the same array takes the remembered result), with signed zeros and a NaN."""
+    from cnnpath.mna import Simulator
+    from cnnpath.mna.kernels import add_matvec
+    from cnnpath.mna.linsolve import LinearSolver
+
+    monkeypatch.setattr(jit, "MIN_SIZE", 0)
+    kern = jit.kernels()
+    calls = spy(monkeypatch, ("law_residual",))
+    circuit = cnnpath.compile_map(np.ones((8, 8), dtype=bool), (4, 4), tstop=1e-7)
+    fused, ref = Simulator(circuit).system, Simulator(circuit).system
+    for g in ref.bgroups:
+        g.use_kernels(None)  # the NumPy law
+    n = fused.n
+    jl = LinearSolver(fused).linear_part(1e-6)[1]
+    rng = np.random.default_rng(5)
+    f0 = rng.normal(0.0, 1e-4, n)
+    x = rng.uniform(0.0, 1.75, n)
+    states = [x, x, x + 1e-9, x + 1e-9]  # the first two set the law's kept segments up
+    moved = rng.uniform(0.0, 1.75, n)
+    moved[:7] = -0.0
+    states += [moved, moved, moved.copy(), moved + 0.3]
+    nan = moved + 0.3
+    nan[9] = np.nan
+    w = moved + 0.45
+
+    def bumped():  # the last array again, changed in place: no repeat
+        w[3] += 0.5
+        return w
+    # a strided array takes the NumPy code, whose new slopes have no diagonal formed yet
+    states += [nan, w, bumped, np.repeat(moved + 0.6, 2)[::2], moved + 0.1]
+    numpy_law = {0, 2, 11}  # the law's first call, the one that hands it the kernels
+    last, new_ders = None, 0
+    for k, x in enumerate(states):
+        x = x() if callable(x) else x
+        F, abs_x = np.empty(n), np.empty(n)
+        got = fused.law_residual(x, kern, f0, jl, F, abs_x)
+        assert (got is None) == (k in numpy_law)
+        if got is None:
+            fnl, ders = fused.nonlinear(x)
+            lo, hi = kern.newton_residual(f0, fnl, jl.offsets, jl.data, x, F, abs_x)
+        else:
+            ders, lo, hi = got
+        fnl_r, ders_r = ref.nonlinear(x)
+        F_r = f0 + fnl_r
+        add_matvec(jl, x, F_r)
+        assert (bits(F) == bits(F_r)).all() and (bits(abs_x) == bits(np.abs(x))).all()
+        if np.isnan(x).any():
+            assert np.isnan(lo) and np.isnan(hi)
+        else:
+            assert (lo, hi) == (np.abs(x).min(), np.abs(x).max())
+        assert len(ders) == 1 and (bits(ders[0]) == bits(ders_r[0])).all()
+        if last is not None:  # a new derivative array exactly where the NumPy law made one
+            assert (ders[0] is last[0][0]) == (ders_r[0] is last[1][0])
+            new_ders += got is not None and ders[0] is not last[0][0]
+        last = ders, ders_r
+        jnl, jnl_r = fused.nl_jacobian(ders), ref.nl_jacobian(ders_r)
+        with monkeypatch.context() as m:
+            m.setattr(jit, "_KERNELS", False)
+            fin_r = jnl_r.finite()
+        assert jnl.finite() == fin_r
+        assert (bits(jnl.diag) == bits(jnl_r.diag)).all()
+    # the law ran compiled at every new array past those (a repeat of the very array is
+    # the memo's), and cells left their segments there
+    assert calls["law_residual"] == 8 and new_ders >= 2
+    # a slope that is not finite (a segment steeper than floating point holds): status 2
+    from cnnpath.devices.pwl import PwlEvaluator
+
+    with np.errstate(all="ignore"):
+        law = PwlEvaluator([0.0, 1e-300, 1.0], [0.0, 1e300, 1e300])
+    x = np.resize([0.5, 0.5e-300, 2.0, -1.0], n)
+    slope, icpt = np.zeros(n), np.zeros(n)
+    lo, hi = np.full(n, 0.4), np.full(n, 0.6)  # the x of 0.5 stay inside their kept segment
+    val, new, diag, x_copy, F, abs_x = (np.empty(n) for _ in range(6))
+    status, _, _ = kern.law_residual(x, slope, icpt, lo, hi, *law.tables, val, new, diag,
+                                     x_copy, f0, jl.offsets, jl.data, F, abs_x)
+    want = law.seg_slope[np.searchsorted(law.xs, x, side="right")]
+    want[x == 0.5] = 0.0
+    assert status == 2 and not np.isfinite(want).all()
+    assert (bits(new) == bits(want)).all() and (bits(diag) == bits(0.0 + want)).all()
+    assert (bits(x_copy) == bits(x)).all()
 
 
 @needs_numba

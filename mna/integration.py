@@ -171,8 +171,9 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
 
 
 def _same(a, b):
-    """Whether arrays ``a`` and ``b`` hold the same values (at once when one object)."""
-    return a is b or np.array_equal(a, b)
+    """Whether arrays ``a`` and ``b`` hold the same values (at once when one object; by
+    ``jit.same``, which stops at the first difference once the kernels are loaded)."""
+    return a is b or jit.same(a, b)
 
 
 class TruncationMemo:

@@ -40,8 +40,10 @@ multiply-add, no reassociation), so its results are equal bit for bit:
   currents, ``points.FullPoints.trial``), ``lte_differences`` and ``lte_steps`` (the order-1
   truncation error, ``mna.integration``); ``newton_step``: Newton's update x - y with its
   finiteness and Newton's test in one call; ``plus_zero``: a cell array's B-source diagonal
-  with its finiteness (``system.NlJacobian.finite``); ``equal``: the memos' comparison
-  (``same``);
+  with its finiteness (``system.NlJacobian.finite``); ``law_residual``: a cell array's B
+  sources (one PWL law on every row, ``pwl_keep``), their diagonal where a cell changed
+  segment (``plus_zero``) and the residual (``newton_residual``) in one call
+  (``System.law_residual``); ``equal``: the memos' comparison (``same``);
 * ``fused()``: a latent-rows Newton iteration in two passes over the live rows
   (``jitkernels.live_rows``, ``live_sources``), built from the latent kernels
   (``residual_rows``, ``pwl_rows``, ``f0_rows``); around them ``scaled_rows`` (the active

@@ -156,7 +156,7 @@ MUTANTS = [
       ("tests/mna/test_front.py", "tests/mna/test_front_bound.py"),
       "the gathered rows' column map keeps the last build's positions"),
     M("latent-busy-kept", "mna/latent.py",
-      "            for caps in marked:\n                busy[caps] = False\n",
+      "            self._mark(marked, False)\n",
       "            pass\n",
       ("tests/mna/test_latent.py::test_kept_capacitor_sets_match_their_masks",),
       "the rest test's marks of busy capacitors stay set for later points"),

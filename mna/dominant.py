@@ -655,8 +655,8 @@ class DominantJacobian:
         """Ratios, 1/d and the blocks' rows for the diagonal ``d`` at ``changed``; gamma and
         rho over every row (``exact``) or as upper bounds from these rows' ratios. False when
         a row is not dominant enough (the rows are then not all taken up)."""
-        if exact and self._jit is not None:  # (red-black blocks by diagonals)
-            return self._take_rows_compiled(d, changed)
+        if self._jit is not None:  # (red-black blocks by diagonals)
+            return self._take_rows_compiled(d, changed, exact)
         dc, off = d[changed], self._offsum[changed]
         ad = np.abs(dc)
         if not (ad > off).all():
@@ -684,12 +684,16 @@ class DominantJacobian:
             self._blocks[0].refill(p, -inv)
         return True
 
-    def _take_rows_compiled(self, d, changed):
-        """``_take_rows(d, changed, exact=True)`` by the compiled kernels (red-black blocks
-        stored by diagonals): the same ratios, maxima, 1/d and block values."""
+    def _take_rows_compiled(self, d, changed, exact=True):
+        """``_take_rows`` by the compiled kernels (red-black blocks stored by diagonals): the
+        same ratios, maxima (or their bounds), 1/d and block values."""
         k = self._jit
-        ok, rho_r, rho_b = k.row_ratios(d, changed, self._offsum, self._pos, self.n_red,
-                                        self._ratio)
+        if exact:
+            ok, rho_r, rho_b = k.row_ratios(d, changed, self._offsum, self._pos, self.n_red,
+                                            self._ratio)
+        else:
+            ok, rho_r, rho_b = k.row_ratios_bound(d, changed, self._offsum, self._pos,
+                                                  self.n_red, self._ratio, *self._rho_rb)
         if not ok or not self._set_rho(rho_r, rho_b):
             return False
         br, bb = self._blocks

@@ -34,6 +34,7 @@ MAX_SHARE = 0.3  # above this share of unknowns active, the full sweeps are chea
 WARM_SHARE = 0.1  # ... and above this one when the full sweeps start warm (hardware mode)
 MARGIN = 3       # cells a new active set reaches beyond the bound, to serve several solves
 BUDGET = 1e-10   # fraction of the smallest Newton tolerance an update may leave out
+SLACK = 1e-9     # the compiled reach test's margin (``Reach._kept``), relative
 
 
 def size_switch(variable, n, min_size):
@@ -120,11 +121,14 @@ class Reach:
         if self.act is None and self._wait > 0:  # no set to keep: ``need`` is not read
             self._wait -= 1
             return None
+        kept = self._kept(big, ac_big, tau, log_q)
+        if kept:
+            return self.act
         if math.isinf(log_q):
             need = np.zeros(big.size)
         else:
             need = np.log(ac_big / tau) / log_q  # D_j = ceil(need) - 1
-        if self.act is not None and bool(np.all(need <= self._field[big] + 1)):
+        if kept is None and self.act is not None and bool(np.all(need <= self._field[big] + 1)):
             return self.act
         if self._wait > 0:  # the last set was too large: the full sweeps for a while
             self._wait -= 1
@@ -136,6 +140,16 @@ class Reach:
         else:
             self._backoff = 0
         return act
+
+    def _kept(self, big, ac_big, tau, log_q):
+        """Whether the kept set still covers the sources ``big`` (``active_from``'s test) as
+        the compiled pass decides it without NumPy's logarithm (``jitkernels.within_reach``);
+        None when it is not asked or leaves it to that test."""
+        k = jit.fused() if self.act is not None and not math.isinf(log_q) else None
+        if k is None:
+            return None
+        got = k.within_reach(big, ac_big, tau, log_q, self._field, SLACK)
+        return None if got < 0 else bool(got)
 
     def _build(self, big, r, limit):
         """The active set of sources ``big`` with reaches ``r`` (a max-plus dilation on the
@@ -259,8 +273,11 @@ class GatheredRows:
         if self._version == blk.version:
             return
         changed = None if self.vals is None else blk.refilled(self._version)
+        k = jit.fused() if changed is not None else None
         if changed is None:
             self.vals = np.take(blk.flat, self._at)
+        elif k is not None:  # the same copies in one compiled pass
+            k.gathered_refresh(self.rows, changed, self._at, blk.flat, self.vals, self._edge)
         else:  # the same values: those of the changed rows read again (rows sorted)
             at = np.searchsorted(self.rows, changed)
             hit = at < len(self.rows)

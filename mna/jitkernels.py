@@ -241,6 +241,38 @@ def gathered_rows(c, cols, vals, x, out):
             out[i] += vk[i] * x[ck[i]]
 
 
+@njit(cache=True, inline="always")
+def _left_of(a, v):
+    """The first position of the sorted ``a`` whose entry is not below ``v``
+    (``np.searchsorted(a, v)``)."""
+    lo, hi = 0, a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a[mid] < v:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def gathered_refresh(rows, changed, at, flat, vals, edge):
+    """``front.GatheredRows.take`` after refills: for each block row of ``changed`` that is
+    one of the sorted ``rows`` (found as ``np.searchsorted`` finds it), its values again
+    (``vals[k, j] = flat[at[k, j]]``), then the entries ``edge`` that read the spare column
+    (flat positions of ``vals`` and ``at``, as their ``reshape(-1)``). Copies only."""
+    m = rows.shape[0]
+    for i in range(changed.shape[0]):
+        c = changed[i]
+        lo = _left_of(rows, c)
+        if lo < m and rows[lo] == c:
+            for k in range(at.shape[0]):
+                vals[k, lo] = flat[at[k, lo]]
+    for i in range(edge.shape[0]):
+        e = edge[i]
+        vals[e // m, e % m] = flat[at[e // m, e % m]]
+
+
 @njit(cache=True)
 def front_solve(c_r, c_b, cols_r, vals_r, cols_b, vals_b, y_old, y, red, scale, gamma, eps,
                 max_sweeps):
@@ -426,13 +458,7 @@ def f0_rows(rows, stamp, point, cap_of, qa, qb, c1, mode, w1, w2, base, wave_row
         h = _history(mode, w1, w2, qa, qb, c1, k) if k >= 0 else 0.0
         b = base[r]
         if nw:
-            lo, hi = 0, nw
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if wave_rows[mid] < r:
-                    lo = mid + 1
-                else:
-                    hi = mid
+            lo = _left_of(wave_rows, r)
             if lo < nw and wave_rows[lo] == r:
                 b = wave_vals[lo]
         f0[r] = h - b
@@ -549,6 +575,36 @@ def trial_charges(parts, mark, cap_a, cap_c, x, ag0, qa, qb, c1, mode, w1, w2, c
 
 
 @njit(cache=True)
+def set_flags(idx, flags, value):
+    """flags[idx] = value (``LatentPoints._settle``'s marks of the capacitors whose history
+    still moves)."""
+    for i in range(idx.shape[0]):
+        flags[idx[i]] = value
+
+
+@njit(cache=True)
+def keep_trial(caps, q0, ccap0, q_row, c_row, c_old, trap, hot, hot_caps):
+    """``LatentPoints.accept``'s trial into the newest rows of the charges (``q_row``) and
+    currents (``c_row``) at ``caps``; with ``trap`` each one's flag ``hot`` (a current now,
+    in ``ccap0``, or at the point before, in ``c_old``), the hot ones to ``hot_caps`` in the
+    order of ``caps``. Returns their count."""
+    for i in range(caps.shape[0]):
+        k = caps[i]
+        q_row[k] = q0[i]
+        c_row[k] = ccap0[i]
+    m = 0
+    if trap:
+        for i in range(caps.shape[0]):
+            k = caps[i]
+            h = ccap0[i] != 0.0 or c_old[k] != 0.0
+            hot[k] = h
+            if h:
+                hot_caps[m] = k
+                m += 1
+    return m
+
+
+@njit(cache=True)
 def charges_currents(c, a, x, ag0, hist, q0, ccap0):
     """``points.FullPoints.trial`` for capacitors from a node to ground: q0 = c x[a] and
     ccap0 = ag0 q0 + hist, each capacitor in one step (``CapacitorGroup.charges`` and the
@@ -572,6 +628,25 @@ def count_above(a, tau, limit):
             if m > limit:
                 break
     return m
+
+
+@njit(cache=True)
+def within_reach(big, ac_big, tau, log_q, field, slack):
+    """``front.Reach.active_from``'s test of the kept set, all(log(|c| / tau) / log_q <=
+    field + 1) over the sources ``big``, decided where NumPy's logarithm cannot decide it
+    otherwise: 1 when every source is below its bound by more than ``slack`` (relative, far
+    above the few units in the last place two logarithms may differ by), 0 when one is above
+    it by more, -1 when one lies within ``slack`` of it (the caller's NumPy test decides)."""
+    unsure = False
+    for i in range(big.shape[0]):
+        v = math.log(ac_big[i] / tau) / log_q
+        f = field[big[i]] + 1.0
+        s = slack * (abs(f) + 1.0)
+        if v > f + s:
+            return 0
+        if not v < f - s:  # (NaN: not sure)
+            unsure = True
+    return -1 if unsure else 1
 
 
 @njit(cache=True)
@@ -820,6 +895,29 @@ def row_ratios(d, changed, offsum, pos, n_red, ratio):
     for i in range(n_red, ratio.shape[0]):
         rho_b = ratio[i] if ratio[i] > rho_b else rho_b
     return True, rho_r, rho_b
+
+
+@njit(cache=True)
+def row_ratios_bound(d, changed, offsum, pos, n_red, ratio, rho_r, rho_b):
+    """``DominantJacobian._take_rows``' update by bounds (``update_rows``): as ``row_ratios``
+    on the changed rows, but the red and black maxima are the given ``rho_r``, ``rho_b``
+    raised by the changed rows' ratios (Python's max(rho, ratios.max(initial=0.0)))."""
+    m = changed.shape[0]
+    for i in range(m):
+        c = changed[i]
+        if not abs(d[c]) > offsum[c]:
+            return False, 0.0, 0.0
+    mr = mb = 0.0
+    for i in range(m):
+        c = changed[i]
+        p = pos[c]
+        r = offsum[c] / abs(d[c])
+        ratio[p] = r
+        if p < n_red:
+            mr = r if r > mr else mr
+        else:
+            mb = r if r > mb else mb
+    return True, mr if mr > rho_r else rho_r, mb if mb > rho_b else rho_b
 
 
 @njit(cache=True)

@@ -668,16 +668,24 @@ class LatentPoints:
         caps, moved_caps, q0, ccap0 = self.trial_caps
         nst = self.nstate
         self.r = (self.r - 1) % nst
-        self.Q[self.r, caps] = q0
         self.rc = 1 - self.rc
         old = self.C[1 - self.rc]
-        self.C[self.rc, caps] = ccap0
-        if self.trap:
-            hot = (ccap0 != 0.0) | (old[caps] != 0.0)
-            self.hot[caps] = hot
-            # every hot capacitor is one of the trial's (``trial`` takes them all), the old
-            # ones last and ascending: a stable sort merges in the new ones
-            self.hot_idx = np.sort(caps[hot], kind="stable")
+        kern = self._kernels()
+        if kern is not None:  # the same rows and flags in one compiled pass
+            hot_caps = np.empty(len(caps) if self.trap else 0, caps.dtype)
+            m = kern.keep_trial(caps, q0, ccap0, self.Q[self.r], self.C[self.rc], old,
+                                self.trap, self.hot, hot_caps)
+            if self.trap:
+                self.hot_idx = np.sort(hot_caps[:m], kind="stable")
+        else:
+            self.Q[self.r, caps] = q0
+            self.C[self.rc, caps] = ccap0
+            if self.trap:
+                hot = (ccap0 != 0.0) | (old[caps] != 0.0)
+                self.hot[caps] = hot
+                # every hot capacitor is one of the trial's (``trial`` takes them all), the
+                # old ones last and ascending: a stable sort merges in the new ones
+                self.hot_idx = np.sort(caps[hot], kind="stable")
         self.window = ([moved_caps] + self.window)[:nst - 1]
         self.last_moved = np.zeros(0, np.int64)
         if self.moved_list:
@@ -697,14 +705,22 @@ class LatentPoints:
         # capacitors whose history still moves: marked in ``_busy`` (False elsewhere, and
         # at its spare last entry, which rows without a capacitor read) for this pass only
         marked = list(self.window) + ([self.hot_idx] if self.trap else [])
-        busy = self._busy
-        for caps in marked:
-            busy[caps] = True
+        self._mark(marked, True)
         try:
-            self._rest(live, busy)
+            self._rest(live, self._busy)
         finally:
-            for caps in marked:
-                busy[caps] = False
+            self._mark(marked, False)
+
+    def _mark(self, marked, value):
+        """``_busy`` at the capacitors of each array of ``marked`` set to ``value`` (by a
+        kernel once they are loaded: the NumPy scatters of three arrays of 4 160 int32
+        indices, as the window of a 256 x 256 solve names, took 91 us against 17 us)."""
+        kern = self._kernels()
+        for caps in marked:
+            if kern is not None:
+                kern.set_flags(caps, self._busy, value)
+            else:
+                self._busy[caps] = value
 
     def _rest(self, live, busy):
         """``_settle``'s test of the live rows, ``busy`` marking the capacitors whose

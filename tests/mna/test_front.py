@@ -254,12 +254,20 @@ def test_gathered_values_taken_again_only_after_a_change(monkeypatch):
     assert not np.array_equal(y3, y1)
 
 
-def test_gathered_values_after_refills_equal_a_fresh_gather(monkeypatch):
+NUMBA = pytest.mark.skipif(importlib.util.find_spec("numba") is None or not jit.enabled(),
+                           reason="numba is not installed or CNNPATH_JIT=0")
+
+
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=NUMBA)])
+def test_gathered_values_after_refills_equal_a_fresh_gather(monkeypatch, compiled):
     """After refills (``update_rows``: a few rows' diagonals, some at the blocks' edges,
     whose spare column they rewrite), the front's kept rows read again equal a fresh gather
     of the blocks bit for bit, signs of zero included: only the rows changed when the blocks
-    still name them (a few refills), every row after more refills than they keep."""
+    still name them (a few refills), every row after more refills than they keep; by the
+    NumPy code and by the compiled refills and refresh (``jitkernels.gathered_refresh``)."""
     monkeypatch.setenv("CNNPATH_FRONT", "1")
+    monkeypatch.setattr(jit, "_KERNELS", None)
+    monkeypatch.setattr(jit, "_KERNELS", jit.kernels() if compiled else False)
     pat, d, dom = set_up_grid(5)
     rhs = np.zeros(pat.n)
     rhs[[61, pat.n - 62]] = 1e-8  # active sets at both ends of the blocks
@@ -283,10 +291,39 @@ def test_gathered_values_after_refills_equal_a_fresh_gather(monkeypatch):
             fresh = np.take(g.blk.flat, g._at)
             assert np.array_equal(g.vals.view(np.int64), fresh.view(np.int64))
     assert dom._rows[3:] == gathered
+    assert (dom._jit is not None) == compiled
 
 
-@pytest.mark.skipif(importlib.util.find_spec("numba") is None or not jit.enabled(),
-                    reason="numba is not installed or CNNPATH_JIT=0")
+@NUMBA
+def test_compiled_kept_set_test_decides_as_numpy(monkeypatch):
+    """The compiled test of a kept set (``jitkernels.within_reach``) decides as NumPy's
+    all(log(|c| / tau) / log_q <= field + 1) wherever it decides, and leaves the sources
+    whose value lies at the bound itself (ties) to that test."""
+    monkeypatch.setattr(jit, "_KERNELS", None)
+    kern = jit.kernels()
+    rng = np.random.default_rng(3)
+    n, tau, log_q = 500, 1e-20, 0.05
+    field = rng.integers(-1, 40, n).astype(np.int64)
+    decided = {0: 0, 1: 0}
+    for trial in range(400):
+        big = rng.choice(n, rng.integers(1, 30), replace=False).astype(np.int64)
+        f = field[big] + 1.0
+        need = f + rng.uniform(-3.0, 0.4 if trial % 2 else 0.0, big.size)
+        ac = tau * np.exp(need * log_q) * (1.0 + 1e-12)
+        ac = np.maximum(ac, np.nextafter(tau, 1.0))  # sources: |c| > tau
+        want = bool(np.all(np.log(ac / tau) / log_q <= f))
+        got = kern.within_reach(big, ac, tau, log_q, field, front.SLACK)
+        assert got in (-1, 0, 1)
+        if got >= 0:
+            assert bool(got) == want
+            decided[got] += 1
+    assert min(decided.values()) > 50
+    big = np.array([7], np.int64)
+    at_bound = tau * np.exp((field[7] + 1.0) * log_q)  # need within rounding of the bound
+    assert kern.within_reach(big, np.array([at_bound]), tau, log_q, field, front.SLACK) == -1
+
+
+@NUMBA
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_compiled_build_same_sets(monkeypatch, seed):
     """The compiled active-set build (``jitkernels.reach_build``) gives the NumPy code's sets,

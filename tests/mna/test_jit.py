@@ -563,18 +563,25 @@ def test_compiled_nonlinear_diagonal_gives_the_numpy_bits(monkeypatch):
     assert jit._KERNELS is kern
 
 
-@needs_numba
-def test_compiled_row_update_gives_the_numpy_blocks():
-    """A diagonal that changed at a few rows (``DominantJacobian.setup``'s partial update):
-    the compiled update gives the NumPy code's ratios, contraction, 1/d, block values and
-    refilled rows bit for bit, and refuses a row that is no longer dominant alike."""
-    rng = np.random.default_rng(5)
+def _numpy_and_compiled_solvers(rng):
+    """(pattern, diagonal, {False: solver on the NumPy code, True: on the kernels}) of a
+    30 x 30 ``diagonal_grid``, both set up."""
     _, pat, d = diagonal_grid(30, rng)
     doms = {}
     for on in (False, True):
         dom = doms[on] = DominantJacobian(pat)
         assert dom.setup(pat.data, d, None, "k", False) is not None
         dom._jit = jit.kernels() if on else None
+    return pat, d, doms
+
+
+@needs_numba
+def test_compiled_row_update_gives_the_numpy_blocks():
+    """A diagonal that changed at a few rows (``DominantJacobian.setup``'s partial update):
+    the compiled update gives the NumPy code's ratios, contraction, 1/d, block values and
+    refilled rows bit for bit, and refuses a row that is no longer dominant alike."""
+    rng = np.random.default_rng(5)
+    pat, d, doms = _numpy_and_compiled_solvers(rng)
     for step in range(4):
         d2 = d.copy()
         rows = rng.choice(pat.n, 60, replace=False)
@@ -595,6 +602,36 @@ def test_compiled_row_update_gives_the_numpy_blocks():
             if step != 3:
                 assert len(ba.refilled(v)) and np.array_equal(ba.refilled(v), bb.refilled(v))
         d = d2 if step != 3 else d
+
+
+@needs_numba
+def test_compiled_bounded_row_update_gives_the_numpy_blocks():
+    """A diagonal that changed at a few rows taken up by bounds (``update_rows``, the latent
+    points' slopes): the compiled update gives the NumPy code's raised maxima, contraction,
+    ratios, 1/d, block values and refilled rows bit for bit, a row whose ratio fell keeping
+    the old maxima, and refuses a row that is no longer dominant alike."""
+    rng = np.random.default_rng(8)
+    pat, d, doms = _numpy_and_compiled_solvers(rng)
+    for step in range(6):
+        rows = np.unique(rng.choice(pat.n, 40, replace=False))
+        d = d.copy()
+        d[rows] *= rng.uniform(0.8, 1.2, len(rows))  # some ratios raised, some lowered
+        if step == 5:
+            d[rows[0]] = 1e-9  # no longer dominant
+        before = [blk.version for blk in doms[False]._blocks]
+        got = {on: dom.update_rows(d, rows) for on, dom in doms.items()}
+        assert got[True] == got[False] == (step != 5)
+        if step == 5:
+            break
+        a, b = doms[False], doms[True]
+        assert (a.gamma, a.rho, a._rho_rb) == (b.gamma, b.rho, b._rho_rb)
+        for u, v in ((a._ratio, b._ratio), (a.inv_d, b.inv_d)):
+            assert (bits(u) == bits(v)).all()
+        for ba, bb, v in zip(a._blocks, b._blocks, before):
+            assert (bits(ba.flat) == bits(bb.flat)).all()
+            assert ba.version == bb.version
+            assert np.array_equal(ba.refilled(v), bb.refilled(v))
+    assert doms[True].rho >= doms[True]._ratio.max()  # the maxima are bounds
 
 
 @needs_numba

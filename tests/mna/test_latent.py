@@ -144,7 +144,8 @@ def _recorded(monkeypatch, net, setting, kernels):
                                                    ("0", 50, 2e-7)])
 def test_fused_iteration_bit_for_bit(monkeypatch, setting, side, tstop):
     """The fused passes of a latent-rows Newton iteration (``jitkernels.live_rows``), the
-    compiled front solve, the latent points' rest test and trial, and the compiled
+    compiled front solve (its kept-set test and refreshed rows), the latent points' rest
+    test, trial and accepted charges, their bounded row updates, and the compiled
     whole-array kernels give the NumPy code's node values at every point bit for bit, with
     the same points, iterations and solves: free waves with latent rows (100 x 100, latent
     most of the run; 40 x 40 until the wave has filled it, switching to the full
@@ -154,15 +155,16 @@ def test_fused_iteration_bit_for_bit(monkeypatch, setting, side, tstop):
     kern = jit.kernels()
     net = cnnpath.compile_map(np.ones((side, side), bool), (side // 2, side // 2), tstop=tstop)
     fused, calls = jit.fused(), []
-    latent_only = ("live_rows", "live_sources", "scaled_rows", "settle_rows", "trial_charges")
-    for name in latent_only + ("front_solve", "reach_build"):  # counted: the compiled passes ran
+    latent_only = ("live_rows", "live_sources", "scaled_rows", "settle_rows", "trial_charges",
+                   "set_flags", "keep_trial", "row_ratios_bound")
+    always = ("front_solve", "reach_build", "within_reach", "gathered_refresh")
+    for name in latent_only + always:  # counted: the compiled passes ran
         monkeypatch.setattr(fused, name, lambda *a, f=getattr(fused, name), name=name:
                             calls.append(name) or f(*a))
     t_ref, x_ref, s_ref = _recorded(monkeypatch, net, setting, None)
     assert not calls
     t_got, x_got, s_got = _recorded(monkeypatch, net, setting, kern)
-    assert set(calls) == (set(latent_only) if setting == "1" else set()) | {"front_solve",
-                                                                           "reach_build"}
+    assert set(calls) == (set(latent_only) if setting == "1" else set()) | set(always)
     assert np.array_equal(t_ref, t_got)
     assert np.array_equal(x_ref, x_got)
     for key in SAME + ("solves", "solves_skipped", "jacobi_sweeps"):

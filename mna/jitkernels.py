@@ -227,10 +227,23 @@ def rb_solve(c_r, c_b, off_r, data_r, off_b, data_b, y_old, y, red, scale, gamma
 def gathered_rows(c, cols, vals, x, out):
     """out[:len(c)] = c + A[rows] x for rows gathered by diagonals (``front.GatheredRows``:
     ``vals[k, i]`` multiplies ``x[cols[k, i]]``), diagonal after diagonal, the same sums as
-    its ``apply``."""
+    its ``apply``. With five diagonals (a grid's red-black blocks) row after row, each row's
+    sum held in a register: the same sums in the same order (13 000 rows: 47 us against 76 us
+    diagonal after diagonal)."""
     m = c.shape[0]
     if cols.shape[0] == 0:
         out[:m] = c
+        return
+    if cols.shape[0] == 5:
+        c0, c1, c2, c3, c4 = cols[0], cols[1], cols[2], cols[3], cols[4]
+        v0, v1, v2, v3, v4 = vals[0], vals[1], vals[2], vals[3], vals[4]
+        for i in range(m):
+            s = c[i] + v0[i] * x[c0[i]]
+            s += v1[i] * x[c1[i]]
+            s += v2[i] * x[c2[i]]
+            s += v3[i] * x[c3[i]]
+            s += v4[i] * x[c4[i]]
+            out[i] = s
         return
     ck, vk = cols[0], vals[0]
     for i in range(m):

@@ -106,16 +106,20 @@ def truncation_step(method, order, qs, ccap0, ccap1, deltas, reltol, abstol, chg
         return np.inf, -1
     tol, work, qtol = parts.scratch(len(ccap0))
     factor = TRAP_COEFF[order - 1] if method == "trap" else GEAR_COEFF[order - 1]
-    k = jit.kernels(len(ccap0)) if order == 1 else None
+    k = jit.kernels(len(ccap0)) if order <= 2 else None
     if k is not None:  # the same arithmetic in two compiled passes
         d0 = deltas[0]
-        hi, lo, q_min = k.lte_differences(qs[0], qs[1], qs[2], d0, deltas[1], work)
+        if order == 1:
+            hi, lo, q_min = k.lte_differences(qs[0], qs[1], qs[2], d0, deltas[1], work)
+        else:
+            hi, lo, q_min = k.lte_differences2(qs[0], qs[1], qs[2], qs[3], d0, deltas[1],
+                                               deltas[2], work)
         if cap is not None and _allows_within(cap, hi, lo, q_min, reltol, abstol, chgtol,
-                                              trtol, d0, factor, 1):
+                                              trtol, d0, factor, order):
             return cap, -1
         d, i = k.lte_steps(work, qs[0], qs[1], ccap0, ccap1, reltol, abstol, chgtol, trtol,
                            d0, factor)
-        return float(d), i
+        return float(d if order == 1 else np.sqrt(d)), i
     if order == 1:  # second divided difference, written out
         d0, d1 = deltas[0], deltas[1]
         np.subtract(parts.slope(qs[0], qs[1], d0), parts.slope(qs[1], qs[2], d1), out=work)

@@ -981,6 +981,32 @@ def lte_differences(q0, q1, q2, d0, d1, work):
         v = (q0[i] - q1[i]) / d0 - (q1[i] - q2[i]) / d1
         v /= s
         work[i] = v
+    return _extremes(work, q0)
+
+
+@njit(cache=True)
+def lte_differences2(q0, q1, q2, q3, d0, d1, d2, work):
+    """The same at order 2, the third divided differences as ``truncation_step`` writes them
+    out: (((q0 - q1) / d0 - (q1 - q2) / d1) / (d1 + d0) - ((q1 - q2) / d1 - (q2 - q3) / d2)
+    / (d2 + d1)) / ((d2 + d1) + d0)."""
+    s10, s21 = d1 + d0, d2 + d1
+    s = s21 + d0
+    for i in range(work.shape[0]):
+        a = (q0[i] - q1[i]) / d0
+        b = (q1[i] - q2[i]) / d1
+        c = (q2[i] - q3[i]) / d2
+        u = (b - c) / s21
+        v = (a - b) / s10 - u
+        v /= s
+        work[i] = v
+    return _extremes(work, q0)
+
+
+@njit(cache=True, inline="always")
+def _extremes(work, q0):
+    """(max, min of ``work``, min |q0|), each NaN when an entry it reads is (NumPy's
+    reductions)."""
+    n = work.shape[0]
     hi = lo = qmin = 0.0
     nan_w = nan_q = False
     for i in range(n):

@@ -635,8 +635,9 @@ def test_compiled_bounded_row_update_gives_the_numpy_blocks():
 
 
 @needs_numba
-def test_compiled_truncation_step_gives_the_numpy_step(monkeypatch):
-    """``integration.truncation_step`` at order 1 by the kernels: the same step and
+@pytest.mark.parametrize("order", [1, 2])
+def test_compiled_truncation_step_gives_the_numpy_step(monkeypatch, order):
+    """``integration.truncation_step`` at orders 1 and 2 by the kernels: the same step and
     capacitor as the NumPy code on random charges (ties, a NaN), with and without the cap
     whose bound may decide without the per-capacitor quotients (both outcomes met)."""
     from cnnpath.mna.integration import truncation_step
@@ -651,18 +652,19 @@ def test_compiled_truncation_step_gives_the_numpy_step(monkeypatch):
     for case in range(40):
         q1 = rng.uniform(0, 2e-14, n)
         qs = [q1 + rng.normal(0, 10.0 ** -rng.uniform(15, 21), n), q1,
+              q1 - rng.normal(0, 10.0 ** -rng.uniform(15, 21), n),
               q1 - rng.normal(0, 10.0 ** -rng.uniform(15, 21), n)]
         if case % 10 == 9:
             qs[0][rng.integers(0, n)] = np.nan
         if case % 10 == 8:
-            qs[0][:] = qs[1] = qs[2] = q1  # every difference 0: the first capacitor
+            qs[0][:] = qs[1] = qs[2] = qs[3] = q1  # every difference 0: the first capacitor
         i0, i1 = rng.normal(0, 1e-6, n), rng.normal(0, 1e-6, n)
-        deltas = [1e-9 * rng.uniform(0.2, 2), 1e-9 * rng.uniform(0.2, 2)]
+        deltas = list(1e-9 * rng.uniform(0.2, 2, 3))
         for cap in (None, 1e-12, 1e-9, 1e-6):
             got = {}
             for on in (False, True):
                 monkeypatch.setattr(jit, "_KERNELS", kern if on else False)
-                got[on] = truncation_step("gear", 1, qs, i0, i1, deltas, *tols, cap=cap)
+                got[on] = truncation_step("gear", order, qs, i0, i1, deltas, *tols, cap=cap)
             a, b = got[False], got[True]
             assert a[1] == b[1] and bits([a[0]]) == bits([b[0]])
             if cap is not None:

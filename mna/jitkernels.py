@@ -227,10 +227,23 @@ def rb_solve(c_r, c_b, off_r, data_r, off_b, data_b, y_old, y, red, scale, gamma
 def gathered_rows(c, cols, vals, x, out):
     """out[:len(c)] = c + A[rows] x for rows gathered by diagonals (``front.GatheredRows``:
     ``vals[k, i]`` multiplies ``x[cols[k, i]]``), diagonal after diagonal, the same sums as
-    its ``apply``."""
+    its ``apply``. With five diagonals (a grid's red-black blocks) row after row, each row's
+    sum held in a register: the same sums in the same order (13 000 rows: 47 us against 76 us
+    diagonal after diagonal)."""
     m = c.shape[0]
     if cols.shape[0] == 0:
         out[:m] = c
+        return
+    if cols.shape[0] == 5:
+        c0, c1, c2, c3, c4 = cols[0], cols[1], cols[2], cols[3], cols[4]
+        v0, v1, v2, v3, v4 = vals[0], vals[1], vals[2], vals[3], vals[4]
+        for i in range(m):
+            s = c[i] + v0[i] * x[c0[i]]
+            s += v1[i] * x[c1[i]]
+            s += v2[i] * x[c2[i]]
+            s += v3[i] * x[c3[i]]
+            s += v4[i] * x[c4[i]]
+            out[i] = s
         return
     ck, vk = cols[0], vals[0]
     for i in range(m):
@@ -239,6 +252,38 @@ def gathered_rows(c, cols, vals, x, out):
         ck, vk = cols[k], vals[k]
         for i in range(m):
             out[i] += vk[i] * x[ck[i]]
+
+
+@njit(cache=True, inline="always")
+def _left_of(a, v):
+    """The first position of the sorted ``a`` whose entry is not below ``v``
+    (``np.searchsorted(a, v)``)."""
+    lo, hi = 0, a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a[mid] < v:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def gathered_refresh(rows, changed, at, flat, vals, edge):
+    """``front.GatheredRows.take`` after refills: for each block row of ``changed`` that is
+    one of the sorted ``rows`` (found as ``np.searchsorted`` finds it), its values again
+    (``vals[k, j] = flat[at[k, j]]``), then the entries ``edge`` that read the spare column
+    (flat positions of ``vals`` and ``at``, as their ``reshape(-1)``). Copies only."""
+    m = rows.shape[0]
+    for i in range(changed.shape[0]):
+        c = changed[i]
+        lo = _left_of(rows, c)
+        if lo < m and rows[lo] == c:
+            for k in range(at.shape[0]):
+                vals[k, lo] = flat[at[k, lo]]
+    for i in range(edge.shape[0]):
+        e = edge[i]
+        vals[e // m, e % m] = flat[at[e // m, e % m]]
 
 
 @njit(cache=True)
@@ -426,13 +471,7 @@ def f0_rows(rows, stamp, point, cap_of, qa, qb, c1, mode, w1, w2, base, wave_row
         h = _history(mode, w1, w2, qa, qb, c1, k) if k >= 0 else 0.0
         b = base[r]
         if nw:
-            lo, hi = 0, nw
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if wave_rows[mid] < r:
-                    lo = mid + 1
-                else:
-                    hi = mid
+            lo = _left_of(wave_rows, r)
             if lo < nw and wave_rows[lo] == r:
                 b = wave_vals[lo]
         f0[r] = h - b
@@ -549,6 +588,36 @@ def trial_charges(parts, mark, cap_a, cap_c, x, ag0, qa, qb, c1, mode, w1, w2, c
 
 
 @njit(cache=True)
+def set_flags(idx, flags, value):
+    """flags[idx] = value (``LatentPoints._settle``'s marks of the capacitors whose history
+    still moves)."""
+    for i in range(idx.shape[0]):
+        flags[idx[i]] = value
+
+
+@njit(cache=True)
+def keep_trial(caps, q0, ccap0, q_row, c_row, c_old, trap, hot, hot_caps):
+    """``LatentPoints.accept``'s trial into the newest rows of the charges (``q_row``) and
+    currents (``c_row``) at ``caps``; with ``trap`` each one's flag ``hot`` (a current now,
+    in ``ccap0``, or at the point before, in ``c_old``), the hot ones to ``hot_caps`` in the
+    order of ``caps``. Returns their count."""
+    for i in range(caps.shape[0]):
+        k = caps[i]
+        q_row[k] = q0[i]
+        c_row[k] = ccap0[i]
+    m = 0
+    if trap:
+        for i in range(caps.shape[0]):
+            k = caps[i]
+            h = ccap0[i] != 0.0 or c_old[k] != 0.0
+            hot[k] = h
+            if h:
+                hot_caps[m] = k
+                m += 1
+    return m
+
+
+@njit(cache=True)
 def charges_currents(c, a, x, ag0, hist, q0, ccap0):
     """``points.FullPoints.trial`` for capacitors from a node to ground: q0 = c x[a] and
     ccap0 = ag0 q0 + hist, each capacitor in one step (``CapacitorGroup.charges`` and the
@@ -572,6 +641,25 @@ def count_above(a, tau, limit):
             if m > limit:
                 break
     return m
+
+
+@njit(cache=True)
+def within_reach(big, ac_big, tau, log_q, field, slack):
+    """``front.Reach.active_from``'s test of the kept set, all(log(|c| / tau) / log_q <=
+    field + 1) over the sources ``big``, decided where NumPy's logarithm cannot decide it
+    otherwise: 1 when every source is below its bound by more than ``slack`` (relative, far
+    above the few units in the last place two logarithms may differ by), 0 when one is above
+    it by more, -1 when one lies within ``slack`` of it (the caller's NumPy test decides)."""
+    unsure = False
+    for i in range(big.shape[0]):
+        v = math.log(ac_big[i] / tau) / log_q
+        f = field[big[i]] + 1.0
+        s = slack * (abs(f) + 1.0)
+        if v > f + s:
+            return 0
+        if not v < f - s:  # (NaN: not sure)
+            unsure = True
+    return -1 if unsure else 1
 
 
 @njit(cache=True)
@@ -823,6 +911,29 @@ def row_ratios(d, changed, offsum, pos, n_red, ratio):
 
 
 @njit(cache=True)
+def row_ratios_bound(d, changed, offsum, pos, n_red, ratio, rho_r, rho_b):
+    """``DominantJacobian._take_rows``' update by bounds (``update_rows``): as ``row_ratios``
+    on the changed rows, but the red and black maxima are the given ``rho_r``, ``rho_b``
+    raised by the changed rows' ratios (Python's max(rho, ratios.max(initial=0.0)))."""
+    m = changed.shape[0]
+    for i in range(m):
+        c = changed[i]
+        if not abs(d[c]) > offsum[c]:
+            return False, 0.0, 0.0
+    mr = mb = 0.0
+    for i in range(m):
+        c = changed[i]
+        p = pos[c]
+        r = offsum[c] / abs(d[c])
+        ratio[p] = r
+        if p < n_red:
+            mr = r if r > mr else mr
+        else:
+            mb = r if r > mb else mb
+    return True, mr if mr > rho_r else rho_r, mb if mb > rho_b else rho_b
+
+
+@njit(cache=True)
 def refill_rows(d, changed, pos, n_red, inv_d, off_r, ncol_r, values_r, flat_r, off_b, ncol_b,
                 values_b, flat_b, red_rows, black_rows):
     """Its second half: 1/d of the changed rows into ``inv_d`` and their positions of the two
@@ -870,6 +981,32 @@ def lte_differences(q0, q1, q2, d0, d1, work):
         v = (q0[i] - q1[i]) / d0 - (q1[i] - q2[i]) / d1
         v /= s
         work[i] = v
+    return _extremes(work, q0)
+
+
+@njit(cache=True)
+def lte_differences2(q0, q1, q2, q3, d0, d1, d2, work):
+    """The same at order 2, the third divided differences as ``truncation_step`` writes them
+    out: (((q0 - q1) / d0 - (q1 - q2) / d1) / (d1 + d0) - ((q1 - q2) / d1 - (q2 - q3) / d2)
+    / (d2 + d1)) / ((d2 + d1) + d0)."""
+    s10, s21 = d1 + d0, d2 + d1
+    s = s21 + d0
+    for i in range(work.shape[0]):
+        a = (q0[i] - q1[i]) / d0
+        b = (q1[i] - q2[i]) / d1
+        c = (q2[i] - q3[i]) / d2
+        u = (b - c) / s21
+        v = (a - b) / s10 - u
+        v /= s
+        work[i] = v
+    return _extremes(work, q0)
+
+
+@njit(cache=True, inline="always")
+def _extremes(work, q0):
+    """(max, min of ``work``, min |q0|), each NaN when an entry it reads is (NumPy's
+    reductions)."""
+    n = work.shape[0]
     hi = lo = qmin = 0.0
     nan_w = nan_q = False
     for i in range(n):

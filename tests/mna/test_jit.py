@@ -651,18 +651,25 @@ def test_fused_law_and_residual_give_the_numpy_bits(monkeypatch):
     assert (bits(x_copy) == bits(x)).all()
 
 
-@needs_numba
-def test_compiled_row_update_gives_the_numpy_blocks():
-    """A diagonal that changed at a few rows (``DominantJacobian.setup``'s partial update):
-    the compiled update gives the NumPy code's ratios, contraction, 1/d, block values and
-    refilled rows bit for bit, and refuses a row that is no longer dominant alike."""
-    rng = np.random.default_rng(5)
+def _numpy_and_compiled_solvers(rng):
+    """(pattern, diagonal, {False: solver on the NumPy code, True: on the kernels}) of a
+    30 x 30 ``diagonal_grid``, both set up."""
     _, pat, d = diagonal_grid(30, rng)
     doms = {}
     for on in (False, True):
         dom = doms[on] = DominantJacobian(pat)
         assert dom.setup(pat.data, d, None, "k", False) is not None
         dom._jit = jit.kernels() if on else None
+    return pat, d, doms
+
+
+@needs_numba
+def test_compiled_row_update_gives_the_numpy_blocks():
+    """A diagonal that changed at a few rows (``DominantJacobian.setup``'s partial update):
+    the compiled update gives the NumPy code's ratios, contraction, 1/d, block values and
+    refilled rows bit for bit, and refuses a row that is no longer dominant alike."""
+    rng = np.random.default_rng(5)
+    pat, d, doms = _numpy_and_compiled_solvers(rng)
     for step in range(4):
         d2 = d.copy()
         rows = rng.choice(pat.n, 60, replace=False)
@@ -686,8 +693,39 @@ def test_compiled_row_update_gives_the_numpy_blocks():
 
 
 @needs_numba
-def test_compiled_truncation_step_gives_the_numpy_step(monkeypatch):
-    """``integration.truncation_step`` at order 1 by the kernels: the same step and
+def test_compiled_bounded_row_update_gives_the_numpy_blocks():
+    """A diagonal that changed at a few rows taken up by bounds (``update_rows``, the latent
+    points' slopes): the compiled update gives the NumPy code's raised maxima, contraction,
+    ratios, 1/d, block values and refilled rows bit for bit, a row whose ratio fell keeping
+    the old maxima, and refuses a row that is no longer dominant alike."""
+    rng = np.random.default_rng(8)
+    pat, d, doms = _numpy_and_compiled_solvers(rng)
+    for step in range(6):
+        rows = np.unique(rng.choice(pat.n, 40, replace=False))
+        d = d.copy()
+        d[rows] *= rng.uniform(0.8, 1.2, len(rows))  # some ratios raised, some lowered
+        if step == 5:
+            d[rows[0]] = 1e-9  # no longer dominant
+        before = [blk.version for blk in doms[False]._blocks]
+        got = {on: dom.update_rows(d, rows) for on, dom in doms.items()}
+        assert got[True] == got[False] == (step != 5)
+        if step == 5:
+            break
+        a, b = doms[False], doms[True]
+        assert (a.gamma, a.rho, a._rho_rb) == (b.gamma, b.rho, b._rho_rb)
+        for u, v in ((a._ratio, b._ratio), (a.inv_d, b.inv_d)):
+            assert (bits(u) == bits(v)).all()
+        for ba, bb, v in zip(a._blocks, b._blocks, before):
+            assert (bits(ba.flat) == bits(bb.flat)).all()
+            assert ba.version == bb.version
+            assert np.array_equal(ba.refilled(v), bb.refilled(v))
+    assert doms[True].rho >= doms[True]._ratio.max()  # the maxima are bounds
+
+
+@needs_numba
+@pytest.mark.parametrize("order", [1, 2])
+def test_compiled_truncation_step_gives_the_numpy_step(monkeypatch, order):
+    """``integration.truncation_step`` at orders 1 and 2 by the kernels: the same step and
     capacitor as the NumPy code on random charges (ties, a NaN), with and without the cap
     whose bound may decide without the per-capacitor quotients (both outcomes met)."""
     from cnnpath.mna.integration import truncation_step
@@ -702,18 +740,19 @@ def test_compiled_truncation_step_gives_the_numpy_step(monkeypatch):
     for case in range(40):
         q1 = rng.uniform(0, 2e-14, n)
         qs = [q1 + rng.normal(0, 10.0 ** -rng.uniform(15, 21), n), q1,
+              q1 - rng.normal(0, 10.0 ** -rng.uniform(15, 21), n),
               q1 - rng.normal(0, 10.0 ** -rng.uniform(15, 21), n)]
         if case % 10 == 9:
             qs[0][rng.integers(0, n)] = np.nan
         if case % 10 == 8:
-            qs[0][:] = qs[1] = qs[2] = q1  # every difference 0: the first capacitor
+            qs[0][:] = qs[1] = qs[2] = qs[3] = q1  # every difference 0: the first capacitor
         i0, i1 = rng.normal(0, 1e-6, n), rng.normal(0, 1e-6, n)
-        deltas = [1e-9 * rng.uniform(0.2, 2), 1e-9 * rng.uniform(0.2, 2)]
+        deltas = list(1e-9 * rng.uniform(0.2, 2, 3))
         for cap in (None, 1e-12, 1e-9, 1e-6):
             got = {}
             for on in (False, True):
                 monkeypatch.setattr(jit, "_KERNELS", kern if on else False)
-                got[on] = truncation_step("gear", 1, qs, i0, i1, deltas, *tols, cap=cap)
+                got[on] = truncation_step("gear", order, qs, i0, i1, deltas, *tols, cap=cap)
             a, b = got[False], got[True]
             assert a[1] == b[1] and bits([a[0]]) == bits([b[0]])
             if cap is not None:

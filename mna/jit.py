@@ -36,9 +36,10 @@ multiply-add, no reassociation), so its results are equal bit for bit:
   and its extremes, ``mna.newton``), ``within_bound`` and ``diagonal_margin`` (Varah's bound
   of ``DominantJacobian.within`` and its diagonal statistics), ``converged`` (Newton's test),
   ``scaled_rhs`` (the solve's D^-1 F and its magnitudes), ``row_ratios`` and ``refill_rows``
-  (a diagonal changed at a few rows), ``charges_currents`` (the trial's charges and
-  currents, ``points.FullPoints.trial``), ``lte_differences`` and ``lte_steps`` (the order-1
-  truncation error, ``mna.integration``); ``newton_step``: Newton's update x - y with its
+  (a diagonal changed at a few rows; ``row_ratios_bound`` the same taken up by bounds,
+  ``DominantJacobian.update_rows``), ``charges_currents`` (the trial's charges and
+  currents, ``points.FullPoints.trial``), ``lte_differences``, ``lte_differences2`` and
+  ``lte_steps`` (the order-1 and order-2 truncation error, ``mna.integration``); ``newton_step``: Newton's update x - y with its
   finiteness and Newton's test in one call; ``plus_zero``: a cell array's B-source diagonal
   with its finiteness (``system.NlJacobian.finite``); ``law_residual``: a cell array's B
   sources (one PWL law on every row, ``pwl_keep``), their diagonal where a cell changed
@@ -47,8 +48,11 @@ multiply-add, no reassociation), so its results are equal bit for bit:
 * ``fused()``: a latent-rows Newton iteration in two passes over the live rows
   (``jitkernels.live_rows``, ``live_sources``), built from the latent kernels
   (``residual_rows``, ``pwl_rows``, ``f0_rows``); around them ``scaled_rows`` (the active
-  set's right-hand sides), ``newton_update``, ``reading_rows``, and per accepted point
-  ``settle_rows`` (the rest test) and ``trial_charges`` (the trial's charges).
+  set's right-hand sides), ``newton_update``, ``reading_rows``, ``within_reach`` (the kept
+  active set's test), ``gathered_refresh`` (the gathered rows after a refill), and per
+  accepted point ``settle_rows`` and ``set_flags`` (the rest test and its marks),
+  ``trial_charges`` (the trial's charges) and ``keep_trial`` (the accepted trial's kept
+  charges, currents and flags).
 
 numba's on-disk cache (``cache=True``, in ``mna/__pycache__``, or under
 ``NUMBA_CACHE_DIR``) makes later processes load the machine code instead of compiling it.

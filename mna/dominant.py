@@ -229,12 +229,11 @@ def _destinations(off_slots, blocks):
     where = np.concatenate((b0.pos, b1.pos + b0.values_flat.size))
     order = np.argsort(slots, kind="stable")
     ranked = slots[order]
-    at = np.searchsorted(ranked, off_slots)
     if len(ranked) != len(off_slots) or not np.array_equal(ranked, off_slots[np.argsort(
             off_slots, kind="stable")]) or np.any(ranked[1:] == ranked[:-1]) or \
             where.max(initial=0) >= 2 ** 31:
         return np.zeros(0, np.int32)
-    return where[order[at]].astype(np.int32)
+    return where[order[np.searchsorted(ranked, off_slots)]].astype(np.int32)
 
 
 class _DiagonalBlock:

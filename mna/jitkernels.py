@@ -888,17 +888,25 @@ def equal(a, b):
     return True
 
 
+@njit(cache=True, inline="always")
+def _dominant_rows(d, changed, offsum):
+    """Whether every changed row's |d| exceeds its off-diagonal sum (NaN fails)."""
+    for i in range(changed.shape[0]):
+        c = changed[i]
+        if not abs(d[c]) > offsum[c]:
+            return False
+    return True
+
+
 @njit(cache=True)
 def row_ratios(d, changed, offsum, pos, n_red, ratio):
     """``DominantJacobian._take_rows``'s exact update, its first half: False (nothing
     written) unless every changed row's |d| exceeds its off-diagonal sum; else each one's
     ratio r / |d| into ``ratio`` (solve order, ``pos``) and, over all rows, the largest ratio
     of the red and of the black ones (from 0)."""
+    if not _dominant_rows(d, changed, offsum):
+        return False, 0.0, 0.0
     m = changed.shape[0]
-    for i in range(m):
-        c = changed[i]
-        if not abs(d[c]) > offsum[c]:
-            return False, 0.0, 0.0
     for i in range(m):
         c = changed[i]
         ratio[pos[c]] = offsum[c] / abs(d[c])
@@ -915,11 +923,9 @@ def row_ratios_bound(d, changed, offsum, pos, n_red, ratio, rho_r, rho_b):
     """``DominantJacobian._take_rows``' update by bounds (``update_rows``): as ``row_ratios``
     on the changed rows, but the red and black maxima are the given ``rho_r``, ``rho_b``
     raised by the changed rows' ratios (Python's max(rho, ratios.max(initial=0.0)))."""
+    if not _dominant_rows(d, changed, offsum):
+        return False, 0.0, 0.0
     m = changed.shape[0]
-    for i in range(m):
-        c = changed[i]
-        if not abs(d[c]) > offsum[c]:
-            return False, 0.0, 0.0
     mr = mb = 0.0
     for i in range(m):
         c = changed[i]

@@ -118,4 +118,3 @@ def add_distinct(out, idx, w):
     there and +0.0 elsewhere, which then changes nothing)."""
     for j in range(idx.shape[0]):
         out[idx[j]] += 0.0 + w[j]
-

@@ -440,11 +440,9 @@ class System:
             return self._no_nonlinear
         if self.stateful:  # every load counts: no reuse
             return self._evaluate_nonlinear(x_ext)
-        last = self._nl_last
-        # equal values as np.array_equal sees them (-0.0 equals 0.0; ``jit.same``: one
-        # compiled pass once the kernels are loaded); a NaN never repeats (it is recomputed)
-        if last is not None and last[0] is x_ext and jit.same(last[1], x_ext):
-            return last[2]
+        out = self._repeated(x_ext)
+        if out is not None:
+            return out
         out = self._evaluate_nonlinear(x_ext)
         self._nl_last = (x_ext, x_ext.copy(), out)
         return out
@@ -465,9 +463,9 @@ class System:
         if not plan or x.shape != (self.n,) or not x.flags.c_contiguous:
             return None
         g, law = plan
-        last = self._nl_last
-        if last is not None and last[0] is x and jit.same(last[1], x):
-            (fnl, ders) = last[2]
+        repeat = self._repeated(x)
+        if repeat is not None:
+            fnl, ders = repeat
             lo, hi = k.newton_residual(f0, fnl, jl.offsets, jl.data, x, out, abs_x)
             return ders, lo, hi
         kept = law.kept(x)
@@ -491,6 +489,15 @@ class System:
         if formed is None or formed[0] is not der:
             return None
         return formed[1], formed[2]
+
+    def _repeated(self, x_ext):
+        """The last evaluation's (f, derivative arrays) when ``x_ext`` is its array, unchanged:
+        equal values as np.array_equal sees them (-0.0 equals 0.0; ``jit.same``: one
+        compiled pass once the kernels are loaded; a NaN never repeats), else None."""
+        last = self._nl_last
+        if last is not None and last[0] is x_ext and jit.same(last[1], x_ext):
+            return last[2]
+        return None
 
     def _evaluate_nonlinear(self, x_ext):
         if self._nl_rows is not None:
